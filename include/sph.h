@@ -1,0 +1,357 @@
+/* libsph: Smoothed Particle Hydrodynamics for games, in plain C99.
+ *
+ * Usage guide
+ * -----------
+ *   sph_world_def def = sph_world_def_default();   // always start from this
+ *   def.dim = 2;
+ *   def.particle_capacity = 20000;
+ *   sph_world *w = NULL;
+ *   if (sph_world_create(&def, &w) != SPH_OK) { ... }
+ *   float tank_min[3] = {0, 0, 0}, tank_max[3] = {2, 1, 0};
+ *   sph_world_add_boundary_box(w, tank_min, tank_max, 0.04f, SPH_BOX_CLOSED, NULL);
+ *   float lo[3] = {0, 0, 0}, hi[3] = {0.5f, 0.8f, 0};
+ *   sph_world_add_box(w, lo, hi, NULL, NULL);
+ *   for (;;) {
+ *       sph_world_step(w, 1.0f / 60.0f);        // substeps chosen inside
+ *       sph_query q = {0};
+ *       q.positions = my_buffer; q.capacity = my_capacity;
+ *       sph_world_query(w, &q, &count);          // id order, no allocation
+ *   }
+ *   sph_world_destroy(w);
+ *
+ * Conventions
+ * -----------
+ * - SI units: metres, kilograms, seconds. In 2D, "density" is per unit depth
+ *   (kg/m^3 over a slab of 1 m), so 2D and 3D worlds share the same numbers.
+ * - Vectors are `dim` floats per particle, packed: x0 y0 x1 y1 ... in 2D,
+ *   x0 y0 z0 x1 ... in 3D. Fixed 3-float arrays (gravity, box corners) ignore
+ *   the z component in 2D.
+ * - Every call that can fail returns an sph_status. On failure the world is
+ *   unchanged and a message goes to the def's logger.
+ * - Nothing in this header is thread-safe on one world; separate worlds are
+ *   independent (the library has no global state).
+ * - Everything not declared in this header is internal.
+ */
+#ifndef SPH_H
+#define SPH_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define SPH_VERSION_MAJOR 0
+#define SPH_VERSION_MINOR 1
+#define SPH_VERSION_PATCH 0
+/// Header version as one number: major * 10000 + minor * 100 + patch.
+#define SPH_VERSION (SPH_VERSION_MAJOR * 10000 + SPH_VERSION_MINOR * 100 + SPH_VERSION_PATCH)
+
+#if defined(_WIN32) && defined(SPH_BUILD_SHARED)
+#define SPH_API __declspec(dllexport)
+#elif defined(__GNUC__) && defined(SPH_BUILD_SHARED)
+#define SPH_API __attribute__((visibility("default")))
+#else
+#define SPH_API
+#endif
+
+/// The library's version as SPH_VERSION computes it; compare with SPH_VERSION
+/// to check that header and library agree.
+SPH_API int sph_version(void);
+
+/* ---- status codes ------------------------------------------------------ */
+
+/// One list generates the enum, sph_status_name() and sph_status_string().
+#define SPH_STATUS_LIST(X)                                                               \
+    X(SPH_OK, "success")                                                                 \
+    X(SPH_ERR_MISUSE, "NULL world or call out of sequence (a programming error)")        \
+    X(SPH_ERR_NULL_ARGUMENT, "a required pointer argument is NULL")                      \
+    X(SPH_ERR_INVALID_DEF, "the def did not come from sph_world_def_default()")          \
+    X(SPH_ERR_INVALID_DIM, "dim must be 2 or 3")                                         \
+    X(SPH_ERR_INVALID_PARAMETER, "a parameter is out of its documented range")           \
+    X(SPH_ERR_NONFINITE_INPUT, "an input value is NaN or infinite")                      \
+    X(SPH_ERR_INVALID_DT, "dt must be finite and > 0")                                   \
+    X(SPH_ERR_CAPACITY_EXCEEDED, "the request does not fit the capacity set in the def") \
+    X(SPH_ERR_OUT_OF_MEMORY, "the allocator returned NULL")                              \
+    X(SPH_ERR_BACKEND_UNAVAILABLE, "the requested backend is not available")             \
+    X(SPH_ERR_NOT_FOUND, "no live particle has this id")                                 \
+    X(SPH_ERR_BUFFER_TOO_SMALL, "the caller's buffer is too small")                      \
+    X(SPH_ERR_ID_EXHAUSTED, "the 32-bit particle id space is used up")                   \
+    X(SPH_ERR_OUTSIDE_DOMAIN, "a position lies outside the world's domain")              \
+    X(SPH_ERR_NUMERICAL, "the step produced NaN/Inf; the world was rolled back")
+
+typedef enum sph_status {
+#define SPH_STATUS_ENUM_(name, text) name,
+    SPH_STATUS_LIST(SPH_STATUS_ENUM_)
+#undef SPH_STATUS_ENUM_
+        SPH_STATUS_COUNT
+} sph_status;
+
+/// A sentence describing the status (never NULL; "unknown status" if out of range).
+SPH_API const char *sph_status_string(sph_status status);
+/// The enum name as a string, e.g. "SPH_ERR_INVALID_DT".
+SPH_API const char *sph_status_name(sph_status status);
+
+/* ---- choices ----------------------------------------------------------- */
+
+typedef enum sph_backend {
+    SPH_BACKEND_SCALAR = 0, ///< readable reference path; every other path is tested against it
+    SPH_BACKEND_SIMD,       ///< wide-float CPU path (not built yet: SPH_ERR_BACKEND_UNAVAILABLE)
+    SPH_BACKEND_OPENCL,     ///< OpenCL device path (not built yet: SPH_ERR_BACKEND_UNAVAILABLE)
+    SPH_BACKEND_AUTO        ///< best available; falls back to SCALAR and logs the choice
+} sph_backend;
+
+typedef enum sph_kernel {
+    /// Mueller et al. 2003: poly6 for density, spiky gradient for pressure,
+    /// the viscosity kernel's Laplacian for viscosity.
+    SPH_KERNEL_MUELLER = 0,
+    /// Monaghan 1992 cubic B-spline (compact support h) for everything.
+    SPH_KERNEL_CUBIC,
+    /// Wendland 1995 C2 for everything (no pairing instability, Dehnen & Aly 2012).
+    SPH_KERNEL_WENDLAND_C2
+} sph_kernel;
+
+typedef enum sph_eos {
+    SPH_EOS_LINEAR = 0, ///< p = k (rho - rho0)  (seed, Mueller 2003); k = def.stiffness
+    SPH_EOS_TAIT        ///< p = B ((rho/rho0)^7 - 1), B = rho0 c0^2 / 7 (Becker & Teschner 2007)
+} sph_eos;
+
+/// Effects a scene asks for; pressure and gravity are always on.
+/// A disabled effect has no pass in the step and costs nothing.
+typedef enum sph_effect {
+    SPH_EFFECT_NONE = 0,
+    SPH_EFFECT_VISCOSITY = 1u << 0 ///< viscosity by the kernel Laplacian (Mueller 2003)
+} sph_effect;
+
+/// Flags for sph_world_add_boundary_box.
+typedef enum sph_box_flags {
+    SPH_BOX_CLOSED = 0,        ///< walls on every side
+    SPH_BOX_OPEN_TOP = 1u << 0 ///< no wall at max y (2D) / max y (3D, y is up by convention)
+} sph_box_flags;
+
+typedef enum sph_log_level {
+    SPH_LOG_DEBUG = 0,
+    SPH_LOG_INFO,
+    SPH_LOG_WARN,
+    SPH_LOG_ERROR
+} sph_log_level;
+
+/* ---- hooks (per world, never global) --------------------------------- */
+
+/// Allocator: both functions or neither (then malloc/free are used).
+/// `alloc` returns memory aligned to `align` (a power of two, at most 64) or NULL.
+typedef struct sph_allocator {
+    void *(*alloc)(size_t size, size_t align, void *user);
+    void (*free)(void *ptr, void *user);
+    void *user;
+} sph_allocator;
+
+/// Logger: called with a complete, NUL-terminated message (no newline).
+/// fn = NULL: warnings and errors are written to stderr.
+/// To silence the library, pass a function that does nothing.
+typedef struct sph_logger {
+    void (*fn)(sph_log_level level, const char *message, void *user);
+    void *user;
+    sph_log_level min_level; ///< messages below this level are not formatted. Default WARN.
+} sph_logger;
+
+/* ---- world definition ----------------------------------------------- */
+
+/// Create a world from this. Get one from sph_world_def_default() and change
+/// fields; sph_world_create rejects a def that did not come from it.
+typedef struct sph_world_def {
+    /// Spatial dimension, 2 or 3. Default 2.
+    int dim;
+    /// Distance between neighbouring particles at rest, in m; > 0. Default 0.02.
+    /// Particle mass is derived: m = rho0 / (kernel sum over the rest lattice),
+    /// so a resting lattice has density rho0 exactly (see sph_world_particle_mass).
+    float particle_spacing;
+    /// Support radius h of the kernel (W = 0 for r >= h), in m. 0 = default:
+    /// 2.1 * particle_spacing, which gives 12 neighbours per interior particle
+    /// in 2D and 32 in 3D on the rest lattice. Must be in [1.5, 5] * spacing.
+    float smoothing_radius;
+    /// Rest density rho0 in kg/m^3; > 0. Default 1000 (water).
+    float rest_density;
+    /// k in p = k (rho - rho0), in m^2/s^2 (it is the squared speed of sound
+    /// c0^2); > 0. Default 1000 (c0 = 31.6 m/s, ~1 % compression under 1 m of
+    /// water at g = 9.81). Used by SPH_EOS_LINEAR.
+    float stiffness;
+    /// Speed of sound c0 for SPH_EOS_TAIT, in m/s; > 0. Default 31.6.
+    float sound_speed;
+    /// Dynamic viscosity mu in Pa s (kinematic nu = mu / rho0); >= 0.
+    /// Default 1.0 (nu = 1e-3 m^2/s, thicker than water: SPH needs some
+    /// dissipation at game resolutions). Used when SPH_EFFECT_VISCOSITY is on.
+    float viscosity;
+    /// Gravity in m/s^2; z ignored in 2D. Default {0, -9.81, 0}.
+    float gravity[3];
+    /// Clamp negative pressures to 0 (removes tensile instability at free
+    /// surfaces). Default 1.
+    int clamp_negative_pressure;
+    /// Maximum number of fluid particles; >= 1. Default 16384. Fixed at create.
+    uint32_t particle_capacity;
+    /// Maximum number of boundary (wall) samples; may be 0. Default 16384.
+    uint32_t boundary_capacity;
+    /// Bitmask of sph_effect. Default SPH_EFFECT_VISCOSITY.
+    uint32_t effects;
+    /// Default SPH_KERNEL_WENDLAND_C2: energy-consistent and free of pairing.
+    /// SPH_KERNEL_MUELLER is the seed's choice; poly6 density with a spiky
+    /// gradient is not energy-consistent and was measured to gain energy in a
+    /// 2D dam break (README, Numerics).
+    sph_kernel kernel;
+    /// Default SPH_EOS_LINEAR.
+    sph_eos eos;
+    /// Default SPH_BACKEND_SCALAR.
+    sph_backend backend;
+
+    /* Time step control (REFERENCE.md section 5). Lengths in these limits use
+     * the particle spacing dx (not the support radius). */
+    /// CFL factor lambda in dt <= lambda dx / (c0 + v_max); (0, 1]. Default 0.4.
+    float cfl_factor;
+    /// Factor in the force limit dt <= f sqrt(dx / |a|_max); (0, 1]. Default 0.25.
+    float force_factor;
+    /// Factor in the viscous limit dt <= f dx^2 / nu; (0, 1]. Default 0.125.
+    float viscous_factor;
+    /// Largest substep in s; > 0. Default 1/240.
+    float max_substep_dt;
+    /// Most substeps one sph_world_step takes; >= 1. Default 256. When a dt
+    /// needs more, the step still takes only stable substeps and the rest of
+    /// dt is dropped (simulated time lags); stats report it (dt_dropped).
+    uint32_t max_substeps;
+
+    /// Axis-aligned domain in m; particles that leave it are removed and
+    /// counted (stats.removed_out_of_domain). Default +-1e4 on every axis.
+    float domain_min[3];
+    float domain_max[3];
+
+    sph_allocator allocator;
+    sph_logger logger;
+
+    /// Set by sph_world_def_default(); do not touch.
+    uint32_t internal_cookie;
+} sph_world_def;
+
+/// The default def; every field is documented above with its default.
+SPH_API sph_world_def sph_world_def_default(void);
+
+/* ---- world ------------------------------------------------------------ */
+
+typedef struct sph_world sph_world;
+typedef uint32_t sph_particle_id;
+
+/// Allocates every array from the def's capacities; nothing is allocated later.
+SPH_API sph_status sph_world_create(const sph_world_def *def, sph_world **out_world);
+/// Frees everything; NULL is ignored.
+SPH_API void sph_world_destroy(sph_world *w);
+
+/// Adds `count` particles; positions (count*dim floats) required, velocities
+/// optional (NULL = at rest). Ids are consecutive from *out_first_id (may be
+/// NULL). All or nothing: capacity overflow or a non-finite value refuses the
+/// whole batch. count = 0 is allowed and does nothing.
+SPH_API sph_status sph_world_add_particles(sph_world *w, uint32_t count, const float *positions,
+                                           const float *velocities, sph_particle_id *out_first_id);
+/// Fills the box [min, max] (3 floats each; z ignored in 2D) with particles on a
+/// lattice at the world's spacing, the first half a spacing in from min.
+/// velocity (3 floats) may be NULL. out_count and out_first_id may be NULL.
+SPH_API sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3],
+                                     const float velocity[3], uint32_t *out_count);
+/// Removes particles by id. All or nothing: an unknown id returns
+/// SPH_ERR_NOT_FOUND and removes none. An id repeated in the list is removed once.
+SPH_API sph_status sph_world_remove_particles(sph_world *w, uint32_t count, const sph_particle_id *ids);
+
+/// Adds a container: walls of boundary samples of the given thickness (m,
+/// at least one layer) around the open region [inner_min, inner_max]. flags:
+/// sph_box_flags. Samples get volumes psi (Akinci et al. 2012).
+SPH_API sph_status sph_world_add_boundary_box(sph_world *w, const float inner_min[3],
+                                              const float inner_max[3], float thickness,
+                                              uint32_t flags, uint32_t *out_count);
+/// Adds arbitrary static boundary samples (count*dim floats), spaced about one
+/// particle spacing apart. Their volumes psi are recomputed with all samples.
+SPH_API sph_status sph_world_add_boundary_particles(sph_world *w, uint32_t count,
+                                                    const float *positions);
+
+/// Advances the world by dt seconds (finite, > 0), in substeps chosen from the
+/// CFL, force and viscous limits, at most def.max_substeps of them.
+/// SPH_ERR_NUMERICAL: a NaN/Inf appeared; the world is restored to its state
+/// before the call.
+SPH_API sph_status sph_world_step(sph_world *w, float dt);
+
+/// What sph_world_query copies. Each pointer may be NULL (field not wanted).
+/// Vector fields take dim floats per particle. Output is in ascending id order.
+typedef struct sph_query {
+    float *positions;
+    float *velocities;
+    float *densities;
+    float *pressures;
+    sph_particle_id *ids;
+    uint32_t capacity; ///< particles the buffers hold
+} sph_query;
+
+/// Copies the requested fields of all live particles in id order. If
+/// capacity < particle count, copies nothing, sets *out_count to the count
+/// and returns SPH_ERR_BUFFER_TOO_SMALL. Allocates nothing.
+SPH_API sph_status sph_world_query(const sph_world *w, const sph_query *q, uint32_t *out_count);
+/// Ids of the particles inside [min, max] (3 floats each), in ascending id
+/// order. Returns SPH_ERR_BUFFER_TOO_SMALL (with *out_count = total) when
+/// more than `capacity` match; then the first `capacity` are written.
+SPH_API sph_status sph_world_query_aabb(const sph_world *w, const float min[3], const float max[3],
+                                        sph_particle_id *out_ids, uint32_t capacity,
+                                        uint32_t *out_count);
+/// Positions of boundary samples (count*dim floats) in insertion order.
+SPH_API sph_status sph_world_query_boundary(const sph_world *w, float *out_positions,
+                                            uint32_t capacity, uint32_t *out_count);
+
+/// The passes of a step, for timing. Only passes in the world's pipeline run.
+typedef enum sph_pass {
+    SPH_PASS_SORT = 0,  ///< cell hashing and counting sort
+    SPH_PASS_DENSITY,   ///< density summation and EOS
+    SPH_PASS_PRESSURE,  ///< pressure acceleration (+ gravity)
+    SPH_PASS_VISCOSITY, ///< only with SPH_EFFECT_VISCOSITY
+    SPH_PASS_INTEGRATE, ///< time step limits, symplectic Euler, domain check
+    SPH_PASS_COUNT
+} sph_pass;
+
+/// Name of a pass ("sort", "density", ...).
+SPH_API const char *sph_pass_name(sph_pass pass);
+
+/// Figures from the last sph_world_step (cumulative where said).
+typedef struct sph_stats {
+    uint32_t particle_count;
+    uint32_t boundary_count;
+    uint32_t substeps;          ///< substeps the last step took
+    int substep_cap_hit;        ///< 1 if max_substeps limited the last step
+    float dt_substep;           ///< the last substep's dt, s
+    float dt_dropped;           ///< simulated time dropped by the cap in the last step, s
+    /// max (rho - rho0) / rho0 over particles at the last substep: the
+    /// compression error of a weakly compressible fluid. Particles below rho0
+    /// (free surface, splashes: missing neighbours, not error) count as 0.
+    float max_density_error;
+    float max_speed;            ///< m/s after the last step
+    float kinetic_energy;       ///< J (per metre of depth in 2D)
+    float mean_neighbors;       ///< mean fluid neighbours per particle (self excluded)
+    uint64_t removed_out_of_domain; ///< cumulative
+    uint64_t steps;             ///< cumulative calls of sph_world_step that succeeded
+    double simulated_time;      ///< cumulative, s
+    /// Seconds spent in each pass during the last step (0 for passes not in
+    /// the pipeline).
+    double pass_seconds[SPH_PASS_COUNT];
+    /// 1 for each pass in the world's pipeline.
+    int pass_enabled[SPH_PASS_COUNT];
+} sph_stats;
+
+SPH_API sph_status sph_world_get_stats(const sph_world *w, sph_stats *out_stats);
+
+/// Particle mass in kg (derived at create, see particle_spacing).
+SPH_API float sph_world_particle_mass(const sph_world *w);
+/// The support radius h in use (after applying the default), m.
+SPH_API float sph_world_smoothing_radius(const sph_world *w);
+/// The backend the world runs on (AUTO resolved).
+SPH_API sph_backend sph_world_backend(const sph_world *w);
+/// Number of live particles (0 for NULL).
+SPH_API uint32_t sph_world_particle_count(const sph_world *w);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* SPH_H */

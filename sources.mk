@@ -1,0 +1,29 @@
+# The one list of sources; the Makefile includes it and CMakeLists.txt parses it.
+SPH_SOURCES = \
+	src/sph_alloc.c \
+	src/sph_boundary.c \
+	src/sph_def.c \
+	src/sph_grid.c \
+	src/sph_log.c \
+	src/sph_particles.c \
+	src/sph_passes_scalar.c \
+	src/sph_status.c \
+	src/sph_step.c \
+	src/sph_timer.c \
+	src/sph_timestep.c \
+	src/sph_world.c
+
+# cmocka test programs, one per concern: tests/<name>.c
+SPH_TESTS = \
+	test_kernels \
+	test_grid \
+	test_api \
+	test_conservation \
+	test_hydrostatic \
+	test_dam_break \
+	test_alloc
+
+# example programs: examples/<name>.c
+SPH_EXAMPLES = \
+	minimal \
+	dam_break

@@ -1,0 +1,115 @@
+/* The world definition: documented defaults and their validation. */
+#include "sph_internal.h"
+
+#include <math.h>
+
+sph_world_def sph_world_def_default(void)
+{
+    sph_world_def d;
+    /* field by field so padding does not matter and every default is visible */
+    d.dim = 2;
+    d.particle_spacing = 0.02f;
+    d.smoothing_radius = 0.0f; /* 0 = 2.1 * spacing, resolved at create */
+    d.rest_density = 1000.0f;
+    d.stiffness = 1000.0f;
+    d.sound_speed = 31.6f;
+    d.viscosity = 1.0f;
+    d.gravity[0] = 0.0f;
+    d.gravity[1] = -9.81f;
+    d.gravity[2] = 0.0f;
+    d.clamp_negative_pressure = 1;
+    d.particle_capacity = 16384;
+    d.boundary_capacity = 16384;
+    d.effects = SPH_EFFECT_VISCOSITY;
+    d.kernel = SPH_KERNEL_WENDLAND_C2;
+    d.eos = SPH_EOS_LINEAR;
+    d.backend = SPH_BACKEND_SCALAR;
+    d.cfl_factor = 0.4f;
+    d.force_factor = 0.25f;
+    d.viscous_factor = 0.125f;
+    d.max_substep_dt = 1.0f / 240.0f;
+    d.max_substeps = 256;
+    for (int i = 0; i < 3; ++i) {
+        d.domain_min[i] = -1e4f;
+        d.domain_max[i] = 1e4f;
+    }
+    d.allocator.alloc = NULL;
+    d.allocator.free = NULL;
+    d.allocator.user = NULL;
+    d.logger.fn = NULL;
+    d.logger.user = NULL;
+    d.logger.min_level = SPH_LOG_WARN;
+    d.internal_cookie = SPH_DEF_COOKIE;
+    return d;
+}
+
+#define SPH_DEFAULT_H_RATIO 2.1f
+
+static int positive_finite(float x) { return isfinite(x) && x > 0.0f; }
+static int in_unit(float x) { return isfinite(x) && x > 0.0f && x <= 1.0f; }
+
+sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
+{
+    static const char *fn = "sph_world_create";
+    if (d->internal_cookie != SPH_DEF_COOKIE)
+        return sph_fail(lg, SPH_ERR_INVALID_DEF, fn, "start from sph_world_def_default()");
+    if (d->dim != 2 && d->dim != 3)
+        return sph_fail(lg, SPH_ERR_INVALID_DIM, fn, "dim is %d", d->dim);
+    if (!positive_finite(d->particle_spacing))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "particle_spacing %g must be > 0",
+                        (double)d->particle_spacing);
+    if (d->smoothing_radius != 0.0f) {
+        float ratio = d->smoothing_radius / d->particle_spacing;
+        if (!isfinite(d->smoothing_radius) || !(ratio >= 1.5f && ratio <= 5.0f))
+            return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
+                            "smoothing_radius %g must be 0 (default) or 1.5 to 5 spacings",
+                            (double)d->smoothing_radius);
+    }
+    if (!positive_finite(d->rest_density))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "rest_density %g must be > 0",
+                        (double)d->rest_density);
+    if (!positive_finite(d->stiffness) || !positive_finite(d->sound_speed))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
+                        "stiffness %g and sound_speed %g must be > 0", (double)d->stiffness,
+                        (double)d->sound_speed);
+    if (!isfinite(d->viscosity) || d->viscosity < 0.0f)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "viscosity %g must be >= 0",
+                        (double)d->viscosity);
+    for (int i = 0; i < 3; ++i)
+        if (!isfinite(d->gravity[i]) || !isfinite(d->domain_min[i]) || !isfinite(d->domain_max[i]))
+            return sph_fail(lg, SPH_ERR_NONFINITE_INPUT, fn, "gravity and domain must be finite");
+    for (int i = 0; i < d->dim; ++i)
+        if (!(d->domain_min[i] < d->domain_max[i]))
+            return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "domain_min[%d] >= domain_max[%d]",
+                            i, i);
+    if (d->particle_capacity < 1 || d->particle_capacity > (1u << 28))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "particle_capacity %u not in [1, 2^28]",
+                        (unsigned)d->particle_capacity);
+    if (d->boundary_capacity > (1u << 28))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "boundary_capacity %u over 2^28",
+                        (unsigned)d->boundary_capacity);
+    if (d->effects & ~(uint32_t)SPH_EFFECT_VISCOSITY)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown effect bits 0x%x",
+                        (unsigned)(d->effects & ~(uint32_t)SPH_EFFECT_VISCOSITY));
+    if ((unsigned)d->kernel > SPH_KERNEL_WENDLAND_C2)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown kernel %d", (int)d->kernel);
+    if ((unsigned)d->eos > SPH_EOS_TAIT)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown eos %d", (int)d->eos);
+    if ((unsigned)d->backend > SPH_BACKEND_AUTO)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown backend %d", (int)d->backend);
+    if (!in_unit(d->cfl_factor) || !in_unit(d->force_factor) || !in_unit(d->viscous_factor))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
+                        "cfl_factor, force_factor and viscous_factor must be in (0, 1]");
+    if (!positive_finite(d->max_substep_dt) || d->max_substeps < 1)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
+                        "max_substep_dt must be > 0 and max_substeps >= 1");
+    if ((d->allocator.alloc == NULL) != (d->allocator.free == NULL))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "allocator needs both alloc and free");
+    return SPH_OK;
+}
+
+float sph_def_resolved_h(const sph_world_def *d)
+{
+    return d->smoothing_radius != 0.0f ? d->smoothing_radius
+                                       : SPH_DEFAULT_H_RATIO * d->particle_spacing;
+}

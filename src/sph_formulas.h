@@ -1,0 +1,197 @@
+/* The SPH math, written once: smoothing kernels, equations of state and the
+ * spatial hash. Plain C99 and OpenCL C 1.2 both compile this header (no libc
+ * beyond sqrt, float only), so every backend evaluates the same formulas.
+ *
+ * Convention: h is the support radius (W = 0 for r >= h). Gradients are
+ * returned as a factor g with grad_i W(x_i - x_j) = g * (x_i - x_j), which makes
+ * grad W(0) = 0 exactly (REFERENCE.md section 1: never NaN at r = 0).
+ */
+#ifndef SPH_FORMULAS_H
+#define SPH_FORMULAS_H
+
+#ifdef __OPENCL_VERSION__
+#define SPH_FN inline
+#define SPH_SQRT(x) sqrt(x)
+typedef uint sph_u32;
+typedef int sph_i32;
+#else
+#include <math.h>
+#include <stdint.h>
+#define SPH_FN static inline
+#define SPH_SQRT(x) sqrtf(x)
+typedef uint32_t sph_u32;
+typedef int32_t sph_i32;
+#endif
+
+#define SPH_PI_F 3.14159265358979323846f
+
+/* Kernel families, numbered as the public sph_kernel enum. */
+#define SPH_K_MUELLER 0
+#define SPH_K_CUBIC 1
+#define SPH_K_WENDLAND 2
+
+/* Precomputed constants of one kernel family in one dimension. */
+typedef struct sph_kernel_coeffs {
+    int kind;
+    int dim;
+    float h, h2, inv_h;
+    float w_c;    /* density kernel normalisation */
+    float grad_c; /* gradient kernel (spiky for Mueller) normalisation */
+    float visc_c; /* viscosity Laplacian normalisation (Mueller only) */
+    float eps_r;  /* below this distance a unit vector is undefined: gradient = 0 */
+} sph_kernel_coeffs;
+
+SPH_FN sph_kernel_coeffs sph_kernel_coeffs_make(int kind, int dim, float h)
+{
+    sph_kernel_coeffs k;
+    float h2 = h * h, h3 = h2 * h, h5 = h3 * h2, h6 = h3 * h3, h8 = h6 * h2, h9 = h8 * h;
+    k.kind = kind;
+    k.dim = dim;
+    k.h = h;
+    k.h2 = h2;
+    k.inv_h = 1.0f / h;
+    k.eps_r = 1e-6f * h;
+    k.visc_c = 0.0f;
+    if (kind == SPH_K_MUELLER) {
+        /* Mueller, Charypar & Gross 2003, eqs. 20-22 (3D); 2D constants from
+         * the same normalisation over a disc (REFERENCE.md table 1). */
+        k.w_c = dim == 2 ? 4.0f / (SPH_PI_F * h8) : 315.0f / (64.0f * SPH_PI_F * h9);
+        k.grad_c = dim == 2 ? -30.0f / (SPH_PI_F * h5) : -45.0f / (SPH_PI_F * h6);
+        k.visc_c = dim == 2 ? 40.0f / (SPH_PI_F * h5) : 45.0f / (SPH_PI_F * h6);
+    } else if (kind == SPH_K_CUBIC) {
+        /* Monaghan 1992 cubic B-spline with compact support h. */
+        k.w_c = dim == 2 ? 40.0f / (7.0f * SPH_PI_F * h2) : 8.0f / (SPH_PI_F * h3);
+        k.grad_c = k.w_c;
+    } else {
+        /* Wendland 1995 C2, normalised as in Dehnen & Aly 2012, table 1. */
+        k.w_c = dim == 2 ? 7.0f / (SPH_PI_F * h2) : 21.0f / (2.0f * SPH_PI_F * h3);
+        k.grad_c = k.w_c;
+    }
+    return k;
+}
+
+/* Density kernel W(r) from r^2 (poly6 for Mueller). */
+SPH_FN float sph_kernel_w(const sph_kernel_coeffs *k, float r2)
+{
+    if (r2 >= k->h2) return 0.0f;
+    if (k->kind == SPH_K_MUELLER) {
+        float d = k->h2 - r2; /* poly6: c (h^2 - r^2)^3 */
+        return k->w_c * d * d * d;
+    } else {
+        float q = SPH_SQRT(r2) * k->inv_h;
+        if (k->kind == SPH_K_CUBIC) {
+            if (q <= 0.5f) return k->w_c * (6.0f * q * q * q - 6.0f * q * q + 1.0f);
+            float t = 1.0f - q;
+            return k->w_c * 2.0f * t * t * t;
+        } else {
+            float t = 1.0f - q, t2 = t * t;
+            return k->w_c * t2 * t2 * (4.0f * q + 1.0f);
+        }
+    }
+}
+
+/* Value of the kernel whose gradient the forces use: spiky for Mueller, the
+ * density kernel otherwise. Only tests need it (finite-difference checks). */
+SPH_FN float sph_kernel_grad_source_w(const sph_kernel_coeffs *k, float r)
+{
+    if (r >= k->h) return 0.0f;
+    if (k->kind == SPH_K_MUELLER) {
+        float d = k->h - r; /* spiky: c (h - r)^3, Desbrun & Gascuel 1996 */
+        float c = k->dim == 2 ? 10.0f / (SPH_PI_F * k->h2 * k->h2 * k->h)
+                              : 15.0f / (SPH_PI_F * k->h2 * k->h2 * k->h2);
+        return c * d * d * d;
+    }
+    return sph_kernel_w(k, r * r);
+}
+
+/* Gradient factor g(r): grad_i W_ij = g * (x_i - x_j). g = (dW/dr) / r. */
+SPH_FN float sph_kernel_grad_factor(const sph_kernel_coeffs *k, float r)
+{
+    if (r >= k->h) return 0.0f;
+    if (k->kind == SPH_K_MUELLER) {
+        /* spiky gradient: c (h - r)^2 r_hat; undefined direction at r = 0 */
+        if (r <= k->eps_r) return 0.0f;
+        float d = k->h - r;
+        return k->grad_c * d * d / r;
+    }
+    float q = r * k->inv_h;
+    float s = k->grad_c * k->inv_h * k->inv_h; /* dW/dr / r = c/h^2 f'(q)/q */
+    if (k->kind == SPH_K_CUBIC) {
+        if (q <= 0.5f) return s * (18.0f * q - 12.0f); /* f' = 18q^2 - 12q */
+        float t = 1.0f - q; /* q > 1/2 here: no division by zero */
+        return s * (-6.0f * t * t / q); /* f' = -6 (1-q)^2 */
+    }
+    {
+        float t = 1.0f - q; /* Wendland C2: f' = -20 q (1-q)^3 */
+        return s * (-20.0f * t * t * t);
+    }
+}
+
+/* Viscosity Laplacian L(r) >= 0 for a_i = nu sum_j V_j (v_j - v_i) L(r_ij).
+ * Mueller: the Laplacian of the viscosity kernel (Mueller 2003, eq. 22).
+ * Others: the Brookshaw 1985 / Morris et al. 1997 form L = -2 (dW/dr) / r,
+ * which is positive (stable) where the kernel's own Laplacian changes sign.
+ * Both satisfy (1 / 2d) integral r^2 L dV = 1 (consistency for a quadratic field). */
+SPH_FN float sph_kernel_visc_lap(const sph_kernel_coeffs *k, float r)
+{
+    if (r >= k->h) return 0.0f;
+    if (k->kind == SPH_K_MUELLER) return k->visc_c * (k->h - r);
+    return -2.0f * sph_kernel_grad_factor(k, r);
+}
+
+/* The exact Laplacian of the density kernel; only tests use it. */
+SPH_FN float sph_kernel_lap_w(const sph_kernel_coeffs *k, float r)
+{
+    if (r >= k->h) return 0.0f;
+    float d = (float)k->dim;
+    if (k->kind == SPH_K_MUELLER) {
+        float r2 = r * r, t = k->h2 - r2; /* -6c t (d t - 4 r^2) */
+        return -6.0f * k->w_c * t * (d * t - 4.0f * r2);
+    }
+    float q = r * k->inv_h, s = k->w_c * k->inv_h * k->inv_h;
+    if (k->kind == SPH_K_CUBIC) {
+        if (q <= 0.5f) return s * ((36.0f * q - 12.0f) + (d - 1.0f) * (18.0f * q - 12.0f));
+        float t = 1.0f - q;
+        return s * (12.0f * t - (d - 1.0f) * 6.0f * t * t / q);
+    }
+    {
+        float t = 1.0f - q;
+        return s * (t * t * (80.0f * q - 20.0f) - 20.0f * (d - 1.0f) * t * t * t);
+    }
+}
+
+/* ---- equations of state ---------------------------------------------- */
+
+#define SPH_EOS_K_LINEAR 0
+#define SPH_EOS_K_TAIT 1
+
+/* Pressure from density. Linear: p = k (rho - rho0) (Mueller 2003, eq. 12).
+ * Tait: p = B ((rho/rho0)^7 - 1), B = rho0 c0^2 / 7 (Becker & Teschner 2007,
+ * eq. 6). stiff is k (linear) or B (Tait). Negative pressures are clamped to 0
+ * when clamp != 0 (removes tensile instability at the free surface). */
+SPH_FN float sph_eos_pressure(int eos, float rho, float rho0, float stiff, int clamp)
+{
+    float p;
+    if (eos == SPH_EOS_K_TAIT) {
+        float x = rho / rho0, x2 = x * x, x4 = x2 * x2;
+        p = stiff * (x4 * x2 * x - 1.0f);
+    } else {
+        p = stiff * (rho - rho0);
+    }
+    return (clamp && p < 0.0f) ? 0.0f : p;
+}
+
+/* ---- spatial hash ------------------------------------------------------ */
+
+/* Teschner et al. 2003 hash of integer cell coordinates; table_mask = size - 1
+ * for a power-of-two table. Callers compare the true cell coordinates, so
+ * collisions cost time, never correctness. */
+SPH_FN sph_u32 sph_cell_hash(sph_i32 cx, sph_i32 cy, sph_i32 cz, sph_u32 table_mask)
+{
+    sph_u32 hx = (sph_u32)cx * 73856093u;
+    sph_u32 hy = (sph_u32)cy * 19349663u;
+    sph_u32 hz = (sph_u32)cz * 83492791u;
+    return (hx ^ hy ^ hz) & table_mask;
+}
+
+#endif /* SPH_FORMULAS_H */

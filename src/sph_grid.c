@@ -1,0 +1,83 @@
+/* Spatial hashing of points into cells of the support radius, and a counting
+ * sort by bucket (prefix sums, no per-cell cap). Buckets are a power-of-two
+ * hash table over an unbounded lattice of cells; lookups compare the true
+ * cell coordinates, so two far cells sharing a bucket never mix. */
+#include "sph_internal.h"
+
+#include <math.h>
+#include <string.h>
+
+#define SPH_CELL_LIMIT 1073741824.0f /* 2^30: keeps cell +- 1 inside int32 */
+
+static uint32_t next_pow2(uint32_t v)
+{
+    uint32_t p = 64;
+    while (p < v && p < (1u << 31)) p <<= 1;
+    return p;
+}
+
+sph_status sph_grid_init(sph_grid *g, const sph_allocator *a, int dim, float cell_size, uint32_t capacity)
+{
+    memset(g, 0, sizeof *g);
+    g->dim = dim;
+    g->inv_cell = 1.0f / cell_size;
+    g->capacity = capacity;
+    uint32_t table = next_pow2(capacity < (1u << 30) ? 2 * capacity : capacity);
+    g->table_mask = table - 1;
+    size_t n = capacity ? capacity : 1;
+    g->cell_start = (uint32_t *)sph_mem_alloc(a, ((size_t)table + 1) * sizeof(uint32_t));
+    g->cell = (sph_i32 *)sph_mem_alloc(a, 3 * n * sizeof(sph_i32));
+    g->cell_scratch = (sph_i32 *)sph_mem_alloc(a, 3 * n * sizeof(sph_i32));
+    g->bucket = (uint32_t *)sph_mem_alloc(a, n * sizeof(uint32_t));
+    g->perm = (uint32_t *)sph_mem_alloc(a, n * sizeof(uint32_t));
+    if (!g->cell_start || !g->cell || !g->cell_scratch || !g->bucket || !g->perm) {
+        sph_grid_free(g, a);
+        return SPH_ERR_OUT_OF_MEMORY;
+    }
+    memset(g->cell_start, 0, ((size_t)table + 1) * sizeof(uint32_t));
+    return SPH_OK;
+}
+
+void sph_grid_free(sph_grid *g, const sph_allocator *a)
+{
+    sph_mem_free(a, g->cell_start);
+    sph_mem_free(a, g->cell);
+    sph_mem_free(a, g->cell_scratch);
+    sph_mem_free(a, g->bucket);
+    sph_mem_free(a, g->perm);
+    memset(g, 0, sizeof *g);
+}
+
+void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3])
+{
+    for (int d = 0; d < 3; ++d) {
+        float c = d < g->dim ? floorf(p[d] * g->inv_cell) : 0.0f;
+        if (!(c > -SPH_CELL_LIMIT)) c = -SPH_CELL_LIMIT; /* also maps NaN somewhere valid */
+        if (c > SPH_CELL_LIMIT) c = SPH_CELL_LIMIT;
+        out_cell[d] = (sph_i32)c;
+    }
+}
+
+void sph_grid_build(sph_grid *g, const float *x, uint32_t n)
+{
+    const uint32_t table = g->table_mask + 1;
+    uint32_t *start = g->cell_start;
+    memset(start, 0, ((size_t)table + 1) * sizeof(uint32_t));
+    for (uint32_t i = 0; i < n; ++i) {
+        sph_i32 *c = g->cell_scratch + 3 * i;
+        sph_grid_cell_of(g, x + (size_t)g->dim * i, c);
+        uint32_t b = sph_cell_hash(c[0], c[1], c[2], g->table_mask);
+        g->bucket[i] = b;
+        start[b + 1]++;
+    }
+    for (uint32_t b = 0; b < table; ++b) start[b + 1] += start[b]; /* prefix sum */
+    /* Stable scatter: bucket b's items land in [start[b], start[b+1]) in input
+     * order. start[b] is used as the cursor, then restored from start[b+1]. */
+    for (uint32_t i = 0; i < n; ++i) {
+        uint32_t k = start[g->bucket[i]]++;
+        g->perm[k] = i;
+        memcpy(g->cell + 3 * k, g->cell_scratch + 3 * i, 3 * sizeof(sph_i32));
+    }
+    for (uint32_t b = table; b > 0; --b) start[b] = start[b - 1];
+    start[0] = 0;
+}

@@ -1,0 +1,174 @@
+/* Internal declarations shared by the library's source files. Not API. */
+#ifndef SPH_INTERNAL_H
+#define SPH_INTERNAL_H
+
+#include "sph.h"
+#include "sph_formulas.h"
+
+#include <stdint.h>
+
+#define SPH_DEF_COOKIE 0x53504844u /* "SPHD" */
+#define SPH_MAX_DIM 3
+
+/* ---- memory (sph_alloc.c) ---- */
+void *sph_mem_alloc(const sph_allocator *a, size_t size);
+void sph_mem_free(const sph_allocator *a, void *ptr);
+
+/* ---- logging (sph_log.c) ---- */
+#if defined(__GNUC__)
+#define SPH_PRINTF_LIKE(f, a) __attribute__((format(printf, f, a)))
+#else
+#define SPH_PRINTF_LIKE(f, a)
+#endif
+void sph_log(const sph_logger *lg, sph_log_level level, const char *fmt, ...) SPH_PRINTF_LIKE(3, 4);
+/* Logs an error naming the function and returns status, for `return sph_fail(...)`. */
+sph_status sph_fail(const sph_logger *lg, sph_status status, const char *func, const char *fmt, ...)
+    SPH_PRINTF_LIKE(4, 5);
+
+/* ---- timing (sph_timer.c) ---- */
+double sph_seconds_now(void);
+
+/* ---- spatial hash grid (sph_grid.c) ---- */
+typedef struct sph_grid {
+    int dim;
+    float inv_cell;        /* 1 / cell size; cell size = support radius */
+    uint32_t capacity;     /* items the arrays hold */
+    uint32_t table_mask;   /* table size - 1 (power of two) */
+    uint32_t *cell_start;  /* table size + 1: bucket b holds sorted items [start[b], start[b+1]) */
+    sph_i32 *cell;         /* capacity * 3: true cell coordinates of each sorted item */
+    sph_i32 *cell_scratch; /* capacity * 3: unsorted coordinates during a build */
+    uint32_t *bucket;      /* capacity: bucket of each unsorted item during a build */
+    uint32_t *perm;        /* capacity: sorted position k holds unsorted item perm[k] */
+} sph_grid;
+
+sph_status sph_grid_init(sph_grid *g, const sph_allocator *a, int dim, float cell_size, uint32_t capacity);
+void sph_grid_free(sph_grid *g, const sph_allocator *a);
+/* Counting sort of n points (dim floats each) by bucket; fills perm and the
+ * sorted cell coordinates. No per-cell cap, no allocation. */
+void sph_grid_build(sph_grid *g, const float *x, uint32_t n);
+/* Cell coordinates of a point, clamped so integer conversion never overflows. */
+void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3]);
+
+/* Visits every item j of grid g within distance sqrt(r2max) of point p.
+ * Written as a macro so the inner loop inlines in every pass; BODY sees
+ * `j` (sorted index), `dx[3]` (p - x_j) and `r2`. */
+#define SPH_FOR_NEIGHBORS(g, xs, p, r2max, BODY)                                         \
+    do {                                                                                 \
+        const sph_grid *g_ = (g);                                                        \
+        const int dim_ = g_->dim;                                                        \
+        sph_i32 c_[3];                                                                   \
+        sph_grid_cell_of(g_, (p), c_);                                                   \
+        const int zr_ = dim_ == 3 ? 1 : 0;                                               \
+        for (int oz_ = -zr_; oz_ <= zr_; ++oz_)                                          \
+            for (int oy_ = -1; oy_ <= 1; ++oy_)                                          \
+                for (int ox_ = -1; ox_ <= 1; ++ox_) {                                    \
+                    const sph_i32 nx_ = c_[0] + ox_, ny_ = c_[1] + oy_, nz_ = c_[2] + oz_; \
+                    const sph_u32 b_ = sph_cell_hash(nx_, ny_, nz_, g_->table_mask);     \
+                    const uint32_t e_ = g_->cell_start[b_ + 1];                          \
+                    for (uint32_t j = g_->cell_start[b_]; j < e_; ++j) {                 \
+                        const sph_i32 *cj_ = g_->cell + 3 * j;                           \
+                        if (cj_[0] != nx_ || cj_[1] != ny_ || cj_[2] != nz_) continue;   \
+                        float dx[3] = {0.0f, 0.0f, 0.0f};                                \
+                        float r2 = 0.0f;                                                 \
+                        for (int d_ = 0; d_ < dim_; ++d_) {                              \
+                            dx[d_] = (p)[d_] - (xs)[dim_ * j + d_];                      \
+                            r2 += dx[d_] * dx[d_];                                       \
+                        }                                                                \
+                        if (r2 >= (r2max)) continue;                                     \
+                        BODY                                                             \
+                    }                                                                    \
+                }                                                                        \
+    } while (0)
+
+/* ---- the world ---- */
+
+/* Per-substep figures a pass reports. */
+typedef struct sph_substep_info {
+    float max_density_error;
+    float max_speed;
+    float max_accel;
+    uint64_t neighbor_pairs;
+    int nonfinite; /* a NaN/Inf appeared: the step rolls back */
+} sph_substep_info;
+
+typedef void (*sph_pass_fn)(sph_world *w, sph_substep_info *info);
+
+struct sph_world {
+    sph_world_def def; /* as given, with defaults resolved */
+    sph_allocator alloc;
+    sph_logger log;
+    int dim;
+    float h, dx, mass, rho0, eos_stiff, nu;
+    sph_kernel_coeffs kern;
+    sph_backend backend;
+
+    /* fluid, structure of arrays, sorted by cell after each sort pass */
+    uint32_t n, cap;
+    float *x, *v, *a;       /* cap * dim */
+    float *rho, *p;         /* cap */
+    sph_particle_id *id;    /* cap */
+    float *scratch_vec;     /* cap * dim, for reordering */
+    sph_particle_id *scratch_id;
+    /* id order: rank_id ascending, rank_slot[r] = slot of the r-th id */
+    sph_particle_id *rank_id;
+    uint32_t *rank_slot;
+    uint32_t *slot_map; /* cap: old slot -> new slot (sort) or UINT32_MAX (removal) */
+    sph_particle_id next_id;
+    sph_grid grid;
+
+    /* static boundary samples (Akinci et al. 2012) */
+    uint32_t nb, bcap;
+    float *bx_insert;      /* bcap * dim, in insertion order (queries) */
+    float *bx;             /* bcap * dim, sorted by cell */
+    float *bpsi;           /* bcap, sorted: psi_b = rho0 V_b */
+    sph_grid bgrid;
+
+    /* the step pipeline, composed from the effects at create */
+    sph_pass_fn passes[SPH_PASS_COUNT];
+    sph_pass pass_ids[SPH_PASS_COUNT];
+    int pass_count;
+
+    /* substep plan the integrate pass reads and updates */
+    float step_remaining;   /* s of the caller's dt still to simulate */
+    uint32_t substeps_left; /* substeps the cap still allows */
+    float substep_dt;       /* dt the last integrate pass took */
+
+    /* rollback copy of the state at the start of a step */
+    float *save_x, *save_v, *save_rho, *save_p;
+    sph_particle_id *save_id, *save_rank_id;
+    uint32_t *save_rank_slot;
+    uint32_t save_n;
+    sph_particle_id save_next_id;
+
+    sph_stats stats;
+};
+
+/* sph_def.c */
+sph_status sph_def_validate(const sph_world_def *def, const sph_logger *lg);
+float sph_def_resolved_h(const sph_world_def *def);
+
+/* sph_particles.c */
+int sph_all_finite(const float *v, size_t count);
+/* Removes the slots marked UINT32_MAX in w->slot_map (others must hold 0),
+ * keeping slot and id order; returns how many were removed. */
+uint32_t sph_particles_compact(sph_world *w);
+/* Reorders the particle arrays by w->grid.perm and keeps the id order valid. */
+void sph_particles_apply_sort(sph_world *w);
+
+/* sph_boundary.c */
+void sph_boundary_rebuild(sph_world *w);
+
+/* sph_passes_scalar.c: the reference passes */
+void sph_pass_sort(sph_world *w, sph_substep_info *info);
+void sph_pass_density(sph_world *w, sph_substep_info *info);
+void sph_pass_pressure(sph_world *w, sph_substep_info *info);
+void sph_pass_viscosity(sph_world *w, sph_substep_info *info);
+void sph_pass_integrate(sph_world *w, sph_substep_info *info);
+
+/* sph_timestep.c */
+float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel);
+
+/* sph_step.c */
+void sph_pipeline_compose(sph_world *w);
+
+#endif /* SPH_INTERNAL_H */

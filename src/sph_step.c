@@ -1,0 +1,113 @@
+/* The step driver: composes the pipeline from the effects, runs substeps
+ * until the caller's dt is covered (or the substep cap is reached), times
+ * each pass, and rolls the world back if a NaN/Inf appears. */
+#include "sph_internal.h"
+
+#include <math.h>
+#include <string.h>
+
+void sph_pipeline_compose(sph_world *w)
+{
+    int n = 0;
+#define SPH_ADD_PASS_(id, fn) (w->pass_ids[n] = (id), w->passes[n++] = (fn))
+    SPH_ADD_PASS_(SPH_PASS_SORT, sph_pass_sort);
+    SPH_ADD_PASS_(SPH_PASS_DENSITY, sph_pass_density);
+    SPH_ADD_PASS_(SPH_PASS_PRESSURE, sph_pass_pressure);
+    if (w->def.effects & SPH_EFFECT_VISCOSITY) SPH_ADD_PASS_(SPH_PASS_VISCOSITY, sph_pass_viscosity);
+    SPH_ADD_PASS_(SPH_PASS_INTEGRATE, sph_pass_integrate);
+#undef SPH_ADD_PASS_
+    w->pass_count = n;
+    memset(w->stats.pass_enabled, 0, sizeof w->stats.pass_enabled);
+    for (int i = 0; i < n; ++i) w->stats.pass_enabled[w->pass_ids[i]] = 1;
+}
+
+static void save_state(sph_world *w)
+{
+    const size_t n = w->n, d = (size_t)w->dim;
+    memcpy(w->save_x, w->x, n * d * sizeof(float));
+    memcpy(w->save_v, w->v, n * d * sizeof(float));
+    memcpy(w->save_rho, w->rho, n * sizeof(float));
+    memcpy(w->save_p, w->p, n * sizeof(float));
+    memcpy(w->save_id, w->id, n * sizeof(sph_particle_id));
+    memcpy(w->save_rank_id, w->rank_id, n * sizeof(sph_particle_id));
+    memcpy(w->save_rank_slot, w->rank_slot, n * sizeof(uint32_t));
+    w->save_n = w->n;
+}
+
+static void restore_state(sph_world *w, uint64_t removed_before)
+{
+    const size_t n = w->save_n, d = (size_t)w->dim;
+    w->n = w->save_n;
+    memcpy(w->x, w->save_x, n * d * sizeof(float));
+    memcpy(w->v, w->save_v, n * d * sizeof(float));
+    memcpy(w->rho, w->save_rho, n * sizeof(float));
+    memcpy(w->p, w->save_p, n * sizeof(float));
+    memcpy(w->id, w->save_id, n * sizeof(sph_particle_id));
+    memcpy(w->rank_id, w->save_rank_id, n * sizeof(sph_particle_id));
+    memcpy(w->rank_slot, w->save_rank_slot, n * sizeof(uint32_t));
+    w->stats.removed_out_of_domain = removed_before;
+    w->stats.particle_count = w->n;
+}
+
+static void finish_stats(sph_world *w, const sph_substep_info *last)
+{
+    const size_t d = (size_t)w->dim;
+    double ke = 0.0;
+    float vmax2 = 0.0f;
+    for (uint32_t i = 0; i < w->n; ++i) {
+        float v2 = 0.0f;
+        for (size_t k = 0; k < d; ++k) v2 += w->v[d * i + k] * w->v[d * i + k];
+        ke += 0.5 * (double)w->mass * (double)v2;
+        if (v2 > vmax2) vmax2 = v2;
+    }
+    w->stats.kinetic_energy = (float)ke;
+    w->stats.max_speed = sqrtf(vmax2);
+    w->stats.max_density_error = last->max_density_error;
+    w->stats.mean_neighbors = w->n ? (float)((double)last->neighbor_pairs / (double)w->n) : 0.0f;
+}
+
+sph_status sph_world_step(sph_world *w, float dt)
+{
+    if (!w) return SPH_ERR_MISUSE;
+    if (!isfinite(dt) || !(dt > 0.0f))
+        return sph_fail(&w->log, SPH_ERR_INVALID_DT, "sph_world_step", "dt = %g", (double)dt);
+    const uint64_t removed_before = w->stats.removed_out_of_domain;
+    save_state(w);
+
+    double pass_seconds[SPH_PASS_COUNT] = {0};
+    sph_substep_info info;
+    memset(&info, 0, sizeof info);
+    w->step_remaining = dt;
+    w->substeps_left = w->def.max_substeps;
+    uint32_t substeps = 0;
+    /* stop when what is left is round-off of dt */
+    while (w->step_remaining > 1e-6f * dt && w->substeps_left > 0) {
+        memset(&info, 0, sizeof info);
+        for (int k = 0; k < w->pass_count; ++k) {
+            double t0 = sph_seconds_now();
+            w->passes[k](w, &info);
+            pass_seconds[w->pass_ids[k]] += sph_seconds_now() - t0;
+        }
+        if (info.nonfinite) {
+            restore_state(w, removed_before);
+            return sph_fail(&w->log, SPH_ERR_NUMERICAL, "sph_world_step",
+                            "NaN/Inf after substep %u (dt %g); state before the step restored",
+                            (unsigned)substeps + 1, (double)w->substep_dt);
+        }
+        w->step_remaining -= w->substep_dt;
+        w->substeps_left--;
+        ++substeps;
+    }
+    w->stats.substeps = substeps;
+    w->stats.dt_substep = w->substep_dt;
+    w->stats.dt_dropped = w->step_remaining > 1e-6f * dt ? w->step_remaining : 0.0f;
+    w->stats.substep_cap_hit = w->stats.dt_dropped > 0.0f;
+    if (w->stats.substep_cap_hit)
+        sph_log(&w->log, SPH_LOG_DEBUG, "substep cap %u hit: %g s of %g dropped",
+                (unsigned)w->def.max_substeps, (double)w->stats.dt_dropped, (double)dt);
+    memcpy(w->stats.pass_seconds, pass_seconds, sizeof pass_seconds);
+    w->stats.simulated_time += (double)(dt - w->stats.dt_dropped);
+    w->stats.steps++;
+    finish_stats(w, &info);
+    return SPH_OK;
+}

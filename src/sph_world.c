@@ -1,0 +1,153 @@
+/* World lifetime: every array is allocated here, from the def's capacities. */
+#include "sph_internal.h"
+
+#include <string.h>
+
+/* Mass that makes a particle on the rest lattice (square in 2D, cubic in 3D,
+ * spacing dx) have density rho0 exactly: m = rho0 / sum_j W(x_i - x_j). */
+static float lattice_mass(const sph_kernel_coeffs *k, int dim, float dx, float rho0)
+{
+    int reach = (int)(k->h / dx) + 1;
+    double sum = 0.0;
+    int zr = dim == 3 ? reach : 0;
+    for (int z = -zr; z <= zr; ++z)
+        for (int y = -reach; y <= reach; ++y)
+            for (int x = -reach; x <= reach; ++x) {
+                float r2 = dx * dx * (float)(x * x + y * y + z * z);
+                sum += sph_kernel_w(k, r2);
+            }
+    return (float)(rho0 / sum);
+}
+
+static void world_free_arrays(sph_world *w)
+{
+    const sph_allocator *a = &w->alloc;
+    void *arrays[] = {w->x,         w->v,          w->a,       w->rho,    w->p,
+                      w->id,        w->scratch_vec, w->scratch_id, w->rank_id, w->rank_slot,
+                      w->slot_map,  w->bx_insert,  w->bx,      w->bpsi,   w->save_x,
+                      w->save_v,    w->save_rho, w->save_p, w->save_id,    w->save_rank_id, w->save_rank_slot};
+    for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i) sph_mem_free(a, arrays[i]);
+    sph_grid_free(&w->grid, a);
+    sph_grid_free(&w->bgrid, a);
+}
+
+static sph_status world_alloc_arrays(sph_world *w)
+{
+    const sph_allocator *a = &w->alloc;
+    size_t cap = w->cap, bcap = w->bcap ? w->bcap : 1, d = (size_t)w->dim;
+    size_t fv = cap * d * sizeof(float), fs = cap * sizeof(float), us = cap * sizeof(uint32_t);
+    w->x = (float *)sph_mem_alloc(a, fv);
+    w->v = (float *)sph_mem_alloc(a, fv);
+    w->a = (float *)sph_mem_alloc(a, fv);
+    w->rho = (float *)sph_mem_alloc(a, fs);
+    w->p = (float *)sph_mem_alloc(a, fs);
+    w->id = (sph_particle_id *)sph_mem_alloc(a, us);
+    w->scratch_vec = (float *)sph_mem_alloc(a, fv);
+    w->scratch_id = (sph_particle_id *)sph_mem_alloc(a, us);
+    w->rank_id = (sph_particle_id *)sph_mem_alloc(a, us);
+    w->rank_slot = (uint32_t *)sph_mem_alloc(a, us);
+    w->slot_map = (uint32_t *)sph_mem_alloc(a, us);
+    w->save_x = (float *)sph_mem_alloc(a, fv);
+    w->save_v = (float *)sph_mem_alloc(a, fv);
+    w->save_rho = (float *)sph_mem_alloc(a, fs);
+    w->save_p = (float *)sph_mem_alloc(a, fs);
+    w->save_id = (sph_particle_id *)sph_mem_alloc(a, us);
+    w->save_rank_id = (sph_particle_id *)sph_mem_alloc(a, us);
+    w->save_rank_slot = (uint32_t *)sph_mem_alloc(a, us);
+    w->bx_insert = (float *)sph_mem_alloc(a, bcap * d * sizeof(float));
+    w->bx = (float *)sph_mem_alloc(a, bcap * d * sizeof(float));
+    w->bpsi = (float *)sph_mem_alloc(a, bcap * sizeof(float));
+    if (!w->x || !w->v || !w->a || !w->rho || !w->p || !w->id || !w->scratch_vec ||
+        !w->scratch_id || !w->rank_id || !w->rank_slot || !w->slot_map || !w->save_x ||
+        !w->save_v || !w->save_rho || !w->save_p || !w->save_id || !w->save_rank_id || !w->save_rank_slot || !w->bx_insert ||
+        !w->bx || !w->bpsi)
+        return SPH_ERR_OUT_OF_MEMORY;
+    if (sph_grid_init(&w->grid, a, w->dim, w->h, w->cap) != SPH_OK ||
+        sph_grid_init(&w->bgrid, a, w->dim, w->h, w->bcap) != SPH_OK)
+        return SPH_ERR_OUT_OF_MEMORY;
+    memset(w->a, 0, fv);
+    memset(w->rho, 0, fs);
+    memset(w->p, 0, fs);
+    return SPH_OK;
+}
+
+static sph_status resolve_backend(const sph_world_def *def, const sph_logger *lg, sph_backend *out)
+{
+    switch (def->backend) {
+    case SPH_BACKEND_SCALAR: *out = SPH_BACKEND_SCALAR; return SPH_OK;
+    case SPH_BACKEND_AUTO:
+        sph_log(lg, SPH_LOG_INFO, "backend AUTO: no SIMD or OpenCL path is built, using scalar");
+        *out = SPH_BACKEND_SCALAR;
+        return SPH_OK;
+    case SPH_BACKEND_SIMD:
+        return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
+                        "the SIMD backend is not part of this build");
+    default:
+        return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
+                        "the OpenCL backend is not part of this build");
+    }
+}
+
+sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
+{
+    if (!def || !out_world) {
+        sph_logger lg = {NULL, NULL, SPH_LOG_WARN};
+        if (out_world) *out_world = NULL;
+        return sph_fail(def ? &def->logger : &lg, SPH_ERR_NULL_ARGUMENT, "sph_world_create",
+                        "def and out_world must not be NULL");
+    }
+    *out_world = NULL;
+    sph_status st = sph_def_validate(def, &def->logger);
+    if (st != SPH_OK) return st;
+    sph_backend backend;
+    st = resolve_backend(def, &def->logger, &backend);
+    if (st != SPH_OK) return st;
+
+    sph_world *w = (sph_world *)sph_mem_alloc(&def->allocator, sizeof *w);
+    if (!w)
+        return sph_fail(&def->logger, SPH_ERR_OUT_OF_MEMORY, "sph_world_create",
+                        "world struct (%u bytes)", (unsigned)sizeof *w);
+    memset(w, 0, sizeof *w);
+    w->def = *def;
+    w->alloc = def->allocator;
+    w->log = def->logger;
+    w->backend = backend;
+    w->dim = def->dim;
+    w->dx = def->particle_spacing;
+    w->h = sph_def_resolved_h(def);
+    w->def.smoothing_radius = w->h;
+    w->rho0 = def->rest_density;
+    w->nu = def->viscosity / def->rest_density;
+    w->eos_stiff = def->eos == SPH_EOS_TAIT
+                       ? def->rest_density * def->sound_speed * def->sound_speed / 7.0f
+                       : def->stiffness;
+    w->kern = sph_kernel_coeffs_make((int)def->kernel, w->dim, w->h);
+    w->mass = lattice_mass(&w->kern, w->dim, w->dx, w->rho0);
+    w->cap = def->particle_capacity;
+    w->bcap = def->boundary_capacity;
+
+    st = world_alloc_arrays(w);
+    if (st != SPH_OK) {
+        world_free_arrays(w);
+        sph_mem_free(&def->allocator, w);
+        return sph_fail(&def->logger, st, "sph_world_create",
+                        "arrays for %u particles and %u boundary samples", (unsigned)def->particle_capacity,
+                        (unsigned)def->boundary_capacity);
+    }
+    sph_pipeline_compose(w);
+    *out_world = w;
+    return SPH_OK;
+}
+
+void sph_world_destroy(sph_world *w)
+{
+    if (!w) return;
+    sph_allocator a = w->alloc;
+    world_free_arrays(w);
+    sph_mem_free(&a, w);
+}
+
+float sph_world_particle_mass(const sph_world *w) { return w ? w->mass : 0.0f; }
+float sph_world_smoothing_radius(const sph_world *w) { return w ? w->h : 0.0f; }
+sph_backend sph_world_backend(const sph_world *w) { return w ? w->backend : SPH_BACKEND_SCALAR; }
+uint32_t sph_world_particle_count(const sph_world *w) { return w ? w->n : 0u; }

@@ -1,0 +1,85 @@
+/* Helpers shared by the cmocka tests: a logger that records the last message
+ * and a counting allocator. */
+#ifndef SPH_TEST_UTIL_H
+#define SPH_TEST_UTIL_H
+
+/* include this first in every test: it asks for posix_memalign */
+#ifndef _POSIX_C_SOURCE
+#define _POSIX_C_SOURCE 200112L
+#endif
+
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include "sph.h"
+
+typedef struct test_log {
+    int count;
+    sph_log_level last_level;
+    char last[512];
+} test_log;
+
+static inline void test_log_fn(sph_log_level level, const char *message, void *user)
+{
+    test_log *t = (test_log *)user;
+    t->count++;
+    t->last_level = level;
+    strncpy(t->last, message, sizeof t->last - 1);
+    t->last[sizeof t->last - 1] = '\0';
+}
+
+/* Counts live allocations and bytes; fail_after >= 0 makes the N-th
+ * allocation from now return NULL. */
+typedef struct test_alloc {
+    long allocs, frees, live;
+    long fail_after;
+} test_alloc;
+
+static inline void *test_alloc_fn(size_t size, size_t align, void *user)
+{
+    test_alloc *t = (test_alloc *)user;
+    if (t->fail_after == 0) return NULL;
+    if (t->fail_after > 0) t->fail_after--;
+    void *p = NULL;
+    if (align < sizeof(void *)) align = sizeof(void *);
+    if (posix_memalign(&p, align, size) != 0) p = NULL;
+    if (p) {
+        t->allocs++;
+        t->live++;
+    }
+    return p;
+}
+
+static inline void test_free_fn(void *ptr, void *user)
+{
+    test_alloc *t = (test_alloc *)user;
+    if (!ptr) return;
+    t->frees++;
+    t->live--;
+    free(ptr);
+}
+
+/* A def with a recording logger (so bad-input tests stay quiet and can check
+ * that a message was logged). */
+static inline sph_world_def test_def(int dim, test_log *log)
+{
+    sph_world_def d = sph_world_def_default();
+    d.dim = dim;
+    d.particle_capacity = 4096;
+    d.boundary_capacity = 8192;
+    if (log) {
+        memset(log, 0, sizeof *log);
+        d.logger.fn = test_log_fn;
+        d.logger.user = log;
+    }
+    return d;
+}
+
+#endif

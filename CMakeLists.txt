@@ -10,7 +10,7 @@ option(SPH_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 # Parse a make variable (one name per line, backslash continued) from sources.mk.
 function(sph_read_make_list var out)
   file(READ "${CMAKE_CURRENT_SOURCE_DIR}/sources.mk" text)
-  string(REGEX MATCH "${var} =[^\n]*(\\\\\n[^\n]*)*" block "${text}")
+  string(REGEX MATCH "${var} =([^\n]*\\\\\n)*[^\n]*" block "${text}")
   string(REGEX REPLACE "${var} =" "" block "${block}")
   string(REGEX REPLACE "[\\\\\n\t ]+" ";" block "${block}")
   list(FILTER block EXCLUDE REGEX "^$")

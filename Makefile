@@ -3,7 +3,9 @@
 #   make                 build/libsph.a and build/libsph.so
 #   make test            build and run the cmocka tests
 #   make SANITIZE=1 test the same under AddressSanitizer + UBSan
-#   make demo            install missing Debian packages, run the dam-break demo
+#   make demo            install missing Debian packages, render the dam break with
+#                        OSMesa to out/frames/frame_NNNN.png and out/demo.gif
+#   make bench           speed benchmark, writes docs/bench.md
 include sources.mk
 
 CC ?= cc
@@ -26,6 +28,11 @@ LDLIBS_LIB = -lm
 
 CMOCKA_CFLAGS := $(shell pkg-config --cflags cmocka 2>/dev/null)
 CMOCKA_LIBS := $(shell pkg-config --libs cmocka 2>/dev/null || echo -lcmocka)
+# the renderer (examples/render_osmesa.c) and its test need OSMesa and libpng
+RENDER_CFLAGS = $(shell pkg-config --cflags osmesa libpng 2>/dev/null)
+RENDER_LIBS = $(shell pkg-config --libs osmesa libpng 2>/dev/null || echo -lOSMesa -lpng)
+PNG_CFLAGS = $(shell pkg-config --cflags libpng 2>/dev/null)
+PNG_LIBS = $(shell pkg-config --libs libpng 2>/dev/null || echo -lpng)
 
 OBJS = $(SPH_SOURCES:src/%.c=$(BUILD)/obj/%.o)
 DEPS = $(OBJS:.o=.d)
@@ -34,9 +41,14 @@ EXAMPLE_BINS = $(SPH_EXAMPLES:%=$(BUILD)/examples/%)
 
 # Debian packages each target needs (installed by `make deps` when missing).
 DEPS_BUILD = build-essential pkg-config
-DEPS_TEST = libcmocka-dev
+DEPS_TEST = libcmocka-dev libosmesa6-dev libpng-dev
+# gifsicle assembles and optimises the animation, but it reads only GIF, so
+# ImageMagick's convert turns each PNG frame into a GIF first: both are plain
+# Debian packages (ffmpeg would do it in one go but pulls in far more), and
+# no GIF or palette code of our own is needed.
+DEPS_DEMO = libosmesa6-dev libpng-dev gifsicle imagemagick
 
-.PHONY: all lib test examples demo deps deps-test clean
+.PHONY: all lib test examples demo deps deps-test deps-demo clean bench
 all: lib
 lib: $(BUILD)/libsph.a $(BUILD)/libsph.so
 
@@ -59,7 +71,17 @@ $(BUILD)/examples/%: examples/%.c $(BUILD)/libsph.a
 	@mkdir -p $(dir $@)
 	$(CC) $(APP_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(LDLIBS_LIB)
 
-examples: $(EXAMPLE_BINS)
+# Own rules: these two link OSMesa and libpng, which the library does not need.
+$(BUILD)/examples/render_osmesa: examples/render_osmesa.c include/sph.h $(BUILD)/libsph.a
+	@mkdir -p $(dir $@)
+	$(CC) $(APP_CFLAGS) $(RENDER_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(RENDER_LIBS) $(LDLIBS_LIB)
+
+$(BUILD)/tests/test_render: tests/test_render.c tests/test_util.h $(BUILD)/libsph.a $(BUILD)/examples/render_osmesa
+	@mkdir -p $(dir $@)
+	$(CC) $(APP_CFLAGS) $(CMOCKA_CFLAGS) $(PNG_CFLAGS) -DRENDER_BIN='"$(BUILD)/examples/render_osmesa"' \
+	  $< -o $@ $(BUILD)/libsph.a $(CMOCKA_LIBS) $(PNG_LIBS) $(LDLIBS_LIB)
+
+examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa
 
 # Runs every test program; each prints cmocka's summary. Fails if any fails.
 test: deps-test $(TEST_BINS) $(BUILD)/examples/minimal
@@ -71,15 +93,36 @@ test: deps-test $(TEST_BINS) $(BUILD)/examples/minimal
 	echo "== examples/minimal"; $(BUILD)/examples/minimal > /dev/null || fail=1; \
 	if [ $$fail -ne 0 ]; then echo "make test: FAILED"; exit 1; fi; echo "make test: all passed"
 
-DEMO_ARGS ?= --n 4000 --time 1.0
-demo: deps $(BUILD)/examples/dam_break
-	$(BUILD)/examples/dam_break $(DEMO_ARGS)
+# Renders the default scene (2D dam break, 640x360, 90 frames) and makes the
+# animation. DEMO_ARGS adds flags for render_osmesa, e.g.
+#   make demo DEMO_ARGS="--width 128 --height 128 --frames 10"
+DEMO_ARGS ?=
+DEMO_OUT = out
+demo: deps-demo $(BUILD)/examples/render_osmesa
+	@rm -rf $(DEMO_OUT)/frames $(DEMO_OUT)/gif $(DEMO_OUT)/demo.gif
+	$(BUILD)/examples/render_osmesa --out $(DEMO_OUT)/frames $(DEMO_ARGS)
+	@echo "demo: converting frames to GIF (ImageMagick) and assembling $(DEMO_OUT)/demo.gif (gifsicle)"
+	@mkdir -p $(DEMO_OUT)/gif
+	@for f in $(DEMO_OUT)/frames/frame_*.png; do \
+	  convert "$$f" "$(DEMO_OUT)/gif/$$(basename "$$f" .png).gif" || exit 1; done
+	@gifsicle --delay 3 --loopcount=forever -O2 --colors 256 $(DEMO_OUT)/gif/frame_*.gif -o $(DEMO_OUT)/demo.gif
+	@rm -rf $(DEMO_OUT)/gif
+	@echo "demo: wrote $(DEMO_OUT)/frames/frame_NNNN.png and $(DEMO_OUT)/demo.gif ($$(du -k $(DEMO_OUT)/demo.gif | cut -f1) KB)"
+
+$(BUILD)/sph_bench: bench/sph_bench.c $(BUILD)/libsph.a
+	$(CC) $(APP_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(LDLIBS_LIB)
+
+# Runs the standard benchmark set and writes docs/bench.md.
+bench: $(BUILD)/sph_bench
+	./bench/run_bench.sh $(BUILD)
 
 # Installs missing Debian packages when run as root; otherwise says what is missing.
 deps:
 	@./.ci/install-deps $(DEPS_BUILD) $(DEPS_TEST)
 deps-test:
 	@./.ci/install-deps $(DEPS_BUILD) $(DEPS_TEST)
+deps-demo:
+	@./.ci/install-deps $(DEPS_BUILD) $(DEPS_DEMO)
 
 clean:
 	rm -rf $(BUILD)

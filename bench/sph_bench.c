@@ -1,0 +1,207 @@
+/* Speed benchmark: runs a standard scene for a number of steps and prints
+ * the median time per step (one substep per step, so figures compare across
+ * resolutions), per particle, and per pass.
+ *
+ *   sph_bench [--scene dam2d|dam3d|tank2d|tank3d] [--n N] [--backend LIST]
+ *             [--threads T] [--steps S] [--warmup W] [--effects LIST] [--json]
+ *
+ * --backend takes a comma list (scalar,simd,...): the backends run in one
+ * process, alternating step by step, and the ratio of medians to the first
+ * is printed, so comparisons are side by side. */
+#define _POSIX_C_SOURCE 199309L
+#include "sph.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#define MAX_BACKENDS 4
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+static double median(double *v, int n)
+{
+    qsort(v, (size_t)n, sizeof *v, cmp_double);
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+static int parse_backend(const char *s, sph_backend *out)
+{
+    if (!strcmp(s, "scalar")) *out = SPH_BACKEND_SCALAR;
+    else if (!strcmp(s, "simd")) *out = SPH_BACKEND_SIMD;
+    else if (!strcmp(s, "opencl")) *out = SPH_BACKEND_OPENCL;
+    else if (!strcmp(s, "auto")) *out = SPH_BACKEND_AUTO;
+    else return 0;
+    return 1;
+}
+
+static int parse_effects(const char *s, uint32_t *out)
+{
+    char buf[256];
+    snprintf(buf, sizeof buf, "%s", s);
+    *out = 0;
+    for (char *tok = strtok(buf, ","); tok; tok = strtok(NULL, ",")) {
+        if (!strcmp(tok, "none")) continue;
+        if (!strcmp(tok, "viscosity")) *out |= SPH_EFFECT_VISCOSITY;
+        else return 0;
+    }
+    return 1;
+}
+
+typedef struct scene {
+    const char *name;
+    int dim, dam; /* dam: column L x 2L in a 4L tank; else a full tank at rest */
+} scene;
+
+static const scene scenes[] = {{"dam2d", 2, 1}, {"dam3d", 3, 1}, {"tank2d", 2, 0}, {"tank3d", 3, 0}};
+
+/* Builds the scene with about n particles; the def is the library default
+ * except dim, spacing, capacities and the effects asked for. */
+static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t effects, sph_world **out,
+                        uint32_t *out_count)
+{
+    const float L = 0.5f;
+    const double depth = sc->dim == 3 ? 0.5 * L : 1.0;
+    const double fluid_w = sc->dam ? L : 4.0 * L;
+    const double vol = fluid_w * 2.0 * L * (sc->dim == 3 ? depth : 1.0);
+    const float dx = (float)pow(vol / n, 1.0 / sc->dim);
+    sph_world_def def = sph_world_def_default();
+    def.dim = sc->dim;
+    def.particle_spacing = dx;
+    def.backend = backend;
+    def.effects = effects;
+    def.particle_capacity = (uint32_t)(n * 1.2) + 64;
+    /* wall samples: tank surface (perimeter in 2D) over dx^(dim-1), times a
+     * generous 6 layers (walls are one support radius thick, about 3) */
+    const double surface = sc->dim == 2 ? 2.0 * (4 * L + 3 * L)
+                                        : 2.0 * (4 * L * 3 * L + 4 * L * depth + 3 * L * depth);
+    def.boundary_capacity = (uint32_t)(6.0 * surface / pow(dx, sc->dim - 1)) + 1024;
+    def.max_substeps = 1; /* one substep per step: dt below is under every limit */
+    sph_status st = sph_world_create(&def, out);
+    if (st != SPH_OK) return st;
+    float tmin[3] = {0, 0, 0}, tmax[3] = {4 * L, 3 * L, (float)depth};
+    float cmin[3] = {0, 0, 0}, cmax[3] = {(float)fluid_w, 2 * L, (float)depth};
+    if ((st = sph_world_add_boundary_box(*out, tmin, tmax, dx, SPH_BOX_CLOSED, NULL)) != SPH_OK ||
+        (st = sph_world_add_box(*out, cmin, cmax, NULL, out_count)) != SPH_OK) {
+        sph_world_destroy(*out);
+        *out = NULL;
+    }
+    return st;
+}
+
+int main(int argc, char **argv)
+{
+    const char *scene_name = "dam2d", *backends_arg = "scalar", *effects_arg = "viscosity";
+    int n = 16384, threads = 1, steps = 50, warmup = 10, json = 0;
+    for (int i = 1; i < argc; ++i) {
+        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (!strcmp(a, "--json")) { json = 1; continue; }
+        if (!v) { fprintf(stderr, "sph_bench: %s needs a value\n", a); return 2; }
+        if (!strcmp(a, "--scene")) scene_name = v;
+        else if (!strcmp(a, "--n")) n = atoi(v);
+        else if (!strcmp(a, "--backend")) backends_arg = v;
+        else if (!strcmp(a, "--threads")) threads = atoi(v);
+        else if (!strcmp(a, "--steps")) steps = atoi(v);
+        else if (!strcmp(a, "--warmup")) warmup = atoi(v);
+        else if (!strcmp(a, "--effects")) effects_arg = v;
+        else { fprintf(stderr, "sph_bench: unknown flag %s\n", a); return 2; }
+        ++i;
+    }
+    const scene *sc = NULL;
+    for (size_t k = 0; k < sizeof scenes / sizeof scenes[0]; ++k)
+        if (!strcmp(scenes[k].name, scene_name)) sc = &scenes[k];
+    uint32_t effects = 0;
+    if (!sc || n < 100 || steps < 1 || warmup < 0 || !parse_effects(effects_arg, &effects)) {
+        fprintf(stderr, "sph_bench: bad --scene, --n (>= 100), --steps (>= 1), --warmup or --effects\n");
+        return 2;
+    }
+    if (threads != 1) {
+        fprintf(stderr, "sph_bench: --threads %d: multi-core is not built yet (SIMD issue); use 1\n", threads);
+        return 2;
+    }
+    sph_backend be[MAX_BACKENDS];
+    const char *be_name[MAX_BACKENDS];
+    int nb = 0;
+    char list[128];
+    snprintf(list, sizeof list, "%s", backends_arg);
+    for (char *tok = strtok(list, ","); tok && nb < MAX_BACKENDS; tok = strtok(NULL, ",")) {
+        if (!parse_backend(tok, &be[nb])) { fprintf(stderr, "sph_bench: unknown backend %s\n", tok); return 2; }
+        be_name[nb++] = tok;
+    }
+    sph_world *w[MAX_BACKENDS] = {NULL};
+    uint32_t count[MAX_BACKENDS] = {0};
+    for (int b = 0; b < nb; ++b) {
+        sph_status st = build(sc, n, be[b], effects, &w[b], &count[b]);
+        if (st != SPH_OK) {
+            fprintf(stderr, "sph_bench: backend %s: %s\n", be_name[b], sph_status_string(st));
+            return 1;
+        }
+    }
+    double *t[MAX_BACKENDS], pass[MAX_BACKENDS][SPH_PASS_COUNT];
+    float neighbors[MAX_BACKENDS] = {0}, max_err[MAX_BACKENDS] = {0};
+    memset(pass, 0, sizeof pass);
+    for (int b = 0; b < nb; ++b) t[b] = (double *)malloc(sizeof(double) * (size_t)steps);
+    const float dt = 1e-5f; /* under every limit of these scenes: exactly one substep */
+    for (int s = -warmup; s < steps; ++s)
+        for (int b = 0; b < nb; ++b) { /* alternate backends step by step */
+            double t0 = now_s();
+            sph_status st = sph_world_step(w[b], dt);
+            double el = now_s() - t0;
+            if (st != SPH_OK) {
+                fprintf(stderr, "sph_bench: step: %s\n", sph_status_string(st));
+                return 1;
+            }
+            if (s < 0) continue;
+            t[b][s] = el;
+            sph_stats stt;
+            sph_world_get_stats(w[b], &stt);
+            for (int p = 0; p < SPH_PASS_COUNT; ++p) pass[b][p] += stt.pass_seconds[p] / steps;
+            neighbors[b] = stt.mean_neighbors;
+            if (stt.max_density_error > max_err[b]) max_err[b] = stt.max_density_error;
+        }
+    double med[MAX_BACKENDS];
+    for (int b = 0; b < nb; ++b) {
+        med[b] = median(t[b], steps);
+        const double ms = 1e3 * med[b], ns = 1e9 * med[b] / count[b];
+        if (json) {
+            printf("{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"isa\":\"scalar\",\"threads\":%d,"
+                   "\"effects\":\"%s\",\"steps\":%d,\"neighbors\":%.2f,\"ms_per_step\":%.4f,"
+                   "\"ns_per_particle_step\":%.2f,\"max_density_error\":%.5f",
+                   sc->name, sc->dim, (unsigned)count[b], be_name[b], threads, effects_arg, steps,
+                   (double)neighbors[b], ms, ns, (double)max_err[b]);
+            for (int p = 0; p < SPH_PASS_COUNT; ++p)
+                printf(",\"ms_%s\":%.4f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
+            printf("}\n");
+        } else {
+            printf("%-7s %-7s n %7u  %8.3f ms/step  %7.1f ns/particle/step  neighbours %.1f  ", sc->name,
+                   be_name[b], (unsigned)count[b], ms, ns, (double)neighbors[b]);
+            for (int p = 0; p < SPH_PASS_COUNT; ++p)
+                if (pass[b][p] > 0) printf(" %s %.2f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
+            printf(" (ms, mean)\n");
+        }
+    }
+    for (int b = 1; b < nb; ++b) {
+        if (json)
+            printf("{\"ratio\":\"%s/%s\",\"speedup\":%.3f}\n", be_name[0], be_name[b], med[0] / med[b]);
+        else
+            printf("speedup %s over %s: %.2fx (ratio of medians)\n", be_name[b], be_name[0], med[0] / med[b]);
+    }
+    for (int b = 0; b < nb; ++b) {
+        free(t[b]);
+        sph_world_destroy(w[b]);
+    }
+    return 0;
+}

@@ -21,7 +21,12 @@ SPH_TESTS = \
 	test_conservation \
 	test_hydrostatic \
 	test_dam_break \
-	test_alloc
+	test_alloc \
+	test_render
+
+# test_render and examples/render_osmesa.c need OSMesa and libpng; the Makefile
+# and CMakeLists.txt give them their own rules (render_osmesa is not in
+# SPH_EXAMPLES because that rule links only the library).
 
 # example programs: examples/<name>.c
 SPH_EXAMPLES = \

@@ -1,0 +1,242 @@
+/* examples/render_osmesa runs headless (OSMesa) at 128x128 for 10 frames; its
+ * PNGs are read back with libpng and checked: right size, the fluid colour
+ * covers a plausible part of the image, and the fluid's centroid moves right
+ * and down between the first and last frame (the dam collapses). Bad input
+ * (unknown scene or flag, --frames 0, a scene not built yet, an output
+ * directory that cannot be made or written) must fail with a message and
+ * leave no files behind. */
+#define _POSIX_C_SOURCE 200809L
+#include "test_util.h"
+
+#include <dirent.h>
+#include <png.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#ifndef RENDER_BIN
+#define RENDER_BIN "build/examples/render_osmesa"
+#endif
+
+#define SIZE 128
+#define FRAMES 10
+
+static char tmp[256];
+
+/* runs the renderer with `args`; stdout is dropped, stderr goes to tmp/err.txt.
+ * Returns the exit status (-1 if it did not exit normally). */
+static int run(const char *args)
+{
+    char cmd[2048];
+    snprintf(cmd, sizeof cmd, "%s %s > /dev/null 2> %s/err.txt", RENDER_BIN, args, tmp);
+    int st = system(cmd);
+    if (st == -1 || !WIFEXITED(st)) return -1;
+    return WEXITSTATUS(st);
+}
+
+static long file_size(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 ? (long)st.st_size : -1;
+}
+
+static int exists(const char *path)
+{
+    struct stat st;
+    return lstat(path, &st) == 0;
+}
+
+static void rm_tree(const char *path)
+{
+    struct stat st;
+    if (lstat(path, &st) != 0) return;
+    if (S_ISDIR(st.st_mode)) {
+        DIR *d = opendir(path);
+        if (d) {
+            struct dirent *e;
+            while ((e = readdir(d)) != NULL) {
+                if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..")) continue;
+                char sub[1024];
+                snprintf(sub, sizeof sub, "%s/%s", path, e->d_name);
+                rm_tree(sub);
+            }
+            closedir(d);
+        }
+        rmdir(path);
+    } else {
+        unlink(path);
+    }
+}
+
+static int setup(void **state)
+{
+    (void)state;
+    const char *base = getenv("TMPDIR");
+    snprintf(tmp, sizeof tmp, "%s/sph_render_XXXXXX", base && *base ? base : "/tmp");
+    return mkdtemp(tmp) ? 0 : -1;
+}
+
+static int teardown(void **state)
+{
+    (void)state;
+    rm_tree(tmp);
+    return 0;
+}
+
+typedef struct frame_stats {
+    int w, h;
+    int wall_x0, wall_x1, wall_y0, wall_y1; /* bounding box of the grey tank */
+    long fluid;                             /* fluid-coloured pixels inside it */
+    double cx, cy;                          /* their centroid, image coordinates (y down) */
+} frame_stats;
+
+static int is_wall(const unsigned char *p)
+{
+    return abs(p[0] - p[1]) < 8 && abs(p[1] - p[2]) < 8 && p[0] >= 100 && p[0] <= 160;
+}
+
+/* the renderer's speed ramp keeps blue well above red; background, walls and
+ * text are grey-ish */
+static int is_fluid(const unsigned char *p) { return p[2] >= 140 && p[2] >= p[0] + 40; }
+
+static int analyse(const char *path, frame_stats *fs)
+{
+    png_image img;
+    memset(&img, 0, sizeof img);
+    img.version = PNG_IMAGE_VERSION;
+    if (!png_image_begin_read_from_file(&img, path)) return 0;
+    img.format = PNG_FORMAT_RGB;
+    unsigned char *px = (unsigned char *)malloc(PNG_IMAGE_SIZE(img));
+    if (!px || !png_image_finish_read(&img, NULL, px, 0, NULL)) {
+        free(px);
+        png_image_free(&img);
+        return 0;
+    }
+    memset(fs, 0, sizeof *fs);
+    fs->w = (int)img.width;
+    fs->h = (int)img.height;
+    fs->wall_x0 = fs->w;
+    fs->wall_y0 = fs->h;
+    fs->wall_x1 = fs->wall_y1 = -1;
+    for (int y = 0; y < fs->h; ++y)
+        for (int x = 0; x < fs->w; ++x)
+            if (is_wall(px + 3 * ((size_t)y * fs->w + x))) {
+                if (x < fs->wall_x0) fs->wall_x0 = x;
+                if (x > fs->wall_x1) fs->wall_x1 = x;
+                if (y < fs->wall_y0) fs->wall_y0 = y;
+                if (y > fs->wall_y1) fs->wall_y1 = y;
+            }
+    double sx = 0, sy = 0;
+    for (int y = fs->wall_y0 + 1; y < fs->wall_y1; ++y)
+        for (int x = fs->wall_x0 + 1; x < fs->wall_x1; ++x)
+            if (is_fluid(px + 3 * ((size_t)y * fs->w + x))) {
+                fs->fluid++;
+                sx += x;
+                sy += y;
+            }
+    if (fs->fluid) {
+        fs->cx = sx / fs->fluid;
+        fs->cy = sy / fs->fluid;
+    }
+    free(px);
+    png_image_free(&img);
+    return 1;
+}
+
+static void test_render_dam2d(void **state)
+{
+    (void)state;
+    char args[512], path[512];
+    snprintf(args, sizeof args, "--width %d --height %d --frames %d --n 1000 --out %s/frames", SIZE, SIZE,
+             FRAMES, tmp);
+    assert_int_equal(run(args), 0);
+
+    frame_stats first = {0}, last = {0};
+    for (int f = 1; f <= FRAMES; ++f) {
+        snprintf(path, sizeof path, "%s/frames/frame_%04d.png", tmp, f);
+        frame_stats fs = {0};
+        assert_true(file_size(path) > 0);
+        assert_true(analyse(path, &fs));
+        assert_int_equal(fs.w, SIZE);
+        assert_int_equal(fs.h, SIZE);
+        /* the tank is drawn: grey walls spanning most of the width */
+        assert_true(fs.wall_x1 - fs.wall_x0 > SIZE / 2);
+        assert_true(fs.wall_y1 - fs.wall_y0 > SIZE / 3);
+        double frac = (double)fs.fluid / (SIZE * SIZE);
+        printf("  frame %2d: fluid %.1f %% of the image, centroid (%.1f, %.1f) px\n", f, 100.0 * frac, fs.cx,
+               fs.cy);
+        assert_true(frac >= 0.03 && frac <= 0.60);
+        if (f == 1) first = fs;
+        if (f == FRAMES) last = fs;
+    }
+    /* the column collapses: its centroid moves right and down (y grows down) */
+    assert_true(last.cx > first.cx + 3.0);
+    assert_true(last.cy > first.cy + 1.5);
+
+    /* exactly the frames, no temporary files left over */
+    snprintf(path, sizeof path, "%s/frames", tmp);
+    DIR *d = opendir(path);
+    assert_non_null(d);
+    int entries = 0;
+    struct dirent *e;
+    while ((e = readdir(d)) != NULL) {
+        if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..")) continue;
+        entries++;
+        assert_int_equal(strncmp(e->d_name, "frame_", 6), 0);
+        assert_non_null(strstr(e->d_name, ".png"));
+        assert_null(strstr(e->d_name, ".tmp"));
+    }
+    closedir(d);
+    assert_int_equal(entries, FRAMES);
+}
+
+/* runs with bad arguments: non-zero exit, a message on stderr, and `out`
+ * never created */
+static void expect_failure(const char *extra, const char *out)
+{
+    char args[1024], err[512];
+    snprintf(args, sizeof args, "--width 64 --height 64 --frames 2 --n 200 %s --out %s", extra, out);
+    int rc = run(args);
+    printf("  %-40s -> exit %d\n", extra[0] ? extra : out, rc);
+    assert_true(rc > 0);
+    snprintf(err, sizeof err, "%s/err.txt", tmp);
+    assert_true(file_size(err) > 0);
+    assert_false(exists(out));
+}
+
+static void test_render_bad_input(void **state)
+{
+    (void)state;
+    char out[512], file[512];
+    snprintf(out, sizeof out, "%s/bad", tmp);
+    expect_failure("--scene nope", out);
+    expect_failure("--scene splash2d", out);
+    expect_failure("--scene drop2d", out);
+    expect_failure("--frames 0", out);
+    expect_failure("--frames -3", out);
+    expect_failure("--width 0", out);
+    expect_failure("--backend warp", out);
+    expect_failure("--bogus", out);
+    expect_failure("--frames", out); /* flag without value: "--out" is taken as its value */
+
+    /* an output directory that cannot be created */
+    expect_failure("", "/proc/x/frames");
+    /* one whose parent is a regular file */
+    snprintf(file, sizeof file, "%s/plainfile", tmp);
+    FILE *f = fopen(file, "w");
+    assert_non_null(f);
+    fputs("not a directory\n", f);
+    fclose(f);
+    snprintf(out, sizeof out, "%s/plainfile/frames", tmp);
+    expect_failure("", out);
+    assert_int_equal(file_size(file), 16);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_setup_teardown(test_render_dam2d, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_render_bad_input, setup, teardown),
+    };
+    return cmocka_run_group_tests_name("render", tests, NULL, NULL);
+}

@@ -21,30 +21,38 @@ void sph_pipeline_compose(sph_world *w)
     for (int i = 0; i < n; ++i) w->stats.pass_enabled[w->pass_ids[i]] = 1;
 }
 
+/* The arrays a rollback restores, as (live, saved, bytes per particle). */
+typedef struct state_array {
+    void *live, *saved;
+    size_t bytes;
+} state_array;
+
+static int state_arrays(sph_world *w, state_array out[7])
+{
+    const size_t vec = (size_t)w->dim * sizeof(float);
+    const state_array a[7] = {{w->x, w->save_x, vec},
+                              {w->v, w->save_v, vec},
+                              {w->rho, w->save_rho, sizeof(float)},
+                              {w->p, w->save_p, sizeof(float)},
+                              {w->id, w->save_id, sizeof(sph_particle_id)},
+                              {w->rank_id, w->save_rank_id, sizeof(sph_particle_id)},
+                              {w->rank_slot, w->save_rank_slot, sizeof(uint32_t)}};
+    memcpy(out, a, sizeof a);
+    return 7;
+}
+
 static void save_state(sph_world *w)
 {
-    const size_t n = w->n, d = (size_t)w->dim;
-    memcpy(w->save_x, w->x, n * d * sizeof(float));
-    memcpy(w->save_v, w->v, n * d * sizeof(float));
-    memcpy(w->save_rho, w->rho, n * sizeof(float));
-    memcpy(w->save_p, w->p, n * sizeof(float));
-    memcpy(w->save_id, w->id, n * sizeof(sph_particle_id));
-    memcpy(w->save_rank_id, w->rank_id, n * sizeof(sph_particle_id));
-    memcpy(w->save_rank_slot, w->rank_slot, n * sizeof(uint32_t));
+    state_array a[7];
+    for (int k = 0, n = state_arrays(w, a); k < n; ++k) memcpy(a[k].saved, a[k].live, w->n * a[k].bytes);
     w->save_n = w->n;
 }
 
 static void restore_state(sph_world *w, uint64_t removed_before)
 {
-    const size_t n = w->save_n, d = (size_t)w->dim;
+    state_array a[7];
     w->n = w->save_n;
-    memcpy(w->x, w->save_x, n * d * sizeof(float));
-    memcpy(w->v, w->save_v, n * d * sizeof(float));
-    memcpy(w->rho, w->save_rho, n * sizeof(float));
-    memcpy(w->p, w->save_p, n * sizeof(float));
-    memcpy(w->id, w->save_id, n * sizeof(sph_particle_id));
-    memcpy(w->rank_id, w->save_rank_id, n * sizeof(sph_particle_id));
-    memcpy(w->rank_slot, w->save_rank_slot, n * sizeof(uint32_t));
+    for (int k = 0, n = state_arrays(w, a); k < n; ++k) memcpy(a[k].live, a[k].saved, w->n * a[k].bytes);
     w->stats.removed_out_of_domain = removed_before;
     w->stats.particle_count = w->n;
 }

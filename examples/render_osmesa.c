@@ -48,6 +48,19 @@ static const double FRAME_DT = 1.0 / 30.0;
 static const double STEP_DT = 1.0 / 120.0;
 static const float SPEED_MAX = 4.0f; /* m/s at the top of the colour legend */
 
+/* Mesa's OSMesa keeps a few hundred bytes per framebuffer after
+ * OSMesaDestroyContext (Mesa 22); under `make SANITIZE=1` LeakSanitizer would
+ * fail the run for that, so leaks from inside libOSMesa alone are ignored. */
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define RENDER_ASAN 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__) || defined(RENDER_ASAN)
+const char *__lsan_default_suppressions(void);
+const char *__lsan_default_suppressions(void) { return "leak:libOSMesa.so\n"; }
+#endif
+
 /* ---- small utilities ---------------------------------------------------- */
 
 static double now_s(void)

@@ -1,6 +1,7 @@
 # The one list of sources; the Makefile includes it and CMakeLists.txt parses it.
 SPH_SOURCES = \
 	src/sph_alloc.c \
+	src/sph_backend.c \
 	src/sph_boundary.c \
 	src/sph_def.c \
 	src/sph_grid.c \

@@ -31,6 +31,7 @@ void sph_boundary_rebuild(sph_world *w)
         w->bpsi[b] = psi < w->mass ? psi : w->mass;
     }
     w->stats.boundary_count = w->nb;
+    sph_backend_host_changed(w);
 }
 
 static sph_status append_samples(sph_world *w, const char *fn, uint32_t count)

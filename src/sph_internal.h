@@ -93,6 +93,34 @@ typedef struct sph_substep_info {
 
 typedef void (*sph_pass_fn)(sph_world *w, sph_substep_info *info);
 
+/* Fields a backend may have to copy back to the host arrays before a query. */
+enum {
+    SPH_FIELD_X = 1u << 0,
+    SPH_FIELD_V = 1u << 1,
+    SPH_FIELD_RHO = 1u << 2,
+    SPH_FIELD_P = 1u << 3,
+    SPH_FIELD_ALL = 0xFu
+};
+
+/* A compute path. Every backend reads and writes the world's host arrays
+ * through these hooks; a backend whose data lives elsewhere (OpenCL) keeps
+ * them in sync. Hooks left NULL mean "nothing to do" and passes left NULL
+ * run the scalar reference pass (sph_backend.c resolves them). */
+typedef struct sph_backend_impl {
+    sph_backend kind;
+    const char *name;
+    /* Whether this path can run here; on failure logs why and returns a status. */
+    sph_status (*probe)(const sph_world_def *def, const sph_logger *lg);
+    /* Allocates per-world state in w->backend_state (all memory at create). */
+    sph_status (*create)(sph_world *w);
+    void (*destroy)(sph_world *w);
+    /* Host arrays changed outside a step (particles or boundary added/removed). */
+    void (*host_changed)(sph_world *w);
+    /* Copy `fields` (SPH_FIELD_*) of the live particles into the host arrays. */
+    void (*sync_to_host)(const sph_world *w, unsigned fields);
+    sph_pass_fn passes[SPH_PASS_COUNT];
+} sph_backend_impl;
+
 struct sph_world {
     sph_world_def def; /* as given, with defaults resolved */
     sph_allocator alloc;
@@ -100,7 +128,9 @@ struct sph_world {
     int dim;
     float h, dx, mass, rho0, eos_stiff, nu;
     sph_kernel_coeffs kern;
-    sph_backend backend;
+    sph_backend backend;             /* resolved kind (AUTO never stays) */
+    const sph_backend_impl *impl;    /* its hooks and passes */
+    void *backend_state;             /* owned by impl */
 
     /* fluid, structure of arrays, sorted by cell after each sort pass */
     uint32_t n, cap;
@@ -170,5 +200,14 @@ float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel);
 
 /* sph_step.c */
 void sph_pipeline_compose(sph_world *w);
+
+/* sph_backend.c: the registry of compute paths */
+extern const sph_backend_impl sph_backend_scalar_impl;
+/* Picks the implementation for def->backend (AUTO: the best that probes
+ * fine, logged); SPH_ERR_BACKEND_UNAVAILABLE with a logged reason otherwise. */
+sph_status sph_backend_resolve(const sph_world_def *def, const sph_logger *lg, const sph_backend_impl **out);
+/* Hook calls that tolerate NULL hooks. */
+void sph_backend_host_changed(sph_world *w);
+void sph_backend_sync_to_host(const sph_world *w, unsigned fields);
 
 #endif /* SPH_INTERNAL_H */

@@ -64,6 +64,7 @@ sph_status sph_world_add_particles(sph_world *w, uint32_t count, const float *po
     w->next_id += count;
     w->n += count;
     w->stats.particle_count = w->n;
+    sph_backend_host_changed(w);
     return SPH_OK;
 }
 
@@ -166,8 +167,10 @@ sph_status sph_world_remove_particles(sph_world *w, uint32_t count, const sph_pa
             return sph_fail(&w->log, SPH_ERR_NOT_FOUND, fn, "id %u is not live; nothing removed",
                             (unsigned)ids[i]);
     memset(w->slot_map, 0, (size_t)w->n * sizeof(uint32_t));
+    sph_backend_sync_to_host(w, SPH_FIELD_ALL);
     for (uint32_t i = 0; i < count; ++i) w->slot_map[w->rank_slot[rank_of_id(w, ids[i])]] = UINT32_MAX;
     sph_particles_compact(w);
+    sph_backend_host_changed(w);
     return SPH_OK;
 }
 
@@ -204,6 +207,8 @@ sph_status sph_world_query(const sph_world *w, const sph_query *q, uint32_t *out
         return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "%u particles, buffers hold %u",
                         (unsigned)w->n, (unsigned)q->capacity);
     const size_t d = (size_t)w->dim;
+    sph_backend_sync_to_host(w, (q->positions ? SPH_FIELD_X : 0u) | (q->velocities ? SPH_FIELD_V : 0u) |
+                                    (q->densities ? SPH_FIELD_RHO : 0u) | (q->pressures ? SPH_FIELD_P : 0u));
     for (uint32_t r = 0; r < w->n; ++r) {
         uint32_t s = w->rank_slot[r];
         if (q->positions) memcpy(q->positions + d * r, w->x + d * s, d * sizeof(float));
@@ -225,6 +230,7 @@ sph_status sph_world_query_aabb(const sph_world *w, const float min[3], const fl
     if (!sph_all_finite(min, (size_t)w->dim) || !sph_all_finite(max, (size_t)w->dim))
         return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "NaN or Inf in the box");
     const size_t d = (size_t)w->dim;
+    sph_backend_sync_to_host(w, SPH_FIELD_X);
     uint32_t found = 0;
     for (uint32_t r = 0; r < w->n; ++r) {
         const float *p = w->x + d * w->rank_slot[r];

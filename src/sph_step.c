@@ -6,15 +6,20 @@
 #include <math.h>
 #include <string.h>
 
+/* The pipeline is the backend's passes for what the scene asks for: a
+ * disabled effect has no entry, so it costs nothing per substep. */
 void sph_pipeline_compose(sph_world *w)
 {
     int n = 0;
-#define SPH_ADD_PASS_(id, fn) (w->pass_ids[n] = (id), w->passes[n++] = (fn))
-    SPH_ADD_PASS_(SPH_PASS_SORT, sph_pass_sort);
-    SPH_ADD_PASS_(SPH_PASS_DENSITY, sph_pass_density);
-    SPH_ADD_PASS_(SPH_PASS_PRESSURE, sph_pass_pressure);
-    if (w->def.effects & SPH_EFFECT_VISCOSITY) SPH_ADD_PASS_(SPH_PASS_VISCOSITY, sph_pass_viscosity);
-    SPH_ADD_PASS_(SPH_PASS_INTEGRATE, sph_pass_integrate);
+    const sph_backend_impl *b = w->impl;
+#define SPH_ADD_PASS_(id)                                                         \
+    (w->pass_ids[n] = (id),                                                       \
+     w->passes[n++] = b->passes[id] ? b->passes[id] : sph_backend_scalar_impl.passes[id])
+    SPH_ADD_PASS_(SPH_PASS_SORT);
+    SPH_ADD_PASS_(SPH_PASS_DENSITY);
+    SPH_ADD_PASS_(SPH_PASS_PRESSURE);
+    if (w->def.effects & SPH_EFFECT_VISCOSITY) SPH_ADD_PASS_(SPH_PASS_VISCOSITY);
+    SPH_ADD_PASS_(SPH_PASS_INTEGRATE);
 #undef SPH_ADD_PASS_
     w->pass_count = n;
     memset(w->stats.pass_enabled, 0, sizeof w->stats.pass_enabled);
@@ -60,6 +65,7 @@ static void restore_state(sph_world *w, uint64_t removed_before)
 static void finish_stats(sph_world *w, const sph_substep_info *last)
 {
     const size_t d = (size_t)w->dim;
+    sph_backend_sync_to_host(w, SPH_FIELD_V);
     double ke = 0.0;
     float vmax2 = 0.0f;
     for (uint32_t i = 0; i < w->n; ++i) {

@@ -71,23 +71,6 @@ static sph_status world_alloc_arrays(sph_world *w)
     return SPH_OK;
 }
 
-static sph_status resolve_backend(const sph_world_def *def, const sph_logger *lg, sph_backend *out)
-{
-    switch (def->backend) {
-    case SPH_BACKEND_SCALAR: *out = SPH_BACKEND_SCALAR; return SPH_OK;
-    case SPH_BACKEND_AUTO:
-        sph_log(lg, SPH_LOG_INFO, "backend AUTO: no SIMD or OpenCL path is built, using scalar");
-        *out = SPH_BACKEND_SCALAR;
-        return SPH_OK;
-    case SPH_BACKEND_SIMD:
-        return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
-                        "the SIMD backend is not part of this build");
-    default:
-        return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
-                        "the OpenCL backend is not part of this build");
-    }
-}
-
 sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
 {
     if (!def || !out_world) {
@@ -99,8 +82,8 @@ sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
     *out_world = NULL;
     sph_status st = sph_def_validate(def, &def->logger);
     if (st != SPH_OK) return st;
-    sph_backend backend;
-    st = resolve_backend(def, &def->logger, &backend);
+    const sph_backend_impl *impl = NULL;
+    st = sph_backend_resolve(def, &def->logger, &impl);
     if (st != SPH_OK) return st;
 
     sph_world *w = (sph_world *)sph_mem_alloc(&def->allocator, sizeof *w);
@@ -111,7 +94,8 @@ sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
     w->def = *def;
     w->alloc = def->allocator;
     w->log = def->logger;
-    w->backend = backend;
+    w->impl = impl;
+    w->backend = impl->kind;
     w->dim = def->dim;
     w->dx = def->particle_spacing;
     w->h = sph_def_resolved_h(def);
@@ -134,6 +118,11 @@ sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
                         "arrays for %u particles and %u boundary samples", (unsigned)def->particle_capacity,
                         (unsigned)def->boundary_capacity);
     }
+    if (impl->create && (st = impl->create(w)) != SPH_OK) {
+        world_free_arrays(w);
+        sph_mem_free(&def->allocator, w);
+        return sph_fail(&def->logger, st, "sph_world_create", "backend %s could not start", impl->name);
+    }
     sph_pipeline_compose(w);
     *out_world = w;
     return SPH_OK;
@@ -143,6 +132,7 @@ void sph_world_destroy(sph_world *w)
 {
     if (!w) return;
     sph_allocator a = w->alloc;
+    if (w->impl && w->impl->destroy) w->impl->destroy(w);
     world_free_arrays(w);
     sph_mem_free(&a, w);
 }

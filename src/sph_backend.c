@@ -1,0 +1,70 @@
+/* The registry of compute paths: which backends this build has, and how
+ * SPH_BACKEND_AUTO chooses among them. */
+#include "sph_internal.h"
+
+const sph_backend_impl sph_backend_scalar_impl = {
+    SPH_BACKEND_SCALAR,
+    "scalar",
+    NULL, /* probe: always available */
+    NULL, /* create: uses only the world's host arrays */
+    NULL,
+    NULL,
+    NULL,
+    {sph_pass_sort, sph_pass_density, sph_pass_pressure, sph_pass_viscosity, sph_pass_integrate},
+};
+
+/* Compiled-in paths, best first; AUTO takes the first that probes fine.
+ * Later backends add themselves here behind their build switch. */
+static const sph_backend_impl *const registry[] = {
+    &sph_backend_scalar_impl,
+};
+
+static const char *kind_name(sph_backend kind)
+{
+    switch (kind) {
+    case SPH_BACKEND_SCALAR: return "scalar";
+    case SPH_BACKEND_SIMD: return "simd";
+    case SPH_BACKEND_OPENCL: return "opencl";
+    default: return "auto";
+    }
+}
+
+sph_status sph_backend_resolve(const sph_world_def *def, const sph_logger *lg, const sph_backend_impl **out)
+{
+    const size_t count = sizeof registry / sizeof registry[0];
+    if (def->backend == SPH_BACKEND_AUTO) {
+        for (size_t i = 0; i < count; ++i) {
+            const sph_backend_impl *b = registry[i];
+            if (b->probe && b->probe(def, lg) != SPH_OK) {
+                sph_log(lg, SPH_LOG_INFO, "backend AUTO: %s unavailable, trying the next", b->name);
+                continue;
+            }
+            sph_log(lg, SPH_LOG_INFO, "backend AUTO: using %s", b->name);
+            *out = b;
+            return SPH_OK;
+        }
+        return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create", "no backend can run");
+    }
+    for (size_t i = 0; i < count; ++i) {
+        const sph_backend_impl *b = registry[i];
+        if (b->kind != def->backend) continue;
+        if (b->probe) {
+            sph_status st = b->probe(def, lg); /* the probe logs its reason */
+            if (st != SPH_OK) return st;
+        }
+        *out = b;
+        return SPH_OK;
+    }
+    return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
+                    "the %s backend is not part of this build", kind_name(def->backend));
+}
+
+void sph_backend_host_changed(sph_world *w)
+{
+    if (w->impl->host_changed) w->impl->host_changed(w);
+}
+
+void sph_backend_sync_to_host(const sph_world *w, unsigned fields)
+{
+    if (w->impl->sync_to_host) w->impl->sync_to_host(w, fields);
+}

@@ -188,6 +188,11 @@ typedef struct sph_world_def {
     /// Clamp negative pressures to 0 (removes tensile instability at free
     /// surfaces). Default 1.
     int clamp_negative_pressure;
+    /// Speed guard in m/s: faster particles are slowed to this speed each
+    /// substep (stats.speed_clamped counts them). 0 = the speed of sound c0
+    /// (sqrt(stiffness) or sound_speed), beyond which weakly compressible SPH
+    /// is not valid anyway. >= 0. Default 0.
+    float max_speed;
     /// Maximum number of fluid particles; >= 1. Default 16384. Fixed at create.
     uint32_t particle_capacity;
     /// Maximum number of boundary (wall) samples; may be 0. Default 16384.
@@ -330,6 +335,7 @@ typedef struct sph_stats {
     float kinetic_energy;       ///< J (per metre of depth in 2D)
     float mean_neighbors;       ///< mean fluid neighbours per particle (self excluded)
     uint64_t removed_out_of_domain; ///< cumulative
+    uint64_t speed_clamped;     ///< cumulative particle-substeps slowed by max_speed
     uint64_t steps;             ///< cumulative calls of sph_world_step that succeeded
     double simulated_time;      ///< cumulative, s
     /// Seconds spent in each pass during the last step (0 for passes not in

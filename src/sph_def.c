@@ -18,6 +18,7 @@ sph_world_def sph_world_def_default(void)
     d.gravity[1] = -9.81f;
     d.gravity[2] = 0.0f;
     d.clamp_negative_pressure = 1;
+    d.max_speed = 0.0f;
     d.particle_capacity = 16384;
     d.boundary_capacity = 16384;
     d.effects = SPH_EFFECT_VISCOSITY;
@@ -72,6 +73,9 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
                         "stiffness %g and sound_speed %g must be > 0", (double)d->stiffness,
                         (double)d->sound_speed);
+    if (!isfinite(d->max_speed) || d->max_speed < 0.0f)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "max_speed %g must be >= 0 (0 = c0)",
+                        (double)d->max_speed);
     if (!isfinite(d->viscosity) || d->viscosity < 0.0f)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "viscosity %g must be >= 0",
                         (double)d->viscosity);

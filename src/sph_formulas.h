@@ -181,6 +181,23 @@ SPH_FN float sph_eos_pressure(int eos, float rho, float rho0, float stiff, int c
     return (clamp && p < 0.0f) ? 0.0f : p;
 }
 
+/* ---- wall contact ------------------------------------------------------ */
+
+/* Short-range repulsion from a boundary sample, after the particle-boundary
+ * forces of Monaghan & Kajtar 2009 (a repulsive force that grows as a fluid
+ * particle comes closer than its rest spacing d0 to a wall sample, zero
+ * beyond). Pressure alone cannot stop a fast, isolated particle: its density
+ * stays below rho0, so its clamped pressure is 0 and it tunnels. Here
+ *   a_i += stiff (1 - r/d0)^2 / d0 * x_ib / r   for r < d0,
+ * a function of distance only (conservative: walls do no net work). Returns
+ * the factor that multiplies x_ib = x_i - x_b. */
+SPH_FN float sph_wall_contact_factor(float r, float d0, float stiff)
+{
+    if (r >= d0 || r <= 1e-6f * d0) return 0.0f;
+    float t = 1.0f - r / d0;
+    return stiff * t * t / (d0 * r);
+}
+
 /* ---- spatial hash ------------------------------------------------------ */
 
 /* Teschner et al. 2003 hash of integer cell coordinates; table_mask = size - 1

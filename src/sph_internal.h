@@ -89,6 +89,7 @@ typedef struct sph_substep_info {
     float max_accel;
     uint64_t neighbor_pairs;
     int nonfinite; /* a NaN/Inf appeared: the step rolls back */
+    uint32_t speed_clamped; /* particles whose speed the guard clamped */
 } sph_substep_info;
 
 typedef void (*sph_pass_fn)(sph_world *w, sph_substep_info *info);
@@ -127,6 +128,9 @@ struct sph_world {
     sph_logger log;
     int dim;
     float h, dx, mass, rho0, eos_stiff, nu;
+    float c0;            /* speed of sound: sqrt(k) (linear EOS) or the def's (Tait) */
+    float max_speed;     /* speed guard, m/s */
+    float contact_stiff; /* wall contact stiffness, m^2/s^2 (= c0^2) */
     sph_kernel_coeffs kern;
     sph_backend backend;             /* resolved kind (AUTO never stays) */
     const sph_backend_impl *impl;    /* its hooks and passes */

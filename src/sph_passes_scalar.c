@@ -66,7 +66,9 @@ void sph_pass_pressure(sph_world *w, sph_substep_info *info)
             for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
         });
         SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
-            const float s = -w->bpsi[j] * pi_term * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+            const float r = sqrtf(r2);
+            const float s = -w->bpsi[j] * pi_term * sph_kernel_grad_factor(&w->kern, r) +
+                            sph_wall_contact_factor(r, w->dx, w->contact_stiff);
             for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
         });
         memcpy(w->a + d * i, acc, d * sizeof(float));
@@ -96,7 +98,10 @@ void sph_pass_viscosity(sph_world *w, sph_substep_info *info)
 }
 
 /* Chooses this substep's dt from the limits, then symplectic Euler:
- * v += a dt, x += v dt. Particles that leave the domain are removed. */
+ * v += a dt, x += v dt, with speeds clamped to def.max_speed (a guard: weakly
+ * compressible SPH is not valid near the speed of sound, and an unbounded
+ * speed is how a bad configuration explodes). Particles that leave the
+ * domain are removed. */
 void sph_pass_integrate(sph_world *w, sph_substep_info *info)
 {
     const size_t d = (size_t)w->dim;
@@ -121,15 +126,23 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info)
 
     int out = 0;
     float new_vmax2 = 0.0f;
+    const float vclamp2 = w->max_speed * w->max_speed;
+    uint32_t clamped = 0;
     for (uint32_t i = 0; i < w->n; ++i) {
         float *x = w->x + d * i, *v = w->v + d * i;
         const float *a = w->a + d * i;
         float v2 = 0.0f;
         for (size_t k = 0; k < d; ++k) {
             v[k] += a[k] * dt;
-            x[k] += v[k] * dt;
             v2 += v[k] * v[k];
         }
+        if (v2 > vclamp2) {
+            const float s = w->max_speed / sqrtf(v2);
+            for (size_t k = 0; k < d; ++k) v[k] *= s;
+            v2 = vclamp2;
+            ++clamped;
+        }
+        for (size_t k = 0; k < d; ++k) x[k] += v[k] * dt;
         if (v2 > new_vmax2) new_vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
         int inside = 1;
@@ -139,6 +152,7 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info)
         out |= !inside;
     }
     info->max_speed = sqrtf(new_vmax2);
+    info->speed_clamped += clamped;
     if (info->nonfinite) return; /* the driver restores the saved state */
     if (out) w->stats.removed_out_of_domain += sph_particles_compact(w);
 }

@@ -86,6 +86,7 @@ sph_status sph_world_step(sph_world *w, float dt)
     if (!isfinite(dt) || !(dt > 0.0f))
         return sph_fail(&w->log, SPH_ERR_INVALID_DT, "sph_world_step", "dt = %g", (double)dt);
     const uint64_t removed_before = w->stats.removed_out_of_domain;
+    const uint64_t clamped_before = w->stats.speed_clamped;
     save_state(w);
 
     double pass_seconds[SPH_PASS_COUNT] = {0};
@@ -104,10 +105,12 @@ sph_status sph_world_step(sph_world *w, float dt)
         }
         if (info.nonfinite) {
             restore_state(w, removed_before);
+            w->stats.speed_clamped = clamped_before;
             return sph_fail(&w->log, SPH_ERR_NUMERICAL, "sph_world_step",
                             "NaN/Inf after substep %u (dt %g); state before the step restored",
                             (unsigned)substeps + 1, (double)w->substep_dt);
         }
+        w->stats.speed_clamped += info.speed_clamped;
         w->step_remaining -= w->substep_dt;
         w->substeps_left--;
         ++substeps;

@@ -12,7 +12,7 @@
 float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel)
 {
     const sph_world_def *d = &w->def;
-    const float c0 = d->eos == SPH_EOS_TAIT ? d->sound_speed : sqrtf(d->stiffness);
+    const float c0 = w->c0;
     float dt = d->max_substep_dt;
     const float cfl = d->cfl_factor * w->dx / (c0 + max_speed);
     if (cfl < dt) dt = cfl;

@@ -1,6 +1,7 @@
 /* World lifetime: every array is allocated here, from the def's capacities. */
 #include "sph_internal.h"
 
+#include <math.h>
 #include <string.h>
 
 /* Mass that makes a particle on the rest lattice (square in 2D, cubic in 3D,
@@ -105,6 +106,9 @@ sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
     w->eos_stiff = def->eos == SPH_EOS_TAIT
                        ? def->rest_density * def->sound_speed * def->sound_speed / 7.0f
                        : def->stiffness;
+    w->c0 = def->eos == SPH_EOS_TAIT ? def->sound_speed : sqrtf(def->stiffness);
+    w->max_speed = def->max_speed > 0.0f ? def->max_speed : w->c0;
+    w->contact_stiff = 10.0f * w->c0 * w->c0;
     w->kern = sph_kernel_coeffs_make((int)def->kernel, w->dim, w->h);
     w->mass = lattice_mass(&w->kern, w->dim, w->dx, w->rho0);
     w->cap = def->particle_capacity;

@@ -77,11 +77,12 @@ static void expect_refused(fixture *f, sph_status got, sph_status want, int log_
     assert_unchanged(f);
 }
 
-static int fixture_setup(void **state)
+static int fixture_make(void **state, float max_speed)
 {
     fixture *f = (fixture *)calloc(1, sizeof *f);
     if (!f) return -1;
     f->def = test_def(2, &f->log);
+    f->def.max_speed = max_speed;
     f->def.particle_capacity = FIX_CAP;
     f->def.boundary_capacity = FIX_BCAP;
     for (int i = 0; i < 3; ++i) {
@@ -101,6 +102,10 @@ static int fixture_setup(void **state)
     *state = f;
     return 0;
 }
+
+static int fixture_setup(void **state) { return fixture_make(state, 0.0f); }
+/* the speed guard out of the way, so a NaN can arise inside a step */
+static int fixture_setup_unguarded(void **state) { return fixture_make(state, 3.0e38f); }
 
 static int fixture_teardown(void **state)
 {
@@ -652,6 +657,21 @@ static void test_step_numerical_rolls_back(void **state)
     take_snapshot(f->w, &f->before);
     int b = f->log.count;
     expect_refused(f, sph_world_step(f->w, 1.0f / 60.0f), SPH_ERR_NUMERICAL, b);
+}
+
+/* With the default guard the same input is slowed to the speed of sound
+ * instead: no NaN, the step succeeds and the clamp is counted. */
+static void test_speed_guard_clamps(void **state)
+{
+    fixture *f = (fixture *)*state;
+    const float pos[2] = {0.3f, 0.3f}, vel[2] = {1e30f, 0.0f};
+    assert_int_equal(sph_world_add_particles(f->w, 1, pos, vel, NULL), SPH_OK);
+    assert_int_equal(sph_world_step(f->w, 1.0f / 60.0f), SPH_OK);
+    sph_stats s;
+    assert_int_equal(sph_world_get_stats(f->w, &s), SPH_OK);
+    assert_true(s.speed_clamped >= 1);
+    assert_true(s.max_speed <= sqrtf(f->def.stiffness) * 1.0001f);
+    assert_int_equal(s.particle_count, 101);
 }
 
 /* ---- removal and ids -------------------------------------------------------- */
@@ -1209,7 +1229,9 @@ int main(void)
         cmocka_unit_test(test_boundary_capacity_zero),
         FX(test_add_outside_domain),
         FX(test_step_removes_out_of_domain),
-        FX(test_step_numerical_rolls_back),
+        cmocka_unit_test_setup_teardown(test_step_numerical_rolls_back, fixture_setup_unguarded,
+                                        fixture_teardown),
+        FX(test_speed_guard_clamps),
         FX(test_remove_unknown_id),
         FX(test_remove_keeps_ids_stable),
         cmocka_unit_test(test_add_particles_ids_consecutive),

@@ -55,11 +55,11 @@ static tank_result settle_tank(int dim, sph_kernel kernel, float seconds)
     const double g = 9.81, rho0 = def.rest_density, h = sph_world_smoothing_radius(w);
     /* mean pressure in depth bins of two spacings (particle pressures are
      * noisy; a profile is a mean), skipping the truncated kernel at the free
-     * surface (depth < 2h) and the first row on the floor */
+     * surface (depth < 2h) and next to the floor (height < h) */
     enum { NB = 64 };
     double bin_p[NB] = {0}, bin_d[NB] = {0};
     int bin_n[NB] = {0};
-    const double bin_w = 2.0 * def.particle_spacing;
+    const double bin_w = (dim == 2 ? 2.0 : 1.0) * def.particle_spacing; /* 3D tank is 10 deep */
     int m = 0;
     for (int d = 0; d < 3; ++d) {
         r.min_pos[d] = 1e9f;
@@ -71,7 +71,7 @@ static tank_result settle_tank(int dim, sph_kernel kernel, float seconds)
             r.max_pos[d] = fmaxf(r.max_pos[d], x[dim * i + d]);
         }
         double depth = surface - x[dim * i + 1];
-        if (depth < 2.0 * h || x[dim * i + 1] < def.particle_spacing) continue;
+        if (depth < 2.0 * h || x[dim * i + 1] < h) continue; /* kernel truncated by surface or floor */
         int b = (int)(depth / bin_w);
         if (b >= NB) continue;
         bin_p[b] += p[i];
@@ -128,10 +128,8 @@ static void test_tank_2d(void **state)
 static void test_tank_2d_cubic(void **state)
 {
     (void)state;
-    /* the cubic spline's binned profile is not monotone at this resolution
-     * (measured); its density error and settling are checked */
     tank_result r = settle_tank(2, SPH_KERNEL_CUBIC, 2.0f);
-    check_tank(&r, 2, 0);
+    check_tank(&r, 2, 1);
 }
 
 static void test_tank_3d(void **state)

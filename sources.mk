@@ -8,6 +8,7 @@ SPH_SOURCES = \
 	src/sph_log.c \
 	src/sph_particles.c \
 	src/sph_passes_scalar.c \
+	src/sph_snapshot.c \
 	src/sph_status.c \
 	src/sph_step.c \
 	src/sph_timer.c \
@@ -23,6 +24,8 @@ SPH_TESTS = \
 	test_hydrostatic \
 	test_dam_break \
 	test_alloc \
+	test_snapshot \
+	test_stability \
 	test_render
 
 # test_render and examples/render_osmesa.c need OSMesa and libpng; the Makefile

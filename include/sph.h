@@ -79,7 +79,9 @@ SPH_API int sph_version(void);
     X(SPH_ERR_BUFFER_TOO_SMALL, "the caller's buffer is too small")                      \
     X(SPH_ERR_ID_EXHAUSTED, "the 32-bit particle id space is used up")                   \
     X(SPH_ERR_OUTSIDE_DOMAIN, "a position lies outside the world's domain")              \
-    X(SPH_ERR_NUMERICAL, "the step produced NaN/Inf; the world was rolled back")
+    X(SPH_ERR_NUMERICAL, "the step produced NaN/Inf; the world was rolled back")              \
+    X(SPH_ERR_SNAPSHOT_CORRUPT, "the snapshot is truncated, corrupted or not a snapshot")    \
+    X(SPH_ERR_SNAPSHOT_MISMATCH, "the snapshot was saved by an incompatible world")
 
 typedef enum sph_status {
 #define SPH_STATUS_ENUM_(name, text) name,
@@ -121,7 +123,8 @@ typedef enum sph_eos {
 /// A disabled effect has no pass in the step and costs nothing.
 typedef enum sph_effect {
     SPH_EFFECT_NONE = 0,
-    SPH_EFFECT_VISCOSITY = 1u << 0 ///< viscosity by the kernel Laplacian (Mueller 2003)
+    SPH_EFFECT_VISCOSITY = 1u << 0, ///< viscosity by the kernel Laplacian (Mueller 2003)
+    SPH_EFFECT_ALL = SPH_EFFECT_VISCOSITY ///< every effect this build knows
 } sph_effect;
 
 /// Flags for sph_world_add_boundary_box.
@@ -252,12 +255,16 @@ SPH_API void sph_world_destroy(sph_world *w);
 /// Adds `count` particles; positions (count*dim floats) required, velocities
 /// optional (NULL = at rest). Ids are consecutive from *out_first_id (may be
 /// NULL). All or nothing: capacity overflow or a non-finite value refuses the
-/// whole batch. count = 0 is allowed and does nothing.
+/// whole batch. count = 0 is allowed and does nothing. A particle closer than
+/// 3/4 spacing to a boundary sample overlaps a wall and is not added (fluid
+/// spawned inside a solid would be shot out of it): it gets no id, a warning
+/// is logged and stats.rejected_in_boundary counts it.
 SPH_API sph_status sph_world_add_particles(sph_world *w, uint32_t count, const float *positions,
                                            const float *velocities, sph_particle_id *out_first_id);
 /// Fills the box [min, max] (3 floats each; z ignored in 2D) with particles on a
 /// lattice at the world's spacing, the first half a spacing in from min.
-/// velocity (3 floats) may be NULL. out_count and out_first_id may be NULL.
+/// velocity (3 floats) may be NULL. *out_count (may be NULL) = particles
+/// added, after the wall-overlap rule of sph_world_add_particles.
 SPH_API sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3],
                                      const float velocity[3], uint32_t *out_count);
 /// Removes particles by id. All or nothing: an unknown id returns
@@ -274,6 +281,11 @@ SPH_API sph_status sph_world_add_boundary_box(sph_world *w, const float inner_mi
 /// particle spacing apart. Their volumes psi are recomputed with all samples.
 SPH_API sph_status sph_world_add_boundary_particles(sph_world *w, uint32_t count,
                                                     const float *positions);
+
+/// Switches effects (sph_effect bits) between steps; the pipeline is
+/// recomposed and all particle state is kept. Unknown bits:
+/// SPH_ERR_INVALID_PARAMETER, effects unchanged.
+SPH_API sph_status sph_world_set_effects(sph_world *w, uint32_t effects);
 
 /// Advances the world by dt seconds (finite, > 0), in substeps chosen from the
 /// CFL, force and viscous limits, at most def.max_substeps of them.
@@ -306,6 +318,18 @@ SPH_API sph_status sph_world_query_aabb(const sph_world *w, const float min[3], 
 SPH_API sph_status sph_world_query_boundary(const sph_world *w, float *out_positions,
                                             uint32_t capacity, uint32_t *out_count);
 
+/// Saves the world's particles (with ids, in their internal order), boundary
+/// samples and cumulative stats into buffer: a versioned, CRC-32 checked,
+/// little-endian format (src/sph_snapshot.c). With buffer NULL or capacity too
+/// small: SPH_ERR_BUFFER_TOO_SMALL and *out_size = the bytes needed.
+SPH_API sph_status sph_world_save(const sph_world *w, void *buffer, size_t capacity, size_t *out_size);
+/// Replaces the world's particles and boundary with a snapshot's. The world
+/// must have the same dim, kernel, spacing, smoothing radius and rest density
+/// and enough capacity (else SPH_ERR_SNAPSHOT_MISMATCH). A truncated or
+/// corrupted snapshot gives SPH_ERR_SNAPSHOT_CORRUPT; on any error the world
+/// is unchanged. A loaded world steps bitwise like the one saved.
+SPH_API sph_status sph_world_load(sph_world *w, const void *buffer, size_t size);
+
 /// The passes of a step, for timing. Only passes in the world's pipeline run.
 typedef enum sph_pass {
     SPH_PASS_SORT = 0,  ///< cell hashing and counting sort
@@ -336,6 +360,7 @@ typedef struct sph_stats {
     float mean_neighbors;       ///< mean fluid neighbours per particle (self excluded)
     uint64_t removed_out_of_domain; ///< cumulative
     uint64_t speed_clamped;     ///< cumulative particle-substeps slowed by max_speed
+    uint64_t rejected_in_boundary; ///< cumulative particles not added: they overlapped a wall
     uint64_t steps;             ///< cumulative calls of sph_world_step that succeeded
     double simulated_time;      ///< cumulative, s
     /// Seconds spent in each pass during the last step (0 for passes not in

@@ -11,6 +11,7 @@ const sph_backend_impl sph_backend_scalar_impl = {
     NULL,
     NULL,
     {sph_pass_sort, sph_pass_density, sph_pass_pressure, sph_pass_viscosity, sph_pass_integrate},
+    NULL, /* effects_changed: the pipeline is all there is */
 };
 
 /* Compiled-in paths, best first; AUTO takes the first that probes fine.

@@ -92,9 +92,9 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
     if (d->boundary_capacity > (1u << 28))
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "boundary_capacity %u over 2^28",
                         (unsigned)d->boundary_capacity);
-    if (d->effects & ~(uint32_t)SPH_EFFECT_VISCOSITY)
+    if (d->effects & ~(uint32_t)SPH_EFFECT_ALL)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown effect bits 0x%x",
-                        (unsigned)(d->effects & ~(uint32_t)SPH_EFFECT_VISCOSITY));
+                        (unsigned)(d->effects & ~(uint32_t)SPH_EFFECT_ALL));
     if ((unsigned)d->kernel > SPH_KERNEL_WENDLAND_C2)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown kernel %d", (int)d->kernel);
     if ((unsigned)d->eos > SPH_EOS_TAIT)

@@ -120,6 +120,10 @@ typedef struct sph_backend_impl {
     /* Copy `fields` (SPH_FIELD_*) of the live particles into the host arrays. */
     void (*sync_to_host)(const sph_world *w, unsigned fields);
     sph_pass_fn passes[SPH_PASS_COUNT];
+    /* The effects bitmask changed (w->def.effects is already the new one):
+     * rebuild whatever depends on it. On failure the caller restores the old
+     * mask and calls it again. */
+    sph_status (*effects_changed)(sph_world *w);
 } sph_backend_impl;
 
 struct sph_world {

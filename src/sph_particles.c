@@ -20,10 +20,20 @@ static int inside_domain(const sph_world *w, const float *p)
     return 1;
 }
 
-sph_status sph_world_add_particles(sph_world *w, uint32_t count, const float *positions,
-                                   const float *velocities, sph_particle_id *out_first_id)
+/* A particle closer than 3/4 spacing to a boundary sample overlaps the wall:
+ * spawned there it would be shot out of either side of the wall (REFERENCE.md
+ * section 7, "fluid spawned inside a solid"), so it is not added. */
+static int overlaps_boundary(const sph_world *w, const float *p)
 {
-    static const char *fn = "sph_world_add_particles";
+    const float r = 0.75f * w->dx;
+    int hit = 0;
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p, r * r, { hit = 1; });
+    return hit;
+}
+
+static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, const float *positions,
+                                const float *velocities, sph_particle_id *out_first_id, uint32_t *out_added)
+{
     if (!w) return SPH_ERR_MISUSE;
     if (count == 0) {
         if (out_first_id) *out_first_id = w->next_id;
@@ -44,28 +54,45 @@ sph_status sph_world_add_particles(sph_world *w, uint32_t count, const float *po
             return sph_fail(&w->log, SPH_ERR_OUTSIDE_DOMAIN, fn,
                             "particle %u lies outside the domain; nothing added", (unsigned)i);
 
-    uint32_t base = w->n;
-    memcpy(w->x + d * base, positions, count * d * sizeof(float));
-    if (velocities)
-        memcpy(w->v + d * base, velocities, count * d * sizeof(float));
-    else
-        memset(w->v + d * base, 0, count * d * sizeof(float));
-    memset(w->a + d * base, 0, count * d * sizeof(float));
+    sph_backend_sync_to_host(w, SPH_FIELD_ALL);
+    const uint32_t base = w->n;
+    uint32_t added = 0;
     for (uint32_t i = 0; i < count; ++i) {
-        uint32_t s = base + i;
-        w->id[s] = w->next_id + i;
+        const float *p = positions + d * i;
+        if (w->nb && overlaps_boundary(w, p)) continue;
+        const uint32_t s = base + added;
+        memcpy(w->x + d * s, p, d * sizeof(float));
+        if (velocities)
+            memcpy(w->v + d * s, velocities + d * i, d * sizeof(float));
+        else
+            memset(w->v + d * s, 0, d * sizeof(float));
+        memset(w->a + d * s, 0, d * sizeof(float));
+        w->id[s] = w->next_id + added;
         w->rho[s] = w->rho0;
         w->p[s] = 0.0f;
         /* new ids are the largest, so appending keeps rank_id ascending */
-        w->rank_id[s] = w->next_id + i;
+        w->rank_id[s] = w->next_id + added;
         w->rank_slot[s] = s;
+        ++added;
+    }
+    if (added < count) {
+        w->stats.rejected_in_boundary += count - added;
+        sph_log(&w->log, SPH_LOG_WARN, "%s: %u of %u particles overlap a wall and were not added", fn,
+                (unsigned)(count - added), (unsigned)count);
     }
     if (out_first_id) *out_first_id = w->next_id;
-    w->next_id += count;
-    w->n += count;
+    if (out_added) *out_added = added;
+    w->next_id += added;
+    w->n += added;
     w->stats.particle_count = w->n;
     sph_backend_host_changed(w);
     return SPH_OK;
+}
+
+sph_status sph_world_add_particles(sph_world *w, uint32_t count, const float *positions,
+                                   const float *velocities, sph_particle_id *out_first_id)
+{
+    return add_particles(w, "sph_world_add_particles", count, positions, velocities, out_first_id, NULL);
 }
 
 sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3],
@@ -108,8 +135,9 @@ sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3
                     pv[d3 * k + d] = velocity ? velocity[d] : 0.0f;
                 }
             }
-    sph_status st = sph_world_add_particles(w, k, px, pv, NULL);
-    if (st == SPH_OK && out_count) *out_count = k;
+    uint32_t added = 0;
+    sph_status st = add_particles(w, fn, k, px, pv, NULL, &added);
+    if (st == SPH_OK && out_count) *out_count = added;
     return st;
 }
 

@@ -97,6 +97,31 @@ void sph_pass_viscosity(sph_world *w, sph_substep_info *info)
     }
 }
 
+/* Keeps a particle at least 3/4 spacing from every boundary sample: pushes it
+ * back out along the sample's direction and removes the velocity into it.
+ * This is the collision step games use for containers (Mueller et al. 2003,
+ * section 6); it is what stops tunnelling where a one-sample wall or the gap
+ * between samples (0.71 spacing from each in a 3D face) lets the contact
+ * force through. At rest spacing (1 dx) it never acts. */
+static void sph_wall_collide(const sph_world *w, float *x, float *v)
+{
+    const float rc = 0.75f * w->dx;
+    const int d = w->dim;
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, x, rc * rc, {
+        const float r = sqrtf(r2);
+        if (r > 1e-6f * w->dx) {
+            const float push = (rc - r) / r;
+            float vn = 0.0f;
+            for (int k = 0; k < d; ++k) {
+                x[k] += push * dx[k];
+                vn += v[k] * dx[k];
+            }
+            if (vn < 0.0f) /* moving into the sample */
+                for (int k = 0; k < d; ++k) v[k] -= vn / r2 * dx[k];
+        }
+    });
+}
+
 /* Chooses this substep's dt from the limits, then symplectic Euler:
  * v += a dt, x += v dt, with speeds clamped to def.max_speed (a guard: weakly
  * compressible SPH is not valid near the speed of sound, and an unbounded
@@ -143,6 +168,7 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info)
             ++clamped;
         }
         for (size_t k = 0; k < d; ++k) x[k] += v[k] * dt;
+        if (w->nb) sph_wall_collide(w, x, v);
         if (v2 > new_vmax2) new_vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
         int inside = 1;

@@ -46,6 +46,28 @@ static int state_arrays(sph_world *w, state_array out[7])
     return 7;
 }
 
+sph_status sph_world_set_effects(sph_world *w, uint32_t effects)
+{
+    if (!w) return SPH_ERR_MISUSE;
+    if (effects & ~(uint32_t)SPH_EFFECT_ALL)
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, "sph_world_set_effects", "unknown effect bits 0x%x",
+                        (unsigned)(effects & ~(uint32_t)SPH_EFFECT_ALL));
+    const uint32_t old = w->def.effects;
+    if (effects == old) return SPH_OK;
+    w->def.effects = effects;
+    if (w->impl->effects_changed) {
+        sph_status st = w->impl->effects_changed(w);
+        if (st != SPH_OK) {
+            w->def.effects = old;
+            w->impl->effects_changed(w);
+            return sph_fail(&w->log, st, "sph_world_set_effects", "backend %s could not switch effects",
+                            w->impl->name);
+        }
+    }
+    sph_pipeline_compose(w); /* particle state is untouched */
+    return SPH_OK;
+}
+
 static void save_state(sph_world *w)
 {
     state_array a[7];

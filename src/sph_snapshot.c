@@ -1,0 +1,225 @@
+/* Snapshots: the world's particles and boundary in a caller buffer, so a
+ * game can save and restore a world.
+ *
+ * Format (version 1), all integers and floats little-endian, floats as
+ * IEEE-754 binary32 bit patterns:
+ *   u32 magic "SPHS" (0x53485053), u32 version, u32 dim, u32 kernel,
+ *   f32 spacing, f32 support radius, f32 rest density,
+ *   u32 n, u32 nb, u32 next_id,
+ *   u64 steps, u64 removed_out_of_domain, u64 speed_clamped, f64 simulated_time,
+ *   n x (u32 id, dim x f32 x, dim x f32 v, f32 rho, f32 p)   in slot order
+ *   n x u32 rank_slot                                         (id order)
+ *   nb x (dim x f32)                                          boundary samples
+ *   u32 CRC-32 (IEEE 802.3, reflected 0xEDB88320) of every byte before it.
+ * Slot order and ranks are kept so a loaded world steps bitwise like the
+ * saved one. CRC-32 is written here (ten lines) so the library keeps to
+ * libc and libm alone. */
+#include "sph_internal.h"
+
+#include <math.h>
+#include <string.h>
+
+#define SNAP_MAGIC 0x53485053u
+#define SNAP_VERSION 1u
+#define SNAP_HEADER (4 * 10 + 8 * 4)
+
+static uint32_t crc32_update(uint32_t crc, const unsigned char *p, size_t n)
+{
+    crc = ~crc;
+    for (size_t i = 0; i < n; ++i) {
+        crc ^= p[i];
+        for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+    }
+    return ~crc;
+}
+
+typedef struct writer {
+    unsigned char *p;
+} writer;
+
+static void put_u32(writer *wr, uint32_t v)
+{
+    for (int i = 0; i < 4; ++i) *wr->p++ = (unsigned char)(v >> (8 * i));
+}
+static void put_u64(writer *wr, uint64_t v)
+{
+    for (int i = 0; i < 8; ++i) *wr->p++ = (unsigned char)(v >> (8 * i));
+}
+static void put_f32(writer *wr, float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, 4);
+    put_u32(wr, u);
+}
+static void put_f64(writer *wr, double f)
+{
+    uint64_t u;
+    memcpy(&u, &f, 8);
+    put_u64(wr, u);
+}
+
+typedef struct reader {
+    const unsigned char *p;
+} reader;
+
+static uint32_t get_u32(reader *rd)
+{
+    uint32_t v = 0;
+    for (int i = 0; i < 4; ++i) v |= (uint32_t)*rd->p++ << (8 * i);
+    return v;
+}
+static uint64_t get_u64(reader *rd)
+{
+    uint64_t v = 0;
+    for (int i = 0; i < 8; ++i) v |= (uint64_t)*rd->p++ << (8 * i);
+    return v;
+}
+static float get_f32(reader *rd)
+{
+    uint32_t u = get_u32(rd);
+    float f;
+    memcpy(&f, &u, 4);
+    return f;
+}
+static double get_f64(reader *rd)
+{
+    uint64_t u = get_u64(rd);
+    double f;
+    memcpy(&f, &u, 8);
+    return f;
+}
+
+static size_t snapshot_size(uint32_t dim, uint32_t n, uint32_t nb)
+{
+    const size_t particle = 4u * (1u + 2u * dim + 2u + 1u); /* id, x, v, rho, p, rank_slot */
+    return SNAP_HEADER + (size_t)n * particle + (size_t)nb * 4u * dim + 4u;
+}
+
+sph_status sph_world_save(const sph_world *w, void *buffer, size_t capacity, size_t *out_size)
+{
+    static const char *fn = "sph_world_save";
+    if (!w) return SPH_ERR_MISUSE;
+    const size_t need = snapshot_size((uint32_t)w->dim, w->n, w->nb);
+    if (out_size) *out_size = need;
+    if (!buffer || capacity < need)
+        return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "snapshot needs %lu bytes, buffer has %lu",
+                        (unsigned long)need, (unsigned long)capacity);
+    sph_backend_sync_to_host(w, SPH_FIELD_ALL);
+    const size_t d = (size_t)w->dim;
+    writer wr = {(unsigned char *)buffer};
+    put_u32(&wr, SNAP_MAGIC);
+    put_u32(&wr, SNAP_VERSION);
+    put_u32(&wr, (uint32_t)w->dim);
+    put_u32(&wr, (uint32_t)w->def.kernel);
+    put_f32(&wr, w->dx);
+    put_f32(&wr, w->h);
+    put_f32(&wr, w->rho0);
+    put_u32(&wr, w->n);
+    put_u32(&wr, w->nb);
+    put_u32(&wr, w->next_id);
+    put_u64(&wr, w->stats.steps);
+    put_u64(&wr, w->stats.removed_out_of_domain);
+    put_u64(&wr, w->stats.speed_clamped);
+    put_f64(&wr, w->stats.simulated_time);
+    for (uint32_t s = 0; s < w->n; ++s) {
+        put_u32(&wr, w->id[s]);
+        for (size_t k = 0; k < d; ++k) put_f32(&wr, w->x[d * s + k]);
+        for (size_t k = 0; k < d; ++k) put_f32(&wr, w->v[d * s + k]);
+        put_f32(&wr, w->rho[s]);
+        put_f32(&wr, w->p[s]);
+    }
+    for (uint32_t r = 0; r < w->n; ++r) put_u32(&wr, w->rank_slot[r]);
+    for (size_t k = 0; k < (size_t)w->nb * d; ++k) put_f32(&wr, w->bx_insert[k]);
+    put_u32(&wr, crc32_update(0u, (const unsigned char *)buffer, need - 4u));
+    return SPH_OK;
+}
+
+static int same_bits(float a, float b) { return memcmp(&a, &b, sizeof a) == 0; }
+
+sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
+{
+    static const char *fn = "sph_world_load";
+    if (!w) return SPH_ERR_MISUSE;
+    if (!buffer) return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, fn, "buffer is NULL");
+    if (size < SNAP_HEADER + 4u)
+        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "%lu bytes is shorter than a header",
+                        (unsigned long)size);
+    reader rd = {(const unsigned char *)buffer};
+    const uint32_t magic = get_u32(&rd), version = get_u32(&rd), dim = get_u32(&rd), kernel = get_u32(&rd);
+    const float dx = get_f32(&rd), h = get_f32(&rd), rho0 = get_f32(&rd);
+    const uint32_t n = get_u32(&rd), nb = get_u32(&rd), next_id = get_u32(&rd);
+    if (magic != SNAP_MAGIC || version != SNAP_VERSION)
+        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "not a version %u libsph snapshot", SNAP_VERSION);
+    if (dim != 2u && dim != 3u)
+        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "dim %u in the header", (unsigned)dim);
+    /* sizes are checked in 64 bits before anything is read past the header */
+    if (n > (1u << 28) || nb > (1u << 28) || snapshot_size(dim, n, nb) != size)
+        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "size %lu does not match the header",
+                        (unsigned long)size);
+    reader tail = {(const unsigned char *)buffer + size - 4u};
+    if (get_u32(&tail) != crc32_update(0u, (const unsigned char *)buffer, size - 4u))
+        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "checksum mismatch");
+    if ((int)dim != w->dim || kernel != (uint32_t)w->def.kernel || !same_bits(dx, w->dx) ||
+        !same_bits(h, w->h) || !same_bits(rho0, w->rho0))
+        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_MISMATCH, fn,
+                        "saved by a world with other dim, kernel, spacing, radius or density");
+    if (n > w->cap || nb > w->bcap)
+        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_MISMATCH, fn, "%u particles / %u samples exceed capacity",
+                        (unsigned)n, (unsigned)nb);
+    const uint64_t steps = get_u64(&rd), removed = get_u64(&rd), clamped = get_u64(&rd);
+    const double sim_time = get_f64(&rd);
+    const size_t d = dim;
+    /* validate the body in place before touching the world */
+    reader body = rd;
+    for (uint32_t s = 0; s < n; ++s) {
+        const uint32_t id = get_u32(&body);
+        if (id >= next_id) return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "id %u >= next id", (unsigned)id);
+        for (size_t k = 0; k < 2 * d + 2; ++k)
+            if (!isfinite(get_f32(&body)))
+                return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "non-finite particle data");
+    }
+    memset(w->slot_map, 0, (size_t)w->cap * sizeof(uint32_t));
+    const unsigned char *ids_base = rd.p;
+    const size_t rec = 4u * (1u + 2u * d + 2u);
+    uint32_t prev_id = 0;
+    for (uint32_t r = 0; r < n; ++r) {
+        const uint32_t slot = get_u32(&body);
+        if (slot >= n || w->slot_map[slot])
+            return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "rank table is not a permutation");
+        w->slot_map[slot] = 1; /* scratch: slot seen */
+        reader idr = {ids_base + rec * slot};
+        const uint32_t id = get_u32(&idr);
+        if (r > 0 && id <= prev_id)
+            return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "ids are not ascending in rank order");
+        prev_id = id;
+    }
+    for (size_t k = 0; k < (size_t)nb * d; ++k)
+        if (!isfinite(get_f32(&body)))
+            return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "non-finite boundary sample");
+
+    /* valid: replace the world's state */
+    for (uint32_t s = 0; s < n; ++s) {
+        w->id[s] = get_u32(&rd);
+        for (size_t k = 0; k < d; ++k) w->x[d * s + k] = get_f32(&rd);
+        for (size_t k = 0; k < d; ++k) w->v[d * s + k] = get_f32(&rd);
+        w->rho[s] = get_f32(&rd);
+        w->p[s] = get_f32(&rd);
+    }
+    for (uint32_t r = 0; r < n; ++r) {
+        w->rank_slot[r] = get_u32(&rd);
+        w->rank_id[r] = w->id[w->rank_slot[r]];
+    }
+    for (size_t k = 0; k < (size_t)nb * d; ++k) w->bx_insert[k] = get_f32(&rd);
+    memset(w->a, 0, (size_t)n * d * sizeof(float));
+    w->n = n;
+    w->nb = nb;
+    w->next_id = next_id;
+    w->stats.steps = steps;
+    w->stats.removed_out_of_domain = removed;
+    w->stats.speed_clamped = clamped;
+    w->stats.simulated_time = sim_time;
+    w->stats.particle_count = n;
+    sph_boundary_rebuild(w); /* also tells the backend the host arrays changed */
+    sph_backend_host_changed(w);
+    return SPH_OK;
+}

@@ -1,0 +1,378 @@
+/* Hard cases known to break SPH (REFERENCE.md section 7) stay numerically
+ * stable. Every case runs under the same invariants, checked after every
+ * frame: no NaN/Inf, no particle outside its container, particle count
+ * conserved or every loss counted, speed bounded by the guard, substeps
+ * within the cap. Each case also asserts what is specific to it. */
+#include "test_util.h"
+
+#include <math.h>
+
+#include "sph_formulas.h" /* the hash, to build a colliding cloud */
+
+#define CAP 4000
+#define TANK 0.6f
+
+typedef struct bounds {
+    float max_density_error, max_speed, max_ke;
+    uint32_t lost;
+} bounds;
+
+static float x_buf[3 * CAP], v_buf[3 * CAP];
+
+/* Runs frames of dt and checks the invariants; returns the worst figures. */
+static bounds run_checked(sph_world *w, const sph_world_def *def, int frames, float dt, float lo, float hi)
+{
+    bounds b;
+    memset(&b, 0, sizeof b);
+    sph_stats s0;
+    sph_world_get_stats(w, &s0);
+    const uint64_t n0 = s0.particle_count + s0.removed_out_of_domain;
+    const float vmax = def->max_speed > 0 ? def->max_speed
+                                          : (def->eos == SPH_EOS_TAIT ? def->sound_speed : sqrtf(def->stiffness));
+    const float slack = 0.5f * def->particle_spacing;
+    for (int f = 0; f < frames; ++f) {
+        assert_int_equal(sph_world_step(w, dt), SPH_OK);
+        sph_stats s;
+        assert_int_equal(sph_world_get_stats(w, &s), SPH_OK);
+        assert_true(s.substeps >= 1 && s.substeps <= def->max_substeps);
+        assert_true(s.particle_count + s.removed_out_of_domain == n0); /* lost only if counted */
+        assert_true(s.max_speed <= vmax * 1.0001f);
+        sph_query q = {0};
+        q.positions = x_buf;
+        q.velocities = v_buf;
+        q.capacity = CAP;
+        uint32_t n = 0;
+        assert_int_equal(sph_world_query(w, &q, &n), SPH_OK);
+        for (uint32_t i = 0; i < n * (uint32_t)def->dim; ++i) {
+            assert_true(isfinite(x_buf[i]) && isfinite(v_buf[i]));
+            if (x_buf[i] < lo - slack || x_buf[i] > hi + slack)
+                fail_msg("frame %d: coordinate %g outside [%g, %g]", f, x_buf[i], lo, hi);
+        }
+        b.max_density_error = fmaxf(b.max_density_error, s.max_density_error);
+        b.max_speed = fmaxf(b.max_speed, s.max_speed);
+        b.max_ke = fmaxf(b.max_ke, s.kinetic_energy);
+        b.lost = (uint32_t)s.removed_out_of_domain;
+    }
+    return b;
+}
+
+static void note(const char *name, const bounds *b)
+{
+    if (getenv("SPH_TEST_VERBOSE"))
+        printf("  %-30s max rho err %8.3f  max speed %6.2f  max KE %9.2f  lost %u\n", name,
+               (double)b->max_density_error, (double)b->max_speed, (double)b->max_ke, (unsigned)b->lost);
+}
+
+static sph_world_def base_def(int dim)
+{
+    sph_world_def d = sph_world_def_default();
+    d.dim = dim;
+    d.particle_capacity = CAP;
+    d.boundary_capacity = 40000;
+    d.logger.min_level = SPH_LOG_ERROR;
+    return d;
+}
+
+/* a closed tank [0, TANK]^dim with water [0, fx] x [0, fy] */
+static sph_world *tank(const sph_world_def *d, float fx, float fy)
+{
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(d, &w), SPH_OK);
+    const float a[3] = {0, 0, 0}, b[3] = {TANK, TANK, TANK}, c[3] = {fx, fy, 0.2f};
+    assert_int_equal(sph_world_add_boundary_box(w, a, b, 0.02f, SPH_BOX_CLOSED, NULL), SPH_OK);
+    if (fx > 0) assert_int_equal(sph_world_add_box(w, a, c, NULL, NULL), SPH_OK);
+    return w;
+}
+
+static void test_stiff_eos_adaptive_dt(void **st)
+{
+    (void)st;
+    sph_world_def d = base_def(2);
+    d.stiffness *= 100.0f; /* c0 = 316 m/s */
+    d.max_substeps = 100000;
+    sph_world *w = tank(&d, 0.3f, 0.4f);
+    bounds b = run_checked(w, &d, 20, 1.0f / 60.0f, 0.0f, TANK);
+    note("stiff EOS x100", &b);
+    assert_true(b.max_density_error < 0.01f); /* stiffer: less compression */
+    sph_stats s;
+    sph_world_get_stats(w, &s);
+    assert_false(s.substep_cap_hit);
+    assert_true(s.substeps > 100); /* the CFL limit followed c0 */
+    sph_world_destroy(w);
+}
+
+static void test_caller_dt_too_large_and_too_small(void **st)
+{
+    (void)st;
+    sph_world_def d = base_def(2);
+    sph_world *w = tank(&d, 0.3f, 0.4f);
+    bounds b = run_checked(w, &d, 10, 0.1f, 0.0f, TANK);
+    note("dt = 0.1 s", &b);
+    sph_stats s;
+    sph_world_get_stats(w, &s);
+    assert_true(s.substep_cap_hit && s.dt_dropped > 0.0f); /* dropped time, not unstable steps */
+    assert_true(b.max_density_error < 0.2f);
+    bounds c = run_checked(w, &d, 50, 1e-7f, 0.0f, TANK);
+    note("dt = 1e-7 s", &c);
+    sph_world_get_stats(w, &s);
+    assert_int_equal(s.substeps, 1);
+    sph_world_destroy(w);
+}
+
+static void test_coincident_particles(void **st)
+{
+    (void)st;
+    sph_world_def d = base_def(2);
+    sph_world *w = tank(&d, 0.3f, 0.2f);
+    float p[2 * 200];
+    for (int i = 0; i < 400; i += 2) {
+        p[i] = 0.45f;
+        p[i + 1] = 0.1f;
+    }
+    assert_int_equal(sph_world_add_particles(w, 200, p, NULL, NULL), SPH_OK);
+    bounds b = run_checked(w, &d, 90, 1.0f / 60.0f, 0.0f, TANK);
+    note("200 coincident particles", &b);
+    sph_world_destroy(w);
+}
+
+static void test_overlapping_block(void **st)
+{
+    (void)st;
+    sph_world_def d = base_def(2);
+    sph_world *w = tank(&d, 0.3f, 0.3f);
+    const float a[3] = {0.01f, 0.01f, 0}, c[3] = {0.3f, 0.3f, 0}; /* half a spacing off the first */
+    assert_int_equal(sph_world_add_box(w, a, c, NULL, NULL), SPH_OK);
+    bounds b = run_checked(w, &d, 90, 1.0f / 60.0f, 0.0f, TANK);
+    note("block overlapping a block", &b);
+    sph_world_destroy(w);
+}
+
+static void test_spawned_inside_a_wall(void **st)
+{
+    (void)st;
+    sph_world_def d = base_def(2);
+    sph_world *w = tank(&d, 0.0f, 0.0f);
+    const float a[3] = {-0.05f, -0.05f, 0}, c[3] = {0.25f, 0.25f, 0}; /* reaches into two walls */
+    assert_int_equal(sph_world_add_box(w, a, c, NULL, NULL), SPH_OK);
+    /* the walls are 3 layers (0.06 m) thick: nothing may end up beyond them */
+    bounds b = run_checked(w, &d, 90, 1.0f / 60.0f, -0.06f, TANK + 0.06f);
+    note("fluid spawned inside a wall", &b);
+    sph_stats s;
+    sph_world_get_stats(w, &s);
+    assert_true(s.rejected_in_boundary > 0); /* the overlapping ones were refused and counted */
+    assert_true(s.particle_count > 100);
+    sph_world_destroy(w);
+}
+
+static void test_fast_jet_into_thin_wall(void **st)
+{
+    (void)st;
+    for (int dim = 2; dim <= 3; ++dim) {
+        sph_world_def d = base_def(dim);
+        d.gravity[1] = 0.0f;
+        sph_world *w = NULL;
+        assert_int_equal(sph_world_create(&d, &w), SPH_OK);
+        /* a wall one sample thick at x = 0.5 */
+        static float wall[3 * 10000];
+        uint32_t k = 0;
+        for (int iz = 0; iz < (dim == 3 ? 30 : 1); ++iz)
+            for (int iy = 0; iy < 30; ++iy, ++k) {
+                wall[dim * k] = 0.5f;
+                wall[dim * k + 1] = -0.3f + 0.02f * (float)iy;
+                if (dim == 3) wall[dim * k + 2] = -0.3f + 0.02f * (float)iz;
+            }
+        assert_int_equal(sph_world_add_boundary_particles(w, k, wall), SPH_OK);
+        const float a[3] = {0.2f, -0.05f, -0.05f}, c[3] = {0.3f, 0.05f, 0.05f}, v[3] = {20.0f, 0, 0};
+        uint32_t n = 0;
+        assert_int_equal(sph_world_add_box(w, a, c, v, &n), SPH_OK);
+        bounds b = run_checked(w, &d, 20, 1.0f / 120.0f, -1e3f, 1e3f);
+        note(dim == 2 ? "20 m/s jet, one-sample wall 2D" : "20 m/s jet, one-sample wall 3D", &b);
+        sph_query q = {0};
+        q.positions = x_buf;
+        q.capacity = CAP;
+        uint32_t got = 0;
+        assert_int_equal(sph_world_query(w, &q, &got), SPH_OK);
+        assert_int_equal(got, n);
+        uint32_t through = 0;
+        /* through = behind the wall and inside its span (particles that
+         * splash around the wall's ends, |y| > 0.3, did not tunnel) */
+        for (uint32_t i = 0; i < got; ++i) {
+            const float *q3 = x_buf + dim * i;
+            int in_span = q3[1] > -0.3f && q3[1] < 0.28f && (dim == 2 || (q3[2] > -0.3f && q3[2] < 0.28f));
+            through += q3[0] > 0.5f && in_span;
+        }
+        if (through) fail_msg("%dD: %u of %u particles tunnelled through the wall", dim, through, got);
+        sph_world_destroy(w);
+    }
+}
+
+static void test_crowded_cell_and_hash_collisions(void **st)
+{
+    (void)st;
+    sph_world_def d = base_def(3);
+    sph_world *w = tank(&d, 0.0f, 0.0f);
+    float p[3 * 600];
+    uint32_t seed = 7u;
+    for (int i = 0; i < 3 * 300; ++i) { /* 300 particles inside one cell (h = 0.042 m) */
+        seed = seed * 1664525u + 1013904223u;
+        p[i] = 0.3f + 0.04f * (float)(seed >> 8) / 16777216.0f;
+    }
+    assert_int_equal(sph_world_add_particles(w, 300, p, NULL, NULL), SPH_OK);
+    bounds b = run_checked(w, &d, 40, 1.0f / 60.0f, 0.0f, TANK);
+    note("300 particles in one cell (3D)", &b);
+    sph_world_destroy(w);
+
+    /* a cloud in far cells that all share one bucket of the world's table
+     * (CAP 4000 -> 8192 buckets), weightless so it stays where it was put */
+    sph_world_def g = base_def(2);
+    g.gravity[1] = 0.0f;
+    assert_int_equal(sph_world_create(&g, &w), SPH_OK);
+    const float h = sph_world_smoothing_radius(w);
+    const sph_u32 mask = 8191u, target = sph_cell_hash(10, 10, 0, mask);
+    uint32_t n = 0;
+    for (sph_i32 cy = -300; cy <= 300 && n < 600; ++cy)
+        for (sph_i32 cx = -300; cx <= 300 && n < 600; ++cx)
+            if (sph_cell_hash(cx, cy, 0, mask) == target)
+                for (int k = 0; k < 4; ++k, ++n) { /* four particles a cell, at rest spacing */
+                    p[2 * n] = ((float)cx + 0.25f + 0.5f * (float)(k & 1)) * h;
+                    p[2 * n + 1] = ((float)cy + 0.25f + 0.5f * (float)(k >> 1)) * h;
+                }
+    assert_true(n >= 40);
+    assert_int_equal(sph_world_add_particles(w, n, p, NULL, NULL), SPH_OK);
+    bounds c = run_checked(w, &g, 20, 1.0f / 60.0f, -400.0f * h, 400.0f * h);
+    note("cloud colliding in the hash table", &c);
+    assert_true(c.max_speed < 1.0f); /* clusters far apart: no spurious neighbours pushing */
+    sph_world_destroy(w);
+}
+
+static void test_flung_outside_domain(void **st)
+{
+    (void)st;
+    sph_world_def d = base_def(2);
+    for (int i = 0; i < 3; ++i) {
+        d.domain_min[i] = -2.0f;
+        d.domain_max[i] = 2.0f;
+    }
+    d.max_speed = 200.0f;
+    sph_world *w = tank(&d, 0.3f, 0.3f);
+    float p[2 * 50], v[2 * 50];
+    for (int i = 0; i < 50; ++i) { /* above the open air of the tank, flung upward and out */
+        p[2 * i] = 0.1f + 0.01f * (float)i;
+        p[2 * i + 1] = 1.0f;
+        v[2 * i] = 0.0f;
+        v[2 * i + 1] = 150.0f;
+    }
+    uint32_t n0 = sph_world_particle_count(w);
+    assert_int_equal(sph_world_add_particles(w, 50, p, v, NULL), SPH_OK);
+    bounds b = run_checked(w, &d, 10, 1.0f / 60.0f, -2.0f, 2.0f);
+    note("50 flung out of the domain", &b);
+    assert_int_equal(b.lost, 50);
+    assert_int_equal(sph_world_particle_count(w), n0);
+    sph_world_destroy(w);
+}
+
+static void test_effects_toggled_and_churn_at_capacity(void **st)
+{
+    (void)st;
+    sph_world_def d = base_def(2);
+    d.particle_capacity = 600;
+    sph_world *w = tank(&d, 0.3f, 0.3f); /* 225 particles */
+    const uint32_t start = sph_world_particle_count(w);
+    float p[2 * 600];
+    for (int i = 0; i < 600; ++i) {
+        p[2 * i] = 0.35f + 0.02f * (float)(i % 10);
+        p[2 * i + 1] = 0.05f + 0.02f * (float)(i / 10 % 25);
+    }
+    sph_particle_id first = 0;
+    uint32_t room = 600 - start;
+    assert_int_equal(sph_world_add_particles(w, room, p, NULL, &first), SPH_OK); /* full */
+    assert_int_equal(sph_world_add_particles(w, 1, p, NULL, NULL), SPH_ERR_CAPACITY_EXCEEDED);
+    for (int f = 0; f < 60; ++f) {
+        assert_int_equal(sph_world_set_effects(w, (f % 2) ? SPH_EFFECT_NONE : SPH_EFFECT_VISCOSITY), SPH_OK);
+        sph_stats s;
+        sph_world_get_stats(w, &s);
+        /* remove five of the newest batch and add five back at the top */
+        sph_particle_id ids[5];
+        sph_query q = {0};
+        q.ids = (sph_particle_id *)v_buf;
+        q.capacity = CAP;
+        uint32_t n = 0;
+        assert_int_equal(sph_world_query(w, &q, &n), SPH_OK);
+        assert_int_equal(n, 600);
+        for (int k = 0; k < 5; ++k) ids[k] = q.ids[n - 1 - (uint32_t)k];
+        assert_int_equal(sph_world_remove_particles(w, 5, ids), SPH_OK);
+        float top[10];
+        for (int k = 0; k < 5; ++k) {
+            top[2 * k] = 0.1f + 0.05f * (float)k;
+            top[2 * k + 1] = 0.55f;
+        }
+        assert_int_equal(sph_world_add_particles(w, 5, top, NULL, NULL), SPH_OK);
+        bounds b = run_checked(w, &d, 1, 1.0f / 60.0f, 0.0f, TANK);
+        (void)b;
+        sph_world_get_stats(w, &s);
+        assert_int_equal(s.pass_enabled[SPH_PASS_VISCOSITY], (f % 2) ? 0 : 1);
+    }
+    assert_int_equal(sph_world_set_effects(w, 0x80000000u), SPH_ERR_INVALID_PARAMETER);
+    sph_world_destroy(w);
+}
+
+/* Parameters at their documented limits: stable, or refused at create. */
+static void test_extreme_parameters(void **st)
+{
+    (void)st;
+    struct {
+        const char *name;
+        float viscosity, gravity, spacing, ratio;
+    } cases[] = {
+        {"viscosity 1e4 Pa s", 1e4f, -9.81f, 0.02f, 0.0f},
+        {"gravity 1000 m/s^2", 1.0f, -1000.0f, 0.02f, 0.0f},
+        {"support 1.5 spacings", 1.0f, -9.81f, 0.02f, 1.5f},
+        {"support 5 spacings", 1.0f, -9.81f, 0.02f, 5.0f},
+        {"spacing 1 mm", 1.0f, -9.81f, 0.001f, 0.0f},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; ++i) {
+        sph_world_def d = base_def(2);
+        d.viscosity = cases[i].viscosity;
+        d.gravity[1] = cases[i].gravity;
+        d.particle_spacing = cases[i].spacing;
+        if (cases[i].ratio > 0) d.smoothing_radius = cases[i].ratio * cases[i].spacing;
+        sph_world *w = NULL;
+        assert_int_equal(sph_world_create(&d, &w), SPH_OK);
+        const float s = cases[i].spacing / 0.02f; /* scale the scene with the spacing */
+        const float a[3] = {0, 0, 0}, b[3] = {TANK * s, TANK * s, 0}, c[3] = {0.3f * s, 0.4f * s, 0};
+        assert_int_equal(sph_world_add_boundary_box(w, a, b, 0.02f * s, SPH_BOX_CLOSED, NULL), SPH_OK);
+        assert_int_equal(sph_world_add_box(w, a, c, NULL, NULL), SPH_OK);
+        bounds r = run_checked(w, &d, 20, 1.0f / 60.0f, 0.0f, TANK * s);
+        note(cases[i].name, &r);
+        sph_world_destroy(w);
+    }
+    /* beyond the limits: refused at create */
+    sph_world_def d = base_def(2);
+    d.smoothing_radius = 6.0f * d.particle_spacing;
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&d, &w), SPH_ERR_INVALID_PARAMETER);
+    d = base_def(2);
+    d.viscosity = -1.0f;
+    assert_int_equal(sph_world_create(&d, &w), SPH_ERR_INVALID_PARAMETER);
+    d = base_def(2);
+    d.gravity[1] = INFINITY;
+    assert_int_equal(sph_world_create(&d, &w), SPH_ERR_NONFINITE_INPUT);
+    assert_null(w);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_stiff_eos_adaptive_dt),
+        cmocka_unit_test(test_caller_dt_too_large_and_too_small),
+        cmocka_unit_test(test_coincident_particles),
+        cmocka_unit_test(test_overlapping_block),
+        cmocka_unit_test(test_spawned_inside_a_wall),
+        cmocka_unit_test(test_fast_jet_into_thin_wall),
+        cmocka_unit_test(test_crowded_cell_and_hash_collisions),
+        cmocka_unit_test(test_flung_outside_domain),
+        cmocka_unit_test(test_effects_toggled_and_churn_at_capacity),
+        cmocka_unit_test(test_extreme_parameters),
+    };
+    return cmocka_run_group_tests_name("stability", tests, NULL, NULL);
+}

@@ -84,13 +84,14 @@ $(BUILD)/tests/test_render: tests/test_render.c tests/test_util.h $(BUILD)/libsp
 examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa
 
 # Runs every test program; each prints cmocka's summary. Fails if any fails.
-test: deps-test $(TEST_BINS) $(BUILD)/examples/minimal
+test: deps-test $(TEST_BINS) $(BUILD)/examples/minimal $(BUILD)/tests/fuzz_replay
 	@fail=0; for t in $(TEST_BINS); do \
 	  echo "== $$t"; $$t || fail=1; done; \
 	echo "== header as C++"; \
 	  printf '#include "sph.h"\nint main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $(BUILD)/cxx_check.cpp && \
 	  $${CXX:-c++} -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp || fail=1; \
 	echo "== examples/minimal"; $(BUILD)/examples/minimal > /dev/null || fail=1; \
+	echo "== fuzz corpus replay"; $(BUILD)/tests/fuzz_replay fuzz/corpus/* || fail=1; \
 	if [ $$fail -ne 0 ]; then echo "make test: FAILED"; exit 1; fi; echo "make test: all passed"
 
 # Renders the default scene (2D dam break, 640x360, 90 frames) and makes the
@@ -115,6 +116,36 @@ $(BUILD)/sph_bench: bench/sph_bench.c $(BUILD)/libsph.a
 # Runs the standard benchmark set and writes docs/bench.md.
 bench: $(BUILD)/sph_bench
 	./bench/run_bench.sh $(BUILD)
+
+# The long stability cases (a resting tank for 100k substeps).
+test-soak: deps-test $(BUILD)/tests/soak_tank
+	$(BUILD)/tests/soak_tank
+
+# libFuzzer over random API call sequences (needs clang and libclang-rt-14-dev).
+FUZZ_SECONDS ?= 60
+FUZZ_CC ?= clang
+$(BUILD)/fuzz/fuzz_api: fuzz/fuzz_api.c $(SPH_SOURCES) include/sph.h
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) -std=c99 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined \
+		-Iinclude -Isrc fuzz/fuzz_api.c $(SPH_SOURCES) -lm -o $@
+fuzz: $(BUILD)/fuzz/fuzz_api
+	@mkdir -p $(BUILD)/fuzz/corpus
+	$(BUILD)/fuzz/fuzz_api -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=2048 -print_final_stats=1 \
+		$(BUILD)/fuzz/corpus fuzz/corpus
+
+# The fuzz corpus (fuzz/corpus: seeds and every crasher found) replayed
+# without libFuzzer, as a regression test in every build.
+$(BUILD)/tests/fuzz_replay: fuzz/fuzz_replay.c fuzz/fuzz_api.c $(BUILD)/libsph.a
+	@mkdir -p $(dir $@)
+	$(CC) $(APP_CFLAGS) fuzz/fuzz_replay.c fuzz/fuzz_api.c -o $@ $(BUILD)/libsph.a $(LDLIBS_LIB)
+fuzz-replay: $(BUILD)/tests/fuzz_replay
+	$(BUILD)/tests/fuzz_replay fuzz/corpus/*
+
+# Core tests under valgrind memcheck (CI runs this).
+VALGRIND_TESTS = test_kernels test_grid test_api test_alloc test_snapshot test_conservation
+valgrind: $(VALGRIND_TESTS:%=$(BUILD)/tests/%)
+	@for t in $(VALGRIND_TESTS); do echo "== valgrind $$t"; \
+	  valgrind -q --error-exitcode=99 --leak-check=full $(BUILD)/tests/$$t || exit 1; done
 
 # Installs missing Debian packages when run as root; otherwise says what is missing.
 deps:

@@ -1,0 +1,158 @@
+/* libFuzzer target: random sequences of API calls with random arguments
+ * (NaN, huge and negative values included) and random snapshot bytes.
+ * Any crash, sanitizer report or broken invariant is a finding.
+ *
+ *   make fuzz [FUZZ_SECONDS=60]   (clang -fsanitize=fuzzer,address,undefined)
+ *
+ * Regression inputs live in fuzz/corpus/ and are replayed by the test suite
+ * through fuzz_replay.c. */
+#include "sph.h"
+
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct input {
+    const uint8_t *p;
+    size_t n;
+} input;
+
+static uint8_t take_u8(input *in)
+{
+    if (!in->n) return 0;
+    in->n--;
+    return *in->p++;
+}
+
+static uint32_t take_u32(input *in)
+{
+    uint32_t v = 0;
+    for (int i = 0; i < 4; ++i) v |= (uint32_t)take_u8(in) << (8 * i);
+    return v;
+}
+
+/* A float that is usually sane but may be NaN, Inf, huge, tiny or negative. */
+static float take_float(input *in)
+{
+    const uint8_t kind = take_u8(in);
+    switch (kind % 8) {
+    case 0: {
+        uint32_t u = take_u32(in);
+        float f;
+        memcpy(&f, &u, sizeof f); /* any bit pattern */
+        return f;
+    }
+    case 1: return (float)(int8_t)take_u8(in) * 1e3f;
+    default: return (float)take_u8(in) / 255.0f - 0.1f; /* inside a unit tank */
+    }
+}
+
+static void silent(sph_log_level level, const char *message, void *user)
+{
+    (void)level;
+    (void)message;
+    (void)user;
+}
+
+#define FZ_CAP 256
+#define FZ_BCAP 2048
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    input in = {data, size};
+    sph_world_def def = sph_world_def_default();
+    def.dim = 2 + (take_u8(&in) & 1);
+    def.particle_capacity = FZ_CAP;
+    def.boundary_capacity = FZ_BCAP;
+    def.particle_spacing = 0.05f;
+    def.max_substeps = 8; /* keep each input fast */
+    def.logger.fn = silent;
+    def.kernel = (sph_kernel)(take_u8(&in) % 3);
+    def.eos = (sph_eos)(take_u8(&in) % 2);
+    sph_world *w = NULL;
+    if (sph_world_create(&def, &w) != SPH_OK) abort(); /* a valid def must create */
+    static float buf[3 * FZ_CAP * 2];
+    static sph_particle_id ids[FZ_CAP * 2];
+    static unsigned char snap[1 << 16];
+    const int dim = def.dim;
+    for (int op = 0; op < 64 && in.n; ++op) {
+        const uint8_t code = take_u8(&in);
+        switch (code % 10) {
+        case 0: { /* add particles */
+            uint32_t count = take_u8(&in) % 40;
+            for (uint32_t i = 0; i < count * (uint32_t)dim; ++i) buf[i] = take_float(&in);
+            float *vel = (take_u8(&in) & 1) ? buf + 3 * FZ_CAP : NULL;
+            if (vel)
+                for (uint32_t i = 0; i < count * (uint32_t)dim; ++i) vel[i] = take_float(&in);
+            uint32_t before = sph_world_particle_count(w);
+            sph_status st = sph_world_add_particles(w, count, buf, vel, NULL);
+            if (st != SPH_OK && sph_world_particle_count(w) != before) abort(); /* refused whole */
+            break;
+        }
+        case 1: {
+            float a[3] = {take_float(&in), take_float(&in), take_float(&in)};
+            float b[3] = {take_float(&in), take_float(&in), take_float(&in)};
+            sph_world_add_box(w, a, b, NULL, NULL);
+            break;
+        }
+        case 2: {
+            float a[3] = {take_float(&in), take_float(&in), take_float(&in)};
+            float b[3] = {take_float(&in), take_float(&in), take_float(&in)};
+            sph_world_add_boundary_box(w, a, b, take_float(&in), take_u8(&in) & 1, NULL);
+            break;
+        }
+        case 3: {
+            uint32_t count = take_u8(&in) % 8;
+            for (uint32_t i = 0; i < count * (uint32_t)dim; ++i) buf[i] = take_float(&in);
+            sph_world_add_boundary_particles(w, count, buf);
+            break;
+        }
+        case 4: {
+            uint32_t count = take_u8(&in) % 8;
+            for (uint32_t i = 0; i < count; ++i) ids[i] = take_u8(&in);
+            sph_world_remove_particles(w, count, ids);
+            break;
+        }
+        case 5: case 6: {
+            sph_status st = sph_world_step(w, take_float(&in));
+            sph_stats s;
+            sph_world_get_stats(w, &s);
+            if (st == SPH_OK && !(s.max_speed >= 0.0f && isfinite(s.kinetic_energy))) abort();
+            break;
+        }
+        case 7: {
+            sph_query q = {0};
+            q.positions = buf;
+            q.velocities = buf + 3 * FZ_CAP;
+            q.ids = ids;
+            q.capacity = take_u8(&in) & 1 ? FZ_CAP : take_u8(&in);
+            uint32_t n = 0;
+            if (sph_world_query(w, &q, &n) == SPH_OK)
+                for (uint32_t i = 0; i < n * (uint32_t)dim; ++i)
+                    if (!isfinite(buf[i])) abort(); /* no NaN ever reaches the user */
+            float a[3] = {take_float(&in), take_float(&in), take_float(&in)};
+            float b[3] = {take_float(&in), take_float(&in), take_float(&in)};
+            sph_world_query_aabb(w, a, b, ids, take_u8(&in), &n);
+            break;
+        }
+        case 8: sph_world_set_effects(w, take_u32(&in) & 3u); break;
+        case 9: { /* snapshot: save, maybe damage, load */
+            size_t sz = 0;
+            if (sph_world_save(w, snap, sizeof snap, &sz) == SPH_OK && sz > 0) {
+                uint8_t flips = take_u8(&in) % 4;
+                for (uint8_t k = 0; k < flips; ++k) snap[take_u32(&in) % sz] ^= (unsigned char)(1u + take_u8(&in));
+                size_t cut = (take_u8(&in) & 1) ? sz : take_u32(&in) % (sz + 1);
+                sph_world_load(w, snap, cut);
+            } else {
+                size_t n = in.n < sizeof snap ? in.n : sizeof snap;
+                memcpy(snap, in.p, n);
+                sph_world_load(w, snap, n); /* raw bytes as a snapshot */
+            }
+            break;
+        }
+        }
+    }
+    sph_world_destroy(w);
+    return 0;
+}

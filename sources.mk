@@ -8,6 +8,7 @@ SPH_SOURCES = \
 	src/sph_log.c \
 	src/sph_particles.c \
 	src/sph_passes_scalar.c \
+	src/sph_passes_surface.c \
 	src/sph_snapshot.c \
 	src/sph_status.c \
 	src/sph_step.c \
@@ -26,6 +27,7 @@ SPH_TESTS = \
 	test_alloc \
 	test_snapshot \
 	test_stability \
+	test_surface_tension \
 	test_render
 
 # test_render and examples/render_osmesa.c need OSMesa and libpng; the Makefile

@@ -124,7 +124,11 @@ typedef enum sph_eos {
 typedef enum sph_effect {
     SPH_EFFECT_NONE = 0,
     SPH_EFFECT_VISCOSITY = 1u << 0, ///< viscosity by the kernel Laplacian (Mueller 2003)
-    SPH_EFFECT_ALL = SPH_EFFECT_VISCOSITY ///< every effect this build knows
+    /// cohesion + curvature (Akinci, Akinci & Teschner 2013); adds the normals pass
+    SPH_EFFECT_SURFACE_TENSION = 1u << 1,
+    /// fluid-solid adhesion to boundary samples (Akinci, Akinci & Teschner 2013)
+    SPH_EFFECT_ADHESION = 1u << 2,
+    SPH_EFFECT_ALL = SPH_EFFECT_VISCOSITY | SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION
 } sph_effect;
 
 /// Flags for sph_world_add_boundary_box.
@@ -186,6 +190,14 @@ typedef struct sph_world_def {
     /// Default 1.0 (nu = 1e-3 m^2/s, thicker than water: SPH needs some
     /// dissipation at game resolutions). Used when SPH_EFFECT_VISCOSITY is on.
     float viscosity;
+    /// Surface tension coefficient gamma of Akinci et al. 2013 (their model's
+    /// own unit, not sigma in N/m: docs and tests calibrate it); >= 0.
+    /// Default 1.0. Used when SPH_EFFECT_SURFACE_TENSION is on.
+    float surface_tension;
+    /// Adhesion coefficient beta of Akinci et al. 2013; >= 0. Default 1.0.
+    /// Each boundary sample scales it by its adhesion factor
+    /// (sph_world_set_boundary_adhesion). Used with SPH_EFFECT_ADHESION.
+    float adhesion;
     /// Gravity in m/s^2; z ignored in 2D. Default {0, -9.81, 0}.
     float gravity[3];
     /// Clamp negative pressures to 0 (removes tensile instability at free
@@ -277,6 +289,9 @@ SPH_API sph_status sph_world_remove_particles(sph_world *w, uint32_t count, cons
 SPH_API sph_status sph_world_add_boundary_box(sph_world *w, const float inner_min[3],
                                               const float inner_max[3], float thickness,
                                               uint32_t flags, uint32_t *out_count);
+/// Adhesion factor (>= 0, default 1) that boundary samples added from now on
+/// multiply def.adhesion by: 0 for a water-repellent wall, 3 for a sticky one.
+SPH_API sph_status sph_world_set_boundary_adhesion(sph_world *w, float factor);
 /// Adds arbitrary static boundary samples (count*dim floats), spaced about one
 /// particle spacing apart. Their volumes psi are recomputed with all samples.
 SPH_API sph_status sph_world_add_boundary_particles(sph_world *w, uint32_t count,
@@ -330,13 +345,18 @@ SPH_API sph_status sph_world_save(const sph_world *w, void *buffer, size_t capac
 /// is unchanged. A loaded world steps bitwise like the one saved.
 SPH_API sph_status sph_world_load(sph_world *w, const void *buffer, size_t size);
 
-/// The passes of a step, for timing. Only passes in the world's pipeline run.
+/// The passes of a step, for timing. Only passes in the world's pipeline run,
+/// in this order: sort, density, normals, pressure, viscosity, surface
+/// tension, adhesion, integrate (the enum order is only their identity).
 typedef enum sph_pass {
     SPH_PASS_SORT = 0,  ///< cell hashing and counting sort
     SPH_PASS_DENSITY,   ///< density summation and EOS
     SPH_PASS_PRESSURE,  ///< pressure acceleration (+ gravity)
     SPH_PASS_VISCOSITY, ///< only with SPH_EFFECT_VISCOSITY
     SPH_PASS_INTEGRATE, ///< time step limits, symplectic Euler, domain check
+    SPH_PASS_NORMALS,   ///< scaled surface normals, only with SPH_EFFECT_SURFACE_TENSION
+    SPH_PASS_SURFACE_TENSION, ///< cohesion and curvature forces
+    SPH_PASS_ADHESION,  ///< fluid-solid adhesion, only with SPH_EFFECT_ADHESION
     SPH_PASS_COUNT
 } sph_pass;
 

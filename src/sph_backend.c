@@ -10,7 +10,8 @@ const sph_backend_impl sph_backend_scalar_impl = {
     NULL,
     NULL,
     NULL,
-    {sph_pass_sort, sph_pass_density, sph_pass_pressure, sph_pass_viscosity, sph_pass_integrate},
+    {sph_pass_sort, sph_pass_density, sph_pass_pressure, sph_pass_viscosity, sph_pass_integrate,
+     sph_pass_normals, sph_pass_surface_tension, sph_pass_adhesion},
     NULL, /* effects_changed: the pipeline is all there is */
 };
 

@@ -20,8 +20,10 @@ void sph_boundary_rebuild(sph_world *w)
 {
     const size_t d = (size_t)w->dim;
     sph_grid_build(&w->bgrid, w->bx_insert, w->nb);
-    for (uint32_t k = 0; k < w->nb; ++k)
+    for (uint32_t k = 0; k < w->nb; ++k) {
         memcpy(w->bx + d * k, w->bx_insert + d * w->bgrid.perm[k], d * sizeof(float));
+        w->bbeta[k] = w->bbeta_insert[w->bgrid.perm[k]];
+    }
     const float h2 = w->h * w->h;
     for (uint32_t b = 0; b < w->nb; ++b) {
         const float *p = w->bx + d * b;
@@ -31,6 +33,7 @@ void sph_boundary_rebuild(sph_world *w)
         w->bpsi[b] = psi < w->mass ? psi : w->mass;
     }
     w->stats.boundary_count = w->nb;
+    sph_pipeline_compose(w); /* adhesion has a pass only once there are samples */
     sph_backend_host_changed(w);
 }
 
@@ -55,6 +58,7 @@ sph_status sph_world_add_boundary_particles(sph_world *w, uint32_t count, const 
     if (!sph_all_finite(positions, count * d))
         return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "NaN or Inf in the input; nothing added");
     memcpy(w->bx_insert + d * w->nb, positions, count * d * sizeof(float));
+    for (uint32_t k = 0; k < count; ++k) w->bbeta_insert[w->nb + k] = w->boundary_adhesion;
     w->nb += count;
     sph_boundary_rebuild(w);
     return SPH_OK;
@@ -171,9 +175,20 @@ sph_status sph_world_add_boundary_box(sph_world *w, const float inner_min[3], co
                         "box needs %llu boundary samples, %u free; nothing added",
                         (unsigned long long)count, (unsigned)(w->bcap - w->nb));
     box_samples(ax, dim, open_top, w->bx_insert + (size_t)dim * w->nb); /* writes `count` */
+    for (uint64_t k = 0; k < count; ++k) w->bbeta_insert[w->nb + k] = w->boundary_adhesion;
     w->nb += (uint32_t)count;
     sph_boundary_rebuild(w);
     if (out_count) *out_count = (uint32_t)count;
+    return SPH_OK;
+}
+
+sph_status sph_world_set_boundary_adhesion(sph_world *w, float factor)
+{
+    if (!w) return SPH_ERR_MISUSE;
+    if (!isfinite(factor) || factor < 0.0f)
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, "sph_world_set_boundary_adhesion",
+                        "factor %g must be finite and >= 0", (double)factor);
+    w->boundary_adhesion = factor;
     return SPH_OK;
 }
 

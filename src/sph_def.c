@@ -14,6 +14,8 @@ sph_world_def sph_world_def_default(void)
     d.stiffness = 1000.0f;
     d.sound_speed = 31.6f;
     d.viscosity = 1.0f;
+    d.surface_tension = 1.0f;
+    d.adhesion = 1.0f;
     d.gravity[0] = 0.0f;
     d.gravity[1] = -9.81f;
     d.gravity[2] = 0.0f;
@@ -73,6 +75,10 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
                         "stiffness %g and sound_speed %g must be > 0", (double)d->stiffness,
                         (double)d->sound_speed);
+    if (!isfinite(d->surface_tension) || d->surface_tension < 0.0f || !isfinite(d->adhesion) ||
+        d->adhesion < 0.0f)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "surface_tension %g and adhesion %g must be >= 0",
+                        (double)d->surface_tension, (double)d->adhesion);
     if (!isfinite(d->max_speed) || d->max_speed < 0.0f)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "max_speed %g must be >= 0 (0 = c0)",
                         (double)d->max_speed);

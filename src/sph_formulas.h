@@ -181,6 +181,42 @@ SPH_FN float sph_eos_pressure(int eos, float rho, float rho0, float stiff, int c
     return (clamp && p < 0.0f) ? 0.0f : p;
 }
 
+/* ---- surface tension and adhesion (Akinci, Akinci & Teschner 2013) ---- */
+
+/* Cohesion kernel C(r), eq. 2 of the paper (3D):
+ *   C(r) = 32/(pi h^9) { (h-r)^3 r^3            h/2 < r <= h
+ *                      { 2(h-r)^3 r^3 - h^6/64   0 < r <= h/2
+ * Its integral over the 3D support is 79/336 (not 1). The paper gives no 2D
+ * form; ours keeps the same shape and the same integral over the 2D support:
+ *   integral_0^h 2 pi r shape(r) dr = 209/71680 h^8 (exact, by polynomial
+ *   integration), so k2 / (pi h^8) * 2 pi * 209/71680 h^8 = 79/336 gives
+ *   k2 = 25280/627 (~40.32):  C_2D(r) = (25280/627) / (pi h^8) * shape(r).
+ * tests/test_surface_tension.c checks both integrals numerically. */
+SPH_FN float sph_cohesion_c(int dim, float h, float r)
+{
+    if (r >= h || r <= 0.0f) return 0.0f;
+    float h2 = h * h, h4 = h2 * h2, h8 = h4 * h4;
+    float k = dim == 2 ? (25280.0f / 627.0f) / (SPH_PI_F * h8) : 32.0f / (SPH_PI_F * h8 * h);
+    float t = h - r, t3 = t * t * t, r3 = r * r * r;
+    if (2.0f * r > h) return k * t3 * r3;
+    return k * (2.0f * t3 * r3 - h4 * h2 / 64.0f);
+}
+
+/* Adhesion kernel A(r), eq. 7 of the paper (3D):
+ *   A(r) = 0.007 / h^3.25 (-4 r^2/h + 6 r - 2 h)^(1/4)   for h/2 < r <= h.
+ * Its 3D integral is 0.0157754. Our 2D form keeps the shape and that integral:
+ *   A_2D(r) = a2 / h^2.25 (...)^(1/4), a2 = 0.0108333 (numerical quadrature of
+ *   the shape over the disc; checked by the tests). */
+SPH_FN float sph_adhesion_a(int dim, float h, float r)
+{
+    if (r >= h || 2.0f * r <= h) return 0.0f;
+    float base = -4.0f * r * r / h + 6.0f * r - 2.0f * h;
+    if (base <= 0.0f) return 0.0f;
+    float q = SPH_SQRT(SPH_SQRT(base)); /* ^(1/4) */
+    float sh = SPH_SQRT(SPH_SQRT(h));   /* h^(1/4) */
+    return dim == 2 ? 0.0108333f * q / (h * h * sh) : 0.007f * q / (h * h * h * sh);
+}
+
 /* ---- wall contact ------------------------------------------------------ */
 
 /* Short-range repulsion from a boundary sample, after the particle-boundary

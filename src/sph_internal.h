@@ -144,6 +144,7 @@ struct sph_world {
     uint32_t n, cap;
     float *x, *v, *a;       /* cap * dim */
     float *rho, *p;         /* cap */
+    float *normals;         /* cap * dim, only while SPH_EFFECT_SURFACE_TENSION is on */
     sph_particle_id *id;    /* cap */
     float *scratch_vec;     /* cap * dim, for reordering */
     sph_particle_id *scratch_id;
@@ -159,6 +160,9 @@ struct sph_world {
     float *bx_insert;      /* bcap * dim, in insertion order (queries) */
     float *bx;             /* bcap * dim, sorted by cell */
     float *bpsi;           /* bcap, sorted: psi_b = rho0 V_b */
+    float *bbeta_insert;   /* bcap, adhesion factor per sample, insertion order */
+    float *bbeta;          /* bcap, sorted */
+    float boundary_adhesion; /* factor for samples added next */
     sph_grid bgrid;
 
     /* the step pipeline, composed from the effects at create */
@@ -202,6 +206,12 @@ void sph_pass_density(sph_world *w, sph_substep_info *info);
 void sph_pass_pressure(sph_world *w, sph_substep_info *info);
 void sph_pass_viscosity(sph_world *w, sph_substep_info *info);
 void sph_pass_integrate(sph_world *w, sph_substep_info *info);
+void sph_pass_normals(sph_world *w, sph_substep_info *info);
+void sph_pass_surface_tension(sph_world *w, sph_substep_info *info);
+void sph_pass_adhesion(sph_world *w, sph_substep_info *info);
+
+/* sph_world.c: per-effect memory (normals exist only with surface tension) */
+sph_status sph_world_effect_memory(sph_world *w, uint32_t effects);
 
 /* sph_timestep.c */
 float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel);

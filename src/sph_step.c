@@ -15,10 +15,14 @@ void sph_pipeline_compose(sph_world *w)
 #define SPH_ADD_PASS_(id)                                                         \
     (w->pass_ids[n] = (id),                                                       \
      w->passes[n++] = b->passes[id] ? b->passes[id] : sph_backend_scalar_impl.passes[id])
+    const uint32_t fx = w->def.effects;
     SPH_ADD_PASS_(SPH_PASS_SORT);
     SPH_ADD_PASS_(SPH_PASS_DENSITY);
-    SPH_ADD_PASS_(SPH_PASS_PRESSURE);
-    if (w->def.effects & SPH_EFFECT_VISCOSITY) SPH_ADD_PASS_(SPH_PASS_VISCOSITY);
+    if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_NORMALS);
+    SPH_ADD_PASS_(SPH_PASS_PRESSURE); /* writes a; the passes after it add to a */
+    if (fx & SPH_EFFECT_VISCOSITY) SPH_ADD_PASS_(SPH_PASS_VISCOSITY);
+    if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_SURFACE_TENSION);
+    if ((fx & SPH_EFFECT_ADHESION) && w->nb) SPH_ADD_PASS_(SPH_PASS_ADHESION);
     SPH_ADD_PASS_(SPH_PASS_INTEGRATE);
 #undef SPH_ADD_PASS_
     w->pass_count = n;
@@ -54,12 +58,16 @@ sph_status sph_world_set_effects(sph_world *w, uint32_t effects)
                         (unsigned)(effects & ~(uint32_t)SPH_EFFECT_ALL));
     const uint32_t old = w->def.effects;
     if (effects == old) return SPH_OK;
+    sph_status mst = sph_world_effect_memory(w, effects);
+    if (mst != SPH_OK)
+        return sph_fail(&w->log, mst, "sph_world_set_effects", "memory for the new effects");
     w->def.effects = effects;
     if (w->impl->effects_changed) {
         sph_status st = w->impl->effects_changed(w);
         if (st != SPH_OK) {
             w->def.effects = old;
             w->impl->effects_changed(w);
+            sph_world_effect_memory(w, old);
             return sph_fail(&w->log, st, "sph_world_set_effects", "backend %s could not switch effects",
                             w->impl->name);
         }

@@ -25,11 +25,27 @@ static void world_free_arrays(sph_world *w)
     const sph_allocator *a = &w->alloc;
     void *arrays[] = {w->x,         w->v,          w->a,       w->rho,    w->p,
                       w->id,        w->scratch_vec, w->scratch_id, w->rank_id, w->rank_slot,
-                      w->slot_map,  w->bx_insert,  w->bx,      w->bpsi,   w->save_x,
+                      w->slot_map,  w->bx_insert,  w->bx,      w->bpsi,   w->bbeta_insert, w->bbeta, w->normals, w->save_x,
                       w->save_v,    w->save_rho, w->save_p, w->save_id,    w->save_rank_id, w->save_rank_slot};
     for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i) sph_mem_free(a, arrays[i]);
     sph_grid_free(&w->grid, a);
     sph_grid_free(&w->bgrid, a);
+}
+
+/* Per-particle memory that only some effects need: allocated when the effect
+ * is switched on, freed when it is switched off (a disabled effect owns no
+ * memory). Called at create and by sph_world_set_effects, never by a step. */
+sph_status sph_world_effect_memory(sph_world *w, uint32_t effects)
+{
+    const int want = (effects & SPH_EFFECT_SURFACE_TENSION) != 0;
+    if (want && !w->normals) {
+        w->normals = (float *)sph_mem_alloc(&w->alloc, (size_t)w->cap * (size_t)w->dim * sizeof(float));
+        if (!w->normals) return SPH_ERR_OUT_OF_MEMORY;
+    } else if (!want && w->normals) {
+        sph_mem_free(&w->alloc, w->normals);
+        w->normals = NULL;
+    }
+    return SPH_OK;
 }
 
 static sph_status world_alloc_arrays(sph_world *w)
@@ -58,11 +74,14 @@ static sph_status world_alloc_arrays(sph_world *w)
     w->bx_insert = (float *)sph_mem_alloc(a, bcap * d * sizeof(float));
     w->bx = (float *)sph_mem_alloc(a, bcap * d * sizeof(float));
     w->bpsi = (float *)sph_mem_alloc(a, bcap * sizeof(float));
+    w->bbeta_insert = (float *)sph_mem_alloc(a, bcap * sizeof(float));
+    w->bbeta = (float *)sph_mem_alloc(a, bcap * sizeof(float));
     if (!w->x || !w->v || !w->a || !w->rho || !w->p || !w->id || !w->scratch_vec ||
         !w->scratch_id || !w->rank_id || !w->rank_slot || !w->slot_map || !w->save_x ||
         !w->save_v || !w->save_rho || !w->save_p || !w->save_id || !w->save_rank_id || !w->save_rank_slot || !w->bx_insert ||
-        !w->bx || !w->bpsi)
+        !w->bx || !w->bpsi || !w->bbeta_insert || !w->bbeta)
         return SPH_ERR_OUT_OF_MEMORY;
+    if (sph_world_effect_memory(w, w->def.effects) != SPH_OK) return SPH_ERR_OUT_OF_MEMORY;
     if (sph_grid_init(&w->grid, a, w->dim, w->h, w->cap) != SPH_OK ||
         sph_grid_init(&w->bgrid, a, w->dim, w->h, w->bcap) != SPH_OK)
         return SPH_ERR_OUT_OF_MEMORY;
@@ -112,6 +131,7 @@ sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
     w->kern = sph_kernel_coeffs_make((int)def->kernel, w->dim, w->h);
     w->mass = lattice_mass(&w->kern, w->dim, w->dx, w->rho0);
     w->cap = def->particle_capacity;
+    w->boundary_adhesion = 1.0f;
     w->bcap = def->boundary_capacity;
 
     st = world_alloc_arrays(w);

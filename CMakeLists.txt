@@ -96,3 +96,16 @@ if(SPH_BUILD_TESTS)
     add_test(NAME test_render COMMAND test_render)
   endif()
 endif()
+
+# install(): the same layout as `make install`, and the same package files.
+include(GNUInstallDirs)
+install(TARGETS sph_static sph_shared ARCHIVE DESTINATION lib LIBRARY DESTINATION lib)
+install(FILES include/sph.h DESTINATION include)
+install(FILES cmake/libsphConfig.cmake DESTINATION lib/cmake/libsph)
+set(PREFIX "${CMAKE_INSTALL_PREFIX}")
+set(VERSION "${PROJECT_VERSION}")
+configure_file(cmake/libsph.pc.in "${CMAKE_CURRENT_BINARY_DIR}/libsph.pc" @ONLY)
+install(CODE "
+  file(READ \"${CMAKE_CURRENT_BINARY_DIR}/libsph.pc\" pc)
+  string(REPLACE \"${CMAKE_INSTALL_PREFIX}\" \"\${CMAKE_INSTALL_PREFIX}\" pc \"\${pc}\")
+  file(WRITE \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/lib/pkgconfig/libsph.pc\" \"\${pc}\")")

@@ -147,6 +147,29 @@ valgrind: $(VALGRIND_TESTS:%=$(BUILD)/tests/%)
 	@for t in $(VALGRIND_TESTS); do echo "== valgrind $$t"; \
 	  valgrind -q --error-exitcode=99 --leak-check=full $(BUILD)/tests/$$t || exit 1; done
 
+# make install PREFIX=/usr/local [DESTDIR=...]: header, static and shared
+# library, pkg-config file and the CMake package (find_package(libsph)).
+PREFIX ?= /usr/local
+SPH_VERSION_STR = $(shell sed -n 's/^project.libsph VERSION \([0-9.]*\).*/\1/p' CMakeLists.txt)
+install: lib
+	install -d $(DESTDIR)$(PREFIX)/include $(DESTDIR)$(PREFIX)/lib/pkgconfig $(DESTDIR)$(PREFIX)/lib/cmake/libsph
+	install -m 644 include/sph.h $(DESTDIR)$(PREFIX)/include/
+	install -m 644 $(BUILD)/libsph.a $(DESTDIR)$(PREFIX)/lib/
+	install -m 755 $(BUILD)/libsph.so $(DESTDIR)$(PREFIX)/lib/
+	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(SPH_VERSION_STR)|' cmake/libsph.pc.in \
+		> $(DESTDIR)$(PREFIX)/lib/pkgconfig/libsph.pc
+	install -m 644 cmake/libsphConfig.cmake $(DESTDIR)$(PREFIX)/lib/cmake/libsph/
+
+# Install, consume (pkg-config, CMake), exported symbols, plain-cc build.
+test-install: lib
+	./tests/test_install.sh $(BUILD)
+
+# Static analysis: cppcheck and clang-tidy (.clang-tidy) on src/.
+lint:
+	cppcheck --quiet --enable=warning,performance,portability --std=c99 --error-exitcode=1 \
+		-Iinclude -Isrc src/
+	clang-tidy --quiet src/*.c -- -std=c99 -Iinclude -Isrc
+
 # Installs missing Debian packages when run as root; otherwise says what is missing.
 deps:
 	@./.ci/install-deps $(DEPS_BUILD) $(DEPS_TEST)

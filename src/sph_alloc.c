@@ -10,10 +10,11 @@ void *sph_mem_alloc(const sph_allocator *a, size_t size)
 {
     if (size == 0) size = 1;
     if (a->alloc) return a->alloc(size, SPH_ALIGN, a->user);
-    if (size > SIZE_MAX - SPH_ALIGN - sizeof(void *)) return NULL;
-    unsigned char *raw = (unsigned char *)malloc(size + SPH_ALIGN + sizeof(void *));
+    const size_t header = sizeof(void *); /* room to remember the raw block */
+    if (size > SIZE_MAX - SPH_ALIGN - header) return NULL;
+    unsigned char *raw = (unsigned char *)malloc(size + SPH_ALIGN + header);
     if (!raw) return NULL;
-    uintptr_t start = (uintptr_t)(raw + sizeof(void *));
+    uintptr_t start = (uintptr_t)(raw + header);
     uintptr_t aligned = (start + (SPH_ALIGN - 1)) & ~(uintptr_t)(SPH_ALIGN - 1);
     ((void **)aligned)[-1] = raw; /* remember the block for free */
     return (void *)aligned;

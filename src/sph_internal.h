@@ -55,7 +55,7 @@ void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3]);
 #define SPH_FOR_NEIGHBORS(g, xs, p, r2max, BODY)                                         \
     do {                                                                                 \
         const sph_grid *g_ = (g);                                                        \
-        const int dim_ = g_->dim;                                                        \
+        const int dim_ = g_->dim == 3 ? 3 : 2;                                           \
         sph_i32 c_[3];                                                                   \
         sph_grid_cell_of(g_, (p), c_);                                                   \
         const int zr_ = dim_ == 3 ? 1 : 0;                                               \
@@ -184,6 +184,9 @@ struct sph_world {
 
     sph_stats stats;
 };
+
+/* The dimension as a loop bound that provably stays within float[3]. */
+static inline size_t sph_dim(const sph_world *w) { return w->dim == 3 ? 3u : 2u; }
 
 /* sph_def.c */
 sph_status sph_def_validate(const sph_world_def *def, const sph_logger *lg);

@@ -36,13 +36,12 @@ void sph_log(const sph_logger *lg, sph_log_level level, const char *fmt, ...)
 
 sph_status sph_fail(const sph_logger *lg, sph_status status, const char *func, const char *fmt, ...)
 {
-    if (lg && SPH_LOG_ERROR >= lg->min_level) {
-        char msg[448];
-        va_list ap;
-        va_start(ap, fmt);
-        vsnprintf(msg, sizeof msg, fmt, ap);
-        va_end(ap);
-        sph_log(lg, SPH_LOG_ERROR, "%s: %s (%s)", func, msg, sph_status_name(status));
-    }
+    if (!lg || SPH_LOG_ERROR < lg->min_level) return status;
+    char msg[448];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    sph_log(lg, SPH_LOG_ERROR, "%s: %s (%s)", func, msg, sph_status_name(status));
     return status;
 }

@@ -17,7 +17,7 @@ void sph_pass_sort(sph_world *w, sph_substep_info *info)
  * rho_i = sum_j m W_ij + sum_b psi_b W_ib; then p_i from the EOS. */
 void sph_pass_density(sph_world *w, sph_substep_info *info)
 {
-    const size_t d = (size_t)w->dim;
+    const size_t d = sph_dim(w);
     const float h2 = w->h * w->h, m = w->mass, rho0 = w->rho0;
     const int eos = (int)w->def.eos, clamp = w->def.clamp_negative_pressure;
     uint64_t pairs = 0;
@@ -54,7 +54,7 @@ void sph_pass_density(sph_world *w, sph_substep_info *info)
 void sph_pass_pressure(sph_world *w, sph_substep_info *info)
 {
     (void)info;
-    const size_t d = (size_t)w->dim;
+    const size_t d = sph_dim(w);
     const float h2 = w->h * w->h, m = w->mass;
     for (uint32_t i = 0; i < w->n; ++i) {
         const float *xi = w->x + d * i;
@@ -82,7 +82,7 @@ void sph_pass_pressure(sph_world *w, sph_substep_info *info)
 void sph_pass_viscosity(sph_world *w, sph_substep_info *info)
 {
     (void)info;
-    const size_t d = (size_t)w->dim;
+    const size_t d = sph_dim(w);
     const float h2 = w->h * w->h, m = w->mass, mu = w->def.viscosity;
     for (uint32_t i = 0; i < w->n; ++i) {
         const float *xi = w->x + d * i, *vi = w->v + d * i;
@@ -106,7 +106,7 @@ void sph_pass_viscosity(sph_world *w, sph_substep_info *info)
 static void sph_wall_collide(const sph_world *w, float *x, float *v)
 {
     const float rc = 0.75f * w->dx;
-    const int d = w->dim;
+    const int d = (int)sph_dim(w);
     SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, x, rc * rc, {
         const float r = sqrtf(r2);
         if (r > 1e-6f * w->dx) {
@@ -129,7 +129,7 @@ static void sph_wall_collide(const sph_world *w, float *x, float *v)
  * domain are removed. */
 void sph_pass_integrate(sph_world *w, sph_substep_info *info)
 {
-    const size_t d = (size_t)w->dim;
+    const size_t d = sph_dim(w);
     float vmax2 = 0.0f, amax2 = 0.0f;
     for (uint32_t i = 0; i < w->n; ++i) {
         float v2 = 0.0f, a2 = 0.0f;

@@ -11,7 +11,7 @@
 void sph_pass_normals(sph_world *w, sph_substep_info *info)
 {
     (void)info;
-    const size_t d = (size_t)w->dim;
+    const size_t d = sph_dim(w);
     const float h2 = w->h * w->h, hm = w->h * w->mass;
     for (uint32_t i = 0; i < w->n; ++i) {
         const float *xi = w->x + d * i;
@@ -32,7 +32,7 @@ void sph_pass_normals(sph_world *w, sph_substep_info *info)
 void sph_pass_surface_tension(sph_world *w, sph_substep_info *info)
 {
     (void)info;
-    const size_t d = (size_t)w->dim;
+    const size_t d = sph_dim(w);
     const float h2 = w->h * w->h, m = w->mass, gamma = w->def.surface_tension, rho0 = w->rho0;
     for (uint32_t i = 0; i < w->n; ++i) {
         const float *xi = w->x + d * i, *ni = w->normals + d * i;
@@ -57,7 +57,7 @@ void sph_pass_surface_tension(sph_world *w, sph_substep_info *info)
 void sph_pass_adhesion(sph_world *w, sph_substep_info *info)
 {
     (void)info;
-    const size_t d = (size_t)w->dim;
+    const size_t d = sph_dim(w);
     const float h2 = w->h * w->h, beta = w->def.adhesion;
     for (uint32_t i = 0; i < w->n; ++i) {
         const float *xi = w->x + d * i;

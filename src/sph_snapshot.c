@@ -134,7 +134,13 @@ sph_status sph_world_save(const sph_world *w, void *buffer, size_t capacity, siz
     return SPH_OK;
 }
 
-static int same_bits(float a, float b) { return memcmp(&a, &b, sizeof a) == 0; }
+static int same_bits(float a, float b)
+{
+    uint32_t ua, ub;
+    memcpy(&ua, &a, sizeof ua);
+    memcpy(&ub, &b, sizeof ub);
+    return ua == ub;
+}
 
 sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
 {

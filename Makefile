@@ -113,6 +113,15 @@ demo: deps-demo $(BUILD)/examples/render_osmesa
 $(BUILD)/sph_bench: bench/sph_bench.c $(BUILD)/libsph.a
 	$(CC) $(APP_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(LDLIBS_LIB)
 
+$(BUILD)/sph_accuracy: bench/sph_accuracy.c bench/pareto.h $(BUILD)/libsph.a
+	$(CC) $(APP_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(LDLIBS_LIB)
+
+# The accuracy-vs-time study: docs/accuracy.md and its plots (FULL=1: all of it).
+accuracy: $(BUILD)/sph_accuracy
+	@./.ci/install-deps gnuplot-nox
+	$(BUILD)/sph_accuracy --out docs $(if $(FULL),--full,)
+	for c in tank2d dam2d; do gnuplot -e "case='$$c'; dir='docs'" bench/plot_accuracy.gp; done
+
 # Runs the standard benchmark set and writes docs/bench.md.
 bench: $(BUILD)/sph_bench
 	./bench/run_bench.sh $(BUILD)

@@ -28,6 +28,7 @@ SPH_TESTS = \
 	test_snapshot \
 	test_stability \
 	test_surface_tension \
+	test_pareto \
 	test_render
 
 # test_render and examples/render_osmesa.c need OSMesa and libpng; the Makefile

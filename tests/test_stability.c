@@ -63,9 +63,20 @@ static void note(const char *name, const bounds *b)
                (double)b->max_density_error, (double)b->max_speed, (double)b->max_ke, (unsigned)b->lost);
 }
 
+/* SPH_TEST_BACKEND=scalar|simd|opencl runs the whole suite on that backend. */
+static sph_backend test_backend(void)
+{
+    const char *b = getenv("SPH_TEST_BACKEND");
+    if (b && !strcmp(b, "simd")) return SPH_BACKEND_SIMD;
+    if (b && !strcmp(b, "opencl")) return SPH_BACKEND_OPENCL;
+    if (b && !strcmp(b, "auto")) return SPH_BACKEND_AUTO;
+    return SPH_BACKEND_SCALAR;
+}
+
 static sph_world_def base_def(int dim)
 {
     sph_world_def d = sph_world_def_default();
+    d.backend = test_backend();
     d.dim = dim;
     d.particle_capacity = CAP;
     d.boundary_capacity = 40000;
@@ -316,6 +327,22 @@ static void test_effects_toggled_and_churn_at_capacity(void **st)
     sph_world_destroy(w);
 }
 
+/* Strong cohesion (50x) and adhesion (100x) in a tank with a splash: stable,
+ * nothing leaves the tank, speeds stay under the guard. */
+static void test_strong_surface_tension_and_adhesion(void **st)
+{
+    (void)st;
+    sph_world_def d = base_def(2);
+    d.effects = SPH_EFFECT_ALL;
+    d.surface_tension = 50.0f;
+    d.adhesion = 100.0f;
+    sph_world *w = tank(&d, 0.3f, 0.4f);
+    bounds b = run_checked(w, &d, 60, 1.0f / 60.0f, 0.0f, TANK);
+    note("gamma x50, beta x100", &b);
+    assert_true(b.max_speed < 0.5f * sqrtf(d.stiffness)); /* well under the guard */
+    sph_world_destroy(w);
+}
+
 /* Parameters at their documented limits: stable, or refused at create. */
 static void test_extreme_parameters(void **st)
 {
@@ -372,6 +399,7 @@ int main(void)
         cmocka_unit_test(test_crowded_cell_and_hash_collisions),
         cmocka_unit_test(test_flung_outside_domain),
         cmocka_unit_test(test_effects_toggled_and_churn_at_capacity),
+        cmocka_unit_test(test_strong_surface_tension_and_adhesion),
         cmocka_unit_test(test_extreme_parameters),
     };
     return cmocka_run_group_tests_name("stability", tests, NULL, NULL);

@@ -11,8 +11,9 @@
  * dam2d (default): a water column L x 2L collapses in a tank 4L wide
  * (L = 0.5 m, as examples/dam_break.c), drawn orthographically.
  * dam3d: the same in 3D (a slab 0.5 L deep), seen through a perspective camera,
- * points shaded by depth. splash2d and drop2d need rigid bodies and surface
- * tension, which are not built yet: they say so and exit with status 3.
+ * points shaded by depth. drop2d: a round drop with surface tension falls
+ * into a shallow pool. splash2d needs rigid bodies, which are not built yet:
+ * it says so and exits with status 3.
  * Frames go to DIR/frame_NNNN.png (default out/frames), each written to a
  * temporary name first and renamed, so a failed run leaves no partial file.
  * Exit status: 0 success, 1 run-time failure, 2 bad arguments or output
@@ -293,11 +294,13 @@ typedef struct scene {
     float dx;
 } scene;
 
-static sph_world *make_dam(int dim, int n_target, sph_backend backend, scene *sc, uint32_t *out_count,
-                           uint32_t *out_boundary_capacity)
+static sph_world *make_dam(int dim, int drop, int n_target, sph_backend backend, scene *sc,
+                           uint32_t *out_count, uint32_t *out_boundary_capacity)
 {
     const float L = 0.5f;
-    const double vol = dim == 2 ? 2.0 * L * L : 2.0 * L * L * 0.5 * L;
+    /* drop2d: a pool 4L x 0.3L plus a drop of radius 0.35L */
+    const double vol = drop ? 4.0 * L * 0.3 * L + 3.14159265 * 0.1225 * L * L
+                            : (dim == 2 ? 2.0 * L * L : 2.0 * L * L * 0.5 * L);
     const float dx = (float)pow(vol / n_target, 1.0 / dim);
     memset(sc, 0, sizeof *sc);
     sc->dim = dim;
@@ -317,6 +320,7 @@ static sph_world *make_dam(int dim, int n_target, sph_backend backend, scene *sc
     def.particle_capacity = (uint32_t)(n_target * 1.2) + 64;
     def.boundary_capacity = (uint32_t)(shell * 3.0) + 1024;
     def.backend = backend;
+    if (drop) def.effects |= SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION;
     *out_boundary_capacity = def.boundary_capacity;
     sph_world *w = NULL;
     sph_status st = sph_world_create(&def, &w);
@@ -327,9 +331,28 @@ static sph_world *make_dam(int dim, int n_target, sph_backend backend, scene *sc
     /* in 3D the top is open: the camera looks in from above the front */
     st = sph_world_add_boundary_box(w, sc->tank_min, sc->tank_max, sc->wall,
                                     dim == 3 ? SPH_BOX_OPEN_TOP : SPH_BOX_CLOSED, NULL);
-    if (st == SPH_OK) {
+    if (st == SPH_OK && !drop) {
         float cmin[3] = {0, 0, 0}, cmax[3] = {L, 2 * L, 0.5f * L};
         st = sph_world_add_box(w, cmin, cmax, NULL, out_count);
+    } else if (st == SPH_OK) {
+        float pmin[3] = {0, 0, 0}, pmax[3] = {4 * L, 0.3f * L, 0};
+        uint32_t pool = 0;
+        st = sph_world_add_box(w, pmin, pmax, NULL, &pool);
+        const float R = 0.35f * L, cx = 2.0f * L, cy = 2.0f * L;
+        const int reach = (int)(R / dx) + 1;
+        float *xy = (float *)malloc(sizeof(float) * 2 * (size_t)(2 * reach + 1) * (size_t)(2 * reach + 1));
+        uint32_t k = 0;
+        for (int j = -reach; j <= reach && xy; ++j)
+            for (int i = -reach; i <= reach; ++i)
+                if ((float)(i * i + j * j) * dx * dx <= R * R) {
+                    xy[2 * k] = cx + (float)i * dx;
+                    xy[2 * k + 1] = cy + (float)j * dx;
+                    ++k;
+                }
+        if (!xy) st = SPH_ERR_OUT_OF_MEMORY;
+        if (st == SPH_OK) st = sph_world_add_particles(w, k, xy, NULL, NULL);
+        free(xy);
+        *out_count = pool + k;
     }
     if (st != SPH_OK) {
         fprintf(stderr, "render_osmesa: building the scene: %s\n", sph_status_string(st));
@@ -536,7 +559,7 @@ static void draw_3d(const scene *sc, const layout *lo, const float *pos, const f
 
 static void usage(FILE *f)
 {
-    fprintf(f, "usage: render_osmesa [--scene dam2d|dam3d|splash2d|drop2d] [--width W] [--height H]\n"
+    fprintf(f, "usage: render_osmesa [--scene dam2d|dam3d|drop2d|splash2d] [--width W] [--height H]\n"
                "                     [--n N] [--frames F] [--backend scalar|auto] [--out DIR]\n"
                "  defaults: --scene dam2d --width 640 --height 360 --n 3000 (4000 in 3D)\n"
                "            --frames 90 (1/30 s each) --backend scalar --out out/frames\n");
@@ -589,19 +612,16 @@ int main(int argc, char **argv)
         }
     }
 
-    int dim;
+    int dim, drop = 0;
     if (!strcmp(scene_name, "dam2d")) dim = 2;
     else if (!strcmp(scene_name, "dam3d")) dim = 3;
+    else if (!strcmp(scene_name, "drop2d")) dim = 2, drop = 1;
     else if (!strcmp(scene_name, "splash2d")) {
         fprintf(stderr, "render_osmesa: scene 'splash2d' needs rigid bodies (Box2D), which libsph does not "
                         "have yet; not built yet\n");
         return 3;
-    } else if (!strcmp(scene_name, "drop2d")) {
-        fprintf(stderr, "render_osmesa: scene 'drop2d' needs surface tension, which libsph does not have "
-                        "yet; not built yet\n");
-        return 3;
     } else {
-        fprintf(stderr, "render_osmesa: unknown scene '%s' (known: dam2d, dam3d; splash2d and drop2d are "
+        fprintf(stderr, "render_osmesa: unknown scene '%s' (known: dam2d, dam3d, drop2d; splash2d is "
                         "not built yet)\n", scene_name);
         return 2;
     }
@@ -635,7 +655,7 @@ int main(int argc, char **argv)
     scene sc;
     uint32_t count = 0;
     uint32_t nb = 0;
-    sph_world *w = make_dam(dim, n_target, backend, &sc, &count, &nb);
+    sph_world *w = make_dam(dim, drop, n_target, backend, &sc, &count, &nb);
     if (!w) return 1;
     float *pos = (float *)malloc(sizeof(float) * (size_t)dim * (count + 1));
     float *vel = (float *)malloc(sizeof(float) * (size_t)dim * (count + 1));

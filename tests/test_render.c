@@ -211,7 +211,6 @@ static void test_render_bad_input(void **state)
     snprintf(out, sizeof out, "%s/bad", tmp);
     expect_failure("--scene nope", out);
     expect_failure("--scene splash2d", out);
-    expect_failure("--scene drop2d", out);
     expect_failure("--frames 0", out);
     expect_failure("--frames -3", out);
     expect_failure("--width 0", out);
@@ -232,10 +231,32 @@ static void test_render_bad_input(void **state)
     assert_int_equal(file_size(file), 16);
 }
 
+/* drop2d (surface tension): a drop above a pool; the fluid colour sits in
+ * two places at first (the drop high up, the pool low), so its centroid is
+ * above the pool's and then falls as the drop does. */
+static void test_render_drop2d(void **state)
+{
+    (void)state;
+    char args[1024], path[1024];
+    snprintf(args, sizeof args, "--scene drop2d --width %d --height %d --frames 6 --n 600 --out %s/drop", SIZE,
+             SIZE, tmp);
+    assert_int_equal(run(args), 0);
+    frame_stats first = {0}, last = {0};
+    snprintf(path, sizeof path, "%s/drop/frame_%04d.png", tmp, 1);
+    assert_true(analyse(path, &first));
+    snprintf(path, sizeof path, "%s/drop/frame_%04d.png", tmp, 6);
+    assert_true(analyse(path, &last));
+    assert_int_equal(last.w, SIZE);
+    assert_true(first.fluid > 0 && last.fluid > 0);
+    printf("  drop2d: centroid y %.1f -> %.1f px\n", first.cy, last.cy);
+    assert_true(last.cy > first.cy + 1.0); /* the drop falls (y grows down) */
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test_setup_teardown(test_render_dam2d, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_render_drop2d, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_bad_input, setup, teardown),
     };
     return cmocka_run_group_tests_name("render", tests, NULL, NULL);

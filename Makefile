@@ -3,6 +3,7 @@
 #   make                 build/libsph.a and build/libsph.so
 #   make test            build and run the cmocka tests
 #   make SANITIZE=1 test the same under AddressSanitizer + UBSan
+#   make OPENCL=0        leave the OpenCL backend out (no -lOpenCL)
 #   make demo            install missing Debian packages, render the dam break with
 #                        OSMesa to out/frames/frame_NNNN.png and out/demo.gif
 #   make bench           speed benchmark, writes docs/bench.md
@@ -34,13 +35,31 @@ RENDER_LIBS = $(shell pkg-config --libs osmesa libpng 2>/dev/null || echo -lOSMe
 PNG_CFLAGS = $(shell pkg-config --cflags libpng 2>/dev/null)
 PNG_LIBS = $(shell pkg-config --libs libpng 2>/dev/null || echo -lpng)
 
-OBJS = $(SPH_SOURCES:src/%.c=$(BUILD)/obj/%.o)
+# The OpenCL backend, on by default: ocl-icd's loader and headers, PoCL to run
+# it on the CPU. OPENCL=0 builds without it (SPH_BACKEND_OPENCL is then
+# SPH_ERR_BACKEND_UNAVAILABLE).
+OPENCL ?= 1
+ifeq ($(OPENCL),1)
+CL_DEFS = -DSPH_HAVE_OPENCL=1 -DCL_TARGET_OPENCL_VERSION=120
+LIB_CFLAGS += $(CL_DEFS)
+APP_CFLAGS += $(CL_DEFS)
+LDLIBS_LIB += -lOpenCL
+LIB_SOURCES = $(SPH_SOURCES) $(SPH_OPENCL_SOURCES)
+CL_EMBED_OBJ = $(BUILD)/obj/sph_cl_embed.o
+DEPS_OPENCL = ocl-icd-opencl-dev opencl-headers pocl-opencl-icd clinfo
+else
+LIB_SOURCES = $(SPH_SOURCES)
+CL_EMBED_OBJ =
+DEPS_OPENCL =
+endif
+
+OBJS = $(LIB_SOURCES:src/%.c=$(BUILD)/obj/%.o) $(CL_EMBED_OBJ)
 DEPS = $(OBJS:.o=.d)
 TEST_BINS = $(SPH_TESTS:%=$(BUILD)/tests/%)
 EXAMPLE_BINS = $(SPH_EXAMPLES:%=$(BUILD)/examples/%)
 
 # Debian packages each target needs (installed by `make deps` when missing).
-DEPS_BUILD = build-essential pkg-config
+DEPS_BUILD = build-essential pkg-config $(DEPS_OPENCL)
 DEPS_TEST = libcmocka-dev libosmesa6-dev libpng-dev
 # gifsicle assembles and optimises the animation, but it reads only GIF, so
 # ImageMagick's convert turns each PNG frame into a GIF first: both are plain
@@ -55,6 +74,15 @@ lib: $(BUILD)/libsph.a $(BUILD)/libsph.so
 $(BUILD)/obj/%.o: src/%.c
 	@mkdir -p $(dir $@)
 	$(CC) $(LIB_CFLAGS) -MMD -MP -c $< -o $@
+
+# The kernels, embedded as C strings by the one script CMake runs too.
+$(BUILD)/gen/sph_cl_embed.c: cl/embed.sh src/sph_formulas.h $(SPH_CL_SOURCES)
+	@mkdir -p $(dir $@)
+	sh cl/embed.sh $@ src/sph_formulas.h $(SPH_CL_SOURCES)
+
+$(BUILD)/obj/sph_cl_embed.o: $(BUILD)/gen/sph_cl_embed.c
+	@mkdir -p $(dir $@)
+	$(CC) $(LIB_CFLAGS) -c $< -o $@
 
 $(BUILD)/libsph.a: $(OBJS)
 	@rm -f $@

@@ -14,6 +14,24 @@ SPH_SOURCES = \
 	src/sph_timestep.c \
 	src/sph_world.c
 
+# The OpenCL backend (make OPENCL=0 / CMake SPH_OPENCL=OFF leaves these out).
+SPH_OPENCL_SOURCES = \
+	src/sph_opencl.c \
+	src/sph_opencl_program.c
+
+# OpenCL C kernels, in program order; cl/embed.sh turns src/sph_formulas.h and
+# these into build/.../sph_cl_embed.c.
+SPH_CL_SOURCES = \
+	cl/sph_common.cl \
+	cl/sph_scan.cl \
+	cl/sph_sort.cl \
+	cl/sph_density.cl \
+	cl/sph_pressure.cl \
+	cl/sph_viscosity.cl \
+	cl/sph_integrate.cl \
+	cl/sph_reduce.cl \
+	cl/sph_debug.cl
+
 # cmocka test programs, one per concern: tests/<name>.c
 SPH_TESTS = \
 	test_kernels \
@@ -23,6 +41,7 @@ SPH_TESTS = \
 	test_hydrostatic \
 	test_dam_break \
 	test_alloc \
+	test_opencl \
 	test_render
 
 # test_render and examples/render_osmesa.c need OSMesa and libpng; the Makefile

@@ -79,7 +79,8 @@ SPH_API int sph_version(void);
     X(SPH_ERR_BUFFER_TOO_SMALL, "the caller's buffer is too small")                      \
     X(SPH_ERR_ID_EXHAUSTED, "the 32-bit particle id space is used up")                   \
     X(SPH_ERR_OUTSIDE_DOMAIN, "a position lies outside the world's domain")              \
-    X(SPH_ERR_NUMERICAL, "the step produced NaN/Inf; the world was rolled back")
+    X(SPH_ERR_NUMERICAL, "the step produced NaN/Inf; the world was rolled back")         \
+    X(SPH_ERR_KERNEL_BUILD, "the OpenCL program failed to build; its log went to the logger")
 
 typedef enum sph_status {
 #define SPH_STATUS_ENUM_(name, text) name,
@@ -98,9 +99,24 @@ SPH_API const char *sph_status_name(sph_status status);
 typedef enum sph_backend {
     SPH_BACKEND_SCALAR = 0, ///< readable reference path; every other path is tested against it
     SPH_BACKEND_SIMD,       ///< wide-float CPU path (not built yet: SPH_ERR_BACKEND_UNAVAILABLE)
-    SPH_BACKEND_OPENCL,     ///< OpenCL device path (not built yet: SPH_ERR_BACKEND_UNAVAILABLE)
-    SPH_BACKEND_AUTO        ///< best available; falls back to SCALAR and logs the choice
+    /// The whole step on an OpenCL 1.2 device (GPU, or PoCL on the CPU); see
+    /// the opencl_* def fields and include/sph_opencl.h. Built when the library
+    /// is (make OPENCL=1, the default; CMake SPH_OPENCL=ON). No platform:
+    /// SPH_ERR_BACKEND_UNAVAILABLE with the reason logged.
+    SPH_BACKEND_OPENCL,
+    /// Best available, logged with the reason: an OpenCL GPU, then any OpenCL
+    /// device, then SIMD (when built), then SCALAR.
+    SPH_BACKEND_AUTO
 } sph_backend;
+
+/// Which OpenCL device SPH_BACKEND_OPENCL takes (with opencl_platform and
+/// opencl_device, see sph_world_def).
+typedef enum sph_device_type {
+    SPH_DEVICE_PREFER_GPU = 0, ///< the first GPU of any platform, else the first device
+    SPH_DEVICE_GPU,            ///< GPUs only
+    SPH_DEVICE_CPU,            ///< CPU devices only (e.g. PoCL)
+    SPH_DEVICE_ANY             ///< any device, in platform order
+} sph_device_type;
 
 typedef enum sph_kernel {
     /// Mueller et al. 2003: poly6 for density, spiky gradient for pressure,
@@ -227,6 +243,31 @@ typedef struct sph_world_def {
     sph_allocator allocator;
     sph_logger logger;
 
+    /* OpenCL (SPH_BACKEND_OPENCL, and AUTO when it picks OpenCL). */
+    /// Platform index (clGetPlatformIDs order), -1 = any. Default -1.
+    int opencl_platform;
+    /// Device index among the devices of opencl_device_type (on opencl_platform,
+    /// or across all platforms in order when that is -1); -1 = the first that
+    /// fits. Default -1. An index past the last device: SPH_ERR_INVALID_PARAMETER.
+    int opencl_device;
+    /// Default SPH_DEVICE_PREFER_GPU.
+    sph_device_type opencl_device_type;
+    /// An existing cl_context and cl_command_queue (as void pointers, so this
+    /// header needs no CL headers) to run on, e.g. one shared with the game's
+    /// GL context; both or neither. The world retains them and uses the
+    /// queue's device (the index fields are then ignored). Enable
+    /// CL_QUEUE_PROFILING_ENABLE on the queue for per-kernel times. Default NULL.
+    void *opencl_context;
+    void *opencl_queue;
+    /// Directory to load the .cl sources from instead of the copies embedded at
+    /// build time (for kernel development); NULL = the SPH_CL_DIR environment
+    /// variable if set, else the embedded ones. src/sph_formulas.h is always
+    /// the embedded copy, so host and device math cannot drift. Default NULL.
+    const char *opencl_source_dir;
+    /// Extra options appended to the OpenCL compiler's (e.g. "-cl-nv-verbose");
+    /// a bad option gives SPH_ERR_KERNEL_BUILD. Default NULL.
+    const char *opencl_build_options;
+
     /// Set by sph_world_def_default(); do not touch.
     uint32_t internal_cookie;
 } sph_world_def;
@@ -314,6 +355,9 @@ typedef enum sph_pass {
 /// Name of a pass ("sort", "density", ...).
 SPH_API const char *sph_pass_name(sph_pass pass);
 
+/// Size of the per-kernel arrays in sph_stats.
+#define SPH_MAX_DEVICE_KERNELS 20
+
 /// Figures from the last sph_world_step (cumulative where said).
 typedef struct sph_stats {
     uint32_t particle_count;
@@ -337,6 +381,21 @@ typedef struct sph_stats {
     double pass_seconds[SPH_PASS_COUNT];
     /// 1 for each pass in the world's pipeline.
     int pass_enabled[SPH_PASS_COUNT];
+
+    /* OpenCL only (zero on other backends). pass_seconds above are then the
+     * device time of each pass's kernels (profiling events), not host time. */
+    /// Kernels (and buffer fills/copies) with a time below, in pipeline order.
+    uint32_t device_kernel_count;
+    /// Their names (static strings, e.g. "density", "scan_apply").
+    const char *device_kernel_names[SPH_MAX_DEVICE_KERNELS];
+    /// Device seconds each took in the last step (all substeps), from OpenCL
+    /// profiling events; 0 when the queue was made without profiling.
+    double device_kernel_seconds[SPH_MAX_DEVICE_KERNELS];
+    /// Seconds sph_world_create spent getting this world's program: a build,
+    /// or a cache hit when another world in the process built the same options.
+    double program_build_seconds;
+    /// 1 if that program came from the in-process cache.
+    int program_from_cache;
 } sph_stats;
 
 SPH_API sph_status sph_world_get_stats(const sph_world *w, sph_stats *out_stats);

@@ -10,12 +10,18 @@ const sph_backend_impl sph_backend_scalar_impl = {
     NULL,
     NULL,
     NULL,
+    NULL,
+    NULL,
+    NULL,
     {sph_pass_sort, sph_pass_density, sph_pass_pressure, sph_pass_viscosity, sph_pass_integrate},
 };
 
 /* Compiled-in paths, best first; AUTO takes the first that probes fine.
  * Later backends add themselves here behind their build switch. */
 static const sph_backend_impl *const registry[] = {
+#ifdef SPH_HAVE_OPENCL
+    &sph_backend_opencl_impl, /* its probe prefers a GPU, then takes any device */
+#endif
     &sph_backend_scalar_impl,
 };
 

@@ -39,6 +39,13 @@ sph_world_def sph_world_def_default(void)
     d.logger.fn = NULL;
     d.logger.user = NULL;
     d.logger.min_level = SPH_LOG_WARN;
+    d.opencl_platform = -1;
+    d.opencl_device = -1;
+    d.opencl_device_type = SPH_DEVICE_PREFER_GPU;
+    d.opencl_context = NULL;
+    d.opencl_queue = NULL;
+    d.opencl_source_dir = NULL;
+    d.opencl_build_options = NULL;
     d.internal_cookie = SPH_DEF_COOKIE;
     return d;
 }
@@ -103,6 +110,12 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
     if (!positive_finite(d->max_substep_dt) || d->max_substeps < 1)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
                         "max_substep_dt must be > 0 and max_substeps >= 1");
+    if ((unsigned)d->opencl_device_type > SPH_DEVICE_ANY || d->opencl_platform < -1 || d->opencl_device < -1)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
+                        "opencl_device_type %d unknown or opencl_platform %d / opencl_device %d below -1",
+                        (int)d->opencl_device_type, d->opencl_platform, d->opencl_device);
+    if ((d->opencl_context == NULL) != (d->opencl_queue == NULL))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "opencl_context and opencl_queue: both or neither");
     if ((d->allocator.alloc == NULL) != (d->allocator.free == NULL))
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "allocator needs both alloc and free");
     return SPH_OK;

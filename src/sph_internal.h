@@ -118,6 +118,13 @@ typedef struct sph_backend_impl {
     void (*host_changed)(sph_world *w);
     /* Copy `fields` (SPH_FIELD_*) of the live particles into the host arrays. */
     void (*sync_to_host)(const sph_world *w, unsigned fields);
+    /* Rollback: save the state at the start of a step and restore it after a
+     * NaN (w->n included). NULL: the driver copies the host arrays. */
+    void (*save_state)(sph_world *w);
+    void (*restore_state)(sph_world *w);
+    /* End of a step: fill w->stats.kinetic_energy and max_speed (and any
+     * backend figures). NULL: the driver computes them from the host v. */
+    void (*finish_step)(sph_world *w);
     sph_pass_fn passes[SPH_PASS_COUNT];
 } sph_backend_impl;
 
@@ -197,12 +204,18 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info);
 
 /* sph_timestep.c */
 float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel);
+/* This substep's dt from the limits and the substep plan (step_remaining,
+ * substeps_left); every backend's integrate pass calls it. */
+float sph_substep_dt(const sph_world *w, float max_speed, float max_accel);
 
 /* sph_step.c */
 void sph_pipeline_compose(sph_world *w);
 
 /* sph_backend.c: the registry of compute paths */
 extern const sph_backend_impl sph_backend_scalar_impl;
+#ifdef SPH_HAVE_OPENCL
+extern const sph_backend_impl sph_backend_opencl_impl; /* sph_opencl.c */
+#endif
 /* Picks the implementation for def->backend (AUTO: the best that probes
  * fine, logged); SPH_ERR_BACKEND_UNAVAILABLE with a logged reason otherwise. */
 sph_status sph_backend_resolve(const sph_world_def *def, const sph_logger *lg, const sph_backend_impl **out);

@@ -44,6 +44,8 @@ sph_status sph_world_add_particles(sph_world *w, uint32_t count, const float *po
             return sph_fail(&w->log, SPH_ERR_OUTSIDE_DOMAIN, fn,
                             "particle %u lies outside the domain; nothing added", (unsigned)i);
 
+    /* a device backend's data must be on the host before the host appends */
+    sph_backend_sync_to_host(w, SPH_FIELD_ALL);
     uint32_t base = w->n;
     memcpy(w->x + d * base, positions, count * d * sizeof(float));
     if (velocities)

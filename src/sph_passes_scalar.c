@@ -111,12 +111,7 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info)
         if (a2 > amax2) amax2 = a2;
     }
     info->max_accel = sqrtf(amax2);
-    const float limit = sph_timestep_limit(w, sqrtf(vmax2), info->max_accel);
-    /* Spread the rest of the caller's dt evenly over the substeps it needs;
-     * when the cap allows fewer, take the limit and let the rest drop. */
-    float dt = limit;
-    const float needed = ceilf(w->step_remaining / limit);
-    if (needed <= (float)w->substeps_left) dt = w->step_remaining / (needed > 1.0f ? needed : 1.0f);
+    const float dt = sph_substep_dt(w, sqrtf(vmax2), info->max_accel);
     w->substep_dt = dt;
 
     int out = 0;

@@ -65,7 +65,12 @@ static void restore_state(sph_world *w, uint64_t removed_before)
 static void finish_stats(sph_world *w, const sph_substep_info *last)
 {
     const size_t d = (size_t)w->dim;
-    sph_backend_sync_to_host(w, SPH_FIELD_V);
+    w->stats.max_density_error = last->max_density_error;
+    w->stats.mean_neighbors = w->n ? (float)((double)last->neighbor_pairs / (double)w->n) : 0.0f;
+    if (w->impl->finish_step) { /* reduced on the device: no read-back */
+        w->impl->finish_step(w);
+        return;
+    }
     double ke = 0.0;
     float vmax2 = 0.0f;
     for (uint32_t i = 0; i < w->n; ++i) {
@@ -76,8 +81,6 @@ static void finish_stats(sph_world *w, const sph_substep_info *last)
     }
     w->stats.kinetic_energy = (float)ke;
     w->stats.max_speed = sqrtf(vmax2);
-    w->stats.max_density_error = last->max_density_error;
-    w->stats.mean_neighbors = w->n ? (float)((double)last->neighbor_pairs / (double)w->n) : 0.0f;
 }
 
 sph_status sph_world_step(sph_world *w, float dt)
@@ -86,7 +89,10 @@ sph_status sph_world_step(sph_world *w, float dt)
     if (!isfinite(dt) || !(dt > 0.0f))
         return sph_fail(&w->log, SPH_ERR_INVALID_DT, "sph_world_step", "dt = %g", (double)dt);
     const uint64_t removed_before = w->stats.removed_out_of_domain;
-    save_state(w);
+    if (w->impl->save_state)
+        w->impl->save_state(w);
+    else
+        save_state(w);
 
     double pass_seconds[SPH_PASS_COUNT] = {0};
     sph_substep_info info;
@@ -103,7 +109,13 @@ sph_status sph_world_step(sph_world *w, float dt)
             pass_seconds[w->pass_ids[k]] += sph_seconds_now() - t0;
         }
         if (info.nonfinite) {
-            restore_state(w, removed_before);
+            if (w->impl->restore_state) {
+                w->impl->restore_state(w);
+                w->stats.removed_out_of_domain = removed_before;
+                w->stats.particle_count = w->n;
+            } else {
+                restore_state(w, removed_before);
+            }
             return sph_fail(&w->log, SPH_ERR_NUMERICAL, "sph_world_step",
                             "NaN/Inf after substep %u (dt %g); state before the step restored",
                             (unsigned)substeps + 1, (double)w->substep_dt);

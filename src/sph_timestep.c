@@ -26,3 +26,14 @@ float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel)
     }
     return dt;
 }
+
+float sph_substep_dt(const sph_world *w, float max_speed, float max_accel)
+{
+    const float limit = sph_timestep_limit(w, max_speed, max_accel);
+    /* Spread the rest of the caller's dt evenly over the substeps it needs;
+     * when the cap allows fewer, take the limit and let the rest drop. */
+    float dt = limit;
+    const float needed = ceilf(w->step_remaining / limit);
+    if (needed <= (float)w->substeps_left) dt = w->step_remaining / (needed > 1.0f ? needed : 1.0f);
+    return dt;
+}

@@ -1,0 +1,99 @@
+/* Shared by every kernel: the world's constants and the neighbour loop.
+ * src/sph_formulas.h is prepended to the program, so the kernels evaluate the
+ * very formulas the scalar path does. Build options (-D) fix the dimension
+ * SPH_DIM, the kernel family SPH_KERNEL, the EOS SPH_EOS, the pressure clamp
+ * SPH_CLAMP and each enabled effect (SPH_VISCOSITY); constants that vary per
+ * world (h, mass, ...) come in the params buffer, computed once on the host so
+ * both paths use bitwise the same coefficients. */
+
+/* No fused multiply-add: the host builds with -ffp-contract=off too, so the
+ * two paths round alike. */
+#pragma OPENCL FP_CONTRACT OFF
+
+/* Layout of the params buffer (src/sph_opencl.c fills it). */
+#define P_H 0
+#define P_H2 1
+#define P_INV_H 2
+#define P_W_C 3
+#define P_GRAD_C 4
+#define P_VISC_C 5
+#define P_EPS_R 6
+#define P_MASS 7
+#define P_RHO0 8
+#define P_STIFF 9
+#define P_MU 10
+#define P_GRAVITY 11 /* 3 floats */
+#define P_INV_CELL 14
+#define P_DMIN 15 /* 3 floats */
+#define P_DMAX 18 /* 3 floats */
+#define P_COUNT 21
+
+#define SPH_CELL_LIMIT 1073741824.0f /* as src/sph_grid.c: cell +- 1 stays inside int */
+
+inline sph_kernel_coeffs sph_cl_coeffs(__constant const float *prm)
+{
+    sph_kernel_coeffs k;
+    k.kind = SPH_KERNEL;
+    k.dim = SPH_DIM;
+    k.h = prm[P_H];
+    k.h2 = prm[P_H2];
+    k.inv_h = prm[P_INV_H];
+    k.w_c = prm[P_W_C];
+    k.grad_c = prm[P_GRAD_C];
+    k.visc_c = prm[P_VISC_C];
+    k.eps_r = prm[P_EPS_R];
+    return k;
+}
+
+/* sph_grid_cell_of: floor, clamped so NaN and huge values land somewhere valid. */
+inline int sph_cl_cell_coord(float v, float inv_cell)
+{
+    float c = floor(v * inv_cell);
+    if (!(c > -SPH_CELL_LIMIT)) c = -SPH_CELL_LIMIT;
+    if (c > SPH_CELL_LIMIT) c = SPH_CELL_LIMIT;
+    return (int)c;
+}
+
+inline void sph_cl_load(__global const float *x, uint i, float p[3])
+{
+    p[0] = x[SPH_DIM * i];
+    p[1] = x[SPH_DIM * i + 1];
+    p[2] = SPH_DIM == 3 ? x[SPH_DIM * i + 2] : 0.0f;
+}
+
+/* Visits every item j (sorted index) within sqrt(r2max) of p, as
+ * SPH_FOR_NEIGHBORS in src/sph_internal.h: the 3^dim cells around p's cell,
+ * through the hash table `start` (size mask + 1, plus one end entry), keeping
+ * only items whose true cell coordinates (`cells`, 3 ints each) match, so hash
+ * collisions cost time, never correctness. BODY sees j, dx[3] and r2. */
+#if SPH_DIM == 3
+#define SPH_CL_ZR 1
+#else
+#define SPH_CL_ZR 0
+#endif
+#define SPH_CL_FOR_NEIGHBORS(start, cells, xs, mask, inv_cell, p, r2max, BODY)                  \
+    do {                                                                                      \
+        const int cx_ = sph_cl_cell_coord((p)[0], inv_cell);                                  \
+        const int cy_ = sph_cl_cell_coord((p)[1], inv_cell);                                  \
+        const int cz_ = SPH_DIM == 3 ? sph_cl_cell_coord((p)[2], inv_cell) : 0;               \
+        for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_)                                    \
+            for (int oy_ = -1; oy_ <= 1; ++oy_)                                                \
+                for (int ox_ = -1; ox_ <= 1; ++ox_) {                                          \
+                    const int nx_ = cx_ + ox_, ny_ = cy_ + oy_, nz_ = cz_ + oz_;               \
+                    const uint b_ = sph_cell_hash(nx_, ny_, nz_, (mask));                     \
+                    const uint e_ = (start)[b_ + 1];                                           \
+                    for (uint j = (start)[b_]; j < e_; ++j) {                                  \
+                        if ((cells)[3 * j] != nx_ || (cells)[3 * j + 1] != ny_ ||              \
+                            (cells)[3 * j + 2] != nz_)                                         \
+                            continue;                                                          \
+                        float dx[3] = {0.0f, 0.0f, 0.0f};                                      \
+                        float r2 = 0.0f;                                                       \
+                        for (int d_ = 0; d_ < SPH_DIM; ++d_) {                                 \
+                            dx[d_] = (p)[d_] - (xs)[SPH_DIM * j + d_];                         \
+                            r2 += dx[d_] * dx[d_];                                             \
+                        }                                                                      \
+                        if (r2 >= (r2max)) continue;                                           \
+                        BODY                                                                   \
+                    }                                                                          \
+                }                                                                              \
+    } while (0)

@@ -1,0 +1,28 @@
+/* Density by summation, fluid and boundary (Akinci et al. 2012, eq. 4):
+ * rho_i = sum_j m W_ij + sum_b psi_b W_ib, then p_i from the EOS
+ * (sph_eos_pressure in src/sph_formulas.h). Also counts fluid neighbours
+ * (self excluded) for the stats. Same loop order as sph_pass_density. */
+
+__kernel void density(__global const float *x, uint n, __constant const float *prm,
+                      __global const uint *start, __global const int *cell, uint mask,
+                      __global const float *bx, __global const uint *bstart, __global const int *bcell,
+                      uint bmask, __global const float *bpsi, __global float *rho_out,
+                      __global float *p_out, __global uint *nbr_out)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    const sph_kernel_coeffs k = sph_cl_coeffs(prm);
+    const float h2 = prm[P_H2], m = prm[P_MASS], inv_cell = prm[P_INV_CELL];
+    float xi[3];
+    sph_cl_load(x, i, xi);
+    float rho = 0.0f;
+    uint nbrs = 0;
+    SPH_CL_FOR_NEIGHBORS(start, cell, x, mask, inv_cell, xi, h2, {
+        rho += m * sph_kernel_w(&k, r2);
+        ++nbrs;
+    });
+    SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, inv_cell, xi, h2, { rho += bpsi[j] * sph_kernel_w(&k, r2); });
+    rho_out[i] = rho;
+    p_out[i] = sph_eos_pressure(SPH_EOS, rho, prm[P_RHO0], prm[P_STIFF], SPH_CLAMP);
+    nbr_out[i] = nbrs - 1;
+}

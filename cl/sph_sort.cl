@@ -1,0 +1,70 @@
+/* Counting sort of the particles by hash bucket, as src/sph_grid.c does it on
+ * the host: hash each particle's cell and count per bucket (atomics), prefix
+ * sum the counts into bucket starts (sph_scan.cl), scatter, then restore the
+ * input order inside each bucket so the sort is stable and deterministic (the
+ * atomic scatter order is not) and the device order equals the scalar one.
+ * No per-cell cap: a bucket holds any number of particles. */
+
+__kernel void hash_count(__global const float *x, uint n, __constant const float *prm, uint mask,
+                         __global int *cell, __global uint *bucket, __global uint *count)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    float p[3];
+    sph_cl_load(x, i, p);
+    const float inv_cell = prm[P_INV_CELL];
+    const int cx = sph_cl_cell_coord(p[0], inv_cell);
+    const int cy = sph_cl_cell_coord(p[1], inv_cell);
+    const int cz = SPH_DIM == 3 ? sph_cl_cell_coord(p[2], inv_cell) : 0;
+    cell[3 * i] = cx;
+    cell[3 * i + 1] = cy;
+    cell[3 * i + 2] = cz;
+    const uint b = sph_cell_hash(cx, cy, cz, mask);
+    bucket[i] = b;
+    atomic_inc(&count[b]);
+}
+
+__kernel void scatter(__global const uint *bucket, uint n, __global uint *cursor, __global uint *perm)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    perm[atomic_inc(&cursor[bucket[i]])] = i;
+}
+
+/* One work-item per bucket: insertion sort of its slice of perm. Buckets hold
+ * a few particles (the table has twice as many buckets as capacity); a bucket
+ * holding k costs O(k^2), like the neighbour loops over it. */
+__kernel void bucket_sort(__global const uint *start, uint buckets, __global uint *perm)
+{
+    const uint b = get_global_id(0);
+    if (b >= buckets) return;
+    const uint s = start[b], e = start[b + 1];
+    for (uint k = s + 1; k < e; ++k) {
+        const uint v = perm[k];
+        uint m = k;
+        while (m > s && perm[m - 1] > v) {
+            perm[m] = perm[m - 1];
+            --m;
+        }
+        perm[m] = v;
+    }
+}
+
+/* Gathers the particle arrays into sorted order (into the second buffers,
+ * which the host then swaps with the first). */
+__kernel void reorder(__global const uint *perm, uint n, __global const float *x, __global const float *v,
+                      __global const uint *id, __global const int *cell, __global float *x2,
+                      __global float *v2, __global uint *id2, __global int *cell2)
+{
+    const uint k = get_global_id(0);
+    if (k >= n) return;
+    const uint s = perm[k];
+    for (int d = 0; d < SPH_DIM; ++d) {
+        x2[SPH_DIM * k + d] = x[SPH_DIM * s + d];
+        v2[SPH_DIM * k + d] = v[SPH_DIM * s + d];
+    }
+    id2[k] = id[s];
+    cell2[3 * k] = cell[3 * s];
+    cell2[3 * k + 1] = cell[3 * s + 1];
+    cell2[3 * k + 2] = cell[3 * s + 2];
+}

@@ -1,0 +1,903 @@
+/* The OpenCL backend: the whole substep on the device (the kernels in cl/), particles
+ * resident there between steps.
+ *
+ * Per substep: sort (hash, count, scan, scatter, in-bucket order, gather),
+ * density, pressure, [viscosity], then one small read of the reductions
+ * (max density error, |a|, |v|, neighbour count) so the host can pick dt with
+ * the same sph_substep_dt as the scalar path, the integration, and a second
+ * small read (kept count, NaN flag, |v|^2 max and sum). Particles that left
+ * the domain are compacted on the device; nothing else crosses the bus.
+ *
+ * Host arrays are a cache: host_valid says which fields match the device;
+ * sync_to_host reads only the fields a query asks for. Ids live on the
+ * device too (the sort reorders them) and the host's id order (rank arrays)
+ * is rebuilt from them lazily at the next sync.
+ *
+ * Rollback keeps a device-side copy of x, v, rho, p and ids made at the start
+ * of each step (five buffer copies on the device, no transfer): cheaper than
+ * reading the state back every step, and exact. */
+#include "sph_opencl_internal.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Kernels, and the timed commands of a step (kernels plus fills/copies). */
+enum {
+    K_HASH,
+    K_SCAN_CHUNKS,
+    K_SCAN_SUMS,
+    K_SCAN_APPLY,
+    K_SCATTER,
+    K_BUCKET_SORT,
+    K_REORDER,
+    K_DENSITY,
+    K_PRESSURE,
+    K_VISCOSITY,
+    K_REDUCE_PRE,
+    K_INTEGRATE,
+    K_REDUCE_POST,
+    K_COMPACT,
+    K_DEBUG,
+    K_COUNT,
+    T_FILL = K_COUNT,
+    T_COPY,
+    T_COUNT
+};
+
+static const char *const timer_names[T_COUNT] = {
+    "hash_count", "scan_chunks", "scan_sums", "scan_apply", "scatter",     "bucket_sort",
+    "reorder",    "density",     "pressure",  "viscosity",  "reduce_pre",  "integrate",
+    "reduce_post", "compact",    "debug_neighbors", "fill", "copy"};
+
+#define SCAN_GROUPS 1024u  /* work-items of the scan; chunk = len / this */
+#define REDUCE_GROUPS 64u  /* work-groups of the reductions */
+#define PENDING_MAX 64
+
+typedef struct pending_event {
+    cl_event ev;
+    int timer, pass;
+} pending_event;
+
+typedef struct cl_state {
+    cl_device_id dev;
+    cl_context ctx;
+    cl_command_queue q;
+    cl_program prog;
+    cl_kernel k[K_COUNT];
+    int profiling, failed;
+    cl_mem params;
+    cl_mem x, v, a, rho, p, id;   /* live, sorted by cell */
+    cl_mem x2, v2, rho2, p2, id2; /* second buffers, swapped in by sort and compaction */
+    cl_mem cell, cell2, bucket, perm, nbr, keep, start, cursor, sums, partial;
+    cl_mem bx, bpsi, bcell, bstart;
+    cl_mem sx, sv, srho, sp, sid; /* rollback copy */
+    uint32_t table, btable;       /* hash buckets (power of two) */
+    size_t local;                 /* reduction work-group size */
+    uint32_t *partial_host;       /* REDUCE_GROUPS * 4 */
+    unsigned host_valid;          /* SPH_FIELD_* the host arrays hold */
+    int ids_stale;                /* device ids reordered or removed since the last sync */
+    uint32_t rank_n;              /* entries in the host rank arrays */
+    unsigned save_host_valid;
+    int save_ids_stale;
+    uint32_t save_rank_n, save_n;
+    float post_vmax2;
+    double post_v2sum;
+    pending_event pending[PENDING_MAX];
+    int npending;
+    double timer_s[T_COUNT], pass_s[SPH_PASS_COUNT];
+} cl_state;
+
+static cl_state *state_of(const sph_world *w) { return (cl_state *)w->backend_state; }
+
+static void fail_call(const sph_world *w, cl_state *st, const char *what, cl_int err)
+{
+    if (!st->failed)
+        sph_log(&w->log, SPH_LOG_ERROR, "OpenCL: %s failed: %s; the step is rolled back", what,
+                sph_cl_error_name(err));
+    st->failed = 1;
+}
+
+/* ---- device choice ---------------------------------------------------- */
+
+/* Failures of a probe under AUTO are a fallback, not an error: log them as info. */
+static sph_status probe_fail(const sph_world_def *def, const sph_logger *lg, sph_status st, const char *msg)
+{
+    if (def->backend == SPH_BACKEND_AUTO) {
+        sph_log(lg, SPH_LOG_INFO, "OpenCL: %s", msg);
+        return st;
+    }
+    return sph_fail(lg, st, "sph_world_create", "OpenCL: %s", msg);
+}
+
+static const char *type_name(sph_device_type t)
+{
+    switch (t) {
+    case SPH_DEVICE_GPU: return "GPU";
+    case SPH_DEVICE_CPU: return "CPU";
+    case SPH_DEVICE_ANY: return "any";
+    default: return "GPU preferred";
+    }
+}
+
+#define MAX_PLATFORMS 16
+#define MAX_DEVICES 64
+
+/* Devices of one type, in platform order (one platform when platform >= 0). */
+static cl_uint list_devices(const cl_platform_id *plats, cl_uint np, int platform, cl_device_type type,
+                            cl_device_id *out)
+{
+    cl_uint total = 0;
+    for (cl_uint p = 0; p < np; ++p) {
+        if (platform >= 0 && (cl_uint)platform != p) continue;
+        cl_uint nd = 0;
+        if (clGetDeviceIDs(plats[p], type, MAX_DEVICES - total, out + total, &nd) != CL_SUCCESS) continue;
+        total += nd < MAX_DEVICES - total ? nd : MAX_DEVICES - total;
+    }
+    return total;
+}
+
+static sph_status pick_device(const sph_world_def *def, const sph_logger *lg, int verbose, cl_device_id *out)
+{
+    char msg[400];
+    if (def->opencl_queue) {
+        cl_int err = clGetCommandQueueInfo((cl_command_queue)def->opencl_queue, CL_QUEUE_DEVICE, sizeof *out,
+                                           out, NULL);
+        if (err != CL_SUCCESS) {
+            snprintf(msg, sizeof msg, "opencl_queue is not a command queue (%s)", sph_cl_error_name(err));
+            return probe_fail(def, lg, SPH_ERR_INVALID_PARAMETER, msg);
+        }
+        if (verbose) sph_log(lg, SPH_LOG_INFO, "OpenCL: using the device of the queue given in the def");
+        return SPH_OK;
+    }
+    cl_platform_id plats[MAX_PLATFORMS];
+    cl_uint np = 0;
+    cl_int err = clGetPlatformIDs(MAX_PLATFORMS, plats, &np);
+    if (err != CL_SUCCESS || np == 0) {
+        snprintf(msg, sizeof msg,
+                 "no OpenCL platform (clGetPlatformIDs: %s); install an ICD, e.g. Debian's pocl-opencl-icd",
+                 sph_cl_error_name(err));
+        return probe_fail(def, lg, SPH_ERR_BACKEND_UNAVAILABLE, msg);
+    }
+    if (np > MAX_PLATFORMS) np = MAX_PLATFORMS;
+    if (def->opencl_platform >= (int)np) {
+        snprintf(msg, sizeof msg, "opencl_platform %d, but there %s %u platform%s", def->opencl_platform,
+                 np == 1 ? "is" : "are", (unsigned)np, np == 1 ? "" : "s");
+        return probe_fail(def, lg, SPH_ERR_INVALID_PARAMETER, msg);
+    }
+    cl_device_id devs[MAX_DEVICES];
+    cl_uint nd = 0;
+    const char *why = "";
+    switch (def->opencl_device_type) {
+    case SPH_DEVICE_GPU: nd = list_devices(plats, np, def->opencl_platform, CL_DEVICE_TYPE_GPU, devs); break;
+    case SPH_DEVICE_CPU: nd = list_devices(plats, np, def->opencl_platform, CL_DEVICE_TYPE_CPU, devs); break;
+    case SPH_DEVICE_ANY: nd = list_devices(plats, np, def->opencl_platform, CL_DEVICE_TYPE_ALL, devs); break;
+    default:
+        nd = list_devices(plats, np, def->opencl_platform, CL_DEVICE_TYPE_GPU, devs);
+        why = "a GPU, preferred";
+        if (nd == 0) {
+            nd = list_devices(plats, np, def->opencl_platform, CL_DEVICE_TYPE_ALL, devs);
+            why = "no GPU found, so the first device of any type";
+        }
+    }
+    const int index = def->opencl_device < 0 ? 0 : def->opencl_device;
+    if (nd == 0 || (cl_uint)index >= nd) {
+        snprintf(msg, sizeof msg, "opencl_device %d (type %s): %u such device%s", def->opencl_device,
+                 type_name(def->opencl_device_type), (unsigned)nd, nd == 1 ? "" : "s");
+        return probe_fail(def, lg, nd == 0 ? SPH_ERR_BACKEND_UNAVAILABLE : SPH_ERR_INVALID_PARAMETER, msg);
+    }
+    *out = devs[index];
+    if (verbose) {
+        char name[128] = "?";
+        clGetDeviceInfo(*out, CL_DEVICE_NAME, sizeof name, name, NULL);
+        name[sizeof name - 1] = '\0';
+        sph_log(lg, SPH_LOG_INFO, "OpenCL: device %d of type %s: %s%s%s", index,
+                type_name(def->opencl_device_type), name, *why ? " -- " : "", why);
+    }
+    return SPH_OK;
+}
+
+static sph_status cl_probe(const sph_world_def *def, const sph_logger *lg)
+{
+    cl_device_id dev;
+    return pick_device(def, lg, 1, &dev);
+}
+
+/* ---- buffers and commands ---------------------------------------------- */
+
+static cl_mem make_buffer(sph_world *w, cl_state *st, size_t bytes)
+{
+    cl_int err = CL_SUCCESS;
+    if (st->failed) return NULL;
+    cl_mem m = clCreateBuffer(st->ctx, CL_MEM_READ_WRITE, bytes ? bytes : 4, NULL, &err);
+    if (!m || err != CL_SUCCESS) {
+        fail_call(w, st, "clCreateBuffer", err);
+        return NULL;
+    }
+    sph_cl_track(1);
+    return m;
+}
+
+static void release_mem(cl_mem *m)
+{
+    if (*m) {
+        clReleaseMemObject(*m);
+        sph_cl_track(-1);
+        *m = NULL;
+    }
+}
+
+static void harvest(cl_state *st)
+{
+    for (int i = 0; i < st->npending; ++i) {
+        pending_event *e = &st->pending[i];
+        cl_ulong t0 = 0, t1 = 0;
+        if (clGetEventProfilingInfo(e->ev, CL_PROFILING_COMMAND_START, sizeof t0, &t0, NULL) == CL_SUCCESS &&
+            clGetEventProfilingInfo(e->ev, CL_PROFILING_COMMAND_END, sizeof t1, &t1, NULL) == CL_SUCCESS &&
+            t1 >= t0) {
+            const double s = 1e-9 * (double)(t1 - t0);
+            st->timer_s[e->timer] += s;
+            st->pass_s[e->pass] += s;
+        }
+        clReleaseEvent(e->ev);
+        sph_cl_track(-1);
+    }
+    st->npending = 0;
+}
+
+/* Keeps a command's event for its time; with a full list, waits and harvests. */
+static cl_event *event_slot(cl_state *st)
+{
+    if (!st->profiling) return NULL;
+    if (st->npending == PENDING_MAX) {
+        clFinish(st->q);
+        harvest(st);
+    }
+    return &st->pending[st->npending].ev;
+}
+
+static void event_taken(cl_state *st, int timer, int pass)
+{
+    if (!st->profiling) return;
+    st->pending[st->npending].timer = timer;
+    st->pending[st->npending].pass = pass;
+    st->npending++;
+    sph_cl_track(1);
+}
+
+static void run(const sph_world *w, cl_state *st, int kid, int pass, size_t global, size_t local)
+{
+    if (st->failed || global == 0) return;
+    if (local) global = (global + local - 1) / local * local;
+    cl_int err = clEnqueueNDRangeKernel(st->q, st->k[kid], 1, NULL, &global, local ? &local : NULL, 0, NULL,
+                                        event_slot(st));
+    if (err != CL_SUCCESS) {
+        fail_call(w, st, timer_names[kid], err);
+        return;
+    }
+    event_taken(st, kid, pass);
+}
+
+static void fill_zero(const sph_world *w, cl_state *st, cl_mem m, size_t bytes, int pass)
+{
+    if (st->failed || bytes == 0) return;
+    const cl_uint zero = 0;
+    cl_int err = clEnqueueFillBuffer(st->q, m, &zero, sizeof zero, 0, bytes, 0, NULL, event_slot(st));
+    if (err != CL_SUCCESS) {
+        fail_call(w, st, "clEnqueueFillBuffer", err);
+        return;
+    }
+    event_taken(st, T_FILL, pass);
+}
+
+static void copy_buf(const sph_world *w, cl_state *st, cl_mem src, cl_mem dst, size_t bytes, int pass)
+{
+    if (st->failed || bytes == 0) return;
+    cl_int err = clEnqueueCopyBuffer(st->q, src, dst, 0, 0, bytes, 0, NULL, event_slot(st));
+    if (err != CL_SUCCESS) {
+        fail_call(w, st, "clEnqueueCopyBuffer", err);
+        return;
+    }
+    event_taken(st, T_COPY, pass);
+}
+
+static void write_buf(const sph_world *w, cl_state *st, cl_mem m, const void *src, size_t bytes)
+{
+    if (st->failed || bytes == 0) return;
+    cl_int err = clEnqueueWriteBuffer(st->q, m, CL_FALSE, 0, bytes, src, 0, NULL, NULL);
+    if (err != CL_SUCCESS) fail_call(w, st, "clEnqueueWriteBuffer", err);
+}
+
+static void read_buf(const sph_world *w, cl_state *st, cl_mem m, void *dst, size_t bytes, cl_bool blocking)
+{
+    if (st->failed || bytes == 0) return;
+    cl_int err = clEnqueueReadBuffer(st->q, m, blocking, 0, bytes, dst, 0, NULL, NULL);
+    if (err != CL_SUCCESS) fail_call(w, st, "clEnqueueReadBuffer", err);
+}
+
+/* Kernel arguments, in order: set_args(w, st, kernel, "mmuf", ...) with
+ * m = cl_mem, u = uint32, f = float, l = local bytes (size_t). */
+static void set_args(const sph_world *w, cl_state *st, int kid, const char *types, ...)
+{
+    va_list ap;
+    va_start(ap, types);
+    for (cl_uint i = 0; types[i] && !st->failed; ++i) {
+        cl_int err = CL_SUCCESS;
+        if (types[i] == 'm') {
+            cl_mem m = va_arg(ap, cl_mem);
+            err = clSetKernelArg(st->k[kid], i, sizeof m, &m);
+        } else if (types[i] == 'u') {
+            cl_uint u = (cl_uint)va_arg(ap, unsigned);
+            err = clSetKernelArg(st->k[kid], i, sizeof u, &u);
+        } else if (types[i] == 'f') {
+            cl_float f = (cl_float)va_arg(ap, double);
+            err = clSetKernelArg(st->k[kid], i, sizeof f, &f);
+        } else {
+            size_t bytes = va_arg(ap, size_t);
+            err = clSetKernelArg(st->k[kid], i, bytes, NULL);
+        }
+        if (err != CL_SUCCESS) {
+            char what[64];
+            snprintf(what, sizeof what, "clSetKernelArg(%s, %u)", timer_names[kid], (unsigned)i);
+            fail_call(w, st, what, err);
+        }
+    }
+    va_end(ap);
+}
+
+static void swap_mem(cl_mem *a, cl_mem *b)
+{
+    cl_mem t = *a;
+    *a = *b;
+    *b = t;
+}
+
+/* Exclusive prefix sum of len uints of buf, in place (cl/sph_scan.cl). */
+static void scan(const sph_world *w, cl_state *st, cl_mem buf, uint32_t len, int pass)
+{
+    const uint32_t chunk = (len + SCAN_GROUPS - 1) / SCAN_GROUPS;
+    const uint32_t groups = (len + chunk - 1) / chunk;
+    set_args(w, st, K_SCAN_CHUNKS, "muum", buf, len, chunk, st->sums);
+    run(w, st, K_SCAN_CHUNKS, pass, groups, 0);
+    set_args(w, st, K_SCAN_SUMS, "mu", st->sums, groups);
+    run(w, st, K_SCAN_SUMS, pass, 1, 0);
+    set_args(w, st, K_SCAN_APPLY, "muum", buf, len, chunk, st->sums);
+    run(w, st, K_SCAN_APPLY, pass, groups, 0);
+}
+
+/* ---- the passes ---------------------------------------------------------- */
+
+static void cl_pass_sort(sph_world *w, sph_substep_info *info)
+{
+    (void)info;
+    cl_state *st = state_of(w);
+    const uint32_t n = w->n;
+    if (n == 0) return;
+    const int P = SPH_PASS_SORT;
+    fill_zero(w, st, st->start, ((size_t)st->table + 1) * sizeof(cl_uint), P);
+    set_args(w, st, K_HASH, "mumummm", st->x, n, st->params, st->table - 1, st->cell2, st->bucket, st->start);
+    run(w, st, K_HASH, P, n, 0);
+    scan(w, st, st->start, st->table + 1, P);
+    copy_buf(w, st, st->start, st->cursor, (size_t)st->table * sizeof(cl_uint), P);
+    set_args(w, st, K_SCATTER, "mumm", st->bucket, n, st->cursor, st->perm);
+    run(w, st, K_SCATTER, P, n, 0);
+    set_args(w, st, K_BUCKET_SORT, "mum", st->start, st->table, st->perm);
+    run(w, st, K_BUCKET_SORT, P, st->table, 0);
+    set_args(w, st, K_REORDER, "mummmmmmmm", st->perm, n, st->x, st->v, st->id, st->cell2, st->x2, st->v2,
+             st->id2, st->cell);
+    run(w, st, K_REORDER, P, n, 0);
+    swap_mem(&st->x, &st->x2);
+    swap_mem(&st->v, &st->v2);
+    swap_mem(&st->id, &st->id2);
+    st->host_valid = 0;
+    st->ids_stale = 1;
+}
+
+static void cl_pass_density(sph_world *w, sph_substep_info *info)
+{
+    (void)info;
+    cl_state *st = state_of(w);
+    if (w->n == 0) return;
+    set_args(w, st, K_DENSITY, "mummmummmummmm", st->x, w->n, st->params, st->start, st->cell, st->table - 1,
+             st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->nbr);
+    run(w, st, K_DENSITY, SPH_PASS_DENSITY, w->n, 0);
+}
+
+static void cl_pass_pressure(sph_world *w, sph_substep_info *info)
+{
+    (void)info;
+    cl_state *st = state_of(w);
+    if (w->n == 0) return;
+    set_args(w, st, K_PRESSURE, "mummmummmummmm", st->x, w->n, st->params, st->start, st->cell, st->table - 1,
+             st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->a);
+    run(w, st, K_PRESSURE, SPH_PASS_PRESSURE, w->n, 0);
+}
+
+static void cl_pass_viscosity(sph_world *w, sph_substep_info *info)
+{
+    (void)info;
+    cl_state *st = state_of(w);
+    if (w->n == 0 || !st->k[K_VISCOSITY]) return;
+    set_args(w, st, K_VISCOSITY, "mummmummm", st->x, w->n, st->params, st->start, st->cell, st->table - 1,
+             st->v, st->rho, st->a);
+    run(w, st, K_VISCOSITY, SPH_PASS_VISCOSITY, w->n, 0);
+}
+
+static float bits_float(uint32_t u)
+{
+    float f;
+    memcpy(&f, &u, sizeof f);
+    return f;
+}
+
+/* Runs a reduction kernel and reads the REDUCE_GROUPS x 4 words back (blocking). */
+static int reduce(const sph_world *w, cl_state *st, int kid)
+{
+    run(w, st, kid, SPH_PASS_INTEGRATE, (size_t)REDUCE_GROUPS * st->local, st->local);
+    read_buf(w, st, st->partial, st->partial_host, REDUCE_GROUPS * 4 * sizeof(uint32_t), CL_TRUE);
+    harvest(st);
+    return !st->failed;
+}
+
+static void cl_pass_integrate(sph_world *w, sph_substep_info *info)
+{
+    cl_state *st = state_of(w);
+    const uint32_t n = w->n;
+    const size_t L = st->local;
+    float err = 0.0f, a2 = 0.0f, v2 = 0.0f;
+    uint64_t pairs = 0;
+    if (n > 0) {
+        set_args(w, st, K_REDUCE_PRE, "mmmmumlllm", st->rho, st->nbr, st->a, st->v, n, st->params,
+                 3 * L * sizeof(cl_float), L * sizeof(cl_float), L * sizeof(cl_uint), st->partial);
+        if (!reduce(w, st, K_REDUCE_PRE)) {
+            info->nonfinite = 1;
+            return;
+        }
+        for (uint32_t g = 0; g < REDUCE_GROUPS; ++g) {
+            const uint32_t *o = st->partial_host + 4 * g;
+            err = fmaxf(err, bits_float(o[0]));
+            a2 = fmaxf(a2, bits_float(o[1]));
+            v2 = fmaxf(v2, bits_float(o[2]));
+            pairs += o[3];
+        }
+    }
+    info->max_density_error = err;
+    info->neighbor_pairs = pairs;
+    info->max_accel = sqrtf(a2);
+    const float dt = sph_substep_dt(w, sqrtf(v2), info->max_accel);
+    w->substep_dt = dt;
+    st->post_vmax2 = 0.0f;
+    st->post_v2sum = 0.0;
+    if (n == 0) return;
+
+    set_args(w, st, K_INTEGRATE, "mmmufmm", st->x, st->v, st->a, n, (double)dt, st->params, st->keep);
+    run(w, st, K_INTEGRATE, SPH_PASS_INTEGRATE, n, 0);
+    set_args(w, st, K_REDUCE_POST, "mmmulllm", st->x, st->v, st->keep, n, 3 * L * sizeof(cl_float),
+             L * sizeof(cl_float), L * sizeof(cl_uint), st->partial);
+    if (!reduce(w, st, K_REDUCE_POST)) {
+        info->nonfinite = 1;
+        return;
+    }
+    float vmax2 = 0.0f;
+    double v2sum = 0.0;
+    uint32_t kept = 0, bad = 0;
+    for (uint32_t g = 0; g < REDUCE_GROUPS; ++g) {
+        const uint32_t *o = st->partial_host + 4 * g;
+        vmax2 = fmaxf(vmax2, bits_float(o[0]));
+        v2sum += (double)bits_float(o[1]);
+        kept += o[2];
+        bad |= o[3];
+    }
+    info->max_speed = sqrtf(vmax2);
+    st->post_vmax2 = vmax2;
+    st->post_v2sum = v2sum;
+    st->host_valid = 0;
+    if (bad) {
+        info->nonfinite = 1; /* the driver restores the saved state */
+        return;
+    }
+    if (kept < n) { /* some left the domain: move the rest down, in order */
+        scan(w, st, st->keep, n + 1, SPH_PASS_INTEGRATE);
+        set_args(w, st, K_COMPACT, "mummmmmmmmmm", st->keep, n, st->x, st->v, st->rho, st->p, st->id, st->x2,
+                 st->v2, st->rho2, st->p2, st->id2);
+        run(w, st, K_COMPACT, SPH_PASS_INTEGRATE, n, 0);
+        swap_mem(&st->x, &st->x2);
+        swap_mem(&st->v, &st->v2);
+        swap_mem(&st->rho, &st->rho2);
+        swap_mem(&st->p, &st->p2);
+        swap_mem(&st->id, &st->id2);
+        st->ids_stale = 1;
+        w->stats.removed_out_of_domain += n - kept;
+        w->n = kept;
+        w->stats.particle_count = kept;
+    }
+    if (st->failed) info->nonfinite = 1;
+}
+
+/* ---- host sync, rollback, stats ------------------------------------------ */
+
+/* Rebuilds rank_slot (and drops removed ids from rank_id) from the ids the
+ * device holds: the device only reorders and removes, so every device id is
+ * in rank_id. w->slot_map is the scratch. */
+static void rebuild_ranks(sph_world *w, cl_state *st)
+{
+    const uint32_t m = st->rank_n, n = w->n;
+    for (uint32_t r = 0; r < m; ++r) w->rank_slot[r] = UINT32_MAX;
+    for (uint32_t s = 0; s < n; ++s) {
+        uint32_t lo = 0, hi = m;
+        while (lo < hi) {
+            const uint32_t mid = lo + (hi - lo) / 2;
+            if (w->rank_id[mid] < w->id[s])
+                lo = mid + 1;
+            else
+                hi = mid;
+        }
+        if (lo < m) w->rank_slot[lo] = s;
+    }
+    uint32_t out = 0;
+    for (uint32_t r = 0; r < m; ++r) {
+        if (w->rank_slot[r] == UINT32_MAX) continue;
+        w->rank_id[out] = w->rank_id[r];
+        w->rank_slot[out++] = w->rank_slot[r];
+    }
+    st->rank_n = out;
+}
+
+static void cl_sync_to_host(const sph_world *cw, unsigned fields)
+{
+    sph_world *w = (sph_world *)cw; /* the host arrays are a cache of the device's */
+    cl_state *st = state_of(w);
+    const size_t n = w->n, d = (size_t)w->dim;
+    const unsigned need = fields & ~st->host_valid & SPH_FIELD_ALL;
+    if (!st->ids_stale && !need) return;
+    st->failed = 0;
+    if (st->ids_stale) read_buf(w, st, st->id, w->id, n * sizeof(cl_uint), CL_FALSE);
+    if (need & SPH_FIELD_X) read_buf(w, st, st->x, w->x, n * d * sizeof(float), CL_FALSE);
+    if (need & SPH_FIELD_V) read_buf(w, st, st->v, w->v, n * d * sizeof(float), CL_FALSE);
+    if (need & SPH_FIELD_RHO) read_buf(w, st, st->rho, w->rho, n * sizeof(float), CL_FALSE);
+    if (need & SPH_FIELD_P) read_buf(w, st, st->p, w->p, n * sizeof(float), CL_FALSE);
+    clFinish(st->q);
+    if (st->failed) return; /* logged; the host keeps its old copy */
+    if (st->ids_stale) {
+        rebuild_ranks(w, st);
+        st->ids_stale = 0;
+    }
+    st->host_valid |= need;
+}
+
+/* Particles or boundary changed on the host: make the host complete, then
+ * upload everything (adds and removals are rare next to steps). */
+static void cl_host_changed(sph_world *w)
+{
+    cl_state *st = state_of(w);
+    cl_sync_to_host(w, SPH_FIELD_ALL);
+    const size_t n = w->n, d = (size_t)w->dim, nb = w->nb;
+    st->failed = 0;
+    write_buf(w, st, st->x, w->x, n * d * sizeof(float));
+    write_buf(w, st, st->v, w->v, n * d * sizeof(float));
+    write_buf(w, st, st->rho, w->rho, n * sizeof(float));
+    write_buf(w, st, st->p, w->p, n * sizeof(float));
+    write_buf(w, st, st->id, w->id, n * sizeof(cl_uint));
+    write_buf(w, st, st->bx, w->bx, nb * d * sizeof(float));
+    write_buf(w, st, st->bpsi, w->bpsi, nb * sizeof(float));
+    write_buf(w, st, st->bcell, w->bgrid.cell, nb * 3 * sizeof(cl_int));
+    write_buf(w, st, st->bstart, w->bgrid.cell_start, ((size_t)st->btable + 1) * sizeof(cl_uint));
+    clFinish(st->q); /* the host may change its arrays right after */
+    st->host_valid = SPH_FIELD_ALL;
+    st->ids_stale = 0;
+    st->rank_n = w->n;
+}
+
+static void cl_save_state(sph_world *w)
+{
+    cl_state *st = state_of(w);
+    const size_t n = w->n, d = (size_t)w->dim;
+    st->failed = 0;
+    memset(st->timer_s, 0, sizeof st->timer_s);
+    memset(st->pass_s, 0, sizeof st->pass_s);
+    const int P = SPH_PASS_SORT; /* counted with the sort: it is per-step bookkeeping */
+    copy_buf(w, st, st->x, st->sx, n * d * sizeof(float), P);
+    copy_buf(w, st, st->v, st->sv, n * d * sizeof(float), P);
+    copy_buf(w, st, st->rho, st->srho, n * sizeof(float), P);
+    copy_buf(w, st, st->p, st->sp, n * sizeof(float), P);
+    copy_buf(w, st, st->id, st->sid, n * sizeof(cl_uint), P);
+    st->save_n = w->n;
+    st->save_host_valid = st->host_valid;
+    st->save_ids_stale = st->ids_stale;
+    st->save_rank_n = st->rank_n;
+}
+
+static void cl_restore_state(sph_world *w)
+{
+    cl_state *st = state_of(w);
+    const size_t n = st->save_n, d = (size_t)w->dim;
+    st->failed = 0;
+    const int P = SPH_PASS_INTEGRATE;
+    copy_buf(w, st, st->sx, st->x, n * d * sizeof(float), P);
+    copy_buf(w, st, st->sv, st->v, n * d * sizeof(float), P);
+    copy_buf(w, st, st->srho, st->rho, n * sizeof(float), P);
+    copy_buf(w, st, st->sp, st->p, n * sizeof(float), P);
+    copy_buf(w, st, st->sid, st->id, n * sizeof(cl_uint), P);
+    clFinish(st->q);
+    harvest(st);
+    w->n = st->save_n;
+    st->host_valid = st->save_host_valid;
+    st->ids_stale = st->save_ids_stale;
+    st->rank_n = st->save_rank_n;
+}
+
+static void cl_finish_step(sph_world *w)
+{
+    cl_state *st = state_of(w);
+    clFinish(st->q);
+    harvest(st);
+    w->stats.kinetic_energy = (float)(0.5 * (double)w->mass * st->post_v2sum);
+    w->stats.max_speed = sqrtf(st->post_vmax2);
+    uint32_t k = 0;
+    for (int t = 0; t < T_COUNT && k < SPH_MAX_DEVICE_KERNELS; ++t) {
+        if (t == K_DEBUG || (t == K_VISCOSITY && !st->k[K_VISCOSITY])) continue;
+        w->stats.device_kernel_names[k] = timer_names[t];
+        w->stats.device_kernel_seconds[k++] = st->timer_s[t];
+    }
+    w->stats.device_kernel_count = k;
+    if (st->profiling)
+        for (int p = 0; p < SPH_PASS_COUNT; ++p) w->stats.pass_seconds[p] = w->stats.pass_enabled[p] ? st->pass_s[p] : 0.0;
+}
+
+/* ---- create and destroy ------------------------------------------------ */
+
+static void cl_destroy(sph_world *w)
+{
+    cl_state *st = state_of(w);
+    if (!st) return;
+    if (st->q) clFinish(st->q);
+    harvest(st);
+    cl_mem *mems[] = {&st->params, &st->x,     &st->v,     &st->a,     &st->rho,    &st->p,     &st->id,
+                      &st->x2,     &st->v2,    &st->rho2,  &st->p2,    &st->id2,    &st->cell,  &st->cell2,
+                      &st->bucket, &st->perm,  &st->nbr,   &st->keep,  &st->start,  &st->cursor, &st->sums,
+                      &st->partial, &st->bx,   &st->bpsi,  &st->bcell, &st->bstart, &st->sx,    &st->sv,
+                      &st->srho,   &st->sp,    &st->sid};
+    for (size_t i = 0; i < sizeof mems / sizeof mems[0]; ++i) release_mem(mems[i]);
+    for (int i = 0; i < K_COUNT; ++i)
+        if (st->k[i]) {
+            clReleaseKernel(st->k[i]);
+            sph_cl_track(-1);
+        }
+    if (st->prog) {
+        clReleaseProgram(st->prog);
+        sph_cl_track(-1);
+    }
+    if (st->q) {
+        clReleaseCommandQueue(st->q);
+        sph_cl_track(-1);
+    }
+    if (st->ctx) {
+        clReleaseContext(st->ctx);
+        sph_cl_track(-1);
+    }
+    sph_mem_free(&w->alloc, st->partial_host);
+    sph_mem_free(&w->alloc, st);
+    w->backend_state = NULL;
+}
+
+static sph_status create_queue(sph_world *w, cl_state *st)
+{
+    const sph_world_def *def = &w->def;
+    sph_status s = pick_device(def, &w->log, 0, &st->dev);
+    if (s != SPH_OK) return s;
+    if (def->opencl_queue) {
+        st->ctx = (cl_context)def->opencl_context;
+        st->q = (cl_command_queue)def->opencl_queue;
+        clRetainContext(st->ctx);
+        clRetainCommandQueue(st->q);
+        sph_cl_track(2);
+        cl_command_queue_properties props = 0;
+        clGetCommandQueueInfo(st->q, CL_QUEUE_PROPERTIES, sizeof props, &props, NULL);
+        st->profiling = (props & CL_QUEUE_PROFILING_ENABLE) != 0;
+        return SPH_OK;
+    }
+    if ((s = sph_cl_context_for(st->dev, &w->log, &st->ctx)) != SPH_OK) return s;
+    cl_int err = CL_SUCCESS;
+    st->q = clCreateCommandQueue(st->ctx, st->dev, CL_QUEUE_PROFILING_ENABLE, &err);
+    if (!st->q || err != CL_SUCCESS) {
+        st->q = NULL;
+        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create", "clCreateCommandQueue: %s",
+                        sph_cl_error_name(err));
+    }
+    sph_cl_track(1);
+    st->profiling = 1;
+    return SPH_OK;
+}
+
+/* The -D options: dimension, kernel, EOS, clamp and each enabled effect, so
+ * code for a disabled effect is not in the program; exact division and
+ * square root when the device offers them, for parity with the host. */
+static void build_options(const sph_world *w, cl_device_id dev, char *out, size_t size)
+{
+    cl_device_fp_config fp = 0;
+    clGetDeviceInfo(dev, CL_DEVICE_SINGLE_FP_CONFIG, sizeof fp, &fp, NULL);
+    snprintf(out, size, "-cl-std=CL1.2 -DSPH_DIM=%d -DSPH_KERNEL=%d -DSPH_EOS=%d -DSPH_CLAMP=%d%s%s%s%s",
+             w->dim, (int)w->def.kernel, (int)w->def.eos, w->def.clamp_negative_pressure ? 1 : 0,
+             (w->def.effects & SPH_EFFECT_VISCOSITY) ? " -DSPH_VISCOSITY=1" : "",
+             (fp & CL_FP_CORRECTLY_ROUNDED_DIVIDE_SQRT) ? " -cl-fp32-correctly-rounded-divide-sqrt" : "",
+             w->def.opencl_build_options ? " " : "", w->def.opencl_build_options ? w->def.opencl_build_options : "");
+}
+
+static sph_status cl_create(sph_world *w)
+{
+    cl_state *st = (cl_state *)sph_mem_alloc(&w->alloc, sizeof *st);
+    if (!st) return SPH_ERR_OUT_OF_MEMORY;
+    memset(st, 0, sizeof *st);
+    w->backend_state = st;
+    st->partial_host = (uint32_t *)sph_mem_alloc(&w->alloc, REDUCE_GROUPS * 4 * sizeof(uint32_t));
+    if (!st->partial_host) {
+        cl_destroy(w);
+        return SPH_ERR_OUT_OF_MEMORY;
+    }
+    sph_status s = create_queue(w, st);
+    if (s != SPH_OK) {
+        cl_destroy(w);
+        return s;
+    }
+
+    char options[1024];
+    build_options(w, st->dev, options, sizeof options);
+    const char *dir = w->def.opencl_source_dir ? w->def.opencl_source_dir : getenv("SPH_CL_DIR");
+    if (dir && !*dir) dir = NULL;
+    int cached = 0;
+    const double t0 = sph_seconds_now();
+    s = sph_cl_program_get(st->ctx, st->dev, options, dir, &w->alloc, &w->log, &st->prog, &cached);
+    w->stats.program_build_seconds = sph_seconds_now() - t0;
+    w->stats.program_from_cache = cached;
+    if (s != SPH_OK) {
+        cl_destroy(w);
+        return s;
+    }
+    sph_log(&w->log, SPH_LOG_DEBUG, "OpenCL: program %s in %.3f s, options \"%s\"%s%s",
+            cached ? "from the cache" : "built", w->stats.program_build_seconds, options, dir ? ", sources from " : "",
+            dir ? dir : "");
+    for (int i = 0; i < K_COUNT; ++i) {
+        if (i == K_VISCOSITY && !(w->def.effects & SPH_EFFECT_VISCOSITY)) continue; /* not in the program */
+        cl_int err = CL_SUCCESS;
+        st->k[i] = clCreateKernel(st->prog, timer_names[i], &err);
+        if (!st->k[i] || err != CL_SUCCESS) {
+            st->k[i] = NULL;
+            s = sph_fail(&w->log, SPH_ERR_KERNEL_BUILD, "sph_world_create", "clCreateKernel(%s): %s", timer_names[i],
+                         sph_cl_error_name(err));
+            cl_destroy(w);
+            return s;
+        }
+        sph_cl_track(1);
+    }
+    /* reduction group size: a power of two the kernels and device allow, at most 64 */
+    size_t wg = 64, kwg = 0;
+    clGetKernelWorkGroupInfo(st->k[K_REDUCE_PRE], st->dev, CL_KERNEL_WORK_GROUP_SIZE, sizeof kwg, &kwg, NULL);
+    if (kwg > 0 && kwg < wg) wg = kwg;
+    clGetKernelWorkGroupInfo(st->k[K_REDUCE_POST], st->dev, CL_KERNEL_WORK_GROUP_SIZE, sizeof kwg, &kwg, NULL);
+    if (kwg > 0 && kwg < wg) wg = kwg;
+    st->local = 1;
+    while (st->local * 2 <= wg) st->local *= 2;
+
+    const size_t cap = w->cap, bcap = w->bcap ? w->bcap : 1, d = (size_t)w->dim;
+    st->table = w->grid.table_mask + 1;
+    st->btable = w->bgrid.table_mask + 1;
+    const size_t fv = cap * d * sizeof(float), fs = cap * sizeof(float), us = cap * sizeof(cl_uint);
+    cl_mem *vecs[] = {&st->x, &st->v, &st->a, &st->x2, &st->v2, &st->sx, &st->sv};
+    cl_mem *scal[] = {&st->rho, &st->p, &st->id, &st->rho2, &st->p2, &st->id2, &st->bucket, &st->perm,
+                      &st->nbr, &st->srho, &st->sp, &st->sid};
+    for (size_t i = 0; i < sizeof vecs / sizeof vecs[0]; ++i) *vecs[i] = make_buffer(w, st, fv);
+    for (size_t i = 0; i < sizeof scal / sizeof scal[0]; ++i) *scal[i] = make_buffer(w, st, fs > us ? fs : us);
+    st->cell = make_buffer(w, st, 3 * cap * sizeof(cl_int));
+    st->cell2 = make_buffer(w, st, 3 * cap * sizeof(cl_int));
+    st->keep = make_buffer(w, st, (cap + 1) * sizeof(cl_uint));
+    st->start = make_buffer(w, st, ((size_t)st->table + 1) * sizeof(cl_uint));
+    st->cursor = make_buffer(w, st, (size_t)st->table * sizeof(cl_uint));
+    st->sums = make_buffer(w, st, SCAN_GROUPS * sizeof(cl_uint));
+    st->partial = make_buffer(w, st, REDUCE_GROUPS * 4 * sizeof(cl_uint));
+    st->bx = make_buffer(w, st, bcap * d * sizeof(float));
+    st->bpsi = make_buffer(w, st, bcap * sizeof(float));
+    st->bcell = make_buffer(w, st, 3 * bcap * sizeof(cl_int));
+    st->bstart = make_buffer(w, st, ((size_t)st->btable + 1) * sizeof(cl_uint));
+    st->params = make_buffer(w, st, 21 * sizeof(float));
+    if (st->failed) {
+        cl_destroy(w);
+        return SPH_ERR_OUT_OF_MEMORY; /* CL_MEM_OBJECT_ALLOCATION_FAILURE and the like, logged */
+    }
+    /* cl/sph_common.cl, P_*: the host's own coefficients, bitwise */
+    const sph_kernel_coeffs *k = &w->kern;
+    const float prm[21] = {k->h,
+                           k->h2,
+                           k->inv_h,
+                           k->w_c,
+                           k->grad_c,
+                           k->visc_c,
+                           k->eps_r,
+                           w->mass,
+                           w->rho0,
+                           w->eos_stiff,
+                           w->def.viscosity,
+                           w->def.gravity[0],
+                           w->def.gravity[1],
+                           w->def.gravity[2],
+                           w->grid.inv_cell,
+                           w->def.domain_min[0],
+                           w->def.domain_min[1],
+                           w->def.domain_min[2],
+                           w->def.domain_max[0],
+                           w->def.domain_max[1],
+                           w->def.domain_max[2]};
+    write_buf(w, st, st->params, prm, sizeof prm);
+    cl_host_changed(w); /* empty world: uploads the empty boundary table */
+    if (st->failed) {
+        cl_destroy(w);
+        return SPH_ERR_BACKEND_UNAVAILABLE;
+    }
+    return SPH_OK;
+}
+
+const sph_backend_impl sph_backend_opencl_impl = {
+    SPH_BACKEND_OPENCL,
+    "opencl",
+    cl_probe,
+    cl_create,
+    cl_destroy,
+    cl_host_changed,
+    cl_sync_to_host,
+    cl_save_state,
+    cl_restore_state,
+    cl_finish_step,
+    {cl_pass_sort, cl_pass_density, cl_pass_pressure, cl_pass_viscosity, cl_pass_integrate},
+};
+
+/* ---- interop and test hooks ---------------------------------------------- */
+
+sph_status sph_world_opencl_buffers(const sph_world *w, sph_opencl_buffers *out)
+{
+    if (!w) return SPH_ERR_MISUSE;
+    if (!out) return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, "sph_world_opencl_buffers", "out is NULL");
+    if (w->backend != SPH_BACKEND_OPENCL)
+        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_opencl_buffers",
+                        "the world runs on another backend");
+    const cl_state *st = state_of(w);
+    out->context = st->ctx;
+    out->queue = st->q;
+    out->device = st->dev;
+    out->positions = st->x;
+    out->velocities = st->v;
+    out->densities = st->rho;
+    out->pressures = st->p;
+    out->ids = st->id;
+    out->count = w->n;
+    out->dim = w->dim;
+    return SPH_OK;
+}
+
+sph_status sph_opencl_debug_neighbors(sph_world *w, uint32_t *out_count, uint32_t *out_sum)
+{
+    if (w->backend != SPH_BACKEND_OPENCL) return SPH_ERR_BACKEND_UNAVAILABLE;
+    cl_state *st = state_of(w);
+    sph_substep_info info;
+    memset(&info, 0, sizeof info);
+    st->failed = 0;
+    cl_pass_sort(w, &info);
+    const uint32_t n = w->n;
+    if (n == 0) return SPH_OK;
+    set_args(w, st, K_DEBUG, "mummmummm", st->x, n, st->params, st->start, st->cell, st->table - 1, st->id,
+             st->nbr, st->keep);
+    run(w, st, K_DEBUG, SPH_PASS_SORT, n, 0);
+    /* nbr and keep are scratch between steps; so are these host arrays */
+    uint32_t *cnt = (uint32_t *)w->scratch_vec, *sum = (uint32_t *)w->scratch_id;
+    read_buf(w, st, st->nbr, cnt, n * sizeof(cl_uint), CL_FALSE);
+    read_buf(w, st, st->keep, sum, n * sizeof(cl_uint), CL_FALSE);
+    clFinish(st->q);
+    harvest(st);
+    cl_sync_to_host(w, 0);                      /* ids and ranks */
+    if (st->failed) return SPH_ERR_BACKEND_UNAVAILABLE;
+    for (uint32_t r = 0; r < n; ++r) {
+        out_count[r] = cnt[w->rank_slot[r]];
+        out_sum[r] = sum[w->rank_slot[r]];
+    }
+    return SPH_OK;
+}

@@ -280,27 +280,38 @@ static void test_create_half_allocator(void **state)
 static void test_create_backend_unavailable(void **state)
 {
     (void)state;
+#ifdef SPH_HAVE_OPENCL
+    const sph_backend bad[] = {SPH_BACKEND_SIMD}; /* OpenCL: tests/test_opencl.c */
+#else
     const sph_backend bad[] = {SPH_BACKEND_SIMD, SPH_BACKEND_OPENCL};
+#endif
     test_log log;
-    for (size_t i = 0; i < 2; ++i) {
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; ++i) {
         sph_world_def def = test_def(2, &log);
         def.backend = bad[i];
         expect_create_fails(&def, &log, SPH_ERR_BACKEND_UNAVAILABLE);
     }
 }
 
+/* AUTO takes OpenCL when this build has it and a platform exists, else
+ * scalar; either way the choice is logged below error level. */
 static void test_create_backend_auto_is_scalar(void **state)
 {
     (void)state;
     test_log log;
     sph_world_def def = test_def(2, &log);
     def.backend = SPH_BACKEND_AUTO;
-    def.logger.min_level = SPH_LOG_DEBUG;
+    def.logger.min_level = SPH_LOG_INFO;
     sph_world *w = make_world(&def);
+#ifdef SPH_HAVE_OPENCL
+    assert_true(sph_world_backend(w) == SPH_BACKEND_SCALAR || sph_world_backend(w) == SPH_BACKEND_OPENCL);
+    assert_true(log.count >= 1);
+#else
     assert_int_equal(sph_world_backend(w), SPH_BACKEND_SCALAR);
-    /* the fallback is logged, below error level */
     assert_int_equal(log.count, 1);
+#endif
     assert_int_equal(log.last_level, SPH_LOG_INFO);
+    assert_non_null(strstr(log.last, "backend AUTO: using"));
     sph_world_destroy(w);
 
     def = test_def(3, &log);

@@ -1,0 +1,655 @@
+/* The OpenCL backend against the scalar reference: parity in 2D and 3D with
+ * and without viscosity, domain removal and host-side removal, the device
+ * sort and neighbour search against brute force, rollback, interop buffers,
+ * and the failures (no platform, bad device index, a kernel that does not
+ * build, 100 worlds without leaking OpenCL objects).
+ *
+ * Every test skips, saying why, only when there is no OpenCL platform (or the
+ * library was built with OPENCL=0). */
+#define _POSIX_C_SOURCE 200809L /* mkdtemp */
+#include "test_util.h"
+
+#include <math.h>
+#include <sys/types.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#ifdef SPH_HAVE_OPENCL
+#include "sph_opencl_internal.h"
+#endif
+
+static char skip_reason[512];
+
+static void reason_logger(sph_log_level level, const char *message, void *user)
+{
+    (void)user;
+    if (level >= SPH_LOG_ERROR) snprintf(skip_reason, sizeof skip_reason, "%s", message);
+}
+
+/* Skips the calling test when no OpenCL world can be created here. */
+static int opencl_missing(void)
+{
+    sph_world_def def = sph_world_def_default();
+    def.backend = SPH_BACKEND_OPENCL;
+    def.particle_capacity = 16;
+    def.boundary_capacity = 16;
+    def.logger.fn = reason_logger;
+    sph_world *w = NULL;
+    sph_status st = sph_world_create(&def, &w);
+    sph_world_destroy(w);
+    if (st == SPH_ERR_BACKEND_UNAVAILABLE) {
+        print_message("SKIP: no OpenCL platform/device (or built with OPENCL=0): %s\n", skip_reason);
+        return 1;
+    }
+    assert_int_equal(st, SPH_OK);
+    return 0;
+}
+
+#define REQUIRE_OPENCL()                  \
+    do {                                  \
+        if (opencl_missing()) {           \
+            skip();                       \
+            return;                       \
+        }                                 \
+    } while (0)
+
+/* A small dam break: a fluid column in a closed tank. */
+static sph_world *make_dam(int dim, sph_backend backend, uint32_t effects, float dx, test_log *log)
+{
+    sph_world_def def = test_def(dim, log);
+    def.backend = backend;
+    def.effects = effects;
+    def.particle_spacing = dx;
+    def.particle_capacity = 8192;
+    def.boundary_capacity = 16384;
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    const float tmin[3] = {0, 0, 0}, tmax[3] = {0.8f, 0.5f, 0.16f};
+    const float cmin[3] = {0, 0, 0}, cmax[3] = {0.25f, 0.35f, 0.16f};
+    assert_int_equal(sph_world_add_boundary_box(w, tmin, tmax, dx, SPH_BOX_OPEN_TOP, NULL), SPH_OK);
+    assert_int_equal(sph_world_add_box(w, cmin, cmax, NULL, NULL), SPH_OK);
+    return w;
+}
+
+typedef struct fields {
+    uint32_t n;
+    float *x, *v, *rho;
+    sph_particle_id *id;
+} fields;
+
+static void read_fields(const sph_world *w, fields *f)
+{
+    uint32_t n = sph_world_particle_count(w);
+    f->n = n;
+    f->x = calloc((size_t)n * 3 + 1, sizeof(float));
+    f->v = calloc((size_t)n * 3 + 1, sizeof(float));
+    f->rho = calloc((size_t)n + 1, sizeof(float));
+    f->id = calloc((size_t)n + 1, sizeof(sph_particle_id));
+    sph_query q = {f->x, f->v, f->rho, NULL, f->id, n};
+    uint32_t c = 0;
+    assert_int_equal(sph_world_query(w, &q, &c), SPH_OK);
+    assert_int_equal(c, n);
+}
+
+static void free_fields(fields *f)
+{
+    free(f->x);
+    free(f->v);
+    free(f->rho);
+    free(f->id);
+}
+
+/* Compares two worlds; returns the largest position difference (m) and
+ * writes the largest relative density difference. */
+static double compare(const sph_world *a, const sph_world *b, int dim, double *out_rho_rel)
+{
+    fields fa, fb;
+    read_fields(a, &fa);
+    read_fields(b, &fb);
+    assert_int_equal(fa.n, fb.n);
+    assert_memory_equal(fa.id, fb.id, fa.n * sizeof(sph_particle_id));
+    double dx = 0.0, drho = 0.0;
+    for (uint32_t i = 0; i < fa.n; ++i) {
+        for (int d = 0; d < dim; ++d) {
+            assert_true(isfinite(fb.x[dim * i + d]) && isfinite(fb.v[dim * i + d]));
+            dx = fmax(dx, fabs((double)fa.x[dim * i + d] - (double)fb.x[dim * i + d]));
+        }
+        assert_true(isfinite(fb.rho[i]));
+        drho = fmax(drho, fabs((double)fa.rho[i] - (double)fb.rho[i]) / (double)fa.rho[i]);
+    }
+    free_fields(&fa);
+    free_fields(&fb);
+    *out_rho_rel = drho;
+    return dx;
+}
+
+/* Stated tolerances. On PoCL the two paths agree bitwise (same formulas from
+ * src/sph_formulas.h, same sort order, no contraction, correctly rounded
+ * division and sqrt); devices without correctly rounded sqrt differ by
+ * rounding, which a dam break amplifies, hence the margin. */
+#define RHO_REL_TOL 1e-4
+#define POS_TOL_200 1e-4 /* m, 200 steps; the spacing is 4e-2 */
+
+static void parity(int dim, uint32_t effects, float dx)
+{
+    test_log la, lb;
+    sph_world *a = make_dam(dim, SPH_BACKEND_SCALAR, effects, dx, &la);
+    sph_world *b = make_dam(dim, SPH_BACKEND_OPENCL, effects, dx, &lb);
+    const float dt = 1.0f / 1000.0f;
+    assert_int_equal(sph_world_step(a, dt), SPH_OK);
+    assert_int_equal(sph_world_step(b, dt), SPH_OK);
+    double rho_rel = 0.0;
+    double pos = compare(a, b, dim, &rho_rel);
+    print_message("  %dD %s, 1 step: density rel. diff %.3g, position diff %.3g m\n", dim,
+                  effects ? "viscosity" : "no viscosity", rho_rel, pos);
+    assert_true(rho_rel <= RHO_REL_TOL);
+    sph_stats sa, sb;
+    sph_world_get_stats(a, &sa);
+    sph_world_get_stats(b, &sb);
+    assert_int_equal(sa.substeps, sb.substeps);
+    assert_true(fabs(sa.kinetic_energy - sb.kinetic_energy) <= 1e-4 * sa.kinetic_energy + 1e-9);
+    assert_true(fabs(sa.mean_neighbors - sb.mean_neighbors) <= 1e-4f);
+    assert_true(fabs(sa.max_density_error - sb.max_density_error) <= 1e-5f);
+    for (int s = 1; s < 200; ++s) {
+        assert_int_equal(sph_world_step(a, dt), SPH_OK);
+        assert_int_equal(sph_world_step(b, dt), SPH_OK);
+    }
+    pos = compare(a, b, dim, &rho_rel);
+    print_message("  %dD %s, 200 steps (%u particles): density rel. diff %.3g, position diff %.3g m\n", dim,
+                  effects ? "viscosity" : "no viscosity", sph_world_particle_count(a), rho_rel, pos);
+    assert_true(pos <= POS_TOL_200);
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+}
+
+static void test_parity_2d_viscosity(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    parity(2, SPH_EFFECT_VISCOSITY, 0.02f);
+}
+
+static void test_parity_2d_no_viscosity(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    parity(2, SPH_EFFECT_NONE, 0.02f);
+}
+
+static void test_parity_3d_viscosity(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    parity(3, SPH_EFFECT_VISCOSITY, 0.04f);
+}
+
+static void test_parity_3d_no_viscosity(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    parity(3, SPH_EFFECT_NONE, 0.04f);
+}
+
+/* Particles leaving the domain (removed on the device) and removal by id
+ * (on the host, uploaded) keep the two paths equal, ids included. */
+static void test_parity_removal(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    sph_world *w[2];
+    const sph_backend be[2] = {SPH_BACKEND_SCALAR, SPH_BACKEND_OPENCL};
+    for (int k = 0; k < 2; ++k) {
+        sph_world_def def = test_def(2, NULL);
+        def.backend = be[k];
+        def.domain_min[1] = -0.1f; /* a falling block without walls leaves it */
+        assert_int_equal(sph_world_create(&def, &w[k]), SPH_OK);
+        const float lo[3] = {0, 0, 0}, hi[3] = {0.4f, 0.3f, 0};
+        assert_int_equal(sph_world_add_box(w[k], lo, hi, NULL, NULL), SPH_OK);
+        const sph_particle_id gone[3] = {5, 77, 120};
+        assert_int_equal(sph_world_remove_particles(w[k], 3, gone), SPH_OK);
+    }
+    for (int s = 0; s < 30; ++s) { /* 0.25 s: the lower part of the block has left */
+        for (int k = 0; k < 2; ++k) assert_int_equal(sph_world_step(w[k], 1.0f / 120.0f), SPH_OK);
+        if (s == 10) /* t = 0.09 s: these two are still inside */
+            for (int k = 0; k < 2; ++k) {
+                const sph_particle_id more[2] = {250, 280};
+                assert_int_equal(sph_world_remove_particles(w[k], 2, more), SPH_OK);
+                const float p[2] = {0.2f, 0.5f};
+                assert_int_equal(sph_world_add_particles(w[k], 1, p, NULL, NULL), SPH_OK);
+            }
+    }
+    sph_stats sa, sb;
+    sph_world_get_stats(w[0], &sa);
+    sph_world_get_stats(w[1], &sb);
+    assert_true(sa.removed_out_of_domain > 0 && sa.particle_count > 0);
+    assert_int_equal(sa.removed_out_of_domain, sb.removed_out_of_domain);
+    assert_int_equal(sa.particle_count, sb.particle_count);
+    double rho_rel = 0.0;
+    const double pos = compare(w[0], w[1], 2, &rho_rel);
+    print_message("  %u left the domain, %u remain; position diff %.3g m\n", (unsigned)sa.removed_out_of_domain,
+                  (unsigned)sa.particle_count, pos);
+    assert_true(pos <= POS_TOL_200);
+    for (int k = 0; k < 2; ++k) sph_world_destroy(w[k]);
+}
+
+/* A NaN inside the step rolls the device state back, ids and count too. */
+static void test_rollback(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    test_log log;
+    sph_world *w = make_dam(2, SPH_BACKEND_OPENCL, SPH_EFFECT_VISCOSITY, 0.02f, &log);
+    assert_int_equal(sph_world_step(w, 0.01f), SPH_OK);
+    const float pos[2] = {0.7f, 0.4f}, vel[2] = {1e30f, 0.0f}; /* |v|^2 overflows */
+    assert_int_equal(sph_world_add_particles(w, 1, pos, vel, NULL), SPH_OK);
+    fields before, after;
+    read_fields(w, &before);
+    assert_int_equal(sph_world_step(w, 0.01f), SPH_ERR_NUMERICAL);
+    read_fields(w, &after);
+    assert_int_equal(before.n, after.n);
+    assert_memory_equal(before.id, after.id, before.n * sizeof(sph_particle_id));
+    assert_memory_equal(before.x, after.x, before.n * 2 * sizeof(float));
+    assert_memory_equal(before.v, after.v, before.n * 2 * sizeof(float));
+    assert_memory_equal(before.rho, after.rho, before.n * sizeof(float));
+    free_fields(&before);
+    free_fields(&after);
+    /* and it goes on once the bad particle is gone */
+    const sph_particle_id bad = sph_world_particle_count(w) - 1; /* ids 0.. in order, none removed */
+    assert_int_equal(sph_world_remove_particles(w, 1, &bad), SPH_OK);
+    assert_int_equal(sph_world_step(w, 0.01f), SPH_OK);
+    sph_world_destroy(w);
+}
+
+/* ---- neighbour search on the device against brute force ------------------ */
+
+#ifdef SPH_HAVE_OPENCL
+static uint32_t rng = 99u;
+static float frand(void)
+{
+    rng ^= rng << 13;
+    rng ^= rng >> 17;
+    rng ^= rng << 5;
+    return (float)(rng >> 8) / 16777216.0f;
+}
+
+static void check_neighbors(int dim, uint32_t capacity, const float *x, uint32_t n)
+{
+    sph_world_def def = test_def(dim, NULL);
+    def.backend = SPH_BACKEND_OPENCL;
+    def.particle_capacity = capacity; /* small capacity: a small hash table, many collisions */
+    def.boundary_capacity = 0;
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    assert_int_equal(sph_world_add_particles(w, n, x, NULL, NULL), SPH_OK);
+    uint32_t *cnt = calloc(n, sizeof *cnt), *sum = calloc(n, sizeof *sum);
+    assert_int_equal(sph_opencl_debug_neighbors(w, cnt, sum), SPH_OK);
+    const float h = sph_world_smoothing_radius(w), h2 = h * h;
+    uint64_t total = 0;
+    for (uint32_t i = 0; i < n; ++i) {
+        uint32_t c = 0, s = 0;
+        for (uint32_t j = 0; j < n; ++j) {
+            float r2 = 0.0f;
+            for (int d = 0; d < dim; ++d) {
+                const float dd = x[dim * i + d] - x[dim * j + d];
+                r2 += dd * dd;
+            }
+            if (r2 < h2) {
+                ++c;
+                s += sph_cl_mix(j); /* ids are 0..n-1 in insertion order */
+            }
+        }
+        if (c != cnt[i] || s != sum[i])
+            fail_msg("particle %u: device %u neighbours (sum %08x), brute force %u (sum %08x)", (unsigned)i,
+                     (unsigned)cnt[i], (unsigned)sum[i], (unsigned)c, (unsigned)s);
+        total += c;
+    }
+    assert_true(total >= n);
+    free(cnt);
+    free(sum);
+    sph_world_destroy(w);
+}
+#endif
+
+static void test_neighbors_brute_force(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+#ifdef SPH_HAVE_OPENCL
+    const float h = 2.1f * 0.02f;
+    for (int dim = 2; dim <= 3; ++dim) {
+        const uint32_t n = 600;
+        float *x = malloc(sizeof(float) * 3 * n);
+        /* a random cloud over a few dozen cells */
+        for (uint32_t i = 0; i < n * (uint32_t)dim; ++i) x[i] = 0.3f * frand();
+        check_neighbors(dim, 4096, x, n);
+        /* all particles in one cell: one bucket holds them all (no cap) */
+        for (uint32_t i = 0; i < n * (uint32_t)dim; ++i) x[i] = 0.1f * h + 0.8f * h * frand();
+        check_neighbors(dim, n, x, n);
+        /* capacity 16: a 64-bucket table for hundreds of cells, so buckets
+         * mix far-apart cells and only the true-coordinate test keeps them apart */
+        for (uint32_t i = 0; i < n * (uint32_t)dim; ++i) x[i] = 2.0f * frand() - 1.0f;
+        check_neighbors(dim, n < 16 ? 16 : n, x, n);
+        /* far from the origin, negative coordinates */
+        for (uint32_t i = 0; i < n * (uint32_t)dim; ++i) x[i] = -5000.0f + 0.5f * frand();
+        check_neighbors(dim, 4096, x, n);
+        free(x);
+    }
+    /* the smallest table with a cloud spread over ~1000 cells */
+    {
+        const uint32_t n = 40;
+        float x[80];
+        for (uint32_t i = 0; i < 2 * n; ++i) x[i] = 1.5f * frand();
+        check_neighbors(2, n, x, n);
+    }
+#endif
+}
+
+/* ---- interop ------------------------------------------------------------ */
+
+static void test_interop_buffers(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+#ifdef SPH_HAVE_OPENCL
+    test_log log;
+    sph_world *w = make_dam(2, SPH_BACKEND_OPENCL, SPH_EFFECT_VISCOSITY, 0.02f, &log);
+    assert_int_equal(sph_world_step(w, 0.005f), SPH_OK);
+    sph_opencl_buffers b;
+    assert_int_equal(sph_world_opencl_buffers(w, &b), SPH_OK);
+    assert_int_equal(b.count, sph_world_particle_count(w));
+    assert_int_equal(b.dim, 2);
+    float *xd = malloc(sizeof(float) * 2 * b.count);
+    uint32_t *idd = malloc(sizeof(uint32_t) * b.count);
+    assert_int_equal(clEnqueueReadBuffer(b.queue, b.positions, CL_TRUE, 0, sizeof(float) * 2 * b.count, xd, 0,
+                                         NULL, NULL),
+                     CL_SUCCESS);
+    assert_int_equal(
+        clEnqueueReadBuffer(b.queue, b.ids, CL_TRUE, 0, sizeof(uint32_t) * b.count, idd, 0, NULL, NULL),
+        CL_SUCCESS);
+    fields f;
+    read_fields(w, &f);
+    for (uint32_t k = 0; k < b.count; ++k) { /* slot k holds id idd[k]; ids are 0..n-1 here */
+        assert_true(idd[k] < f.n && f.id[idd[k]] == idd[k]);
+        assert_memory_equal(xd + 2 * k, f.x + 2 * idd[k], 2 * sizeof(float));
+    }
+    free_fields(&f);
+    free(xd);
+    free(idd);
+    /* a scalar world has no buffers */
+    sph_world_def def = test_def(2, &log);
+    sph_world *s = NULL;
+    assert_int_equal(sph_world_create(&def, &s), SPH_OK);
+    assert_int_equal(sph_world_opencl_buffers(s, &b), SPH_ERR_BACKEND_UNAVAILABLE);
+    sph_world_destroy(s);
+    sph_world_destroy(w);
+#endif
+}
+
+/* An engine's own context and queue, given in the def. */
+static void test_external_queue(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+#ifdef SPH_HAVE_OPENCL
+    cl_platform_id plat;
+    cl_device_id dev;
+    assert_int_equal(clGetPlatformIDs(1, &plat, NULL), CL_SUCCESS);
+    assert_int_equal(clGetDeviceIDs(plat, CL_DEVICE_TYPE_ALL, 1, &dev, NULL), CL_SUCCESS);
+    cl_int err;
+    cl_context ctx = clCreateContext(NULL, 1, &dev, NULL, NULL, &err);
+    assert_int_equal(err, CL_SUCCESS);
+    cl_command_queue q = clCreateCommandQueue(ctx, dev, 0, &err); /* no profiling: times are 0 */
+    assert_int_equal(err, CL_SUCCESS);
+    test_log log;
+    sph_world_def def = test_def(2, &log);
+    def.backend = SPH_BACKEND_OPENCL;
+    def.opencl_context = ctx;
+    assert_int_equal(sph_world_create(&def, &(sph_world *){NULL}), SPH_ERR_INVALID_PARAMETER); /* both or neither */
+    def.opencl_queue = q;
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    const float p[4] = {0.1f, 0.1f, 0.12f, 0.1f};
+    assert_int_equal(sph_world_add_particles(w, 2, p, NULL, NULL), SPH_OK);
+    assert_int_equal(sph_world_step(w, 0.01f), SPH_OK);
+    sph_opencl_buffers b;
+    assert_int_equal(sph_world_opencl_buffers(w, &b), SPH_OK);
+    assert_ptr_equal(b.queue, q);
+    assert_ptr_equal(b.context, ctx);
+    sph_world_destroy(w);
+    clReleaseCommandQueue(q);
+    clReleaseContext(ctx);
+#endif
+}
+
+/* ---- failures ------------------------------------------------------------- */
+
+static void test_invalid_device_index(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    test_log log;
+    sph_world_def def = test_def(2, &log);
+    def.backend = SPH_BACKEND_OPENCL;
+    def.opencl_device = 99;
+    sph_world *w = (sph_world *)&log;
+    assert_int_equal(sph_world_create(&def, &w), SPH_ERR_INVALID_PARAMETER);
+    assert_null(w);
+    assert_non_null(strstr(log.last, "opencl_device 99"));
+    def = test_def(2, &log);
+    def.backend = SPH_BACKEND_OPENCL;
+    def.opencl_platform = 42;
+    assert_int_equal(sph_world_create(&def, &w), SPH_ERR_INVALID_PARAMETER);
+    assert_non_null(strstr(log.last, "opencl_platform 42"));
+    def.opencl_platform = -3;
+    assert_int_equal(sph_world_create(&def, &w), SPH_ERR_INVALID_PARAMETER);
+    /* AUTO with a bad index falls back to scalar, logged as info */
+    def = test_def(2, &log);
+    def.backend = SPH_BACKEND_AUTO;
+    def.opencl_device = 99;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    assert_int_equal(sph_world_backend(w), SPH_BACKEND_SCALAR);
+    sph_world_destroy(w);
+    /* a good index afterwards works: nothing was left broken */
+    def = test_def(2, &log);
+    def.backend = SPH_BACKEND_OPENCL;
+    def.opencl_device = 0;
+    def.opencl_device_type = SPH_DEVICE_ANY;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    assert_int_equal(sph_world_backend(w), SPH_BACKEND_OPENCL);
+    sph_world_destroy(w);
+}
+
+typedef struct build_log {
+    int lines, errors;
+    char last[512];
+} build_log;
+
+static void build_log_fn(sph_log_level level, const char *message, void *user)
+{
+    build_log *b = (build_log *)user;
+    if (strstr(message, "OpenCL build log:")) b->lines++;
+    if (level >= SPH_LOG_ERROR) b->errors++;
+    snprintf(b->last, sizeof b->last, "%s", message);
+}
+
+static void test_kernel_build_failure(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    build_log b = {0, 0, ""};
+    sph_world_def def = sph_world_def_default();
+    def.backend = SPH_BACKEND_OPENCL;
+    def.logger.fn = build_log_fn;
+    def.logger.user = &b;
+    def.opencl_build_options = "-DSPH_KERNEL=no_such_kernel(";
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&def, &w), SPH_ERR_KERNEL_BUILD);
+    assert_null(w);
+    assert_true(b.lines > 0); /* the compiler's messages reached the logger */
+    print_message("  %d build log lines logged, last message: %s\n", b.lines, b.last);
+    /* a missing source directory fails the same way */
+    memset(&b, 0, sizeof b);
+    def.opencl_build_options = NULL;
+    def.opencl_source_dir = "/nonexistent/cl";
+    assert_int_equal(sph_world_create(&def, &w), SPH_ERR_KERNEL_BUILD);
+    assert_non_null(strstr(b.last, "could not start"));
+    /* the process is fine: a good world builds and steps */
+    def.opencl_source_dir = NULL;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    const float p[2] = {0.1f, 0.1f};
+    assert_int_equal(sph_world_add_particles(w, 1, p, NULL, NULL), SPH_OK);
+    assert_int_equal(sph_world_step(w, 0.01f), SPH_OK);
+    sph_world_destroy(w);
+}
+
+/* SPH_CL_DIR-style loading from a directory: the tests run from the source
+ * tree root (make) or the build directory (ctest sets CL_DIR). */
+static void test_source_dir(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+#ifdef SPH_TEST_CL_DIR
+    const char *dir = SPH_TEST_CL_DIR;
+#else
+    const char *dir = "cl";
+#endif
+    test_log log;
+    sph_world_def def = test_def(2, &log);
+    def.backend = SPH_BACKEND_OPENCL;
+    def.opencl_source_dir = dir;
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    sph_stats st;
+    sph_world_get_stats(w, &st);
+    assert_true(st.program_build_seconds > 0.0);
+    sph_world_destroy(w);
+}
+
+static void test_stats_and_cache(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    test_log la, lb;
+    sph_world *a = make_dam(2, SPH_BACKEND_OPENCL, SPH_EFFECT_VISCOSITY, 0.02f, &la);
+    sph_world *b = make_dam(2, SPH_BACKEND_OPENCL, SPH_EFFECT_VISCOSITY, 0.02f, &lb);
+    sph_stats sa, sb;
+    sph_world_get_stats(b, &sb);
+    assert_int_equal(sb.program_from_cache, 1); /* the same options as a: no second build */
+    assert_int_equal(sph_world_step(a, 0.005f), SPH_OK);
+    sph_world_get_stats(a, &sa);
+    assert_true(sa.device_kernel_count > 10 && sa.device_kernel_count <= SPH_MAX_DEVICE_KERNELS);
+    double total = 0.0;
+    int saw_viscosity = 0;
+    for (uint32_t k = 0; k < sa.device_kernel_count; ++k) {
+        assert_non_null(sa.device_kernel_names[k]);
+        assert_true(sa.device_kernel_seconds[k] >= 0.0);
+        total += sa.device_kernel_seconds[k];
+        saw_viscosity |= !strcmp(sa.device_kernel_names[k], "viscosity");
+    }
+    assert_true(saw_viscosity);
+    assert_true(total > 0.0);
+    assert_true(sa.pass_seconds[SPH_PASS_DENSITY] > 0.0);
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+    /* no viscosity: no viscosity kernel in the program, none timed */
+    sph_world *c = make_dam(2, SPH_BACKEND_OPENCL, SPH_EFFECT_NONE, 0.02f, &la);
+    assert_int_equal(sph_world_step(c, 0.005f), SPH_OK);
+    sph_world_get_stats(c, &sa);
+    for (uint32_t k = 0; k < sa.device_kernel_count; ++k) assert_string_not_equal(sa.device_kernel_names[k], "viscosity");
+    assert_int_equal(sa.pass_enabled[SPH_PASS_VISCOSITY], 0);
+    sph_world_destroy(c);
+}
+
+/* 100 worlds, each stepped, without leaking OpenCL objects: the library
+ * counts every create/retain and release (sph_cl_track). */
+static void test_no_leaks_100_worlds(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+#ifdef SPH_HAVE_OPENCL
+    sph_opencl_release_cache();
+    assert_int_equal(sph_cl_live_objects(), 0);
+    long after_first = -1;
+    for (int i = 0; i < 100; ++i) {
+        test_log log;
+        sph_world_def def = test_def(2, &log);
+        def.backend = SPH_BACKEND_OPENCL;
+        def.particle_capacity = 256;
+        def.boundary_capacity = 1024;
+        sph_world *w = NULL;
+        assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+        const float lo[3] = {0, 0, 0}, hi[3] = {0.1f, 0.1f, 0};
+        assert_int_equal(sph_world_add_box(w, lo, hi, NULL, NULL), SPH_OK);
+        assert_int_equal(sph_world_step(w, 0.002f), SPH_OK);
+        sph_world_destroy(w);
+        if (i == 0) after_first = sph_cl_live_objects(); /* the cache: a context and a program */
+        assert_int_equal(sph_cl_live_objects(), after_first);
+    }
+    print_message("  live OpenCL objects between worlds: %ld (the cache)\n", after_first);
+    assert_true(after_first <= 4);
+    sph_opencl_release_cache();
+    assert_int_equal(sph_cl_live_objects(), 0);
+#endif
+}
+
+/* No platform at all: run this program again with an empty ICD vendor
+ * directory (ocl-icd reads OCL_ICD_VENDORS), in a fresh process, since the
+ * ICD loader reads its vendors once per process. */
+static int no_platform_child(void)
+{
+    test_log log;
+    sph_world_def def = test_def(2, &log);
+    def.backend = SPH_BACKEND_OPENCL;
+    sph_world *w = NULL;
+    if (sph_world_create(&def, &w) != SPH_ERR_BACKEND_UNAVAILABLE || w) return 2;
+    if (!strstr(log.last, "no OpenCL platform") && !strstr(log.last, "not part of this build")) return 3;
+    def.backend = SPH_BACKEND_AUTO;
+    if (sph_world_create(&def, &w) != SPH_OK || sph_world_backend(w) != SPH_BACKEND_SCALAR) return 4;
+    sph_world_destroy(w);
+    return 0;
+}
+
+static const char *self_path;
+
+static void test_no_platform(void **state)
+{
+    (void)state;
+    char dir[] = "/tmp/sph_no_icd_XXXXXX";
+    assert_non_null(mkdtemp(dir));
+    pid_t pid = fork();
+    assert_true(pid >= 0);
+    if (pid == 0) {
+        setenv("OCL_ICD_VENDORS", dir, 1);
+        execl(self_path, self_path, "--no-platform-child", (char *)NULL);
+        _exit(5);
+    }
+    int status = 0;
+    assert_int_equal(waitpid(pid, &status, 0), pid);
+    rmdir(dir);
+    assert_true(WIFEXITED(status));
+    assert_int_equal(WEXITSTATUS(status), 0);
+}
+
+int main(int argc, char **argv)
+{
+    if (argc > 1 && !strcmp(argv[1], "--no-platform-child")) return no_platform_child();
+    self_path = argv[0];
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_no_platform),
+        cmocka_unit_test(test_parity_2d_viscosity),
+        cmocka_unit_test(test_parity_2d_no_viscosity),
+        cmocka_unit_test(test_parity_3d_viscosity),
+        cmocka_unit_test(test_parity_3d_no_viscosity),
+        cmocka_unit_test(test_parity_removal),
+        cmocka_unit_test(test_rollback),
+        cmocka_unit_test(test_neighbors_brute_force),
+        cmocka_unit_test(test_interop_buffers),
+        cmocka_unit_test(test_external_queue),
+        cmocka_unit_test(test_invalid_device_index),
+        cmocka_unit_test(test_kernel_build_failure),
+        cmocka_unit_test(test_source_dir),
+        cmocka_unit_test(test_stats_and_cache),
+        cmocka_unit_test(test_no_leaks_100_worlds),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -6,6 +6,7 @@ project(libsph VERSION 0.1.0 LANGUAGES C)
 option(SPH_BUILD_TESTS "Build the cmocka tests" ON)
 option(SPH_BUILD_EXAMPLES "Build the examples" ON)
 option(SPH_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(SPH_OPENCL "Build the OpenCL backend (needs an OpenCL loader and headers)" ON)
 
 # Parse a make variable (one name per line, backslash continued) from sources.mk.
 function(sph_read_make_list var out)
@@ -20,6 +21,33 @@ endfunction()
 sph_read_make_list(SPH_SOURCES sph_sources)
 sph_read_make_list(SPH_TESTS sph_tests)
 sph_read_make_list(SPH_EXAMPLES sph_examples)
+sph_read_make_list(SPH_OPENCL_SOURCES sph_opencl_sources)
+sph_read_make_list(SPH_CL_SOURCES sph_cl_sources)
+
+# The OpenCL backend: the kernels are embedded by cl/embed.sh, the same
+# script the Makefile runs.
+set(sph_cl_defs "")
+if(SPH_OPENCL)
+  find_package(OpenCL)
+  if(OpenCL_FOUND)
+    set(sph_cl_embed ${CMAKE_CURRENT_BINARY_DIR}/gen/sph_cl_embed.c)
+    set(sph_cl_inputs "")
+    foreach(f ${sph_cl_sources})
+      list(APPEND sph_cl_inputs ${CMAKE_CURRENT_SOURCE_DIR}/${f})
+    endforeach()
+    add_custom_command(OUTPUT ${sph_cl_embed}
+      COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_CURRENT_BINARY_DIR}/gen
+      COMMAND sh cl/embed.sh ${sph_cl_embed} src/sph_formulas.h ${sph_cl_sources}
+      WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
+      DEPENDS cl/embed.sh src/sph_formulas.h ${sph_cl_inputs}
+      COMMENT "Embedding the OpenCL kernels")
+    add_custom_target(sph_cl_embed DEPENDS ${sph_cl_embed}) # one generator run for both libraries
+    list(APPEND sph_sources ${sph_opencl_sources} ${sph_cl_embed})
+    set(sph_cl_defs SPH_HAVE_OPENCL=1 CL_TARGET_OPENCL_VERSION=120)
+  else()
+    message(STATUS "libsph: OpenCL not found; SPH_BACKEND_OPENCL is left out (install ocl-icd-opencl-dev)")
+  endif()
+endif()
 
 set(CMAKE_C_STANDARD 99)
 set(CMAKE_C_STANDARD_REQUIRED ON)
@@ -39,7 +67,11 @@ foreach(kind STATIC SHARED)
                         C_VISIBILITY_PRESET hidden)
   target_include_directories(sph_${k} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                              PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-  target_compile_definitions(sph_${k} PRIVATE SPH_BUILD_SHARED)
+  target_compile_definitions(sph_${k} PRIVATE SPH_BUILD_SHARED PUBLIC ${sph_cl_defs})
+  if(sph_cl_defs)
+    target_link_libraries(sph_${k} PUBLIC OpenCL::OpenCL)
+    add_dependencies(sph_${k} sph_cl_embed)
+  endif()
   target_compile_options(sph_${k} PRIVATE ${sph_warn} -pedantic -ffp-contract=off ${sph_san})
   target_link_options(sph_${k} PUBLIC ${sph_san})
   if(MATH_LIB)
@@ -84,6 +116,7 @@ if(SPH_BUILD_TESTS)
     target_include_directories(${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMOCKA_INCLUDE_DIRS})
     target_compile_options(${t} PRIVATE ${sph_warn} -ffp-contract=off ${sph_san})
     target_link_libraries(${t} PRIVATE sph_static ${CMOCKA_LIBRARIES})
+    target_compile_definitions(${t} PRIVATE SPH_TEST_CL_DIR="${CMAKE_CURRENT_SOURCE_DIR}/cl")
     add_test(NAME ${t} COMMAND ${t})
   endforeach()
   if(sph_render)

@@ -5,9 +5,15 @@
  *   sph_bench [--scene dam2d|dam3d|tank2d|tank3d] [--n N] [--backend LIST]
  *             [--threads T] [--steps S] [--warmup W] [--effects LIST] [--json]
  *
- * --backend takes a comma list (scalar,simd,...): the backends run in one
- * process, alternating step by step, and the ratio of medians to the first
- * is printed, so comparisons are side by side. */
+ * --backend takes a comma list (scalar,simd,opencl,...): the backends run in
+ * one process, alternating step by step, and the ratio of medians to the
+ * first is printed, so comparisons are side by side.
+ *
+ * OpenCL rows also give the program build time, first (this process's first
+ * build of these options; PoCL may still hit its own disk cache, set
+ * POCL_KERNEL_CACHE=0 for a cold compile) and cached (a second world with the
+ * same options), apart from the step time, and the mean device time of each
+ * kernel per step (profiling events, sph_stats.device_kernel_seconds). */
 #define _POSIX_C_SOURCE 199309L
 #include "sph.h"
 
@@ -143,14 +149,31 @@ int main(int argc, char **argv)
     }
     sph_world *w[MAX_BACKENDS] = {NULL};
     uint32_t count[MAX_BACKENDS] = {0};
+    double build_first[MAX_BACKENDS] = {0}, build_cached[MAX_BACKENDS] = {0};
     for (int b = 0; b < nb; ++b) {
         sph_status st = build(sc, n, be[b], effects, &w[b], &count[b]);
         if (st != SPH_OK) {
             fprintf(stderr, "sph_bench: backend %s: %s\n", be_name[b], sph_status_string(st));
             return 1;
         }
+        if (sph_world_backend(w[b]) == SPH_BACKEND_OPENCL) {
+            sph_stats s0;
+            sph_world_get_stats(w[b], &s0);
+            build_first[b] = s0.program_build_seconds;
+            sph_world *again = NULL; /* same options: the in-process cache */
+            uint32_t c2 = 0;
+            if (build(sc, 128, be[b], effects, &again, &c2) == SPH_OK) {
+                sph_world_get_stats(again, &s0);
+                build_cached[b] = s0.program_build_seconds;
+                sph_world_destroy(again);
+            }
+        }
     }
     double *t[MAX_BACKENDS], pass[MAX_BACKENDS][SPH_PASS_COUNT];
+    double kern[MAX_BACKENDS][SPH_MAX_DEVICE_KERNELS];
+    const char *kern_name[MAX_BACKENDS][SPH_MAX_DEVICE_KERNELS];
+    uint32_t kern_count[MAX_BACKENDS] = {0};
+    memset(kern, 0, sizeof kern);
     float neighbors[MAX_BACKENDS] = {0}, max_err[MAX_BACKENDS] = {0};
     memset(pass, 0, sizeof pass);
     for (int b = 0; b < nb; ++b) t[b] = (double *)malloc(sizeof(double) * (size_t)steps);
@@ -169,6 +192,11 @@ int main(int argc, char **argv)
             sph_stats stt;
             sph_world_get_stats(w[b], &stt);
             for (int p = 0; p < SPH_PASS_COUNT; ++p) pass[b][p] += stt.pass_seconds[p] / steps;
+            kern_count[b] = stt.device_kernel_count;
+            for (uint32_t k = 0; k < stt.device_kernel_count; ++k) {
+                kern_name[b][k] = stt.device_kernel_names[k];
+                kern[b][k] += stt.device_kernel_seconds[k] / steps;
+            }
             neighbors[b] = stt.mean_neighbors;
             if (stt.max_density_error > max_err[b]) max_err[b] = stt.max_density_error;
         }
@@ -184,6 +212,9 @@ int main(int argc, char **argv)
                    (double)neighbors[b], ms, ns, (double)max_err[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
                 printf(",\"ms_%s\":%.4f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
+            if (kern_count[b])
+                printf(",\"build_first_s\":%.4f,\"build_cached_s\":%.5f", build_first[b], build_cached[b]);
+            for (uint32_t k = 0; k < kern_count[b]; ++k) printf(",\"k_%s\":%.4f", kern_name[b][k], 1e3 * kern[b][k]);
             printf("}\n");
         } else {
             printf("%-7s %-7s n %7u  %8.3f ms/step  %7.1f ns/particle/step  neighbours %.1f  ", sc->name,
@@ -191,6 +222,13 @@ int main(int argc, char **argv)
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
                 if (pass[b][p] > 0) printf(" %s %.2f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
             printf(" (ms, mean)\n");
+            if (kern_count[b]) {
+                printf("        %s: program build %.3f s first, %.5f s cached; device ms/step:", be_name[b],
+                       build_first[b], build_cached[b]);
+                for (uint32_t k = 0; k < kern_count[b]; ++k)
+                    if (kern[b][k] > 0) printf(" %s %.3f", kern_name[b][k], 1e3 * kern[b][k]);
+                printf("\n");
+            }
         }
     }
     for (int b = 1; b < nb; ++b) {

@@ -47,6 +47,7 @@ LDLIBS_LIB += -lOpenCL
 LIB_SOURCES = $(SPH_SOURCES) $(SPH_OPENCL_SOURCES)
 CL_EMBED_OBJ = $(BUILD)/obj/sph_cl_embed.o
 DEPS_OPENCL = ocl-icd-opencl-dev opencl-headers pocl-opencl-icd clinfo
+CXX_CL_INCLUDE = \#include "sph_opencl.h"\n
 else
 LIB_SOURCES = $(SPH_SOURCES)
 CL_EMBED_OBJ =
@@ -115,8 +116,11 @@ examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa
 test: deps-test $(TEST_BINS) $(BUILD)/examples/minimal
 	@fail=0; for t in $(TEST_BINS); do \
 	  echo "== $$t"; $$t || fail=1; done; \
-	echo "== header as C++"; \
-	  printf '#include "sph.h"\nint main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $(BUILD)/cxx_check.cpp && \
+	if [ "$(OPENCL)" = 1 ]; then echo "== test_api with every world on OpenCL (SPH_TEST_BACKEND=opencl)"; \
+	  SPH_TEST_BACKEND=opencl $(BUILD)/tests/test_api > $(BUILD)/test_api_opencl.log 2>&1 || fail=1; \
+	  grep -E "PASSED|FAILED" $(BUILD)/test_api_opencl.log; fi; \
+	echo "== headers as C++"; \
+	  printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $(BUILD)/cxx_check.cpp && \
 	  $${CXX:-c++} -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp || fail=1; \
 	echo "== examples/minimal"; $(BUILD)/examples/minimal > /dev/null || fail=1; \
 	if [ $$fail -ne 0 ]; then echo "make test: FAILED"; exit 1; fi; echo "make test: all passed"

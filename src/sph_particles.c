@@ -164,12 +164,13 @@ sph_status sph_world_remove_particles(sph_world *w, uint32_t count, const sph_pa
     if (!w) return SPH_ERR_MISUSE;
     if (count == 0) return SPH_OK;
     if (!ids) return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, fn, "ids is NULL");
+    /* a device backend may have removed particles since the host last looked */
+    sph_backend_sync_to_host(w, SPH_FIELD_ALL);
     for (uint32_t i = 0; i < count; ++i)
         if (rank_of_id(w, ids[i]) == UINT32_MAX)
             return sph_fail(&w->log, SPH_ERR_NOT_FOUND, fn, "id %u is not live; nothing removed",
                             (unsigned)ids[i]);
     memset(w->slot_map, 0, (size_t)w->n * sizeof(uint32_t));
-    sph_backend_sync_to_host(w, SPH_FIELD_ALL);
     for (uint32_t i = 0; i < count; ++i) w->slot_map[w->rank_slot[rank_of_id(w, ids[i])]] = UINT32_MAX;
     sph_particles_compact(w);
     sph_backend_host_changed(w);

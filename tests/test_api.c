@@ -315,6 +315,7 @@ static void test_create_backend_auto_is_scalar(void **state)
     sph_world_destroy(w);
 
     def = test_def(3, &log);
+    if (getenv("SPH_TEST_BACKEND")) return; /* the default below is overridden */
     assert_int_equal(def.backend, SPH_BACKEND_SCALAR);
     w = make_world(&def);
     assert_int_equal(sph_world_backend(w), SPH_BACKEND_SCALAR);

@@ -198,8 +198,9 @@ static void test_parity_removal(void **state)
     REQUIRE_OPENCL();
     sph_world *w[2];
     const sph_backend be[2] = {SPH_BACKEND_SCALAR, SPH_BACKEND_OPENCL};
+    test_log logs[2];
     for (int k = 0; k < 2; ++k) {
-        sph_world_def def = test_def(2, NULL);
+        sph_world_def def = test_def(2, &logs[k]);
         def.backend = be[k];
         def.domain_min[1] = -0.1f; /* a falling block without walls leaves it */
         assert_int_equal(sph_world_create(&def, &w[k]), SPH_OK);
@@ -217,6 +218,11 @@ static void test_parity_removal(void **state)
                 const float p[2] = {0.2f, 0.5f};
                 assert_int_equal(sph_world_add_particles(w[k], 1, p, NULL, NULL), SPH_OK);
             }
+    }
+    /* id 0 (bottom row) left the domain on the device: unknown now, on both */
+    for (int k = 0; k < 2; ++k) {
+        const sph_particle_id first = 0;
+        assert_int_equal(sph_world_remove_particles(w[k], 1, &first), SPH_ERR_NOT_FOUND);
     }
     sph_stats sa, sb;
     sph_world_get_stats(w[0], &sa);

@@ -26,8 +26,8 @@ SPH_CL_SOURCES = \
 	cl/sph_scan.cl \
 	cl/sph_sort.cl \
 	cl/sph_density.cl \
-	cl/sph_pressure.cl \
 	cl/sph_viscosity.cl \
+	cl/sph_pressure.cl \
 	cl/sph_integrate.cl \
 	cl/sph_reduce.cl \
 	cl/sph_debug.cl

@@ -5,7 +5,19 @@ set -eu
 bin="$1/sph_bench"
 out=docs/bench.md
 tmp=$(mktemp)
-run() { echo "\$ sph_bench $*" >&2; "$bin" "$@" --json | grep '"scene"' >> "$tmp"; }
+ratios=$(mktemp)
+# BACKENDS: the comma list each row set runs side by side (default scalar,
+# plus opencl when the build has it and a platform exists).
+if [ -z "${BACKENDS:-}" ]; then
+    BACKENDS=scalar
+    "$bin" --scene dam2d --n 200 --steps 1 --warmup 0 --backend opencl >/dev/null 2>&1 && BACKENDS=scalar,opencl
+fi
+run() {
+    echo "\$ sph_bench $* --backend $BACKENDS" >&2
+    "$bin" "$@" --backend "$BACKENDS" --json 2>/dev/null > "$tmp.one"
+    grep '"scene"' "$tmp.one" >> "$tmp"
+    grep '"ratio"' "$tmp.one" | sed "s/^/$1 $2 $3 $4: /" >> "$ratios" || true
+}
 run --scene dam2d --n 16384 --steps 40 --warmup 5
 run --scene dam2d --n 65536 --steps 20 --warmup 3
 run --scene dam2d --n 262144 --steps 8 --warmup 2
@@ -30,11 +42,37 @@ run --scene dam3d --n 65536 --steps 6 --warmup 1
             v["ms_per_step"], v["ns_per_particle_step"], v["ms_sort"], v["ms_density"],
             v["ms_pressure"], v["ms_viscosity"], v["ms_integrate"] }'
     echo
-    echo "Pass columns are mean ms per step. Raw JSON lines:"
+    echo "Pass columns are mean ms per step (on OpenCL: device time from profiling events;"
+    echo "the viscosity sum runs inside the pressure kernel there, so its time is in pressure)."
+    if grep -q '"k_density"' "$tmp"; then
+        echo
+        echo "OpenCL: program build (first in the process; PoCL may hit its disk cache) and cached"
+        echo "(a second world, same options), and device ms per step of each kernel:"
+        echo
+        echo "| scene | particles | build first s | build cached s | hash_count | scan (3) | scatter | bucket_sort | reorder | density | pressure | reduce_pre | integrate | reduce_post | compact | fill | copy |"
+        echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        grep '"k_density"' "$tmp" | sed -e 's/[{}"]//g' | awk -F, '{
+            for (i = 1; i <= NF; i++) { split($i, kv, ":"); v[kv[1]] = kv[2] }
+            printf "| %s | %s | %s | %s | %s | %.4f | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n",
+                v["scene"], v["n"], v["build_first_s"], v["build_cached_s"], v["k_hash_count"],
+                v["k_scan_chunks"] + v["k_scan_sums"] + v["k_scan_apply"], v["k_scatter"], v["k_bucket_sort"],
+                v["k_reorder"], v["k_density"], v["k_pressure"], v["k_reduce_pre"], v["k_integrate"],
+                v["k_reduce_post"], v["k_compact"], v["k_fill"], v["k_copy"] }'
+    fi
+    if [ -s "$ratios" ]; then
+        echo
+        echo "Side by side in one process (speedup = first backend's median / the other's):"
+        echo
+        echo '```'
+        cat "$ratios"
+        echo '```'
+    fi
+    echo
+    echo "Raw JSON lines:"
     echo
     echo '```'
     cat "$tmp"
     echo '```'
 } > "$out"
-rm -f "$tmp"
+rm -f "$tmp" "$tmp.one" "$ratios"
 echo "wrote $out"

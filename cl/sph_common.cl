@@ -65,7 +65,8 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
  * SPH_FOR_NEIGHBORS in src/sph_internal.h: the 3^dim cells around p's cell,
  * through the hash table `start` (size mask + 1, plus one end entry), keeping
  * only items whose true cell coordinates (`cells`, 3 ints each) match, so hash
- * collisions cost time, never correctness. BODY sees j, dx[3] and r2. */
+ * collisions cost time, never correctness (in 2D every z is 0, so only x
+ * and y are compared). BODY sees j, dx[3] and r2. */
 #if SPH_DIM == 3
 #define SPH_CL_ZR 1
 #else
@@ -84,7 +85,7 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
                     const uint e_ = (start)[b_ + 1];                                           \
                     for (uint j = (start)[b_]; j < e_; ++j) {                                  \
                         if ((cells)[3 * j] != nx_ || (cells)[3 * j + 1] != ny_ ||              \
-                            (cells)[3 * j + 2] != nz_)                                         \
+                            (SPH_DIM == 3 && (cells)[3 * j + 2] != nz_))                       \
                             continue;                                                          \
                         float dx[3] = {0.0f, 0.0f, 0.0f};                                      \
                         float r2 = 0.0f;                                                       \

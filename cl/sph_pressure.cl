@@ -2,13 +2,17 @@
  * 2003, eq. 10) and the boundary term of Akinci et al. 2012, eq. 10, exactly
  * as sph_pass_pressure (see its comment for why the single wall term):
  *   a_i = g - sum_j m (p_i/rho_i^2 + p_j/rho_j^2) grad W_ij
- *           - sum_b psi_b (p_i/rho_i^2) grad W_ib */
+ *           - sum_b psi_b (p_i/rho_i^2) grad W_ib
+ * With SPH_VISCOSITY the same neighbour loop also sums the viscosity term of
+ * cl/sph_viscosity.cl (SPH_VISCOSITY_PAIR), in its own accumulator added
+ * last, so the result is bitwise that of the two scalar passes while the
+ * neighbours are searched once instead of twice (the search dominates). */
 
 __kernel void pressure(__global const float *x, uint n, __constant const float *prm,
                        __global const uint *start, __global const int *cell, uint mask,
                        __global const float *bx, __global const uint *bstart, __global const int *bcell,
                        uint bmask, __global const float *bpsi, __global const float *rho,
-                       __global const float *p, __global float *a)
+                       __global const float *p, __global const float *v, __global float *a)
 {
     const uint i = get_global_id(0);
     if (i >= n) return;
@@ -18,14 +22,28 @@ __kernel void pressure(__global const float *x, uint n, __constant const float *
     sph_cl_load(x, i, xi);
     const float pi_term = p[i] / (rho[i] * rho[i]);
     float acc[3] = {prm[P_GRAVITY], prm[P_GRAVITY + 1], prm[P_GRAVITY + 2]};
+#ifdef SPH_VISCOSITY
+    float vi[3], vacc[3] = {0.0f, 0.0f, 0.0f};
+    sph_cl_load(v, i, vi);
+#endif
     SPH_CL_FOR_NEIGHBORS(start, cell, x, mask, inv_cell, xi, h2, {
+        const float r = sqrt(r2);
         const float pj_term = p[j] / (rho[j] * rho[j]);
-        const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&k, sqrt(r2));
+        const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&k, r);
         for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];
+#ifdef SPH_VISCOSITY
+        SPH_VISCOSITY_PAIR(vacc);
+#endif
     });
     SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, inv_cell, xi, h2, {
         const float s = -bpsi[j] * pi_term * sph_kernel_grad_factor(&k, sqrt(r2));
         for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];
     });
+#ifdef SPH_VISCOSITY
+    const float c = prm[P_MU] / rho[i];
+    for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] = acc[d] + c * vacc[d];
+#else
     for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] = acc[d];
+    (void)v;
+#endif
 }

@@ -2,7 +2,7 @@
  * resident there between steps.
  *
  * Per substep: sort (hash, count, scan, scatter, in-bucket order, gather),
- * density, pressure, [viscosity], then one small read of the reductions
+ * density, pressure (+ viscosity in the same neighbour loop), then one small read of the reductions
  * (max density error, |a|, |v|, neighbour count) so the host can pick dt with
  * the same sph_substep_dt as the scalar path, the integration, and a second
  * small read (kept count, NaN flag, |v|^2 max and sum). Particles that left
@@ -34,8 +34,7 @@ enum {
     K_BUCKET_SORT,
     K_REORDER,
     K_DENSITY,
-    K_PRESSURE,
-    K_VISCOSITY,
+    K_PRESSURE, /* with SPH_EFFECT_VISCOSITY, the viscosity sum too */
     K_REDUCE_PRE,
     K_INTEGRATE,
     K_REDUCE_POST,
@@ -49,7 +48,7 @@ enum {
 
 static const char *const timer_names[T_COUNT] = {
     "hash_count", "scan_chunks", "scan_sums", "scan_apply", "scatter",     "bucket_sort",
-    "reorder",    "density",     "pressure",  "viscosity",  "reduce_pre",  "integrate",
+    "reorder",    "density",     "pressure",  "reduce_pre",  "integrate",
     "reduce_post", "compact",    "debug_neighbors", "fill", "copy"};
 
 #define SCAN_GROUPS 1024u  /* work-items of the scan; chunk = len / this */
@@ -410,19 +409,17 @@ static void cl_pass_pressure(sph_world *w, sph_substep_info *info)
     (void)info;
     cl_state *st = state_of(w);
     if (w->n == 0) return;
-    set_args(w, st, K_PRESSURE, "mummmummmummmm", st->x, w->n, st->params, st->start, st->cell, st->table - 1,
-             st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->a);
+    set_args(w, st, K_PRESSURE, "mummmummmummmmm", st->x, w->n, st->params, st->start, st->cell, st->table - 1,
+             st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->v, st->a);
     run(w, st, K_PRESSURE, SPH_PASS_PRESSURE, w->n, st->local);
 }
 
+/* The viscosity sum runs inside the pressure kernel (cl/sph_pressure.cl):
+ * one neighbour search for both forces. Its time is in the pressure pass. */
 static void cl_pass_viscosity(sph_world *w, sph_substep_info *info)
 {
+    (void)w;
     (void)info;
-    cl_state *st = state_of(w);
-    if (w->n == 0 || !st->k[K_VISCOSITY]) return;
-    set_args(w, st, K_VISCOSITY, "mummmummm", st->x, w->n, st->params, st->start, st->cell, st->table - 1,
-             st->v, st->rho, st->a);
-    run(w, st, K_VISCOSITY, SPH_PASS_VISCOSITY, w->n, st->local);
 }
 
 static float bits_float(uint32_t u)
@@ -637,7 +634,7 @@ static void cl_finish_step(sph_world *w)
     w->stats.max_speed = sqrtf(st->post_vmax2);
     uint32_t k = 0;
     for (int t = 0; t < T_COUNT && k < SPH_MAX_DEVICE_KERNELS; ++t) {
-        if (t == K_DEBUG || (t == K_VISCOSITY && !st->k[K_VISCOSITY])) continue;
+        if (t == K_DEBUG) continue;
         w->stats.device_kernel_names[k] = timer_names[t];
         w->stats.device_kernel_seconds[k++] = st->timer_s[t];
     }
@@ -759,7 +756,6 @@ static sph_status cl_create(sph_world *w)
             cached ? "from the cache" : "built", w->stats.program_build_seconds, options, dir ? ", sources from " : "",
             dir ? dir : "");
     for (int i = 0; i < K_COUNT; ++i) {
-        if (i == K_VISCOSITY && !(w->def.effects & SPH_EFFECT_VISCOSITY)) continue; /* not in the program */
         cl_int err = CL_SUCCESS;
         st->k[i] = clCreateKernel(st->prog, timer_names[i], &err);
         if (!st->k[i] || err != CL_SUCCESS) {
@@ -778,7 +774,7 @@ static sph_status cl_create(sph_world *w)
     size_t wg = 64, kwg = 0;
     clGetKernelWorkGroupInfo(st->k[K_REDUCE_PRE], st->dev, CL_KERNEL_WORK_GROUP_SIZE, sizeof kwg, &kwg, NULL);
     if (kwg > 0 && kwg < wg) wg = kwg;
-    const int sized[] = {K_REDUCE_POST, K_DENSITY, K_PRESSURE, K_VISCOSITY};
+    const int sized[] = {K_REDUCE_POST, K_DENSITY, K_PRESSURE};
     for (size_t i = 0; i < sizeof sized / sizeof sized[0]; ++i) {
         if (!st->k[sized[i]]) continue;
         kwg = 0;

@@ -29,7 +29,9 @@
  * - Every call that can fail returns an sph_status. On failure the world is
  *   unchanged and a message goes to the def's logger.
  * - Nothing in this header is thread-safe on one world; separate worlds are
- *   independent (the library has no global state).
+ *   independent. The library's only global state is the OpenCL backend's
+ *   cache of built programs (include/sph_opencl.h): create OpenCL worlds from
+ *   one thread at a time.
  * - Everything not declared in this header is internal.
  */
 #ifndef SPH_H
@@ -347,7 +349,7 @@ typedef enum sph_pass {
     SPH_PASS_SORT = 0,  ///< cell hashing and counting sort
     SPH_PASS_DENSITY,   ///< density summation and EOS
     SPH_PASS_PRESSURE,  ///< pressure acceleration (+ gravity)
-    SPH_PASS_VISCOSITY, ///< only with SPH_EFFECT_VISCOSITY
+    SPH_PASS_VISCOSITY, ///< only with SPH_EFFECT_VISCOSITY (OpenCL: summed inside the pressure kernel, 0 s here)
     SPH_PASS_INTEGRATE, ///< time step limits, symplectic Euler, domain check
     SPH_PASS_COUNT
 } sph_pass;
@@ -383,7 +385,9 @@ typedef struct sph_stats {
     int pass_enabled[SPH_PASS_COUNT];
 
     /* OpenCL only (zero on other backends). pass_seconds above are then the
-     * device time of each pass's kernels (profiling events), not host time. */
+     * device time of each pass's kernels (profiling events), not host time;
+     * the viscosity sum shares the pressure kernel's neighbour loop, so its
+     * time is in SPH_PASS_PRESSURE. */
     /// Kernels (and buffer fills/copies) with a time below, in pipeline order.
     uint32_t device_kernel_count;
     /// Their names (static strings, e.g. "density", "scan_apply").

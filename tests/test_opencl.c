@@ -331,16 +331,17 @@ static void test_neighbors_brute_force(void **state)
         /* all particles in one cell: one bucket holds them all (no cap) */
         for (uint32_t i = 0; i < n * (uint32_t)dim; ++i) x[i] = 0.1f * h + 0.8f * h * frand();
         check_neighbors(dim, n, x, n);
-        /* capacity 16: a 64-bucket table for hundreds of cells, so buckets
-         * mix far-apart cells and only the true-coordinate test keeps them apart */
+        /* capacity n: a 2048-bucket table for ~2300 (2D) or ~110000 (3D)
+         * occupied cells, so buckets mix far-apart cells and only the
+         * true-coordinate test keeps them apart */
         for (uint32_t i = 0; i < n * (uint32_t)dim; ++i) x[i] = 2.0f * frand() - 1.0f;
-        check_neighbors(dim, n < 16 ? 16 : n, x, n);
+        check_neighbors(dim, n, x, n);
         /* far from the origin, negative coordinates */
         for (uint32_t i = 0; i < n * (uint32_t)dim; ++i) x[i] = -5000.0f + 0.5f * frand();
         check_neighbors(dim, 4096, x, n);
         free(x);
     }
-    /* the smallest table with a cloud spread over ~1000 cells */
+    /* the smallest table (64 buckets) with 40 particles over ~1000 cells */
     {
         const uint32_t n = 40;
         float x[80];
@@ -529,6 +530,14 @@ static void test_source_dir(void **state)
     sph_world_get_stats(w, &st);
     assert_true(st.program_build_seconds > 0.0);
     sph_world_destroy(w);
+    /* the environment variable does the same; a bad directory fails the build */
+    def.opencl_source_dir = NULL;
+    setenv("SPH_CL_DIR", "/nonexistent/cl", 1);
+    assert_int_equal(sph_world_create(&def, &w), SPH_ERR_KERNEL_BUILD);
+    setenv("SPH_CL_DIR", dir, 1);
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    sph_world_destroy(w);
+    unsetenv("SPH_CL_DIR");
 }
 
 static void test_stats_and_cache(void **state)

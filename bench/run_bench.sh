@@ -18,6 +18,16 @@ run() {
     grep '"scene"' "$tmp.one" >> "$tmp"
     grep '"ratio"' "$tmp.one" | sed "s/^/$1 $2 $3 $4: /" >> "$ratios" || true
 }
+# A cold OpenCL build: PoCL's disk cache off, so this is the compile a new
+# machine pays once (later processes hit ~/.cache/pocl).
+cold=""
+case "$BACKENDS" in *opencl*)
+    for sc in dam2d dam3d; do
+        c=$(POCL_KERNEL_CACHE=0 "$bin" --scene $sc --n 200 --steps 1 --warmup 0 --backend opencl --json 2>/dev/null |
+            sed -n 's/.*"build_first_s":\([0-9.]*\).*/\1/p')
+        cold="$cold $sc ${c}s"
+    done ;;
+esac
 run --scene dam2d --n 16384 --steps 40 --warmup 5
 run --scene dam2d --n 65536 --steps 20 --warmup 3
 run --scene dam2d --n 262144 --steps 8 --warmup 2
@@ -46,8 +56,10 @@ run --scene dam3d --n 65536 --steps 6 --warmup 1
     echo "the viscosity sum runs inside the pressure kernel there, so its time is in pressure)."
     if grep -q '"k_density"' "$tmp"; then
         echo
-        echo "OpenCL: program build (first in the process; PoCL may hit its disk cache) and cached"
-        echo "(a second world, same options), and device ms per step of each kernel:"
+        echo "OpenCL on PoCL (the CPU: its own 2 worker threads; the \`threads\` column above is"
+        echo "the host threads of the CPU paths). Program build: first in the process (PoCL's"
+        echo "disk cache warm), cached (a second world with the same options: the in-process"
+        echo "cache), and cold with POCL_KERNEL_CACHE=0:$cold. Device ms per step of each kernel:"
         echo
         echo "| scene | particles | build first s | build cached s | hash_count | scan (3) | scatter | bucket_sort | reorder | density | pressure | reduce_pre | integrate | reduce_post | compact | fill | copy |"
         echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"

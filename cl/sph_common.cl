@@ -98,3 +98,21 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
                     }                                                                          \
                 }                                                                              \
     } while (0)
+
+/* Visits the items a density pass listed for particle i: list[i * K + c]
+ * for c < count, the same items in the same order SPH_CL_FOR_NEIGHBORS
+ * found, so sums come out bitwise the same. Used when count <= K (the list
+ * did not overflow); BODY sees j, dx[3] and r2 as there. */
+#define SPH_CL_FOR_LISTED(list, K, count, xs, p, BODY)                                        \
+    do {                                                                                      \
+        for (uint c_ = 0; c_ < (count); ++c_) {                                                \
+            const uint j = (list)[(K) * i + c_];                                               \
+            float dx[3] = {0.0f, 0.0f, 0.0f};                                                  \
+            float r2 = 0.0f;                                                                   \
+            for (int d_ = 0; d_ < SPH_DIM; ++d_) {                                             \
+                dx[d_] = (p)[d_] - (xs)[SPH_DIM * j + d_];                                     \
+                r2 += dx[d_] * dx[d_];                                                         \
+            }                                                                                  \
+            BODY                                                                               \
+        }                                                                                      \
+    } while (0)

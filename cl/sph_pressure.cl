@@ -12,7 +12,9 @@ __kernel void pressure(__global const float *x, uint n, __constant const float *
                        __global const uint *start, __global const int *cell, uint mask,
                        __global const float *bx, __global const uint *bstart, __global const int *bcell,
                        uint bmask, __global const float *bpsi, __global const float *rho,
-                       __global const float *p, __global const float *v, __global float *a)
+                       __global const float *p, __global const float *v, __global const uint *nbr,
+                       __global const uint *bnbr, __global const uint *nlist, __global const uint *blist,
+                       __global float *a)
 {
     const uint i = get_global_id(0);
     if (i >= n) return;
@@ -26,19 +28,37 @@ __kernel void pressure(__global const float *x, uint n, __constant const float *
     float vi[3], vacc[3] = {0.0f, 0.0f, 0.0f};
     sph_cl_load(v, i, vi);
 #endif
-    SPH_CL_FOR_NEIGHBORS(start, cell, x, mask, inv_cell, xi, h2, {
-        const float r = sqrt(r2);
-        const float pj_term = p[j] / (rho[j] * rho[j]);
-        const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&k, r);
-        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];
 #ifdef SPH_VISCOSITY
-        SPH_VISCOSITY_PAIR(vacc);
+#define SPH_FLUID_PAIR_                                                                \
+    {                                                                                  \
+        const float r = sqrt(r2);                                                      \
+        const float pj_term = p[j] / (rho[j] * rho[j]);                                \
+        const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&k, r);      \
+        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                         \
+        SPH_VISCOSITY_PAIR(vacc);                                                      \
+    }
+#else
+#define SPH_FLUID_PAIR_                                                                \
+    {                                                                                  \
+        const float pj_term = p[j] / (rho[j] * rho[j]);                                \
+        const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&k, sqrt(r2)); \
+        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                         \
+    }
 #endif
-    });
-    SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, inv_cell, xi, h2, {
-        const float s = -bpsi[j] * pi_term * sph_kernel_grad_factor(&k, sqrt(r2));
-        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];
-    });
+#define SPH_WALL_PAIR_                                                                 \
+    {                                                                                  \
+        const float s = -bpsi[j] * pi_term * sph_kernel_grad_factor(&k, sqrt(r2));     \
+        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                         \
+    }
+    const uint nf = nbr[i] + 1, nw = bnbr[i]; /* counts the density kernel found */
+    if (nf <= SPH_NLIST_K)
+        SPH_CL_FOR_LISTED(nlist, SPH_NLIST_K, nf, x, xi, SPH_FLUID_PAIR_);
+    else
+        SPH_CL_FOR_NEIGHBORS(start, cell, x, mask, inv_cell, xi, h2, SPH_FLUID_PAIR_);
+    if (nw <= SPH_BLIST_K)
+        SPH_CL_FOR_LISTED(blist, SPH_BLIST_K, nw, bx, xi, SPH_WALL_PAIR_);
+    else
+        SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, inv_cell, xi, h2, SPH_WALL_PAIR_);
 #ifdef SPH_VISCOSITY
     const float c = prm[P_MU] / rho[i];
     for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] = acc[d] + c * vacc[d];

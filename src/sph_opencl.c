@@ -71,6 +71,8 @@ typedef struct cl_state {
     cl_mem x, v, a, rho, p, id;   /* live, sorted by cell */
     cl_mem x2, v2, rho2, p2, id2; /* second buffers, swapped in by sort and compaction */
     cl_mem cell, cell2, bucket, perm, nbr, keep, start, cursor, sums, partial;
+    cl_mem bnbr, nlist, blist; /* neighbour lists from density for pressure */
+    uint32_t nlist_k, blist_k;
     cl_mem bx, bpsi, bcell, bstart;
     cl_mem sx, sv, srho, sp, sid; /* rollback copy */
     uint32_t table, btable;       /* hash buckets (power of two) */
@@ -399,8 +401,9 @@ static void cl_pass_density(sph_world *w, sph_substep_info *info)
     (void)info;
     cl_state *st = state_of(w);
     if (w->n == 0) return;
-    set_args(w, st, K_DENSITY, "mummmummmummmm", st->x, w->n, st->params, st->start, st->cell, st->table - 1,
-             st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->nbr);
+    set_args(w, st, K_DENSITY, "mummmummmummmmmmm", st->x, w->n, st->params, st->start, st->cell, st->table - 1,
+             st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->nbr, st->bnbr, st->nlist,
+             st->blist);
     run(w, st, K_DENSITY, SPH_PASS_DENSITY, w->n, st->local);
 }
 
@@ -409,8 +412,9 @@ static void cl_pass_pressure(sph_world *w, sph_substep_info *info)
     (void)info;
     cl_state *st = state_of(w);
     if (w->n == 0) return;
-    set_args(w, st, K_PRESSURE, "mummmummmummmmm", st->x, w->n, st->params, st->start, st->cell, st->table - 1,
-             st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->v, st->a);
+    set_args(w, st, K_PRESSURE, "mummmummmummmmmmmmm", st->x, w->n, st->params, st->start, st->cell,
+             st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->v, st->nbr,
+             st->bnbr, st->nlist, st->blist, st->a);
     run(w, st, K_PRESSURE, SPH_PASS_PRESSURE, w->n, st->local);
 }
 
@@ -655,7 +659,7 @@ static void cl_destroy(sph_world *w)
                       &st->x2,     &st->v2,    &st->rho2,  &st->p2,    &st->id2,    &st->cell,  &st->cell2,
                       &st->bucket, &st->perm,  &st->nbr,   &st->keep,  &st->start,  &st->cursor, &st->sums,
                       &st->partial, &st->bx,   &st->bpsi,  &st->bcell, &st->bstart, &st->sx,    &st->sv,
-                      &st->srho,   &st->sp,    &st->sid};
+                      &st->srho,   &st->sp,    &st->sid,   &st->bnbr,  &st->nlist,  &st->blist};
     for (size_t i = 0; i < sizeof mems / sizeof mems[0]; ++i) release_mem(mems[i]);
     for (int i = 0; i < K_COUNT; ++i)
         if (st->k[i]) {
@@ -711,12 +715,15 @@ static sph_status create_queue(sph_world *w, cl_state *st)
 /* The -D options: dimension, kernel, EOS, clamp and each enabled effect, so
  * code for a disabled effect is not in the program; exact division and
  * square root when the device offers them, for parity with the host. */
-static void build_options(const sph_world *w, cl_device_id dev, char *out, size_t size)
+static void build_options(const sph_world *w, const cl_state *st, cl_device_id dev, char *out, size_t size)
 {
     cl_device_fp_config fp = 0;
     clGetDeviceInfo(dev, CL_DEVICE_SINGLE_FP_CONFIG, sizeof fp, &fp, NULL);
-    snprintf(out, size, "-cl-std=CL1.2 -DSPH_DIM=%d -DSPH_KERNEL=%d -DSPH_EOS=%d -DSPH_CLAMP=%d%s%s%s%s",
+    snprintf(out, size,
+             "-cl-std=CL1.2 -DSPH_DIM=%d -DSPH_KERNEL=%d -DSPH_EOS=%d -DSPH_CLAMP=%d -DSPH_NLIST_K=%u "
+             "-DSPH_BLIST_K=%u%s%s%s%s",
              w->dim, (int)w->def.kernel, (int)w->def.eos, w->def.clamp_negative_pressure ? 1 : 0,
+             (unsigned)st->nlist_k, (unsigned)st->blist_k,
              (w->def.effects & SPH_EFFECT_VISCOSITY) ? " -DSPH_VISCOSITY=1" : "",
              (fp & CL_FP_CORRECTLY_ROUNDED_DIVIDE_SQRT) ? " -cl-fp32-correctly-rounded-divide-sqrt" : "",
              w->def.opencl_build_options ? " " : "", w->def.opencl_build_options ? w->def.opencl_build_options : "");
@@ -739,8 +746,12 @@ static sph_status cl_create(sph_world *w)
         return s;
     }
 
+    /* List lengths: room for the rest-lattice neighbours (12 in 2D, 32 in 3D,
+     * self included) and compression; longer ones are searched again. */
+    st->nlist_k = w->dim == 2 ? 32u : 64u;
+    st->blist_k = w->dim == 2 ? 32u : 64u;
     char options[1024];
-    build_options(w, st->dev, options, sizeof options);
+    build_options(w, st, st->dev, options, sizeof options);
     const char *dir = w->def.opencl_source_dir ? w->def.opencl_source_dir : getenv("SPH_CL_DIR");
     if (dir && !*dir) dir = NULL;
     int cached = 0;
@@ -793,6 +804,9 @@ static sph_status cl_create(sph_world *w)
                       &st->nbr, &st->srho, &st->sp, &st->sid};
     for (size_t i = 0; i < sizeof vecs / sizeof vecs[0]; ++i) *vecs[i] = make_buffer(w, st, fv);
     for (size_t i = 0; i < sizeof scal / sizeof scal[0]; ++i) *scal[i] = make_buffer(w, st, fs > us ? fs : us);
+    st->bnbr = make_buffer(w, st, us);
+    st->nlist = make_buffer(w, st, cap * st->nlist_k * sizeof(cl_uint));
+    st->blist = make_buffer(w, st, cap * st->blist_k * sizeof(cl_uint));
     st->cell = make_buffer(w, st, 3 * cap * sizeof(cl_int));
     st->cell2 = make_buffer(w, st, 3 * cap * sizeof(cl_int));
     st->keep = make_buffer(w, st, (cap + 1) * sizeof(cl_uint));

@@ -238,6 +238,42 @@ static void test_parity_removal(void **state)
     for (int k = 0; k < 2; ++k) sph_world_destroy(w[k]);
 }
 
+/* A cluster far denser than the rest lattice: every particle has more
+ * neighbours than the device's neighbour lists hold (32 in 2D, 64 in 3D),
+ * so the pressure kernel searches the grid again; still equal to scalar. */
+static void test_parity_dense_cluster(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    for (int dim = 2; dim <= 3; ++dim) {
+        sph_world *w[2];
+        const sph_backend be[2] = {SPH_BACKEND_SCALAR, SPH_BACKEND_OPENCL};
+        test_log logs[2];
+        const uint32_t n = 150;
+        float x[450];
+        uint32_t r = 7u;
+        for (uint32_t i = 0; i < n * (uint32_t)dim; ++i) {
+            r = r * 1664525u + 1013904223u;
+            x[i] = 0.5f + 0.02f * (float)(r >> 8) / 16777216.0f; /* 150 in one 2 cm box, h = 4.2 cm */
+        }
+        for (int k = 0; k < 2; ++k) {
+            sph_world_def def = test_def(dim, &logs[k]);
+            def.backend = be[k];
+            assert_int_equal(sph_world_create(&def, &w[k]), SPH_OK);
+            const float tmin[3] = {0.44f, 0.44f, 0.44f}, tmax[3] = {0.58f, 0.58f, 0.58f};
+            assert_int_equal(sph_world_add_boundary_box(w[k], tmin, tmax, 0.02f, SPH_BOX_CLOSED, NULL), SPH_OK);
+            assert_int_equal(sph_world_add_particles(w[k], n, x, NULL, NULL), SPH_OK);
+            assert_int_equal(sph_world_step(w[k], 1e-5f), SPH_OK);
+        }
+        double rho_rel = 0.0;
+        const double pos = compare(w[0], w[1], dim, &rho_rel);
+        print_message("  %dD, 150 particles in one cell: density rel. diff %.3g, position diff %.3g m\n", dim,
+                      rho_rel, pos);
+        assert_true(rho_rel <= RHO_REL_TOL && pos <= 1e-6);
+        for (int k = 0; k < 2; ++k) sph_world_destroy(w[k]);
+    }
+}
+
 /* A NaN inside the step rolls the device state back, ids and count too. */
 static void test_rollback(void **state)
 {
@@ -655,6 +691,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_parity_3d_viscosity),
         cmocka_unit_test(test_parity_3d_no_viscosity),
         cmocka_unit_test(test_parity_removal),
+        cmocka_unit_test(test_parity_dense_cluster),
         cmocka_unit_test(test_rollback),
         cmocka_unit_test(test_neighbors_brute_force),
         cmocka_unit_test(test_interop_buffers),

@@ -18,6 +18,8 @@ function(sph_read_make_list var out)
   set(${out} ${block} PARENT_SCOPE)
 endfunction()
 
+# re-run the configure step when the lists change
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sources.mk)
 sph_read_make_list(SPH_SOURCES sph_sources)
 sph_read_make_list(SPH_TESTS sph_tests)
 sph_read_make_list(SPH_EXAMPLES sph_examples)

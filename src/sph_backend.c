@@ -10,10 +10,10 @@ const sph_backend_impl sph_backend_scalar_impl = {
     NULL,
     NULL,
     NULL,
-    NULL,
-    NULL,
-    NULL,
     {sph_pass_sort, sph_pass_density, sph_pass_pressure, sph_pass_viscosity, sph_pass_integrate},
+    NULL, /* save_state, restore_state, finish_step: the driver's host-array defaults */
+    NULL,
+    NULL,
 };
 
 /* Compiled-in paths, best first; AUTO takes the first that probes fine.

@@ -118,6 +118,7 @@ typedef struct sph_backend_impl {
     void (*host_changed)(sph_world *w);
     /* Copy `fields` (SPH_FIELD_*) of the live particles into the host arrays. */
     void (*sync_to_host)(const sph_world *w, unsigned fields);
+    sph_pass_fn passes[SPH_PASS_COUNT];
     /* Rollback: save the state at the start of a step and restore it after a
      * NaN (w->n included). NULL: the driver copies the host arrays. */
     void (*save_state)(sph_world *w);
@@ -125,7 +126,6 @@ typedef struct sph_backend_impl {
     /* End of a step: fill w->stats.kinetic_energy and max_speed (and any
      * backend figures). NULL: the driver computes them from the host v. */
     void (*finish_step)(sph_world *w);
-    sph_pass_fn passes[SPH_PASS_COUNT];
 } sph_backend_impl;
 
 struct sph_world {

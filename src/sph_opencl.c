@@ -2,7 +2,8 @@
  * resident there between steps.
  *
  * Per substep: sort (hash, count, scan, scatter, in-bucket order, gather),
- * density, pressure (+ viscosity in the same neighbour loop), then one small read of the reductions
+ * density (which also lists the neighbours it finds), pressure (+ viscosity,
+ * over those lists: the neighbour search runs once per substep), then one small read of the reductions
  * (max density error, |a|, |v|, neighbour count) so the host can pick dt with
  * the same sph_substep_dt as the scalar path, the integration, and a second
  * small read (kept count, NaN flag, |v|^2 max and sum). Particles that left
@@ -863,10 +864,10 @@ const sph_backend_impl sph_backend_opencl_impl = {
     cl_destroy,
     cl_host_changed,
     cl_sync_to_host,
+    {cl_pass_sort, cl_pass_density, cl_pass_pressure, cl_pass_viscosity, cl_pass_integrate},
     cl_save_state,
     cl_restore_state,
     cl_finish_step,
-    {cl_pass_sort, cl_pass_density, cl_pass_pressure, cl_pass_viscosity, cl_pass_integrate},
 };
 
 /* ---- interop and test hooks ---------------------------------------------- */

@@ -71,6 +71,7 @@ static void finish_stats(sph_world *w, const sph_substep_info *last)
         w->impl->finish_step(w);
         return;
     }
+    sph_backend_sync_to_host(w, SPH_FIELD_V);
     double ke = 0.0;
     float vmax2 = 0.0f;
     for (uint32_t i = 0; i < w->n; ++i) {

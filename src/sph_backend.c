@@ -12,12 +12,18 @@ const sph_backend_impl sph_backend_scalar_impl = {
     NULL,
     {sph_pass_sort, sph_pass_density, sph_pass_pressure, sph_pass_viscosity, sph_pass_integrate,
      sph_pass_normals, sph_pass_surface_tension, sph_pass_adhesion},
+    NULL, /* save_state, restore_state, finish_step: the driver's host-array defaults */
+    NULL,
+    NULL,
     NULL, /* effects_changed: the pipeline is all there is */
 };
 
 /* Compiled-in paths, best first; AUTO takes the first that probes fine.
  * Later backends add themselves here behind their build switch. */
 static const sph_backend_impl *const registry[] = {
+#ifdef SPH_HAVE_OPENCL
+    &sph_backend_opencl_impl, /* its probe prefers a GPU, then takes any device */
+#endif
     &sph_backend_scalar_impl,
 };
 

@@ -1,0 +1,74 @@
+/* Symplectic Euler, v += a dt then x += v dt (as sph_pass_integrate), with
+ * the speed guard (speeds over P_VMAX are scaled down to it, counted in
+ * *clamped) and the wall collision of sph_wall_collide: a particle closer
+ * than 3/4 spacing to a boundary sample is pushed back out along the
+ * sample's direction and loses the velocity into it. Then the domain check:
+ * keep[i] = 1 for a particle that stays. keep[n] = 0 ends the list so its
+ * exclusive prefix sum gives the survivors' new slots and, in keep[n], their
+ * count. The host picks dt from the reductions first. */
+
+__kernel void integrate(__global float *x, __global float *v, __global const float *a, uint n, float dt,
+                        __constant const float *prm, __global uint *keep, __global const float *bx,
+                        __global const uint *bstart, __global const int *bcell, uint bmask, uint nb,
+                        __global uint *clamped)
+{
+    const uint i = get_global_id(0);
+    if (i == 0) keep[n] = 0u;
+    if (i >= n) return;
+    float xi[3] = {0.0f, 0.0f, 0.0f}, vi[3] = {0.0f, 0.0f, 0.0f};
+    float v2 = 0.0f;
+    for (int d = 0; d < SPH_DIM; ++d) {
+        vi[d] = v[SPH_DIM * i + d] + a[SPH_DIM * i + d] * dt;
+        v2 += vi[d] * vi[d];
+    }
+    const float vmax = prm[P_VMAX];
+    if (v2 > vmax * vmax) {
+        const float s = vmax / sqrt(v2);
+        for (int d = 0; d < SPH_DIM; ++d) vi[d] *= s;
+        atomic_inc(clamped);
+    }
+    for (int d = 0; d < SPH_DIM; ++d) xi[d] = x[SPH_DIM * i + d] + vi[d] * dt;
+    if (nb > 0u) {
+        const float rc = 0.75f * prm[P_DX];
+        SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, rc * rc, {
+            const float r = sqrt(r2);
+            if (r > 1e-6f * prm[P_DX]) {
+                const float push = (rc - r) / r;
+                float vn = 0.0f;
+                for (int d = 0; d < SPH_DIM; ++d) {
+                    xi[d] += push * dx[d];
+                    vn += vi[d] * dx[d];
+                }
+                if (vn < 0.0f)
+                    for (int d = 0; d < SPH_DIM; ++d) vi[d] -= vn / r2 * dx[d];
+            }
+        });
+    }
+    uint inside = 1u;
+    for (int d = 0; d < SPH_DIM; ++d) {
+        v[SPH_DIM * i + d] = vi[d];
+        x[SPH_DIM * i + d] = xi[d];
+        inside &= ((xi[d] >= prm[P_DMIN + d]) && (xi[d] <= prm[P_DMAX + d])) ? 1u : 0u;
+    }
+    keep[i] = inside;
+}
+
+/* After the prefix sum of keep: moves the survivors down, keeping their
+ * order, into the second buffers (the host swaps them in). */
+__kernel void compact(__global const uint *pos, uint n, __global const float *x, __global const float *v,
+                      __global const float *rho, __global const float *p, __global const uint *id,
+                      __global float *x2, __global float *v2, __global float *rho2, __global float *p2,
+                      __global uint *id2)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    const uint k = pos[i];
+    if (pos[i + 1] == k) return; /* removed */
+    for (int d = 0; d < SPH_DIM; ++d) {
+        x2[SPH_DIM * k + d] = x[SPH_DIM * i + d];
+        v2[SPH_DIM * k + d] = v[SPH_DIM * i + d];
+    }
+    rho2[k] = rho[i];
+    p2[k] = p[i];
+    id2[k] = id[i];
+}

@@ -6,6 +6,10 @@
 #   make demo            install missing Debian packages, render the dam break with
 #                        OSMesa to out/frames/frame_NNNN.png and out/demo.gif
 #   make bench           speed benchmark, writes docs/bench.md
+#   make SIMD=avx2       instruction set of the SIMD backend: sse2 (default on
+#                        x86-64: runs on any x86-64), avx2, avx512, neon (AArch64),
+#                        native (-march=native, the widest this CPU has) or none
+#                        (portable C fallback). Use a BUILD dir per choice.
 include sources.mk
 
 CC ?= cc
@@ -19,12 +23,32 @@ SAN_FLAGS = -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-r
 endif
 OPT ?= -O2
 
+# The SIMD backend's instruction set; its flags go to SPH_SIMD_SOURCES only.
+ARCH := $(shell uname -m)
+ifeq ($(ARCH),x86_64)
+SIMD ?= sse2
+else ifeq ($(ARCH),aarch64)
+SIMD ?= neon
+else
+SIMD ?= none
+endif
+SIMD_FLAGS_sse2 = -DSPH_SIMD_SSE2
+SIMD_FLAGS_avx2 = -mavx2 -mfma -DSPH_SIMD_AVX2
+SIMD_FLAGS_avx512 = -mavx512f -mavx512vl -mavx512dq -mavx2 -mfma -DSPH_SIMD_AVX512
+SIMD_FLAGS_neon = -DSPH_SIMD_NEON
+SIMD_FLAGS_native = -march=native
+SIMD_FLAGS_none = -DSPH_SIMD_NONE
+ifeq ($(origin SIMD_FLAGS_$(SIMD)),undefined)
+$(error SIMD=$(SIMD): choose sse2, avx2, avx512, neon, native or none)
+endif
+SIMD_FLAGS = $(SIMD_FLAGS_$(SIMD))
+
 WARN = -Wall -Wextra -Werror
 # -ffp-contract=off: no fused multiply-add behind our back, so paths can agree bitwise.
 LIB_CFLAGS = -std=c99 -pedantic $(WARN) $(OPT) -g -ffp-contract=off -fPIC -fvisibility=hidden \
 	-DSPH_BUILD_SHARED -Iinclude -Isrc $(SAN_FLAGS) $(CFLAGS)
 APP_CFLAGS = -std=c99 $(WARN) $(OPT) -g -ffp-contract=off -Iinclude -Isrc $(SAN_FLAGS) $(CFLAGS)
-LDLIBS_LIB = -lm
+LDLIBS_LIB = -lm -pthread
 
 CMOCKA_CFLAGS := $(shell pkg-config --cflags cmocka 2>/dev/null)
 CMOCKA_LIBS := $(shell pkg-config --libs cmocka 2>/dev/null || echo -lcmocka)
@@ -35,6 +59,7 @@ PNG_CFLAGS = $(shell pkg-config --cflags libpng 2>/dev/null)
 PNG_LIBS = $(shell pkg-config --libs libpng 2>/dev/null || echo -lpng)
 
 OBJS = $(SPH_SOURCES:src/%.c=$(BUILD)/obj/%.o)
+SIMD_OBJS = $(SPH_SIMD_SOURCES:src/%.c=$(BUILD)/obj/%.o)
 DEPS = $(OBJS:.o=.d)
 TEST_BINS = $(SPH_TESTS:%=$(BUILD)/tests/%)
 EXAMPLE_BINS = $(SPH_EXAMPLES:%=$(BUILD)/examples/%)
@@ -52,9 +77,15 @@ DEPS_DEMO = libosmesa6-dev libpng-dev gifsicle imagemagick
 all: lib
 lib: $(BUILD)/libsph.a $(BUILD)/libsph.so
 
+$(SIMD_OBJS): EXTRA_CFLAGS = $(SIMD_FLAGS)
+# the ISA is recorded so that changing SIMD in the same BUILD dir rebuilds
+$(BUILD)/simd_isa.$(SIMD):
+	@mkdir -p $(BUILD) && rm -f $(BUILD)/simd_isa.* && touch $@
+$(SIMD_OBJS): $(BUILD)/simd_isa.$(SIMD)
+
 $(BUILD)/obj/%.o: src/%.c
 	@mkdir -p $(dir $@)
-	$(CC) $(LIB_CFLAGS) -MMD -MP -c $< -o $@
+	$(CC) $(LIB_CFLAGS) $(EXTRA_CFLAGS) -MMD -MP -c $< -o $@
 
 $(BUILD)/libsph.a: $(OBJS)
 	@rm -f $@

@@ -7,12 +7,21 @@ SPH_SOURCES = \
 	src/sph_grid.c \
 	src/sph_log.c \
 	src/sph_particles.c \
+	src/sph_neighbors.c \
 	src/sph_passes_scalar.c \
+	src/sph_simd_passes.c \
 	src/sph_status.c \
 	src/sph_step.c \
+	src/sph_tasks.c \
 	src/sph_timer.c \
 	src/sph_timestep.c \
 	src/sph_world.c
+
+# The files that include src/sph_simd_wide.h: only they get the instruction
+# set flags of the SIMD build (the rest of the library stays baseline).
+SPH_SIMD_SOURCES = \
+	src/sph_neighbors.c \
+	src/sph_simd_passes.c
 
 # cmocka test programs, one per concern: tests/<name>.c
 SPH_TESTS = \
@@ -23,6 +32,7 @@ SPH_TESTS = \
 	test_hydrostatic \
 	test_dam_break \
 	test_alloc \
+	test_simd \
 	test_render
 
 # test_render and examples/render_osmesa.c need OSMesa and libpng; the Makefile

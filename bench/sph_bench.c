@@ -70,8 +70,11 @@ static const scene scenes[] = {{"dam2d", 2, 1}, {"dam3d", 3, 1}, {"tank2d", 2, 0
 
 /* Builds the scene with about n particles; the def is the library default
  * except dim, spacing, capacities and the effects asked for. */
-static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t effects, sph_world **out,
-                        uint32_t *out_count)
+/* The scalar reference path runs on the calling thread whatever the def says. */
+static int sph_backend_threads(sph_backend b, int threads) { return b == SPH_BACKEND_SCALAR ? 1 : threads; }
+
+static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t effects, int threads,
+                        sph_world **out, uint32_t *out_count, uint32_t *out_capacity)
 {
     const float L = 0.5f;
     const double depth = sc->dim == 3 ? 0.5 * L : 1.0;
@@ -83,7 +86,9 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
     def.particle_spacing = dx;
     def.backend = backend;
     def.effects = effects;
+    def.worker_count = (uint32_t)threads; /* the built-in pool; the scalar path ignores it */
     def.particle_capacity = (uint32_t)(n * 1.2) + 64;
+    *out_capacity = def.particle_capacity;
     /* wall samples: tank surface (perimeter in 2D) over dx^(dim-1), times a
      * generous 6 layers (walls are one support radius thick, about 3) */
     const double surface = sc->dim == 2 ? 2.0 * (4 * L + 3 * L)
@@ -128,8 +133,8 @@ int main(int argc, char **argv)
         fprintf(stderr, "sph_bench: bad --scene, --n (>= 100), --steps (>= 1), --warmup or --effects\n");
         return 2;
     }
-    if (threads != 1) {
-        fprintf(stderr, "sph_bench: --threads %d: multi-core is not built yet (SIMD issue); use 1\n", threads);
+    if (threads < 1 || threads > 64) {
+        fprintf(stderr, "sph_bench: --threads %d: must be 1 to 64\n", threads);
         return 2;
     }
     sph_backend be[MAX_BACKENDS];
@@ -142,9 +147,9 @@ int main(int argc, char **argv)
         be_name[nb++] = tok;
     }
     sph_world *w[MAX_BACKENDS] = {NULL};
-    uint32_t count[MAX_BACKENDS] = {0};
+    uint32_t count[MAX_BACKENDS] = {0}, capacity[MAX_BACKENDS] = {0};
     for (int b = 0; b < nb; ++b) {
-        sph_status st = build(sc, n, be[b], effects, &w[b], &count[b]);
+        sph_status st = build(sc, n, be[b], effects, threads, &w[b], &count[b], &capacity[b]);
         if (st != SPH_OK) {
             fprintf(stderr, "sph_bench: backend %s: %s\n", be_name[b], sph_status_string(st));
             return 1;
@@ -177,17 +182,19 @@ int main(int argc, char **argv)
         med[b] = median(t[b], steps);
         const double ms = 1e3 * med[b], ns = 1e9 * med[b] / count[b];
         if (json) {
-            printf("{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"isa\":\"scalar\",\"threads\":%d,"
+            printf("{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"isa\":\"%s\",\"threads\":%d,"
                    "\"effects\":\"%s\",\"steps\":%d,\"neighbors\":%.2f,\"ms_per_step\":%.4f,"
-                   "\"ns_per_particle_step\":%.2f,\"max_density_error\":%.5f",
-                   sc->name, sc->dim, (unsigned)count[b], be_name[b], threads, effects_arg, steps,
-                   (double)neighbors[b], ms, ns, (double)max_err[b]);
+                   "\"ns_per_particle_step\":%.2f,\"max_density_error\":%.5f,\"bytes_per_particle\":%.1f",
+                   sc->name, sc->dim, (unsigned)count[b], be_name[b], sph_world_isa(w[b]),
+                   sph_backend_threads(be[b], threads), effects_arg, steps,
+                   (double)neighbors[b], ms, ns, (double)max_err[b],
+                   (double)sph_world_memory_bytes(w[b]) / (double)capacity[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
                 printf(",\"ms_%s\":%.4f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
             printf("}\n");
         } else {
-            printf("%-7s %-7s n %7u  %8.3f ms/step  %7.1f ns/particle/step  neighbours %.1f  ", sc->name,
-                   be_name[b], (unsigned)count[b], ms, ns, (double)neighbors[b]);
+            printf("%-7s %-7s %-6s T%d n %7u  %8.3f ms/step  %7.1f ns/particle/step  neighbours %.1f  ", sc->name,
+                   be_name[b], sph_world_isa(w[b]), sph_backend_threads(be[b], threads), (unsigned)count[b], ms, ns, (double)neighbors[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
                 if (pass[b][p] > 0) printf(" %s %.2f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
             printf(" (ms, mean)\n");

@@ -97,9 +97,9 @@ SPH_API const char *sph_status_name(sph_status status);
 
 typedef enum sph_backend {
     SPH_BACKEND_SCALAR = 0, ///< readable reference path; every other path is tested against it
-    SPH_BACKEND_SIMD,       ///< wide-float CPU path (not built yet: SPH_ERR_BACKEND_UNAVAILABLE)
+    SPH_BACKEND_SIMD,       ///< wide-float CPU path (SSE2/AVX2/AVX-512/NEON, chosen at build time), multi-core
     SPH_BACKEND_OPENCL,     ///< OpenCL device path (not built yet: SPH_ERR_BACKEND_UNAVAILABLE)
-    SPH_BACKEND_AUTO        ///< best available; falls back to SCALAR and logs the choice
+    SPH_BACKEND_AUTO        ///< best available (SIMD before SCALAR); logs the choice
 } sph_backend;
 
 typedef enum sph_kernel {
@@ -156,6 +156,19 @@ typedef struct sph_logger {
     sph_log_level min_level; ///< messages below this level are not formatted. Default WARN.
 } sph_logger;
 
+/// Task callback (Box2D v3's parallel-for form): process items [start, end).
+/// worker_index < the def's worker_count and is unique among the calls running
+/// at the same time. The library splits its work into items of fixed size, so
+/// results never depend on how a job system groups them.
+typedef void sph_task_fn(uint32_t start, uint32_t end, uint32_t worker_index, void *task_context);
+/// Runs task over [0, item_count) in ranges of at least min_range items, on
+/// any threads, and returns a handle for finish_task; or runs it all before
+/// returning and returns NULL (finish_task is then not called).
+typedef void *sph_enqueue_task_fn(sph_task_fn *task, uint32_t item_count, uint32_t min_range,
+                                  void *task_context, void *user_context);
+/// Waits until every range of the task behind handle has run.
+typedef void sph_finish_task_fn(void *handle, void *user_context);
+
 /* ---- world definition ----------------------------------------------- */
 
 /// Create a world from this. Get one from sph_world_def_default() and change
@@ -203,6 +216,21 @@ typedef struct sph_world_def {
     sph_eos eos;
     /// Default SPH_BACKEND_SCALAR.
     sph_backend backend;
+
+    /* Threads (used by SPH_BACKEND_SIMD; the scalar reference path always runs
+     * on the calling thread). Results do not depend on the thread count. */
+    /// Workers that may run a step's work at once, in [1, 64]. Default 1.
+    /// With enqueue_task/finish_task set: how many workers the host's job
+    /// system has (worker_index runs below it). Without them: worker_count - 1
+    /// threads of a small built-in pthread pool, started at create and joined
+    /// at destroy, plus the calling thread; 1 starts no thread at all.
+    uint32_t worker_count;
+    /// The host's job system: both or neither (default NULL: none). The
+    /// library then starts no thread of its own.
+    sph_enqueue_task_fn *enqueue_task;
+    sph_finish_task_fn *finish_task;
+    /// Passed to enqueue_task and finish_task as user_context. Default NULL.
+    void *user_task_context;
 
     /* Time step control (REFERENCE.md section 5). Lengths in these limits use
      * the particle spacing dx (not the support radius). */
@@ -347,6 +375,11 @@ SPH_API float sph_world_particle_mass(const sph_world *w);
 SPH_API float sph_world_smoothing_radius(const sph_world *w);
 /// The backend the world runs on (AUTO resolved).
 SPH_API sph_backend sph_world_backend(const sph_world *w);
+/// The instruction set the world's passes use: "scalar" for SPH_BACKEND_SCALAR,
+/// else the SIMD build's ("sse2", "avx2", "avx512", "neon", "none"). Never NULL.
+SPH_API const char *sph_world_isa(const sph_world *w);
+/// Bytes the world allocated (all of it at create, from its capacities); 0 for NULL.
+SPH_API size_t sph_world_memory_bytes(const sph_world *w);
 /// Number of live particles (0 for NULL).
 SPH_API uint32_t sph_world_particle_count(const sph_world *w);
 

@@ -5,6 +5,7 @@
 const sph_backend_impl sph_backend_scalar_impl = {
     SPH_BACKEND_SCALAR,
     "scalar",
+    NULL, /* isa: plain C */
     NULL, /* probe: always available */
     NULL, /* create: uses only the world's host arrays */
     NULL,
@@ -16,6 +17,7 @@ const sph_backend_impl sph_backend_scalar_impl = {
 /* Compiled-in paths, best first; AUTO takes the first that probes fine.
  * Later backends add themselves here behind their build switch. */
 static const sph_backend_impl *const registry[] = {
+    &sph_backend_simd_impl,
     &sph_backend_scalar_impl,
 };
 

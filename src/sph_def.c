@@ -24,6 +24,10 @@ sph_world_def sph_world_def_default(void)
     d.kernel = SPH_KERNEL_WENDLAND_C2;
     d.eos = SPH_EOS_LINEAR;
     d.backend = SPH_BACKEND_SCALAR;
+    d.worker_count = 1;
+    d.enqueue_task = NULL;
+    d.finish_task = NULL;
+    d.user_task_context = NULL;
     d.cfl_factor = 0.4f;
     d.force_factor = 0.25f;
     d.viscous_factor = 0.125f;
@@ -103,6 +107,12 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
     if (!positive_finite(d->max_substep_dt) || d->max_substeps < 1)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
                         "max_substep_dt must be > 0 and max_substeps >= 1");
+    if (d->worker_count < 1 || d->worker_count > SPH_MAX_WORKERS)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "worker_count %u not in [1, %d]",
+                        (unsigned)d->worker_count, SPH_MAX_WORKERS);
+    if ((d->enqueue_task == NULL) != (d->finish_task == NULL))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
+                        "task hooks need both enqueue_task and finish_task, or neither");
     if ((d->allocator.alloc == NULL) != (d->allocator.free == NULL))
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "allocator needs both alloc and free");
     return SPH_OK;

@@ -9,10 +9,20 @@
 
 #define SPH_DEF_COOKIE 0x53504844u /* "SPHD" */
 #define SPH_MAX_DIM 3
+#define SPH_MAX_WORKERS 64 /* largest def.worker_count */
 
 /* ---- memory (sph_alloc.c) ---- */
 void *sph_mem_alloc(const sph_allocator *a, size_t size);
 void sph_mem_free(const sph_allocator *a, void *ptr);
+
+/* ---- threads (sph_tasks.c): host job system, built-in pool, or inline ---- */
+typedef struct sph_tasks sph_tasks;
+/* Starts def->worker_count - 1 pool threads when the def gives no job system. */
+sph_status sph_tasks_create(const sph_world_def *def, const sph_allocator *a, const sph_logger *lg,
+                            sph_tasks **out);
+void sph_tasks_destroy(sph_tasks *t, const sph_allocator *a);
+/* Runs fn over items [0, count) and returns when all have run. */
+void sph_tasks_run(sph_tasks *t, sph_task_fn *fn, uint32_t count, void *ctx);
 
 /* ---- logging (sph_log.c) ---- */
 #if defined(__GNUC__)
@@ -109,6 +119,7 @@ enum {
 typedef struct sph_backend_impl {
     sph_backend kind;
     const char *name;
+    const char *isa; /* instruction set of its passes; NULL = "scalar" */
     /* Whether this path can run here; on failure logs why and returns a status. */
     sph_status (*probe)(const sph_world_def *def, const sph_logger *lg);
     /* Allocates per-world state in w->backend_state (all memory at create). */
@@ -123,7 +134,9 @@ typedef struct sph_backend_impl {
 
 struct sph_world {
     sph_world_def def; /* as given, with defaults resolved */
-    sph_allocator alloc;
+    sph_allocator alloc;      /* counts bytes into mem_bytes, then calls user_alloc */
+    sph_allocator user_alloc; /* the def's allocator */
+    size_t mem_bytes;
     sph_logger log;
     int dim;
     float h, dx, mass, rho0, eos_stiff, nu;
@@ -194,6 +207,9 @@ void sph_pass_density(sph_world *w, sph_substep_info *info);
 void sph_pass_pressure(sph_world *w, sph_substep_info *info);
 void sph_pass_viscosity(sph_world *w, sph_substep_info *info);
 void sph_pass_integrate(sph_world *w, sph_substep_info *info);
+/* This substep's dt from the largest squared speed and acceleration (sets
+ * info->max_accel and w->substep_dt); shared by every backend's integrate. */
+float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info *info);
 
 /* sph_timestep.c */
 float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel);
@@ -203,6 +219,7 @@ void sph_pipeline_compose(sph_world *w);
 
 /* sph_backend.c: the registry of compute paths */
 extern const sph_backend_impl sph_backend_scalar_impl;
+extern const sph_backend_impl sph_backend_simd_impl; /* sph_simd_passes.c */
 /* Picks the implementation for def->backend (AUTO: the best that probes
  * fine, logged); SPH_ERR_BACKEND_UNAVAILABLE with a logged reason otherwise. */
 sph_status sph_backend_resolve(const sph_world_def *def, const sph_logger *lg, const sph_backend_impl **out);

@@ -95,6 +95,19 @@ void sph_pass_viscosity(sph_world *w, sph_substep_info *info)
     }
 }
 
+float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info *info)
+{
+    info->max_accel = sqrtf(amax2);
+    const float limit = sph_timestep_limit(w, sqrtf(vmax2), info->max_accel);
+    /* Spread the rest of the caller's dt evenly over the substeps it needs;
+     * when the cap allows fewer, take the limit and let the rest drop. */
+    float dt = limit;
+    const float needed = ceilf(w->step_remaining / limit);
+    if (needed <= (float)w->substeps_left) dt = w->step_remaining / (needed > 1.0f ? needed : 1.0f);
+    w->substep_dt = dt;
+    return dt;
+}
+
 /* Chooses this substep's dt from the limits, then symplectic Euler:
  * v += a dt, x += v dt. Particles that leave the domain are removed. */
 void sph_pass_integrate(sph_world *w, sph_substep_info *info)
@@ -110,14 +123,7 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info)
         if (v2 > vmax2) vmax2 = v2;
         if (a2 > amax2) amax2 = a2;
     }
-    info->max_accel = sqrtf(amax2);
-    const float limit = sph_timestep_limit(w, sqrtf(vmax2), info->max_accel);
-    /* Spread the rest of the caller's dt evenly over the substeps it needs;
-     * when the cap allows fewer, take the limit and let the rest drop. */
-    float dt = limit;
-    const float needed = ceilf(w->step_remaining / limit);
-    if (needed <= (float)w->substeps_left) dt = w->step_remaining / (needed > 1.0f ? needed : 1.0f);
-    w->substep_dt = dt;
+    const float dt = sph_integrate_dt(w, vmax2, amax2, info);
 
     int out = 0;
     float new_vmax2 = 0.0f;

@@ -19,6 +19,23 @@ static float lattice_mass(const sph_kernel_coeffs *k, int dim, float dx, float r
     return (float)(rho0 / sum);
 }
 
+/* The world's allocator hook: counts what the world takes (all of it at
+ * create) for sph_world_memory_bytes, then uses the def's allocator. */
+static void *counting_alloc(size_t size, size_t align, void *user)
+{
+    sph_world *w = (sph_world *)user;
+    (void)align; /* sph_mem_alloc aligns to the same 64 bytes below */
+    void *p = sph_mem_alloc(&w->user_alloc, size);
+    if (p) w->mem_bytes += size;
+    return p;
+}
+
+static void counting_free(void *ptr, void *user)
+{
+    sph_world *w = (sph_world *)user;
+    sph_mem_free(&w->user_alloc, ptr);
+}
+
 static void world_free_arrays(sph_world *w)
 {
     const sph_allocator *a = &w->alloc;
@@ -92,7 +109,11 @@ sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
                         "world struct (%u bytes)", (unsigned)sizeof *w);
     memset(w, 0, sizeof *w);
     w->def = *def;
-    w->alloc = def->allocator;
+    w->user_alloc = def->allocator;
+    w->alloc.alloc = counting_alloc;
+    w->alloc.free = counting_free;
+    w->alloc.user = w;
+    w->mem_bytes = sizeof *w;
     w->log = def->logger;
     w->impl = impl;
     w->backend = impl->kind;
@@ -119,6 +140,7 @@ sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
                         (unsigned)def->boundary_capacity);
     }
     if (impl->create && (st = impl->create(w)) != SPH_OK) {
+        if (impl->destroy) impl->destroy(w);
         world_free_arrays(w);
         sph_mem_free(&def->allocator, w);
         return sph_fail(&def->logger, st, "sph_world_create", "backend %s could not start", impl->name);
@@ -131,7 +153,7 @@ sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
 void sph_world_destroy(sph_world *w)
 {
     if (!w) return;
-    sph_allocator a = w->alloc;
+    sph_allocator a = w->user_alloc;
     if (w->impl && w->impl->destroy) w->impl->destroy(w);
     world_free_arrays(w);
     sph_mem_free(&a, w);
@@ -140,4 +162,10 @@ void sph_world_destroy(sph_world *w)
 float sph_world_particle_mass(const sph_world *w) { return w ? w->mass : 0.0f; }
 float sph_world_smoothing_radius(const sph_world *w) { return w ? w->h : 0.0f; }
 sph_backend sph_world_backend(const sph_world *w) { return w ? w->backend : SPH_BACKEND_SCALAR; }
+const char *sph_world_isa(const sph_world *w)
+{
+    if (!w || !w->impl->isa) return "scalar";
+    return w->impl->isa;
+}
+size_t sph_world_memory_bytes(const sph_world *w) { return w ? w->mem_bytes : 0u; }
 uint32_t sph_world_particle_count(const sph_world *w) { return w ? w->n : 0u; }

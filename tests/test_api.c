@@ -280,16 +280,16 @@ static void test_create_half_allocator(void **state)
 static void test_create_backend_unavailable(void **state)
 {
     (void)state;
-    const sph_backend bad[] = {SPH_BACKEND_SIMD, SPH_BACKEND_OPENCL};
+    const sph_backend bad[] = {SPH_BACKEND_OPENCL};
     test_log log;
-    for (size_t i = 0; i < 2; ++i) {
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; ++i) {
         sph_world_def def = test_def(2, &log);
         def.backend = bad[i];
         expect_create_fails(&def, &log, SPH_ERR_BACKEND_UNAVAILABLE);
     }
 }
 
-static void test_create_backend_auto_is_scalar(void **state)
+static void test_create_backend_auto_is_simd(void **state)
 {
     (void)state;
     test_log log;
@@ -297,8 +297,9 @@ static void test_create_backend_auto_is_scalar(void **state)
     def.backend = SPH_BACKEND_AUTO;
     def.logger.min_level = SPH_LOG_DEBUG;
     sph_world *w = make_world(&def);
-    assert_int_equal(sph_world_backend(w), SPH_BACKEND_SCALAR);
-    /* the fallback is logged, below error level */
+    assert_int_equal(sph_world_backend(w), SPH_BACKEND_SIMD);
+    assert_string_not_equal(sph_world_isa(w), "scalar");
+    /* the choice is logged, below error level */
     assert_int_equal(log.count, 1);
     assert_int_equal(log.last_level, SPH_LOG_INFO);
     sph_world_destroy(w);
@@ -1195,7 +1196,7 @@ int main(void)
         cmocka_unit_test(test_create_invalid_smoothing_radius),
         cmocka_unit_test(test_create_half_allocator),
         cmocka_unit_test(test_create_backend_unavailable),
-        cmocka_unit_test(test_create_backend_auto_is_scalar),
+        cmocka_unit_test(test_create_backend_auto_is_simd),
         cmocka_unit_test(test_null_world_is_misuse),
         FX(test_step_invalid_dt),
         FX(test_null_arguments),

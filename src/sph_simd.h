@@ -1,0 +1,53 @@
+/* State of the SIMD backend, shared by its files (sph_simd_passes.c and
+ * sph_neighbors.c). No intrinsics here: the wide type is in sph_simd_wide.h. */
+#ifndef SPH_SIMD_H
+#define SPH_SIMD_H
+
+#include "sph_internal.h"
+
+/* Particles per work item. Fixed, never derived from the thread count, so
+ * the per-chunk partial results (and their in-order combination) are the
+ * same on any number of threads. */
+#define SPH_SIMD_CHUNK 256u
+/* Neighbour-list slots per particle (fluid, then boundary, each padded to
+ * a multiple of 16 lanes). The rest lattice at h = 2.1 dx has 13 fluid
+ * neighbours in 2D and 33 in 3D (self included); a particle with more than
+ * fits takes the scalar reference pass for that substep. */
+#define SPH_NBR_SLOTS_2D 48u
+#define SPH_NBR_SLOTS_3D 96u
+#define SPH_NBR_OVERFLOW UINT32_MAX
+/* extra floats after every SoA array: a full-width load may start at the last item */
+#define SPH_SOA_PAD 16u
+
+typedef struct sph_simd_chunk {
+    float max_err, max_v2, max_a2;
+    uint64_t pairs;
+    int nonfinite, out;
+} sph_simd_chunk;
+
+typedef struct sph_simd_state {
+    uint32_t slots;              /* list slots per particle */
+    float *xs[3], *vs[3];        /* sorted fluid positions / velocities, one array per axis */
+    float *bxs[3];               /* sorted boundary positions, one array per axis */
+    float *pterm, *mr;           /* p_i / rho_i^2 and m / rho_i, from the density pass */
+    /* Compact neighbour list, built in the density pass and reused by the
+     * pressure and viscosity passes of the same substep. Slot k of particle i
+     * is at i * slots + k: nf[i] fluid entries (padded to the lane count
+     * with j = i, r = h, which every kernel maps to 0), then nbd[i] boundary
+     * entries (padded with j = 0, r = h). */
+    uint32_t *nf, *nbd, *fpad;
+    int32_t *nj;                 /* neighbour index (fluid slot or boundary sample) */
+    float *ndx[3];               /* x_i - x_j per axis */
+    float *nr;                   /* |x_i - x_j| */
+    sph_simd_chunk *chunks;      /* one per SPH_SIMD_CHUNK particles */
+    sph_tasks *tasks;
+    float dt;                    /* the integrate pass's dt, read by its second task */
+} sph_simd_state;
+
+/* Builds particle i's list; returns 0 (nf[i] = SPH_NBR_OVERFLOW) when it does
+ * not fit. Reads xs, bxs and both grids. */
+int sph_neighbors_build(const sph_world *w, sph_simd_state *s, uint32_t i);
+/* The lane count of this build (list entries are padded to it). */
+uint32_t sph_neighbors_lanes(void);
+
+#endif /* SPH_SIMD_H */

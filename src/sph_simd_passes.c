@@ -1,0 +1,476 @@
+/* The SIMD backend: the scalar reference passes (sph_passes_scalar.c) over
+ * SIMD lanes, on as many threads as the def asks for.
+ *
+ * Lanes run over the entries of a particle's compact neighbour list
+ * (sph_neighbors.c), so each pass is a few full-width loads, gathers of
+ * per-particle fields and the kernel formula per vector. The formulas are
+ * those of sph_formulas.h written with the wide ops, term for term in the
+ * same order; only the order of the sums differs from the scalar path (lane
+ * partial sums, then a fixed-order lane sum), so results agree to rounding,
+ * not bitwise (tests/test_simd.c states the tolerance).
+ *
+ * Work is split into fixed chunks of SPH_SIMD_CHUNK particles; each chunk
+ * writes its own partial figures, combined in chunk order, so a step is
+ * bitwise the same on any number of threads. */
+#include "sph_simd.h"
+#include "sph_simd_wide.h"
+
+#include <math.h>
+#include <string.h>
+
+/* ---- wide versions of sph_formulas.h ------------------------------------ */
+
+/* The kernel constants, splatted once per task. */
+typedef struct wide_kernel {
+    int kind;
+    sph_wf h, h2, inv_h, w_c, grad_c, visc_c, eps_r, grad_s, zero, one;
+} wide_kernel;
+
+static wide_kernel wide_kernel_make(const sph_kernel_coeffs *k)
+{
+    wide_kernel o;
+    o.kind = k->kind;
+    o.h = wf_splat(k->h);
+    o.h2 = wf_splat(k->h2);
+    o.inv_h = wf_splat(k->inv_h);
+    o.w_c = wf_splat(k->w_c);
+    o.grad_c = wf_splat(k->grad_c);
+    o.visc_c = wf_splat(k->visc_c);
+    o.eps_r = wf_splat(k->eps_r);
+    o.grad_s = wf_splat(k->grad_c * k->inv_h * k->inv_h); /* as in sph_kernel_grad_factor */
+    o.zero = wf_splat(0.0f);
+    o.one = wf_splat(1.0f);
+    return o;
+}
+
+/* sph_kernel_w, from r = sqrt(r^2) (Mueller's poly6 squares it back). */
+static inline sph_wf wide_w(const wide_kernel *k, sph_wf r)
+{
+    sph_wf w;
+    if (k->kind == SPH_K_MUELLER) {
+        const sph_wf r2 = wf_mul(r, r), d = wf_sub(k->h2, r2);
+        w = wf_mul(wf_mul(wf_mul(k->w_c, d), d), d);
+        return wf_select(wf_lt(r2, k->h2), w, k->zero);
+    }
+    const sph_wf q = wf_mul(r, k->inv_h), t = wf_sub(k->one, q);
+    if (k->kind == SPH_K_CUBIC) {
+        const sph_wf six = wf_splat(6.0f), sq = wf_mul(six, q);
+        const sph_wf inner = wf_add(wf_sub(wf_mul(wf_mul(sq, q), q), wf_mul(sq, q)), k->one);
+        const sph_wf outer = wf_mul(wf_mul(wf_mul(wf_mul(k->w_c, wf_splat(2.0f)), t), t), t);
+        w = wf_select(wf_le(q, wf_splat(0.5f)), wf_mul(k->w_c, inner), outer);
+    } else {
+        const sph_wf t2 = wf_mul(t, t);
+        w = wf_mul(wf_mul(wf_mul(k->w_c, t2), t2), wf_add(wf_mul(wf_splat(4.0f), q), k->one));
+    }
+    return wf_select(wf_lt(r, k->h), w, k->zero);
+}
+
+/* sph_kernel_grad_factor */
+static inline sph_wf wide_grad(const wide_kernel *k, sph_wf r)
+{
+    sph_wf g;
+    sph_wm live = wf_lt(r, k->h);
+    if (k->kind == SPH_K_MUELLER) {
+        const sph_wf d = wf_sub(k->h, r);
+        g = wf_div(wf_mul(wf_mul(k->grad_c, d), d), r);
+        live = wm_and(live, wf_lt(k->eps_r, r)); /* r <= eps_r: direction undefined, 0 */
+        return wf_select(live, g, k->zero);
+    }
+    const sph_wf q = wf_mul(r, k->inv_h), t = wf_sub(k->one, q);
+    if (k->kind == SPH_K_CUBIC) {
+        const sph_wf near = wf_mul(k->grad_s, wf_sub(wf_mul(wf_splat(18.0f), q), wf_splat(12.0f)));
+        const sph_wf far = wf_mul(k->grad_s, wf_div(wf_mul(wf_mul(wf_splat(-6.0f), t), t), q));
+        g = wf_select(wf_le(q, wf_splat(0.5f)), near, far); /* far lanes with q = 0 are discarded */
+    } else {
+        g = wf_mul(k->grad_s, wf_mul(wf_mul(wf_mul(wf_splat(-20.0f), t), t), t));
+    }
+    return wf_select(live, g, k->zero);
+}
+
+/* sph_kernel_visc_lap */
+static inline sph_wf wide_visc_lap(const wide_kernel *k, sph_wf r)
+{
+    if (k->kind == SPH_K_MUELLER)
+        return wf_select(wf_lt(r, k->h), wf_mul(k->visc_c, wf_sub(k->h, r)), k->zero);
+    return wf_mul(wf_splat(-2.0f), wide_grad(k, r));
+}
+
+/* ---- the scalar reference for one particle (list overflow) ------------- */
+
+static float density_one_scalar(const sph_world *w, uint32_t i, uint32_t *out_nbrs)
+{
+    const float *xi = w->x + (size_t)w->dim * i;
+    const float h2 = w->h * w->h, m = w->mass;
+    float rho = 0.0f;
+    uint32_t nbrs = 0;
+    SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
+        rho += m * sph_kernel_w(&w->kern, r2);
+        ++nbrs;
+    });
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, { rho += w->bpsi[j] * sph_kernel_w(&w->kern, r2); });
+    *out_nbrs = nbrs;
+    return rho;
+}
+
+static void pressure_one_scalar(sph_world *w, uint32_t i)
+{
+    const size_t d = (size_t)w->dim;
+    const float h2 = w->h * w->h, m = w->mass;
+    const float *xi = w->x + d * i;
+    const float pi_term = w->p[i] / (w->rho[i] * w->rho[i]);
+    float acc[3] = {w->def.gravity[0], w->def.gravity[1], w->def.gravity[2]};
+    SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
+        const float pj_term = w->p[j] / (w->rho[j] * w->rho[j]);
+        const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+        for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
+    });
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
+        const float s = -w->bpsi[j] * pi_term * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+        for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
+    });
+    memcpy(w->a + d * i, acc, d * sizeof(float));
+}
+
+static void viscosity_one_scalar(sph_world *w, uint32_t i)
+{
+    const size_t d = (size_t)w->dim;
+    const float h2 = w->h * w->h, m = w->mass;
+    const float *xi = w->x + d * i, *vi = w->v + d * i;
+    float acc[3] = {0.0f, 0.0f, 0.0f};
+    SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
+        const float s = m / w->rho[j] * sph_kernel_visc_lap(&w->kern, sqrtf(r2));
+        const float *vj = w->v + d * j;
+        for (size_t k = 0; k < d; ++k) acc[k] += s * (vj[k] - vi[k]);
+    });
+    const float c = w->def.viscosity / w->rho[i];
+    for (size_t k = 0; k < d; ++k) w->a[d * i + k] += c * acc[k];
+}
+
+/* ---- passes ------------------------------------------------------------- */
+
+static uint32_t chunk_count(const sph_world *w) { return (w->n + SPH_SIMD_CHUNK - 1u) / SPH_SIMD_CHUNK; }
+
+static void chunk_range(const sph_world *w, uint32_t c, uint32_t *i0, uint32_t *i1)
+{
+    *i0 = c * SPH_SIMD_CHUNK;
+    *i1 = *i0 + SPH_SIMD_CHUNK < w->n ? *i0 + SPH_SIMD_CHUNK : w->n;
+}
+
+/* The scalar sort, then the axis arrays the lanes load from. */
+static void simd_sort(sph_world *w, sph_substep_info *info)
+{
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    sph_pass_sort(w, info);
+    const int dim = w->dim;
+    for (uint32_t i = 0; i < w->n; ++i)
+        for (int d = 0; d < dim; ++d) {
+            s->xs[d][i] = w->x[(size_t)dim * i + d];
+            s->vs[d][i] = w->v[(size_t)dim * i + d];
+        }
+}
+
+static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    (void)worker;
+    sph_world *w = (sph_world *)ctx;
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    const wide_kernel k = wide_kernel_make(&w->kern);
+    const float m = w->mass, rho0 = w->rho0;
+    const int eos = (int)w->def.eos, clamp = w->def.clamp_negative_pressure;
+    const sph_wf vm = wf_splat(m);
+    for (uint32_t c = c0; c < c1; ++c) {
+        uint32_t i0, i1;
+        chunk_range(w, c, &i0, &i1);
+        uint64_t pairs = 0;
+        float max_err = 0.0f;
+        for (uint32_t i = i0; i < i1; ++i) {
+            float rho;
+            uint32_t nbrs;
+            if (sph_neighbors_build(w, s, i)) {
+                const size_t base = (size_t)i * s->slots;
+                const float *nr = s->nr + base;
+                const int32_t *nj = s->nj + base;
+                const uint32_t fpad = s->fpad[i], bend = fpad + s->nbd[i];
+                sph_wf acc = k.zero;
+                for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES)
+                    acc = wf_add(acc, wf_mul(vm, wide_w(&k, wf_load(nr + q))));
+                for (uint32_t q = fpad; q < bend; q += SPH_WF_LANES)
+                    acc = wf_add(acc, wf_mul(wf_gather(w->bpsi, nj + q), wide_w(&k, wf_load(nr + q))));
+                rho = wf_hsum(acc);
+                nbrs = s->nf[i];
+            } else {
+                rho = density_one_scalar(w, i, &nbrs);
+            }
+            const float p = sph_eos_pressure(eos, rho, rho0, w->eos_stiff, clamp);
+            w->rho[i] = rho;
+            w->p[i] = p;
+            s->pterm[i] = p / (rho * rho);
+            s->mr[i] = m / rho;
+            pairs += nbrs - 1u; /* self excluded */
+            const float err = (rho - rho0) / rho0;
+            if (err > max_err) max_err = err;
+        }
+        s->chunks[c].pairs = pairs;
+        s->chunks[c].max_err = max_err;
+    }
+}
+
+/* Density by summation with boundary samples (Akinci et al. 2012, eq. 4) and
+ * the EOS, as sph_pass_density; builds the neighbour lists on the way. */
+static void simd_density(sph_world *w, sph_substep_info *info)
+{
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    const uint32_t nc = chunk_count(w);
+    sph_tasks_run(s->tasks, density_task, nc, w);
+    uint64_t pairs = 0;
+    float max_err = 0.0f;
+    for (uint32_t c = 0; c < nc; ++c) { /* in chunk order: same on any thread count */
+        pairs += s->chunks[c].pairs;
+        if (s->chunks[c].max_err > max_err) max_err = s->chunks[c].max_err;
+    }
+    info->neighbor_pairs = pairs;
+    info->max_density_error = max_err;
+}
+
+static void pressure_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    (void)worker;
+    sph_world *w = (sph_world *)ctx;
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    const wide_kernel k = wide_kernel_make(&w->kern);
+    const int dim = w->dim;
+    const sph_wf neg_m = wf_splat(-w->mass);
+    for (uint32_t c = c0; c < c1; ++c) {
+        uint32_t i0, i1;
+        chunk_range(w, c, &i0, &i1);
+        for (uint32_t i = i0; i < i1; ++i) {
+            if (s->nf[i] == SPH_NBR_OVERFLOW) {
+                pressure_one_scalar(w, i);
+                continue;
+            }
+            const size_t base = (size_t)i * s->slots;
+            const float *nr = s->nr + base;
+            const int32_t *nj = s->nj + base;
+            const uint32_t fpad = s->fpad[i], bend = fpad + s->nbd[i];
+            const sph_wf pi = wf_splat(s->pterm[i]);
+            sph_wf acc[3] = {k.zero, k.zero, k.zero};
+            /* a_i -= sum_j m (p_i/rho_i^2 + p_j/rho_j^2) grad W_ij (Monaghan 1992) */
+            for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
+                const sph_wf g = wide_grad(&k, wf_load(nr + q));
+                const sph_wf f = wf_mul(wf_mul(neg_m, wf_add(pi, wf_gather(s->pterm, nj + q))), g);
+                for (int d = 0; d < dim; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
+            }
+            /* a_i -= sum_b psi_b (p_i/rho_i^2) grad W_ib (Akinci et al. 2012, eq. 10) */
+            for (uint32_t q = fpad; q < bend; q += SPH_WF_LANES) {
+                const sph_wf g = wide_grad(&k, wf_load(nr + q));
+                const sph_wf f = wf_mul(wf_mul(wf_sub(k.zero, wf_gather(w->bpsi, nj + q)), pi), g);
+                for (int d = 0; d < dim; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
+            }
+            for (int d = 0; d < dim; ++d) w->a[(size_t)dim * i + d] = w->def.gravity[d] + wf_hsum(acc[d]);
+        }
+    }
+}
+
+static void simd_pressure(sph_world *w, sph_substep_info *info)
+{
+    (void)info;
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    sph_tasks_run(s->tasks, pressure_task, chunk_count(w), w);
+}
+
+static void viscosity_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    (void)worker;
+    sph_world *w = (sph_world *)ctx;
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    const wide_kernel k = wide_kernel_make(&w->kern);
+    const int dim = w->dim;
+    const float mu = w->def.viscosity;
+    for (uint32_t c = c0; c < c1; ++c) {
+        uint32_t i0, i1;
+        chunk_range(w, c, &i0, &i1);
+        for (uint32_t i = i0; i < i1; ++i) {
+            if (s->nf[i] == SPH_NBR_OVERFLOW) {
+                viscosity_one_scalar(w, i);
+                continue;
+            }
+            const size_t base = (size_t)i * s->slots;
+            const float *nr = s->nr + base;
+            const int32_t *nj = s->nj + base;
+            const uint32_t fpad = s->fpad[i];
+            sph_wf vi[3], acc[3] = {k.zero, k.zero, k.zero};
+            for (int d = 0; d < dim; ++d) vi[d] = wf_splat(s->vs[d][i]);
+            /* a_i += (mu / rho_i) sum_j (m / rho_j) (v_j - v_i) L(r_ij) (Mueller 2003, eq. 14) */
+            for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
+                const sph_wf f = wf_mul(wf_gather(s->mr, nj + q), wide_visc_lap(&k, wf_load(nr + q)));
+                for (int d = 0; d < dim; ++d)
+                    acc[d] = wf_add(acc[d], wf_mul(f, wf_sub(wf_gather(s->vs[d], nj + q), vi[d])));
+            }
+            const float cf = mu / w->rho[i];
+            for (int d = 0; d < dim; ++d) w->a[(size_t)dim * i + d] += cf * wf_hsum(acc[d]);
+        }
+    }
+}
+
+static void simd_viscosity(sph_world *w, sph_substep_info *info)
+{
+    (void)info;
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    sph_tasks_run(s->tasks, viscosity_task, chunk_count(w), w);
+}
+
+static void limits_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    (void)worker;
+    sph_world *w = (sph_world *)ctx;
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    const size_t d = (size_t)w->dim;
+    for (uint32_t c = c0; c < c1; ++c) {
+        uint32_t i0, i1;
+        chunk_range(w, c, &i0, &i1);
+        float vmax2 = 0.0f, amax2 = 0.0f;
+        for (uint32_t i = i0; i < i1; ++i) {
+            float v2 = 0.0f, a2 = 0.0f;
+            for (size_t k = 0; k < d; ++k) {
+                v2 += w->v[d * i + k] * w->v[d * i + k];
+                a2 += w->a[d * i + k] * w->a[d * i + k];
+            }
+            if (v2 > vmax2) vmax2 = v2;
+            if (a2 > amax2) amax2 = a2;
+        }
+        s->chunks[c].max_v2 = vmax2;
+        s->chunks[c].max_a2 = amax2;
+    }
+}
+
+/* Symplectic Euler exactly as sph_pass_integrate, per chunk. */
+static void advance_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    (void)worker;
+    sph_world *w = (sph_world *)ctx;
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    const size_t d = (size_t)w->dim;
+    const float dt = s->dt;
+    for (uint32_t c = c0; c < c1; ++c) {
+        uint32_t i0, i1;
+        chunk_range(w, c, &i0, &i1);
+        int out = 0, nonfinite = 0;
+        float vmax2 = 0.0f;
+        for (uint32_t i = i0; i < i1; ++i) {
+            float *x = w->x + d * i, *v = w->v + d * i;
+            const float *a = w->a + d * i;
+            float v2 = 0.0f;
+            for (size_t k = 0; k < d; ++k) {
+                v[k] += a[k] * dt;
+                x[k] += v[k] * dt;
+                v2 += v[k] * v[k];
+            }
+            if (v2 > vmax2) vmax2 = v2;
+            if (!sph_all_finite(x, d) || !isfinite(v2)) nonfinite = 1;
+            int inside = 1;
+            for (size_t k = 0; k < d; ++k)
+                inside &= (x[k] >= w->def.domain_min[k]) & (x[k] <= w->def.domain_max[k]);
+            w->slot_map[i] = inside ? 0u : UINT32_MAX;
+            out |= !inside;
+        }
+        s->chunks[c].max_v2 = vmax2;
+        s->chunks[c].out = out;
+        s->chunks[c].nonfinite = nonfinite;
+    }
+}
+
+static void simd_integrate(sph_world *w, sph_substep_info *info)
+{
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    const uint32_t nc = chunk_count(w);
+    sph_tasks_run(s->tasks, limits_task, nc, w);
+    float vmax2 = 0.0f, amax2 = 0.0f;
+    for (uint32_t c = 0; c < nc; ++c) {
+        if (s->chunks[c].max_v2 > vmax2) vmax2 = s->chunks[c].max_v2;
+        if (s->chunks[c].max_a2 > amax2) amax2 = s->chunks[c].max_a2;
+    }
+    s->dt = sph_integrate_dt(w, vmax2, amax2, info);
+    sph_tasks_run(s->tasks, advance_task, nc, w);
+    int out = 0;
+    float new_vmax2 = 0.0f;
+    for (uint32_t c = 0; c < nc; ++c) {
+        if (s->chunks[c].max_v2 > new_vmax2) new_vmax2 = s->chunks[c].max_v2;
+        out |= s->chunks[c].out;
+        info->nonfinite |= s->chunks[c].nonfinite;
+    }
+    info->max_speed = sqrtf(new_vmax2);
+    if (info->nonfinite) return; /* the driver restores the saved state */
+    if (out) w->stats.removed_out_of_domain += sph_particles_compact(w);
+}
+
+/* ---- lifetime ------------------------------------------------------------ */
+
+static void simd_host_changed(sph_world *w)
+{
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    for (uint32_t b = 0; b < w->nb; ++b)
+        for (int d = 0; d < w->dim; ++d) s->bxs[d][b] = w->bx[(size_t)w->dim * b + d];
+}
+
+static void simd_destroy(sph_world *w)
+{
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    if (!s) return;
+    const sph_allocator *a = &w->alloc;
+    for (int d = 0; d < 3; ++d) {
+        sph_mem_free(a, s->xs[d]);
+        sph_mem_free(a, s->vs[d]);
+        sph_mem_free(a, s->bxs[d]);
+        sph_mem_free(a, s->ndx[d]);
+    }
+    void *arrays[] = {s->pterm, s->mr, s->nf, s->nbd, s->fpad, s->nj, s->nr, s->chunks};
+    for (size_t k = 0; k < sizeof arrays / sizeof arrays[0]; ++k) sph_mem_free(a, arrays[k]);
+    sph_tasks_destroy(s->tasks, a);
+    sph_mem_free(a, s);
+    w->backend_state = NULL;
+}
+
+static sph_status simd_create(sph_world *w)
+{
+    const sph_allocator *a = &w->alloc;
+    sph_simd_state *s = (sph_simd_state *)sph_mem_alloc(a, sizeof *s);
+    if (!s) return SPH_ERR_OUT_OF_MEMORY;
+    memset(s, 0, sizeof *s);
+    w->backend_state = s;
+    s->slots = w->dim == 3 ? SPH_NBR_SLOTS_3D : SPH_NBR_SLOTS_2D;
+    const size_t cap = (size_t)w->cap + SPH_SOA_PAD, bcap = (size_t)w->bcap + SPH_SOA_PAD;
+    const size_t list = (size_t)w->cap * s->slots;
+    int ok = 1;
+    for (int d = 0; d < w->dim; ++d) {
+        ok &= (s->xs[d] = (float *)sph_mem_alloc(a, cap * sizeof(float))) != NULL;
+        ok &= (s->vs[d] = (float *)sph_mem_alloc(a, cap * sizeof(float))) != NULL;
+        ok &= (s->bxs[d] = (float *)sph_mem_alloc(a, bcap * sizeof(float))) != NULL;
+        ok &= (s->ndx[d] = (float *)sph_mem_alloc(a, list * sizeof(float))) != NULL;
+        if (!ok) return SPH_ERR_OUT_OF_MEMORY;
+        memset(s->xs[d], 0, cap * sizeof(float));
+        memset(s->bxs[d], 0, bcap * sizeof(float));
+    }
+    ok &= (s->pterm = (float *)sph_mem_alloc(a, cap * sizeof(float))) != NULL;
+    ok &= (s->mr = (float *)sph_mem_alloc(a, cap * sizeof(float))) != NULL;
+    ok &= (s->nf = (uint32_t *)sph_mem_alloc(a, cap * sizeof(uint32_t))) != NULL;
+    ok &= (s->nbd = (uint32_t *)sph_mem_alloc(a, cap * sizeof(uint32_t))) != NULL;
+    ok &= (s->fpad = (uint32_t *)sph_mem_alloc(a, cap * sizeof(uint32_t))) != NULL;
+    ok &= (s->nj = (int32_t *)sph_mem_alloc(a, list * sizeof(int32_t))) != NULL;
+    ok &= (s->nr = (float *)sph_mem_alloc(a, list * sizeof(float))) != NULL;
+    ok &= (s->chunks = (sph_simd_chunk *)sph_mem_alloc(
+               a, ((size_t)w->cap / SPH_SIMD_CHUNK + 1) * sizeof(sph_simd_chunk))) != NULL;
+    if (!ok) return SPH_ERR_OUT_OF_MEMORY;
+    return sph_tasks_create(&w->def, a, &w->log, &s->tasks);
+}
+
+const sph_backend_impl sph_backend_simd_impl = {
+    SPH_BACKEND_SIMD,
+    "simd",
+    SPH_WF_ISA,
+    NULL, /* probe: compiled for this build's instruction set, always runs */
+    simd_create,
+    simd_destroy,
+    simd_host_changed,
+    NULL, /* sync_to_host: works on the host arrays */
+    {simd_sort, simd_density, simd_pressure, simd_viscosity, simd_integrate},
+};

@@ -1,0 +1,203 @@
+/* The wide-float type of the SIMD path: one small set of ops with the same
+ * names on AVX-512 (16 lanes), AVX2 (8), SSE2 (4), NEON (4) and a portable
+ * scalar fallback (4 lanes in a struct), after Box2D v3's b2FloatW. Private:
+ * only the SIMD path's .c files include it, so intrinsics never reach sph.h or
+ * sph_internal.h. The instruction set is picked at compile time
+ * (SPH_SIMD_AVX512 / _AVX2 / _SSE2 / _NEON / _NONE, set by the build; without
+ * one, the widest the compiler flags allow).
+ *
+ * Every op is IEEE single precision with round-to-nearest (div and sqrt are
+ * exact on every target), so a formula written with these ops gives, lane by
+ * lane, the bits the scalar C expression gives in the same order. */
+#ifndef SPH_SIMD_WIDE_H
+#define SPH_SIMD_WIDE_H
+
+#include <stdint.h>
+
+#if !defined(SPH_SIMD_AVX512) && !defined(SPH_SIMD_AVX2) && !defined(SPH_SIMD_SSE2) && \
+    !defined(SPH_SIMD_NEON) && !defined(SPH_SIMD_NONE)
+#if defined(__AVX512F__)
+#define SPH_SIMD_AVX512
+#elif defined(__AVX2__)
+#define SPH_SIMD_AVX2
+#elif defined(__SSE2__) || defined(_M_X64)
+#define SPH_SIMD_SSE2
+#elif defined(__ARM_NEON) && defined(__aarch64__)
+#define SPH_SIMD_NEON
+#else
+#define SPH_SIMD_NONE
+#endif
+#endif
+
+#define SPH_WF_ALWAYS static inline
+
+#if defined(SPH_SIMD_AVX512)
+#include <immintrin.h>
+#define SPH_WF_LANES 16
+#define SPH_WF_ISA "avx512"
+typedef __m512 sph_wf;
+typedef __mmask16 sph_wm;
+SPH_WF_ALWAYS sph_wf wf_splat(float a) { return _mm512_set1_ps(a); }
+SPH_WF_ALWAYS sph_wf wf_load(const float *p) { return _mm512_loadu_ps(p); }
+SPH_WF_ALWAYS void wf_store(float *p, sph_wf a) { _mm512_storeu_ps(p, a); }
+SPH_WF_ALWAYS sph_wf wf_add(sph_wf a, sph_wf b) { return _mm512_add_ps(a, b); }
+SPH_WF_ALWAYS sph_wf wf_sub(sph_wf a, sph_wf b) { return _mm512_sub_ps(a, b); }
+SPH_WF_ALWAYS sph_wf wf_mul(sph_wf a, sph_wf b) { return _mm512_mul_ps(a, b); }
+SPH_WF_ALWAYS sph_wf wf_div(sph_wf a, sph_wf b) { return _mm512_div_ps(a, b); }
+SPH_WF_ALWAYS sph_wf wf_sqrt(sph_wf a) { return _mm512_sqrt_ps(a); }
+SPH_WF_ALWAYS sph_wm wf_lt(sph_wf a, sph_wf b) { return _mm512_cmp_ps_mask(a, b, _CMP_LT_OQ); }
+SPH_WF_ALWAYS sph_wm wf_le(sph_wf a, sph_wf b) { return _mm512_cmp_ps_mask(a, b, _CMP_LE_OQ); }
+SPH_WF_ALWAYS sph_wm wm_and(sph_wm a, sph_wm b) { return (sph_wm)(a & b); }
+SPH_WF_ALWAYS sph_wf wf_select(sph_wm m, sph_wf yes, sph_wf no) { return _mm512_mask_blend_ps(m, no, yes); }
+SPH_WF_ALWAYS uint32_t wm_bits(sph_wm m) { return (uint32_t)m; }
+SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx)
+{
+    return _mm512_i32gather_ps(_mm512_loadu_si512((const void *)idx), base, 4);
+}
+
+#elif defined(SPH_SIMD_AVX2)
+#include <immintrin.h>
+#define SPH_WF_LANES 8
+#define SPH_WF_ISA "avx2"
+typedef __m256 sph_wf;
+typedef __m256 sph_wm;
+SPH_WF_ALWAYS sph_wf wf_splat(float a) { return _mm256_set1_ps(a); }
+SPH_WF_ALWAYS sph_wf wf_load(const float *p) { return _mm256_loadu_ps(p); }
+SPH_WF_ALWAYS void wf_store(float *p, sph_wf a) { _mm256_storeu_ps(p, a); }
+SPH_WF_ALWAYS sph_wf wf_add(sph_wf a, sph_wf b) { return _mm256_add_ps(a, b); }
+SPH_WF_ALWAYS sph_wf wf_sub(sph_wf a, sph_wf b) { return _mm256_sub_ps(a, b); }
+SPH_WF_ALWAYS sph_wf wf_mul(sph_wf a, sph_wf b) { return _mm256_mul_ps(a, b); }
+SPH_WF_ALWAYS sph_wf wf_div(sph_wf a, sph_wf b) { return _mm256_div_ps(a, b); }
+SPH_WF_ALWAYS sph_wf wf_sqrt(sph_wf a) { return _mm256_sqrt_ps(a); }
+SPH_WF_ALWAYS sph_wm wf_lt(sph_wf a, sph_wf b) { return _mm256_cmp_ps(a, b, _CMP_LT_OQ); }
+SPH_WF_ALWAYS sph_wm wf_le(sph_wf a, sph_wf b) { return _mm256_cmp_ps(a, b, _CMP_LE_OQ); }
+SPH_WF_ALWAYS sph_wm wm_and(sph_wm a, sph_wm b) { return _mm256_and_ps(a, b); }
+SPH_WF_ALWAYS sph_wf wf_select(sph_wm m, sph_wf yes, sph_wf no) { return _mm256_blendv_ps(no, yes, m); }
+SPH_WF_ALWAYS uint32_t wm_bits(sph_wm m) { return (uint32_t)_mm256_movemask_ps(m); }
+SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx)
+{
+    return _mm256_i32gather_ps(base, _mm256_loadu_si256((const __m256i *)(const void *)idx), 4);
+}
+
+#elif defined(SPH_SIMD_SSE2)
+#include <emmintrin.h>
+#define SPH_WF_LANES 4
+#define SPH_WF_ISA "sse2"
+typedef __m128 sph_wf;
+typedef __m128 sph_wm;
+SPH_WF_ALWAYS sph_wf wf_splat(float a) { return _mm_set1_ps(a); }
+SPH_WF_ALWAYS sph_wf wf_load(const float *p) { return _mm_loadu_ps(p); }
+SPH_WF_ALWAYS void wf_store(float *p, sph_wf a) { _mm_storeu_ps(p, a); }
+SPH_WF_ALWAYS sph_wf wf_add(sph_wf a, sph_wf b) { return _mm_add_ps(a, b); }
+SPH_WF_ALWAYS sph_wf wf_sub(sph_wf a, sph_wf b) { return _mm_sub_ps(a, b); }
+SPH_WF_ALWAYS sph_wf wf_mul(sph_wf a, sph_wf b) { return _mm_mul_ps(a, b); }
+SPH_WF_ALWAYS sph_wf wf_div(sph_wf a, sph_wf b) { return _mm_div_ps(a, b); }
+SPH_WF_ALWAYS sph_wf wf_sqrt(sph_wf a) { return _mm_sqrt_ps(a); }
+SPH_WF_ALWAYS sph_wm wf_lt(sph_wf a, sph_wf b) { return _mm_cmplt_ps(a, b); }
+SPH_WF_ALWAYS sph_wm wf_le(sph_wf a, sph_wf b) { return _mm_cmple_ps(a, b); }
+SPH_WF_ALWAYS sph_wm wm_and(sph_wm a, sph_wm b) { return _mm_and_ps(a, b); }
+/* SSE2 has no blend: (m & yes) | (~m & no) */
+SPH_WF_ALWAYS sph_wf wf_select(sph_wm m, sph_wf yes, sph_wf no)
+{
+    return _mm_or_ps(_mm_and_ps(m, yes), _mm_andnot_ps(m, no));
+}
+SPH_WF_ALWAYS uint32_t wm_bits(sph_wm m) { return (uint32_t)_mm_movemask_ps(m); }
+SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx)
+{
+    return _mm_set_ps(base[idx[3]], base[idx[2]], base[idx[1]], base[idx[0]]);
+}
+
+#elif defined(SPH_SIMD_NEON)
+#include <arm_neon.h>
+#define SPH_WF_LANES 4
+#define SPH_WF_ISA "neon"
+typedef float32x4_t sph_wf;
+typedef uint32x4_t sph_wm;
+SPH_WF_ALWAYS sph_wf wf_splat(float a) { return vdupq_n_f32(a); }
+SPH_WF_ALWAYS sph_wf wf_load(const float *p) { return vld1q_f32(p); }
+SPH_WF_ALWAYS void wf_store(float *p, sph_wf a) { vst1q_f32(p, a); }
+SPH_WF_ALWAYS sph_wf wf_add(sph_wf a, sph_wf b) { return vaddq_f32(a, b); }
+SPH_WF_ALWAYS sph_wf wf_sub(sph_wf a, sph_wf b) { return vsubq_f32(a, b); }
+SPH_WF_ALWAYS sph_wf wf_mul(sph_wf a, sph_wf b) { return vmulq_f32(a, b); }
+SPH_WF_ALWAYS sph_wf wf_div(sph_wf a, sph_wf b) { return vdivq_f32(a, b); } /* AArch64 */
+SPH_WF_ALWAYS sph_wf wf_sqrt(sph_wf a) { return vsqrtq_f32(a); }             /* AArch64 */
+SPH_WF_ALWAYS sph_wm wf_lt(sph_wf a, sph_wf b) { return vcltq_f32(a, b); }
+SPH_WF_ALWAYS sph_wm wf_le(sph_wf a, sph_wf b) { return vcleq_f32(a, b); }
+SPH_WF_ALWAYS sph_wm wm_and(sph_wm a, sph_wm b) { return vandq_u32(a, b); }
+SPH_WF_ALWAYS sph_wf wf_select(sph_wm m, sph_wf yes, sph_wf no) { return vbslq_f32(m, yes, no); }
+SPH_WF_ALWAYS uint32_t wm_bits(sph_wm m)
+{
+    const uint32_t w[4] = {1u, 2u, 4u, 8u};
+    return vaddvq_u32(vandq_u32(m, vld1q_u32(w)));
+}
+SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx)
+{
+    const float v[4] = {base[idx[0]], base[idx[1]], base[idx[2]], base[idx[3]]};
+    return vld1q_f32(v);
+}
+
+#else /* SPH_SIMD_NONE: plain C, 4 lanes, for any compiler and target */
+#include <math.h>
+#define SPH_WF_LANES 4
+#define SPH_WF_ISA "none"
+typedef struct sph_wf {
+    float v[4];
+} sph_wf;
+typedef struct sph_wm {
+    uint32_t m[4];
+} sph_wm;
+#define SPH_WF_MAP_(expr)                        \
+    sph_wf r_;                                   \
+    for (int l_ = 0; l_ < 4; ++l_) r_.v[l_] = (expr); \
+    return r_
+SPH_WF_ALWAYS sph_wf wf_splat(float a) { SPH_WF_MAP_(a); }
+SPH_WF_ALWAYS sph_wf wf_load(const float *p) { SPH_WF_MAP_(p[l_]); }
+SPH_WF_ALWAYS void wf_store(float *p, sph_wf a)
+{
+    for (int l = 0; l < 4; ++l) p[l] = a.v[l];
+}
+SPH_WF_ALWAYS sph_wf wf_add(sph_wf a, sph_wf b) { SPH_WF_MAP_(a.v[l_] + b.v[l_]); }
+SPH_WF_ALWAYS sph_wf wf_sub(sph_wf a, sph_wf b) { SPH_WF_MAP_(a.v[l_] - b.v[l_]); }
+SPH_WF_ALWAYS sph_wf wf_mul(sph_wf a, sph_wf b) { SPH_WF_MAP_(a.v[l_] * b.v[l_]); }
+SPH_WF_ALWAYS sph_wf wf_div(sph_wf a, sph_wf b) { SPH_WF_MAP_(a.v[l_] / b.v[l_]); }
+SPH_WF_ALWAYS sph_wf wf_sqrt(sph_wf a) { SPH_WF_MAP_(sqrtf(a.v[l_])); }
+SPH_WF_ALWAYS sph_wf wf_select(sph_wm m, sph_wf yes, sph_wf no) { SPH_WF_MAP_(m.m[l_] ? yes.v[l_] : no.v[l_]); }
+SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx) { SPH_WF_MAP_(base[idx[l_]]); }
+#undef SPH_WF_MAP_
+SPH_WF_ALWAYS sph_wm wf_lt(sph_wf a, sph_wf b)
+{
+    sph_wm r;
+    for (int l = 0; l < 4; ++l) r.m[l] = a.v[l] < b.v[l] ? 0xFFFFFFFFu : 0u;
+    return r;
+}
+SPH_WF_ALWAYS sph_wm wf_le(sph_wf a, sph_wf b)
+{
+    sph_wm r;
+    for (int l = 0; l < 4; ++l) r.m[l] = a.v[l] <= b.v[l] ? 0xFFFFFFFFu : 0u;
+    return r;
+}
+SPH_WF_ALWAYS sph_wm wm_and(sph_wm a, sph_wm b)
+{
+    sph_wm r;
+    for (int l = 0; l < 4; ++l) r.m[l] = a.m[l] & b.m[l];
+    return r;
+}
+SPH_WF_ALWAYS uint32_t wm_bits(sph_wm m)
+{
+    uint32_t b = 0;
+    for (int l = 0; l < 4; ++l) b |= (m.m[l] ? 1u : 0u) << l;
+    return b;
+}
+#endif
+
+/* Lane sum in a fixed order (lane 0 first), so it is the same on every call. */
+SPH_WF_ALWAYS float wf_hsum(sph_wf a)
+{
+    float t[SPH_WF_LANES];
+    wf_store(t, a);
+    float s = t[0];
+    for (int l = 1; l < SPH_WF_LANES; ++l) s += t[l];
+    return s;
+}
+
+#endif /* SPH_SIMD_WIDE_H */

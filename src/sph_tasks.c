@@ -1,0 +1,155 @@
+/* Running a pass's work items on several threads: through the host's job
+ * system (def.enqueue_task / finish_task, Box2D v3's parallel-for form), or a
+ * small built-in pthread pool of def.worker_count - 1 threads, or inline on
+ * the calling thread. The library starts threads only in the second case.
+ *
+ * Items are fixed-size chunks chosen by the caller, never by the thread
+ * count; each chunk writes its own partial results, which the caller
+ * combines in chunk order. That is what keeps a step bitwise the same on 1,
+ * 2 or 64 threads. */
+#define _POSIX_C_SOURCE 200112L
+#include "sph_internal.h"
+
+#include <pthread.h>
+#include <string.h>
+
+struct sph_tasks {
+    sph_enqueue_task_fn *enqueue;
+    sph_finish_task_fn *finish;
+    void *user;
+    uint32_t workers;
+
+    /* the built-in pool (thread_count > 0 only) */
+    uint32_t thread_count;
+    pthread_t threads[SPH_MAX_WORKERS];
+    pthread_mutex_t mu;
+    pthread_cond_t wake, done;
+    uint64_t generation; /* bumped for each job */
+    int quit;
+    sph_task_fn *fn;
+    void *ctx;
+    uint32_t count, next, grain, finished;
+    uint32_t worker_ids; /* hands out worker_index 1.. to pool threads */
+};
+
+/* Takes ranges of the current job until none is left; call with mu held. */
+static void run_ranges(sph_tasks *t, uint32_t worker)
+{
+    while (t->next < t->count) {
+        const uint32_t start = t->next;
+        const uint32_t end = t->count - start > t->grain ? start + t->grain : t->count;
+        t->next = end;
+        sph_task_fn *fn = t->fn;
+        void *ctx = t->ctx;
+        pthread_mutex_unlock(&t->mu);
+        fn(start, end, worker, ctx);
+        pthread_mutex_lock(&t->mu);
+        t->finished += end - start;
+        if (t->finished == t->count) pthread_cond_broadcast(&t->done);
+    }
+}
+
+static void *pool_main(void *arg)
+{
+    sph_tasks *t = (sph_tasks *)arg;
+    pthread_mutex_lock(&t->mu);
+    const uint32_t worker = ++t->worker_ids;
+    uint64_t seen = t->generation;
+    for (;;) {
+        while (!t->quit && t->generation == seen) pthread_cond_wait(&t->wake, &t->mu);
+        if (t->quit) break;
+        seen = t->generation;
+        run_ranges(t, worker);
+    }
+    pthread_mutex_unlock(&t->mu);
+    return NULL;
+}
+
+static void pool_stop(sph_tasks *t)
+{
+    pthread_mutex_lock(&t->mu);
+    t->quit = 1;
+    pthread_cond_broadcast(&t->wake);
+    pthread_mutex_unlock(&t->mu);
+    for (uint32_t k = 0; k < t->thread_count; ++k) pthread_join(t->threads[k], NULL);
+    pthread_cond_destroy(&t->wake);
+    pthread_cond_destroy(&t->done);
+    pthread_mutex_destroy(&t->mu);
+    t->thread_count = 0;
+}
+
+sph_status sph_tasks_create(const sph_world_def *def, const sph_allocator *a, const sph_logger *lg,
+                            sph_tasks **out)
+{
+    *out = NULL;
+    sph_tasks *t = (sph_tasks *)sph_mem_alloc(a, sizeof *t);
+    if (!t) return SPH_ERR_OUT_OF_MEMORY;
+    memset(t, 0, sizeof *t);
+    t->enqueue = def->enqueue_task;
+    t->finish = def->finish_task;
+    t->user = def->user_task_context;
+    t->workers = def->worker_count;
+    if (!t->enqueue && t->workers > 1) {
+        if (pthread_mutex_init(&t->mu, NULL) != 0) goto fail_mutex;
+        if (pthread_cond_init(&t->wake, NULL) != 0) goto fail_wake;
+        if (pthread_cond_init(&t->done, NULL) != 0) goto fail_done;
+        for (uint32_t k = 0; k + 1 < t->workers; ++k) {
+            if (pthread_create(&t->threads[k], NULL, pool_main, t) != 0) {
+                sph_log(lg, SPH_LOG_ERROR, "sph_world_create: could only start %u of %u pool threads",
+                        (unsigned)k, (unsigned)(t->workers - 1));
+                pool_stop(t);
+                sph_mem_free(a, t);
+                return SPH_ERR_OUT_OF_MEMORY;
+            }
+            t->thread_count = k + 1;
+        }
+        sph_log(lg, SPH_LOG_INFO, "started a pool of %u threads (worker_count %u)",
+                (unsigned)t->thread_count, (unsigned)t->workers);
+    }
+    *out = t;
+    return SPH_OK;
+fail_done:
+    pthread_cond_destroy(&t->wake);
+fail_wake:
+    pthread_mutex_destroy(&t->mu);
+fail_mutex:
+    sph_log(lg, SPH_LOG_ERROR, "sph_world_create: pthread mutex/condition init failed");
+    sph_mem_free(a, t);
+    return SPH_ERR_OUT_OF_MEMORY;
+}
+
+void sph_tasks_destroy(sph_tasks *t, const sph_allocator *a)
+{
+    if (!t) return;
+    if (t->thread_count) pool_stop(t);
+    sph_mem_free(a, t);
+}
+
+void sph_tasks_run(sph_tasks *t, sph_task_fn *fn, uint32_t count, void *ctx)
+{
+    if (count == 0) return;
+    if (t->enqueue) {
+        void *h = t->enqueue(fn, count, 1, ctx, t->user);
+        if (h) t->finish(h, t->user);
+        return;
+    }
+    if (t->thread_count == 0 || count == 1) {
+        fn(0, count, 0, ctx);
+        return;
+    }
+    pthread_mutex_lock(&t->mu);
+    t->fn = fn;
+    t->ctx = ctx;
+    t->count = count;
+    t->next = 0;
+    t->finished = 0;
+    /* a few ranges per worker balances load; the split never changes results */
+    t->grain = count / (4 * t->workers);
+    if (t->grain < 1) t->grain = 1;
+    t->generation++;
+    pthread_cond_broadcast(&t->wake);
+    run_ranges(t, 0);
+    while (t->finished < t->count) pthread_cond_wait(&t->done, &t->mu);
+    t->fn = NULL;
+    pthread_mutex_unlock(&t->mu);
+}

@@ -1,0 +1,387 @@
+/* The SIMD backend against the scalar reference: densities after one step
+ * (every kernel, 2D and 3D), positions after 200 steps of a dam break, and
+ * determinism: the same scene twice, 1 vs 2 pool threads, and a host job
+ * system of our own, all bitwise the same (a hash of the particle arrays in
+ * id order). Also the def's task fields are validated. */
+#include "test_util.h"
+
+#include <math.h>
+
+/* Per-lane partial sums make the SIMD sums round differently from the
+ * scalar path's sequential ones (about 1 ulp per term), so the paths agree to
+ * rounding, not bitwise. Measured worst cases are printed with
+ * SPH_TEST_VERBOSE=1; the bounds below leave a margin over them. */
+#define RHO_REL_TOL 1e-5
+/* 200 steps of 1/2000 s (0.1 s of a dam break, the column collapsing;
+ * one or two substeps each), positions relative to the spacing. Rounding
+ * differences grow with time: measured 7e-3 spacings worst in 2D, 1e-4 in 3D
+ * (SSE2); over a full second of splashing they reach tens of spacings, which
+ * is chaos, not error, so the comparison stops before the splash. */
+#define PARITY_DT (1.0f / 2000.0f)
+#define POS_TOL_2D 0.05
+#define POS_TOL_3D 0.05
+
+typedef struct scene {
+    int dim;
+    uint32_t cap, bcap;
+    float dx;
+} scene;
+
+static const scene scene_2d = {2, 1200, 2000, 0.02f};
+static const scene scene_3d = {3, 3000, 12000, 0.04f};
+
+static sph_world_def scene_def(const scene *sc, sph_backend backend, sph_kernel kernel)
+{
+    sph_world_def d = sph_world_def_default();
+    d.dim = sc->dim;
+    d.particle_spacing = sc->dx;
+    d.particle_capacity = sc->cap;
+    d.boundary_capacity = sc->bcap;
+    d.backend = backend;
+    d.kernel = kernel;
+    return d;
+}
+
+/* a dam: column 0.3 x 0.6 (x 0.2 deep in 3D) in a 0.8 x 0.8 tank */
+static sph_world *make_scene(const sph_world_def *def)
+{
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(def, &w), SPH_OK);
+    const float tmin[3] = {0, 0, 0}, tmax[3] = {0.8f, 0.8f, 0.2f};
+    const float cmin[3] = {0, 0, 0}, cmax[3] = {0.3f, 0.6f, 0.2f};
+    assert_int_equal(sph_world_add_boundary_box(w, tmin, tmax, 0.05f, SPH_BOX_CLOSED, NULL), SPH_OK);
+    uint32_t n = 0;
+    assert_int_equal(sph_world_add_box(w, cmin, cmax, NULL, &n), SPH_OK);
+    assert_true(n > 100);
+    return w;
+}
+
+typedef struct state {
+    uint32_t n;
+    float *x, *v, *rho, *p;
+    sph_particle_id *id;
+} state;
+
+static void read_state(const sph_world *w, int dim, state *s)
+{
+    const uint32_t cap = 4096;
+    s->x = (float *)calloc((size_t)cap * dim, sizeof(float));
+    s->v = (float *)calloc((size_t)cap * dim, sizeof(float));
+    s->rho = (float *)calloc(cap, sizeof(float));
+    s->p = (float *)calloc(cap, sizeof(float));
+    s->id = (sph_particle_id *)calloc(cap, sizeof(sph_particle_id));
+    sph_query q;
+    memset(&q, 0, sizeof q);
+    q.positions = s->x;
+    q.velocities = s->v;
+    q.densities = s->rho;
+    q.pressures = s->p;
+    q.ids = s->id;
+    q.capacity = cap;
+    assert_int_equal(sph_world_query(w, &q, &s->n), SPH_OK);
+}
+
+static void free_state(state *s)
+{
+    free(s->x);
+    free(s->v);
+    free(s->rho);
+    free(s->p);
+    free(s->id);
+}
+
+/* FNV-1a over the bytes of every particle array, in id order. */
+static uint64_t hash_bytes(uint64_t h, const void *data, size_t bytes)
+{
+    const unsigned char *b = (const unsigned char *)data;
+    for (size_t k = 0; k < bytes; ++k) h = (h ^ b[k]) * 1099511628211ull;
+    return h;
+}
+
+static uint64_t state_hash(const sph_world *w, int dim)
+{
+    state s;
+    read_state(w, dim, &s);
+    uint64_t h = 14695981039346656037ull;
+    h = hash_bytes(h, &s.n, sizeof s.n);
+    h = hash_bytes(h, s.x, (size_t)s.n * dim * sizeof(float));
+    h = hash_bytes(h, s.v, (size_t)s.n * dim * sizeof(float));
+    h = hash_bytes(h, s.rho, (size_t)s.n * sizeof(float));
+    h = hash_bytes(h, s.p, (size_t)s.n * sizeof(float));
+    h = hash_bytes(h, s.id, (size_t)s.n * sizeof(sph_particle_id));
+    free_state(&s);
+    return h;
+}
+
+static void run_steps_dt(sph_world *w, int steps, float dt)
+{
+    for (int k = 0; k < steps; ++k) assert_int_equal(sph_world_step(w, dt), SPH_OK);
+}
+
+static void run_steps(sph_world *w, int steps) { run_steps_dt(w, steps, 1.0f / 240.0f); }
+
+static int verbose(void) { return getenv("SPH_TEST_VERBOSE") != NULL; }
+
+/* ---- parity ------------------------------------------------------------- */
+
+static void check_density_parity(const scene *sc, sph_kernel kernel)
+{
+    sph_world_def ds = scene_def(sc, SPH_BACKEND_SCALAR, kernel), dv = scene_def(sc, SPH_BACKEND_SIMD, kernel);
+    sph_world *a = make_scene(&ds), *b = make_scene(&dv);
+    assert_int_equal(sph_world_backend(b), SPH_BACKEND_SIMD);
+    run_steps(a, 1);
+    run_steps(b, 1);
+    state sa, sb;
+    read_state(a, sc->dim, &sa);
+    read_state(b, sc->dim, &sb);
+    assert_int_equal(sa.n, sb.n);
+    double worst = 0.0;
+    int bitwise = 1;
+    for (uint32_t i = 0; i < sa.n; ++i) {
+        assert_int_equal(sa.id[i], sb.id[i]);
+        const double e = fabs((double)sa.rho[i] - (double)sb.rho[i]) / (double)sa.rho[i];
+        if (e > worst) worst = e;
+        bitwise &= sa.rho[i] == sb.rho[i];
+    }
+    if (verbose())
+        printf("  %dD kernel %d: %u particles, worst density difference %.2e relative%s\n", sc->dim, (int)kernel,
+               (unsigned)sa.n, worst, bitwise ? " (bitwise equal)" : "");
+    assert_true(worst <= RHO_REL_TOL);
+    sph_stats st_a, st_b;
+    sph_world_get_stats(a, &st_a);
+    sph_world_get_stats(b, &st_b);
+    assert_true(st_a.mean_neighbors == st_b.mean_neighbors); /* same neighbour sets */
+    free_state(&sa);
+    free_state(&sb);
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+}
+
+static void test_density_parity_2d(void **state)
+{
+    (void)state;
+    check_density_parity(&scene_2d, SPH_KERNEL_WENDLAND_C2);
+    check_density_parity(&scene_2d, SPH_KERNEL_CUBIC);
+    check_density_parity(&scene_2d, SPH_KERNEL_MUELLER);
+}
+
+static void test_density_parity_3d(void **state)
+{
+    (void)state;
+    check_density_parity(&scene_3d, SPH_KERNEL_WENDLAND_C2);
+    check_density_parity(&scene_3d, SPH_KERNEL_CUBIC);
+    check_density_parity(&scene_3d, SPH_KERNEL_MUELLER);
+}
+
+static void check_position_parity(const scene *sc, int steps, double tol)
+{
+    sph_world_def ds = scene_def(sc, SPH_BACKEND_SCALAR, SPH_KERNEL_WENDLAND_C2);
+    sph_world_def dv = scene_def(sc, SPH_BACKEND_SIMD, SPH_KERNEL_WENDLAND_C2);
+    sph_world *a = make_scene(&ds), *b = make_scene(&dv);
+    run_steps_dt(a, steps, PARITY_DT);
+    run_steps_dt(b, steps, PARITY_DT);
+    state sa, sb;
+    read_state(a, sc->dim, &sa);
+    read_state(b, sc->dim, &sb);
+    assert_int_equal(sa.n, sb.n);
+    double worst = 0.0, sum = 0.0;
+    for (uint32_t i = 0; i < sa.n; ++i) {
+        double d2 = 0.0;
+        for (int k = 0; k < sc->dim; ++k) {
+            const double d = (double)sa.x[sc->dim * i + k] - (double)sb.x[sc->dim * i + k];
+            d2 += d * d;
+        }
+        const double d = sqrt(d2) / sc->dx;
+        sum += d;
+        if (d > worst) worst = d;
+    }
+    if (verbose())
+        printf("  %dD after %d steps: worst position difference %.2e spacings, mean %.2e\n", sc->dim, steps, worst,
+               sum / sa.n);
+    assert_true(worst <= tol);
+    free_state(&sa);
+    free_state(&sb);
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+}
+
+static void test_position_parity_2d(void **state)
+{
+    (void)state;
+    check_position_parity(&scene_2d, 200, POS_TOL_2D);
+}
+
+static void test_position_parity_3d(void **state)
+{
+    (void)state;
+    check_position_parity(&scene_3d, 200, POS_TOL_3D);
+}
+
+/* ---- determinism -------------------------------------------------------- */
+
+static uint64_t run_hash(const scene *sc, uint32_t workers, int host_jobs, int steps);
+
+static void test_deterministic_same_scene_twice(void **state)
+{
+    (void)state;
+    assert_true(run_hash(&scene_2d, 1, 0, 50) == run_hash(&scene_2d, 1, 0, 50));
+    assert_true(run_hash(&scene_3d, 1, 0, 20) == run_hash(&scene_3d, 1, 0, 20));
+}
+
+static void test_deterministic_1_vs_2_threads(void **state)
+{
+    (void)state;
+    const uint64_t one = run_hash(&scene_2d, 1, 0, 50);
+    assert_true(run_hash(&scene_2d, 2, 0, 50) == one);
+    assert_true(run_hash(&scene_2d, 3, 0, 50) == one);
+    const uint64_t one3 = run_hash(&scene_3d, 1, 0, 20);
+    assert_true(run_hash(&scene_3d, 2, 0, 20) == one3);
+}
+
+/* A host job system: runs every task at once, in ranges of min_range items
+ * in reverse order (the library must not depend on order or grouping), and
+ * counts the calls. It reports worker indices 0..workers-1. */
+typedef struct fake_jobs {
+    int enqueued, finished, ranges;
+    uint32_t workers;
+    uint32_t max_worker_seen;
+    int pending;
+} fake_jobs;
+
+static void *fake_enqueue(sph_task_fn *task, uint32_t count, uint32_t min_range, void *task_ctx, void *user)
+{
+    fake_jobs *j = (fake_jobs *)user;
+    j->enqueued++;
+    assert_true(min_range >= 1);
+    uint32_t k = 0;
+    for (uint32_t end = count; end > 0; ++k) {
+        const uint32_t start = end > min_range ? end - min_range : 0;
+        const uint32_t worker = k % j->workers;
+        if (worker > j->max_worker_seen) j->max_worker_seen = worker;
+        task(start, end, worker, task_ctx);
+        j->ranges++;
+        end = start;
+    }
+    /* every other task pretends to be asynchronous and wants finish_task */
+    if (j->enqueued % 2) {
+        j->pending++;
+        return j;
+    }
+    return NULL;
+}
+
+static void fake_finish(void *handle, void *user)
+{
+    fake_jobs *j = (fake_jobs *)user;
+    assert_ptr_equal(handle, j);
+    assert_true(j->pending > 0);
+    j->pending--;
+    j->finished++;
+}
+
+static fake_jobs *g_jobs; /* the fake of the current run_hash, if any */
+
+static uint64_t run_hash(const scene *sc, uint32_t workers, int host_jobs, int steps)
+{
+    sph_world_def d = scene_def(sc, SPH_BACKEND_SIMD, SPH_KERNEL_WENDLAND_C2);
+    d.worker_count = workers;
+    if (host_jobs) {
+        d.enqueue_task = fake_enqueue;
+        d.finish_task = fake_finish;
+        d.user_task_context = g_jobs;
+    }
+    sph_world *w = make_scene(&d);
+    run_steps(w, steps);
+    const uint64_t h = state_hash(w, sc->dim);
+    sph_world_destroy(w);
+    return h;
+}
+
+static void test_host_task_hooks(void **state)
+{
+    (void)state;
+    fake_jobs jobs;
+    memset(&jobs, 0, sizeof jobs);
+    jobs.workers = 4;
+    g_jobs = &jobs;
+    const uint64_t with_hooks = run_hash(&scene_2d, 4, 1, 30);
+    g_jobs = NULL;
+    assert_true(jobs.enqueued > 30 * 4); /* density, pressure, viscosity, integrate per substep */
+    assert_int_equal(jobs.pending, 0);
+    assert_int_equal(jobs.finished, (jobs.enqueued + 1) / 2);
+    assert_true(jobs.ranges >= jobs.enqueued);
+    assert_true(jobs.max_worker_seen >= 1 && jobs.max_worker_seen < jobs.workers);
+    assert_true(with_hooks == run_hash(&scene_2d, 1, 0, 30));
+}
+
+/* ---- def validation ---------------------------------------------------- */
+
+static void test_task_fields_validated(void **state)
+{
+    (void)state;
+    test_log log;
+    sph_world *w = NULL;
+    sph_world_def d = test_def(2, &log);
+    assert_int_equal(d.worker_count, 1);
+    assert_null(d.enqueue_task);
+    assert_null(d.finish_task);
+    assert_null(d.user_task_context);
+    d.worker_count = 0;
+    assert_int_equal(sph_world_create(&d, &w), SPH_ERR_INVALID_PARAMETER);
+    assert_null(w);
+    assert_non_null(strstr(log.last, "worker_count"));
+    d = test_def(2, &log);
+    d.worker_count = 65;
+    assert_int_equal(sph_world_create(&d, &w), SPH_ERR_INVALID_PARAMETER);
+    assert_int_equal(log.count, 1);
+    d = test_def(2, &log);
+    d.enqueue_task = fake_enqueue; /* finish_task missing */
+    assert_int_equal(sph_world_create(&d, &w), SPH_ERR_INVALID_PARAMETER);
+    assert_non_null(strstr(log.last, "finish_task"));
+    d = test_def(2, &log);
+    d.finish_task = fake_finish;
+    assert_int_equal(sph_world_create(&d, &w), SPH_ERR_INVALID_PARAMETER);
+    assert_int_equal(log.count, 1);
+    /* 64 workers is the documented maximum */
+    d = test_def(2, &log);
+    d.backend = SPH_BACKEND_SIMD;
+    d.worker_count = 64;
+    assert_int_equal(sph_world_create(&d, &w), SPH_OK);
+    sph_world_destroy(w);
+}
+
+/* The memory figure covers every allocation of create. */
+static void test_memory_bytes_counted(void **state)
+{
+    (void)state;
+    test_alloc counter;
+    memset(&counter, 0, sizeof counter);
+    counter.fail_after = -1;
+    sph_world_def d = scene_def(&scene_2d, SPH_BACKEND_SIMD, SPH_KERNEL_WENDLAND_C2);
+    d.allocator.alloc = test_alloc_fn;
+    d.allocator.free = test_free_fn;
+    d.allocator.user = &counter;
+    sph_world *w = make_scene(&d);
+    const size_t bytes = sph_world_memory_bytes(w);
+    assert_true(bytes > (size_t)scene_2d.cap * 100);
+    run_steps(w, 2);
+    assert_int_equal(sph_world_memory_bytes(w), bytes); /* the step allocates nothing */
+    sph_world_destroy(w);
+    assert_int_equal(counter.live, 0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_density_parity_2d),
+        cmocka_unit_test(test_density_parity_3d),
+        cmocka_unit_test(test_position_parity_2d),
+        cmocka_unit_test(test_position_parity_3d),
+        cmocka_unit_test(test_deterministic_same_scene_twice),
+        cmocka_unit_test(test_deterministic_1_vs_2_threads),
+        cmocka_unit_test(test_host_task_hooks),
+        cmocka_unit_test(test_task_fields_validated),
+        cmocka_unit_test(test_memory_bytes_counted),
+    };
+    return cmocka_run_group_tests_name("simd", tests, NULL, NULL);
+}

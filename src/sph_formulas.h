@@ -183,15 +183,40 @@ SPH_FN float sph_eos_pressure(int eos, float rho, float rho0, float stiff, int c
 
 /* ---- spatial hash ------------------------------------------------------ */
 
-/* Teschner et al. 2003 hash of integer cell coordinates; table_mask = size - 1
- * for a power-of-two table. Callers compare the true cell coordinates, so
- * collisions cost time, never correctness. */
+/* Spreads the low 10 bits of v to every third bit (Morton order). */
+SPH_FN sph_u32 sph_spread3(sph_u32 v)
+{
+    v &= 0x3FFu;
+    v = (v | (v << 16)) & 0x030000FFu;
+    v = (v | (v << 8)) & 0x0300F00Fu;
+    v = (v | (v << 4)) & 0x030C30C3u;
+    v = (v | (v << 2)) & 0x09249249u;
+    return v;
+}
+
+/* Hash of integer cell coordinates; table_mask = size - 1 for a power-of-two
+ * table. Callers compare the true cell coordinates, so collisions cost time,
+ * never correctness.
+ *
+ * The low bits of the coordinates (a tile of 2^s cells per axis, s = a third
+ * of the table's bits) are interleaved in Morton order, so cells near each
+ * other get nearby buckets and, after the counting sort by bucket, their
+ * particles sit near each other in memory: the neighbour loops then hit the
+ * cache instead of visiting 9 or 27 random places. The tile coordinates
+ * (the high bits) go through the Teschner et al. 2003 hash and are XORed
+ * on, which moves a whole tile without breaking its Morton blocks and keeps
+ * distant tiles from aliasing. Measured on the 2D dam break at 64k
+ * particles: the pure Teschner hash made the SIMD density pass 2x slower. */
 SPH_FN sph_u32 sph_cell_hash(sph_i32 cx, sph_i32 cy, sph_i32 cz, sph_u32 table_mask)
 {
-    sph_u32 hx = (sph_u32)cx * 73856093u;
-    sph_u32 hy = (sph_u32)cy * 19349663u;
-    sph_u32 hz = (sph_u32)cz * 83492791u;
-    return (hx ^ hy ^ hz) & table_mask;
+    sph_u32 bits = table_mask - ((table_mask >> 1) & 0x55555555u); /* popcount: log2(size) */
+    bits = (bits & 0x33333333u) + ((bits >> 2) & 0x33333333u);
+    bits = (((bits + (bits >> 4)) & 0x0F0F0F0Fu) * 0x01010101u) >> 24;
+    const sph_u32 sh = bits / 3u, low = (1u << sh) - 1u;
+    const sph_u32 x = (sph_u32)cx, y = (sph_u32)cy, z = (sph_u32)cz;
+    const sph_u32 morton = sph_spread3(x & low) | (sph_spread3(y & low) << 1) | (sph_spread3(z & low) << 2);
+    const sph_u32 tile = ((x >> sh) * 73856093u) ^ ((y >> sh) * 19349663u) ^ ((z >> sh) * 83492791u);
+    return (morton ^ tile) & table_mask;
 }
 
 #endif /* SPH_FORMULAS_H */

@@ -14,22 +14,19 @@
  * cells that share a bucket are farther than h, so no cell-coordinate check
  * is needed and no item is seen twice. */
 #include "sph_simd.h"
-#include "sph_simd_wide.h"
+#include "sph_simd_formulas.h"
 
-static const float lane_iota[16] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15};
+#include <string.h>
 
 uint32_t sph_neighbors_lanes(void) { return SPH_WF_LANES; }
 
-static inline int lowest_bit(uint32_t b)
+static inline uint32_t popcount(uint32_t b)
 {
 #if defined(__GNUC__)
-    return __builtin_ctz(b);
+    return (uint32_t)__builtin_popcount(b);
 #else
-    int k = 0;
-    while (!(b & 1u)) {
-        b >>= 1;
-        ++k;
-    }
+    uint32_t k = 0;
+    for (; b; b &= b - 1u) ++k;
     return k;
 #endif
 }
@@ -53,85 +50,132 @@ static uint32_t around(const sph_grid *g, const float *p, uint32_t out[27])
     return n;
 }
 
+/* Far-away padding for candidate lists: (p - 1e30)^2 overflows to +inf, never < h^2. */
+#define SPH_FAR 1e30f
+
+/* Copies the items of g's buckets around p into contiguous candidate arrays,
+ * padded to the lane count; returns the padded count, or UINT32_MAX if more
+ * than SPH_NBR_CANDIDATES. */
+static uint32_t gather_candidates(const sph_grid *g, float *const soa[3], const float *weight, int dim,
+                                  const float *p, float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_t *cj)
+{
+    uint32_t buckets[27], n = 0;
+    const uint32_t nbk = around(g, p, buckets);
+    for (uint32_t q = 0; q < nbk; ++q) {
+        const uint32_t s0 = g->cell_start[buckets[q]], e = g->cell_start[buckets[q] + 1];
+        if (e - s0 > SPH_NBR_CANDIDATES - SPH_WF_LANES - n) return UINT32_MAX;
+        for (uint32_t k = s0; k < e; ++k, ++n) { /* short ranges: a loop beats memcpy calls */
+            for (int d = 0; d < dim; ++d) cand[d][n] = soa[d][k];
+            if (weight) cw[n] = weight[k];
+            cj[n] = (int32_t)k;
+        }
+    }
+    for (; n % SPH_WF_LANES; ++n) {
+        cand[0][n] = SPH_FAR;
+        for (int d = 1; d < dim; ++d) cand[d][n] = 0.0f;
+        if (weight) cw[n] = 0.0f;
+        cj[n] = 0;
+    }
+    return n;
+}
+
 typedef struct list_out {
     int32_t *nj;
     float *ndx[3], *nr;
     uint32_t at, limit;
 } list_out;
 
-/* Appends the items of g's buckets within sqrt(h2) of p; 0 if the list is full. */
-static int scan(const sph_grid *g, float *const soa[3], int dim, const float *p, float h2, list_out *o)
+/* Appends the candidates within sqrt(h2) of p, in candidate order, and adds
+ * their density terms weight * W(r) to *acc (the weight is cw[k], or wconst
+ * when cw is NULL) while r is in registers; 0 if the pool is full. */
+static int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const float *cw, sph_wf wconst,
+                           const int32_t *cj, uint32_t count, int dim, const float *p, float h2,
+                           const wide_kernel *kern, sph_wf *acc, list_out *o)
 {
-    uint32_t buckets[27];
-    const uint32_t nbk = around(g, p, buckets);
     const sph_wf px = wf_splat(p[0]), py = wf_splat(p[1]), pz = wf_splat(dim == 3 ? p[2] : 0.0f);
-    const sph_wf vh2 = wf_splat(h2), iota = wf_load(lane_iota);
-    float tdx[3][SPH_WF_LANES], tr[SPH_WF_LANES];
-    for (uint32_t q = 0; q < nbk; ++q) {
-        const uint32_t e = g->cell_start[buckets[q] + 1];
-        for (uint32_t k = g->cell_start[buckets[q]]; k < e; k += SPH_WF_LANES) {
-            const sph_wf dx = wf_sub(px, wf_load(soa[0] + k)), dy = wf_sub(py, wf_load(soa[1] + k));
-            /* same order as the scalar r2: dx^2 + dy^2 (+ dz^2) */
-            sph_wf r2 = wf_add(wf_mul(dx, dx), wf_mul(dy, dy)), dz = wf_splat(0.0f);
-            if (dim == 3) {
-                dz = wf_sub(pz, wf_load(soa[2] + k));
-                r2 = wf_add(r2, wf_mul(dz, dz));
-            }
-            const sph_wm in = wm_and(wf_lt(iota, wf_splat((float)(e - k))), wf_lt(r2, vh2));
-            uint32_t bits = wm_bits(in);
-            if (!bits) continue;
-            wf_store(tdx[0], dx);
-            wf_store(tdx[1], dy);
-            wf_store(tdx[2], dz);
-            wf_store(tr, wf_sqrt(r2));
-            do {
-                const int l = lowest_bit(bits);
-                bits &= bits - 1u;
-                if (o->at >= o->limit) return 0;
-                o->nj[o->at] = (int32_t)(k + (uint32_t)l);
-                for (int d = 0; d < dim; ++d) o->ndx[d][o->at] = tdx[d][l];
-                o->nr[o->at] = tr[l];
-                o->at++;
-            } while (bits);
+    const sph_wf vh2 = wf_splat(h2);
+    for (uint32_t k = 0; k < count; k += SPH_WF_LANES) {
+        const sph_wf dx = wf_sub(px, wf_load(cand[0] + k)), dy = wf_sub(py, wf_load(cand[1] + k));
+        /* same order as the scalar r2: dx^2 + dy^2 (+ dz^2) */
+        sph_wf r2 = wf_add(wf_mul(dx, dx), wf_mul(dy, dy)), dz = dx;
+        if (dim == 3) {
+            dz = wf_sub(pz, wf_load(cand[2] + k));
+            r2 = wf_add(r2, wf_mul(dz, dz));
         }
+        const sph_wm in = wf_lt(r2, vh2);
+        const uint32_t bits = wm_bits(in);
+        if (!bits) continue;
+        const uint32_t got = popcount(bits);
+        if (o->limit - o->at < SPH_WF_LANES) return 0; /* the compress may write a full vector */
+        const sph_wf r = wf_sqrt(r2), wt = cw ? wf_load(cw + k) : wconst;
+        /* rho_i += m W_ij (fluid) or psi_b W_ib (Akinci et al. 2012, eq. 4) */
+        *acc = wf_add(*acc, wf_select(in, wf_mul(wt, wide_w(kern, r)), kern->zero));
+        wi_compress(o->nj + o->at, in, cj + k);
+        wf_compress(o->ndx[0] + o->at, in, dx);
+        wf_compress(o->ndx[1] + o->at, in, dy);
+        if (dim == 3) wf_compress(o->ndx[2] + o->at, in, dz);
+        wf_compress(o->nr + o->at, in, r);
+        o->at += got;
     }
     return 1;
 }
 
-/* Fills [from, to) with entries that contribute exactly 0: r = h. */
-static void pad(list_out *o, uint32_t to, int32_t j, int dim, float h)
+/* Fills up to `to` with entries that contribute exactly 0: r = h. */
+static int pad(list_out *o, uint32_t to, int32_t j, int dim, float h)
 {
+    if (to > o->limit) return 0;
     for (; o->at < to; o->at++) {
         o->nj[o->at] = j;
         for (int d = 0; d < dim; ++d) o->ndx[d][o->at] = 0.0f;
         o->nr[o->at] = h;
     }
+    return 1;
 }
 
 static uint32_t round_up(uint32_t v) { return (v + SPH_WF_LANES - 1u) / SPH_WF_LANES * SPH_WF_LANES; }
 
-int sph_neighbors_build(const sph_world *w, sph_simd_state *s, uint32_t i)
+void sph_neighbors_begin(const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor *c)
+{
+    c->at = chunk * SPH_SIMD_CHUNK * s->slots;
+    c->limit = c->at + SPH_SIMD_CHUNK * s->slots;
+    c->have_cell = 0;
+}
+
+int sph_neighbors_build(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, const wide_kernel *kern,
+                        uint32_t i, float *out_rho)
 {
     const int dim = w->dim;
-    const size_t base = (size_t)i * s->slots;
     const float *p = w->x + (size_t)dim * i;
+    const sph_i32 *cell = w->grid.cell + 3 * (size_t)i;
     const float h2 = w->h * w->h;
+    if (!c->have_cell || cell[0] != c->cell[0] || cell[1] != c->cell[1] || cell[2] != c->cell[2]) {
+        memcpy(c->cell, cell, sizeof c->cell);
+        c->have_cell = 1;
+        c->nfc = gather_candidates(&w->grid, s->xs, NULL, dim, p, c->fc, NULL, c->fj);
+        c->nbc = w->nb ? gather_candidates(&w->bgrid, s->bxs, w->bpsi, dim, p, c->bc, c->bw, c->bj) : 0u;
+        c->direct = c->nfc == UINT32_MAX || c->nbc == UINT32_MAX;
+    }
+    if (c->direct) goto overflow; /* a crowded neighbourhood: the scalar pass */
     list_out o;
-    o.nj = s->nj + base;
-    o.nr = s->nr + base;
-    for (int d = 0; d < 3; ++d) o.ndx[d] = s->ndx[d] ? s->ndx[d] + base : NULL;
-    o.at = 0;
-    o.limit = s->slots;
-    if (!scan(&w->grid, s->xs, dim, p, h2, &o)) goto overflow;
-    const uint32_t nf = o.at, fpad = round_up(nf);
-    pad(&o, fpad, (int32_t)i, dim, w->h);
-    if (w->nb > 0 && !scan(&w->bgrid, s->bxs, dim, p, h2, &o)) goto overflow;
-    const uint32_t nbd = o.at - fpad;
-    if (fpad + round_up(nbd) > s->slots) goto overflow;
-    pad(&o, fpad + round_up(nbd), 0, dim, w->h);
+    o.nj = s->nj;
+    o.nr = s->nr;
+    for (int d = 0; d < 3; ++d) o.ndx[d] = s->ndx[d];
+    o.at = c->at;
+    o.limit = c->limit;
+    sph_wf acc = kern->zero;
+    if (!scan_candidates(c->fc, NULL, wf_splat(w->mass), c->fj, c->nfc, dim, p, h2, kern, &acc, &o))
+        goto overflow;
+    const uint32_t nf = o.at - c->at, fpad = round_up(nf);
+    if (!pad(&o, c->at + fpad, (int32_t)i, dim, w->h)) goto overflow;
+    if (!scan_candidates(c->bc, c->bw, kern->zero, c->bj, c->nbc, dim, p, h2, kern, &acc, &o)) goto overflow;
+    const uint32_t nbd = o.at - c->at - fpad;
+    if (!pad(&o, c->at + fpad + round_up(nbd), 0, dim, w->h)) goto overflow;
+    s->off[i] = c->at;
     s->nf[i] = nf;
     s->fpad[i] = fpad;
     s->nbd[i] = nbd;
+    c->at = o.at;
+    *out_rho = wf_hsum(acc);
     return 1;
 overflow:
     s->nf[i] = SPH_NBR_OVERFLOW;

@@ -9,12 +9,16 @@
  * the per-chunk partial results (and their in-order combination) are the
  * same on any number of threads. */
 #define SPH_SIMD_CHUNK 256u
-/* Neighbour-list slots per particle (fluid, then boundary, each padded to
- * a multiple of 16 lanes). The rest lattice at h = 2.1 dx has 13 fluid
- * neighbours in 2D and 33 in 3D (self included); a particle with more than
- * fits takes the scalar reference pass for that substep. */
-#define SPH_NBR_SLOTS_2D 48u
-#define SPH_NBR_SLOTS_3D 96u
+/* Neighbour-list slots per particle, pooled per chunk: a chunk's particles
+ * share SPH_SIMD_CHUNK * slots entries, written one after the other (fluid,
+ * then boundary, each padded to the lane count). The rest lattice at
+ * h = 2.1 dx has 13 fluid neighbours in 2D and 33 in 3D (self included); a
+ * particle whose entries no longer fit its chunk's pool takes the scalar
+ * reference pass for that substep (correct, slower). */
+#define SPH_NBR_SLOTS_2D 32u
+#define SPH_NBR_SLOTS_3D 80u
+/* candidates one cell's neighbourhood may gather; more: scan buckets directly */
+#define SPH_NBR_CANDIDATES 512u
 #define SPH_NBR_OVERFLOW UINT32_MAX
 /* extra floats after every SoA array: a full-width load may start at the last item */
 #define SPH_SOA_PAD 16u
@@ -31,11 +35,11 @@ typedef struct sph_simd_state {
     float *bxs[3];               /* sorted boundary positions, one array per axis */
     float *pterm, *mr;           /* p_i / rho_i^2 and m / rho_i, from the density pass */
     /* Compact neighbour list, built in the density pass and reused by the
-     * pressure and viscosity passes of the same substep. Slot k of particle i
-     * is at i * slots + k: nf[i] fluid entries (padded to the lane count
-     * with j = i, r = h, which every kernel maps to 0), then nbd[i] boundary
-     * entries (padded with j = 0, r = h). */
-    uint32_t *nf, *nbd, *fpad;
+     * pressure and viscosity passes of the same substep. Particle i's entries
+     * start at off[i]: nf[i] fluid entries (padded to fpad[i], a multiple of
+     * the lane count, with j = i, r = h, which every kernel maps to 0), then
+     * nbd[i] boundary entries (padded likewise with j = 0). */
+    uint32_t *off, *nf, *nbd, *fpad;
     int32_t *nj;                 /* neighbour index (fluid slot or boundary sample) */
     float *ndx[3];               /* x_i - x_j per axis */
     float *nr;                   /* |x_i - x_j| */
@@ -44,9 +48,25 @@ typedef struct sph_simd_state {
     float dt;                    /* the integrate pass's dt, read by its second task */
 } sph_simd_state;
 
-/* Builds particle i's list; returns 0 (nf[i] = SPH_NBR_OVERFLOW) when it does
- * not fit. Reads xs, bxs and both grids. */
-int sph_neighbors_build(const sph_world *w, sph_simd_state *s, uint32_t i);
+/* Where a task is in building one chunk's lists: the pool cursor and the
+ * candidates around the last cell seen (particles of one cell are
+ * consecutive after the sort, so they share one gather of candidates). */
+typedef struct sph_nbr_cursor {
+    uint32_t at, limit; /* next free entry of the chunk's pool, its end */
+    int have_cell, direct;
+    sph_i32 cell[3];
+    uint32_t nfc, nbc; /* fluid / boundary candidates, padded to the lane count */
+    float fc[3][SPH_NBR_CANDIDATES], bc[3][SPH_NBR_CANDIDATES], bw[SPH_NBR_CANDIDATES];
+    int32_t fj[SPH_NBR_CANDIDATES], bj[SPH_NBR_CANDIDATES];
+} sph_nbr_cursor;
+
+void sph_neighbors_begin(const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor *c);
+struct wide_kernel; /* sph_simd_formulas.h */
+/* Builds particle i's list (i in the cursor's chunk, ascending) and its
+ * density sum *out_rho; returns 0 (nf[i] = SPH_NBR_OVERFLOW) when the list
+ * does not fit. Reads xs, bxs, bpsi and both grids. */
+int sph_neighbors_build(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, const struct wide_kernel *kern,
+                        uint32_t i, float *out_rho);
 /* The lane count of this build (list entries are padded to it). */
 uint32_t sph_neighbors_lanes(void);
 

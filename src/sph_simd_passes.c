@@ -13,87 +13,10 @@
  * writes its own partial figures, combined in chunk order, so a step is
  * bitwise the same on any number of threads. */
 #include "sph_simd.h"
-#include "sph_simd_wide.h"
+#include "sph_simd_formulas.h"
 
 #include <math.h>
 #include <string.h>
-
-/* ---- wide versions of sph_formulas.h ------------------------------------ */
-
-/* The kernel constants, splatted once per task. */
-typedef struct wide_kernel {
-    int kind;
-    sph_wf h, h2, inv_h, w_c, grad_c, visc_c, eps_r, grad_s, zero, one;
-} wide_kernel;
-
-static wide_kernel wide_kernel_make(const sph_kernel_coeffs *k)
-{
-    wide_kernel o;
-    o.kind = k->kind;
-    o.h = wf_splat(k->h);
-    o.h2 = wf_splat(k->h2);
-    o.inv_h = wf_splat(k->inv_h);
-    o.w_c = wf_splat(k->w_c);
-    o.grad_c = wf_splat(k->grad_c);
-    o.visc_c = wf_splat(k->visc_c);
-    o.eps_r = wf_splat(k->eps_r);
-    o.grad_s = wf_splat(k->grad_c * k->inv_h * k->inv_h); /* as in sph_kernel_grad_factor */
-    o.zero = wf_splat(0.0f);
-    o.one = wf_splat(1.0f);
-    return o;
-}
-
-/* sph_kernel_w, from r = sqrt(r^2) (Mueller's poly6 squares it back). */
-static inline sph_wf wide_w(const wide_kernel *k, sph_wf r)
-{
-    sph_wf w;
-    if (k->kind == SPH_K_MUELLER) {
-        const sph_wf r2 = wf_mul(r, r), d = wf_sub(k->h2, r2);
-        w = wf_mul(wf_mul(wf_mul(k->w_c, d), d), d);
-        return wf_select(wf_lt(r2, k->h2), w, k->zero);
-    }
-    const sph_wf q = wf_mul(r, k->inv_h), t = wf_sub(k->one, q);
-    if (k->kind == SPH_K_CUBIC) {
-        const sph_wf six = wf_splat(6.0f), sq = wf_mul(six, q);
-        const sph_wf inner = wf_add(wf_sub(wf_mul(wf_mul(sq, q), q), wf_mul(sq, q)), k->one);
-        const sph_wf outer = wf_mul(wf_mul(wf_mul(wf_mul(k->w_c, wf_splat(2.0f)), t), t), t);
-        w = wf_select(wf_le(q, wf_splat(0.5f)), wf_mul(k->w_c, inner), outer);
-    } else {
-        const sph_wf t2 = wf_mul(t, t);
-        w = wf_mul(wf_mul(wf_mul(k->w_c, t2), t2), wf_add(wf_mul(wf_splat(4.0f), q), k->one));
-    }
-    return wf_select(wf_lt(r, k->h), w, k->zero);
-}
-
-/* sph_kernel_grad_factor */
-static inline sph_wf wide_grad(const wide_kernel *k, sph_wf r)
-{
-    sph_wf g;
-    sph_wm live = wf_lt(r, k->h);
-    if (k->kind == SPH_K_MUELLER) {
-        const sph_wf d = wf_sub(k->h, r);
-        g = wf_div(wf_mul(wf_mul(k->grad_c, d), d), r);
-        live = wm_and(live, wf_lt(k->eps_r, r)); /* r <= eps_r: direction undefined, 0 */
-        return wf_select(live, g, k->zero);
-    }
-    const sph_wf q = wf_mul(r, k->inv_h), t = wf_sub(k->one, q);
-    if (k->kind == SPH_K_CUBIC) {
-        const sph_wf near = wf_mul(k->grad_s, wf_sub(wf_mul(wf_splat(18.0f), q), wf_splat(12.0f)));
-        const sph_wf far = wf_mul(k->grad_s, wf_div(wf_mul(wf_mul(wf_splat(-6.0f), t), t), q));
-        g = wf_select(wf_le(q, wf_splat(0.5f)), near, far); /* far lanes with q = 0 are discarded */
-    } else {
-        g = wf_mul(k->grad_s, wf_mul(wf_mul(wf_mul(wf_splat(-20.0f), t), t), t));
-    }
-    return wf_select(live, g, k->zero);
-}
-
-/* sph_kernel_visc_lap */
-static inline sph_wf wide_visc_lap(const wide_kernel *k, sph_wf r)
-{
-    if (k->kind == SPH_K_MUELLER)
-        return wf_select(wf_lt(r, k->h), wf_mul(k->visc_c, wf_sub(k->h, r)), k->zero);
-    return wf_mul(wf_splat(-2.0f), wide_grad(k, r));
-}
 
 /* ---- the scalar reference for one particle (list overflow) ------------- */
 
@@ -177,26 +100,17 @@ static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     const wide_kernel k = wide_kernel_make(&w->kern);
     const float m = w->mass, rho0 = w->rho0;
     const int eos = (int)w->def.eos, clamp = w->def.clamp_negative_pressure;
-    const sph_wf vm = wf_splat(m);
+    sph_nbr_cursor cur;
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
         chunk_range(w, c, &i0, &i1);
+        sph_neighbors_begin(s, c, &cur);
         uint64_t pairs = 0;
         float max_err = 0.0f;
         for (uint32_t i = i0; i < i1; ++i) {
             float rho;
             uint32_t nbrs;
-            if (sph_neighbors_build(w, s, i)) {
-                const size_t base = (size_t)i * s->slots;
-                const float *nr = s->nr + base;
-                const int32_t *nj = s->nj + base;
-                const uint32_t fpad = s->fpad[i], bend = fpad + s->nbd[i];
-                sph_wf acc = k.zero;
-                for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES)
-                    acc = wf_add(acc, wf_mul(vm, wide_w(&k, wf_load(nr + q))));
-                for (uint32_t q = fpad; q < bend; q += SPH_WF_LANES)
-                    acc = wf_add(acc, wf_mul(wf_gather(w->bpsi, nj + q), wide_w(&k, wf_load(nr + q))));
-                rho = wf_hsum(acc);
+            if (sph_neighbors_build(w, s, &cur, &k, i, &rho)) {
                 nbrs = s->nf[i];
             } else {
                 rho = density_one_scalar(w, i, &nbrs);
@@ -248,7 +162,7 @@ static void pressure_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
                 pressure_one_scalar(w, i);
                 continue;
             }
-            const size_t base = (size_t)i * s->slots;
+            const size_t base = s->off[i];
             const float *nr = s->nr + base;
             const int32_t *nj = s->nj + base;
             const uint32_t fpad = s->fpad[i], bend = fpad + s->nbd[i];
@@ -294,7 +208,7 @@ static void viscosity_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
                 viscosity_one_scalar(w, i);
                 continue;
             }
-            const size_t base = (size_t)i * s->slots;
+            const size_t base = s->off[i];
             const float *nr = s->nr + base;
             const int32_t *nj = s->nj + base;
             const uint32_t fpad = s->fpad[i];
@@ -423,7 +337,7 @@ static void simd_destroy(sph_world *w)
         sph_mem_free(a, s->bxs[d]);
         sph_mem_free(a, s->ndx[d]);
     }
-    void *arrays[] = {s->pterm, s->mr, s->nf, s->nbd, s->fpad, s->nj, s->nr, s->chunks};
+    void *arrays[] = {s->pterm, s->mr, s->off, s->nf, s->nbd, s->fpad, s->nj, s->nr, s->chunks};
     for (size_t k = 0; k < sizeof arrays / sizeof arrays[0]; ++k) sph_mem_free(a, arrays[k]);
     sph_tasks_destroy(s->tasks, a);
     sph_mem_free(a, s);
@@ -439,7 +353,8 @@ static sph_status simd_create(sph_world *w)
     w->backend_state = s;
     s->slots = w->dim == 3 ? SPH_NBR_SLOTS_3D : SPH_NBR_SLOTS_2D;
     const size_t cap = (size_t)w->cap + SPH_SOA_PAD, bcap = (size_t)w->bcap + SPH_SOA_PAD;
-    const size_t list = (size_t)w->cap * s->slots;
+    /* whole chunks: the last chunk's pool is as large as the others */
+    const size_t list = ((size_t)w->cap + SPH_SIMD_CHUNK - 1u) / SPH_SIMD_CHUNK * SPH_SIMD_CHUNK * s->slots;
     int ok = 1;
     for (int d = 0; d < w->dim; ++d) {
         ok &= (s->xs[d] = (float *)sph_mem_alloc(a, cap * sizeof(float))) != NULL;
@@ -452,6 +367,7 @@ static sph_status simd_create(sph_world *w)
     }
     ok &= (s->pterm = (float *)sph_mem_alloc(a, cap * sizeof(float))) != NULL;
     ok &= (s->mr = (float *)sph_mem_alloc(a, cap * sizeof(float))) != NULL;
+    ok &= (s->off = (uint32_t *)sph_mem_alloc(a, cap * sizeof(uint32_t))) != NULL;
     ok &= (s->nf = (uint32_t *)sph_mem_alloc(a, cap * sizeof(uint32_t))) != NULL;
     ok &= (s->nbd = (uint32_t *)sph_mem_alloc(a, cap * sizeof(uint32_t))) != NULL;
     ok &= (s->fpad = (uint32_t *)sph_mem_alloc(a, cap * sizeof(uint32_t))) != NULL;

@@ -54,6 +54,16 @@ SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx)
 {
     return _mm512_i32gather_ps(_mm512_loadu_si512((const void *)idx), base, 4);
 }
+/* Writes the lanes of m, in lane order, to dst[0..popcount(m)), and may
+ * clobber dst up to dst[SPH_WF_LANES - 1]. Compressing in a register and
+ * storing the full vector is several times faster on Intel cores than the
+ * compress-to-memory form. */
+SPH_WF_ALWAYS void wf_compress(float *dst, sph_wm m, sph_wf a) { _mm512_storeu_ps(dst, _mm512_maskz_compress_ps(m, a)); }
+SPH_WF_ALWAYS void wi_compress(int32_t *dst, sph_wm m, const int32_t *src)
+{
+    _mm512_storeu_si512((void *)dst, _mm512_maskz_compress_epi32(m, _mm512_loadu_si512((const void *)src)));
+}
+#define SPH_WF_HAS_COMPRESS 1
 
 #elif defined(SPH_SIMD_AVX2)
 #include <immintrin.h>
@@ -190,14 +200,35 @@ SPH_WF_ALWAYS uint32_t wm_bits(sph_wm m)
 }
 #endif
 
-/* Lane sum in a fixed order (lane 0 first), so it is the same on every call. */
+#ifndef SPH_WF_HAS_COMPRESS
+/* Writes the lanes of m, in lane order, to dst[0..popcount(m)); may clobber
+ * dst up to dst[SPH_WF_LANES - 1] (the AVX-512 form does). */
+SPH_WF_ALWAYS void wf_compress(float *dst, sph_wm m, sph_wf a)
+{
+    float t[SPH_WF_LANES];
+    wf_store(t, a);
+    uint32_t bits = wm_bits(m), k = 0;
+    for (int l = 0; bits; ++l, bits >>= 1)
+        if (bits & 1u) dst[k++] = t[l];
+}
+SPH_WF_ALWAYS void wi_compress(int32_t *dst, sph_wm m, const int32_t *src)
+{
+    uint32_t bits = wm_bits(m), k = 0;
+    for (int l = 0; bits; ++l, bits >>= 1)
+        if (bits & 1u) dst[k++] = src[l];
+}
+#endif
+
+/* Lane sum as a fixed tree (lane l + lane l + w/2, halving w), so it is the
+ * same on every call; a tree is 4 dependent adds deep at 16 lanes where a
+ * running sum would be 15. */
 SPH_WF_ALWAYS float wf_hsum(sph_wf a)
 {
     float t[SPH_WF_LANES];
     wf_store(t, a);
-    float s = t[0];
-    for (int l = 1; l < SPH_WF_LANES; ++l) s += t[l];
-    return s;
+    for (int w = SPH_WF_LANES / 2; w >= 1; w /= 2)
+        for (int l = 0; l < w; ++l) t[l] += t[l + w];
+    return t[0];
 }
 
 #endif /* SPH_SIMD_WIDE_H */

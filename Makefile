@@ -143,9 +143,13 @@ demo: deps-demo $(BUILD)/examples/render_osmesa
 $(BUILD)/sph_bench: bench/sph_bench.c $(BUILD)/libsph.a
 	$(CC) $(APP_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(LDLIBS_LIB)
 
-# Runs the standard benchmark set and writes docs/bench.md.
-bench: $(BUILD)/sph_bench
-	./bench/run_bench.sh $(BUILD)
+# Runs the standard benchmark set and writes docs/bench.md. The figures are
+# for this machine, so the SIMD files are built with -march=native (AVX-512
+# here) in their own BUILD dir; BENCH_SIMD=sse2 etc. measures another choice.
+BENCH_SIMD ?= native
+bench:
+	$(MAKE) BUILD=build/bench-$(BENCH_SIMD) SIMD=$(BENCH_SIMD) build/bench-$(BENCH_SIMD)/sph_bench
+	./bench/run_bench.sh build/bench-$(BENCH_SIMD) $(BENCH_SIMD)
 
 # Installs missing Debian packages when run as root; otherwise says what is missing.
 deps:

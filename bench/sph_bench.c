@@ -3,11 +3,13 @@
  * resolutions), per particle, and per pass.
  *
  *   sph_bench [--scene dam2d|dam3d|tank2d|tank3d] [--n N] [--backend LIST]
- *             [--threads T] [--steps S] [--warmup W] [--effects LIST] [--json]
+ *             [--threads LIST] [--steps S] [--warmup W] [--effects LIST] [--json]
  *
- * --backend takes a comma list (scalar,simd,...): the backends run in one
- * process, alternating step by step, and the ratio of medians to the first
- * is printed, so comparisons are side by side. */
+ * --backend takes a comma list (scalar,simd,...) and --threads too (1,2): one
+ * run per backend and thread count (the scalar path runs once, on 1 thread),
+ * all in one process, alternating step by step, and the ratio of medians to
+ * the first run is printed, so comparisons are side by side. Threads come
+ * from the library's built-in pool (def.worker_count). */
 #define _POSIX_C_SOURCE 199309L
 #include "sph.h"
 
@@ -17,7 +19,7 @@
 #include <string.h>
 #include <time.h>
 
-#define MAX_BACKENDS 4
+#define MAX_BACKENDS 8 /* runs: backends x thread counts */
 
 static double now_s(void)
 {
@@ -70,9 +72,6 @@ static const scene scenes[] = {{"dam2d", 2, 1}, {"dam3d", 3, 1}, {"tank2d", 2, 0
 
 /* Builds the scene with about n particles; the def is the library default
  * except dim, spacing, capacities and the effects asked for. */
-/* The scalar reference path runs on the calling thread whatever the def says. */
-static int sph_backend_threads(sph_backend b, int threads) { return b == SPH_BACKEND_SCALAR ? 1 : threads; }
-
 static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t effects, int threads,
                         sph_world **out, uint32_t *out_count, uint32_t *out_capacity)
 {
@@ -109,8 +108,8 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
 
 int main(int argc, char **argv)
 {
-    const char *scene_name = "dam2d", *backends_arg = "scalar", *effects_arg = "viscosity";
-    int n = 16384, threads = 1, steps = 50, warmup = 10, json = 0;
+    const char *scene_name = "dam2d", *backends_arg = "scalar", *effects_arg = "viscosity", *threads_arg = "1";
+    int n = 16384, steps = 50, warmup = 10, json = 0;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--json")) { json = 1; continue; }
@@ -118,7 +117,7 @@ int main(int argc, char **argv)
         if (!strcmp(a, "--scene")) scene_name = v;
         else if (!strcmp(a, "--n")) n = atoi(v);
         else if (!strcmp(a, "--backend")) backends_arg = v;
-        else if (!strcmp(a, "--threads")) threads = atoi(v);
+        else if (!strcmp(a, "--threads")) threads_arg = v;
         else if (!strcmp(a, "--steps")) steps = atoi(v);
         else if (!strcmp(a, "--warmup")) warmup = atoi(v);
         else if (!strcmp(a, "--effects")) effects_arg = v;
@@ -133,23 +132,39 @@ int main(int argc, char **argv)
         fprintf(stderr, "sph_bench: bad --scene, --n (>= 100), --steps (>= 1), --warmup or --effects\n");
         return 2;
     }
-    if (threads < 1 || threads > 64) {
-        fprintf(stderr, "sph_bench: --threads %d: must be 1 to 64\n", threads);
-        return 2;
+    int thread_list[MAX_BACKENDS], nt = 0;
+    char tlist[128];
+    snprintf(tlist, sizeof tlist, "%s", threads_arg);
+    for (char *tok = strtok(tlist, ","); tok && nt < MAX_BACKENDS; tok = strtok(NULL, ",")) {
+        thread_list[nt] = atoi(tok);
+        if (thread_list[nt] < 1 || thread_list[nt] > 64) {
+            fprintf(stderr, "sph_bench: --threads %s: each must be 1 to 64\n", tok);
+            return 2;
+        }
+        ++nt;
     }
+    /* one run per backend and thread count; the scalar path is single-threaded,
+     * so it runs once, at 1 thread */
     sph_backend be[MAX_BACKENDS];
     const char *be_name[MAX_BACKENDS];
+    int thr[MAX_BACKENDS];
     int nb = 0;
     char list[128];
     snprintf(list, sizeof list, "%s", backends_arg);
-    for (char *tok = strtok(list, ","); tok && nb < MAX_BACKENDS; tok = strtok(NULL, ",")) {
-        if (!parse_backend(tok, &be[nb])) { fprintf(stderr, "sph_bench: unknown backend %s\n", tok); return 2; }
-        be_name[nb++] = tok;
+    for (char *tok = strtok(list, ","); tok; tok = strtok(NULL, ",")) {
+        sph_backend kind;
+        if (!parse_backend(tok, &kind)) { fprintf(stderr, "sph_bench: unknown backend %s\n", tok); return 2; }
+        for (int k = 0; k < nt && nb < MAX_BACKENDS; ++k) {
+            if (kind == SPH_BACKEND_SCALAR && k > 0) break;
+            be[nb] = kind;
+            be_name[nb] = tok;
+            thr[nb++] = kind == SPH_BACKEND_SCALAR ? 1 : thread_list[k];
+        }
     }
     sph_world *w[MAX_BACKENDS] = {NULL};
     uint32_t count[MAX_BACKENDS] = {0}, capacity[MAX_BACKENDS] = {0};
     for (int b = 0; b < nb; ++b) {
-        sph_status st = build(sc, n, be[b], effects, threads, &w[b], &count[b], &capacity[b]);
+        sph_status st = build(sc, n, be[b], effects, thr[b], &w[b], &count[b], &capacity[b]);
         if (st != SPH_OK) {
             fprintf(stderr, "sph_bench: backend %s: %s\n", be_name[b], sph_status_string(st));
             return 1;
@@ -186,7 +201,7 @@ int main(int argc, char **argv)
                    "\"effects\":\"%s\",\"steps\":%d,\"neighbors\":%.2f,\"ms_per_step\":%.4f,"
                    "\"ns_per_particle_step\":%.2f,\"max_density_error\":%.5f,\"bytes_per_particle\":%.1f",
                    sc->name, sc->dim, (unsigned)count[b], be_name[b], sph_world_isa(w[b]),
-                   sph_backend_threads(be[b], threads), effects_arg, steps,
+                   thr[b], effects_arg, steps,
                    (double)neighbors[b], ms, ns, (double)max_err[b],
                    (double)sph_world_memory_bytes(w[b]) / (double)capacity[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
@@ -194,17 +209,30 @@ int main(int argc, char **argv)
             printf("}\n");
         } else {
             printf("%-7s %-7s %-6s T%d n %7u  %8.3f ms/step  %7.1f ns/particle/step  neighbours %.1f  ", sc->name,
-                   be_name[b], sph_world_isa(w[b]), sph_backend_threads(be[b], threads), (unsigned)count[b], ms, ns, (double)neighbors[b]);
+                   be_name[b], sph_world_isa(w[b]), thr[b], (unsigned)count[b], ms, ns, (double)neighbors[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
                 if (pass[b][p] > 0) printf(" %s %.2f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
             printf(" (ms, mean)\n");
         }
     }
     for (int b = 1; b < nb; ++b) {
+        char la[64], lb[64];
+        snprintf(la, sizeof la, nt > 1 ? "%s@%d" : "%s", be_name[0], thr[0]);
+        snprintf(lb, sizeof lb, nt > 1 ? "%s@%d" : "%s", be_name[b], thr[b]);
         if (json)
-            printf("{\"ratio\":\"%s/%s\",\"speedup\":%.3f}\n", be_name[0], be_name[b], med[0] / med[b]);
+            printf("{\"ratio\":\"%s/%s\",\"speedup\":%.3f}\n", la, lb, med[0] / med[b]);
         else
-            printf("speedup %s over %s: %.2fx (ratio of medians)\n", be_name[b], be_name[0], med[0] / med[b]);
+            printf("speedup %s over %s: %.2fx (ratio of medians)\n", lb, la, med[0] / med[b]);
+        /* thread scaling: against the same backend's first thread count */
+        for (int a = 1; a < b; ++a)
+            if (be[a] == be[b] && thr[a] != thr[b] && (a == 1 || be[a - 1] != be[a])) {
+                if (json)
+                    printf("{\"ratio\":\"%s@%d/%s@%d\",\"speedup\":%.3f}\n", be_name[a], thr[a], be_name[b],
+                           thr[b], med[a] / med[b]);
+                else
+                    printf("speedup %s@%d over %s@%d: %.2fx (ratio of medians)\n", be_name[b], thr[b],
+                           be_name[a], thr[a], med[a] / med[b]);
+            }
     }
     for (int b = 0; b < nb; ++b) {
         free(t[b]);

@@ -58,18 +58,27 @@ void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3])
     }
 }
 
+void sph_grid_build_cells(sph_grid *g, const float *x, uint32_t i0, uint32_t i1)
+{
+    for (uint32_t i = i0; i < i1; ++i) {
+        sph_i32 *c = g->cell_scratch + 3 * i;
+        sph_grid_cell_of(g, x + (size_t)g->dim * i, c);
+        g->bucket[i] = sph_cell_hash(c[0], c[1], c[2], g->table_mask);
+    }
+}
+
 void sph_grid_build(sph_grid *g, const float *x, uint32_t n)
+{
+    sph_grid_build_cells(g, x, 0, n);
+    sph_grid_build_sort(g, n);
+}
+
+void sph_grid_build_sort(sph_grid *g, uint32_t n)
 {
     const uint32_t table = g->table_mask + 1;
     uint32_t *start = g->cell_start;
     memset(start, 0, ((size_t)table + 1) * sizeof(uint32_t));
-    for (uint32_t i = 0; i < n; ++i) {
-        sph_i32 *c = g->cell_scratch + 3 * i;
-        sph_grid_cell_of(g, x + (size_t)g->dim * i, c);
-        uint32_t b = sph_cell_hash(c[0], c[1], c[2], g->table_mask);
-        g->bucket[i] = b;
-        start[b + 1]++;
-    }
+    for (uint32_t i = 0; i < n; ++i) start[g->bucket[i] + 1]++;
     for (uint32_t b = 0; b < table; ++b) start[b + 1] += start[b]; /* prefix sum */
     /* Stable scatter: bucket b's items land in [start[b], start[b+1]) in input
      * order. start[b] is used as the cursor, then restored from start[b+1]. */

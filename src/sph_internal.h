@@ -56,6 +56,11 @@ void sph_grid_free(sph_grid *g, const sph_allocator *a);
 /* Counting sort of n points (dim floats each) by bucket; fills perm and the
  * sorted cell coordinates. No per-cell cap, no allocation. */
 void sph_grid_build(sph_grid *g, const float *x, uint32_t n);
+/* The two halves of sph_grid_build, for callers that run the first on
+ * several threads: cells and buckets of items [i0, i1) (independent per
+ * item), then the counting sort of all n. */
+void sph_grid_build_cells(sph_grid *g, const float *x, uint32_t i0, uint32_t i1);
+void sph_grid_build_sort(sph_grid *g, uint32_t n);
 /* Cell coordinates of a point, clamped so integer conversion never overflows. */
 void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3]);
 

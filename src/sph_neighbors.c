@@ -64,11 +64,15 @@ static uint32_t gather_candidates(const sph_grid *g, float *const soa[3], const 
     for (uint32_t q = 0; q < nbk; ++q) {
         const uint32_t s0 = g->cell_start[buckets[q]], e = g->cell_start[buckets[q] + 1];
         if (e - s0 > SPH_NBR_CANDIDATES - SPH_WF_LANES - n) return UINT32_MAX;
-        for (uint32_t k = s0; k < e; ++k, ++n) { /* short ranges: a loop beats memcpy calls */
-            for (int d = 0; d < dim; ++d) cand[d][n] = soa[d][k];
-            if (weight) cw[n] = weight[k];
-            cj[n] = (int32_t)k;
-        }
+        /* short ranges (about 4 items in 2D): plain loops beat memcpy calls */
+        for (uint32_t k = s0; k < e; ++k) cand[0][n + k - s0] = soa[0][k];
+        for (uint32_t k = s0; k < e; ++k) cand[1][n + k - s0] = soa[1][k];
+        if (dim == 3)
+            for (uint32_t k = s0; k < e; ++k) cand[2][n + k - s0] = soa[2][k];
+        if (weight)
+            for (uint32_t k = s0; k < e; ++k) cw[n + k - s0] = weight[k];
+        for (uint32_t k = s0; k < e; ++k) cj[n + k - s0] = (int32_t)k;
+        n += e - s0;
     }
     for (; n % SPH_WF_LANES; ++n) {
         cand[0][n] = SPH_FAR;

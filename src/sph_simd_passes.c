@@ -79,17 +79,72 @@ static void chunk_range(const sph_world *w, uint32_t c, uint32_t *i0, uint32_t *
     *i1 = *i0 + SPH_SIMD_CHUNK < w->n ? *i0 + SPH_SIMD_CHUNK : w->n;
 }
 
-/* The scalar sort, then the axis arrays the lanes load from. */
+static void cells_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    (void)worker;
+    sph_world *w = (sph_world *)ctx;
+    uint32_t i0, i1, j0, j1;
+    chunk_range(w, c0, &i0, &j1);
+    chunk_range(w, c1 - 1, &j0, &i1);
+    sph_grid_build_cells(&w->grid, w->x, i0, i1);
+}
+
+/* Reorders x and v by the sort's permutation into the axis arrays the lanes
+ * load from, and writes the sorted AoS copies to the scratch arrays. */
+static void reorder_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    (void)worker;
+    sph_world *w = (sph_world *)ctx;
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    const uint32_t *perm = w->grid.perm;
+    const size_t dim = (size_t)w->dim;
+    uint32_t i0, i1, j0, j1;
+    chunk_range(w, c0, &i0, &j1);
+    chunk_range(w, c1 - 1, &j0, &i1);
+    for (uint32_t k = i0; k < i1; ++k) {
+        const size_t src = dim * perm[k];
+        for (size_t d = 0; d < dim; ++d) {
+            s->xs[d][k] = w->x[src + d];
+            s->vs[d][k] = w->v[src + d];
+        }
+        w->scratch_id[k] = w->id[perm[k]];
+        w->slot_map[perm[k]] = k;
+    }
+}
+
+static void writeback_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    (void)worker;
+    sph_world *w = (sph_world *)ctx;
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    const size_t dim = (size_t)w->dim;
+    uint32_t i0, i1, j0, j1;
+    chunk_range(w, c0, &i0, &j1);
+    chunk_range(w, c1 - 1, &j0, &i1);
+    for (uint32_t k = i0; k < i1; ++k) {
+        for (size_t d = 0; d < dim; ++d) {
+            w->x[dim * k + d] = s->xs[d][k];
+            w->v[dim * k + d] = s->vs[d][k];
+        }
+        w->id[k] = w->scratch_id[k];
+        w->rank_slot[k] = w->slot_map[w->rank_slot[k]];
+    }
+}
+
+/* sph_pass_sort (hash, counting sort, reorder) with the per-particle parts
+ * on the task system; only the counting sort itself is serial. Same result
+ * as the scalar pass, plus the axis arrays. */
 static void simd_sort(sph_world *w, sph_substep_info *info)
 {
+    (void)info;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    sph_pass_sort(w, info);
-    const int dim = w->dim;
-    for (uint32_t i = 0; i < w->n; ++i)
-        for (int d = 0; d < dim; ++d) {
-            s->xs[d][i] = w->x[(size_t)dim * i + d];
-            s->vs[d][i] = w->v[(size_t)dim * i + d];
-        }
+    const uint32_t nc = chunk_count(w);
+    sph_tasks_run(s->tasks, cells_task, nc, w);
+    sph_grid_build_sort(&w->grid, w->n);
+    sph_tasks_run(s->tasks, reorder_task, nc, w);
+    /* rank_slot[r] (r < n) maps through slot_map, which reorder_task has
+     * completed; a, rho and p are recomputed by the passes that follow */
+    sph_tasks_run(s->tasks, writeback_task, nc, w);
 }
 
 static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)

@@ -221,14 +221,33 @@ SPH_WF_ALWAYS void wi_compress(int32_t *dst, sph_wm m, const int32_t *src)
 
 /* Lane sum as a fixed tree (lane l + lane l + w/2, halving w), so it is the
  * same on every call; a tree is 4 dependent adds deep at 16 lanes where a
- * running sum would be 15. */
+ * running sum would be 15. The x86 forms below add in exactly this order. */
+#if defined(SPH_SIMD_AVX512) || defined(SPH_SIMD_AVX2) || defined(SPH_SIMD_SSE2)
+SPH_WF_ALWAYS float wf_hsum4_(__m128 v)
+{
+    v = _mm_add_ps(v, _mm_movehl_ps(v, v));                       /* l + l+2 */
+    v = _mm_add_ss(v, _mm_shuffle_ps(v, v, _MM_SHUFFLE(1, 1, 1, 1))); /* 0 + 1 */
+    return _mm_cvtss_f32(v);
+}
+#endif
 SPH_WF_ALWAYS float wf_hsum(sph_wf a)
 {
+#if defined(SPH_SIMD_AVX512)
+    const __m256 lo = _mm512_castps512_ps256(a);
+    const __m256 hi = _mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(a), 1));
+    const __m256 s8 = _mm256_add_ps(lo, hi);
+    return wf_hsum4_(_mm_add_ps(_mm256_castps256_ps128(s8), _mm256_extractf128_ps(s8, 1)));
+#elif defined(SPH_SIMD_AVX2)
+    return wf_hsum4_(_mm_add_ps(_mm256_castps256_ps128(a), _mm256_extractf128_ps(a, 1)));
+#elif defined(SPH_SIMD_SSE2)
+    return wf_hsum4_(a);
+#else
     float t[SPH_WF_LANES];
     wf_store(t, a);
     for (int w = SPH_WF_LANES / 2; w >= 1; w /= 2)
         for (int l = 0; l < w; ++l) t[l] += t[l + w];
     return t[0];
+#endif
 }
 
 #endif /* SPH_SIMD_WIDE_H */

@@ -2,10 +2,13 @@
  * pass) each particle's fluid and boundary neighbours within the support
  * radius are found and written with their offsets and distances, so the
  * pressure and viscosity passes run full lanes over contiguous entries
- * instead of re-searching 9 (2D) or 27 (3D) cells at a fraction of the lane
- * width each. Measured on the 2D dam break (README, docs/bench.md): the list
- * beat evaluating every pass over per-cell-range batches, whose cells hold
- * about 4 particles in 2D, a quarter of a 16-lane vector.
+ * instead of re-searching 9 (2D) or 27 (3D) cells. Measured (AVX-512, one
+ * thread, the machine shared): the pressure pass reading the list took
+ * 1.0-1.3 ms per substep for the 2D dam break at 64k particles, against
+ * 5.8-6.2 ms evaluating straight from the per-cell candidate batches below
+ * (lanes over the ~40 candidates of the 3x3 cells, a third of them within
+ * h); 3D at 16k: 0.64-0.68 ms against 3.3-3.5 ms. So the list is kept, at
+ * 20 (2D) to 24 (3D) bytes per entry.
  *
  * Candidates are tested a vector at a time over each cell's contiguous range
  * of the cell-sorted arrays. Every distinct hash bucket of the neighbouring
@@ -145,20 +148,26 @@ void sph_neighbors_begin(const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor
     c->have_cell = 0;
 }
 
+void sph_neighbors_candidates(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, uint32_t i)
+{
+    const int dim = w->dim;
+    const float *p = w->x + (size_t)dim * i;
+    const sph_i32 *cell = w->grid.cell + 3 * (size_t)i;
+    if (c->have_cell && cell[0] == c->cell[0] && cell[1] == c->cell[1] && cell[2] == c->cell[2]) return;
+    memcpy(c->cell, cell, sizeof c->cell);
+    c->have_cell = 1;
+    c->nfc = gather_candidates(&w->grid, s->xs, NULL, dim, p, c->fc, NULL, c->fj);
+    c->nbc = w->nb ? gather_candidates(&w->bgrid, s->bxs, w->bpsi, dim, p, c->bc, c->bw, c->bj) : 0u;
+    c->direct = c->nfc == UINT32_MAX || c->nbc == UINT32_MAX;
+}
+
 int sph_neighbors_build(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, const wide_kernel *kern,
                         uint32_t i, float *out_rho)
 {
     const int dim = w->dim;
     const float *p = w->x + (size_t)dim * i;
-    const sph_i32 *cell = w->grid.cell + 3 * (size_t)i;
     const float h2 = w->h * w->h;
-    if (!c->have_cell || cell[0] != c->cell[0] || cell[1] != c->cell[1] || cell[2] != c->cell[2]) {
-        memcpy(c->cell, cell, sizeof c->cell);
-        c->have_cell = 1;
-        c->nfc = gather_candidates(&w->grid, s->xs, NULL, dim, p, c->fc, NULL, c->fj);
-        c->nbc = w->nb ? gather_candidates(&w->bgrid, s->bxs, w->bpsi, dim, p, c->bc, c->bw, c->bj) : 0u;
-        c->direct = c->nfc == UINT32_MAX || c->nbc == UINT32_MAX;
-    }
+    sph_neighbors_candidates(w, s, c, i);
     if (c->direct) goto overflow; /* a crowded neighbourhood: the scalar pass */
     list_out o;
     o.nj = s->nj;

@@ -61,6 +61,9 @@ typedef struct sph_nbr_cursor {
 } sph_nbr_cursor;
 
 void sph_neighbors_begin(const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor *c);
+/* Gathers the candidates around particle i's cell into the cursor, unless
+ * the cursor holds them already (the previous particle shared the cell). */
+void sph_neighbors_candidates(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, uint32_t i);
 struct wide_kernel; /* sph_simd_formulas.h */
 /* Builds particle i's list (i in the cursor's chunk, ascending) and its
  * density sum *out_rho; returns 0 (nf[i] = SPH_NBR_OVERFLOW) when the list

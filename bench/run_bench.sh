@@ -14,12 +14,12 @@ run() {
     echo "\$ sph_bench $*" >&2
     "$bin" "$@" --backend scalar,simd --threads 1,2 --json >> "$tmp"
 }
-run --scene dam2d --n 16384 --steps 40 --warmup 5
-run --scene dam2d --n 65536 --steps 30 --warmup 3
-run --scene dam2d --n 262144 --steps 8 --warmup 2
-run --scene dam3d --n 16384 --steps 12 --warmup 2
-run --scene dam3d --n 65536 --steps 6 --warmup 1
-run --scene dam3d --n 262144 --steps 3 --warmup 1
+run --scene dam2d --n 16384 --steps 100 --warmup 10
+run --scene dam2d --n 65536 --steps 50 --warmup 5
+run --scene dam2d --n 262144 --steps 16 --warmup 2
+run --scene dam3d --n 16384 --steps 30 --warmup 3
+run --scene dam3d --n 65536 --steps 12 --warmup 2
+run --scene dam3d --n 262144 --steps 5 --warmup 1
 {
     echo "# Benchmarks"
     echo
@@ -32,7 +32,7 @@ run --scene dam3d --n 262144 --steps 3 --warmup 1
     echo "- machine: $(lscpu | sed -n 's/^Model name: *//p' | head -1), $(nproc) cores"
     echo "- load while measuring: $(cut -d' ' -f1-3 /proc/loadavg) (1/5/15 min); the machine is shared"
     echo "- commit: $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
-    echo "- build: \`make bench\` = SIMD=$simd for the SIMD files (the isa column is what it selected), -O2, -ffp-contract=off, no -ffast-math"
+    echo "- build: \`make bench\` = SIMD=$simd for the SIMD files (-O3; the isa column is what it selected), the rest -O2, all -ffp-contract=off, no -ffast-math"
     echo "- date: $(date -u +%Y-%m-%d)"
     echo
     echo "| scene | dim | particles | backend | isa | threads | neighbours | ms/step | ns/particle/step | bytes/particle at capacity | sort | density | pressure | viscosity | integrate |"

@@ -99,8 +99,16 @@ static int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const float *cw, s
                            const int32_t *cj, uint32_t count, int dim, const float *p, float h2,
                            const wide_kernel *kern, sph_wf *acc, list_out *o)
 {
+    /* locals, not o-> and *acc: the compressed stores could alias them, which
+     * kept both in memory and chained every vector through a store */
+    int32_t *const nj = o->nj;
+    float *const ndx = o->ndx[0], *const ndy = o->ndx[1], *const ndz = o->ndx[2], *const nr = o->nr;
+    uint32_t at = o->at;
+    const uint32_t limit = o->limit;
+    sph_wf sum = *acc;
     const sph_wf px = wf_splat(p[0]), py = wf_splat(p[1]), pz = wf_splat(dim == 3 ? p[2] : 0.0f);
     const sph_wf vh2 = wf_splat(h2);
+    int ok = 1;
     for (uint32_t k = 0; k < count; k += SPH_WF_LANES) {
         const sph_wf dx = wf_sub(px, wf_load(cand[0] + k)), dy = wf_sub(py, wf_load(cand[1] + k));
         /* same order as the scalar r2: dx^2 + dy^2 (+ dz^2) */
@@ -112,19 +120,23 @@ static int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const float *cw, s
         const sph_wm in = wf_lt(r2, vh2);
         const uint32_t bits = wm_bits(in);
         if (!bits) continue;
-        const uint32_t got = popcount(bits);
-        if (o->limit - o->at < SPH_WF_LANES) return 0; /* the compress may write a full vector */
+        if (limit - at < SPH_WF_LANES) { /* the compress may write a full vector */
+            ok = 0;
+            break;
+        }
         const sph_wf r = wf_sqrt(r2), wt = cw ? wf_load(cw + k) : wconst;
         /* rho_i += m W_ij (fluid) or psi_b W_ib (Akinci et al. 2012, eq. 4) */
-        *acc = wf_add(*acc, wf_select(in, wf_mul(wt, wide_w(kern, r)), kern->zero));
-        wi_compress(o->nj + o->at, in, cj + k);
-        wf_compress(o->ndx[0] + o->at, in, dx);
-        wf_compress(o->ndx[1] + o->at, in, dy);
-        if (dim == 3) wf_compress(o->ndx[2] + o->at, in, dz);
-        wf_compress(o->nr + o->at, in, r);
-        o->at += got;
+        sum = wf_add(sum, wf_select(in, wf_mul(wt, wide_w(kern, r)), kern->zero));
+        wi_compress(nj + at, in, cj + k);
+        wf_compress(ndx + at, in, dx);
+        wf_compress(ndy + at, in, dy);
+        if (dim == 3) wf_compress(ndz + at, in, dz);
+        wf_compress(nr + at, in, r);
+        at += popcount(bits);
     }
-    return 1;
+    o->at = at;
+    *acc = sum;
+    return ok;
 }
 
 /* Fills up to `to` with entries that contribute exactly 0: r = h. */

@@ -217,6 +217,50 @@ static void test_position_parity_3d(void **state)
     check_position_parity(&scene_3d, 200, POS_TOL_3D);
 }
 
+
+/* The force passes directly: velocities after 40 substeps of 1/4000 s, before
+ * rounding differences have grown, relative to the largest speed. Measured
+ * at most 5e-4 (AVX2, 2D cubic); making the Wendland gradient constant 1 %
+ * wrong in the SIMD path gave 3e-3, so this catches a wrong constant, which
+ * the 200-step position check (chaos-limited) does not. */
+#define VEL_REL_TOL 1e-3
+
+static void check_velocity_parity(const scene *sc, sph_kernel kernel)
+{
+    sph_world_def ds = scene_def(sc, SPH_BACKEND_SCALAR, kernel), dv = scene_def(sc, SPH_BACKEND_SIMD, kernel);
+    sph_world *a = make_scene(&ds), *b = make_scene(&dv);
+    run_steps_dt(a, 40, 1.0f / 4000.0f);
+    run_steps_dt(b, 40, 1.0f / 4000.0f);
+    state sa, sb;
+    read_state(a, sc->dim, &sa);
+    read_state(b, sc->dim, &sb);
+    assert_int_equal(sa.n, sb.n);
+    double vmax = 0.0, worst = 0.0;
+    for (uint32_t i = 0; i < sa.n * (uint32_t)sc->dim; ++i) {
+        vmax = fmax(vmax, fabs((double)sa.v[i]));
+        worst = fmax(worst, fabs((double)sa.v[i] - (double)sb.v[i]));
+    }
+    if (verbose())
+        printf("  %dD kernel %d: worst velocity difference %.2e of the largest speed %.3f m/s\n", sc->dim,
+               (int)kernel, worst / vmax, vmax);
+    assert_true(vmax > 0.01);
+    assert_true(worst <= VEL_REL_TOL * vmax);
+    free_state(&sa);
+    free_state(&sb);
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+}
+
+static void test_velocity_parity(void **state)
+{
+    (void)state;
+    const sph_kernel kernels[3] = {SPH_KERNEL_WENDLAND_C2, SPH_KERNEL_CUBIC, SPH_KERNEL_MUELLER};
+    for (int k = 0; k < 3; ++k) {
+        check_velocity_parity(&scene_2d, kernels[k]);
+        check_velocity_parity(&scene_3d, kernels[k]);
+    }
+}
+
 /* ---- determinism -------------------------------------------------------- */
 
 static uint64_t run_hash(const scene *sc, uint32_t workers, int host_jobs, int steps);
@@ -377,6 +421,7 @@ int main(void)
         cmocka_unit_test(test_density_parity_3d),
         cmocka_unit_test(test_position_parity_2d),
         cmocka_unit_test(test_position_parity_3d),
+        cmocka_unit_test(test_velocity_parity),
         cmocka_unit_test(test_deterministic_same_scene_twice),
         cmocka_unit_test(test_deterministic_1_vs_2_threads),
         cmocka_unit_test(test_host_task_hooks),

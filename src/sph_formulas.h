@@ -207,15 +207,34 @@ SPH_FN sph_u32 sph_spread3(sph_u32 v)
  * on, which moves a whole tile without breaking its Morton blocks and keeps
  * distant tiles from aliasing. Measured on the 2D dam break at 64k
  * particles: the pure Teschner hash made the SIMD density pass 2x slower. */
-SPH_FN sph_u32 sph_cell_hash(sph_i32 cx, sph_i32 cy, sph_i32 cz, sph_u32 table_mask)
+SPH_FN sph_u32 sph_hash_shift(sph_u32 table_mask)
 {
     sph_u32 bits = table_mask - ((table_mask >> 1) & 0x55555555u); /* popcount: log2(size) */
     bits = (bits & 0x33333333u) + ((bits >> 2) & 0x33333333u);
     bits = (((bits + (bits >> 4)) & 0x0F0F0F0Fu) * 0x01010101u) >> 24;
-    const sph_u32 sh = bits / 3u, low = (1u << sh) - 1u;
-    const sph_u32 x = (sph_u32)cx, y = (sph_u32)cy, z = (sph_u32)cz;
-    const sph_u32 morton = sph_spread3(x & low) | (sph_spread3(y & low) << 1) | (sph_spread3(z & low) << 2);
-    const sph_u32 tile = ((x >> sh) * 73856093u) ^ ((y >> sh) * 19349663u) ^ ((z >> sh) * 83492791u);
+    return bits / 3u;
+}
+
+/* The hash is separable: one Morton part and one tile part per axis, so a
+ * neighbourhood search computes 3 of each per axis instead of 27 hashes. */
+SPH_FN sph_u32 sph_hash_morton_part(sph_i32 c, sph_u32 sh, int axis)
+{
+    return sph_spread3((sph_u32)c & ((1u << sh) - 1u)) << axis;
+}
+
+SPH_FN sph_u32 sph_hash_tile_part(sph_i32 c, sph_u32 sh, int axis)
+{
+    const sph_u32 prime = axis == 0 ? 73856093u : axis == 1 ? 19349663u : 83492791u;
+    return ((sph_u32)c >> sh) * prime;
+}
+
+SPH_FN sph_u32 sph_cell_hash(sph_i32 cx, sph_i32 cy, sph_i32 cz, sph_u32 table_mask)
+{
+    const sph_u32 sh = sph_hash_shift(table_mask);
+    const sph_u32 morton = sph_hash_morton_part(cx, sh, 0) | sph_hash_morton_part(cy, sh, 1) |
+                           sph_hash_morton_part(cz, sh, 2);
+    const sph_u32 tile =
+        sph_hash_tile_part(cx, sh, 0) ^ sph_hash_tile_part(cy, sh, 1) ^ sph_hash_tile_part(cz, sh, 2);
     return (morton ^ tile) & table_mask;
 }
 

@@ -34,17 +34,24 @@ static inline uint32_t popcount(uint32_t b)
 #endif
 }
 
-/* Distinct non-empty buckets of the cells around p (3^dim of them at most). */
-static uint32_t around(const sph_grid *g, const float *p, uint32_t out[27])
+/* Distinct non-empty buckets of the cells around cell c (3^dim of them at
+ * most), from the separable hash's per-axis parts. */
+static uint32_t around(const sph_grid *g, const sph_i32 c[3], uint32_t out[27])
 {
-    sph_i32 c[3];
-    sph_grid_cell_of(g, p, c);
+    const sph_u32 sh = sph_hash_shift(g->table_mask);
     const int zr = g->dim == 3 ? 1 : 0;
+    sph_u32 m[3][3], t[3][3];
+    for (int a = 0; a < 3; ++a)
+        for (int o = -1; o <= 1; ++o) {
+            m[a][o + 1] = sph_hash_morton_part(c[a] + o, sh, a);
+            t[a][o + 1] = sph_hash_tile_part(c[a] + o, sh, a);
+        }
     uint32_t n = 0;
-    for (int oz = -zr; oz <= zr; ++oz)
-        for (int oy = -1; oy <= 1; ++oy)
-            for (int ox = -1; ox <= 1; ++ox) {
-                const uint32_t b = sph_cell_hash(c[0] + ox, c[1] + oy, c[2] + oz, g->table_mask);
+    for (int oz = 1 - zr; oz <= 1 + zr; ++oz)
+        for (int oy = 0; oy <= 2; ++oy)
+            for (int ox = 0; ox <= 2; ++ox) {
+                const uint32_t b = ((m[0][ox] | m[1][oy] | m[2][oz]) ^ (t[0][ox] ^ t[1][oy] ^ t[2][oz])) &
+                                   g->table_mask;
                 if (g->cell_start[b] == g->cell_start[b + 1]) continue;
                 int dup = 0;
                 for (uint32_t k = 0; k < n; ++k) dup |= out[k] == b;
@@ -60,10 +67,10 @@ static uint32_t around(const sph_grid *g, const float *p, uint32_t out[27])
  * padded to the lane count; returns the padded count, or UINT32_MAX if more
  * than SPH_NBR_CANDIDATES. */
 static uint32_t gather_candidates(const sph_grid *g, float *const soa[3], const float *weight, int dim,
-                                  const float *p, float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_t *cj)
+                                  const sph_i32 cell[3], float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_t *cj)
 {
     uint32_t buckets[27], n = 0;
-    const uint32_t nbk = around(g, p, buckets);
+    const uint32_t nbk = around(g, cell, buckets);
     for (uint32_t q = 0; q < nbk; ++q) {
         const uint32_t s0 = g->cell_start[buckets[q]], e = g->cell_start[buckets[q] + 1];
         if (e - s0 > SPH_NBR_CANDIDATES - SPH_WF_LANES - n) return UINT32_MAX;
@@ -163,13 +170,12 @@ void sph_neighbors_begin(const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor
 void sph_neighbors_candidates(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, uint32_t i)
 {
     const int dim = w->dim;
-    const float *p = w->x + (size_t)dim * i;
-    const sph_i32 *cell = w->grid.cell + 3 * (size_t)i;
+    const sph_i32 *cell = w->grid.cell + 3 * (size_t)i; /* the sort's cell of x_i; both grids use cells of h */
     if (c->have_cell && cell[0] == c->cell[0] && cell[1] == c->cell[1] && cell[2] == c->cell[2]) return;
     memcpy(c->cell, cell, sizeof c->cell);
     c->have_cell = 1;
-    c->nfc = gather_candidates(&w->grid, s->xs, NULL, dim, p, c->fc, NULL, c->fj);
-    c->nbc = w->nb ? gather_candidates(&w->bgrid, s->bxs, w->bpsi, dim, p, c->bc, c->bw, c->bj) : 0u;
+    c->nfc = gather_candidates(&w->grid, s->xs, NULL, dim, cell, c->fc, NULL, c->fj);
+    c->nbc = w->nb ? gather_candidates(&w->bgrid, s->bxs, w->bpsi, dim, cell, c->bc, c->bw, c->bj) : 0u;
     c->direct = c->nfc == UINT32_MAX || c->nbc == UINT32_MAX;
 }
 

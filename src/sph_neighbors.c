@@ -74,13 +74,15 @@ static uint32_t gather_candidates(const sph_grid *g, float *const soa[3], const 
     for (uint32_t q = 0; q < nbk; ++q) {
         const uint32_t s0 = g->cell_start[buckets[q]], e = g->cell_start[buckets[q] + 1];
         if (e - s0 > SPH_NBR_CANDIDATES - SPH_WF_LANES - n) return UINT32_MAX;
-        /* short ranges (about 4 items in 2D): plain loops beat memcpy calls */
-        for (uint32_t k = s0; k < e; ++k) cand[0][n + k - s0] = soa[0][k];
-        for (uint32_t k = s0; k < e; ++k) cand[1][n + k - s0] = soa[1][k];
-        if (dim == 3)
-            for (uint32_t k = s0; k < e; ++k) cand[2][n + k - s0] = soa[2][k];
-        if (weight)
-            for (uint32_t k = s0; k < e; ++k) cw[n + k - s0] = weight[k];
+        /* Whole vectors: the source arrays have SPH_SOA_PAD floats of slack
+         * and the check above leaves a vector of room, so copying a little
+         * past e is safe; the next range or the padding below overwrites it. */
+        for (uint32_t k = 0; k < e - s0; k += SPH_WF_LANES) {
+            wf_store(cand[0] + n + k, wf_load(soa[0] + s0 + k));
+            wf_store(cand[1] + n + k, wf_load(soa[1] + s0 + k));
+            if (dim == 3) wf_store(cand[2] + n + k, wf_load(soa[2] + s0 + k));
+            if (weight) wf_store(cw + n + k, wf_load(weight + s0 + k));
+        }
         for (uint32_t k = s0; k < e; ++k) cj[n + k - s0] = (int32_t)k;
         n += e - s0;
     }
@@ -175,7 +177,7 @@ void sph_neighbors_candidates(const sph_world *w, sph_simd_state *s, sph_nbr_cur
     memcpy(c->cell, cell, sizeof c->cell);
     c->have_cell = 1;
     c->nfc = gather_candidates(&w->grid, s->xs, NULL, dim, cell, c->fc, NULL, c->fj);
-    c->nbc = w->nb ? gather_candidates(&w->bgrid, s->bxs, w->bpsi, dim, cell, c->bc, c->bw, c->bj) : 0u;
+    c->nbc = w->nb ? gather_candidates(&w->bgrid, s->bxs, s->bpsi, dim, cell, c->bc, c->bw, c->bj) : 0u;
     c->direct = c->nfc == UINT32_MAX || c->nbc == UINT32_MAX;
 }
 

@@ -33,6 +33,7 @@ typedef struct sph_simd_state {
     uint32_t slots;              /* list slots per particle */
     float *xs[3], *vs[3];        /* sorted fluid positions / velocities, one array per axis */
     float *bxs[3];               /* sorted boundary positions, one array per axis */
+    float *bpsi;                 /* w->bpsi with SPH_SOA_PAD floats of slack */
     float *pterm, *mr;           /* p_i / rho_i^2 and m / rho_i, from the density pass */
     /* Compact neighbour list, built in the density pass and reused by the
      * pressure and viscosity passes of the same substep. Particle i's entries

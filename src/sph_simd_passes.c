@@ -377,8 +377,10 @@ static void simd_integrate(sph_world *w, sph_substep_info *info)
 static void simd_host_changed(sph_world *w)
 {
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    for (uint32_t b = 0; b < w->nb; ++b)
+    for (uint32_t b = 0; b < w->nb; ++b) {
         for (int d = 0; d < w->dim; ++d) s->bxs[d][b] = w->bx[(size_t)w->dim * b + d];
+        s->bpsi[b] = w->bpsi[b];
+    }
 }
 
 static void simd_destroy(sph_world *w)
@@ -392,7 +394,7 @@ static void simd_destroy(sph_world *w)
         sph_mem_free(a, s->bxs[d]);
         sph_mem_free(a, s->ndx[d]);
     }
-    void *arrays[] = {s->pterm, s->mr, s->off, s->nf, s->nbd, s->fpad, s->nj, s->nr, s->chunks};
+    void *arrays[] = {s->bpsi, s->pterm, s->mr, s->off, s->nf, s->nbd, s->fpad, s->nj, s->nr, s->chunks};
     for (size_t k = 0; k < sizeof arrays / sizeof arrays[0]; ++k) sph_mem_free(a, arrays[k]);
     sph_tasks_destroy(s->tasks, a);
     sph_mem_free(a, s);
@@ -420,6 +422,9 @@ static sph_status simd_create(sph_world *w)
         memset(s->xs[d], 0, cap * sizeof(float));
         memset(s->bxs[d], 0, bcap * sizeof(float));
     }
+    ok &= (s->bpsi = (float *)sph_mem_alloc(a, bcap * sizeof(float))) != NULL;
+    if (!ok) return SPH_ERR_OUT_OF_MEMORY;
+    memset(s->bpsi, 0, bcap * sizeof(float));
     ok &= (s->pterm = (float *)sph_mem_alloc(a, cap * sizeof(float))) != NULL;
     ok &= (s->mr = (float *)sph_mem_alloc(a, cap * sizeof(float))) != NULL;
     ok &= (s->off = (uint32_t *)sph_mem_alloc(a, cap * sizeof(uint32_t))) != NULL;

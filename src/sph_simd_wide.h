@@ -203,19 +203,27 @@ SPH_WF_ALWAYS uint32_t wm_bits(sph_wm m)
 #ifndef SPH_WF_HAS_COMPRESS
 /* Writes the lanes of m, in lane order, to dst[0..popcount(m)); may clobber
  * dst up to dst[SPH_WF_LANES - 1] (the AVX-512 form does). */
+/* Branch-free: every lane is stored and the cursor moves past the kept
+ * ones only, so an unpredictable mask costs no mispredicted branches. */
 SPH_WF_ALWAYS void wf_compress(float *dst, sph_wm m, sph_wf a)
 {
     float t[SPH_WF_LANES];
     wf_store(t, a);
-    uint32_t bits = wm_bits(m), k = 0;
-    for (int l = 0; bits; ++l, bits >>= 1)
-        if (bits & 1u) dst[k++] = t[l];
+    const uint32_t bits = wm_bits(m);
+    uint32_t k = 0;
+    for (int l = 0; l < SPH_WF_LANES; ++l) {
+        dst[k] = t[l];
+        k += (bits >> l) & 1u;
+    }
 }
 SPH_WF_ALWAYS void wi_compress(int32_t *dst, sph_wm m, const int32_t *src)
 {
-    uint32_t bits = wm_bits(m), k = 0;
-    for (int l = 0; bits; ++l, bits >>= 1)
-        if (bits & 1u) dst[k++] = src[l];
+    const uint32_t bits = wm_bits(m);
+    uint32_t k = 0;
+    for (int l = 0; l < SPH_WF_LANES; ++l) {
+        dst[k] = src[l];
+        k += (bits >> l) & 1u;
+    }
 }
 #endif
 

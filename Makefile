@@ -41,8 +41,8 @@ SIMD_FLAGS_none = -DSPH_SIMD_NONE
 ifeq ($(origin SIMD_FLAGS_$(SIMD)),undefined)
 $(error SIMD=$(SIMD): choose sse2, avx2, avx512, neon, native or none)
 endif
-# -O3 for the SIMD files only: unrolling the lane loops measured 1.6x faster
-# pressure and viscosity passes than -O2 (2D dam break, 64k, AVX-512).
+# -O3 for the SIMD files only: the pressure and viscosity passes measured
+# 1.4-1.6x faster than at -O2 (2D dam break, 64k, AVX-512, side by side).
 SIMD_OPT ?= -O3
 SIMD_FLAGS = $(SIMD_OPT) $(SIMD_FLAGS_$(SIMD))
 

@@ -206,7 +206,10 @@ SPH_FN sph_u32 sph_spread3(sph_u32 v)
  * (the high bits) go through the Teschner et al. 2003 hash and are XORed
  * on, which moves a whole tile without breaking its Morton blocks and keeps
  * distant tiles from aliasing. Measured on the 2D dam break at 64k
- * particles: the pure Teschner hash made the SIMD density pass 2x slower. */
+ * particles (AVX-512, loaded machine): the SIMD density pass went from
+ * 9.6 to 8.5 ms per substep against the plain Teschner hash; the scalar
+ * path stayed at 740-750 ns per particle per step (locality won back what
+ * the longer hash costs). */
 SPH_FN sph_u32 sph_hash_shift(sph_u32 table_mask)
 {
     sph_u32 bits = table_mask - ((table_mask >> 1) & 0x55555555u); /* popcount: log2(size) */

@@ -55,9 +55,9 @@ SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx)
     return _mm512_i32gather_ps(_mm512_loadu_si512((const void *)idx), base, 4);
 }
 /* Writes the lanes of m, in lane order, to dst[0..popcount(m)), and may
- * clobber dst up to dst[SPH_WF_LANES - 1]. Compressing in a register and
- * storing the full vector is several times faster on Intel cores than the
- * compress-to-memory form. */
+ * clobber dst up to dst[SPH_WF_LANES - 1]. Compress in a register, then a
+ * plain store: the compress-to-memory form takes more uops and has a lower
+ * throughput on Intel cores (uops.info tables). */
 SPH_WF_ALWAYS void wf_compress(float *dst, sph_wm m, sph_wf a) { _mm512_storeu_ps(dst, _mm512_maskz_compress_ps(m, a)); }
 SPH_WF_ALWAYS void wi_compress(int32_t *dst, sph_wm m, const int32_t *src)
 {

@@ -261,6 +261,70 @@ static void test_velocity_parity(void **state)
     }
 }
 
+
+/* Crowded particles (a lattice at half the spacing: 4x the neighbours in
+ * 2D, 8x in 3D) overflow the neighbour lists' pools and, in 3D, the
+ * candidate buffer; those particles take the scalar reference pass, and the
+ * densities and velocities still match the scalar path. */
+static void check_crowded(int dim)
+{
+    const float dx = 0.04f;
+    sph_world *w[2] = {NULL, NULL};
+    state st[2];
+    for (int b = 0; b < 2; ++b) {
+        sph_world_def d = sph_world_def_default();
+        d.dim = dim;
+        d.particle_spacing = dx;
+        d.particle_capacity = 4096;
+        d.boundary_capacity = 8192;
+        d.backend = b ? SPH_BACKEND_SIMD : SPH_BACKEND_SCALAR;
+        assert_int_equal(sph_world_create(&d, &w[b]), SPH_OK);
+        const float tmin[3] = {0, 0, 0}, tmax[3] = {0.6f, 0.6f, 0.6f};
+        assert_int_equal(sph_world_add_boundary_box(w[b], tmin, tmax, 0.1f, SPH_BOX_CLOSED, NULL), SPH_OK);
+        static float pos[3 * 4096];
+        const int side = dim == 2 ? 24 : 12;
+        uint32_t n = 0;
+        for (int z = 0; z < (dim == 3 ? side : 1); ++z)
+            for (int y = 0; y < side; ++y)
+                for (int x = 0; x < side; ++x) {
+                    const float p[3] = {0.1f + 0.5f * dx * x, 0.1f + 0.5f * dx * y, 0.1f + 0.5f * dx * z};
+                    for (int k = 0; k < dim; ++k) pos[dim * n + k] = p[k];
+                    ++n;
+                }
+        assert_int_equal(sph_world_add_particles(w[b], n, pos, NULL, NULL), SPH_OK);
+        assert_int_equal(sph_world_step(w[b], 1.0f / 20000.0f), SPH_OK);
+        read_state(w[b], dim, &st[b]);
+    }
+    assert_int_equal(st[0].n, st[1].n);
+    double worst_rho = 0.0, worst_v = 0.0, vmax = 0.0;
+    for (uint32_t i = 0; i < st[0].n; ++i) {
+        worst_rho = fmax(worst_rho, fabs((double)st[0].rho[i] - (double)st[1].rho[i]) / (double)st[0].rho[i]);
+        for (int k = 0; k < dim; ++k) {
+            vmax = fmax(vmax, fabs((double)st[0].v[dim * i + k]));
+            worst_v = fmax(worst_v, fabs((double)st[0].v[dim * i + k] - (double)st[1].v[dim * i + k]));
+        }
+    }
+    sph_stats s;
+    sph_world_get_stats(w[1], &s);
+    if (verbose())
+        printf("  crowded %dD: %u particles, %.1f neighbours, density %.2e, velocity %.2e of %.3f m/s\n", dim,
+               (unsigned)st[0].n, (double)s.mean_neighbors, worst_rho, worst_v / vmax, vmax);
+    assert_true(s.mean_neighbors > (dim == 2 ? 32.0f : 150.0f)); /* past what the pools hold */
+    assert_true(worst_rho <= RHO_REL_TOL);
+    assert_true(worst_v <= VEL_REL_TOL * vmax);
+    for (int b = 0; b < 2; ++b) {
+        free_state(&st[b]);
+        sph_world_destroy(w[b]);
+    }
+}
+
+static void test_crowded_falls_back_to_scalar(void **state)
+{
+    (void)state;
+    check_crowded(2);
+    check_crowded(3);
+}
+
 /* ---- determinism -------------------------------------------------------- */
 
 static uint64_t run_hash(const scene *sc, uint32_t workers, int host_jobs, int steps);
@@ -422,6 +486,7 @@ int main(void)
         cmocka_unit_test(test_position_parity_2d),
         cmocka_unit_test(test_position_parity_3d),
         cmocka_unit_test(test_velocity_parity),
+        cmocka_unit_test(test_crowded_falls_back_to_scalar),
         cmocka_unit_test(test_deterministic_same_scene_twice),
         cmocka_unit_test(test_deterministic_1_vs_2_threads),
         cmocka_unit_test(test_host_task_hooks),

@@ -7,6 +7,10 @@
 #   make demo            install missing Debian packages, render the dam break with
 #                        OSMesa to out/frames/frame_NNNN.png and out/demo.gif
 #   make bench           speed benchmark, writes docs/bench.md
+#   make SIMD=avx2       instruction set of the SIMD backend: sse2 (default on
+#                        x86-64: runs on any x86-64), avx2, avx512, neon (AArch64),
+#                        native (-march=native, the widest this CPU has) or none
+#                        (portable C fallback). Use a BUILD dir per choice.
 include sources.mk
 
 CC ?= cc
@@ -20,12 +24,35 @@ SAN_FLAGS = -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-r
 endif
 OPT ?= -O2
 
+# The SIMD backend's instruction set; its flags go to SPH_SIMD_SOURCES only.
+ARCH := $(shell uname -m)
+ifeq ($(ARCH),x86_64)
+SIMD ?= sse2
+else ifeq ($(ARCH),aarch64)
+SIMD ?= neon
+else
+SIMD ?= none
+endif
+SIMD_FLAGS_sse2 = -DSPH_SIMD_SSE2
+SIMD_FLAGS_avx2 = -mavx2 -mfma -DSPH_SIMD_AVX2
+SIMD_FLAGS_avx512 = -mavx512f -mavx512vl -mavx512dq -mavx2 -mfma -DSPH_SIMD_AVX512
+SIMD_FLAGS_neon = -DSPH_SIMD_NEON
+SIMD_FLAGS_native = -march=native
+SIMD_FLAGS_none = -DSPH_SIMD_NONE
+ifeq ($(origin SIMD_FLAGS_$(SIMD)),undefined)
+$(error SIMD=$(SIMD): choose sse2, avx2, avx512, neon, native or none)
+endif
+# -O3 for the SIMD files only: the pressure and viscosity passes measured
+# 1.4-1.6x faster than at -O2 (2D dam break, 64k, AVX-512, side by side).
+SIMD_OPT ?= -O3
+SIMD_FLAGS = $(SIMD_OPT) $(SIMD_FLAGS_$(SIMD))
+
 WARN = -Wall -Wextra -Werror
 # -ffp-contract=off: no fused multiply-add behind our back, so paths can agree bitwise.
 LIB_CFLAGS = -std=c99 -pedantic $(WARN) $(OPT) -g -ffp-contract=off -fPIC -fvisibility=hidden \
 	-DSPH_BUILD_SHARED -Iinclude -Isrc $(SAN_FLAGS) $(CFLAGS)
 APP_CFLAGS = -std=c99 $(WARN) $(OPT) -g -ffp-contract=off -Iinclude -Isrc $(SAN_FLAGS) $(CFLAGS)
-LDLIBS_LIB = -lm
+LDLIBS_LIB = -lm -pthread
 
 CMOCKA_CFLAGS := $(shell pkg-config --cflags cmocka 2>/dev/null)
 CMOCKA_LIBS := $(shell pkg-config --libs cmocka 2>/dev/null || echo -lcmocka)
@@ -55,6 +82,7 @@ DEPS_OPENCL =
 endif
 
 OBJS = $(LIB_SOURCES:src/%.c=$(BUILD)/obj/%.o) $(CL_EMBED_OBJ)
+SIMD_OBJS = $(SPH_SIMD_SOURCES:src/%.c=$(BUILD)/obj/%.o)
 DEPS = $(OBJS:.o=.d)
 TEST_BINS = $(SPH_TESTS:%=$(BUILD)/tests/%)
 EXAMPLE_BINS = $(SPH_EXAMPLES:%=$(BUILD)/examples/%)
@@ -72,9 +100,15 @@ DEPS_DEMO = libosmesa6-dev libpng-dev gifsicle imagemagick
 all: lib
 lib: $(BUILD)/libsph.a $(BUILD)/libsph.so
 
+$(SIMD_OBJS): EXTRA_CFLAGS = $(SIMD_FLAGS)
+# the ISA is recorded so that changing SIMD in the same BUILD dir rebuilds
+$(BUILD)/simd_isa.$(SIMD):
+	@mkdir -p $(BUILD) && rm -f $(BUILD)/simd_isa.* && touch $@
+$(SIMD_OBJS): $(BUILD)/simd_isa.$(SIMD)
+
 $(BUILD)/obj/%.o: src/%.c
 	@mkdir -p $(dir $@)
-	$(CC) $(LIB_CFLAGS) -MMD -MP -c $< -o $@
+	$(CC) $(LIB_CFLAGS) $(EXTRA_CFLAGS) -MMD -MP -c $< -o $@
 
 # The kernels, embedded as C strings by the one script CMake runs too.
 $(BUILD)/gen/sph_cl_embed.c: cl/embed.sh src/sph_formulas.h $(SPH_CL_SOURCES)
@@ -119,6 +153,10 @@ test: deps-test $(TEST_BINS) $(BUILD)/examples/minimal $(BUILD)/tests/fuzz_repla
 	if [ "$(OPENCL)" = 1 ]; then echo "== test_api with every world on OpenCL (SPH_TEST_BACKEND=opencl)"; \
 	  SPH_TEST_BACKEND=opencl $(BUILD)/tests/test_api > $(BUILD)/test_api_opencl.log 2>&1 || fail=1; \
 	  grep -E "PASSED|FAILED" $(BUILD)/test_api_opencl.log; fi; \
+	for be in simd $$( [ "$(OPENCL)" = 1 ] && echo opencl ); do \
+	  echo "== stability suite on $$be (SPH_TEST_BACKEND=$$be)"; \
+	  SPH_TEST_BACKEND=$$be $(BUILD)/tests/test_stability > $(BUILD)/test_stability_$$be.log 2>&1 || fail=1; \
+	  grep -E "PASSED|FAILED" $(BUILD)/test_stability_$$be.log; done; \
 	echo "== headers as C++"; \
 	  printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $(BUILD)/cxx_check.cpp && \
 	  $${CXX:-c++} -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp || fail=1; \
@@ -154,9 +192,13 @@ accuracy: $(BUILD)/sph_accuracy
 	$(BUILD)/sph_accuracy --out docs $(if $(FULL),--full,)
 	for c in tank2d dam2d; do gnuplot -e "case='$$c'; dir='docs'" bench/plot_accuracy.gp; done
 
-# Runs the standard benchmark set and writes docs/bench.md.
-bench: $(BUILD)/sph_bench
-	./bench/run_bench.sh $(BUILD)
+# Runs the standard benchmark set and writes docs/bench.md. The figures are
+# for this machine, so the SIMD files are built with -march=native (AVX-512
+# here) in their own BUILD dir; BENCH_SIMD=sse2 etc. measures another choice.
+BENCH_SIMD ?= native
+bench:
+	$(MAKE) BUILD=build/bench-$(BENCH_SIMD) SIMD=$(BENCH_SIMD) build/bench-$(BENCH_SIMD)/sph_bench
+	./bench/run_bench.sh build/bench-$(BENCH_SIMD) $(BENCH_SIMD)
 
 # The long stability cases (a resting tank for 100k substeps).
 test-soak: deps-test $(BUILD)/tests/soak_tank

@@ -7,11 +7,14 @@ SPH_SOURCES = \
 	src/sph_grid.c \
 	src/sph_log.c \
 	src/sph_particles.c \
+	src/sph_neighbors.c \
 	src/sph_passes_scalar.c \
 	src/sph_passes_surface.c \
 	src/sph_snapshot.c \
+	src/sph_simd_passes.c \
 	src/sph_status.c \
 	src/sph_step.c \
+	src/sph_tasks.c \
 	src/sph_timer.c \
 	src/sph_timestep.c \
 	src/sph_world.c
@@ -34,6 +37,12 @@ SPH_CL_SOURCES = \
 	cl/sph_reduce.cl \
 	cl/sph_debug.cl
 
+# The files that include src/sph_simd_wide.h: only they get the instruction
+# set flags of the SIMD build (the rest of the library stays baseline).
+SPH_SIMD_SOURCES = \
+	src/sph_neighbors.c \
+	src/sph_simd_passes.c
+
 # cmocka test programs, one per concern: tests/<name>.c
 SPH_TESTS = \
 	test_kernels \
@@ -48,6 +57,7 @@ SPH_TESTS = \
 	test_surface_tension \
 	test_pareto \
 	test_opencl \
+	test_simd \
 	test_render
 
 # test_render and examples/render_osmesa.c need OSMesa and libpng; the Makefile

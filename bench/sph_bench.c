@@ -3,11 +3,13 @@
  * resolutions), per particle, and per pass.
  *
  *   sph_bench [--scene dam2d|dam3d|tank2d|tank3d] [--n N] [--backend LIST]
- *             [--threads T] [--steps S] [--warmup W] [--effects LIST] [--json]
+ *             [--threads LIST] [--steps S] [--warmup W] [--effects LIST] [--json]
  *
- * --backend takes a comma list (scalar,simd,opencl,...): the backends run in
- * one process, alternating step by step, and the ratio of medians to the
- * first is printed, so comparisons are side by side.
+ * --backend takes a comma list (scalar,simd,opencl,...) and --threads too
+ * (1,2): one run per backend and thread count (the scalar path runs once, on
+ * 1 thread), all in one process, alternating step by step, and the ratio of
+ * medians to the first run is printed, so comparisons are side by side.
+ * Threads come from the library's built-in pool (def.worker_count).
  *
  * OpenCL rows also give the program build time, first (this process's first
  * build of these options; PoCL may still hit its own disk cache, set
@@ -23,7 +25,7 @@
 #include <string.h>
 #include <time.h>
 
-#define MAX_BACKENDS 4
+#define MAX_BACKENDS 8 /* runs: backends x thread counts */
 
 static double now_s(void)
 {
@@ -76,8 +78,8 @@ static const scene scenes[] = {{"dam2d", 2, 1}, {"dam3d", 3, 1}, {"tank2d", 2, 0
 
 /* Builds the scene with about n particles; the def is the library default
  * except dim, spacing, capacities and the effects asked for. */
-static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t effects, sph_world **out,
-                        uint32_t *out_count)
+static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t effects, int threads,
+                        sph_world **out, uint32_t *out_count, uint32_t *out_capacity)
 {
     const float L = 0.5f;
     const double depth = sc->dim == 3 ? 0.5 * L : 1.0;
@@ -89,7 +91,9 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
     def.particle_spacing = dx;
     def.backend = backend;
     def.effects = effects;
+    def.worker_count = (uint32_t)threads; /* the built-in pool; the scalar path ignores it */
     def.particle_capacity = (uint32_t)(n * 1.2) + 64;
+    *out_capacity = def.particle_capacity;
     /* wall samples: tank surface (perimeter in 2D) over dx^(dim-1), times a
      * generous 6 layers (walls are one support radius thick, about 3) */
     const double surface = sc->dim == 2 ? 2.0 * (4 * L + 3 * L)
@@ -110,8 +114,8 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
 
 int main(int argc, char **argv)
 {
-    const char *scene_name = "dam2d", *backends_arg = "scalar", *effects_arg = "viscosity";
-    int n = 16384, threads = 1, steps = 50, warmup = 10, json = 0;
+    const char *scene_name = "dam2d", *backends_arg = "scalar", *effects_arg = "viscosity", *threads_arg = "1";
+    int n = 16384, steps = 50, warmup = 10, json = 0;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--json")) { json = 1; continue; }
@@ -119,7 +123,7 @@ int main(int argc, char **argv)
         if (!strcmp(a, "--scene")) scene_name = v;
         else if (!strcmp(a, "--n")) n = atoi(v);
         else if (!strcmp(a, "--backend")) backends_arg = v;
-        else if (!strcmp(a, "--threads")) threads = atoi(v);
+        else if (!strcmp(a, "--threads")) threads_arg = v;
         else if (!strcmp(a, "--steps")) steps = atoi(v);
         else if (!strcmp(a, "--warmup")) warmup = atoi(v);
         else if (!strcmp(a, "--effects")) effects_arg = v;
@@ -134,24 +138,40 @@ int main(int argc, char **argv)
         fprintf(stderr, "sph_bench: bad --scene, --n (>= 100), --steps (>= 1), --warmup or --effects\n");
         return 2;
     }
-    if (threads != 1) {
-        fprintf(stderr, "sph_bench: --threads %d: multi-core is not built yet (SIMD issue); use 1\n", threads);
-        return 2;
+    int thread_list[MAX_BACKENDS], nt = 0;
+    char tlist[128];
+    snprintf(tlist, sizeof tlist, "%s", threads_arg);
+    for (char *tok = strtok(tlist, ","); tok && nt < MAX_BACKENDS; tok = strtok(NULL, ",")) {
+        thread_list[nt] = atoi(tok);
+        if (thread_list[nt] < 1 || thread_list[nt] > 64) {
+            fprintf(stderr, "sph_bench: --threads %s: each must be 1 to 64\n", tok);
+            return 2;
+        }
+        ++nt;
     }
+    /* one run per backend and thread count; the scalar path is single-threaded,
+     * so it runs once, at 1 thread */
     sph_backend be[MAX_BACKENDS];
     const char *be_name[MAX_BACKENDS];
+    int thr[MAX_BACKENDS];
     int nb = 0;
     char list[128];
     snprintf(list, sizeof list, "%s", backends_arg);
-    for (char *tok = strtok(list, ","); tok && nb < MAX_BACKENDS; tok = strtok(NULL, ",")) {
-        if (!parse_backend(tok, &be[nb])) { fprintf(stderr, "sph_bench: unknown backend %s\n", tok); return 2; }
-        be_name[nb++] = tok;
+    for (char *tok = strtok(list, ","); tok; tok = strtok(NULL, ",")) {
+        sph_backend kind;
+        if (!parse_backend(tok, &kind)) { fprintf(stderr, "sph_bench: unknown backend %s\n", tok); return 2; }
+        for (int k = 0; k < nt && nb < MAX_BACKENDS; ++k) {
+            if (kind == SPH_BACKEND_SCALAR && k > 0) break;
+            be[nb] = kind;
+            be_name[nb] = tok;
+            thr[nb++] = kind == SPH_BACKEND_SCALAR ? 1 : thread_list[k];
+        }
     }
     sph_world *w[MAX_BACKENDS] = {NULL};
-    uint32_t count[MAX_BACKENDS] = {0};
+    uint32_t count[MAX_BACKENDS] = {0}, capacity[MAX_BACKENDS] = {0};
     double build_first[MAX_BACKENDS] = {0}, build_cached[MAX_BACKENDS] = {0};
     for (int b = 0; b < nb; ++b) {
-        sph_status st = build(sc, n, be[b], effects, &w[b], &count[b]);
+        sph_status st = build(sc, n, be[b], effects, thr[b], &w[b], &count[b], &capacity[b]);
         if (st != SPH_OK) {
             fprintf(stderr, "sph_bench: backend %s: %s\n", be_name[b], sph_status_string(st));
             return 1;
@@ -161,8 +181,8 @@ int main(int argc, char **argv)
             sph_world_get_stats(w[b], &s0);
             build_first[b] = s0.program_build_seconds;
             sph_world *again = NULL; /* same options: the in-process cache */
-            uint32_t c2 = 0;
-            if (build(sc, 128, be[b], effects, &again, &c2) == SPH_OK) {
+            uint32_t c2 = 0, cap2 = 0;
+            if (build(sc, 128, be[b], effects, thr[b], &again, &c2, &cap2) == SPH_OK) {
                 sph_world_get_stats(again, &s0);
                 build_cached[b] = s0.program_build_seconds;
                 sph_world_destroy(again);
@@ -205,11 +225,13 @@ int main(int argc, char **argv)
         med[b] = median(t[b], steps);
         const double ms = 1e3 * med[b], ns = 1e9 * med[b] / count[b];
         if (json) {
-            printf("{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"isa\":\"scalar\",\"threads\":%d,"
+            printf("{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"isa\":\"%s\",\"threads\":%d,"
                    "\"effects\":\"%s\",\"steps\":%d,\"neighbors\":%.2f,\"ms_per_step\":%.4f,"
-                   "\"ns_per_particle_step\":%.2f,\"max_density_error\":%.5f",
-                   sc->name, sc->dim, (unsigned)count[b], be_name[b], threads, effects_arg, steps,
-                   (double)neighbors[b], ms, ns, (double)max_err[b]);
+                   "\"ns_per_particle_step\":%.2f,\"max_density_error\":%.5f,\"bytes_per_particle\":%.1f",
+                   sc->name, sc->dim, (unsigned)count[b], be_name[b], sph_world_isa(w[b]),
+                   thr[b], effects_arg, steps,
+                   (double)neighbors[b], ms, ns, (double)max_err[b],
+                   (double)sph_world_memory_bytes(w[b]) / (double)capacity[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
                 printf(",\"ms_%s\":%.4f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
             if (kern_count[b])
@@ -217,8 +239,8 @@ int main(int argc, char **argv)
             for (uint32_t k = 0; k < kern_count[b]; ++k) printf(",\"k_%s\":%.4f", kern_name[b][k], 1e3 * kern[b][k]);
             printf("}\n");
         } else {
-            printf("%-7s %-7s n %7u  %8.3f ms/step  %7.1f ns/particle/step  neighbours %.1f  ", sc->name,
-                   be_name[b], (unsigned)count[b], ms, ns, (double)neighbors[b]);
+            printf("%-7s %-7s %-6s T%d n %7u  %8.3f ms/step  %7.1f ns/particle/step  neighbours %.1f  ", sc->name,
+                   be_name[b], sph_world_isa(w[b]), thr[b], (unsigned)count[b], ms, ns, (double)neighbors[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
                 if (pass[b][p] > 0) printf(" %s %.2f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
             printf(" (ms, mean)\n");
@@ -232,10 +254,23 @@ int main(int argc, char **argv)
         }
     }
     for (int b = 1; b < nb; ++b) {
+        char la[64], lb[64];
+        snprintf(la, sizeof la, nt > 1 ? "%s@%d" : "%s", be_name[0], thr[0]);
+        snprintf(lb, sizeof lb, nt > 1 ? "%s@%d" : "%s", be_name[b], thr[b]);
         if (json)
-            printf("{\"ratio\":\"%s/%s\",\"speedup\":%.3f}\n", be_name[0], be_name[b], med[0] / med[b]);
+            printf("{\"ratio\":\"%s/%s\",\"speedup\":%.3f}\n", la, lb, med[0] / med[b]);
         else
-            printf("speedup %s over %s: %.2fx (ratio of medians)\n", be_name[b], be_name[0], med[0] / med[b]);
+            printf("speedup %s over %s: %.2fx (ratio of medians)\n", lb, la, med[0] / med[b]);
+        /* thread scaling: against the same backend's first thread count */
+        for (int a = 1; a < b; ++a)
+            if (be[a] == be[b] && thr[a] != thr[b] && (a == 1 || be[a - 1] != be[a])) {
+                if (json)
+                    printf("{\"ratio\":\"%s@%d/%s@%d\",\"speedup\":%.3f}\n", be_name[a], thr[a], be_name[b],
+                           thr[b], med[a] / med[b]);
+                else
+                    printf("speedup %s@%d over %s@%d: %.2fx (ratio of medians)\n", be_name[b], thr[b],
+                           be_name[a], thr[a], med[a] / med[b]);
+            }
     }
     for (int b = 0; b < nb; ++b) {
         free(t[b]);

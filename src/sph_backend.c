@@ -2,20 +2,22 @@
  * SPH_BACKEND_AUTO chooses among them. */
 #include "sph_internal.h"
 
+/* Designated initializers: a hook added to sph_backend_impl later is NULL
+ * here without touching this table. */
 const sph_backend_impl sph_backend_scalar_impl = {
-    SPH_BACKEND_SCALAR,
-    "scalar",
-    NULL, /* probe: always available */
-    NULL, /* create: uses only the world's host arrays */
-    NULL,
-    NULL,
-    NULL,
-    {sph_pass_sort, sph_pass_density, sph_pass_pressure, sph_pass_viscosity, sph_pass_integrate,
-     sph_pass_normals, sph_pass_surface_tension, sph_pass_adhesion},
-    NULL, /* save_state, restore_state, finish_step: the driver's host-array defaults */
-    NULL,
-    NULL,
-    NULL, /* effects_changed: the pipeline is all there is */
+    .kind = SPH_BACKEND_SCALAR,
+    .name = "scalar",
+    .isa = NULL,    /* "scalar" */
+    .probe = NULL,  /* always available */
+    .create = NULL, /* uses only the world's host arrays */
+    .passes = {[SPH_PASS_SORT] = sph_pass_sort,
+               [SPH_PASS_DENSITY] = sph_pass_density,
+               [SPH_PASS_PRESSURE] = sph_pass_pressure,
+               [SPH_PASS_VISCOSITY] = sph_pass_viscosity,
+               [SPH_PASS_INTEGRATE] = sph_pass_integrate,
+               [SPH_PASS_NORMALS] = sph_pass_normals,
+               [SPH_PASS_SURFACE_TENSION] = sph_pass_surface_tension,
+               [SPH_PASS_ADHESION] = sph_pass_adhesion},
 };
 
 /* Compiled-in paths, best first; AUTO takes the first that probes fine.
@@ -24,6 +26,7 @@ static const sph_backend_impl *const registry[] = {
 #ifdef SPH_HAVE_OPENCL
     &sph_backend_opencl_impl, /* its probe prefers a GPU, then takes any device */
 #endif
+    &sph_backend_simd_impl,
     &sph_backend_scalar_impl,
 };
 

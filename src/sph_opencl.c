@@ -915,18 +915,23 @@ static sph_status cl_create(sph_world *w)
 }
 
 const sph_backend_impl sph_backend_opencl_impl = {
-    SPH_BACKEND_OPENCL,
-    "opencl",
-    cl_probe,
-    cl_create,
-    cl_destroy,
-    cl_host_changed,
-    cl_sync_to_host,
-    {cl_pass_sort, cl_pass_density, cl_pass_pressure, cl_pass_viscosity, cl_pass_integrate},
-    cl_save_state,
-    cl_restore_state,
-    cl_finish_step,
-    cl_effects_changed,
+    .kind = SPH_BACKEND_OPENCL,
+    .name = "opencl",
+    .isa = "opencl",
+    .probe = cl_probe,
+    .create = cl_create,
+    .destroy = cl_destroy,
+    .host_changed = cl_host_changed,
+    .sync_to_host = cl_sync_to_host,
+    .passes = {[SPH_PASS_SORT] = cl_pass_sort,
+               [SPH_PASS_DENSITY] = cl_pass_density,
+               [SPH_PASS_PRESSURE] = cl_pass_pressure,
+               [SPH_PASS_VISCOSITY] = cl_pass_viscosity,
+               [SPH_PASS_INTEGRATE] = cl_pass_integrate},
+    .save_state = cl_save_state,
+    .restore_state = cl_restore_state,
+    .finish_step = cl_finish_step,
+    .effects_changed = cl_effects_changed,
 };
 
 /* ---- interop and test hooks ---------------------------------------------- */

@@ -122,6 +122,41 @@ static void sph_wall_collide(const sph_world *w, float *x, float *v)
     });
 }
 
+/* One particle's step, shared by every host-array backend: v += a dt with the
+ * speed guard, x += v dt, then the wall collision. *out_v2 = |v|^2 before the
+ * collision (after the guard). Returns 1 if the guard slowed it. */
+int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, float dt, float *out_v2)
+{
+    const size_t d = sph_dim(w);
+    const float vclamp2 = w->max_speed * w->max_speed;
+    int clamped = 0;
+    float v2 = 0.0f;
+    for (size_t k = 0; k < d; ++k) {
+        v[k] += a[k] * dt;
+        v2 += v[k] * v[k];
+    }
+    if (v2 > vclamp2) {
+        const float s = w->max_speed / sqrtf(v2);
+        for (size_t k = 0; k < d; ++k) v[k] *= s;
+        v2 = vclamp2;
+        clamped = 1;
+    }
+    for (size_t k = 0; k < d; ++k) x[k] += v[k] * dt;
+    if (w->nb) sph_wall_collide(w, x, v);
+    *out_v2 = v2;
+    return clamped;
+}
+
+/* This substep's dt from the largest squared speed and acceleration; shared
+ * by every host-array backend's integrate pass (sph_substep_dt picks it). */
+float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info *info)
+{
+    info->max_accel = sqrtf(amax2);
+    const float dt = sph_substep_dt(w, sqrtf(vmax2), info->max_accel);
+    w->substep_dt = dt;
+    return dt;
+}
+
 /* Chooses this substep's dt from the limits, then symplectic Euler:
  * v += a dt, x += v dt, with speeds clamped to def.max_speed (a guard: weakly
  * compressible SPH is not valid near the speed of sound, and an unbounded
@@ -140,30 +175,15 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info)
         if (v2 > vmax2) vmax2 = v2;
         if (a2 > amax2) amax2 = a2;
     }
-    info->max_accel = sqrtf(amax2);
-    const float dt = sph_substep_dt(w, sqrtf(vmax2), info->max_accel);
-    w->substep_dt = dt;
+    const float dt = sph_integrate_dt(w, vmax2, amax2, info);
 
     int out = 0;
     float new_vmax2 = 0.0f;
-    const float vclamp2 = w->max_speed * w->max_speed;
     uint32_t clamped = 0;
     for (uint32_t i = 0; i < w->n; ++i) {
-        float *x = w->x + d * i, *v = w->v + d * i;
-        const float *a = w->a + d * i;
+        float *x = w->x + d * i;
         float v2 = 0.0f;
-        for (size_t k = 0; k < d; ++k) {
-            v[k] += a[k] * dt;
-            v2 += v[k] * v[k];
-        }
-        if (v2 > vclamp2) {
-            const float s = w->max_speed / sqrtf(v2);
-            for (size_t k = 0; k < d; ++k) v[k] *= s;
-            v2 = vclamp2;
-            ++clamped;
-        }
-        for (size_t k = 0; k < d; ++k) x[k] += v[k] * dt;
-        if (w->nb) sph_wall_collide(w, x, v);
+        clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, dt, &v2);
         if (v2 > new_vmax2) new_vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
         int inside = 1;

@@ -286,21 +286,25 @@ static void test_create_backend_unavailable(void **state)
 {
     (void)state;
 #ifdef SPH_HAVE_OPENCL
-    const sph_backend bad[] = {SPH_BACKEND_SIMD}; /* OpenCL: tests/test_opencl.c */
+    /* every backend is built: unavailability is tested by tests/test_opencl.c
+     * (no platform) and the OPENCL=0 build; here an out-of-range value */
+    const sph_backend bad[] = {(sph_backend)99};
+    const sph_status want = SPH_ERR_INVALID_PARAMETER;
 #else
-    const sph_backend bad[] = {SPH_BACKEND_SIMD, SPH_BACKEND_OPENCL};
+    const sph_backend bad[] = {SPH_BACKEND_OPENCL};
+    const sph_status want = SPH_ERR_BACKEND_UNAVAILABLE;
 #endif
     test_log log;
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; ++i) {
         sph_world_def def = test_def(2, &log);
         def.backend = bad[i];
-        expect_create_fails(&def, &log, SPH_ERR_BACKEND_UNAVAILABLE);
+        expect_create_fails(&def, &log, want);
     }
 }
 
 /* AUTO takes OpenCL when this build has it and a platform exists, else
- * scalar; either way the choice is logged below error level. */
-static void test_create_backend_auto_is_scalar(void **state)
+ * SIMD; either way the choice is logged below error level. */
+static void test_create_backend_auto(void **state)
 {
     (void)state;
     test_log log;
@@ -309,10 +313,11 @@ static void test_create_backend_auto_is_scalar(void **state)
     def.logger.min_level = SPH_LOG_INFO;
     sph_world *w = make_world(&def);
 #ifdef SPH_HAVE_OPENCL
-    assert_true(sph_world_backend(w) == SPH_BACKEND_SCALAR || sph_world_backend(w) == SPH_BACKEND_OPENCL);
+    assert_true(sph_world_backend(w) == SPH_BACKEND_SIMD || sph_world_backend(w) == SPH_BACKEND_OPENCL);
     assert_true(log.count >= 1);
 #else
-    assert_int_equal(sph_world_backend(w), SPH_BACKEND_SCALAR);
+    assert_int_equal(sph_world_backend(w), SPH_BACKEND_SIMD);
+    assert_string_not_equal(sph_world_isa(w), "scalar");
     assert_int_equal(log.count, 1);
 #endif
     assert_int_equal(log.last_level, SPH_LOG_INFO);
@@ -1227,7 +1232,7 @@ int main(void)
         cmocka_unit_test(test_create_invalid_smoothing_radius),
         cmocka_unit_test(test_create_half_allocator),
         cmocka_unit_test(test_create_backend_unavailable),
-        cmocka_unit_test(test_create_backend_auto_is_scalar),
+        cmocka_unit_test(test_create_backend_auto),
         cmocka_unit_test(test_null_world_is_misuse),
         FX(test_step_invalid_dt),
         FX(test_null_arguments),

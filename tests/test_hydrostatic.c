@@ -135,7 +135,7 @@ static void test_tank_2d_cubic(void **state)
 static void test_tank_3d(void **state)
 {
     (void)state;
-    tank_result r = settle_tank(3, SPH_KERNEL_WENDLAND_C2, 2.0f);
+    tank_result r = settle_tank(3, SPH_KERNEL_WENDLAND_C2, 3.0f);
     check_tank(&r, 3, 1);
 }
 

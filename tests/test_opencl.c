@@ -490,12 +490,12 @@ static void test_invalid_device_index(void **state)
     assert_non_null(strstr(log.last, "opencl_platform 42"));
     def.opencl_platform = -3;
     assert_int_equal(sph_world_create(&def, &w), SPH_ERR_INVALID_PARAMETER);
-    /* AUTO with a bad index falls back to scalar, logged as info */
+    /* AUTO with a bad index falls back to the next backend (simd), logged as info */
     def = test_def(2, &log);
     def.backend = SPH_BACKEND_AUTO;
     def.opencl_device = 99;
     assert_int_equal(sph_world_create(&def, &w), SPH_OK);
-    assert_int_equal(sph_world_backend(w), SPH_BACKEND_SCALAR);
+    assert_int_equal(sph_world_backend(w), SPH_BACKEND_SIMD);
     sph_world_destroy(w);
     /* a good index afterwards works: nothing was left broken */
     def = test_def(2, &log);
@@ -659,7 +659,7 @@ static int no_platform_child(void)
     if (sph_world_create(&def, &w) != SPH_ERR_BACKEND_UNAVAILABLE || w) return 2;
     if (!strstr(log.last, "no OpenCL platform") && !strstr(log.last, "not part of this build")) return 3;
     def.backend = SPH_BACKEND_AUTO;
-    if (sph_world_create(&def, &w) != SPH_OK || sph_world_backend(w) != SPH_BACKEND_SCALAR) return 4;
+    if (sph_world_create(&def, &w) != SPH_OK || sph_world_backend(w) != SPH_BACKEND_SIMD) return 4;
     sph_world_destroy(w);
     return 0;
 }

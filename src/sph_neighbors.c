@@ -1,0 +1,216 @@
+/* Compact neighbour lists for the SIMD path: once per substep (in the density
+ * pass) each particle's fluid and boundary neighbours within the support
+ * radius are found and written with their offsets and distances, so the
+ * pressure and viscosity passes run full lanes over contiguous entries
+ * instead of re-searching 9 (2D) or 27 (3D) cells. Measured (AVX-512, one
+ * thread, the machine shared): the pressure pass reading the list took
+ * 1.0-1.3 ms per substep for the 2D dam break at 64k particles, against
+ * 5.8-6.2 ms evaluating straight from the per-cell candidate batches below
+ * (lanes over the ~40 candidates of the 3x3 cells, a third of them within
+ * h); 3D at 16k: 0.64-0.68 ms against 3.3-3.5 ms. So the list is kept, at
+ * 20 (2D) to 24 (3D) bytes per entry.
+ *
+ * Candidates are tested a vector at a time over each cell's contiguous range
+ * of the cell-sorted arrays. Every distinct hash bucket of the neighbouring
+ * cells is visited once and only r < h is tested: a point within h of x_i
+ * lies in one of the neighbouring cells (cells are h wide), and items of far
+ * cells that share a bucket are farther than h, so no cell-coordinate check
+ * is needed and no item is seen twice. */
+#include "sph_simd.h"
+#include "sph_simd_formulas.h"
+
+#include <string.h>
+
+uint32_t sph_neighbors_lanes(void) { return SPH_WF_LANES; }
+
+static inline uint32_t popcount(uint32_t b)
+{
+#if defined(__GNUC__)
+    return (uint32_t)__builtin_popcount(b);
+#else
+    uint32_t k = 0;
+    for (; b; b &= b - 1u) ++k;
+    return k;
+#endif
+}
+
+/* Distinct non-empty buckets of the cells around cell c (3^dim of them at
+ * most), from the separable hash's per-axis parts. */
+static uint32_t around(const sph_grid *g, const sph_i32 c[3], uint32_t out[27])
+{
+    const sph_u32 sh = sph_hash_shift(g->table_mask);
+    const int zr = g->dim == 3 ? 1 : 0;
+    sph_u32 m[3][3], t[3][3];
+    for (int a = 0; a < 3; ++a)
+        for (int o = -1; o <= 1; ++o) {
+            m[a][o + 1] = sph_hash_morton_part(c[a] + o, sh, a);
+            t[a][o + 1] = sph_hash_tile_part(c[a] + o, sh, a);
+        }
+    uint32_t n = 0;
+    for (int oz = 1 - zr; oz <= 1 + zr; ++oz)
+        for (int oy = 0; oy <= 2; ++oy)
+            for (int ox = 0; ox <= 2; ++ox) {
+                const uint32_t b = ((m[0][ox] | m[1][oy] | m[2][oz]) ^ (t[0][ox] ^ t[1][oy] ^ t[2][oz])) &
+                                   g->table_mask;
+                if (g->cell_start[b] == g->cell_start[b + 1]) continue;
+                int dup = 0;
+                for (uint32_t k = 0; k < n; ++k) dup |= out[k] == b;
+                if (!dup) out[n++] = b;
+            }
+    return n;
+}
+
+/* Far-away padding for candidate lists: (p - 1e30)^2 overflows to +inf, never < h^2. */
+#define SPH_FAR 1e30f
+
+/* Copies the items of g's buckets around p into contiguous candidate arrays,
+ * padded to the lane count; returns the padded count, or UINT32_MAX if more
+ * than SPH_NBR_CANDIDATES. */
+static uint32_t gather_candidates(const sph_grid *g, float *const soa[3], const float *weight, int dim,
+                                  const sph_i32 cell[3], float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_t *cj)
+{
+    uint32_t buckets[27], n = 0;
+    const uint32_t nbk = around(g, cell, buckets);
+    for (uint32_t q = 0; q < nbk; ++q) {
+        const uint32_t s0 = g->cell_start[buckets[q]], e = g->cell_start[buckets[q] + 1];
+        if (e - s0 > SPH_NBR_CANDIDATES - SPH_WF_LANES - n) return UINT32_MAX;
+        /* Whole vectors: the source arrays have SPH_SOA_PAD floats of slack
+         * and the check above leaves a vector of room, so copying a little
+         * past e is safe; the next range or the padding below overwrites it. */
+        for (uint32_t k = 0; k < e - s0; k += SPH_WF_LANES) {
+            wf_store(cand[0] + n + k, wf_load(soa[0] + s0 + k));
+            wf_store(cand[1] + n + k, wf_load(soa[1] + s0 + k));
+            if (dim == 3) wf_store(cand[2] + n + k, wf_load(soa[2] + s0 + k));
+            if (weight) wf_store(cw + n + k, wf_load(weight + s0 + k));
+        }
+        for (uint32_t k = s0; k < e; ++k) cj[n + k - s0] = (int32_t)k;
+        n += e - s0;
+    }
+    for (; n % SPH_WF_LANES; ++n) {
+        cand[0][n] = SPH_FAR;
+        for (int d = 1; d < dim; ++d) cand[d][n] = 0.0f;
+        if (weight) cw[n] = 0.0f;
+        cj[n] = 0;
+    }
+    return n;
+}
+
+typedef struct list_out {
+    int32_t *nj;
+    float *ndx[3], *nr;
+    uint32_t at, limit;
+} list_out;
+
+/* Appends the candidates within sqrt(h2) of p, in candidate order, and adds
+ * their density terms weight * W(r) to *acc (the weight is cw[k], or wconst
+ * when cw is NULL) while r is in registers; 0 if the pool is full. */
+static int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const float *cw, sph_wf wconst,
+                           const int32_t *cj, uint32_t count, int dim, const float *p, float h2,
+                           const wide_kernel *kern, sph_wf *acc, list_out *o)
+{
+    /* locals, not o-> and *acc: the compressed stores could alias them, which
+     * kept both in memory and chained every vector through a store */
+    int32_t *const nj = o->nj;
+    float *const ndx = o->ndx[0], *const ndy = o->ndx[1], *const ndz = o->ndx[2], *const nr = o->nr;
+    uint32_t at = o->at;
+    const uint32_t limit = o->limit;
+    sph_wf sum = *acc;
+    const sph_wf px = wf_splat(p[0]), py = wf_splat(p[1]), pz = wf_splat(dim == 3 ? p[2] : 0.0f);
+    const sph_wf vh2 = wf_splat(h2);
+    int ok = 1;
+    for (uint32_t k = 0; k < count; k += SPH_WF_LANES) {
+        const sph_wf dx = wf_sub(px, wf_load(cand[0] + k)), dy = wf_sub(py, wf_load(cand[1] + k));
+        /* same order as the scalar r2: dx^2 + dy^2 (+ dz^2) */
+        sph_wf r2 = wf_add(wf_mul(dx, dx), wf_mul(dy, dy)), dz = dx;
+        if (dim == 3) {
+            dz = wf_sub(pz, wf_load(cand[2] + k));
+            r2 = wf_add(r2, wf_mul(dz, dz));
+        }
+        const sph_wm in = wf_lt(r2, vh2);
+        const uint32_t bits = wm_bits(in);
+        if (!bits) continue;
+        if (limit - at < SPH_WF_LANES) { /* the compress may write a full vector */
+            ok = 0;
+            break;
+        }
+        const sph_wf r = wf_sqrt(r2), wt = cw ? wf_load(cw + k) : wconst;
+        /* rho_i += m W_ij (fluid) or psi_b W_ib (Akinci et al. 2012, eq. 4) */
+        sum = wf_add(sum, wf_select(in, wf_mul(wt, wide_w(kern, r)), kern->zero));
+        wi_compress(nj + at, in, cj + k);
+        wf_compress(ndx + at, in, dx);
+        wf_compress(ndy + at, in, dy);
+        if (dim == 3) wf_compress(ndz + at, in, dz);
+        wf_compress(nr + at, in, r);
+        at += popcount(bits);
+    }
+    o->at = at;
+    *acc = sum;
+    return ok;
+}
+
+/* Fills up to `to` with entries that contribute exactly 0: r = h. */
+static int pad(list_out *o, uint32_t to, int32_t j, int dim, float h)
+{
+    if (to > o->limit) return 0;
+    for (; o->at < to; o->at++) {
+        o->nj[o->at] = j;
+        for (int d = 0; d < dim; ++d) o->ndx[d][o->at] = 0.0f;
+        o->nr[o->at] = h;
+    }
+    return 1;
+}
+
+static uint32_t round_up(uint32_t v) { return (v + SPH_WF_LANES - 1u) / SPH_WF_LANES * SPH_WF_LANES; }
+
+void sph_neighbors_begin(const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor *c)
+{
+    c->at = chunk * SPH_SIMD_CHUNK * s->slots;
+    c->limit = c->at + SPH_SIMD_CHUNK * s->slots;
+    c->have_cell = 0;
+}
+
+void sph_neighbors_candidates(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, uint32_t i)
+{
+    const int dim = w->dim;
+    const sph_i32 *cell = w->grid.cell + 3 * (size_t)i; /* the sort's cell of x_i; both grids use cells of h */
+    if (c->have_cell && cell[0] == c->cell[0] && cell[1] == c->cell[1] && cell[2] == c->cell[2]) return;
+    memcpy(c->cell, cell, sizeof c->cell);
+    c->have_cell = 1;
+    c->nfc = gather_candidates(&w->grid, s->xs, NULL, dim, cell, c->fc, NULL, c->fj);
+    c->nbc = w->nb ? gather_candidates(&w->bgrid, s->bxs, s->bpsi, dim, cell, c->bc, c->bw, c->bj) : 0u;
+    c->direct = c->nfc == UINT32_MAX || c->nbc == UINT32_MAX;
+}
+
+int sph_neighbors_build(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, const wide_kernel *kern,
+                        uint32_t i, float *out_rho)
+{
+    const int dim = w->dim;
+    const float *p = w->x + (size_t)dim * i;
+    const float h2 = w->h * w->h;
+    sph_neighbors_candidates(w, s, c, i);
+    if (c->direct) goto overflow; /* a crowded neighbourhood: the scalar pass */
+    list_out o;
+    o.nj = s->nj;
+    o.nr = s->nr;
+    for (int d = 0; d < 3; ++d) o.ndx[d] = s->ndx[d];
+    o.at = c->at;
+    o.limit = c->limit;
+    sph_wf acc = kern->zero;
+    if (!scan_candidates(c->fc, NULL, wf_splat(w->mass), c->fj, c->nfc, dim, p, h2, kern, &acc, &o))
+        goto overflow;
+    const uint32_t nf = o.at - c->at, fpad = round_up(nf);
+    if (!pad(&o, c->at + fpad, (int32_t)i, dim, w->h)) goto overflow;
+    if (!scan_candidates(c->bc, c->bw, kern->zero, c->bj, c->nbc, dim, p, h2, kern, &acc, &o)) goto overflow;
+    const uint32_t nbd = o.at - c->at - fpad;
+    if (!pad(&o, c->at + fpad + round_up(nbd), 0, dim, w->h)) goto overflow;
+    s->off[i] = c->at;
+    s->nf[i] = nf;
+    s->fpad[i] = fpad;
+    s->nbd[i] = nbd;
+    c->at = o.at;
+    *out_rho = wf_hsum(acc);
+    return 1;
+overflow:
+    s->nf[i] = SPH_NBR_OVERFLOW;
+    return 0;
+}

@@ -247,11 +247,30 @@ install: lib
 test-install: lib
 	./tests/test_install.sh $(BUILD)
 
+# ARM64 with the NEON SIMD path, cross-compiled and run under qemu-user
+# (Debian gcc-aarch64-linux-gnu, libc6-dev-arm64-cross, qemu-user and
+# libcmocka-dev:arm64 through dpkg --add-architecture arm64). -L / runs the
+# binaries on the multiarch arm64 libc that libcmocka:arm64 was built for.
+ARM64_TESTS = test_kernels test_simd test_api
+test-arm64:
+	$(MAKE) CC=aarch64-linux-gnu-gcc BUILD=build/arm64 SIMD=neon OPENCL=0 \
+		$(ARM64_TESTS:%=build/arm64/tests/%)
+	@for t in $(ARM64_TESTS); do echo "== qemu-aarch64 $$t (NEON)"; \
+	  qemu-aarch64 -L / build/arm64/tests/$$t || exit 1; done
+
 # Static analysis: cppcheck and clang-tidy (.clang-tidy) on src/.
 lint:
 	cppcheck --quiet --enable=warning,performance,portability --std=c99 --error-exitcode=1 \
 		-Iinclude -Isrc src/
 	clang-tidy --quiet src/*.c -- -std=c99 -Iinclude -Isrc
+
+# clang-format (.clang-format) over every C and OpenCL source.
+FORMAT_FILES = $(wildcard include/*.h src/*.c src/*.h tests/*.c tests/*.h examples/*.c bench/*.c bench/*.h \
+	fuzz/*.c cl/*.cl)
+format:
+	clang-format -i $(FORMAT_FILES)
+format-check:
+	clang-format --dry-run --Werror $(FORMAT_FILES)
 
 # Installs missing Debian packages when run as root; otherwise says what is missing.
 deps:

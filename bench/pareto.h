@@ -6,7 +6,7 @@
 
 typedef struct sph_pareto_point {
     double time, error;
-    int valid;  /* failed runs take no part */
+    int valid; /* failed runs take no part */
     int on_front;
 } sph_pareto_point;
 

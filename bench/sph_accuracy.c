@@ -70,13 +70,19 @@ static result run_tank(const setting *s)
     memset(&r, 0, sizeof r);
     sph_world_def d = def_for(s);
     sph_world *w = NULL;
-    if (sph_world_create(&d, &w) != SPH_OK) { r.failed = 1; return r; }
+    if (sph_world_create(&d, &w) != SPH_OK) {
+        r.failed = 1;
+        return r;
+    }
     const float H = 0.4f, a[3] = {0, 0, 0}, b[3] = {0.4f, 0.5f, 0}, c[3] = {0.4f, H, 0};
     sph_world_add_boundary_box(w, a, b, 0.05f, SPH_BOX_CLOSED, NULL);
     sph_world_add_box(w, a, c, NULL, &r.particles);
     double t0 = now_s();
     for (int f = 0; f < 90; ++f) {
-        if (sph_world_step(w, 1.0f / 60.0f) != SPH_OK) { r.failed = 1; break; }
+        if (sph_world_step(w, 1.0f / 60.0f) != SPH_OK) {
+            r.failed = 1;
+            break;
+        }
         sph_stats st;
         sph_world_get_stats(w, &st);
         r.substeps += st.substeps;
@@ -103,7 +109,8 @@ static result run_tank(const setting *s)
         bp[k] += pbuf[i], bd[k] += depth, bn[k]++;
     }
     for (int k = 0; k < NB; ++k)
-        if (bn[k] >= 3) r.error = fmax(r.error, fabs(bp[k] / bn[k] - rho0 * g * bd[k] / bn[k]) / (rho0 * g * H));
+        if (bn[k] >= 3)
+            r.error = fmax(r.error, fabs(bp[k] / bn[k] - rho0 * g * bd[k] / bn[k]) / (rho0 * g * H));
     r.ms_per_step = 1e3 * r.seconds / (double)(r.substeps ? r.substeps : 1);
     sph_world_destroy(w);
     return r;
@@ -115,7 +122,8 @@ static const double ko_Z[] = {1.0, 1.111, 1.252, 1.505, 1.892, 2.241, 2.615, 3.0
 static double ko_at(double T)
 {
     for (int i = 0; i + 1 < 9; ++i)
-        if (T <= ko_T[i + 1]) return ko_Z[i] + (ko_Z[i + 1] - ko_Z[i]) * (T - ko_T[i]) / (ko_T[i + 1] - ko_T[i]);
+        if (T <= ko_T[i + 1])
+            return ko_Z[i] + (ko_Z[i + 1] - ko_Z[i]) * (T - ko_T[i]) / (ko_T[i + 1] - ko_T[i]);
     return ko_Z[8];
 }
 
@@ -126,7 +134,10 @@ static result run_dam(const setting *s)
     memset(&r, 0, sizeof r);
     sph_world_def d = def_for(s);
     sph_world *w = NULL;
-    if (sph_world_create(&d, &w) != SPH_OK) { r.failed = 1; return r; }
+    if (sph_world_create(&d, &w) != SPH_OK) {
+        r.failed = 1;
+        return r;
+    }
     const float L = 0.25f, a[3] = {0, 0, 0}, b[3] = {4 * L, 3 * L, 0}, c[3] = {L, 2 * L, 0};
     sph_world_add_boundary_box(w, a, b, 0.05f, SPH_BOX_CLOSED, NULL);
     sph_world_add_box(w, a, c, NULL, &r.particles);
@@ -134,7 +145,10 @@ static result run_dam(const setting *s)
     double se = 0.0, t0 = now_s();
     int m = 0;
     for (int f = 0; f < 200; ++f) {
-        if (sph_world_step(w, 1.0f / 240.0f) != SPH_OK) { r.failed = 1; break; }
+        if (sph_world_step(w, 1.0f / 240.0f) != SPH_OK) {
+            r.failed = 1;
+            break;
+        }
         sph_stats st;
         sph_world_get_stats(w, &st);
         r.substeps += st.substeps;
@@ -233,27 +247,40 @@ int main(int argc, char **argv)
     int full = 0;
     const char *out_dir = "docs", *only = NULL;
     for (int i = 1; i < argc; ++i) {
-        if (!strcmp(argv[i], "--full")) full = 1;
-        else if (!strcmp(argv[i], "--out") && i + 1 < argc) out_dir = argv[++i];
-        else if (!strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
-        else { fprintf(stderr, "usage: %s [--full] [--out DIR] [--only tank2d|dam2d]\n", argv[0]); return 2; }
+        if (!strcmp(argv[i], "--full"))
+            full = 1;
+        else if (!strcmp(argv[i], "--out") && i + 1 < argc)
+            out_dir = argv[++i];
+        else if (!strcmp(argv[i], "--only") && i + 1 < argc)
+            only = argv[++i];
+        else {
+            fprintf(stderr, "usage: %s [--full] [--out DIR] [--only tank2d|dam2d]\n", argv[0]);
+            return 2;
+        }
     }
     struct {
         const char *name, *title, *error_name;
         result (*run)(const setting *);
         float base_dx;
     } cases[] = {
-        {"tank2d", "Hydrostatic tank (2D, 0.4 m deep, 1.5 s)", "worst bin |p - rho0 g d| / (rho0 g H)", run_tank, 0.02f},
-        {"dam2d", "Dam break (2D, L = 0.25 m, T in [0.5, 3])", "RMS front error vs Koshizuka & Oka", run_dam, 0.0125f},
+        {"tank2d", "Hydrostatic tank (2D, 0.4 m deep, 1.5 s)", "worst bin |p - rho0 g d| / (rho0 g H)",
+         run_tank, 0.02f},
+        {"dam2d", "Dam break (2D, L = 0.25 m, T in [0.5, 3])", "RMS front error vs Koshizuka & Oka", run_dam,
+         0.0125f},
     };
     char path[512];
     snprintf(path, sizeof path, "%s/accuracy.md", out_dir);
     FILE *md = fopen(path, "w");
-    if (!md) { fprintf(stderr, "sph_accuracy: cannot write %s\n", path); return 1; }
-    fprintf(md, "# What accuracy costs in time\n\nMade by `make accuracy%s` (bench/sph_accuracy.c). Scalar backend, "
-                "one core. Each row changes one knob from the default def (Wendland C2, h = 2.1 dx, linear EOS k = "
-                "1000, CFL 0.4). Time is wall-clock for the whole run. **Bold** rows are on the Pareto front.\n\n",
-            full ? " FULL=1" : "");
+    if (!md) {
+        fprintf(stderr, "sph_accuracy: cannot write %s\n", path);
+        return 1;
+    }
+    fprintf(
+        md,
+        "# What accuracy costs in time\n\nMade by `make accuracy%s` (bench/sph_accuracy.c). Scalar backend, "
+        "one core. Each row changes one knob from the default def (Wendland C2, h = 2.1 dx, linear EOS k = "
+        "1000, CFL 0.4). Time is wall-clock for the whole run. **Bold** rows are on the Pareto front.\n\n",
+        full ? " FULL=1" : "");
     for (size_t c = 0; c < sizeof cases / sizeof cases[0]; ++c) {
         if (only && strcmp(only, cases[c].name)) continue;
         setting set[MAX_SETTINGS];
@@ -263,13 +290,14 @@ int main(int argc, char **argv)
         for (int i = 0; i < n; ++i) {
             res[i] = cases[c].run(&set[i]);
             double el = now_s() - started, eta = el / (i + 1) * (n - i - 1);
-            printf("%s  setting %2d/%d  %-18s error %.4f  %.1f s  (elapsed %.0f s, ETA %.0f s)\n", cases[c].name,
-                   i + 1, n, set[i].label, res[i].error, res[i].seconds, el, eta);
+            printf("%s  setting %2d/%d  %-18s error %.4f  %.1f s  (elapsed %.0f s, ETA %.0f s)\n",
+                   cases[c].name, i + 1, n, set[i].label, res[i].error, res[i].seconds, el, eta);
             fflush(stdout);
         }
         mark_front(res, n);
-        fprintf(md, "## %s\n\nError: %s.\n\n| setting | particles | substeps | ms/substep | run s | error |\n"
-                    "|---|---|---|---|---|---|\n",
+        fprintf(md,
+                "## %s\n\nError: %s.\n\n| setting | particles | substeps | ms/substep | run s | error |\n"
+                "|---|---|---|---|---|---|\n",
                 cases[c].title, cases[c].error_name);
         snprintf(path, sizeof path, "%s/accuracy_%s.dat", out_dir, cases[c].name);
         FILE *dat = fopen(path, "w");
@@ -282,7 +310,8 @@ int main(int argc, char **argv)
                         (unsigned)res[i].particles, (unsigned long long)res[i].substeps, res[i].ms_per_step,
                         res[i].seconds, bold, res[i].error, bold);
             if (dat && !res[i].failed)
-                fprintf(dat, "%.4f %.6f %d \"%s\"\n", res[i].seconds, res[i].error, res[i].pareto, set[i].label);
+                fprintf(dat, "%.4f %.6f %d \"%s\"\n", res[i].seconds, res[i].error, res[i].pareto,
+                        set[i].label);
         }
         if (dat) fclose(dat);
         fprintf(md, "\n![error vs time](accuracy_%s.png)\n\n", cases[c].name);

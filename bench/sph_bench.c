@@ -48,11 +48,16 @@ static double median(double *v, int n)
 
 static int parse_backend(const char *s, sph_backend *out)
 {
-    if (!strcmp(s, "scalar")) *out = SPH_BACKEND_SCALAR;
-    else if (!strcmp(s, "simd")) *out = SPH_BACKEND_SIMD;
-    else if (!strcmp(s, "opencl")) *out = SPH_BACKEND_OPENCL;
-    else if (!strcmp(s, "auto")) *out = SPH_BACKEND_AUTO;
-    else return 0;
+    if (!strcmp(s, "scalar"))
+        *out = SPH_BACKEND_SCALAR;
+    else if (!strcmp(s, "simd"))
+        *out = SPH_BACKEND_SIMD;
+    else if (!strcmp(s, "opencl"))
+        *out = SPH_BACKEND_OPENCL;
+    else if (!strcmp(s, "auto"))
+        *out = SPH_BACKEND_AUTO;
+    else
+        return 0;
     return 1;
 }
 
@@ -63,8 +68,10 @@ static int parse_effects(const char *s, uint32_t *out)
     *out = 0;
     for (char *tok = strtok(buf, ","); tok; tok = strtok(NULL, ",")) {
         if (!strcmp(tok, "none")) continue;
-        if (!strcmp(tok, "viscosity")) *out |= SPH_EFFECT_VISCOSITY;
-        else return 0;
+        if (!strcmp(tok, "viscosity"))
+            *out |= SPH_EFFECT_VISCOSITY;
+        else
+            return 0;
     }
     return 1;
 }
@@ -96,8 +103,8 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
     *out_capacity = def.particle_capacity;
     /* wall samples: tank surface (perimeter in 2D) over dx^(dim-1), times a
      * generous 6 layers (walls are one support radius thick, about 3) */
-    const double surface = sc->dim == 2 ? 2.0 * (4 * L + 3 * L)
-                                        : 2.0 * (4 * L * 3 * L + 4 * L * depth + 3 * L * depth);
+    const double surface =
+        sc->dim == 2 ? 2.0 * (4 * L + 3 * L) : 2.0 * (4 * L * 3 * L + 4 * L * depth + 3 * L * depth);
     def.boundary_capacity = (uint32_t)(6.0 * surface / pow(dx, sc->dim - 1)) + 1024;
     def.max_substeps = 1; /* one substep per step: dt below is under every limit */
     sph_status st = sph_world_create(&def, out);
@@ -114,20 +121,37 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
 
 int main(int argc, char **argv)
 {
-    const char *scene_name = "dam2d", *backends_arg = "scalar", *effects_arg = "viscosity", *threads_arg = "1";
+    const char *scene_name = "dam2d", *backends_arg = "scalar", *effects_arg = "viscosity",
+               *threads_arg = "1";
     int n = 16384, steps = 50, warmup = 10, json = 0;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
-        if (!strcmp(a, "--json")) { json = 1; continue; }
-        if (!v) { fprintf(stderr, "sph_bench: %s needs a value\n", a); return 2; }
-        if (!strcmp(a, "--scene")) scene_name = v;
-        else if (!strcmp(a, "--n")) n = atoi(v);
-        else if (!strcmp(a, "--backend")) backends_arg = v;
-        else if (!strcmp(a, "--threads")) threads_arg = v;
-        else if (!strcmp(a, "--steps")) steps = atoi(v);
-        else if (!strcmp(a, "--warmup")) warmup = atoi(v);
-        else if (!strcmp(a, "--effects")) effects_arg = v;
-        else { fprintf(stderr, "sph_bench: unknown flag %s\n", a); return 2; }
+        if (!strcmp(a, "--json")) {
+            json = 1;
+            continue;
+        }
+        if (!v) {
+            fprintf(stderr, "sph_bench: %s needs a value\n", a);
+            return 2;
+        }
+        if (!strcmp(a, "--scene"))
+            scene_name = v;
+        else if (!strcmp(a, "--n"))
+            n = atoi(v);
+        else if (!strcmp(a, "--backend"))
+            backends_arg = v;
+        else if (!strcmp(a, "--threads"))
+            threads_arg = v;
+        else if (!strcmp(a, "--steps"))
+            steps = atoi(v);
+        else if (!strcmp(a, "--warmup"))
+            warmup = atoi(v);
+        else if (!strcmp(a, "--effects"))
+            effects_arg = v;
+        else {
+            fprintf(stderr, "sph_bench: unknown flag %s\n", a);
+            return 2;
+        }
         ++i;
     }
     const scene *sc = NULL;
@@ -159,7 +183,10 @@ int main(int argc, char **argv)
     snprintf(list, sizeof list, "%s", backends_arg);
     for (char *tok = strtok(list, ","); tok; tok = strtok(NULL, ",")) {
         sph_backend kind;
-        if (!parse_backend(tok, &kind)) { fprintf(stderr, "sph_bench: unknown backend %s\n", tok); return 2; }
+        if (!parse_backend(tok, &kind)) {
+            fprintf(stderr, "sph_bench: unknown backend %s\n", tok);
+            return 2;
+        }
         for (int k = 0; k < nt && nb < MAX_BACKENDS; ++k) {
             if (kind == SPH_BACKEND_SCALAR && k > 0) break;
             be[nb] = kind;
@@ -228,19 +255,20 @@ int main(int argc, char **argv)
             printf("{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"isa\":\"%s\",\"threads\":%d,"
                    "\"effects\":\"%s\",\"steps\":%d,\"neighbors\":%.2f,\"ms_per_step\":%.4f,"
                    "\"ns_per_particle_step\":%.2f,\"max_density_error\":%.5f,\"bytes_per_particle\":%.1f",
-                   sc->name, sc->dim, (unsigned)count[b], be_name[b], sph_world_isa(w[b]),
-                   thr[b], effects_arg, steps,
-                   (double)neighbors[b], ms, ns, (double)max_err[b],
+                   sc->name, sc->dim, (unsigned)count[b], be_name[b], sph_world_isa(w[b]), thr[b],
+                   effects_arg, steps, (double)neighbors[b], ms, ns, (double)max_err[b],
                    (double)sph_world_memory_bytes(w[b]) / (double)capacity[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
                 printf(",\"ms_%s\":%.4f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
             if (kern_count[b])
                 printf(",\"build_first_s\":%.4f,\"build_cached_s\":%.5f", build_first[b], build_cached[b]);
-            for (uint32_t k = 0; k < kern_count[b]; ++k) printf(",\"k_%s\":%.4f", kern_name[b][k], 1e3 * kern[b][k]);
+            for (uint32_t k = 0; k < kern_count[b]; ++k)
+                printf(",\"k_%s\":%.4f", kern_name[b][k], 1e3 * kern[b][k]);
             printf("}\n");
         } else {
-            printf("%-7s %-7s %-6s T%d n %7u  %8.3f ms/step  %7.1f ns/particle/step  neighbours %.1f  ", sc->name,
-                   be_name[b], sph_world_isa(w[b]), thr[b], (unsigned)count[b], ms, ns, (double)neighbors[b]);
+            printf("%-7s %-7s %-6s T%d n %7u  %8.3f ms/step  %7.1f ns/particle/step  neighbours %.1f  ",
+                   sc->name, be_name[b], sph_world_isa(w[b]), thr[b], (unsigned)count[b], ms, ns,
+                   (double)neighbors[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
                 if (pass[b][p] > 0) printf(" %s %.2f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
             printf(" (ms, mean)\n");

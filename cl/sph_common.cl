@@ -24,8 +24,8 @@
 #define P_MU 10
 #define P_GRAVITY 11 /* 3 floats */
 #define P_INV_CELL 14
-#define P_DMIN 15 /* 3 floats */
-#define P_DMAX 18 /* 3 floats */
+#define P_DMIN 15    /* 3 floats */
+#define P_DMAX 18    /* 3 floats */
 #define P_DX 21      /* particle spacing */
 #define P_CONTACT 22 /* wall contact stiffness */
 #define P_VMAX 23    /* speed guard */
@@ -75,47 +75,47 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
 #else
 #define SPH_CL_ZR 0
 #endif
-#define SPH_CL_FOR_NEIGHBORS(start, cells, xs, mask, inv_cell, p, r2max, BODY)                  \
-    do {                                                                                      \
-        const int cx_ = sph_cl_cell_coord((p)[0], inv_cell);                                  \
-        const int cy_ = sph_cl_cell_coord((p)[1], inv_cell);                                  \
-        const int cz_ = SPH_DIM == 3 ? sph_cl_cell_coord((p)[2], inv_cell) : 0;               \
-        for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_)                                    \
-            for (int oy_ = -1; oy_ <= 1; ++oy_)                                                \
-                for (int ox_ = -1; ox_ <= 1; ++ox_) {                                          \
-                    const int nx_ = cx_ + ox_, ny_ = cy_ + oy_, nz_ = cz_ + oz_;               \
-                    const uint b_ = sph_cell_hash(nx_, ny_, nz_, (mask));                     \
-                    const uint e_ = (start)[b_ + 1];                                           \
-                    for (uint j = (start)[b_]; j < e_; ++j) {                                  \
-                        if ((cells)[3 * j] != nx_ || (cells)[3 * j + 1] != ny_ ||              \
-                            (SPH_DIM == 3 && (cells)[3 * j + 2] != nz_))                       \
-                            continue;                                                          \
-                        float dx[3] = {0.0f, 0.0f, 0.0f};                                      \
-                        float r2 = 0.0f;                                                       \
-                        for (int d_ = 0; d_ < SPH_DIM; ++d_) {                                 \
-                            dx[d_] = (p)[d_] - (xs)[SPH_DIM * j + d_];                         \
-                            r2 += dx[d_] * dx[d_];                                             \
-                        }                                                                      \
-                        if (r2 >= (r2max)) continue;                                           \
-                        BODY                                                                   \
-                    }                                                                          \
-                }                                                                              \
+#define SPH_CL_FOR_NEIGHBORS(start, cells, xs, mask, inv_cell, p, r2max, BODY)                               \
+    do {                                                                                                     \
+        const int cx_ = sph_cl_cell_coord((p)[0], inv_cell);                                                 \
+        const int cy_ = sph_cl_cell_coord((p)[1], inv_cell);                                                 \
+        const int cz_ = SPH_DIM == 3 ? sph_cl_cell_coord((p)[2], inv_cell) : 0;                              \
+        for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_)                                                  \
+            for (int oy_ = -1; oy_ <= 1; ++oy_)                                                              \
+                for (int ox_ = -1; ox_ <= 1; ++ox_) {                                                        \
+                    const int nx_ = cx_ + ox_, ny_ = cy_ + oy_, nz_ = cz_ + oz_;                             \
+                    const uint b_ = sph_cell_hash(nx_, ny_, nz_, (mask));                                    \
+                    const uint e_ = (start)[b_ + 1];                                                         \
+                    for (uint j = (start)[b_]; j < e_; ++j) {                                                \
+                        if ((cells)[3 * j] != nx_ || (cells)[3 * j + 1] != ny_ ||                            \
+                            (SPH_DIM == 3 && (cells)[3 * j + 2] != nz_))                                     \
+                            continue;                                                                        \
+                        float dx[3] = {0.0f, 0.0f, 0.0f};                                                    \
+                        float r2 = 0.0f;                                                                     \
+                        for (int d_ = 0; d_ < SPH_DIM; ++d_) {                                               \
+                            dx[d_] = (p)[d_] - (xs)[SPH_DIM * j + d_];                                       \
+                            r2 += dx[d_] * dx[d_];                                                           \
+                        }                                                                                    \
+                        if (r2 >= (r2max)) continue;                                                         \
+                        BODY                                                                                 \
+                    }                                                                                        \
+                }                                                                                            \
     } while (0)
 
 /* Visits the items a density pass listed for particle i: list[i * K + c]
  * for c < count, the same items in the same order SPH_CL_FOR_NEIGHBORS
  * found, so sums come out bitwise the same. Used when count <= K (the list
  * did not overflow); BODY sees j, dx[3] and r2 as there. */
-#define SPH_CL_FOR_LISTED(list, K, count, xs, p, BODY)                                        \
-    do {                                                                                      \
-        for (uint c_ = 0; c_ < (count); ++c_) {                                                \
-            const uint j = (list)[(K) * i + c_];                                               \
-            float dx[3] = {0.0f, 0.0f, 0.0f};                                                  \
-            float r2 = 0.0f;                                                                   \
-            for (int d_ = 0; d_ < SPH_DIM; ++d_) {                                             \
-                dx[d_] = (p)[d_] - (xs)[SPH_DIM * j + d_];                                     \
-                r2 += dx[d_] * dx[d_];                                                         \
-            }                                                                                  \
-            BODY                                                                               \
-        }                                                                                      \
+#define SPH_CL_FOR_LISTED(list, K, count, xs, p, BODY)                                                       \
+    do {                                                                                                     \
+        for (uint c_ = 0; c_ < (count); ++c_) {                                                              \
+            const uint j = (list)[(K)*i + c_];                                                               \
+            float dx[3] = {0.0f, 0.0f, 0.0f};                                                                \
+            float r2 = 0.0f;                                                                                 \
+            for (int d_ = 0; d_ < SPH_DIM; ++d_) {                                                           \
+                dx[d_] = (p)[d_] - (xs)[SPH_DIM * j + d_];                                                   \
+                r2 += dx[d_] * dx[d_];                                                                       \
+            }                                                                                                \
+            BODY                                                                                             \
+        }                                                                                                    \
     } while (0)

@@ -10,9 +10,9 @@
 __kernel void density(__global const float *x, uint n, __constant const float *prm,
                       __global const uint *start, __global const int *cell, uint mask,
                       __global const float *bx, __global const uint *bstart, __global const int *bcell,
-                      uint bmask, __global const float *bpsi, __global float *rho_out,
-                      __global float *p_out, __global uint *nbr_out, __global uint *bnbr_out,
-                      __global uint *nlist, __global uint *blist)
+                      uint bmask, __global const float *bpsi, __global float *rho_out, __global float *p_out,
+                      __global uint *nbr_out, __global uint *bnbr_out, __global uint *nlist,
+                      __global uint *blist)
 {
     const uint i = get_global_id(0);
     if (i >= n) return;

@@ -29,28 +29,28 @@ __kernel void pressure(__global const float *x, uint n, __constant const float *
     sph_cl_load(v, i, vi);
 #endif
 #ifdef SPH_VISCOSITY
-#define SPH_FLUID_PAIR_                                                                \
-    {                                                                                  \
-        const float r = sqrt(r2);                                                      \
-        const float pj_term = p[j] / (rho[j] * rho[j]);                                \
-        const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&k, r);      \
-        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                         \
-        SPH_VISCOSITY_PAIR(vacc);                                                      \
+#define SPH_FLUID_PAIR_                                                                                      \
+    {                                                                                                        \
+        const float r = sqrt(r2);                                                                            \
+        const float pj_term = p[j] / (rho[j] * rho[j]);                                                      \
+        const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&k, r);                            \
+        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                               \
+        SPH_VISCOSITY_PAIR(vacc);                                                                            \
     }
 #else
-#define SPH_FLUID_PAIR_                                                                \
-    {                                                                                  \
-        const float pj_term = p[j] / (rho[j] * rho[j]);                                \
-        const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&k, sqrt(r2)); \
-        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                         \
+#define SPH_FLUID_PAIR_                                                                                      \
+    {                                                                                                        \
+        const float pj_term = p[j] / (rho[j] * rho[j]);                                                      \
+        const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&k, sqrt(r2));                     \
+        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                               \
     }
 #endif
-#define SPH_WALL_PAIR_                                                                 \
-    {                                                                                  \
-        const float r = sqrt(r2);                                                      \
-        const float s = -bpsi[j] * pi_term * sph_kernel_grad_factor(&k, r) +           \
-                        sph_wall_contact_factor(r, prm[P_DX], prm[P_CONTACT]);         \
-        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                         \
+#define SPH_WALL_PAIR_                                                                                       \
+    {                                                                                                        \
+        const float r = sqrt(r2);                                                                            \
+        const float s = -bpsi[j] * pi_term * sph_kernel_grad_factor(&k, r) +                                 \
+                        sph_wall_contact_factor(r, prm[P_DX], prm[P_CONTACT]);                               \
+        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                               \
     }
     const uint nf = nbr[i] + 1, nw = bnbr[i]; /* counts the density kernel found */
     if (nf <= SPH_NLIST_K)

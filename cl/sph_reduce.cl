@@ -4,26 +4,25 @@
  * finishes over the G groups. Non-negative floats travel as their bits. */
 
 /* lmax: 3 maxima per item, lsum: one float sum, lcnt: one uint sum. */
-#define SPH_REDUCE_TREE(L_)                                                         \
-    do {                                                                            \
-        for (uint s_ = (L_) / 2; s_ > 0; s_ >>= 1) {                                \
-            barrier(CLK_LOCAL_MEM_FENCE);                                           \
-            if (lid < s_) {                                                         \
-                for (int c_ = 0; c_ < 3; ++c_)                                      \
-                    lmax[3 * lid + c_] = fmax(lmax[3 * lid + c_], lmax[3 * (lid + s_) + c_]); \
-                lsum[lid] += lsum[lid + s_];                                        \
-                lcnt[lid] += lcnt[lid + s_];                                        \
-            }                                                                       \
-        }                                                                           \
-        barrier(CLK_LOCAL_MEM_FENCE);                                               \
+#define SPH_REDUCE_TREE(L_)                                                                                  \
+    do {                                                                                                     \
+        for (uint s_ = (L_) / 2; s_ > 0; s_ >>= 1) {                                                         \
+            barrier(CLK_LOCAL_MEM_FENCE);                                                                    \
+            if (lid < s_) {                                                                                  \
+                for (int c_ = 0; c_ < 3; ++c_)                                                               \
+                    lmax[3 * lid + c_] = fmax(lmax[3 * lid + c_], lmax[3 * (lid + s_) + c_]);                \
+                lsum[lid] += lsum[lid + s_];                                                                 \
+                lcnt[lid] += lcnt[lid + s_];                                                                 \
+            }                                                                                                \
+        }                                                                                                    \
+        barrier(CLK_LOCAL_MEM_FENCE);                                                                        \
     } while (0)
 
 /* Before integration: max (rho - rho0)/rho0 (compression only, as the scalar
  * pass), max |a|^2 and max |v|^2 for the limits, and the neighbour count. */
 __kernel void reduce_pre(__global const float *rho, __global const uint *nbr, __global const float *a,
-                         __global const float *v, uint n, __constant const float *prm,
-                         __local float *lmax, __local float *lsum, __local uint *lcnt,
-                         __global uint *out)
+                         __global const float *v, uint n, __constant const float *prm, __local float *lmax,
+                         __local float *lsum, __local uint *lcnt, __global uint *out)
 {
     const uint lid = get_local_id(0), L = get_local_size(0);
     const float rho0 = prm[P_RHO0];
@@ -59,9 +58,8 @@ __kernel void reduce_pre(__global const float *rho, __global const uint *nbr, __
 /* After integration: max |v|^2 and sum |v|^2 over the particles that stay
  * (max speed and kinetic energy after the step), how many stay, and whether
  * any position or velocity became NaN/Inf (then the step rolls back). */
-__kernel void reduce_post(__global const float *x, __global const float *v, __global const uint *keep,
-                          uint n, __local float *lmax, __local float *lsum, __local uint *lcnt,
-                          __global uint *out)
+__kernel void reduce_post(__global const float *x, __global const float *v, __global const uint *keep, uint n,
+                          __local float *lmax, __local float *lsum, __local uint *lcnt, __global uint *out)
 {
     const uint lid = get_local_id(0), L = get_local_size(0);
     float v2max = 0.0f, v2sum = 0.0f, bad = 0.0f;

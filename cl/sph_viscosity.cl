@@ -6,10 +6,10 @@
 #ifdef SPH_VISCOSITY
 
 /* One neighbour j's term; sees i's vi[3], j, r, m, k and the accumulator. */
-#define SPH_VISCOSITY_PAIR(vacc)                                                      \
-    do {                                                                              \
-        const float sv_ = m / rho[j] * sph_kernel_visc_lap(&k, r);                    \
-        for (int d_ = 0; d_ < SPH_DIM; ++d_) (vacc)[d_] += sv_ * (v[SPH_DIM * j + d_] - vi[d_]); \
+#define SPH_VISCOSITY_PAIR(vacc)                                                                             \
+    do {                                                                                                     \
+        const float sv_ = m / rho[j] * sph_kernel_visc_lap(&k, r);                                           \
+        for (int d_ = 0; d_ < SPH_DIM; ++d_) (vacc)[d_] += sv_ * (v[SPH_DIM * j + d_] - vi[d_]);             \
     } while (0)
 
 #endif

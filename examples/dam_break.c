@@ -20,10 +20,14 @@ int main(int argc, char **argv)
     int n_target = 16000, dim = 2, quiet = 0;
     double t_end = 1.0;
     for (int i = 1; i < argc; ++i) {
-        if (!strcmp(argv[i], "--n") && i + 1 < argc) n_target = atoi(argv[++i]);
-        else if (!strcmp(argv[i], "--dim") && i + 1 < argc) dim = atoi(argv[++i]);
-        else if (!strcmp(argv[i], "--time") && i + 1 < argc) t_end = atof(argv[++i]);
-        else if (!strcmp(argv[i], "--quiet")) quiet = 1;
+        if (!strcmp(argv[i], "--n") && i + 1 < argc)
+            n_target = atoi(argv[++i]);
+        else if (!strcmp(argv[i], "--dim") && i + 1 < argc)
+            dim = atoi(argv[++i]);
+        else if (!strcmp(argv[i], "--time") && i + 1 < argc)
+            t_end = atof(argv[++i]);
+        else if (!strcmp(argv[i], "--quiet"))
+            quiet = 1;
         else {
             fprintf(stderr, "usage: %s [--n N] [--dim 2|3] [--time SECONDS] [--quiet]\n", argv[0]);
             return 2;
@@ -63,8 +67,8 @@ int main(int argc, char **argv)
         return 1;
     }
     float *pos = (float *)malloc(sizeof(float) * (size_t)dim * count);
-    printf("dam break %dD: %u particles, spacing %.4f m, h %.4f m, L %.2f m, %.2f s\n", dim,
-           (unsigned)count, (double)dx, (double)sph_world_smoothing_radius(w), (double)L, t_end);
+    printf("dam break %dD: %u particles, spacing %.4f m, h %.4f m, L %.2f m, %.2f s\n", dim, (unsigned)count,
+           (double)dx, (double)sph_world_smoothing_radius(w), (double)L, t_end);
 
     const float frame = 1.0f / 60.0f;
     const int frames = (int)ceil(t_end / frame);
@@ -113,7 +117,8 @@ int main(int argc, char **argv)
            1000.0 * cpu / (double)substeps, 1e9 * cpu / ((double)substeps * s.particle_count),
            1000.0 * cpu / frames);
     printf("         removed out of domain: %llu\n", (unsigned long long)s.removed_out_of_domain);
-    printf("surge front (Koshizuka & Oka 1996: T 0.769 Z 1.252, T 1.537 Z 1.892, T 2.323 Z 2.615, T 3.096 Z 3.624)\n");
+    printf("surge front (Koshizuka & Oka 1996: T 0.769 Z 1.252, T 1.537 Z 1.892, T 2.323 Z 2.615, T 3.096 Z "
+           "3.624)\n");
     for (int i = 0; i < nfront; ++i) printf("  T %.2f  Z/L %.3f\n", front_T[i], front_Z[i]);
     free(pos);
     sph_world_destroy(w);

@@ -83,7 +83,9 @@ static int parse_int(const char *s, int *out)
 
 /* ---- colours ------------------------------------------------------------ */
 
-typedef struct rgb { float r, g, b; } rgb;
+typedef struct rgb {
+    float r, g, b;
+} rgb;
 
 static const rgb BACKGROUND = {0.063f, 0.071f, 0.102f};
 static const rgb WALL = {0.50f, 0.50f, 0.50f};
@@ -106,7 +108,10 @@ static rgb speed_colour(float speed)
 
 /* ---- a 5x7 bitmap font, drawn straight into the RGBA buffer -------------- */
 
-typedef struct glyph { char c; unsigned char rows[7]; } glyph;
+typedef struct glyph {
+    char c;
+    unsigned char rows[7];
+} glyph;
 
 static const glyph FONT[] = {
     {'0', {0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E}}, {'1', {0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E}},
@@ -312,8 +317,9 @@ static sph_world *make_dam(int dim, int drop, int n_target, sph_backend backend,
 
     /* wall samples: about (wall area / dx^(dim-1)) per layer, two layers */
     double outer_w = 4 * L + 2 * sc->wall, outer_h = 3 * L + 2 * sc->wall, outer_d = 0.5 * L + 2 * sc->wall;
-    double shell = dim == 2 ? 2.0 * (outer_w + outer_h) / dx
-                            : 2.0 * (outer_w * outer_h + outer_w * outer_d + outer_h * outer_d) / ((double)dx * dx);
+    double shell =
+        dim == 2 ? 2.0 * (outer_w + outer_h) / dx
+                 : 2.0 * (outer_w * outer_h + outer_w * outer_d + outer_h * outer_d) / ((double)dx * dx);
     sph_world_def def = sph_world_def_default();
     def.dim = dim;
     def.particle_spacing = dx;
@@ -366,8 +372,8 @@ static sph_world *make_dam(int dim, int drop, int n_target, sph_backend backend,
 
 typedef struct layout {
     int text_scale;
-    int band;               /* caption band height at the top, px */
-    int legend_x, legend_w; /* legend column on the right */
+    int band;                           /* caption band height at the top, px */
+    int legend_x, legend_w;             /* legend column on the right */
     int view_x, view_y, view_w, view_h; /* scene area, GL pixel coordinates (y up) */
 } layout;
 
@@ -474,12 +480,14 @@ static void draw_2d(const scene *sc, const layout *lo, const float *pos, const f
 }
 
 /* 3D camera: rotate the tank about its centre, then push it back. */
-typedef struct camera { float c[3], yaw_c, yaw_s, pitch_c, pitch_s, dist; } camera;
+typedef struct camera {
+    float c[3], yaw_c, yaw_s, pitch_c, pitch_s, dist;
+} camera;
 
 static void to_eye(const camera *cam, const float *p, float e[3])
 {
     float x = p[0] - cam->c[0], y = p[1] - cam->c[1], z = p[2] - cam->c[2];
-    float x1 = cam->yaw_c * x + cam->yaw_s * z, z1 = -cam->yaw_s * x + cam->yaw_c * z; /* about y */
+    float x1 = cam->yaw_c * x + cam->yaw_s * z, z1 = -cam->yaw_s * x + cam->yaw_c * z;          /* about y */
     float y2 = cam->pitch_c * y - cam->pitch_s * z1, z2 = cam->pitch_s * y + cam->pitch_c * z1; /* about x */
     e[0] = x1;
     e[1] = y2;
@@ -542,8 +550,9 @@ static void draw_3d(const scene *sc, const layout *lo, const float *pos, const f
         const float *p = pos + 3 * i, *v = vel + 3 * i;
         to_eye(&cam, p, e);
         float d = (-e[2] - dnear) / (dfar - dnear);
-        gl_colour(speed_colour(sqrtf(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])),
-                  1.0f - 0.55f * (d < 0 ? 0 : d > 1 ? 1 : d));
+        gl_colour(speed_colour(sqrtf(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])), 1.0f - 0.55f * (d < 0   ? 0
+                                                                                                : d > 1 ? 1
+                                                                                                        : d));
         glVertex3fv(e);
     }
     glEnd();
@@ -599,13 +608,20 @@ int main(int argc, char **argv)
         }
         const char *v = argv[++i];
         int ok = 1;
-        if (!strcmp(a, "--scene")) scene_name = v;
-        else if (!strcmp(a, "--out")) out = v;
-        else if (!strcmp(a, "--backend")) backend_arg = v;
-        else if (!strcmp(a, "--width")) ok = parse_int(v, &W);
-        else if (!strcmp(a, "--height")) ok = parse_int(v, &H);
-        else if (!strcmp(a, "--n")) ok = parse_int(v, &n_target);
-        else ok = parse_int(v, &frames);
+        if (!strcmp(a, "--scene"))
+            scene_name = v;
+        else if (!strcmp(a, "--out"))
+            out = v;
+        else if (!strcmp(a, "--backend"))
+            backend_arg = v;
+        else if (!strcmp(a, "--width"))
+            ok = parse_int(v, &W);
+        else if (!strcmp(a, "--height"))
+            ok = parse_int(v, &H);
+        else if (!strcmp(a, "--n"))
+            ok = parse_int(v, &n_target);
+        else
+            ok = parse_int(v, &frames);
         if (!ok) {
             fprintf(stderr, "render_osmesa: %s wants an integer, got '%s'\n", a, v);
             return 2;
@@ -613,22 +629,29 @@ int main(int argc, char **argv)
     }
 
     int dim, drop = 0;
-    if (!strcmp(scene_name, "dam2d")) dim = 2;
-    else if (!strcmp(scene_name, "dam3d")) dim = 3;
-    else if (!strcmp(scene_name, "drop2d")) dim = 2, drop = 1;
+    if (!strcmp(scene_name, "dam2d"))
+        dim = 2;
+    else if (!strcmp(scene_name, "dam3d"))
+        dim = 3;
+    else if (!strcmp(scene_name, "drop2d"))
+        dim = 2, drop = 1;
     else if (!strcmp(scene_name, "splash2d")) {
         fprintf(stderr, "render_osmesa: scene 'splash2d' needs rigid bodies (Box2D), which libsph does not "
                         "have yet; not built yet\n");
         return 3;
     } else {
-        fprintf(stderr, "render_osmesa: unknown scene '%s' (known: dam2d, dam3d, drop2d; splash2d is "
-                        "not built yet)\n", scene_name);
+        fprintf(stderr,
+                "render_osmesa: unknown scene '%s' (known: dam2d, dam3d, drop2d; splash2d is "
+                "not built yet)\n",
+                scene_name);
         return 2;
     }
     if (n_target == 0) n_target = dim == 2 ? 3000 : 4000;
     sph_backend backend;
-    if (!strcmp(backend_arg, "scalar")) backend = SPH_BACKEND_SCALAR;
-    else if (!strcmp(backend_arg, "auto")) backend = SPH_BACKEND_AUTO;
+    if (!strcmp(backend_arg, "scalar"))
+        backend = SPH_BACKEND_SCALAR;
+    else if (!strcmp(backend_arg, "auto"))
+        backend = SPH_BACKEND_AUTO;
     else {
         fprintf(stderr, "render_osmesa: unknown backend '%s' (scalar or auto)\n", backend_arg);
         return 2;
@@ -733,8 +756,10 @@ int main(int argc, char **argv)
         glLoadIdentity();
         glClearColor(BACKGROUND.r, BACKGROUND.g, BACKGROUND.b, 1.0f);
         glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-        if (dim == 2) draw_2d(&sc, &lo, pos, vel, n, bpos, nb);
-        else draw_3d(&sc, &lo, pos, vel, n, bpos, nb);
+        if (dim == 2)
+            draw_2d(&sc, &lo, pos, vel, n, bpos, nb);
+        else
+            draw_3d(&sc, &lo, pos, vel, n, bpos, nb);
         glViewport(0, 0, W, H);
         draw_legend(&im, &lo);
         glFinish();
@@ -769,8 +794,9 @@ int main(int argc, char **argv)
         double total = now_s() - t_start;
         sph_stats s;
         sph_world_get_stats(w, &s);
-        printf("summary: %d frames in %.1f s (simulation %.1f s, rendering + PNG %.1f s, %.1f ms per frame)\n",
-               frames, total, sim_wall, render_wall, 1000.0 * render_wall / frames);
+        printf(
+            "summary: %d frames in %.1f s (simulation %.1f s, rendering + PNG %.1f s, %.1f ms per frame)\n",
+            frames, total, sim_wall, render_wall, 1000.0 * render_wall / frames);
         printf("         %u particles, %.3f s simulated, %llu substeps, %.2f ms/step, backend %s, "
                "max speed %.2f m/s\n",
                (unsigned)s.particle_count, s.simulated_time, (unsigned long long)substeps_total,

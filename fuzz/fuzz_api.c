@@ -114,7 +114,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             sph_world_remove_particles(w, count, ids);
             break;
         }
-        case 5: case 6: {
+        case 5:
+        case 6: {
             sph_status st = sph_world_step(w, take_float(&in));
             sph_stats s;
             sph_world_get_stats(w, &s);
@@ -141,7 +142,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             size_t sz = 0;
             if (sph_world_save(w, snap, sizeof snap, &sz) == SPH_OK && sz > 0) {
                 uint8_t flips = take_u8(&in) % 4;
-                for (uint8_t k = 0; k < flips; ++k) snap[take_u32(&in) % sz] ^= (unsigned char)(1u + take_u8(&in));
+                for (uint8_t k = 0; k < flips; ++k)
+                    snap[take_u32(&in) % sz] ^= (unsigned char)(1u + take_u8(&in));
                 size_t cut = (take_u8(&in) & 1) ? sz : take_u32(&in) % (sz + 1);
                 sph_world_load(w, snap, cut);
             } else {

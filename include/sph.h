@@ -65,25 +65,25 @@ SPH_API int sph_version(void);
 /* ---- status codes ------------------------------------------------------ */
 
 /// One list generates the enum, sph_status_name() and sph_status_string().
-#define SPH_STATUS_LIST(X)                                                               \
-    X(SPH_OK, "success")                                                                 \
-    X(SPH_ERR_MISUSE, "NULL world or call out of sequence (a programming error)")        \
-    X(SPH_ERR_NULL_ARGUMENT, "a required pointer argument is NULL")                      \
-    X(SPH_ERR_INVALID_DEF, "the def did not come from sph_world_def_default()")          \
-    X(SPH_ERR_INVALID_DIM, "dim must be 2 or 3")                                         \
-    X(SPH_ERR_INVALID_PARAMETER, "a parameter is out of its documented range")           \
-    X(SPH_ERR_NONFINITE_INPUT, "an input value is NaN or infinite")                      \
-    X(SPH_ERR_INVALID_DT, "dt must be finite and > 0")                                   \
-    X(SPH_ERR_CAPACITY_EXCEEDED, "the request does not fit the capacity set in the def") \
-    X(SPH_ERR_OUT_OF_MEMORY, "the allocator returned NULL")                              \
-    X(SPH_ERR_BACKEND_UNAVAILABLE, "the requested backend is not available")             \
-    X(SPH_ERR_NOT_FOUND, "no live particle has this id")                                 \
-    X(SPH_ERR_BUFFER_TOO_SMALL, "the caller's buffer is too small")                      \
-    X(SPH_ERR_ID_EXHAUSTED, "the 32-bit particle id space is used up")                   \
-    X(SPH_ERR_OUTSIDE_DOMAIN, "a position lies outside the world's domain")              \
-    X(SPH_ERR_NUMERICAL, "the step produced NaN/Inf; the world was rolled back")              \
-    X(SPH_ERR_SNAPSHOT_CORRUPT, "the snapshot is truncated, corrupted or not a snapshot")    \
-    X(SPH_ERR_SNAPSHOT_MISMATCH, "the snapshot was saved by an incompatible world")          \
+#define SPH_STATUS_LIST(X)                                                                                   \
+    X(SPH_OK, "success")                                                                                     \
+    X(SPH_ERR_MISUSE, "NULL world or call out of sequence (a programming error)")                            \
+    X(SPH_ERR_NULL_ARGUMENT, "a required pointer argument is NULL")                                          \
+    X(SPH_ERR_INVALID_DEF, "the def did not come from sph_world_def_default()")                              \
+    X(SPH_ERR_INVALID_DIM, "dim must be 2 or 3")                                                             \
+    X(SPH_ERR_INVALID_PARAMETER, "a parameter is out of its documented range")                               \
+    X(SPH_ERR_NONFINITE_INPUT, "an input value is NaN or infinite")                                          \
+    X(SPH_ERR_INVALID_DT, "dt must be finite and > 0")                                                       \
+    X(SPH_ERR_CAPACITY_EXCEEDED, "the request does not fit the capacity set in the def")                     \
+    X(SPH_ERR_OUT_OF_MEMORY, "the allocator returned NULL")                                                  \
+    X(SPH_ERR_BACKEND_UNAVAILABLE, "the requested backend is not available")                                 \
+    X(SPH_ERR_NOT_FOUND, "no live particle has this id")                                                     \
+    X(SPH_ERR_BUFFER_TOO_SMALL, "the caller's buffer is too small")                                          \
+    X(SPH_ERR_ID_EXHAUSTED, "the 32-bit particle id space is used up")                                       \
+    X(SPH_ERR_OUTSIDE_DOMAIN, "a position lies outside the world's domain")                                  \
+    X(SPH_ERR_NUMERICAL, "the step produced NaN/Inf; the world was rolled back")                             \
+    X(SPH_ERR_SNAPSHOT_CORRUPT, "the snapshot is truncated, corrupted or not a snapshot")                    \
+    X(SPH_ERR_SNAPSHOT_MISMATCH, "the snapshot was saved by an incompatible world")                          \
     X(SPH_ERR_KERNEL_BUILD, "the OpenCL program failed to build; its log went to the logger")
 
 typedef enum sph_status {
@@ -102,7 +102,7 @@ SPH_API const char *sph_status_name(sph_status status);
 
 typedef enum sph_backend {
     SPH_BACKEND_SCALAR = 0, ///< readable reference path; every other path is tested against it
-    SPH_BACKEND_SIMD,       ///< wide-float CPU path (SSE2/AVX2/AVX-512/NEON, chosen at build time), multi-core
+    SPH_BACKEND_SIMD, ///< wide-float CPU path (SSE2/AVX2/AVX-512/NEON, chosen at build time), multi-core
     /// The whole step on an OpenCL 1.2 device (GPU, or PoCL on the CPU); see
     /// the opencl_* def fields and include/sph_opencl.h. Built when the library
     /// is (make OPENCL=1, the default; CMake SPH_OPENCL=ON). No platform:
@@ -155,12 +155,7 @@ typedef enum sph_box_flags {
     SPH_BOX_OPEN_TOP = 1u << 0 ///< no wall at max y (2D) / max y (3D, y is up by convention)
 } sph_box_flags;
 
-typedef enum sph_log_level {
-    SPH_LOG_DEBUG = 0,
-    SPH_LOG_INFO,
-    SPH_LOG_WARN,
-    SPH_LOG_ERROR
-} sph_log_level;
+typedef enum sph_log_level { SPH_LOG_DEBUG = 0, SPH_LOG_INFO, SPH_LOG_WARN, SPH_LOG_ERROR } sph_log_level;
 
 /* ---- hooks (per world, never global) --------------------------------- */
 
@@ -358,15 +353,14 @@ SPH_API sph_status sph_world_remove_particles(sph_world *w, uint32_t count, cons
 /// at least one layer) around the open region [inner_min, inner_max]. flags:
 /// sph_box_flags. Samples get volumes psi (Akinci et al. 2012).
 SPH_API sph_status sph_world_add_boundary_box(sph_world *w, const float inner_min[3],
-                                              const float inner_max[3], float thickness,
-                                              uint32_t flags, uint32_t *out_count);
+                                              const float inner_max[3], float thickness, uint32_t flags,
+                                              uint32_t *out_count);
 /// Adhesion factor (>= 0, default 1) that boundary samples added from now on
 /// multiply def.adhesion by: 0 for a water-repellent wall, 3 for a sticky one.
 SPH_API sph_status sph_world_set_boundary_adhesion(sph_world *w, float factor);
 /// Adds arbitrary static boundary samples (count*dim floats), spaced about one
 /// particle spacing apart. Their volumes psi are recomputed with all samples.
-SPH_API sph_status sph_world_add_boundary_particles(sph_world *w, uint32_t count,
-                                                    const float *positions);
+SPH_API sph_status sph_world_add_boundary_particles(sph_world *w, uint32_t count, const float *positions);
 
 /// Switches effects (sph_effect bits) between steps; the pipeline is
 /// recomposed and all particle state is kept. Unknown bits:
@@ -398,11 +392,10 @@ SPH_API sph_status sph_world_query(const sph_world *w, const sph_query *q, uint3
 /// order. Returns SPH_ERR_BUFFER_TOO_SMALL (with *out_count = total) when
 /// more than `capacity` match; then the first `capacity` are written.
 SPH_API sph_status sph_world_query_aabb(const sph_world *w, const float min[3], const float max[3],
-                                        sph_particle_id *out_ids, uint32_t capacity,
-                                        uint32_t *out_count);
+                                        sph_particle_id *out_ids, uint32_t capacity, uint32_t *out_count);
 /// Positions of boundary samples (count*dim floats) in insertion order.
-SPH_API sph_status sph_world_query_boundary(const sph_world *w, float *out_positions,
-                                            uint32_t capacity, uint32_t *out_count);
+SPH_API sph_status sph_world_query_boundary(const sph_world *w, float *out_positions, uint32_t capacity,
+                                            uint32_t *out_count);
 
 /// Saves the world's particles (with ids, in their internal order), boundary
 /// samples and cumulative stats into buffer: a versioned, CRC-32 checked,
@@ -420,14 +413,14 @@ SPH_API sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
 /// in this order: sort, density, normals, pressure, viscosity, surface
 /// tension, adhesion, integrate (the enum order is only their identity).
 typedef enum sph_pass {
-    SPH_PASS_SORT = 0,  ///< cell hashing and counting sort
-    SPH_PASS_DENSITY,   ///< density summation and EOS
-    SPH_PASS_PRESSURE,  ///< pressure acceleration (+ gravity)
+    SPH_PASS_SORT = 0, ///< cell hashing and counting sort
+    SPH_PASS_DENSITY,  ///< density summation and EOS
+    SPH_PASS_PRESSURE, ///< pressure acceleration (+ gravity)
     SPH_PASS_VISCOSITY, ///< only with SPH_EFFECT_VISCOSITY (OpenCL: summed inside the pressure kernel, 0 s here)
-    SPH_PASS_INTEGRATE, ///< time step limits, symplectic Euler, domain check
-    SPH_PASS_NORMALS,   ///< scaled surface normals, only with SPH_EFFECT_SURFACE_TENSION
+    SPH_PASS_INTEGRATE,       ///< time step limits, symplectic Euler, domain check
+    SPH_PASS_NORMALS,         ///< scaled surface normals, only with SPH_EFFECT_SURFACE_TENSION
     SPH_PASS_SURFACE_TENSION, ///< cohesion and curvature forces
-    SPH_PASS_ADHESION,  ///< fluid-solid adhesion, only with SPH_EFFECT_ADHESION
+    SPH_PASS_ADHESION,        ///< fluid-solid adhesion, only with SPH_EFFECT_ADHESION
     SPH_PASS_COUNT
 } sph_pass;
 
@@ -441,22 +434,22 @@ SPH_API const char *sph_pass_name(sph_pass pass);
 typedef struct sph_stats {
     uint32_t particle_count;
     uint32_t boundary_count;
-    uint32_t substeps;          ///< substeps the last step took
-    int substep_cap_hit;        ///< 1 if max_substeps limited the last step
-    float dt_substep;           ///< the last substep's dt, s
-    float dt_dropped;           ///< simulated time dropped by the cap in the last step, s
+    uint32_t substeps;   ///< substeps the last step took
+    int substep_cap_hit; ///< 1 if max_substeps limited the last step
+    float dt_substep;    ///< the last substep's dt, s
+    float dt_dropped;    ///< simulated time dropped by the cap in the last step, s
     /// max (rho - rho0) / rho0 over particles at the last substep: the
     /// compression error of a weakly compressible fluid. Particles below rho0
     /// (free surface, splashes: missing neighbours, not error) count as 0.
     float max_density_error;
-    float max_speed;            ///< m/s after the last step
-    float kinetic_energy;       ///< J (per metre of depth in 2D)
-    float mean_neighbors;       ///< mean fluid neighbours per particle (self excluded)
+    float max_speed;                ///< m/s after the last step
+    float kinetic_energy;           ///< J (per metre of depth in 2D)
+    float mean_neighbors;           ///< mean fluid neighbours per particle (self excluded)
     uint64_t removed_out_of_domain; ///< cumulative
-    uint64_t speed_clamped;     ///< cumulative particle-substeps slowed by max_speed
-    uint64_t rejected_in_boundary; ///< cumulative particles not added: they overlapped a wall
-    uint64_t steps;             ///< cumulative calls of sph_world_step that succeeded
-    double simulated_time;      ///< cumulative, s
+    uint64_t speed_clamped;         ///< cumulative particle-substeps slowed by max_speed
+    uint64_t rejected_in_boundary;  ///< cumulative particles not added: they overlapped a wall
+    uint64_t steps;                 ///< cumulative calls of sph_world_step that succeeded
+    double simulated_time;          ///< cumulative, s
     /// Seconds spent in each pass during the last step (0 for passes not in
     /// the pipeline).
     double pass_seconds[SPH_PASS_COUNT];

@@ -172,8 +172,8 @@ sph_status sph_world_add_boundary_box(sph_world *w, const float inner_min[3], co
     uint64_t count = box_sample_count(ax, dim, open_top);
     if (count > (uint64_t)(w->bcap - w->nb))
         return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
-                        "box needs %llu boundary samples, %u free; nothing added",
-                        (unsigned long long)count, (unsigned)(w->bcap - w->nb));
+                        "box needs %llu boundary samples, %u free; nothing added", (unsigned long long)count,
+                        (unsigned)(w->bcap - w->nb));
     box_samples(ax, dim, open_top, w->bx_insert + (size_t)dim * w->nb); /* writes `count` */
     for (uint64_t k = 0; k < count; ++k) w->bbeta_insert[w->nb + k] = w->boundary_adhesion;
     w->nb += (uint32_t)count;
@@ -199,8 +199,8 @@ sph_status sph_world_query_boundary(const sph_world *w, float *out_positions, ui
     if (!w) return SPH_ERR_MISUSE;
     if (out_count) *out_count = w->nb;
     if (capacity < w->nb)
-        return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "%u samples, buffer holds %u",
-                        (unsigned)w->nb, (unsigned)capacity);
+        return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "%u samples, buffer holds %u", (unsigned)w->nb,
+                        (unsigned)capacity);
     if (!out_positions && w->nb) return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, fn, "out_positions is NULL");
     if (w->nb) memcpy(out_positions, w->bx_insert, (size_t)w->nb * (size_t)w->dim * sizeof(float));
     return SPH_OK;

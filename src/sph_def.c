@@ -67,8 +67,7 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
     static const char *fn = "sph_world_create";
     if (d->internal_cookie != SPH_DEF_COOKIE)
         return sph_fail(lg, SPH_ERR_INVALID_DEF, fn, "start from sph_world_def_default()");
-    if (d->dim != 2 && d->dim != 3)
-        return sph_fail(lg, SPH_ERR_INVALID_DIM, fn, "dim is %d", d->dim);
+    if (d->dim != 2 && d->dim != 3) return sph_fail(lg, SPH_ERR_INVALID_DIM, fn, "dim is %d", d->dim);
     if (!positive_finite(d->particle_spacing))
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "particle_spacing %g must be > 0",
                         (double)d->particle_spacing);
@@ -83,9 +82,8 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "rest_density %g must be > 0",
                         (double)d->rest_density);
     if (!positive_finite(d->stiffness) || !positive_finite(d->sound_speed))
-        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
-                        "stiffness %g and sound_speed %g must be > 0", (double)d->stiffness,
-                        (double)d->sound_speed);
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "stiffness %g and sound_speed %g must be > 0",
+                        (double)d->stiffness, (double)d->sound_speed);
     if (!isfinite(d->surface_tension) || d->surface_tension < 0.0f || !isfinite(d->adhesion) ||
         d->adhesion < 0.0f)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "surface_tension %g and adhesion %g must be >= 0",
@@ -94,15 +92,13 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "max_speed %g must be >= 0 (0 = c0)",
                         (double)d->max_speed);
     if (!isfinite(d->viscosity) || d->viscosity < 0.0f)
-        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "viscosity %g must be >= 0",
-                        (double)d->viscosity);
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "viscosity %g must be >= 0", (double)d->viscosity);
     for (int i = 0; i < 3; ++i)
         if (!isfinite(d->gravity[i]) || !isfinite(d->domain_min[i]) || !isfinite(d->domain_max[i]))
             return sph_fail(lg, SPH_ERR_NONFINITE_INPUT, fn, "gravity and domain must be finite");
     for (int i = 0; i < d->dim; ++i)
         if (!(d->domain_min[i] < d->domain_max[i]))
-            return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "domain_min[%d] >= domain_max[%d]",
-                            i, i);
+            return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "domain_min[%d] >= domain_max[%d]", i, i);
     if (d->particle_capacity < 1 || d->particle_capacity > (1u << 28))
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "particle_capacity %u not in [1, 2^28]",
                         (unsigned)d->particle_capacity);
@@ -129,7 +125,8 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
                         "opencl_device_type %d unknown or opencl_platform %d / opencl_device %d below -1",
                         (int)d->opencl_device_type, d->opencl_platform, d->opencl_device);
     if ((d->opencl_context == NULL) != (d->opencl_queue == NULL))
-        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "opencl_context and opencl_queue: both or neither");
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
+                        "opencl_context and opencl_queue: both or neither");
     if (d->worker_count < 1 || d->worker_count > SPH_MAX_WORKERS)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "worker_count %u not in [1, %d]",
                         (unsigned)d->worker_count, SPH_MAX_WORKERS);
@@ -143,6 +140,5 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
 
 float sph_def_resolved_h(const sph_world_def *d)
 {
-    return d->smoothing_radius != 0.0f ? d->smoothing_radius
-                                       : SPH_DEFAULT_H_RATIO * d->particle_spacing;
+    return d->smoothing_radius != 0.0f ? d->smoothing_radius : SPH_DEFAULT_H_RATIO * d->particle_spacing;
 }

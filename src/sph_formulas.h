@@ -118,8 +118,8 @@ SPH_FN float sph_kernel_grad_factor(const sph_kernel_coeffs *k, float r)
     float s = k->grad_c * k->inv_h * k->inv_h; /* dW/dr / r = c/h^2 f'(q)/q */
     if (k->kind == SPH_K_CUBIC) {
         if (q <= 0.5f) return s * (18.0f * q - 12.0f); /* f' = 18q^2 - 12q */
-        float t = 1.0f - q; /* q > 1/2 here: no division by zero */
-        return s * (-6.0f * t * t / q); /* f' = -6 (1-q)^2 */
+        float t = 1.0f - q;                            /* q > 1/2 here: no division by zero */
+        return s * (-6.0f * t * t / q);                /* f' = -6 (1-q)^2 */
     }
     {
         float t = 1.0f - q; /* Wendland C2: f' = -20 q (1-q)^3 */
@@ -287,8 +287,8 @@ SPH_FN sph_u32 sph_hash_tile_part(sph_i32 c, sph_u32 sh, int axis)
 SPH_FN sph_u32 sph_cell_hash(sph_i32 cx, sph_i32 cy, sph_i32 cz, sph_u32 table_mask)
 {
     const sph_u32 sh = sph_hash_shift(table_mask);
-    const sph_u32 morton = sph_hash_morton_part(cx, sh, 0) | sph_hash_morton_part(cy, sh, 1) |
-                           sph_hash_morton_part(cz, sh, 2);
+    const sph_u32 morton =
+        sph_hash_morton_part(cx, sh, 0) | sph_hash_morton_part(cy, sh, 1) | sph_hash_morton_part(cz, sh, 2);
     const sph_u32 tile =
         sph_hash_tile_part(cx, sh, 0) ^ sph_hash_tile_part(cy, sh, 1) ^ sph_hash_tile_part(cz, sh, 2);
     return (morton ^ tile) & table_mask;

@@ -67,32 +67,32 @@ void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3]);
 /* Visits every item j of grid g within distance sqrt(r2max) of point p.
  * Written as a macro so the inner loop inlines in every pass; BODY sees
  * `j` (sorted index), `dx[3]` (p - x_j) and `r2`. */
-#define SPH_FOR_NEIGHBORS(g, xs, p, r2max, BODY)                                         \
-    do {                                                                                 \
-        const sph_grid *g_ = (g);                                                        \
-        const int dim_ = g_->dim == 3 ? 3 : 2;                                           \
-        sph_i32 c_[3];                                                                   \
-        sph_grid_cell_of(g_, (p), c_);                                                   \
-        const int zr_ = dim_ == 3 ? 1 : 0;                                               \
-        for (int oz_ = -zr_; oz_ <= zr_; ++oz_)                                          \
-            for (int oy_ = -1; oy_ <= 1; ++oy_)                                          \
-                for (int ox_ = -1; ox_ <= 1; ++ox_) {                                    \
-                    const sph_i32 nx_ = c_[0] + ox_, ny_ = c_[1] + oy_, nz_ = c_[2] + oz_; \
-                    const sph_u32 b_ = sph_cell_hash(nx_, ny_, nz_, g_->table_mask);     \
-                    const uint32_t e_ = g_->cell_start[b_ + 1];                          \
-                    for (uint32_t j = g_->cell_start[b_]; j < e_; ++j) {                 \
-                        const sph_i32 *cj_ = g_->cell + 3 * j;                           \
-                        if (cj_[0] != nx_ || cj_[1] != ny_ || cj_[2] != nz_) continue;   \
-                        float dx[3] = {0.0f, 0.0f, 0.0f};                                \
-                        float r2 = 0.0f;                                                 \
-                        for (int d_ = 0; d_ < dim_; ++d_) {                              \
-                            dx[d_] = (p)[d_] - (xs)[dim_ * j + d_];                      \
-                            r2 += dx[d_] * dx[d_];                                       \
-                        }                                                                \
-                        if (r2 >= (r2max)) continue;                                     \
-                        BODY                                                             \
-                    }                                                                    \
-                }                                                                        \
+#define SPH_FOR_NEIGHBORS(g, xs, p, r2max, BODY)                                                             \
+    do {                                                                                                     \
+        const sph_grid *g_ = (g);                                                                            \
+        const int dim_ = g_->dim == 3 ? 3 : 2;                                                               \
+        sph_i32 c_[3];                                                                                       \
+        sph_grid_cell_of(g_, (p), c_);                                                                       \
+        const int zr_ = dim_ == 3 ? 1 : 0;                                                                   \
+        for (int oz_ = -zr_; oz_ <= zr_; ++oz_)                                                              \
+            for (int oy_ = -1; oy_ <= 1; ++oy_)                                                              \
+                for (int ox_ = -1; ox_ <= 1; ++ox_) {                                                        \
+                    const sph_i32 nx_ = c_[0] + ox_, ny_ = c_[1] + oy_, nz_ = c_[2] + oz_;                   \
+                    const sph_u32 b_ = sph_cell_hash(nx_, ny_, nz_, g_->table_mask);                         \
+                    const uint32_t e_ = g_->cell_start[b_ + 1];                                              \
+                    for (uint32_t j = g_->cell_start[b_]; j < e_; ++j) {                                     \
+                        const sph_i32 *cj_ = g_->cell + 3 * j;                                               \
+                        if (cj_[0] != nx_ || cj_[1] != ny_ || cj_[2] != nz_) continue;                       \
+                        float dx[3] = {0.0f, 0.0f, 0.0f};                                                    \
+                        float r2 = 0.0f;                                                                     \
+                        for (int d_ = 0; d_ < dim_; ++d_) {                                                  \
+                            dx[d_] = (p)[d_] - (xs)[dim_ * j + d_];                                          \
+                            r2 += dx[d_] * dx[d_];                                                           \
+                        }                                                                                    \
+                        if (r2 >= (r2max)) continue;                                                         \
+                        BODY                                                                                 \
+                    }                                                                                        \
+                }                                                                                            \
     } while (0)
 
 /* ---- the world ---- */
@@ -103,7 +103,7 @@ typedef struct sph_substep_info {
     float max_speed;
     float max_accel;
     uint64_t neighbor_pairs;
-    int nonfinite; /* a NaN/Inf appeared: the step rolls back */
+    int nonfinite;          /* a NaN/Inf appeared: the step rolls back */
     uint32_t speed_clamped; /* particles whose speed the guard clamped */
 } sph_substep_info;
 
@@ -150,7 +150,7 @@ typedef struct sph_backend_impl {
 } sph_backend_impl;
 
 struct sph_world {
-    sph_world_def def; /* as given, with defaults resolved */
+    sph_world_def def;        /* as given, with defaults resolved */
     sph_allocator alloc;      /* counts bytes into mem_bytes, then calls user_alloc */
     sph_allocator user_alloc; /* the def's allocator */
     size_t mem_bytes;
@@ -161,17 +161,17 @@ struct sph_world {
     float max_speed;     /* speed guard, m/s */
     float contact_stiff; /* wall contact stiffness, m^2/s^2 (= c0^2) */
     sph_kernel_coeffs kern;
-    sph_backend backend;             /* resolved kind (AUTO never stays) */
-    const sph_backend_impl *impl;    /* its hooks and passes */
-    void *backend_state;             /* owned by impl */
+    sph_backend backend;          /* resolved kind (AUTO never stays) */
+    const sph_backend_impl *impl; /* its hooks and passes */
+    void *backend_state;          /* owned by impl */
 
     /* fluid, structure of arrays, sorted by cell after each sort pass */
     uint32_t n, cap;
-    float *x, *v, *a;       /* cap * dim */
-    float *rho, *p;         /* cap */
-    float *normals;         /* cap * dim, only while SPH_EFFECT_SURFACE_TENSION is on */
-    sph_particle_id *id;    /* cap */
-    float *scratch_vec;     /* cap * dim, for reordering */
+    float *x, *v, *a;    /* cap * dim */
+    float *rho, *p;      /* cap */
+    float *normals;      /* cap * dim, only while SPH_EFFECT_SURFACE_TENSION is on */
+    sph_particle_id *id; /* cap */
+    float *scratch_vec;  /* cap * dim, for reordering */
     sph_particle_id *scratch_id;
     /* id order: rank_id ascending, rank_slot[r] = slot of the r-th id */
     sph_particle_id *rank_id;
@@ -182,11 +182,11 @@ struct sph_world {
 
     /* static boundary samples (Akinci et al. 2012) */
     uint32_t nb, bcap;
-    float *bx_insert;      /* bcap * dim, in insertion order (queries) */
-    float *bx;             /* bcap * dim, sorted by cell */
-    float *bpsi;           /* bcap, sorted: psi_b = rho0 V_b */
-    float *bbeta_insert;   /* bcap, adhesion factor per sample, insertion order */
-    float *bbeta;          /* bcap, sorted */
+    float *bx_insert;        /* bcap * dim, in insertion order (queries) */
+    float *bx;               /* bcap * dim, sorted by cell */
+    float *bpsi;             /* bcap, sorted: psi_b = rho0 V_b */
+    float *bbeta_insert;     /* bcap, adhesion factor per sample, insertion order */
+    float *bbeta;            /* bcap, sorted */
     float boundary_adhesion; /* factor for samples added next */
     sph_grid bgrid;
 

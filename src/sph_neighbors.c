@@ -50,8 +50,8 @@ static uint32_t around(const sph_grid *g, const sph_i32 c[3], uint32_t out[27])
     for (int oz = 1 - zr; oz <= 1 + zr; ++oz)
         for (int oy = 0; oy <= 2; ++oy)
             for (int ox = 0; ox <= 2; ++ox) {
-                const uint32_t b = ((m[0][ox] | m[1][oy] | m[2][oz]) ^ (t[0][ox] ^ t[1][oy] ^ t[2][oz])) &
-                                   g->table_mask;
+                const uint32_t b =
+                    ((m[0][ox] | m[1][oy] | m[2][oz]) ^ (t[0][ox] ^ t[1][oy] ^ t[2][oz])) & g->table_mask;
                 if (g->cell_start[b] == g->cell_start[b + 1]) continue;
                 int dup = 0;
                 for (uint32_t k = 0; k < n; ++k) dup |= out[k] == b;
@@ -67,7 +67,8 @@ static uint32_t around(const sph_grid *g, const sph_i32 c[3], uint32_t out[27])
  * padded to the lane count; returns the padded count, or UINT32_MAX if more
  * than SPH_NBR_CANDIDATES. */
 static uint32_t gather_candidates(const sph_grid *g, float *const soa[3], const float *weight, int dim,
-                                  const sph_i32 cell[3], float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_t *cj)
+                                  const sph_i32 cell[3], float cand[3][SPH_NBR_CANDIDATES], float *cw,
+                                  int32_t *cj)
 {
     uint32_t buckets[27], n = 0;
     const uint32_t nbk = around(g, cell, buckets);
@@ -172,7 +173,8 @@ void sph_neighbors_begin(const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor
 void sph_neighbors_candidates(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, uint32_t i)
 {
     const int dim = w->dim;
-    const sph_i32 *cell = w->grid.cell + 3 * (size_t)i; /* the sort's cell of x_i; both grids use cells of h */
+    const sph_i32 *cell =
+        w->grid.cell + 3 * (size_t)i; /* the sort's cell of x_i; both grids use cells of h */
     if (c->have_cell && cell[0] == c->cell[0] && cell[1] == c->cell[1] && cell[2] == c->cell[2]) return;
     memcpy(c->cell, cell, sizeof c->cell);
     c->have_cell = 1;

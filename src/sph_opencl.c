@@ -47,13 +47,13 @@ enum {
     T_COUNT
 };
 
-static const char *const timer_names[T_COUNT] = {
-    "hash_count", "scan_chunks", "scan_sums", "scan_apply", "scatter",     "bucket_sort",
-    "reorder",    "density",     "pressure",  "reduce_pre",  "integrate",
-    "reduce_post", "compact",    "debug_neighbors", "fill", "copy"};
+static const char *const timer_names[T_COUNT] = {"hash_count", "scan_chunks",     "scan_sums", "scan_apply",
+                                                 "scatter",    "bucket_sort",     "reorder",   "density",
+                                                 "pressure",   "reduce_pre",      "integrate", "reduce_post",
+                                                 "compact",    "debug_neighbors", "fill",      "copy"};
 
-#define SCAN_GROUPS 1024u  /* work-items of the scan; chunk = len / this */
-#define REDUCE_GROUPS 64u  /* work-groups of the reductions */
+#define SCAN_GROUPS 1024u /* work-items of the scan; chunk = len / this */
+#define REDUCE_GROUPS 64u /* work-groups of the reductions */
 #define PENDING_MAX 64
 
 typedef struct pending_event {
@@ -146,6 +146,7 @@ static sph_status pick_device(const sph_world_def *def, const sph_logger *lg, in
 {
     char msg[400];
     if (def->opencl_queue) {
+        /* NOLINTNEXTLINE(bugprone-sizeof-expression): cl_device_id is a handle (pointer) type */
         cl_int err = clGetCommandQueueInfo((cl_command_queue)def->opencl_queue, CL_QUEUE_DEVICE, sizeof *out,
                                            out, NULL);
         if (err != CL_SUCCESS) {
@@ -334,6 +335,7 @@ static void set_args(const sph_world *w, cl_state *st, int kid, const char *type
         cl_int err = CL_SUCCESS;
         if (types[i] == 'm') {
             cl_mem m = va_arg(ap, cl_mem);
+            /* NOLINTNEXTLINE(bugprone-sizeof-expression): cl_mem is a handle (pointer) type */
             err = clSetKernelArg(st->k[kid], i, sizeof m, &m);
         } else if (types[i] == 'u') {
             cl_uint u = (cl_uint)va_arg(ap, unsigned);
@@ -407,9 +409,9 @@ static void cl_pass_density(sph_world *w, sph_substep_info *info)
     (void)info;
     cl_state *st = state_of(w);
     if (w->n == 0) return;
-    set_args(w, st, K_DENSITY, "mummmummmummmmmmm", st->x, w->n, st->params, st->start, st->cell, st->table - 1,
-             st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->nbr, st->bnbr, st->nlist,
-             st->blist);
+    set_args(w, st, K_DENSITY, "mummmummmummmmmmm", st->x, w->n, st->params, st->start, st->cell,
+             st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->nbr,
+             st->bnbr, st->nlist, st->blist);
     run(w, st, K_DENSITY, SPH_PASS_DENSITY, w->n, st->local);
 }
 
@@ -419,8 +421,8 @@ static void cl_pass_pressure(sph_world *w, sph_substep_info *info)
     cl_state *st = state_of(w);
     if (w->n == 0) return;
     set_args(w, st, K_PRESSURE, "mummmummmummmmmmmmm", st->x, w->n, st->params, st->start, st->cell,
-             st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->v, st->nbr,
-             st->bnbr, st->nlist, st->blist, st->a);
+             st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->v,
+             st->nbr, st->bnbr, st->nlist, st->blist, st->a);
     run(w, st, K_PRESSURE, SPH_PASS_PRESSURE, w->n, st->local);
 }
 
@@ -481,8 +483,8 @@ static void cl_pass_integrate(sph_world *w, sph_substep_info *info)
 
     const cl_uint zero = 0u;
     write_buf(w, st, st->clamped, &zero, sizeof zero);
-    set_args(w, st, K_INTEGRATE, "mmmufmmmmmuum", st->x, st->v, st->a, n, (double)dt, st->params, st->keep, st->bx,
-             st->bstart, st->bcell, w->bgrid.table_mask, w->nb, st->clamped);
+    set_args(w, st, K_INTEGRATE, "mmmufmmmmmuum", st->x, st->v, st->a, n, (double)dt, st->params, st->keep,
+             st->bx, st->bstart, st->bcell, w->bgrid.table_mask, w->nb, st->clamped);
     run(w, st, K_INTEGRATE, SPH_PASS_INTEGRATE, n, 0);
     cl_uint clamped = 0u;
     read_buf(w, st, st->clamped, &clamped, sizeof clamped, CL_TRUE);
@@ -656,7 +658,8 @@ static void cl_finish_step(sph_world *w)
     }
     w->stats.device_kernel_count = k;
     if (st->profiling)
-        for (int p = 0; p < SPH_PASS_COUNT; ++p) w->stats.pass_seconds[p] = w->stats.pass_enabled[p] ? st->pass_s[p] : 0.0;
+        for (int p = 0; p < SPH_PASS_COUNT; ++p)
+            w->stats.pass_seconds[p] = w->stats.pass_enabled[p] ? st->pass_s[p] : 0.0;
 }
 
 /* ---- create and destroy ------------------------------------------------ */
@@ -667,12 +670,11 @@ static void cl_destroy(sph_world *w)
     if (!st) return;
     if (st->q) clFinish(st->q);
     harvest(st);
-    cl_mem *mems[] = {&st->params, &st->x,     &st->v,     &st->a,     &st->rho,    &st->p,     &st->id,
-                      &st->x2,     &st->v2,    &st->rho2,  &st->p2,    &st->id2,    &st->cell,  &st->cell2,
-                      &st->bucket, &st->perm,  &st->nbr,   &st->keep,  &st->start,  &st->cursor, &st->sums,
-                      &st->partial, &st->bx,   &st->bpsi,  &st->bcell, &st->bstart, &st->sx,    &st->sv,
-                      &st->srho,   &st->sp,    &st->sid,   &st->bnbr,  &st->nlist,  &st->blist,
-                      &st->clamped};
+    cl_mem *mems[] = {&st->params,  &st->x,    &st->v,    &st->a,     &st->rho,    &st->p,      &st->id,
+                      &st->x2,      &st->v2,   &st->rho2, &st->p2,    &st->id2,    &st->cell,   &st->cell2,
+                      &st->bucket,  &st->perm, &st->nbr,  &st->keep,  &st->start,  &st->cursor, &st->sums,
+                      &st->partial, &st->bx,   &st->bpsi, &st->bcell, &st->bstart, &st->sx,     &st->sv,
+                      &st->srho,    &st->sp,   &st->sid,  &st->bnbr,  &st->nlist,  &st->blist,  &st->clamped};
     for (size_t i = 0; i < sizeof mems / sizeof mems[0]; ++i) release_mem(mems[i]);
     for (int i = 0; i < K_COUNT; ++i)
         if (st->k[i]) {
@@ -739,7 +741,8 @@ static void build_options(const sph_world *w, const cl_state *st, cl_device_id d
              (unsigned)st->nlist_k, (unsigned)st->blist_k,
              (w->def.effects & SPH_EFFECT_VISCOSITY) ? " -DSPH_VISCOSITY=1" : "",
              (fp & CL_FP_CORRECTLY_ROUNDED_DIVIDE_SQRT) ? " -cl-fp32-correctly-rounded-divide-sqrt" : "",
-             w->def.opencl_build_options ? " " : "", w->def.opencl_build_options ? w->def.opencl_build_options : "");
+             w->def.opencl_build_options ? " " : "",
+             w->def.opencl_build_options ? w->def.opencl_build_options : "");
 }
 
 /* Builds (or takes from the cache) the program for the world's current
@@ -772,15 +775,15 @@ static sph_status cl_build_program(sph_world *w, cl_state *st)
         return s;
     }
     sph_log(&w->log, SPH_LOG_DEBUG, "OpenCL: program %s in %.3f s, options \"%s\"%s%s",
-            cached ? "from the cache" : "built", w->stats.program_build_seconds, options, dir ? ", sources from " : "",
-            dir ? dir : "");
+            cached ? "from the cache" : "built", w->stats.program_build_seconds, options,
+            dir ? ", sources from " : "", dir ? dir : "");
     for (int i = 0; i < K_COUNT; ++i) {
         cl_int err = CL_SUCCESS;
         st->k[i] = clCreateKernel(st->prog, timer_names[i], &err);
         if (!st->k[i] || err != CL_SUCCESS) {
             st->k[i] = NULL;
-            s = sph_fail(&w->log, SPH_ERR_KERNEL_BUILD, "sph_world_create", "clCreateKernel(%s): %s", timer_names[i],
-                         sph_cl_error_name(err));
+            s = sph_fail(&w->log, SPH_ERR_KERNEL_BUILD, "sph_world_create", "clCreateKernel(%s): %s",
+                         timer_names[i], sph_cl_error_name(err));
             return s;
         }
         sph_cl_track(1);
@@ -793,8 +796,9 @@ static sph_status cl_build_program(sph_world *w, cl_state *st)
 static sph_status cl_effects_supported(uint32_t effects, const sph_logger *lg, const char *fn)
 {
     if (effects & (SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION))
-        return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, fn,
-                        "surface tension and adhesion are not on the OpenCL backend yet (scalar and simd have them)");
+        return sph_fail(
+            lg, SPH_ERR_BACKEND_UNAVAILABLE, fn,
+            "surface tension and adhesion are not on the OpenCL backend yet (scalar and simd have them)");
     return SPH_OK;
 }
 
@@ -855,10 +859,11 @@ static sph_status cl_create(sph_world *w)
     st->btable = w->bgrid.table_mask + 1;
     const size_t fv = cap * d * sizeof(float), fs = cap * sizeof(float), us = cap * sizeof(cl_uint);
     cl_mem *vecs[] = {&st->x, &st->v, &st->a, &st->x2, &st->v2, &st->sx, &st->sv};
-    cl_mem *scal[] = {&st->rho, &st->p, &st->id, &st->rho2, &st->p2, &st->id2, &st->bucket, &st->perm,
-                      &st->nbr, &st->srho, &st->sp, &st->sid};
+    cl_mem *scal[] = {&st->rho,    &st->p,    &st->id,  &st->rho2, &st->p2, &st->id2,
+                      &st->bucket, &st->perm, &st->nbr, &st->srho, &st->sp, &st->sid};
     for (size_t i = 0; i < sizeof vecs / sizeof vecs[0]; ++i) *vecs[i] = make_buffer(w, st, fv);
-    for (size_t i = 0; i < sizeof scal / sizeof scal[0]; ++i) *scal[i] = make_buffer(w, st, fs > us ? fs : us);
+    for (size_t i = 0; i < sizeof scal / sizeof scal[0]; ++i)
+        *scal[i] = make_buffer(w, st, fs > us ? fs : us);
     st->bnbr = make_buffer(w, st, us);
     st->nlist = make_buffer(w, st, cap * st->nlist_k * sizeof(cl_uint));
     st->blist = make_buffer(w, st, cap * st->blist_k * sizeof(cl_uint));
@@ -971,12 +976,14 @@ sph_status sph_opencl_debug_neighbors(sph_world *w, uint32_t *out_count, uint32_
              st->nbr, st->keep);
     run(w, st, K_DEBUG, SPH_PASS_SORT, n, 0);
     /* nbr and keep are scratch between steps; so are these host arrays */
-    uint32_t *cnt = (uint32_t *)w->scratch_vec, *sum = (uint32_t *)w->scratch_id;
+    /* uint32 scratch of capacity size that the sync below does not touch
+     * (save_rank_slot is used only inside a step) */
+    uint32_t *cnt = w->save_rank_slot, *sum = (uint32_t *)w->scratch_id;
     read_buf(w, st, st->nbr, cnt, n * sizeof(cl_uint), CL_FALSE);
     read_buf(w, st, st->keep, sum, n * sizeof(cl_uint), CL_FALSE);
     clFinish(st->q);
     harvest(st);
-    cl_sync_to_host(w, 0);                      /* ids and ranks */
+    cl_sync_to_host(w, 0); /* ids and ranks */
     if (st->failed) return SPH_ERR_BACKEND_UNAVAILABLE;
     for (uint32_t r = 0; r < n; ++r) {
         out_count[r] = cnt[w->rank_slot[r]];

@@ -26,8 +26,7 @@ sph_status sph_cl_context_for(cl_device_id dev, const sph_logger *lg, cl_context
  * (build log to the logger; SPH_ERR_KERNEL_BUILD on failure); retained for the
  * caller. src_dir NULL: the embedded sources. */
 sph_status sph_cl_program_get(cl_context ctx, cl_device_id dev, const char *options, const char *src_dir,
-                              const sph_allocator *a, const sph_logger *lg, cl_program *out,
-                              int *out_cached);
+                              const sph_allocator *a, const sph_logger *lg, cl_program *out, int *out_cached);
 
 /* For tests: runs the sort and the neighbour search on the device and writes,
  * in id order, each particle's neighbour count (itself included) and a

@@ -21,7 +21,7 @@ long sph_cl_live_objects(void) { return live_objects; }
 const char *sph_cl_error_name(cl_int err)
 {
     switch (err) {
-#define SPH_CL_ERR_(e) \
+#define SPH_CL_ERR_(e)                                                                                       \
     case e: return #e;
         SPH_CL_ERR_(CL_SUCCESS)
         SPH_CL_ERR_(CL_DEVICE_NOT_FOUND)
@@ -173,8 +173,8 @@ static sph_status create_program(cl_context ctx, const char *src_dir, const sph_
             owned[2 * f] = line;
             owned[2 * f + 1] = text;
             if (!line || !text) {
-                st = sph_fail(lg, SPH_ERR_KERNEL_BUILD, "sph_world_create", "cannot read %s (opencl_source_dir or SPH_CL_DIR)",
-                              path);
+                st = sph_fail(lg, SPH_ERR_KERNEL_BUILD, "sph_world_create",
+                              "cannot read %s (opencl_source_dir or SPH_CL_DIR)", path);
                 break;
             }
             sprintf(line, "#line 1 \"%s\"\n", path);
@@ -202,7 +202,8 @@ static void log_build_log(cl_program prog, cl_device_id dev, const sph_allocator
 {
     size_t len = 0;
     if (!lg || level < lg->min_level) return;
-    if (clGetProgramBuildInfo(prog, dev, CL_PROGRAM_BUILD_LOG, 0, NULL, &len) != CL_SUCCESS || len == 0) return;
+    if (clGetProgramBuildInfo(prog, dev, CL_PROGRAM_BUILD_LOG, 0, NULL, &len) != CL_SUCCESS || len == 0)
+        return;
     char *text = (char *)sph_mem_alloc(a, len + 1);
     if (!text) return;
     if (clGetProgramBuildInfo(prog, dev, CL_PROGRAM_BUILD_LOG, len, text, NULL) == CL_SUCCESS) {
@@ -246,8 +247,8 @@ sph_status sph_cl_program_get(cl_context ctx, cl_device_id dev, const char *opti
         log_build_log(prog, dev, a, lg, SPH_LOG_ERROR);
         clReleaseProgram(prog);
         sph_cl_track(-1);
-        return sph_fail(lg, SPH_ERR_KERNEL_BUILD, "sph_world_create", "clBuildProgram: %s with options \"%s\"",
-                        sph_cl_error_name(err), options);
+        return sph_fail(lg, SPH_ERR_KERNEL_BUILD, "sph_world_create",
+                        "clBuildProgram: %s with options \"%s\"", sph_cl_error_name(err), options);
     }
     log_build_log(prog, dev, a, lg, SPH_LOG_DEBUG); /* warnings, if any */
     if (cacheable && program_count < SPH_CL_CACHE_MAX) {

@@ -96,8 +96,8 @@ sph_status sph_world_add_particles(sph_world *w, uint32_t count, const float *po
     return add_particles(w, "sph_world_add_particles", count, positions, velocities, out_first_id, NULL);
 }
 
-sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3],
-                             const float velocity[3], uint32_t *out_count)
+sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3], const float velocity[3],
+                             uint32_t *out_count)
 {
     static const char *fn = "sph_world_add_box";
     if (!w) return SPH_ERR_MISUSE;
@@ -272,15 +272,17 @@ sph_status sph_world_query_aabb(const sph_world *w, const float min[3], const fl
     }
     *out_count = found;
     if (found > capacity)
-        return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "%u ids match, buffer holds %u; first %u written",
-                        (unsigned)found, (unsigned)capacity, (unsigned)capacity);
+        return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn,
+                        "%u ids match, buffer holds %u; first %u written", (unsigned)found,
+                        (unsigned)capacity, (unsigned)capacity);
     return SPH_OK;
 }
 
 sph_status sph_world_get_stats(const sph_world *w, sph_stats *out_stats)
 {
     if (!w) return SPH_ERR_MISUSE;
-    if (!out_stats) return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, "sph_world_get_stats", "out_stats is NULL");
+    if (!out_stats)
+        return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, "sph_world_get_stats", "out_stats is NULL");
     *out_stats = w->stats;
     return SPH_OK;
 }

@@ -31,23 +31,23 @@ typedef struct sph_simd_chunk {
 } sph_simd_chunk;
 
 typedef struct sph_simd_state {
-    uint32_t slots;              /* list slots per particle */
-    float *xs[3], *vs[3];        /* sorted fluid positions / velocities, one array per axis */
-    float *bxs[3];               /* sorted boundary positions, one array per axis */
-    float *bpsi;                 /* w->bpsi with SPH_SOA_PAD floats of slack */
-    float *pterm, *mr;           /* p_i / rho_i^2 and m / rho_i, from the density pass */
+    uint32_t slots;       /* list slots per particle */
+    float *xs[3], *vs[3]; /* sorted fluid positions / velocities, one array per axis */
+    float *bxs[3];        /* sorted boundary positions, one array per axis */
+    float *bpsi;          /* w->bpsi with SPH_SOA_PAD floats of slack */
+    float *pterm, *mr;    /* p_i / rho_i^2 and m / rho_i, from the density pass */
     /* Compact neighbour list, built in the density pass and reused by the
      * pressure and viscosity passes of the same substep. Particle i's entries
      * start at off[i]: nf[i] fluid entries (padded to fpad[i], a multiple of
      * the lane count, with j = i, r = h, which every kernel maps to 0), then
      * nbd[i] boundary entries (padded likewise with j = 0). */
     uint32_t *off, *nf, *nbd, *fpad;
-    int32_t *nj;                 /* neighbour index (fluid slot or boundary sample) */
-    float *ndx[3];               /* x_i - x_j per axis */
-    float *nr;                   /* |x_i - x_j| */
-    sph_simd_chunk *chunks;      /* one per SPH_SIMD_CHUNK particles */
+    int32_t *nj;            /* neighbour index (fluid slot or boundary sample) */
+    float *ndx[3];          /* x_i - x_j per axis */
+    float *nr;              /* |x_i - x_j| */
+    sph_simd_chunk *chunks; /* one per SPH_SIMD_CHUNK particles */
     sph_tasks *tasks;
-    float dt;                    /* the integrate pass's dt, read by its second task */
+    float dt; /* the integrate pass's dt, read by its second task */
 } sph_simd_state;
 
 /* Where a task is in building one chunk's lists: the pool cursor and the
@@ -70,8 +70,8 @@ struct wide_kernel; /* sph_simd_formulas.h */
 /* Builds particle i's list (i in the cursor's chunk, ascending) and its
  * density sum *out_rho; returns 0 (nf[i] = SPH_NBR_OVERFLOW) when the list
  * does not fit. Reads xs, bxs, bpsi and both grids. */
-int sph_neighbors_build(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, const struct wide_kernel *kern,
-                        uint32_t i, float *out_rho);
+int sph_neighbors_build(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c,
+                        const struct wide_kernel *kern, uint32_t i, float *out_rho);
 /* The lane count of this build (list entries are padded to it). */
 uint32_t sph_neighbors_lanes(void);
 

@@ -37,7 +37,7 @@ static float density_one_scalar(const sph_world *w, uint32_t i, uint32_t *out_nb
 
 static void pressure_one_scalar(sph_world *w, uint32_t i)
 {
-    const size_t d = (size_t)w->dim;
+    const size_t d = sph_dim(w);
     const float h2 = w->h * w->h, m = w->mass;
     const float *xi = w->x + d * i;
     const float pi_term = w->p[i] / (w->rho[i] * w->rho[i]);
@@ -58,7 +58,7 @@ static void pressure_one_scalar(sph_world *w, uint32_t i)
 
 static void viscosity_one_scalar(sph_world *w, uint32_t i)
 {
-    const size_t d = (size_t)w->dim;
+    const size_t d = sph_dim(w);
     const float h2 = w->h * w->h, m = w->mass;
     const float *xi = w->x + d * i, *vi = w->v + d * i;
     float acc[3] = {0.0f, 0.0f, 0.0f};
@@ -99,7 +99,7 @@ static void reorder_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const uint32_t *perm = w->grid.perm;
-    const size_t dim = (size_t)w->dim;
+    const size_t dim = sph_dim(w);
     uint32_t i0, i1, j0, j1;
     chunk_range(w, c0, &i0, &j1);
     chunk_range(w, c1 - 1, &j0, &i1);
@@ -119,7 +119,7 @@ static void writeback_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     (void)worker;
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    const size_t dim = (size_t)w->dim;
+    const size_t dim = sph_dim(w);
     uint32_t i0, i1, j0, j1;
     chunk_range(w, c0, &i0, &j1);
     chunk_range(w, c1 - 1, &j0, &i1);
@@ -209,7 +209,7 @@ static void pressure_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const wide_kernel k = wide_kernel_make(&w->kern);
-    const int dim = w->dim;
+    const int dim = (int)sph_dim(w);
     const sph_wf neg_m = wf_splat(-w->mass);
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
@@ -229,13 +229,15 @@ static void pressure_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
             for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
                 const sph_wf g = wide_grad(&k, wf_load(nr + q));
                 const sph_wf f = wf_mul(wf_mul(neg_m, wf_add(pi, wf_gather(s->pterm, nj + q))), g);
-                for (int d = 0; d < dim; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
+                for (int d = 0; d < dim; ++d)
+                    acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
             }
             /* a_i -= sum_b psi_b (p_i/rho_i^2) grad W_ib (Akinci et al. 2012, eq. 10) */
             for (uint32_t q = fpad; q < bend; q += SPH_WF_LANES) {
                 const sph_wf g = wide_grad(&k, wf_load(nr + q));
                 const sph_wf f = wf_mul(wf_mul(wf_sub(k.zero, wf_gather(w->bpsi, nj + q)), pi), g);
-                for (int d = 0; d < dim; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
+                for (int d = 0; d < dim; ++d)
+                    acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
             }
             /* the wall contact force (sph_wall_contact_factor), zero beyond one
              * spacing: few entries, so a plain loop (padding has r = h > dx) */
@@ -264,7 +266,7 @@ static void viscosity_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const wide_kernel k = wide_kernel_make(&w->kern);
-    const int dim = w->dim;
+    const int dim = (int)sph_dim(w);
     const float mu = w->def.viscosity;
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
@@ -304,7 +306,7 @@ static void limits_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     (void)worker;
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    const size_t d = (size_t)w->dim;
+    const size_t d = sph_dim(w);
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
         chunk_range(w, c, &i0, &i1);
@@ -330,7 +332,7 @@ static void advance_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     (void)worker;
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    const size_t d = (size_t)w->dim;
+    const size_t d = sph_dim(w);
     const float dt = s->dt;
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
@@ -443,8 +445,8 @@ static sph_status simd_create(sph_world *w)
     ok &= (s->fpad = (uint32_t *)sph_mem_alloc(a, cap * sizeof(uint32_t))) != NULL;
     ok &= (s->nj = (int32_t *)sph_mem_alloc(a, list * sizeof(int32_t))) != NULL;
     ok &= (s->nr = (float *)sph_mem_alloc(a, list * sizeof(float))) != NULL;
-    ok &= (s->chunks = (sph_simd_chunk *)sph_mem_alloc(
-               a, ((size_t)w->cap / SPH_SIMD_CHUNK + 1) * sizeof(sph_simd_chunk))) != NULL;
+    ok &= (s->chunks = (sph_simd_chunk *)sph_mem_alloc(a, ((size_t)w->cap / SPH_SIMD_CHUNK + 1) *
+                                                              sizeof(sph_simd_chunk))) != NULL;
     if (!ok) return SPH_ERR_OUT_OF_MEMORY;
     return sph_tasks_create(&w->def, a, &w->log, &s->tasks);
 }

@@ -14,7 +14,7 @@
 
 #include <stdint.h>
 
-#if !defined(SPH_SIMD_AVX512) && !defined(SPH_SIMD_AVX2) && !defined(SPH_SIMD_SSE2) && \
+#if !defined(SPH_SIMD_AVX512) && !defined(SPH_SIMD_AVX2) && !defined(SPH_SIMD_SSE2) &&                       \
     !defined(SPH_SIMD_NEON) && !defined(SPH_SIMD_NONE)
 #if defined(__AVX512F__)
 #define SPH_SIMD_AVX512
@@ -58,7 +58,10 @@ SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx)
  * clobber dst up to dst[SPH_WF_LANES - 1]. Compress in a register, then a
  * plain store: the compress-to-memory form takes more uops and has a lower
  * throughput on Intel cores (uops.info tables). */
-SPH_WF_ALWAYS void wf_compress(float *dst, sph_wm m, sph_wf a) { _mm512_storeu_ps(dst, _mm512_maskz_compress_ps(m, a)); }
+SPH_WF_ALWAYS void wf_compress(float *dst, sph_wm m, sph_wf a)
+{
+    _mm512_storeu_ps(dst, _mm512_maskz_compress_ps(m, a));
+}
 SPH_WF_ALWAYS void wi_compress(int32_t *dst, sph_wm m, const int32_t *src)
 {
     _mm512_storeu_si512((void *)dst, _mm512_maskz_compress_epi32(m, _mm512_loadu_si512((const void *)src)));
@@ -130,7 +133,7 @@ SPH_WF_ALWAYS sph_wf wf_add(sph_wf a, sph_wf b) { return vaddq_f32(a, b); }
 SPH_WF_ALWAYS sph_wf wf_sub(sph_wf a, sph_wf b) { return vsubq_f32(a, b); }
 SPH_WF_ALWAYS sph_wf wf_mul(sph_wf a, sph_wf b) { return vmulq_f32(a, b); }
 SPH_WF_ALWAYS sph_wf wf_div(sph_wf a, sph_wf b) { return vdivq_f32(a, b); } /* AArch64 */
-SPH_WF_ALWAYS sph_wf wf_sqrt(sph_wf a) { return vsqrtq_f32(a); }             /* AArch64 */
+SPH_WF_ALWAYS sph_wf wf_sqrt(sph_wf a) { return vsqrtq_f32(a); }            /* AArch64 */
 SPH_WF_ALWAYS sph_wm wf_lt(sph_wf a, sph_wf b) { return vcltq_f32(a, b); }
 SPH_WF_ALWAYS sph_wm wf_le(sph_wf a, sph_wf b) { return vcleq_f32(a, b); }
 SPH_WF_ALWAYS sph_wm wm_and(sph_wm a, sph_wm b) { return vandq_u32(a, b); }
@@ -156,9 +159,9 @@ typedef struct sph_wf {
 typedef struct sph_wm {
     uint32_t m[4];
 } sph_wm;
-#define SPH_WF_MAP_(expr)                        \
-    sph_wf r_;                                   \
-    for (int l_ = 0; l_ < 4; ++l_) r_.v[l_] = (expr); \
+#define SPH_WF_MAP_(expr)                                                                                    \
+    sph_wf r_;                                                                                               \
+    for (int l_ = 0; l_ < 4; ++l_) r_.v[l_] = (expr);                                                        \
     return r_
 SPH_WF_ALWAYS sph_wf wf_splat(float a) { SPH_WF_MAP_(a); }
 SPH_WF_ALWAYS sph_wf wf_load(const float *p) { SPH_WF_MAP_(p[l_]); }
@@ -171,7 +174,10 @@ SPH_WF_ALWAYS sph_wf wf_sub(sph_wf a, sph_wf b) { SPH_WF_MAP_(a.v[l_] - b.v[l_])
 SPH_WF_ALWAYS sph_wf wf_mul(sph_wf a, sph_wf b) { SPH_WF_MAP_(a.v[l_] * b.v[l_]); }
 SPH_WF_ALWAYS sph_wf wf_div(sph_wf a, sph_wf b) { SPH_WF_MAP_(a.v[l_] / b.v[l_]); }
 SPH_WF_ALWAYS sph_wf wf_sqrt(sph_wf a) { SPH_WF_MAP_(sqrtf(a.v[l_])); }
-SPH_WF_ALWAYS sph_wf wf_select(sph_wm m, sph_wf yes, sph_wf no) { SPH_WF_MAP_(m.m[l_] ? yes.v[l_] : no.v[l_]); }
+SPH_WF_ALWAYS sph_wf wf_select(sph_wm m, sph_wf yes, sph_wf no)
+{
+    SPH_WF_MAP_(m.m[l_] ? yes.v[l_] : no.v[l_]);
+}
 SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx) { SPH_WF_MAP_(base[idx[l_]]); }
 #undef SPH_WF_MAP_
 SPH_WF_ALWAYS sph_wm wf_lt(sph_wf a, sph_wf b)
@@ -233,7 +239,7 @@ SPH_WF_ALWAYS void wi_compress(int32_t *dst, sph_wm m, const int32_t *src)
 #if defined(SPH_SIMD_AVX512) || defined(SPH_SIMD_AVX2) || defined(SPH_SIMD_SSE2)
 SPH_WF_ALWAYS float wf_hsum4_(__m128 v)
 {
-    v = _mm_add_ps(v, _mm_movehl_ps(v, v));                       /* l + l+2 */
+    v = _mm_add_ps(v, _mm_movehl_ps(v, v));                           /* l + l+2 */
     v = _mm_add_ss(v, _mm_shuffle_ps(v, v, _MM_SHUFFLE(1, 1, 1, 1))); /* 0 + 1 */
     return _mm_cvtss_f32(v);
 }

@@ -155,7 +155,8 @@ sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
     const float dx = get_f32(&rd), h = get_f32(&rd), rho0 = get_f32(&rd);
     const uint32_t n = get_u32(&rd), nb = get_u32(&rd), next_id = get_u32(&rd);
     if (magic != SNAP_MAGIC || version != SNAP_VERSION)
-        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "not a version %u libsph snapshot", SNAP_VERSION);
+        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "not a version %u libsph snapshot",
+                        SNAP_VERSION);
     if (dim != 2u && dim != 3u)
         return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "dim %u in the header", (unsigned)dim);
     /* sizes are checked in 64 bits before anything is read past the header */
@@ -179,7 +180,8 @@ sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
     reader body = rd;
     for (uint32_t s = 0; s < n; ++s) {
         const uint32_t id = get_u32(&body);
-        if (id >= next_id) return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "id %u >= next id", (unsigned)id);
+        if (id >= next_id)
+            return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "id %u >= next id", (unsigned)id);
         for (size_t k = 0; k < 2 * d + 2; ++k)
             if (!isfinite(get_f32(&body)))
                 return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "non-finite particle data");

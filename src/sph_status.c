@@ -6,7 +6,7 @@ int sph_version(void) { return SPH_VERSION; }
 const char *sph_status_string(sph_status status)
 {
     switch (status) {
-#define SPH_STATUS_TEXT_(name, text) \
+#define SPH_STATUS_TEXT_(name, text)                                                                         \
     case name: return text;
         SPH_STATUS_LIST(SPH_STATUS_TEXT_)
 #undef SPH_STATUS_TEXT_
@@ -17,7 +17,7 @@ const char *sph_status_string(sph_status status)
 const char *sph_status_name(sph_status status)
 {
     switch (status) {
-#define SPH_STATUS_NAME_(name, text) \
+#define SPH_STATUS_NAME_(name, text)                                                                         \
     case name: return #name;
         SPH_STATUS_LIST(SPH_STATUS_NAME_)
 #undef SPH_STATUS_NAME_
@@ -27,8 +27,7 @@ const char *sph_status_name(sph_status status)
 
 const char *sph_pass_name(sph_pass pass)
 {
-    static const char *const names[SPH_PASS_COUNT] = {"sort",      "density", "pressure",
-                                                      "viscosity", "integrate", "normals",
-                                                      "surface_tension", "adhesion"};
+    static const char *const names[SPH_PASS_COUNT] = {"sort",      "density", "pressure",        "viscosity",
+                                                      "integrate", "normals", "surface_tension", "adhesion"};
     return (pass >= 0 && pass < SPH_PASS_COUNT) ? names[pass] : "unknown";
 }

@@ -12,8 +12,8 @@ void sph_pipeline_compose(sph_world *w)
 {
     int n = 0;
     const sph_backend_impl *b = w->impl;
-#define SPH_ADD_PASS_(id)                                                         \
-    (w->pass_ids[n] = (id),                                                       \
+#define SPH_ADD_PASS_(id)                                                                                    \
+    (w->pass_ids[n] = (id),                                                                                  \
      w->passes[n++] = b->passes[id] ? b->passes[id] : sph_backend_scalar_impl.passes[id])
     const uint32_t fx = w->def.effects;
     SPH_ADD_PASS_(SPH_PASS_SORT);
@@ -54,13 +54,12 @@ sph_status sph_world_set_effects(sph_world *w, uint32_t effects)
 {
     if (!w) return SPH_ERR_MISUSE;
     if (effects & ~(uint32_t)SPH_EFFECT_ALL)
-        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, "sph_world_set_effects", "unknown effect bits 0x%x",
-                        (unsigned)(effects & ~(uint32_t)SPH_EFFECT_ALL));
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, "sph_world_set_effects",
+                        "unknown effect bits 0x%x", (unsigned)(effects & ~(uint32_t)SPH_EFFECT_ALL));
     const uint32_t old = w->def.effects;
     if (effects == old) return SPH_OK;
     sph_status mst = sph_world_effect_memory(w, effects);
-    if (mst != SPH_OK)
-        return sph_fail(&w->log, mst, "sph_world_set_effects", "memory for the new effects");
+    if (mst != SPH_OK) return sph_fail(&w->log, mst, "sph_world_set_effects", "memory for the new effects");
     w->def.effects = effects;
     if (w->impl->effects_changed) {
         sph_status st = w->impl->effects_changed(w);

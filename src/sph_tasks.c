@@ -103,8 +103,8 @@ sph_status sph_tasks_create(const sph_world_def *def, const sph_allocator *a, co
             }
             t->thread_count = k + 1;
         }
-        sph_log(lg, SPH_LOG_INFO, "started a pool of %u threads (worker_count %u)",
-                (unsigned)t->thread_count, (unsigned)t->workers);
+        sph_log(lg, SPH_LOG_INFO, "started a pool of %u threads (worker_count %u)", (unsigned)t->thread_count,
+                (unsigned)t->workers);
     }
     *out = t;
     return SPH_OK;

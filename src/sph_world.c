@@ -40,10 +40,30 @@ static void counting_free(void *ptr, void *user)
 static void world_free_arrays(sph_world *w)
 {
     const sph_allocator *a = &w->alloc;
-    void *arrays[] = {w->x,         w->v,          w->a,       w->rho,    w->p,
-                      w->id,        w->scratch_vec, w->scratch_id, w->rank_id, w->rank_slot,
-                      w->slot_map,  w->bx_insert,  w->bx,      w->bpsi,   w->bbeta_insert, w->bbeta, w->normals, w->save_x,
-                      w->save_v,    w->save_rho, w->save_p, w->save_id,    w->save_rank_id, w->save_rank_slot};
+    void *arrays[] = {w->x,
+                      w->v,
+                      w->a,
+                      w->rho,
+                      w->p,
+                      w->id,
+                      w->scratch_vec,
+                      w->scratch_id,
+                      w->rank_id,
+                      w->rank_slot,
+                      w->slot_map,
+                      w->bx_insert,
+                      w->bx,
+                      w->bpsi,
+                      w->bbeta_insert,
+                      w->bbeta,
+                      w->normals,
+                      w->save_x,
+                      w->save_v,
+                      w->save_rho,
+                      w->save_p,
+                      w->save_id,
+                      w->save_rank_id,
+                      w->save_rank_slot};
     for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i) sph_mem_free(a, arrays[i]);
     sph_grid_free(&w->grid, a);
     sph_grid_free(&w->bgrid, a);
@@ -93,10 +113,10 @@ static sph_status world_alloc_arrays(sph_world *w)
     w->bpsi = (float *)sph_mem_alloc(a, bcap * sizeof(float));
     w->bbeta_insert = (float *)sph_mem_alloc(a, bcap * sizeof(float));
     w->bbeta = (float *)sph_mem_alloc(a, bcap * sizeof(float));
-    if (!w->x || !w->v || !w->a || !w->rho || !w->p || !w->id || !w->scratch_vec ||
-        !w->scratch_id || !w->rank_id || !w->rank_slot || !w->slot_map || !w->save_x ||
-        !w->save_v || !w->save_rho || !w->save_p || !w->save_id || !w->save_rank_id || !w->save_rank_slot || !w->bx_insert ||
-        !w->bx || !w->bpsi || !w->bbeta_insert || !w->bbeta)
+    if (!w->x || !w->v || !w->a || !w->rho || !w->p || !w->id || !w->scratch_vec || !w->scratch_id ||
+        !w->rank_id || !w->rank_slot || !w->slot_map || !w->save_x || !w->save_v || !w->save_rho ||
+        !w->save_p || !w->save_id || !w->save_rank_id || !w->save_rank_slot || !w->bx_insert || !w->bx ||
+        !w->bpsi || !w->bbeta_insert || !w->bbeta)
         return SPH_ERR_OUT_OF_MEMORY;
     if (sph_world_effect_memory(w, w->def.effects) != SPH_OK) return SPH_ERR_OUT_OF_MEMORY;
     if (sph_grid_init(&w->grid, a, w->dim, w->h, w->cap) != SPH_OK ||
@@ -125,8 +145,8 @@ sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
 
     sph_world *w = (sph_world *)sph_mem_alloc(&def->allocator, sizeof *w);
     if (!w)
-        return sph_fail(&def->logger, SPH_ERR_OUT_OF_MEMORY, "sph_world_create",
-                        "world struct (%u bytes)", (unsigned)sizeof *w);
+        return sph_fail(&def->logger, SPH_ERR_OUT_OF_MEMORY, "sph_world_create", "world struct (%u bytes)",
+                        (unsigned)sizeof *w);
     memset(w, 0, sizeof *w);
     w->def = *def;
     w->user_alloc = def->allocator;
@@ -143,9 +163,8 @@ sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
     w->def.smoothing_radius = w->h;
     w->rho0 = def->rest_density;
     w->nu = def->viscosity / def->rest_density;
-    w->eos_stiff = def->eos == SPH_EOS_TAIT
-                       ? def->rest_density * def->sound_speed * def->sound_speed / 7.0f
-                       : def->stiffness;
+    w->eos_stiff = def->eos == SPH_EOS_TAIT ? def->rest_density * def->sound_speed * def->sound_speed / 7.0f
+                                            : def->stiffness;
     w->c0 = def->eos == SPH_EOS_TAIT ? def->sound_speed : sqrtf(def->stiffness);
     w->max_speed = def->max_speed > 0.0f ? def->max_speed : w->c0;
     w->contact_stiff = 10.0f * w->c0 * w->c0;

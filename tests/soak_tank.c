@@ -49,7 +49,7 @@ static void test_resting_tank_100k_steps(void **st)
            "max density error %.3f %%\n",
            ke_settled, ke_max_late, top_settled, top_end, 100.0 * err_max_late);
     assert_true(ke_max_late <= fmax(2.0 * ke_settled, 1e-3)); /* no creeping energy */
-    assert_true(fabs(top_end - top_settled) < 0.002);          /* volume kept within 2 mm of mean height */
+    assert_true(fabs(top_end - top_settled) < 0.002);         /* volume kept within 2 mm of mean height */
     assert_true(err_max_late < 0.03f);
     sph_world_destroy(w);
 }

@@ -240,10 +240,7 @@ static void *probe_alloc(size_t size, size_t align, void *user)
     return ptr;
 }
 
-static void probe_free(void *ptr, void *user)
-{
-    test_free_fn(ptr, &((align_probe *)user)->counter);
-}
+static void probe_free(void *ptr, void *user) { test_free_fn(ptr, &((align_probe *)user)->counter); }
 
 static void test_alloc_alignment_requests(void **state)
 {

@@ -351,8 +351,7 @@ static void test_null_world_is_misuse(void **state)
     assert_int_equal(sph_world_add_particles(NULL, 1, p, NULL, &first), SPH_ERR_MISUSE);
     assert_int_equal(sph_world_add_box(NULL, lo, hi, NULL, &count), SPH_ERR_MISUSE);
     assert_int_equal(sph_world_remove_particles(NULL, 1, ids), SPH_ERR_MISUSE);
-    assert_int_equal(sph_world_add_boundary_box(NULL, lo, hi, 0.04f, SPH_BOX_CLOSED, &count),
-                     SPH_ERR_MISUSE);
+    assert_int_equal(sph_world_add_boundary_box(NULL, lo, hi, 0.04f, SPH_BOX_CLOSED, &count), SPH_ERR_MISUSE);
     assert_int_equal(sph_world_add_boundary_particles(NULL, 1, p), SPH_ERR_MISUSE);
     assert_int_equal(sph_world_step(NULL, 0.01f), SPH_ERR_MISUSE);
     assert_int_equal(sph_world_query(NULL, &q, &count), SPH_ERR_MISUSE);
@@ -396,8 +395,7 @@ static void test_null_arguments(void **state)
     b = f->log.count;
     expect_refused(f, sph_world_remove_particles(f->w, 1, NULL), SPH_ERR_NULL_ARGUMENT, b);
     b = f->log.count;
-    expect_refused(f, sph_world_add_boundary_box(f->w, NULL, hi, 0.04f, 0, NULL), SPH_ERR_NULL_ARGUMENT,
-                   b);
+    expect_refused(f, sph_world_add_boundary_box(f->w, NULL, hi, 0.04f, 0, NULL), SPH_ERR_NULL_ARGUMENT, b);
     b = f->log.count;
     expect_refused(f, sph_world_add_boundary_particles(f->w, 3, NULL), SPH_ERR_NULL_ARGUMENT, b);
     b = f->log.count;
@@ -484,14 +482,13 @@ static void test_add_boundary_box_invalid(void **state)
     int b = f->log.count;
     expect_refused(f, sph_world_add_boundary_box(f->w, lo, hi, NAN, 0, NULL), SPH_ERR_NONFINITE_INPUT, b);
     b = f->log.count;
-    expect_refused(f, sph_world_add_boundary_box(f->w, lo, nan_hi, 0.04f, 0, NULL),
-                   SPH_ERR_NONFINITE_INPUT, b);
+    expect_refused(f, sph_world_add_boundary_box(f->w, lo, nan_hi, 0.04f, 0, NULL), SPH_ERR_NONFINITE_INPUT,
+                   b);
     b = f->log.count;
     expect_refused(f, sph_world_add_boundary_box(f->w, lo, hi, 0.04f, 1u << 5, NULL),
                    SPH_ERR_INVALID_PARAMETER, b);
     b = f->log.count;
-    expect_refused(f, sph_world_add_boundary_box(f->w, hi, lo, 0.04f, 0, NULL), SPH_ERR_INVALID_PARAMETER,
-                   b);
+    expect_refused(f, sph_world_add_boundary_box(f->w, hi, lo, 0.04f, 0, NULL), SPH_ERR_INVALID_PARAMETER, b);
     const float pts[4] = {0.5f, 0.5f, INFINITY, 0.5f};
     b = f->log.count;
     expect_refused(f, sph_world_add_boundary_particles(f->w, 2, pts), SPH_ERR_NONFINITE_INPUT, b);
@@ -877,8 +874,8 @@ static void test_query_aabb_matches_brute_force(void **state)
 {
     fixture *f = (fixture *)*state;
     const float boxes[][2][3] = {
-        {{-1, -1, 0}, {1, 1, 0}},           /* everything */
-        {{0, 0, 0}, {0.1f, 0.1f, 0}},       /* a corner */
+        {{-1, -1, 0}, {1, 1, 0}},     /* everything */
+        {{0, 0, 0}, {0.1f, 0.1f, 0}}, /* a corner */
         {{0.05f, 0.02f, 0}, {0.13f, 0.17f, 0}},
         {{0.1f, -1, 0}, {0.1001f, 1, 0}},   /* a thin slab */
         {{0.5f, 0.5f, 0}, {0.9f, 0.9f, 0}}, /* empty */

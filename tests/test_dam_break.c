@@ -12,7 +12,8 @@ static const double ko_Z[] = {1.0, 1.111, 1.252, 1.505, 1.892, 2.241, 2.615, 3.0
 static double ko_at(double T)
 {
     for (int i = 0; i + 1 < 9; ++i)
-        if (T <= ko_T[i + 1]) return ko_Z[i] + (ko_Z[i + 1] - ko_Z[i]) * (T - ko_T[i]) / (ko_T[i + 1] - ko_T[i]);
+        if (T <= ko_T[i + 1])
+            return ko_Z[i] + (ko_Z[i + 1] - ko_Z[i]) * (T - ko_T[i]) / (ko_T[i + 1] - ko_T[i]);
     return ko_Z[8];
 }
 

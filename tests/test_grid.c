@@ -49,7 +49,8 @@ static void check_against_brute_force(int dim, const float *x, uint32_t n, float
             }
             int in = r2 < h2;
             expected += (uint32_t)in;
-            if (in != seen[j]) fail_msg("point %u: neighbour %u %s", (unsigned)k, (unsigned)j, in ? "missed" : "spurious");
+            if (in != seen[j])
+                fail_msg("point %u: neighbour %u %s", (unsigned)k, (unsigned)j, in ? "missed" : "spurious");
         }
         assert_int_equal(found, expected);
         total += found;
@@ -172,7 +173,8 @@ static void test_counting_sort_is_stable_and_complete(void **state)
     assert_int_equal(g.cell_start[g.table_mask + 1], 2000);
     for (uint32_t b = 0; b <= g.table_mask; ++b) {
         assert_true(g.cell_start[b] <= g.cell_start[b + 1]);
-        for (uint32_t k = g.cell_start[b]; k + 1 < g.cell_start[b + 1]; ++k) assert_true(g.perm[k] < g.perm[k + 1]);
+        for (uint32_t k = g.cell_start[b]; k + 1 < g.cell_start[b + 1]; ++k)
+            assert_true(g.perm[k] < g.perm[k + 1]);
     }
     sph_grid_free(&g, &heap);
 }

@@ -92,8 +92,9 @@ static tank_result settle_tank(int dim, sph_kernel kernel, float seconds)
     }
     if (getenv("SPH_TEST_VERBOSE"))
         printf("  %dD kernel %d: %u particles, rho err %.3f%%, vmax %.4f, worst bin %.3f rho0 g H, %d bins "
-               "%s (%d interior)\n", dim, (int)kernel, (unsigned)n, 100.0 * r.max_density_error,
-               (double)r.max_speed, r.worst_bin, r.bins, r.monotone ? "monotone" : "NOT monotone", m);
+               "%s (%d interior)\n",
+               dim, (int)kernel, (unsigned)n, 100.0 * r.max_density_error, (double)r.max_speed, r.worst_bin,
+               r.bins, r.monotone ? "monotone" : "NOT monotone", m);
     sph_world_destroy(w);
     return r;
 }
@@ -114,7 +115,7 @@ static void check_tank(const tank_result *r, int dim, int check_profile)
         assert_true(r->worst_bin < 0.35);
         assert_true(r->monotone);
     }
-    assert_true(r->max_speed < 0.05f);          /* settled */
+    assert_true(r->max_speed < 0.05f); /* settled */
     for (int d = 0; d < dim; ++d) assert_true(r->min_pos[d] > 0.0f);
 }
 

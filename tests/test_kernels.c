@@ -49,7 +49,8 @@ static void test_normalisation(void **state)
                 fail_msg("%s %dD: integral of W = %.6f", kind_names[i], dim, integral);
             /* the spiky kernel behind Mueller's gradient integrates to 1 too */
             double gi = radial_integral(grad_source_of_r, &k);
-            if (fabs(gi - 1.0) > 1e-4) fail_msg("%s %dD: gradient kernel integral %.6f", kind_names[i], dim, gi);
+            if (fabs(gi - 1.0) > 1e-4)
+                fail_msg("%s %dD: gradient kernel integral %.6f", kind_names[i], dim, gi);
         }
 }
 
@@ -62,7 +63,8 @@ static void test_gradient_matches_finite_difference(void **state)
             sph_kernel_coeffs k = sph_kernel_coeffs_make(kinds[i], dim, h);
             double worst = 0.0, scale = 0.0;
             for (float r = 0.02f; r < 0.98f; r += 0.01f) {
-                double fd = (sph_kernel_grad_source_w(&k, r + e) - sph_kernel_grad_source_w(&k, r - e)) / (2.0 * e);
+                double fd =
+                    (sph_kernel_grad_source_w(&k, r + e) - sph_kernel_grad_source_w(&k, r - e)) / (2.0 * e);
                 double an = sph_kernel_grad_factor(&k, r) * r; /* dW/dr */
                 worst = fmax(worst, fabs(fd - an));
                 scale = fmax(scale, fabs(an));
@@ -96,7 +98,8 @@ static void test_laplacian_matches_finite_difference(void **state)
 /* Mueller 2003's viscosity kernel (3D), whose Laplacian is 45/(pi h^6)(h - r). */
 static double mueller_visc_w3(double r, double h)
 {
-    return 15.0 / (2.0 * M_PI * h * h * h) * (-r * r * r / (2 * h * h * h) + r * r / (h * h) + h / (2 * r) - 1.0);
+    return 15.0 / (2.0 * M_PI * h * h * h) *
+           (-r * r * r / (2 * h * h * h) + r * r / (h * h) + h / (2 * r) - 1.0);
 }
 
 static void test_mueller_viscosity_laplacian_3d(void **state)

@@ -45,12 +45,12 @@ static int opencl_missing(void)
     return 0;
 }
 
-#define REQUIRE_OPENCL()                  \
-    do {                                  \
-        if (opencl_missing()) {           \
-            skip();                       \
-            return;                       \
-        }                                 \
+#define REQUIRE_OPENCL()                                                                                     \
+    do {                                                                                                     \
+        if (opencl_missing()) {                                                                              \
+            skip();                                                                                          \
+            return;                                                                                          \
+        }                                                                                                    \
     } while (0)
 
 /* A small dam break: a fluid column in a closed tank. */
@@ -235,8 +235,8 @@ static void test_parity_removal(void **state)
     assert_int_equal(sa.particle_count, sb.particle_count);
     double rho_rel = 0.0;
     const double pos = compare(w[0], w[1], 2, &rho_rel);
-    print_message("  %u left the domain, %u remain; position diff %.3g m\n", (unsigned)sa.removed_out_of_domain,
-                  (unsigned)sa.particle_count, pos);
+    print_message("  %u left the domain, %u remain; position diff %.3g m\n",
+                  (unsigned)sa.removed_out_of_domain, (unsigned)sa.particle_count, pos);
     assert_true(pos <= POS_TOL_200);
     for (int k = 0; k < 2; ++k) sph_world_destroy(w[k]);
 }
@@ -264,7 +264,8 @@ static void test_parity_dense_cluster(void **state)
             def.backend = be[k];
             assert_int_equal(sph_world_create(&def, &w[k]), SPH_OK);
             const float tmin[3] = {0.44f, 0.44f, 0.44f}, tmax[3] = {0.58f, 0.58f, 0.58f};
-            assert_int_equal(sph_world_add_boundary_box(w[k], tmin, tmax, 0.02f, SPH_BOX_CLOSED, NULL), SPH_OK);
+            assert_int_equal(sph_world_add_boundary_box(w[k], tmin, tmax, 0.02f, SPH_BOX_CLOSED, NULL),
+                             SPH_OK);
             assert_int_equal(sph_world_add_particles(w[k], n, x, NULL, NULL), SPH_OK);
             assert_int_equal(sph_world_step(w[k], 1e-5f), SPH_OK);
         }
@@ -408,9 +409,9 @@ static void test_interop_buffers(void **state)
     assert_int_equal(b.dim, 2);
     float *xd = malloc(sizeof(float) * 2 * b.count);
     uint32_t *idd = malloc(sizeof(uint32_t) * b.count);
-    assert_int_equal(clEnqueueReadBuffer(b.queue, b.positions, CL_TRUE, 0, sizeof(float) * 2 * b.count, xd, 0,
-                                         NULL, NULL),
-                     CL_SUCCESS);
+    assert_int_equal(
+        clEnqueueReadBuffer(b.queue, b.positions, CL_TRUE, 0, sizeof(float) * 2 * b.count, xd, 0, NULL, NULL),
+        CL_SUCCESS);
     assert_int_equal(
         clEnqueueReadBuffer(b.queue, b.ids, CL_TRUE, 0, sizeof(uint32_t) * b.count, idd, 0, NULL, NULL),
         CL_SUCCESS);
@@ -452,7 +453,8 @@ static void test_external_queue(void **state)
     sph_world_def def = test_def(2, &log);
     def.backend = SPH_BACKEND_OPENCL;
     def.opencl_context = ctx;
-    assert_int_equal(sph_world_create(&def, &(sph_world *){NULL}), SPH_ERR_INVALID_PARAMETER); /* both or neither */
+    assert_int_equal(sph_world_create(&def, &(sph_world *){NULL}),
+                     SPH_ERR_INVALID_PARAMETER); /* both or neither */
     def.opencl_queue = q;
     sph_world *w = NULL;
     assert_int_equal(sph_world_create(&def, &w), SPH_OK);

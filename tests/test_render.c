@@ -238,8 +238,8 @@ static void test_render_drop2d(void **state)
 {
     (void)state;
     char args[1024], path[1024];
-    snprintf(args, sizeof args, "--scene drop2d --width %d --height %d --frames 6 --n 600 --out %s/drop", SIZE,
-             SIZE, tmp);
+    snprintf(args, sizeof args, "--scene drop2d --width %d --height %d --frames 6 --n 600 --out %s/drop",
+             SIZE, SIZE, tmp);
     assert_int_equal(run(args), 0);
     frame_stats first = {0}, last = {0};
     snprintf(path, sizeof path, "%s/drop/frame_%04d.png", tmp, 1);

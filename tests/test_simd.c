@@ -126,7 +126,8 @@ static int verbose(void) { return getenv("SPH_TEST_VERBOSE") != NULL; }
 
 static void check_density_parity(const scene *sc, sph_kernel kernel)
 {
-    sph_world_def ds = scene_def(sc, SPH_BACKEND_SCALAR, kernel), dv = scene_def(sc, SPH_BACKEND_SIMD, kernel);
+    sph_world_def ds = scene_def(sc, SPH_BACKEND_SCALAR, kernel),
+                  dv = scene_def(sc, SPH_BACKEND_SIMD, kernel);
     sph_world *a = make_scene(&ds), *b = make_scene(&dv);
     assert_int_equal(sph_world_backend(b), SPH_BACKEND_SIMD);
     run_steps(a, 1);
@@ -144,8 +145,8 @@ static void check_density_parity(const scene *sc, sph_kernel kernel)
         bitwise &= sa.rho[i] == sb.rho[i];
     }
     if (verbose())
-        printf("  %dD kernel %d: %u particles, worst density difference %.2e relative%s\n", sc->dim, (int)kernel,
-               (unsigned)sa.n, worst, bitwise ? " (bitwise equal)" : "");
+        printf("  %dD kernel %d: %u particles, worst density difference %.2e relative%s\n", sc->dim,
+               (int)kernel, (unsigned)sa.n, worst, bitwise ? " (bitwise equal)" : "");
     assert_true(worst <= RHO_REL_TOL);
     sph_stats st_a, st_b;
     sph_world_get_stats(a, &st_a);
@@ -196,8 +197,8 @@ static void check_position_parity(const scene *sc, int steps, double tol)
         if (d > worst) worst = d;
     }
     if (verbose())
-        printf("  %dD after %d steps: worst position difference %.2e spacings, mean %.2e\n", sc->dim, steps, worst,
-               sum / sa.n);
+        printf("  %dD after %d steps: worst position difference %.2e spacings, mean %.2e\n", sc->dim, steps,
+               worst, sum / sa.n);
     assert_true(worst <= tol);
     free_state(&sa);
     free_state(&sb);
@@ -217,7 +218,6 @@ static void test_position_parity_3d(void **state)
     check_position_parity(&scene_3d, 200, POS_TOL_3D);
 }
 
-
 /* The force passes directly: velocities after 40 substeps of 1/4000 s, before
  * rounding differences have grown, relative to the largest speed. Measured
  * at most 5e-4 (AVX2, 2D cubic); making the Wendland gradient constant 1 %
@@ -227,7 +227,8 @@ static void test_position_parity_3d(void **state)
 
 static void check_velocity_parity(const scene *sc, sph_kernel kernel)
 {
-    sph_world_def ds = scene_def(sc, SPH_BACKEND_SCALAR, kernel), dv = scene_def(sc, SPH_BACKEND_SIMD, kernel);
+    sph_world_def ds = scene_def(sc, SPH_BACKEND_SCALAR, kernel),
+                  dv = scene_def(sc, SPH_BACKEND_SIMD, kernel);
     sph_world *a = make_scene(&ds), *b = make_scene(&dv);
     run_steps_dt(a, 40, 1.0f / 4000.0f);
     run_steps_dt(b, 40, 1.0f / 4000.0f);
@@ -260,7 +261,6 @@ static void test_velocity_parity(void **state)
         check_velocity_parity(&scene_3d, kernels[k]);
     }
 }
-
 
 /* Crowded particles (a lattice at half the spacing: 4x the neighbours in
  * 2D, 8x in 3D) overflow the neighbour lists' pools and, in 3D, the

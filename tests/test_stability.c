@@ -27,8 +27,9 @@ static bounds run_checked(sph_world *w, const sph_world_def *def, int frames, fl
     sph_stats s0;
     sph_world_get_stats(w, &s0);
     const uint64_t n0 = s0.particle_count + s0.removed_out_of_domain;
-    const float vmax = def->max_speed > 0 ? def->max_speed
-                                          : (def->eos == SPH_EOS_TAIT ? def->sound_speed : sqrtf(def->stiffness));
+    const float vmax = def->max_speed > 0
+                           ? def->max_speed
+                           : (def->eos == SPH_EOS_TAIT ? def->sound_speed : sqrtf(def->stiffness));
     const float slack = 0.5f * def->particle_spacing;
     for (int f = 0; f < frames; ++f) {
         assert_int_equal(sph_world_step(w, dt), SPH_OK);

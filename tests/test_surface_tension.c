@@ -17,7 +17,8 @@ static double radial(int dim, double h, int adhesion)
     double sum = 0.0, step = h / n;
     for (int i = 0; i <= n; ++i) {
         double r = i * step, wgt = (i == 0 || i == n) ? 1 : (i % 2 ? 4 : 2);
-        double f = adhesion ? sph_adhesion_a(dim, (float)h, (float)r) : sph_cohesion_c(dim, (float)h, (float)r);
+        double f =
+            adhesion ? sph_adhesion_a(dim, (float)h, (float)r) : sph_cohesion_c(dim, (float)h, (float)r);
         sum += wgt * f * (dim == 2 ? 2 * M_PI * r : 4 * M_PI * r * r);
     }
     return sum * step / 3.0;
@@ -90,7 +91,8 @@ static double square_circularity_after(uint32_t effects, float seconds)
     const float a[3] = {0, 0, 0}, b[3] = {0.2f, 0.2f, 0};
     uint32_t n = 0;
     assert_int_equal(sph_world_add_box(w, a, b, NULL, &n), SPH_OK);
-    for (int f = 0; f < (int)(seconds * 60.0f); ++f) assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+    for (int f = 0; f < (int)(seconds * 60.0f); ++f)
+        assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
     static float x[2 * 1000];
     sph_query q = {0};
     q.positions = x;
@@ -107,7 +109,8 @@ static void test_square_becomes_round(void **st)
     /* measured: 0.785 (a square) -> 0.946 after 1/6 s with gamma = 1 */
     const double with = square_circularity_after(SPH_EFFECT_VISCOSITY | SPH_EFFECT_SURFACE_TENSION, 0.5f);
     const double without = square_circularity_after(SPH_EFFECT_VISCOSITY, 0.5f);
-    if (getenv("SPH_TEST_VERBOSE")) printf("  circularity after 0.5 s: %.3f with, %.3f without\n", with, without);
+    if (getenv("SPH_TEST_VERBOSE"))
+        printf("  circularity after 0.5 s: %.3f with, %.3f without\n", with, without);
     assert_true(with > 0.9);
     assert_true(without < 0.85);
 }

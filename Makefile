@@ -97,6 +97,7 @@ DEPS_TEST = libcmocka-dev libosmesa6-dev libpng-dev
 DEPS_DEMO = libosmesa6-dev libpng-dev gifsicle imagemagick
 
 .PHONY: all lib test examples demo deps deps-test deps-demo clean bench
+.PHONY: test-soak fuzz fuzz-replay valgrind install test-install lint accuracy test-arm64 format format-check docs
 all: lib
 lib: $(BUILD)/libsph.a $(BUILD)/libsph.so
 
@@ -147,7 +148,7 @@ $(BUILD)/tests/test_render: tests/test_render.c tests/test_util.h $(BUILD)/libsp
 examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa
 
 # Runs every test program; each prints cmocka's summary. Fails if any fails.
-test: deps-test $(TEST_BINS) $(BUILD)/examples/minimal $(BUILD)/tests/fuzz_replay
+test: deps-test $(TEST_BINS) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop $(BUILD)/tests/fuzz_replay
 	@fail=0; for t in $(TEST_BINS); do \
 	  echo "== $$t"; $$t || fail=1; done; \
 	if [ "$(OPENCL)" = 1 ]; then echo "== test_api with every world on OpenCL (SPH_TEST_BACKEND=opencl)"; \
@@ -161,6 +162,7 @@ test: deps-test $(TEST_BINS) $(BUILD)/examples/minimal $(BUILD)/tests/fuzz_repla
 	  printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $(BUILD)/cxx_check.cpp && \
 	  $${CXX:-c++} -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp || fail=1; \
 	echo "== examples/minimal"; $(BUILD)/examples/minimal > /dev/null || fail=1; \
+	echo "== examples/game_loop"; $(BUILD)/examples/game_loop --frames 60 > /dev/null || fail=1; \
 	echo "== fuzz corpus replay"; $(BUILD)/tests/fuzz_replay fuzz/corpus/* || fail=1; \
 	if [ $$fail -ne 0 ]; then echo "make test: FAILED"; exit 1; fi; echo "make test: all passed"
 
@@ -263,6 +265,15 @@ lint:
 	cppcheck --quiet --enable=warning,performance,portability --std=c99 --error-exitcode=1 \
 		-Iinclude -Isrc src/
 	clang-tidy --quiet src/*.c -- -std=c99 -Iinclude -Isrc
+
+# API reference from the public headers (Doxygen): build/docs/html. Fails on
+# any warning, e.g. an undocumented public symbol.
+docs:
+	@./.ci/install-deps doxygen
+	@mkdir -p build/docs
+	doxygen docs/Doxyfile
+	@if [ -s build/docs/warnings.txt ]; then cat build/docs/warnings.txt; echo "make docs: warnings"; exit 1; fi
+	@echo "make docs: build/docs/html/index.html, no warnings"
 
 # clang-format (.clang-format) over every C and OpenCL source.
 FORMAT_FILES = $(wildcard include/*.h src/*.c src/*.h tests/*.c tests/*.h examples/*.c bench/*.c bench/*.h \

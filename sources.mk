@@ -67,4 +67,5 @@ SPH_TESTS = \
 # example programs: examples/<name>.c
 SPH_EXAMPLES = \
 	minimal \
+	game_loop \
 	dam_break

@@ -162,17 +162,17 @@ typedef enum sph_log_level { SPH_LOG_DEBUG = 0, SPH_LOG_INFO, SPH_LOG_WARN, SPH_
 /// Allocator: both functions or neither (then malloc/free are used).
 /// `alloc` returns memory aligned to `align` (a power of two, at most 64) or NULL.
 typedef struct sph_allocator {
-    void *(*alloc)(size_t size, size_t align, void *user);
-    void (*free)(void *ptr, void *user);
-    void *user;
+    void *(*alloc)(size_t size, size_t align, void *user); ///< returns aligned memory or NULL
+    void (*free)(void *ptr, void *user);                   ///< frees what alloc returned
+    void *user;                                            ///< passed to both
 } sph_allocator;
 
 /// Logger: called with a complete, NUL-terminated message (no newline).
 /// fn = NULL: warnings and errors are written to stderr.
 /// To silence the library, pass a function that does nothing.
 typedef struct sph_logger {
-    void (*fn)(sph_log_level level, const char *message, void *user);
-    void *user;
+    void (*fn)(sph_log_level level, const char *message, void *user); ///< NULL: stderr
+    void *user;                                                       ///< passed to fn
     sph_log_level min_level; ///< messages below this level are not formatted. Default WARN.
 } sph_logger;
 
@@ -260,8 +260,8 @@ typedef struct sph_world_def {
     uint32_t worker_count;
     /// The host's job system: both or neither (default NULL: none). The
     /// library then starts no thread of its own.
-    sph_enqueue_task_fn *enqueue_task;
-    sph_finish_task_fn *finish_task;
+    sph_enqueue_task_fn *enqueue_task; ///< starts a parallel-for (see sph_enqueue_task_fn)
+    sph_finish_task_fn *finish_task;   ///< waits for one (see sph_finish_task_fn)
     /// Passed to enqueue_task and finish_task as user_context. Default NULL.
     void *user_task_context;
 
@@ -282,11 +282,11 @@ typedef struct sph_world_def {
 
     /// Axis-aligned domain in m; particles that leave it are removed and
     /// counted (stats.removed_out_of_domain). Default +-1e4 on every axis.
-    float domain_min[3];
-    float domain_max[3];
+    float domain_min[3]; ///< lower corner, m
+    float domain_max[3]; ///< upper corner, m
 
-    sph_allocator allocator;
-    sph_logger logger;
+    sph_allocator allocator; ///< memory hooks (both or neither); default malloc/free
+    sph_logger logger;       ///< log hook; default: warnings and errors to stderr
 
     /* OpenCL (SPH_BACKEND_OPENCL, and AUTO when it picks OpenCL). */
     /// Platform index (clGetPlatformIDs order), -1 = any. Default -1.
@@ -302,8 +302,8 @@ typedef struct sph_world_def {
     /// GL context; both or neither. The world retains them and uses the
     /// queue's device (the index fields are then ignored). Enable
     /// CL_QUEUE_PROFILING_ENABLE on the queue for per-kernel times. Default NULL.
-    void *opencl_context;
-    void *opencl_queue;
+    void *opencl_context; ///< a cl_context, or NULL
+    void *opencl_queue;   ///< a cl_command_queue on it, or NULL
     /// Directory to load the .cl sources from instead of the copies embedded at
     /// build time (for kernel development); NULL = the SPH_CL_DIR environment
     /// variable if set, else the embedded ones. src/sph_formulas.h is always
@@ -376,12 +376,12 @@ SPH_API sph_status sph_world_step(sph_world *w, float dt);
 /// What sph_world_query copies. Each pointer may be NULL (field not wanted).
 /// Vector fields take dim floats per particle. Output is in ascending id order.
 typedef struct sph_query {
-    float *positions;
-    float *velocities;
-    float *densities;
-    float *pressures;
-    sph_particle_id *ids;
-    uint32_t capacity; ///< particles the buffers hold
+    float *positions;     ///< dim floats per particle, or NULL
+    float *velocities;    ///< dim floats per particle, or NULL
+    float *densities;     ///< one float per particle (kg/m^3), or NULL
+    float *pressures;     ///< one float per particle (Pa), or NULL
+    sph_particle_id *ids; ///< one id per particle, or NULL
+    uint32_t capacity;    ///< particles the buffers hold
 } sph_query;
 
 /// Copies the requested fields of all live particles in id order. If
@@ -432,12 +432,12 @@ SPH_API const char *sph_pass_name(sph_pass pass);
 
 /// Figures from the last sph_world_step (cumulative where said).
 typedef struct sph_stats {
-    uint32_t particle_count;
-    uint32_t boundary_count;
-    uint32_t substeps;   ///< substeps the last step took
-    int substep_cap_hit; ///< 1 if max_substeps limited the last step
-    float dt_substep;    ///< the last substep's dt, s
-    float dt_dropped;    ///< simulated time dropped by the cap in the last step, s
+    uint32_t particle_count; ///< live fluid particles
+    uint32_t boundary_count; ///< wall samples
+    uint32_t substeps;       ///< substeps the last step took
+    int substep_cap_hit;     ///< 1 if max_substeps limited the last step
+    float dt_substep;        ///< the last substep's dt, s
+    float dt_dropped;        ///< simulated time dropped by the cap in the last step, s
     /// max (rho - rho0) / rho0 over particles at the last substep: the
     /// compression error of a weakly compressible fluid. Particles below rho0
     /// (free surface, splashes: missing neighbours, not error) count as 0.

@@ -39,16 +39,16 @@ extern "C" {
 /// each; do not release them. Work on other queues must synchronise with
 /// `queue` first (the library leaves it idle after each step).
 typedef struct sph_opencl_buffers {
-    cl_context context;
-    cl_command_queue queue;
-    cl_device_id device;
-    cl_mem positions;  ///< count * dim floats
-    cl_mem velocities; ///< count * dim floats
-    cl_mem densities;  ///< count floats (as of the last step)
-    cl_mem pressures;  ///< count floats (as of the last step)
-    cl_mem ids;        ///< count uint32 (sph_particle_id)
-    uint32_t count;    ///< live particles
-    int dim;
+    cl_context context;     ///< the world's context
+    cl_command_queue queue; ///< the queue its kernels run on
+    cl_device_id device;    ///< the device
+    cl_mem positions;       ///< count * dim floats
+    cl_mem velocities;      ///< count * dim floats
+    cl_mem densities;       ///< count floats (as of the last step)
+    cl_mem pressures;       ///< count floats (as of the last step)
+    cl_mem ids;             ///< count uint32 (sph_particle_id)
+    uint32_t count;         ///< live particles
+    int dim;                ///< 2 or 3 floats per vector
 } sph_opencl_buffers;
 
 /// Fills *out for a world running on SPH_BACKEND_OPENCL;

@@ -244,6 +244,10 @@ sph_status sph_world_effect_memory(sph_world *w, uint32_t effects);
  * info->max_accel and w->substep_dt); shared by every backend's integrate. */
 float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info *info);
 int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, float dt, float *out_v2);
+/* One particle of the reference pressure / viscosity passes; the SIMD path
+ * calls them for particles whose neighbour list overflowed. */
+void sph_pressure_one(sph_world *w, uint32_t i);
+void sph_viscosity_one(sph_world *w, uint32_t i);
 
 /* sph_timestep.c */
 float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel);

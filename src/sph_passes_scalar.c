@@ -50,50 +50,56 @@ void sph_pass_density(sph_world *w, sph_substep_info *info)
  * net work over an impact. The doubled "mirrored pressure" variant some codes
  * use pushes twice as hard and was measured to inject energy at every impact
  * (+13 % total energy when a 2D dam break hits the far wall). */
+void sph_pressure_one(sph_world *w, uint32_t i)
+{
+    const size_t d = sph_dim(w);
+    const float h2 = w->h * w->h, m = w->mass;
+    const float *xi = w->x + d * i;
+    const float pi_term = w->p[i] / (w->rho[i] * w->rho[i]);
+    float acc[3] = {w->def.gravity[0], w->def.gravity[1], w->def.gravity[2]};
+    SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
+        const float pj_term = w->p[j] / (w->rho[j] * w->rho[j]);
+        const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+        for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
+    });
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
+        const float r = sqrtf(r2);
+        const float s = -w->bpsi[j] * pi_term * sph_kernel_grad_factor(&w->kern, r) +
+                        sph_wall_contact_factor(r, w->dx, w->contact_stiff);
+        for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
+    });
+    memcpy(w->a + d * i, acc, d * sizeof(float));
+}
+
 void sph_pass_pressure(sph_world *w, sph_substep_info *info)
 {
     (void)info;
-    const size_t d = sph_dim(w);
-    const float h2 = w->h * w->h, m = w->mass;
-    for (uint32_t i = 0; i < w->n; ++i) {
-        const float *xi = w->x + d * i;
-        const float pi_term = w->p[i] / (w->rho[i] * w->rho[i]);
-        float acc[3] = {w->def.gravity[0], w->def.gravity[1], w->def.gravity[2]};
-        SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
-            const float pj_term = w->p[j] / (w->rho[j] * w->rho[j]);
-            const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
-            for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
-        });
-        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
-            const float r = sqrtf(r2);
-            const float s = -w->bpsi[j] * pi_term * sph_kernel_grad_factor(&w->kern, r) +
-                            sph_wall_contact_factor(r, w->dx, w->contact_stiff);
-            for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
-        });
-        memcpy(w->a + d * i, acc, d * sizeof(float));
-    }
+    for (uint32_t i = 0; i < w->n; ++i) sph_pressure_one(w, i);
 }
 
 /* Viscosity by the kernel Laplacian (Mueller 2003, eq. 14):
  *   a_i += (mu / rho_i) sum_j m (v_j - v_i) / rho_j  L(r_ij)
  * Pairwise antisymmetric (the factor 1/(rho_i rho_j) is symmetric), so it
  * conserves momentum. Walls are free-slip. */
+void sph_viscosity_one(sph_world *w, uint32_t i)
+{
+    const size_t d = sph_dim(w);
+    const float h2 = w->h * w->h, m = w->mass;
+    const float *xi = w->x + d * i, *vi = w->v + d * i;
+    float acc[3] = {0.0f, 0.0f, 0.0f};
+    SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
+        const float s = m / w->rho[j] * sph_kernel_visc_lap(&w->kern, sqrtf(r2));
+        const float *vj = w->v + d * j;
+        for (size_t k = 0; k < d; ++k) acc[k] += s * (vj[k] - vi[k]);
+    });
+    const float c = w->def.viscosity / w->rho[i];
+    for (size_t k = 0; k < d; ++k) w->a[d * i + k] += c * acc[k];
+}
+
 void sph_pass_viscosity(sph_world *w, sph_substep_info *info)
 {
     (void)info;
-    const size_t d = sph_dim(w);
-    const float h2 = w->h * w->h, m = w->mass, mu = w->def.viscosity;
-    for (uint32_t i = 0; i < w->n; ++i) {
-        const float *xi = w->x + d * i, *vi = w->v + d * i;
-        float acc[3] = {0.0f, 0.0f, 0.0f};
-        SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
-            const float s = m / w->rho[j] * sph_kernel_visc_lap(&w->kern, sqrtf(r2));
-            const float *vj = w->v + d * j;
-            for (size_t k = 0; k < d; ++k) acc[k] += s * (vj[k] - vi[k]);
-        });
-        const float c = mu / w->rho[i];
-        for (size_t k = 0; k < d; ++k) w->a[d * i + k] += c * acc[k];
-    }
+    for (uint32_t i = 0; i < w->n; ++i) sph_viscosity_one(w, i);
 }
 
 /* Keeps a particle at least 3/4 spacing from every boundary sample: pushes it

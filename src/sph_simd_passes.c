@@ -35,42 +35,6 @@ static float density_one_scalar(const sph_world *w, uint32_t i, uint32_t *out_nb
     return rho;
 }
 
-static void pressure_one_scalar(sph_world *w, uint32_t i)
-{
-    const size_t d = sph_dim(w);
-    const float h2 = w->h * w->h, m = w->mass;
-    const float *xi = w->x + d * i;
-    const float pi_term = w->p[i] / (w->rho[i] * w->rho[i]);
-    float acc[3] = {w->def.gravity[0], w->def.gravity[1], w->def.gravity[2]};
-    SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
-        const float pj_term = w->p[j] / (w->rho[j] * w->rho[j]);
-        const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
-        for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
-    });
-    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
-        const float r = sqrtf(r2);
-        const float s = -w->bpsi[j] * pi_term * sph_kernel_grad_factor(&w->kern, r) +
-                        sph_wall_contact_factor(r, w->dx, w->contact_stiff);
-        for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
-    });
-    memcpy(w->a + d * i, acc, d * sizeof(float));
-}
-
-static void viscosity_one_scalar(sph_world *w, uint32_t i)
-{
-    const size_t d = sph_dim(w);
-    const float h2 = w->h * w->h, m = w->mass;
-    const float *xi = w->x + d * i, *vi = w->v + d * i;
-    float acc[3] = {0.0f, 0.0f, 0.0f};
-    SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
-        const float s = m / w->rho[j] * sph_kernel_visc_lap(&w->kern, sqrtf(r2));
-        const float *vj = w->v + d * j;
-        for (size_t k = 0; k < d; ++k) acc[k] += s * (vj[k] - vi[k]);
-    });
-    const float c = w->def.viscosity / w->rho[i];
-    for (size_t k = 0; k < d; ++k) w->a[d * i + k] += c * acc[k];
-}
-
 /* ---- passes ------------------------------------------------------------- */
 
 static uint32_t chunk_count(const sph_world *w) { return (w->n + SPH_SIMD_CHUNK - 1u) / SPH_SIMD_CHUNK; }
@@ -216,7 +180,7 @@ static void pressure_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
         chunk_range(w, c, &i0, &i1);
         for (uint32_t i = i0; i < i1; ++i) {
             if (s->nf[i] == SPH_NBR_OVERFLOW) {
-                pressure_one_scalar(w, i);
+                sph_pressure_one(w, i);
                 continue;
             }
             const size_t base = s->off[i];
@@ -273,7 +237,7 @@ static void viscosity_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
         chunk_range(w, c, &i0, &i1);
         for (uint32_t i = i0; i < i1; ++i) {
             if (s->nf[i] == SPH_NBR_OVERFLOW) {
-                viscosity_one_scalar(w, i);
+                sph_viscosity_one(w, i);
                 continue;
             }
             const size_t base = s->off[i];

@@ -226,11 +226,14 @@ $(BUILD)/tests/fuzz_replay: fuzz/fuzz_replay.c fuzz/fuzz_api.c $(BUILD)/libsph.a
 fuzz-replay: $(BUILD)/tests/fuzz_replay
 	$(BUILD)/tests/fuzz_replay fuzz/corpus/*
 
-# Core tests under valgrind memcheck (CI runs this).
+# Core tests under valgrind memcheck (CI runs this). Built without OpenCL:
+# the ICD and PoCL's LLVM keep memory valgrind reports as lost, and the
+# OpenCL path has its own leak test (tests/test_opencl.c counts its objects).
 VALGRIND_TESTS = test_kernels test_grid test_api test_alloc test_snapshot test_conservation
-valgrind: $(VALGRIND_TESTS:%=$(BUILD)/tests/%)
+valgrind:
+	$(MAKE) BUILD=build/valgrind OPENCL=0 $(VALGRIND_TESTS:%=build/valgrind/tests/%)
 	@for t in $(VALGRIND_TESTS); do echo "== valgrind $$t"; \
-	  valgrind -q --error-exitcode=99 --leak-check=full $(BUILD)/tests/$$t || exit 1; done
+	  valgrind -q --error-exitcode=99 --leak-check=full build/valgrind/tests/$$t || exit 1; done
 
 # make install PREFIX=/usr/local [DESTDIR=...]: header, static and shared
 # library, pkg-config file and the CMake package (find_package(libsph)).

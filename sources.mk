@@ -2,6 +2,9 @@
 SPH_SOURCES = \
 	src/sph_alloc.c \
 	src/sph_backend.c \
+	src/sph_body.c \
+	src/sph_body_passes.c \
+	src/sph_body_shapes.c \
 	src/sph_boundary.c \
 	src/sph_def.c \
 	src/sph_grid.c \
@@ -58,6 +61,7 @@ SPH_TESTS = \
 	test_pareto \
 	test_opencl \
 	test_simd \
+	test_bodies \
 	test_render
 
 # test_render and examples/render_osmesa.c need OSMesa and libpng; the Makefile

@@ -236,8 +236,14 @@ typedef struct sph_world_def {
     float max_speed;
     /// Maximum number of fluid particles; >= 1. Default 16384. Fixed at create.
     uint32_t particle_capacity;
-    /// Maximum number of boundary (wall) samples; may be 0. Default 16384.
+    /// Maximum number of static boundary (wall) samples; may be 0. Default 16384.
     uint32_t boundary_capacity;
+    /// Maximum number of rigid bodies alive at once (sph_world_add_body); may
+    /// be 0. Default 16.
+    uint32_t body_capacity;
+    /// Maximum number of boundary samples of all bodies together; may be 0.
+    /// Default 8192 (a 2D box of side 0.4 m at the default spacing takes ~240).
+    uint32_t body_sample_capacity;
     /// Bitmask of sph_effect. Default SPH_EFFECT_VISCOSITY.
     uint32_t effects;
     /// Default SPH_KERNEL_WENDLAND_C2: energy-consistent and free of pairing.
@@ -362,6 +368,98 @@ SPH_API sph_status sph_world_set_boundary_adhesion(sph_world *w, float factor);
 /// particle spacing apart. Their volumes psi are recomputed with all samples.
 SPH_API sph_status sph_world_add_boundary_particles(sph_world *w, uint32_t count, const float *positions);
 
+/* ---- rigid bodies: two-way coupling (Akinci et al. 2012) ------------- */
+
+/// A body's handle: slot and generation, so a removed body's id is refused
+/// (SPH_ERR_NOT_FOUND) even after its slot is reused. 0 is never an id.
+typedef uint32_t sph_body_id;
+
+/// How a body's boundary samples are made. All shapes are in body space,
+/// around the body origin (the point its transform places); generated
+/// samples lie on a lattice at the world's particle spacing, filling a shell
+/// at least one support radius thick inside the shape (a thin body is solid),
+/// with the outer layer half a spacing inside the surface, as the walls of
+/// sph_world_add_boundary_box. Resting fluid then touches the surface.
+typedef enum sph_shape {
+    SPH_SHAPE_SAMPLES = 0, ///< the caller's samples: points, point_count * dim floats
+    SPH_SHAPE_BOX,         ///< half_extents (x, y; z in 3D)
+    SPH_SHAPE_CIRCLE,      ///< radius: a disc in 2D, a ball in 3D
+    SPH_SHAPE_POLYGON,     ///< 2D only: a convex polygon, points = point_count (3..64) x,y vertices
+    /// 2D only: segments through point_count (>= 2) x,y vertices, closed when
+    /// chain_loop; each becomes a wall one support radius thick centred on it.
+    SPH_SHAPE_CHAIN
+} sph_shape;
+
+/// Get one from sph_body_def_default() and change fields.
+typedef struct sph_body_def {
+    sph_shape shape;         ///< default SPH_SHAPE_BOX
+    float half_extents[3];   ///< SPH_SHAPE_BOX, m; default 0.1 each
+    float radius;            ///< SPH_SHAPE_CIRCLE, m; default 0.1
+    const float *points;     ///< SAMPLES / POLYGON / CHAIN (see sph_shape); default NULL
+    uint32_t point_count;    ///< how many points; default 0
+    int chain_loop;          ///< SPH_SHAPE_CHAIN: 1 joins the last vertex to the first. Default 0
+    float position[3];       ///< initial origin in world space, m; default 0
+    /// Initial rotation: 2D rotation[0] = angle in rad (counter-clockwise);
+    /// 3D a unit quaternion (x, y, z, w). Default identity (0, 0, 0, 1).
+    float rotation[4];
+    float linear_velocity[3];  ///< m/s; default 0
+    float angular_velocity[3]; ///< rad/s: 2D [0] (counter-clockwise); 3D a vector. Default 0
+    /// Adhesion factor of the body's samples (x def.adhesion; see
+    /// sph_world_set_boundary_adhesion): 0 repels water, 3 is sticky. Default 1.
+    float adhesion;
+    /// Factor on def.viscosity for the viscous (no-slip) drag between fluid
+    /// and body, used with SPH_EFFECT_VISCOSITY; 0 = free slip. Default 1.
+    float friction;
+    /// Mass in kg (kg per metre of depth in 2D); >= 0. Default 0: kinematic,
+    /// the fluid does not change its velocity within a step. With a mass, the
+    /// library also moves the body within each step by the fluid's force,
+    /// gravity * gravity_scale and inertia, substep by substep: the host
+    /// engine stays in charge at step boundaries (set_transform and
+    /// set_velocity), but the fluid sees the body respond at once. Without
+    /// this, a light body coupled only once a frame is unstable (added mass:
+    /// a floating box's force swung +-400 % frame to frame in our tests).
+    float mass;
+    /// Moment of inertia about the origin, kg m^2: 2D inertia[0]; 3D the
+    /// principal moments in body axes. > 0 where mass > 0; 0 = no rotation
+    /// from the fluid within a step. Default 0.
+    float inertia[3];
+    /// Factor on def.gravity for the motion within a step (Box2D's
+    /// gravityScale). Default 1.
+    float gravity_scale;
+    uint32_t internal_cookie; ///< set by sph_body_def_default(); do not touch
+} sph_body_def;
+
+/// The default body def; every field is documented above with its default.
+SPH_API sph_body_def sph_body_def_default(void);
+/// Adds a body: samples from the def's shape, with volumes psi from the
+/// body's own samples (Akinci et al. 2012). All or nothing: too many bodies
+/// or samples give SPH_ERR_CAPACITY_EXCEEDED; a degenerate shape (zero
+/// size, collinear or non-convex polygon) SPH_ERR_INVALID_PARAMETER; NaN or
+/// Inf SPH_ERR_NONFINITE_INPUT. Fluid inside the new body is not removed.
+SPH_API sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id *out_id);
+/// Removes a body and its samples. A removed or unknown id: SPH_ERR_NOT_FOUND.
+SPH_API sph_status sph_world_remove_body(sph_world *w, sph_body_id id);
+/// Sets the body's pose (rotation as in sph_body_def; NULL keeps it). Call
+/// before each step with the host engine's pose. During a step the library
+/// moves the body on by its velocity substep by substep, and leaves it there.
+SPH_API sph_status sph_body_set_transform(sph_world *w, sph_body_id id, const float position[3],
+                                          const float rotation[4]);
+/// Sets the linear and angular velocity (as in sph_body_def; NULL keeps one).
+SPH_API sph_status sph_body_set_velocity(sph_world *w, sph_body_id id, const float linear[3],
+                                         const float angular[3]);
+/// The pose now (either pointer may be NULL).
+SPH_API sph_status sph_body_get_transform(const sph_world *w, sph_body_id id, float position[3],
+                                          float rotation[4]);
+/// Force (N; N per metre of depth in 2D) and torque about the body origin
+/// (N m; 2D: torque[0]) that the fluid exerted on the body: the impulse
+/// summed over the last step's substeps divided by the simulated time, so a
+/// host applying it for its own step conserves momentum. Either may be NULL.
+SPH_API sph_status sph_body_get_force(const sph_world *w, sph_body_id id, float force[3], float torque[3]);
+/// The body's samples in world space at its pose now (count * dim floats),
+/// e.g. for drawing. Like sph_world_query_boundary on capacity.
+SPH_API sph_status sph_body_get_samples(const sph_world *w, sph_body_id id, float *out_positions,
+                                        uint32_t capacity, uint32_t *out_count);
+
 /// Switches effects (sph_effect bits) between steps; the pipeline is
 /// recomposed and all particle state is kept. Unknown bits:
 /// SPH_ERR_INVALID_PARAMETER, effects unchanged.
@@ -397,8 +495,10 @@ SPH_API sph_status sph_world_query_aabb(const sph_world *w, const float min[3], 
 SPH_API sph_status sph_world_query_boundary(const sph_world *w, float *out_positions, uint32_t capacity,
                                             uint32_t *out_count);
 
-/// Saves the world's particles (with ids, in their internal order), boundary
-/// samples and cumulative stats into buffer: a versioned, CRC-32 checked,
+/// Saves the world's particles (with ids, in their internal order), static
+/// boundary samples and cumulative stats into buffer (bodies are not saved:
+/// their state belongs to the host's rigid-body engine, and a load keeps the
+/// world's bodies as they are): a versioned, CRC-32 checked,
 /// little-endian format (src/sph_snapshot.c). With buffer NULL or capacity too
 /// small: SPH_ERR_BUFFER_TOO_SMALL and *out_size = the bytes needed.
 SPH_API sph_status sph_world_save(const sph_world *w, void *buffer, size_t capacity, size_t *out_size);
@@ -410,8 +510,9 @@ SPH_API sph_status sph_world_save(const sph_world *w, void *buffer, size_t capac
 SPH_API sph_status sph_world_load(sph_world *w, const void *buffer, size_t size);
 
 /// The passes of a step, for timing. Only passes in the world's pipeline run,
-/// in this order: sort, density, normals, pressure, viscosity, surface
-/// tension, adhesion, integrate (the enum order is only their identity).
+/// in this order: sort, body samples, density, normals, pressure, viscosity,
+/// surface tension, adhesion, body forces, integrate (the enum order is only
+/// their identity).
 typedef enum sph_pass {
     SPH_PASS_SORT = 0, ///< cell hashing and counting sort
     SPH_PASS_DENSITY,  ///< density summation and EOS
@@ -421,6 +522,8 @@ typedef enum sph_pass {
     SPH_PASS_NORMALS,         ///< scaled surface normals, only with SPH_EFFECT_SURFACE_TENSION
     SPH_PASS_SURFACE_TENSION, ///< cohesion and curvature forces
     SPH_PASS_ADHESION,        ///< fluid-solid adhesion, only with SPH_EFFECT_ADHESION
+    SPH_PASS_BODY_SAMPLES,    ///< body samples to this substep's pose, re-sorted; only with bodies
+    SPH_PASS_BODY_FORCES,     ///< body friction on the fluid and the fluid's force on bodies; only with bodies
     SPH_PASS_COUNT
 } sph_pass;
 
@@ -433,7 +536,8 @@ SPH_API const char *sph_pass_name(sph_pass pass);
 /// Figures from the last sph_world_step (cumulative where said).
 typedef struct sph_stats {
     uint32_t particle_count; ///< live fluid particles
-    uint32_t boundary_count; ///< wall samples
+    uint32_t boundary_count; ///< boundary samples: static walls and bodies
+    uint32_t body_count;     ///< live rigid bodies
     uint32_t substeps;       ///< substeps the last step took
     int substep_cap_hit;     ///< 1 if max_substeps limited the last step
     float dt_substep;        ///< the last substep's dt, s

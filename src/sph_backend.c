@@ -2,6 +2,9 @@
  * SPH_BACKEND_AUTO chooses among them. */
 #include "sph_internal.h"
 
+/* The host arrays are all the scalar path reads: nothing to refresh. */
+static void scalar_boundary_moved(sph_world *w) { (void)w; }
+
 /* Designated initializers: a hook added to sph_backend_impl later is NULL
  * here without touching this table. */
 const sph_backend_impl sph_backend_scalar_impl = {
@@ -17,7 +20,10 @@ const sph_backend_impl sph_backend_scalar_impl = {
                [SPH_PASS_INTEGRATE] = sph_pass_integrate,
                [SPH_PASS_NORMALS] = sph_pass_normals,
                [SPH_PASS_SURFACE_TENSION] = sph_pass_surface_tension,
-               [SPH_PASS_ADHESION] = sph_pass_adhesion},
+               [SPH_PASS_ADHESION] = sph_pass_adhesion,
+               [SPH_PASS_BODY_SAMPLES] = sph_pass_body_samples,
+               [SPH_PASS_BODY_FORCES] = sph_pass_body_forces},
+    .boundary_moved = scalar_boundary_moved,
 };
 
 /* Compiled-in paths, best first; AUTO takes the first that probes fine.

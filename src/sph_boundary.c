@@ -16,33 +16,88 @@
 #include <math.h>
 #include <string.h>
 
-void sph_boundary_rebuild(sph_world *w)
+void sph_boundary_volumes(sph_world *w, const float *x, uint32_t count, float *out_psi)
 {
-    const size_t d = (size_t)w->dim;
-    sph_grid_build(&w->bgrid, w->bx_insert, w->nb);
-    for (uint32_t k = 0; k < w->nb; ++k) {
-        memcpy(w->bx + d * k, w->bx_insert + d * w->bgrid.perm[k], d * sizeof(float));
-        w->bbeta[k] = w->bbeta_insert[w->bgrid.perm[k]];
-    }
+    const size_t d = sph_dim(w);
     const float h2 = w->h * w->h;
-    for (uint32_t b = 0; b < w->nb; ++b) {
-        const float *p = w->bx + d * b;
+    sph_grid_build(&w->bgrid, x, count);
+    for (uint32_t k = 0; k < count; ++k) /* the group, sorted, for the neighbour loop */
+        memcpy(w->bx + d * k, x + d * w->bgrid.perm[k], d * sizeof(float));
+    for (uint32_t k = 0; k < count; ++k) {
+        const float *p = w->bx + d * k;
         float sum = 0.0f;
         SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p, h2, { sum += sph_kernel_w(&w->kern, r2); });
         const float psi = w->rho0 / sum; /* sum >= W(0) > 0: the sample itself */
-        w->bpsi[b] = psi < w->mass ? psi : w->mass;
+        out_psi[w->bgrid.perm[k]] = psi < w->mass ? psi : w->mass;
+    }
+}
+
+void sph_boundary_sort(sph_world *w, int moved_only)
+{
+    const size_t d = sph_dim(w);
+    sph_grid_build(&w->bgrid, w->bx_insert, w->nb);
+    for (uint32_t k = 0; k < w->nb; ++k) {
+        const uint32_t s = w->bgrid.perm[k];
+        memcpy(w->bx + d * k, w->bx_insert + d * s, d * sizeof(float));
+        memcpy(w->bv + d * k, w->bv_insert + d * s, d * sizeof(float));
+        w->bpsi[k] = w->bpsi_insert[s];
+        w->bbeta[k] = w->bbeta_insert[s];
+        w->bbody[k] = w->bbody_insert[s];
     }
     w->stats.boundary_count = w->nb;
-    sph_pipeline_compose(w); /* adhesion has a pass only once there are samples */
+    if (moved_only && w->impl->boundary_moved) {
+        w->impl->boundary_moved(w);
+        return;
+    }
+    sph_pipeline_compose(w); /* adhesion and the body passes exist only with samples */
     sph_backend_host_changed(w);
+}
+
+void sph_boundary_rebuild(sph_world *w)
+{
+    sph_boundary_volumes(w, w->bx_insert, w->nb_static, w->bpsi_insert);
+    sph_boundary_sort(w, 0);
+}
+
+void sph_boundary_shift_bodies(sph_world *w, uint32_t new_static)
+{
+    const size_t d = sph_dim(w), from = w->nb_static, n = w->nbs;
+    if (new_static == from || n == 0) return;
+    memmove(w->bx_insert + d * new_static, w->bx_insert + d * from, n * d * sizeof(float));
+    memmove(w->bv_insert + d * new_static, w->bv_insert + d * from, n * d * sizeof(float));
+    memmove(w->bpsi_insert + new_static, w->bpsi_insert + from, n * sizeof(float));
+    memmove(w->bbeta_insert + new_static, w->bbeta_insert + from, n * sizeof(float));
+    memmove(w->bbody_insert + new_static, w->bbody_insert + from, n * sizeof(int32_t));
+}
+
+/* Adding static samples: make room after the existing ones (the bodies'
+ * block moves up) and return where the caller writes `count` positions;
+ * then commit_static gives them their factors and volumes. */
+static float *reserve_static(sph_world *w, uint32_t count)
+{
+    sph_boundary_shift_bodies(w, w->nb_static + count);
+    return w->bx_insert + sph_dim(w) * w->nb_static;
+}
+
+static void commit_static(sph_world *w, uint32_t count)
+{
+    const size_t d = sph_dim(w);
+    for (uint32_t k = w->nb_static; k < w->nb_static + count; ++k) {
+        w->bbeta_insert[k] = w->boundary_adhesion;
+        w->bbody_insert[k] = -1;
+        for (size_t c = 0; c < d; ++c) w->bv_insert[d * k + c] = 0.0f;
+    }
+    w->nb_static += count;
+    w->nb += count;
+    sph_boundary_rebuild(w);
 }
 
 static sph_status append_samples(sph_world *w, const char *fn, uint32_t count)
 {
-    if (count > w->bcap - w->nb)
+    if (count > w->bcap_static - w->nb_static)
         return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
                         "%u boundary samples asked, %u of %u free; nothing added", (unsigned)count,
-                        (unsigned)(w->bcap - w->nb), (unsigned)w->bcap);
+                        (unsigned)(w->bcap_static - w->nb_static), (unsigned)w->bcap_static);
     return SPH_OK;
 }
 
@@ -57,10 +112,8 @@ sph_status sph_world_add_boundary_particles(sph_world *w, uint32_t count, const 
     const size_t d = (size_t)w->dim;
     if (!sph_all_finite(positions, count * d))
         return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "NaN or Inf in the input; nothing added");
-    memcpy(w->bx_insert + d * w->nb, positions, count * d * sizeof(float));
-    for (uint32_t k = 0; k < count; ++k) w->bbeta_insert[w->nb + k] = w->boundary_adhesion;
-    w->nb += count;
-    sph_boundary_rebuild(w);
+    memcpy(reserve_static(w, count), positions, count * d * sizeof(float));
+    commit_static(w, count);
     return SPH_OK;
 }
 
@@ -170,14 +223,12 @@ sph_status sph_world_add_boundary_box(sph_world *w, const float inner_min[3], co
     }
     const int open_top = (flags & SPH_BOX_OPEN_TOP) != 0;
     uint64_t count = box_sample_count(ax, dim, open_top);
-    if (count > (uint64_t)(w->bcap - w->nb))
+    if (count > (uint64_t)(w->bcap_static - w->nb_static))
         return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
                         "box needs %llu boundary samples, %u free; nothing added", (unsigned long long)count,
-                        (unsigned)(w->bcap - w->nb));
-    box_samples(ax, dim, open_top, w->bx_insert + (size_t)dim * w->nb); /* writes `count` */
-    for (uint64_t k = 0; k < count; ++k) w->bbeta_insert[w->nb + k] = w->boundary_adhesion;
-    w->nb += (uint32_t)count;
-    sph_boundary_rebuild(w);
+                        (unsigned)(w->bcap_static - w->nb_static));
+    box_samples(ax, dim, open_top, reserve_static(w, (uint32_t)count)); /* writes `count` */
+    commit_static(w, (uint32_t)count);
     if (out_count) *out_count = (uint32_t)count;
     return SPH_OK;
 }

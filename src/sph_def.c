@@ -23,6 +23,8 @@ sph_world_def sph_world_def_default(void)
     d.max_speed = 0.0f;
     d.particle_capacity = 16384;
     d.boundary_capacity = 16384;
+    d.body_capacity = 16;
+    d.body_sample_capacity = 8192;
     d.effects = SPH_EFFECT_VISCOSITY;
     d.kernel = SPH_KERNEL_WENDLAND_C2;
     d.eos = SPH_EOS_LINEAR;
@@ -105,6 +107,10 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
     if (d->boundary_capacity > (1u << 28))
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "boundary_capacity %u over 2^28",
                         (unsigned)d->boundary_capacity);
+    if (d->body_sample_capacity > (1u << 26) || d->body_capacity > (1u << 16))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
+                        "body_sample_capacity %u over 2^26 or body_capacity %u over 65536",
+                        (unsigned)d->body_sample_capacity, (unsigned)d->body_capacity);
     if (d->effects & ~(uint32_t)SPH_EFFECT_ALL)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown effect bits 0x%x",
                         (unsigned)(d->effects & ~(uint32_t)SPH_EFFECT_ALL));

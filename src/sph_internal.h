@@ -147,6 +147,9 @@ typedef struct sph_backend_impl {
      * rebuild whatever depends on it. On failure the caller restores the old
      * mask and calls it again. */
     sph_status (*effects_changed)(sph_world *w);
+    /* Boundary samples moved or were re-sorted (bodies, each substep); the
+     * particles did not change. NULL: host_changed is called instead. */
+    void (*boundary_moved)(sph_world *w);
 } sph_backend_impl;
 
 struct sph_world {
@@ -180,15 +183,32 @@ struct sph_world {
     sph_particle_id next_id;
     sph_grid grid;
 
-    /* static boundary samples (Akinci et al. 2012) */
-    uint32_t nb, bcap;
+    /* boundary samples (Akinci et al. 2012): the static ones [0, nb_static)
+     * in insertion order, then every body's samples at its pose this
+     * substep. Passes see only the sorted arrays, so static walls and
+     * bodies go through the same code on every backend. */
+    uint32_t nb, bcap;              /* all samples; capacity = static + body samples */
+    uint32_t nb_static, bcap_static;
     float *bx_insert;        /* bcap * dim, in insertion order (queries) */
     float *bx;               /* bcap * dim, sorted by cell */
-    float *bpsi;             /* bcap, sorted: psi_b = rho0 V_b */
+    float *bpsi_insert;      /* bcap: psi_b = rho0 V_b, from the sample's own group */
+    float *bpsi;             /* bcap, sorted */
     float *bbeta_insert;     /* bcap, adhesion factor per sample, insertion order */
     float *bbeta;            /* bcap, sorted */
+    float *bv_insert;        /* bcap * dim: sample velocity (0 for static samples) */
+    float *bv;               /* bcap * dim, sorted */
+    int32_t *bbody_insert;   /* bcap: body slot of the sample, -1 for static */
+    int32_t *bbody;          /* bcap, sorted */
     float boundary_adhesion; /* factor for samples added next */
     sph_grid bgrid;
+
+    /* rigid bodies (sph_body.c): slots [0, body_cap), samples in body space */
+    struct sph_body *bodies;
+    uint32_t body_cap, body_live;
+    uint32_t nbs, bscap; /* body samples in use / capacity */
+    float *bs_local;     /* bscap * dim: body-space positions, grouped by body */
+    float body_vmax2;    /* largest squared sample speed: the CFL sees bodies too */
+    float step_dt;       /* the caller's dt of the step in progress */
 
     /* the step pipeline, composed from the effects at create */
     sph_pass_fn passes[SPH_PASS_COUNT];
@@ -226,7 +246,71 @@ uint32_t sph_particles_compact(sph_world *w);
 void sph_particles_apply_sort(sph_world *w);
 
 /* sph_boundary.c */
+/* Static samples changed: recomputes their volumes, then sorts all samples. */
 void sph_boundary_rebuild(sph_world *w);
+/* Sorts all samples (static and bodies) by cell into the arrays passes read
+ * and tells the backend; volumes are not recomputed. */
+void sph_boundary_sort(sph_world *w, int moved_only);
+/* Akinci volumes psi = rho0 / sum_k W(x_b - x_k), capped at the lattice
+ * volume, over the `count` samples at x (one group: the static walls or one
+ * body); uses w->bgrid as scratch, so sph_boundary_sort must follow. */
+void sph_boundary_volumes(sph_world *w, const float *x, uint32_t count, float *out_psi);
+/* Moves the body samples' block of the insertion arrays so it starts at
+ * new_static (static samples were added or replaced). */
+void sph_boundary_shift_bodies(sph_world *w, uint32_t new_static);
+
+/* sph_body.c / sph_body_passes.c: rigid bodies */
+typedef struct sph_body {
+    uint32_t generation; /* bumped at removal: stale ids are refused */
+    int live;
+    uint32_t first, count; /* samples [first, first + count) of bs_local */
+    float pos[3], rot[4];  /* pose now (2D: rot[0] = angle; 3D: quaternion x,y,z,w) */
+    float lin[3], ang[3];  /* velocity (2D: ang[0] = omega) */
+    float pos0[3], rot0[4], lin0[3], ang0[3]; /* at the start of the step: rollback */
+    float mass, inertia[3], gravity_scale;   /* mass 0: kinematic */
+    float sub_force[3], sub_torque[3]; /* fluid on body, this substep */
+    double impulse[3], ang_impulse[3]; /* summed force*dt over this step */
+    float force[3], torque[3];         /* the last step's averages */
+    float friction, adhesion;
+    float radius; /* largest |sample| in body space, for the speed bound */
+} sph_body;
+sph_status sph_bodies_alloc(sph_world *w);
+/* A body-space point placed by a pose; the body's velocity at offset r from
+ * its origin. */
+void sph_body_place(const sph_world *w, const float pos[3], const float rot[4], const float *local, float out[3]);
+void sph_body_point_velocity(const sph_world *w, const sph_body *b, const float r[3], float out[3]);
+/* Every body's samples (insertion arrays) at its pose and velocity now. */
+void sph_bodies_place_samples(sph_world *w);
+void sph_bodies_free(sph_world *w);
+/* Step driver hooks: before the first substep, after each, at the end, and
+ * when a step is rolled back. */
+void sph_bodies_begin_step(sph_world *w, float dt);
+void sph_bodies_end_substep(sph_world *w, float dt);
+void sph_bodies_end_step(sph_world *w, float simulated);
+void sph_bodies_rollback(sph_world *w);
+/* Passes: samples to this substep's pose, and the coupling forces. */
+void sph_pass_body_samples(sph_world *w, sph_substep_info *info);
+void sph_pass_body_forces(sph_world *w, sph_substep_info *info);
+/* Body-space shapes to samples (sph_body_shapes.c): writes at most `cap`
+ * samples (dim floats each) to out, sets *count (the number needed, also
+ * when over cap). */
+sph_status sph_body_shape_samples(const sph_world *w, const sph_body_def *def, float *out, uint32_t cap,
+                                  uint32_t *count);
+
+/* The fluid-boundary terms, one place for every pass that needs them
+ * (x_ib = x_i - x_b, r = |x_ib|): each returns s with a_i += s x_ib. */
+/* Pressure of Akinci et al. 2012, eq. 10, plus the contact guard. */
+static inline float sph_boundary_pressure_s(const sph_world *w, float psi_b, float pi_term, float r)
+{
+    return -psi_b * pi_term * sph_kernel_grad_factor(&w->kern, r) +
+           sph_wall_contact_factor(r, w->dx, w->contact_stiff);
+}
+/* Adhesion of Akinci, Akinci & Teschner 2013, eq. 7 (REFERENCE.md section 4). */
+static inline float sph_boundary_adhesion_s(const sph_world *w, float beta_b, float psi_b, float r)
+{
+    if (!(r > 1e-6f * w->h)) return 0.0f;
+    return -w->def.adhesion * beta_b * psi_b * sph_adhesion_a(w->dim, w->h, r) / r;
+}
 
 /* sph_passes_scalar.c: the reference passes */
 void sph_pass_sort(sph_world *w, sph_substep_info *info);

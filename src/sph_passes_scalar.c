@@ -63,9 +63,7 @@ void sph_pressure_one(sph_world *w, uint32_t i)
         for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
     });
     SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
-        const float r = sqrtf(r2);
-        const float s = -w->bpsi[j] * pi_term * sph_kernel_grad_factor(&w->kern, r) +
-                        sph_wall_contact_factor(r, w->dx, w->contact_stiff);
+        const float s = sph_boundary_pressure_s(w, w->bpsi[j], pi_term, sqrtf(r2));
         for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
     });
     memcpy(w->a + d * i, acc, d * sizeof(float));
@@ -103,7 +101,8 @@ void sph_pass_viscosity(sph_world *w, sph_substep_info *info)
 }
 
 /* Keeps a particle at least 3/4 spacing from every boundary sample: pushes it
- * back out along the sample's direction and removes the velocity into it.
+ * back out along the sample's direction and removes the velocity into it
+ * (relative to the sample's: a moving body carries the fluid before it).
  * This is the collision step games use for containers (Mueller et al. 2003,
  * section 6); it is what stops tunnelling where a one-sample wall or the gap
  * between samples (0.71 spacing from each in a 3D face) lets the contact
@@ -116,10 +115,11 @@ static void sph_wall_collide(const sph_world *w, float *x, float *v)
         const float r = sqrtf(r2);
         if (r > 1e-6f * w->dx) {
             const float push = (rc - r) / r;
+            const float *vb = w->bv + (size_t)d * j;
             float vn = 0.0f;
             for (int k = 0; k < d; ++k) {
                 x[k] += push * dx[k];
-                vn += v[k] * dx[k];
+                vn += (v[k] - vb[k]) * dx[k];
             }
             if (vn < 0.0f) /* moving into the sample */
                 for (int k = 0; k < d; ++k) v[k] -= vn / r2 * dx[k];
@@ -157,6 +157,7 @@ int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *
 float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info *info)
 {
     info->max_accel = sqrtf(amax2);
+    if (w->body_vmax2 > vmax2) vmax2 = w->body_vmax2; /* a fast body must not skip past particles */
     const float dt = sph_substep_dt(w, sqrtf(vmax2), info->max_accel);
     w->substep_dt = dt;
     return dt;

@@ -58,16 +58,13 @@ void sph_pass_adhesion(sph_world *w, sph_substep_info *info)
 {
     (void)info;
     const size_t d = sph_dim(w);
-    const float h2 = w->h * w->h, beta = w->def.adhesion;
+    const float h2 = w->h * w->h;
     for (uint32_t i = 0; i < w->n; ++i) {
         const float *xi = w->x + d * i;
         float acc[3] = {0.0f, 0.0f, 0.0f};
         SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
-            const float r = sqrtf(r2);
-            if (r > 1e-6f * w->h) {
-                const float s = -beta * w->bbeta[j] * w->bpsi[j] * sph_adhesion_a(w->dim, w->h, r) / r;
-                for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
-            }
+            const float s = sph_boundary_adhesion_s(w, w->bbeta[j], w->bpsi[j], sqrtf(r2));
+            for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
         });
         for (size_t k = 0; k < d; ++k) w->a[d * i + k] += acc[k];
     }

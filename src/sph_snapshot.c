@@ -99,7 +99,7 @@ sph_status sph_world_save(const sph_world *w, void *buffer, size_t capacity, siz
 {
     static const char *fn = "sph_world_save";
     if (!w) return SPH_ERR_MISUSE;
-    const size_t need = snapshot_size((uint32_t)w->dim, w->n, w->nb);
+    const size_t need = snapshot_size((uint32_t)w->dim, w->n, w->nb_static); /* bodies are the host's */
     if (out_size) *out_size = need;
     if (!buffer || capacity < need)
         return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "snapshot needs %lu bytes, buffer has %lu",
@@ -115,7 +115,7 @@ sph_status sph_world_save(const sph_world *w, void *buffer, size_t capacity, siz
     put_f32(&wr, w->h);
     put_f32(&wr, w->rho0);
     put_u32(&wr, w->n);
-    put_u32(&wr, w->nb);
+    put_u32(&wr, w->nb_static);
     put_u32(&wr, w->next_id);
     put_u64(&wr, w->stats.steps);
     put_u64(&wr, w->stats.removed_out_of_domain);
@@ -129,7 +129,7 @@ sph_status sph_world_save(const sph_world *w, void *buffer, size_t capacity, siz
         put_f32(&wr, w->p[s]);
     }
     for (uint32_t r = 0; r < w->n; ++r) put_u32(&wr, w->rank_slot[r]);
-    for (size_t k = 0; k < (size_t)w->nb * d; ++k) put_f32(&wr, w->bx_insert[k]);
+    for (size_t k = 0; k < (size_t)w->nb_static * d; ++k) put_f32(&wr, w->bx_insert[k]);
     put_u32(&wr, crc32_update(0u, (const unsigned char *)buffer, need - 4u));
     return SPH_OK;
 }
@@ -170,7 +170,7 @@ sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
         !same_bits(h, w->h) || !same_bits(rho0, w->rho0))
         return sph_fail(&w->log, SPH_ERR_SNAPSHOT_MISMATCH, fn,
                         "saved by a world with other dim, kernel, spacing, radius or density");
-    if (n > w->cap || nb > w->bcap)
+    if (n > w->cap || nb > w->bcap_static)
         return sph_fail(&w->log, SPH_ERR_SNAPSHOT_MISMATCH, fn, "%u particles / %u samples exceed capacity",
                         (unsigned)n, (unsigned)nb);
     const uint64_t steps = get_u64(&rd), removed = get_u64(&rd), clamped = get_u64(&rd);
@@ -217,10 +217,17 @@ sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
         w->rank_slot[r] = get_u32(&rd);
         w->rank_id[r] = w->id[w->rank_slot[r]];
     }
+    sph_boundary_shift_bodies(w, nb); /* the world's bodies stay as they are */
     for (size_t k = 0; k < (size_t)nb * d; ++k) w->bx_insert[k] = get_f32(&rd);
+    for (uint32_t k = 0; k < nb; ++k) {
+        w->bbody_insert[k] = -1;
+        w->bbeta_insert[k] = w->boundary_adhesion; /* factors are not in the format */
+        for (size_t c = 0; c < d; ++c) w->bv_insert[d * k + c] = 0.0f;
+    }
     memset(w->a, 0, (size_t)n * d * sizeof(float));
     w->n = n;
-    w->nb = nb;
+    w->nb = nb + w->nbs;
+    w->nb_static = nb;
     w->next_id = next_id;
     w->stats.steps = steps;
     w->stats.removed_out_of_domain = removed;

@@ -17,12 +17,14 @@ void sph_pipeline_compose(sph_world *w)
      w->passes[n++] = b->passes[id] ? b->passes[id] : sph_backend_scalar_impl.passes[id])
     const uint32_t fx = w->def.effects;
     SPH_ADD_PASS_(SPH_PASS_SORT);
+    if (w->body_live) SPH_ADD_PASS_(SPH_PASS_BODY_SAMPLES);
     SPH_ADD_PASS_(SPH_PASS_DENSITY);
     if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_NORMALS);
     SPH_ADD_PASS_(SPH_PASS_PRESSURE); /* writes a; the passes after it add to a */
     if (fx & SPH_EFFECT_VISCOSITY) SPH_ADD_PASS_(SPH_PASS_VISCOSITY);
     if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_SURFACE_TENSION);
     if ((fx & SPH_EFFECT_ADHESION) && w->nb) SPH_ADD_PASS_(SPH_PASS_ADHESION);
+    if (w->body_live) SPH_ADD_PASS_(SPH_PASS_BODY_FORCES);
     SPH_ADD_PASS_(SPH_PASS_INTEGRATE);
 #undef SPH_ADD_PASS_
     w->pass_count = n;
@@ -130,6 +132,7 @@ sph_status sph_world_step(sph_world *w, float dt)
     memset(&info, 0, sizeof info);
     w->step_remaining = dt;
     w->substeps_left = w->def.max_substeps;
+    sph_bodies_begin_step(w, dt);
     uint32_t substeps = 0;
     /* stop when what is left is round-off of dt */
     while (w->step_remaining > 1e-6f * dt && w->substeps_left > 0) {
@@ -148,11 +151,13 @@ sph_status sph_world_step(sph_world *w, float dt)
                 restore_state(w, removed_before);
             }
             w->stats.speed_clamped = clamped_before;
+            sph_bodies_rollback(w);
             return sph_fail(&w->log, SPH_ERR_NUMERICAL, "sph_world_step",
                             "NaN/Inf after substep %u (dt %g); state before the step restored",
                             (unsigned)substeps + 1, (double)w->substep_dt);
         }
         w->stats.speed_clamped += info.speed_clamped;
+        sph_bodies_end_substep(w, w->substep_dt);
         w->step_remaining -= w->substep_dt;
         w->substeps_left--;
         ++substeps;
@@ -166,6 +171,8 @@ sph_status sph_world_step(sph_world *w, float dt)
                 (unsigned)w->def.max_substeps, (double)w->stats.dt_dropped, (double)dt);
     memcpy(w->stats.pass_seconds, pass_seconds, sizeof pass_seconds);
     w->stats.simulated_time += (double)(dt - w->stats.dt_dropped);
+    sph_bodies_end_step(w, dt - w->step_remaining);
+    w->stats.body_count = w->body_live;
     w->stats.steps++;
     finish_stats(w, &info);
     return SPH_OK;

@@ -56,6 +56,11 @@ static void world_free_arrays(sph_world *w)
                       w->bpsi,
                       w->bbeta_insert,
                       w->bbeta,
+                      w->bpsi_insert,
+                      w->bv_insert,
+                      w->bv,
+                      w->bbody_insert,
+                      w->bbody,
                       w->normals,
                       w->save_x,
                       w->save_v,
@@ -67,6 +72,7 @@ static void world_free_arrays(sph_world *w)
     for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i) sph_mem_free(a, arrays[i]);
     sph_grid_free(&w->grid, a);
     sph_grid_free(&w->bgrid, a);
+    sph_bodies_free(w);
 }
 
 /* Per-particle memory that only some effects need: allocated when the effect
@@ -113,6 +119,14 @@ static sph_status world_alloc_arrays(sph_world *w)
     w->bpsi = (float *)sph_mem_alloc(a, bcap * sizeof(float));
     w->bbeta_insert = (float *)sph_mem_alloc(a, bcap * sizeof(float));
     w->bbeta = (float *)sph_mem_alloc(a, bcap * sizeof(float));
+    w->bpsi_insert = (float *)sph_mem_alloc(a, bcap * sizeof(float));
+    w->bv_insert = (float *)sph_mem_alloc(a, bcap * d * sizeof(float));
+    w->bv = (float *)sph_mem_alloc(a, bcap * d * sizeof(float));
+    w->bbody_insert = (int32_t *)sph_mem_alloc(a, bcap * sizeof(int32_t));
+    w->bbody = (int32_t *)sph_mem_alloc(a, bcap * sizeof(int32_t));
+    if (!w->bpsi_insert || !w->bv_insert || !w->bv || !w->bbody_insert || !w->bbody ||
+        sph_bodies_alloc(w) != SPH_OK)
+        return SPH_ERR_OUT_OF_MEMORY;
     if (!w->x || !w->v || !w->a || !w->rho || !w->p || !w->id || !w->scratch_vec || !w->scratch_id ||
         !w->rank_id || !w->rank_slot || !w->slot_map || !w->save_x || !w->save_v || !w->save_rho ||
         !w->save_p || !w->save_id || !w->save_rank_id || !w->save_rank_slot || !w->bx_insert || !w->bx ||
@@ -172,7 +186,10 @@ sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
     w->mass = lattice_mass(&w->kern, w->dim, w->dx, w->rho0);
     w->cap = def->particle_capacity;
     w->boundary_adhesion = 1.0f;
-    w->bcap = def->boundary_capacity;
+    w->bcap_static = def->boundary_capacity;
+    w->bcap = def->boundary_capacity + def->body_sample_capacity;
+    w->body_cap = def->body_capacity;
+    w->bscap = def->body_sample_capacity;
 
     st = world_alloc_arrays(w);
     if (st != SPH_OK) {

@@ -1,0 +1,92 @@
+/* The two passes that exist only while bodies do.
+ *
+ * body samples: each substep, every body's samples go to the pose at that
+ * moment of the step and the boundary is re-sorted, so density, pressure,
+ * adhesion and the wall collision of every backend see moving bodies
+ * through the same arrays as static walls.
+ *
+ * body forces: the viscous drag of bodies on the fluid, and the force of the
+ * fluid on each body as the exact opposite of every sample's force on the
+ * fluid (Newton's third law, Akinci et al. 2012 eq. 13-14): pressure,
+ * contact guard, adhesion (Akinci, Akinci & Teschner 2013) and drag. The sum
+ * runs over the bodies' samples in sorted order, so it is deterministic. */
+#include "sph_internal.h"
+
+#include <math.h>
+#include <string.h>
+
+void sph_pass_body_samples(sph_world *w, sph_substep_info *info)
+{
+    (void)info;
+    sph_bodies_place_samples(w);
+    sph_boundary_sort(w, 1);
+}
+
+/* Viscous drag between fluid particle i and body sample b in the form of the
+ * fluid's viscosity (Mueller 2003, eq. 14) with the sample's volume
+ * V_b = psi_b / rho0 in place of m_j / rho_j (Akinci et al. 2012 use the
+ * same substitution for their boundary viscosity): the factor c with
+ * a_i += c (v_b - v_i). */
+static float drag_factor(const sph_world *w, uint32_t i, uint32_t b, float r)
+{
+    const float friction = w->bodies[w->bbody[b]].friction;
+    return w->def.viscosity * friction / w->rho[i] * (w->bpsi[b] / w->rho0) * sph_kernel_visc_lap(&w->kern, r);
+}
+
+void sph_pass_body_forces(sph_world *w, sph_substep_info *info)
+{
+    (void)info;
+    const size_t d = sph_dim(w);
+    const float h2 = w->h * w->h, m = w->mass;
+    const int drag = (w->def.effects & SPH_EFFECT_VISCOSITY) != 0;
+    const int adhesion = (w->def.effects & SPH_EFFECT_ADHESION) != 0;
+
+    /* the fluid's force on bodies, from the fluid state before the drag below
+     * changes a (forces depend on x, v, rho, p only) */
+    for (uint32_t s = 0; s < w->body_cap; ++s) {
+        memset(w->bodies[s].sub_force, 0, sizeof w->bodies[s].sub_force);
+        memset(w->bodies[s].sub_torque, 0, sizeof w->bodies[s].sub_torque);
+    }
+    for (uint32_t b = 0; b < w->nb; ++b) {
+        if (w->bbody[b] < 0) continue;
+        sph_body *body = &w->bodies[w->bbody[b]];
+        const float *xb = w->bx + d * b, *vb = w->bv + d * b;
+        float f[3] = {0.0f, 0.0f, 0.0f};
+        SPH_FOR_NEIGHBORS(&w->grid, w->x, xb, h2, {
+            const float r = sqrtf(r2);
+            const float pi_term = w->p[j] / (w->rho[j] * w->rho[j]);
+            float s = sph_boundary_pressure_s(w, w->bpsi[b], pi_term, r);
+            if (adhesion) s += sph_boundary_adhesion_s(w, w->bbeta[b], w->bpsi[b], r);
+            const float c = drag ? drag_factor(w, j, b, r) : 0.0f;
+            const float *vi = w->v + d * j;
+            for (size_t k = 0; k < d; ++k) /* dx = x_b - x_i: the force on i is m s (x_i - x_b) */
+                f[k] -= m * (-s * dx[k] + c * (vb[k] - vi[k]));
+        });
+        float r[3] = {0.0f, 0.0f, 0.0f};
+        for (size_t k = 0; k < d; ++k) {
+            body->sub_force[k] += f[k];
+            r[k] = xb[k] - body->pos[k];
+        }
+        if (d == 2) {
+            body->sub_torque[0] += r[0] * f[1] - r[1] * f[0];
+        } else {
+            body->sub_torque[0] += r[1] * f[2] - r[2] * f[1];
+            body->sub_torque[1] += r[2] * f[0] - r[0] * f[2];
+            body->sub_torque[2] += r[0] * f[1] - r[1] * f[0];
+        }
+    }
+
+    if (!drag) return;
+    for (uint32_t i = 0; i < w->n; ++i) {
+        const float *xi = w->x + d * i, *vi = w->v + d * i;
+        float acc[3] = {0.0f, 0.0f, 0.0f};
+        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
+            if (w->bbody[j] >= 0) {
+                const float c = drag_factor(w, i, j, sqrtf(r2));
+                const float *vb = w->bv + d * j;
+                for (size_t k = 0; k < d; ++k) acc[k] += c * (vb[k] - vi[k]);
+            }
+        });
+        for (size_t k = 0; k < d; ++k) w->a[d * i + k] += acc[k];
+    }
+}

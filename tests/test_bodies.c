@@ -175,11 +175,353 @@ static void test_buoyancy_2d_heavy_box_sinks(void **state)
     assert_true(bottom < 1.5f * 0.02f);
 }
 
+/* 3D: a cube of density 0.5 rho0 floats half submerged (core API only). */
+static void test_buoyancy_3d_floats_half_submerged(void **state)
+{
+    (void)state;
+    tank t;
+    const float dx = 0.04f, he = 0.12f, c = 0.3f, ratio = 0.5f;
+    make_tank(&t, 3, dx, 0.6f, 0.36f, 0.9f);
+    host_body b;
+    memset(&b, 0, sizeof b);
+    b.x[0] = b.x[2] = c;
+    b.x[1] = 0.36f + he - 2.0f * he * ratio;
+    b.q[3] = 1.0f;
+    b.mass = ratio * t.def.rest_density * 8.0f * he * he * he;
+    b.floor_y = he;
+    const float lo[3] = {c - he - 0.5f * dx, b.x[1] - he - 0.5f * dx, c - he - 0.5f * dx},
+                hi[3] = {c + he + 0.5f * dx, 2, c + he + 0.5f * dx};
+    clear_region(t.w, lo, hi);
+    sph_body_def bd = sph_body_def_default();
+    for (int k = 0; k < 3; ++k) bd.half_extents[k] = he;
+    memcpy(bd.position, b.x, sizeof b.x);
+    bd.mass = b.mass;
+    assert_int_equal(sph_world_add_body(t.w, &bd, &b.id), SPH_OK);
+    for (int f = 0; f < 150; ++f) coupled_step(t.w, &b, 3, t.def.gravity, 1.0f / 60.0f);
+    const float surface = surface_height(t.w, 3, dx, c, he + 3 * dx);
+    const float sub = (surface - (b.x[1] - he)) / (2 * he);
+    printf("3D cube 0.5 rho0: surface %.4f, submerged %.3f of its height\n", (double)surface, (double)sub);
+    assert_true(fabsf(sub - 0.5f) < 0.05f);
+    sph_world_destroy(t.w);
+}
+
+/* Sum of m v over the fluid. */
+static void fluid_momentum(sph_world *w, int dim, double out[3])
+{
+    static float v[3 * 20000];
+    sph_query q = {0};
+    q.velocities = v;
+    q.capacity = 20000;
+    uint32_t n = 0;
+    assert_int_equal(sph_world_query(w, &q, &n), SPH_OK);
+    const double m = sph_world_particle_mass(w);
+    out[0] = out[1] = out[2] = 0.0;
+    for (uint32_t i = 0; i < n; ++i)
+        for (int k = 0; k < dim; ++k) out[k] += m * v[(size_t)dim * i + k];
+}
+
+/* No gravity, no walls: a disc pushed into a block of still fluid. What the
+ * body loses the fluid gains. */
+static void test_momentum_body_through_still_fluid(void **state)
+{
+    (void)state;
+    sph_world_def def = sph_world_def_default();
+    def.particle_spacing = 0.02f;
+    def.gravity[1] = 0.0f;
+    def.particle_capacity = 4000;
+    def.backend = test_backend();
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    const float lo[3] = {0, 0, 0}, hi[3] = {0.6f, 0.4f, 0};
+    assert_int_equal(sph_world_add_box(w, lo, hi, NULL, NULL), SPH_OK);
+    host_body b;
+    memset(&b, 0, sizeof b);
+    const float r = 0.06f;
+    b.x[0] = -0.08f;
+    b.x[1] = 0.2f;
+    b.q[3] = 1.0f;
+    b.v[0] = 1.0f;
+    b.mass = def.rest_density * 3.14159265f * r * r;
+    b.floor_y = -1e9f;
+    b.lock_rotation = 1;
+    sph_body_def bd = sph_body_def_default();
+    bd.shape = SPH_SHAPE_CIRCLE;
+    bd.radius = r;
+    memcpy(bd.position, b.x, sizeof b.x);
+    bd.mass = b.mass;
+    assert_int_equal(sph_world_add_body(w, &bd, &b.id), SPH_OK);
+    const double p0 = b.mass * b.v[0];
+    double worst = 0.0, pf[3];
+    for (int f = 0; f < 30; ++f) {
+        coupled_step(w, &b, 2, def.gravity, 1.0f / 60.0f);
+        fluid_momentum(w, 2, pf);
+        const double ex = pf[0] + b.mass * b.v[0] - p0, ey = pf[1] + b.mass * b.v[1];
+        const double e = sqrt(ex * ex + ey * ey) / p0;
+        if (e > worst) worst = e;
+    }
+    printf("momentum: body %.3f -> %.3f m/s, fluid px %.4f, worst |dP|/P0 %.2e\n", 1.0, (double)b.v[0], pf[0],
+           worst);
+    assert_true(b.v[0] < 0.9f); /* the fluid did push back */
+    assert_true(worst < 0.02);
+    sph_world_destroy(w);
+}
+
+/* A jet hitting the upper half of a box pinned at its centre turns it
+ * clockwise (negative torque in 2D). */
+static void test_torque_off_centre_jet(void **state)
+{
+    (void)state;
+    sph_world_def def = sph_world_def_default();
+    def.particle_spacing = 0.02f;
+    def.gravity[1] = 0.0f;
+    def.particle_capacity = 4000;
+    def.backend = test_backend();
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    host_body b;
+    memset(&b, 0, sizeof b);
+    b.x[0] = 0.4f;
+    b.x[1] = 0.3f;
+    b.pinned = 1;
+    b.inertia = 5.0f;
+    sph_body_def bd = sph_body_def_default();
+    bd.half_extents[0] = 0.05f;
+    bd.half_extents[1] = 0.15f;
+    memcpy(bd.position, b.x, sizeof b.x);
+    assert_int_equal(sph_world_add_body(w, &bd, &b.id), SPH_OK);
+    const float lo[3] = {0.0f, 0.32f, 0}, hi[3] = {0.3f, 0.44f, 0}, vel[3] = {2.0f, 0, 0};
+    assert_int_equal(sph_world_add_box(w, lo, hi, vel, NULL), SPH_OK);
+    double torque_sum = 0.0;
+    for (int f = 0; f < 20; ++f) {
+        coupled_step(w, &b, 2, def.gravity, 1.0f / 60.0f);
+        float t[3];
+        assert_int_equal(sph_body_get_force(w, b.id, NULL, t), SPH_OK);
+        torque_sum += t[0];
+    }
+    printf("jet: summed torque %.3f N m, angle %.4f rad, omega %.4f rad/s\n", torque_sum, (double)b.q[0],
+           (double)b.w[0]);
+    assert_true(torque_sum < 0.0);
+    assert_true(b.q[0] < 0.0f && b.w[0] < 0.0f);
+    sph_world_destroy(w);
+}
+
+/* A box driven through a tank at 4 m/s: no particle ever inside it. */
+static void test_no_leak_fast_body(void **state)
+{
+    (void)state;
+    tank t;
+    const float dx = 0.02f, hx = 0.06f, hy = 0.06f;
+    make_tank(&t, 2, dx, 1.2f, 0.4f, 1.0f);
+    const float lo[3] = {0.0f, 0.1f, -1}, hi[3] = {0.2f, 0.3f, 1};
+    clear_region(t.w, lo, hi);
+    sph_body_def bd = sph_body_def_default();
+    bd.half_extents[0] = hx;
+    bd.half_extents[1] = hy;
+    bd.position[0] = 0.1f;
+    bd.position[1] = 0.2f;
+    bd.linear_velocity[0] = 4.0f; /* kinematic: mass 0 */
+    sph_body_id id = 0;
+    assert_int_equal(sph_world_add_body(t.w, &bd, &id), SPH_OK);
+    static float x[2 * 20000];
+    sph_query q = {0};
+    q.positions = x;
+    q.capacity = 20000;
+    int inside = 0;
+    for (int f = 0; f < 15; ++f) { /* 0.25 s: 1 m */
+        assert_int_equal(sph_world_step(t.w, 1.0f / 60.0f), SPH_OK);
+        float pos[3];
+        assert_int_equal(sph_body_get_transform(t.w, id, pos, NULL), SPH_OK);
+        uint32_t n = 0;
+        assert_int_equal(sph_world_query(t.w, &q, &n), SPH_OK);
+        for (uint32_t i = 0; i < n; ++i)
+            if (fabsf(x[2 * i] - pos[0]) < hx - 0.25f * dx && fabsf(x[2 * i + 1] - pos[1]) < hy - 0.25f * dx)
+                ++inside;
+    }
+    sph_stats s;
+    assert_int_equal(sph_world_get_stats(t.w, &s), SPH_OK);
+    printf("fast body: %d particle-frames inside, substeps %u\n", inside, (unsigned)s.substeps);
+    assert_int_equal(inside, 0);
+    sph_world_destroy(t.w);
+}
+
+/* A dam break against a thin static wall made from a 2D chain (an edge of a
+ * game level): nothing gets through. */
+static void test_no_leak_thin_static_wall(void **state)
+{
+    (void)state;
+    tank t;
+    const float dx = 0.02f;
+    t.def = sph_world_def_default();
+    t.def.particle_spacing = dx;
+    t.def.particle_capacity = 4000;
+    t.def.backend = test_backend();
+    assert_int_equal(sph_world_create(&t.def, &t.w), SPH_OK);
+    const float lo[3] = {0, 0, 0}, hi[3] = {1.0f, 1.0f, 0};
+    assert_int_equal(sph_world_add_boundary_box(t.w, lo, hi, 0.05f, SPH_BOX_OPEN_TOP, NULL), SPH_OK);
+    const float flo[3] = {0, 0, 0}, fhi[3] = {0.3f, 0.6f, 0};
+    assert_int_equal(sph_world_add_box(t.w, flo, fhi, NULL, NULL), SPH_OK);
+    const float seg[4] = {0.5f, -0.05f, 0.5f, 4.0f}; /* taller than any splash */
+    sph_body_def bd = sph_body_def_default();
+    bd.shape = SPH_SHAPE_CHAIN;
+    bd.points = seg;
+    bd.point_count = 2;
+    assert_int_equal(sph_world_add_body(t.w, &bd, NULL), SPH_OK);
+    static float x[2 * 4000];
+    sph_query q = {0};
+    q.positions = x;
+    q.capacity = 4000;
+    int through = 0;
+    float vmax = 0.0f;
+    for (int f = 0; f < 60; ++f) {
+        assert_int_equal(sph_world_step(t.w, 1.0f / 60.0f), SPH_OK);
+        sph_stats s;
+        assert_int_equal(sph_world_get_stats(t.w, &s), SPH_OK);
+        if (s.max_speed > vmax) vmax = s.max_speed;
+        uint32_t n = 0;
+        assert_int_equal(sph_world_query(t.w, &q, &n), SPH_OK);
+        for (uint32_t i = 0; i < n; ++i)
+            if (x[2 * i] > 0.5f) ++through;
+    }
+    printf("thin wall: %d particle-frames past it, fastest %.2f m/s\n", through, (double)vmax);
+    assert_true(vmax > 2.0f); /* it was hit hard */
+    assert_int_equal(through, 0);
+    sph_world_destroy(t.w);
+}
+
+/* SIMD and scalar agree with a moving body in the scene. */
+static void test_parity_scalar_simd(void **state)
+{
+    (void)state;
+    static float xs[2][2 * 4000];
+    float fs[2][3];
+    uint32_t counts[2] = {0, 0};
+    for (int run = 0; run < 2; ++run) {
+        sph_world_def def = sph_world_def_default();
+        def.particle_spacing = 0.02f;
+        def.particle_capacity = 4000;
+        def.backend = run ? SPH_BACKEND_SIMD : SPH_BACKEND_SCALAR;
+        sph_world *w = NULL;
+        assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+        const float lo[3] = {0, 0, 0}, hi[3] = {0.6f, 0.6f, 0};
+        assert_int_equal(sph_world_add_boundary_box(w, lo, hi, 0.05f, SPH_BOX_OPEN_TOP, NULL), SPH_OK);
+        const float flo[3] = {0, 0, 0}, fhi[3] = {0.6f, 0.3f, 0};
+        assert_int_equal(sph_world_add_box(w, flo, fhi, NULL, NULL), SPH_OK);
+        sph_body_def bd = sph_body_def_default();
+        bd.shape = SPH_SHAPE_CIRCLE;
+        bd.radius = 0.06f;
+        bd.position[0] = 0.3f;
+        bd.position[1] = 0.45f;
+        bd.linear_velocity[1] = -1.0f;
+        sph_body_id id = 0;
+        assert_int_equal(sph_world_add_body(w, &bd, &id), SPH_OK);
+        for (int f = 0; f < 6; ++f) assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+        sph_query q = {0};
+        q.positions = xs[run];
+        q.capacity = 4000;
+        assert_int_equal(sph_world_query(w, &q, &counts[run]), SPH_OK);
+        assert_int_equal(sph_body_get_force(w, id, fs[run], NULL), SPH_OK);
+        sph_world_destroy(w);
+    }
+    assert_int_equal(counts[0], counts[1]);
+    float worst = 0.0f;
+    for (uint32_t i = 0; i < 2 * counts[0]; ++i) worst = fmaxf(worst, fabsf(xs[0][i] - xs[1][i]));
+    const float df = hypotf(fs[0][0] - fs[1][0], fs[0][1] - fs[1][1]) / hypotf(fs[0][0], fs[0][1]);
+    printf("parity: worst position difference %.2e m, body force difference %.2e relative\n", (double)worst,
+           (double)df);
+    assert_true(worst < 1e-3f); /* 0.05 spacings after 0.1 s with a body ploughing in */
+    assert_true(df < 0.02f);
+}
+
+static void test_bad_input(void **state)
+{
+    (void)state;
+    test_log lg;
+    memset(&lg, 0, sizeof lg);
+    sph_world_def def = sph_world_def_default();
+    def.body_capacity = 2;
+    def.body_sample_capacity = 500;
+    def.logger.fn = test_log_fn;
+    def.logger.user = &lg;
+    def.logger.min_level = SPH_LOG_ERROR;
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    sph_body_def bd = sph_body_def_default();
+    sph_body_id a = 0, b = 0, c = 0;
+    sph_body_def raw;
+    memset(&raw, 0, sizeof raw);
+    assert_int_equal(sph_world_add_body(w, &raw, &a), SPH_ERR_INVALID_DEF);
+    assert_int_equal(sph_world_add_body(w, NULL, &a), SPH_ERR_NULL_ARGUMENT);
+    bd.half_extents[1] = 0.0f;
+    assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_INVALID_PARAMETER);
+    bd = sph_body_def_default();
+    const float line[6] = {0, 0, 0.1f, 0.1f, 0.2f, 0.2f}; /* collinear: zero area */
+    bd.shape = SPH_SHAPE_POLYGON;
+    bd.points = line;
+    bd.point_count = 3;
+    assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_INVALID_PARAMETER);
+    const float nan_tri[6] = {0, 0, 0.1f, 0, NAN, 0.1f};
+    bd.points = nan_tri;
+    assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_NONFINITE_INPUT);
+    const float concave[8] = {0, 0, 0.2f, 0, 0.05f, 0.05f, 0, 0.2f};
+    bd.points = concave;
+    bd.point_count = 4;
+    assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_INVALID_PARAMETER);
+    bd = sph_body_def_default();
+    bd.half_extents[0] = bd.half_extents[1] = 1.0f; /* ~ 1100 samples: over 500 */
+    assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_CAPACITY_EXCEEDED);
+    sph_stats s;
+    assert_int_equal(sph_world_get_stats(w, &s), SPH_OK);
+    assert_int_equal(s.boundary_count, 0); /* nothing was added by the refusals */
+    bd = sph_body_def_default();
+    bd.half_extents[0] = bd.half_extents[1] = 0.05f;
+    assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_OK);
+    assert_int_equal(sph_world_add_body(w, &bd, &b), SPH_OK);
+    assert_int_equal(sph_world_add_body(w, &bd, &c), SPH_ERR_CAPACITY_EXCEEDED); /* body_capacity 2 */
+    assert_int_equal(sph_world_remove_body(w, a), SPH_OK);
+    assert_int_equal(sph_world_remove_body(w, a), SPH_ERR_NOT_FOUND); /* twice */
+    assert_int_equal(sph_world_add_body(w, &bd, &c), SPH_OK);         /* reuses a's slot */
+    assert_true(c != a);
+    assert_int_equal(sph_body_set_velocity(w, a, bd.linear_velocity, NULL), SPH_ERR_NOT_FOUND); /* stale */
+    assert_int_equal(sph_body_get_force(w, 0, NULL, NULL), SPH_ERR_NOT_FOUND);
+    const float bad[3] = {NAN, 0, 0};
+    assert_int_equal(sph_body_set_transform(w, b, bad, NULL), SPH_ERR_NONFINITE_INPUT);
+    float pos[3];
+    assert_int_equal(sph_body_get_transform(w, b, pos, NULL), SPH_OK);
+    assert_true(isfinite(pos[0]));
+    assert_true(lg.count >= 10);
+    sph_world_destroy(w);
+}
+
+/* OpenCL keeps its boundary on the device: bodies are refused with a reason. */
+static void test_opencl_refuses_bodies(void **state)
+{
+    (void)state;
+    sph_world_def def = sph_world_def_default();
+    def.backend = SPH_BACKEND_OPENCL;
+    def.logger.min_level = SPH_LOG_ERROR;
+    sph_world *w = NULL;
+    if (sph_world_create(&def, &w) != SPH_OK) {
+        printf("no OpenCL platform here: skipped\n");
+        skip();
+    }
+    sph_body_def bd = sph_body_def_default();
+    assert_int_equal(sph_world_add_body(w, &bd, NULL), SPH_ERR_BACKEND_UNAVAILABLE);
+    sph_world_destroy(w);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_buoyancy_2d_floats_half_submerged),
         cmocka_unit_test(test_buoyancy_2d_heavy_box_sinks),
+        cmocka_unit_test(test_buoyancy_3d_floats_half_submerged),
+        cmocka_unit_test(test_momentum_body_through_still_fluid),
+        cmocka_unit_test(test_torque_off_centre_jet),
+        cmocka_unit_test(test_no_leak_fast_body),
+        cmocka_unit_test(test_no_leak_thin_static_wall),
+        cmocka_unit_test(test_parity_scalar_simd),
+        cmocka_unit_test(test_bad_input),
+        cmocka_unit_test(test_opencl_refuses_bodies),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -4,6 +4,7 @@
 #   make test            build and run the cmocka tests
 #   make SANITIZE=1 test the same under AddressSanitizer + UBSan
 #   make OPENCL=0        leave the OpenCL backend out (no -lOpenCL)
+#   make BOX2D=0         leave the Box2D adapter (build/libsph_box2d.a, C++) out
 #   make demo            install missing Debian packages, render the dam break with
 #                        OSMesa to out/frames/frame_NNNN.png and out/demo.gif
 #   make bench           speed benchmark, writes docs/bench.md
@@ -81,6 +82,25 @@ CL_EMBED_OBJ =
 DEPS_OPENCL =
 endif
 
+# The Box2D adapter (src/sph_box2d.cpp, the one C++ file): a library of its
+# own, libsph_box2d.a, so C users of libsph need no C++ runtime. On by
+# default (Debian's libbox2d-dev, installed by the deps targets); BOX2D=0
+# leaves it out.
+BOX2D ?= 1
+CXX ?= c++
+ifeq ($(origin CXX),default)
+CXX = c++
+endif
+ifeq ($(BOX2D),1)
+BOX2D_CFLAGS = $(shell pkg-config --cflags box2d 2>/dev/null)
+BOX2D_LIBS = $(shell pkg-config --libs box2d 2>/dev/null || echo -lbox2d)
+BOX2D_LIB = $(BUILD)/libsph_box2d.a
+BOX2D_BINS = $(BUILD)/tests/test_box2d
+BOX2D_EXAMPLES = $(BUILD)/examples/box2d_splash
+DEPS_BOX2D = libbox2d-dev
+endif
+CXX_FLAGS = -std=c++14 $(WARN) $(OPT) -g -Iinclude $(BOX2D_CFLAGS) $(SAN_FLAGS) $(CXXFLAGS)
+
 OBJS = $(LIB_SOURCES:src/%.c=$(BUILD)/obj/%.o) $(CL_EMBED_OBJ)
 SIMD_OBJS = $(SPH_SIMD_SOURCES:src/%.c=$(BUILD)/obj/%.o)
 DEPS = $(OBJS:.o=.d)
@@ -88,7 +108,7 @@ TEST_BINS = $(SPH_TESTS:%=$(BUILD)/tests/%)
 EXAMPLE_BINS = $(SPH_EXAMPLES:%=$(BUILD)/examples/%)
 
 # Debian packages each target needs (installed by `make deps` when missing).
-DEPS_BUILD = build-essential pkg-config $(DEPS_OPENCL)
+DEPS_BUILD = build-essential pkg-config $(DEPS_OPENCL) $(DEPS_BOX2D)
 DEPS_TEST = libcmocka-dev libosmesa6-dev libpng-dev
 # gifsicle assembles and optimises the animation, but it reads only GIF, so
 # ImageMagick's convert turns each PNG frame into a GIF first: both are plain
@@ -99,7 +119,7 @@ DEPS_DEMO = libosmesa6-dev libpng-dev gifsicle imagemagick
 .PHONY: all lib test examples demo deps deps-test deps-demo clean bench
 .PHONY: test-soak fuzz fuzz-replay valgrind install test-install lint accuracy test-arm64 format format-check docs
 all: lib
-lib: $(BUILD)/libsph.a $(BUILD)/libsph.so
+lib: $(BUILD)/libsph.a $(BUILD)/libsph.so $(BOX2D_LIB)
 
 $(SIMD_OBJS): EXTRA_CFLAGS = $(SIMD_FLAGS)
 # the ISA is recorded so that changing SIMD in the same BUILD dir rebuilds
@@ -127,6 +147,23 @@ $(BUILD)/libsph.a: $(OBJS)
 $(BUILD)/libsph.so: $(OBJS)
 	$(CC) -shared $(SAN_FLAGS) -o $@ $^ $(LDLIBS_LIB)
 
+$(BUILD)/obj/sph_box2d.o: src/sph_box2d.cpp include/sph_box2d.h include/sph.h
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXX_FLAGS) -fPIC -fvisibility=hidden -DSPH_BUILD_SHARED -c $< -o $@
+
+$(BUILD)/libsph_box2d.a: $(BUILD)/obj/sph_box2d.o
+	@rm -f $@
+	ar rcs $@ $^
+
+$(BUILD)/tests/test_box2d: tests/test_box2d.cpp $(BUILD)/libsph_box2d.a $(BUILD)/libsph.a
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXX_FLAGS) $(CMOCKA_CFLAGS) $< -o $@ $(BUILD)/libsph_box2d.a $(BUILD)/libsph.a $(BOX2D_LIBS) \
+	  $(CMOCKA_LIBS) $(LDLIBS_LIB)
+
+$(BUILD)/examples/box2d_splash: examples/box2d_splash.cpp $(BUILD)/libsph_box2d.a $(BUILD)/libsph.a
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXX_FLAGS) $< -o $@ $(BUILD)/libsph_box2d.a $(BUILD)/libsph.a $(BOX2D_LIBS) $(LDLIBS_LIB)
+
 $(BUILD)/tests/%: tests/%.c tests/test_util.h $(BUILD)/libsph.a
 	@mkdir -p $(dir $@)
 	$(CC) $(APP_CFLAGS) $(CMOCKA_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(CMOCKA_LIBS) $(LDLIBS_LIB)
@@ -145,11 +182,12 @@ $(BUILD)/tests/test_render: tests/test_render.c tests/test_util.h $(BUILD)/libsp
 	$(CC) $(APP_CFLAGS) $(CMOCKA_CFLAGS) $(PNG_CFLAGS) -DRENDER_BIN='"$(BUILD)/examples/render_osmesa"' \
 	  $< -o $@ $(BUILD)/libsph.a $(CMOCKA_LIBS) $(PNG_LIBS) $(LDLIBS_LIB)
 
-examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa
+examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa $(BOX2D_EXAMPLES)
 
 # Runs every test program; each prints cmocka's summary. Fails if any fails.
-test: deps-test $(TEST_BINS) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop $(BUILD)/tests/fuzz_replay
-	@fail=0; for t in $(TEST_BINS); do \
+test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop \
+	  $(BUILD)/tests/fuzz_replay
+	@fail=0; for t in $(TEST_BINS) $(BOX2D_BINS); do \
 	  echo "== $$t"; $$t || fail=1; done; \
 	if [ "$(OPENCL)" = 1 ]; then echo "== test_api with every world on OpenCL (SPH_TEST_BACKEND=opencl)"; \
 	  SPH_TEST_BACKEND=opencl $(BUILD)/tests/test_api > $(BUILD)/test_api_opencl.log 2>&1 || fail=1; \
@@ -164,6 +202,8 @@ test: deps-test $(TEST_BINS) $(BUILD)/examples/minimal $(BUILD)/examples/game_lo
 	echo "== examples/minimal"; $(BUILD)/examples/minimal > /dev/null || fail=1; \
 	echo "== examples/game_loop"; $(BUILD)/examples/game_loop --frames 60 > /dev/null || fail=1; \
 	echo "== fuzz corpus replay"; $(BUILD)/tests/fuzz_replay fuzz/corpus/* || fail=1; \
+	if [ "$(BOX2D)" = 1 ]; then echo "== examples/box2d_splash (light crate floats, heavy one sinks)"; \
+	  $(BUILD)/examples/box2d_splash --seconds 3 > $(BUILD)/box2d_splash.log 2>&1 || fail=1; tail -1 $(BUILD)/box2d_splash.log; fi; \
 	if [ $$fail -ne 0 ]; then echo "make test: FAILED"; exit 1; fi; echo "make test: all passed"
 
 # Renders the default scene (2D dam break, 640x360, 90 frames) and makes the

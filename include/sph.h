@@ -437,6 +437,13 @@ SPH_API sph_body_def sph_body_def_default(void);
 /// size, collinear or non-convex polygon) SPH_ERR_INVALID_PARAMETER; NaN or
 /// Inf SPH_ERR_NONFINITE_INPUT. Fluid inside the new body is not removed.
 SPH_API sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id *out_id);
+/// The body-space samples sph_world_add_body would make from def's shape
+/// (count * dim floats), e.g. to join several shapes into one
+/// SPH_SHAPE_SAMPLES body. *out_count (required) is the number needed: with
+/// out NULL that is all it does; with capacity below it,
+/// SPH_ERR_BUFFER_TOO_SMALL.
+SPH_API sph_status sph_world_sample_shape(const sph_world *w, const sph_body_def *def, float *out,
+                                          uint32_t capacity, uint32_t *out_count);
 /// Removes a body and its samples. A removed or unknown id: SPH_ERR_NOT_FOUND.
 SPH_API sph_status sph_world_remove_body(sph_world *w, sph_body_id id);
 /// Sets the body's pose (rotation as in sph_body_def; NULL keeps it). Call

@@ -293,6 +293,27 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
     return SPH_OK;
 }
 
+sph_status sph_world_sample_shape(const sph_world *w, const sph_body_def *def, float *out, uint32_t capacity,
+                                  uint32_t *out_count)
+{
+    static const char *fn = "sph_world_sample_shape";
+    if (!w) return SPH_ERR_MISUSE;
+    if (!def || !out_count) return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, fn, "def and out_count are required");
+    if (def->internal_cookie != SPH_BODY_COOKIE)
+        return sph_fail(&w->log, SPH_ERR_INVALID_DEF, fn, "body def did not come from sph_body_def_default()");
+    const size_t per = def->shape == SPH_SHAPE_SAMPLES ? sph_dim(w) : 2u;
+    if (!sph_all_finite(def->half_extents, 3) || !isfinite(def->radius) ||
+        (def->points && (def->point_count > (1u << 26) || !sph_all_finite(def->points, def->point_count * per))))
+        return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "NaN or Inf in the shape");
+    sph_status st = sph_body_shape_samples(w, def, out, out ? capacity : 0u, out_count);
+    if (st != SPH_OK) return sph_fail(&w->log, st, fn, "degenerate shape %d", (int)def->shape);
+    if (!out) return SPH_OK; /* a count query */
+    if (*out_count > capacity)
+        return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "%u samples, buffer holds %u", (unsigned)*out_count,
+                        (unsigned)(out ? capacity : 0u));
+    return SPH_OK;
+}
+
 sph_status sph_world_remove_body(sph_world *w, sph_body_id id)
 {
     if (!w) return SPH_ERR_MISUSE;

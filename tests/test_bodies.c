@@ -9,10 +9,12 @@
 #include <stdio.h>
 #include <stdlib.h>
 
+/* SIMD unless SPH_TEST_BACKEND=scalar: these scenes run for seconds of
+ * simulated time, and test_parity_scalar_simd ties the two together. */
 static sph_backend test_backend(void)
 {
     const char *b = getenv("SPH_TEST_BACKEND");
-    return b && b[0] == 's' && b[1] == 'i' ? SPH_BACKEND_SIMD : SPH_BACKEND_SCALAR;
+    return b && b[0] == 's' && b[1] == 'c' ? SPH_BACKEND_SCALAR : SPH_BACKEND_SIMD;
 }
 
 /* The host's body: mass, moment of inertia, pose and velocity. */

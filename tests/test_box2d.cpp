@@ -1,0 +1,156 @@
+// The Box2D adapter with real b2World stepping: a level of static Box2D
+// boxes holds the water, a crate of density 0.5 rho0 floats half submerged
+// and one of 2 rho0 sinks to the floor; bad input gets its status.
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+extern "C" { // cmocka's header has no C++ guard
+#include <cmocka.h>
+}
+
+#include "sph_box2d.h"
+
+#include <box2d/box2d.h>
+
+#include <cmath>
+#include <cstdio>
+
+namespace {
+
+b2Body *add_box(b2World &world, b2BodyType type, float x, float y, float hx, float hy, float density)
+{
+    b2BodyDef bd;
+    bd.type = type;
+    bd.position.Set(x, y);
+    bd.fixedRotation = type == b2_dynamicBody; // a wide crate floats flat; the core tests cover torque
+    b2Body *b = world.CreateBody(&bd);
+    b2PolygonShape shape;
+    shape.SetAsBox(hx, hy);
+    b->CreateFixture(&shape, density);
+    return b;
+}
+
+void quiet(sph_log_level, const char *, void *) {}
+
+// Tank 1 m wide, water 0.5 m deep, a crate 0.3 x 0.2 m of the given density
+// dropped in at its expected height; returns the submerged fraction.
+float crate(float density, float seconds, float *out_y)
+{
+    b2World world(b2Vec2(0.0f, -9.81f));
+    sph_world_def def = sph_world_def_default();
+    def.particle_spacing = 0.02f;
+    def.particle_capacity = 4000;
+    def.viscosity = 5.0f;
+    def.backend = SPH_BACKEND_SIMD;
+    def.logger.fn = quiet;
+    sph_world *w = nullptr;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    sph_b2_adapter *a = nullptr;
+    assert_int_equal(sph_b2_create(w, &world, &a), SPH_OK);
+    sph_body_id id = 99;
+    assert_int_equal(sph_b2_add_body(a, add_box(world, b2_staticBody, 0.5f, -0.05f, 0.6f, 0.05f, 0), &id), SPH_OK);
+    assert_int_equal(id, 0u); // static: level geometry, no body id
+    assert_int_equal(sph_b2_add_body(a, add_box(world, b2_staticBody, -0.05f, 0.6f, 0.05f, 0.7f, 0), nullptr), SPH_OK);
+    assert_int_equal(sph_b2_add_body(a, add_box(world, b2_staticBody, 1.05f, 0.6f, 0.05f, 0.7f, 0), nullptr), SPH_OK);
+    const float hx = 0.15f, hy = 0.1f, ratio = density / def.rest_density;
+    const float y0 = 0.5f + hy - 2.0f * hy * (ratio < 1.0f ? ratio : 1.0f);
+    // water everywhere but where the crate goes
+    const float w0[3] = {0, 0, 0}, w1[3] = {1.0f, 0.5f, 0};
+    assert_int_equal(sph_world_add_box(w, w0, w1, nullptr, nullptr), SPH_OK);
+    const float c0[3] = {0.5f - hx - 0.01f, y0 - hy - 0.01f, -1}, c1[3] = {0.5f + hx + 0.01f, 2, 1};
+    static sph_particle_id ids[4000];
+    uint32_t inside = 0;
+    assert_int_equal(sph_world_query_aabb(w, c0, c1, ids, 4000, &inside), SPH_OK);
+    assert_int_equal(sph_world_remove_particles(w, inside, ids), SPH_OK);
+    b2Body *box = add_box(world, b2_dynamicBody, 0.5f, y0, hx, hy, density);
+    assert_int_equal(sph_b2_add_body(a, box, &id), SPH_OK);
+    assert_true(id != 0u);
+    for (int f = 0; f < (int)(seconds * 60.0f); ++f) assert_int_equal(sph_b2_step(a, 1.0f / 60.0f, 8, 3), SPH_OK);
+    // surface: top particle of the columns away from the crate
+    static float x[2 * 4000];
+    sph_query q = {};
+    q.positions = x;
+    q.capacity = 4000;
+    uint32_t n = 0;
+    assert_int_equal(sph_world_query(w, &q, &n), SPH_OK);
+    float top[64];
+    for (float &t : top) t = -1.0f;
+    for (uint32_t i = 0; i < n; ++i) {
+        const int c = (int)std::floor(x[2 * i] / def.particle_spacing);
+        if (c >= 0 && c < 64 && std::fabs(x[2 * i] - box->GetPosition().x) > hx + 0.06f && x[2 * i + 1] > top[c])
+            top[c] = x[2 * i + 1];
+    }
+    double sum = 0.0;
+    int cols = 0;
+    for (float t : top)
+        if (t > 0.0f) {
+            sum += t;
+            ++cols;
+        }
+    const float surface = (float)(sum / cols) + 0.5f * def.particle_spacing;
+    const float y = box->GetPosition().y, sub = (surface - (y - hy)) / (2 * hy);
+    std::printf("Box2D crate %.0f kg/m^2: y %.4f, surface %.4f, submerged %.3f of its height\n", (double)density,
+                (double)y, (double)surface, (double)sub);
+    if (out_y) *out_y = y;
+    sph_b2_destroy(a);
+    sph_world_destroy(w);
+    return sub;
+}
+
+void test_box2d_light_crate_floats(void **)
+{
+    const float sub = crate(500.0f, 4.0f, nullptr);
+    assert_true(std::fabs(sub - 0.5f) < 0.05f);
+}
+
+void test_box2d_heavy_crate_sinks(void **)
+{
+    float y = 0.0f;
+    crate(2000.0f, 2.5f, &y);
+    assert_true(y - 0.1f < 0.03f); // bottom on the floor (a film of at most one particle)
+}
+
+void test_box2d_bad_input(void **)
+{
+    b2World world(b2Vec2(0.0f, -9.81f));
+    sph_world_def def = sph_world_def_default();
+    def.logger.fn = quiet;
+    sph_world *w = nullptr;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    sph_b2_adapter *a = nullptr;
+    assert_int_equal(sph_b2_create(w, nullptr, &a), SPH_ERR_NULL_ARGUMENT);
+    assert_int_equal(sph_b2_create(w, &world, &a), SPH_OK);
+    b2BodyDef bd;
+    bd.type = b2_dynamicBody;
+    b2Body *empty = world.CreateBody(&bd); // no fixtures
+    assert_int_equal(sph_b2_add_body(a, empty, nullptr), SPH_ERR_INVALID_PARAMETER);
+    assert_int_equal(sph_b2_add_body(a, nullptr, nullptr), SPH_ERR_NULL_ARGUMENT);
+    assert_int_equal(sph_b2_remove_body(a, empty), SPH_ERR_NOT_FOUND);
+    b2Body *box = add_box(world, b2_dynamicBody, 0.0f, 1.0f, 0.1f, 0.1f, 500.0f);
+    assert_int_equal(sph_b2_add_body(a, box, nullptr), SPH_OK);
+    assert_int_equal(sph_b2_step(a, -1.0f, 8, 3), SPH_ERR_INVALID_DT);
+    assert_int_equal(sph_b2_remove_body(a, box), SPH_OK);
+    assert_int_equal(sph_b2_remove_body(a, box), SPH_ERR_NOT_FOUND);
+    sph_b2_destroy(a);
+    sph_world_destroy(w);
+    sph_world_def d3 = sph_world_def_default();
+    d3.dim = 3;
+    d3.logger.fn = quiet;
+    assert_int_equal(sph_world_create(&d3, &w), SPH_OK);
+    assert_int_equal(sph_b2_create(w, &world, &a), SPH_ERR_INVALID_DIM);
+    sph_world_destroy(w);
+}
+
+}  // namespace
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_box2d_light_crate_floats),
+        cmocka_unit_test(test_box2d_heavy_crate_sinks),
+        cmocka_unit_test(test_box2d_bad_input),
+    };
+    return cmocka_run_group_tests(tests, nullptr, nullptr);
+}

@@ -10,6 +10,12 @@
 #define SPH_FORMULAS_H
 
 #ifdef __OPENCL_VERSION__
+/* No fused multiply-add in these formulas either (OpenCL C contracts by
+ * default, and this header comes before cl/sph_common.cl's pragma): the host
+ * builds with -ffp-contract=off, so both paths round alike. Without it the
+ * cohesion and adhesion kernels (a*b - c forms) differed from the host by
+ * an ulp on PoCL. */
+#pragma OPENCL FP_CONTRACT OFF
 #define SPH_FN inline
 #define SPH_SQRT(x) sqrt(x)
 typedef uint sph_u32;

@@ -33,6 +33,8 @@ SPH_CL_SOURCES = \
 	cl/sph_density.cl \
 	cl/sph_viscosity.cl \
 	cl/sph_pressure.cl \
+	cl/sph_surface_tension.cl \
+	cl/sph_adhesion.cl \
 	cl/sph_integrate.cl \
 	cl/sph_reduce.cl \
 	cl/sph_debug.cl

@@ -2,7 +2,8 @@
  * src/sph_formulas.h is prepended to the program, so the kernels evaluate the
  * very formulas the scalar path does. Build options (-D) fix the dimension
  * SPH_DIM, the kernel family SPH_KERNEL, the EOS SPH_EOS, the pressure clamp
- * SPH_CLAMP and each enabled effect (SPH_VISCOSITY); constants that vary per
+ * SPH_CLAMP and each enabled effect (SPH_VISCOSITY, SPH_SURFACE_TENSION,
+ * SPH_ADHESION: code for a disabled one is not in the program); constants that vary per
  * world (h, mass, ...) come in the params buffer, computed once on the host so
  * both paths use bitwise the same coefficients. */
 
@@ -29,7 +30,9 @@
 #define P_DX 21      /* particle spacing */
 #define P_CONTACT 22 /* wall contact stiffness */
 #define P_VMAX 23    /* speed guard */
-#define P_COUNT 24
+#define P_GAMMA 24   /* surface tension coefficient (def.surface_tension) */
+#define P_BETA 25    /* adhesion coefficient (def.adhesion) */
+#define P_COUNT 26
 
 #define SPH_CELL_LIMIT 1073741824.0f /* as src/sph_grid.c: cell +- 1 stays inside int */
 

@@ -2,8 +2,10 @@
  * resident there between steps.
  *
  * Per substep: sort (hash, count, scan, scatter, in-bucket order, gather),
- * density (which also lists the neighbours it finds), pressure (+ viscosity,
- * over those lists: the neighbour search runs once per substep), then one small read of the reductions
+ * density (which also lists the neighbours it finds), with surface tension
+ * the normals, pressure (+ viscosity), then surface tension and adhesion when
+ * they are on, each over those lists (the neighbour search runs once per
+ * substep), then one small read of the reductions
  * (max density error, |a|, |v|, neighbour count) so the host can pick dt with
  * the same sph_substep_dt as the scalar path, the integration, and a second
  * small read (kept count, NaN flag, |v|^2 max and sum). Particles that left
@@ -36,6 +38,9 @@ enum {
     K_REORDER,
     K_DENSITY,
     K_PRESSURE, /* with SPH_EFFECT_VISCOSITY, the viscosity sum too */
+    K_NORMALS,  /* the effect kernels: only in the program while their effect is on */
+    K_SURFACE_TENSION,
+    K_ADHESION,
     K_REDUCE_PRE,
     K_INTEGRATE,
     K_REDUCE_POST,
@@ -47,10 +52,21 @@ enum {
     T_COUNT
 };
 
-static const char *const timer_names[T_COUNT] = {"hash_count", "scan_chunks",     "scan_sums", "scan_apply",
-                                                 "scatter",    "bucket_sort",     "reorder",   "density",
-                                                 "pressure",   "reduce_pre",      "integrate", "reduce_post",
-                                                 "compact",    "debug_neighbors", "fill",      "copy"};
+static const char *const timer_names[T_COUNT] = {
+    "hash_count",      "scan_chunks",     "scan_sums",  "scan_apply", "scatter",
+    "bucket_sort",     "reorder",         "density",    "pressure",   "normals",
+    "surface_tension", "adhesion",        "reduce_pre", "integrate",  "reduce_post",
+    "compact",         "debug_neighbors", "fill",       "copy"};
+
+/* Whether kernel kid is in the program the world's effects build: the
+ * effect kernels are compiled only with their -D option. */
+static int kernel_built(const sph_world *w, int kid)
+{
+    if (kid == K_NORMALS || kid == K_SURFACE_TENSION)
+        return (w->def.effects & SPH_EFFECT_SURFACE_TENSION) != 0;
+    if (kid == K_ADHESION) return (w->def.effects & SPH_EFFECT_ADHESION) != 0;
+    return 1;
+}
 
 #define SCAN_GROUPS 1024u /* work-items of the scan; chunk = len / this */
 #define REDUCE_GROUPS 64u /* work-groups of the reductions */
@@ -76,9 +92,12 @@ typedef struct cl_state {
     cl_mem clamped;            /* integrate: how many speeds the guard clamped */
     uint32_t nlist_k, blist_k;
     cl_mem bx, bpsi, bcell, bstart;
+    cl_mem normals; /* cap * dim, only while SPH_EFFECT_SURFACE_TENSION is on */
+    cl_mem bbeta;   /* bcap adhesion factors (sorted as bx), only while SPH_EFFECT_ADHESION is on */
     cl_mem sx, sv, srho, sp, sid; /* rollback copy */
     uint32_t table, btable;       /* hash buckets (power of two) */
     size_t local;                 /* reduction work-group size */
+    size_t kwg[K_COUNT];          /* CL_KERNEL_WORK_GROUP_SIZE of each kernel (0: unknown) */
     uint32_t *partial_host;       /* REDUCE_GROUPS * 4 */
     unsigned host_valid;          /* SPH_FIELD_* the host arrays hold */
     int ids_stale;                /* device ids reordered or removed since the last sync */
@@ -203,13 +222,9 @@ static sph_status pick_device(const sph_world_def *def, const sph_logger *lg, in
     return SPH_OK;
 }
 
-static sph_status cl_effects_supported(uint32_t effects, const sph_logger *lg, const char *fn);
-
 static sph_status cl_probe(const sph_world_def *def, const sph_logger *lg)
 {
     cl_device_id dev;
-    sph_status s = cl_effects_supported(def->effects, lg, "sph_world_create");
-    if (s != SPH_OK) return s;
     return pick_device(def, lg, 1, &dev);
 }
 
@@ -426,6 +441,49 @@ static void cl_pass_pressure(sph_world *w, sph_substep_info *info)
     run(w, st, K_PRESSURE, SPH_PASS_PRESSURE, w->n, st->local);
 }
 
+/* The work-group size for a neighbour kernel: st->local, or less where the
+ * kernel allows less (the effect kernels are built after create chose it). */
+static size_t group_for(const cl_state *st, int kid)
+{
+    size_t g = st->local;
+    while (g > 1 && st->kwg[kid] && g > st->kwg[kid]) g /= 2;
+    return g;
+}
+
+/* Surface tension (cl/sph_surface_tension.cl): the normals after density,
+ * then cohesion and curvature added to a after pressure and viscosity, as
+ * the scalar pipeline orders them. */
+static void cl_pass_normals(sph_world *w, sph_substep_info *info)
+{
+    (void)info;
+    cl_state *st = state_of(w);
+    if (w->n == 0) return;
+    set_args(w, st, K_NORMALS, "mummmummmm", st->x, w->n, st->params, st->start, st->cell, st->table - 1,
+             st->rho, st->nbr, st->nlist, st->normals);
+    run(w, st, K_NORMALS, SPH_PASS_NORMALS, w->n, group_for(st, K_NORMALS));
+}
+
+static void cl_pass_surface_tension(sph_world *w, sph_substep_info *info)
+{
+    (void)info;
+    cl_state *st = state_of(w);
+    if (w->n == 0) return;
+    set_args(w, st, K_SURFACE_TENSION, "mummmummmmm", st->x, w->n, st->params, st->start, st->cell,
+             st->table - 1, st->rho, st->nbr, st->nlist, st->normals, st->a);
+    run(w, st, K_SURFACE_TENSION, SPH_PASS_SURFACE_TENSION, w->n, group_for(st, K_SURFACE_TENSION));
+}
+
+/* Adhesion (cl/sph_adhesion.cl) over the wall samples density listed. */
+static void cl_pass_adhesion(sph_world *w, sph_substep_info *info)
+{
+    (void)info;
+    cl_state *st = state_of(w);
+    if (w->n == 0) return;
+    set_args(w, st, K_ADHESION, "mummmmummmmm", st->x, w->n, st->params, st->bx, st->bstart, st->bcell,
+             st->btable - 1, st->bpsi, st->bbeta, st->bnbr, st->blist, st->a);
+    run(w, st, K_ADHESION, SPH_PASS_ADHESION, w->n, group_for(st, K_ADHESION));
+}
+
 /* The viscosity sum runs inside the pressure kernel (cl/sph_pressure.cl):
  * one neighbour search for both forces. Its time is in the pressure pass. */
 static void cl_pass_viscosity(sph_world *w, sph_substep_info *info)
@@ -599,6 +657,7 @@ static void cl_host_changed(sph_world *w)
     write_buf(w, st, st->bpsi, w->bpsi, nb * sizeof(float));
     write_buf(w, st, st->bcell, w->bgrid.cell, nb * 3 * sizeof(cl_int));
     write_buf(w, st, st->bstart, w->bgrid.cell_start, ((size_t)st->btable + 1) * sizeof(cl_uint));
+    if (st->bbeta) write_buf(w, st, st->bbeta, w->bbeta, nb * sizeof(float));
     clFinish(st->q); /* the host may change its arrays right after */
     st->host_valid = SPH_FIELD_ALL;
     st->ids_stale = 0;
@@ -652,7 +711,7 @@ static void cl_finish_step(sph_world *w)
     w->stats.max_speed = sqrtf(st->post_vmax2);
     uint32_t k = 0;
     for (int t = 0; t < T_COUNT && k < SPH_MAX_DEVICE_KERNELS; ++t) {
-        if (t == K_DEBUG) continue;
+        if (t == K_DEBUG || (t < K_COUNT && !st->k[t])) continue; /* not in this program */
         w->stats.device_kernel_names[k] = timer_names[t];
         w->stats.device_kernel_seconds[k++] = st->timer_s[t];
     }
@@ -674,7 +733,8 @@ static void cl_destroy(sph_world *w)
                       &st->x2,      &st->v2,   &st->rho2, &st->p2,    &st->id2,    &st->cell,   &st->cell2,
                       &st->bucket,  &st->perm, &st->nbr,  &st->keep,  &st->start,  &st->cursor, &st->sums,
                       &st->partial, &st->bx,   &st->bpsi, &st->bcell, &st->bstart, &st->sx,     &st->sv,
-                      &st->srho,    &st->sp,   &st->sid,  &st->bnbr,  &st->nlist,  &st->blist,  &st->clamped};
+                      &st->srho,    &st->sp,   &st->sid,  &st->bnbr,  &st->nlist,  &st->blist,  &st->clamped,
+                      &st->normals, &st->bbeta};
     for (size_t i = 0; i < sizeof mems / sizeof mems[0]; ++i) release_mem(mems[i]);
     for (int i = 0; i < K_COUNT; ++i)
         if (st->k[i]) {
@@ -736,10 +796,12 @@ static void build_options(const sph_world *w, const cl_state *st, cl_device_id d
     clGetDeviceInfo(dev, CL_DEVICE_SINGLE_FP_CONFIG, sizeof fp, &fp, NULL);
     snprintf(out, size,
              "-cl-std=CL1.2 -DSPH_DIM=%d -DSPH_KERNEL=%d -DSPH_EOS=%d -DSPH_CLAMP=%d -DSPH_NLIST_K=%u "
-             "-DSPH_BLIST_K=%u%s%s%s%s",
+             "-DSPH_BLIST_K=%u%s%s%s%s%s%s",
              w->dim, (int)w->def.kernel, (int)w->def.eos, w->def.clamp_negative_pressure ? 1 : 0,
              (unsigned)st->nlist_k, (unsigned)st->blist_k,
              (w->def.effects & SPH_EFFECT_VISCOSITY) ? " -DSPH_VISCOSITY=1" : "",
+             (w->def.effects & SPH_EFFECT_SURFACE_TENSION) ? " -DSPH_SURFACE_TENSION=1" : "",
+             (w->def.effects & SPH_EFFECT_ADHESION) ? " -DSPH_ADHESION=1" : "",
              (fp & CL_FP_CORRECTLY_ROUNDED_DIVIDE_SQRT) ? " -cl-fp32-correctly-rounded-divide-sqrt" : "",
              w->def.opencl_build_options ? " " : "",
              w->def.opencl_build_options ? w->def.opencl_build_options : "");
@@ -779,6 +841,8 @@ static sph_status cl_build_program(sph_world *w, cl_state *st)
             dir ? ", sources from " : "", dir ? dir : "");
     for (int i = 0; i < K_COUNT; ++i) {
         cl_int err = CL_SUCCESS;
+        st->kwg[i] = 0;
+        if (!kernel_built(w, i)) continue; /* its code is not in this program */
         st->k[i] = clCreateKernel(st->prog, timer_names[i], &err);
         if (!st->k[i] || err != CL_SUCCESS) {
             st->k[i] = NULL;
@@ -787,28 +851,45 @@ static sph_status cl_build_program(sph_world *w, cl_state *st)
             return s;
         }
         sph_cl_track(1);
+        clGetKernelWorkGroupInfo(st->k[i], st->dev, CL_KERNEL_WORK_GROUP_SIZE, sizeof st->kwg[i], &st->kwg[i],
+                                 NULL);
     }
     return SPH_OK;
 }
 
-/* Surface tension and adhesion have no kernels yet: refused with a reason
- * rather than run on stale host arrays. */
-static sph_status cl_effects_supported(uint32_t effects, const sph_logger *lg, const char *fn)
+/* Device memory that only an effect needs, as sph_world_effect_memory on the
+ * host: the normals while surface tension is on, the samples' adhesion
+ * factors while adhesion is on (uploaded when made; cl_host_changed keeps
+ * them current). Released when the effect goes off. */
+static sph_status cl_effect_buffers(sph_world *w, cl_state *st)
 {
-    if (effects & (SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION))
-        return sph_fail(
-            lg, SPH_ERR_BACKEND_UNAVAILABLE, fn,
-            "surface tension and adhesion are not on the OpenCL backend yet (scalar and simd have them)");
+    const uint32_t fx = w->def.effects;
+    st->failed = 0;
+    if ((fx & SPH_EFFECT_SURFACE_TENSION) && !st->normals)
+        st->normals = make_buffer(w, st, (size_t)w->cap * (size_t)w->dim * sizeof(float));
+    else if (!(fx & SPH_EFFECT_SURFACE_TENSION))
+        release_mem(&st->normals);
+    if ((fx & SPH_EFFECT_ADHESION) && !st->bbeta) {
+        st->bbeta = make_buffer(w, st, (size_t)(w->bcap ? w->bcap : 1) * sizeof(float));
+        write_buf(w, st, st->bbeta, w->bbeta, (size_t)w->nb * sizeof(float));
+        clFinish(st->q);
+    } else if (!(fx & SPH_EFFECT_ADHESION)) {
+        release_mem(&st->bbeta);
+    }
+    if (st->failed) return SPH_ERR_OUT_OF_MEMORY; /* logged */
     return SPH_OK;
 }
 
+/* A new program for the new effect set (a disabled effect's code leaves
+ * it) and the effect buffers; the particle buffers are untouched. */
 static sph_status cl_effects_changed(sph_world *w)
 {
-    sph_status s = cl_effects_supported(w->def.effects, &w->log, "sph_world_set_effects");
-    if (s != SPH_OK) return s;
     cl_state *st = state_of(w);
     clFinish(st->q);
-    return cl_build_program(w, st);
+    harvest(st);
+    sph_status s = cl_build_program(w, st);
+    if (s != SPH_OK) return s;
+    return cl_effect_buffers(w, st);
 }
 
 static sph_status cl_create(sph_world *w)
@@ -878,7 +959,7 @@ static sph_status cl_create(sph_world *w)
     st->bpsi = make_buffer(w, st, bcap * sizeof(float));
     st->bcell = make_buffer(w, st, 3 * bcap * sizeof(cl_int));
     st->bstart = make_buffer(w, st, ((size_t)st->btable + 1) * sizeof(cl_uint));
-    st->params = make_buffer(w, st, 24 * sizeof(float));
+    st->params = make_buffer(w, st, 26 * sizeof(float));
     st->clamped = make_buffer(w, st, sizeof(cl_uint));
     if (st->failed) {
         cl_destroy(w);
@@ -886,7 +967,7 @@ static sph_status cl_create(sph_world *w)
     }
     /* cl/sph_common.cl, P_*: the host's own coefficients, bitwise */
     const sph_kernel_coeffs *k = &w->kern;
-    const float prm[24] = {k->h,
+    const float prm[26] = {k->h,
                            k->h2,
                            k->inv_h,
                            k->w_c,
@@ -909,8 +990,14 @@ static sph_status cl_create(sph_world *w)
                            w->def.domain_max[2],
                            w->dx,
                            w->contact_stiff,
-                           w->max_speed};
+                           w->max_speed,
+                           w->def.surface_tension,
+                           w->def.adhesion};
     write_buf(w, st, st->params, prm, sizeof prm);
+    if (cl_effect_buffers(w, st) != SPH_OK) {
+        cl_destroy(w);
+        return SPH_ERR_OUT_OF_MEMORY;
+    }
     cl_host_changed(w); /* empty world: uploads the empty boundary table */
     if (st->failed) {
         cl_destroy(w);
@@ -932,6 +1019,9 @@ const sph_backend_impl sph_backend_opencl_impl = {
                [SPH_PASS_DENSITY] = cl_pass_density,
                [SPH_PASS_PRESSURE] = cl_pass_pressure,
                [SPH_PASS_VISCOSITY] = cl_pass_viscosity,
+               [SPH_PASS_NORMALS] = cl_pass_normals,
+               [SPH_PASS_SURFACE_TENSION] = cl_pass_surface_tension,
+               [SPH_PASS_ADHESION] = cl_pass_adhesion,
                [SPH_PASS_INTEGRATE] = cl_pass_integrate},
     .save_state = cl_save_state,
     .restore_state = cl_restore_state,

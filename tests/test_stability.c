@@ -337,12 +337,6 @@ static void test_strong_surface_tension_and_adhesion(void **st)
     d.effects = SPH_EFFECT_ALL;
     d.surface_tension = 50.0f;
     d.adhesion = 100.0f;
-    if (d.backend == SPH_BACKEND_OPENCL) { /* not on OpenCL yet: refused, with a reason */
-        sph_world *none = NULL;
-        assert_int_equal(sph_world_create(&d, &none), SPH_ERR_BACKEND_UNAVAILABLE);
-        assert_null(none);
-        return;
-    }
     sph_world *w = tank(&d, 0.3f, 0.4f);
     bounds b = run_checked(w, &d, 60, 1.0f / 60.0f, 0.0f, TANK);
     note("gamma x50, beta x100", &b);

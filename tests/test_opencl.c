@@ -1,5 +1,7 @@
 /* The OpenCL backend against the scalar reference: parity in 2D and 3D with
- * and without viscosity, domain removal and host-side removal, the device
+ * and without viscosity, with surface tension and with adhesion (Akinci et
+ * al. 2013), effects switched between steps, domain removal and host-side
+ * removal, the device
  * sort and neighbour search against brute force, rollback, interop buffers,
  * and the failures (no platform, bad device index, a kernel that does not
  * build, 100 worlds without leaking OpenCL objects).
@@ -55,6 +57,10 @@ static int opencl_missing(void)
 
 /* A small dam break: a fluid column in a closed tank. */
 static float make_dam_max_speed = 0.0f; /* 0: the default guard */
+/* Effect strengths of the parity scenes: well above the defaults (1 and 1),
+ * so that cohesion and adhesion move the particles far more than the
+ * tolerance (each effect test measures how far) and a wrong term shows. */
+static const float parity_gamma = 5.0f, parity_beta = 50.0f;
 
 static sph_world *make_dam(int dim, sph_backend backend, uint32_t effects, float dx, test_log *log)
 {
@@ -62,6 +68,8 @@ static sph_world *make_dam(int dim, sph_backend backend, uint32_t effects, float
     def.max_speed = make_dam_max_speed;
     def.backend = backend;
     def.effects = effects;
+    def.surface_tension = parity_gamma;
+    def.adhesion = parity_beta;
     def.particle_spacing = dx;
     def.particle_capacity = 8192;
     def.boundary_capacity = 16384;
@@ -126,14 +134,29 @@ static double compare(const sph_world *a, const sph_world *b, int dim, double *o
     return dx;
 }
 
-/* Stated tolerances. On PoCL the two paths agree bitwise (same formulas from
- * src/sph_formulas.h, same sort order, no contraction, correctly rounded
- * division and sqrt); devices without correctly rounded sqrt differ by
- * rounding, which a dam break amplifies, hence the margin. */
+/* Stated tolerances, the same with surface tension and adhesion on. On PoCL
+ * the two paths agree bitwise (same formulas from src/sph_formulas.h, same
+ * sort order, no contraction, correctly rounded division and sqrt; measured
+ * 0 after 1 and 200 steps, 2D and 3D, every effect set); devices without
+ * correctly rounded sqrt differ by rounding, which a dam break amplifies,
+ * hence the margin. */
 #define RHO_REL_TOL 1e-4
 #define POS_TOL_200 1e-4 /* m, 200 steps; the spacing is 4e-2 */
 
-static void parity(int dim, uint32_t effects, float dx)
+static const char *effects_label(uint32_t effects)
+{
+    switch (effects) {
+    case SPH_EFFECT_NONE: return "no viscosity";
+    case SPH_EFFECT_VISCOSITY: return "viscosity";
+    case SPH_EFFECT_VISCOSITY | SPH_EFFECT_SURFACE_TENSION: return "viscosity + surface tension";
+    case SPH_EFFECT_VISCOSITY | SPH_EFFECT_ADHESION: return "viscosity + adhesion";
+    case SPH_EFFECT_ALL: return "all effects";
+    default: return "effects";
+    }
+}
+
+/* Returns the largest position difference after 200 steps. */
+static double parity(int dim, uint32_t effects, float dx)
 {
     test_log la, lb;
     sph_world *a = make_dam(dim, SPH_BACKEND_SCALAR, effects, dx, &la);
@@ -144,7 +167,7 @@ static void parity(int dim, uint32_t effects, float dx)
     double rho_rel = 0.0;
     double pos = compare(a, b, dim, &rho_rel);
     print_message("  %dD %s, 1 step: density rel. diff %.3g, position diff %.3g m\n", dim,
-                  effects ? "viscosity" : "no viscosity", rho_rel, pos);
+                  effects_label(effects), rho_rel, pos);
     assert_true(rho_rel <= RHO_REL_TOL);
     sph_stats sa, sb;
     sph_world_get_stats(a, &sa);
@@ -159,10 +182,53 @@ static void parity(int dim, uint32_t effects, float dx)
     }
     pos = compare(a, b, dim, &rho_rel);
     print_message("  %dD %s, 200 steps (%u particles): density rel. diff %.3g, position diff %.3g m\n", dim,
-                  effects ? "viscosity" : "no viscosity", sph_world_particle_count(a), rho_rel, pos);
+                  effects_label(effects), sph_world_particle_count(a), rho_rel, pos);
     assert_true(pos <= POS_TOL_200);
+    if (effects & (SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION)) {
+        /* the effect kernels ran on the device, each with its own time */
+        sph_world_get_stats(b, &sb);
+        const int want[3] = {SPH_PASS_NORMALS, SPH_PASS_SURFACE_TENSION, SPH_PASS_ADHESION};
+        const uint32_t need[3] = {SPH_EFFECT_SURFACE_TENSION, SPH_EFFECT_SURFACE_TENSION,
+                                  SPH_EFFECT_ADHESION};
+        for (int k = 0; k < 3; ++k) {
+            assert_int_equal(sb.pass_enabled[want[k]], (effects & need[k]) ? 1 : 0);
+            assert_true((sb.pass_seconds[want[k]] > 0.0) == ((effects & need[k]) != 0));
+        }
+    }
     sph_world_destroy(a);
     sph_world_destroy(b);
+    return pos;
+}
+
+/* How far an effect moves the particles: the scalar path with and without
+ * it after 200 steps. A parity tolerance far below this means a wrong or
+ * missing term on the device would fail the parity test. */
+static double effect_displacement(int dim, uint32_t with, uint32_t without, float dx)
+{
+    test_log la, lb;
+    sph_world *a = make_dam(dim, SPH_BACKEND_SCALAR, with, dx, &la);
+    sph_world *b = make_dam(dim, SPH_BACKEND_SCALAR, without, dx, &lb);
+    for (int s = 0; s < 200; ++s) {
+        assert_int_equal(sph_world_step(a, 1.0f / 1000.0f), SPH_OK);
+        assert_int_equal(sph_world_step(b, 1.0f / 1000.0f), SPH_OK);
+    }
+    double rho_rel = 0.0;
+    const double pos = compare(a, b, dim, &rho_rel);
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+    return pos;
+}
+
+static void effect_parity(int dim, uint32_t effect, float dx)
+{
+    const uint32_t with = SPH_EFFECT_VISCOSITY | effect;
+    const double moved = effect_displacement(dim, with, SPH_EFFECT_VISCOSITY, dx);
+    const double pos = parity(dim, with, dx);
+    print_message(
+        "  %dD: the effect itself moves particles up to %.3g m in 200 steps (%.0fx the tolerance)\n", dim,
+        moved, moved / POS_TOL_200);
+    assert_true(moved > 100.0 * POS_TOL_200);
+    assert_true(pos <= POS_TOL_200);
 }
 
 static void test_parity_2d_viscosity(void **state)
@@ -191,6 +257,100 @@ static void test_parity_3d_no_viscosity(void **state)
     (void)state;
     REQUIRE_OPENCL();
     parity(3, SPH_EFFECT_NONE, 0.04f);
+}
+
+static void test_parity_2d_surface_tension(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    effect_parity(2, SPH_EFFECT_SURFACE_TENSION, 0.02f);
+}
+
+static void test_parity_3d_surface_tension(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    effect_parity(3, SPH_EFFECT_SURFACE_TENSION, 0.04f);
+}
+
+static void test_parity_2d_adhesion(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    effect_parity(2, SPH_EFFECT_ADHESION, 0.02f);
+}
+
+static void test_parity_3d_adhesion(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    effect_parity(3, SPH_EFFECT_ADHESION, 0.04f);
+}
+
+static void test_parity_all_effects(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    parity(2, SPH_EFFECT_ALL, 0.02f);
+    parity(3, SPH_EFFECT_ALL, 0.04f);
+}
+
+static int has_kernel(const sph_stats *s, const char *name)
+{
+    for (uint32_t k = 0; k < s->device_kernel_count; ++k)
+        if (!strcmp(s->device_kernel_names[k], name)) return 1;
+    return 0;
+}
+
+/* Effects switched on and off between steps: the device particle state is
+ * kept across the switch (bitwise), the program is rebuilt with and without
+ * the effect kernels, and the world keeps matching a scalar world that
+ * switches at the same steps. */
+static void test_effects_switched_between_steps(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    test_log la, lb;
+    sph_world *a = make_dam(2, SPH_BACKEND_SCALAR, SPH_EFFECT_VISCOSITY, 0.02f, &la);
+    sph_world *b = make_dam(2, SPH_BACKEND_OPENCL, SPH_EFFECT_VISCOSITY, 0.02f, &lb);
+    const uint32_t plan[4] = {SPH_EFFECT_ALL, SPH_EFFECT_VISCOSITY | SPH_EFFECT_ADHESION,
+                              SPH_EFFECT_VISCOSITY | SPH_EFFECT_SURFACE_TENSION, SPH_EFFECT_VISCOSITY};
+    for (int phase = 0; phase < 4; ++phase) {
+        for (int s = 0; s < 40; ++s) {
+            assert_int_equal(sph_world_step(a, 1.0f / 1000.0f), SPH_OK);
+            assert_int_equal(sph_world_step(b, 1.0f / 1000.0f), SPH_OK);
+        }
+        fields before, after;
+        read_fields(b, &before);
+        assert_int_equal(sph_world_set_effects(a, plan[phase]), SPH_OK);
+        assert_int_equal(sph_world_set_effects(b, plan[phase]), SPH_OK);
+        read_fields(b, &after);
+        assert_int_equal(before.n, after.n);
+        assert_memory_equal(before.id, after.id, before.n * sizeof(sph_particle_id));
+        assert_memory_equal(before.x, after.x, before.n * 2 * sizeof(float));
+        assert_memory_equal(before.v, after.v, before.n * 2 * sizeof(float));
+        assert_memory_equal(before.rho, after.rho, before.n * sizeof(float));
+        free_fields(&before);
+        free_fields(&after);
+        assert_int_equal(sph_world_step(a, 1.0f / 1000.0f), SPH_OK);
+        assert_int_equal(sph_world_step(b, 1.0f / 1000.0f), SPH_OK);
+        sph_stats sb;
+        sph_world_get_stats(b, &sb);
+        const int st_on = (plan[phase] & SPH_EFFECT_SURFACE_TENSION) != 0;
+        const int ad_on = (plan[phase] & SPH_EFFECT_ADHESION) != 0;
+        assert_int_equal(sb.pass_enabled[SPH_PASS_SURFACE_TENSION], st_on);
+        assert_int_equal(sb.pass_enabled[SPH_PASS_ADHESION], ad_on);
+        assert_int_equal(has_kernel(&sb, "normals"), st_on);
+        assert_int_equal(has_kernel(&sb, "surface_tension"), st_on);
+        assert_int_equal(has_kernel(&sb, "adhesion"), ad_on);
+        double rho_rel = 0.0;
+        const double pos = compare(a, b, 2, &rho_rel);
+        print_message("  after switching to %s: position diff %.3g m, density rel. diff %.3g\n",
+                      effects_label(plan[phase]), pos, rho_rel);
+        assert_true(pos <= POS_TOL_200 && rho_rel <= RHO_REL_TOL);
+    }
+    sph_world_destroy(a);
+    sph_world_destroy(b);
 }
 
 /* Particles leaving the domain (removed on the device) and removal by id
@@ -243,12 +403,16 @@ static void test_parity_removal(void **state)
 
 /* A cluster far denser than the rest lattice: every particle has more
  * neighbours than the device's neighbour lists hold (32 in 2D, 64 in 3D),
- * so the pressure kernel searches the grid again; still equal to scalar. */
+ * so the pressure kernel (and, with all effects on, the normals, surface
+ * tension and adhesion kernels) searches the grid again; still equal to
+ * scalar. */
 static void test_parity_dense_cluster(void **state)
 {
     (void)state;
     REQUIRE_OPENCL();
-    for (int dim = 2; dim <= 3; ++dim) {
+    for (int run = 0; run < 4; ++run) {
+        const int dim = 2 + run % 2;
+        const uint32_t effects = run < 2 ? SPH_EFFECT_VISCOSITY : SPH_EFFECT_ALL;
         sph_world *w[2];
         const sph_backend be[2] = {SPH_BACKEND_SCALAR, SPH_BACKEND_OPENCL};
         test_log logs[2];
@@ -262,6 +426,9 @@ static void test_parity_dense_cluster(void **state)
         for (int k = 0; k < 2; ++k) {
             sph_world_def def = test_def(dim, &logs[k]);
             def.backend = be[k];
+            def.effects = effects;
+            def.surface_tension = parity_gamma;
+            def.adhesion = parity_beta;
             assert_int_equal(sph_world_create(&def, &w[k]), SPH_OK);
             const float tmin[3] = {0.44f, 0.44f, 0.44f}, tmax[3] = {0.58f, 0.58f, 0.58f};
             assert_int_equal(sph_world_add_boundary_box(w[k], tmin, tmax, 0.02f, SPH_BOX_CLOSED, NULL),
@@ -271,8 +438,8 @@ static void test_parity_dense_cluster(void **state)
         }
         double rho_rel = 0.0;
         const double pos = compare(w[0], w[1], dim, &rho_rel);
-        print_message("  %dD, 150 particles in one cell: density rel. diff %.3g, position diff %.3g m\n", dim,
-                      rho_rel, pos);
+        print_message("  %dD %s, 150 particles in one cell: density rel. diff %.3g, position diff %.3g m\n",
+                      dim, effects_label(effects), rho_rel, pos);
         assert_true(rho_rel <= RHO_REL_TOL && pos <= 1e-6);
         for (int k = 0; k < 2; ++k) sph_world_destroy(w[k]);
     }
@@ -697,6 +864,12 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_parity_2d_no_viscosity),
         cmocka_unit_test(test_parity_3d_viscosity),
         cmocka_unit_test(test_parity_3d_no_viscosity),
+        cmocka_unit_test(test_parity_2d_surface_tension),
+        cmocka_unit_test(test_parity_3d_surface_tension),
+        cmocka_unit_test(test_parity_2d_adhesion),
+        cmocka_unit_test(test_parity_3d_adhesion),
+        cmocka_unit_test(test_parity_all_effects),
+        cmocka_unit_test(test_effects_switched_between_steps),
         cmocka_unit_test(test_parity_removal),
         cmocka_unit_test(test_parity_dense_cluster),
         cmocka_unit_test(test_rollback),

@@ -262,6 +262,80 @@ static void test_velocity_parity(void **state)
     }
 }
 
+/* Surface tension and adhesion (Akinci et al. 2013) on SIMD: the SIMD
+ * backend runs the scalar passes for them on its own arrays, after its
+ * density and pressure, so the difference is only what SIMD's density and
+ * pressure sums round differently. Velocities after 40 substeps of 1/4000 s
+ * with all effects on (gamma 5, beta 50: strong enough to matter), against
+ * how much the effects themselves change the velocities, and positions after
+ * 200 steps under the position tolerance. Measured (SSE2): velocities 1.9e-4
+ * (2D) and 9e-6 (3D) of the largest speed, while the effects change them by
+ * 0.97 and 0.92 of it; positions 7.6e-3 and 1.4e-3 spacings. */
+static void check_effects_parity(const scene *sc)
+{
+    state s[3];
+    for (int k = 0; k < 3; ++k) { /* scalar with, SIMD with, scalar without */
+        sph_world_def d =
+            scene_def(sc, k == 1 ? SPH_BACKEND_SIMD : SPH_BACKEND_SCALAR, SPH_KERNEL_WENDLAND_C2);
+        d.effects = k == 2 ? SPH_EFFECT_VISCOSITY : SPH_EFFECT_ALL;
+        d.surface_tension = 5.0f;
+        d.adhesion = 50.0f;
+        sph_world *w = make_scene(&d);
+        run_steps_dt(w, 40, 1.0f / 4000.0f);
+        read_state(w, sc->dim, &s[k]);
+        sph_world_destroy(w);
+    }
+    assert_int_equal(s[0].n, s[1].n);
+    double vmax = 0.0, worst = 0.0, effect = 0.0;
+    for (uint32_t i = 0; i < s[0].n * (uint32_t)sc->dim; ++i) {
+        vmax = fmax(vmax, fabs((double)s[0].v[i]));
+        worst = fmax(worst, fabs((double)s[0].v[i] - (double)s[1].v[i]));
+        effect = fmax(effect, fabs((double)s[0].v[i] - (double)s[2].v[i]));
+    }
+    for (int k = 0; k < 3; ++k) free_state(&s[k]);
+    if (verbose())
+        printf("  %dD all effects: worst velocity difference %.2e of the largest speed %.3f m/s; the effects "
+               "themselves change velocities by %.2e of it\n",
+               sc->dim, worst / vmax, vmax, effect / vmax);
+    assert_true(effect > 10.0 * VEL_REL_TOL * vmax); /* a missing effect would fail below */
+    assert_true(worst <= VEL_REL_TOL * vmax);
+
+    sph_world_def ds = scene_def(sc, SPH_BACKEND_SCALAR, SPH_KERNEL_WENDLAND_C2);
+    sph_world_def dv = scene_def(sc, SPH_BACKEND_SIMD, SPH_KERNEL_WENDLAND_C2);
+    ds.effects = dv.effects = SPH_EFFECT_ALL;
+    ds.surface_tension = dv.surface_tension = 5.0f;
+    ds.adhesion = dv.adhesion = 50.0f;
+    sph_world *a = make_scene(&ds), *b = make_scene(&dv);
+    run_steps_dt(a, 200, PARITY_DT);
+    run_steps_dt(b, 200, PARITY_DT);
+    read_state(a, sc->dim, &s[0]);
+    read_state(b, sc->dim, &s[1]);
+    assert_int_equal(s[0].n, s[1].n);
+    double pos = 0.0;
+    for (uint32_t i = 0; i < s[0].n; ++i) {
+        double d2 = 0.0;
+        for (int k = 0; k < sc->dim; ++k) {
+            const double d = (double)s[0].x[sc->dim * i + k] - (double)s[1].x[sc->dim * i + k];
+            d2 += d * d;
+        }
+        pos = fmax(pos, sqrt(d2) / sc->dx);
+    }
+    if (verbose())
+        printf("  %dD all effects after 200 steps: worst position difference %.2e spacings\n", sc->dim, pos);
+    assert_true(pos <= (sc->dim == 2 ? POS_TOL_2D : POS_TOL_3D));
+    free_state(&s[0]);
+    free_state(&s[1]);
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+}
+
+static void test_effects_parity(void **state)
+{
+    (void)state;
+    check_effects_parity(&scene_2d);
+    check_effects_parity(&scene_3d);
+}
+
 /* Crowded particles (a lattice at half the spacing: 4x the neighbours in
  * 2D, 8x in 3D) overflow the neighbour lists' pools and, in 3D, the
  * candidate buffer; those particles take the scalar reference pass, and the
@@ -486,6 +560,7 @@ int main(void)
         cmocka_unit_test(test_position_parity_2d),
         cmocka_unit_test(test_position_parity_3d),
         cmocka_unit_test(test_velocity_parity),
+        cmocka_unit_test(test_effects_parity),
         cmocka_unit_test(test_crowded_falls_back_to_scalar),
         cmocka_unit_test(test_deterministic_same_scene_twice),
         cmocka_unit_test(test_deterministic_1_vs_2_threads),

@@ -1,5 +1,6 @@
 /* Surface tension and adhesion (Akinci, Akinci & Teschner 2013): the 2D
- * kernel normalisations we derived, square to circle, adhesion slowing a drop
+ * kernel normalisations we derived, square to circle, the mode-2 oscillation
+ * of a drop (period against gamma, effective sigma), adhesion slowing a drop
  * on a wall, strong cohesion staying stable, and zero cost when off. */
 #include "test_util.h"
 
@@ -113,6 +114,181 @@ static void test_square_becomes_round(void **st)
         printf("  circularity after 0.5 s: %.3f with, %.3f without\n", with, without);
     assert_true(with > 0.9);
     assert_true(without < 0.85);
+}
+
+/* ---- oscillating 2D drop (REFERENCE.md section 6) ----------------------
+ *
+ * A drop of radius r0 in zero gravity, perturbed in mode 2, oscillates with
+ *   omega^2 = (n^3 - n) sigma / (rho r0^3) = 6 sigma / (rho r0^3)   (n = 2)
+ * (Rayleigh's 2D result, gas neglected). Akinci's gamma is not sigma, but
+ * both of its forces are linear in gamma, so sigma_eff should be too and
+ * the period should scale as 1 / sqrt(gamma): doubling gamma divides it by
+ * sqrt(2). The test measures the period from the zero crossings of the
+ * second-moment difference Q = <x^2> - <y^2> (about the centre of mass),
+ * prints the sigma the period implies, and checks the ratio.
+ *
+ * The choices, and why (each measured on this scene, scalar path):
+ * - r0 = 0.1 m at spacing 1 cm: 316 particles, cheap (about 12 s for both
+ *   runs on one core).
+ * - Support radius h = 3 spacings instead of the default 2.1. At 2.1 the
+ *   drop behaves like an elastic solid that yields: at gamma = 2 it swung
+ *   once, then crept (zero crossings at 0.21, 1.16 and 1.55 s where a
+ *   period of about 0.7 s was expected, Q stalled for tenths of a second at
+ *   each extreme), and at gamma = 1 it stuck on such plateaus between
+ *   swings (crossings at 0.40 and 1.46 s only, in 1.5 s). The cohesion
+ *   kernel is repulsive below 0.273 h, which is 0.57 spacings at h = 2.1:
+ *   cohesion squeezes neighbours well inside the lattice spacing and, with
+ *   only 12 neighbours, each particle sits in a deep well, so the lattice
+ *   resists shear. At h = 3 spacings (0.82 spacings, 28 neighbours) the
+ *   forces are smoother, the particles slide, and gamma = 1 and 2 give clean
+ *   oscillations (gamma = 4: two clean periods, then damped into noise).
+ * - Stiffness k = 100 (c0 = 10 m/s, 100x the flow speed): the Laplace
+ *   pressure sigma / r0 is under 1 kPa, so compression stays below 0.1 %, and
+ *   the CFL step is 3x longer than at the default k = 1000.
+ * - Viscosity off while oscillating (a physical nu would damp mode 2 at
+ *   4 nu / r0^2: negligible, and the effect only adds cost); on at 5 Pa s
+ *   for 0.3 s of relaxation first, which damps the ripples of the square
+ *   lattice cut into a disc.
+ * - The perturbation is the mode-2 potential flow v = a (x, -y), with
+ *   a = sqrt(gamma) 1/s, so both runs reach the same deformation (about
+ *   10 % of the radius); the same amplitude at gamma = 2 came out noisier. */
+typedef struct drop_result {
+    double period;   /* s */
+    double sigma;    /* N/m implied by the period */
+    double r0;       /* m, radius of a disc of the drop's area */
+    double q_max;    /* largest |Q| / <r^2>, the relative deformation */
+    int crossings;   /* zero crossings of Q seen */
+    uint32_t n, end; /* particles at the start and at the end */
+} drop_result;
+
+#define DROP_MAX 400
+#define DROP_HALF_PERIODS 4 /* the period is measured over two full periods */
+
+static void drop_moments(const float *x, uint32_t n, double *out_q, double *out_r2)
+{
+    double cx = 0.0, cy = 0.0, qx = 0.0, qy = 0.0;
+    for (uint32_t i = 0; i < n; ++i) {
+        cx += x[2 * i];
+        cy += x[2 * i + 1];
+    }
+    cx /= n;
+    cy /= n;
+    for (uint32_t i = 0; i < n; ++i) {
+        qx += (x[2 * i] - cx) * (x[2 * i] - cx);
+        qy += (x[2 * i + 1] - cy) * (x[2 * i + 1] - cy);
+    }
+    *out_q = (qx - qy) / n;
+    *out_r2 = (qx + qy) / n;
+}
+
+static sph_world_def drop_def(float gamma, float viscosity)
+{
+    const float dx = 0.01f;
+    sph_world_def d = sph_world_def_default();
+    d.gravity[1] = 0.0f;
+    d.particle_spacing = dx;
+    d.smoothing_radius = 3.0f * dx;
+    d.stiffness = 100.0f;
+    d.particle_capacity = DROP_MAX;
+    d.boundary_capacity = 0;
+    d.surface_tension = gamma;
+    d.viscosity = viscosity;
+    d.effects = SPH_EFFECT_SURFACE_TENSION | (viscosity > 0.0f ? SPH_EFFECT_VISCOSITY : 0u);
+    d.domain_min[0] = d.domain_min[1] = -1.0f;
+    d.domain_max[0] = d.domain_max[1] = 1.0f;
+    return d;
+}
+
+static drop_result oscillating_drop(float gamma, float max_seconds)
+{
+    static float x[2 * DROP_MAX], v[2 * DROP_MAX];
+    const float dx = 0.01f, r0 = 0.1f, frame = 1.0f / 500.0f;
+    drop_result res;
+    memset(&res, 0, sizeof res);
+    /* a square lattice cut to a disc, relaxed with viscosity */
+    sph_world_def d = drop_def(gamma, 5.0f);
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&d, &w), SPH_OK);
+    uint32_t n = 0;
+    for (int j = -11; j <= 11; ++j)
+        for (int i = -11; i <= 11; ++i) {
+            const float px = ((float)i + 0.5f) * dx, py = ((float)j + 0.5f) * dx;
+            if (px * px + py * py <= r0 * r0) {
+                x[2 * n] = px;
+                x[2 * n + 1] = py;
+                ++n;
+            }
+        }
+    assert_int_equal(sph_world_add_particles(w, n, x, NULL, NULL), SPH_OK);
+    for (int f = 0; f < (int)(0.3f / frame); ++f) assert_int_equal(sph_world_step(w, frame), SPH_OK);
+    sph_query q = {0};
+    q.positions = x;
+    q.capacity = DROP_MAX;
+    uint32_t got = 0;
+    assert_int_equal(sph_world_query(w, &q, &got), SPH_OK);
+    assert_int_equal(got, n);
+    sph_world_destroy(w);
+
+    /* the same particles with the mode-2 velocity field, viscosity off */
+    double cx = 0.0, cy = 0.0;
+    for (uint32_t i = 0; i < n; ++i) {
+        cx += x[2 * i] / n;
+        cy += x[2 * i + 1] / n;
+    }
+    const double a = sqrt((double)gamma);
+    for (uint32_t i = 0; i < n; ++i) {
+        v[2 * i] = (float)(a * (x[2 * i] - cx));
+        v[2 * i + 1] = (float)(-a * (x[2 * i + 1] - cy));
+    }
+    d = drop_def(gamma, 0.0f);
+    assert_int_equal(sph_world_create(&d, &w), SPH_OK);
+    assert_int_equal(sph_world_add_particles(w, n, x, v, NULL), SPH_OK);
+    double crossing[DROP_HALF_PERIODS + 1], last_q = 0.0;
+    int nc = 0;
+    for (int f = 1; f <= (int)(max_seconds / frame) && nc <= DROP_HALF_PERIODS; ++f) {
+        assert_int_equal(sph_world_step(w, frame), SPH_OK);
+        assert_int_equal(sph_world_query(w, &q, &got), SPH_OK);
+        double qq = 0.0, r2 = 0.0;
+        drop_moments(x, got, &qq, &r2);
+        res.q_max = fmax(res.q_max, fabs(qq) / r2);
+        /* Q starts at 0 with the kick; crossings after the first frame */
+        if (f > 1 && (qq > 0.0) != (last_q > 0.0))
+            crossing[nc++] = frame * ((f - 1) + last_q / (last_q - qq)); /* linear interpolation */
+        last_q = qq;
+    }
+    res.n = n;
+    res.end = got;
+    res.crossings = nc;
+    res.r0 = sqrt((double)n * dx * dx / M_PI);
+    if (nc == DROP_HALF_PERIODS + 1) {
+        res.period = 2.0 * (crossing[DROP_HALF_PERIODS] - crossing[0]) / DROP_HALF_PERIODS;
+        const double omega = 2.0 * M_PI / res.period;
+        res.sigma = omega * omega * 1000.0 * res.r0 * res.r0 * res.r0 / 6.0; /* rho0 = 1000 */
+    }
+    sph_world_destroy(w);
+    return res;
+}
+
+/* Measured (scalar, gcc -O2): gamma 1: period 0.948 s, sigma_eff 7.38 N/m;
+ * gamma 2: 0.699 s, 13.6 N/m; ratio 0.737 against 1/sqrt(2) = 0.707
+ * (+4.2 %), so sigma_eff grows a little less than linearly (x1.84). */
+static void test_drop_oscillation_period(void **st)
+{
+    (void)st;
+    const drop_result one = oscillating_drop(1.0f, 4.0f), two = oscillating_drop(2.0f, 3.0f);
+    const drop_result *r[2] = {&one, &two};
+    for (int k = 0; k < 2; ++k) {
+        print_message("  gamma %d: %u particles, r0 %.4f m, deformation up to %.3f, period %.4f s "
+                      "(%d zero crossings), effective sigma %.3f N/m\n",
+                      k + 1, r[k]->n, r[k]->r0, r[k]->q_max, r[k]->period, r[k]->crossings, r[k]->sigma);
+        assert_int_equal(r[k]->end, r[k]->n);                     /* nothing lost */
+        assert_int_equal(r[k]->crossings, DROP_HALF_PERIODS + 1); /* it oscillated, two full periods */
+        assert_true(r[k]->q_max > 0.05 && r[k]->q_max < 0.5);     /* a real but moderate deformation */
+    }
+    const double ratio = two.period / one.period, expect = 1.0 / sqrt(2.0);
+    print_message("  period ratio gamma 2 / gamma 1: %.3f (1/sqrt(2) = %.3f, %+.1f %%); sigma ratio %.3f\n",
+                  ratio, expect, 100.0 * (ratio / expect - 1.0), two.sigma / one.sigma);
+    assert_true(fabs(ratio / expect - 1.0) < 0.15);
 }
 
 /* A block of water on a vertical wall: with strong adhesion it slides down
@@ -273,6 +449,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_2d_normalisations),
         cmocka_unit_test(test_square_becomes_round),
+        cmocka_unit_test(test_drop_oscillation_period),
         cmocka_unit_test(test_adhesion_holds_a_drop_on_a_wall),
         cmocka_unit_test(test_strong_cohesion_stays_stable),
         cmocka_unit_test(test_zero_cost_when_off),

@@ -7,6 +7,7 @@
 #   make demo            install missing Debian packages, render the dam break with
 #                        OSMesa to out/frames/frame_NNNN.png and out/demo.gif
 #   make bench           speed benchmark, writes docs/bench.md
+#   make bench-effects   only its effect cost section (the rest of docs/bench.md is kept)
 #   make SIMD=avx2       instruction set of the SIMD backend: sse2 (default on
 #                        x86-64: runs on any x86-64), avx2, avx512, neon (AArch64),
 #                        native (-march=native, the widest this CPU has) or none
@@ -96,7 +97,7 @@ DEPS_TEST = libcmocka-dev libosmesa6-dev libpng-dev
 # no GIF or palette code of our own is needed.
 DEPS_DEMO = libosmesa6-dev libpng-dev gifsicle imagemagick
 
-.PHONY: all lib test examples demo deps deps-test deps-demo clean bench
+.PHONY: all lib test examples demo deps deps-test deps-demo clean bench bench-effects
 .PHONY: test-soak fuzz fuzz-replay valgrind install test-install lint accuracy test-arm64 format format-check docs
 all: lib
 lib: $(BUILD)/libsph.a $(BUILD)/libsph.so
@@ -201,6 +202,10 @@ BENCH_SIMD ?= native
 bench:
 	$(MAKE) BUILD=build/bench-$(BENCH_SIMD) SIMD=$(BENCH_SIMD) build/bench-$(BENCH_SIMD)/sph_bench
 	./bench/run_bench.sh build/bench-$(BENCH_SIMD) $(BENCH_SIMD)
+# Only the effect cost section of docs/bench.md (a few minutes instead of the whole set).
+bench-effects:
+	$(MAKE) BUILD=build/bench-$(BENCH_SIMD) SIMD=$(BENCH_SIMD) build/bench-$(BENCH_SIMD)/sph_bench
+	./bench/run_bench.sh build/bench-$(BENCH_SIMD) $(BENCH_SIMD) effects
 
 # The long stability cases (a resting tank for 100k substeps).
 test-soak: deps-test $(BUILD)/tests/soak_tank

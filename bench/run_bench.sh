@@ -1,11 +1,22 @@
 #!/bin/sh
 # Runs the standard benchmark set and writes docs/bench.md (make bench).
-# Usage: bench/run_bench.sh BUILD_DIR SIMD_CHOICE
+# Usage: bench/run_bench.sh BUILD_DIR SIMD_CHOICE [effects]
 # Every line runs scalar, SIMD on 1 thread and SIMD on 2 threads side by side
 # in one process (alternating step by step), so ratios survive a noisy machine.
+# The last section is the effect cost table (every combination of viscosity,
+# surface tension and adhesion, each backend, all side by side in one process
+# per scene). With the third argument `effects` (make bench-effects) only that
+# section is measured, and it replaces the one in docs/bench.md (or is added
+# at the end), leaving the rest of the file as it was.
 set -eu
 bin="$1/sph_bench"
 simd="${2:-unknown}"
+part="${3:-all}"
+case "$part" in all | effects) ;; *)
+    echo "run_bench.sh: third argument must be 'effects' (or nothing)" >&2
+    exit 2
+    ;;
+esac
 out=docs/bench.md
 tmp=$(mktemp)
 ratios=$(mktemp)
@@ -15,6 +26,108 @@ cmds=$(mktemp)
 if [ -z "${BACKENDS:-}" ]; then
     BACKENDS=scalar,simd
     "$bin" --scene dam2d --n 200 --steps 1 --warmup 0 --backend opencl >/dev/null 2>&1 && BACKENDS=scalar,simd,opencl
+fi
+
+# The effect cost section, written to $1: ms per step of each effect
+# combination on each backend (SIMD on 1 thread), side by side in one
+# process per scene, and the effect passes' own times.
+EFFECT_SETS="none viscosity surface_tension adhesion viscosity,surface_tension viscosity,adhesion surface_tension,adhesion viscosity,surface_tension,adhesion"
+effect_section() {
+    fout="$1"
+    fjson=$(mktemp)
+    fcmds=$(mktemp)
+    fargs=""
+    for e in $EFFECT_SETS; do fargs="$fargs --effects $e"; done
+    for sc in "dam2d --n 16384 --steps 30 --warmup 5" "dam3d --n 16384 --steps 8 --warmup 2"; do
+        # shellcheck disable=SC2086 # word splitting is wanted here
+        set -- --scene $sc $fargs --backend "$BACKENDS" --threads 1
+        echo "sph_bench $*" >> "$fcmds"
+        echo "\$ sph_bench $*" >&2
+        "$bin" "$@" --json 2>/dev/null | grep '"scene"' >> "$fjson"
+    done
+    {
+        echo "<!-- effect-cost:begin (bench/run_bench.sh; \`make bench-effects\` remakes only this section) -->"
+        echo "## Effect cost"
+        echo
+        echo "Milliseconds per step (one substep; median) of the dam-break scenes with each"
+        echo "combination of effects, per backend, every combination and backend side by side"
+        echo "in one process per scene (alternating step by step), so the differences are the"
+        echo "effects' cost, not the machine's load. Default def (Wendland C2, h = 2.1 dx,"
+        echo "gamma = beta = 1); SIMD on 1 thread; OpenCL on PoCL (the CPU) when listed."
+        echo "\"x none\" is the ratio to the same backend's run without effects."
+        echo
+        echo "- machine: $(lscpu | sed -n 's/^Model name: *//p' | head -1), $(nproc) cores, shared"
+        echo "- load while measuring: $(cut -d' ' -f1-3 /proc/loadavg) (1/5/15 min)"
+        echo "- commit: $(git rev-parse --short HEAD 2>/dev/null || echo unknown); build: SIMD=$simd; date: $(date -u +%Y-%m-%d)"
+        echo
+        sed -e 's/[{}"]//g' "$fjson" | awk -F, '{
+            for (i = 1; i <= NF; i++) { split($i, kv, ":"); v[kv[1]] = kv[2] }
+            s = v["scene"] " (" v["n"] ")"; e = v["effects"]; b = v["backend"]
+            if (!(s in seen_s)) { seen_s[s] = 1; scenes[ns++] = s }
+            if (!(e in seen_e)) { seen_e[e] = 1; effs[ne++] = e }
+            if (!(b in seen_b)) { seen_b[b] = 1; bes[nbe++] = b; isa[b] = v["isa"] }
+            ms[s, e, b] = v["ms_per_step"]
+        } END {
+            printf "| scene | effects |"
+            for (k = 0; k < nbe; k++) printf " %s (%s) ms/step | x none |", bes[k], isa[bes[k]]
+            printf "\n|---|---|"
+            for (k = 0; k < nbe; k++) printf "---|---|"
+            printf "\n"
+            for (i = 0; i < ns; i++) for (j = 0; j < ne; j++) {
+                printf "| %s | %s |", scenes[i], effs[j]
+                for (k = 0; k < nbe; k++) {
+                    m = ms[scenes[i], effs[j], bes[k]]; base = ms[scenes[i], "none", bes[k]]
+                    printf " %.2f | %s |", m, base > 0 ? sprintf("%.2f", m / base) : "-"
+                }
+                printf "\n"
+            }
+        }'
+        echo
+        echo "Each run's passes (mean ms per step):"
+        echo
+        echo "| scene | particles | effects | backend | isa | ms/step | x none | normals | surface_tension | adhesion | viscosity | pressure | density |"
+        echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        sed -e 's/[{}"]//g' "$fjson" | awk -F, '{
+            for (i = 1; i <= NF; i++) { split($i, kv, ":"); v[kv[1]] = kv[2] }
+            key = v["scene"] " " v["backend"]
+            if (v["effects"] == "none") base[key] = v["ms_per_step"]
+            ratio = (key in base) && base[key] > 0 ? sprintf("%.2f", v["ms_per_step"] / base[key]) : "-"
+            printf "| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n",
+                v["scene"], v["n"], v["effects"], v["backend"], v["isa"], v["ms_per_step"], ratio,
+                v["ms_normals"], v["ms_surface_tension"], v["ms_adhesion"], v["ms_viscosity"],
+                v["ms_pressure"], v["ms_density"] }'
+        echo
+        echo "Pass columns: mean ms per step (OpenCL: device time of the pass's kernels; its"
+        echo "viscosity sum runs inside the pressure kernel, so it shows as 0 and is in pressure)."
+        echo "Without adhesion the adhesion pass is not in the pipeline (0), and so on."
+        echo
+        echo "Commands (from the repository root, after \`make bench\` built the binary):"
+        echo
+        echo '```'
+        sed -e "s|^sph_bench|$bin|" "$fcmds" | sed -e 's/$/ --json/'
+        echo '```'
+        echo "<!-- effect-cost:end -->"
+    } > "$fout"
+    rm -f "$fjson" "$fcmds"
+}
+
+if [ "$part" = effects ]; then
+    sec=$(mktemp)
+    effect_section "$sec"
+    if grep -q '^<!-- effect-cost:begin' "$out" 2>/dev/null; then
+        # replace the old section in place
+        awk -v secfile="$sec" '
+            /^<!-- effect-cost:begin/ { while ((getline line < secfile) > 0) print line; skip = 1; next }
+            /^<!-- effect-cost:end/ { skip = 0; next }
+            !skip { print }' "$out" > "$out.tmp"
+        mv "$out.tmp" "$out"
+    else
+        { [ -f "$out" ] && cat "$out" && echo; cat "$sec"; } > "$out.tmp"
+        mv "$out.tmp" "$out"
+    fi
+    rm -f "$sec" "$tmp" "$ratios" "$cmds"
+    echo "wrote the effect cost section of $out"
+    exit 0
 fi
 run() {
     echo "sph_bench $* --backend $BACKENDS --threads 1,2 --json" >> "$cmds"
@@ -104,6 +217,9 @@ run --scene dam3d --n 262144 --steps 4 --warmup 1
     echo '```'
     cat "$tmp"
     echo '```'
+    echo
+    effect_section "$tmp.fx"
+    cat "$tmp.fx"
 } > "$out"
-rm -f "$tmp" "$tmp.one" "$ratios" "$cmds"
+rm -f "$tmp" "$tmp.one" "$tmp.fx" "$ratios" "$cmds"
 echo "wrote $out"

@@ -3,13 +3,20 @@
  * resolutions), per particle, and per pass.
  *
  *   sph_bench [--scene dam2d|dam3d|tank2d|tank3d] [--n N] [--backend LIST]
- *             [--threads LIST] [--steps S] [--warmup W] [--effects LIST] [--json]
+ *             [--threads LIST] [--steps S] [--warmup W] [--effects LIST]...
+ *             [--json]
  *
  * --backend takes a comma list (scalar,simd,opencl,...) and --threads too
  * (1,2): one run per backend and thread count (the scalar path runs once, on
  * 1 thread), all in one process, alternating step by step, and the ratio of
  * medians to the first run is printed, so comparisons are side by side.
  * Threads come from the library's built-in pool (def.worker_count).
+ *
+ * --effects takes a comma list of none, viscosity, surface_tension and
+ * adhesion (default viscosity). Given more than once, every effect set runs
+ * with every backend, still side by side in one process, and each set's
+ * median is compared with the first set's on the same backend (the cost of
+ * the effects). Output names a set with '+' (viscosity+adhesion).
  *
  * OpenCL rows also give the program build time, first (this process's first
  * build of these options; PoCL may still hit its own disk cache, set
@@ -25,7 +32,8 @@
 #include <string.h>
 #include <time.h>
 
-#define MAX_BACKENDS 8 /* runs: backends x thread counts */
+#define MAX_BACKENDS 32 /* runs: effect sets x backends x thread counts */
+#define MAX_EFFECT_SETS 8
 
 static double now_s(void)
 {
@@ -61,18 +69,34 @@ static int parse_backend(const char *s, sph_backend *out)
     return 1;
 }
 
-static int parse_effects(const char *s, uint32_t *out)
+/* A comma list of effects; writes the mask and its name with '+' between
+ * the effects in a fixed order ("none" for none), so the JSON stays one
+ * comma-separated object per run. */
+static int parse_effects(const char *s, uint32_t *out, char *name, size_t name_size)
 {
+    static const struct {
+        const char *name;
+        uint32_t bit;
+    } known[] = {{"viscosity", SPH_EFFECT_VISCOSITY},
+                 {"surface_tension", SPH_EFFECT_SURFACE_TENSION},
+                 {"adhesion", SPH_EFFECT_ADHESION}};
     char buf[256];
     snprintf(buf, sizeof buf, "%s", s);
     *out = 0;
     for (char *tok = strtok(buf, ","); tok; tok = strtok(NULL, ",")) {
         if (!strcmp(tok, "none")) continue;
-        if (!strcmp(tok, "viscosity"))
-            *out |= SPH_EFFECT_VISCOSITY;
-        else
-            return 0;
+        size_t k = 0;
+        while (k < sizeof known / sizeof known[0] && strcmp(tok, known[k].name)) ++k;
+        if (k == sizeof known / sizeof known[0]) return 0;
+        *out |= known[k].bit;
     }
+    name[0] = '\0';
+    for (size_t k = 0; k < sizeof known / sizeof known[0]; ++k)
+        if (*out & known[k].bit) {
+            const size_t len = strlen(name);
+            snprintf(name + len, name_size - len, "%s%s", len ? "+" : "", known[k].name);
+        }
+    if (!*out) snprintf(name, name_size, "none");
     return 1;
 }
 
@@ -121,8 +145,9 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
 
 int main(int argc, char **argv)
 {
-    const char *scene_name = "dam2d", *backends_arg = "scalar", *effects_arg = "viscosity",
-               *threads_arg = "1";
+    const char *scene_name = "dam2d", *backends_arg = "scalar", *threads_arg = "1";
+    const char *effects_args[MAX_EFFECT_SETS] = {"viscosity"};
+    int n_effect_sets = 0; /* --effects given so far; none given: the default above */
     int n = 16384, steps = 50, warmup = 10, json = 0;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -146,9 +171,13 @@ int main(int argc, char **argv)
             steps = atoi(v);
         else if (!strcmp(a, "--warmup"))
             warmup = atoi(v);
-        else if (!strcmp(a, "--effects"))
-            effects_arg = v;
-        else {
+        else if (!strcmp(a, "--effects")) {
+            if (n_effect_sets == MAX_EFFECT_SETS) {
+                fprintf(stderr, "sph_bench: at most %d --effects\n", MAX_EFFECT_SETS);
+                return 2;
+            }
+            effects_args[n_effect_sets++] = v;
+        } else {
             fprintf(stderr, "sph_bench: unknown flag %s\n", a);
             return 2;
         }
@@ -157,9 +186,16 @@ int main(int argc, char **argv)
     const scene *sc = NULL;
     for (size_t k = 0; k < sizeof scenes / sizeof scenes[0]; ++k)
         if (!strcmp(scenes[k].name, scene_name)) sc = &scenes[k];
-    uint32_t effects = 0;
-    if (!sc || n < 100 || steps < 1 || warmup < 0 || !parse_effects(effects_arg, &effects)) {
-        fprintf(stderr, "sph_bench: bad --scene, --n (>= 100), --steps (>= 1), --warmup or --effects\n");
+    if (n_effect_sets == 0) n_effect_sets = 1;
+    uint32_t effect_sets[MAX_EFFECT_SETS] = {0};
+    char effect_names[MAX_EFFECT_SETS][64];
+    int effects_ok = 1;
+    for (int e = 0; e < n_effect_sets; ++e)
+        effects_ok &=
+            parse_effects(effects_args[e], &effect_sets[e], effect_names[e], sizeof effect_names[e]);
+    if (!sc || n < 100 || steps < 1 || warmup < 0 || !effects_ok) {
+        fprintf(stderr, "sph_bench: bad --scene, --n (>= 100), --steps (>= 1), --warmup or --effects "
+                        "(a comma list of none, viscosity, surface_tension, adhesion)\n");
         return 2;
     }
     int thread_list[MAX_BACKENDS], nt = 0;
@@ -173,32 +209,35 @@ int main(int argc, char **argv)
         }
         ++nt;
     }
-    /* one run per backend and thread count; the scalar path is single-threaded,
-     * so it runs once, at 1 thread */
+    /* one run per effect set, backend and thread count; the scalar path is
+     * single-threaded, so it runs once, at 1 thread */
     sph_backend be[MAX_BACKENDS];
     const char *be_name[MAX_BACKENDS];
-    int thr[MAX_BACKENDS];
+    int thr[MAX_BACKENDS], fx[MAX_BACKENDS];
     int nb = 0;
     char list[128];
-    snprintf(list, sizeof list, "%s", backends_arg);
-    for (char *tok = strtok(list, ","); tok; tok = strtok(NULL, ",")) {
-        sph_backend kind;
-        if (!parse_backend(tok, &kind)) {
-            fprintf(stderr, "sph_bench: unknown backend %s\n", tok);
-            return 2;
-        }
-        for (int k = 0; k < nt && nb < MAX_BACKENDS; ++k) {
-            if (kind == SPH_BACKEND_SCALAR && k > 0) break;
-            be[nb] = kind;
-            be_name[nb] = tok;
-            thr[nb++] = kind == SPH_BACKEND_SCALAR ? 1 : thread_list[k];
+    for (int e = 0; e < n_effect_sets; ++e) {
+        snprintf(list, sizeof list, "%s", backends_arg);
+        for (char *tok = strtok(list, ","); tok; tok = strtok(NULL, ",")) {
+            sph_backend kind;
+            if (!parse_backend(tok, &kind)) {
+                fprintf(stderr, "sph_bench: unknown backend %s\n", tok);
+                return 2;
+            }
+            for (int k = 0; k < nt && nb < MAX_BACKENDS; ++k) {
+                if (kind == SPH_BACKEND_SCALAR && k > 0) break;
+                be[nb] = kind;
+                be_name[nb] = tok; /* into list, which every set refills with the same text */
+                thr[nb] = kind == SPH_BACKEND_SCALAR ? 1 : thread_list[k];
+                fx[nb++] = e;
+            }
         }
     }
     sph_world *w[MAX_BACKENDS] = {NULL};
     uint32_t count[MAX_BACKENDS] = {0}, capacity[MAX_BACKENDS] = {0};
     double build_first[MAX_BACKENDS] = {0}, build_cached[MAX_BACKENDS] = {0};
     for (int b = 0; b < nb; ++b) {
-        sph_status st = build(sc, n, be[b], effects, thr[b], &w[b], &count[b], &capacity[b]);
+        sph_status st = build(sc, n, be[b], effect_sets[fx[b]], thr[b], &w[b], &count[b], &capacity[b]);
         if (st != SPH_OK) {
             fprintf(stderr, "sph_bench: backend %s: %s\n", be_name[b], sph_status_string(st));
             return 1;
@@ -209,7 +248,7 @@ int main(int argc, char **argv)
             build_first[b] = s0.program_build_seconds;
             sph_world *again = NULL; /* same options: the in-process cache */
             uint32_t c2 = 0, cap2 = 0;
-            if (build(sc, 128, be[b], effects, thr[b], &again, &c2, &cap2) == SPH_OK) {
+            if (build(sc, 128, be[b], effect_sets[fx[b]], thr[b], &again, &c2, &cap2) == SPH_OK) {
                 sph_world_get_stats(again, &s0);
                 build_cached[b] = s0.program_build_seconds;
                 sph_world_destroy(again);
@@ -256,7 +295,7 @@ int main(int argc, char **argv)
                    "\"effects\":\"%s\",\"steps\":%d,\"neighbors\":%.2f,\"ms_per_step\":%.4f,"
                    "\"ns_per_particle_step\":%.2f,\"max_density_error\":%.5f,\"bytes_per_particle\":%.1f",
                    sc->name, sc->dim, (unsigned)count[b], be_name[b], sph_world_isa(w[b]), thr[b],
-                   effects_arg, steps, (double)neighbors[b], ms, ns, (double)max_err[b],
+                   effect_names[fx[b]], steps, (double)neighbors[b], ms, ns, (double)max_err[b],
                    (double)sph_world_memory_bytes(w[b]) / (double)capacity[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
                 printf(",\"ms_%s\":%.4f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
@@ -266,9 +305,9 @@ int main(int argc, char **argv)
                 printf(",\"k_%s\":%.4f", kern_name[b][k], 1e3 * kern[b][k]);
             printf("}\n");
         } else {
-            printf("%-7s %-7s %-6s T%d n %7u  %8.3f ms/step  %7.1f ns/particle/step  neighbours %.1f  ",
-                   sc->name, be_name[b], sph_world_isa(w[b]), thr[b], (unsigned)count[b], ms, ns,
-                   (double)neighbors[b]);
+            printf("%-7s %-7s %-6s T%d n %7u %s  %8.3f ms/step  %7.1f ns/particle/step  neighbours %.1f  ",
+                   sc->name, be_name[b], sph_world_isa(w[b]), thr[b], (unsigned)count[b], effect_names[fx[b]],
+                   ms, ns, (double)neighbors[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
                 if (pass[b][p] > 0) printf(" %s %.2f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
             printf(" (ms, mean)\n");
@@ -281,7 +320,20 @@ int main(int argc, char **argv)
             }
         }
     }
-    for (int b = 1; b < nb; ++b) {
+    /* several effect sets: each set against the first on the same backend */
+    for (int b = 0; b < nb && n_effect_sets > 1; ++b) {
+        if (fx[b] == 0) continue;
+        for (int a = 0; a < nb; ++a) {
+            if (fx[a] != 0 || be[a] != be[b] || thr[a] != thr[b]) continue;
+            if (json)
+                printf("{\"ratio\":\"%s@%d %s/%s\",\"cost\":%.3f}\n", be_name[b], thr[b], effect_names[fx[b]],
+                       effect_names[0], med[b] / med[a]);
+            else
+                printf("cost %s@%d %s over %s: %.2fx (ratio of medians)\n", be_name[b], thr[b],
+                       effect_names[fx[b]], effect_names[0], med[b] / med[a]);
+        }
+    }
+    for (int b = 1; b < nb && n_effect_sets == 1; ++b) {
         char la[64], lb[64];
         snprintf(la, sizeof la, nt > 1 ? "%s@%d" : "%s", be_name[0], thr[0]);
         snprintf(lb, sizeof lb, nt > 1 ? "%s@%d" : "%s", be_name[b], thr[b]);

@@ -77,7 +77,8 @@ effect_section() {
                 printf "| %s | %s |", scenes[i], effs[j]
                 for (k = 0; k < nbe; k++) {
                     m = ms[scenes[i], effs[j], bes[k]]; base = ms[scenes[i], "none", bes[k]]
-                    printf " %.2f | %s |", m, base > 0 ? sprintf("%.2f", m / base) : "-"
+                    r = base > 0 ? sprintf("%.2f", m / base) : "-"
+                    printf " %.2f | %s |", m, r
                 }
                 printf "\n"
             }

@@ -38,7 +38,7 @@ effect_section() {
     fcmds=$(mktemp)
     fargs=""
     for e in $EFFECT_SETS; do fargs="$fargs --effects $e"; done
-    for sc in "dam2d --n 16384 --steps 30 --warmup 5" "dam3d --n 16384 --steps 8 --warmup 2"; do
+    for sc in "dam2d --n 16384 --steps 40 --warmup 5" "dam3d --n 16384 --steps 16 --warmup 2"; do
         # shellcheck disable=SC2086 # word splitting is wanted here
         set -- --scene $sc $fargs --backend "$BACKENDS" --threads 1
         echo "sph_bench $*" >> "$fcmds"

@@ -363,7 +363,8 @@ SPH_API sph_status sph_world_set_boundary_adhesion(sph_world *w, float factor);
 SPH_API sph_status sph_world_add_boundary_particles(sph_world *w, uint32_t count, const float *positions);
 
 /// Switches effects (sph_effect bits) between steps; the pipeline is
-/// recomposed and all particle state is kept. Unknown bits:
+/// recomposed and all particle state is kept. On OpenCL the program is
+/// rebuilt (or taken from the cache) for the new effect set. Unknown bits:
 /// SPH_ERR_INVALID_PARAMETER, effects unchanged.
 SPH_API sph_status sph_world_set_effects(sph_world *w, uint32_t effects);
 
@@ -460,7 +461,8 @@ typedef struct sph_stats {
      * device time of each pass's kernels (profiling events), not host time;
      * the viscosity sum shares the pressure kernel's neighbour loop, so its
      * time is in SPH_PASS_PRESSURE. */
-    /// Kernels (and buffer fills/copies) with a time below, in pipeline order.
+    /// Kernels (and buffer fills/copies) with a time below, in pipeline order;
+    /// an effect's kernels are listed only while the effect is on.
     uint32_t device_kernel_count;
     /// Their names (static strings, e.g. "density", "scan_apply").
     const char *device_kernel_names[SPH_MAX_DEVICE_KERNELS];

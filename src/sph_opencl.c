@@ -1052,6 +1052,16 @@ sph_status sph_world_opencl_buffers(const sph_world *w, sph_opencl_buffers *out)
     return SPH_OK;
 }
 
+int sph_opencl_program_has_kernel(const sph_world *w, const char *name)
+{
+    if (w->backend != SPH_BACKEND_OPENCL) return -1;
+    cl_int err = CL_SUCCESS;
+    cl_kernel k = clCreateKernel(state_of(w)->prog, name, &err);
+    if (!k || err != CL_SUCCESS) return 0;
+    clReleaseKernel(k);
+    return 1;
+}
+
 sph_status sph_opencl_debug_neighbors(sph_world *w, uint32_t *out_count, uint32_t *out_sum)
 {
     if (w->backend != SPH_BACKEND_OPENCL) return SPH_ERR_BACKEND_UNAVAILABLE;

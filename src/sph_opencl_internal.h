@@ -32,6 +32,10 @@ sph_status sph_cl_program_get(cl_context ctx, cl_device_id dev, const char *opti
  * in id order, each particle's neighbour count (itself included) and a
  * checksum of its neighbours' ids (sum of the mix below). */
 sph_status sph_opencl_debug_neighbors(sph_world *w, uint32_t *out_count, uint32_t *out_sum);
+/* For tests: 1 if the world's current program defines a kernel of this name
+ * (so a disabled effect's code can be shown absent), 0 if not, -1 when the
+ * world is not on OpenCL. */
+int sph_opencl_program_has_kernel(const sph_world *w, const char *name);
 static inline uint32_t sph_cl_mix(uint32_t v) /* as cl/sph_debug.cl */
 {
     v ^= v >> 16;

@@ -304,8 +304,8 @@ static int has_kernel(const sph_stats *s, const char *name)
 
 /* Effects switched on and off between steps: the device particle state is
  * kept across the switch (bitwise), the program is rebuilt with and without
- * the effect kernels, and the world keeps matching a scalar world that
- * switches at the same steps. */
+ * the effect kernels (a disabled one's kernel is not in it), and the world
+ * keeps matching a scalar world that switches at the same steps. */
 static void test_effects_switched_between_steps(void **state)
 {
     (void)state;
@@ -343,6 +343,13 @@ static void test_effects_switched_between_steps(void **state)
         assert_int_equal(has_kernel(&sb, "normals"), st_on);
         assert_int_equal(has_kernel(&sb, "surface_tension"), st_on);
         assert_int_equal(has_kernel(&sb, "adhesion"), ad_on);
+#ifdef SPH_HAVE_OPENCL
+        /* a disabled effect's code is not in the program at all */
+        assert_int_equal(sph_opencl_program_has_kernel(b, "normals"), st_on);
+        assert_int_equal(sph_opencl_program_has_kernel(b, "surface_tension"), st_on);
+        assert_int_equal(sph_opencl_program_has_kernel(b, "adhesion"), ad_on);
+        assert_int_equal(sph_opencl_program_has_kernel(b, "density"), 1);
+#endif
         double rho_rel = 0.0;
         const double pos = compare(a, b, 2, &rho_rel);
         print_message("  after switching to %s: position diff %.3g m, density rel. diff %.3g\n",

@@ -54,7 +54,10 @@ effect_section() {
         echo "in one process per scene (alternating step by step), so the differences are the"
         echo "effects' cost, not the machine's load. Default def (Wendland C2, h = 2.1 dx,"
         echo "gamma = beta = 1); SIMD on 1 thread; OpenCL on PoCL (the CPU) when listed."
-        echo "\"x none\" is the ratio to the same backend's run without effects."
+        echo "\"x none\" is the ratio to the same backend's run without effects; \"effect passes"
+        echo "ms\" is the mean time of the effects' own passes in those steps (viscosity, normals,"
+        echo "surface tension, adhesion; on OpenCL device time, with viscosity inside the"
+        echo "pressure kernel), which a loaded machine disturbs less than the whole step."
         echo
         echo "- machine: $(lscpu | sed -n 's/^Model name: *//p' | head -1), $(nproc) cores, shared"
         echo "- load while measuring: $(cut -d' ' -f1-3 /proc/loadavg) (1/5/15 min)"
@@ -67,18 +70,19 @@ effect_section() {
             if (!(e in seen_e)) { seen_e[e] = 1; effs[ne++] = e }
             if (!(b in seen_b)) { seen_b[b] = 1; bes[nbe++] = b; isa[b] = v["isa"] }
             ms[s, e, b] = v["ms_per_step"]
+            fxms[s, e, b] = v["ms_viscosity"] + v["ms_normals"] + v["ms_surface_tension"] + v["ms_adhesion"]
         } END {
             printf "| scene | effects |"
-            for (k = 0; k < nbe; k++) printf " %s (%s) ms/step | x none |", bes[k], isa[bes[k]]
+            for (k = 0; k < nbe; k++) printf " %s (%s) ms/step | x none | effect passes ms |", bes[k], isa[bes[k]]
             printf "\n|---|---|"
-            for (k = 0; k < nbe; k++) printf "---|---|"
+            for (k = 0; k < nbe; k++) printf "---|---|---|"
             printf "\n"
             for (i = 0; i < ns; i++) for (j = 0; j < ne; j++) {
                 printf "| %s | %s |", scenes[i], effs[j]
                 for (k = 0; k < nbe; k++) {
                     m = ms[scenes[i], effs[j], bes[k]]; base = ms[scenes[i], "none", bes[k]]
                     r = base > 0 ? sprintf("%.2f", m / base) : "-"
-                    printf " %.2f | %s |", m, r
+                    printf " %.2f | %s | %.2f |", m, r, fxms[scenes[i], effs[j], bes[k]]
                 }
                 printf "\n"
             }

@@ -295,6 +295,62 @@ static void test_parity_all_effects(void **state)
     parity(3, SPH_EFFECT_ALL, 0.04f);
 }
 
+/* Per-sample adhesion factors reach the device in the samples' sorted
+ * order: a tank with factor 0.2 and a vertical plate of samples with factor
+ * 4 inside it, fluid falling beside the plate. OpenCL matches scalar, and
+ * the result differs from the same scene with every factor 1 (so a factor
+ * array that were ignored, or read in insertion order, would fail). */
+static sph_world *make_plate_scene(sph_backend backend, int mixed, test_log *log)
+{
+    sph_world_def def = test_def(2, log);
+    def.backend = backend;
+    def.effects = SPH_EFFECT_VISCOSITY | SPH_EFFECT_ADHESION;
+    def.adhesion = parity_beta;
+    def.particle_capacity = 2048;
+    def.boundary_capacity = 8192;
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    const float tmin[3] = {0, 0, 0}, tmax[3] = {0.6f, 0.5f, 0};
+    assert_int_equal(sph_world_set_boundary_adhesion(w, mixed ? 0.2f : 1.0f), SPH_OK);
+    assert_int_equal(sph_world_add_boundary_box(w, tmin, tmax, 0.04f, SPH_BOX_OPEN_TOP, NULL), SPH_OK);
+    float plate[2 * 20];
+    for (int k = 0; k < 20; ++k) {
+        plate[2 * k] = 0.3f;
+        plate[2 * k + 1] = 0.02f * (float)k;
+    }
+    assert_int_equal(sph_world_set_boundary_adhesion(w, mixed ? 4.0f : 1.0f), SPH_OK);
+    assert_int_equal(sph_world_add_boundary_particles(w, 20, plate), SPH_OK);
+    const float cmin[3] = {0.15f, 0.1f, 0}, cmax[3] = {0.27f, 0.3f, 0};
+    assert_int_equal(sph_world_add_box(w, cmin, cmax, NULL, NULL), SPH_OK);
+    return w;
+}
+
+static void test_parity_adhesion_factors(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    test_log la, lb, lc;
+    sph_world *a = make_plate_scene(SPH_BACKEND_SCALAR, 1, &la);
+    sph_world *b = make_plate_scene(SPH_BACKEND_OPENCL, 1, &lb);
+    sph_world *c = make_plate_scene(SPH_BACKEND_SCALAR, 0, &lc);
+    for (int s = 0; s < 150; ++s) {
+        assert_int_equal(sph_world_step(a, 1.0f / 1000.0f), SPH_OK);
+        assert_int_equal(sph_world_step(b, 1.0f / 1000.0f), SPH_OK);
+        assert_int_equal(sph_world_step(c, 1.0f / 1000.0f), SPH_OK);
+    }
+    double rho_rel = 0.0;
+    const double pos = compare(a, b, 2, &rho_rel);
+    const double factors = compare(a, c, 2, &rho_rel);
+    print_message(
+        "  factors 0.2 (tank) and 4 (plate): OpenCL vs scalar %.3g m; against all factors 1: %.3g m\n", pos,
+        factors);
+    assert_true(pos <= POS_TOL_200);
+    assert_true(factors > 100.0 * POS_TOL_200);
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+    sph_world_destroy(c);
+}
+
 static int has_kernel(const sph_stats *s, const char *name)
 {
     for (uint32_t k = 0; k < s->device_kernel_count; ++k)
@@ -876,6 +932,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_parity_2d_adhesion),
         cmocka_unit_test(test_parity_3d_adhesion),
         cmocka_unit_test(test_parity_all_effects),
+        cmocka_unit_test(test_parity_adhesion_factors),
         cmocka_unit_test(test_effects_switched_between_steps),
         cmocka_unit_test(test_parity_removal),
         cmocka_unit_test(test_parity_dense_cluster),

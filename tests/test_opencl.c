@@ -1,8 +1,9 @@
 /* The OpenCL backend against the scalar reference: parity in 2D and 3D with
  * and without viscosity, with surface tension and with adhesion (Akinci et
- * al. 2013), effects switched between steps, domain removal and host-side
- * removal, the device
- * sort and neighbour search against brute force, rollback, interop buffers,
+ * al. 2013) and per-sample adhesion factors, effects switched between
+ * steps (a disabled effect's kernels absent from the program), domain
+ * removal and host-side removal, the device sort and neighbour search
+ * against brute force, rollback, interop buffers,
  * and the failures (no platform, bad device index, a kernel that does not
  * build, 100 worlds without leaking OpenCL objects).
  *

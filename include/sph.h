@@ -468,7 +468,8 @@ SPH_API sph_status sph_body_get_samples(const sph_world *w, sph_body_id id, floa
                                         uint32_t capacity, uint32_t *out_count);
 
 /// Switches effects (sph_effect bits) between steps; the pipeline is
-/// recomposed and all particle state is kept. Unknown bits:
+/// recomposed and all particle state is kept. On OpenCL the program is
+/// rebuilt (or taken from the cache) for the new effect set. Unknown bits:
 /// SPH_ERR_INVALID_PARAMETER, effects unchanged.
 SPH_API sph_status sph_world_set_effects(sph_world *w, uint32_t effects);
 
@@ -571,7 +572,8 @@ typedef struct sph_stats {
      * device time of each pass's kernels (profiling events), not host time;
      * the viscosity sum shares the pressure kernel's neighbour loop, so its
      * time is in SPH_PASS_PRESSURE. */
-    /// Kernels (and buffer fills/copies) with a time below, in pipeline order.
+    /// Kernels (and buffer fills/copies) with a time below, in pipeline order;
+    /// an effect's kernels are listed only while the effect is on.
     uint32_t device_kernel_count;
     /// Their names (static strings, e.g. "density", "scan_apply").
     const char *device_kernel_names[SPH_MAX_DEVICE_KERNELS];

@@ -323,8 +323,8 @@ docs:
 	@if [ -s build/docs/warnings.txt ]; then cat build/docs/warnings.txt; echo "make docs: warnings"; exit 1; fi
 	@echo "make docs: build/docs/html/index.html, no warnings"
 
-# clang-format (.clang-format) over every C and OpenCL source.
-FORMAT_FILES = $(wildcard include/*.h src/*.c src/*.h tests/*.c tests/*.h examples/*.c bench/*.c bench/*.h \
+# clang-format (.clang-format) over every C, C++ and OpenCL source.
+FORMAT_FILES = $(wildcard include/*.h src/*.c src/*.cpp src/*.h tests/*.c tests/*.cpp tests/*.h examples/*.c examples/*.cpp bench/*.c bench/*.h \
 	fuzz/*.c cl/*.cl)
 format:
 	clang-format -i $(FORMAT_FILES)

@@ -73,24 +73,27 @@ int main(int argc, char **argv)
     world.CreateJoint(&jd);
     for (b2Body *b : {heavy, light, paddle}) check(sph_b2_add_body(a, b, nullptr), "body"); // after the joint
 
-    std::printf("box2d_splash: %u particles; heavy crate 2.5x water, light crate 0.4x water, paddle on a motor\n",
-                (unsigned)n);
+    std::printf(
+        "box2d_splash: %u particles; heavy crate 2.5x water, light crate 0.4x water, paddle on a motor\n",
+        (unsigned)n);
     std::printf("  t [s]  heavy (x, y)      light (x, y)      paddle angle [rad]\n");
     const int fps = 60;
     for (int f = 0; f <= (int)(seconds * fps); ++f) {
         if (f % (getenv("SPLASH_DEBUG") ? 6 : fps) == 0)
             std::printf("  %4.1f   (%.3f, %.3f)    (%.3f, %.3f)    %.2f\n", (double)f / fps,
                         (double)heavy->GetPosition().x, (double)heavy->GetPosition().y,
-                        (double)light->GetPosition().x, (double)light->GetPosition().y, (double)paddle->GetAngle());
+                        (double)light->GetPosition().x, (double)light->GetPosition().y,
+                        (double)paddle->GetAngle());
         check(sph_b2_step(a, 1.0f / fps, 8, 3), "sph_b2_step");
         if (getenv("SPLASH_DEBUG") && f > 200 && f < 300) {
             sph_stats st;
             sph_world_get_stats(w, &st);
-            std::printf("f %d heavy y %.3f vy %.2f w %.2f | light y %.3f w %.2f | vmax %.2f sub %u clamp %llu\n", f,
-                        (double)heavy->GetPosition().y, (double)heavy->GetLinearVelocity().y,
-                        (double)heavy->GetAngularVelocity(), (double)light->GetPosition().y,
-                        (double)light->GetAngularVelocity(), (double)st.max_speed, (unsigned)st.substeps,
-                        (unsigned long long)st.speed_clamped);
+            std::printf(
+                "f %d heavy y %.3f vy %.2f w %.2f | light y %.3f w %.2f | vmax %.2f sub %u clamp %llu\n", f,
+                (double)heavy->GetPosition().y, (double)heavy->GetLinearVelocity().y,
+                (double)heavy->GetAngularVelocity(), (double)light->GetPosition().y,
+                (double)light->GetAngularVelocity(), (double)st.max_speed, (unsigned)st.substeps,
+                (unsigned long long)st.speed_clamped);
         }
     }
     // particles in a wall or under the floor (leaked) and beyond the walls

@@ -392,13 +392,13 @@ typedef enum sph_shape {
 
 /// Get one from sph_body_def_default() and change fields.
 typedef struct sph_body_def {
-    sph_shape shape;         ///< default SPH_SHAPE_BOX
-    float half_extents[3];   ///< SPH_SHAPE_BOX, m; default 0.1 each
-    float radius;            ///< SPH_SHAPE_CIRCLE, m; default 0.1
-    const float *points;     ///< SAMPLES / POLYGON / CHAIN (see sph_shape); default NULL
-    uint32_t point_count;    ///< how many points; default 0
-    int chain_loop;          ///< SPH_SHAPE_CHAIN: 1 joins the last vertex to the first. Default 0
-    float position[3];       ///< initial origin in world space, m; default 0
+    sph_shape shape;       ///< default SPH_SHAPE_BOX
+    float half_extents[3]; ///< SPH_SHAPE_BOX, m; default 0.1 each
+    float radius;          ///< SPH_SHAPE_CIRCLE, m; default 0.1
+    const float *points;   ///< SAMPLES / POLYGON / CHAIN (see sph_shape); default NULL
+    uint32_t point_count;  ///< how many points; default 0
+    int chain_loop;        ///< SPH_SHAPE_CHAIN: 1 joins the last vertex to the first. Default 0
+    float position[3];     ///< initial origin in world space, m; default 0
     /// Initial rotation: 2D rotation[0] = angle in rad (counter-clockwise);
     /// 3D a unit quaternion (x, y, z, w). Default identity (0, 0, 0, 1).
     float rotation[4];
@@ -531,7 +531,7 @@ typedef enum sph_pass {
     SPH_PASS_SURFACE_TENSION, ///< cohesion and curvature forces
     SPH_PASS_ADHESION,        ///< fluid-solid adhesion, only with SPH_EFFECT_ADHESION
     SPH_PASS_BODY_SAMPLES,    ///< body samples to this substep's pose, re-sorted; only with bodies
-    SPH_PASS_BODY_FORCES,     ///< body friction on the fluid and the fluid's force on bodies; only with bodies
+    SPH_PASS_BODY_FORCES, ///< body friction on the fluid and the fluid's force on bodies; only with bodies
     SPH_PASS_COUNT
 } sph_pass;
 

@@ -103,7 +103,8 @@ static void angular_kick(const sph_world *w, sph_body *b, float dt)
     for (int k = 0; k < 3; ++k) b->ang[k] += dw[k] * dt;
 }
 
-void sph_body_place(const sph_world *w, const float pos[3], const float rot[4], const float *local, float out[3])
+void sph_body_place(const sph_world *w, const float pos[3], const float rot[4], const float *local,
+                    float out[3])
 {
     if (w->dim == 2) {
         const float c = cosf(rot[0]), s = sinf(rot[0]);
@@ -141,7 +142,8 @@ static sph_body_id make_id(uint32_t slot, uint32_t generation)
 static sph_body *body_of(const sph_world *w, sph_body_id id, const char *fn)
 {
     const uint32_t raw = id - 1u, slot = raw & BODY_SLOT_MASK, gen = raw >> BODY_SLOT_BITS;
-    if (id == 0 || slot >= w->body_cap || !w->bodies[slot].live || (w->bodies[slot].generation & 0xFFFFu) != gen) {
+    if (id == 0 || slot >= w->body_cap || !w->bodies[slot].live ||
+        (w->bodies[slot].generation & 0xFFFFu) != gen) {
         sph_fail(&w->log, SPH_ERR_NOT_FOUND, fn, "body id %u is not a live body", (unsigned)id);
         return NULL;
     }
@@ -198,7 +200,8 @@ static sph_status take_rotation(const sph_world *w, const float *in, float out[4
     }
     memcpy(out, in, 4 * sizeof(float));
     const float n2 = out[0] * out[0] + out[1] * out[1] + out[2] * out[2] + out[3] * out[3];
-    if (!(n2 > 1e-12f)) return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "rotation quaternion is zero");
+    if (!(n2 > 1e-12f))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "rotation quaternion is zero");
     quat_normalize(out);
     return SPH_OK;
 }
@@ -209,11 +212,13 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
     if (!w) return SPH_ERR_MISUSE;
     if (!def) return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, fn, "def is NULL");
     if (def->internal_cookie != SPH_BODY_COOKIE)
-        return sph_fail(&w->log, SPH_ERR_INVALID_DEF, fn, "body def did not come from sph_body_def_default()");
+        return sph_fail(&w->log, SPH_ERR_INVALID_DEF, fn,
+                        "body def did not come from sph_body_def_default()");
     if (!w->impl->boundary_moved)
-        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn,
-                        "the %s backend cannot move boundary samples during a step; bodies need scalar or simd",
-                        w->impl->name);
+        return sph_fail(
+            &w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn,
+            "the %s backend cannot move boundary samples during a step; bodies need scalar or simd",
+            w->impl->name);
     const size_t d = sph_dim(w);
     sph_status st;
     if ((st = check_vec(w, def->position, 3, fn, "position")) != SPH_OK ||
@@ -234,12 +239,13 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
         !sph_all_finite(def->inertia, 3) || def->inertia[0] < 0.0f || def->inertia[1] < 0.0f ||
         def->inertia[2] < 0.0f)
         return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
-                        "mass %g and inertia must be finite and >= 0, gravity_scale finite", (double)def->mass);
+                        "mass %g and inertia must be finite and >= 0, gravity_scale finite",
+                        (double)def->mass);
     uint32_t slot = 0;
     while (slot < w->body_cap && w->bodies[slot].live) ++slot;
     if (slot >= w->body_cap)
-        return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn, "all %u body slots are in use (def.body_capacity)",
-                        (unsigned)w->body_cap);
+        return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
+                        "all %u body slots are in use (def.body_capacity)", (unsigned)w->body_cap);
     float rot[4];
     if ((st = take_rotation(w, def->rotation, rot, fn)) != SPH_OK) return st;
     uint32_t count = 0;
@@ -298,19 +304,22 @@ sph_status sph_world_sample_shape(const sph_world *w, const sph_body_def *def, f
 {
     static const char *fn = "sph_world_sample_shape";
     if (!w) return SPH_ERR_MISUSE;
-    if (!def || !out_count) return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, fn, "def and out_count are required");
+    if (!def || !out_count)
+        return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, fn, "def and out_count are required");
     if (def->internal_cookie != SPH_BODY_COOKIE)
-        return sph_fail(&w->log, SPH_ERR_INVALID_DEF, fn, "body def did not come from sph_body_def_default()");
+        return sph_fail(&w->log, SPH_ERR_INVALID_DEF, fn,
+                        "body def did not come from sph_body_def_default()");
     const size_t per = def->shape == SPH_SHAPE_SAMPLES ? sph_dim(w) : 2u;
     if (!sph_all_finite(def->half_extents, 3) || !isfinite(def->radius) ||
-        (def->points && (def->point_count > (1u << 26) || !sph_all_finite(def->points, def->point_count * per))))
+        (def->points &&
+         (def->point_count > (1u << 26) || !sph_all_finite(def->points, def->point_count * per))))
         return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "NaN or Inf in the shape");
     sph_status st = sph_body_shape_samples(w, def, out, out ? capacity : 0u, out_count);
     if (st != SPH_OK) return sph_fail(&w->log, st, fn, "degenerate shape %d", (int)def->shape);
     if (!out) return SPH_OK; /* a count query */
     if (*out_count > capacity)
-        return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "%u samples, buffer holds %u", (unsigned)*out_count,
-                        (unsigned)(out ? capacity : 0u));
+        return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "%u samples, buffer holds %u",
+                        (unsigned)*out_count, (unsigned)(out ? capacity : 0u));
     return SPH_OK;
 }
 
@@ -341,7 +350,8 @@ sph_status sph_world_remove_body(sph_world *w, sph_body_id id)
     return SPH_OK;
 }
 
-sph_status sph_body_set_transform(sph_world *w, sph_body_id id, const float position[3], const float rotation[4])
+sph_status sph_body_set_transform(sph_world *w, sph_body_id id, const float position[3],
+                                  const float rotation[4])
 {
     static const char *fn = "sph_body_set_transform";
     if (!w) return SPH_ERR_MISUSE;
@@ -404,8 +414,8 @@ sph_status sph_body_get_samples(const sph_world *w, sph_body_id id, float *out_p
     if (!b) return SPH_ERR_NOT_FOUND;
     if (out_count) *out_count = b->count;
     if (capacity < b->count)
-        return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "%u samples, buffer holds %u", (unsigned)b->count,
-                        (unsigned)capacity);
+        return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "%u samples, buffer holds %u",
+                        (unsigned)b->count, (unsigned)capacity);
     if (!out_positions) return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, fn, "out_positions is NULL");
     const size_t d = sph_dim(w);
     for (uint32_t k = 0; k < b->count; ++k) {

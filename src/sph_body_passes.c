@@ -30,7 +30,8 @@ void sph_pass_body_samples(sph_world *w, sph_substep_info *info)
 static float drag_factor(const sph_world *w, uint32_t i, uint32_t b, float r)
 {
     const float friction = w->bodies[w->bbody[b]].friction;
-    return w->def.viscosity * friction / w->rho[i] * (w->bpsi[b] / w->rho0) * sph_kernel_visc_lap(&w->kern, r);
+    return w->def.viscosity * friction / w->rho[i] * (w->bpsi[b] / w->rho0) *
+           sph_kernel_visc_lap(&w->kern, r);
 }
 
 void sph_pass_body_forces(sph_world *w, sph_substep_info *info)

@@ -95,8 +95,8 @@ static void round_samples(const sph_world *w, float radius, sample_sink *s)
 static float cross2(float ax, float ay, float bx, float by) { return ax * by - ay * bx; }
 
 /* Points along a segment at no more than one spacing, start included. */
-static void segment_samples(const sph_world *w, const float *a, const float *b, float ox, float oy, int with_end,
-                            sample_sink *s)
+static void segment_samples(const sph_world *w, const float *a, const float *b, float ox, float oy,
+                            int with_end, sample_sink *s)
 {
     const float ex = b[0] - a[0], ey = b[1] - a[1];
     int m = (int)ceilf(sqrtf(ex * ex + ey * ey) / w->dx - 1e-4f);
@@ -150,7 +150,8 @@ static sph_status polygon_samples(const sph_world *w, const float *v, uint32_t n
             valid = (qb[0] - qa[0]) * (b[0] - a[0]) + (qb[1] - qa[1]) * (b[1] - a[1]) > 0.0f;
         }
         if (!valid) break;
-        for (uint32_t i = 0; i < n; ++i) segment_samples(w, q + 2 * i, q + 2 * ((i + 1) % n), 0.0f, 0.0f, 0, s);
+        for (uint32_t i = 0; i < n; ++i)
+            segment_samples(w, q + 2 * i, q + 2 * ((i + 1) % n), 0.0f, 0.0f, 0, s);
     }
     if (s->count == before) { /* thinner than a spacing: one sample at the centroid */
         float cx = 0.0f, cy = 0.0f;
@@ -219,8 +220,7 @@ sph_status sph_body_shape_samples(const sph_world *w, const sph_body_def *def, f
             return SPH_ERR_INVALID_PARAMETER;
         st = chain_samples(w, def->points, def->point_count, def->chain_loop, &s);
         break;
-    default:
-        return SPH_ERR_INVALID_PARAMETER;
+    default: return SPH_ERR_INVALID_PARAMETER;
     }
     *count = s.count;
     return st;

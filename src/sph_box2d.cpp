@@ -19,7 +19,7 @@ struct Coupled {
     sph_body_id id;
 };
 
-}  // namespace
+} // namespace
 
 struct sph_b2_adapter {
     sph_world *world;
@@ -70,8 +70,7 @@ sph_status fixture_samples(sph_world *w, const b2Fixture *f, std::vector<float> 
         def.shape = SPH_SHAPE_CHAIN;
         break;
     }
-    default:
-        return SPH_ERR_INVALID_PARAMETER;
+    default: return SPH_ERR_INVALID_PARAMETER;
     }
     def.points = points.empty() ? nullptr : points.data();
     def.point_count = static_cast<uint32_t>(points.size() / 2);
@@ -99,7 +98,7 @@ b2Vec2 origin_velocity(const b2Body *b)
     return b2Vec2(v.x - w * r.y, v.y + w * r.x);
 }
 
-}  // namespace
+} // namespace
 
 extern "C" {
 
@@ -114,7 +113,8 @@ sph_status sph_b2_create(sph_world *w, b2World *world, sph_b2_adapter **out)
     probe.points = tri;
     probe.point_count = 3;
     uint32_t n = 0;
-    if (sph_world_sample_shape(w, &probe, nullptr, 0, &n) == SPH_ERR_INVALID_PARAMETER) return SPH_ERR_INVALID_DIM;
+    if (sph_world_sample_shape(w, &probe, nullptr, 0, &n) == SPH_ERR_INVALID_PARAMETER)
+        return SPH_ERR_INVALID_DIM;
     sph_b2_adapter *a = static_cast<sph_b2_adapter *>(std::calloc(1, sizeof(sph_b2_adapter)));
     if (!a) return SPH_ERR_OUT_OF_MEMORY;
     a->world = w;
@@ -231,4 +231,4 @@ sph_status sph_b2_step(sph_b2_adapter *a, float dt, int velocity_iterations, int
     return SPH_OK;
 }
 
-}  // extern "C"
+} // extern "C"

@@ -187,7 +187,7 @@ struct sph_world {
      * in insertion order, then every body's samples at its pose this
      * substep. Passes see only the sorted arrays, so static walls and
      * bodies go through the same code on every backend. */
-    uint32_t nb, bcap;              /* all samples; capacity = static + body samples */
+    uint32_t nb, bcap; /* all samples; capacity = static + body samples */
     uint32_t nb_static, bcap_static;
     float *bx_insert;        /* bcap * dim, in insertion order (queries) */
     float *bx;               /* bcap * dim, sorted by cell */
@@ -263,21 +263,22 @@ void sph_boundary_shift_bodies(sph_world *w, uint32_t new_static);
 typedef struct sph_body {
     uint32_t generation; /* bumped at removal: stale ids are refused */
     int live;
-    uint32_t first, count; /* samples [first, first + count) of bs_local */
-    float pos[3], rot[4];  /* pose now (2D: rot[0] = angle; 3D: quaternion x,y,z,w) */
-    float lin[3], ang[3];  /* velocity (2D: ang[0] = omega) */
+    uint32_t first, count;                    /* samples [first, first + count) of bs_local */
+    float pos[3], rot[4];                     /* pose now (2D: rot[0] = angle; 3D: quaternion x,y,z,w) */
+    float lin[3], ang[3];                     /* velocity (2D: ang[0] = omega) */
     float pos0[3], rot0[4], lin0[3], ang0[3]; /* at the start of the step: rollback */
-    float mass, inertia[3], gravity_scale;   /* mass 0: kinematic */
-    float sub_force[3], sub_torque[3]; /* fluid on body, this substep */
-    double impulse[3], ang_impulse[3]; /* summed force*dt over this step */
-    float force[3], torque[3];         /* the last step's averages */
+    float mass, inertia[3], gravity_scale;    /* mass 0: kinematic */
+    float sub_force[3], sub_torque[3];        /* fluid on body, this substep */
+    double impulse[3], ang_impulse[3];        /* summed force*dt over this step */
+    float force[3], torque[3];                /* the last step's averages */
     float friction, adhesion;
     float radius; /* largest |sample| in body space, for the speed bound */
 } sph_body;
 sph_status sph_bodies_alloc(sph_world *w);
 /* A body-space point placed by a pose; the body's velocity at offset r from
  * its origin. */
-void sph_body_place(const sph_world *w, const float pos[3], const float rot[4], const float *local, float out[3]);
+void sph_body_place(const sph_world *w, const float pos[3], const float rot[4], const float *local,
+                    float out[3]);
 void sph_body_point_velocity(const sph_world *w, const sph_body *b, const float r[3], float out[3]);
 /* Every body's samples (insertion arrays) at its pose and velocity now. */
 void sph_bodies_place_samples(sph_world *w);

@@ -424,7 +424,7 @@ const sph_backend_impl sph_backend_simd_impl = {
     .destroy = simd_destroy,
     .host_changed = simd_host_changed,
     .boundary_moved = simd_host_changed, /* it copies only the boundary */
-    .sync_to_host = NULL, /* works on the host arrays */
+    .sync_to_host = NULL,                /* works on the host arrays */
     /* surface tension and adhesion: the scalar passes, on the same arrays */
     .passes = {[SPH_PASS_SORT] = simd_sort,
                [SPH_PASS_DENSITY] = simd_density,

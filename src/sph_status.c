@@ -27,8 +27,8 @@ const char *sph_status_name(sph_status status)
 
 const char *sph_pass_name(sph_pass pass)
 {
-    static const char *const names[SPH_PASS_COUNT] = {"sort",      "density", "pressure",        "viscosity",
-                                                      "integrate", "normals", "surface_tension", "adhesion",
-                                                      "body_samples",    "body_forces"};
+    static const char *const names[SPH_PASS_COUNT] = {
+        "sort",    "density",         "pressure", "viscosity",    "integrate",
+        "normals", "surface_tension", "adhesion", "body_samples", "body_forces"};
     return (pass >= 0 && pass < SPH_PASS_COUNT) ? names[pass] : "unknown";
 }

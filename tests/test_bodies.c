@@ -138,7 +138,8 @@ static float box_2d(float ratio, float seconds, float *out_bottom)
     b.inertia = b.mass * ((2 * hx) * (2 * hx) + (2 * hy) * (2 * hy)) / 12.0f;
     b.lock_rotation = 1; /* a box this wide floats flat; rotation is tested by the torque case */
     b.floor_y = hy;
-    const float lo[3] = {cx - hx - 0.5f * dx, b.x[1] - hy - 0.5f * dx, -1}, hi[3] = {cx + hx + 0.5f * dx, 2, 1};
+    const float lo[3] = {cx - hx - 0.5f * dx, b.x[1] - hy - 0.5f * dx, -1},
+                hi[3] = {cx + hx + 0.5f * dx, 2, 1};
     clear_region(t.w, lo, hi);
     sph_body_def bd = sph_body_def_default();
     bd.shape = SPH_SHAPE_BOX;

@@ -50,10 +50,13 @@ float crate(float density, float seconds, float *out_y)
     sph_b2_adapter *a = nullptr;
     assert_int_equal(sph_b2_create(w, &world, &a), SPH_OK);
     sph_body_id id = 99;
-    assert_int_equal(sph_b2_add_body(a, add_box(world, b2_staticBody, 0.5f, -0.05f, 0.6f, 0.05f, 0), &id), SPH_OK);
+    assert_int_equal(sph_b2_add_body(a, add_box(world, b2_staticBody, 0.5f, -0.05f, 0.6f, 0.05f, 0), &id),
+                     SPH_OK);
     assert_int_equal(id, 0u); // static: level geometry, no body id
-    assert_int_equal(sph_b2_add_body(a, add_box(world, b2_staticBody, -0.05f, 0.6f, 0.05f, 0.7f, 0), nullptr), SPH_OK);
-    assert_int_equal(sph_b2_add_body(a, add_box(world, b2_staticBody, 1.05f, 0.6f, 0.05f, 0.7f, 0), nullptr), SPH_OK);
+    assert_int_equal(sph_b2_add_body(a, add_box(world, b2_staticBody, -0.05f, 0.6f, 0.05f, 0.7f, 0), nullptr),
+                     SPH_OK);
+    assert_int_equal(sph_b2_add_body(a, add_box(world, b2_staticBody, 1.05f, 0.6f, 0.05f, 0.7f, 0), nullptr),
+                     SPH_OK);
     const float hx = 0.15f, hy = 0.1f, ratio = density / def.rest_density;
     const float y0 = 0.5f + hy - 2.0f * hy * (ratio < 1.0f ? ratio : 1.0f);
     // water everywhere but where the crate goes
@@ -67,7 +70,8 @@ float crate(float density, float seconds, float *out_y)
     b2Body *box = add_box(world, b2_dynamicBody, 0.5f, y0, hx, hy, density);
     assert_int_equal(sph_b2_add_body(a, box, &id), SPH_OK);
     assert_true(id != 0u);
-    for (int f = 0; f < (int)(seconds * 60.0f); ++f) assert_int_equal(sph_b2_step(a, 1.0f / 60.0f, 8, 3), SPH_OK);
+    for (int f = 0; f < (int)(seconds * 60.0f); ++f)
+        assert_int_equal(sph_b2_step(a, 1.0f / 60.0f, 8, 3), SPH_OK);
     // surface: top particle of the columns away from the crate
     static float x[2 * 4000];
     sph_query q = {};
@@ -79,7 +83,8 @@ float crate(float density, float seconds, float *out_y)
     for (float &t : top) t = -1.0f;
     for (uint32_t i = 0; i < n; ++i) {
         const int c = (int)std::floor(x[2 * i] / def.particle_spacing);
-        if (c >= 0 && c < 64 && std::fabs(x[2 * i] - box->GetPosition().x) > hx + 0.06f && x[2 * i + 1] > top[c])
+        if (c >= 0 && c < 64 && std::fabs(x[2 * i] - box->GetPosition().x) > hx + 0.06f &&
+            x[2 * i + 1] > top[c])
             top[c] = x[2 * i + 1];
     }
     double sum = 0.0;
@@ -91,8 +96,8 @@ float crate(float density, float seconds, float *out_y)
         }
     const float surface = (float)(sum / cols) + 0.5f * def.particle_spacing;
     const float y = box->GetPosition().y, sub = (surface - (y - hy)) / (2 * hy);
-    std::printf("Box2D crate %.0f kg/m^2: y %.4f, surface %.4f, submerged %.3f of its height\n", (double)density,
-                (double)y, (double)surface, (double)sub);
+    std::printf("Box2D crate %.0f kg/m^2: y %.4f, surface %.4f, submerged %.3f of its height\n",
+                (double)density, (double)y, (double)surface, (double)sub);
     if (out_y) *out_y = y;
     sph_b2_destroy(a);
     sph_world_destroy(w);
@@ -143,7 +148,7 @@ void test_box2d_bad_input(void **)
     sph_world_destroy(w);
 }
 
-}  // namespace
+} // namespace
 
 int main(void)
 {

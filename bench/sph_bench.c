@@ -16,7 +16,10 @@
  * adhesion (default viscosity). Given more than once, every effect set runs
  * with every backend, still side by side in one process, and each set's
  * median is compared with the first set's on the same backend (the cost of
- * the effects). Output names a set with '+' (viscosity+adhesion).
+ * the effects). Output names a set with '+' (viscosity+adhesion). The
+ * token "bodies" in a set is not an effect but a scene option: 8 rigid
+ * boxes (kinematic, at rest) sit in the fluid, so --effects viscosity
+ * --effects viscosity,bodies gives the cost of two-way coupling.
  *
  * OpenCL rows also give the program build time, first (this process's first
  * build of these options; PoCL may still hit its own disk cache, set
@@ -69,6 +72,8 @@ static int parse_backend(const char *s, sph_backend *out)
     return 1;
 }
 
+#define BENCH_BODIES (1u << 30) /* not an effect: 8 bodies in the scene */
+
 /* A comma list of effects; writes the mask and its name with '+' between
  * the effects in a fixed order ("none" for none), so the JSON stays one
  * comma-separated object per run. */
@@ -79,7 +84,8 @@ static int parse_effects(const char *s, uint32_t *out, char *name, size_t name_s
         uint32_t bit;
     } known[] = {{"viscosity", SPH_EFFECT_VISCOSITY},
                  {"surface_tension", SPH_EFFECT_SURFACE_TENSION},
-                 {"adhesion", SPH_EFFECT_ADHESION}};
+                 {"adhesion", SPH_EFFECT_ADHESION},
+                 {"bodies", BENCH_BODIES}};
     char buf[256];
     snprintf(buf, sizeof buf, "%s", s);
     *out = 0;
@@ -107,6 +113,31 @@ typedef struct scene {
 
 static const scene scenes[] = {{"dam2d", 2, 1}, {"dam3d", 3, 1}, {"tank2d", 2, 0}, {"tank3d", 3, 0}};
 
+/* 8 boxes of side L/10 in a 2 x 4 grid inside the fluid (the fluid where
+ * they go is removed first), kinematic and at rest: what coupling costs. */
+static sph_status add_bodies(sph_world *w, int dim, float fw, float fh, float depth, uint32_t *count)
+{
+    static sph_particle_id ids[1 << 16];
+    const float he = 0.025f;
+    for (int k = 0; k < 8; ++k) {
+        const float c[3] = {fw * (0.25f + 0.5f * (float)(k % 2)), fh * (0.125f + 0.25f * (float)(k / 2)),
+                            0.5f * depth};
+        const float lo[3] = {c[0] - he, c[1] - he, c[2] - he}, hi[3] = {c[0] + he, c[1] + he, c[2] + he};
+        uint32_t n = 0;
+        sph_status st = sph_world_query_aabb(w, lo, hi, ids, 1 << 16, &n);
+        if (st == SPH_OK) st = sph_world_remove_particles(w, n, ids);
+        if (st != SPH_OK) return st;
+        *count -= n;
+        sph_body_def bd = sph_body_def_default();
+        for (int d = 0; d < 3; ++d) {
+            bd.half_extents[d] = he;
+            bd.position[d] = dim == 2 && d == 2 ? 0.0f : c[d];
+        }
+        if ((st = sph_world_add_body(w, &bd, NULL)) != SPH_OK) return st;
+    }
+    return SPH_OK;
+}
+
 /* Builds the scene with about n particles; the def is the library default
  * except dim, spacing, capacities and the effects asked for. */
 static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t effects, int threads,
@@ -121,7 +152,7 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
     def.dim = sc->dim;
     def.particle_spacing = dx;
     def.backend = backend;
-    def.effects = effects;
+    def.effects = effects & ~BENCH_BODIES;
     def.worker_count = (uint32_t)threads; /* the built-in pool; the scalar path ignores it */
     def.particle_capacity = (uint32_t)(n * 1.2) + 64;
     *out_capacity = def.particle_capacity;
@@ -136,7 +167,9 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
     float tmin[3] = {0, 0, 0}, tmax[3] = {4 * L, 3 * L, (float)depth};
     float cmin[3] = {0, 0, 0}, cmax[3] = {(float)fluid_w, 2 * L, (float)depth};
     if ((st = sph_world_add_boundary_box(*out, tmin, tmax, dx, SPH_BOX_CLOSED, NULL)) != SPH_OK ||
-        (st = sph_world_add_box(*out, cmin, cmax, NULL, out_count)) != SPH_OK) {
+        (st = sph_world_add_box(*out, cmin, cmax, NULL, out_count)) != SPH_OK ||
+        ((effects & BENCH_BODIES) &&
+         (st = add_bodies(*out, sc->dim, (float)fluid_w, 2 * L, (float)depth, out_count)) != SPH_OK)) {
         sph_world_destroy(*out);
         *out = NULL;
     }

@@ -42,8 +42,11 @@ void sph_pass_body_forces(sph_world *w, sph_substep_info *info)
     const int drag = (w->def.effects & SPH_EFFECT_VISCOSITY) != 0;
     const int adhesion = (w->def.effects & SPH_EFFECT_ADHESION) != 0;
 
-    /* the fluid's force on bodies, from the fluid state before the drag below
-     * changes a (forces depend on x, v, rho, p only) */
+    /* one loop over the bodies' samples and their fluid neighbours: the
+     * drag goes to the fluid particle, and everything the sample does to
+     * the fluid comes back to the body (sequential, so deterministic; a loop
+     * over fluid particles instead would visit every particle's boundary
+     * cells: 0.97 ms against 0.11 ms in the 16k dam break with 8 boxes) */
     for (uint32_t s = 0; s < w->body_cap; ++s) {
         memset(w->bodies[s].sub_force, 0, sizeof w->bodies[s].sub_force);
         memset(w->bodies[s].sub_torque, 0, sizeof w->bodies[s].sub_torque);
@@ -60,8 +63,12 @@ void sph_pass_body_forces(sph_world *w, sph_substep_info *info)
             if (adhesion) s += sph_boundary_adhesion_s(w, w->bbeta[b], w->bpsi[b], r);
             const float c = drag ? drag_factor(w, j, b, r) : 0.0f;
             const float *vi = w->v + d * j;
-            for (size_t k = 0; k < d; ++k) /* dx = x_b - x_i: the force on i is m s (x_i - x_b) */
-                f[k] -= m * (-s * dx[k] + c * (vb[k] - vi[k]));
+            float *ai = w->a + d * j;
+            for (size_t k = 0; k < d; ++k) { /* dx = x_b - x_i: the force on i is m s (x_i - x_b) */
+                const float drag_k = c * (vb[k] - vi[k]);
+                ai[k] += drag_k;
+                f[k] -= m * (-s * dx[k] + drag_k);
+            }
         });
         float r[3] = {0.0f, 0.0f, 0.0f};
         for (size_t k = 0; k < d; ++k) {
@@ -75,19 +82,5 @@ void sph_pass_body_forces(sph_world *w, sph_substep_info *info)
             body->sub_torque[1] += r[2] * f[0] - r[0] * f[2];
             body->sub_torque[2] += r[0] * f[1] - r[1] * f[0];
         }
-    }
-
-    if (!drag) return;
-    for (uint32_t i = 0; i < w->n; ++i) {
-        const float *xi = w->x + d * i, *vi = w->v + d * i;
-        float acc[3] = {0.0f, 0.0f, 0.0f};
-        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
-            if (w->bbody[j] >= 0) {
-                const float c = drag_factor(w, i, j, sqrtf(r2));
-                const float *vb = w->bv + d * j;
-                for (size_t k = 0; k < d; ++k) acc[k] += c * (vb[k] - vi[k]);
-            }
-        });
-        for (size_t k = 0; k < d; ++k) w->a[d * i + k] += acc[k];
     }
 }

@@ -12,12 +12,13 @@
  * (L = 0.5 m, as examples/dam_break.c), drawn orthographically.
  * dam3d: the same in 3D (a slab 0.5 L deep), seen through a perspective camera,
  * points shaded by depth. drop2d: a round drop with surface tension falls
- * into a shallow pool. splash2d needs rigid bodies, which are not built yet:
- * it says so and exits with status 3.
+ * into a shallow pool. splash2d: a heavy box (2x water) is dropped into a
+ * pool where a light one (0.5x) floats; the bodies (light brown) are moved by
+ * a few lines of rigid-body integration standing in for a game's engine.
  * Frames go to DIR/frame_NNNN.png (default out/frames), each written to a
  * temporary name first and renamed, so a failed run leaves no partial file.
  * Exit status: 0 success, 1 run-time failure, 2 bad arguments or output
- * directory, 3 scene not available yet.
+ * directory.
  *
  * Uses only the public sph.h API; GL is legacy fixed-function 1.x.
  */
@@ -90,6 +91,7 @@ typedef struct rgb {
 static const rgb BACKGROUND = {0.063f, 0.071f, 0.102f};
 static const rgb WALL = {0.50f, 0.50f, 0.50f};
 static const rgb TEXT = {0.90f, 0.90f, 0.90f};
+static const rgb BODY = {0.80f, 0.60f, 0.32f};
 
 /* speed ramp: deep blue -> cyan -> pale cyan. Every colour on it has blue well
  * above red (tests/test_render.c finds the fluid that way). */
@@ -299,13 +301,14 @@ typedef struct scene {
     float dx;
 } scene;
 
-static sph_world *make_dam(int dim, int drop, int n_target, sph_backend backend, scene *sc,
+static sph_world *make_dam(int dim, int drop, int splash, int n_target, sph_backend backend, scene *sc,
                            uint32_t *out_count, uint32_t *out_boundary_capacity)
 {
     const float L = 0.5f;
-    /* drop2d: a pool 4L x 0.3L plus a drop of radius 0.35L */
-    const double vol = drop ? 4.0 * L * 0.3 * L + 3.14159265 * 0.1225 * L * L
-                            : (dim == 2 ? 2.0 * L * L : 2.0 * L * L * 0.5 * L);
+    /* drop2d: a pool 4L x 0.3L plus a drop of radius 0.35L; splash2d: a pool 4L x 0.6L */
+    const double vol = splash ? 4.0 * L * 0.6 * L
+                       : drop ? 4.0 * L * 0.3 * L + 3.14159265 * 0.1225 * L * L
+                              : (dim == 2 ? 2.0 * L * L : 2.0 * L * L * 0.5 * L);
     const float dx = (float)pow(vol / n_target, 1.0 / dim);
     memset(sc, 0, sizeof *sc);
     sc->dim = dim;
@@ -337,7 +340,10 @@ static sph_world *make_dam(int dim, int drop, int n_target, sph_backend backend,
     /* in 3D the top is open: the camera looks in from above the front */
     st = sph_world_add_boundary_box(w, sc->tank_min, sc->tank_max, sc->wall,
                                     dim == 3 ? SPH_BOX_OPEN_TOP : SPH_BOX_CLOSED, NULL);
-    if (st == SPH_OK && !drop) {
+    if (st == SPH_OK && splash) {
+        float pmin[3] = {0, 0, 0}, pmax[3] = {4 * L, 0.6f * L, 0};
+        st = sph_world_add_box(w, pmin, pmax, NULL, out_count);
+    } else if (st == SPH_OK && !drop) {
         float cmin[3] = {0, 0, 0}, cmax[3] = {L, 2 * L, 0.5f * L};
         st = sph_world_add_box(w, cmin, cmax, NULL, out_count);
     } else if (st == SPH_OK) {
@@ -366,6 +372,69 @@ static sph_world *make_dam(int dim, int drop, int n_target, sph_backend backend,
         return NULL;
     }
     return w;
+}
+
+/* ---- splash2d: two boxes and the host's rigid-body integration ------------ */
+
+typedef struct crate {
+    sph_body_id id;
+    float hx, hy, mass, inertia;
+    float x[3], angle, v[3], omega;
+} crate;
+
+/* A box of density ratio * rho0 at (x, y), the fluid where it goes removed. */
+static int add_crate(sph_world *w, const scene *sc, crate *c, float ratio, float x, float y, float hx,
+                     float hy)
+{
+    static sph_particle_id ids[1 << 16];
+    const float dx = sc->dx;
+    const float lo[3] = {x - hx - dx, y - hy - dx, -1}, hi[3] = {x + hx + dx, y + hy + dx, 1};
+    uint32_t n = 0;
+    if (sph_world_query_aabb(w, lo, hi, ids, 1 << 16, &n) != SPH_OK ||
+        sph_world_remove_particles(w, n, ids) != SPH_OK)
+        return 0;
+    memset(c, 0, sizeof *c);
+    c->hx = hx;
+    c->hy = hy;
+    c->mass = ratio * 1000.0f * 4.0f * hx * hy; /* the default rest density */
+    c->inertia = c->mass * (4.0f * hx * hx + 4.0f * hy * hy) / 12.0f;
+    c->x[0] = x;
+    c->x[1] = y;
+    sph_body_def bd = sph_body_def_default();
+    bd.half_extents[0] = hx;
+    bd.half_extents[1] = hy;
+    bd.position[0] = x;
+    bd.position[1] = y;
+    bd.mass = c->mass; /* so the library moves it within a step too */
+    bd.inertia[0] = c->inertia;
+    sph_status st = sph_world_add_body(w, &bd, &c->id);
+    if (st != SPH_OK) fprintf(stderr, "render_osmesa: sph_world_add_body: %s\n", sph_status_string(st));
+    return st == SPH_OK;
+}
+
+/* The host's engine for one step of dt: the fluid's force and gravity, then
+ * contact with the tank as a clamp (a game would have its physics engine). */
+static void crate_step(sph_world *w, crate *c, const scene *sc, float dt)
+{
+    float f[3], t[3];
+    sph_body_get_force(w, c->id, f, t);
+    c->v[0] += f[0] / c->mass * dt;
+    c->v[1] += (f[1] / c->mass - 9.81f) * dt;
+    c->omega += t[0] / c->inertia * dt;
+    c->x[0] += c->v[0] * dt;
+    c->x[1] += c->v[1] * dt;
+    c->angle += c->omega * dt;
+    const float r = sqrtf(c->hx * c->hx + c->hy * c->hy);
+    const float lo[2] = {sc->tank_min[0] + r, sc->tank_min[1] + c->hy},
+                hi[2] = {sc->tank_max[0] - r, sc->tank_max[1] - r};
+    for (int k = 0; k < 2; ++k) {
+        if (c->x[k] < lo[k]) c->x[k] = lo[k], c->v[k] = c->v[k] < 0 ? 0 : c->v[k];
+        if (c->x[k] > hi[k]) c->x[k] = hi[k], c->v[k] = c->v[k] > 0 ? 0 : c->v[k];
+    }
+    if (c->x[1] <= lo[1]) c->omega *= 0.9f, c->angle *= 0.9f; /* resting on the floor: settles flat */
+    const float rot[4] = {c->angle, 0, 0, 1}, w3[3] = {c->omega, 0, 0};
+    sph_body_set_transform(w, c->id, c->x, rot);
+    sph_body_set_velocity(w, c->id, c->v, w3);
 }
 
 /* ---- drawing ------------------------------------------------------------ */
@@ -430,7 +499,7 @@ static void legend_labels(const image *im, const layout *lo)
 
 /* 2D: orthographic, equal scale on both axes, tank centred in the view. */
 static void draw_2d(const scene *sc, const layout *lo, const float *pos, const float *vel, uint32_t n,
-                    const float *bpos, uint32_t nb)
+                    const float *bpos, uint32_t nb, const float *body_pos, uint32_t n_body)
 {
     float pad = sc->wall + 2.0f * sc->dx;
     float wx0 = sc->tank_min[0] - pad, wx1 = sc->tank_max[0] + pad;
@@ -447,6 +516,16 @@ static void draw_2d(const scene *sc, const layout *lo, const float *pos, const f
     glBegin(GL_QUADS);
     for (uint32_t i = 0; i < nb; ++i) {
         float x = ox + k * bpos[2 * i], y = oy + k * bpos[2 * i + 1];
+        glVertex2f(x - hw, y - hw);
+        glVertex2f(x + hw, y - hw);
+        glVertex2f(x + hw, y + hw);
+        glVertex2f(x - hw, y + hw);
+    }
+    glEnd();
+    gl_colour(BODY, 1.0f); /* rigid bodies, the same squares in their colour */
+    glBegin(GL_QUADS);
+    for (uint32_t i = 0; i < n_body; ++i) {
+        float x = ox + k * body_pos[2 * i], y = oy + k * body_pos[2 * i + 1];
         glVertex2f(x - hw, y - hw);
         glVertex2f(x + hw, y - hw);
         glVertex2f(x + hw, y + hw);
@@ -628,21 +707,17 @@ int main(int argc, char **argv)
         }
     }
 
-    int dim, drop = 0;
+    int dim, drop = 0, splash = 0;
     if (!strcmp(scene_name, "dam2d"))
         dim = 2;
     else if (!strcmp(scene_name, "dam3d"))
         dim = 3;
     else if (!strcmp(scene_name, "drop2d"))
         dim = 2, drop = 1;
-    else if (!strcmp(scene_name, "splash2d")) {
-        fprintf(stderr, "render_osmesa: scene 'splash2d' needs rigid bodies (Box2D), which libsph does not "
-                        "have yet; not built yet\n");
-        return 3;
-    } else {
-        fprintf(stderr,
-                "render_osmesa: unknown scene '%s' (known: dam2d, dam3d, drop2d; splash2d is "
-                "not built yet)\n",
+    else if (!strcmp(scene_name, "splash2d"))
+        dim = 2, splash = 1;
+    else {
+        fprintf(stderr, "render_osmesa: unknown scene '%s' (known: dam2d, dam3d, drop2d, splash2d)\n",
                 scene_name);
         return 2;
     }
@@ -678,8 +753,13 @@ int main(int argc, char **argv)
     scene sc;
     uint32_t count = 0;
     uint32_t nb = 0;
-    sph_world *w = make_dam(dim, drop, n_target, backend, &sc, &count, &nb);
+    sph_world *w = make_dam(dim, drop, splash, n_target, backend, &sc, &count, &nb);
     if (!w) return 1;
+    enum { MAX_BODY_SAMPLES = 8192 };
+    crate crates[2];
+    int n_crates = 0;
+    float *body_pos = NULL;
+    uint32_t n_body = 0;
     float *pos = (float *)malloc(sizeof(float) * (size_t)dim * (count + 1));
     float *vel = (float *)malloc(sizeof(float) * (size_t)dim * (count + 1));
     float *bpos = (float *)malloc(sizeof(float) * (size_t)dim * (nb + 1));
@@ -692,9 +772,19 @@ int main(int argc, char **argv)
         fprintf(stderr, "render_osmesa: out of memory\n");
         goto done;
     }
-    if (sph_world_query_boundary(w, bpos, nb, &nb) != SPH_OK) {
+    if (sph_world_query_boundary(w, bpos, nb, &nb) != SPH_OK) { /* the static walls */
         fprintf(stderr, "render_osmesa: sph_world_query_boundary failed\n");
         goto done;
+    }
+    if (splash) { /* bodies after the walls were queried: they are drawn on their own */
+        const float L = sc.L;
+        body_pos = (float *)malloc(sizeof(float) * 2 * MAX_BODY_SAMPLES);
+        if (!body_pos ||
+            !add_crate(w, &sc, &crates[0], 0.5f, 2.8f * L, 0.6f * L + 0.06f - 0.12f * 0.5f, 0.15f, 0.06f) ||
+            !add_crate(w, &sc, &crates[1], 2.0f, 1.2f * L, 2.2f * L, 0.08f, 0.08f))
+            goto done;
+        n_crates = 2;
+        count = sph_world_particle_count(w);
     }
     if (!ctx || !OSMesaMakeCurrent(ctx, im.rgba, GL_UNSIGNED_BYTE, W, H)) {
         fprintf(stderr, "render_osmesa: cannot create an OSMesa context (is libosmesa6 installed?)\n");
@@ -724,6 +814,8 @@ int main(int argc, char **argv)
                 double t0 = now_s();
                 sph_status st = sph_world_step(w, (float)(FRAME_DT / calls));
                 step_wall += now_s() - t0;
+                for (int b = 0; b < n_crates && st == SPH_OK; ++b)
+                    crate_step(w, &crates[b], &sc, (float)(FRAME_DT / calls));
                 if (st != SPH_OK) {
                     fprintf(stderr, "render_osmesa: step failed at frame %d: %s\n", f, sph_status_string(st));
                     goto done;
@@ -756,8 +848,18 @@ int main(int argc, char **argv)
         glLoadIdentity();
         glClearColor(BACKGROUND.r, BACKGROUND.g, BACKGROUND.b, 1.0f);
         glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+        n_body = 0;
+        for (int b = 0; b < n_crates; ++b) {
+            uint32_t got = 0;
+            if (sph_body_get_samples(w, crates[b].id, body_pos + 2 * n_body, MAX_BODY_SAMPLES - n_body,
+                                     &got) != SPH_OK) {
+                fprintf(stderr, "render_osmesa: sph_body_get_samples failed\n");
+                goto done;
+            }
+            n_body += got;
+        }
         if (dim == 2)
-            draw_2d(&sc, &lo, pos, vel, n, bpos, nb);
+            draw_2d(&sc, &lo, pos, vel, n, bpos, nb, body_pos, n_body);
         else
             draw_3d(&sc, &lo, pos, vel, n, bpos, nb);
         glViewport(0, 0, W, H);
@@ -808,6 +910,7 @@ done:
     if (ctx) OSMesaDestroyContext(ctx);
     free(im.rgba);
     free(bpos);
+    free(body_pos);
     free(vel);
     free(pos);
     sph_world_destroy(w);

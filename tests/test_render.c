@@ -210,7 +210,6 @@ static void test_render_bad_input(void **state)
     char out[512], file[512];
     snprintf(out, sizeof out, "%s/bad", tmp);
     expect_failure("--scene nope", out);
-    expect_failure("--scene splash2d", out);
     expect_failure("--frames 0", out);
     expect_failure("--frames -3", out);
     expect_failure("--width 0", out);
@@ -252,11 +251,61 @@ static void test_render_drop2d(void **state)
     assert_true(last.cy > first.cy + 1.0); /* the drop falls (y grows down) */
 }
 
+/* body-coloured pixels (light brown: red over green over blue) and their
+ * centroid's image row */
+static long body_pixels(const char *path, double *cy)
+{
+    png_image img;
+    memset(&img, 0, sizeof img);
+    img.version = PNG_IMAGE_VERSION;
+    if (!png_image_begin_read_from_file(&img, path)) return -1;
+    img.format = PNG_FORMAT_RGB;
+    unsigned char *px = (unsigned char *)malloc(PNG_IMAGE_SIZE(img));
+    if (!px || !png_image_finish_read(&img, NULL, px, 0, NULL)) {
+        free(px);
+        png_image_free(&img);
+        return -1;
+    }
+    long count = 0;
+    double sy = 0.0;
+    for (unsigned y = 0; y < img.height; ++y)
+        for (unsigned x = 0; x < img.width; ++x) {
+            const unsigned char *p = px + 3 * ((size_t)y * img.width + x);
+            if (p[0] > 170 && p[0] > p[1] + 25 && p[1] > p[2] + 40) {
+                ++count;
+                sy += y;
+            }
+        }
+    free(px);
+    *cy = count ? sy / count : 0.0;
+    return count;
+}
+
+/* splash2d (rigid bodies): both boxes are drawn, and the heavy one, dropped
+ * from above the pool, pulls the bodies' centroid down. */
+static void test_render_splash2d(void **state)
+{
+    (void)state;
+    char args[1024], path[1024];
+    snprintf(args, sizeof args, "--scene splash2d --width %d --height %d --frames 8 --n 600 --out %s/splash",
+             SIZE, SIZE, tmp);
+    assert_int_equal(run(args), 0);
+    double cy0 = 0.0, cy1 = 0.0;
+    snprintf(path, sizeof path, "%s/splash/frame_%04d.png", tmp, 1);
+    const long n0 = body_pixels(path, &cy0);
+    snprintf(path, sizeof path, "%s/splash/frame_%04d.png", tmp, 8);
+    const long n1 = body_pixels(path, &cy1);
+    printf("  splash2d: %ld -> %ld body pixels, centroid y %.1f -> %.1f px\n", n0, n1, cy0, cy1);
+    assert_true(n0 > 20 && n1 > 20);
+    assert_true(cy1 > cy0 + 2.0); /* the heavy box fell (y grows down) */
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test_setup_teardown(test_render_dam2d, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_drop2d, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_render_splash2d, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_bad_input, setup, teardown),
     };
     return cmocka_run_group_tests_name("render", tests, NULL, NULL);

@@ -67,6 +67,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     def.boundary_capacity = FZ_BCAP;
     def.particle_spacing = 0.05f;
     def.max_substeps = 8; /* keep each input fast */
+    def.body_capacity = 4;
+    def.body_sample_capacity = 1024;
     def.logger.fn = silent;
     def.kernel = (sph_kernel)(take_u8(&in) % 3);
     def.eos = (sph_eos)(take_u8(&in) % 2);
@@ -76,9 +78,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     static sph_particle_id ids[FZ_CAP * 2];
     static unsigned char snap[1 << 16];
     const int dim = def.dim;
+    sph_body_id bodies[4] = {0, 0, 0, 0};
     for (int op = 0; op < 64 && in.n; ++op) {
         const uint8_t code = take_u8(&in);
-        switch (code % 10) {
+        switch (code % 12) {
         case 0: { /* add particles */
             uint32_t count = take_u8(&in) % 40;
             for (uint32_t i = 0; i < count * (uint32_t)dim; ++i) buf[i] = take_float(&in);
@@ -138,6 +141,46 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             break;
         }
         case 8: sph_world_set_effects(w, take_u32(&in) & 3u); break;
+        case 10: { /* add a body of any shape, any parameters */
+            sph_body_def bd = sph_body_def_default();
+            bd.shape = (sph_shape)(take_u8(&in) % 6); /* 5 is not a shape */
+            for (int k = 0; k < 3; ++k) bd.half_extents[k] = take_float(&in);
+            bd.radius = take_float(&in);
+            bd.point_count = take_u8(&in) % 12;
+            for (uint32_t i = 0; i < 3 * bd.point_count; ++i) buf[i] = take_float(&in);
+            bd.points = (take_u8(&in) & 7) ? buf : NULL;
+            bd.chain_loop = take_u8(&in) & 1;
+            for (int k = 0; k < 3; ++k) bd.position[k] = take_float(&in);
+            for (int k = 0; k < 4; ++k) bd.rotation[k] = take_float(&in);
+            for (int k = 0; k < 3; ++k) bd.linear_velocity[k] = take_float(&in);
+            bd.mass = (take_u8(&in) & 1) ? take_float(&in) : 0.0f;
+            bd.inertia[0] = take_float(&in);
+            bd.friction = take_float(&in);
+            sph_stats before, after;
+            sph_world_get_stats(w, &before);
+            sph_body_id id = 0;
+            sph_status st = sph_world_add_body(w, &bd, &id);
+            sph_world_get_stats(w, &after);
+            if (st != SPH_OK && after.boundary_count != before.boundary_count) abort(); /* refused whole */
+            if (st == SPH_OK) bodies[take_u8(&in) & 3] = id;
+            break;
+        }
+        case 11: { /* use a body: maybe stale, maybe never made */
+            sph_body_id id = (take_u8(&in) & 7) ? bodies[take_u8(&in) & 3] : take_u32(&in);
+            float a[4] = {take_float(&in), take_float(&in), take_float(&in), take_float(&in)};
+            float f[3], t[3];
+            switch (take_u8(&in) % 5) {
+            case 0: sph_body_set_transform(w, id, a, (take_u8(&in) & 1) ? a : NULL); break;
+            case 1: sph_body_set_velocity(w, id, a, a + 1); break;
+            case 2:
+                if (sph_body_get_force(w, id, f, t) == SPH_OK && (!isfinite(f[0]) || !isfinite(t[0])))
+                    abort();
+                break;
+            case 3: sph_body_get_samples(w, id, buf, take_u8(&in) & 1 ? FZ_CAP : take_u8(&in), NULL); break;
+            default: sph_world_remove_body(w, id); break;
+            }
+            break;
+        }
         case 9: { /* snapshot: save, maybe damage, load */
             size_t sz = 0;
             if (sph_world_save(w, snap, sizeof snap, &sz) == SPH_OK && sz > 0) {

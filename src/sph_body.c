@@ -249,14 +249,17 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
     float rot[4];
     if ((st = take_rotation(w, def->rotation, rot, fn)) != SPH_OK) return st;
     uint32_t count = 0;
-    st = sph_body_shape_samples(w, def, w->bs_local + d * w->nbs, w->bscap - w->nbs, &count);
+    st = sph_body_shape_samples(w, def, w->bs_local + d * w->nbs, w->bscap - w->nbs, &count,
+                                w->bscap - w->nbs);
     if (st != SPH_OK)
         return sph_fail(&w->log, st, fn, "degenerate shape %d (zero size, too few points, or not convex)",
                         (int)def->shape);
     if (count > w->bscap - w->nbs)
-        return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
-                        "the shape needs %u samples, %u of %u free (def.body_sample_capacity); nothing added",
-                        (unsigned)count, (unsigned)(w->bscap - w->nbs), (unsigned)w->bscap);
+        return sph_fail(
+            &w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
+            "the shape needs more than the %u of %u samples free (def.body_sample_capacity); nothing "
+            "added",
+            (unsigned)(w->bscap - w->nbs), (unsigned)w->bscap);
 
     sph_body *b = &w->bodies[slot];
     const uint32_t generation = b->generation;
@@ -314,8 +317,10 @@ sph_status sph_world_sample_shape(const sph_world *w, const sph_body_def *def, f
         (def->points &&
          (def->point_count > (1u << 26) || !sph_all_finite(def->points, def->point_count * per))))
         return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "NaN or Inf in the shape");
-    sph_status st = sph_body_shape_samples(w, def, out, out ? capacity : 0u, out_count);
-    if (st != SPH_OK) return sph_fail(&w->log, st, fn, "degenerate shape %d", (int)def->shape);
+    sph_status st = sph_body_shape_samples(w, def, out, out ? capacity : 0u, out_count, 1u << 26);
+    if (st != SPH_OK) return sph_fail(&w->log, st, fn, "degenerate or oversized shape %d", (int)def->shape);
+    if (*out_count > (1u << 26))
+        return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn, "the shape needs more than 2^26 samples");
     if (!out) return SPH_OK; /* a count query */
     if (*out_count > capacity)
         return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "%u samples, buffer holds %u",

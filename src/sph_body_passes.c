@@ -17,8 +17,13 @@
 
 void sph_pass_body_samples(sph_world *w, sph_substep_info *info)
 {
-    (void)info;
     sph_bodies_place_samples(w);
+    /* a body driven to Inf/NaN (a host's bad inertia, say) rolls the step back */
+    if (!sph_all_finite(w->bx_insert + sph_dim(w) * w->nb_static, (size_t)w->nbs * sph_dim(w)) ||
+        !isfinite(w->body_vmax2)) {
+        info->nonfinite = 1;
+        return;
+    }
     sph_boundary_sort(w, 1);
 }
 

@@ -13,11 +13,16 @@
 
 #define SPH_MAX_POLYGON 64
 
+/* Samples go to out while they fit; past `stop` the generators give up (the
+ * caller only needs to know the shape does not fit), so a huge shape costs
+ * no more than its first `stop` samples. */
 typedef struct sample_sink {
     float *out;
-    uint32_t cap, count;
+    uint32_t cap, count, stop;
     int dim;
 } sample_sink;
+
+static int full(const sample_sink *s) { return s->count > s->stop; }
 
 static void put(sample_sink *s, float x, float y, float z)
 {
@@ -45,8 +50,8 @@ static void box_samples(const sph_world *w, const float he[3], sample_sink *s)
         if (n[d] < 1) n[d] = 1;
         step[d] = 2.0f * he[d] / (float)n[d];
     }
-    for (int k = 0; k < n[2]; ++k)
-        for (int j = 0; j < n[1]; ++j)
+    for (int k = 0; k < n[2] && !full(s); ++k)
+        for (int j = 0; j < n[1] && !full(s); ++j)
             for (int i = 0; i < n[0]; ++i) {
                 const int idx[3] = {i, j, k};
                 int depth = 1 << 30;
@@ -54,7 +59,10 @@ static void box_samples(const sph_world *w, const float he[3], sample_sink *s)
                     const int from_face = idx[d] < n[d] - 1 - idx[d] ? idx[d] : n[d] - 1 - idx[d];
                     if (from_face < depth) depth = from_face;
                 }
-                if (depth >= layers) continue;
+                if (depth >= layers) { /* jump over the interior run along x */
+                    i = n[0] - 1 - layers;
+                    continue;
+                }
                 float p[3] = {0.0f, 0.0f, 0.0f};
                 for (int d = 0; d < dim; ++d) p[d] = -he[d] + step[d] * (0.5f + (float)idx[d]);
                 put(s, p[0], p[1], p[2]);
@@ -66,7 +74,7 @@ static void box_samples(const sph_world *w, const float he[3], sample_sink *s)
 static void round_samples(const sph_world *w, float radius, sample_sink *s)
 {
     const int layers = shell_layers(w);
-    for (int k = 0; k < layers; ++k) {
+    for (int k = 0; k < layers && !full(s); ++k) {
         const float r = radius - w->dx * (0.5f + (float)k);
         if (r <= 0.5f * w->dx) { /* the centre is all that is left */
             put(s, 0.0f, 0.0f, 0.0f);
@@ -75,7 +83,7 @@ static void round_samples(const sph_world *w, float radius, sample_sink *s)
         if (w->dim == 2) {
             int m = (int)floorf(2.0f * SPH_PI_F * r / w->dx + 0.5f);
             if (m < 3) m = 3;
-            for (int q = 0; q < m; ++q) {
+            for (int q = 0; q < m && !full(s); ++q) {
                 const float a = 2.0f * SPH_PI_F * (float)q / (float)m;
                 put(s, r * cosf(a), r * sinf(a), 0.0f);
             }
@@ -83,7 +91,7 @@ static void round_samples(const sph_world *w, float radius, sample_sink *s)
             int m = (int)floorf(4.0f * SPH_PI_F * r * r / (w->dx * w->dx) + 0.5f);
             if (m < 4) m = 4;
             const float golden = SPH_PI_F * (3.0f - sqrtf(5.0f)); /* golden angle */
-            for (int q = 0; q < m; ++q) {
+            for (int q = 0; q < m && !full(s); ++q) {
                 const float z = 1.0f - 2.0f * ((float)q + 0.5f) / (float)m;
                 const float rho = sqrtf(1.0f - z * z), a = golden * (float)q;
                 put(s, r * rho * cosf(a), r * rho * sinf(a), r * z);
@@ -101,7 +109,7 @@ static void segment_samples(const sph_world *w, const float *a, const float *b, 
     const float ex = b[0] - a[0], ey = b[1] - a[1];
     int m = (int)ceilf(sqrtf(ex * ex + ey * ey) / w->dx - 1e-4f);
     if (m < 1) m = 1;
-    for (int j = 0; j < m + with_end; ++j) {
+    for (int j = 0; j < m + with_end && !full(s); ++j) {
         const float t = (float)j / (float)m;
         put(s, a[0] + t * ex + ox, a[1] + t * ey + oy, 0.0f);
     }
@@ -134,7 +142,7 @@ static sph_status polygon_samples(const sph_world *w, const float *v, uint32_t n
     }
     const int layers = shell_layers(w);
     const uint32_t before = s->count;
-    for (int k = 0; k < layers; ++k) {
+    for (int k = 0; k < layers && !full(s); ++k) {
         const float off = w->dx * (0.5f + (float)k);
         float q[2 * SPH_MAX_POLYGON];
         int valid = 1;
@@ -175,7 +183,7 @@ static sph_status chain_samples(const sph_world *w, const float *v, uint32_t n, 
         const float ex = b[0] - a[0], ey = b[1] - a[1], len = sqrtf(ex * ex + ey * ey);
         if (!(len > 1e-6f * w->dx)) return SPH_ERR_INVALID_PARAMETER;
     }
-    for (uint32_t i = 0; i < segs; ++i) {
+    for (uint32_t i = 0; i < segs && !full(s); ++i) {
         const float *a = v + 2 * i, *b = v + 2 * ((i + 1) % n);
         const float ex = b[0] - a[0], ey = b[1] - a[1], len = sqrtf(ex * ex + ey * ey);
         const float nx = -ey / len, ny = ex / len;
@@ -187,16 +195,32 @@ static sph_status chain_samples(const sph_world *w, const float *v, uint32_t n, 
     return SPH_OK;
 }
 
-sph_status sph_body_shape_samples(const sph_world *w, const sph_body_def *def, float *out, uint32_t cap,
-                                  uint32_t *count)
+/* Every length of the shape within 1e6 spacings of the origin, so the
+ * sample counts below fit an int. */
+static int shape_in_range(const sph_world *w, const sph_body_def *def)
 {
-    sample_sink s = {out, cap, 0u, w->dim};
+    const float lim = 1e6f * w->dx;
+    for (int d = 0; d < 3; ++d)
+        if (fabsf(def->half_extents[d]) > lim) return 0;
+    if (fabsf(def->radius) > lim) return 0;
+    const uint32_t per = def->shape == SPH_SHAPE_SAMPLES ? (uint32_t)w->dim : 2u;
+    if (def->points && def->shape != SPH_SHAPE_BOX && def->shape != SPH_SHAPE_CIRCLE)
+        for (uint32_t i = 0; i < def->point_count * per; ++i)
+            if (fabsf(def->points[i]) > lim) return 0;
+    return 1;
+}
+
+sph_status sph_body_shape_samples(const sph_world *w, const sph_body_def *def, float *out, uint32_t cap,
+                                  uint32_t *count, uint32_t stop)
+{
+    sample_sink s = {out, cap, 0u, stop, w->dim};
     const int dim = w->dim;
     sph_status st = SPH_OK;
+    if (!shape_in_range(w, def)) return SPH_ERR_INVALID_PARAMETER;
     switch (def->shape) {
     case SPH_SHAPE_SAMPLES:
         if (!def->points || def->point_count == 0) return SPH_ERR_INVALID_PARAMETER;
-        for (uint32_t i = 0; i < def->point_count; ++i) {
+        for (uint32_t i = 0; i < def->point_count && !full(&s); ++i) {
             const float *p = def->points + (size_t)dim * i;
             put(&s, p[0], p[1], dim == 3 ? p[2] : 0.0f);
         }

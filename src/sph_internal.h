@@ -293,10 +293,12 @@ void sph_bodies_rollback(sph_world *w);
 void sph_pass_body_samples(sph_world *w, sph_substep_info *info);
 void sph_pass_body_forces(sph_world *w, sph_substep_info *info);
 /* Body-space shapes to samples (sph_body_shapes.c): writes at most `cap`
- * samples (dim floats each) to out, sets *count (the number needed, also
- * when over cap). */
+ * samples (dim floats each) to out and sets *count to the number needed,
+ * except that generation stops once it passes `stop` (then *count is just
+ * over stop: the shape does not fit). A shape reaching past 1e6 spacings is
+ * SPH_ERR_INVALID_PARAMETER. */
 sph_status sph_body_shape_samples(const sph_world *w, const sph_body_def *def, float *out, uint32_t cap,
-                                  uint32_t *count);
+                                  uint32_t *count, uint32_t stop);
 
 /* The fluid-boundary terms, one place for every pass that needs them
  * (x_ib = x_i - x_b, r = |x_ib|): each returns s with a_i += s x_ib. */

@@ -472,6 +472,10 @@ static void test_bad_input(void **state)
     bd = sph_body_def_default();
     bd.half_extents[0] = bd.half_extents[1] = 1.0f; /* ~ 1100 samples: over 500 */
     assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_CAPACITY_EXCEEDED);
+    bd.half_extents[0] = bd.half_extents[1] = 90.0f; /* 9000 spacings a side: stops at capacity, fast */
+    assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_CAPACITY_EXCEEDED);
+    bd.half_extents[0] = 1e9f; /* past 1e6 spacings */
+    assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_INVALID_PARAMETER);
     sph_stats s;
     assert_int_equal(sph_world_get_stats(w, &s), SPH_OK);
     assert_int_equal(s.boundary_count, 0); /* nothing was added by the refusals */

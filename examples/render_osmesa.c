@@ -497,6 +497,22 @@ static void legend_labels(const image *im, const layout *lo)
     draw_text(im, x, bottom - 7 * s, s, "0", TEXT);
 }
 
+/* A square of half-width hw pixels at each 2D point p (metres), mapped by
+ * pixel = o + k p. */
+static void draw_squares(const float *p, uint32_t n, float ox, float oy, float k, float hw, rgb c)
+{
+    gl_colour(c, 1.0f);
+    glBegin(GL_QUADS);
+    for (uint32_t i = 0; i < n; ++i) {
+        float x = ox + k * p[2 * i], y = oy + k * p[2 * i + 1];
+        glVertex2f(x - hw, y - hw);
+        glVertex2f(x + hw, y - hw);
+        glVertex2f(x + hw, y + hw);
+        glVertex2f(x - hw, y + hw);
+    }
+    glEnd();
+}
+
 /* 2D: orthographic, equal scale on both axes, tank centred in the view. */
 static void draw_2d(const scene *sc, const layout *lo, const float *pos, const float *vel, uint32_t n,
                     const float *bpos, uint32_t nb, const float *body_pos, uint32_t n_body)
@@ -509,29 +525,12 @@ static void draw_2d(const scene *sc, const layout *lo, const float *pos, const f
     float ox = (float)lo->view_x + 0.5f * ((float)lo->view_w - k * (wx1 - wx0)) - k * wx0;
     float oy = (float)lo->view_y + 0.5f * ((float)lo->view_h - k * (wy1 - wy0)) - k * wy0;
 
-    /* walls: a grey square of one spacing around every boundary sample */
+    /* walls: a grey square of one spacing around every boundary sample;
+     * rigid bodies the same in their colour */
     float hw = 0.5f * sc->dx * k;
     if (hw < 0.5f) hw = 0.5f;
-    gl_colour(WALL, 1.0f);
-    glBegin(GL_QUADS);
-    for (uint32_t i = 0; i < nb; ++i) {
-        float x = ox + k * bpos[2 * i], y = oy + k * bpos[2 * i + 1];
-        glVertex2f(x - hw, y - hw);
-        glVertex2f(x + hw, y - hw);
-        glVertex2f(x + hw, y + hw);
-        glVertex2f(x - hw, y + hw);
-    }
-    glEnd();
-    gl_colour(BODY, 1.0f); /* rigid bodies, the same squares in their colour */
-    glBegin(GL_QUADS);
-    for (uint32_t i = 0; i < n_body; ++i) {
-        float x = ox + k * body_pos[2 * i], y = oy + k * body_pos[2 * i + 1];
-        glVertex2f(x - hw, y - hw);
-        glVertex2f(x + hw, y - hw);
-        glVertex2f(x + hw, y + hw);
-        glVertex2f(x - hw, y + hw);
-    }
-    glEnd();
+    draw_squares(bpos, nb, ox, oy, k, hw, WALL);
+    draw_squares(body_pos, n_body, ox, oy, k, hw, BODY);
 
     /* fluid: discs a little wider than the spacing so the body reads as one */
     float r = 0.8f * sc->dx * k;

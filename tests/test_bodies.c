@@ -223,18 +223,26 @@ static void fluid_momentum(sph_world *w, int dim, double out[3])
         for (int k = 0; k < dim; ++k) out[k] += m * v[(size_t)dim * i + k];
 }
 
+/* A 2D world without gravity or walls (the def is written to *def). */
+static sph_world *free_space(sph_world_def *def)
+{
+    *def = sph_world_def_default();
+    def->particle_spacing = 0.02f;
+    def->gravity[1] = 0.0f;
+    def->particle_capacity = 4000;
+    def->backend = test_backend();
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(def, &w), SPH_OK);
+    return w;
+}
+
 /* No gravity, no walls: a disc pushed into a block of still fluid. What the
  * body loses the fluid gains. */
 static void test_momentum_body_through_still_fluid(void **state)
 {
     (void)state;
-    sph_world_def def = sph_world_def_default();
-    def.particle_spacing = 0.02f;
-    def.gravity[1] = 0.0f;
-    def.particle_capacity = 4000;
-    def.backend = test_backend();
-    sph_world *w = NULL;
-    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    sph_world_def def;
+    sph_world *w = free_space(&def);
     const float lo[3] = {0, 0, 0}, hi[3] = {0.6f, 0.4f, 0};
     assert_int_equal(sph_world_add_box(w, lo, hi, NULL, NULL), SPH_OK);
     host_body b;
@@ -274,13 +282,8 @@ static void test_momentum_body_through_still_fluid(void **state)
 static void test_torque_off_centre_jet(void **state)
 {
     (void)state;
-    sph_world_def def = sph_world_def_default();
-    def.particle_spacing = 0.02f;
-    def.gravity[1] = 0.0f;
-    def.particle_capacity = 4000;
-    def.backend = test_backend();
-    sph_world *w = NULL;
-    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    sph_world_def def;
+    sph_world *w = free_space(&def);
     host_body b;
     memset(&b, 0, sizeof b);
     b.x[0] = 0.4f;

@@ -2,7 +2,7 @@
  * m_i, as sph_pass_adhesion in src/sph_passes_surface.c (same terms, same
  * sample order):
  *   a_i -= sum_b beta beta_b psi_b A(r_ib) x_ib / r_ib
- * with A(r) = sph_adhesion_a (src/sph_formulas.h), beta = def.adhesion and
+ * (sph_boundary_adhesion_factor) with A(r) = sph_adhesion_a (src/sph_formulas.h), beta = def.adhesion and
  * beta_b the sample's adhesion factor (sph_world_set_boundary_adhesion,
  * uploaded with the other boundary arrays). x_ib = x_i - x_b, so the force
  * pulls the fluid toward the solid. Only in the program when the world
@@ -22,11 +22,8 @@ __kernel void adhesion(__global const float *x, uint n, __constant const float *
     float acc[3] = {0.0f, 0.0f, 0.0f};
 #define SPH_ADHESION_PAIR_                                                                                   \
     {                                                                                                        \
-        const float r = sqrt(r2);                                                                            \
-        if (r > 1e-6f * h) {                                                                                 \
-            const float s = -beta * bbeta[j] * bpsi[j] * sph_adhesion_a(SPH_DIM, h, r) / r;                  \
-            for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                           \
-        }                                                                                                    \
+        const float s = sph_boundary_adhesion_factor(beta, bbeta[j], bpsi[j], SPH_DIM, h, sqrt(r2));         \
+        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                               \
     }
     const uint nw = bnbr[i]; /* boundary samples the density kernel found */
     if (nw <= SPH_BLIST_K)

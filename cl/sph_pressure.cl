@@ -48,8 +48,7 @@ __kernel void pressure(__global const float *x, uint n, __constant const float *
 #define SPH_WALL_PAIR_                                                                                       \
     {                                                                                                        \
         const float r = sqrt(r2);                                                                            \
-        const float s = -bpsi[j] * pi_term * sph_kernel_grad_factor(&k, r) +                                 \
-                        sph_wall_contact_factor(r, prm[P_DX], prm[P_CONTACT]);                               \
+        const float s = sph_boundary_pressure_factor(&k, bpsi[j], pi_term, r, prm[P_DX], prm[P_CONTACT]);    \
         for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                               \
     }
     const uint nf = nbr[i] + 1, nw = bnbr[i]; /* counts the density kernel found */

@@ -22,16 +22,40 @@ void sph_pass_body_samples(sph_world *w, sph_substep_info *info)
     sph_boundary_sort(w, 1);
 }
 
-/* Viscous drag between fluid particle i and body sample b in the form of the
- * fluid's viscosity (Mueller 2003, eq. 14) with the sample's volume
- * V_b = psi_b / rho0 in place of m_j / rho_j (Akinci et al. 2012 use the
- * same substitution for their boundary viscosity): the factor c with
- * a_i += c (v_b - v_i). */
+/* Viscous drag between fluid particle i and body sample b
+ * (sph_body_drag_factor in sph_formulas.h, shared with the OpenCL kernels):
+ * the factor c with a_i += c (v_b - v_i). */
 static float drag_factor(const sph_world *w, uint32_t i, uint32_t b, float r)
 {
-    const float friction = w->bodies[w->bbody[b]].friction;
-    return w->def.viscosity * friction / w->rho[i] * (w->bpsi[b] / w->rho0) *
-           sph_kernel_visc_lap(&w->kern, r);
+    return sph_body_drag_factor(w->def.viscosity, w->bodies[w->bbody[b]].friction, w->rho[i], w->bpsi[b],
+                                w->rho0, sph_kernel_visc_lap(&w->kern, r));
+}
+
+void sph_bodies_clear_forces(sph_world *w)
+{
+    for (uint32_t s = 0; s < w->body_cap; ++s) {
+        memset(w->bodies[s].sub_force, 0, sizeof w->bodies[s].sub_force);
+        memset(w->bodies[s].sub_torque, 0, sizeof w->bodies[s].sub_torque);
+    }
+}
+
+void sph_body_add_sample_force(sph_world *w, uint32_t b, const float f[3])
+{
+    const size_t d = sph_dim(w);
+    sph_body *body = &w->bodies[w->bbody[b]];
+    const float *xb = w->bx + d * b;
+    float r[3] = {0.0f, 0.0f, 0.0f};
+    for (size_t k = 0; k < d; ++k) {
+        body->sub_force[k] += f[k];
+        r[k] = xb[k] - body->pos[k];
+    }
+    if (d == 2) {
+        body->sub_torque[0] += r[0] * f[1] - r[1] * f[0];
+    } else {
+        body->sub_torque[0] += r[1] * f[2] - r[2] * f[1];
+        body->sub_torque[1] += r[2] * f[0] - r[0] * f[2];
+        body->sub_torque[2] += r[0] * f[1] - r[1] * f[0];
+    }
 }
 
 void sph_pass_body_forces(sph_world *w, sph_substep_info *info)
@@ -47,13 +71,9 @@ void sph_pass_body_forces(sph_world *w, sph_substep_info *info)
      * the fluid comes back to the body (sequential, so deterministic; a loop
      * over fluid particles instead would visit every particle's boundary
      * cells: 0.97 ms against 0.11 ms in the 16k dam break with 8 boxes) */
-    for (uint32_t s = 0; s < w->body_cap; ++s) {
-        memset(w->bodies[s].sub_force, 0, sizeof w->bodies[s].sub_force);
-        memset(w->bodies[s].sub_torque, 0, sizeof w->bodies[s].sub_torque);
-    }
+    sph_bodies_clear_forces(w);
     for (uint32_t b = 0; b < w->nb; ++b) {
         if (w->bbody[b] < 0) continue;
-        sph_body *body = &w->bodies[w->bbody[b]];
         const float *xb = w->bx + d * b, *vb = w->bv + d * b;
         float f[3] = {0.0f, 0.0f, 0.0f};
         SPH_FOR_NEIGHBORS(&w->grid, w->x, xb, h2, {
@@ -70,17 +90,6 @@ void sph_pass_body_forces(sph_world *w, sph_substep_info *info)
                 f[k] -= m * (-s * dx[k] + drag_k);
             }
         });
-        float r[3] = {0.0f, 0.0f, 0.0f};
-        for (size_t k = 0; k < d; ++k) {
-            body->sub_force[k] += f[k];
-            r[k] = xb[k] - body->pos[k];
-        }
-        if (d == 2) {
-            body->sub_torque[0] += r[0] * f[1] - r[1] * f[0];
-        } else {
-            body->sub_torque[0] += r[1] * f[2] - r[2] * f[1];
-            body->sub_torque[1] += r[2] * f[0] - r[0] * f[2];
-            body->sub_torque[2] += r[0] * f[1] - r[1] * f[0];
-        }
+        sph_body_add_sample_force(w, b, f);
     }
 }

@@ -240,6 +240,38 @@ SPH_FN float sph_wall_contact_factor(float r, float d0, float stiff)
     return stiff * t * t / (d0 * r);
 }
 
+/* ---- fluid-boundary terms (x_ib = x_i - x_b, r = |x_ib|) ---------------
+ * Each returns s with a_i += s x_ib, for the passes of every backend and the
+ * rigid-body coupling, which takes their exact opposite as the force of the
+ * fluid on the sample (Akinci et al. 2012, eq. 13-14). */
+
+/* Pressure of Akinci et al. 2012, eq. 10, with the sample's psi_b and the
+ * fluid particle's p_i / rho_i^2, plus the contact guard above (d0 the
+ * spacing). */
+SPH_FN float sph_boundary_pressure_factor(const sph_kernel_coeffs *k, float psi_b, float pi_term, float r,
+                                          float d0, float contact_stiff)
+{
+    return -psi_b * pi_term * sph_kernel_grad_factor(k, r) + sph_wall_contact_factor(r, d0, contact_stiff);
+}
+
+/* Adhesion of Akinci, Akinci & Teschner 2013, eq. 7, divided by m_i: beta
+ * is def.adhesion, beta_b the sample's factor. */
+SPH_FN float sph_boundary_adhesion_factor(float beta, float beta_b, float psi_b, int dim, float h, float r)
+{
+    if (!(r > 1e-6f * h)) return 0.0f;
+    return -beta * beta_b * psi_b * sph_adhesion_a(dim, h, r) / r;
+}
+
+/* Viscous drag of a body sample on fluid particle i, a_i += c (v_b - v_i):
+ * the fluid's viscosity term (Mueller 2003, eq. 14) with the sample's volume
+ * V_b = psi_b / rho0 in place of m_j / rho_j, the substitution Akinci et al.
+ * 2012 make for their boundary viscosity; mu is def.viscosity, friction the
+ * body's factor, lap = sph_kernel_visc_lap(r). Returns c. */
+SPH_FN float sph_body_drag_factor(float mu, float friction, float rho_i, float psi_b, float rho0, float lap)
+{
+    return mu * friction / rho_i * (psi_b / rho0) * lap;
+}
+
 /* ---- spatial hash ------------------------------------------------------ */
 
 /* Spreads the low 10 bits of v to every third bit (Morton order). */

@@ -292,6 +292,12 @@ void sph_bodies_rollback(sph_world *w);
 /* Passes: samples to this substep's pose, and the coupling forces. */
 void sph_pass_body_samples(sph_world *w, sph_substep_info *info);
 void sph_pass_body_forces(sph_world *w, sph_substep_info *info);
+/* Shared by every backend's body-forces pass: zero each body's substep force
+ * and torque, then add sample b's force f (the fluid's on it) and its
+ * torque about the body origin; callers go through the samples in sorted
+ * order, so the sums are deterministic and alike on every backend. */
+void sph_bodies_clear_forces(sph_world *w);
+void sph_body_add_sample_force(sph_world *w, uint32_t b, const float f[3]);
 /* Body-space shapes to samples (sph_body_shapes.c): writes at most `cap`
  * samples (dim floats each) to out, sets *count (the number needed, also
  * when over cap). */
@@ -300,17 +306,16 @@ sph_status sph_body_shape_samples(const sph_world *w, const sph_body_def *def, f
 
 /* The fluid-boundary terms, one place for every pass that needs them
  * (x_ib = x_i - x_b, r = |x_ib|): each returns s with a_i += s x_ib. */
-/* Pressure of Akinci et al. 2012, eq. 10, plus the contact guard. */
+/* Pressure of Akinci et al. 2012, eq. 10, plus the contact guard (the math
+ * is in sph_formulas.h, shared with the OpenCL kernels). */
 static inline float sph_boundary_pressure_s(const sph_world *w, float psi_b, float pi_term, float r)
 {
-    return -psi_b * pi_term * sph_kernel_grad_factor(&w->kern, r) +
-           sph_wall_contact_factor(r, w->dx, w->contact_stiff);
+    return sph_boundary_pressure_factor(&w->kern, psi_b, pi_term, r, w->dx, w->contact_stiff);
 }
 /* Adhesion of Akinci, Akinci & Teschner 2013, eq. 7 (REFERENCE.md section 4). */
 static inline float sph_boundary_adhesion_s(const sph_world *w, float beta_b, float psi_b, float r)
 {
-    if (!(r > 1e-6f * w->h)) return 0.0f;
-    return -w->def.adhesion * beta_b * psi_b * sph_adhesion_a(w->dim, w->h, r) / r;
+    return sph_boundary_adhesion_factor(w->def.adhesion, beta_b, psi_b, w->dim, w->h, r);
 }
 
 /* sph_passes_scalar.c: the reference passes */

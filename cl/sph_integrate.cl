@@ -2,7 +2,8 @@
  * the speed guard (speeds over P_VMAX are scaled down to it, counted in
  * *clamped) and the wall collision of sph_wall_collide: a particle closer
  * than 3/4 spacing to a boundary sample is pushed back out along the
- * sample's direction and loses the velocity into it. Then the domain check:
+ * sample's direction and loses the velocity into it, relative to the sample's
+ * own velocity bv (0 for static walls, a moving body's otherwise). Then the domain check:
  * keep[i] = 1 for a particle that stays. keep[n] = 0 ends the list so its
  * exclusive prefix sum gives the survivors' new slots and, in keep[n], their
  * count. The host picks dt from the reductions first. */
@@ -10,7 +11,7 @@
 __kernel void integrate(__global float *x, __global float *v, __global const float *a, uint n, float dt,
                         __constant const float *prm, __global uint *keep, __global const float *bx,
                         __global const uint *bstart, __global const int *bcell, uint bmask, uint nb,
-                        __global uint *clamped)
+                        __global const float *bv, __global uint *clamped)
 {
     const uint i = get_global_id(0);
     if (i == 0) keep[n] = 0u;
@@ -37,7 +38,7 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
                 float vn = 0.0f;
                 for (int d = 0; d < SPH_DIM; ++d) {
                     xi[d] += push * dx[d];
-                    vn += vi[d] * dx[d];
+                    vn += (vi[d] - bv[SPH_DIM * j + d]) * dx[d];
                 }
                 if (vn < 0.0f)
                     for (int d = 0; d < SPH_DIM; ++d) vi[d] -= vn / r2 * dx[d];

@@ -214,11 +214,6 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
     if (def->internal_cookie != SPH_BODY_COOKIE)
         return sph_fail(&w->log, SPH_ERR_INVALID_DEF, fn,
                         "body def did not come from sph_body_def_default()");
-    if (!w->impl->boundary_moved)
-        return sph_fail(
-            &w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn,
-            "the %s backend cannot move boundary samples during a step; bodies need scalar or simd",
-            w->impl->name);
     const size_t d = sph_dim(w);
     sph_status st;
     if ((st = check_vec(w, def->position, 3, fn, "position")) != SPH_OK ||

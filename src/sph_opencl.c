@@ -16,6 +16,12 @@
  * device too (the sort reorders them) and the host's id order (rank arrays)
  * is rebuilt from them lazily at the next sync.
  *
+ * Rigid bodies: the samples are placed and sorted on the host (the body
+ * samples pass) and only the boundary arrays go up (boundary_moved); the
+ * body forces pass runs on the device (cl/sph_bodies.cl) and reads back one
+ * small vector per body sample, which the host sums per body in sample
+ * order, as the scalar pass does.
+ *
  * Rollback keeps a device-side copy of x, v, rho, p and ids made at the start
  * of each step (five buffer copies on the device, no transfer): cheaper than
  * reading the state back every step, and exact. */
@@ -41,6 +47,8 @@ enum {
     K_NORMALS,  /* the effect kernels: only in the program while their effect is on */
     K_SURFACE_TENSION,
     K_ADHESION,
+    K_BODY_DRAG, /* with SPH_EFFECT_VISCOSITY */
+    K_BODY_REACTION,
     K_REDUCE_PRE,
     K_INTEGRATE,
     K_REDUCE_POST,
@@ -53,15 +61,20 @@ enum {
 };
 
 static const char *const timer_names[T_COUNT] = {
-    "hash_count",      "scan_chunks",     "scan_sums",  "scan_apply", "scatter",
-    "bucket_sort",     "reorder",         "density",    "pressure",   "normals",
-    "surface_tension", "adhesion",        "reduce_pre", "integrate",  "reduce_post",
-    "compact",         "debug_neighbors", "fill",       "copy"};
+    "hash_count",      "scan_chunks",   "scan_sums",  "scan_apply", "scatter",         "bucket_sort",
+    "reorder",         "density",       "pressure",   "normals",    "surface_tension", "adhesion",
+    "body_drag",       "body_reaction", "reduce_pre", "integrate",  "reduce_post",     "compact",
+    "debug_neighbors", "fill",          "copy"};
 
 /* Whether kernel kid is in the program the world's effects build: the
- * effect kernels are compiled only with their -D option. */
+ * effect kernels are compiled only with their -D option. The body kernels
+ * do not depend on whether the world has bodies: they are small, cost
+ * nothing while no body exists (their pass is not in the pipeline), and a
+ * program that had to be rebuilt when the first body is added would stall
+ * that step by a build (~0.7 s on PoCL) and could fail there. */
 static int kernel_built(const sph_world *w, int kid)
 {
+    if (kid == K_BODY_DRAG) return (w->def.effects & SPH_EFFECT_VISCOSITY) != 0;
     if (kid == K_NORMALS || kid == K_SURFACE_TENSION)
         return (w->def.effects & SPH_EFFECT_SURFACE_TENSION) != 0;
     if (kid == K_ADHESION) return (w->def.effects & SPH_EFFECT_ADHESION) != 0;
@@ -94,6 +107,14 @@ typedef struct cl_state {
     cl_mem bx, bpsi, bcell, bstart;
     cl_mem normals; /* cap * dim, only while SPH_EFFECT_SURFACE_TENSION is on */
     cl_mem bbeta;   /* bcap adhesion factors (sorted as bx), only while SPH_EFFECT_ADHESION is on */
+    /* bodies: per sample (sorted as bx) velocity and owner slot (-1 static),
+     * the bodies' friction by slot, the sorted indices of the body samples
+     * and one force vector per listed sample */
+    cl_mem bv, bowner, bfriction, bsamples, bforce;
+    uint32_t *sample_host;        /* bscap: the list uploaded to bsamples */
+    float *friction_host;         /* body_cap */
+    float *force_host;            /* bscap * dim */
+    uint32_t nlisted;             /* body samples in the list */
     cl_mem sx, sv, srho, sp, sid; /* rollback copy */
     uint32_t table, btable;       /* hash buckets (power of two) */
     size_t local;                 /* reduction work-group size */
@@ -492,6 +513,39 @@ static void cl_pass_viscosity(sph_world *w, sph_substep_info *info)
     (void)info;
 }
 
+/* Body forces (cl/sph_bodies.cl): the drag on the fluid added to a, and
+ * each body sample's reaction read back (nbs vectors) and summed per body
+ * here, in sorted sample order, by the scalar pass's own helper, so the
+ * body's force and torque round as on the host. */
+static void cl_pass_body_forces(sph_world *w, sph_substep_info *info)
+{
+    cl_state *st = state_of(w);
+    const int P = SPH_PASS_BODY_FORCES;
+    sph_bodies_clear_forces(w);
+    if (w->n == 0 || st->nlisted == 0) return;
+    if (st->k[K_BODY_DRAG]) {
+        set_args(w, st, K_BODY_DRAG, "mmmummmmummmmmmm", st->x, st->v, st->rho, w->n, st->params, st->bx,
+                 st->bstart, st->bcell, st->btable - 1, st->bpsi, st->bv, st->bowner, st->bfriction, st->bnbr,
+                 st->blist, st->a);
+        run(w, st, K_BODY_DRAG, P, w->n, group_for(st, K_BODY_DRAG));
+    }
+    set_args(w, st, K_BODY_REACTION, "mummmmmmmummmmmmm", st->bsamples, st->nlisted, st->params, st->x, st->v,
+             st->rho, st->p, st->start, st->cell, st->table - 1, st->bx, st->bpsi,
+             st->bbeta ? st->bbeta : st->bpsi, st->bv, st->bowner, st->bfriction, st->bforce);
+    run(w, st, K_BODY_REACTION, P, st->nlisted, 0);
+    const size_t d = sph_dim(w);
+    read_buf(w, st, st->bforce, st->force_host, st->nlisted * d * sizeof(float), CL_TRUE);
+    if (st->failed) {
+        info->nonfinite = 1; /* logged; the step is rolled back */
+        return;
+    }
+    for (uint32_t k = 0; k < st->nlisted; ++k) {
+        float f[3] = {0.0f, 0.0f, 0.0f};
+        memcpy(f, st->force_host + d * k, d * sizeof(float));
+        sph_body_add_sample_force(w, st->sample_host[k], f);
+    }
+}
+
 static float bits_float(uint32_t u)
 {
     float f;
@@ -532,17 +586,15 @@ static void cl_pass_integrate(sph_world *w, sph_substep_info *info)
     }
     info->max_density_error = err;
     info->neighbor_pairs = pairs;
-    info->max_accel = sqrtf(a2);
-    const float dt = sph_substep_dt(w, sqrtf(v2), info->max_accel);
-    w->substep_dt = dt;
+    const float dt = sph_integrate_dt(w, v2, a2, info); /* the CFL sees bodies' speeds too */
     st->post_vmax2 = 0.0f;
     st->post_v2sum = 0.0;
     if (n == 0) return;
 
     const cl_uint zero = 0u;
     write_buf(w, st, st->clamped, &zero, sizeof zero);
-    set_args(w, st, K_INTEGRATE, "mmmufmmmmmuum", st->x, st->v, st->a, n, (double)dt, st->params, st->keep,
-             st->bx, st->bstart, st->bcell, w->bgrid.table_mask, w->nb, st->clamped);
+    set_args(w, st, K_INTEGRATE, "mmmufmmmmmuumm", st->x, st->v, st->a, n, (double)dt, st->params, st->keep,
+             st->bx, st->bstart, st->bcell, w->bgrid.table_mask, w->nb, st->bv, st->clamped);
     run(w, st, K_INTEGRATE, SPH_PASS_INTEGRATE, n, 0);
     cl_uint clamped = 0u;
     read_buf(w, st, st->clamped, &clamped, sizeof clamped, CL_TRUE);
@@ -640,24 +692,54 @@ static void cl_sync_to_host(const sph_world *cw, unsigned fields)
     st->host_valid |= need;
 }
 
+/* The sorted boundary as the host holds it: positions, volumes, adhesion
+ * factors (while adhesion is on), the hash table, sample velocities and
+ * owners, and for bodies the list of their samples (ascending sorted index)
+ * and the bodies' friction. The caller waits for the writes. */
+static void upload_boundary(sph_world *w, cl_state *st)
+{
+    const size_t d = (size_t)w->dim, nb = w->nb;
+    uint32_t listed = 0;
+    for (uint32_t b = 0; b < w->nb && w->nbs; ++b)
+        if (w->bbody[b] >= 0 && listed < w->bscap) st->sample_host[listed++] = b;
+    st->nlisted = listed;
+    for (uint32_t s = 0; s < w->body_cap; ++s) st->friction_host[s] = w->bodies[s].friction;
+    write_buf(w, st, st->bx, w->bx, nb * d * sizeof(float));
+    write_buf(w, st, st->bpsi, w->bpsi, nb * sizeof(float));
+    write_buf(w, st, st->bcell, w->bgrid.cell, nb * 3 * sizeof(cl_int));
+    write_buf(w, st, st->bstart, w->bgrid.cell_start, ((size_t)st->btable + 1) * sizeof(cl_uint));
+    if (st->bbeta) write_buf(w, st, st->bbeta, w->bbeta, nb * sizeof(float));
+    write_buf(w, st, st->bv, w->bv, nb * d * sizeof(float));
+    write_buf(w, st, st->bowner, w->bbody, nb * sizeof(cl_int));
+    write_buf(w, st, st->bsamples, st->sample_host, listed * sizeof(cl_uint));
+    write_buf(w, st, st->bfriction, st->friction_host, (size_t)w->body_cap * sizeof(float));
+}
+
+/* Bodies moved (each substep, and at a rollback): the boundary goes up, the
+ * particles stay on the device. The wait lets the host re-place the samples
+ * next substep (the writes read the host arrays) and is the one sync the
+ * bodies add per substep besides the force read. */
+static void cl_boundary_moved(sph_world *w)
+{
+    cl_state *st = state_of(w);
+    upload_boundary(w, st);
+    clFinish(st->q);
+}
+
 /* Particles or boundary changed on the host: make the host complete, then
  * upload everything (adds and removals are rare next to steps). */
 static void cl_host_changed(sph_world *w)
 {
     cl_state *st = state_of(w);
     cl_sync_to_host(w, SPH_FIELD_ALL);
-    const size_t n = w->n, d = (size_t)w->dim, nb = w->nb;
+    const size_t n = w->n, d = (size_t)w->dim;
     st->failed = 0;
     write_buf(w, st, st->x, w->x, n * d * sizeof(float));
     write_buf(w, st, st->v, w->v, n * d * sizeof(float));
     write_buf(w, st, st->rho, w->rho, n * sizeof(float));
     write_buf(w, st, st->p, w->p, n * sizeof(float));
     write_buf(w, st, st->id, w->id, n * sizeof(cl_uint));
-    write_buf(w, st, st->bx, w->bx, nb * d * sizeof(float));
-    write_buf(w, st, st->bpsi, w->bpsi, nb * sizeof(float));
-    write_buf(w, st, st->bcell, w->bgrid.cell, nb * 3 * sizeof(cl_int));
-    write_buf(w, st, st->bstart, w->bgrid.cell_start, ((size_t)st->btable + 1) * sizeof(cl_uint));
-    if (st->bbeta) write_buf(w, st, st->bbeta, w->bbeta, nb * sizeof(float));
+    upload_boundary(w, st);
     clFinish(st->q); /* the host may change its arrays right after */
     st->host_valid = SPH_FIELD_ALL;
     st->ids_stale = 0;
@@ -717,8 +799,10 @@ static void cl_finish_step(sph_world *w)
     }
     w->stats.device_kernel_count = k;
     if (st->profiling)
-        for (int p = 0; p < SPH_PASS_COUNT; ++p)
+        for (int p = 0; p < SPH_PASS_COUNT; ++p) {
+            if (p == SPH_PASS_BODY_SAMPLES) continue; /* a host pass: the driver's time stays */
             w->stats.pass_seconds[p] = w->stats.pass_enabled[p] ? st->pass_s[p] : 0.0;
+        }
 }
 
 /* ---- create and destroy ------------------------------------------------ */
@@ -729,12 +813,13 @@ static void cl_destroy(sph_world *w)
     if (!st) return;
     if (st->q) clFinish(st->q);
     harvest(st);
-    cl_mem *mems[] = {&st->params,  &st->x,    &st->v,    &st->a,     &st->rho,    &st->p,      &st->id,
-                      &st->x2,      &st->v2,   &st->rho2, &st->p2,    &st->id2,    &st->cell,   &st->cell2,
-                      &st->bucket,  &st->perm, &st->nbr,  &st->keep,  &st->start,  &st->cursor, &st->sums,
-                      &st->partial, &st->bx,   &st->bpsi, &st->bcell, &st->bstart, &st->sx,     &st->sv,
-                      &st->srho,    &st->sp,   &st->sid,  &st->bnbr,  &st->nlist,  &st->blist,  &st->clamped,
-                      &st->normals, &st->bbeta};
+    cl_mem *mems[] = {&st->params, &st->x,      &st->v,      &st->a,         &st->rho,      &st->p,
+                      &st->id,     &st->x2,     &st->v2,     &st->rho2,      &st->p2,       &st->id2,
+                      &st->cell,   &st->cell2,  &st->bucket, &st->perm,      &st->nbr,      &st->keep,
+                      &st->start,  &st->cursor, &st->sums,   &st->partial,   &st->bx,       &st->bpsi,
+                      &st->bcell,  &st->bstart, &st->sx,     &st->sv,        &st->srho,     &st->sp,
+                      &st->sid,    &st->bnbr,   &st->nlist,  &st->blist,     &st->clamped,  &st->normals,
+                      &st->bbeta,  &st->bv,     &st->bowner, &st->bfriction, &st->bsamples, &st->bforce};
     for (size_t i = 0; i < sizeof mems / sizeof mems[0]; ++i) release_mem(mems[i]);
     for (int i = 0; i < K_COUNT; ++i)
         if (st->k[i]) {
@@ -754,6 +839,9 @@ static void cl_destroy(sph_world *w)
         sph_cl_track(-1);
     }
     sph_mem_free(&w->alloc, st->partial_host);
+    sph_mem_free(&w->alloc, st->sample_host);
+    sph_mem_free(&w->alloc, st->friction_host);
+    sph_mem_free(&w->alloc, st->force_host);
     sph_mem_free(&w->alloc, st);
     w->backend_state = NULL;
 }
@@ -898,8 +986,12 @@ static sph_status cl_create(sph_world *w)
     if (!st) return SPH_ERR_OUT_OF_MEMORY;
     memset(st, 0, sizeof *st);
     w->backend_state = st;
+    const size_t bscap = w->bscap ? w->bscap : 1u, bodies = w->body_cap ? w->body_cap : 1u;
     st->partial_host = (uint32_t *)sph_mem_alloc(&w->alloc, REDUCE_GROUPS * 4 * sizeof(uint32_t));
-    if (!st->partial_host) {
+    st->sample_host = (uint32_t *)sph_mem_alloc(&w->alloc, bscap * sizeof(uint32_t));
+    st->friction_host = (float *)sph_mem_alloc(&w->alloc, bodies * sizeof(float));
+    st->force_host = (float *)sph_mem_alloc(&w->alloc, bscap * sph_dim(w) * sizeof(float));
+    if (!st->partial_host || !st->sample_host || !st->friction_host || !st->force_host) {
         cl_destroy(w);
         return SPH_ERR_OUT_OF_MEMORY;
     }
@@ -959,6 +1051,11 @@ static sph_status cl_create(sph_world *w)
     st->bpsi = make_buffer(w, st, bcap * sizeof(float));
     st->bcell = make_buffer(w, st, 3 * bcap * sizeof(cl_int));
     st->bstart = make_buffer(w, st, ((size_t)st->btable + 1) * sizeof(cl_uint));
+    st->bv = make_buffer(w, st, bcap * d * sizeof(float));
+    st->bowner = make_buffer(w, st, bcap * sizeof(cl_int));
+    st->bfriction = make_buffer(w, st, bodies * sizeof(float));
+    st->bsamples = make_buffer(w, st, bscap * sizeof(cl_uint));
+    st->bforce = make_buffer(w, st, bscap * d * sizeof(float));
     st->params = make_buffer(w, st, 26 * sizeof(float));
     st->clamped = make_buffer(w, st, sizeof(cl_uint));
     if (st->failed) {
@@ -1022,11 +1119,13 @@ const sph_backend_impl sph_backend_opencl_impl = {
                [SPH_PASS_NORMALS] = cl_pass_normals,
                [SPH_PASS_SURFACE_TENSION] = cl_pass_surface_tension,
                [SPH_PASS_ADHESION] = cl_pass_adhesion,
+               [SPH_PASS_BODY_FORCES] = cl_pass_body_forces, /* the body samples pass is the host's */
                [SPH_PASS_INTEGRATE] = cl_pass_integrate},
     .save_state = cl_save_state,
     .restore_state = cl_restore_state,
     .finish_step = cl_finish_step,
     .effects_changed = cl_effects_changed,
+    .boundary_moved = cl_boundary_moved,
 };
 
 /* ---- interop and test hooks ---------------------------------------------- */

@@ -1,7 +1,7 @@
 /* Rigid bodies coupled two ways with the fluid (issue: bodies): buoyancy
  * (Archimedes) in 2D and 3D, momentum of fluid plus body, torque from an
  * off-centre jet, no leaking through moving bodies or thin static walls,
- * backend parity, and bad input. The host's rigid-body engine is played by
+ * backend parity (SIMD here; OpenCL in tests/test_opencl.c), and bad input. The host's rigid-body engine is played by
  * a few lines of symplectic Euler here, as a game engine would do it. */
 #include "test_util.h"
 
@@ -9,11 +9,13 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-/* SIMD unless SPH_TEST_BACKEND=scalar: these scenes run for seconds of
- * simulated time, and test_parity_scalar_simd ties the two together. */
+/* SIMD unless SPH_TEST_BACKEND=scalar or opencl: these scenes run for
+ * seconds of simulated time, and test_parity_scalar_simd ties SIMD and
+ * scalar together (tests/test_opencl.c does OpenCL and scalar). */
 static sph_backend test_backend(void)
 {
     const char *b = getenv("SPH_TEST_BACKEND");
+    if (b && !strcmp(b, "opencl")) return SPH_BACKEND_OPENCL;
     return b && b[0] == 's' && b[1] == 'c' ? SPH_BACKEND_SCALAR : SPH_BACKEND_SIMD;
 }
 
@@ -495,23 +497,6 @@ static void test_bad_input(void **state)
     sph_world_destroy(w);
 }
 
-/* OpenCL keeps its boundary on the device: bodies are refused with a reason. */
-static void test_opencl_refuses_bodies(void **state)
-{
-    (void)state;
-    sph_world_def def = sph_world_def_default();
-    def.backend = SPH_BACKEND_OPENCL;
-    def.logger.min_level = SPH_LOG_ERROR;
-    sph_world *w = NULL;
-    if (sph_world_create(&def, &w) != SPH_OK) {
-        printf("no OpenCL platform here: skipped\n");
-        skip();
-    }
-    sph_body_def bd = sph_body_def_default();
-    assert_int_equal(sph_world_add_body(w, &bd, NULL), SPH_ERR_BACKEND_UNAVAILABLE);
-    sph_world_destroy(w);
-}
-
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -524,7 +509,6 @@ int main(void)
         cmocka_unit_test(test_no_leak_thin_static_wall),
         cmocka_unit_test(test_parity_scalar_simd),
         cmocka_unit_test(test_bad_input),
-        cmocka_unit_test(test_opencl_refuses_bodies),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -388,17 +388,11 @@ static void test_extreme_parameters(void **st)
     assert_null(w);
 }
 
-/* Adds a body; NULL on a backend that refuses bodies (OpenCL), which the
- * caller then skips, saying so. */
-static int add_body_or_skip(sph_world *w, const sph_body_def *bd, sph_body_id *id)
+/* Adds a body; every backend takes bodies (OpenCL too, as the stability
+ * suite runs with SPH_TEST_BACKEND=opencl in make test). */
+static void add_body(sph_world *w, const sph_body_def *bd, sph_body_id *id)
 {
-    sph_status st = sph_world_add_body(w, bd, id);
-    if (st == SPH_ERR_BACKEND_UNAVAILABLE) {
-        printf("  this backend refuses bodies: skipped\n");
-        return 0;
-    }
-    assert_int_equal(st, SPH_OK);
-    return 1;
+    assert_int_equal(sph_world_add_body(w, bd, id), SPH_OK);
 }
 
 /* 4b. A body placed onto fluid that is already there (the host forgot to
@@ -414,13 +408,12 @@ static void test_body_spawned_in_fluid(void **st)
     bd.position[0] = 0.3f;
     bd.position[1] = 0.2f;
     sph_body_id id = 0;
-    if (add_body_or_skip(w, &bd, &id)) {
-        bounds b = run_checked(w, &d, 30, 1.0f / 60.0f, 0.0f, TANK);
-        note("body spawned in fluid", &b);
-        float f[3];
-        assert_int_equal(sph_body_get_force(w, id, f, NULL), SPH_OK);
-        assert_true(isfinite(f[0]) && isfinite(f[1]));
-    }
+    add_body(w, &bd, &id);
+    bounds b = run_checked(w, &d, 30, 1.0f / 60.0f, 0.0f, TANK);
+    note("body spawned in fluid", &b);
+    float f[3];
+    assert_int_equal(sph_body_get_force(w, id, f, NULL), SPH_OK);
+    assert_true(isfinite(f[0]) && isfinite(f[1]));
     sph_world_destroy(w);
 }
 
@@ -434,8 +427,7 @@ static void test_very_light_and_very_heavy_bodies(void **st)
     sph_world *w = tank(&d, TANK, 0.3f);
     const float ratios[2] = {0.05f, 20.0f}, xs[2] = {0.15f, 0.45f};
     sph_body_id ids[2] = {0, 0};
-    int ok = 1;
-    for (int k = 0; k < 2 && ok; ++k) {
+    for (int k = 0; k < 2; ++k) {
         sph_body_def bd = sph_body_def_default();
         bd.shape = SPH_SHAPE_CIRCLE;
         bd.radius = 0.05f;
@@ -443,35 +435,33 @@ static void test_very_light_and_very_heavy_bodies(void **st)
         bd.position[1] = 0.45f; /* above the water: dropped in */
         bd.mass = ratios[k] * d.rest_density * 3.14159265f * bd.radius * bd.radius;
         bd.inertia[0] = 0.5f * bd.mass * bd.radius * bd.radius;
-        ok = add_body_or_skip(w, &bd, &ids[k]);
+        add_body(w, &bd, &ids[k]);
     }
-    if (ok) {
-        for (int f = 0; f < 60; ++f) {
-            /* the host: keeps what the library integrated within the step,
-             * and stops the bodies at the tank's walls */
-            for (int k = 0; k < 2; ++k) {
-                float p[3], r[4];
-                assert_int_equal(sph_body_get_transform(w, ids[k], p, r), SPH_OK);
-                assert_true(isfinite(p[0]) && isfinite(p[1]) && isfinite(r[0]));
-                int hit = 0;
-                for (int c = 0; c < 2; ++c) {
-                    if (p[c] < 0.05f) p[c] = 0.05f, hit = 1;
-                    if (p[c] > TANK - 0.05f) p[c] = TANK - 0.05f, hit = 1;
-                }
-                if (hit) {
-                    const float zero[3] = {0, 0, 0};
-                    assert_int_equal(sph_body_set_transform(w, ids[k], p, NULL), SPH_OK);
-                    assert_int_equal(sph_body_set_velocity(w, ids[k], zero, zero), SPH_OK);
-                }
+    for (int f = 0; f < 60; ++f) {
+        /* the host: keeps what the library integrated within the step,
+         * and stops the bodies at the tank's walls */
+        for (int k = 0; k < 2; ++k) {
+            float p[3], r[4];
+            assert_int_equal(sph_body_get_transform(w, ids[k], p, r), SPH_OK);
+            assert_true(isfinite(p[0]) && isfinite(p[1]) && isfinite(r[0]));
+            int hit = 0;
+            for (int c = 0; c < 2; ++c) {
+                if (p[c] < 0.05f) p[c] = 0.05f, hit = 1;
+                if (p[c] > TANK - 0.05f) p[c] = TANK - 0.05f, hit = 1;
             }
-            bounds b = run_checked(w, &d, 1, 1.0f / 60.0f, 0.0f, TANK);
-            if (f == 59) note("very light and very heavy bodies", &b);
+            if (hit) {
+                const float zero[3] = {0, 0, 0};
+                assert_int_equal(sph_body_set_transform(w, ids[k], p, NULL), SPH_OK);
+                assert_int_equal(sph_body_set_velocity(w, ids[k], zero, zero), SPH_OK);
+            }
         }
-        float light[3], heavy[3];
-        assert_int_equal(sph_body_get_transform(w, ids[0], light, NULL), SPH_OK);
-        assert_int_equal(sph_body_get_transform(w, ids[1], heavy, NULL), SPH_OK);
-        assert_true(light[1] > heavy[1]); /* the light one floats above the heavy one */
+        bounds b = run_checked(w, &d, 1, 1.0f / 60.0f, 0.0f, TANK);
+        if (f == 59) note("very light and very heavy bodies", &b);
     }
+    float light[3], heavy[3];
+    assert_int_equal(sph_body_get_transform(w, ids[0], light, NULL), SPH_OK);
+    assert_int_equal(sph_body_get_transform(w, ids[1], heavy, NULL), SPH_OK);
+    assert_true(light[1] > heavy[1]); /* the light one floats above the heavy one */
     sph_world_destroy(w);
 }
 

@@ -2,7 +2,9 @@
  * and without viscosity, with surface tension and with adhesion (Akinci et
  * al. 2013) and per-sample adhesion factors, effects switched between
  * steps (a disabled effect's kernels absent from the program), domain
- * removal and host-side removal, the device sort and neighbour search
+ * removal and host-side removal, rigid bodies (a kinematic and a dynamic
+ * body, with and without viscosity and adhesion, and a rollback with
+ * bodies), the device sort and neighbour search
  * against brute force, rollback, interop buffers,
  * and the failures (no platform, bad device index, a kernel that does not
  * build, 100 worlds without leaking OpenCL objects).
@@ -539,6 +541,311 @@ static void test_rollback(void **state)
     sph_world_destroy(w);
 }
 
+/* ---- rigid bodies (Akinci et al. 2012 coupling) on the device ------------ */
+
+/* The dam break with two bodies: a kinematic disc (ball in 3D) driven
+ * through the fluid column while turning, and a box with mass dropped onto
+ * it, which the library moves within each step by the fluid's force and
+ * gravity. friction scales both bodies' drag (0: free slip). */
+static sph_world *make_body_dam(int dim, sph_backend backend, uint32_t effects, float friction,
+                                sph_body_id ids[2], test_log *log)
+{
+    const float dx = dim == 2 ? 0.02f : 0.04f;
+    sph_world *w = make_dam(dim, backend, effects, dx, log);
+    sph_body_def kin = sph_body_def_default();
+    kin.shape = SPH_SHAPE_CIRCLE;
+    kin.radius = 0.06f;
+    kin.position[0] = 0.40f;
+    kin.position[1] = 0.10f;
+    kin.position[2] = 0.08f;
+    kin.linear_velocity[0] = -1.5f;
+    kin.angular_velocity[dim == 2 ? 0 : 2] = 4.0f;
+    kin.friction = friction;
+    kin.adhesion = 2.0f;
+    assert_int_equal(sph_world_add_body(w, &kin, &ids[0]), SPH_OK);
+    sph_body_def box = sph_body_def_default();
+    box.half_extents[0] = 0.06f;
+    box.half_extents[1] = 0.04f;
+    box.half_extents[2] = 0.06f;
+    box.position[0] = 0.12f;
+    box.position[1] = 0.42f;
+    box.position[2] = 0.08f;
+    box.rotation[dim == 2 ? 0 : 3] = dim == 2 ? 0.3f : 1.0f;
+    box.linear_velocity[1] = -1.0f;
+    const float vol =
+        4.0f * box.half_extents[0] * box.half_extents[1] * (dim == 3 ? 2.0f * box.half_extents[2] : 1.0f);
+    box.mass = 0.8f * 1000.0f * vol;
+    const float a = 2.0f * box.half_extents[0], b = 2.0f * box.half_extents[1],
+                c = 2.0f * box.half_extents[2];
+    box.inertia[0] = dim == 2 ? box.mass * (a * a + b * b) / 12.0f : box.mass * (b * b + c * c) / 12.0f;
+    box.inertia[1] = box.mass * (a * a + c * c) / 12.0f;
+    box.inertia[2] = box.mass * (a * a + b * b) / 12.0f;
+    box.friction = friction;
+    assert_int_equal(sph_world_add_body(w, &box, &ids[1]), SPH_OK);
+    return w;
+}
+
+/* Relative difference of two bodies' forces and their largest pose
+ * difference (position and rotation components). */
+static double body_diff(const sph_world *a, const sph_world *b, sph_body_id id, double *out_pose,
+                        float *out_f)
+{
+    float fa[3], fb[3], ta[3], tb[3], pa[3], pb[3], qa[4], qb[4];
+    assert_int_equal(sph_body_get_force(a, id, fa, ta), SPH_OK);
+    assert_int_equal(sph_body_get_force(b, id, fb, tb), SPH_OK);
+    assert_int_equal(sph_body_get_transform(a, id, pa, qa), SPH_OK);
+    assert_int_equal(sph_body_get_transform(b, id, pb, qb), SPH_OK);
+    double df = 0.0, fn = 0.0, pose = 0.0;
+    for (int k = 0; k < 3; ++k) {
+        assert_true(isfinite(fb[k]) && isfinite(tb[k]));
+        df += ((double)fa[k] - fb[k]) * ((double)fa[k] - fb[k]);
+        fn += (double)fa[k] * fa[k];
+        pose = fmax(pose, fabs((double)pa[k] - pb[k]));
+    }
+    for (int k = 0; k < 4; ++k) pose = fmax(pose, fabs((double)qa[k] - qb[k]));
+    *out_pose = pose;
+    *out_f = (float)sqrt(fn);
+    return fn > 0.0 ? sqrt(df / fn) : sqrt(df);
+}
+
+/* Stated tolerance of the bodies' force (relative) and pose (m, rad) after
+ * 200 steps; measured 0 on PoCL (bitwise), like the particles. */
+#define BODY_FORCE_REL_TOL 1e-3
+#define BODY_POSE_TOL 1e-5
+
+/* OpenCL against scalar with both bodies for 200 steps of 1 ms: particles
+ * within the parity tolerances above, every body's force within
+ * BODY_FORCE_REL_TOL and its pose within BODY_POSE_TOL; the body pass ran
+ * on the device. Returns the final particle position difference. */
+static double body_parity(int dim, uint32_t effects)
+{
+    test_log la, lb;
+    sph_body_id ia[2], ib[2];
+    sph_world *a = make_body_dam(dim, SPH_BACKEND_SCALAR, effects, 1.0f, ia, &la);
+    sph_world *b = make_body_dam(dim, SPH_BACKEND_OPENCL, effects, 1.0f, ib, &lb);
+    assert_int_equal(ia[0], ib[0]);
+    assert_int_equal(ia[1], ib[1]);
+    double pos = 0.0, rho_rel = 0.0, worst_f = 0.0, worst_pose = 0.0;
+    float fmax_kin = 0.0f, fmax_box = 0.0f;
+    for (int s = 1; s <= 200; ++s) {
+        assert_int_equal(sph_world_step(a, 1.0f / 1000.0f), SPH_OK);
+        assert_int_equal(sph_world_step(b, 1.0f / 1000.0f), SPH_OK);
+        if (s % 20) continue;
+        for (int k = 0; k < 2; ++k) {
+            double pose = 0.0;
+            float fa = 0.0f;
+            worst_f = fmax(worst_f, body_diff(a, b, ia[k], &pose, &fa));
+            worst_pose = fmax(worst_pose, pose);
+            if (k == 0)
+                fmax_kin = fmaxf(fmax_kin, fa);
+            else
+                fmax_box = fmaxf(fmax_box, fa);
+        }
+        pos = fmax(pos, compare(a, b, dim, &rho_rel));
+        assert_true(rho_rel <= RHO_REL_TOL);
+    }
+    sph_stats sa, sb;
+    sph_world_get_stats(a, &sa);
+    sph_world_get_stats(b, &sb);
+    print_message(
+        "  %dD bodies, %s, 200 steps (%u particles, %u samples): position diff %.3g m, density rel. "
+        "diff %.3g, body force rel. diff %.3g, pose diff %.3g; |F| up to %.3g (disc), %.3g (box)\n",
+        dim, effects_label(effects), sph_world_particle_count(a), (unsigned)sb.boundary_count, pos, rho_rel,
+        worst_f, worst_pose, (double)fmax_kin, (double)fmax_box);
+    assert_int_equal(sa.substeps, sb.substeps);
+    assert_int_equal(sb.body_count, 2);
+    assert_true(pos <= POS_TOL_200);
+    assert_true(worst_f <= BODY_FORCE_REL_TOL);
+    assert_true(worst_pose <= BODY_POSE_TOL);
+    assert_true(fmax_kin > 1.0f && fmax_box > 1.0f); /* both bodies were in the fluid */
+    assert_int_equal(sb.pass_enabled[SPH_PASS_BODY_FORCES], 1);
+    assert_true(sb.pass_seconds[SPH_PASS_BODY_FORCES] > 0.0); /* device kernels, timed */
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+    return pos;
+}
+
+/* The drag is a large effect in this scene: without it (friction 0) the
+ * particles end up far from where they do with it, so a wrong drag on the
+ * device would fail the parity test. */
+static void test_parity_bodies_2d_viscosity(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    test_log la, lb;
+    sph_body_id ia[2], ib[2];
+    sph_world *a = make_body_dam(2, SPH_BACKEND_SCALAR, SPH_EFFECT_VISCOSITY, 1.0f, ia, &la);
+    sph_world *b = make_body_dam(2, SPH_BACKEND_SCALAR, SPH_EFFECT_VISCOSITY, 0.0f, ib, &lb);
+    for (int s = 0; s < 200; ++s) {
+        assert_int_equal(sph_world_step(a, 1.0f / 1000.0f), SPH_OK);
+        assert_int_equal(sph_world_step(b, 1.0f / 1000.0f), SPH_OK);
+    }
+    double rho_rel = 0.0;
+    const double moved = compare(a, b, 2, &rho_rel);
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+    const double pos = body_parity(2, SPH_EFFECT_VISCOSITY);
+    print_message("  2D: the bodies' drag itself moves particles up to %.3g m in 200 steps (%.0fx the "
+                  "tolerance)\n",
+                  moved, moved / POS_TOL_200);
+    assert_true(moved > 100.0 * POS_TOL_200);
+    assert_true(pos <= POS_TOL_200);
+}
+
+static void test_parity_bodies_2d_no_viscosity(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    body_parity(2, SPH_EFFECT_NONE);
+}
+
+static void test_parity_bodies_3d_viscosity(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    body_parity(3, SPH_EFFECT_VISCOSITY);
+}
+
+/* Adhesion sees the body samples (their factor is 2) in the adhesion
+ * kernel, and the body feels the opposite pull in its reaction. */
+static void test_parity_bodies_adhesion(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    body_parity(2, SPH_EFFECT_VISCOSITY | SPH_EFFECT_ADHESION);
+    body_parity(3, SPH_EFFECT_VISCOSITY | SPH_EFFECT_ADHESION);
+}
+
+/* A box driven through a tank at 4 m/s (as test_no_leak_fast_body in
+ * tests/test_bodies.c), started half inside the fluid: the particles it
+ * overlaps are pushed out by the wall collision relative to the body's
+ * velocity (v - v_b, as sph_wall_collide), which the scenes above, where
+ * contact and pressure keep the fluid off the bodies, barely reach. (With
+ * the device collision using v alone, the particles end up to 1.2 m
+ * apart.) */
+static void test_parity_fast_body(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    sph_world *w[2];
+    sph_body_id id[2];
+    for (int k = 0; k < 2; ++k) {
+        sph_world_def def = test_def(2, NULL);
+        def.backend = k ? SPH_BACKEND_OPENCL : SPH_BACKEND_SCALAR;
+        def.viscosity = 5.0f;
+        assert_int_equal(sph_world_create(&def, &w[k]), SPH_OK);
+        const float lo[3] = {0, 0, 0}, hi[3] = {1.2f, 1.0f, 0}, fhi[3] = {1.2f, 0.4f, 0};
+        assert_int_equal(sph_world_add_boundary_box(w[k], lo, hi, 0.05f, SPH_BOX_OPEN_TOP, NULL), SPH_OK);
+        const float flo[3] = {0.25f, 0.0f, 0};
+        assert_int_equal(sph_world_add_box(w[k], flo, fhi, NULL, NULL), SPH_OK);
+        sph_body_def bd = sph_body_def_default();
+        bd.half_extents[0] = bd.half_extents[1] = 0.06f;
+        bd.position[0] = 0.3f; /* half in the fluid: the particles inside are pushed out */
+        bd.position[1] = 0.2f;
+        bd.linear_velocity[0] = 4.0f;
+        assert_int_equal(sph_world_add_body(w[k], &bd, &id[k]), SPH_OK);
+        for (int f = 0; f < 8; ++f) assert_int_equal(sph_world_step(w[k], 1.0f / 60.0f), SPH_OK);
+    }
+    double rho_rel = 0.0, pose = 0.0;
+    float fn = 0.0f;
+    const double pos = compare(w[0], w[1], 2, &rho_rel);
+    const double df = body_diff(w[0], w[1], id[0], &pose, &fn);
+    print_message("  box at 4 m/s, 8 frames (%u particles): position diff %.3g m, density rel. diff %.3g, "
+                  "force rel. diff %.3g (|F| %.3g)\n",
+                  sph_world_particle_count(w[0]), pos, rho_rel, df, (double)fn);
+    assert_true(pos <= POS_TOL_200 && rho_rel <= RHO_REL_TOL);
+    assert_true(df <= BODY_FORCE_REL_TOL);
+    assert_true(fn > 10.0f);
+    for (int k = 0; k < 2; ++k) sph_world_destroy(w[k]);
+}
+
+/* A fast body sets the substep: the CFL limit sees its sample speed on the
+ * device path as on the host (dt 2.5e-4 s from the fluid alone, half that
+ * with a body at 30 m/s next to it). */
+static void test_bodies_in_cfl(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    uint32_t substeps[2][2];
+    for (int k = 0; k < 2; ++k) {
+        sph_world_def def = test_def(2, NULL);
+        def.backend = k ? SPH_BACKEND_OPENCL : SPH_BACKEND_SCALAR;
+        sph_world *w = NULL;
+        assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+        const float lo[3] = {0, 0, 0}, hi[3] = {0.25f, 0.35f, 0};
+        assert_int_equal(sph_world_add_box(w, lo, hi, NULL, NULL), SPH_OK);
+        sph_stats s;
+        assert_int_equal(sph_world_step(w, 1e-3f), SPH_OK);
+        assert_int_equal(sph_world_get_stats(w, &s), SPH_OK);
+        substeps[k][0] = s.substeps;
+        sph_body_def bd = sph_body_def_default();
+        bd.shape = SPH_SHAPE_CIRCLE;
+        bd.radius = 0.05f;
+        bd.position[0] = 0.6f;
+        bd.position[1] = 0.2f;
+        bd.linear_velocity[0] = 30.0f;
+        assert_int_equal(sph_world_add_body(w, &bd, NULL), SPH_OK);
+        assert_int_equal(sph_world_step(w, 1e-3f), SPH_OK);
+        assert_int_equal(sph_world_get_stats(w, &s), SPH_OK);
+        substeps[k][1] = s.substeps;
+        sph_world_destroy(w);
+    }
+    print_message("  substeps of 1 ms: %u without a body, %u with one at 30 m/s (scalar %u, %u)\n",
+                  (unsigned)substeps[1][0], (unsigned)substeps[1][1], (unsigned)substeps[0][0],
+                  (unsigned)substeps[0][1]);
+    assert_int_equal(substeps[1][0], substeps[0][0]);
+    assert_int_equal(substeps[1][1], substeps[0][1]);
+    assert_true(substeps[1][1] >= 2 * substeps[1][0]); /* (c0 + 30) / c0 ~ 1.95, rounded up */
+}
+
+/* A NaN inside a step with bodies: the device particles and the bodies go
+ * back to the start of the step (the samples are placed again and uploaded
+ * through boundary_moved), and the world goes on exactly as the scalar one
+ * put through the same failure. */
+static void test_rollback_with_bodies(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    test_log la, lb;
+    sph_body_id ids[2][2];
+    make_dam_max_speed = 3.0e38f; /* the speed guard off, or it would tame the bad particle */
+    sph_world *w[2] = {make_body_dam(2, SPH_BACKEND_SCALAR, SPH_EFFECT_VISCOSITY, 1.0f, ids[0], &la),
+                       make_body_dam(2, SPH_BACKEND_OPENCL, SPH_EFFECT_VISCOSITY, 1.0f, ids[1], &lb)};
+    make_dam_max_speed = 0.0f;
+    for (int k = 0; k < 2; ++k) {
+        for (int s = 0; s < 30; ++s) assert_int_equal(sph_world_step(w[k], 1.0f / 1000.0f), SPH_OK);
+        float p0[3], q0[4], p1[3], q1[4];
+        assert_int_equal(sph_body_get_transform(w[k], ids[k][1], p0, q0), SPH_OK);
+        const float pos[2] = {0.7f, 0.4f}, vel[2] = {1e30f, 0.0f}; /* |v|^2 overflows */
+        assert_int_equal(sph_world_add_particles(w[k], 1, pos, vel, NULL), SPH_OK);
+        fields before, after;
+        read_fields(w[k], &before);
+        assert_int_equal(sph_world_step(w[k], 1.0f / 1000.0f), SPH_ERR_NUMERICAL);
+        read_fields(w[k], &after);
+        assert_int_equal(before.n, after.n);
+        assert_memory_equal(before.x, after.x, before.n * 2 * sizeof(float));
+        assert_memory_equal(before.v, after.v, before.n * 2 * sizeof(float));
+        free_fields(&before);
+        free_fields(&after);
+        assert_int_equal(sph_body_get_transform(w[k], ids[k][1], p1, q1), SPH_OK);
+        assert_memory_equal(p0, p1, sizeof p0);
+        assert_memory_equal(q0, q1, sizeof q0);
+        const sph_particle_id bad = sph_world_particle_count(w[k]) - 1;
+        assert_int_equal(sph_world_remove_particles(w[k], 1, &bad), SPH_OK);
+        for (int s = 0; s < 30; ++s) assert_int_equal(sph_world_step(w[k], 1.0f / 1000.0f), SPH_OK);
+    }
+    double rho_rel = 0.0, pose = 0.0;
+    float f = 0.0f;
+    const double pos = compare(w[0], w[1], 2, &rho_rel);
+    const double df = body_diff(w[0], w[1], ids[0][1], &pose, &f);
+    print_message("  rollback with bodies, 30 steps on: position diff %.3g m, box force rel. diff %.3g, pose "
+                  "diff %.3g\n",
+                  pos, df, pose);
+    assert_true(pos <= POS_TOL_200 && rho_rel <= RHO_REL_TOL);
+    assert_true(df <= BODY_FORCE_REL_TOL && pose <= BODY_POSE_TOL);
+    for (int k = 0; k < 2; ++k) sph_world_destroy(w[k]);
+}
+
 /* ---- neighbour search on the device against brute force ------------------ */
 
 #ifdef SPH_HAVE_OPENCL
@@ -938,6 +1245,13 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_parity_removal),
         cmocka_unit_test(test_parity_dense_cluster),
         cmocka_unit_test(test_rollback),
+        cmocka_unit_test(test_parity_bodies_2d_viscosity),
+        cmocka_unit_test(test_parity_bodies_2d_no_viscosity),
+        cmocka_unit_test(test_parity_bodies_3d_viscosity),
+        cmocka_unit_test(test_parity_bodies_adhesion),
+        cmocka_unit_test(test_parity_fast_body),
+        cmocka_unit_test(test_bodies_in_cfl),
+        cmocka_unit_test(test_rollback_with_bodies),
         cmocka_unit_test(test_neighbors_brute_force),
         cmocka_unit_test(test_interop_buffers),
         cmocka_unit_test(test_external_queue),

@@ -718,7 +718,10 @@ static void upload_boundary(sph_world *w, cl_state *st)
 /* Bodies moved (each substep, and at a rollback): the boundary goes up, the
  * particles stay on the device. The wait lets the host re-place the samples
  * next substep (the writes read the host arrays) and is the one sync the
- * bodies add per substep besides the force read. */
+ * bodies add per substep besides the force read. It also waits for the
+ * substep's sort, so the host-timed body samples pass shows the sort's
+ * device time too (0.7 ms against 0.2 ms without the wait in the 16k dam
+ * break), while ms/step was no lower without it (two runs each). */
 static void cl_boundary_moved(sph_world *w)
 {
     cl_state *st = state_of(w);

@@ -4,6 +4,7 @@ SPH_SOURCES = \
 	src/sph_backend.c \
 	src/sph_boundary.c \
 	src/sph_def.c \
+	src/sph_dfsph.c \
 	src/sph_grid.c \
 	src/sph_log.c \
 	src/sph_particles.c \
@@ -54,6 +55,7 @@ SPH_TESTS = \
 	test_alloc \
 	test_snapshot \
 	test_stability \
+	test_solver \
 	test_surface_tension \
 	test_pareto \
 	test_opencl \

@@ -137,6 +137,21 @@ typedef enum sph_eos {
     SPH_EOS_TAIT        ///< p = B ((rho/rho0)^7 - 1), B = rho0 c0^2 / 7 (Becker & Teschner 2007)
 } sph_eos;
 
+/// How pressure is computed (README, "Pressure solvers").
+typedef enum sph_solver {
+    /// Weakly compressible SPH: pressure from the EOS (def.eos), one pass per
+    /// substep; substeps are limited by the speed of sound.
+    SPH_SOLVER_WCSPH = 0,
+    /// Divergence-free SPH (Bender & Koschier 2015): an iterative
+    /// divergence-free solve and a constant-density solve per substep, to
+    /// def.solver_density_tolerance; substeps are limited by the flow speed
+    /// only (no speed of sound), so they are much longer. def.eos, stiffness
+    /// and sound_speed are then unused. Scalar and SIMD backends (SIMD runs
+    /// the solver's passes on the scalar reference path); OpenCL refuses it
+    /// with SPH_ERR_BACKEND_UNAVAILABLE.
+    SPH_SOLVER_DFSPH
+} sph_solver;
+
 /// Effects a scene asks for; pressure and gravity are always on.
 /// A disabled effect has no pass in the step and costs nothing.
 typedef enum sph_effect {
@@ -249,6 +264,23 @@ typedef struct sph_world_def {
     sph_eos eos;
     /// Default SPH_BACKEND_SCALAR.
     sph_backend backend;
+
+    /* Pressure solver (README, "Pressure solvers"). */
+    /// Default SPH_SOLVER_WCSPH.
+    sph_solver solver;
+    /// SPH_SOLVER_DFSPH: most iterations of each solve (density and
+    /// divergence) per substep; >= 1. Default 100. A solve that reaches it
+    /// stops there (stats.solver_unconverged counts it).
+    uint32_t solver_max_iterations;
+    /// SPH_SOLVER_DFSPH: the constant-density solve iterates until the mean
+    /// predicted compression (rho* - rho0) / rho0 is at most this; in (0, 1).
+    /// Default 0.001 (0.1 %). At least 2 iterations run (Bender & Koschier 2015).
+    float solver_density_tolerance;
+    /// SPH_SOLVER_DFSPH: the divergence-free solve iterates until the mean
+    /// dt (D rho / Dt) / rho0 (the compression the velocity field would cause
+    /// over one substep) is at most this; in (0, 1). Default 0.001 (0.1 %).
+    /// At least 1 iteration runs.
+    float solver_divergence_tolerance;
 
     /* Threads (used by SPH_BACKEND_SIMD; the scalar reference path always runs
      * on the calling thread). Results do not depend on the thread count. */
@@ -412,6 +444,9 @@ SPH_API sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
 /// The passes of a step, for timing. Only passes in the world's pipeline run,
 /// in this order: sort, density, normals, pressure, viscosity, surface
 /// tension, adhesion, integrate (the enum order is only their identity).
+/// With SPH_SOLVER_DFSPH: sort, density, dfsph_factor, normals, viscosity,
+/// surface tension, adhesion, divergence_solve, density_solve (which also
+/// advances the particles, in place of integrate).
 typedef enum sph_pass {
     SPH_PASS_SORT = 0, ///< cell hashing and counting sort
     SPH_PASS_DENSITY,  ///< density summation and EOS
@@ -421,6 +456,14 @@ typedef enum sph_pass {
     SPH_PASS_NORMALS,         ///< scaled surface normals, only with SPH_EFFECT_SURFACE_TENSION
     SPH_PASS_SURFACE_TENSION, ///< cohesion and curvature forces
     SPH_PASS_ADHESION,        ///< fluid-solid adhesion, only with SPH_EFFECT_ADHESION
+    /// SPH_SOLVER_DFSPH: the solver's per-particle factor alpha, and gravity
+    /// as the first non-pressure acceleration
+    SPH_PASS_DFSPH_FACTOR,
+    /// SPH_SOLVER_DFSPH: time step limits, then the divergence-free solve (velocities)
+    SPH_PASS_DIVERGENCE_SOLVE,
+    /// SPH_SOLVER_DFSPH: predicted velocities, the constant-density solve,
+    /// then positions, speed guard, wall collision and domain check
+    SPH_PASS_DENSITY_SOLVE,
     SPH_PASS_COUNT
 } sph_pass;
 
@@ -450,6 +493,18 @@ typedef struct sph_stats {
     uint64_t rejected_in_boundary;  ///< cumulative particles not added: they overlapped a wall
     uint64_t steps;                 ///< cumulative calls of sph_world_step that succeeded
     double simulated_time;          ///< cumulative, s
+    /* SPH_SOLVER_DFSPH only (zero with WCSPH). */
+    /// Iterations of the constant-density solve, summed over the last step's substeps.
+    uint32_t density_iterations;
+    /// Iterations of the divergence-free solve, summed over the last step's substeps.
+    uint32_t divergence_iterations;
+    /// Solves (of either kind) in the last step that stopped at
+    /// def.solver_max_iterations before reaching their tolerance.
+    uint32_t solver_unconverged;
+    /// Final mean predicted compression (rho* - rho0) / rho0 of the last substep's density solve.
+    float density_solve_error;
+    /// Final mean dt (D rho / Dt) / rho0 of the last substep's divergence solve.
+    float divergence_solve_error;
     /// Seconds spent in each pass during the last step (0 for passes not in
     /// the pipeline).
     double pass_seconds[SPH_PASS_COUNT];

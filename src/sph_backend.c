@@ -17,7 +17,10 @@ const sph_backend_impl sph_backend_scalar_impl = {
                [SPH_PASS_INTEGRATE] = sph_pass_integrate,
                [SPH_PASS_NORMALS] = sph_pass_normals,
                [SPH_PASS_SURFACE_TENSION] = sph_pass_surface_tension,
-               [SPH_PASS_ADHESION] = sph_pass_adhesion},
+               [SPH_PASS_ADHESION] = sph_pass_adhesion,
+               [SPH_PASS_DFSPH_FACTOR] = sph_pass_dfsph_factor,
+               [SPH_PASS_DIVERGENCE_SOLVE] = sph_pass_divergence_solve,
+               [SPH_PASS_DENSITY_SOLVE] = sph_pass_density_solve},
 };
 
 /* Compiled-in paths, best first; AUTO takes the first that probes fine.

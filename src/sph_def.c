@@ -27,6 +27,10 @@ sph_world_def sph_world_def_default(void)
     d.kernel = SPH_KERNEL_WENDLAND_C2;
     d.eos = SPH_EOS_LINEAR;
     d.backend = SPH_BACKEND_SCALAR;
+    d.solver = SPH_SOLVER_WCSPH;
+    d.solver_max_iterations = 100;
+    d.solver_density_tolerance = 0.001f;    /* 0.1 % mean compression */
+    d.solver_divergence_tolerance = 0.001f; /* 0.1 % of rho0 per substep */
     d.worker_count = 1;
     d.enqueue_task = NULL;
     d.finish_task = NULL;
@@ -114,6 +118,16 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown eos %d", (int)d->eos);
     if ((unsigned)d->backend > SPH_BACKEND_AUTO)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown backend %d", (int)d->backend);
+    if ((unsigned)d->solver > SPH_SOLVER_DFSPH)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown solver %d", (int)d->solver);
+    if (d->solver_max_iterations < 1 || d->solver_max_iterations > 100000)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "solver_max_iterations %u not in [1, 100000]",
+                        (unsigned)d->solver_max_iterations);
+    if (!positive_finite(d->solver_density_tolerance) || !(d->solver_density_tolerance < 1.0f) ||
+        !positive_finite(d->solver_divergence_tolerance) || !(d->solver_divergence_tolerance < 1.0f))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
+                        "solver_density_tolerance %g and solver_divergence_tolerance %g must be in (0, 1)",
+                        (double)d->solver_density_tolerance, (double)d->solver_divergence_tolerance);
     if (!in_unit(d->cfl_factor) || !in_unit(d->force_factor) || !in_unit(d->viscous_factor))
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
                         "cfl_factor, force_factor and viscous_factor must be in (0, 1]");

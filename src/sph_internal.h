@@ -105,6 +105,10 @@ typedef struct sph_substep_info {
     uint64_t neighbor_pairs;
     int nonfinite;          /* a NaN/Inf appeared: the step rolls back */
     uint32_t speed_clamped; /* particles whose speed the guard clamped */
+    /* SPH_SOLVER_DFSPH (sph_dfsph.c) */
+    uint32_t density_iterations, divergence_iterations;
+    uint32_t unconverged; /* solves that stopped at the iteration cap */
+    float density_solve_error, divergence_solve_error;
 } sph_substep_info;
 
 typedef void (*sph_pass_fn)(sph_world *w, sph_substep_info *info);
@@ -190,6 +194,14 @@ struct sph_world {
     float boundary_adhesion; /* factor for samples added next */
     sph_grid bgrid;
 
+    /* SPH_SOLVER_DFSPH scratch (cap each, allocated at create only for that
+     * solver, recomputed every substep: nothing here outlives a substep, so
+     * snapshots and rollback need none of it) */
+    float *dfsph_factor; /* 1 / (|sum_j m grad W_ij + sum_b psi_b grad W_ib|^2 + sum_j |m grad W_ij|^2) */
+    float *dfsph_src;    /* the solve's source: rho* - rho0, or D rho / Dt (clamped >= 0) */
+    float *dfsph_k;      /* kappa_i / rho_i of the current iteration (a p / rho^2, m^5 kg^-1 s^-2) */
+    float *dfsph_ksum;   /* the density solve's kappa_i / rho_i summed over iterations */
+
     /* the step pipeline, composed from the effects at create */
     sph_pass_fn passes[SPH_PASS_COUNT];
     sph_pass pass_ids[SPH_PASS_COUNT];
@@ -237,6 +249,11 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info);
 void sph_pass_normals(sph_world *w, sph_substep_info *info);
 void sph_pass_surface_tension(sph_world *w, sph_substep_info *info);
 void sph_pass_adhesion(sph_world *w, sph_substep_info *info);
+
+/* sph_dfsph.c: the DFSPH solver's reference passes (Bender & Koschier 2015) */
+void sph_pass_dfsph_factor(sph_world *w, sph_substep_info *info);
+void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info);
+void sph_pass_density_solve(sph_world *w, sph_substep_info *info);
 
 /* sph_world.c: per-effect memory (normals exist only with surface tension) */
 sph_status sph_world_effect_memory(sph_world *w, uint32_t effects);

@@ -210,6 +210,9 @@ static sph_status cl_probe(const sph_world_def *def, const sph_logger *lg)
     cl_device_id dev;
     sph_status s = cl_effects_supported(def->effects, lg, "sph_world_create");
     if (s != SPH_OK) return s;
+    if (def->solver != SPH_SOLVER_WCSPH) /* AUTO then takes the next backend */
+        return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
+                        "SPH_SOLVER_DFSPH has no OpenCL kernels yet (the scalar and simd backends have it)");
     return pick_device(def, lg, 1, &dev);
 }
 

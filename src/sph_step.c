@@ -16,6 +16,25 @@ void sph_pipeline_compose(sph_world *w)
     (w->pass_ids[n] = (id),                                                                                  \
      w->passes[n++] = b->passes[id] ? b->passes[id] : sph_backend_scalar_impl.passes[id])
     const uint32_t fx = w->def.effects;
+    if (w->def.solver == SPH_SOLVER_DFSPH) {
+        /* Bender & Koschier 2015, Algorithm 1, with the divergence solve of
+         * the previous step's end moved to this substep (after the sort and
+         * the density, as the paper's loop has it). It runs after the
+         * non-pressure accelerations are summed, so those see the velocity
+         * before the correction (the paper's order has them after it); this
+         * keeps every backend's force passes valid as they are (SIMD's
+         * viscosity reads the copy of v its sort made), and the correction,
+         * the prediction and the density solve share one dt. */
+        SPH_ADD_PASS_(SPH_PASS_SORT);
+        SPH_ADD_PASS_(SPH_PASS_DENSITY);      /* rho (its EOS pressure is unused) */
+        SPH_ADD_PASS_(SPH_PASS_DFSPH_FACTOR); /* alpha, and a = gravity */
+        if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_NORMALS);
+        if (fx & SPH_EFFECT_VISCOSITY) SPH_ADD_PASS_(SPH_PASS_VISCOSITY);
+        if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_SURFACE_TENSION);
+        if ((fx & SPH_EFFECT_ADHESION) && w->nb) SPH_ADD_PASS_(SPH_PASS_ADHESION);
+        SPH_ADD_PASS_(SPH_PASS_DIVERGENCE_SOLVE); /* dt, then v made divergence-free */
+        SPH_ADD_PASS_(SPH_PASS_DENSITY_SOLVE);    /* v* = v + dt a, density solve, x += dt v* */
+    } else {
     SPH_ADD_PASS_(SPH_PASS_SORT);
     SPH_ADD_PASS_(SPH_PASS_DENSITY);
     if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_NORMALS);
@@ -24,6 +43,7 @@ void sph_pipeline_compose(sph_world *w)
     if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_SURFACE_TENSION);
     if ((fx & SPH_EFFECT_ADHESION) && w->nb) SPH_ADD_PASS_(SPH_PASS_ADHESION);
     SPH_ADD_PASS_(SPH_PASS_INTEGRATE);
+    }
 #undef SPH_ADD_PASS_
     w->pass_count = n;
     memset(w->stats.pass_enabled, 0, sizeof w->stats.pass_enabled);
@@ -130,7 +150,7 @@ sph_status sph_world_step(sph_world *w, float dt)
     memset(&info, 0, sizeof info);
     w->step_remaining = dt;
     w->substeps_left = w->def.max_substeps;
-    uint32_t substeps = 0;
+    uint32_t substeps = 0, dens_it = 0, div_it = 0, unconverged = 0;
     /* stop when what is left is round-off of dt */
     while (w->step_remaining > 1e-6f * dt && w->substeps_left > 0) {
         memset(&info, 0, sizeof info);
@@ -153,11 +173,19 @@ sph_status sph_world_step(sph_world *w, float dt)
                             (unsigned)substeps + 1, (double)w->substep_dt);
         }
         w->stats.speed_clamped += info.speed_clamped;
+        dens_it += info.density_iterations;
+        div_it += info.divergence_iterations;
+        unconverged += info.unconverged;
         w->step_remaining -= w->substep_dt;
         w->substeps_left--;
         ++substeps;
     }
     w->stats.substeps = substeps;
+    w->stats.density_iterations = dens_it;
+    w->stats.divergence_iterations = div_it;
+    w->stats.solver_unconverged = unconverged;
+    w->stats.density_solve_error = info.density_solve_error; /* the last substep's */
+    w->stats.divergence_solve_error = info.divergence_solve_error;
     w->stats.dt_substep = w->substep_dt;
     w->stats.dt_dropped = w->step_remaining > 1e-6f * dt ? w->step_remaining : 0.0f;
     w->stats.substep_cap_hit = w->stats.dt_dropped > 0.0f;

@@ -1,6 +1,9 @@
 /* Time step limits (REFERENCE.md section 5), with the particle spacing dx as
  * the length scale:
  *   CFL      dt <= lambda dx / (c0 + v_max)   (Monaghan 1992)
+ *            SPH_SOLVER_DFSPH: dt <= lambda dx / v_max (the solver enforces
+ *            incompressibility itself, so no speed of sound; Bender &
+ *            Koschier 2015 adapt dt by this CFL condition alone)
  *   force    dt <= f sqrt(dx / |a|_max)        (Monaghan 1992)
  *   viscous  dt <= f dx^2 / nu                 (Morris et al. 1997)
  * The speed of sound is sqrt(k) for p = k (rho - rho0) (dp/drho = k) and the
@@ -12,10 +15,15 @@
 float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel)
 {
     const sph_world_def *d = &w->def;
-    const float c0 = w->c0;
+    /* The force and viscous limits below stay with DFSPH: the non-pressure
+     * accelerations (gravity, viscosity, surface tension, adhesion) are still
+     * explicit. */
+    const float c0 = d->solver == SPH_SOLVER_DFSPH ? 0.0f : w->c0;
     float dt = d->max_substep_dt;
-    const float cfl = d->cfl_factor * w->dx / (c0 + max_speed);
-    if (cfl < dt) dt = cfl;
+    if (c0 + max_speed > 0.0f) {
+        const float cfl = d->cfl_factor * w->dx / (c0 + max_speed);
+        if (cfl < dt) dt = cfl;
+    }
     if (max_accel > 0.0f) {
         const float force = d->force_factor * sqrtf(w->dx / max_accel);
         if (force < dt) dt = force;
@@ -33,7 +41,10 @@ float sph_substep_dt(const sph_world *w, float max_speed, float max_accel)
     /* Spread the rest of the caller's dt evenly over the substeps it needs;
      * when the cap allows fewer, take the limit and let the rest drop. */
     float dt = limit;
-    const float needed = ceilf(w->step_remaining / limit);
+    /* A ratio that is a whole number up to float rounding (a 1/60 s frame
+     * over a 1/240 s cap gives 4.0000005) takes that many substeps, not one
+     * more: the limit is then exceeded by at most 1e-4 of itself. */
+    const float needed = ceilf(w->step_remaining / limit - 1e-4f);
     if (needed <= (float)w->substeps_left) dt = w->step_remaining / (needed > 1.0f ? needed : 1.0f);
     return dt;
 }

@@ -63,7 +63,11 @@ static void world_free_arrays(sph_world *w)
                       w->save_p,
                       w->save_id,
                       w->save_rank_id,
-                      w->save_rank_slot};
+                      w->save_rank_slot,
+                      w->dfsph_factor,
+                      w->dfsph_src,
+                      w->dfsph_k,
+                      w->dfsph_ksum};
     for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i) sph_mem_free(a, arrays[i]);
     sph_grid_free(&w->grid, a);
     sph_grid_free(&w->bgrid, a);
@@ -119,6 +123,13 @@ static sph_status world_alloc_arrays(sph_world *w)
         !w->bpsi || !w->bbeta_insert || !w->bbeta)
         return SPH_ERR_OUT_OF_MEMORY;
     if (sph_world_effect_memory(w, w->def.effects) != SPH_OK) return SPH_ERR_OUT_OF_MEMORY;
+    if (w->def.solver == SPH_SOLVER_DFSPH) { /* the solver's scratch: WCSPH worlds own none */
+        w->dfsph_factor = (float *)sph_mem_alloc(a, fs);
+        w->dfsph_src = (float *)sph_mem_alloc(a, fs);
+        w->dfsph_k = (float *)sph_mem_alloc(a, fs);
+        w->dfsph_ksum = (float *)sph_mem_alloc(a, fs);
+        if (!w->dfsph_factor || !w->dfsph_src || !w->dfsph_k || !w->dfsph_ksum) return SPH_ERR_OUT_OF_MEMORY;
+    }
     if (sph_grid_init(&w->grid, a, w->dim, w->h, w->cap) != SPH_OK ||
         sph_grid_init(&w->bgrid, a, w->dim, w->h, w->bcap) != SPH_OK)
         return SPH_ERR_OUT_OF_MEMORY;

@@ -1,0 +1,304 @@
+/* The incompressible pressure solver SPH_SOLVER_DFSPH: Divergence-Free SPH
+ * after Bender & Koschier 2015, "Divergence-Free Smoothed Particle
+ * Hydrodynamics" (SCA 2015; extended in IEEE TVCG 23(3), 2017), with
+ * static boundaries as Akinci et al. 2012 boundary samples (psi_b).
+ * Scalar reference passes; the SIMD backend runs these too.
+ *
+ * Per substep (sph_pipeline_compose has the order):
+ *   factor pass       alpha_i (section 3.1), a_i = g
+ *   force passes      viscosity, surface tension, adhesion add to a_i
+ *   divergence solve  dt from the limits, then v made divergence-free (section 3.1)
+ *   density solve     v* = v + dt a, then v* corrected until the predicted
+ *                     density is rho0 (section 3.2), then x += dt v*
+ *
+ * Notation. Both solves use the same pressure velocity change, the
+ * symmetric SPH pressure gradient with kappa in the place of p / rho
+ * (section 3, "we use p_i = kappa_i rho_i"):
+ *   dv_i = -dt sum_j m (kappa_i/rho_i + kappa_j/rho_j) grad W_ij
+ *          -dt sum_b psi_b (kappa_i/rho_i) grad W_ib                    (1)
+ * We store k_i = kappa_i / rho_i (units of p / rho^2), so (1) needs no
+ * division. Keeping only kappa_i and asking that the density change it
+ * causes cancels the source s_i gives the paper's stiffness
+ *   kappa_i = s_i alpha_i / dt^2,  alpha_i = rho_i / (|sum_j m grad W_ij +
+ *             sum_b psi_b grad W_ib|^2 + sum_j |m grad W_ij|^2)
+ * (section 3.1; the boundary samples join the first sum, as in the
+ * Akinci-boundary DFSPH of SPlisHSPlasH), i.e. k_i = s_i factor_i / dt^2 with
+ * factor_i = alpha_i / rho_i. Density solve: s_i = rho*_i - rho0;
+ * divergence solve: s_i = dt D rho_i / Dt, so k_i = (D rho_i / Dt) factor_i / dt.
+ *
+ * The one boundary term (1) uses (kappa_i/rho_i) alone, no mirrored
+ * kappa_b: it is the term that matches the boundary's share of the density
+ * rate, as in the WCSPH pressure pass (sph_passes_scalar.c), and alpha_i
+ * above was derived with it.
+ *
+ * Rigid bodies: every fluid-boundary term is in the three functions marked
+ * "BOUNDARY" below (gradient sum, density rate, pressure velocity change).
+ * Boundary samples are static here (v_b = 0); a body's sample velocity goes
+ * into boundary_density_rate, and the reaction on the body,
+ * F_b = -m dv_i(b) / dt, is collected in boundary_pressure_dv. */
+#include "sph_internal.h"
+
+#include <math.h>
+#include <string.h>
+
+/* Particles with fewer neighbours (fluid and boundary, self included) are at
+ * a free surface or a splash: the divergence solve gives them no source, as
+ * SPlisHSPlasH's DFSPH does (its thresholds, for a support of about two
+ * spacings, which is ours). */
+#define DFSPH_MIN_NEIGHBORS_2D 7u
+#define DFSPH_MIN_NEIGHBORS_3D 20u
+/* Bender & Koschier 2015, Algorithms 2 and 3: at least two density
+ * iterations and one divergence iteration. */
+#define DFSPH_MIN_DENSITY_ITERATIONS 2u
+#define DFSPH_MIN_DIVERGENCE_ITERATIONS 1u
+
+/* ---- BOUNDARY: every fluid-boundary term of the solver ---------------- */
+
+/* sum_b psi_b grad W_ib, added to g[]: the boundary's share of the first sum
+ * in alpha_i. Boundary samples have no alpha of their own. */
+static void boundary_grad_sum(const sph_world *w, const float *xi, float g[3])
+{
+    const size_t d = sph_dim(w);
+    const float h2 = w->h * w->h;
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
+        const float s = w->bpsi[j] * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+        for (size_t k = 0; k < d; ++k) g[k] += s * dx[k];
+    });
+}
+
+/* sum_b psi_b (v_i - v_b) . grad W_ib: the boundary's share of D rho_i / Dt
+ * (Akinci et al. 2012, eq. 4 differentiated in time). Static samples:
+ * v_b = 0. Rigid bodies: subtract the sample's velocity here. Adds to
+ * *nbrs the samples within the support. */
+static float boundary_density_rate(const sph_world *w, const float *xi, const float *vi, uint32_t *nbrs)
+{
+    const size_t d = sph_dim(w);
+    const float h2 = w->h * w->h;
+    float rate = 0.0f;
+    uint32_t count = 0;
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
+        const float s = w->bpsi[j] * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+        float dot = 0.0f;
+        for (size_t k = 0; k < d; ++k) dot += vi[k] * dx[k]; /* (v_i - v_b) with v_b = 0 */
+        rate += s * dot;
+        ++count;
+    });
+    *nbrs += count;
+    return rate;
+}
+
+/* The boundary part of (1): dv_i -= dt sum_b psi_b k_i grad W_ib, added to
+ * dv[]. Rigid bodies: the reaction on sample b's body is
+ * F_b = +m dt psi_b k_i grad W_ib / dt = m psi_b k_i grad W_ib (equal and
+ * opposite to the fluid's m dv_i / dt), to be accumulated here. */
+static void boundary_pressure_dv(const sph_world *w, const float *xi, float ki_dt, float dv[3])
+{
+    const size_t d = sph_dim(w);
+    const float h2 = w->h * w->h;
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
+        const float s = -ki_dt * w->bpsi[j] * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+        for (size_t k = 0; k < d; ++k) dv[k] += s * dx[k];
+    });
+}
+
+/* ---- fluid terms ------------------------------------------------------- */
+
+/* D rho_i / Dt = sum_j m (v_i - v_j) . grad W_ij + the boundary's share
+ * (the SPH continuity equation the paper's solves are built on). */
+static float density_rate(const sph_world *w, uint32_t i, uint32_t *out_nbrs)
+{
+    const size_t d = sph_dim(w);
+    const float h2 = w->h * w->h, m = w->mass;
+    const float *xi = w->x + d * i, *vi = w->v + d * i;
+    float rate = 0.0f;
+    uint32_t nbrs = 0;
+    SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
+        const float s = m * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+        const float *vj = w->v + d * j;
+        float dot = 0.0f;
+        for (size_t k = 0; k < d; ++k) dot += (vi[k] - vj[k]) * dx[k];
+        rate += s * dot;
+        ++nbrs;
+    });
+    rate += boundary_density_rate(w, xi, vi, &nbrs);
+    *out_nbrs = nbrs;
+    return rate;
+}
+
+/* Applies (1) with the current w->dfsph_k to every particle's v. Reads only
+ * k, so updating v in place is the same as a separate pass. */
+static void apply_pressure_dv(sph_world *w, float dt)
+{
+    const size_t d = sph_dim(w);
+    const float h2 = w->h * w->h, m = w->mass;
+    const float *kk = w->dfsph_k;
+    for (uint32_t i = 0; i < w->n; ++i) {
+        const float *xi = w->x + d * i;
+        const float ki = kk[i];
+        float dv[3] = {0.0f, 0.0f, 0.0f};
+        SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
+            const float ksum = ki + kk[j];
+            if (ksum != 0.0f) {
+                const float s = -dt * m * ksum * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+                for (size_t k = 0; k < d; ++k) dv[k] += s * dx[k];
+            }
+        });
+        if (ki != 0.0f) boundary_pressure_dv(w, xi, dt * ki, dv);
+        for (size_t k = 0; k < d; ++k) w->v[d * i + k] += dv[k];
+    }
+}
+
+/* ---- the passes --------------------------------------------------------- */
+
+/* alpha_i / rho_i (section 3.1; see the top of this file) and a_i = g, the
+ * first non-pressure acceleration: the force passes that follow add to a. */
+void sph_pass_dfsph_factor(sph_world *w, sph_substep_info *info)
+{
+    (void)info;
+    const size_t d = sph_dim(w);
+    const float h2 = w->h * w->h, m = w->mass;
+    /* below this the particle has (almost) no neighbours: no pressure */
+    const float eps = 1e-6f * (w->rho0 / w->h) * (w->rho0 / w->h);
+    for (uint32_t i = 0; i < w->n; ++i) {
+        const float *xi = w->x + d * i;
+        float g[3] = {0.0f, 0.0f, 0.0f}, sq = 0.0f;
+        SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
+            const float s = m * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+            for (size_t k = 0; k < d; ++k) {
+                g[k] += s * dx[k];
+                sq += s * s * dx[k] * dx[k];
+            }
+        });
+        boundary_grad_sum(w, xi, g);
+        float den = sq;
+        for (size_t k = 0; k < d; ++k) den += g[k] * g[k];
+        w->dfsph_factor[i] = den > eps ? 1.0f / den : 0.0f;
+        memcpy(w->a + d * i, w->def.gravity, d * sizeof(float));
+    }
+}
+
+/* Divergence sources s_i = D rho_i / Dt, clamped to compression (>= 0) and
+ * 0 for particles with too few neighbours; returns mean(s) dt / rho0. */
+static float divergence_sources(sph_world *w, float dt)
+{
+    const uint32_t min_nbrs = w->dim == 3 ? DFSPH_MIN_NEIGHBORS_3D : DFSPH_MIN_NEIGHBORS_2D;
+    double sum = 0.0;
+    for (uint32_t i = 0; i < w->n; ++i) {
+        uint32_t nbrs = 0;
+        float s = density_rate(w, i, &nbrs);
+        if (!(s > 0.0f) || nbrs < min_nbrs) s = 0.0f; /* expansion, surface, NaN: no source */
+        w->dfsph_src[i] = s;
+        sum += (double)s;
+    }
+    return w->n ? (float)(sum / (double)w->n * (double)dt / (double)w->rho0) : 0.0f;
+}
+
+/* This substep's dt from the limits (sph_timestep.c: CFL on the flow speed,
+ * no speed of sound, and the force and viscous limits on the non-pressure
+ * accelerations), then the divergence-free solve (Bender & Koschier 2015,
+ * Algorithm 3): iterate k_i = (D rho_i / Dt) factor_i / dt and (1) until
+ * mean dt (D rho / Dt) / rho0 <= def.solver_divergence_tolerance. */
+void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info)
+{
+    const size_t d = sph_dim(w);
+    float vmax2 = 0.0f, amax2 = 0.0f;
+    for (uint32_t i = 0; i < w->n; ++i) {
+        float v2 = 0.0f, a2 = 0.0f;
+        for (size_t k = 0; k < d; ++k) {
+            v2 += w->v[d * i + k] * w->v[d * i + k];
+            a2 += w->a[d * i + k] * w->a[d * i + k];
+        }
+        if (v2 > vmax2) vmax2 = v2;
+        if (a2 > amax2) amax2 = a2;
+    }
+    const float dt = sph_integrate_dt(w, vmax2, amax2, info); /* sets w->substep_dt */
+    const float tol = w->def.solver_divergence_tolerance, inv_dt = 1.0f / dt;
+    const uint32_t max_it = w->def.solver_max_iterations;
+    const uint32_t min_it = max_it < DFSPH_MIN_DIVERGENCE_ITERATIONS ? max_it : DFSPH_MIN_DIVERGENCE_ITERATIONS;
+    float err = divergence_sources(w, dt);
+    uint32_t it = 0;
+    while ((err > tol || it < min_it) && it < max_it) {
+        for (uint32_t i = 0; i < w->n; ++i) w->dfsph_k[i] = w->dfsph_src[i] * w->dfsph_factor[i] * inv_dt;
+        apply_pressure_dv(w, dt);
+        err = divergence_sources(w, dt);
+        ++it;
+    }
+    info->divergence_iterations += it;
+    info->divergence_solve_error = err;
+    if (err > tol) info->unconverged++;
+}
+
+/* Density sources s_i = rho*_i - rho0 with rho*_i = rho_i + dt D rho_i / Dt
+ * the density the predicted velocities would give after dt (Bender &
+ * Koschier 2015, section 3.2), clamped to compression (a free surface is below
+ * rho0 and needs no pull); returns mean(s) / rho0. */
+static float density_sources(sph_world *w, float dt)
+{
+    double sum = 0.0;
+    for (uint32_t i = 0; i < w->n; ++i) {
+        uint32_t nbrs = 0;
+        float s = w->rho[i] + dt * density_rate(w, i, &nbrs) - w->rho0;
+        if (!(s > 0.0f)) s = 0.0f;
+        w->dfsph_src[i] = s;
+        sum += (double)s;
+    }
+    return w->n ? (float)(sum / (double)w->n / (double)w->rho0) : 0.0f;
+}
+
+/* v* = v + dt a (the non-pressure accelerations), the constant-density
+ * solve (Bender & Koschier 2015, Algorithm 2): iterate
+ * k_i = (rho*_i - rho0) factor_i / dt^2 and (1) until mean (rho* - rho0) /
+ * rho0 <= def.solver_density_tolerance; then x += dt v* with the speed
+ * guard, the wall collision and the domain check of the WCSPH integrate
+ * pass (the same per-particle function). p_i = rho_i^2 sum k_i over the
+ * iterations is the pressure the solve applied (kappa_i rho_i), for queries. */
+void sph_pass_density_solve(sph_world *w, sph_substep_info *info)
+{
+    const size_t d = sph_dim(w);
+    const float dt = w->substep_dt; /* chosen by the divergence solve pass */
+    for (uint32_t i = 0; i < w->n; ++i) {
+        for (size_t k = 0; k < d; ++k) w->v[d * i + k] += dt * w->a[d * i + k];
+        w->dfsph_ksum[i] = 0.0f;
+    }
+    const float tol = w->def.solver_density_tolerance, inv_dt2 = 1.0f / (dt * dt);
+    const uint32_t max_it = w->def.solver_max_iterations;
+    const uint32_t min_it = max_it < DFSPH_MIN_DENSITY_ITERATIONS ? max_it : DFSPH_MIN_DENSITY_ITERATIONS;
+    float err = density_sources(w, dt);
+    uint32_t it = 0;
+    while ((err > tol || it < min_it) && it < max_it) {
+        for (uint32_t i = 0; i < w->n; ++i) {
+            const float k = w->dfsph_src[i] * w->dfsph_factor[i] * inv_dt2;
+            w->dfsph_k[i] = k;
+            w->dfsph_ksum[i] += k;
+        }
+        apply_pressure_dv(w, dt);
+        err = density_sources(w, dt);
+        ++it;
+    }
+    info->density_iterations += it;
+    info->density_solve_error = err;
+    if (err > tol) info->unconverged++;
+
+    /* advect: v already holds v*; a = 0 so the shared step only moves */
+    static const float zero[3] = {0.0f, 0.0f, 0.0f};
+    int out = 0;
+    float vmax2 = 0.0f;
+    uint32_t clamped = 0;
+    for (uint32_t i = 0; i < w->n; ++i) {
+        float *x = w->x + d * i;
+        float v2 = 0.0f;
+        clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, zero, dt, &v2);
+        if (v2 > vmax2) vmax2 = v2;
+        if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
+        w->p[i] = w->dfsph_ksum[i] * w->rho[i] * w->rho[i];
+        int inside = 1;
+        for (size_t k = 0; k < d; ++k)
+            inside &= (x[k] >= w->def.domain_min[k]) & (x[k] <= w->def.domain_max[k]);
+        w->slot_map[i] = inside ? 0u : UINT32_MAX;
+        out |= !inside;
+    }
+    info->max_speed = sqrtf(vmax2);
+    info->speed_clamped += clamped;
+    if (info->nonfinite) return; /* the driver restores the saved state */
+    if (out) w->stats.removed_out_of_domain += sph_particles_compact(w);
+}

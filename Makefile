@@ -158,6 +158,9 @@ test: deps-test $(TEST_BINS) $(BUILD)/examples/minimal $(BUILD)/examples/game_lo
 	  echo "== stability suite on $$be (SPH_TEST_BACKEND=$$be)"; \
 	  SPH_TEST_BACKEND=$$be $(BUILD)/tests/test_stability > $(BUILD)/test_stability_$$be.log 2>&1 || fail=1; \
 	  grep -E "PASSED|FAILED" $(BUILD)/test_stability_$$be.log; done; \
+	echo "== stability suite with the DFSPH solver (SPH_TEST_SOLVER=dfsph)"; \
+	  SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability > $(BUILD)/test_stability_dfsph.log 2>&1 || fail=1; \
+	  grep -E "PASSED|FAILED|SKIPPED" $(BUILD)/test_stability_dfsph.log; \
 	echo "== headers as C++"; \
 	  printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $(BUILD)/cxx_check.cpp && \
 	  $${CXX:-c++} -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp || fail=1; \

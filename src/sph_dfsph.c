@@ -51,6 +51,27 @@
  * iterations and one divergence iteration. */
 #define DFSPH_MIN_DENSITY_ITERATIONS 2u
 #define DFSPH_MIN_DIVERGENCE_ITERATIONS 1u
+/* Most a particle may move in one substep, in spacings. The CFL limit sets
+ * dt from the speeds before the solve; in a pathological start (coincident
+ * particles, overlapping blocks: density far above rho0) the solve itself
+ * can give speeds that would carry a particle through a wall in one
+ * substep, where WCSPH's CFL (c0 in it) never moves one more than
+ * cfl_factor spacings. Such particles are slowed to this (counted in
+ * stats.speed_clamped); ordinary flows never reach it (the dam break of
+ * tests/test_solver.c counts none). */
+#define DFSPH_MAX_STEP 0.5f
+/* Most of its density, as a share, one density solve removes from a
+ * particle (our addition, not the paper's). The paper's solve removes any
+ * error in one substep, which from a pathological start (overlapping
+ * blocks: rho = 2 rho0 everywhere) takes speeds that throw particles into
+ * and through the walls (measured: the stability suite's overlapping
+ * blocks, 31 m/s escapees). With the cap, 2 rho0 relaxes over 3 substeps
+ * and a 25 rho0 clump (300 particles in one cell) over 15, before it can
+ * fall onto a wall as a clump. Ordinary flows stay far below it (the dam
+ * break's worst compression is about 2 %): they see the paper's solve. */
+#define DFSPH_MAX_CORRECTION 0.2f
+/* share of the last substep's pressure the density solve starts from */
+#define DFSPH_WARM_START 0.5f
 
 /* ---- BOUNDARY: every fluid-boundary term of the solver ---------------- */
 
@@ -148,6 +169,15 @@ static void apply_pressure_dv(sph_world *w, float dt)
     }
 }
 
+/* The largest k = kappa / rho (p / rho^2) a particle takes: p <= rho0 u^2
+ * with u the speed guard (def.max_speed, default the WCSPH c0), the
+ * pressure of an impact at that speed. Never reached by a solve that can
+ * converge; it keeps one that cannot (200 particles at one point: the
+ * kernel gradient vanishes between them, so no pressure separates them)
+ * from growing k without bound until it overflows (measured: 4e34 after 47
+ * frames, then NaN). Our addition, not the paper's. */
+static float pressure_cap(const sph_world *w) { return w->max_speed * w->max_speed / w->rho0; }
+
 /* ---- the passes --------------------------------------------------------- */
 
 /* alpha_i / rho_i (section 3.1; see the top of this file) and a_i = g, the
@@ -212,13 +242,14 @@ void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info)
         if (a2 > amax2) amax2 = a2;
     }
     const float dt = sph_integrate_dt(w, vmax2, amax2, info); /* sets w->substep_dt */
-    const float tol = w->def.solver_divergence_tolerance, inv_dt = 1.0f / dt;
+    const float tol = w->def.solver_divergence_tolerance, inv_dt = 1.0f / dt, k_max = pressure_cap(w);
     const uint32_t max_it = w->def.solver_max_iterations;
     const uint32_t min_it = max_it < DFSPH_MIN_DIVERGENCE_ITERATIONS ? max_it : DFSPH_MIN_DIVERGENCE_ITERATIONS;
     float err = divergence_sources(w, dt);
     uint32_t it = 0;
     while ((err > tol || it < min_it) && it < max_it) {
-        for (uint32_t i = 0; i < w->n; ++i) w->dfsph_k[i] = w->dfsph_src[i] * w->dfsph_factor[i] * inv_dt;
+        for (uint32_t i = 0; i < w->n; ++i)
+            w->dfsph_k[i] = fminf(w->dfsph_src[i] * w->dfsph_factor[i] * inv_dt, k_max);
         apply_pressure_dv(w, dt);
         err = divergence_sources(w, dt);
         ++it;
@@ -230,15 +261,22 @@ void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info)
 
 /* Density sources s_i = rho*_i - rho0 with rho*_i = rho_i + dt D rho_i / Dt
  * the density the predicted velocities would give after dt (Bender &
- * Koschier 2015, section 3.2), clamped to compression (a free surface is below
- * rho0 and needs no pull); returns mean(s) / rho0. */
+ * Koschier 2015, section 3.2); where rho_i is so far above rho0 that
+ * reaching rho0 would take more than DFSPH_MAX_CORRECTION of it, the target
+ * is (1 - DFSPH_MAX_CORRECTION) rho_i instead. Clamped to compression (a free surface is
+ * below rho0 and needs no pull; allowing negative sources in this Jacobi
+ * iteration was measured to oscillate and explode a settled tank). Returns
+ * mean(s) / rho0. */
 static float density_sources(sph_world *w, float dt)
 {
+    const float keep = 1.0f - DFSPH_MAX_CORRECTION;
     double sum = 0.0;
     for (uint32_t i = 0; i < w->n; ++i) {
         uint32_t nbrs = 0;
-        float s = w->rho[i] + dt * density_rate(w, i, &nbrs) - w->rho0;
-        if (!(s > 0.0f)) s = 0.0f;
+        /* the target: rho0, or at most DFSPH_MAX_CORRECTION of rho_i below rho_i */
+        const float target = fmaxf(w->rho0, keep * w->rho[i]);
+        float s = w->rho[i] + dt * density_rate(w, i, &nbrs) - target;
+        if (!(s > 0.0f)) s = 0.0f; /* expansion (or NaN: the advect step reports it) */
         w->dfsph_src[i] = s;
         sum += (double)s;
     }
@@ -246,30 +284,45 @@ static float density_sources(sph_world *w, float dt)
 }
 
 /* v* = v + dt a (the non-pressure accelerations), the constant-density
- * solve (Bender & Koschier 2015, Algorithm 2): iterate
- * k_i = (rho*_i - rho0) factor_i / dt^2 and (1) until mean (rho* - rho0) /
- * rho0 <= def.solver_density_tolerance; then x += dt v* with the speed
- * guard, the wall collision and the domain check of the WCSPH integrate
- * pass (the same per-particle function). p_i = rho_i^2 sum k_i over the
- * iterations is the pressure the solve applied (kappa_i rho_i), for queries. */
+ * solve (Bender & Koschier 2015, Algorithm 2), then x += dt v*.
+ *
+ * Warm start (Bender & Koschier 2017, TVCG, warm-starts both solves; here
+ * only the density solve): half the pressure the last substep's solve ended
+ * with, p_i = rho_i^2 K_i (K_i = sum of k_i over its iterations, kept in
+ * w->p and sorted with the particles), is applied first, so a settled fluid
+ * starts each solve nearer its answer. Half, as SPlisHSPlasH's DFSPH does:
+ * the sources are clamped to compression, so K only grows within a solve,
+ * and the halving is how pressure that is no longer needed decays. Then
+ * iterate k_i = (rho*_i - rho0) factor_i / dt^2, K_i += k_i, (1) with k,
+ * until mean compression <= def.solver_density_tolerance (at least twice).
+ *
+ * The advection is that of the WCSPH integrate pass (the same per-particle
+ * function): speed guard, wall collision, domain check. */
 void sph_pass_density_solve(sph_world *w, sph_substep_info *info)
 {
     const size_t d = sph_dim(w);
     const float dt = w->substep_dt; /* chosen by the divergence solve pass */
+    int warm = 0;
     for (uint32_t i = 0; i < w->n; ++i) {
         for (size_t k = 0; k < d; ++k) w->v[d * i + k] += dt * w->a[d * i + k];
-        w->dfsph_ksum[i] = 0.0f;
+        const float rho = w->rho[i], p = w->p[i];
+        const float k0 =
+            p > 0.0f && rho > 0.0f && w->dfsph_factor[i] > 0.0f ? DFSPH_WARM_START * p / (rho * rho) : 0.0f;
+        w->dfsph_ksum[i] = k0;
+        w->dfsph_k[i] = k0;
+        warm |= k0 > 0.0f;
     }
-    const float tol = w->def.solver_density_tolerance, inv_dt2 = 1.0f / (dt * dt);
+    if (warm) apply_pressure_dv(w, dt);
+    const float tol = w->def.solver_density_tolerance, inv_dt2 = 1.0f / (dt * dt), k_max = pressure_cap(w);
     const uint32_t max_it = w->def.solver_max_iterations;
     const uint32_t min_it = max_it < DFSPH_MIN_DENSITY_ITERATIONS ? max_it : DFSPH_MIN_DENSITY_ITERATIONS;
     float err = density_sources(w, dt);
     uint32_t it = 0;
     while ((err > tol || it < min_it) && it < max_it) {
         for (uint32_t i = 0; i < w->n; ++i) {
-            const float k = w->dfsph_src[i] * w->dfsph_factor[i] * inv_dt2;
-            w->dfsph_k[i] = k;
-            w->dfsph_ksum[i] += k;
+            const float K = fminf(w->dfsph_ksum[i] + w->dfsph_src[i] * w->dfsph_factor[i] * inv_dt2, k_max);
+            w->dfsph_k[i] = K - w->dfsph_ksum[i];
+            w->dfsph_ksum[i] = K;
         }
         apply_pressure_dv(w, dt);
         err = density_sources(w, dt);
@@ -281,13 +334,20 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info)
 
     /* advect: v already holds v*; a = 0 so the shared step only moves */
     static const float zero[3] = {0.0f, 0.0f, 0.0f};
+    const float step_max = DFSPH_MAX_STEP * w->dx, step_max2 = step_max * step_max;
     int out = 0;
     float vmax2 = 0.0f;
     uint32_t clamped = 0;
     for (uint32_t i = 0; i < w->n; ++i) {
-        float *x = w->x + d * i;
+        float *x = w->x + d * i, *v = w->v + d * i;
         float v2 = 0.0f;
-        clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, zero, dt, &v2);
+        for (size_t k = 0; k < d; ++k) v2 += v[k] * v[k];
+        if (v2 * dt * dt > step_max2) { /* the displacement guard (DFSPH_MAX_STEP) */
+            const float s = step_max / (sqrtf(v2) * dt);
+            for (size_t k = 0; k < d; ++k) v[k] *= s;
+            ++clamped;
+        }
+        clamped += (uint32_t)sph_integrate_particle(w, x, v, zero, dt, &v2);
         if (v2 > vmax2) vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
         w->p[i] = w->dfsph_ksum[i] * w->rho[i] * w->rho[i];

@@ -196,11 +196,13 @@ struct sph_world {
 
     /* SPH_SOLVER_DFSPH scratch (cap each, allocated at create only for that
      * solver, recomputed every substep: nothing here outlives a substep, so
-     * snapshots and rollback need none of it) */
+     * snapshots and rollback need none of it; what the solver carries from
+     * one substep to the next, its pressure (the warm start), is w->p, which
+     * the sorts, snapshots and rollback already keep) */
     float *dfsph_factor; /* 1 / (|sum_j m grad W_ij + sum_b psi_b grad W_ib|^2 + sum_j |m grad W_ij|^2) */
     float *dfsph_src;    /* the solve's source: rho* - rho0, or D rho / Dt (clamped >= 0) */
-    float *dfsph_k;      /* kappa_i / rho_i of the current iteration (a p / rho^2, m^5 kg^-1 s^-2) */
-    float *dfsph_ksum;   /* the density solve's kappa_i / rho_i summed over iterations */
+    float *dfsph_k;      /* change of kappa_i / rho_i this iteration (a p / rho^2, m^5 kg^-1 s^-2) */
+    float *dfsph_ksum;   /* the density solve's kappa_i / rho_i so far (warm start + iterations) */
 
     /* the step pipeline, composed from the effects at create */
     sph_pass_fn passes[SPH_PASS_COUNT];

@@ -216,13 +216,15 @@ void sph_particles_apply_sort(sph_world *w)
     const size_t d = (size_t)w->dim;
     reorder_vec(w->scratch_vec, w->x, perm, n, d);
     reorder_vec(w->scratch_vec, w->v, perm, n, d);
+    /* DFSPH keeps p from substep to substep: the density solve's warm start */
+    if (w->def.solver == SPH_SOLVER_DFSPH) reorder_vec(w->scratch_vec, w->p, perm, n, 1);
     for (uint32_t k = 0; k < n; ++k) {
         w->scratch_id[k] = w->id[perm[k]];
         w->slot_map[perm[k]] = k;
     }
     memcpy(w->id, w->scratch_id, n * sizeof(sph_particle_id));
     for (uint32_t r = 0; r < n; ++r) w->rank_slot[r] = w->slot_map[w->rank_slot[r]];
-    /* a, rho and p are recomputed by the passes that follow the sort */
+    /* a and rho (and p with WCSPH) are recomputed by the passes that follow the sort */
 }
 
 /* ---- queries (allocate nothing) ---- */

@@ -13,12 +13,14 @@ void sph_pass_sort(sph_world *w, sph_substep_info *info)
 }
 
 /* Density by summation, fluid and boundary (Akinci et al. 2012, eq. 4):
- * rho_i = sum_j m W_ij + sum_b psi_b W_ib; then p_i from the EOS. */
+ * rho_i = sum_j m W_ij + sum_b psi_b W_ib; then p_i from the EOS (WCSPH
+ * only: a DFSPH world's p is its solver's, kept between substeps). */
 void sph_pass_density(sph_world *w, sph_substep_info *info)
 {
     const size_t d = sph_dim(w);
     const float h2 = w->h * w->h, m = w->mass, rho0 = w->rho0;
     const int eos = (int)w->def.eos, clamp = w->def.clamp_negative_pressure;
+    const int dfsph = w->def.solver == SPH_SOLVER_DFSPH;
     uint64_t pairs = 0;
     float max_err = 0.0f;
     for (uint32_t i = 0; i < w->n; ++i) {
@@ -31,7 +33,7 @@ void sph_pass_density(sph_world *w, sph_substep_info *info)
         });
         SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, { rho += w->bpsi[j] * sph_kernel_w(&w->kern, r2); });
         w->rho[i] = rho;
-        w->p[i] = sph_eos_pressure(eos, rho, rho0, w->eos_stiff, clamp);
+        if (!dfsph) w->p[i] = sph_eos_pressure(eos, rho, rho0, w->eos_stiff, clamp); /* DFSPH: the solver's */
         pairs += nbrs - 1;               /* self excluded */
         float err = (rho - rho0) / rho0; /* compression only: see sph_stats */
         if (err > max_err) max_err = err;

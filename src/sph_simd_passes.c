@@ -76,6 +76,8 @@ static void reorder_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
         w->scratch_id[k] = w->id[perm[k]];
         w->slot_map[perm[k]] = k;
     }
+    if (w->def.solver == SPH_SOLVER_DFSPH) /* p is the density solve's warm start: keep it */
+        for (uint32_t k = i0; k < i1; ++k) w->scratch_vec[k] = w->p[perm[k]];
 }
 
 static void writeback_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
@@ -95,6 +97,8 @@ static void writeback_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
         w->id[k] = w->scratch_id[k];
         w->rank_slot[k] = w->slot_map[w->rank_slot[k]];
     }
+    if (w->def.solver == SPH_SOLVER_DFSPH)
+        for (uint32_t k = i0; k < i1; ++k) w->p[k] = w->scratch_vec[k];
 }
 
 /* sph_pass_sort (hash, counting sort, reorder) with the per-particle parts
@@ -121,6 +125,7 @@ static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     const wide_kernel k = wide_kernel_make(&w->kern);
     const float m = w->mass, rho0 = w->rho0;
     const int eos = (int)w->def.eos, clamp = w->def.clamp_negative_pressure;
+    const int dfsph = w->def.solver == SPH_SOLVER_DFSPH;
     sph_nbr_cursor cur;
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
@@ -138,7 +143,7 @@ static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
             }
             const float p = sph_eos_pressure(eos, rho, rho0, w->eos_stiff, clamp);
             w->rho[i] = rho;
-            w->p[i] = p;
+            if (!dfsph) w->p[i] = p; /* DFSPH: p is the solver's (sph_dfsph.c) */
             s->pterm[i] = p / (rho * rho);
             s->mr[i] = m / rho;
             pairs += nbrs - 1u; /* self excluded */

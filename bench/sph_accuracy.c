@@ -3,7 +3,10 @@
  * marks the Pareto front (no other setting is both faster and more
  * accurate), and writes a markdown report plus gnuplot data.
  *
- *   sph_accuracy [--full] [--out DIR] [--only CASE]
+ *   sph_accuracy [--full] [--out DIR] [--only CASE] [--settings TEXT]
+ *
+ * --settings TEXT runs only the rows whose label contains TEXT (e.g.
+ * "DFSPH"), for a quick check; write those to another --out than docs.
  *
  * Cases (references in ../shared/reference/REFERENCE.md section 6):
  *   tank2d   hydrostatic tank: worst depth-bin pressure error / (rho0 g H)
@@ -33,6 +36,8 @@ typedef struct setting {
     float spacing, h_ratio, stiffness, cfl;
     sph_kernel kernel;
     sph_eos eos;
+    sph_solver solver; /* SPH_SOLVER_WCSPH unless a DFSPH row */
+    float tolerance;   /* DFSPH density tolerance; 0 = the default */
 } setting;
 
 typedef struct result {
@@ -52,6 +57,8 @@ static sph_world_def def_for(const setting *s)
     d.cfl_factor = s->cfl;
     d.kernel = s->kernel;
     d.eos = s->eos;
+    d.solver = s->solver;
+    if (s->tolerance > 0.0f) d.solver_density_tolerance = s->tolerance;
     d.particle_capacity = 200000;
     d.boundary_capacity = 100000;
     d.max_substeps = 100000;
@@ -193,7 +200,7 @@ static const char *kname[] = {"mueller", "cubic", "wendland"};
 static int build_sweep(setting *out, int full, float base_dx)
 {
     int n = 0;
-    const setting base = {"", base_dx, 2.1f, 1000.0f, 0.4f, SPH_KERNEL_WENDLAND_C2, SPH_EOS_LINEAR};
+    const setting base = {"", base_dx, 2.1f, 1000.0f, 0.4f, SPH_KERNEL_WENDLAND_C2, SPH_EOS_LINEAR, SPH_SOLVER_WCSPH, 0.0f};
     static char labels[MAX_SETTINGS][64];
     const float spacings[] = {2.0f, 1.5f, 1.0f, 0.75f, 0.5f};
     for (int i = 0; i < (full ? 5 : 4); ++i) {
@@ -239,13 +246,23 @@ static int build_sweep(setting *out, int full, float base_dx)
         out[n].label = labels[n];
         ++n;
     }
+    /* the incompressible solver (src/sph_dfsph.c) at three density tolerances */
+    const float tols[] = {0.01f, 0.001f, 0.0001f};
+    for (int i = 0; i < 3; ++i) {
+        out[n] = base;
+        out[n].solver = SPH_SOLVER_DFSPH;
+        out[n].tolerance = tols[i];
+        snprintf(labels[n], 64, "DFSPH tol %g", (double)tols[i]);
+        out[n].label = labels[n];
+        ++n;
+    }
     return n;
 }
 
 int main(int argc, char **argv)
 {
     int full = 0;
-    const char *out_dir = "docs", *only = NULL;
+    const char *out_dir = "docs", *only = NULL, *only_settings = NULL;
     for (int i = 1; i < argc; ++i) {
         if (!strcmp(argv[i], "--full"))
             full = 1;
@@ -253,8 +270,10 @@ int main(int argc, char **argv)
             out_dir = argv[++i];
         else if (!strcmp(argv[i], "--only") && i + 1 < argc)
             only = argv[++i];
+        else if (!strcmp(argv[i], "--settings") && i + 1 < argc)
+            only_settings = argv[++i];
         else {
-            fprintf(stderr, "usage: %s [--full] [--out DIR] [--only tank2d|dam2d]\n", argv[0]);
+            fprintf(stderr, "usage: %s [--full] [--out DIR] [--only tank2d|dam2d] [--settings TEXT]\n", argv[0]);
             return 2;
         }
     }
@@ -279,13 +298,19 @@ int main(int argc, char **argv)
         md,
         "# What accuracy costs in time\n\nMade by `make accuracy%s` (bench/sph_accuracy.c). Scalar backend, "
         "one core. Each row changes one knob from the default def (Wendland C2, h = 2.1 dx, linear EOS k = "
-        "1000, CFL 0.4). Time is wall-clock for the whole run. **Bold** rows are on the Pareto front.\n\n",
+        "1000, CFL 0.4); the DFSPH rows switch to the incompressible solver at the tolerance given. Time is wall-clock for the whole run. **Bold** rows are on the Pareto front.\n\n",
         full ? " FULL=1" : "");
     for (size_t c = 0; c < sizeof cases / sizeof cases[0]; ++c) {
         if (only && strcmp(only, cases[c].name)) continue;
         setting set[MAX_SETTINGS];
         result res[MAX_SETTINGS];
-        const int n = build_sweep(set, full, cases[c].base_dx);
+        int n = build_sweep(set, full, cases[c].base_dx);
+        if (only_settings) { /* a quick check of some rows: keep those whose label has the text */
+            int kept = 0;
+            for (int i = 0; i < n; ++i)
+                if (strstr(set[i].label, only_settings)) set[kept++] = set[i];
+            n = kept;
+        }
         double started = now_s();
         for (int i = 0; i < n; ++i) {
             res[i] = cases[c].run(&set[i]);

@@ -4,6 +4,17 @@
  *
  *   sph_bench [--scene dam2d|dam3d|tank2d|tank3d] [--n N] [--backend LIST]
  *             [--threads LIST] [--steps S] [--warmup W] [--effects LIST] [--json]
+ *             [--solver LIST] [--tolerance T] [--stiffness K] [--frames F]
+ *
+ * --solver takes a comma list too (wcsph,dfsph): every backend run is made
+ * once per solver. --tolerance sets def.solver_density_tolerance and
+ * --stiffness def.stiffness (WCSPH's k, hence its c0 and its dt).
+ *
+ * --frames F switches from fixed one-substep steps to real time: every run
+ * steps F frames of 1/60 s with the substeps its solver needs (no cap),
+ * alternating frame by frame, and prints the median wall time per
+ * simulated second over the frames and the worst density error seen; this
+ * is how WCSPH and DFSPH compare, since their substeps differ tenfold.
  *
  * --backend takes a comma list (scalar,simd,opencl,...) and --threads too
  * (1,2): one run per backend and thread count (the scalar path runs once, on
@@ -61,6 +72,17 @@ static int parse_backend(const char *s, sph_backend *out)
     return 1;
 }
 
+static int parse_solver(const char *s, sph_solver *out)
+{
+    if (!strcmp(s, "wcsph"))
+        *out = SPH_SOLVER_WCSPH;
+    else if (!strcmp(s, "dfsph"))
+        *out = SPH_SOLVER_DFSPH;
+    else
+        return 0;
+    return 1;
+}
+
 static int parse_effects(const char *s, uint32_t *out)
 {
     char buf[256];
@@ -85,8 +107,15 @@ static const scene scenes[] = {{"dam2d", 2, 1}, {"dam3d", 3, 1}, {"tank2d", 2, 0
 
 /* Builds the scene with about n particles; the def is the library default
  * except dim, spacing, capacities and the effects asked for. */
+/* solver settings shared by every run (--solver picks the solver per run) */
+typedef struct solver_opts {
+    sph_solver solver;
+    float tolerance, stiffness; /* 0: the def's default */
+    int realtime;               /* --frames: real substeps, no cap */
+} solver_opts;
+
 static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t effects, int threads,
-                        sph_world **out, uint32_t *out_count, uint32_t *out_capacity)
+                        const solver_opts *so, sph_world **out, uint32_t *out_count, uint32_t *out_capacity)
 {
     const float L = 0.5f;
     const double depth = sc->dim == 3 ? 0.5 * L : 1.0;
@@ -106,7 +135,10 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
     const double surface =
         sc->dim == 2 ? 2.0 * (4 * L + 3 * L) : 2.0 * (4 * L * 3 * L + 4 * L * depth + 3 * L * depth);
     def.boundary_capacity = (uint32_t)(6.0 * surface / pow(dx, sc->dim - 1)) + 1024;
-    def.max_substeps = 1; /* one substep per step: dt below is under every limit */
+    def.max_substeps = so->realtime ? 1000000 : 1; /* one substep per step: dt below is under every limit */
+    def.solver = so->solver;
+    if (so->tolerance > 0.0f) def.solver_density_tolerance = so->tolerance;
+    if (so->stiffness > 0.0f) def.stiffness = so->stiffness;
     sph_status st = sph_world_create(&def, out);
     if (st != SPH_OK) return st;
     float tmin[3] = {0, 0, 0}, tmax[3] = {4 * L, 3 * L, (float)depth};
@@ -119,11 +151,78 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
     return st;
 }
 
+static const char *solver_name(sph_solver s) { return s == SPH_SOLVER_DFSPH ? "dfsph" : "wcsph"; }
+
+/* --frames: each world steps frames of 1/60 s with its own substeps,
+ * alternating frame by frame; median wall seconds per simulated second. */
+static int run_realtime(const scene *sc, sph_world **w, const char **be_name, const sph_solver *sol,
+                        const int *thr, const uint32_t *count, int nb, int frames, int json)
+{
+    const float frame = 1.0f / 60.0f;
+    double *t[MAX_BACKENDS], *e[MAX_BACKENDS], med[MAX_BACKENDS], med_err[MAX_BACKENDS];
+    float max_err[MAX_BACKENDS] = {0};
+    uint64_t substeps[MAX_BACKENDS] = {0}, iters[MAX_BACKENDS] = {0};
+    for (int b = 0; b < nb; ++b) {
+        t[b] = (double *)malloc(sizeof(double) * (size_t)frames);
+        e[b] = (double *)malloc(sizeof(double) * (size_t)frames);
+    }
+    for (int f = 0; f < frames; ++f)
+        for (int b = 0; b < nb; ++b) {
+            double t0 = now_s();
+            sph_status st = sph_world_step(w[b], frame);
+            t[b][f] = (now_s() - t0) / frame;
+            if (st != SPH_OK) {
+                fprintf(stderr, "sph_bench: step: %s\n", sph_status_string(st));
+                return 1;
+            }
+            sph_stats s;
+            sph_world_get_stats(w[b], &s);
+            if (s.max_density_error > max_err[b]) max_err[b] = s.max_density_error;
+            e[b][f] = s.max_density_error;
+            substeps[b] += s.substeps;
+            iters[b] += s.density_iterations + s.divergence_iterations;
+        }
+    for (int b = 0; b < nb; ++b) {
+        med[b] = median(t[b], frames);
+        med_err[b] = median(e[b], frames);
+        if (json)
+            printf("{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"solver\":\"%s\",\"threads\":%d,"
+                   "\"frames\":%d,\"wall_s_per_sim_s\":%.4f,\"substeps_per_sim_s\":%.1f,"
+                   "\"solver_iterations_per_substep\":%.2f,\"max_density_error\":%.5f,"
+                   "\"median_frame_density_error\":%.5f}\n",
+                   sc->name, sc->dim, (unsigned)count[b], be_name[b], solver_name(sol[b]), thr[b], frames, med[b],
+                   (double)substeps[b] / (frames * frame), (double)iters[b] / (double)substeps[b],
+                   (double)max_err[b], med_err[b]);
+        else
+            printf("%-7s %-7s %-5s T%d n %7u  %8.3f s wall per simulated s (median of %d frames)  %7.0f "
+                   "substeps/s  %5.1f solver iterations/substep  density error %.2f%% worst, %.2f%% median "
+                   "frame\n",
+                   sc->name, be_name[b], solver_name(sol[b]), thr[b], (unsigned)count[b], med[b], frames,
+                   (double)substeps[b] / (frames * frame), (double)iters[b] / (double)substeps[b],
+                   100.0 * (double)max_err[b], 100.0 * med_err[b]);
+    }
+    for (int b = 1; b < nb; ++b) {
+        if (json)
+            printf("{\"ratio\":\"%s-%s/%s-%s\",\"speedup\":%.3f}\n", be_name[0], solver_name(sol[0]), be_name[b],
+                   solver_name(sol[b]), med[0] / med[b]);
+        else
+            printf("speedup %s %s over %s %s: %.2fx (ratio of medians)\n", be_name[b], solver_name(sol[b]),
+                   be_name[0], solver_name(sol[0]), med[0] / med[b]);
+    }
+    for (int b = 0; b < nb; ++b) {
+        free(t[b]);
+        free(e[b]);
+        sph_world_destroy(w[b]);
+    }
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     const char *scene_name = "dam2d", *backends_arg = "scalar", *effects_arg = "viscosity",
-               *threads_arg = "1";
-    int n = 16384, steps = 50, warmup = 10, json = 0;
+               *threads_arg = "1", *solvers_arg = "wcsph";
+    int n = 16384, steps = 50, warmup = 10, json = 0, frames = 0;
+    float tolerance = 0.0f, stiffness = 0.0f;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--json")) {
@@ -148,6 +247,14 @@ int main(int argc, char **argv)
             warmup = atoi(v);
         else if (!strcmp(a, "--effects"))
             effects_arg = v;
+        else if (!strcmp(a, "--solver"))
+            solvers_arg = v;
+        else if (!strcmp(a, "--tolerance"))
+            tolerance = (float)atof(v);
+        else if (!strcmp(a, "--stiffness"))
+            stiffness = (float)atof(v);
+        else if (!strcmp(a, "--frames"))
+            frames = atoi(v);
         else {
             fprintf(stderr, "sph_bench: unknown flag %s\n", a);
             return 2;
@@ -158,10 +265,21 @@ int main(int argc, char **argv)
     for (size_t k = 0; k < sizeof scenes / sizeof scenes[0]; ++k)
         if (!strcmp(scenes[k].name, scene_name)) sc = &scenes[k];
     uint32_t effects = 0;
-    if (!sc || n < 100 || steps < 1 || warmup < 0 || !parse_effects(effects_arg, &effects)) {
-        fprintf(stderr, "sph_bench: bad --scene, --n (>= 100), --steps (>= 1), --warmup or --effects\n");
+    if (!sc || n < 100 || steps < 1 || warmup < 0 || frames < 0 || tolerance < 0.0f || stiffness < 0.0f ||
+        !parse_effects(effects_arg, &effects)) {
+        fprintf(stderr, "sph_bench: bad --scene, --n (>= 100), --steps (>= 1), --warmup, --effects, --frames, "
+                        "--tolerance or --stiffness\n");
         return 2;
     }
+    sph_solver solver_list[MAX_BACKENDS];
+    int ns = 0;
+    char slist[128];
+    snprintf(slist, sizeof slist, "%s", solvers_arg);
+    for (char *tok = strtok(slist, ","); tok && ns < MAX_BACKENDS; tok = strtok(NULL, ","))
+        if (!parse_solver(tok, &solver_list[ns++])) {
+            fprintf(stderr, "sph_bench: unknown solver %s (wcsph, dfsph)\n", tok);
+            return 2;
+        }
     int thread_list[MAX_BACKENDS], nt = 0;
     char tlist[128];
     snprintf(tlist, sizeof tlist, "%s", threads_arg);
@@ -178,6 +296,7 @@ int main(int argc, char **argv)
     sph_backend be[MAX_BACKENDS];
     const char *be_name[MAX_BACKENDS];
     int thr[MAX_BACKENDS];
+    sph_solver sol[MAX_BACKENDS];
     int nb = 0;
     char list[128];
     snprintf(list, sizeof list, "%s", backends_arg);
@@ -189,16 +308,20 @@ int main(int argc, char **argv)
         }
         for (int k = 0; k < nt && nb < MAX_BACKENDS; ++k) {
             if (kind == SPH_BACKEND_SCALAR && k > 0) break;
-            be[nb] = kind;
-            be_name[nb] = tok;
-            thr[nb++] = kind == SPH_BACKEND_SCALAR ? 1 : thread_list[k];
+            for (int q = 0; q < ns && nb < MAX_BACKENDS; ++q) {
+                be[nb] = kind;
+                be_name[nb] = tok;
+                sol[nb] = solver_list[q];
+                thr[nb++] = kind == SPH_BACKEND_SCALAR ? 1 : thread_list[k];
+            }
         }
     }
     sph_world *w[MAX_BACKENDS] = {NULL};
     uint32_t count[MAX_BACKENDS] = {0}, capacity[MAX_BACKENDS] = {0};
     double build_first[MAX_BACKENDS] = {0}, build_cached[MAX_BACKENDS] = {0};
     for (int b = 0; b < nb; ++b) {
-        sph_status st = build(sc, n, be[b], effects, thr[b], &w[b], &count[b], &capacity[b]);
+        const solver_opts so = {sol[b], tolerance, stiffness, frames > 0};
+        sph_status st = build(sc, n, be[b], effects, thr[b], &so, &w[b], &count[b], &capacity[b]);
         if (st != SPH_OK) {
             fprintf(stderr, "sph_bench: backend %s: %s\n", be_name[b], sph_status_string(st));
             return 1;
@@ -209,13 +332,14 @@ int main(int argc, char **argv)
             build_first[b] = s0.program_build_seconds;
             sph_world *again = NULL; /* same options: the in-process cache */
             uint32_t c2 = 0, cap2 = 0;
-            if (build(sc, 128, be[b], effects, thr[b], &again, &c2, &cap2) == SPH_OK) {
+            if (build(sc, 128, be[b], effects, thr[b], &so, &again, &c2, &cap2) == SPH_OK) {
                 sph_world_get_stats(again, &s0);
                 build_cached[b] = s0.program_build_seconds;
                 sph_world_destroy(again);
             }
         }
     }
+    if (frames > 0) return run_realtime(sc, w, be_name, sol, thr, count, nb, frames, json);
     double *t[MAX_BACKENDS], pass[MAX_BACKENDS][SPH_PASS_COUNT];
     double kern[MAX_BACKENDS][SPH_MAX_DEVICE_KERNELS];
     const char *kern_name[MAX_BACKENDS][SPH_MAX_DEVICE_KERNELS];
@@ -252,10 +376,10 @@ int main(int argc, char **argv)
         med[b] = median(t[b], steps);
         const double ms = 1e3 * med[b], ns = 1e9 * med[b] / count[b];
         if (json) {
-            printf("{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"isa\":\"%s\",\"threads\":%d,"
-                   "\"effects\":\"%s\",\"steps\":%d,\"neighbors\":%.2f,\"ms_per_step\":%.4f,"
+            printf("{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"solver\":\"%s\",\"isa\":\"%s\","
+                   "\"threads\":%d,\"effects\":\"%s\",\"steps\":%d,\"neighbors\":%.2f,\"ms_per_step\":%.4f,"
                    "\"ns_per_particle_step\":%.2f,\"max_density_error\":%.5f,\"bytes_per_particle\":%.1f",
-                   sc->name, sc->dim, (unsigned)count[b], be_name[b], sph_world_isa(w[b]), thr[b],
+                   sc->name, sc->dim, (unsigned)count[b], be_name[b], solver_name(sol[b]), sph_world_isa(w[b]), thr[b],
                    effects_arg, steps, (double)neighbors[b], ms, ns, (double)max_err[b],
                    (double)sph_world_memory_bytes(w[b]) / (double)capacity[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
@@ -266,8 +390,8 @@ int main(int argc, char **argv)
                 printf(",\"k_%s\":%.4f", kern_name[b][k], 1e3 * kern[b][k]);
             printf("}\n");
         } else {
-            printf("%-7s %-7s %-6s T%d n %7u  %8.3f ms/step  %7.1f ns/particle/step  neighbours %.1f  ",
-                   sc->name, be_name[b], sph_world_isa(w[b]), thr[b], (unsigned)count[b], ms, ns,
+            printf("%-7s %-7s %-5s %-6s T%d n %7u  %8.3f ms/step  %7.1f ns/particle/step  neighbours %.1f  ",
+                   sc->name, be_name[b], solver_name(sol[b]), sph_world_isa(w[b]), thr[b], (unsigned)count[b], ms, ns,
                    (double)neighbors[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
                 if (pass[b][p] > 0) printf(" %s %.2f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);

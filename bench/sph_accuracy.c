@@ -200,7 +200,8 @@ static const char *kname[] = {"mueller", "cubic", "wendland"};
 static int build_sweep(setting *out, int full, float base_dx)
 {
     int n = 0;
-    const setting base = {"", base_dx, 2.1f, 1000.0f, 0.4f, SPH_KERNEL_WENDLAND_C2, SPH_EOS_LINEAR, SPH_SOLVER_WCSPH, 0.0f};
+    const setting base = {
+        "", base_dx, 2.1f, 1000.0f, 0.4f, SPH_KERNEL_WENDLAND_C2, SPH_EOS_LINEAR, SPH_SOLVER_WCSPH, 0.0f};
     static char labels[MAX_SETTINGS][64];
     const float spacings[] = {2.0f, 1.5f, 1.0f, 0.75f, 0.5f};
     for (int i = 0; i < (full ? 5 : 4); ++i) {
@@ -273,7 +274,8 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[i], "--settings") && i + 1 < argc)
             only_settings = argv[++i];
         else {
-            fprintf(stderr, "usage: %s [--full] [--out DIR] [--only tank2d|dam2d] [--settings TEXT]\n", argv[0]);
+            fprintf(stderr, "usage: %s [--full] [--out DIR] [--only tank2d|dam2d] [--settings TEXT]\n",
+                    argv[0]);
             return 2;
         }
     }
@@ -298,7 +300,8 @@ int main(int argc, char **argv)
         md,
         "# What accuracy costs in time\n\nMade by `make accuracy%s` (bench/sph_accuracy.c). Scalar backend, "
         "one core. Each row changes one knob from the default def (Wendland C2, h = 2.1 dx, linear EOS k = "
-        "1000, CFL 0.4); the DFSPH rows switch to the incompressible solver at the tolerance given. Time is wall-clock for the whole run. **Bold** rows are on the Pareto front.\n\n",
+        "1000, CFL 0.4); the DFSPH rows switch to the incompressible solver at the tolerance given. Time is "
+        "wall-clock for the whole run. **Bold** rows are on the Pareto front.\n\n",
         full ? " FULL=1" : "");
     for (size_t c = 0; c < sizeof cases / sizeof cases[0]; ++c) {
         if (only && strcmp(only, cases[c].name)) continue;

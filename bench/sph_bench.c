@@ -186,13 +186,14 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
         med[b] = median(t[b], frames);
         med_err[b] = median(e[b], frames);
         if (json)
-            printf("{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"solver\":\"%s\",\"threads\":%d,"
-                   "\"frames\":%d,\"wall_s_per_sim_s\":%.4f,\"substeps_per_sim_s\":%.1f,"
-                   "\"solver_iterations_per_substep\":%.2f,\"max_density_error\":%.5f,"
-                   "\"median_frame_density_error\":%.5f}\n",
-                   sc->name, sc->dim, (unsigned)count[b], be_name[b], solver_name(sol[b]), thr[b], frames, med[b],
-                   (double)substeps[b] / (frames * frame), (double)iters[b] / (double)substeps[b],
-                   (double)max_err[b], med_err[b]);
+            printf(
+                "{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"solver\":\"%s\",\"threads\":%d,"
+                "\"frames\":%d,\"wall_s_per_sim_s\":%.4f,\"substeps_per_sim_s\":%.1f,"
+                "\"solver_iterations_per_substep\":%.2f,\"max_density_error\":%.5f,"
+                "\"median_frame_density_error\":%.5f}\n",
+                sc->name, sc->dim, (unsigned)count[b], be_name[b], solver_name(sol[b]), thr[b], frames,
+                med[b], (double)substeps[b] / (frames * frame), (double)iters[b] / (double)substeps[b],
+                (double)max_err[b], med_err[b]);
         else
             printf("%-7s %-7s %-5s T%d n %7u  %8.3f s wall per simulated s (median of %d frames)  %7.0f "
                    "substeps/s  %5.1f solver iterations/substep  density error %.2f%% worst, %.2f%% median "
@@ -203,8 +204,8 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
     }
     for (int b = 1; b < nb; ++b) {
         if (json)
-            printf("{\"ratio\":\"%s-%s/%s-%s\",\"speedup\":%.3f}\n", be_name[0], solver_name(sol[0]), be_name[b],
-                   solver_name(sol[b]), med[0] / med[b]);
+            printf("{\"ratio\":\"%s-%s/%s-%s\",\"speedup\":%.3f}\n", be_name[0], solver_name(sol[0]),
+                   be_name[b], solver_name(sol[b]), med[0] / med[b]);
         else
             printf("speedup %s %s over %s %s: %.2fx (ratio of medians)\n", be_name[b], solver_name(sol[b]),
                    be_name[0], solver_name(sol[0]), med[0] / med[b]);
@@ -267,8 +268,9 @@ int main(int argc, char **argv)
     uint32_t effects = 0;
     if (!sc || n < 100 || steps < 1 || warmup < 0 || frames < 0 || tolerance < 0.0f || stiffness < 0.0f ||
         !parse_effects(effects_arg, &effects)) {
-        fprintf(stderr, "sph_bench: bad --scene, --n (>= 100), --steps (>= 1), --warmup, --effects, --frames, "
-                        "--tolerance or --stiffness\n");
+        fprintf(stderr,
+                "sph_bench: bad --scene, --n (>= 100), --steps (>= 1), --warmup, --effects, --frames, "
+                "--tolerance or --stiffness\n");
         return 2;
     }
     sph_solver solver_list[MAX_BACKENDS];
@@ -376,12 +378,13 @@ int main(int argc, char **argv)
         med[b] = median(t[b], steps);
         const double ms = 1e3 * med[b], ns = 1e9 * med[b] / count[b];
         if (json) {
-            printf("{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"solver\":\"%s\",\"isa\":\"%s\","
-                   "\"threads\":%d,\"effects\":\"%s\",\"steps\":%d,\"neighbors\":%.2f,\"ms_per_step\":%.4f,"
-                   "\"ns_per_particle_step\":%.2f,\"max_density_error\":%.5f,\"bytes_per_particle\":%.1f",
-                   sc->name, sc->dim, (unsigned)count[b], be_name[b], solver_name(sol[b]), sph_world_isa(w[b]), thr[b],
-                   effects_arg, steps, (double)neighbors[b], ms, ns, (double)max_err[b],
-                   (double)sph_world_memory_bytes(w[b]) / (double)capacity[b]);
+            printf(
+                "{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"solver\":\"%s\",\"isa\":\"%s\","
+                "\"threads\":%d,\"effects\":\"%s\",\"steps\":%d,\"neighbors\":%.2f,\"ms_per_step\":%.4f,"
+                "\"ns_per_particle_step\":%.2f,\"max_density_error\":%.5f,\"bytes_per_particle\":%.1f",
+                sc->name, sc->dim, (unsigned)count[b], be_name[b], solver_name(sol[b]), sph_world_isa(w[b]),
+                thr[b], effects_arg, steps, (double)neighbors[b], ms, ns, (double)max_err[b],
+                (double)sph_world_memory_bytes(w[b]) / (double)capacity[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
                 printf(",\"ms_%s\":%.4f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
             if (kern_count[b])
@@ -391,8 +394,8 @@ int main(int argc, char **argv)
             printf("}\n");
         } else {
             printf("%-7s %-7s %-5s %-6s T%d n %7u  %8.3f ms/step  %7.1f ns/particle/step  neighbours %.1f  ",
-                   sc->name, be_name[b], solver_name(sol[b]), sph_world_isa(w[b]), thr[b], (unsigned)count[b], ms, ns,
-                   (double)neighbors[b]);
+                   sc->name, be_name[b], solver_name(sol[b]), sph_world_isa(w[b]), thr[b], (unsigned)count[b],
+                   ms, ns, (double)neighbors[b]);
             for (int p = 0; p < SPH_PASS_COUNT; ++p)
                 if (pass[b][p] > 0) printf(" %s %.2f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p]);
             printf(" (ms, mean)\n");

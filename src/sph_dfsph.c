@@ -244,7 +244,8 @@ void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info)
     const float dt = sph_integrate_dt(w, vmax2, amax2, info); /* sets w->substep_dt */
     const float tol = w->def.solver_divergence_tolerance, inv_dt = 1.0f / dt, k_max = pressure_cap(w);
     const uint32_t max_it = w->def.solver_max_iterations;
-    const uint32_t min_it = max_it < DFSPH_MIN_DIVERGENCE_ITERATIONS ? max_it : DFSPH_MIN_DIVERGENCE_ITERATIONS;
+    const uint32_t min_it =
+        max_it < DFSPH_MIN_DIVERGENCE_ITERATIONS ? max_it : DFSPH_MIN_DIVERGENCE_ITERATIONS;
     float err = divergence_sources(w, dt);
     uint32_t it = 0;
     while ((err > tol || it < min_it) && it < max_it) {

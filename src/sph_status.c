@@ -27,8 +27,9 @@ const char *sph_status_name(sph_status status)
 
 const char *sph_pass_name(sph_pass pass)
 {
-    static const char *const names[SPH_PASS_COUNT] = {"sort",      "density", "pressure",        "viscosity",
-                                                      "integrate", "normals", "surface_tension", "adhesion",
-                                                      "dfsph_factor", "divergence_solve", "density_solve"};
+    static const char *const names[SPH_PASS_COUNT] = {
+        "sort",         "density",          "pressure",        "viscosity",
+        "integrate",    "normals",          "surface_tension", "adhesion",
+        "dfsph_factor", "divergence_solve", "density_solve"};
     return (pass >= 0 && pass < SPH_PASS_COUNT) ? names[pass] : "unknown";
 }

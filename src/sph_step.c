@@ -35,14 +35,14 @@ void sph_pipeline_compose(sph_world *w)
         SPH_ADD_PASS_(SPH_PASS_DIVERGENCE_SOLVE); /* dt, then v made divergence-free */
         SPH_ADD_PASS_(SPH_PASS_DENSITY_SOLVE);    /* v* = v + dt a, density solve, x += dt v* */
     } else {
-    SPH_ADD_PASS_(SPH_PASS_SORT);
-    SPH_ADD_PASS_(SPH_PASS_DENSITY);
-    if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_NORMALS);
-    SPH_ADD_PASS_(SPH_PASS_PRESSURE); /* writes a; the passes after it add to a */
-    if (fx & SPH_EFFECT_VISCOSITY) SPH_ADD_PASS_(SPH_PASS_VISCOSITY);
-    if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_SURFACE_TENSION);
-    if ((fx & SPH_EFFECT_ADHESION) && w->nb) SPH_ADD_PASS_(SPH_PASS_ADHESION);
-    SPH_ADD_PASS_(SPH_PASS_INTEGRATE);
+        SPH_ADD_PASS_(SPH_PASS_SORT);
+        SPH_ADD_PASS_(SPH_PASS_DENSITY);
+        if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_NORMALS);
+        SPH_ADD_PASS_(SPH_PASS_PRESSURE); /* writes a; the passes after it add to a */
+        if (fx & SPH_EFFECT_VISCOSITY) SPH_ADD_PASS_(SPH_PASS_VISCOSITY);
+        if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_SURFACE_TENSION);
+        if ((fx & SPH_EFFECT_ADHESION) && w->nb) SPH_ADD_PASS_(SPH_PASS_ADHESION);
+        SPH_ADD_PASS_(SPH_PASS_INTEGRATE);
     }
 #undef SPH_ADD_PASS_
     w->pass_count = n;

@@ -109,13 +109,14 @@ static void check_tank_ratio(int dim, float seconds)
                (double)d.density_iterations / (double)d.substeps, d.worst_bin, (double)d.max_speed,
                100.0 * c.max_density_error, (double)c.dt_substep, ratio);
     assert_int_equal(d.count_after, d.count);
-    assert_true(d.max_density_error < 0.01f);                 /* below 1 % with the default tolerance */
+    assert_true(d.max_density_error < 0.01f);                /* below 1 % with the default tolerance */
     assert_true(d.max_density_error <= c.max_density_error); /* at least as accurate as WCSPH... */
-    assert_true(ratio >= 5.0);                                /* ...at a 5x longer substep */
+    assert_true(ratio >= 5.0);                               /* ...at a 5x longer substep */
     /* settled in 2D; the 3D tank (8 particles across) still sloshes gently
      * after 2 s under DFSPH (measured 0.05-0.15 m/s; WCSPH's damps faster) */
     assert_true(d.max_speed < (dim == 2 ? 0.05f : 0.25f));
-    assert_true(d.worst_bin < 0.35 && d.monotone); /* the solve's pressure is hydrostatic (same bound as WCSPH) */
+    assert_true(d.worst_bin < 0.35 &&
+                d.monotone); /* the solve's pressure is hydrostatic (same bound as WCSPH) */
 }
 
 static void test_tank_2d(void **state)
@@ -237,12 +238,13 @@ static void test_iterations_vs_tolerance(void **state)
             solve_err[t] += s.density_solve_error / frames;
             /* converged, or counted as not (a divergence solve may hit the cap in the collapse) */
             assert_true(s.density_solve_error <= tol[t] || s.solver_unconverged > 0);
-            assert_true(s.divergence_iterations >= s.substeps); /* at least one each */
+            assert_true(s.divergence_iterations >= s.substeps);  /* at least one each */
             assert_true(s.density_iterations >= 2 * s.substeps); /* at least two each */
         }
         if (verbose())
-            printf("  tolerance %.4f: %llu density iterations, mean max rho err %.4f%%, mean solve err %.5f%%\n",
-                   (double)tol[t], (unsigned long long)iters[t], 100.0 * err[t], 100.0 * solve_err[t]);
+            printf(
+                "  tolerance %.4f: %llu density iterations, mean max rho err %.4f%%, mean solve err %.5f%%\n",
+                (double)tol[t], (unsigned long long)iters[t], 100.0 * err[t], 100.0 * solve_err[t]);
         sph_world_destroy(w);
     }
     for (int t = 1; t < 3; ++t) {
@@ -272,7 +274,8 @@ static void test_simd_matches_scalar(void **state)
             sph_world_get_stats(a, &sa);
             sph_world_get_stats(b, &sb);
             assert_int_equal(sa.substeps, sb.substeps);
-            assert_true(sb.pass_enabled[SPH_PASS_DENSITY_SOLVE] && sb.pass_seconds[SPH_PASS_DENSITY_SOLVE] > 0.0);
+            assert_true(sb.pass_enabled[SPH_PASS_DENSITY_SOLVE] &&
+                        sb.pass_seconds[SPH_PASS_DENSITY_SOLVE] > 0.0);
             assert_false(sb.pass_enabled[SPH_PASS_PRESSURE] || sb.pass_enabled[SPH_PASS_INTEGRATE]);
             sph_query q = {0};
             q.capacity = CAP;
@@ -291,9 +294,10 @@ static void test_simd_matches_scalar(void **state)
             if (f < 5) worst_early = worst;
         }
         if (verbose())
-            printf("  SIMD vs scalar (effects 0x%x): worst position difference %.2e dx after 5 frames, %.2e dx "
-                   "after 10 (mean %.2e dx)\n",
-                   (unsigned)fx[e], worst_early / DX, worst / DX, mean / DX);
+            printf(
+                "  SIMD vs scalar (effects 0x%x): worst position difference %.2e dx after 5 frames, %.2e dx "
+                "after 10 (mean %.2e dx)\n",
+                (unsigned)fx[e], worst_early / DX, worst / DX, mean / DX);
         /* The sums differ in order only (rounding), but an iterative solve
          * stopped by a tolerance amplifies that: a particle whose solve
          * took one iteration more diverges, and the splash front is

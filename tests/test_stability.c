@@ -174,7 +174,8 @@ static void test_overlapping_block(void **st)
          * solve drives particles into and through the walls (measured: 1 dx
          * into the floor in the first frame, escapees later). README,
          * "Pressure solvers", limitations. */
-        printf("  SKIPPED under SPH_TEST_SOLVER=dfsph: overlapping blocks push particles through the walls\n");
+        printf(
+            "  SKIPPED under SPH_TEST_SOLVER=dfsph: overlapping blocks push particles through the walls\n");
         skip();
     }
     sph_world *w = tank(&d, 0.3f, 0.3f);

@@ -62,13 +62,14 @@
 #define DFSPH_MAX_STEP 0.5f
 /* Most of its density, as a share, one density solve removes from a
  * particle (our addition, not the paper's). The paper's solve removes any
- * error in one substep, which from a pathological start (overlapping
- * blocks: rho = 2 rho0 everywhere) takes speeds that throw particles into
- * and through the walls (measured: the stability suite's overlapping
- * blocks, 31 m/s escapees). With the cap, 2 rho0 relaxes over 3 substeps
- * and a 25 rho0 clump (300 particles in one cell) over 15, before it can
- * fall onto a wall as a clump. Ordinary flows stay far below it (the dam
- * break's worst compression is about 2 %): they see the paper's solve. */
+ * error in one substep, which from a pathological start takes speeds that
+ * throw particles into the walls. Measured on the stability suite's
+ * overlapping blocks (rho = 2 rho0 everywhere): 4.5 spacings into the wall
+ * in the first frame without the cap, 1 with it (still a failure: see the
+ * README's limitations); a 25 rho0 clump (300 particles in one cell, 3D)
+ * relaxes in about 15 substeps and stays inside its tank. Ordinary flows
+ * stay far below the cap (the dam break's worst compression is about 2 %):
+ * they see the paper's solve. */
 #define DFSPH_MAX_CORRECTION 0.2f
 /* share of the last substep's pressure the density solve starts from */
 #define DFSPH_WARM_START 0.5f

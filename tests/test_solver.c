@@ -467,6 +467,44 @@ static void test_pipeline_and_memory(void **state)
     sph_world_destroy(f);
 }
 
+/* Every allocation of a DFSPH world can fail cleanly, and its steps allocate nothing. */
+static void test_alloc_failures_and_no_step_alloc(void **state)
+{
+    (void)state;
+    test_log log;
+    test_alloc ta;
+    int created = 0;
+    for (long k = 0; k < 200 && !created; ++k) {
+        sph_world_def d = test_def(2, &log);
+        d.backend = SPH_BACKEND_SCALAR;
+        d.solver = SPH_SOLVER_DFSPH;
+        d.particle_capacity = 500;
+        d.boundary_capacity = 2000;
+        memset(&ta, 0, sizeof ta);
+        ta.fail_after = k;
+        d.allocator.alloc = test_alloc_fn;
+        d.allocator.free = test_free_fn;
+        d.allocator.user = &ta;
+        sph_world *w = NULL;
+        const sph_status st = sph_world_create(&d, &w);
+        if (st == SPH_OK) {
+            created = 1;
+            const float tmin[3] = {0, 0, 0}, tmax[3] = {0.4f, 0.4f, 0}, hi[3] = {0.2f, 0.2f, 0};
+            assert_int_equal(sph_world_add_boundary_box(w, tmin, tmax, 0.05f, SPH_BOX_CLOSED, NULL), SPH_OK);
+            assert_int_equal(sph_world_add_box(w, tmin, hi, NULL, NULL), SPH_OK);
+            const long before = ta.allocs;
+            for (int f = 0; f < 5; ++f) assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+            assert_int_equal(ta.allocs, before);
+            sph_world_destroy(w);
+        } else {
+            assert_int_equal(st, SPH_ERR_OUT_OF_MEMORY);
+            assert_null(w);
+        }
+        assert_int_equal(ta.live, 0); /* nothing leaked on either path */
+    }
+    assert_true(created);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -480,6 +518,7 @@ int main(void)
         cmocka_unit_test(test_simd_matches_scalar),
         cmocka_unit_test(test_snapshot_resumes_bitwise),
         cmocka_unit_test(test_nan_rolls_back),
+        cmocka_unit_test(test_alloc_failures_and_no_step_alloc),
     };
     return cmocka_run_group_tests_name("solver", tests, NULL, NULL);
 }

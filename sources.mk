@@ -7,6 +7,7 @@ SPH_SOURCES = \
 	src/sph_body_shapes.c \
 	src/sph_boundary.c \
 	src/sph_def.c \
+	src/sph_dfsph.c \
 	src/sph_grid.c \
 	src/sph_log.c \
 	src/sph_particles.c \
@@ -60,6 +61,7 @@ SPH_TESTS = \
 	test_alloc \
 	test_snapshot \
 	test_stability \
+	test_solver \
 	test_surface_tension \
 	test_pareto \
 	test_opencl \

@@ -22,7 +22,10 @@ const sph_backend_impl sph_backend_scalar_impl = {
                [SPH_PASS_SURFACE_TENSION] = sph_pass_surface_tension,
                [SPH_PASS_ADHESION] = sph_pass_adhesion,
                [SPH_PASS_BODY_SAMPLES] = sph_pass_body_samples,
-               [SPH_PASS_BODY_FORCES] = sph_pass_body_forces},
+               [SPH_PASS_BODY_FORCES] = sph_pass_body_forces,
+               [SPH_PASS_DFSPH_FACTOR] = sph_pass_dfsph_factor,
+               [SPH_PASS_DIVERGENCE_SOLVE] = sph_pass_divergence_solve,
+               [SPH_PASS_DENSITY_SOLVE] = sph_pass_density_solve},
     .boundary_moved = scalar_boundary_moved,
 };
 

@@ -502,6 +502,12 @@ static void test_bad_input(void **state)
     assert_true(isfinite(pos[0]));
     assert_true(lg.count >= 10);
     sph_world_destroy(w);
+
+    def.solver = SPH_SOLVER_DFSPH; /* bodies are coupled to WCSPH only, for now */
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_INVALID_PARAMETER);
+    assert_non_null(strstr(lg.last, "WCSPH"));
+    sph_world_destroy(w);
 }
 
 int main(void)

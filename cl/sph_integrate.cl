@@ -11,7 +11,8 @@
 __kernel void integrate(__global float *x, __global float *v, __global const float *a, uint n, float dt,
                         __constant const float *prm, __global uint *keep, __global const float *bx,
                         __global const uint *bstart, __global const int *bcell, uint bmask, uint nb,
-                        __global const float *bv, __global uint *clamped)
+                        __global const float *bv, __global const int *owner, uint bodies,
+                        __global uint *clamped)
 {
     const uint i = get_global_id(0);
     if (i == 0) keep[n] = 0u;
@@ -29,11 +30,14 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
         atomic_inc(clamped);
     }
     for (int d = 0; d < SPH_DIM; ++d) xi[d] = x[SPH_DIM * i + d] + vi[d] * dt;
-    if (nb > 0u) {
+    /* with bodies: their samples first, then the static walls, so a body
+     * pressing fluid against a wall cannot push it through (as the scalar
+     * path, sph_wall_collide) */
+    for (int pass = bodies ? 0 : -1; nb > 0u && pass <= (bodies ? 1 : -1); ++pass) {
         const float rc = 0.75f * prm[P_DX];
         SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, rc * rc, {
             const float r = sqrt(r2);
-            if (r > 1e-6f * prm[P_DX]) {
+            if (r > 1e-6f * prm[P_DX] && (pass < 0 || (owner[j] < 0) == (pass == 1))) {
                 const float push = (rc - r) / r;
                 float vn = 0.0f;
                 for (int d = 0; d < SPH_DIM; ++d) {

@@ -596,8 +596,9 @@ static void cl_pass_integrate(sph_world *w, sph_substep_info *info)
 
     const cl_uint zero = 0u;
     write_buf(w, st, st->clamped, &zero, sizeof zero);
-    set_args(w, st, K_INTEGRATE, "mmmufmmmmmuumm", st->x, st->v, st->a, n, (double)dt, st->params, st->keep,
-             st->bx, st->bstart, st->bcell, w->bgrid.table_mask, w->nb, st->bv, st->clamped);
+    set_args(w, st, K_INTEGRATE, "mmmufmmmmmuummum", st->x, st->v, st->a, n, (double)dt, st->params, st->keep,
+             st->bx, st->bstart, st->bcell, w->bgrid.table_mask, w->nb, st->bv, st->bowner,
+             (cl_uint)(w->body_live > 0), st->clamped);
     run(w, st, K_INTEGRATE, SPH_PASS_INTEGRATE, n, 0);
     cl_uint clamped = 0u;
     read_buf(w, st, st->clamped, &clamped, sizeof clamped, CL_TRUE);

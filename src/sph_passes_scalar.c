@@ -109,13 +109,14 @@ void sph_pass_viscosity(sph_world *w, sph_substep_info *info)
  * section 6); it is what stops tunnelling where a one-sample wall or the gap
  * between samples (0.71 spacing from each in a 3D face) lets the contact
  * force through. At rest spacing (1 dx) it never acts. */
-static void sph_wall_collide(const sph_world *w, float *x, float *v)
+/* statics: -1 all samples, 0 the bodies' only, 1 the static walls' only. */
+static void sph_wall_collide(const sph_world *w, float *x, float *v, int statics)
 {
     const float rc = 0.75f * w->dx;
     const int d = (int)sph_dim(w);
     SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, x, rc * rc, {
         const float r = sqrtf(r2);
-        if (r > 1e-6f * w->dx) {
+        if (r > 1e-6f * w->dx && (statics < 0 || (w->bbody[j] < 0) == statics)) {
             const float push = (rc - r) / r;
             const float *vb = w->bv + (size_t)d * j;
             float vn = 0.0f;
@@ -149,7 +150,15 @@ int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *
         clamped = 1;
     }
     for (size_t k = 0; k < d; ++k) x[k] += v[k] * dt;
-    if (w->nb) sph_wall_collide(w, x, v);
+    if (w->nb && !w->body_live) sph_wall_collide(w, x, v, -1);
+    if (w->nb && w->body_live) {
+        /* the bodies' samples first, then the static walls, so the walls
+         * have the last word: a heavy body pressing fluid against a wall
+         * pushed a particle into it otherwise (test_stability's very heavy
+         * body, measured) */
+        sph_wall_collide(w, x, v, 0);
+        sph_wall_collide(w, x, v, 1);
+    }
     *out_v2 = v2;
     return clamped;
 }

@@ -186,27 +186,35 @@ $(BUILD)/tests/test_render: tests/test_render.c tests/test_util.h $(BUILD)/libsp
 examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa $(BOX2D_EXAMPLES)
 
 # Runs every test program; each prints cmocka's summary. Fails if any fails.
+# For the extra CI passes (sanitizers, clang) that need not repeat the long
+# physics: SKIP_TESTS="test_a test_b" leaves programs out (said, not hidden),
+# TEST_EXTRA=0 leaves out the re-runs on other backends and solvers.
+SKIP_TESTS ?=
+TEST_EXTRA ?= 1
+RUN_TESTS = $(filter-out $(SKIP_TESTS:%=$(BUILD)/tests/%),$(TEST_BINS) $(BOX2D_BINS))
 test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop \
 	  $(BUILD)/tests/fuzz_replay
-	@fail=0; for t in $(TEST_BINS) $(BOX2D_BINS); do \
+	@fail=0; for t in $(RUN_TESTS); do \
 	  echo "== $$t"; $$t || fail=1; done; \
-	if [ "$(OPENCL)" = 1 ]; then echo "== test_api with every world on OpenCL (SPH_TEST_BACKEND=opencl)"; \
+	if [ -n "$(strip $(SKIP_TESTS))" ]; then echo "== left out by SKIP_TESTS: $(SKIP_TESTS)"; fi; \
+	if [ "$(TEST_EXTRA)" != 1 ]; then echo "== TEST_EXTRA=0: the re-runs on other backends and solvers are left out"; fi; \
+	if [ "$(TEST_EXTRA)" = 1 ] && [ "$(OPENCL)" = 1 ]; then echo "== test_api with every world on OpenCL (SPH_TEST_BACKEND=opencl)"; \
 	  SPH_TEST_BACKEND=opencl $(BUILD)/tests/test_api > $(BUILD)/test_api_opencl.log 2>&1 || fail=1; \
 	  grep -E "PASSED|FAILED" $(BUILD)/test_api_opencl.log; fi; \
-	for be in simd $$( [ "$(OPENCL)" = 1 ] && echo opencl ); do \
+	for be in $$( [ "$(TEST_EXTRA)" = 1 ] && echo simd ) $$( [ "$(TEST_EXTRA)$(OPENCL)" = 11 ] && echo opencl ); do \
 	  echo "== stability suite on $$be (SPH_TEST_BACKEND=$$be)"; \
 	  SPH_TEST_BACKEND=$$be $(BUILD)/tests/test_stability > $(BUILD)/test_stability_$$be.log 2>&1 || fail=1; \
 	  grep -E "PASSED|FAILED" $(BUILD)/test_stability_$$be.log; done; \
-	echo "== stability suite with the DFSPH solver (SPH_TEST_SOLVER=dfsph)"; \
+	if [ "$(TEST_EXTRA)" = 1 ]; then echo "== stability suite with the DFSPH solver (SPH_TEST_SOLVER=dfsph)"; \
 	  SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability > $(BUILD)/test_stability_dfsph.log 2>&1 || fail=1; \
-	  grep -E "PASSED|FAILED|SKIPPED" $(BUILD)/test_stability_dfsph.log; \
+	  grep -E "PASSED|FAILED|SKIPPED" $(BUILD)/test_stability_dfsph.log; fi; \
 	echo "== headers as C++"; \
 	  printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $(BUILD)/cxx_check.cpp && \
 	  $${CXX:-c++} -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp || fail=1; \
 	echo "== examples/minimal"; $(BUILD)/examples/minimal > /dev/null || fail=1; \
 	echo "== examples/game_loop"; $(BUILD)/examples/game_loop --frames 60 > /dev/null || fail=1; \
 	echo "== fuzz corpus replay"; $(BUILD)/tests/fuzz_replay fuzz/corpus/* || fail=1; \
-	if [ "$(BOX2D)" = 1 ]; then echo "== examples/box2d_splash (light crate floats, heavy one sinks)"; \
+	if [ "$(BOX2D)$(TEST_EXTRA)" = 11 ]; then echo "== examples/box2d_splash (light crate floats, heavy one sinks)"; \
 	  $(BUILD)/examples/box2d_splash --seconds 3 > $(BUILD)/box2d_splash.log 2>&1 || fail=1; tail -1 $(BUILD)/box2d_splash.log; fi; \
 	if [ $$fail -ne 0 ]; then echo "make test: FAILED"; exit 1; fi; echo "make test: all passed"
 

@@ -117,6 +117,64 @@ void test_box2d_heavy_crate_sinks(void **)
     assert_true(y - 0.1f < 0.03f); // bottom on the floor (a film of at most one particle)
 }
 
+// No gravity: a drop 1.5 spacings from the right face of a free Box2D box.
+// Returns the box's and the fluid's x momentum after 1/120 s with adhesion beta.
+void drop_on_box(float beta, double *body_px, double *fluid_px)
+{
+    b2World world(b2Vec2(0.0f, 0.0f));
+    sph_world_def def = sph_world_def_default();
+    def.particle_spacing = 0.02f;
+    def.particle_capacity = 2000;
+    def.gravity[1] = 0.0f;
+    def.effects =
+        beta > 0.0f ? (uint32_t)SPH_EFFECT_ADHESION : 0u; /* no viscosity: pressure and adhesion only */
+    def.adhesion = beta;
+    def.backend = SPH_BACKEND_SIMD;
+    def.logger.fn = quiet;
+    sph_world *w = nullptr;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    sph_b2_adapter *a = nullptr;
+    assert_int_equal(sph_b2_create(w, &world, &a), SPH_OK);
+    b2Body *box = add_box(world, b2_dynamicBody, 0.0f, 0.0f, 0.1f, 0.1f, 1000.0f);
+    assert_int_equal(sph_b2_add_body(a, box, nullptr), SPH_OK);
+    const float lo[3] = {0.1f + 0.01f, -0.06f, 0}, hi[3] = {0.23f, 0.06f, 0};
+    uint32_t n = 0;
+    assert_int_equal(sph_world_add_box(w, lo, hi, nullptr, &n), SPH_OK);
+    assert_true(n > 20);
+    /* two steps of 1/240 s: the drop is still on its way in (at 1/80 s its
+     * front reaches the contact distance and, with no viscosity, bounces) */
+    for (int f = 0; f < 2; ++f) assert_int_equal(sph_b2_step(a, 1.0f / 240.0f, 8, 3), SPH_OK);
+    static float v[2 * 2000];
+    sph_query q = {};
+    q.velocities = v;
+    q.capacity = 2000;
+    uint32_t got = 0;
+    assert_int_equal(sph_world_query(w, &q, &got), SPH_OK);
+    *fluid_px = 0.0;
+    for (uint32_t i = 0; i < got; ++i) *fluid_px += (double)sph_world_particle_mass(w) * v[2 * i];
+    *body_px = (double)box->GetMass() * box->GetLinearVelocity().x;
+    sph_b2_destroy(a);
+    sph_world_destroy(w);
+}
+
+// Adhesion (Akinci, Akinci & Teschner 2013) pulls the drop onto the box,
+// and the adapter passes the reaction back: the box is pulled toward the
+// drop (without adhesion nothing moves yet), and box plus fluid momentum
+// stays 0.
+void test_box2d_adhesion_pulls_the_body(void **)
+{
+    double body0 = 0, fluid0 = 0, body1 = 0, fluid1 = 0;
+    drop_on_box(0.0f, &body0, &fluid0);
+    drop_on_box(50.0f, &body1, &fluid1);
+    std::printf(
+        "drop on a box, x momentum (kg m/s per m): no adhesion box %.4g fluid %.4g; adhesion 50 box %.4g "
+        "fluid %.4g\n",
+        body0, fluid0, body1, fluid1);
+    assert_true(body1 > 0.0 && body1 > 10.0 * std::fabs(body0)); // pulled toward the drop
+    assert_true(fluid1 < 0.0);                                   // the drop toward the box
+    assert_true(std::fabs(body1 + fluid1) < 1e-3 * body1);       // equal and opposite
+}
+
 void test_box2d_bad_input(void **)
 {
     b2World world(b2Vec2(0.0f, -9.81f));
@@ -155,6 +213,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_box2d_light_crate_floats),
         cmocka_unit_test(test_box2d_heavy_crate_sinks),
+        cmocka_unit_test(test_box2d_adhesion_pulls_the_body),
         cmocka_unit_test(test_box2d_bad_input),
     };
     return cmocka_run_group_tests(tests, nullptr, nullptr);

@@ -118,7 +118,7 @@ DEPS_TEST = libcmocka-dev libosmesa6-dev libpng-dev
 DEPS_DEMO = libosmesa6-dev libpng-dev gifsicle imagemagick
 
 .PHONY: all lib test examples demo deps deps-test deps-demo clean bench bench-effects
-.PHONY: test-soak fuzz fuzz-replay valgrind install test-install lint accuracy test-arm64 format format-check docs
+.PHONY: bench-zero-cost test-soak fuzz fuzz-replay valgrind install test-install lint accuracy test-arm64 format format-check docs
 all: lib
 lib: $(BUILD)/libsph.a $(BUILD)/libsph.so $(BOX2D_LIB)
 
@@ -254,6 +254,11 @@ bench:
 	$(MAKE) BUILD=build/bench-$(BENCH_SIMD) SIMD=$(BENCH_SIMD) build/bench-$(BENCH_SIMD)/sph_bench
 	./bench/run_bench.sh build/bench-$(BENCH_SIMD) $(BENCH_SIMD)
 # Only the effect cost section of docs/bench.md (a few minutes instead of the whole set).
+# Is a disabled effect free? Pressure-only time with the surface-tension and
+# adhesion code compiled in against a build where it is compiled out.
+bench-zero-cost:
+	bench/effects_compiled_out.sh
+
 bench-effects:
 	$(MAKE) BUILD=build/bench-$(BENCH_SIMD) SIMD=$(BENCH_SIMD) build/bench-$(BENCH_SIMD)/sph_bench
 	./bench/run_bench.sh build/bench-$(BENCH_SIMD) $(BENCH_SIMD) effects

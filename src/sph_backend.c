@@ -18,9 +18,11 @@ const sph_backend_impl sph_backend_scalar_impl = {
                [SPH_PASS_PRESSURE] = sph_pass_pressure,
                [SPH_PASS_VISCOSITY] = sph_pass_viscosity,
                [SPH_PASS_INTEGRATE] = sph_pass_integrate,
+#ifndef SPH_EFFECTS_COMPILED_OUT /* the benchmark build without them (bench/effects_compiled_out.sh) */
                [SPH_PASS_NORMALS] = sph_pass_normals,
                [SPH_PASS_SURFACE_TENSION] = sph_pass_surface_tension,
                [SPH_PASS_ADHESION] = sph_pass_adhesion,
+#endif
                [SPH_PASS_BODY_SAMPLES] = sph_pass_body_samples,
                [SPH_PASS_BODY_FORCES] = sph_pass_body_forces,
                [SPH_PASS_DFSPH_FACTOR] = sph_pass_dfsph_factor,

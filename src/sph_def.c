@@ -115,6 +115,11 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
                         "body_sample_capacity %u over 2^26 or body_capacity %u over 65536",
                         (unsigned)d->body_sample_capacity, (unsigned)d->body_capacity);
+#ifdef SPH_EFFECTS_COMPILED_OUT
+    if (d->effects & (SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
+                        "surface tension and adhesion are compiled out of this build");
+#endif
     if (d->effects & ~(uint32_t)SPH_EFFECT_ALL)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown effect bits 0x%x",
                         (unsigned)(d->effects & ~(uint32_t)SPH_EFFECT_ALL));

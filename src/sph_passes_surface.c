@@ -6,6 +6,8 @@
 #include <math.h>
 #include <string.h>
 
+#ifndef SPH_EFFECTS_COMPILED_OUT /* the benchmark build without the effects' code */
+
 /* Scaled normals, eq. 5: n_i = h sum_j (m / rho_j) grad W_ij. Large only at
  * the free surface, where the neighbourhood is one-sided. */
 void sph_pass_normals(sph_world *w, sph_substep_info *info)
@@ -69,3 +71,5 @@ void sph_pass_adhesion(sph_world *w, sph_substep_info *info)
         for (size_t k = 0; k < d; ++k) w->a[d * i + k] += acc[k];
     }
 }
+
+#endif /* SPH_EFFECTS_COMPILED_OUT */

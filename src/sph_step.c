@@ -28,21 +28,29 @@ void sph_pipeline_compose(sph_world *w)
         SPH_ADD_PASS_(SPH_PASS_SORT);
         SPH_ADD_PASS_(SPH_PASS_DENSITY);      /* rho (its EOS pressure is unused) */
         SPH_ADD_PASS_(SPH_PASS_DFSPH_FACTOR); /* alpha, and a = gravity */
+#ifndef SPH_EFFECTS_COMPILED_OUT
         if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_NORMALS);
+#endif
         if (fx & SPH_EFFECT_VISCOSITY) SPH_ADD_PASS_(SPH_PASS_VISCOSITY);
+#ifndef SPH_EFFECTS_COMPILED_OUT
         if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_SURFACE_TENSION);
         if ((fx & SPH_EFFECT_ADHESION) && w->nb) SPH_ADD_PASS_(SPH_PASS_ADHESION);
+#endif
         SPH_ADD_PASS_(SPH_PASS_DIVERGENCE_SOLVE); /* dt, then v made divergence-free */
         SPH_ADD_PASS_(SPH_PASS_DENSITY_SOLVE);    /* v* = v + dt a, density solve, x += dt v* */
     } else {                                      /* bodies exist only with WCSPH (sph_world_add_body) */
         SPH_ADD_PASS_(SPH_PASS_SORT);
         if (w->body_live) SPH_ADD_PASS_(SPH_PASS_BODY_SAMPLES);
         SPH_ADD_PASS_(SPH_PASS_DENSITY);
+#ifndef SPH_EFFECTS_COMPILED_OUT
         if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_NORMALS);
+#endif
         SPH_ADD_PASS_(SPH_PASS_PRESSURE); /* writes a; the passes after it add to a */
         if (fx & SPH_EFFECT_VISCOSITY) SPH_ADD_PASS_(SPH_PASS_VISCOSITY);
+#ifndef SPH_EFFECTS_COMPILED_OUT
         if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_SURFACE_TENSION);
         if ((fx & SPH_EFFECT_ADHESION) && w->nb) SPH_ADD_PASS_(SPH_PASS_ADHESION);
+#endif
         if (w->body_live) SPH_ADD_PASS_(SPH_PASS_BODY_FORCES);
         SPH_ADD_PASS_(SPH_PASS_INTEGRATE);
     }
@@ -78,6 +86,11 @@ sph_status sph_world_set_effects(sph_world *w, uint32_t effects)
     if (effects & ~(uint32_t)SPH_EFFECT_ALL)
         return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, "sph_world_set_effects",
                         "unknown effect bits 0x%x", (unsigned)(effects & ~(uint32_t)SPH_EFFECT_ALL));
+#ifdef SPH_EFFECTS_COMPILED_OUT
+    if (effects & (SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, "sph_world_set_effects",
+                        "surface tension and adhesion are compiled out of this build");
+#endif
     const uint32_t old = w->def.effects;
     if (effects == old) return SPH_OK;
     sph_status mst = sph_world_effect_memory(w, effects);

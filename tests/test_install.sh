@@ -32,9 +32,10 @@ cmake --build "$tmp/cmake_build" -j2 > /dev/null
 cmake --install "$tmp/cmake_build" --prefix "$tmp/cmake_prefix" > /dev/null
 check consume "$tmp/cmake_prefix" cmake
 
-# exported symbols == SPH_API declarations
+# exported symbols == SPH_API declarations (the Box2D adapter's are in its
+# own library, libsph_box2d.a, not in libsph.so)
 nm -D --defined-only "$build/libsph.so" | awk '$2 == "T" {print $3}' | sort > "$tmp/exported"
-grep -h '^SPH_API ' include/*.h | grep -o '[a-z_0-9]*(' | head -n 1000 | sed 's/($//' |
+grep -h '^SPH_API ' $(ls include/*.h | grep -v sph_box2d.h) | grep -o '[a-z_0-9]*(' | head -n 1000 | sed 's/($//' |
     grep '^sph_' | sort -u > "$tmp/declared"
 if cmp -s "$tmp/exported" "$tmp/declared"; then pass=$((pass + 1)); else
     echo "FAILED: exported symbols differ from the SPH_API declarations:"; diff "$tmp/exported" "$tmp/declared" || true

@@ -16,6 +16,7 @@
  * the library does not have yet. */
 #define _POSIX_C_SOURCE 199309L
 #include "sph.h"
+#include "koshizuka_oka.h"
 #include "pareto.h"
 
 #include <math.h>
@@ -121,17 +122,6 @@ static result run_tank(const setting *s)
     r.ms_per_step = 1e3 * r.seconds / (double)(r.substeps ? r.substeps : 1);
     sph_world_destroy(w);
     return r;
-}
-
-static const double ko_T[] = {0.0, 0.381, 0.769, 1.153, 1.537, 1.935, 2.323, 2.719, 3.096};
-static const double ko_Z[] = {1.0, 1.111, 1.252, 1.505, 1.892, 2.241, 2.615, 3.003, 3.624};
-
-static double ko_at(double T)
-{
-    for (int i = 0; i + 1 < 9; ++i)
-        if (T <= ko_T[i + 1])
-            return ko_Z[i] + (ko_Z[i + 1] - ko_Z[i]) * (T - ko_T[i]) / (ko_T[i + 1] - ko_T[i]);
-    return ko_Z[8];
 }
 
 /* Dam break, column L = 0.25 m x 2L in a 4L tank, to T = 3. */

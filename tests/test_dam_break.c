@@ -5,17 +5,7 @@
 
 #include <math.h>
 
-/* Koshizuka & Oka 1996: T = t sqrt(2 g / L), Z = front / L */
-static const double ko_T[] = {0.0, 0.381, 0.769, 1.153, 1.537, 1.935, 2.323, 2.719, 3.096};
-static const double ko_Z[] = {1.0, 1.111, 1.252, 1.505, 1.892, 2.241, 2.615, 3.003, 3.624};
-
-static double ko_at(double T)
-{
-    for (int i = 0; i + 1 < 9; ++i)
-        if (T <= ko_T[i + 1])
-            return ko_Z[i] + (ko_Z[i + 1] - ko_Z[i]) * (T - ko_T[i]) / (ko_T[i + 1] - ko_T[i]);
-    return ko_Z[8];
-}
+#include "../bench/koshizuka_oka.h"
 
 static void test_dam_break_2d(void **state)
 {

@@ -9,6 +9,8 @@
 
 #include <math.h>
 
+#include "../bench/koshizuka_oka.h" /* the dam-break reference, as test_dam_break */
+
 static int verbose(void) { return getenv("SPH_TEST_VERBOSE") != NULL; }
 
 #define CAP 4000
@@ -132,18 +134,6 @@ static void test_tank_3d(void **state)
 }
 
 /* ---- dam break ----------------------------------------------------------------- */
-
-/* Koshizuka & Oka 1996 (../shared/reference/dam_break.csv), as tests/test_dam_break.c */
-static const double ko_T[] = {0.0, 0.381, 0.769, 1.153, 1.537, 1.935, 2.323, 2.719, 3.096};
-static const double ko_Z[] = {1.0, 1.111, 1.252, 1.505, 1.892, 2.241, 2.615, 3.003, 3.624};
-
-static double ko_at(double T)
-{
-    for (int i = 0; i + 1 < 9; ++i)
-        if (T <= ko_T[i + 1])
-            return ko_Z[i] + (ko_Z[i + 1] - ko_Z[i]) * (T - ko_T[i]) / (ko_T[i + 1] - ko_T[i]);
-    return ko_Z[8];
-}
 
 static const float L = 0.25f, DX = 0.0125f;
 

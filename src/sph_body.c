@@ -433,9 +433,9 @@ sph_status sph_body_get_samples(const sph_world *w, sph_body_id id, float *out_p
 
 /* ---- step hooks ------------------------------------------------------------ */
 
-void sph_bodies_begin_step(sph_world *w, float dt)
+void sph_bodies_begin_step(sph_world *w)
 {
-    w->step_dt = dt;
+    if (!w->body_live) return;
     for (uint32_t s = 0; s < w->body_cap; ++s) {
         sph_body *b = &w->bodies[s];
         if (!b->live) continue;
@@ -451,6 +451,7 @@ void sph_bodies_begin_step(sph_world *w, float dt)
  * symplectic Euler (velocity first; a massless body keeps its velocity). */
 void sph_bodies_end_substep(sph_world *w, float dt)
 {
+    if (!w->body_live) return; /* a world without bodies pays nothing per substep */
     const size_t d = sph_dim(w);
     for (uint32_t s = 0; s < w->body_cap; ++s) {
         sph_body *b = &w->bodies[s];
@@ -471,6 +472,7 @@ void sph_bodies_end_substep(sph_world *w, float dt)
 
 void sph_bodies_end_step(sph_world *w, float simulated)
 {
+    if (!w->body_live) return; /* a world without bodies pays nothing per substep */
     for (uint32_t s = 0; s < w->body_cap; ++s) {
         sph_body *b = &w->bodies[s];
         if (!b->live) continue;

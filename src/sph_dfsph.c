@@ -231,18 +231,7 @@ static float divergence_sources(sph_world *w, float dt)
  * mean dt (D rho / Dt) / rho0 <= def.solver_divergence_tolerance. */
 void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info)
 {
-    const size_t d = sph_dim(w);
-    float vmax2 = 0.0f, amax2 = 0.0f;
-    for (uint32_t i = 0; i < w->n; ++i) {
-        float v2 = 0.0f, a2 = 0.0f;
-        for (size_t k = 0; k < d; ++k) {
-            v2 += w->v[d * i + k] * w->v[d * i + k];
-            a2 += w->a[d * i + k] * w->a[d * i + k];
-        }
-        if (v2 > vmax2) vmax2 = v2;
-        if (a2 > amax2) amax2 = a2;
-    }
-    const float dt = sph_integrate_dt(w, vmax2, amax2, info); /* sets w->substep_dt */
+    const float dt = sph_host_substep_dt(w, info); /* sets w->substep_dt */
     const float tol = w->def.solver_divergence_tolerance, inv_dt = 1.0f / dt, k_max = pressure_cap(w);
     const uint32_t max_it = w->def.solver_max_iterations;
     const uint32_t min_it =

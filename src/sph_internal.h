@@ -212,7 +212,6 @@ struct sph_world {
     uint32_t nbs, bscap; /* body samples in use / capacity */
     float *bs_local;     /* bscap * dim: body-space positions, grouped by body */
     float body_vmax2;    /* largest squared sample speed: the CFL sees bodies too */
-    float step_dt;       /* the caller's dt of the step in progress */
 
     /* SPH_SOLVER_DFSPH scratch (cap each, allocated at create only for that
      * solver, recomputed every substep: nothing here outlives a substep, so
@@ -299,7 +298,7 @@ void sph_bodies_place_samples(sph_world *w);
 void sph_bodies_free(sph_world *w);
 /* Step driver hooks: before the first substep, after each, at the end, and
  * when a step is rolled back. */
-void sph_bodies_begin_step(sph_world *w, float dt);
+void sph_bodies_begin_step(sph_world *w);
 void sph_bodies_end_substep(sph_world *w, float dt);
 void sph_bodies_end_step(sph_world *w, float simulated);
 void sph_bodies_rollback(sph_world *w);
@@ -354,6 +353,9 @@ sph_status sph_world_effect_memory(sph_world *w, uint32_t effects);
 /* This substep's dt from the largest squared speed and acceleration (sets
  * info->max_accel and w->substep_dt); shared by every backend's integrate. */
 float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info *info);
+/* sph_integrate_dt with the largest squared speed and acceleration reduced
+ * over the host arrays v and a. */
+float sph_host_substep_dt(sph_world *w, sph_substep_info *info);
 int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, float dt, float *out_v2);
 /* One particle of the reference pressure / viscosity passes; the SIMD path
  * calls them for particles whose neighbour list overflowed. */

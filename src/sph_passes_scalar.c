@@ -179,7 +179,9 @@ float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info 
  * compressible SPH is not valid near the speed of sound, and an unbounded
  * speed is how a bad configuration explodes). Particles that leave the
  * domain are removed. */
-void sph_pass_integrate(sph_world *w, sph_substep_info *info)
+/* This substep's dt from the host arrays' largest speed and acceleration
+ * (the reduction the scalar integrate and the DFSPH divergence solve share). */
+float sph_host_substep_dt(sph_world *w, sph_substep_info *info)
 {
     const size_t d = sph_dim(w);
     float vmax2 = 0.0f, amax2 = 0.0f;
@@ -192,7 +194,13 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info)
         if (v2 > vmax2) vmax2 = v2;
         if (a2 > amax2) amax2 = a2;
     }
-    const float dt = sph_integrate_dt(w, vmax2, amax2, info);
+    return sph_integrate_dt(w, vmax2, amax2, info);
+}
+
+void sph_pass_integrate(sph_world *w, sph_substep_info *info)
+{
+    const size_t d = sph_dim(w);
+    const float dt = sph_host_substep_dt(w, info);
 
     int out = 0;
     float new_vmax2 = 0.0f;

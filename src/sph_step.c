@@ -165,7 +165,7 @@ sph_status sph_world_step(sph_world *w, float dt)
     memset(&info, 0, sizeof info);
     w->step_remaining = dt;
     w->substeps_left = w->def.max_substeps;
-    sph_bodies_begin_step(w, dt);
+    sph_bodies_begin_step(w);
     uint32_t substeps = 0, dens_it = 0, div_it = 0, unconverged = 0;
     /* stop when what is left is round-off of dt */
     while (w->step_remaining > 1e-6f * dt && w->substeps_left > 0) {

@@ -21,7 +21,8 @@ SPH_SOURCES = \
 	src/sph_tasks.c \
 	src/sph_timer.c \
 	src/sph_timestep.c \
-	src/sph_world.c
+	src/sph_world.c \
+	src/sph_xsph.c
 
 # The OpenCL backend (make OPENCL=0 / CMake SPH_OPENCL=OFF leaves these out).
 SPH_OPENCL_SOURCES = \

@@ -22,8 +22,8 @@
  * medians to the first run is printed, so comparisons are side by side.
  * Threads come from the library's built-in pool (def.worker_count).
  *
- * --effects takes a comma list of none, viscosity, surface_tension and
- * adhesion (default viscosity). Given more than once, every effect set runs
+ * --effects takes a comma list of none, viscosity, surface_tension, adhesion,
+ * xsph (default viscosity). Given more than once, every effect set runs
  * with every backend, still side by side in one process, and each set's
  * median is compared with the first set's on the same backend (the cost of
  * the effects). Output names a set with '+' (viscosity+adhesion). The
@@ -106,6 +106,7 @@ static int parse_effects(const char *s, uint32_t *out, char *name, size_t name_s
     } known[] = {{"viscosity", SPH_EFFECT_VISCOSITY},
                  {"surface_tension", SPH_EFFECT_SURFACE_TENSION},
                  {"adhesion", SPH_EFFECT_ADHESION},
+                 {"xsph", SPH_EFFECT_XSPH},
                  {"bodies", BENCH_BODIES}};
     char buf[256];
     snprintf(buf, sizeof buf, "%s", s);
@@ -338,7 +339,7 @@ int main(int argc, char **argv)
         stiffness < 0.0f) {
         fprintf(stderr,
                 "sph_bench: bad --scene, --n (>= 100), --steps (>= 1), --warmup, --frames, --tolerance, "
-                "--stiffness or --effects (a comma list of none, viscosity, surface_tension, adhesion, "
+                "--stiffness or --effects (a comma list of none, viscosity, surface_tension, adhesion, xsph, "
                 "bodies)\n");
         return 2;
     }

@@ -161,7 +161,12 @@ typedef enum sph_effect {
     SPH_EFFECT_SURFACE_TENSION = 1u << 1,
     /// fluid-solid adhesion to boundary samples (Akinci, Akinci & Teschner 2013)
     SPH_EFFECT_ADHESION = 1u << 2,
-    SPH_EFFECT_ALL = SPH_EFFECT_VISCOSITY | SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION
+    /// XSPH velocity smoothing of the position update (Monaghan 1989):
+    /// particles move with their velocity blended toward their neighbours'
+    /// (def.xsph_factor); orders the flow, does not change momentum. Scalar
+    /// and SIMD (through the scalar pass); OpenCL refuses it.
+    SPH_EFFECT_XSPH = 1u << 3,
+    SPH_EFFECT_ALL = SPH_EFFECT_VISCOSITY | SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION | SPH_EFFECT_XSPH
 } sph_effect;
 
 /// Flags for sph_world_add_boundary_box.
@@ -239,6 +244,10 @@ typedef struct sph_world_def {
     /// Each boundary sample scales it by its adhesion factor
     /// (sph_world_set_boundary_adhesion). Used with SPH_EFFECT_ADHESION.
     float adhesion;
+    /// epsilon of XSPH (Monaghan 1989): dx_i/dt = v_i + epsilon sum_j
+    /// (2 m / (rho_i + rho_j)) (v_j - v_i) W_ij; in [0, 1]. Default 0.5
+    /// (Monaghan's value). Used when SPH_EFFECT_XSPH is on.
+    float xsph_factor;
     /// Gravity in m/s^2; z ignored in 2D. Default {0, -9.81, 0}.
     float gravity[3];
     /// Clamp negative pressures to 0 (removes tensile instability at free
@@ -575,6 +584,8 @@ typedef enum sph_pass {
     /// SPH_SOLVER_DFSPH: predicted velocities, the constant-density solve,
     /// then positions, speed guard, wall collision and domain check
     SPH_PASS_DENSITY_SOLVE,
+    /// the XSPH position-update velocity, only with SPH_EFFECT_XSPH
+    SPH_PASS_XSPH,
     SPH_PASS_COUNT
 } sph_pass;
 

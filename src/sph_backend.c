@@ -23,6 +23,7 @@ const sph_backend_impl sph_backend_scalar_impl = {
                [SPH_PASS_SURFACE_TENSION] = sph_pass_surface_tension,
                [SPH_PASS_ADHESION] = sph_pass_adhesion,
 #endif
+               [SPH_PASS_XSPH] = sph_pass_xsph,
                [SPH_PASS_BODY_SAMPLES] = sph_pass_body_samples,
                [SPH_PASS_BODY_FORCES] = sph_pass_body_forces,
                [SPH_PASS_DFSPH_FACTOR] = sph_pass_dfsph_factor,

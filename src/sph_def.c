@@ -16,6 +16,7 @@ sph_world_def sph_world_def_default(void)
     d.viscosity = 1.0f;
     d.surface_tension = 1.0f;
     d.adhesion = 1.0f;
+    d.xsph_factor = 0.5f;
     d.gravity[0] = 0.0f;
     d.gravity[1] = -9.81f;
     d.gravity[2] = 0.0f;
@@ -94,6 +95,9 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
         d->adhesion < 0.0f)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "surface_tension %g and adhesion %g must be >= 0",
                         (double)d->surface_tension, (double)d->adhesion);
+    if (!(d->xsph_factor >= 0.0f && d->xsph_factor <= 1.0f)) /* also refuses NaN */
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "xsph_factor %g must be in [0, 1]",
+                        (double)d->xsph_factor);
     if (!isfinite(d->max_speed) || d->max_speed < 0.0f)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "max_speed %g must be >= 0 (0 = c0)",
                         (double)d->max_speed);

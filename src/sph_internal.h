@@ -177,6 +177,7 @@ struct sph_world {
     float *x, *v, *a;    /* cap * dim */
     float *rho, *p;      /* cap */
     float *normals;      /* cap * dim, only while SPH_EFFECT_SURFACE_TENSION is on */
+    float *xsph;         /* cap * dim, only while SPH_EFFECT_XSPH is on: the pass's velocity blend */
     sph_particle_id *id; /* cap */
     float *scratch_vec;  /* cap * dim, for reordering */
     sph_particle_id *scratch_id;
@@ -342,6 +343,8 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info);
 void sph_pass_normals(sph_world *w, sph_substep_info *info);
 void sph_pass_surface_tension(sph_world *w, sph_substep_info *info);
 void sph_pass_adhesion(sph_world *w, sph_substep_info *info);
+/* sph_xsph.c */
+void sph_pass_xsph(sph_world *w, sph_substep_info *info);
 
 /* sph_dfsph.c: the DFSPH solver's reference passes (Bender & Koschier 2015) */
 void sph_pass_dfsph_factor(sph_world *w, sph_substep_info *info);
@@ -356,7 +359,15 @@ float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info 
 /* sph_integrate_dt with the largest squared speed and acceleration reduced
  * over the host arrays v and a. */
 float sph_host_substep_dt(sph_world *w, sph_substep_info *info);
-int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, float dt, float *out_v2);
+/* xsph: the particle's XSPH velocity blend (sph_xsph.c), added to the
+ * position update only; NULL without SPH_EFFECT_XSPH. */
+int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, const float *xsph,
+                           float dt, float *out_v2);
+/* The particle's XSPH blend, or NULL when the effect is off. */
+static inline const float *sph_xsph_of(const sph_world *w, uint32_t i)
+{
+    return w->xsph ? w->xsph + (size_t)w->dim * i : NULL;
+}
 /* One particle of the reference pressure / viscosity passes; the SIMD path
  * calls them for particles whose neighbour list overflowed. */
 void sph_pressure_one(sph_world *w, uint32_t i);

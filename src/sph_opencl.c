@@ -249,6 +249,9 @@ static sph_status cl_probe(const sph_world_def *def, const sph_logger *lg)
     if (def->solver != SPH_SOLVER_WCSPH) /* AUTO then takes the next backend */
         return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
                         "SPH_SOLVER_DFSPH has no OpenCL kernels yet (the scalar and simd backends have it)");
+    if (def->effects & SPH_EFFECT_XSPH)
+        return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
+                        "SPH_EFFECT_XSPH has no OpenCL kernel yet (the scalar and simd backends have it)");
     return pick_device(def, lg, 1, &dev);
 }
 
@@ -979,6 +982,9 @@ static sph_status cl_effect_buffers(sph_world *w, cl_state *st)
  * it) and the effect buffers; the particle buffers are untouched. */
 static sph_status cl_effects_changed(sph_world *w)
 {
+    if (w->def.effects & SPH_EFFECT_XSPH)
+        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_set_effects",
+                        "SPH_EFFECT_XSPH has no OpenCL kernel yet (the scalar and simd backends have it)");
     cl_state *st = state_of(w);
     clFinish(st->q);
     harvest(st);

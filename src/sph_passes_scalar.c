@@ -133,7 +133,8 @@ static void sph_wall_collide(const sph_world *w, float *x, float *v, int statics
 /* One particle's step, shared by every host-array backend: v += a dt with the
  * speed guard, x += v dt, then the wall collision. *out_v2 = |v|^2 before the
  * collision (after the guard). Returns 1 if the guard slowed it. */
-int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, float dt, float *out_v2)
+int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, const float *xsph,
+                           float dt, float *out_v2)
 {
     const size_t d = sph_dim(w);
     const float vclamp2 = w->max_speed * w->max_speed;
@@ -149,7 +150,10 @@ int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *
         v2 = vclamp2;
         clamped = 1;
     }
-    for (size_t k = 0; k < d; ++k) x[k] += v[k] * dt;
+    if (xsph)
+        for (size_t k = 0; k < d; ++k) x[k] += (v[k] + xsph[k]) * dt;
+    else
+        for (size_t k = 0; k < d; ++k) x[k] += v[k] * dt;
     if (w->nb && !w->body_live) sph_wall_collide(w, x, v, -1);
     if (w->nb && w->body_live) {
         /* the bodies' samples first, then the static walls, so the walls
@@ -208,7 +212,8 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info)
     for (uint32_t i = 0; i < w->n; ++i) {
         float *x = w->x + d * i;
         float v2 = 0.0f;
-        clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, dt, &v2);
+        clamped +=
+            (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, sph_xsph_of(w, i), dt, &v2);
         if (v2 > new_vmax2) new_vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
         int inside = 1;

@@ -36,6 +36,8 @@ void sph_pipeline_compose(sph_world *w)
         if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_SURFACE_TENSION);
         if ((fx & SPH_EFFECT_ADHESION) && w->nb) SPH_ADD_PASS_(SPH_PASS_ADHESION);
 #endif
+        if (fx & SPH_EFFECT_XSPH)
+            SPH_ADD_PASS_(SPH_PASS_XSPH);         /* blends the velocities the solves start from */
         SPH_ADD_PASS_(SPH_PASS_DIVERGENCE_SOLVE); /* dt, then v made divergence-free */
         SPH_ADD_PASS_(SPH_PASS_DENSITY_SOLVE);    /* v* = v + dt a, density solve, x += dt v* */
     } else {                                      /* bodies exist only with WCSPH (sph_world_add_body) */
@@ -52,6 +54,7 @@ void sph_pipeline_compose(sph_world *w)
         if ((fx & SPH_EFFECT_ADHESION) && w->nb) SPH_ADD_PASS_(SPH_PASS_ADHESION);
 #endif
         if (w->body_live) SPH_ADD_PASS_(SPH_PASS_BODY_FORCES);
+        if (fx & SPH_EFFECT_XSPH) SPH_ADD_PASS_(SPH_PASS_XSPH); /* this substep's v, before integrate */
         SPH_ADD_PASS_(SPH_PASS_INTEGRATE);
     }
 #undef SPH_ADD_PASS_

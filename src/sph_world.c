@@ -62,6 +62,7 @@ static void world_free_arrays(sph_world *w)
                       w->bbody_insert,
                       w->bbody,
                       w->normals,
+                      w->xsph,
                       w->save_x,
                       w->save_v,
                       w->save_rho,
@@ -91,6 +92,14 @@ sph_status sph_world_effect_memory(sph_world *w, uint32_t effects)
     } else if (!want && w->normals) {
         sph_mem_free(&w->alloc, w->normals);
         w->normals = NULL;
+    }
+    const int want_xsph = (effects & SPH_EFFECT_XSPH) != 0;
+    if (want_xsph && !w->xsph) {
+        w->xsph = (float *)sph_mem_alloc(&w->alloc, (size_t)w->cap * (size_t)w->dim * sizeof(float));
+        if (!w->xsph) return SPH_ERR_OUT_OF_MEMORY;
+    } else if (!want_xsph && w->xsph) {
+        sph_mem_free(&w->alloc, w->xsph);
+        w->xsph = NULL;
     }
     return SPH_OK;
 }

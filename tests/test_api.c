@@ -255,6 +255,33 @@ static void test_create_invalid_smoothing_radius(void **state)
     sph_world_destroy(w);
 }
 
+static void test_create_invalid_xsph(void **state)
+{
+    (void)state;
+    const float bad[] = {-0.1f, 1.01f, NAN, INFINITY};
+    test_log log;
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; ++i) {
+        sph_world_def def = test_def(2, &log);
+        def.effects |= SPH_EFFECT_XSPH;
+        def.xsph_factor = bad[i];
+        expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
+    }
+    /* OpenCL has no XSPH kernel: refused at create, and set_effects on an
+     * OpenCL world leaves the effects as they were (tests/test_opencl.c
+     * covers the world; here the create, with or without OpenCL built) */
+    sph_world_def def = test_def(2, &log);
+    def.effects |= SPH_EFFECT_XSPH;
+    def.backend = SPH_BACKEND_OPENCL;
+    expect_create_fails(&def, &log, SPH_ERR_BACKEND_UNAVAILABLE);
+    /* scalar: on and off at run time */
+    def = test_def(2, &log);
+    sph_world *w = make_world(&def);
+    assert_int_equal(sph_world_set_effects(w, SPH_EFFECT_VISCOSITY | SPH_EFFECT_XSPH), SPH_OK);
+    assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+    assert_int_equal(sph_world_set_effects(w, SPH_EFFECT_VISCOSITY), SPH_OK);
+    sph_world_destroy(w);
+}
+
 static void test_create_half_allocator(void **state)
 {
     (void)state;
@@ -1227,6 +1254,7 @@ int main(void)
         cmocka_unit_test(test_create_invalid_spacing),
         cmocka_unit_test(test_create_invalid_rest_density),
         cmocka_unit_test(test_create_invalid_smoothing_radius),
+        cmocka_unit_test(test_create_invalid_xsph),
         cmocka_unit_test(test_create_half_allocator),
         cmocka_unit_test(test_create_backend_unavailable),
         cmocka_unit_test(test_create_backend_auto),

@@ -97,6 +97,79 @@ static void test_momentum_pressure_only(void **state)
     if (drift > 1e-5) fail_msg("momentum drift %.3g", drift);
 }
 
+static void test_momentum_xsph(void **state)
+{
+    (void)state;
+    /* XSPH changes only the position update, so the force pairs stay
+     * antisymmetric and v's momentum is kept */
+    double drift = momentum_drift(2, SPH_KERNEL_WENDLAND_C2, SPH_EFFECT_VISCOSITY | SPH_EFFECT_XSPH);
+    if (drift > 1e-5) fail_msg("momentum drift %.3g with XSPH", drift);
+}
+
+/* One substep of a resting lattice (no gravity, no pressure) where particle
+ * `odd` moves at 1 m/s and the rest stand still; returns the positions. */
+static void xsph_one_step(uint32_t effects, float xsph_factor, float *out_x, uint32_t *out_n, uint32_t *odd)
+{
+    sph_world_def def = sph_world_def_default();
+    def.gravity[1] = 0.0f;
+    def.effects = effects;
+    def.xsph_factor = xsph_factor;
+    def.particle_capacity = 400;
+    def.boundary_capacity = 0;
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    float x[2 * 400], v[2 * 400] = {0};
+    uint32_t n = 0;
+    for (int j = 0; j < 15; ++j)
+        for (int i = 0; i < 15; ++i, ++n) {
+            x[2 * n] = 0.02f * (float)i;
+            x[2 * n + 1] = 0.02f * (float)j;
+        }
+    *odd = 7 * 15 + 7; /* the middle */
+    v[2 * *odd] = 1.0f;
+    assert_int_equal(sph_world_add_particles(w, n, x, v, NULL), SPH_OK);
+    assert_int_equal(sph_world_step(w, 1e-4f), SPH_OK);
+    sph_stats st;
+    sph_world_get_stats(w, &st);
+    assert_int_equal(st.substeps, 1);
+    assert_int_equal(st.pass_enabled[SPH_PASS_XSPH], (effects & SPH_EFFECT_XSPH) != 0);
+    sph_query q = {0};
+    q.positions = out_x;
+    q.capacity = 400;
+    assert_int_equal(sph_world_query(w, &q, out_n), SPH_OK);
+    sph_world_destroy(w);
+}
+
+/* Monaghan's XSPH blends the moving particle's position velocity toward its
+ * still neighbours': it moves less than v dt, they move along with it, and
+ * the blend is antisymmetric, so the centre of mass moves exactly as far
+ * as without it. */
+static void test_xsph_blends_and_keeps_centre(void **state)
+{
+    (void)state;
+    float xa[2 * 400], xb[2 * 400];
+    uint32_t na = 0, nb = 0, odd = 0;
+    xsph_one_step(SPH_EFFECT_NONE, 0.5f, xa, &na, &odd);
+    xsph_one_step(SPH_EFFECT_XSPH, 0.5f, xb, &nb, &odd);
+    assert_int_equal(na, nb);
+    double ca = 0.0, cb = 0.0;
+    uint32_t moved_with = 0;
+    for (uint32_t i = 0; i < na; ++i) {
+        ca += xa[2 * i];
+        cb += xb[2 * i];
+        if (i != odd && xb[2 * i] > xa[2 * i] + 1e-9f) ++moved_with;
+    }
+    const double step_a = xa[2 * odd] - 0.02 * 7, step_b = xb[2 * odd] - 0.02 * 7;
+    if (getenv("SPH_TEST_VERBOSE"))
+        printf("  odd particle moved %.4g m without XSPH, %.4g with; %u neighbours dragged; centre shift "
+               "%.3g vs %.3g\n",
+               step_a, step_b, (unsigned)moved_with, (ca - cb) / na, ca / na);
+    assert_true(step_b < 0.9 * step_a); /* its own blend is a real fraction of v */
+    assert_true(step_b > 0.2 * step_a);
+    assert_true(moved_with >= 4); /* every neighbour inside the support is pulled along */
+    assert_true(fabs(ca - cb) < 1e-5 * fabs(step_a) * na + 1e-6 * fabs(ca));
+}
+
 /* Viscosity alone damps relative motion: kinetic energy of a shear flow
  * falls, and falls faster with a larger mu. */
 static double shear_energy_after(float mu)
@@ -139,6 +212,8 @@ int main(void)
         cmocka_unit_test(test_momentum_2d),
         cmocka_unit_test(test_momentum_3d),
         cmocka_unit_test(test_momentum_pressure_only),
+        cmocka_unit_test(test_momentum_xsph),
+        cmocka_unit_test(test_xsph_blends_and_keeps_centre),
         cmocka_unit_test(test_viscosity_dissipates),
     };
     return cmocka_run_group_tests_name("conservation", tests, NULL, NULL);

@@ -166,7 +166,8 @@ typedef enum sph_effect {
     /// (def.xsph_factor); orders the flow, does not change momentum. Scalar
     /// and SIMD (through the scalar pass); OpenCL refuses it.
     SPH_EFFECT_XSPH = 1u << 3,
-    SPH_EFFECT_ALL = SPH_EFFECT_VISCOSITY | SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION | SPH_EFFECT_XSPH
+    /// the three force effects (every backend has them); XSPH is not in it
+    SPH_EFFECT_ALL = SPH_EFFECT_VISCOSITY | SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION
 } sph_effect;
 
 /// Flags for sph_world_add_boundary_box.

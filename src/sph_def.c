@@ -124,9 +124,9 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
                         "surface tension and adhesion are compiled out of this build");
 #endif
-    if (d->effects & ~(uint32_t)SPH_EFFECT_ALL)
+    if (d->effects & ~SPH_EFFECTS_KNOWN)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown effect bits 0x%x",
-                        (unsigned)(d->effects & ~(uint32_t)SPH_EFFECT_ALL));
+                        (unsigned)(d->effects & ~SPH_EFFECTS_KNOWN));
     if ((unsigned)d->kernel > SPH_KERNEL_WENDLAND_C2)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown kernel %d", (int)d->kernel);
     if ((unsigned)d->eos > SPH_EOS_TAIT)

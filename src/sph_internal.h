@@ -95,6 +95,9 @@ void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3]);
                 }                                                                                            \
     } while (0)
 
+/* Every effect bit there is (SPH_EFFECT_ALL is the force effects only). */
+#define SPH_EFFECTS_KNOWN ((uint32_t)(SPH_EFFECT_ALL | SPH_EFFECT_XSPH))
+
 /* ---- the world ---- */
 
 /* Per-substep figures a pass reports. */

@@ -86,9 +86,9 @@ static int state_arrays(sph_world *w, state_array out[7])
 sph_status sph_world_set_effects(sph_world *w, uint32_t effects)
 {
     if (!w) return SPH_ERR_MISUSE;
-    if (effects & ~(uint32_t)SPH_EFFECT_ALL)
+    if (effects & ~SPH_EFFECTS_KNOWN)
         return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, "sph_world_set_effects",
-                        "unknown effect bits 0x%x", (unsigned)(effects & ~(uint32_t)SPH_EFFECT_ALL));
+                        "unknown effect bits 0x%x", (unsigned)(effects & ~SPH_EFFECTS_KNOWN));
 #ifdef SPH_EFFECTS_COMPILED_OUT
     if (effects & (SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION))
         return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, "sph_world_set_effects",

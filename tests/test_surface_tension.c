@@ -12,6 +12,8 @@
 #define M_PI 3.14159265358979323846
 #endif
 
+#include "../bench/drop_oscillation.h" /* the oscillating drop, as the accuracy study runs it */
+
 static double radial(int dim, double h, int adhesion)
 {
     const int n = 20000;
@@ -152,126 +154,26 @@ static void test_square_becomes_round(void **st)
  * - The perturbation is the mode-2 potential flow v = a (x, -y), with
  *   a = sqrt(gamma) 1/s, so both runs reach the same deformation (about
  *   10 % of the radius); the same amplitude at gamma = 2 came out noisier. */
-typedef struct drop_result {
-    double period;   /* s */
-    double sigma;    /* N/m implied by the period */
-    double r0;       /* m, radius of a disc of the drop's area */
-    double q_max;    /* largest |Q| / <r^2>, the relative deformation */
-    int crossings;   /* zero crossings of Q seen */
-    uint32_t n, end; /* particles at the start and at the end */
-} drop_result;
-
-#define DROP_MAX 400
-#define DROP_HALF_PERIODS 4 /* the period is measured over two full periods */
-
-static void drop_moments(const float *x, uint32_t n, double *out_q, double *out_r2)
-{
-    double cx = 0.0, cy = 0.0, qx = 0.0, qy = 0.0;
-    for (uint32_t i = 0; i < n; ++i) {
-        cx += x[2 * i];
-        cy += x[2 * i + 1];
-    }
-    cx /= n;
-    cy /= n;
-    for (uint32_t i = 0; i < n; ++i) {
-        qx += (x[2 * i] - cx) * (x[2 * i] - cx);
-        qy += (x[2 * i + 1] - cy) * (x[2 * i + 1] - cy);
-    }
-    *out_q = (qx - qy) / n;
-    *out_r2 = (qx + qy) / n;
-}
-
-static sph_world_def drop_def(float gamma, float viscosity)
+/* The drop's base def: what the study's choices above set; the scene is in
+ * bench/drop_oscillation.h, shared with the accuracy study. */
+static drop_result oscillating_drop(float gamma, float max_seconds)
 {
     const float dx = 0.01f;
     sph_world_def d = sph_world_def_default();
-    d.gravity[1] = 0.0f;
     d.particle_spacing = dx;
     d.smoothing_radius = 3.0f * dx;
     d.stiffness = 100.0f;
-    d.particle_capacity = DROP_MAX;
-    d.boundary_capacity = 0;
-    d.surface_tension = gamma;
-    d.viscosity = viscosity;
-    d.effects = SPH_EFFECT_SURFACE_TENSION | (viscosity > 0.0f ? SPH_EFFECT_VISCOSITY : 0u);
-    d.domain_min[0] = d.domain_min[1] = -1.0f;
-    d.domain_max[0] = d.domain_max[1] = 1.0f;
-    return d;
+    drop_result r = drop_oscillate(&d, gamma, max_seconds, 0u);
+    assert_false(r.failed);
+    return r;
 }
 
-static drop_result oscillating_drop(float gamma, float max_seconds)
-{
-    static float x[2 * DROP_MAX], v[2 * DROP_MAX];
-    const float dx = 0.01f, r0 = 0.1f, frame = 1.0f / 500.0f;
-    drop_result res;
-    memset(&res, 0, sizeof res);
-    /* a square lattice cut to a disc, relaxed with viscosity */
-    sph_world_def d = drop_def(gamma, 5.0f);
-    sph_world *w = NULL;
-    assert_int_equal(sph_world_create(&d, &w), SPH_OK);
-    uint32_t n = 0;
-    for (int j = -11; j <= 11; ++j)
-        for (int i = -11; i <= 11; ++i) {
-            const float px = ((float)i + 0.5f) * dx, py = ((float)j + 0.5f) * dx;
-            if (px * px + py * py <= r0 * r0) {
-                x[2 * n] = px;
-                x[2 * n + 1] = py;
-                ++n;
-            }
-        }
-    assert_int_equal(sph_world_add_particles(w, n, x, NULL, NULL), SPH_OK);
-    for (int f = 0; f < (int)(0.3f / frame); ++f) assert_int_equal(sph_world_step(w, frame), SPH_OK);
-    sph_query q = {0};
-    q.positions = x;
-    q.capacity = DROP_MAX;
-    uint32_t got = 0;
-    assert_int_equal(sph_world_query(w, &q, &got), SPH_OK);
-    assert_int_equal(got, n);
-    sph_world_destroy(w);
-
-    /* the same particles with the mode-2 velocity field, viscosity off */
-    double cx = 0.0, cy = 0.0;
-    for (uint32_t i = 0; i < n; ++i) {
-        cx += x[2 * i] / n;
-        cy += x[2 * i + 1] / n;
-    }
-    const double a = sqrt((double)gamma);
-    for (uint32_t i = 0; i < n; ++i) {
-        v[2 * i] = (float)(a * (x[2 * i] - cx));
-        v[2 * i + 1] = (float)(-a * (x[2 * i + 1] - cy));
-    }
-    d = drop_def(gamma, 0.0f);
-    assert_int_equal(sph_world_create(&d, &w), SPH_OK);
-    assert_int_equal(sph_world_add_particles(w, n, x, v, NULL), SPH_OK);
-    double crossing[DROP_HALF_PERIODS + 1], last_q = 0.0;
-    int nc = 0;
-    for (int f = 1; f <= (int)(max_seconds / frame) && nc <= DROP_HALF_PERIODS; ++f) {
-        assert_int_equal(sph_world_step(w, frame), SPH_OK);
-        assert_int_equal(sph_world_query(w, &q, &got), SPH_OK);
-        double qq = 0.0, r2 = 0.0;
-        drop_moments(x, got, &qq, &r2);
-        res.q_max = fmax(res.q_max, fabs(qq) / r2);
-        /* Q starts at 0 with the kick; crossings after the first frame */
-        if (f > 1 && (qq > 0.0) != (last_q > 0.0))
-            crossing[nc++] = frame * ((f - 1) + last_q / (last_q - qq)); /* linear interpolation */
-        last_q = qq;
-    }
-    res.n = n;
-    res.end = got;
-    res.crossings = nc;
-    res.r0 = sqrt((double)n * dx * dx / M_PI);
-    if (nc == DROP_HALF_PERIODS + 1) {
-        res.period = 2.0 * (crossing[DROP_HALF_PERIODS] - crossing[0]) / DROP_HALF_PERIODS;
-        const double omega = 2.0 * M_PI / res.period;
-        res.sigma = omega * omega * 1000.0 * res.r0 * res.r0 * res.r0 / 6.0; /* rho0 = 1000 */
-    }
-    sph_world_destroy(w);
-    return res;
-}
-
-/* Measured (scalar, gcc -O2): gamma 1: period 0.948 s, sigma_eff 7.38 N/m;
- * gamma 2: 0.699 s, 13.6 N/m; ratio 0.737 against 1/sqrt(2) = 0.707
- * (+4.2 %), so sigma_eff grows a little less than linearly (x1.84). */
+/* Measured (scalar, gcc -O2): gamma 1: period 1.032 s, sigma_eff 6.23 N/m;
+ * gamma 2: 0.726 s, 12.6 N/m; ratio 0.703 against 1/sqrt(2) = 0.707
+ * (-0.6 %). The period is sensitive at the 10 % level: moving the scene
+ * into bench/drop_oscillation.h changed nothing but rounding (Q agreed to 8
+ * digits for the first 0.4 s), yet the gamma = 1 period went from 0.948 s
+ * to 1.032 s and the ratio from 0.737 to 0.703. Hence the 15 % bound. */
 static void test_drop_oscillation_period(void **st)
 {
     (void)st;

@@ -137,6 +137,19 @@ typedef enum sph_eos {
     SPH_EOS_TAIT        ///< p = B ((rho/rho0)^7 - 1), B = rho0 c0^2 / 7 (Becker & Teschner 2007)
 } sph_eos;
 
+/// Quality presets: points on the Pareto front of error against time that
+/// docs/accuracy.md measured (README, "Quality presets"). A preset sets the
+/// def's numerical knobs (kernel, smoothing_radius, eos, stiffness and
+/// sound_speed, cfl_factor, solver and its tolerances, the SPH_EFFECT_XSPH
+/// bit) at sph_world_create; the scene's fields (spacing, densities,
+/// effects otherwise, capacities...) stay the caller's.
+typedef enum sph_quality {
+    SPH_QUALITY_CUSTOM = 0, ///< the def's own knobs (default)
+    SPH_QUALITY_FAST,       ///< the cheapest per simulated second; a few % more error
+    SPH_QUALITY_BALANCED,   ///< the defaults of sph_world_def_default()
+    SPH_QUALITY_ACCURATE    ///< the lowest error the study found, at a few times the cost
+} sph_quality;
+
 /// How pressure is computed (README, "Pressure solvers").
 typedef enum sph_solver {
     /// Weakly compressible SPH: pressure from the EOS (def.eos), one pass per
@@ -249,6 +262,11 @@ typedef struct sph_world_def {
     /// (2 m / (rho_i + rho_j)) (v_j - v_i) W_ij; in [0, 1]. Default 0.5
     /// (Monaghan's value). Used when SPH_EFFECT_XSPH is on.
     float xsph_factor;
+    /// Friction of the static walls in [0, 1], used with SPH_EFFECT_VISCOSITY:
+    /// 0 = free slip (the fluid slides along walls), 1 = no slip (walls drag
+    /// the fluid with the full viscosity, as bodies' friction does). Default 0.
+    /// Scalar and SIMD; OpenCL refuses a value > 0.
+    float wall_friction;
     /// Gravity in m/s^2; z ignored in 2D. Default {0, -9.81, 0}.
     float gravity[3];
     /// Clamp negative pressures to 0 (removes tensile instability at free
@@ -361,12 +379,23 @@ typedef struct sph_world_def {
     /// a bad option gives SPH_ERR_KERNEL_BUILD. Default NULL.
     const char *opencl_build_options;
 
+    /// A preset for the numerical knobs (sph_quality); default
+    /// SPH_QUALITY_CUSTOM. Other values override the knobs listed at
+    /// sph_quality at create; a knob the caller changed from its default is
+    /// still overridden, with a warning naming it. To tune a preset, start
+    /// from sph_world_def_quality() instead.
+    sph_quality quality;
+
     /// Set by sph_world_def_default(); do not touch.
     uint32_t internal_cookie;
 } sph_world_def;
 
 /// The default def; every field is documented above with its default.
 SPH_API sph_world_def sph_world_def_default(void);
+/// The default def with a preset's knobs written into it (and quality left
+/// SPH_QUALITY_CUSTOM), so any of them can still be changed. An unknown
+/// value gives the default def.
+SPH_API sph_world_def sph_world_def_quality(sph_quality quality);
 
 /* ---- world ------------------------------------------------------------ */
 

@@ -17,6 +17,7 @@ sph_world_def sph_world_def_default(void)
     d.surface_tension = 1.0f;
     d.adhesion = 1.0f;
     d.xsph_factor = 0.5f;
+    d.wall_friction = 0.0f;
     d.gravity[0] = 0.0f;
     d.gravity[1] = -9.81f;
     d.gravity[2] = 0.0f;
@@ -60,8 +61,91 @@ sph_world_def sph_world_def_default(void)
     d.opencl_queue = NULL;
     d.opencl_source_dir = NULL;
     d.opencl_build_options = NULL;
+    d.quality = SPH_QUALITY_CUSTOM;
     d.internal_cookie = SPH_DEF_COOKIE;
     return d;
+}
+
+/* The presets: knobs chosen from the Pareto fronts of docs/accuracy.md
+ * (README, "Quality presets", says which rows). h is in spacings. */
+typedef struct quality_knobs {
+    sph_kernel kernel;
+    float h_ratio;
+    sph_eos eos;
+    float stiffness, sound_speed, cfl;
+    sph_solver solver;
+    float density_tolerance, divergence_tolerance;
+    uint32_t xsph;
+} quality_knobs;
+
+static const quality_knobs quality_table[] = {
+    /* FAST: DFSPH at a loose tolerance takes CFL-sized substeps */
+    [SPH_QUALITY_FAST] = {SPH_KERNEL_WENDLAND_C2, 2.1f, SPH_EOS_LINEAR, 1000.0f, 31.6f, 0.4f,
+                          SPH_SOLVER_DFSPH, 0.01f, 0.01f, 0u},
+    /* BALANCED: the defaults above */
+    [SPH_QUALITY_BALANCED] = {SPH_KERNEL_WENDLAND_C2, 2.1f, SPH_EOS_LINEAR, 1000.0f, 31.6f, 0.4f,
+                              SPH_SOLVER_WCSPH, 0.001f, 0.001f, 0u},
+    /* ACCURATE: a wider support and a tight incompressibility */
+    [SPH_QUALITY_ACCURATE] = {SPH_KERNEL_WENDLAND_C2, 3.0f, SPH_EOS_LINEAR, 1000.0f, 31.6f, 0.4f,
+                              SPH_SOLVER_DFSPH, 0.0001f, 0.0001f, 0u},
+};
+
+static void quality_write(sph_world_def *d, sph_quality q)
+{
+    const quality_knobs *k = &quality_table[q];
+    d->kernel = k->kernel;
+    d->smoothing_radius = k->h_ratio * d->particle_spacing;
+    d->eos = k->eos;
+    d->stiffness = k->stiffness;
+    d->sound_speed = k->sound_speed;
+    d->cfl_factor = k->cfl;
+    d->solver = k->solver;
+    d->solver_density_tolerance = k->density_tolerance;
+    d->solver_divergence_tolerance = k->divergence_tolerance;
+    d->effects = (d->effects & ~(uint32_t)SPH_EFFECT_XSPH) | k->xsph;
+}
+
+sph_world_def sph_world_def_quality(sph_quality quality)
+{
+    sph_world_def d = sph_world_def_default();
+    if (quality > SPH_QUALITY_CUSTOM && quality <= SPH_QUALITY_ACCURATE) quality_write(&d, quality);
+    return d;
+}
+
+sph_status sph_def_resolve_quality(const sph_world_def *in, sph_world_def *out, const sph_logger *lg)
+{
+    static const char *fn = "sph_world_create";
+    *out = *in;
+    if (in->quality == SPH_QUALITY_CUSTOM) return SPH_OK;
+    if ((unsigned)in->quality > SPH_QUALITY_ACCURATE)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown quality %d", (int)in->quality);
+    static const char *names[] = {"custom", "fast", "balanced", "accurate"};
+    const sph_world_def dflt = sph_world_def_default();
+    quality_write(out, in->quality);
+    /* the caller changed a knob the preset owns: say that it is overridden */
+#define SPH_QUALITY_CHECK_(field)                                                                            \
+    if (in->field != dflt.field && in->field != out->field)                                                  \
+        sph_log(lg, SPH_LOG_WARN, "sph_world_create: quality %s overrides " #field " (%g -> %g)",            \
+                names[in->quality], (double)in->field, (double)out->field);
+    SPH_QUALITY_CHECK_(kernel)
+    SPH_QUALITY_CHECK_(eos)
+    SPH_QUALITY_CHECK_(stiffness)
+    SPH_QUALITY_CHECK_(sound_speed)
+    SPH_QUALITY_CHECK_(cfl_factor)
+    SPH_QUALITY_CHECK_(solver)
+    SPH_QUALITY_CHECK_(solver_density_tolerance)
+    SPH_QUALITY_CHECK_(solver_divergence_tolerance)
+#undef SPH_QUALITY_CHECK_
+    if (in->smoothing_radius != 0.0f && in->smoothing_radius != out->smoothing_radius)
+        sph_log(lg, SPH_LOG_WARN, "sph_world_create: quality %s overrides smoothing_radius (%g -> %g)",
+                names[in->quality], (double)in->smoothing_radius, (double)out->smoothing_radius);
+    if ((in->effects ^ out->effects) & SPH_EFFECT_XSPH)
+        sph_log(lg, SPH_LOG_WARN, "sph_world_create: quality %s turns SPH_EFFECT_XSPH %s", names[in->quality],
+                (out->effects & SPH_EFFECT_XSPH) ? "on" : "off");
+    sph_log(lg, SPH_LOG_INFO, "sph_world_create: quality %s: %s solver, h %.2f spacings, CFL %.2f",
+            names[in->quality], out->solver == SPH_SOLVER_DFSPH ? "DFSPH" : "WCSPH",
+            (double)(out->smoothing_radius / out->particle_spacing), (double)out->cfl_factor);
+    return SPH_OK;
 }
 
 #define SPH_DEFAULT_H_RATIO 2.1f
@@ -98,6 +182,9 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
     if (!(d->xsph_factor >= 0.0f && d->xsph_factor <= 1.0f)) /* also refuses NaN */
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "xsph_factor %g must be in [0, 1]",
                         (double)d->xsph_factor);
+    if (!(d->wall_friction >= 0.0f && d->wall_friction <= 1.0f))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "wall_friction %g must be in [0, 1]",
+                        (double)d->wall_friction);
     if (!isfinite(d->max_speed) || d->max_speed < 0.0f)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "max_speed %g must be >= 0 (0 = c0)",
                         (double)d->max_speed);

@@ -252,6 +252,9 @@ static inline size_t sph_dim(const sph_world *w) { return w->dim == 3 ? 3u : 2u;
 
 /* sph_def.c */
 sph_status sph_def_validate(const sph_world_def *def, const sph_logger *lg);
+/* A copy of *in with its quality preset's knobs written in (warning about
+ * knobs the caller had changed); refuses an unknown quality. */
+sph_status sph_def_resolve_quality(const sph_world_def *in, sph_world_def *out, const sph_logger *lg);
 float sph_def_resolved_h(const sph_world_def *def);
 
 /* sph_particles.c */
@@ -375,6 +378,8 @@ static inline const float *sph_xsph_of(const sph_world *w, uint32_t i)
  * calls them for particles whose neighbour list overflowed. */
 void sph_pressure_one(sph_world *w, uint32_t i);
 void sph_viscosity_one(sph_world *w, uint32_t i);
+/* The static walls' drag on particle i (def.wall_friction > 0), after its viscosity. */
+void sph_wall_drag_one(sph_world *w, uint32_t i);
 
 /* sph_timestep.c */
 float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel);

@@ -100,6 +100,30 @@ void sph_pass_viscosity(sph_world *w, sph_substep_info *info)
 {
     (void)info;
     for (uint32_t i = 0; i < w->n; ++i) sph_viscosity_one(w, i);
+    if (w->def.wall_friction > 0.0f)
+        for (uint32_t i = 0; i < w->n; ++i) sph_wall_drag_one(w, i);
+}
+
+/* The static walls' viscous drag (def.wall_friction > 0; walls are free-slip
+ * without it): each static sample acts as a fluid neighbour at rest, with its
+ * volume psi_b / rho0 for m_j / rho_j (Akinci et al. 2012's boundary
+ * viscosity, as sph_body_drag_factor for bodies, whose samples the body
+ * forces pass drags instead). */
+void sph_wall_drag_one(sph_world *w, uint32_t i)
+{
+    const size_t d = sph_dim(w);
+    const float h2 = w->h * w->h;
+    const float *xi = w->x + d * i, *vi = w->v + d * i;
+    float acc[3] = {0.0f, 0.0f, 0.0f};
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
+        if (w->bbody[j] < 0) {
+            const float c =
+                sph_body_drag_factor(w->def.viscosity, w->def.wall_friction, w->rho[i], w->bpsi[j], w->rho0,
+                                     sph_kernel_visc_lap(&w->kern, sqrtf(r2)));
+            for (size_t k = 0; k < d; ++k) acc[k] -= c * vi[k];
+        }
+    });
+    for (size_t k = 0; k < d; ++k) w->a[d * i + k] += acc[k];
 }
 
 /* Keeps a particle at least 3/4 spacing from every boundary sample: pushes it

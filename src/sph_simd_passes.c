@@ -260,6 +260,8 @@ static void viscosity_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
             const float cf = mu / w->rho[i];
             for (int d = 0; d < dim; ++d) w->a[(size_t)dim * i + d] += cf * wf_hsum(acc[d]);
         }
+        if (w->def.wall_friction > 0.0f) /* rare (validation scenes): the scalar loop */
+            for (uint32_t i = i0; i < i1; ++i) sph_wall_drag_one(w, i);
     }
 }
 

@@ -171,7 +171,12 @@ sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
                         "def and out_world must not be NULL");
     }
     *out_world = NULL;
-    sph_status st = sph_def_validate(def, &def->logger);
+    if (def->internal_cookie != SPH_DEF_COOKIE) return sph_def_validate(def, &def->logger);
+    sph_world_def resolved; /* the quality preset's knobs in place */
+    sph_status st = sph_def_resolve_quality(def, &resolved, &def->logger);
+    if (st != SPH_OK) return st;
+    def = &resolved;
+    st = sph_def_validate(def, &def->logger);
     if (st != SPH_OK) return st;
     const sph_backend_impl *impl = NULL;
     st = sph_backend_resolve(def, &def->logger, &impl);

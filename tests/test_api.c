@@ -266,6 +266,17 @@ static void test_create_invalid_xsph(void **state)
         def.xsph_factor = bad[i];
         expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
     }
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; ++i) {
+        sph_world_def def = test_def(2, &log);
+        def.wall_friction = bad[i];
+        expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
+    }
+    {
+        sph_world_def def = test_def(2, &log);
+        def.wall_friction = 1.0f;
+        def.backend = SPH_BACKEND_OPENCL;
+        expect_create_fails(&def, &log, SPH_ERR_BACKEND_UNAVAILABLE);
+    }
     /* OpenCL has no XSPH kernel: refused at create, and set_effects on an
      * OpenCL world leaves the effects as they were (tests/test_opencl.c
      * covers the world; here the create, with or without OpenCL built) */
@@ -275,11 +286,72 @@ static void test_create_invalid_xsph(void **state)
     expect_create_fails(&def, &log, SPH_ERR_BACKEND_UNAVAILABLE);
     /* scalar: on and off at run time */
     def = test_def(2, &log);
+    def.backend = SPH_BACKEND_SCALAR; /* also under SPH_TEST_BACKEND=opencl */
     sph_world *w = make_world(&def);
     assert_int_equal(sph_world_set_effects(w, SPH_EFFECT_VISCOSITY | SPH_EFFECT_XSPH), SPH_OK);
     assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
     assert_int_equal(sph_world_set_effects(w, SPH_EFFECT_VISCOSITY), SPH_OK);
     sph_world_destroy(w);
+}
+
+/* Quality presets: BALANCED is the default def; FAST and ACCURATE change
+ * only the knobs sph_quality lists; a changed knob is overridden with a
+ * warning; an unknown preset is refused. */
+static void test_quality_presets(void **state)
+{
+    (void)state;
+    const sph_world_def dflt = sph_world_def_default();
+    sph_world_def b = sph_world_def_quality(SPH_QUALITY_BALANCED);
+    assert_int_equal(b.quality, SPH_QUALITY_CUSTOM);
+    assert_int_equal(b.kernel, dflt.kernel);
+    assert_int_equal(b.solver, dflt.solver);
+    assert_int_equal(b.eos, dflt.eos);
+    assert_true(b.stiffness == dflt.stiffness && b.cfl_factor == dflt.cfl_factor);
+    assert_true(b.solver_density_tolerance == dflt.solver_density_tolerance);
+    assert_int_equal(b.effects, dflt.effects);
+    assert_float_equal(b.smoothing_radius, 2.1f * dflt.particle_spacing, 1e-7f); /* what 0 resolves to */
+    const sph_world_def f = sph_world_def_quality(SPH_QUALITY_FAST),
+                        a = sph_world_def_quality(SPH_QUALITY_ACCURATE);
+    assert_true(f.solver_density_tolerance != a.solver_density_tolerance ||
+                f.smoothing_radius != a.smoothing_radius);
+    /* scene fields stay */
+    assert_true(f.particle_spacing == dflt.particle_spacing && f.particle_capacity == dflt.particle_capacity);
+    assert_true(a.viscosity == dflt.viscosity && a.gravity[1] == dflt.gravity[1]);
+    assert_true(sph_world_def_quality((sph_quality)77).solver == dflt.solver); /* unknown: the default */
+
+    test_log log;
+    for (int q = SPH_QUALITY_FAST; q <= SPH_QUALITY_ACCURATE; ++q) {
+        sph_world_def def = test_def(2, &log);
+        def.backend = SPH_BACKEND_SCALAR;
+        def.quality = (sph_quality)q;
+        sph_world *w = make_world(&def);
+        assert_int_equal(log.count, 0); /* nothing overridden: no warning (INFO is below the default level) */
+        const float lo[3] = {0, 0, 0}, hi[3] = {0.3f, 0.3f, 0}, c[3] = {0.1f, 0.1f, 0};
+        assert_int_equal(sph_world_add_boundary_box(w, lo, hi, 0.04f, SPH_BOX_CLOSED, NULL), SPH_OK);
+        assert_int_equal(sph_world_add_box(w, lo, c, NULL, NULL), SPH_OK);
+        assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+        sph_stats st;
+        sph_world_get_stats(w, &st);
+        const sph_world_def want = sph_world_def_quality((sph_quality)q);
+        assert_int_equal(st.density_iterations > 0,
+                         want.solver == SPH_SOLVER_DFSPH); /* the preset's solver runs */
+        assert_float_equal(sph_world_smoothing_radius(w), want.smoothing_radius, 1e-7f);
+        sph_world_destroy(w);
+    }
+    /* a knob the preset owns, changed by the caller: overridden, with a warning */
+    sph_world_def def = test_def(2, &log);
+    def.backend = SPH_BACKEND_SCALAR;
+    def.quality = SPH_QUALITY_FAST;
+    def.cfl_factor = 0.3f;
+    sph_world *w = make_world(&def);
+    assert_int_equal(log.count, 1);
+    assert_int_equal(log.last_level, SPH_LOG_WARN);
+    assert_non_null(strstr(log.last, "cfl_factor"));
+    sph_world_destroy(w);
+    def.quality = (sph_quality)4;
+    expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
+    def.quality = (sph_quality)-1;
+    expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
 }
 
 static void test_create_half_allocator(void **state)
@@ -1255,6 +1327,7 @@ int main(void)
         cmocka_unit_test(test_create_invalid_rest_density),
         cmocka_unit_test(test_create_invalid_smoothing_radius),
         cmocka_unit_test(test_create_invalid_xsph),
+        cmocka_unit_test(test_quality_presets),
         cmocka_unit_test(test_create_half_allocator),
         cmocka_unit_test(test_create_backend_unavailable),
         cmocka_unit_test(test_create_backend_auto),

@@ -67,6 +67,7 @@ SPH_TESTS = \
 	test_opencl \
 	test_simd \
 	test_bodies \
+	test_periodic \
 	test_render
 
 # test_render and examples/render_osmesa.c need OSMesa and libpng; the Makefile

@@ -319,9 +319,22 @@ typedef struct sph_world_def {
     uint32_t max_substeps;
 
     /// Axis-aligned domain in m; particles that leave it are removed and
-    /// counted (stats.removed_out_of_domain). Default +-1e4 on every axis.
+    /// counted (stats.removed_out_of_domain), except along a periodic axis.
+    /// Default +-1e4 on every axis.
     float domain_min[3]; ///< lower corner, m
     float domain_max[3]; ///< upper corner, m
+    /// Periodic boundaries per axis, 0 or 1 (z ignored in 2D). Default 0 on
+    /// every axis. Along a periodic axis the domain repeats with period
+    /// L = domain_max - domain_min: a particle leaving at one end comes back
+    /// at the other (wrapped into [domain_min, domain_max), not removed), and
+    /// particles and boundary samples interact with the nearest image across
+    /// the seam (minimum image convention). L must be at least 3 support
+    /// radii and at most 2^20 support radii (SPH_ERR_INVALID_PARAMETER
+    /// otherwise). Walls along a periodic axis are the caller's (e.g. with
+    /// sph_world_add_boundary_particles); rigid bodies are refused in a
+    /// periodic world. Scalar and SIMD backends (SIMD runs the scalar passes
+    /// for it); OpenCL refuses it (SPH_ERR_BACKEND_UNAVAILABLE).
+    int periodic[3];
 
     sph_allocator allocator; ///< memory hooks (both or neither); default malloc/free
     sph_logger logger;       ///< log hook; default: warnings and errors to stderr

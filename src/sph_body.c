@@ -218,6 +218,9 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
         return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
                         "rigid bodies are coupled to SPH_SOLVER_WCSPH only so far (DFSPH's solves do not yet "
                         "move with body samples or return their pressure to the body)");
+    if (w->grid.periodic) /* a body's samples, pose and torque would all need the minimum image */
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
+                        "rigid bodies are not supported in a world with periodic axes (def.periodic)");
     const size_t d = sph_dim(w);
     sph_status st;
     if ((st = check_vec(w, def->position, 3, fn, "position")) != SPH_OK ||

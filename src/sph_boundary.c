@@ -21,8 +21,10 @@ void sph_boundary_volumes(sph_world *w, const float *x, uint32_t count, float *o
     const size_t d = sph_dim(w);
     const float h2 = w->h * w->h;
     sph_grid_build(&w->bgrid, x, count);
-    for (uint32_t k = 0; k < count; ++k) /* the group, sorted, for the neighbour loop */
+    for (uint32_t k = 0; k < count; ++k) { /* the group, sorted, for the neighbour loop */
         memcpy(w->bx + d * k, x + d * w->bgrid.perm[k], d * sizeof(float));
+        if (w->bgrid.periodic) sph_grid_wrap_point(&w->bgrid, w->bx + d * k);
+    }
     for (uint32_t k = 0; k < count; ++k) {
         const float *p = w->bx + d * k;
         float sum = 0.0f;
@@ -39,6 +41,9 @@ void sph_boundary_sort(sph_world *w, int moved_only)
     for (uint32_t k = 0; k < w->nb; ++k) {
         const uint32_t s = w->bgrid.perm[k];
         memcpy(w->bx + d * k, w->bx_insert + d * s, d * sizeof(float));
+        /* the passes' copy lies in the period, as the particles do (the
+         * minimum image needs |x_i - x_b| < 1.5 L); queries keep the caller's */
+        if (w->bgrid.periodic) sph_grid_wrap_point(&w->bgrid, w->bx + d * k);
         memcpy(w->bv + d * k, w->bv_insert + d * s, d * sizeof(float));
         w->bpsi[k] = w->bpsi_insert[s];
         w->bbeta[k] = w->bbeta_insert[s];

@@ -45,6 +45,7 @@ sph_world_def sph_world_def_default(void)
     for (int i = 0; i < 3; ++i) {
         d.domain_min[i] = -1e4f;
         d.domain_max[i] = 1e4f;
+        d.periodic[i] = 0;
     }
     d.allocator.alloc = NULL;
     d.allocator.free = NULL;
@@ -105,6 +106,25 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
     for (int i = 0; i < d->dim; ++i)
         if (!(d->domain_min[i] < d->domain_max[i]))
             return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "domain_min[%d] >= domain_max[%d]", i, i);
+    /* A periodic axis holds n = floor(L / h) cells of the hash grid (the last
+     * one wider). The 3-cell stencil must not reach one cell twice, so n >= 3
+     * (then a pair within h also has exactly one image within h, since
+     * L / 2 >= 1.5 h); n is computed as sph_grid_set_periodic does. The upper
+     * bound keeps cell numbers small and the wrap x +- L exact enough. */
+    const float h = sph_def_resolved_h(d);
+    for (int i = 0; i < d->dim; ++i) {
+        if (d->periodic[i] != 0 && d->periodic[i] != 1)
+            return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "periodic[%d] is %d, must be 0 or 1", i,
+                            d->periodic[i]);
+        if (!d->periodic[i]) continue;
+        const float span = d->domain_max[i] - d->domain_min[i];
+        const float cells = sph_grid_periodic_cells(span, 1.0f / h);
+        if (!isfinite(span) || !(cells >= 3.0f) || !(cells <= SPH_PERIODIC_MAX_CELLS))
+            return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
+                            "periodic[%d]: the period domain_max - domain_min = %g m must be 3 to %g support "
+                            "radii (h = %g m)",
+                            i, (double)span, (double)SPH_PERIODIC_MAX_CELLS, (double)h);
+    }
     if (d->particle_capacity < 1 || d->particle_capacity > (1u << 28))
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "particle_capacity %u not in [1, 2^28]",
                         (unsigned)d->particle_capacity);

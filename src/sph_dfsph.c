@@ -342,9 +342,7 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info)
         if (v2 > vmax2) vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
         w->p[i] = w->dfsph_ksum[i] * w->rho[i] * w->rho[i];
-        int inside = 1;
-        for (size_t k = 0; k < d; ++k)
-            inside &= (x[k] >= w->def.domain_min[k]) & (x[k] <= w->def.domain_max[k]);
+        const int inside = sph_domain_keep(w, x);
         w->slot_map[i] = inside ? 0u : UINT32_MAX;
         out |= !inside;
     }

@@ -4,6 +4,7 @@
  * cell coordinates, so two far cells sharing a bucket never mix. */
 #include "sph_internal.h"
 
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
@@ -35,7 +36,46 @@ sph_status sph_grid_init(sph_grid *g, const sph_allocator *a, int dim, float cel
         return SPH_ERR_OUT_OF_MEMORY;
     }
     memset(g->cell_start, 0, ((size_t)table + 1) * sizeof(uint32_t));
+    for (int a = 0; a < 3; ++a) g->half_period[a] = FLT_MAX;
     return SPH_OK;
+}
+
+float sph_grid_periodic_cells(float span, float inv_cell) { return floorf(span * inv_cell); }
+
+/* Along a periodic axis the n = floor(L / cell) cells are cell wide except
+ * the last, which takes the remainder (< one cell), so every cell is at least
+ * the support radius wide and two points closer than it (across the seam
+ * too) lie in the same or neighbouring cells, as on the unbounded lattice. */
+void sph_grid_set_periodic(sph_grid *g, const sph_world_def *def)
+{
+    g->periodic = 0;
+    for (int a = 0; a < 3; ++a) {
+        g->ncell[a] = 0;
+        g->origin[a] = 0.0f;
+        g->period[a] = 0.0f;
+        g->half_period[a] = FLT_MAX;
+        if (a >= g->dim || !def->periodic[a]) continue;
+        const float span = def->domain_max[a] - def->domain_min[a];
+        g->ncell[a] = (sph_i32)sph_grid_periodic_cells(span, g->inv_cell);
+        g->origin[a] = def->domain_min[a];
+        g->period[a] = span;
+        g->half_period[a] = 0.5f * span;
+        g->periodic = 1;
+    }
+}
+
+/* u (a coordinate relative to the origin) wrapped into [0, L). */
+static float wrap_offset(float u, float period)
+{
+    if (u >= 0.0f && u < period) return u;
+    u -= period * floorf(u / period);
+    return u < period ? u : 0.0f; /* u + L may round up to L */
+}
+
+void sph_grid_wrap_point(const sph_grid *g, float *p)
+{
+    for (int a = 0; a < g->dim; ++a)
+        if (g->ncell[a]) p[a] = g->origin[a] + wrap_offset(p[a] - g->origin[a], g->period[a]);
 }
 
 void sph_grid_free(sph_grid *g, const sph_allocator *a)
@@ -50,6 +90,23 @@ void sph_grid_free(sph_grid *g, const sph_allocator *a)
 
 void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3])
 {
+    if (g->periodic) {
+        for (int d = 0; d < 3; ++d) {
+            const sph_i32 n = g->ncell[d];
+            float c;
+            if (n) { /* 0 .. n-1; the last cell is the wider one; NaN goes to 0 */
+                c = floorf(wrap_offset(p[d] - g->origin[d], g->period[d]) * g->inv_cell);
+                if (!(c >= 0.0f)) c = 0.0f;
+                if (c > (float)(n - 1)) c = (float)(n - 1);
+            } else {
+                c = d < g->dim ? floorf(p[d] * g->inv_cell) : 0.0f;
+                if (!(c > -SPH_CELL_LIMIT)) c = -SPH_CELL_LIMIT;
+                if (c > SPH_CELL_LIMIT) c = SPH_CELL_LIMIT;
+            }
+            out_cell[d] = (sph_i32)c;
+        }
+        return;
+    }
     for (int d = 0; d < 3; ++d) {
         float c = d < g->dim ? floorf(p[d] * g->inv_cell) : 0.0f;
         if (!(c > -SPH_CELL_LIMIT)) c = -SPH_CELL_LIMIT; /* also maps NaN somewhere valid */

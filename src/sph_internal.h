@@ -49,10 +49,26 @@ typedef struct sph_grid {
     sph_i32 *cell_scratch; /* capacity * 3: unsorted coordinates during a build */
     uint32_t *bucket;      /* capacity: bucket of each unsorted item during a build */
     uint32_t *perm;        /* capacity: sorted position k holds unsorted item perm[k] */
+    /* Periodic axes (sph_grid_set_periodic; all zero without any): cells
+     * along one are numbered 0 .. ncell-1 from origin and wrap around. */
+    int periodic;         /* any axis periodic: the neighbour loops take the wrapping path */
+    sph_i32 ncell[3];     /* cells along a periodic axis, 0 along the others */
+    float origin[3];      /* domain_min along a periodic axis */
+    float period[3];      /* L = domain_max - domain_min along a periodic axis, 0 along the others */
+    float half_period[3]; /* L / 2 along a periodic axis, FLT_MAX along the others */
 } sph_grid;
+
+/* Most cells along a periodic axis (sph_def_validate refuses longer periods). */
+#define SPH_PERIODIC_MAX_CELLS 1048576.0f /* 2^20 */
 
 sph_status sph_grid_init(sph_grid *g, const sph_allocator *a, int dim, float cell_size, uint32_t capacity);
 void sph_grid_free(sph_grid *g, const sph_allocator *a);
+/* Cells along a periodic axis of length span with cells of 1 / inv_cell:
+ * floor(span * inv_cell), the last cell taking the remainder. */
+float sph_grid_periodic_cells(float span, float inv_cell);
+/* Makes the def's periodic axes wrap (call after sph_grid_init; the def is
+ * validated, so every periodic axis has 3 to 2^20 cells). */
+void sph_grid_set_periodic(sph_grid *g, const sph_world_def *def);
 /* Counting sort of n points (dim floats each) by bucket; fills perm and the
  * sorted cell coordinates. No per-cell cap, no allocation. */
 void sph_grid_build(sph_grid *g, const float *x, uint32_t n);
@@ -61,15 +77,50 @@ void sph_grid_build(sph_grid *g, const float *x, uint32_t n);
  * item), then the counting sort of all n. */
 void sph_grid_build_cells(sph_grid *g, const float *x, uint32_t i0, uint32_t i1);
 void sph_grid_build_sort(sph_grid *g, uint32_t n);
-/* Cell coordinates of a point, clamped so integer conversion never overflows. */
+/* Cell coordinates of a point, clamped so integer conversion never overflows;
+ * along a periodic axis the point is first wrapped into the period. */
 void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3]);
+/* Wraps a periodic point into [origin, origin + L) on every periodic axis
+ * (other axes untouched). */
+void sph_grid_wrap_point(const sph_grid *g, float *p);
+
+/* A neighbouring cell coordinate along axis a, wrapped on a periodic axis
+ * (c is at most one cell outside 0 .. ncell-1: the stencil's reach). */
+static inline sph_i32 sph_grid_wrap_cell(const sph_grid *g, int a, sph_i32 c)
+{
+    const sph_i32 n = g->ncell[a];
+    if (n == 0) return c;
+    return c < 0 ? c + n : (c >= n ? c - n : c);
+}
+/* Minimum image convention (Allen & Tildesley, "Computer Simulation of
+ * Liquids", 1987, section 1.5.2): of the periodic images of a difference
+ * dx, take the nearest, dx - L round(dx / L). Positions are kept in the
+ * period (a query point at most a substep's motion outside it), so |dx| <
+ * 1.5 L and one conditional correction is that rounding. On a non-periodic
+ * axis half = FLT_MAX and nothing changes. */
+static inline float sph_min_image(float dx, float period, float half)
+{
+    return dx > half ? dx - period : (dx < -half ? dx + period : dx);
+}
 
 /* Visits every item j of grid g within distance sqrt(r2max) of point p.
  * Written as a macro so the inner loop inlines in every pass; BODY sees
- * `j` (sorted index), `dx[3]` (p - x_j) and `r2`. */
+ * `j` (sorted index), `dx[3]` (p - x_j, the nearest periodic image) and
+ * `r2`. The loop is spelled out twice, without and with the periodic wrap,
+ * and chosen once per query point, so a world without periodic axes pays
+ * one well-predicted branch per query and nothing per neighbour. */
 #define SPH_FOR_NEIGHBORS(g, xs, p, r2max, BODY)                                                             \
     do {                                                                                                     \
         const sph_grid *g_ = (g);                                                                            \
+        if (!g_->periodic)                                                                                   \
+            SPH_NEIGHBORS_LOOP_(g_, xs, p, r2max, 0, BODY);                                                  \
+        else                                                                                                 \
+            SPH_NEIGHBORS_LOOP_(g_, xs, p, r2max, 1, BODY);                                                  \
+    } while (0)
+
+/* One version of the loop of SPH_FOR_NEIGHBORS; PER_ is the constant 0 or 1. */
+#define SPH_NEIGHBORS_LOOP_(g_, xs, p, r2max, PER_, BODY)                                                    \
+    do {                                                                                                     \
         const int dim_ = g_->dim == 3 ? 3 : 2;                                                               \
         sph_i32 c_[3];                                                                                       \
         sph_grid_cell_of(g_, (p), c_);                                                                       \
@@ -77,7 +128,12 @@ void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3]);
         for (int oz_ = -zr_; oz_ <= zr_; ++oz_)                                                              \
             for (int oy_ = -1; oy_ <= 1; ++oy_)                                                              \
                 for (int ox_ = -1; ox_ <= 1; ++ox_) {                                                        \
-                    const sph_i32 nx_ = c_[0] + ox_, ny_ = c_[1] + oy_, nz_ = c_[2] + oz_;                   \
+                    sph_i32 nx_ = c_[0] + ox_, ny_ = c_[1] + oy_, nz_ = c_[2] + oz_;                         \
+                    if (PER_) {                                                                              \
+                        nx_ = sph_grid_wrap_cell(g_, 0, nx_);                                                \
+                        ny_ = sph_grid_wrap_cell(g_, 1, ny_);                                                \
+                        nz_ = sph_grid_wrap_cell(g_, 2, nz_);                                                \
+                    }                                                                                        \
                     const sph_u32 b_ = sph_cell_hash(nx_, ny_, nz_, g_->table_mask);                         \
                     const uint32_t e_ = g_->cell_start[b_ + 1];                                              \
                     for (uint32_t j = g_->cell_start[b_]; j < e_; ++j) {                                     \
@@ -87,6 +143,7 @@ void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3]);
                         float r2 = 0.0f;                                                                     \
                         for (int d_ = 0; d_ < dim_; ++d_) {                                                  \
                             dx[d_] = (p)[d_] - (xs)[dim_ * j + d_];                                          \
+                            if (PER_) dx[d_] = sph_min_image(dx[d_], g_->period[d_], g_->half_period[d_]);   \
                             r2 += dx[d_] * dx[d_];                                                           \
                         }                                                                                    \
                         if (r2 >= (r2max)) continue;                                                         \
@@ -245,6 +302,19 @@ struct sph_world {
 
 /* The dimension as a loop bound that provably stays within float[3]. */
 static inline size_t sph_dim(const sph_world *w) { return w->dim == 3 ? 3u : 2u; }
+
+/* The end of every integrate pass: wraps x (a particle's position) into the
+ * period along periodic axes, then returns whether it is inside the domain
+ * (closed, as sph_world_add_particles checks it) on the others; a particle
+ * outside is removed by the caller. */
+static inline int sph_domain_keep(const sph_world *w, float *x)
+{
+    const size_t d = sph_dim(w);
+    if (w->grid.periodic) sph_grid_wrap_point(&w->grid, x);
+    int inside = 1;
+    for (size_t k = 0; k < d; ++k) inside &= (x[k] >= w->def.domain_min[k]) & (x[k] <= w->def.domain_max[k]);
+    return inside;
+}
 
 /* sph_def.c */
 sph_status sph_def_validate(const sph_world_def *def, const sph_logger *lg);

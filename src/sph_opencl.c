@@ -249,6 +249,11 @@ static sph_status cl_probe(const sph_world_def *def, const sph_logger *lg)
     if (def->solver != SPH_SOLVER_WCSPH) /* AUTO then takes the next backend */
         return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
                         "SPH_SOLVER_DFSPH has no OpenCL kernels yet (the scalar and simd backends have it)");
+    for (int a = 0; a < def->dim; ++a)
+        if (def->periodic[a]) /* the kernels' neighbour loop does not wrap; AUTO takes the next backend */
+            return probe_fail(def, lg, SPH_ERR_BACKEND_UNAVAILABLE,
+                              "periodic boundaries (def.periodic) have no OpenCL kernels yet (the scalar "
+                              "and simd backends have them)");
     return pick_device(def, lg, 1, &dev);
 }
 

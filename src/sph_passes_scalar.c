@@ -211,9 +211,7 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info)
         clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, dt, &v2);
         if (v2 > new_vmax2) new_vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
-        int inside = 1;
-        for (size_t k = 0; k < d; ++k)
-            inside &= (x[k] >= w->def.domain_min[k]) & (x[k] <= w->def.domain_max[k]);
+        const int inside = sph_domain_keep(w, x);
         w->slot_map[i] = inside ? 0u : UINT32_MAX;
         out |= !inside;
     }

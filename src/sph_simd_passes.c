@@ -315,9 +315,7 @@ static void advance_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
             clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, dt, &v2);
             if (v2 > vmax2) vmax2 = v2;
             if (!sph_all_finite(x, d) || !isfinite(v2)) nonfinite = 1;
-            int inside = 1;
-            for (size_t k = 0; k < d; ++k)
-                inside &= (x[k] >= w->def.domain_min[k]) & (x[k] <= w->def.domain_max[k]);
+            const int inside = sph_domain_keep(w, x);
             w->slot_map[i] = inside ? 0u : UINT32_MAX;
             out |= !inside;
         }

@@ -12,7 +12,10 @@
  *   nb x (dim x f32)                                          boundary samples
  *   u32 CRC-32 (IEEE 802.3, reflected 0xEDB88320) of every byte before it.
  * Slot order and ranks are kept so a loaded world steps bitwise like the
- * saved one. CRC-32 is written here (ten lines) so the library keeps to
+ * saved one. The def is not stored (the header's fields must match the
+ * loading world's): its periodic axes are the loading world's, and loaded
+ * positions are wrapped into its period (a periodic world's own positions
+ * already are, so its round trip stays bitwise). CRC-32 is written here (ten lines) so the library keeps to
  * libc and libm alone. */
 #include "sph_internal.h"
 
@@ -209,6 +212,7 @@ sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
     for (uint32_t s = 0; s < n; ++s) {
         w->id[s] = get_u32(&rd);
         for (size_t k = 0; k < d; ++k) w->x[d * s + k] = get_f32(&rd);
+        if (w->grid.periodic) sph_grid_wrap_point(&w->grid, w->x + d * s); /* no-op for its own saves */
         for (size_t k = 0; k < d; ++k) w->v[d * s + k] = get_f32(&rd);
         w->rho[s] = get_f32(&rd);
         w->p[s] = get_f32(&rd);

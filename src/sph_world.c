@@ -147,6 +147,8 @@ static sph_status world_alloc_arrays(sph_world *w)
     if (sph_grid_init(&w->grid, a, w->dim, w->h, w->cap) != SPH_OK ||
         sph_grid_init(&w->bgrid, a, w->dim, w->h, w->bcap) != SPH_OK)
         return SPH_ERR_OUT_OF_MEMORY;
+    sph_grid_set_periodic(&w->grid, &w->def); /* both grids wrap alike: passes mix their cells */
+    sph_grid_set_periodic(&w->bgrid, &w->def);
     memset(w->a, 0, fv);
     memset(w->rho, 0, fs);
     memset(w->p, 0, fs);

@@ -43,8 +43,9 @@ static uint32_t around(const sph_grid *g, const sph_i32 c[3], uint32_t out[27])
     sph_u32 m[3][3], t[3][3];
     for (int a = 0; a < 3; ++a)
         for (int o = -1; o <= 1; ++o) {
-            m[a][o + 1] = sph_hash_morton_part(c[a] + o, sh, a);
-            t[a][o + 1] = sph_hash_tile_part(c[a] + o, sh, a);
+            const sph_i32 ca = sph_grid_wrap_cell(g, a, c[a] + o); /* a periodic axis wraps */
+            m[a][o + 1] = sph_hash_morton_part(ca, sh, a);
+            t[a][o + 1] = sph_hash_tile_part(ca, sh, a);
         }
     uint32_t n = 0;
     for (int oz = 1 - zr; oz <= 1 + zr; ++oz)
@@ -60,7 +61,8 @@ static uint32_t around(const sph_grid *g, const sph_i32 c[3], uint32_t out[27])
     return n;
 }
 
-/* Far-away padding for candidate lists: (p - 1e30)^2 overflows to +inf, never < h^2. */
+/* Far-away padding for candidate lists: (p - 1e30)^2 overflows to +inf, never < h^2
+ * (the minimum image leaves -1e30 + L at -1e30). */
 #define SPH_FAR 1e30f
 
 /* Copies the items of g's buckets around p into contiguous candidate arrays,
@@ -102,12 +104,30 @@ typedef struct list_out {
     uint32_t at, limit;
 } list_out;
 
+#if defined(__GNUC__)
+#define SPH_NBR_INLINE static inline __attribute__((always_inline))
+#else
+#define SPH_NBR_INLINE static inline
+#endif
+
+/* sph_min_image (sph_internal.h) on a vector of differences, op for op:
+ * dx - L where dx > L/2, then dx + L where dx < -L/2. */
+SPH_NBR_INLINE sph_wf wide_min_image(sph_wf dx, sph_wf period, sph_wf half, sph_wf neg_half, sph_wf zero)
+{
+    dx = wf_sub(dx, wf_select(wf_lt(half, dx), period, zero));
+    return wf_add(dx, wf_select(wf_lt(dx, neg_half), period, zero));
+}
+
 /* Appends the candidates within sqrt(h2) of p, in candidate order, and adds
  * their density terms weight * W(r) to *acc (the weight is cw[k], or wconst
- * when cw is NULL) while r is in registers; 0 if the pool is full. */
-static int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const float *cw, sph_wf wconst,
-                           const int32_t *cj, uint32_t count, int dim, const float *p, float h2,
-                           const wide_kernel *kern, sph_wf *acc, list_out *o)
+ * when cw is NULL) while r is in registers; 0 if the pool is full. PER is a
+ * constant 0 or 1 at each call (the function is inlined), so the loop of a
+ * world without periodic axes has no minimum image in it; with them, the
+ * stored differences are the nearest images (g's periods). */
+SPH_NBR_INLINE int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const float *cw, sph_wf wconst,
+                                   const int32_t *cj, uint32_t count, int dim, const float *p, float h2,
+                                   const wide_kernel *kern, sph_wf *acc, list_out *o, const int PER,
+                                   const sph_grid *g)
 {
     /* locals, not o-> and *acc: the compressed stores could alias them, which
      * kept both in memory and chained every vector through a store */
@@ -118,13 +138,24 @@ static int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const float *cw, s
     sph_wf sum = *acc;
     const sph_wf px = wf_splat(p[0]), py = wf_splat(p[1]), pz = wf_splat(dim == 3 ? p[2] : 0.0f);
     const sph_wf vh2 = wf_splat(h2);
+    sph_wf per_l[3], per_h[3], per_nh[3];
+    for (int a = 0; a < 3; ++a) {
+        per_l[a] = wf_splat(PER ? g->period[a] : 0.0f);
+        per_h[a] = wf_splat(PER ? g->half_period[a] : 0.0f);
+        per_nh[a] = wf_splat(PER ? -g->half_period[a] : 0.0f);
+    }
     int ok = 1;
     for (uint32_t k = 0; k < count; k += SPH_WF_LANES) {
-        const sph_wf dx = wf_sub(px, wf_load(cand[0] + k)), dy = wf_sub(py, wf_load(cand[1] + k));
+        sph_wf dx = wf_sub(px, wf_load(cand[0] + k)), dy = wf_sub(py, wf_load(cand[1] + k));
+        if (PER) {
+            dx = wide_min_image(dx, per_l[0], per_h[0], per_nh[0], kern->zero);
+            dy = wide_min_image(dy, per_l[1], per_h[1], per_nh[1], kern->zero);
+        }
         /* same order as the scalar r2: dx^2 + dy^2 (+ dz^2) */
         sph_wf r2 = wf_add(wf_mul(dx, dx), wf_mul(dy, dy)), dz = dx;
         if (dim == 3) {
             dz = wf_sub(pz, wf_load(cand[2] + k));
+            if (PER) dz = wide_min_image(dz, per_l[2], per_h[2], per_nh[2], kern->zero);
             r2 = wf_add(r2, wf_mul(dz, dz));
         }
         const sph_wm in = wf_lt(r2, vh2);
@@ -198,11 +229,18 @@ int sph_neighbors_build(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c
     o.at = c->at;
     o.limit = c->limit;
     sph_wf acc = kern->zero;
-    if (!scan_candidates(c->fc, NULL, wf_splat(w->mass), c->fj, c->nfc, dim, p, h2, kern, &acc, &o))
+    const sph_grid *g = &w->grid; /* both grids have the same periods */
+    const int per = g->periodic;
+    if (!(per ? scan_candidates(c->fc, NULL, wf_splat(w->mass), c->fj, c->nfc, dim, p, h2, kern, &acc, &o, 1,
+                                g)
+              : scan_candidates(c->fc, NULL, wf_splat(w->mass), c->fj, c->nfc, dim, p, h2, kern, &acc, &o, 0,
+                                g)))
         goto overflow;
     const uint32_t nf = o.at - c->at, fpad = round_up(nf);
     if (!pad(&o, c->at + fpad, (int32_t)i, dim, w->h)) goto overflow;
-    if (!scan_candidates(c->bc, c->bw, kern->zero, c->bj, c->nbc, dim, p, h2, kern, &acc, &o)) goto overflow;
+    if (!(per ? scan_candidates(c->bc, c->bw, kern->zero, c->bj, c->nbc, dim, p, h2, kern, &acc, &o, 1, g)
+              : scan_candidates(c->bc, c->bw, kern->zero, c->bj, c->nbc, dim, p, h2, kern, &acc, &o, 0, g)))
+        goto overflow;
     const uint32_t nbd = o.at - c->at - fpad;
     if (!pad(&o, c->at + fpad + round_up(nbd), 0, dim, w->h)) goto overflow;
     s->off[i] = c->at;

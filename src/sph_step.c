@@ -12,11 +12,6 @@ void sph_pipeline_compose(sph_world *w)
 {
     int n = 0;
     const sph_backend_impl *b = w->impl;
-    /* Periodic axes: the SIMD path's compact neighbour lists (sph_neighbors.c)
-     * do not wrap, so a periodic world on SIMD runs the scalar reference
-     * passes on the same host arrays (on the calling thread). OpenCL refuses
-     * periodic worlds at create. */
-    if (w->grid.periodic && b->kind == SPH_BACKEND_SIMD) b = &sph_backend_scalar_impl;
 #define SPH_ADD_PASS_(id)                                                                                    \
     (w->pass_ids[n] = (id),                                                                                  \
      w->passes[n++] = b->passes[id] ? b->passes[id] : sph_backend_scalar_impl.passes[id])

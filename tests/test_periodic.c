@@ -100,12 +100,13 @@ static void print_measure(const char *what, double value) { printf("   %-58s %.3
 
 /* (2) A fully periodic 2D lattice at rest has density rho0 everywhere, the
  * seam included, and stays at rest; (6) the same in 3D. */
-static void lattice_at_rest(int dim, sph_solver solver, const char *label)
+static void lattice_at_rest(int dim, sph_solver solver, sph_backend backend, const char *label)
 {
     const int cells[3] = {dim == 3 ? 10 : 24, dim == 3 ? 9 : 16, 8};
     const int per[3] = {1, 1, 1};
     sph_world_def def = box_def(dim, cells, per, NULL);
     def.solver = solver;
+    def.backend = backend;
     def.particle_capacity = 1024;
     def.boundary_capacity = 0;
     sph_world *w = NULL;
@@ -140,19 +141,19 @@ static void lattice_at_rest(int dim, sph_solver solver, const char *label)
 static void test_lattice_2d_at_rest(void **state)
 {
     (void)state;
-    lattice_at_rest(2, SPH_SOLVER_WCSPH, "2D WCSPH");
+    lattice_at_rest(2, SPH_SOLVER_WCSPH, SPH_BACKEND_SCALAR, "2D WCSPH");
 }
 
 static void test_lattice_3d_at_rest(void **state)
 {
     (void)state;
-    lattice_at_rest(3, SPH_SOLVER_WCSPH, "3D WCSPH");
+    lattice_at_rest(3, SPH_SOLVER_WCSPH, SPH_BACKEND_SCALAR, "3D WCSPH");
 }
 
 static void test_lattice_2d_at_rest_dfsph(void **state)
 {
     (void)state;
-    lattice_at_rest(2, SPH_SOLVER_DFSPH, "2D DFSPH");
+    lattice_at_rest(2, SPH_SOLVER_DFSPH, SPH_BACKEND_SCALAR, "2D DFSPH");
 }
 
 /* (1) and (3) A periodic lattice translating at 1 m/s: every particle
@@ -481,51 +482,88 @@ static void test_body_refused(void **state)
     sph_world_destroy(w);
 }
 
-/* (7) SIMD runs a periodic world through the scalar passes: bitwise the
- * scalar result. */
-static void test_simd_matches_scalar(void **state)
+/* (7) SIMD against scalar: a periodic box with a hole on the seam row and a
+ * uniform drift, so every particle's neighbourhood crosses the seam and the
+ * forces are not zero. The first step's densities agree to 1e-5 relative
+ * (a list that missed the wrap would miss a third of a seam particle's
+ * neighbours); positions after 30 steps to the drift the lane sums' order
+ * allows (tests/test_simd.c: 7e-3 spacings after 200 steps). */
+static void simd_parity(int dim)
 {
-    (void)state;
-    const int cells[3] = {20, 16, 1};
-    const int per[3] = {1, 1, 0};
-    float *out[2] = {NULL, NULL};
-    uint32_t n[2] = {0, 0};
+    const int cells[3] = {dim == 3 ? 10 : 20, dim == 3 ? 9 : 16, 8};
+    const int per[3] = {1, 1, 1};
+    snapshot_q first[2], last[2];
     for (int b = 0; b < 2; ++b) {
-        sph_world_def def = box_def(2, cells, per, NULL);
+        sph_world_def def = box_def(dim, cells, per, NULL);
         def.backend = b ? SPH_BACKEND_SIMD : SPH_BACKEND_SCALAR;
-        def.particle_capacity = 512;
+        def.particle_capacity = 1024;
         def.boundary_capacity = 0;
         sph_world *w = NULL;
         assert_int_equal(sph_world_create(&def, &w), SPH_OK);
-        const float u[3] = {0.7f, -0.3f, 0.0f};
-        fill_lattice(w, 2, cells, u);
-        /* a hole on the seam row, so the forces are not zero */
-        sph_particle_id ids[512];
+        assert_int_equal(sph_world_backend(w), def.backend);
+        const float u[3] = {0.7f, -0.3f, 0.2f};
+        fill_lattice(w, dim, cells, u);
+        sph_particle_id ids[1024];
         sph_query iq = {0};
         iq.ids = ids;
-        iq.capacity = 512;
+        iq.capacity = 1024;
         uint32_t count = 0;
         assert_int_equal(sph_world_query(w, &iq, &count), SPH_OK);
-        assert_int_equal(sph_world_remove_particles(w, 1, ids + 19), SPH_OK);
-        for (int s = 0; s < 30; ++s) assert_int_equal(sph_world_step(w, 0.005f), SPH_OK);
-        snapshot_q q = query_all(w, 512);
-        out[b] = q.x;
-        n[b] = q.n;
-        free(q.v);
-        free(q.rho);
+        /* the last particle of the first row: on the x seam and the y seam */
+        assert_int_equal(sph_world_remove_particles(w, 1, ids + cells[0] - 1), SPH_OK);
+        assert_int_equal(sph_world_step(w, 0.005f), SPH_OK);
+        first[b] = query_all(w, 1024);
+        for (int s = 0; s < 29; ++s) assert_int_equal(sph_world_step(w, 0.005f), SPH_OK);
+        last[b] = query_all(w, 1024);
+        sph_stats st;
+        sph_world_get_stats(w, &st);
+        assert_int_equal(st.removed_out_of_domain, 0);
         sph_world_destroy(w);
     }
-    assert_int_equal(n[0], n[1]);
-    double worst = 0.0;
-    for (uint32_t i = 0; i < 2 * n[0]; ++i)
-        if (fabs(out[0][i] - out[1][i]) > worst) worst = fabs(out[0][i] - out[1][i]);
-    print_measure("SIMD against scalar, periodic box, 0.15 s: worst |dx|, m", worst);
-    assert_true(worst == 0.0);
+    assert_int_equal(first[0].n, first[1].n);
+    assert_int_equal(last[0].n, last[1].n);
+    double rho_err = 0.0, x_err = 0.0, moved = 0.0;
+    for (uint32_t i = 0; i < first[0].n; ++i) {
+        const double e = fabs((double)first[1].rho[i] / first[0].rho[i] - 1.0);
+        if (e > rho_err) rho_err = e;
+        if (fabs(first[0].rho[i] / 1000.0 - 1.0) > moved) moved = fabs(first[0].rho[i] / 1000.0 - 1.0);
+    }
+    for (uint32_t i = 0; i < (uint32_t)dim * last[0].n; ++i) {
+        double e = fabs(last[0].x[i] - last[1].x[i]);
+        const double L = (double)cells[i % (uint32_t)dim] * DX;
+        if (e > 0.5 * L) e = L - e; /* the same point on either side of the seam */
+        if (e > x_err) x_err = e;
+    }
+    char line[128];
+    snprintf(line, sizeof line, "SIMD vs scalar %dD: first step, worst relative density difference", dim);
+    print_measure(line, rho_err);
+    snprintf(line, sizeof line, "SIMD vs scalar %dD: after 0.15 s, worst position difference / dx", dim);
+    print_measure(line, x_err / DX);
+    assert_true(moved > 1e-3); /* the hole is felt: the densities are not all rho0 */
+    assert_true(rho_err < 1e-5);
+    assert_true(x_err < 1e-2 * DX);
+    for (int b = 0; b < 2; ++b) {
+        snapshot_free(&first[b]);
+        snapshot_free(&last[b]);
+    }
+}
+
+static void test_simd_matches_scalar(void **state)
+{
+    (void)state;
+    simd_parity(2);
+    simd_parity(3);
     const double d = periodic_momentum_drift(2, SPH_BACKEND_SIMD, SPH_SOLVER_WCSPH);
-    print_measure("SIMD: momentum drift / sum|m v|, 2D", d);
+    print_measure("SIMD: random velocities, momentum drift / sum|m v|, 2D", d);
     assert_true(d < 1e-5);
-    free(out[0]);
-    free(out[1]);
+}
+
+static void test_simd_lattice_at_rest(void **state)
+{
+    (void)state;
+    lattice_at_rest(2, SPH_SOLVER_WCSPH, SPH_BACKEND_SIMD, "SIMD 2D WCSPH");
+    lattice_at_rest(3, SPH_SOLVER_WCSPH, SPH_BACKEND_SIMD, "SIMD 3D WCSPH");
+    lattice_at_rest(2, SPH_SOLVER_DFSPH, SPH_BACKEND_SIMD, "SIMD 2D DFSPH");
 }
 
 /* Channel walls parallel to the periodic axis are seen across the seam:
@@ -672,8 +710,8 @@ int main(void)
         cmocka_unit_test(test_translating_lattice_dfsph), cmocka_unit_test(test_seam_column_matches_middle),
         cmocka_unit_test(test_wrap_not_removed),          cmocka_unit_test(test_momentum_conserved),
         cmocka_unit_test(test_invalid_defs_refused),      cmocka_unit_test(test_body_refused),
-        cmocka_unit_test(test_simd_matches_scalar),       cmocka_unit_test(test_channel_walls_across_seam),
-        cmocka_unit_test(test_snapshot_round_trip),
+        cmocka_unit_test(test_simd_matches_scalar),       cmocka_unit_test(test_simd_lattice_at_rest),
+        cmocka_unit_test(test_channel_walls_across_seam), cmocka_unit_test(test_snapshot_round_trip),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

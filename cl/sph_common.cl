@@ -60,6 +60,70 @@ inline int sph_cl_cell_coord(float v, float inv_cell)
     return (int)c;
 }
 
+/* Periodic axes (def.periodic; src/sph_grid.c): -DSPH_PERIODIC=1 and, per
+ * axis a, SPH_PER_Na cells (0: not periodic), origin SPH_PER_Oa (domain_min),
+ * period SPH_PER_La and half period SPH_PER_Ha (FLT_MAX when not periodic),
+ * written as exact hex floats by the host. Without SPH_PERIODIC none of this
+ * is in the program. */
+#ifdef SPH_PERIODIC
+inline int sph_cl_per_n(int a) { return a == 0 ? SPH_PER_N0 : (a == 1 ? SPH_PER_N1 : SPH_PER_N2); }
+inline float sph_cl_per_o(int a) { return a == 0 ? SPH_PER_O0 : (a == 1 ? SPH_PER_O1 : SPH_PER_O2); }
+inline float sph_cl_per_l(int a) { return a == 0 ? SPH_PER_L0 : (a == 1 ? SPH_PER_L1 : SPH_PER_L2); }
+inline float sph_cl_per_h(int a) { return a == 0 ? SPH_PER_H0 : (a == 1 ? SPH_PER_H1 : SPH_PER_H2); }
+
+/* wrap_offset of src/sph_grid.c, operation for operation */
+inline float sph_cl_wrap_offset(float u, float period)
+{
+    if (u < 0.0f)
+        u += period;
+    else if (u >= period)
+        u -= period;
+    if (u >= 0.0f && u < period) return u;
+    u -= period * floor(u / period);
+    return u >= 0.0f && u < period ? u : 0.0f;
+}
+
+/* A coordinate wrapped into [origin, origin + L) on a periodic axis. */
+inline float sph_cl_wrap_coord(int a, float v)
+{
+    if (sph_cl_per_n(a) == 0) return v;
+    return sph_cl_per_o(a) + sph_cl_wrap_offset(v - sph_cl_per_o(a), sph_cl_per_l(a));
+}
+
+/* sph_grid_cell_of along axis a, periodic or not. */
+inline int sph_cl_cell_axis(int a, float v, float inv_cell)
+{
+    const int n = sph_cl_per_n(a);
+    if (n == 0) return sph_cl_cell_coord(v, inv_cell);
+    float c = floor(sph_cl_wrap_offset(v - sph_cl_per_o(a), sph_cl_per_l(a)) * inv_cell);
+    if (!(c >= 0.0f)) c = 0.0f;
+    if (c > (float)(n - 1)) c = (float)(n - 1);
+    return (int)c;
+}
+
+/* sph_grid_wrap_cell: a stencil cell one outside 0 .. n-1 comes back in. */
+inline int sph_cl_wrap_cell(int a, int c)
+{
+    const int n = sph_cl_per_n(a);
+    if (n == 0) return c;
+    return c < 0 ? c + n : (c >= n ? c - n : c);
+}
+
+/* sph_min_image (Allen & Tildesley 1987, section 1.5.2): the nearest image. */
+inline float sph_cl_min_image(int a, float dx)
+{
+    const float hp = sph_cl_per_h(a), period = sph_cl_per_l(a); /* not `half`: a type in OpenCL C */
+    return dx > hp ? dx - period : (dx < -hp ? dx + period : dx);
+}
+#define SPH_CL_CELL(a, v, inv_cell) sph_cl_cell_axis(a, v, inv_cell)
+#define SPH_CL_WRAP_CELL(a, c) sph_cl_wrap_cell(a, c)
+#define SPH_CL_MIN_IMAGE(a, dx) sph_cl_min_image(a, dx)
+#else
+#define SPH_CL_CELL(a, v, inv_cell) sph_cl_cell_coord(v, inv_cell)
+#define SPH_CL_WRAP_CELL(a, c) (c)
+#define SPH_CL_MIN_IMAGE(a, dx) (dx)
+#endif
+
 inline void sph_cl_load(__global const float *x, uint i, float p[3])
 {
     p[0] = x[SPH_DIM * i];
@@ -72,7 +136,8 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
  * through the hash table `start` (size mask + 1, plus one end entry), keeping
  * only items whose true cell coordinates (`cells`, 3 ints each) match, so hash
  * collisions cost time, never correctness (in 2D every z is 0, so only x
- * and y are compared). BODY sees j, dx[3] and r2. */
+ * and y are compared). BODY sees j, dx[3] and r2. With SPH_PERIODIC the
+ * cells wrap and dx is the nearest image, as on the host. */
 #if SPH_DIM == 3
 #define SPH_CL_ZR 1
 #else
@@ -80,13 +145,14 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
 #endif
 #define SPH_CL_FOR_NEIGHBORS(start, cells, xs, mask, inv_cell, p, r2max, BODY)                               \
     do {                                                                                                     \
-        const int cx_ = sph_cl_cell_coord((p)[0], inv_cell);                                                 \
-        const int cy_ = sph_cl_cell_coord((p)[1], inv_cell);                                                 \
-        const int cz_ = SPH_DIM == 3 ? sph_cl_cell_coord((p)[2], inv_cell) : 0;                              \
+        const int cx_ = SPH_CL_CELL(0, (p)[0], inv_cell);                                                    \
+        const int cy_ = SPH_CL_CELL(1, (p)[1], inv_cell);                                                    \
+        const int cz_ = SPH_DIM == 3 ? SPH_CL_CELL(2, (p)[2], inv_cell) : 0;                                 \
         for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_)                                                  \
             for (int oy_ = -1; oy_ <= 1; ++oy_)                                                              \
                 for (int ox_ = -1; ox_ <= 1; ++ox_) {                                                        \
-                    const int nx_ = cx_ + ox_, ny_ = cy_ + oy_, nz_ = cz_ + oz_;                             \
+                    const int nx_ = SPH_CL_WRAP_CELL(0, cx_ + ox_), ny_ = SPH_CL_WRAP_CELL(1, cy_ + oy_);    \
+                    const int nz_ = SPH_CL_WRAP_CELL(2, cz_ + oz_);                                          \
                     const uint b_ = sph_cell_hash(nx_, ny_, nz_, (mask));                                    \
                     const uint e_ = (start)[b_ + 1];                                                         \
                     for (uint j = (start)[b_]; j < e_; ++j) {                                                \
@@ -96,7 +162,7 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
                         float dx[3] = {0.0f, 0.0f, 0.0f};                                                    \
                         float r2 = 0.0f;                                                                     \
                         for (int d_ = 0; d_ < SPH_DIM; ++d_) {                                               \
-                            dx[d_] = (p)[d_] - (xs)[SPH_DIM * j + d_];                                       \
+                            dx[d_] = SPH_CL_MIN_IMAGE(d_, (p)[d_] - (xs)[SPH_DIM * j + d_]);                 \
                             r2 += dx[d_] * dx[d_];                                                           \
                         }                                                                                    \
                         if (r2 >= (r2max)) continue;                                                         \
@@ -116,7 +182,7 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
             float dx[3] = {0.0f, 0.0f, 0.0f};                                                                \
             float r2 = 0.0f;                                                                                 \
             for (int d_ = 0; d_ < SPH_DIM; ++d_) {                                                           \
-                dx[d_] = (p)[d_] - (xs)[SPH_DIM * j + d_];                                                   \
+                dx[d_] = SPH_CL_MIN_IMAGE(d_, (p)[d_] - (xs)[SPH_DIM * j + d_]);                             \
                 r2 += dx[d_] * dx[d_];                                                                       \
             }                                                                                                \
             BODY                                                                                             \

@@ -4,7 +4,7 @@
  * than 3/4 spacing to a boundary sample is pushed back out along the
  * sample's direction and loses the velocity into it, relative to the sample's
  * own velocity bv (0 for static walls, a moving body's otherwise). Then the domain check:
- * keep[i] = 1 for a particle that stays. keep[n] = 0 ends the list so its
+ * keep[i] = 1 for a particle that stays (a periodic axis wraps it first). keep[n] = 0 ends the list so its
  * exclusive prefix sum gives the survivors' new slots and, in keep[n], their
  * count. The host picks dt from the reductions first. */
 
@@ -50,6 +50,9 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
         });
     }
     uint inside = 1u;
+#ifdef SPH_PERIODIC /* a periodic axis wraps instead (sph_domain_keep) */
+    for (int d = 0; d < SPH_DIM; ++d) xi[d] = sph_cl_wrap_coord(d, xi[d]);
+#endif
     for (int d = 0; d < SPH_DIM; ++d) {
         v[SPH_DIM * i + d] = vi[d];
         x[SPH_DIM * i + d] = xi[d];

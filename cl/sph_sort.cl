@@ -13,9 +13,9 @@ __kernel void hash_count(__global const float *x, uint n, __constant const float
     float p[3];
     sph_cl_load(x, i, p);
     const float inv_cell = prm[P_INV_CELL];
-    const int cx = sph_cl_cell_coord(p[0], inv_cell);
-    const int cy = sph_cl_cell_coord(p[1], inv_cell);
-    const int cz = SPH_DIM == 3 ? sph_cl_cell_coord(p[2], inv_cell) : 0;
+    const int cx = SPH_CL_CELL(0, p[0], inv_cell);
+    const int cy = SPH_CL_CELL(1, p[1], inv_cell);
+    const int cz = SPH_DIM == 3 ? SPH_CL_CELL(2, p[2], inv_cell) : 0;
     cell[3 * i] = cx;
     cell[3 * i + 1] = cy;
     cell[3 * i + 2] = cz;

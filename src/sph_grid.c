@@ -64,12 +64,20 @@ void sph_grid_set_periodic(sph_grid *g, const sph_world_def *def)
     }
 }
 
-/* u (a coordinate relative to the origin) wrapped into [0, L). */
+/* u (a coordinate relative to the origin) wrapped into [0, L). A particle is
+ * at most a substep's motion outside, so one add or subtract of L does it;
+ * anything farther (a boundary sample placed anywhere, a loaded snapshot)
+ * takes the floor. cl/sph_common.cl (sph_cl_wrap_offset) does the same
+ * operations, so both paths wrap bitwise alike. */
 static float wrap_offset(float u, float period)
 {
+    if (u < 0.0f)
+        u += period;
+    else if (u >= period)
+        u -= period;
     if (u >= 0.0f && u < period) return u;
     u -= period * floorf(u / period);
-    return u < period ? u : 0.0f; /* u + L may round up to L */
+    return u >= 0.0f && u < period ? u : 0.0f; /* u + L may round up to L; NaN goes to 0 */
 }
 
 void sph_grid_wrap_point(const sph_grid *g, float *p)

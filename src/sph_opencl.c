@@ -249,11 +249,6 @@ static sph_status cl_probe(const sph_world_def *def, const sph_logger *lg)
     if (def->solver != SPH_SOLVER_WCSPH) /* AUTO then takes the next backend */
         return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
                         "SPH_SOLVER_DFSPH has no OpenCL kernels yet (the scalar and simd backends have it)");
-    for (int a = 0; a < def->dim; ++a)
-        if (def->periodic[a]) /* the kernels' neighbour loop does not wrap; AUTO takes the next backend */
-            return probe_fail(def, lg, SPH_ERR_BACKEND_UNAVAILABLE,
-                              "periodic boundaries (def.periodic) have no OpenCL kernels yet (the scalar "
-                              "and simd backends have them)");
     return pick_device(def, lg, 1, &dev);
 }
 
@@ -894,14 +889,27 @@ static void build_options(const sph_world *w, const cl_state *st, cl_device_id d
 {
     cl_device_fp_config fp = 0;
     clGetDeviceInfo(dev, CL_DEVICE_SINGLE_FP_CONFIG, sizeof fp, &fp, NULL);
+    /* Periodic axes (cl/sph_common.cl): the host grid's cells and periods as
+     * -D constants, floats in hex (%a) so the device gets the very bits. A
+     * world without them gets none of this, so its program is unchanged. */
+    char per[400] = "";
+    const sph_grid *g = &w->grid;
+    if (g->periodic) {
+        int at = snprintf(per, sizeof per, " -DSPH_PERIODIC=1");
+        for (int a = 0; a < 3 && at > 0 && (size_t)at < sizeof per; ++a)
+            at += snprintf(per + at, sizeof per - (size_t)at,
+                           " -DSPH_PER_N%d=%d -DSPH_PER_O%d=%af -DSPH_PER_L%d=%af -DSPH_PER_H%d=%af", a,
+                           (int)g->ncell[a], a, (double)g->origin[a], a, (double)g->period[a], a,
+                           (double)g->half_period[a]);
+    }
     snprintf(out, size,
              "-cl-std=CL1.2 -DSPH_DIM=%d -DSPH_KERNEL=%d -DSPH_EOS=%d -DSPH_CLAMP=%d -DSPH_NLIST_K=%u "
-             "-DSPH_BLIST_K=%u%s%s%s%s%s%s",
+             "-DSPH_BLIST_K=%u%s%s%s%s%s%s%s",
              w->dim, (int)w->def.kernel, (int)w->def.eos, w->def.clamp_negative_pressure ? 1 : 0,
              (unsigned)st->nlist_k, (unsigned)st->blist_k,
              (w->def.effects & SPH_EFFECT_VISCOSITY) ? " -DSPH_VISCOSITY=1" : "",
              (w->def.effects & SPH_EFFECT_SURFACE_TENSION) ? " -DSPH_SURFACE_TENSION=1" : "",
-             (w->def.effects & SPH_EFFECT_ADHESION) ? " -DSPH_ADHESION=1" : "",
+             (w->def.effects & SPH_EFFECT_ADHESION) ? " -DSPH_ADHESION=1" : "", per,
              (fp & CL_FP_CORRECTLY_ROUNDED_DIVIDE_SQRT) ? " -cl-fp32-correctly-rounded-divide-sqrt" : "",
              w->def.opencl_build_options ? " " : "",
              w->def.opencl_build_options ? w->def.opencl_build_options : "");

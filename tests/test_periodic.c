@@ -442,17 +442,6 @@ static void test_invalid_defs_refused(void **state)
     w = NULL;
     assert_int_equal(sph_world_create(&d, &w), SPH_OK);
     sph_world_destroy(w);
-
-    /* OpenCL has no periodic kernels: refused, and AUTO picks another path */
-    d = ok;
-    d.backend = SPH_BACKEND_OPENCL;
-    expect_refused(d, &log, SPH_ERR_BACKEND_UNAVAILABLE, "");
-    d = ok;
-    d.backend = SPH_BACKEND_AUTO;
-    w = NULL;
-    assert_int_equal(sph_world_create(&d, &w), SPH_OK);
-    assert_int_not_equal(sph_world_backend(w), SPH_BACKEND_OPENCL);
-    sph_world_destroy(w);
 }
 
 /* Rigid bodies are refused in a periodic world, and the world is unchanged. */
@@ -564,6 +553,133 @@ static void test_simd_lattice_at_rest(void **state)
     lattice_at_rest(2, SPH_SOLVER_WCSPH, SPH_BACKEND_SIMD, "SIMD 2D WCSPH");
     lattice_at_rest(3, SPH_SOLVER_WCSPH, SPH_BACKEND_SIMD, "SIMD 3D WCSPH");
     lattice_at_rest(2, SPH_SOLVER_DFSPH, SPH_BACKEND_SIMD, "SIMD 2D DFSPH");
+}
+
+/* A channel periodic in x (and z in 3D) between walls of three sample layers
+ * below and above, driven along x, with a hole next to the seam and the
+ * lower wall, run on the scalar path and on `backend`: the first step's
+ * densities and the positions after 10 steps of 5 ms (the fluid falling
+ * into the hole amplifies rounding differences about 1.6x a step: SIMD's
+ * 3e-6 dx after one step is 1e-2 dx after 20). Returns 0 (and says why)
+ * when the backend cannot run here (no OpenCL platform). */
+static int channel_parity(int dim, sph_backend backend, double *out_rho, double *out_x)
+{
+    const int nx = dim == 3 ? 10 : 16, ny = 8, nz = dim == 3 ? 8 : 1, layers = 3;
+    const int cells[3] = {nx, ny, nz};
+    const int per[3] = {1, 0, 1};
+    snapshot_q first[2], last[2];
+    for (int b = 0; b < 2; ++b) {
+        test_log log;
+        sph_world_def def = box_def(dim, cells, per, &log);
+        def.backend = b ? backend : SPH_BACKEND_SCALAR;
+        def.domain_min[1] = -1.0f;
+        def.domain_max[1] = 1.0f;
+        def.gravity[0] = 2.0f;
+        def.gravity[1] = -1.0f;
+        def.particle_capacity = 1024;
+        def.boundary_capacity = 2048;
+        sph_world *w = NULL;
+        const sph_status st = sph_world_create(&def, &w);
+        if (b && st == SPH_ERR_BACKEND_UNAVAILABLE) {
+            print_message("SKIP: backend %d unavailable here: %s\n", (int)backend, log.last);
+            snapshot_free(&first[0]);
+            snapshot_free(&last[0]);
+            return 0;
+        }
+        if (st != SPH_OK) print_message("create failed: %s\n", log.last);
+        assert_int_equal(st, SPH_OK);
+        float *walls = (float *)malloc(sizeof(float) * 3 * 2 * (size_t)(layers * nx * nz));
+        assert_non_null(walls);
+        uint32_t nb = 0;
+        for (int k = 0; k < layers; ++k)
+            for (int iz = 0; iz < nz; ++iz)
+                for (int ix = 0; ix < nx; ++ix)
+                    for (int side = 0; side < 2; ++side, ++nb) {
+                        float *q = walls + (size_t)dim * nb;
+                        q[0] = ((float)ix + 0.5f) * DX;
+                        q[1] = side ? ((float)ny + 0.5f + (float)k) * DX : -(0.5f + (float)k) * DX;
+                        if (dim == 3) q[2] = ((float)iz + 0.5f) * DX;
+                    }
+        assert_int_equal(sph_world_add_boundary_particles(w, nb, walls), SPH_OK);
+        free(walls);
+        fill_lattice(w, dim, cells, NULL);
+        sph_particle_id ids[1024];
+        sph_query iq = {0};
+        iq.ids = ids;
+        iq.capacity = 1024;
+        uint32_t count = 0;
+        assert_int_equal(sph_world_query(w, &iq, &count), SPH_OK);
+        /* the last particle of the bottom row: on the x seam, next to the wall */
+        assert_int_equal(sph_world_remove_particles(w, 1, ids + nx - 1), SPH_OK);
+        assert_int_equal(sph_world_step(w, 0.005f), SPH_OK);
+        first[b] = query_all(w, 1024);
+        for (int s = 0; s < 9; ++s) assert_int_equal(sph_world_step(w, 0.005f), SPH_OK);
+        last[b] = query_all(w, 1024);
+        sph_stats stats;
+        sph_world_get_stats(w, &stats);
+        assert_int_equal(stats.removed_out_of_domain, 0);
+        sph_world_destroy(w);
+    }
+    assert_int_equal(first[0].n, first[1].n);
+    assert_int_equal(last[0].n, last[1].n);
+    double rho_err = 0.0, x_err = 0.0;
+    for (uint32_t i = 0; i < first[0].n; ++i) {
+        const double e = fabs((double)first[1].rho[i] / first[0].rho[i] - 1.0);
+        if (e > rho_err) rho_err = e;
+    }
+    for (uint32_t i = 0; i < (uint32_t)dim * last[0].n; ++i) {
+        double e = fabs(last[0].x[i] - last[1].x[i]);
+        const double L = (double)cells[i % (uint32_t)dim] * DX;
+        if (i % (uint32_t)dim != 1 && e > 0.5 * L) e = L - e; /* either side of the seam */
+        if (e > x_err) x_err = e;
+    }
+    for (int b = 0; b < 2; ++b) {
+        snapshot_free(&first[b]);
+        snapshot_free(&last[b]);
+    }
+    *out_rho = rho_err;
+    *out_x = x_err;
+    return 1;
+}
+
+/* (7) OpenCL: the kernels' neighbour loop wraps and takes the minimum image
+ * as the host does (-DSPH_PERIODIC), and integrate wraps on the device.
+ * Stated tolerances are test_opencl's (1e-5 relative density, 1e-4 m). */
+static void test_opencl_matches_scalar(void **state)
+{
+    (void)state;
+    for (int dim = 2; dim <= 3; ++dim) {
+        double rho = 0.0, x = 0.0;
+        if (!channel_parity(dim, SPH_BACKEND_OPENCL, &rho, &x)) {
+            skip();
+            return;
+        }
+        char line[128];
+        snprintf(line, sizeof line, "OpenCL vs scalar %dD channel: first step, worst relative density", dim);
+        print_measure(line, rho);
+        snprintf(line, sizeof line, "OpenCL vs scalar %dD channel: after 0.05 s, worst position diff, m",
+                 dim);
+        print_measure(line, x);
+        assert_true(rho < 1e-5);
+        assert_true(x < 1e-4);
+    }
+}
+
+static void test_simd_channel_matches_scalar(void **state)
+{
+    (void)state;
+    for (int dim = 2; dim <= 3; ++dim) {
+        double rho = 0.0, x = 0.0;
+        assert_true(channel_parity(dim, SPH_BACKEND_SIMD, &rho, &x));
+        char line[128];
+        snprintf(line, sizeof line, "SIMD vs scalar %dD channel: first step, worst relative density", dim);
+        print_measure(line, rho);
+        snprintf(line, sizeof line, "SIMD vs scalar %dD channel: after 0.05 s, worst position diff / dx",
+                 dim);
+        print_measure(line, x / DX);
+        assert_true(rho < 1e-5);
+        assert_true(x < 1e-3 * DX);
+    }
 }
 
 /* Channel walls parallel to the periodic axis are seen across the seam:
@@ -705,13 +821,22 @@ static void test_snapshot_round_trip(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_lattice_2d_at_rest),        cmocka_unit_test(test_lattice_3d_at_rest),
-        cmocka_unit_test(test_lattice_2d_at_rest_dfsph),  cmocka_unit_test(test_translating_lattice),
-        cmocka_unit_test(test_translating_lattice_dfsph), cmocka_unit_test(test_seam_column_matches_middle),
-        cmocka_unit_test(test_wrap_not_removed),          cmocka_unit_test(test_momentum_conserved),
-        cmocka_unit_test(test_invalid_defs_refused),      cmocka_unit_test(test_body_refused),
-        cmocka_unit_test(test_simd_matches_scalar),       cmocka_unit_test(test_simd_lattice_at_rest),
-        cmocka_unit_test(test_channel_walls_across_seam), cmocka_unit_test(test_snapshot_round_trip),
+        cmocka_unit_test(test_lattice_2d_at_rest),
+        cmocka_unit_test(test_lattice_3d_at_rest),
+        cmocka_unit_test(test_lattice_2d_at_rest_dfsph),
+        cmocka_unit_test(test_translating_lattice),
+        cmocka_unit_test(test_translating_lattice_dfsph),
+        cmocka_unit_test(test_seam_column_matches_middle),
+        cmocka_unit_test(test_wrap_not_removed),
+        cmocka_unit_test(test_momentum_conserved),
+        cmocka_unit_test(test_invalid_defs_refused),
+        cmocka_unit_test(test_body_refused),
+        cmocka_unit_test(test_simd_matches_scalar),
+        cmocka_unit_test(test_simd_lattice_at_rest),
+        cmocka_unit_test(test_simd_channel_matches_scalar),
+        cmocka_unit_test(test_opencl_matches_scalar),
+        cmocka_unit_test(test_channel_walls_across_seam),
+        cmocka_unit_test(test_snapshot_round_trip),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

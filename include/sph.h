@@ -401,7 +401,10 @@ SPH_API sph_status sph_world_remove_particles(sph_world *w, uint32_t count, cons
 
 /// Adds a container: walls of boundary samples of the given thickness (m,
 /// at least one layer) around the open region [inner_min, inner_max]. flags:
-/// sph_box_flags. Samples get volumes psi (Akinci et al. 2012).
+/// sph_box_flags. Samples get volumes psi (Akinci et al. 2012). Along a
+/// periodic axis (def.periodic) the box has no end walls, and its other
+/// walls run through [inner_min, inner_max] on it: give the domain's extent
+/// there and they join across the seam (a channel periodic in x, walled in y).
 SPH_API sph_status sph_world_add_boundary_box(sph_world *w, const float inner_min[3],
                                               const float inner_max[3], float thickness, uint32_t flags,
                                               uint32_t *out_count);

@@ -219,7 +219,10 @@ sph_status sph_world_add_boundary_box(sph_world *w, const float inner_min[3], co
         double inner = ceil((double)span / (double)w->dx - 1e-4);
         if (inner > 1e6)
             return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn, "box spans %g spacings", inner);
-        ax[d].layers = layers;
+        /* along a periodic axis the box has no end walls: the side walls run
+         * through [inner_min, inner_max] evenly spaced, so given the period
+         * they join across the seam (a channel: sph.h) */
+        ax[d].layers = w->grid.ncell[d] ? 0 : layers;
         ax[d].inner = (int)inner;
         ax[d].min = inner_min[d];
         ax[d].max = inner_max[d];

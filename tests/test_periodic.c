@@ -731,6 +731,26 @@ static void test_channel_walls_across_seam(void **state)
     assert_true(worst_rho < 1e-5);
     sph_world_destroy(w);
 
+    /* sph_world_add_boundary_box over the period makes the same walls: no
+     * end walls along x, the same samples, the same densities */
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    const float bmin[3] = {0.0f, 0.0f, 0.0f}, bmax[3] = {(float)nx * DX, (float)ny * DX, 0.0f};
+    uint32_t box_count = 0;
+    assert_int_equal(sph_world_add_boundary_box(w, bmin, bmax, 3.0f * DX, 0, &box_count), SPH_OK);
+    assert_int_equal(box_count, nb);
+    fill_lattice(w, 2, cells, NULL);
+    assert_int_equal(sph_world_step(w, 1e-5f), SPH_OK);
+    snapshot_q qb = query_all(w, 512);
+    double worst_box = 0.0;
+    for (uint32_t i = 0; i < qb.n; ++i) {
+        const double r = fabs((double)qb.rho[i] / def.rest_density - 1.0);
+        if (r > worst_box) worst_box = r;
+    }
+    snapshot_free(&qb);
+    print_measure("channel from sph_world_add_boundary_box: worst |rho/rho0 - 1|", worst_box);
+    assert_true(worst_box < 1e-5);
+    sph_world_destroy(w);
+
     /* driven: the same channel under a body force along x */
     def.gravity[0] = 2.0f;
     assert_int_equal(sph_world_create(&def, &w), SPH_OK);
@@ -789,7 +809,8 @@ static void test_snapshot_round_trip(void **state)
     (void)state;
     const int cells[3] = {16, 16, 1};
     const int per[3] = {1, 1, 0};
-    sph_world_def def = box_def(2, cells, per, NULL);
+    test_log log; /* the size query below logs its BUFFER_TOO_SMALL */
+    sph_world_def def = box_def(2, cells, per, &log);
     def.particle_capacity = 512;
     def.boundary_capacity = 0;
     sph_world *a = NULL, *b = NULL;

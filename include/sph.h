@@ -347,9 +347,21 @@ typedef struct sph_world_def {
     uint32_t max_substeps;
 
     /// Axis-aligned domain in m; particles that leave it are removed and
-    /// counted (stats.removed_out_of_domain). Default +-1e4 on every axis.
+    /// counted (stats.removed_out_of_domain), except along a periodic axis.
+    /// Default +-1e4 on every axis.
     float domain_min[3]; ///< lower corner, m
     float domain_max[3]; ///< upper corner, m
+    /// Periodic boundaries per axis, 0 or 1 (z ignored in 2D). Default 0 on
+    /// every axis. Along a periodic axis the domain repeats with period
+    /// L = domain_max - domain_min: a particle leaving at one end comes back
+    /// at the other (wrapped into [domain_min, domain_max), not removed), and
+    /// particles and boundary samples interact with the nearest image across
+    /// the seam (minimum image convention). L must be at least 3 support
+    /// radii and at most 2^20 support radii (SPH_ERR_INVALID_PARAMETER
+    /// otherwise). Walls along a periodic axis are the caller's (e.g. with
+    /// sph_world_add_boundary_particles); rigid bodies are refused in a
+    /// periodic world. All three backends (OpenCL with WCSPH, as always).
+    int periodic[3];
 
     sph_allocator allocator; ///< memory hooks (both or neither); default malloc/free
     sph_logger logger;       ///< log hook; default: warnings and errors to stderr
@@ -428,7 +440,10 @@ SPH_API sph_status sph_world_remove_particles(sph_world *w, uint32_t count, cons
 
 /// Adds a container: walls of boundary samples of the given thickness (m,
 /// at least one layer) around the open region [inner_min, inner_max]. flags:
-/// sph_box_flags. Samples get volumes psi (Akinci et al. 2012).
+/// sph_box_flags. Samples get volumes psi (Akinci et al. 2012). Along a
+/// periodic axis (def.periodic) the box has no end walls, and its other
+/// walls run through [inner_min, inner_max] on it: give the domain's extent
+/// there and they join across the seam (a channel periodic in x, walled in y).
 SPH_API sph_status sph_world_add_boundary_box(sph_world *w, const float inner_min[3],
                                               const float inner_max[3], float thickness, uint32_t flags,
                                               uint32_t *out_count);

@@ -237,7 +237,7 @@ demo: deps-demo $(BUILD)/examples/render_osmesa
 $(BUILD)/sph_bench: bench/sph_bench.c $(BUILD)/libsph.a
 	$(CC) $(APP_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(LDLIBS_LIB)
 
-$(BUILD)/sph_accuracy: bench/sph_accuracy.c bench/pareto.h bench/drop_oscillation.h bench/koshizuka_oka.h $(BUILD)/libsph.a
+$(BUILD)/sph_accuracy: bench/sph_accuracy.c bench/pareto.h bench/drop_oscillation.h bench/koshizuka_oka.h bench/viscous_flows.h $(BUILD)/libsph.a
 	$(CC) $(APP_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(LDLIBS_LIB)
 
 # The accuracy-vs-time study: docs/accuracy.md and its plots (FULL=1: all of it).

@@ -26,6 +26,7 @@
 #include "drop_oscillation.h"
 #include "koshizuka_oka.h"
 #include "pareto.h"
+#include "viscous_flows.h"
 
 #include <math.h>
 #include <stdarg.h>
@@ -308,11 +309,48 @@ static result run_drop(const sph_world_def *d)
     return r;
 }
 
-/* ---- periodic cases -------------------------------------------------------- */
+/* ---- periodic cases (bench/viscous_flows.h) ------------------------------- */
 
-#ifdef SPH_STUDY_HAS_PERIODIC
-#include "periodic_cases.h"
-#endif
+static sph_world_def poiseuille_base(void)
+{
+    sph_world_def d = poiseuille_def(0.005f);
+    d.logger.min_level = SPH_LOG_ERROR;
+    return d;
+}
+
+static sph_world_def taylorgreen_base(void)
+{
+    sph_world_def d = taylorgreen_def(0.02f);
+    d.logger.min_level = SPH_LOG_ERROR;
+    return d;
+}
+
+static result from_flow(const flow_result *f, double t0, const char *what)
+{
+    result r;
+    memset(&r, 0, sizeof r);
+    r.substeps = f->substeps;
+    finish(&r, t0);
+    r.particles = f->particles;
+    r.failed = f->failed;
+    r.error = f->error;
+    snprintf(r.extra, sizeof r.extra, "%s %.4f (exact %.4f)", what, f->measured, f->expected);
+    return r;
+}
+
+static result run_poiseuille(const sph_world_def *d)
+{
+    const double t0 = now_s();
+    const flow_result f = poiseuille_run(d);
+    return from_flow(&f, t0, "centreline u, m/s:");
+}
+
+static result run_taylorgreen(const sph_world_def *d)
+{
+    const double t0 = now_s();
+    const flow_result f = taylorgreen_run(d, 1.0f);
+    return from_flow(&f, t0, "KE decay rate, 1/s:");
+}
 
 /* ---- the sweep ------------------------------------------------------------ */
 
@@ -346,10 +384,11 @@ static int build_sweep(setting *out, int full, int small, float base_dx)
 {
     int n = 0;
     setting s;
+    /* quick: 4 resolutions (small cases 2); FULL=1: 5 (small cases 3) */
     const float spacings_full[] = {2.0f, 1.5f, 1.0f, 0.75f, 0.5f}, spacings[] = {2.0f, 1.5f, 1.0f, 0.75f};
     const float spacings_small[] = {1.5f, 1.0f, 0.75f};
-    const float *sp = full ? spacings_full : small ? spacings_small : spacings;
-    const int nsp = full ? 5 : small ? 3 : 4;
+    const float *sp = small ? spacings_small : full ? spacings_full : spacings;
+    const int nsp = small ? (full ? 3 : 2) : (full ? 5 : 4);
     for (int i = 0; i < nsp; ++i) {
         s = none();
         s.spacing_scale = sp[i];
@@ -361,8 +400,8 @@ static int build_sweep(setting *out, int full, int small, float base_dx)
             s.kernel = k;
             n = add(out, n, s, "kernel %s", kname[k]);
         }
-        const float ratios[] = {1.6f, 2.5f, 3.0f};
-        for (int i = 0; i < 3; ++i) {
+        const float ratios[] = {1.6f, 2.5f};
+        for (int i = 0; i < 2; ++i) {
             s = none();
             s.h_ratio = ratios[i];
             n = add(out, n, s, "h %.1f dx", (double)ratios[i]);
@@ -380,6 +419,9 @@ static int build_sweep(setting *out, int full, int small, float base_dx)
         s.cfl = 0.2f;
         n = add(out, n, s, "CFL %.1f", 0.2);
     }
+    s = none();
+    s.h_ratio = 3.0f;
+    n = add(out, n, s, "h %.1f dx", 3.0);
     s = none();
     s.cfl = 0.8f;
     n = add(out, n, s, "CFL %.1f", 0.8);
@@ -480,9 +522,10 @@ int main(int argc, char **argv)
         {"drop2d", "Oscillating drop (2D, r0 = 0.1 m, surface tension gamma 1 and 2)",
          "|T(gamma 2) / T(gamma 1) / (1/sqrt 2) - 1|: omega^2 proportional to sigma", drop2d_base, run_drop,
          1, 0},
-#ifdef SPH_STUDY_HAS_PERIODIC
-        SPH_STUDY_PERIODIC_CASES
-#endif
+        {"poiseuille2d", "Poiseuille flow (2D, channel 0.1 m wide, periodic in x, Re 0.5)",
+         "worst row |u - u_exact| / u_max after 4 diffusion times", poiseuille_base, run_poiseuille, 1, 1},
+        {"taylorgreen2d", "Taylor-Green vortex (2D, periodic 1 m box, Re 100, 1 s)",
+         "|kinetic-energy decay rate / (2b) - 1|, b = -8 pi^2 / Re", taylorgreen_base, run_taylorgreen, 1, 1},
     };
     const int ncases = (int)(sizeof cases / sizeof cases[0]);
     char path[512], machine[160];

@@ -40,6 +40,7 @@ SPH_CL_SOURCES = \
 	cl/sph_surface_tension.cl \
 	cl/sph_adhesion.cl \
 	cl/sph_bodies.cl \
+	cl/sph_dfsph.cl \
 	cl/sph_integrate.cl \
 	cl/sph_reduce.cl \
 	cl/sph_debug.cl

@@ -1,6 +1,7 @@
 /* Density by summation, fluid and boundary (Akinci et al. 2012, eq. 4):
  * rho_i = sum_j m W_ij + sum_b psi_b W_ib, then p_i from the EOS
- * (sph_eos_pressure in src/sph_formulas.h). Also counts fluid neighbours
+ * (sph_eos_pressure in src/sph_formulas.h; not with SPH_DFSPH, whose p is
+ * the solver's, as sph_pass_density). Also counts fluid neighbours
  * (self excluded) for the stats. Same loop order as sph_pass_density.
  * It lists the neighbours it found (up to SPH_NLIST_K fluid, SPH_BLIST_K
  * boundary per particle) so the pressure kernel need not search again; a
@@ -34,6 +35,10 @@ __kernel void density(__global const float *x, uint n, __constant const float *p
     });
     bnbr_out[i] = bnbrs;
     rho_out[i] = rho;
+#ifndef SPH_DFSPH
     p_out[i] = sph_eos_pressure(SPH_EOS, rho, prm[P_RHO0], prm[P_STIFF], SPH_CLAMP);
+#else
+    (void)p_out; /* DFSPH: p is the solver's, kept between substeps (the warm start) */
+#endif
     nbr_out[i] = nbrs - 1;
 }

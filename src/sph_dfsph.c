@@ -45,12 +45,12 @@
  * a free surface or a splash: the divergence solve gives them no source, as
  * SPlisHSPlasH's DFSPH does (its thresholds, for a support of about two
  * spacings, which is ours). */
-#define DFSPH_MIN_NEIGHBORS_2D 7u
-#define DFSPH_MIN_NEIGHBORS_3D 20u
+#define DFSPH_MIN_NEIGHBORS_2D SPH_DFSPH_MIN_NEIGHBORS_2D /* 7, src/sph_formulas.h */
+#define DFSPH_MIN_NEIGHBORS_3D SPH_DFSPH_MIN_NEIGHBORS_3D /* 20 */
 /* Bender & Koschier 2015, Algorithms 2 and 3: at least two density
  * iterations and one divergence iteration. */
-#define DFSPH_MIN_DENSITY_ITERATIONS 2u
-#define DFSPH_MIN_DIVERGENCE_ITERATIONS 1u
+#define DFSPH_MIN_DENSITY_ITERATIONS SPH_DFSPH_MIN_DENSITY_ITERATIONS
+#define DFSPH_MIN_DIVERGENCE_ITERATIONS SPH_DFSPH_MIN_DIVERGENCE_ITERATIONS
 /* Most a particle may move in one substep, in spacings. The CFL limit sets
  * dt from the speeds before the solve; in a pathological start (coincident
  * particles, overlapping blocks: density far above rho0) the solve itself
@@ -59,7 +59,7 @@
  * cfl_factor spacings. Such particles are slowed to this (counted in
  * stats.speed_clamped); ordinary flows never reach it (the dam break of
  * tests/test_solver.c counts none). */
-#define DFSPH_MAX_STEP 0.5f
+#define DFSPH_MAX_STEP SPH_DFSPH_MAX_STEP /* 0.5 */
 /* Most of its density, as a share, one density solve removes from a
  * particle (our addition, not the paper's). The paper's solve removes any
  * error in one substep, which from a pathological start takes speeds that
@@ -70,9 +70,9 @@
  * relaxes in about 15 substeps and stays inside its tank. Ordinary flows
  * stay far below the cap (the dam break's worst compression is about 2 %):
  * they see the paper's solve. */
-#define DFSPH_MAX_CORRECTION 0.2f
+#define DFSPH_MAX_CORRECTION SPH_DFSPH_MAX_CORRECTION /* 0.2 */
 /* share of the last substep's pressure the density solve starts from */
-#define DFSPH_WARM_START 0.5f
+#define DFSPH_WARM_START SPH_DFSPH_WARM_START /* 0.5 */
 
 /* ---- BOUNDARY: every fluid-boundary term of the solver ---------------- */
 
@@ -177,7 +177,7 @@ static void apply_pressure_dv(sph_world *w, float dt)
  * kernel gradient vanishes between them, so no pressure separates them)
  * from growing k without bound until it overflows (measured: 4e34 after 47
  * frames, then NaN). Our addition, not the paper's. */
-static float pressure_cap(const sph_world *w) { return w->max_speed * w->max_speed / w->rho0; }
+static float pressure_cap(const sph_world *w) { return sph_dfsph_pressure_cap(w->max_speed, w->rho0); }
 
 /* ---- the passes --------------------------------------------------------- */
 
@@ -189,7 +189,7 @@ void sph_pass_dfsph_factor(sph_world *w, sph_substep_info *info)
     const size_t d = sph_dim(w);
     const float h2 = w->h * w->h, m = w->mass;
     /* below this the particle has (almost) no neighbours: no pressure */
-    const float eps = 1e-6f * (w->rho0 / w->h) * (w->rho0 / w->h);
+    const float eps = sph_dfsph_factor_eps(w->rho0, w->h);
     for (uint32_t i = 0; i < w->n; ++i) {
         const float *xi = w->x + d * i;
         float g[3] = {0.0f, 0.0f, 0.0f}, sq = 0.0f;
@@ -203,7 +203,7 @@ void sph_pass_dfsph_factor(sph_world *w, sph_substep_info *info)
         boundary_grad_sum(w, xi, g);
         float den = sq;
         for (size_t k = 0; k < d; ++k) den += g[k] * g[k];
-        w->dfsph_factor[i] = den > eps ? 1.0f / den : 0.0f;
+        w->dfsph_factor[i] = sph_dfsph_factor(den, eps);
         memcpy(w->a + d * i, w->def.gravity, d * sizeof(float));
     }
 }
@@ -216,8 +216,8 @@ static float divergence_sources(sph_world *w, float dt)
     double sum = 0.0;
     for (uint32_t i = 0; i < w->n; ++i) {
         uint32_t nbrs = 0;
-        float s = density_rate(w, i, &nbrs);
-        if (!(s > 0.0f) || nbrs < min_nbrs) s = 0.0f; /* expansion, surface, NaN: no source */
+        const float rate = density_rate(w, i, &nbrs);
+        const float s = sph_dfsph_divergence_source(rate, nbrs, min_nbrs); /* expansion, surface, NaN: 0 */
         w->dfsph_src[i] = s;
         sum += (double)s;
     }
@@ -240,7 +240,7 @@ void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info)
     uint32_t it = 0;
     while ((err > tol || it < min_it) && it < max_it) {
         for (uint32_t i = 0; i < w->n; ++i)
-            w->dfsph_k[i] = fminf(w->dfsph_src[i] * w->dfsph_factor[i] * inv_dt, k_max);
+            w->dfsph_k[i] = sph_dfsph_divergence_k(w->dfsph_src[i], w->dfsph_factor[i], inv_dt, k_max);
         apply_pressure_dv(w, dt);
         err = divergence_sources(w, dt);
         ++it;
@@ -260,14 +260,12 @@ void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info)
  * mean(s) / rho0. */
 static float density_sources(sph_world *w, float dt)
 {
-    const float keep = 1.0f - DFSPH_MAX_CORRECTION;
     double sum = 0.0;
     for (uint32_t i = 0; i < w->n; ++i) {
         uint32_t nbrs = 0;
-        /* the target: rho0, or at most DFSPH_MAX_CORRECTION of rho_i below rho_i */
-        const float target = fmaxf(w->rho0, keep * w->rho[i]);
-        float s = w->rho[i] + dt * density_rate(w, i, &nbrs) - target;
-        if (!(s > 0.0f)) s = 0.0f; /* expansion (or NaN: the advect step reports it) */
+        /* the target: rho0, or at most DFSPH_MAX_CORRECTION of rho_i below rho_i;
+         * expansion (or NaN: the advect step reports it) gives 0 */
+        const float s = sph_dfsph_density_source(w->rho[i], density_rate(w, i, &nbrs), dt, w->rho0);
         w->dfsph_src[i] = s;
         sum += (double)s;
     }
@@ -297,8 +295,7 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info)
     for (uint32_t i = 0; i < w->n; ++i) {
         for (size_t k = 0; k < d; ++k) w->v[d * i + k] += dt * w->a[d * i + k];
         const float rho = w->rho[i], p = w->p[i];
-        const float k0 =
-            p > 0.0f && rho > 0.0f && w->dfsph_factor[i] > 0.0f ? DFSPH_WARM_START * p / (rho * rho) : 0.0f;
+        const float k0 = sph_dfsph_warm_k(p, rho, w->dfsph_factor[i]); /* DFSPH_WARM_START p / rho^2 */
         w->dfsph_ksum[i] = k0;
         w->dfsph_k[i] = k0;
         warm |= k0 > 0.0f;
@@ -311,7 +308,8 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info)
     uint32_t it = 0;
     while ((err > tol || it < min_it) && it < max_it) {
         for (uint32_t i = 0; i < w->n; ++i) {
-            const float K = fminf(w->dfsph_ksum[i] + w->dfsph_src[i] * w->dfsph_factor[i] * inv_dt2, k_max);
+            const float K =
+                sph_dfsph_density_ksum(w->dfsph_ksum[i], w->dfsph_src[i], w->dfsph_factor[i], inv_dt2, k_max);
             w->dfsph_k[i] = K - w->dfsph_ksum[i];
             w->dfsph_ksum[i] = K;
         }
@@ -325,7 +323,7 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info)
 
     /* advect: v already holds v*; a = 0 so the shared step only moves */
     static const float zero[3] = {0.0f, 0.0f, 0.0f};
-    const float step_max = DFSPH_MAX_STEP * w->dx, step_max2 = step_max * step_max;
+    const float step_max = DFSPH_MAX_STEP * w->dx;
     int out = 0;
     float vmax2 = 0.0f;
     uint32_t clamped = 0;
@@ -333,8 +331,8 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info)
         float *x = w->x + d * i, *v = w->v + d * i;
         float v2 = 0.0f;
         for (size_t k = 0; k < d; ++k) v2 += v[k] * v[k];
-        if (v2 * dt * dt > step_max2) { /* the displacement guard (DFSPH_MAX_STEP) */
-            const float s = step_max / (sqrtf(v2) * dt);
+        const float s = sph_dfsph_step_scale(v2, dt, step_max);
+        if (s > 0.0f) { /* the displacement guard (DFSPH_MAX_STEP) */
             for (size_t k = 0; k < d; ++k) v[k] *= s;
             ++clamped;
         }

@@ -18,6 +18,8 @@
 #pragma OPENCL FP_CONTRACT OFF
 #define SPH_FN inline
 #define SPH_SQRT(x) sqrt(x)
+#define SPH_FMIN(a, b) fmin(a, b)
+#define SPH_FMAX(a, b) fmax(a, b)
 typedef uint sph_u32;
 typedef int sph_i32;
 #else
@@ -25,6 +27,8 @@ typedef int sph_i32;
 #include <stdint.h>
 #define SPH_FN static inline
 #define SPH_SQRT(x) sqrtf(x)
+#define SPH_FMIN(a, b) fminf(a, b)
+#define SPH_FMAX(a, b) fmaxf(a, b)
 typedef uint32_t sph_u32;
 typedef int32_t sph_i32;
 #endif
@@ -270,6 +274,84 @@ SPH_FN float sph_boundary_adhesion_factor(float beta, float beta_b, float psi_b,
 SPH_FN float sph_body_drag_factor(float mu, float friction, float rho_i, float psi_b, float rho0, float lap)
 {
     return mu * friction / rho_i * (psi_b / rho0) * lap;
+}
+
+/* ---- DFSPH (Bender & Koschier 2015; src/sph_dfsph.c has the derivation) --
+ * The per-particle steps of the solver, shared by the scalar passes and
+ * cl/sph_dfsph.cl. k is kappa_i / rho_i (p / rho^2). */
+
+/* Particles with fewer neighbours (fluid and boundary, self included) are at
+ * a free surface or a splash: the divergence solve gives them no source, as
+ * SPlisHSPlasH's DFSPH does (its thresholds, for a support of about two
+ * spacings, which is ours). */
+#define SPH_DFSPH_MIN_NEIGHBORS_2D 7u
+#define SPH_DFSPH_MIN_NEIGHBORS_3D 20u
+/* Bender & Koschier 2015, Algorithms 2 and 3: at least two density
+ * iterations and one divergence iteration. */
+#define SPH_DFSPH_MIN_DENSITY_ITERATIONS 2u
+#define SPH_DFSPH_MIN_DIVERGENCE_ITERATIONS 1u
+/* Most a particle may move in one substep, in spacings (src/sph_dfsph.c says
+ * why; counted in stats.speed_clamped). */
+#define SPH_DFSPH_MAX_STEP 0.5f
+/* Most of its density, as a share, one density solve removes from a
+ * particle (our addition; src/sph_dfsph.c has the measurements). */
+#define SPH_DFSPH_MAX_CORRECTION 0.2f
+/* share of the last substep's pressure the density solve starts from */
+#define SPH_DFSPH_WARM_START 0.5f
+
+/* Below this denominator of alpha the particle has (almost) no neighbours:
+ * no pressure. */
+SPH_FN float sph_dfsph_factor_eps(float rho0, float h) { return 1e-6f * (rho0 / h) * (rho0 / h); }
+
+/* factor_i = alpha_i / rho_i = 1 / den, den = |sum grad|^2 + sum |grad|^2. */
+SPH_FN float sph_dfsph_factor(float den, float eps) { return den > eps ? 1.0f / den : 0.0f; }
+
+/* The largest k a particle takes: p <= rho0 u^2 with u the speed guard
+ * (src/sph_dfsph.c, pressure_cap). */
+SPH_FN float sph_dfsph_pressure_cap(float max_speed, float rho0) { return max_speed * max_speed / rho0; }
+
+/* Divergence source s_i = D rho_i / Dt, clamped to compression and 0 for a
+ * particle with fewer than min_nbrs neighbours (or NaN). */
+SPH_FN float sph_dfsph_divergence_source(float rate, sph_u32 nbrs, sph_u32 min_nbrs)
+{
+    return (!(rate > 0.0f) || nbrs < min_nbrs) ? 0.0f : rate;
+}
+
+/* Density source s_i = rho*_i - target, rho*_i = rho_i + dt D rho_i / Dt,
+ * target rho0 or at most SPH_DFSPH_MAX_CORRECTION of rho_i below rho_i;
+ * clamped to compression (and NaN to 0). */
+SPH_FN float sph_dfsph_density_source(float rho, float rate, float dt, float rho0)
+{
+    const float target = SPH_FMAX(rho0, (1.0f - SPH_DFSPH_MAX_CORRECTION) * rho);
+    const float s = rho + dt * rate - target;
+    return s > 0.0f ? s : 0.0f;
+}
+
+/* Divergence solve: k_i = s_i factor_i / dt, capped. */
+SPH_FN float sph_dfsph_divergence_k(float src, float factor, float inv_dt, float k_max)
+{
+    return SPH_FMIN(src * factor * inv_dt, k_max);
+}
+
+/* Density solve: the new sum K_i = ksum_i + s_i factor_i / dt^2, capped
+ * (this iteration's k_i is K_i - ksum_i). */
+SPH_FN float sph_dfsph_density_ksum(float ksum, float src, float factor, float inv_dt2, float k_max)
+{
+    return SPH_FMIN(ksum + src * factor * inv_dt2, k_max);
+}
+
+/* Warm start: SPH_DFSPH_WARM_START of last substep's p_i = rho_i^2 K_i. */
+SPH_FN float sph_dfsph_warm_k(float p, float rho, float factor)
+{
+    return p > 0.0f && rho > 0.0f && factor > 0.0f ? SPH_DFSPH_WARM_START * p / (rho * rho) : 0.0f;
+}
+
+/* The displacement guard: the factor that slows a particle of speed^2 v2 to
+ * step_max (SPH_DFSPH_MAX_STEP spacings) in dt, or 0 when it is within it
+ * (no change). */
+SPH_FN float sph_dfsph_step_scale(float v2, float dt, float step_max)
+{
+    return v2 * dt * dt > step_max * step_max ? step_max / (SPH_SQRT(v2) * dt) : 0.0f;
 }
 
 /* ---- spatial hash ------------------------------------------------------ */

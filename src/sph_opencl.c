@@ -49,6 +49,13 @@ enum {
     K_ADHESION,
     K_BODY_DRAG, /* with SPH_EFFECT_VISCOSITY */
     K_BODY_REACTION,
+    K_DFSPH_FACTOR, /* the DFSPH kernels (cl/sph_dfsph.cl): only in a DFSPH world's program */
+    K_DFSPH_SOURCES,
+    K_DFSPH_DV,
+    K_DFSPH_WARM,
+    K_DFSPH_ADVECT,
+    K_DFSPH_SUM,
+    K_DFSPH_REORDER_P,
     K_REDUCE_PRE,
     K_INTEGRATE,
     K_REDUCE_POST,
@@ -63,7 +70,8 @@ enum {
 static const char *const timer_names[T_COUNT] = {
     "hash_count",      "scan_chunks",   "scan_sums",  "scan_apply", "scatter",         "bucket_sort",
     "reorder",         "density",       "pressure",   "normals",    "surface_tension", "adhesion",
-    "body_drag",       "body_reaction", "reduce_pre", "integrate",  "reduce_post",     "compact",
+    "body_drag",       "body_reaction", "dfsph_factor", "dfsph_sources", "dfsph_pressure_dv", "dfsph_warm",
+    "dfsph_advect",    "dfsph_sum",     "dfsph_reorder_p",     "reduce_pre", "integrate",  "reduce_post",     "compact",
     "debug_neighbors", "fill",          "copy"};
 
 /* Whether kernel kid is in the program the world's effects build: the
@@ -74,6 +82,7 @@ static const char *const timer_names[T_COUNT] = {
  * that step by a build (~0.7 s on PoCL) and could fail there. */
 static int kernel_built(const sph_world *w, int kid)
 {
+    if (kid >= K_DFSPH_FACTOR && kid <= K_DFSPH_REORDER_P) return w->def.solver == SPH_SOLVER_DFSPH;
     if (kid == K_BODY_DRAG) return (w->def.effects & SPH_EFFECT_VISCOSITY) != 0;
     if (kid == K_NORMALS || kid == K_SURFACE_TENSION)
         return (w->def.effects & SPH_EFFECT_SURFACE_TENSION) != 0;
@@ -116,6 +125,11 @@ typedef struct cl_state {
     float *force_host;            /* bscap * dim */
     uint32_t nlisted;             /* body samples in the list */
     cl_mem sx, sv, srho, sp, sid; /* rollback copy */
+    /* SPH_SOLVER_DFSPH scratch (cap floats each, only in a DFSPH world), as
+     * w->dfsph_*: factor, source, k, the density solve's sum and its next
+     * value, and the one float of the mean-error sum */
+    cl_mem dfactor, dsrc, dk, dksum, dknext, dsum;
+    int fp64; /* the device has doubles: dfsph_sum accumulates in double (-DSPH_DFSPH_FP64) */
     uint32_t table, btable;       /* hash buckets (power of two) */
     size_t local;                 /* reduction work-group size */
     size_t kwg[K_COUNT];          /* CL_KERNEL_WORK_GROUP_SIZE of each kernel (0: unknown) */
@@ -246,9 +260,6 @@ static sph_status pick_device(const sph_world_def *def, const sph_logger *lg, in
 static sph_status cl_probe(const sph_world_def *def, const sph_logger *lg)
 {
     cl_device_id dev;
-    if (def->solver != SPH_SOLVER_WCSPH) /* AUTO then takes the next backend */
-        return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
-                        "SPH_SOLVER_DFSPH has no OpenCL kernels yet (the scalar and simd backends have it)");
     return pick_device(def, lg, 1, &dev);
 }
 
@@ -439,6 +450,11 @@ static void cl_pass_sort(sph_world *w, sph_substep_info *info)
     swap_mem(&st->x, &st->x2);
     swap_mem(&st->v, &st->v2);
     swap_mem(&st->id, &st->id2);
+    if (st->k[K_DFSPH_REORDER_P]) { /* DFSPH: p is the next warm start, so it moves with its particle */
+        set_args(w, st, K_DFSPH_REORDER_P, "mumm", st->perm, n, st->p, st->p2);
+        run(w, st, K_DFSPH_REORDER_P, P, n, 0);
+        swap_mem(&st->p, &st->p2);
+    }
     st->host_valid = 0;
     st->ids_stale = 1;
 }
@@ -557,17 +573,20 @@ static float bits_float(uint32_t u)
 }
 
 /* Runs a reduction kernel and reads the REDUCE_GROUPS x 4 words back (blocking). */
-static int reduce(const sph_world *w, cl_state *st, int kid)
+static int reduce(const sph_world *w, cl_state *st, int kid, int pass)
 {
-    run(w, st, kid, SPH_PASS_INTEGRATE, (size_t)REDUCE_GROUPS * st->local, st->local);
+    run(w, st, kid, pass, (size_t)REDUCE_GROUPS * st->local, st->local);
     read_buf(w, st, st->partial, st->partial_host, REDUCE_GROUPS * 4 * sizeof(uint32_t), CL_TRUE);
     harvest(st);
     return !st->failed;
 }
 
-static void cl_pass_integrate(sph_world *w, sph_substep_info *info)
+/* The reductions before a substep's dt (cl/sph_reduce.cl, reduce_pre): max
+ * compression and the neighbour count into info, the largest |v|^2 and
+ * |a|^2 out. 0 after a failure (info->nonfinite set). */
+static int reduce_limits(sph_world *w, cl_state *st, sph_substep_info *info, int pass, float *out_v2,
+                         float *out_a2)
 {
-    cl_state *st = state_of(w);
     const uint32_t n = w->n;
     const size_t L = st->local;
     float err = 0.0f, a2 = 0.0f, v2 = 0.0f;
@@ -575,9 +594,9 @@ static void cl_pass_integrate(sph_world *w, sph_substep_info *info)
     if (n > 0) {
         set_args(w, st, K_REDUCE_PRE, "mmmmumlllm", st->rho, st->nbr, st->a, st->v, n, st->params,
                  3 * L * sizeof(cl_float), L * sizeof(cl_float), L * sizeof(cl_uint), st->partial);
-        if (!reduce(w, st, K_REDUCE_PRE)) {
+        if (!reduce(w, st, K_REDUCE_PRE, pass)) {
             info->nonfinite = 1;
-            return;
+            return 0;
         }
         for (uint32_t g = 0; g < REDUCE_GROUPS; ++g) {
             const uint32_t *o = st->partial_host + 4 * g;
@@ -589,23 +608,29 @@ static void cl_pass_integrate(sph_world *w, sph_substep_info *info)
     }
     info->max_density_error = err;
     info->neighbor_pairs = pairs;
-    const float dt = sph_integrate_dt(w, v2, a2, info); /* the CFL sees bodies' speeds too */
-    st->post_vmax2 = 0.0f;
-    st->post_v2sum = 0.0;
-    if (n == 0) return;
+    *out_v2 = v2;
+    *out_a2 = a2;
+    return 1;
+}
 
-    const cl_uint zero = 0u;
-    write_buf(w, st, st->clamped, &zero, sizeof zero);
+/* x += dt (v + dt a) with the guards and the wall collision (cl/sph_integrate.cl),
+ * the reductions after it and the removal of particles that left the
+ * domain. The caller zeroed st->clamped (the DFSPH advect counts into it
+ * first). */
+static void advance(sph_world *w, cl_state *st, sph_substep_info *info, float dt, int pass)
+{
+    const uint32_t n = w->n;
+    const size_t L = st->local;
     set_args(w, st, K_INTEGRATE, "mmmufmmmmmuummum", st->x, st->v, st->a, n, (double)dt, st->params, st->keep,
              st->bx, st->bstart, st->bcell, w->bgrid.table_mask, w->nb, st->bv, st->bowner,
              (cl_uint)(w->body_live > 0), st->clamped);
-    run(w, st, K_INTEGRATE, SPH_PASS_INTEGRATE, n, 0);
+    run(w, st, K_INTEGRATE, pass, n, 0);
     cl_uint clamped = 0u;
     read_buf(w, st, st->clamped, &clamped, sizeof clamped, CL_TRUE);
     info->speed_clamped += clamped;
     set_args(w, st, K_REDUCE_POST, "mmmulllm", st->x, st->v, st->keep, n, 3 * L * sizeof(cl_float),
              L * sizeof(cl_float), L * sizeof(cl_uint), st->partial);
-    if (!reduce(w, st, K_REDUCE_POST)) {
+    if (!reduce(w, st, K_REDUCE_POST, pass)) {
         info->nonfinite = 1;
         return;
     }
@@ -628,10 +653,10 @@ static void cl_pass_integrate(sph_world *w, sph_substep_info *info)
         return;
     }
     if (kept < n) { /* some left the domain: move the rest down, in order */
-        scan(w, st, st->keep, n + 1, SPH_PASS_INTEGRATE);
+        scan(w, st, st->keep, n + 1, pass);
         set_args(w, st, K_COMPACT, "mummmmmmmmmm", st->keep, n, st->x, st->v, st->rho, st->p, st->id, st->x2,
                  st->v2, st->rho2, st->p2, st->id2);
-        run(w, st, K_COMPACT, SPH_PASS_INTEGRATE, n, 0);
+        run(w, st, K_COMPACT, pass, n, 0);
         swap_mem(&st->x, &st->x2);
         swap_mem(&st->v, &st->v2);
         swap_mem(&st->rho, &st->rho2);
@@ -643,6 +668,155 @@ static void cl_pass_integrate(sph_world *w, sph_substep_info *info)
         w->stats.particle_count = kept;
     }
     if (st->failed) info->nonfinite = 1;
+}
+
+static void cl_pass_integrate(sph_world *w, sph_substep_info *info)
+{
+    cl_state *st = state_of(w);
+    float v2 = 0.0f, a2 = 0.0f;
+    if (!reduce_limits(w, st, info, SPH_PASS_INTEGRATE, &v2, &a2)) return;
+    const float dt = sph_integrate_dt(w, v2, a2, info); /* the CFL sees bodies' speeds too */
+    st->post_vmax2 = 0.0f;
+    st->post_v2sum = 0.0;
+    if (w->n == 0) return;
+    const cl_uint zero = 0u;
+    write_buf(w, st, st->clamped, &zero, sizeof zero);
+    advance(w, st, info, dt, SPH_PASS_INTEGRATE);
+}
+
+/* ---- SPH_SOLVER_DFSPH (cl/sph_dfsph.cl; the scalar passes are src/sph_dfsph.c) ----
+ *
+ * The passes follow the scalar ones step for step; each solver iteration
+ * is the pressure velocity change, the sources and the sum of the sources,
+ * then a blocking read of that one float, which the host turns into the
+ * mean error exactly as the scalar solve does (in double, divided by n)
+ * and tests against the tolerance. The sum is a fixed-order tree in one
+ * work-group (dfsph_sum), so it and every decision taken on it are the same
+ * run after run. It is a float sum where the scalar path sums in double: the
+ * mean errors differ in the last bits, which can move a solve that ends
+ * right at its tolerance by one iteration (tests/test_opencl.c compares). */
+
+static void cl_pass_dfsph_factor(sph_world *w, sph_substep_info *info)
+{
+    (void)info;
+    cl_state *st = state_of(w);
+    if (w->n == 0) return;
+    set_args(w, st, K_DFSPH_FACTOR, "mummmummmummmmmmmmm", st->x, w->n, st->params, st->start, st->cell,
+             st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->v, st->nbr,
+             st->bnbr, st->nlist, st->blist, st->dfactor, st->a);
+    run(w, st, K_DFSPH_FACTOR, SPH_PASS_DFSPH_FACTOR, w->n, group_for(st, K_DFSPH_FACTOR));
+}
+
+/* The sources (mode 0: divergence, 1: density) and their sum: returns the
+ * sum of src over the particles, read back (blocking). */
+static double dfsph_sources(sph_world *w, cl_state *st, int pass, unsigned mode, float dt, float inv,
+                            float k_max)
+{
+    const uint32_t n = w->n;
+    if (n == 0 || st->failed) return 0.0;
+    set_args(w, st, K_DFSPH_SOURCES, "mmummmummmummmmmmmmufffmmm", st->x, st->v, n, st->params, st->start,
+             st->cell, st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->nbr,
+             st->bnbr, st->nlist, st->blist, st->dfactor, st->dksum, mode, (double)dt, (double)inv,
+             (double)k_max, st->dsrc, st->dk, st->dknext);
+    run(w, st, K_DFSPH_SOURCES, pass, n, group_for(st, K_DFSPH_SOURCES));
+    const size_t L = group_for(st, K_DFSPH_SUM);
+    set_args(w, st, K_DFSPH_SUM, "mulm", st->dsrc, n, L * (st->fp64 ? sizeof(cl_double) : sizeof(cl_float)),
+             st->dsum);
+    run(w, st, K_DFSPH_SUM, pass, L, L);
+    double sum = 0.0;
+    float sumf = 0.0f;
+    read_buf(w, st, st->dsum, st->fp64 ? (void *)&sum : (void *)&sumf, st->fp64 ? sizeof sum : sizeof sumf,
+             CL_TRUE);
+    return st->fp64 ? sum : (double)sumf;
+}
+
+/* (1) of src/sph_dfsph.c with st->dk; commit: ksum = knext too. */
+static void dfsph_pressure_dv(sph_world *w, cl_state *st, int pass, float dt, unsigned commit)
+{
+    if (w->n == 0) return;
+    set_args(w, st, K_DFSPH_DV, "mmummmummmummmmmmfumm", st->x, st->v, w->n, st->params, st->start, st->cell,
+             st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->nbr, st->bnbr,
+             st->nlist, st->blist, st->dk, (double)dt, commit, st->dksum, st->dknext);
+    run(w, st, K_DFSPH_DV, pass, w->n, group_for(st, K_DFSPH_DV));
+}
+
+/* As sph_pass_divergence_solve: dt from the device's reductions, then
+ * Algorithm 3 until mean dt (D rho / Dt) / rho0 <= the tolerance. */
+static void cl_pass_divergence_solve(sph_world *w, sph_substep_info *info)
+{
+    cl_state *st = state_of(w);
+    const int P = SPH_PASS_DIVERGENCE_SOLVE;
+    float v2 = 0.0f, a2 = 0.0f;
+    if (!reduce_limits(w, st, info, P, &v2, &a2)) return;
+    const float dt = sph_integrate_dt(w, v2, a2, info); /* sets w->substep_dt */
+    const float tol = w->def.solver_divergence_tolerance, inv_dt = 1.0f / dt;
+    const float k_max = sph_dfsph_pressure_cap(w->max_speed, w->rho0);
+    const uint32_t max_it = w->def.solver_max_iterations;
+    const uint32_t min_it =
+        max_it < SPH_DFSPH_MIN_DIVERGENCE_ITERATIONS ? max_it : SPH_DFSPH_MIN_DIVERGENCE_ITERATIONS;
+    const double n = (double)w->n;
+#define SPH_DIV_ERR_(sum) (w->n ? (float)((sum) / n * (double)dt / (double)w->rho0) : 0.0f)
+    float err = SPH_DIV_ERR_(dfsph_sources(w, st, P, 0u, dt, inv_dt, k_max));
+    uint32_t it = 0;
+    while ((err > tol || it < min_it) && it < max_it && !st->failed) {
+        dfsph_pressure_dv(w, st, P, dt, 0u);
+        err = SPH_DIV_ERR_(dfsph_sources(w, st, P, 0u, dt, inv_dt, k_max));
+        ++it;
+    }
+#undef SPH_DIV_ERR_
+    harvest(st);
+    info->divergence_iterations += it;
+    info->divergence_solve_error = err;
+    if (err > tol) info->unconverged++;
+    st->host_valid = 0;
+    if (st->failed) info->nonfinite = 1; /* logged; the step is rolled back */
+}
+
+/* As sph_pass_density_solve: v* = v + dt a, the warm start, Algorithm 2
+ * until mean compression <= the tolerance (at least twice), then the
+ * advection of the integrate kernel with a = 0. */
+static void cl_pass_density_solve(sph_world *w, sph_substep_info *info)
+{
+    cl_state *st = state_of(w);
+    const int P = SPH_PASS_DENSITY_SOLVE;
+    const uint32_t n = w->n;
+    const float dt = w->substep_dt; /* chosen by the divergence solve pass */
+    if (n > 0) {
+        set_args(w, st, K_DFSPH_WARM, "mmmmmufmm", st->v, st->a, st->rho, st->p, st->dfactor, n, (double)dt,
+                 st->dksum, st->dk);
+        run(w, st, K_DFSPH_WARM, P, n, 0);
+        /* The scalar pass skips this when no k0 is positive; with every k 0
+         * it adds exactly 0 to each v, so running it always costs one sweep
+         * (a fresh world's first substep) and saves a read. */
+        dfsph_pressure_dv(w, st, P, dt, 0u);
+    }
+    const float tol = w->def.solver_density_tolerance, inv_dt2 = 1.0f / (dt * dt);
+    const float k_max = sph_dfsph_pressure_cap(w->max_speed, w->rho0);
+    const uint32_t max_it = w->def.solver_max_iterations;
+    const uint32_t min_it =
+        max_it < SPH_DFSPH_MIN_DENSITY_ITERATIONS ? max_it : SPH_DFSPH_MIN_DENSITY_ITERATIONS;
+    const double nd = (double)n;
+#define SPH_DENS_ERR_(sum) (n ? (float)((sum) / nd / (double)w->rho0) : 0.0f)
+    float err = SPH_DENS_ERR_(dfsph_sources(w, st, P, 1u, dt, inv_dt2, k_max));
+    uint32_t it = 0;
+    while ((err > tol || it < min_it) && it < max_it && !st->failed) {
+        dfsph_pressure_dv(w, st, P, dt, 1u);
+        err = SPH_DENS_ERR_(dfsph_sources(w, st, P, 1u, dt, inv_dt2, k_max));
+        ++it;
+    }
+#undef SPH_DENS_ERR_
+    info->density_iterations += it;
+    info->density_solve_error = err;
+    if (err > tol) info->unconverged++;
+    st->post_vmax2 = 0.0f;
+    st->post_v2sum = 0.0;
+    if (n == 0) return;
+    const cl_uint zero = 0u;
+    write_buf(w, st, st->clamped, &zero, sizeof zero);
+    set_args(w, st, K_DFSPH_ADVECT, "mmmmmuffm", st->v, st->a, st->rho, st->dksum, st->p, n, (double)dt,
+             (double)(SPH_DFSPH_MAX_STEP * w->dx), st->clamped);
+    run(w, st, K_DFSPH_ADVECT, P, n, 0);
+    advance(w, st, info, dt, P);
 }
 
 /* ---- host sync, rollback, stats ------------------------------------------ */
@@ -826,7 +1000,8 @@ static void cl_destroy(sph_world *w)
                       &st->start,  &st->cursor, &st->sums,   &st->partial,   &st->bx,       &st->bpsi,
                       &st->bcell,  &st->bstart, &st->sx,     &st->sv,        &st->srho,     &st->sp,
                       &st->sid,    &st->bnbr,   &st->nlist,  &st->blist,     &st->clamped,  &st->normals,
-                      &st->bbeta,  &st->bv,     &st->bowner, &st->bfriction, &st->bsamples, &st->bforce};
+                      &st->bbeta,  &st->bv,     &st->bowner, &st->bfriction, &st->bsamples, &st->bforce,
+                      &st->dfactor, &st->dsrc,  &st->dk,     &st->dksum,     &st->dknext,   &st->dsum};
     for (size_t i = 0; i < sizeof mems / sizeof mems[0]; ++i) release_mem(mems[i]);
     for (int i = 0; i < K_COUNT; ++i)
         if (st->k[i]) {
@@ -889,14 +1064,16 @@ static void build_options(const sph_world *w, const cl_state *st, cl_device_id d
 {
     cl_device_fp_config fp = 0;
     clGetDeviceInfo(dev, CL_DEVICE_SINGLE_FP_CONFIG, sizeof fp, &fp, NULL);
+    const int dfsph = w->def.solver == SPH_SOLVER_DFSPH;
     snprintf(out, size,
              "-cl-std=CL1.2 -DSPH_DIM=%d -DSPH_KERNEL=%d -DSPH_EOS=%d -DSPH_CLAMP=%d -DSPH_NLIST_K=%u "
-             "-DSPH_BLIST_K=%u%s%s%s%s%s%s",
+             "-DSPH_BLIST_K=%u%s%s%s%s%s%s%s",
              w->dim, (int)w->def.kernel, (int)w->def.eos, w->def.clamp_negative_pressure ? 1 : 0,
              (unsigned)st->nlist_k, (unsigned)st->blist_k,
              (w->def.effects & SPH_EFFECT_VISCOSITY) ? " -DSPH_VISCOSITY=1" : "",
              (w->def.effects & SPH_EFFECT_SURFACE_TENSION) ? " -DSPH_SURFACE_TENSION=1" : "",
              (w->def.effects & SPH_EFFECT_ADHESION) ? " -DSPH_ADHESION=1" : "",
+             !dfsph ? "" : st->fp64 ? " -DSPH_DFSPH=1 -DSPH_DFSPH_FP64=1" : " -DSPH_DFSPH=1",
              (fp & CL_FP_CORRECTLY_ROUNDED_DIVIDE_SQRT) ? " -cl-fp32-correctly-rounded-divide-sqrt" : "",
              w->def.opencl_build_options ? " " : "",
              w->def.opencl_build_options ? w->def.opencl_build_options : "");
@@ -1010,6 +1187,10 @@ static sph_status cl_create(sph_world *w)
 
     /* List lengths: room for the rest-lattice neighbours (12 in 2D, 32 in 3D,
      * self included) and compression; longer ones are searched again. */
+    /* doubles for the DFSPH mean-error sum, where the device has them */
+    cl_device_fp_config fp64 = 0;
+    if (clGetDeviceInfo(st->dev, CL_DEVICE_DOUBLE_FP_CONFIG, sizeof fp64, &fp64, NULL) != CL_SUCCESS) fp64 = 0;
+    st->fp64 = fp64 != 0;
     st->nlist_k = w->dim == 2 ? 32u : 64u;
     st->blist_k = w->dim == 2 ? 32u : 64u;
     s = cl_build_program(w, st);
@@ -1065,6 +1246,11 @@ static sph_status cl_create(sph_world *w)
     st->bforce = make_buffer(w, st, bscap * d * sizeof(float));
     st->params = make_buffer(w, st, 26 * sizeof(float));
     st->clamped = make_buffer(w, st, sizeof(cl_uint));
+    if (w->def.solver == SPH_SOLVER_DFSPH) {
+        cl_mem *dfs[] = {&st->dfactor, &st->dsrc, &st->dk, &st->dksum, &st->dknext};
+        for (size_t i = 0; i < sizeof dfs / sizeof dfs[0]; ++i) *dfs[i] = make_buffer(w, st, fs);
+        st->dsum = make_buffer(w, st, sizeof(double));
+    }
     if (st->failed) {
         cl_destroy(w);
         return SPH_ERR_OUT_OF_MEMORY; /* CL_MEM_OBJECT_ALLOCATION_FAILURE and the like, logged */
@@ -1127,7 +1313,10 @@ const sph_backend_impl sph_backend_opencl_impl = {
                [SPH_PASS_SURFACE_TENSION] = cl_pass_surface_tension,
                [SPH_PASS_ADHESION] = cl_pass_adhesion,
                [SPH_PASS_BODY_FORCES] = cl_pass_body_forces, /* the body samples pass is the host's */
-               [SPH_PASS_INTEGRATE] = cl_pass_integrate},
+               [SPH_PASS_INTEGRATE] = cl_pass_integrate,
+               [SPH_PASS_DFSPH_FACTOR] = cl_pass_dfsph_factor,
+               [SPH_PASS_DIVERGENCE_SOLVE] = cl_pass_divergence_solve,
+               [SPH_PASS_DENSITY_SOLVE] = cl_pass_density_solve},
     .save_state = cl_save_state,
     .restore_state = cl_restore_state,
     .finish_step = cl_finish_step,

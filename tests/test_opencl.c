@@ -60,6 +60,7 @@ static int opencl_missing(void)
 
 /* A small dam break: a fluid column in a closed tank. */
 static float make_dam_max_speed = 0.0f; /* 0: the default guard */
+static sph_solver make_dam_solver = SPH_SOLVER_WCSPH;
 /* Effect strengths of the parity scenes: well above the defaults (1 and 1),
  * so that cohesion and adhesion move the particles far more than the
  * tolerance (each effect test measures how far) and a wrong term shows. */
@@ -69,6 +70,7 @@ static sph_world *make_dam(int dim, sph_backend backend, uint32_t effects, float
 {
     sph_world_def def = test_def(dim, log);
     def.max_speed = make_dam_max_speed;
+    def.solver = make_dam_solver;
     def.backend = backend;
     def.effects = effects;
     def.surface_tension = parity_gamma;
@@ -1155,6 +1157,229 @@ static void test_stats_and_cache(void **state)
     sph_world_destroy(c);
 }
 
+/* ---- SPH_SOLVER_DFSPH on the device (cl/sph_dfsph.cl) ------------------ */
+
+/* Stated tolerances of the DFSPH parity. The kernels evaluate the scalar
+ * passes' formulas in their order, so per iteration the two paths agree as
+ * WCSPH's do; the one designed difference is the mean error, a float tree
+ * sum on the device against a double sum on the host, which can end a solve
+ * that lands right at its tolerance one iteration apart (then the
+ * particles differ by a fraction of that iteration's correction). */
+#define DFSPH_STEPS 60
+#define DFSPH_POS_TOL 1e-3 /* m, after DFSPH_STEPS steps of 1/250 s; the spacing is 2e-2 (2D), 4e-2 (3D) */
+
+static void dfsph_stats_equal(const sph_stats *sa, const sph_stats *sb, int *worst_it)
+{
+    assert_int_equal(sa->substeps, sb->substeps);
+    const int dd = abs((int)sa->density_iterations - (int)sb->density_iterations);
+    const int dv = abs((int)sa->divergence_iterations - (int)sb->divergence_iterations);
+    assert_true(dd <= (int)sa->substeps && dv <= (int)sa->substeps); /* within 1 per solve */
+    if (dd > *worst_it) *worst_it = dd;
+    if (dv > *worst_it) *worst_it = dv;
+    if (getenv("SPH_TEST_VERBOSE"))
+        print_message("    it %u+%u / %u+%u, err %.9g %.9g / %.9g %.9g\n", sa->density_iterations,
+                      sa->divergence_iterations, sb->density_iterations, sb->divergence_iterations,
+                      (double)sa->density_solve_error, (double)sa->divergence_solve_error,
+                      (double)sb->density_solve_error, (double)sb->divergence_solve_error);
+    assert_int_equal(sa->solver_unconverged, sb->solver_unconverged);
+    assert_true(isfinite(sb->density_solve_error) && isfinite(sb->divergence_solve_error));
+    assert_true(fabsf(sa->density_solve_error - sb->density_solve_error) <=
+                1e-3f * sa->density_solve_error + 1e-7f + (dd ? sa->density_solve_error : 0.0f));
+    assert_true(fabsf(sa->divergence_solve_error - sb->divergence_solve_error) <=
+                1e-3f * sa->divergence_solve_error + 1e-7f + (dv ? sa->divergence_solve_error : 0.0f));
+}
+
+/* Scalar and OpenCL DFSPH on the same dam break: densities after one step,
+ * iteration counts and solve errors every step, positions after
+ * DFSPH_STEPS. Returns the position difference. */
+static double dfsph_parity(int dim, uint32_t effects, float dx)
+{
+    test_log la, lb;
+    make_dam_solver = SPH_SOLVER_DFSPH;
+    sph_world *a = make_dam(dim, SPH_BACKEND_SCALAR, effects, dx, &la);
+    sph_world *b = make_dam(dim, SPH_BACKEND_OPENCL, effects, dx, &lb);
+    make_dam_solver = SPH_SOLVER_WCSPH;
+    assert_int_equal(sph_world_backend(b), SPH_BACKEND_OPENCL);
+    const float dt = 1.0f / 250.0f;
+    assert_int_equal(sph_world_step(a, dt), SPH_OK);
+    assert_int_equal(sph_world_step(b, dt), SPH_OK);
+    double rho_rel = 0.0, pos = compare(a, b, dim, &rho_rel);
+    sph_stats sa, sb;
+    sph_world_get_stats(a, &sa);
+    sph_world_get_stats(b, &sb);
+    int worst_it = 0;
+    uint64_t its_a = 0, its_b = 0;
+    print_message("  DFSPH %dD %s, 1 step: density rel. diff %.3g, position diff %.3g m, iterations %u+%u "
+                  "(scalar) %u+%u (OpenCL)\n",
+                  dim, effects_label(effects), rho_rel, pos, sa.density_iterations, sa.divergence_iterations,
+                  sb.density_iterations, sb.divergence_iterations);
+    assert_true(rho_rel <= RHO_REL_TOL);
+    dfsph_stats_equal(&sa, &sb, &worst_it);
+    assert_true(sb.density_iterations >= 2 * sb.substeps && sb.divergence_iterations >= sb.substeps);
+    assert_true(fabs(sa.mean_neighbors - sb.mean_neighbors) <= 1e-4f);
+    assert_true(fabs(sa.max_density_error - sb.max_density_error) <= 1e-5f);
+    assert_true(fabs(sa.kinetic_energy - sb.kinetic_energy) <= 1e-3 * sa.kinetic_energy + 1e-9);
+    for (int s = 1; s < DFSPH_STEPS; ++s) {
+        assert_int_equal(sph_world_step(a, dt), SPH_OK);
+        assert_int_equal(sph_world_step(b, dt), SPH_OK);
+        sph_world_get_stats(a, &sa);
+        sph_world_get_stats(b, &sb);
+        dfsph_stats_equal(&sa, &sb, &worst_it);
+        its_a += sa.density_iterations + sa.divergence_iterations;
+        its_b += sb.density_iterations + sb.divergence_iterations;
+    }
+    pos = compare(a, b, dim, &rho_rel);
+    print_message("  DFSPH %dD %s, %d steps (%u particles): density rel. diff %.3g, position diff %.3g m; "
+                  "iterations %llu (scalar) %llu (OpenCL), worst step apart by %d\n",
+                  dim, effects_label(effects), DFSPH_STEPS, sph_world_particle_count(a), rho_rel, pos,
+                  (unsigned long long)its_a, (unsigned long long)its_b, worst_it);
+    assert_true(pos <= DFSPH_POS_TOL);
+    /* the solver ran on the device, pass by pass */
+    assert_true(sb.pass_enabled[SPH_PASS_DENSITY_SOLVE] && sb.pass_seconds[SPH_PASS_DENSITY_SOLVE] > 0.0);
+    assert_true(sb.pass_seconds[SPH_PASS_DIVERGENCE_SOLVE] > 0.0 && sb.pass_seconds[SPH_PASS_DFSPH_FACTOR] > 0.0);
+    assert_false(sb.pass_enabled[SPH_PASS_PRESSURE] || sb.pass_enabled[SPH_PASS_INTEGRATE]);
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+    return pos;
+}
+
+static void test_dfsph_parity_2d(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    dfsph_parity(2, SPH_EFFECT_VISCOSITY, 0.02f);
+    dfsph_parity(2, SPH_EFFECT_NONE, 0.02f);
+}
+
+static void test_dfsph_parity_3d(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    dfsph_parity(3, SPH_EFFECT_VISCOSITY, 0.04f);
+    dfsph_parity(3, SPH_EFFECT_NONE, 0.04f);
+}
+
+static void test_dfsph_parity_effects(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    dfsph_parity(2, SPH_EFFECT_VISCOSITY | SPH_EFFECT_SURFACE_TENSION, 0.02f);
+    dfsph_parity(2, SPH_EFFECT_VISCOSITY | SPH_EFFECT_ADHESION, 0.02f);
+    dfsph_parity(3, SPH_EFFECT_ALL, 0.04f);
+}
+
+/* The same OpenCL DFSPH run twice: bitwise the same particles and stats
+ * (the solves' sums are fixed-order trees, so no decision depends on how
+ * the device scheduled its work-groups). */
+static void test_dfsph_deterministic(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    for (int dim = 2; dim <= 3; ++dim) {
+        test_log la, lb;
+        const float dx = dim == 2 ? 0.02f : 0.04f;
+        make_dam_solver = SPH_SOLVER_DFSPH;
+        sph_world *a = make_dam(dim, SPH_BACKEND_OPENCL, SPH_EFFECT_ALL, dx, &la);
+        sph_world *b = make_dam(dim, SPH_BACKEND_OPENCL, SPH_EFFECT_ALL, dx, &lb);
+        make_dam_solver = SPH_SOLVER_WCSPH;
+        for (int s = 0; s < 40; ++s) {
+            assert_int_equal(sph_world_step(a, 1.0f / 250.0f), SPH_OK);
+            assert_int_equal(sph_world_step(b, 1.0f / 250.0f), SPH_OK);
+            sph_stats sa, sb;
+            sph_world_get_stats(a, &sa);
+            sph_world_get_stats(b, &sb);
+            assert_int_equal(sa.density_iterations, sb.density_iterations);
+            assert_int_equal(sa.divergence_iterations, sb.divergence_iterations);
+            assert_memory_equal(&sa.density_solve_error, &sb.density_solve_error, sizeof(float));
+            assert_memory_equal(&sa.divergence_solve_error, &sb.divergence_solve_error, sizeof(float));
+        }
+        fields fa, fb;
+        read_fields(a, &fa);
+        read_fields(b, &fb);
+        assert_int_equal(fa.n, fb.n);
+        assert_memory_equal(fa.x, fb.x, (size_t)fa.n * dim * sizeof(float));
+        assert_memory_equal(fa.v, fb.v, (size_t)fa.n * dim * sizeof(float));
+        assert_memory_equal(fa.rho, fb.rho, (size_t)fa.n * sizeof(float));
+        assert_memory_equal(fa.id, fb.id, (size_t)fa.n * sizeof(sph_particle_id));
+        print_message("  DFSPH %dD, all effects, 40 steps twice: %u particles bitwise equal\n", dim, fa.n);
+        free_fields(&fa);
+        free_fields(&fb);
+        sph_world_destroy(a);
+        sph_world_destroy(b);
+    }
+}
+
+/* The stats fields as the scalar path reports them: an iteration cap of 2
+ * with a tolerance no solve reaches counts every solve unconverged on both
+ * paths; the DFSPH kernels are in a DFSPH world's program only; rigid
+ * bodies stay refused on a DFSPH world, with the reason logged. */
+static void test_dfsph_stats(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    sph_world *w[2];
+    sph_stats st[2];
+    for (int k = 0; k < 2; ++k) {
+        test_log log;
+        sph_world_def def = test_def(2, &log);
+        def.backend = k ? SPH_BACKEND_OPENCL : SPH_BACKEND_SCALAR;
+        def.solver = SPH_SOLVER_DFSPH;
+        def.solver_max_iterations = 2;
+        def.solver_density_tolerance = 1e-7f;
+        def.solver_divergence_tolerance = 1e-7f;
+        def.particle_spacing = 0.02f;
+        assert_int_equal(sph_world_create(&def, &w[k]), SPH_OK);
+        const float tmin[3] = {0, 0, 0}, tmax[3] = {0.8f, 0.5f, 0.16f};
+        const float cmin[3] = {0, 0, 0}, cmax[3] = {0.25f, 0.35f, 0.16f};
+        assert_int_equal(sph_world_add_boundary_box(w[k], tmin, tmax, 0.02f, SPH_BOX_OPEN_TOP, NULL), SPH_OK);
+        assert_int_equal(sph_world_add_box(w[k], cmin, cmax, NULL, NULL), SPH_OK);
+        for (int s = 0; s < 3; ++s) assert_int_equal(sph_world_step(w[k], 1.0f / 250.0f), SPH_OK);
+        sph_world_get_stats(w[k], &st[k]);
+    }
+    print_message("  capped at 2 iterations: %u substeps, unconverged %u (scalar) %u (OpenCL), density error "
+                  "%.3g / %.3g, divergence error %.3g / %.3g\n",
+                  st[0].substeps, st[0].solver_unconverged, st[1].solver_unconverged, st[0].density_solve_error,
+                  st[1].density_solve_error, st[0].divergence_solve_error, st[1].divergence_solve_error);
+    for (int k = 0; k < 2; ++k) {
+        assert_int_equal(st[k].density_iterations, 2 * st[k].substeps);
+        assert_int_equal(st[k].divergence_iterations, 2 * st[k].substeps);
+        assert_int_equal(st[k].solver_unconverged, 2 * st[k].substeps);
+        assert_true(st[k].density_solve_error > 1e-7f && st[k].divergence_solve_error > 1e-7f);
+    }
+    assert_int_equal(st[0].substeps, st[1].substeps);
+    assert_true(fabsf(st[0].density_solve_error - st[1].density_solve_error) <= 1e-3f * st[0].density_solve_error);
+    assert_true(fabsf(st[0].divergence_solve_error - st[1].divergence_solve_error) <=
+                1e-3f * st[0].divergence_solve_error);
+#ifdef SPH_HAVE_OPENCL
+    int saw = 0;
+    for (uint32_t k = 0; k < st[1].device_kernel_count; ++k) {
+        saw += !strcmp(st[1].device_kernel_names[k], "dfsph_pressure_dv") && st[1].device_kernel_seconds[k] > 0.0;
+        assert_true(strcmp(st[1].device_kernel_names[k], "pressure") || st[1].device_kernel_seconds[k] == 0.0);
+    }
+    assert_int_equal(saw, 1);
+    assert_int_equal(sph_opencl_program_has_kernel(w[1], "dfsph_sources"), 1);
+    test_log lw;
+    sph_world *wc = make_dam(2, SPH_BACKEND_OPENCL, SPH_EFFECT_VISCOSITY, 0.02f, &lw);
+    assert_int_equal(sph_opencl_program_has_kernel(wc, "dfsph_sources"), 0); /* WCSPH: not compiled */
+    sph_world_destroy(wc);
+#endif
+    /* rigid bodies: refused on an OpenCL DFSPH world, with the reason */
+    test_log lb;
+    make_dam_solver = SPH_SOLVER_DFSPH;
+    sph_world *wb = make_dam(2, SPH_BACKEND_OPENCL, SPH_EFFECT_VISCOSITY, 0.02f, &lb);
+    make_dam_solver = SPH_SOLVER_WCSPH;
+    sph_body_def body = sph_body_def_default();
+    body.position[0] = 0.5f;
+    body.position[1] = 0.3f;
+    sph_body_id id;
+    assert_int_equal(sph_world_add_body(wb, &body, &id), SPH_ERR_INVALID_PARAMETER);
+    assert_non_null(strstr(lb.last, "DFSPH"));
+    print_message("  body on an OpenCL DFSPH world: %s\n", lb.last);
+    sph_world_destroy(wb);
+    sph_world_destroy(w[0]);
+    sph_world_destroy(w[1]);
+}
+
 /* 100 worlds, each stepped, without leaking OpenCL objects: the library
  * counts every create/retain and release (sph_cl_track). */
 static void test_no_leaks_100_worlds(void **state)
@@ -1259,7 +1484,15 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_kernel_build_failure),
         cmocka_unit_test(test_source_dir),
         cmocka_unit_test(test_stats_and_cache),
+        cmocka_unit_test(test_dfsph_parity_2d),
+        cmocka_unit_test(test_dfsph_parity_3d),
+        cmocka_unit_test(test_dfsph_parity_effects),
+        cmocka_unit_test(test_dfsph_deterministic),
+        cmocka_unit_test(test_dfsph_stats),
         cmocka_unit_test(test_no_leaks_100_worlds),
     };
+    /* SPH_TEST_FILTER=test_dfsph* runs only the tests whose names match */
+    const char *filter = getenv("SPH_TEST_FILTER");
+    if (filter && *filter) cmocka_set_test_filter(filter);
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -1,0 +1,256 @@
+/* The DFSPH solver (Bender & Koschier 2015) on the device, as the scalar
+ * passes of src/sph_dfsph.c (its header comment has the derivation and the
+ * notation: k_i = kappa_i / rho_i, factor_i = alpha_i / rho_i) with the
+ * per-particle steps from src/sph_formulas.h (sph_dfsph_*), the loops in
+ * the scalar order (fluid neighbours as listed by the density kernel, then
+ * the boundary samples, each in its own accumulator where the scalar code
+ * has one), so the two paths round alike. Only in the program when the
+ * world uses SPH_SOLVER_DFSPH (-DSPH_DFSPH).
+ *
+ * Per substep the host runs: dfsph_factor (after density; a = g, plus the
+ * viscosity sum with SPH_VISCOSITY), the effect kernels (add to a), the
+ * divergence solve (dfsph_sources in mode 0, then per iteration
+ * dfsph_pressure_dv and dfsph_sources again, each followed by dfsph_sum and
+ * a read of its one float), the density solve (dfsph_warm, dfsph_pressure_dv
+ * with the warm start, then dfsph_sources in mode 1 and the same loop) and
+ * dfsph_advect before the shared integrate kernel. */
+#ifdef SPH_DFSPH
+
+/* One fluid neighbour or boundary sample visit with the listed-or-search
+ * choice of cl/sph_pressure.cl: lists when they did not overflow. */
+#define SPH_DFSPH_FLUID_LOOP_(BODY)                                                                          \
+    do {                                                                                                     \
+        const uint nf_ = nbr[i] + 1;                                                                         \
+        if (nf_ <= SPH_NLIST_K)                                                                              \
+            SPH_CL_FOR_LISTED(nlist, SPH_NLIST_K, nf_, x, xi, BODY);                                         \
+        else                                                                                                 \
+            SPH_CL_FOR_NEIGHBORS(start, cell, x, mask, prm[P_INV_CELL], xi, prm[P_H2], BODY);                \
+    } while (0)
+#define SPH_DFSPH_WALL_LOOP_(BODY)                                                                           \
+    do {                                                                                                     \
+        const uint nw_ = bnbr[i];                                                                            \
+        if (nw_ <= SPH_BLIST_K)                                                                              \
+            SPH_CL_FOR_LISTED(blist, SPH_BLIST_K, nw_, bx, xi, BODY);                                        \
+        else                                                                                                 \
+            SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, prm[P_H2], BODY);            \
+    } while (0)
+
+/* alpha_i / rho_i (section 3.1) as sph_pass_dfsph_factor, and a_i = g, the
+ * first non-pressure acceleration; with SPH_VISCOSITY the same loop sums
+ * the viscosity term (cl/sph_viscosity.cl), added as sph_pass_viscosity
+ * adds it (a = g, then a += (mu / rho_i) sum). */
+__kernel void dfsph_factor(__global const float *x, uint n, __constant const float *prm,
+                           __global const uint *start, __global const int *cell, uint mask,
+                           __global const float *bx, __global const uint *bstart, __global const int *bcell,
+                           uint bmask, __global const float *bpsi, __global const float *rho,
+                           __global const float *v, __global const uint *nbr, __global const uint *bnbr,
+                           __global const uint *nlist, __global const uint *blist, __global float *factor,
+                           __global float *a)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    const sph_kernel_coeffs k = sph_cl_coeffs(prm);
+    const float m = prm[P_MASS];
+    float xi[3];
+    sph_cl_load(x, i, xi);
+    float g[3] = {0.0f, 0.0f, 0.0f}, sq = 0.0f;
+#ifdef SPH_VISCOSITY
+    float vi[3], vacc[3] = {0.0f, 0.0f, 0.0f};
+    sph_cl_load(v, i, vi);
+#define SPH_DFSPH_VISC_(r) SPH_VISCOSITY_PAIR(vacc)
+#else
+#define SPH_DFSPH_VISC_(r) (void)(r)
+    (void)v;
+#endif
+    SPH_DFSPH_FLUID_LOOP_({
+        const float r = sqrt(r2);
+        const float s = m * sph_kernel_grad_factor(&k, r);
+        for (int d = 0; d < SPH_DIM; ++d) {
+            g[d] += s * dx[d];
+            sq += s * s * dx[d] * dx[d];
+        }
+        SPH_DFSPH_VISC_(r);
+    });
+#undef SPH_DFSPH_VISC_
+    SPH_DFSPH_WALL_LOOP_({
+        const float s = bpsi[j] * sph_kernel_grad_factor(&k, sqrt(r2));
+        for (int d = 0; d < SPH_DIM; ++d) g[d] += s * dx[d];
+    });
+    float den = sq;
+    for (int d = 0; d < SPH_DIM; ++d) den += g[d] * g[d];
+    factor[i] = sph_dfsph_factor(den, sph_dfsph_factor_eps(prm[P_RHO0], prm[P_H]));
+#ifdef SPH_VISCOSITY
+    const float c = prm[P_MU] / rho[i];
+    for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] = prm[P_GRAVITY + d] + c * vacc[d];
+#else
+    for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] = prm[P_GRAVITY + d];
+    (void)rho;
+#endif
+}
+
+/* The sources of both solves and this iteration's k, from D rho_i / Dt =
+ * sum_j m (v_i - v_j) . grad W_ij + sum_b psi_b v_i . grad W_ib (static
+ * samples; as density_rate in src/sph_dfsph.c). mode 0, the divergence
+ * solve: src = D rho / Dt (clamped, 0 at the surface), k = src factor / dt.
+ * mode 1, the density solve: src = rho* - target, K = ksum + src factor /
+ * dt^2 (capped) into knext and k = K - ksum; dfsph_pressure_dv commits K
+ * into ksum only if the host iterates again, as the scalar loop does. */
+__kernel void dfsph_sources(__global const float *x, __global const float *v, uint n,
+                            __constant const float *prm, __global const uint *start, __global const int *cell,
+                            uint mask, __global const float *bx, __global const uint *bstart,
+                            __global const int *bcell, uint bmask, __global const float *bpsi,
+                            __global const float *rho, __global const uint *nbr, __global const uint *bnbr,
+                            __global const uint *nlist, __global const uint *blist,
+                            __global const float *factor, __global const float *ksum, uint mode, float dt,
+                            float inv_dt_or_dt2, float k_max, __global float *src, __global float *kk,
+                            __global float *knext)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    const sph_kernel_coeffs k = sph_cl_coeffs(prm);
+    const float m = prm[P_MASS];
+    float xi[3], vi[3];
+    sph_cl_load(x, i, xi);
+    sph_cl_load(v, i, vi);
+    float rate = 0.0f, brate = 0.0f;
+    SPH_DFSPH_FLUID_LOOP_({
+        const float s = m * sph_kernel_grad_factor(&k, sqrt(r2));
+        float dot = 0.0f;
+        for (int d = 0; d < SPH_DIM; ++d) dot += (vi[d] - v[SPH_DIM * j + d]) * dx[d];
+        rate += s * dot;
+    });
+    SPH_DFSPH_WALL_LOOP_({
+        const float s = bpsi[j] * sph_kernel_grad_factor(&k, sqrt(r2));
+        float dot = 0.0f;
+        for (int d = 0; d < SPH_DIM; ++d) dot += vi[d] * dx[d]; /* (v_i - v_b) with v_b = 0 */
+        brate += s * dot;
+    });
+    rate += brate;
+    if (mode == 0u) {
+        const uint min_nbrs = SPH_DIM == 3 ? SPH_DFSPH_MIN_NEIGHBORS_3D : SPH_DFSPH_MIN_NEIGHBORS_2D;
+        const float s = sph_dfsph_divergence_source(rate, nbr[i] + 1u + bnbr[i], min_nbrs);
+        src[i] = s;
+        kk[i] = sph_dfsph_divergence_k(s, factor[i], inv_dt_or_dt2, k_max);
+    } else {
+        const float s = sph_dfsph_density_source(rho[i], rate, dt, prm[P_RHO0]);
+        const float K = sph_dfsph_density_ksum(ksum[i], s, factor[i], inv_dt_or_dt2, k_max);
+        src[i] = s;
+        knext[i] = K;
+        kk[i] = K - ksum[i];
+    }
+}
+
+/* The pressure velocity change (1) of src/sph_dfsph.c with this
+ * iteration's k: dv_i = -dt sum_j m (k_i + k_j) grad W_ij
+ * - dt sum_b psi_b k_i grad W_ib. Reads only k and x of the neighbours, so
+ * v is updated in place; commit != 0 also takes the density solve's new sum
+ * (ksum = knext). */
+__kernel void dfsph_pressure_dv(__global const float *x, __global float *v, uint n, __constant const float *prm,
+                                __global const uint *start, __global const int *cell, uint mask,
+                                __global const float *bx, __global const uint *bstart,
+                                __global const int *bcell, uint bmask, __global const float *bpsi,
+                                __global const uint *nbr, __global const uint *bnbr, __global const uint *nlist,
+                                __global const uint *blist, __global const float *kk, float dt, uint commit,
+                                __global float *ksum, __global const float *knext)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    const sph_kernel_coeffs k = sph_cl_coeffs(prm);
+    const float m = prm[P_MASS];
+    float xi[3];
+    sph_cl_load(x, i, xi);
+    const float ki = kk[i];
+    float dv[3] = {0.0f, 0.0f, 0.0f};
+    SPH_DFSPH_FLUID_LOOP_({
+        const float ks = ki + kk[j];
+        if (ks != 0.0f) {
+            const float s = -dt * m * ks * sph_kernel_grad_factor(&k, sqrt(r2));
+            for (int d = 0; d < SPH_DIM; ++d) dv[d] += s * dx[d];
+        }
+    });
+    if (ki != 0.0f) {
+        const float ki_dt = dt * ki;
+        SPH_DFSPH_WALL_LOOP_({
+            const float s = -ki_dt * bpsi[j] * sph_kernel_grad_factor(&k, sqrt(r2));
+            for (int d = 0; d < SPH_DIM; ++d) dv[d] += s * dx[d];
+        });
+    }
+    for (int d = 0; d < SPH_DIM; ++d) v[SPH_DIM * i + d] += dv[d];
+    if (commit) ksum[i] = knext[i];
+}
+
+/* The density solve's start: v* = v + dt a, and the warm start k0 (half the
+ * last substep's pressure) in ksum and k. */
+__kernel void dfsph_warm(__global float *v, __global const float *a, __global const float *rho,
+                         __global const float *p, __global const float *factor, uint n, float dt,
+                         __global float *ksum, __global float *kk)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    for (int d = 0; d < SPH_DIM; ++d) v[SPH_DIM * i + d] += dt * a[SPH_DIM * i + d];
+    const float k0 = sph_dfsph_warm_k(p[i], rho[i], factor[i]);
+    ksum[i] = k0;
+    kk[i] = k0;
+}
+
+/* Before the shared integrate kernel: the displacement guard on v*
+ * (counted in *clamped), p = ksum rho^2 (the next warm start and the
+ * queries' pressure) and a = 0, so integrate only moves, collides and checks
+ * the domain, as the scalar advect calls sph_integrate_particle with a = 0. */
+__kernel void dfsph_advect(__global float *v, __global float *a, __global const float *rho,
+                           __global const float *ksum, __global float *p, uint n, float dt, float step_max,
+                           __global uint *clamped)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    float v2 = 0.0f;
+    for (int d = 0; d < SPH_DIM; ++d) v2 += v[SPH_DIM * i + d] * v[SPH_DIM * i + d];
+    const float s = sph_dfsph_step_scale(v2, dt, step_max);
+    if (s > 0.0f) {
+        for (int d = 0; d < SPH_DIM; ++d) v[SPH_DIM * i + d] *= s;
+        atomic_inc(clamped);
+    }
+    p[i] = ksum[i] * rho[i] * rho[i];
+    for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] = 0.0f;
+}
+
+/* The sort's gather for p, which only DFSPH carries from one substep to
+ * the next (the warm start; WCSPH's density kernel recomputes it): sorted
+ * slot k takes unsorted particle perm[k]'s, as the reorder kernel does for
+ * x, v and the ids (and sph_particles_apply_sort on the host). */
+__kernel void dfsph_reorder_p(__global const uint *perm, uint n, __global const float *p, __global float *p2)
+{
+    const uint k = get_global_id(0);
+    if (k >= n) return;
+    p2[k] = p[perm[k]];
+}
+
+/* sum of src over [0, n) into out[0], by one work-group of L items (a power
+ * of two): item l sums l, l + L, l + 2L, ... in order, then a fixed tree in
+ * local memory. The order of every addition is fixed by n and L alone, so
+ * the result does not depend on how the device schedules the work: the
+ * solve's convergence test, and with it the whole run, is deterministic.
+ * In double where the device has it (SPH_DFSPH_FP64), as the scalar solve
+ * sums in double: the mean errors then agree with the host's to float
+ * precision and the solves stop at the same iteration. */
+#ifdef SPH_DFSPH_FP64
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+typedef double sph_dfsph_acc;
+#else
+typedef float sph_dfsph_acc;
+#endif
+__kernel void dfsph_sum(__global const float *src, uint n, __local sph_dfsph_acc *lsum,
+                        __global sph_dfsph_acc *out)
+{
+    const uint lid = get_local_id(0), L = get_local_size(0);
+    sph_dfsph_acc s = 0.0f;
+    for (uint i = lid; i < n; i += L) s += (sph_dfsph_acc)src[i];
+    lsum[lid] = s;
+    for (uint h = L / 2; h > 0; h >>= 1) {
+        barrier(CLK_LOCAL_MEM_FENCE);
+        if (lid < h) lsum[lid] += lsum[lid + h];
+    }
+    if (lid == 0) out[0] = lsum[0];
+}
+
+#endif /* SPH_DFSPH */

@@ -145,11 +145,12 @@ __kernel void dfsph_sources(__global const float *x, __global const float *v, ui
  * - dt sum_b psi_b k_i grad W_ib. Reads only k and x of the neighbours, so
  * v is updated in place; commit != 0 also takes the density solve's new sum
  * (ksum = knext). */
-__kernel void dfsph_pressure_dv(__global const float *x, __global float *v, uint n, __constant const float *prm,
-                                __global const uint *start, __global const int *cell, uint mask,
-                                __global const float *bx, __global const uint *bstart,
-                                __global const int *bcell, uint bmask, __global const float *bpsi,
-                                __global const uint *nbr, __global const uint *bnbr, __global const uint *nlist,
+__kernel void dfsph_pressure_dv(__global const float *x, __global float *v, uint n,
+                                __constant const float *prm, __global const uint *start,
+                                __global const int *cell, uint mask, __global const float *bx,
+                                __global const uint *bstart, __global const int *bcell, uint bmask,
+                                __global const float *bpsi, __global const uint *nbr,
+                                __global const uint *bnbr, __global const uint *nlist,
                                 __global const uint *blist, __global const float *kk, float dt, uint commit,
                                 __global float *ksum, __global const float *knext)
 {

@@ -67,12 +67,16 @@ enum {
     T_COUNT
 };
 
-static const char *const timer_names[T_COUNT] = {
-    "hash_count",      "scan_chunks",   "scan_sums",  "scan_apply", "scatter",         "bucket_sort",
-    "reorder",         "density",       "pressure",   "normals",    "surface_tension", "adhesion",
-    "body_drag",       "body_reaction", "dfsph_factor", "dfsph_sources", "dfsph_pressure_dv", "dfsph_warm",
-    "dfsph_advect",    "dfsph_sum",     "dfsph_reorder_p",     "reduce_pre", "integrate",  "reduce_post",     "compact",
-    "debug_neighbors", "fill",          "copy"};
+static const char *const timer_names[T_COUNT] = {"hash_count",    "scan_chunks",       "scan_sums",
+                                                 "scan_apply",    "scatter",           "bucket_sort",
+                                                 "reorder",       "density",           "pressure",
+                                                 "normals",       "surface_tension",   "adhesion",
+                                                 "body_drag",     "body_reaction",     "dfsph_factor",
+                                                 "dfsph_sources", "dfsph_pressure_dv", "dfsph_warm",
+                                                 "dfsph_advect",  "dfsph_sum",         "dfsph_reorder_p",
+                                                 "reduce_pre",    "integrate",         "reduce_post",
+                                                 "compact",       "debug_neighbors",   "fill",
+                                                 "copy"};
 
 /* Whether kernel kid is in the program the world's effects build: the
  * effect kernels are compiled only with their -D option. The body kernels
@@ -129,14 +133,14 @@ typedef struct cl_state {
      * w->dfsph_*: factor, source, k, the density solve's sum and its next
      * value, and the one float of the mean-error sum */
     cl_mem dfactor, dsrc, dk, dksum, dknext, dsum;
-    int fp64; /* the device has doubles: dfsph_sum accumulates in double (-DSPH_DFSPH_FP64) */
-    uint32_t table, btable;       /* hash buckets (power of two) */
-    size_t local;                 /* reduction work-group size */
-    size_t kwg[K_COUNT];          /* CL_KERNEL_WORK_GROUP_SIZE of each kernel (0: unknown) */
-    uint32_t *partial_host;       /* REDUCE_GROUPS * 4 */
-    unsigned host_valid;          /* SPH_FIELD_* the host arrays hold */
-    int ids_stale;                /* device ids reordered or removed since the last sync */
-    uint32_t rank_n;              /* entries in the host rank arrays */
+    int fp64;               /* the device has doubles: dfsph_sum accumulates in double (-DSPH_DFSPH_FP64) */
+    uint32_t table, btable; /* hash buckets (power of two) */
+    size_t local;           /* reduction work-group size */
+    size_t kwg[K_COUNT];    /* CL_KERNEL_WORK_GROUP_SIZE of each kernel (0: unknown) */
+    uint32_t *partial_host; /* REDUCE_GROUPS * 4 */
+    unsigned host_valid;    /* SPH_FIELD_* the host arrays hold */
+    int ids_stale;          /* device ids reordered or removed since the last sync */
+    uint32_t rank_n;        /* entries in the host rank arrays */
     unsigned save_host_valid;
     int save_ids_stale;
     uint32_t save_rank_n, save_n;
@@ -715,8 +719,8 @@ static double dfsph_sources(sph_world *w, cl_state *st, int pass, unsigned mode,
     const uint32_t n = w->n;
     if (n == 0 || st->failed) return 0.0;
     set_args(w, st, K_DFSPH_SOURCES, "mmummmummmummmmmmmmufffmmm", st->x, st->v, n, st->params, st->start,
-             st->cell, st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->nbr,
-             st->bnbr, st->nlist, st->blist, st->dfactor, st->dksum, mode, (double)dt, (double)inv,
+             st->cell, st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho,
+             st->nbr, st->bnbr, st->nlist, st->blist, st->dfactor, st->dksum, mode, (double)dt, (double)inv,
              (double)k_max, st->dsrc, st->dk, st->dknext);
     run(w, st, K_DFSPH_SOURCES, pass, n, group_for(st, K_DFSPH_SOURCES));
     const size_t L = group_for(st, K_DFSPH_SUM);
@@ -994,14 +998,14 @@ static void cl_destroy(sph_world *w)
     if (!st) return;
     if (st->q) clFinish(st->q);
     harvest(st);
-    cl_mem *mems[] = {&st->params, &st->x,      &st->v,      &st->a,         &st->rho,      &st->p,
-                      &st->id,     &st->x2,     &st->v2,     &st->rho2,      &st->p2,       &st->id2,
-                      &st->cell,   &st->cell2,  &st->bucket, &st->perm,      &st->nbr,      &st->keep,
-                      &st->start,  &st->cursor, &st->sums,   &st->partial,   &st->bx,       &st->bpsi,
-                      &st->bcell,  &st->bstart, &st->sx,     &st->sv,        &st->srho,     &st->sp,
-                      &st->sid,    &st->bnbr,   &st->nlist,  &st->blist,     &st->clamped,  &st->normals,
-                      &st->bbeta,  &st->bv,     &st->bowner, &st->bfriction, &st->bsamples, &st->bforce,
-                      &st->dfactor, &st->dsrc,  &st->dk,     &st->dksum,     &st->dknext,   &st->dsum};
+    cl_mem *mems[] = {&st->params,  &st->x,      &st->v,      &st->a,         &st->rho,      &st->p,
+                      &st->id,      &st->x2,     &st->v2,     &st->rho2,      &st->p2,       &st->id2,
+                      &st->cell,    &st->cell2,  &st->bucket, &st->perm,      &st->nbr,      &st->keep,
+                      &st->start,   &st->cursor, &st->sums,   &st->partial,   &st->bx,       &st->bpsi,
+                      &st->bcell,   &st->bstart, &st->sx,     &st->sv,        &st->srho,     &st->sp,
+                      &st->sid,     &st->bnbr,   &st->nlist,  &st->blist,     &st->clamped,  &st->normals,
+                      &st->bbeta,   &st->bv,     &st->bowner, &st->bfriction, &st->bsamples, &st->bforce,
+                      &st->dfactor, &st->dsrc,   &st->dk,     &st->dksum,     &st->dknext,   &st->dsum};
     for (size_t i = 0; i < sizeof mems / sizeof mems[0]; ++i) release_mem(mems[i]);
     for (int i = 0; i < K_COUNT; ++i)
         if (st->k[i]) {
@@ -1073,7 +1077,9 @@ static void build_options(const sph_world *w, const cl_state *st, cl_device_id d
              (w->def.effects & SPH_EFFECT_VISCOSITY) ? " -DSPH_VISCOSITY=1" : "",
              (w->def.effects & SPH_EFFECT_SURFACE_TENSION) ? " -DSPH_SURFACE_TENSION=1" : "",
              (w->def.effects & SPH_EFFECT_ADHESION) ? " -DSPH_ADHESION=1" : "",
-             !dfsph ? "" : st->fp64 ? " -DSPH_DFSPH=1 -DSPH_DFSPH_FP64=1" : " -DSPH_DFSPH=1",
+             !dfsph     ? ""
+             : st->fp64 ? " -DSPH_DFSPH=1 -DSPH_DFSPH_FP64=1"
+                        : " -DSPH_DFSPH=1",
              (fp & CL_FP_CORRECTLY_ROUNDED_DIVIDE_SQRT) ? " -cl-fp32-correctly-rounded-divide-sqrt" : "",
              w->def.opencl_build_options ? " " : "",
              w->def.opencl_build_options ? w->def.opencl_build_options : "");
@@ -1189,7 +1195,8 @@ static sph_status cl_create(sph_world *w)
      * self included) and compression; longer ones are searched again. */
     /* doubles for the DFSPH mean-error sum, where the device has them */
     cl_device_fp_config fp64 = 0;
-    if (clGetDeviceInfo(st->dev, CL_DEVICE_DOUBLE_FP_CONFIG, sizeof fp64, &fp64, NULL) != CL_SUCCESS) fp64 = 0;
+    if (clGetDeviceInfo(st->dev, CL_DEVICE_DOUBLE_FP_CONFIG, sizeof fp64, &fp64, NULL) != CL_SUCCESS)
+        fp64 = 0;
     st->fp64 = fp64 != 0;
     st->nlist_k = w->dim == 2 ? 32u : 64u;
     st->blist_k = w->dim == 2 ? 32u : 64u;

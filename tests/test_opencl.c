@@ -473,14 +473,16 @@ static void test_parity_removal(void **state)
  * neighbours than the device's neighbour lists hold (32 in 2D, 64 in 3D),
  * so the pressure kernel (and, with all effects on, the normals, surface
  * tension and adhesion kernels) searches the grid again; still equal to
- * scalar. */
+ * scalar. Under both solvers (DFSPH's kernels search again too, and its
+ * pressure cap and displacement guard act here). */
 static void test_parity_dense_cluster(void **state)
 {
     (void)state;
     REQUIRE_OPENCL();
-    for (int run = 0; run < 4; ++run) {
+    for (int run = 0; run < 8; ++run) {
         const int dim = 2 + run % 2;
-        const uint32_t effects = run < 2 ? SPH_EFFECT_VISCOSITY : SPH_EFFECT_ALL;
+        const uint32_t effects = run % 4 < 2 ? SPH_EFFECT_VISCOSITY : SPH_EFFECT_ALL;
+        const sph_solver solver = run < 4 ? SPH_SOLVER_WCSPH : SPH_SOLVER_DFSPH;
         sph_world *w[2];
         const sph_backend be[2] = {SPH_BACKEND_SCALAR, SPH_BACKEND_OPENCL};
         test_log logs[2];
@@ -494,6 +496,7 @@ static void test_parity_dense_cluster(void **state)
         for (int k = 0; k < 2; ++k) {
             sph_world_def def = test_def(dim, &logs[k]);
             def.backend = be[k];
+            def.solver = solver;
             def.effects = effects;
             def.surface_tension = parity_gamma;
             def.adhesion = parity_beta;
@@ -506,8 +509,9 @@ static void test_parity_dense_cluster(void **state)
         }
         double rho_rel = 0.0;
         const double pos = compare(w[0], w[1], dim, &rho_rel);
-        print_message("  %dD %s, 150 particles in one cell: density rel. diff %.3g, position diff %.3g m\n",
-                      dim, effects_label(effects), rho_rel, pos);
+        print_message(
+            "  %s %dD %s, 150 particles in one cell: density rel. diff %.3g, position diff %.3g m\n",
+            solver == SPH_SOLVER_DFSPH ? "DFSPH" : "WCSPH", dim, effects_label(effects), rho_rel, pos);
         assert_true(rho_rel <= RHO_REL_TOL && pos <= 1e-6);
         for (int k = 0; k < 2; ++k) sph_world_destroy(w[k]);
     }
@@ -1236,7 +1240,8 @@ static double dfsph_parity(int dim, uint32_t effects, float dx)
     assert_true(pos <= DFSPH_POS_TOL);
     /* the solver ran on the device, pass by pass */
     assert_true(sb.pass_enabled[SPH_PASS_DENSITY_SOLVE] && sb.pass_seconds[SPH_PASS_DENSITY_SOLVE] > 0.0);
-    assert_true(sb.pass_seconds[SPH_PASS_DIVERGENCE_SOLVE] > 0.0 && sb.pass_seconds[SPH_PASS_DFSPH_FACTOR] > 0.0);
+    assert_true(sb.pass_seconds[SPH_PASS_DIVERGENCE_SOLVE] > 0.0 &&
+                sb.pass_seconds[SPH_PASS_DFSPH_FACTOR] > 0.0);
     assert_false(sb.pass_enabled[SPH_PASS_PRESSURE] || sb.pass_enabled[SPH_PASS_INTEGRATE]);
     sph_world_destroy(a);
     sph_world_destroy(b);
@@ -1249,6 +1254,7 @@ static void test_dfsph_parity_2d(void **state)
     REQUIRE_OPENCL();
     dfsph_parity(2, SPH_EFFECT_VISCOSITY, 0.02f);
     dfsph_parity(2, SPH_EFFECT_NONE, 0.02f);
+    dfsph_parity(2, SPH_EFFECT_VISCOSITY, 0.01f); /* 875 particles: 14 items per lane of the sum */
 }
 
 static void test_dfsph_parity_3d(void **state)
@@ -1338,8 +1344,9 @@ static void test_dfsph_stats(void **state)
     }
     print_message("  capped at 2 iterations: %u substeps, unconverged %u (scalar) %u (OpenCL), density error "
                   "%.3g / %.3g, divergence error %.3g / %.3g\n",
-                  st[0].substeps, st[0].solver_unconverged, st[1].solver_unconverged, st[0].density_solve_error,
-                  st[1].density_solve_error, st[0].divergence_solve_error, st[1].divergence_solve_error);
+                  st[0].substeps, st[0].solver_unconverged, st[1].solver_unconverged,
+                  st[0].density_solve_error, st[1].density_solve_error, st[0].divergence_solve_error,
+                  st[1].divergence_solve_error);
     for (int k = 0; k < 2; ++k) {
         assert_int_equal(st[k].density_iterations, 2 * st[k].substeps);
         assert_int_equal(st[k].divergence_iterations, 2 * st[k].substeps);
@@ -1347,14 +1354,17 @@ static void test_dfsph_stats(void **state)
         assert_true(st[k].density_solve_error > 1e-7f && st[k].divergence_solve_error > 1e-7f);
     }
     assert_int_equal(st[0].substeps, st[1].substeps);
-    assert_true(fabsf(st[0].density_solve_error - st[1].density_solve_error) <= 1e-3f * st[0].density_solve_error);
+    assert_true(fabsf(st[0].density_solve_error - st[1].density_solve_error) <=
+                1e-3f * st[0].density_solve_error);
     assert_true(fabsf(st[0].divergence_solve_error - st[1].divergence_solve_error) <=
                 1e-3f * st[0].divergence_solve_error);
 #ifdef SPH_HAVE_OPENCL
     int saw = 0;
     for (uint32_t k = 0; k < st[1].device_kernel_count; ++k) {
-        saw += !strcmp(st[1].device_kernel_names[k], "dfsph_pressure_dv") && st[1].device_kernel_seconds[k] > 0.0;
-        assert_true(strcmp(st[1].device_kernel_names[k], "pressure") || st[1].device_kernel_seconds[k] == 0.0);
+        saw += !strcmp(st[1].device_kernel_names[k], "dfsph_pressure_dv") &&
+               st[1].device_kernel_seconds[k] > 0.0;
+        assert_true(strcmp(st[1].device_kernel_names[k], "pressure") ||
+                    st[1].device_kernel_seconds[k] == 0.0);
     }
     assert_int_equal(saw, 1);
     assert_int_equal(sph_opencl_program_has_kernel(w[1], "dfsph_sources"), 1);

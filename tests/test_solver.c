@@ -410,20 +410,32 @@ static void test_bad_parameters(void **state)
     assert_true(d.solver_density_tolerance == 0.001f && d.solver_divergence_tolerance == 0.001f);
 }
 
-/* OpenCL has no solver kernels: refused with a reason; AUTO falls back. */
-static void test_opencl_refuses_dfsph(void **state)
+/* OpenCL runs DFSPH too (tests/test_opencl.c compares it with the scalar
+ * path): where an OpenCL device exists the world is created on it, and AUTO
+ * picks it as it does for WCSPH; where none exists (or OPENCL=0) the refusal
+ * names the missing platform, not the solver. */
+static void test_opencl_runs_dfsph(void **state)
 {
     (void)state;
     test_log log;
     sph_world_def d = test_def(2, &log);
     d.solver = SPH_SOLVER_DFSPH;
     d.backend = SPH_BACKEND_OPENCL;
-    expect_refused(&d, &log, SPH_ERR_BACKEND_UNAVAILABLE, "");
-    assert_true(strstr(log.last, "DFSPH") || strstr(log.last, "not part of this build"));
-    d.backend = SPH_BACKEND_AUTO;
     sph_world *w = NULL;
+    const sph_status st = sph_world_create(&d, &w);
+    if (st == SPH_ERR_BACKEND_UNAVAILABLE) {
+        assert_null(w);
+        assert_null(strstr(log.last, "DFSPH"));
+        print_message("  no OpenCL here: %s\n", log.last);
+    } else {
+        assert_int_equal(st, SPH_OK);
+        assert_int_equal(sph_world_backend(w), SPH_BACKEND_OPENCL);
+        sph_world_destroy(w);
+    }
+    d.backend = SPH_BACKEND_AUTO;
+    w = NULL;
     assert_int_equal(sph_world_create(&d, &w), SPH_OK);
-    assert_true(sph_world_backend(w) != SPH_BACKEND_OPENCL);
+    assert_true(st != SPH_OK || sph_world_backend(w) == SPH_BACKEND_OPENCL);
     sph_world_destroy(w);
 }
 
@@ -499,7 +511,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_bad_parameters),
-        cmocka_unit_test(test_opencl_refuses_dfsph),
+        cmocka_unit_test(test_opencl_runs_dfsph),
         cmocka_unit_test(test_pipeline_and_memory),
         cmocka_unit_test(test_tank_2d),
         cmocka_unit_test(test_tank_3d),

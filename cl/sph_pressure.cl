@@ -6,7 +6,9 @@
  * With SPH_VISCOSITY the same neighbour loop also sums the viscosity term of
  * cl/sph_viscosity.cl (SPH_VISCOSITY_PAIR), in its own accumulator added
  * last, so the result is bitwise that of the two scalar passes while the
- * neighbours are searched once instead of twice (the search dominates). */
+ * neighbours are searched once instead of twice (the search dominates).
+ * Not in a DFSPH world's program (its solver is cl/sph_dfsph.cl). */
+#ifndef SPH_DFSPH
 
 __kernel void pressure(__global const float *x, uint n, __constant const float *prm,
                        __global const uint *start, __global const int *cell, uint mask,
@@ -68,3 +70,5 @@ __kernel void pressure(__global const float *x, uint n, __constant const float *
     (void)v;
 #endif
 }
+
+#endif /* !SPH_DFSPH */

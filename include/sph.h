@@ -582,7 +582,7 @@ typedef enum sph_pass {
 SPH_API const char *sph_pass_name(sph_pass pass);
 
 /// Size of the per-kernel arrays in sph_stats.
-#define SPH_MAX_DEVICE_KERNELS 20
+#define SPH_MAX_DEVICE_KERNELS 32
 
 /// Figures from the last sph_world_step (cumulative where said).
 typedef struct sph_stats {

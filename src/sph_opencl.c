@@ -86,7 +86,9 @@ static const char *const timer_names[T_COUNT] = {"hash_count",    "scan_chunks",
  * that step by a build (~0.7 s on PoCL) and could fail there. */
 static int kernel_built(const sph_world *w, int kid)
 {
+    /* the solver's kernels: a DFSPH world's program has its own, not WCSPH's pressure */
     if (kid >= K_DFSPH_FACTOR && kid <= K_DFSPH_REORDER_P) return w->def.solver == SPH_SOLVER_DFSPH;
+    if (kid == K_PRESSURE) return w->def.solver != SPH_SOLVER_DFSPH;
     if (kid == K_BODY_DRAG) return (w->def.effects & SPH_EFFECT_VISCOSITY) != 0;
     if (kid == K_NORMALS || kid == K_SURFACE_TENSION)
         return (w->def.effects & SPH_EFFECT_SURFACE_TENSION) != 0;

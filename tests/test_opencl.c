@@ -1331,6 +1331,7 @@ static void test_dfsph_stats(void **state)
         def.backend = k ? SPH_BACKEND_OPENCL : SPH_BACKEND_SCALAR;
         def.solver = SPH_SOLVER_DFSPH;
         def.solver_max_iterations = 2;
+        def.effects = SPH_EFFECT_ALL; /* every kernel in the program: the stats list holds them all */
         def.solver_density_tolerance = 1e-7f;
         def.solver_divergence_tolerance = 1e-7f;
         def.particle_spacing = 0.02f;
@@ -1359,15 +1360,17 @@ static void test_dfsph_stats(void **state)
     assert_true(fabsf(st[0].divergence_solve_error - st[1].divergence_solve_error) <=
                 1e-3f * st[0].divergence_solve_error);
 #ifdef SPH_HAVE_OPENCL
-    int saw = 0;
+    int saw = 0, timed = 0;
     for (uint32_t k = 0; k < st[1].device_kernel_count; ++k) {
         saw += !strcmp(st[1].device_kernel_names[k], "dfsph_pressure_dv") &&
                st[1].device_kernel_seconds[k] > 0.0;
-        assert_true(strcmp(st[1].device_kernel_names[k], "pressure") ||
-                    st[1].device_kernel_seconds[k] == 0.0);
+        timed += !strcmp(st[1].device_kernel_names[k], "integrate") && st[1].device_kernel_seconds[k] > 0.0;
+        assert_true(strcmp(st[1].device_kernel_names[k], "pressure")); /* WCSPH's: not in this program */
     }
+    assert_int_equal(timed, 1); /* the list did not run out before the last kernels */
     assert_int_equal(saw, 1);
     assert_int_equal(sph_opencl_program_has_kernel(w[1], "dfsph_sources"), 1);
+    assert_int_equal(sph_opencl_program_has_kernel(w[1], "pressure"), 0);
     test_log lw;
     sph_world *wc = make_dam(2, SPH_BACKEND_OPENCL, SPH_EFFECT_VISCOSITY, 0.02f, &lw);
     assert_int_equal(sph_opencl_program_has_kernel(wc, "dfsph_sources"), 0); /* WCSPH: not compiled */

@@ -146,9 +146,9 @@ typedef enum sph_solver {
     /// divergence-free solve and a constant-density solve per substep, to
     /// def.solver_density_tolerance; substeps are limited by the flow speed
     /// only (no speed of sound), so they are much longer. def.eos, stiffness
-    /// and sound_speed are then unused. Scalar and SIMD backends (SIMD runs
-    /// the solver's passes on the scalar reference path); OpenCL refuses it
-    /// with SPH_ERR_BACKEND_UNAVAILABLE.
+    /// and sound_speed are then unused. Every backend: scalar, SIMD (which
+    /// runs the solver's passes on the scalar reference path) and OpenCL
+    /// (the whole solve on the device, cl/sph_dfsph.cl).
     SPH_SOLVER_DFSPH
 } sph_solver;
 

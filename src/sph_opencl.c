@@ -22,6 +22,13 @@
  * small vector per body sample, which the host sums per body in sample
  * order, as the scalar pass does.
  *
+ * SPH_SOLVER_DFSPH (cl/sph_dfsph.cl): the density kernel leaves p alone
+ * (the solver's, sorted with the particles), the factor kernel replaces
+ * pressure, and the divergence and density solves iterate on the device,
+ * each iteration reading back one number (the fixed-order sum of the
+ * sources) for the host's convergence test, as the scalar solver decides
+ * it; the density solve ends with the integrate kernel (a = 0).
+ *
  * Rollback keeps a device-side copy of x, v, rho, p and ids made at the start
  * of each step (five buffer copies on the device, no transfer): cheaper than
  * reading the state back every step, and exact. */
@@ -131,18 +138,13 @@ typedef struct cl_state {
     float *force_host;            /* bscap * dim */
     uint32_t nlisted;             /* body samples in the list */
     cl_mem sx, sv, srho, sp, sid; /* rollback copy */
-    /* SPH_SOLVER_DFSPH scratch (cap floats each, only in a DFSPH world), as
-     * w->dfsph_*: factor, source, k, the density solve's sum and its next
-     * value, and the one float of the mean-error sum */
-    cl_mem dfactor, dsrc, dk, dksum, dknext, dsum;
-    int fp64;               /* the device has doubles: dfsph_sum accumulates in double (-DSPH_DFSPH_FP64) */
-    uint32_t table, btable; /* hash buckets (power of two) */
-    size_t local;           /* reduction work-group size */
-    size_t kwg[K_COUNT];    /* CL_KERNEL_WORK_GROUP_SIZE of each kernel (0: unknown) */
-    uint32_t *partial_host; /* REDUCE_GROUPS * 4 */
-    unsigned host_valid;    /* SPH_FIELD_* the host arrays hold */
-    int ids_stale;          /* device ids reordered or removed since the last sync */
-    uint32_t rank_n;        /* entries in the host rank arrays */
+    uint32_t table, btable;       /* hash buckets (power of two) */
+    size_t local;                 /* reduction work-group size */
+    size_t kwg[K_COUNT];          /* CL_KERNEL_WORK_GROUP_SIZE of each kernel (0: unknown) */
+    uint32_t *partial_host;       /* REDUCE_GROUPS * 4 */
+    unsigned host_valid;          /* SPH_FIELD_* the host arrays hold */
+    int ids_stale;                /* device ids reordered or removed since the last sync */
+    uint32_t rank_n;              /* entries in the host rank arrays */
     unsigned save_host_valid;
     int save_ids_stale;
     uint32_t save_rank_n, save_n;
@@ -151,6 +153,12 @@ typedef struct cl_state {
     pending_event pending[PENDING_MAX];
     int npending;
     double timer_s[T_COUNT], pass_s[SPH_PASS_COUNT];
+    /* SPH_SOLVER_DFSPH scratch (cap floats each, only in a DFSPH world), as
+     * w->dfsph_*: factor, source, k, the density solve's sum and its next
+     * value; and the mean-error sum (one double, or float without fp64) */
+    cl_mem dfactor, dsrc, dk, dksum, dknext, dsum;
+    /* the device has doubles: dfsph_sum accumulates in double (-DSPH_DFSPH_FP64) */
+    int fp64;
 } cl_state;
 
 static cl_state *state_of(const sph_world *w) { return (cl_state *)w->backend_state; }

@@ -5,7 +5,9 @@
  * removal and host-side removal, rigid bodies (a kinematic and a dynamic
  * body, with and without viscosity and adhesion, and a rollback with
  * bodies), the device sort and neighbour search
- * against brute force, rollback, interop buffers,
+ * against brute force, rollback, interop buffers, the DFSPH solver (parity
+ * with scalar in 2D and 3D with every effect set, determinism, its stats,
+ * bodies refused),
  * and the failures (no platform, bad device index, a kernel that does not
  * build, 100 worlds without leaking OpenCL objects).
  *

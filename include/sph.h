@@ -159,9 +159,9 @@ typedef enum sph_solver {
     /// divergence-free solve and a constant-density solve per substep, to
     /// def.solver_density_tolerance; substeps are limited by the flow speed
     /// only (no speed of sound), so they are much longer. def.eos, stiffness
-    /// and sound_speed are then unused. Scalar and SIMD backends (SIMD runs
-    /// the solver's passes on the scalar reference path); OpenCL refuses it
-    /// with SPH_ERR_BACKEND_UNAVAILABLE.
+    /// and sound_speed are then unused. Every backend: scalar, SIMD (which
+    /// runs the solver's passes on the scalar reference path) and OpenCL
+    /// (the whole solve on the device, cl/sph_dfsph.cl).
     SPH_SOLVER_DFSPH
 } sph_solver;
 
@@ -638,7 +638,7 @@ typedef enum sph_pass {
 SPH_API const char *sph_pass_name(sph_pass pass);
 
 /// Size of the per-kernel arrays in sph_stats.
-#define SPH_MAX_DEVICE_KERNELS 20
+#define SPH_MAX_DEVICE_KERNELS 32
 
 /// Figures from the last sph_world_step (cumulative where said).
 typedef struct sph_stats {

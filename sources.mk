@@ -70,6 +70,7 @@ SPH_TESTS = \
 	test_simd \
 	test_bodies \
 	test_periodic \
+	test_viscous_flows \
 	test_render
 
 # test_render and examples/render_osmesa.c need OSMesa and libpng; the Makefile

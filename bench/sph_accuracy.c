@@ -49,12 +49,13 @@ typedef struct setting {
     float h_ratio;       /* support radius / spacing */
     float stiffness_scale;
     float cfl;
-    int kernel, eos;  /* -1 = keep */
-    int solver;       /* -1 = keep */
-    float tolerance;  /* DFSPH density tolerance */
-    uint32_t effects; /* added to the case's effects (XSPH) */
-    int backend;      /* -1 = scalar */
-    int quality;      /* 0 = none, else the preset applied last */
+    int kernel, eos;           /* -1 = keep */
+    int solver;                /* -1 = keep */
+    float tolerance;           /* DFSPH density tolerance */
+    uint32_t effects;          /* added to the case's effects (XSPH) */
+    int backend;               /* -1 = scalar */
+    int quality;               /* 0 = none, else the preset applied last */
+    float background_pressure; /* Pa; 0 = keep */
 } setting;
 
 typedef struct result {
@@ -69,8 +70,8 @@ typedef struct study_case {
     const char *name, *title, *error_name;
     sph_world_def (*base)(void);
     result (*run)(const sph_world_def *d);
-    int small_sweep; /* 3D and costly cases: fewer rows */
-    int needs_periodic;
+    int small_sweep;    /* 3D and costly cases: fewer rows */
+    int needs_periodic; /* periodic and without a free surface */
 } study_case;
 
 static sph_world_def study_def(int dim, float dx)
@@ -107,6 +108,7 @@ static sph_world_def def_for(const study_case *c, const setting *s)
     if (s->tolerance > 0.0f) d.solver_density_tolerance = s->tolerance;
     d.effects |= s->effects;
     if (s->backend >= 0) d.backend = (sph_backend)s->backend;
+    if (s->background_pressure > 0.0f) d.background_pressure = s->background_pressure;
     d.quality = (sph_quality)s->quality; /* the preset's knobs win over the case's (sph_world_create) */
     return d;
 }
@@ -380,7 +382,7 @@ static setting none(void)
     return s;
 }
 
-static int build_sweep(setting *out, int full, int small, float base_dx)
+static int build_sweep(setting *out, int full, int small, int confined, float base_dx)
 {
     int n = 0;
     setting s;
@@ -435,6 +437,11 @@ static int build_sweep(setting *out, int full, int small, float base_dx)
         s.solver = SPH_SOLVER_DFSPH;
         s.tolerance = tols[i];
         n = add(out, n, s, "DFSPH tol %g", (double)tols[i]);
+    }
+    if (confined) { /* no free surface: a background pressure may be used */
+        s = none();
+        s.background_pressure = 1e4f;
+        n = add(out, n, s, "background p 10 kPa");
     }
     /* the API's presets (sph_quality), on the case's scene */
     static const char *qname[] = {"", "fast", "balanced", "accurate"};
@@ -551,7 +558,7 @@ int main(int argc, char **argv)
         setting set[MAX_SETTINGS];
         static result res[MAX_SETTINGS];
         const sph_world_def base = cases[c].base();
-        int n = build_sweep(set, full, cases[c].small_sweep, base.particle_spacing);
+        int n = build_sweep(set, full, cases[c].small_sweep, cases[c].needs_periodic, base.particle_spacing);
         if (only_settings) { /* a quick check of some rows: keep those whose label has the text */
             int kept = 0;
             for (int i = 0; i < n; ++i)

@@ -17,9 +17,9 @@
 #endif
 
 typedef struct flow_result {
-    double error;     /* the case's figure (below) */
-    double measured;  /* Poiseuille: centreline u, m/s; Taylor-Green: KE decay rate, 1/s */
-    double expected;  /* the same, exact */
+    double error;    /* the case's figure (below) */
+    double measured; /* Poiseuille: centreline u, m/s; Taylor-Green: KE decay rate, 1/s */
+    double expected; /* the same, exact */
     uint32_t particles;
     uint64_t substeps;
     int failed; /* a create, add or step did not return SPH_OK */
@@ -112,12 +112,13 @@ static inline flow_result poiseuille_run(const sph_world_def *d)
 }
 
 #define TG_L 1.0f /* period in x and y, m */
-#define TG_U 0.1f /* velocity scale, m/s */
+#define TG_U 1.0f /* velocity scale, m/s: with L = 1 the reference's b = -8 pi^2 / Re holds */
 #define TG_RE 100.0f
 
 /* The 2D Taylor-Green vortex, periodic in x and y:
  * u = -U cos(2 pi x) sin(2 pi y), v = U sin(2 pi x) cos(2 pi y), decaying as
- * e^{bt}, b = -8 pi^2 / Re, so the kinetic energy decays as e^{2bt}.
+ * e^{bt}, b = -8 pi^2 nu / L^2 = -8 pi^2 / Re (U = L = 1), so the kinetic
+ * energy decays as e^{2bt}.
  * Negative pressures are kept (the vortex needs them); nu = U L / Re. */
 static inline sph_world_def taylorgreen_def(float dx)
 {
@@ -126,7 +127,7 @@ static inline sph_world_def taylorgreen_def(float dx)
     d.particle_capacity = FLOW_MAX;
     d.boundary_capacity = 0;
     d.max_substeps = 100000;
-    d.stiffness = 100.0f; /* c0 = 10 m/s = 100 U */
+    d.stiffness = 100.0f; /* c0 = 10 m/s = 10 U (Mach 0.1) */
     d.sound_speed = 10.0f;
     d.viscosity = TG_U * TG_L / TG_RE * d.rest_density;
     d.gravity[1] = 0.0f;
@@ -144,7 +145,7 @@ static inline flow_result taylorgreen_run(const sph_world_def *d, float seconds)
     flow_result r;
     memset(&r, 0, sizeof r);
     r.error = 1.0;
-    r.expected = 2.0 * (-8.0 * M_PI * M_PI / TG_RE);
+    r.expected = 2.0 * (-8.0 * M_PI * M_PI * (TG_U / TG_L) / TG_RE); /* 2b, b = -8 pi^2 nu / L^2 */
     sph_world *w = NULL;
     if (sph_world_create(d, &w) != SPH_OK) {
         r.failed = 1;

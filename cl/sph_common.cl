@@ -20,6 +20,9 @@
 #define P_VISC_C 5
 #define P_EPS_R 6
 #define P_MASS 7
+#ifndef SPH_PBACK /* def.background_pressure, a -D option when non-zero */
+#define SPH_PBACK 0.0f
+#endif
 #define P_RHO0 8
 #define P_STIFF 9
 #define P_MU 10

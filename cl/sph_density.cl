@@ -36,7 +36,7 @@ __kernel void density(__global const float *x, uint n, __constant const float *p
     bnbr_out[i] = bnbrs;
     rho_out[i] = rho;
 #ifndef SPH_DFSPH
-    p_out[i] = sph_eos_pressure(SPH_EOS, rho, prm[P_RHO0], prm[P_STIFF], SPH_CLAMP);
+    p_out[i] = sph_eos_pressure(SPH_EOS, rho, prm[P_RHO0], prm[P_STIFF], SPH_PBACK, SPH_CLAMP);
 #else
     (void)p_out; /* DFSPH: p is the solver's, kept between substeps (the warm start) */
 #endif

@@ -269,6 +269,12 @@ typedef struct sph_world_def {
     float wall_friction;
     /// Gravity in m/s^2; z ignored in 2D. Default {0, -9.81, 0}.
     float gravity[3];
+    /// Background pressure p_b in Pa added to the equation of state's
+    /// pressure, >= 0. Default 0. For confined and periodic flows (the
+    /// Taylor-Green vortex of docs/accuracy.md): it keeps p > 0 and the
+    /// particles ordered. Never with a free surface: there it pushes the
+    /// surface particles out.
+    float background_pressure;
     /// Clamp negative pressures to 0 (removes tensile instability at free
     /// surfaces). Default 1.
     int clamp_negative_pressure;

@@ -21,6 +21,7 @@ sph_world_def sph_world_def_default(void)
     d.gravity[0] = 0.0f;
     d.gravity[1] = -9.81f;
     d.gravity[2] = 0.0f;
+    d.background_pressure = 0.0f;
     d.clamp_negative_pressure = 1;
     d.max_speed = 0.0f;
     d.particle_capacity = 16384;
@@ -183,6 +184,9 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
     if (!(d->xsph_factor >= 0.0f && d->xsph_factor <= 1.0f)) /* also refuses NaN */
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "xsph_factor %g must be in [0, 1]",
                         (double)d->xsph_factor);
+    if (!(d->background_pressure >= 0.0f) || !isfinite(d->background_pressure))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "background_pressure %g must be >= 0 and finite",
+                        (double)d->background_pressure);
     if (!(d->wall_friction >= 0.0f && d->wall_friction <= 1.0f))
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "wall_friction %g must be in [0, 1]",
                         (double)d->wall_friction);

@@ -177,9 +177,12 @@ SPH_FN float sph_kernel_lap_w(const sph_kernel_coeffs *k, float r)
 
 /* Pressure from density. Linear: p = k (rho - rho0) (Mueller 2003, eq. 12).
  * Tait: p = B ((rho/rho0)^7 - 1), B = rho0 c0^2 / 7 (Becker & Teschner 2007,
- * eq. 6). stiff is k (linear) or B (Tait). Negative pressures are clamped to 0
- * when clamp != 0 (removes tensile instability at the free surface). */
-SPH_FN float sph_eos_pressure(int eos, float rho, float rho0, float stiff, int clamp)
+ * eq. 6). stiff is k (linear) or B (Tait). p_back is a background pressure
+ * added to either (Morris et al. 1997, eq. 13 writes p = c^2 rho as the same
+ * kind of offset; it keeps p > 0 in confined flows, against the tensile
+ * instability). Negative pressures are clamped to 0 when clamp != 0 (removes
+ * tensile instability at the free surface). */
+SPH_FN float sph_eos_pressure(int eos, float rho, float rho0, float stiff, float p_back, int clamp)
 {
     float p;
     if (eos == SPH_EOS_K_TAIT) {
@@ -188,6 +191,7 @@ SPH_FN float sph_eos_pressure(int eos, float rho, float rho0, float stiff, int c
     } else {
         p = stiff * (rho - rho0);
     }
+    p += p_back;
     return (clamp && p < 0.0f) ? 0.0f : p;
 }
 

@@ -1098,14 +1098,17 @@ static void build_options(const sph_world *w, const cl_state *st, cl_device_id d
                            (double)g->half_period[a]);
     }
     const int dfsph = w->def.solver == SPH_SOLVER_DFSPH;
+    char pback[64] = ""; /* the background pressure's very bits, as the periodic constants */
+    if (w->def.background_pressure != 0.0f)
+        snprintf(pback, sizeof pback, " -DSPH_PBACK=%af", (double)w->def.background_pressure);
     snprintf(out, size,
              "-cl-std=CL1.2 -DSPH_DIM=%d -DSPH_KERNEL=%d -DSPH_EOS=%d -DSPH_CLAMP=%d -DSPH_NLIST_K=%u "
-             "-DSPH_BLIST_K=%u%s%s%s%s%s%s%s%s",
+             "-DSPH_BLIST_K=%u%s%s%s%s%s%s%s%s%s",
              w->dim, (int)w->def.kernel, (int)w->def.eos, w->def.clamp_negative_pressure ? 1 : 0,
              (unsigned)st->nlist_k, (unsigned)st->blist_k,
              (w->def.effects & SPH_EFFECT_VISCOSITY) ? " -DSPH_VISCOSITY=1" : "",
              (w->def.effects & SPH_EFFECT_SURFACE_TENSION) ? " -DSPH_SURFACE_TENSION=1" : "",
-             (w->def.effects & SPH_EFFECT_ADHESION) ? " -DSPH_ADHESION=1" : "", per,
+             (w->def.effects & SPH_EFFECT_ADHESION) ? " -DSPH_ADHESION=1" : "", per, pback,
              !dfsph     ? ""
              : st->fp64 ? " -DSPH_DFSPH=1 -DSPH_DFSPH_FP64=1"
                         : " -DSPH_DFSPH=1",

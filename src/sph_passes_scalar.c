@@ -33,9 +33,11 @@ void sph_pass_density(sph_world *w, sph_substep_info *info)
         });
         SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, { rho += w->bpsi[j] * sph_kernel_w(&w->kern, r2); });
         w->rho[i] = rho;
-        if (!dfsph) w->p[i] = sph_eos_pressure(eos, rho, rho0, w->eos_stiff, clamp); /* DFSPH: the solver's */
-        pairs += nbrs - 1;                                                           /* self excluded */
-        float err = (rho - rho0) / rho0; /* compression only: see sph_stats */
+        if (!dfsph)
+            w->p[i] = sph_eos_pressure(eos, rho, rho0, w->eos_stiff, w->def.background_pressure,
+                                       clamp); /* DFSPH: the solver's */
+        pairs += nbrs - 1;                     /* self excluded */
+        float err = (rho - rho0) / rho0;       /* compression only: see sph_stats */
         if (err > max_err) max_err = err;
     }
     info->neighbor_pairs = pairs;

@@ -141,7 +141,7 @@ static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
             } else {
                 rho = density_one_scalar(w, i, &nbrs);
             }
-            const float p = sph_eos_pressure(eos, rho, rho0, w->eos_stiff, clamp);
+            const float p = sph_eos_pressure(eos, rho, rho0, w->eos_stiff, w->def.background_pressure, clamp);
             w->rho[i] = rho;
             if (!dfsph) w->p[i] = p; /* DFSPH: p is the solver's (sph_dfsph.c) */
             s->pterm[i] = p / (rho * rho);

@@ -170,15 +170,21 @@ static void test_kernels_decrease_and_are_continuous(void **state)
 static void test_eos(void **state)
 {
     (void)state;
-    assert_float_equal(sph_eos_pressure(SPH_EOS_K_LINEAR, 1010.0f, 1000.0f, 1000.0f, 1), 10000.0f, 1e-2f);
-    assert_float_equal(sph_eos_pressure(SPH_EOS_K_LINEAR, 990.0f, 1000.0f, 1000.0f, 0), -10000.0f, 1e-2f);
-    assert_true(sph_eos_pressure(SPH_EOS_K_LINEAR, 990.0f, 1000.0f, 1000.0f, 1) == 0.0f);
+    assert_float_equal(sph_eos_pressure(SPH_EOS_K_LINEAR, 1010.0f, 1000.0f, 1000.0f, 0.0f, 1), 10000.0f,
+                       1e-2f);
+    assert_float_equal(sph_eos_pressure(SPH_EOS_K_LINEAR, 990.0f, 1000.0f, 1000.0f, 0.0f, 0), -10000.0f,
+                       1e-2f);
+    assert_true(sph_eos_pressure(SPH_EOS_K_LINEAR, 990.0f, 1000.0f, 1000.0f, 0.0f, 1) == 0.0f);
     const float B = 1000.0f * 20.0f * 20.0f / 7.0f;
-    assert_float_equal(sph_eos_pressure(SPH_EOS_K_TAIT, 1010.0f, 1000.0f, B, 1),
+    assert_float_equal(sph_eos_pressure(SPH_EOS_K_TAIT, 1010.0f, 1000.0f, B, 0.0f, 1),
                        B * (powf(1.01f, 7.0f) - 1.0f), 1e-2f);
-    assert_true(sph_eos_pressure(SPH_EOS_K_TAIT, 1000.0f, 1000.0f, B, 1) == 0.0f);
+    assert_true(sph_eos_pressure(SPH_EOS_K_TAIT, 1000.0f, 1000.0f, B, 0.0f, 1) == 0.0f);
     /* Tait's slope at rho0 is c0^2, like the linear EOS with k = c0^2 */
-    float dp = sph_eos_pressure(SPH_EOS_K_TAIT, 1000.1f, 1000.0f, B, 0) / 0.1f;
+    /* a background pressure shifts either EOS; the clamp applies to the sum */
+    assert_float_equal(sph_eos_pressure(SPH_EOS_K_LINEAR, 990.0f, 1000.0f, 1000.0f, 25000.0f, 1), 15000.0f,
+                       1e-2f);
+    assert_true(sph_eos_pressure(SPH_EOS_K_LINEAR, 960.0f, 1000.0f, 1000.0f, 25000.0f, 1) == 0.0f);
+    float dp = sph_eos_pressure(SPH_EOS_K_TAIT, 1000.1f, 1000.0f, B, 0.0f, 0) / 0.1f;
     assert_float_equal(dp, 400.0f, 4.0f);
 }
 

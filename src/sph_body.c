@@ -214,10 +214,6 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
     if (def->internal_cookie != SPH_BODY_COOKIE)
         return sph_fail(&w->log, SPH_ERR_INVALID_DEF, fn,
                         "body def did not come from sph_body_def_default()");
-    if (w->def.solver != SPH_SOLVER_WCSPH)
-        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
-                        "rigid bodies are coupled to SPH_SOLVER_WCSPH only so far (DFSPH's solves do not yet "
-                        "move with body samples or return their pressure to the body)");
     const size_t d = sph_dim(w);
     sph_status st;
     if ((st = check_vec(w, def->position, 3, fn, "position")) != SPH_OK ||

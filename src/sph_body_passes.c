@@ -9,7 +9,11 @@
  * fluid on each body as the exact opposite of every sample's force on the
  * fluid (Newton's third law, Akinci et al. 2012 eq. 13-14): pressure,
  * contact guard, adhesion (Akinci, Akinci & Teschner 2013) and drag. The sum
- * runs over the bodies' samples in sorted order, so it is deterministic. */
+ * runs over the bodies' samples in sorted order, so it is deterministic.
+ * SPH_SOLVER_DFSPH: this pass runs before the solves and gives the bodies
+ * adhesion and drag only; the solves add their pressure impulses to the
+ * same sums (sph_dfsph.c, boundary_pressure_dv); w->p there is the solver's
+ * output, already applied, and DFSPH has no contact guard. */
 #include "sph_internal.h"
 
 #include <math.h>
@@ -70,6 +74,7 @@ void sph_pass_body_forces(sph_world *w, sph_substep_info *info)
     const float h2 = w->h * w->h, m = w->mass;
     const int drag = (w->def.effects & SPH_EFFECT_VISCOSITY) != 0;
     const int adhesion = (w->def.effects & SPH_EFFECT_ADHESION) != 0;
+    const int wcsph = w->def.solver == SPH_SOLVER_WCSPH; /* DFSPH: pressure from its solves */
 
     /* one loop over the bodies' samples and their fluid neighbours: the
      * drag goes to the fluid particle, and everything the sample does to
@@ -83,8 +88,8 @@ void sph_pass_body_forces(sph_world *w, sph_substep_info *info)
         float f[3] = {0.0f, 0.0f, 0.0f};
         SPH_FOR_NEIGHBORS(&w->grid, w->x, xb, h2, {
             const float r = sqrtf(r2);
-            const float pi_term = w->p[j] / (w->rho[j] * w->rho[j]);
-            float s = sph_boundary_pressure_s(w, w->bpsi[b], pi_term, r);
+            float s = wcsph ? sph_boundary_pressure_s(w, w->bpsi[b], w->p[j] / (w->rho[j] * w->rho[j]), r)
+                            : 0.0f;
             if (adhesion) s += sph_boundary_adhesion_s(w, w->bbeta[b], w->bpsi[b], r);
             const float c = drag ? drag_factor(w, j, b, r) : 0.0f;
             const float *vi = w->v + d * j;

@@ -31,11 +31,21 @@
  * rate, as in the WCSPH pressure pass (sph_passes_scalar.c), and alpha_i
  * above was derived with it.
  *
- * Rigid bodies: every fluid-boundary term is in the three functions marked
- * "BOUNDARY" below (gradient sum, density rate, pressure velocity change).
- * Boundary samples are static here (v_b = 0); a body's sample velocity goes
- * into boundary_density_rate, and the reaction on the body,
- * F_b = -m dv_i(b) / dt, is collected in boundary_pressure_dv. */
+ * Rigid bodies (two-way, Akinci et al. 2012 section 4): every
+ * fluid-boundary term is in the three functions marked "BOUNDARY" below
+ * (gradient sum, density rate, pressure velocity change). A body's samples
+ * move with it (the body samples pass re-poses them each substep), so the
+ * density rate uses v_i - v_b; and every velocity change (1) gives a fluid
+ * particle from a body sample comes back to that body as the opposite
+ * impulse, -m dv_i(b), booked as the force -m dv_i(b) / dt over the substep
+ * (boundary_pressure_dv). Both solves and the warm start count: each is a
+ * velocity change the fluid really receives in this substep, and the
+ * driver moves the body by sub_force dt with the same dt, so fluid plus
+ * body momentum changes by gravity only (tests/test_bodies.c measures it).
+ * The body's pose and velocity are those at the start of the substep
+ * throughout the solves (an explicit, "weak" coupling: the body moves after
+ * the fluid's solve, as SPlisHSPlasH's DFSPH couples bodies through forces;
+ * Gissler et al. 2019 solve them together, which we do not). */
 #include "sph_internal.h"
 
 #include <math.h>
@@ -89,9 +99,9 @@ static void boundary_grad_sum(const sph_world *w, const float *xi, float g[3])
 }
 
 /* sum_b psi_b (v_i - v_b) . grad W_ib: the boundary's share of D rho_i / Dt
- * (Akinci et al. 2012, eq. 4 differentiated in time). Static samples:
- * v_b = 0. Rigid bodies: subtract the sample's velocity here. Adds to
- * *nbrs the samples within the support. */
+ * (Akinci et al. 2012, eq. 4 differentiated in time); v_b is 0 for static
+ * samples and the body's point velocity for a body's. Adds to *nbrs the
+ * samples within the support. */
 static float boundary_density_rate(const sph_world *w, const float *xi, const float *vi, uint32_t *nbrs)
 {
     const size_t d = sph_dim(w);
@@ -101,7 +111,8 @@ static float boundary_density_rate(const sph_world *w, const float *xi, const fl
     SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
         const float s = w->bpsi[j] * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
         float dot = 0.0f;
-        for (size_t k = 0; k < d; ++k) dot += vi[k] * dx[k]; /* (v_i - v_b) with v_b = 0 */
+        const float *vb = w->bv + d * j;
+        for (size_t k = 0; k < d; ++k) dot += (vi[k] - vb[k]) * dx[k];
         rate += s * dot;
         ++count;
     });
@@ -110,16 +121,26 @@ static float boundary_density_rate(const sph_world *w, const float *xi, const fl
 }
 
 /* The boundary part of (1): dv_i -= dt sum_b psi_b k_i grad W_ib, added to
- * dv[]. Rigid bodies: the reaction on sample b's body is
- * F_b = +m dt psi_b k_i grad W_ib / dt = m psi_b k_i grad W_ib (equal and
- * opposite to the fluid's m dv_i / dt), to be accumulated here. */
-static void boundary_pressure_dv(const sph_world *w, const float *xi, float ki_dt, float dv[3])
+ * dv[] (ki_dt = dt k_i). With bodies, the reaction on sample b's body is the
+ * opposite impulse -m dv_i(b) spread over the substep as the force
+ * F_b = -m dv_i(b) / dt = m psi_b k_i grad W_ib: no dt in it, so the
+ * iterations' forces add up to the substep's mean force however many there
+ * are (Newton's third law, Akinci et al. 2012 eq. 13-14). */
+static void boundary_pressure_dv(sph_world *w, const float *xi, float ki, float ki_dt, float dv[3])
 {
     const size_t d = sph_dim(w);
-    const float h2 = w->h * w->h;
+    const float h2 = w->h * w->h, m = w->mass;
+    const int bodies = w->body_live != 0;
     SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
-        const float s = -ki_dt * w->bpsi[j] * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+        const float g = w->bpsi[j] * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+        const float s = -ki_dt * g;
         for (size_t k = 0; k < d; ++k) dv[k] += s * dx[k];
+        if (bodies && w->bbody[j] >= 0) { /* dx = x_i - x_b */
+            float f[3]; /* no initializer list: the macro's argument may not hold commas */
+            f[2] = 0.0f;
+            for (size_t k = 0; k < d; ++k) f[k] = m * ki * g * dx[k];
+            sph_body_add_sample_force(w, j, f);
+        }
     });
 }
 
@@ -165,7 +186,7 @@ static void apply_pressure_dv(sph_world *w, float dt)
                 for (size_t k = 0; k < d; ++k) dv[k] += s * dx[k];
             }
         });
-        if (ki != 0.0f) boundary_pressure_dv(w, xi, dt * ki, dv);
+        if (ki != 0.0f) boundary_pressure_dv(w, xi, ki, dt * ki, dv);
         for (size_t k = 0; k < d; ++k) w->v[d * i + k] += dv[k];
     }
 }

@@ -26,6 +26,7 @@ void sph_pipeline_compose(sph_world *w)
          * viscosity reads the copy of v its sort made), and the correction,
          * the prediction and the density solve share one dt. */
         SPH_ADD_PASS_(SPH_PASS_SORT);
+        if (w->body_live) SPH_ADD_PASS_(SPH_PASS_BODY_SAMPLES);
         SPH_ADD_PASS_(SPH_PASS_DENSITY);      /* rho (its EOS pressure is unused) */
         SPH_ADD_PASS_(SPH_PASS_DFSPH_FACTOR); /* alpha, and a = gravity */
 #ifndef SPH_EFFECTS_COMPILED_OUT
@@ -36,9 +37,12 @@ void sph_pipeline_compose(sph_world *w)
         if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_SURFACE_TENSION);
         if ((fx & SPH_EFFECT_ADHESION) && w->nb) SPH_ADD_PASS_(SPH_PASS_ADHESION);
 #endif
+        /* drag on the fluid, adhesion's reaction on the bodies; it clears the
+         * bodies' forces, to which the two solves then add their pressure */
+        if (w->body_live) SPH_ADD_PASS_(SPH_PASS_BODY_FORCES);
         SPH_ADD_PASS_(SPH_PASS_DIVERGENCE_SOLVE); /* dt, then v made divergence-free */
         SPH_ADD_PASS_(SPH_PASS_DENSITY_SOLVE);    /* v* = v + dt a, density solve, x += dt v* */
-    } else {                                      /* bodies exist only with WCSPH (sph_world_add_body) */
+    } else {
         SPH_ADD_PASS_(SPH_PASS_SORT);
         if (w->body_live) SPH_ADD_PASS_(SPH_PASS_BODY_SAMPLES);
         SPH_ADD_PASS_(SPH_PASS_DENSITY);

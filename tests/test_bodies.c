@@ -63,9 +63,10 @@ typedef struct tank {
     float width, depth;
 } tank;
 
-static void make_tank(tank *t, int dim, float dx, float width, float depth, float height)
+static void make_tank(tank *t, sph_solver solver, int dim, float dx, float width, float depth, float height)
 {
     t->def = sph_world_def_default();
+    t->def.solver = solver;
     t->def.dim = dim;
     t->def.particle_spacing = dx;
     t->def.particle_capacity = 20000;
@@ -123,11 +124,11 @@ static void clear_region(sph_world *w, const float lo[3], const float hi[3])
 
 /* A 2D box of density ratio `ratio` rho0 dropped into a settled tank; returns
  * the submerged fraction of its height after `seconds`. */
-static float box_2d(float ratio, float seconds, float *out_bottom)
+static float box_2d(sph_solver solver, float ratio, float seconds, float *out_bottom)
 {
     tank t;
     const float dx = 0.02f;
-    make_tank(&t, 2, dx, 1.0f, 0.5f, 1.2f);
+    make_tank(&t, solver, 2, dx, 1.0f, 0.5f, 1.2f);
     const float hx = 0.15f, hy = 0.1f, cx = 0.5f;
     /* float the box at its expected depth, fluid cleared from under it */
     const float surf0 = 0.5f;
@@ -156,8 +157,8 @@ static float box_2d(float ratio, float seconds, float *out_bottom)
     const float bottom = b.x[1] - hy;
     if (out_bottom) *out_bottom = bottom;
     const float sub = (surface - bottom) / (2 * hy);
-    printf("2D box %.1f rho0: origin y %.4f, surface %.4f, submerged %.3f of its height (v %.3g)\n",
-           (double)ratio, (double)b.x[1], (double)surface, (double)sub, (double)b.v[1]);
+    printf("%s 2D box %.1f rho0: origin y %.4f, surface %.4f, submerged %.3f of its height (v %.3g)\n",
+           solver == SPH_SOLVER_DFSPH ? "DFSPH" : "WCSPH", (double)ratio, (double)b.x[1], (double)surface, (double)sub, (double)b.v[1]);
     sph_world_destroy(t.w);
     return sub;
 }
@@ -165,7 +166,7 @@ static float box_2d(float ratio, float seconds, float *out_bottom)
 static void test_buoyancy_2d_floats_half_submerged(void **state)
 {
     (void)state;
-    const float sub = box_2d(0.5f, 4.0f, NULL);
+    const float sub = box_2d(SPH_SOLVER_WCSPH, 0.5f, 4.0f, NULL);
     assert_true(fabsf(sub - 0.5f) < 0.05f); /* within 10 % of 0.5 */
 }
 
@@ -173,7 +174,7 @@ static void test_buoyancy_2d_heavy_box_sinks(void **state)
 {
     (void)state;
     float bottom = 0.0f;
-    const float sub = box_2d(2.0f, 2.0f, &bottom);
+    const float sub = box_2d(SPH_SOLVER_WCSPH, 2.0f, 2.0f, &bottom);
     assert_true(sub > 1.0f); /* below the surface */
     /* on the floor, on at most the one-particle film of fluid that the
      * host's contact (bottom = floor) leaves no way out for */
@@ -186,7 +187,7 @@ static void test_buoyancy_3d_floats_half_submerged(void **state)
     (void)state;
     tank t;
     const float dx = 0.04f, he = 0.12f, c = 0.3f, ratio = 0.5f;
-    make_tank(&t, 3, dx, 0.6f, 0.36f, 0.9f);
+    make_tank(&t, SPH_SOLVER_WCSPH, 3, dx, 0.6f, 0.36f, 0.9f);
     host_body b;
     memset(&b, 0, sizeof b);
     b.x[0] = b.x[2] = c;
@@ -226,9 +227,10 @@ static void fluid_momentum(sph_world *w, int dim, double out[3])
 }
 
 /* A 2D world without gravity or walls (the def is written to *def). */
-static sph_world *free_space(sph_world_def *def)
+static sph_world *free_space(sph_world_def *def, sph_solver solver)
 {
     *def = sph_world_def_default();
+    def->solver = solver;
     def->particle_spacing = 0.02f;
     def->gravity[1] = 0.0f;
     def->particle_capacity = 4000;
@@ -239,12 +241,12 @@ static sph_world *free_space(sph_world_def *def)
 }
 
 /* No gravity, no walls: a disc pushed into a block of still fluid. What the
- * body loses the fluid gains. */
-static void test_momentum_body_through_still_fluid(void **state)
+ * body loses the fluid gains: the worst |dP| / P0 over the frames is below
+ * `tol`. */
+static void momentum_body_through_still_fluid(sph_solver solver, double tol)
 {
-    (void)state;
     sph_world_def def;
-    sph_world *w = free_space(&def);
+    sph_world *w = free_space(&def, solver);
     const float lo[3] = {0, 0, 0}, hi[3] = {0.6f, 0.4f, 0};
     assert_int_equal(sph_world_add_box(w, lo, hi, NULL, NULL), SPH_OK);
     host_body b;
@@ -272,11 +274,17 @@ static void test_momentum_body_through_still_fluid(void **state)
         const double e = sqrt(ex * ex + ey * ey) / p0;
         if (e > worst) worst = e;
     }
-    printf("momentum: body %.3f -> %.3f m/s, fluid px %.4f, worst |dP|/P0 %.2e\n", 1.0, (double)b.v[0], pf[0],
-           worst);
+    printf("%s momentum: body %.3f -> %.3f m/s, fluid px %.4f, worst |dP|/P0 %.2e\n",
+           solver == SPH_SOLVER_DFSPH ? "DFSPH" : "WCSPH", 1.0, (double)b.v[0], pf[0], worst);
     assert_true(b.v[0] < 0.9f); /* the fluid did push back */
-    assert_true(worst < 0.02);
+    assert_true(worst < tol);
     sph_world_destroy(w);
+}
+
+static void test_momentum_body_through_still_fluid(void **state)
+{
+    (void)state;
+    momentum_body_through_still_fluid(SPH_SOLVER_WCSPH, 0.02);
 }
 
 /* A jet hitting the upper half of a box pinned at its centre turns it
@@ -285,7 +293,7 @@ static void test_torque_off_centre_jet(void **state)
 {
     (void)state;
     sph_world_def def;
-    sph_world *w = free_space(&def);
+    sph_world *w = free_space(&def, SPH_SOLVER_WCSPH);
     host_body b;
     memset(&b, 0, sizeof b);
     b.x[0] = 0.4f;
@@ -319,7 +327,7 @@ static void test_no_leak_fast_body(void **state)
     (void)state;
     tank t;
     const float dx = 0.02f, hx = 0.06f, hy = 0.06f;
-    make_tank(&t, 2, dx, 1.2f, 0.4f, 1.0f);
+    make_tank(&t, SPH_SOLVER_WCSPH, 2, dx, 1.2f, 0.4f, 1.0f);
     const float lo[3] = {0.0f, 0.1f, -1}, hi[3] = {0.2f, 0.3f, 1};
     clear_region(t.w, lo, hi);
     sph_body_def bd = sph_body_def_default();
@@ -397,9 +405,8 @@ static void test_no_leak_thin_static_wall(void **state)
 }
 
 /* SIMD and scalar agree with a moving body in the scene. */
-static void test_parity_scalar_simd(void **state)
+static void parity_scalar_simd(sph_solver solver)
 {
-    (void)state;
     static float xs[2][2 * 4000];
     float fs[2][3];
     uint32_t counts[2] = {0, 0};
@@ -408,6 +415,7 @@ static void test_parity_scalar_simd(void **state)
         def.particle_spacing = 0.02f;
         def.particle_capacity = 4000;
         def.backend = run ? SPH_BACKEND_SIMD : SPH_BACKEND_SCALAR;
+        def.solver = solver;
         sph_world *w = NULL;
         assert_int_equal(sph_world_create(&def, &w), SPH_OK);
         const float lo[3] = {0, 0, 0}, hi[3] = {0.6f, 0.6f, 0};
@@ -434,10 +442,50 @@ static void test_parity_scalar_simd(void **state)
     float worst = 0.0f;
     for (uint32_t i = 0; i < 2 * counts[0]; ++i) worst = fmaxf(worst, fabsf(xs[0][i] - xs[1][i]));
     const float df = hypotf(fs[0][0] - fs[1][0], fs[0][1] - fs[1][1]) / hypotf(fs[0][0], fs[0][1]);
-    printf("parity: worst position difference %.2e m, body force difference %.2e relative\n", (double)worst,
-           (double)df);
+    printf("%s parity: worst position difference %.2e m, body force difference %.2e relative\n",
+           solver == SPH_SOLVER_DFSPH ? "DFSPH" : "WCSPH", (double)worst, (double)df);
     assert_true(worst < 1e-3f); /* 0.05 spacings after 0.1 s with a body ploughing in */
     assert_true(df < 0.02f);
+}
+
+static void test_parity_scalar_simd(void **state)
+{
+    (void)state;
+    parity_scalar_simd(SPH_SOLVER_WCSPH);
+}
+
+/* ---- the same under SPH_SOLVER_DFSPH (issue #11): the solves' pressure
+ * impulses on body samples come back to the body (sph_dfsph.c) ---------- */
+
+/* Same scene and tolerance as the WCSPH case: 0.5 rho0 floats with half its
+ * height under the surface, to within 10 %. */
+static void test_dfsph_buoyancy_2d_floats_half_submerged(void **state)
+{
+    (void)state;
+    const float sub = box_2d(SPH_SOLVER_DFSPH, 0.5f, 4.0f, NULL);
+    assert_true(fabsf(sub - 0.5f) < 0.05f);
+}
+
+static void test_dfsph_heavy_box_sinks(void **state)
+{
+    (void)state;
+    float bottom = 0.0f;
+    const float sub = box_2d(SPH_SOLVER_DFSPH, 2.0f, 2.0f, &bottom);
+    assert_true(sub > 1.0f && sub < 6.0f); /* below the surface, and bounded: the tank is 0.5 m deep */
+    assert_true(bottom < 1.5f * 0.02f);    /* on the floor, as under WCSPH */
+}
+
+static void test_dfsph_momentum_body_through_still_fluid(void **state)
+{
+    (void)state;
+    momentum_body_through_still_fluid(SPH_SOLVER_DFSPH, 0.02);
+}
+
+/* SIMD runs the scalar DFSPH passes on its own sort, density and viscosity. */
+static void test_dfsph_parity_scalar_simd(void **state)
+{
+    (void)state;
+    parity_scalar_simd(SPH_SOLVER_DFSPH);
 }
 
 static void test_bad_input(void **state)
@@ -503,10 +551,12 @@ static void test_bad_input(void **state)
     assert_true(lg.count >= 10);
     sph_world_destroy(w);
 
-    def.solver = SPH_SOLVER_DFSPH; /* bodies are coupled to WCSPH only, for now */
+    def.solver = SPH_SOLVER_DFSPH; /* bodies are coupled to both solvers */
     assert_int_equal(sph_world_create(&def, &w), SPH_OK);
-    assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_INVALID_PARAMETER);
-    assert_non_null(strstr(lg.last, "WCSPH"));
+    assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_OK);
+    assert_int_equal(sph_world_add_body(w, &bd, &b), SPH_OK);
+    assert_int_equal(sph_world_add_body(w, &bd, &c), SPH_ERR_CAPACITY_EXCEEDED);
+    assert_int_equal(sph_world_remove_body(w, a), SPH_OK);
     sph_world_destroy(w);
 }
 
@@ -521,6 +571,10 @@ int main(void)
         cmocka_unit_test(test_no_leak_fast_body),
         cmocka_unit_test(test_no_leak_thin_static_wall),
         cmocka_unit_test(test_parity_scalar_simd),
+        cmocka_unit_test(test_dfsph_buoyancy_2d_floats_half_submerged),
+        cmocka_unit_test(test_dfsph_heavy_box_sinks),
+        cmocka_unit_test(test_dfsph_momentum_body_through_still_fluid),
+        cmocka_unit_test(test_dfsph_parity_scalar_simd),
         cmocka_unit_test(test_bad_input),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -169,15 +169,6 @@ static void test_overlapping_block(void **st)
 {
     (void)st;
     sph_world_def d = base_def(2);
-    if (d.solver == SPH_SOLVER_DFSPH) {
-        /* Known failure, not hidden: from rho = 2 rho0 everywhere the DFSPH
-         * solve drives particles into and through the walls (measured: 1 dx
-         * into the floor in the first frame, escapees later). README,
-         * "Pressure solvers", limitations. */
-        printf(
-            "  SKIPPED under SPH_TEST_SOLVER=dfsph: overlapping blocks push particles through the walls\n");
-        skip();
-    }
     sph_world *w = tank(&d, 0.3f, 0.3f);
     const float a[3] = {0.01f, 0.01f, 0}, c[3] = {0.3f, 0.3f, 0}; /* half a spacing off the first */
     assert_int_equal(sph_world_add_box(w, a, c, NULL, NULL), SPH_OK);
@@ -425,19 +416,9 @@ static void add_body(sph_world *w, const sph_body_def *bd, sph_body_id *id)
 /* 4b. A body placed onto fluid that is already there (the host forgot to
  * clear it): the overlapped particles are shot out but stay in the tank,
  * nothing turns NaN, the speed guard holds. */
-/* Bodies are coupled to WCSPH only (sph_world_add_body refuses DFSPH, which
- * test_bodies checks): the body cases skip under SPH_TEST_SOLVER=dfsph. */
-static void skip_bodies_under_dfsph(void)
-{
-    if (test_solver() == SPH_SOLVER_WCSPH) return;
-    printf("  SKIPPED under SPH_TEST_SOLVER=dfsph: bodies are coupled to WCSPH only\n");
-    skip();
-}
-
 static void test_body_spawned_in_fluid(void **st)
 {
     (void)st;
-    skip_bodies_under_dfsph();
     sph_world_def d = base_def(2);
     sph_world *w = tank(&d, TANK, 0.4f);
     sph_body_def bd = sph_body_def_default();
@@ -460,7 +441,6 @@ static void test_body_spawned_in_fluid(void **st)
 static void test_very_light_and_very_heavy_bodies(void **st)
 {
     (void)st;
-    skip_bodies_under_dfsph();
     sph_world_def d = base_def(2);
     sph_world *w = tank(&d, TANK, 0.3f);
     const float ratios[2] = {0.05f, 20.0f}, xs[2] = {0.15f, 0.45f};

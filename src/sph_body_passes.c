@@ -88,8 +88,8 @@ void sph_pass_body_forces(sph_world *w, sph_substep_info *info)
         float f[3] = {0.0f, 0.0f, 0.0f};
         SPH_FOR_NEIGHBORS(&w->grid, w->x, xb, h2, {
             const float r = sqrtf(r2);
-            float s = wcsph ? sph_boundary_pressure_s(w, w->bpsi[b], w->p[j] / (w->rho[j] * w->rho[j]), r)
-                            : 0.0f;
+            float s =
+                wcsph ? sph_boundary_pressure_s(w, w->bpsi[b], w->p[j] / (w->rho[j] * w->rho[j]), r) : 0.0f;
             if (adhesion) s += sph_boundary_adhesion_s(w, w->bbeta[b], w->bpsi[b], r);
             const float c = drag ? drag_factor(w, j, b, r) : 0.0f;
             const float *vi = w->v + d * j;

@@ -72,15 +72,25 @@
 #define DFSPH_MAX_STEP 0.5f
 /* Most of its density, as a share, one density solve removes from a
  * particle (our addition, not the paper's). The paper's solve removes any
- * error in one substep, which from a pathological start takes speeds that
- * throw particles into the walls. Measured on the stability suite's
- * overlapping blocks (rho = 2 rho0 everywhere): 4.5 spacings into the wall
- * in the first frame without the cap, 1 with it (still a failure: see the
- * README's limitations); a 25 rho0 clump (300 particles in one cell, 3D)
- * relaxes in about 15 substeps and stays inside its tank. Ordinary flows
- * stay far below the cap (the dam break's worst compression is about 2 %):
- * they see the paper's solve. */
-#define DFSPH_MAX_CORRECTION 0.2f
+ * error in one substep. A block compressed everywhere can only relax by
+ * expanding from its free sides: taking a share c off the density of a
+ * block L wide in one substep moves its far edge about c L in that
+ * substep. Above DFSPH_MAX_STEP spacings the displacement guard cuts those
+ * speeds, the velocities the solve converged with are no longer the ones
+ * the particles get, and the next solves (from jammed particles, more
+ * pressure every iteration up to the cap) throw particles through the
+ * walls. So c L <= DFSPH_MAX_STEP dx: c = 0.02 keeps blocks up to 25
+ * spacings inside the guard. Measured on the stability suite's overlapping
+ * blocks (rho = 2 rho0 in a block 15 spacings from a corner): c = 0.2 put
+ * a particle 6 spacings through the floor in the first frame and 46 m
+ * below it by frame 90, c = 0.05 (0.75 spacings per substep) 2 spacings
+ * through in the first frame; c = 0.03, 0.02 and 0.01 all keep every
+ * particle in the tank and relax to under 2 % in about 15 frames (c = 0.02:
+ * worst density error 1 % after frame 15). A particle 2 % over rho0 still
+ * gets the paper's full correction; one further over is brought down by 2 %
+ * of its density per substep, so an impact's peak (the dam break's worst
+ * is about 2 %) is removed over a few substeps instead of one. */
+#define DFSPH_MAX_CORRECTION 0.02f
 /* share of the last substep's pressure the density solve starts from */
 #define DFSPH_WARM_START 0.5f
 
@@ -136,7 +146,7 @@ static void boundary_pressure_dv(sph_world *w, const float *xi, float ki, float 
         const float s = -ki_dt * g;
         for (size_t k = 0; k < d; ++k) dv[k] += s * dx[k];
         if (bodies && w->bbody[j] >= 0) { /* dx = x_i - x_b */
-            float f[3]; /* no initializer list: the macro's argument may not hold commas */
+            float f[3];                   /* no initializer list: the macro's argument may not hold commas */
             f[2] = 0.0f;
             for (size_t k = 0; k < d; ++k) f[k] = m * ki * g * dx[k];
             sph_body_add_sample_force(w, j, f);
@@ -359,7 +369,7 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info)
             for (size_t k = 0; k < d; ++k) v[k] *= s;
             ++clamped;
         }
-        clamped += (uint32_t)sph_integrate_particle(w, x, v, zero, dt, &v2);
+        clamped += (uint32_t)sph_integrate_particle(w, x, v, zero, dt, &v2, w);
         if (v2 > vmax2) vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
         w->p[i] = w->dfsph_ksum[i] * w->rho[i] * w->rho[i];

@@ -356,7 +356,8 @@ float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info 
 /* sph_integrate_dt with the largest squared speed and acceleration reduced
  * over the host arrays v and a. */
 float sph_host_substep_dt(sph_world *w, sph_substep_info *info);
-int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, float dt, float *out_v2);
+int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, float dt, float *out_v2,
+                           sph_world *book);
 /* One particle of the reference pressure / viscosity passes; the SIMD path
  * calls them for particles whose neighbour list overflowed. */
 void sph_pressure_one(sph_world *w, uint32_t i);

@@ -109,8 +109,14 @@ void sph_pass_viscosity(sph_world *w, sph_substep_info *info)
  * section 6); it is what stops tunnelling where a one-sample wall or the gap
  * between samples (0.71 spacing from each in a 3D face) lets the contact
  * force through. At rest spacing (1 dx) it never acts. */
-/* statics: -1 all samples, 0 the bodies' only, 1 the static walls' only. */
-static void sph_wall_collide(const sph_world *w, float *x, float *v, int statics)
+/* statics: -1 all samples, 0 the bodies' only, 1 the static walls' only.
+ * book (NULL or the world itself, with the substep's 1/dt): the velocity a
+ * body sample removes is that body's, booked as the force -m dv / dt, so
+ * the collision conserves momentum (SPH_SOLVER_DFSPH, which has no contact
+ * guard to keep particles out of the collision's reach; WCSPH's guard does,
+ * and its passes pass NULL). */
+static void sph_wall_collide(const sph_world *w, float *x, float *v, int statics, sph_world *book,
+                             float inv_dt)
 {
     const float rc = 0.75f * w->dx;
     const int d = (int)sph_dim(w);
@@ -124,8 +130,15 @@ static void sph_wall_collide(const sph_world *w, float *x, float *v, int statics
                 x[k] += push * dx[k];
                 vn += (v[k] - vb[k]) * dx[k];
             }
-            if (vn < 0.0f) /* moving into the sample */
-                for (int k = 0; k < d; ++k) v[k] -= vn / r2 * dx[k];
+            if (vn < 0.0f) { /* moving into the sample */
+                float f[3];  /* no initializer list: the macro's argument may not hold commas */
+                f[2] = 0.0f;
+                for (int k = 0; k < d; ++k) {
+                    v[k] -= vn / r2 * dx[k];
+                    f[k] = w->mass * vn / r2 * dx[k] * inv_dt; /* -m dv / dt */
+                }
+                if (book && w->bbody[j] >= 0) sph_body_add_sample_force(book, j, f);
+            }
         }
     });
 }
@@ -133,7 +146,8 @@ static void sph_wall_collide(const sph_world *w, float *x, float *v, int statics
 /* One particle's step, shared by every host-array backend: v += a dt with the
  * speed guard, x += v dt, then the wall collision. *out_v2 = |v|^2 before the
  * collision (after the guard). Returns 1 if the guard slowed it. */
-int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, float dt, float *out_v2)
+int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, float dt, float *out_v2,
+                           sph_world *book)
 {
     const size_t d = sph_dim(w);
     const float vclamp2 = w->max_speed * w->max_speed;
@@ -150,14 +164,14 @@ int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *
         clamped = 1;
     }
     for (size_t k = 0; k < d; ++k) x[k] += v[k] * dt;
-    if (w->nb && !w->body_live) sph_wall_collide(w, x, v, -1);
+    if (w->nb && !w->body_live) sph_wall_collide(w, x, v, -1, NULL, 0.0f);
     if (w->nb && w->body_live) {
         /* the bodies' samples first, then the static walls, so the walls
          * have the last word: a heavy body pressing fluid against a wall
          * pushed a particle into it otherwise (test_stability's very heavy
          * body, measured) */
-        sph_wall_collide(w, x, v, 0);
-        sph_wall_collide(w, x, v, 1);
+        sph_wall_collide(w, x, v, 0, book, 1.0f / dt);
+        sph_wall_collide(w, x, v, 1, NULL, 0.0f);
     }
     *out_v2 = v2;
     return clamped;
@@ -208,7 +222,7 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info)
     for (uint32_t i = 0; i < w->n; ++i) {
         float *x = w->x + d * i;
         float v2 = 0.0f;
-        clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, dt, &v2);
+        clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, dt, &v2, NULL);
         if (v2 > new_vmax2) new_vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
         int inside = 1;

@@ -312,7 +312,7 @@ static void advance_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
         for (uint32_t i = i0; i < i1; ++i) {
             float *x = w->x + d * i;
             float v2 = 0.0f;
-            clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, dt, &v2);
+            clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, dt, &v2, NULL);
             if (v2 > vmax2) vmax2 = v2;
             if (!sph_all_finite(x, d) || !isfinite(v2)) nonfinite = 1;
             int inside = 1;

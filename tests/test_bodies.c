@@ -158,7 +158,8 @@ static float box_2d(sph_solver solver, float ratio, float seconds, float *out_bo
     if (out_bottom) *out_bottom = bottom;
     const float sub = (surface - bottom) / (2 * hy);
     printf("%s 2D box %.1f rho0: origin y %.4f, surface %.4f, submerged %.3f of its height (v %.3g)\n",
-           solver == SPH_SOLVER_DFSPH ? "DFSPH" : "WCSPH", (double)ratio, (double)b.x[1], (double)surface, (double)sub, (double)b.v[1]);
+           solver == SPH_SOLVER_DFSPH ? "DFSPH" : "WCSPH", (double)ratio, (double)b.x[1], (double)surface,
+           (double)sub, (double)b.v[1]);
     sph_world_destroy(t.w);
     return sub;
 }
@@ -478,7 +479,7 @@ static void test_dfsph_heavy_box_sinks(void **state)
 static void test_dfsph_momentum_body_through_still_fluid(void **state)
 {
     (void)state;
-    momentum_body_through_still_fluid(SPH_SOLVER_DFSPH, 0.02);
+    momentum_body_through_still_fluid(SPH_SOLVER_DFSPH, 1e-4); /* measured 1.7e-7 */
 }
 
 /* SIMD runs the scalar DFSPH passes on its own sort, density and viscosity. */

@@ -125,7 +125,10 @@ static void test_stiff_eos_adaptive_dt(void **st)
     if (d.solver == SPH_SOLVER_WCSPH)
         assert_true(s.substeps > 100); /* the CFL limit followed c0 */
     else
-        assert_true(s.substeps <= 8); /* DFSPH: no speed of sound in its limit, stiffness unused */
+        /* DFSPH: no speed of sound in its limit, stiffness unused; the
+         * column collapses at about 4 m/s, which its CFL limit follows
+         * (measured 8 to 10 substeps a frame over frames 12 to 19) */
+        assert_true(s.substeps <= 12);
     sph_world_destroy(w);
 }
 

@@ -148,7 +148,9 @@ typedef enum sph_solver {
     /// only (no speed of sound), so they are much longer. def.eos, stiffness
     /// and sound_speed are then unused. Scalar and SIMD backends (SIMD runs
     /// the solver's passes on the scalar reference path); OpenCL refuses it
-    /// with SPH_ERR_BACKEND_UNAVAILABLE.
+    /// with SPH_ERR_BACKEND_UNAVAILABLE. Rigid bodies couple two ways as
+    /// under WCSPH (the solves' pressure on body samples is returned to the
+    /// bodies).
     SPH_SOLVER_DFSPH
 } sph_solver;
 

@@ -70,7 +70,7 @@
  * stats.speed_clamped); ordinary flows never reach it (the dam break of
  * tests/test_solver.c counts none). */
 #define DFSPH_MAX_STEP 0.5f
-/* Most of its density, as a share, one density solve removes from a
+/* Most density, as a share of rho0, one density solve removes from a
  * particle (our addition, not the paper's). The paper's solve removes any
  * error in one substep. A block compressed everywhere can only relax by
  * expanding from its free sides: taking a share c off the density of a
@@ -79,18 +79,20 @@
  * speeds, the velocities the solve converged with are no longer the ones
  * the particles get, and the next solves (from jammed particles, more
  * pressure every iteration up to the cap) throw particles through the
- * walls. So c L <= DFSPH_MAX_STEP dx: c = 0.02 keeps blocks up to 25
- * spacings inside the guard. Measured on the stability suite's overlapping
- * blocks (rho = 2 rho0 in a block 15 spacings from a corner): c = 0.2 put
- * a particle 6 spacings through the floor in the first frame and 46 m
- * below it by frame 90, c = 0.05 (0.75 spacings per substep) 2 spacings
- * through in the first frame; c = 0.03, 0.02 and 0.01 all keep every
- * particle in the tank and relax to under 2 % in about 15 frames (c = 0.02:
- * worst density error 1 % after frame 15). A particle 2 % over rho0 still
- * gets the paper's full correction; one further over is brought down by 2 %
- * of its density per substep, so an impact's peak (the dam break's worst
- * is about 2 %) is removed over a few substeps instead of one. */
-#define DFSPH_MAX_CORRECTION 0.02f
+ * walls. Measured on the stability suite's overlapping blocks (rho = 2 rho0
+ * in a block 15 spacings from a corner), with the cap as a share of rho_i:
+ * 0.2 (the earlier cap) put a particle 6 spacings through the floor in the
+ * first frame and 46 m below it by frame 90; 0.05 (0.75 spacings a
+ * substep) 2 spacings through in the first frame; 0.03, 0.02 and 0.01 kept
+ * every particle in the tank. As a share of rho0, 0.05 here (0.025 of a
+ * 2 rho0 particle's density: 0.4 spacings a substep for that block; 0.07
+ * also passes) keeps the block in the tank and relaxes it to under 2 % in
+ * about 15 frames, while a particle up to 5 % over rho0 (every ordinary
+ * flow: the dam break's worst is about 2 %) still gets the paper's full
+ * correction in one solve. A share of rho_i small enough for the block,
+ * 0.02, also cut the dam break's impact peaks and set off the displacement
+ * guard once in its splash (tests/test_solver.c asserts it never acts). */
+#define DFSPH_MAX_CORRECTION 0.05f
 /* share of the last substep's pressure the density solve starts from */
 #define DFSPH_WARM_START 0.5f
 
@@ -283,20 +285,20 @@ void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info)
 
 /* Density sources s_i = rho*_i - rho0 with rho*_i = rho_i + dt D rho_i / Dt
  * the density the predicted velocities would give after dt (Bender &
- * Koschier 2015, section 3.2); where rho_i is so far above rho0 that
- * reaching rho0 would take more than DFSPH_MAX_CORRECTION of it, the target
- * is (1 - DFSPH_MAX_CORRECTION) rho_i instead. Clamped to compression (a free surface is
+ * Koschier 2015, section 3.2); where rho_i is more than
+ * DFSPH_MAX_CORRECTION rho0 above rho0, the target is that much below rho_i
+ * instead. Clamped to compression (a free surface is
  * below rho0 and needs no pull; allowing negative sources in this Jacobi
  * iteration was measured to oscillate and explode a settled tank). Returns
  * mean(s) / rho0. */
 static float density_sources(sph_world *w, float dt)
 {
-    const float keep = 1.0f - DFSPH_MAX_CORRECTION;
+    const float most = DFSPH_MAX_CORRECTION * w->rho0;
     double sum = 0.0;
     for (uint32_t i = 0; i < w->n; ++i) {
         uint32_t nbrs = 0;
-        /* the target: rho0, or at most DFSPH_MAX_CORRECTION of rho_i below rho_i */
-        const float target = fmaxf(w->rho0, keep * w->rho[i]);
+        /* the target: rho0, or at most DFSPH_MAX_CORRECTION rho0 below rho_i */
+        const float target = fmaxf(w->rho0, w->rho[i] - most);
         float s = w->rho[i] + dt * density_rate(w, i, &nbrs) - target;
         if (!(s > 0.0f)) s = 0.0f; /* expansion (or NaN: the advect step reports it) */
         w->dfsph_src[i] = s;

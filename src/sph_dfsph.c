@@ -93,6 +93,13 @@
  * 0.02, also cut the dam break's impact peaks and set off the displacement
  * guard once in its splash (tests/test_solver.c asserts it never acts). */
 #define DFSPH_MAX_CORRECTION 0.05f
+/* ... or, where that is more, this share of rho_i itself: a dense clump
+ * (300 particles in one cell, 25 rho0) would need about 480 substeps at
+ * 0.05 rho0 a solve, and measured, it pushed a particle through its wall
+ * in frame 14; at 2 % of rho_i (about 160 substeps) it stays in. A clump is a few
+ * spacings across, so c L stays far below DFSPH_MAX_STEP; between 1 and
+ * 2.5 rho0 (the overlapping blocks) the 0.05 rho0 above is the larger. */
+#define DFSPH_MAX_CORRECTION_SHARE 0.02f
 /* share of the last substep's pressure the density solve starts from */
 #define DFSPH_WARM_START 0.5f
 
@@ -285,19 +292,20 @@ void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info)
 
 /* Density sources s_i = rho*_i - rho0 with rho*_i = rho_i + dt D rho_i / Dt
  * the density the predicted velocities would give after dt (Bender &
- * Koschier 2015, section 3.2); where rho_i is more than
- * DFSPH_MAX_CORRECTION rho0 above rho0, the target is that much below rho_i
- * instead. Clamped to compression (a free surface is
+ * Koschier 2015, section 3.2); where rho_i is more than the larger of
+ * DFSPH_MAX_CORRECTION rho0 and DFSPH_MAX_CORRECTION_SHARE rho_i above
+ * rho0, the target is that much below rho_i instead. Clamped to compression (a free surface is
  * below rho0 and needs no pull; allowing negative sources in this Jacobi
  * iteration was measured to oscillate and explode a settled tank). Returns
  * mean(s) / rho0. */
 static float density_sources(sph_world *w, float dt)
 {
-    const float most = DFSPH_MAX_CORRECTION * w->rho0;
+    const float most_abs = DFSPH_MAX_CORRECTION * w->rho0;
     double sum = 0.0;
     for (uint32_t i = 0; i < w->n; ++i) {
         uint32_t nbrs = 0;
-        /* the target: rho0, or at most DFSPH_MAX_CORRECTION rho0 below rho_i */
+        /* the target: rho0, or at most the larger cap below rho_i */
+        const float most = fmaxf(most_abs, DFSPH_MAX_CORRECTION_SHARE * w->rho[i]);
         const float target = fmaxf(w->rho0, w->rho[i] - most);
         float s = w->rho[i] + dt * density_rate(w, i, &nbrs) - target;
         if (!(s > 0.0f)) s = 0.0f; /* expansion (or NaN: the advect step reports it) */

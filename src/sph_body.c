@@ -214,10 +214,6 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
     if (def->internal_cookie != SPH_BODY_COOKIE)
         return sph_fail(&w->log, SPH_ERR_INVALID_DEF, fn,
                         "body def did not come from sph_body_def_default()");
-    if (w->def.solver != SPH_SOLVER_WCSPH)
-        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
-                        "rigid bodies are coupled to SPH_SOLVER_WCSPH only so far (DFSPH's solves do not yet "
-                        "move with body samples or return their pressure to the body)");
     if (w->grid.periodic) /* a body's samples, pose and torque would all need the minimum image */
         return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
                         "rigid bodies are not supported in a world with periodic axes (def.periodic)");

@@ -31,11 +31,21 @@
  * rate, as in the WCSPH pressure pass (sph_passes_scalar.c), and alpha_i
  * above was derived with it.
  *
- * Rigid bodies: every fluid-boundary term is in the three functions marked
- * "BOUNDARY" below (gradient sum, density rate, pressure velocity change).
- * Boundary samples are static here (v_b = 0); a body's sample velocity goes
- * into boundary_density_rate, and the reaction on the body,
- * F_b = -m dv_i(b) / dt, is collected in boundary_pressure_dv. */
+ * Rigid bodies (two-way, Akinci et al. 2012 section 4): every
+ * fluid-boundary term is in the three functions marked "BOUNDARY" below
+ * (gradient sum, density rate, pressure velocity change). A body's samples
+ * move with it (the body samples pass re-poses them each substep), so the
+ * density rate uses v_i - v_b; and every velocity change (1) gives a fluid
+ * particle from a body sample comes back to that body as the opposite
+ * impulse, -m dv_i(b), booked as the force -m dv_i(b) / dt over the substep
+ * (boundary_pressure_dv). Both solves and the warm start count: each is a
+ * velocity change the fluid really receives in this substep, and the
+ * driver moves the body by sub_force dt with the same dt, so fluid plus
+ * body momentum changes by gravity only (tests/test_bodies.c measures it).
+ * The body's pose and velocity are those at the start of the substep
+ * throughout the solves (an explicit, "weak" coupling: the body moves after
+ * the fluid's solve, as SPlisHSPlasH's DFSPH couples bodies through forces;
+ * Gissler et al. 2019 solve them together, which we do not). */
 #include "sph_internal.h"
 
 #include <math.h>
@@ -60,17 +70,36 @@
  * stats.speed_clamped); ordinary flows never reach it (the dam break of
  * tests/test_solver.c counts none). */
 #define DFSPH_MAX_STEP SPH_DFSPH_MAX_STEP /* 0.5 */
-/* Most of its density, as a share, one density solve removes from a
+/* Most density, as a share of rho0, one density solve removes from a
  * particle (our addition, not the paper's). The paper's solve removes any
- * error in one substep, which from a pathological start takes speeds that
- * throw particles into the walls. Measured on the stability suite's
- * overlapping blocks (rho = 2 rho0 everywhere): 4.5 spacings into the wall
- * in the first frame without the cap, 1 with it (still a failure: see the
- * README's limitations); a 25 rho0 clump (300 particles in one cell, 3D)
- * relaxes in about 15 substeps and stays inside its tank. Ordinary flows
- * stay far below the cap (the dam break's worst compression is about 2 %):
- * they see the paper's solve. */
-#define DFSPH_MAX_CORRECTION SPH_DFSPH_MAX_CORRECTION /* 0.2 */
+ * error in one substep. A block compressed everywhere can only relax by
+ * expanding from its free sides: taking a share c off the density of a
+ * block L wide in one substep moves its far edge about c L in that
+ * substep. Above DFSPH_MAX_STEP spacings the displacement guard cuts those
+ * speeds, the velocities the solve converged with are no longer the ones
+ * the particles get, and the next solves (from jammed particles, more
+ * pressure every iteration up to the cap) throw particles through the
+ * walls. Measured on the stability suite's overlapping blocks (rho = 2 rho0
+ * in a block 15 spacings from a corner), with the cap as a share of rho_i:
+ * 0.2 (the earlier cap) put a particle 6 spacings through the floor in the
+ * first frame and 46 m below it by frame 90; 0.05 (0.75 spacings a
+ * substep) 2 spacings through in the first frame; 0.03, 0.02 and 0.01 kept
+ * every particle in the tank. As a share of rho0, 0.05 here (0.025 of a
+ * 2 rho0 particle's density: 0.4 spacings a substep for that block; 0.07
+ * also passes) keeps the block in the tank and relaxes it to under 2 % in
+ * about 15 frames, while a particle up to 5 % over rho0 (every ordinary
+ * flow: the dam break's worst is about 2 %) still gets the paper's full
+ * correction in one solve. A share of rho_i small enough for the block,
+ * 0.02, also cut the dam break's impact peaks and set off the displacement
+ * guard once in its splash (tests/test_solver.c asserts it never acts). */
+#define DFSPH_MAX_CORRECTION SPH_DFSPH_MAX_CORRECTION /* 0.05, shared with cl/sph_dfsph.cl */
+/* ... or, where that is more, this share of rho_i itself: a dense clump
+ * (300 particles in one cell, 25 rho0) would need about 480 substeps at
+ * 0.05 rho0 a solve, and measured, it pushed a particle through its wall
+ * in frame 14; at 2 % of rho_i (about 160 substeps) it stays in. A clump is a few
+ * spacings across, so c L stays far below DFSPH_MAX_STEP; between 1 and
+ * 2.5 rho0 (the overlapping blocks) the 0.05 rho0 above is the larger. */
+#define DFSPH_MAX_CORRECTION_SHARE SPH_DFSPH_MAX_CORRECTION_SHARE /* 0.02 */
 /* share of the last substep's pressure the density solve starts from */
 #define DFSPH_WARM_START SPH_DFSPH_WARM_START /* 0.5 */
 
@@ -89,9 +118,9 @@ static void boundary_grad_sum(const sph_world *w, const float *xi, float g[3])
 }
 
 /* sum_b psi_b (v_i - v_b) . grad W_ib: the boundary's share of D rho_i / Dt
- * (Akinci et al. 2012, eq. 4 differentiated in time). Static samples:
- * v_b = 0. Rigid bodies: subtract the sample's velocity here. Adds to
- * *nbrs the samples within the support. */
+ * (Akinci et al. 2012, eq. 4 differentiated in time); v_b is 0 for static
+ * samples and the body's point velocity for a body's. Adds to *nbrs the
+ * samples within the support. */
 static float boundary_density_rate(const sph_world *w, const float *xi, const float *vi, uint32_t *nbrs)
 {
     const size_t d = sph_dim(w);
@@ -101,7 +130,8 @@ static float boundary_density_rate(const sph_world *w, const float *xi, const fl
     SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
         const float s = w->bpsi[j] * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
         float dot = 0.0f;
-        for (size_t k = 0; k < d; ++k) dot += vi[k] * dx[k]; /* (v_i - v_b) with v_b = 0 */
+        const float *vb = w->bv + d * j;
+        for (size_t k = 0; k < d; ++k) dot += (vi[k] - vb[k]) * dx[k];
         rate += s * dot;
         ++count;
     });
@@ -110,16 +140,26 @@ static float boundary_density_rate(const sph_world *w, const float *xi, const fl
 }
 
 /* The boundary part of (1): dv_i -= dt sum_b psi_b k_i grad W_ib, added to
- * dv[]. Rigid bodies: the reaction on sample b's body is
- * F_b = +m dt psi_b k_i grad W_ib / dt = m psi_b k_i grad W_ib (equal and
- * opposite to the fluid's m dv_i / dt), to be accumulated here. */
-static void boundary_pressure_dv(const sph_world *w, const float *xi, float ki_dt, float dv[3])
+ * dv[] (ki_dt = dt k_i). With bodies, the reaction on sample b's body is the
+ * opposite impulse -m dv_i(b) spread over the substep as the force
+ * F_b = -m dv_i(b) / dt = m psi_b k_i grad W_ib: no dt in it, so the
+ * iterations' forces add up to the substep's mean force however many there
+ * are (Newton's third law, Akinci et al. 2012 eq. 13-14). */
+static void boundary_pressure_dv(sph_world *w, const float *xi, float ki, float ki_dt, float dv[3])
 {
     const size_t d = sph_dim(w);
-    const float h2 = w->h * w->h;
+    const float h2 = w->h * w->h, m = w->mass;
+    const int bodies = w->body_live != 0;
     SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
-        const float s = -ki_dt * w->bpsi[j] * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+        const float g = w->bpsi[j] * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+        const float s = -ki_dt * g;
         for (size_t k = 0; k < d; ++k) dv[k] += s * dx[k];
+        if (bodies && w->bbody[j] >= 0) { /* dx = x_i - x_b */
+            float f[3];                   /* no initializer list: the macro's argument may not hold commas */
+            f[2] = 0.0f;
+            for (size_t k = 0; k < d; ++k) f[k] = m * ki * g * dx[k];
+            sph_body_add_sample_force(w, j, f);
+        }
     });
 }
 
@@ -165,7 +205,7 @@ static void apply_pressure_dv(sph_world *w, float dt)
                 for (size_t k = 0; k < d; ++k) dv[k] += s * dx[k];
             }
         });
-        if (ki != 0.0f) boundary_pressure_dv(w, xi, dt * ki, dv);
+        if (ki != 0.0f) boundary_pressure_dv(w, xi, ki, dt * ki, dv);
         for (size_t k = 0; k < d; ++k) w->v[d * i + k] += dv[k];
     }
 }
@@ -252,9 +292,9 @@ void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info)
 
 /* Density sources s_i = rho*_i - rho0 with rho*_i = rho_i + dt D rho_i / Dt
  * the density the predicted velocities would give after dt (Bender &
- * Koschier 2015, section 3.2); where rho_i is so far above rho0 that
- * reaching rho0 would take more than DFSPH_MAX_CORRECTION of it, the target
- * is (1 - DFSPH_MAX_CORRECTION) rho_i instead. Clamped to compression (a free surface is
+ * Koschier 2015, section 3.2); where rho_i is more than the larger of
+ * DFSPH_MAX_CORRECTION rho0 and DFSPH_MAX_CORRECTION_SHARE rho_i above
+ * rho0, the target is that much below rho_i instead. Clamped to compression (a free surface is
  * below rho0 and needs no pull; allowing negative sources in this Jacobi
  * iteration was measured to oscillate and explode a settled tank). Returns
  * mean(s) / rho0. */
@@ -263,8 +303,8 @@ static float density_sources(sph_world *w, float dt)
     double sum = 0.0;
     for (uint32_t i = 0; i < w->n; ++i) {
         uint32_t nbrs = 0;
-        /* the target: rho0, or at most DFSPH_MAX_CORRECTION of rho_i below rho_i;
-         * expansion (or NaN: the advect step reports it) gives 0 */
+        /* the target: rho0, or at most the larger cap below rho_i; expansion
+         * (or NaN: the advect step reports it) gives 0 */
         const float s = sph_dfsph_density_source(w->rho[i], density_rate(w, i, &nbrs), dt, w->rho0);
         w->dfsph_src[i] = s;
         sum += (double)s;
@@ -336,7 +376,7 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info)
             for (size_t k = 0; k < d; ++k) v[k] *= s;
             ++clamped;
         }
-        clamped += (uint32_t)sph_integrate_particle(w, x, v, zero, sph_xsph_of(w, i), dt, &v2);
+        clamped += (uint32_t)sph_integrate_particle(w, x, v, zero, sph_xsph_of(w, i), dt, &v2, w);
         if (v2 > vmax2) vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
         w->p[i] = w->dfsph_ksum[i] * w->rho[i] * w->rho[i];

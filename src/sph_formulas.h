@@ -297,9 +297,11 @@ SPH_FN float sph_body_drag_factor(float mu, float friction, float rho_i, float p
 /* Most a particle may move in one substep, in spacings (src/sph_dfsph.c says
  * why; counted in stats.speed_clamped). */
 #define SPH_DFSPH_MAX_STEP 0.5f
-/* Most of its density, as a share, one density solve removes from a
- * particle (our addition; src/sph_dfsph.c has the measurements). */
-#define SPH_DFSPH_MAX_CORRECTION 0.2f
+/* Most density one density solve removes from a particle: this share of
+ * rho0, or this share of rho_i where that is more (our addition;
+ * src/sph_dfsph.c has the measurements). */
+#define SPH_DFSPH_MAX_CORRECTION 0.05f
+#define SPH_DFSPH_MAX_CORRECTION_SHARE 0.02f
 /* share of the last substep's pressure the density solve starts from */
 #define SPH_DFSPH_WARM_START 0.5f
 
@@ -322,11 +324,12 @@ SPH_FN float sph_dfsph_divergence_source(float rate, sph_u32 nbrs, sph_u32 min_n
 }
 
 /* Density source s_i = rho*_i - target, rho*_i = rho_i + dt D rho_i / Dt,
- * target rho0 or at most SPH_DFSPH_MAX_CORRECTION of rho_i below rho_i;
+ * target rho0 or at most the larger cap above below rho_i;
  * clamped to compression (and NaN to 0). */
 SPH_FN float sph_dfsph_density_source(float rho, float rate, float dt, float rho0)
 {
-    const float target = SPH_FMAX(rho0, (1.0f - SPH_DFSPH_MAX_CORRECTION) * rho);
+    const float most = SPH_FMAX(SPH_DFSPH_MAX_CORRECTION * rho0, SPH_DFSPH_MAX_CORRECTION_SHARE * rho);
+    const float target = SPH_FMAX(rho0, rho - most);
     const float s = rho + dt * rate - target;
     return s > 0.0f ? s : 0.0f;
 }

@@ -436,9 +436,10 @@ float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info 
  * over the host arrays v and a. */
 float sph_host_substep_dt(sph_world *w, sph_substep_info *info);
 /* xsph: the particle's XSPH velocity blend (sph_xsph.c), added to the
- * position update only; NULL without SPH_EFFECT_XSPH. */
+ * position update only; NULL without SPH_EFFECT_XSPH. book: see the wall
+ * collision (sph_passes_scalar.c); NULL under WCSPH. */
 int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, const float *xsph,
-                           float dt, float *out_v2);
+                           float dt, float *out_v2, sph_world *book);
 /* The particle's XSPH blend, or NULL when the effect is off. */
 static inline const float *sph_xsph_of(const sph_world *w, uint32_t i)
 {

@@ -16,6 +16,7 @@ SPH_SOURCES = \
 	src/sph_passes_surface.c \
 	src/sph_snapshot.c \
 	src/sph_simd_passes.c \
+	src/sph_simd_surface.c \
 	src/sph_status.c \
 	src/sph_step.c \
 	src/sph_tasks.c \
@@ -48,7 +49,8 @@ SPH_CL_SOURCES = \
 # set flags of the SIMD build (the rest of the library stays baseline).
 SPH_SIMD_SOURCES = \
 	src/sph_neighbors.c \
-	src/sph_simd_passes.c
+	src/sph_simd_passes.c \
+	src/sph_simd_surface.c
 
 # cmocka test programs, one per concern: tests/<name>.c
 SPH_TESTS = \

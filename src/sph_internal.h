@@ -342,6 +342,13 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info);
 void sph_pass_normals(sph_world *w, sph_substep_info *info);
 void sph_pass_surface_tension(sph_world *w, sph_substep_info *info);
 void sph_pass_adhesion(sph_world *w, sph_substep_info *info);
+/* sph_passes_surface.c: one particle of those three passes, for the SIMD
+ * path's particles whose neighbour list overflowed. Component k of the
+ * normal n_j is w->normals[k * axis + j * item]: (1, dim) is the scalar
+ * passes' interleaved layout, (cap, 1) the SIMD path's one array per axis. */
+void sph_normals_one(sph_world *w, uint32_t i, size_t axis, size_t item);
+void sph_surface_tension_one(sph_world *w, uint32_t i, size_t axis, size_t item);
+void sph_adhesion_one(sph_world *w, uint32_t i);
 
 /* sph_dfsph.c: the DFSPH solver's reference passes (Bender & Koschier 2015) */
 void sph_pass_dfsph_factor(sph_world *w, sph_substep_info *info);

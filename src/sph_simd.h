@@ -1,5 +1,5 @@
-/* State of the SIMD backend, shared by its files (sph_simd_passes.c and
- * sph_neighbors.c). No intrinsics here: the wide type is in sph_simd_wide.h. */
+/* State of the SIMD backend, shared by its files (sph_simd_passes.c,
+ * sph_simd_surface.c and sph_neighbors.c). No intrinsics here: the wide type is in sph_simd_wide.h. */
 #ifndef SPH_SIMD_H
 #define SPH_SIMD_H
 
@@ -74,5 +74,19 @@ int sph_neighbors_build(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c
                         const struct wide_kernel *kern, uint32_t i, float *out_rho);
 /* The lane count of this build (list entries are padded to it). */
 uint32_t sph_neighbors_lanes(void);
+
+/* Chunks of the n particles, and the particles [i0, i1) of chunk c. */
+static inline uint32_t chunk_count(const sph_world *w) { return (w->n + SPH_SIMD_CHUNK - 1u) / SPH_SIMD_CHUNK; }
+
+static inline void chunk_range(const sph_world *w, uint32_t c, uint32_t *i0, uint32_t *i1)
+{
+    *i0 = c * SPH_SIMD_CHUNK;
+    *i1 = *i0 + SPH_SIMD_CHUNK < w->n ? *i0 + SPH_SIMD_CHUNK : w->n;
+}
+
+/* sph_simd_surface.c: surface tension and adhesion over the lists */
+void sph_simd_normals(sph_world *w, sph_substep_info *info);
+void sph_simd_surface_tension(sph_world *w, sph_substep_info *info);
+void sph_simd_adhesion(sph_world *w, sph_substep_info *info);
 
 #endif /* SPH_SIMD_H */

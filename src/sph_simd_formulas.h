@@ -82,4 +82,63 @@ static inline sph_wf wide_visc_lap(const wide_kernel *k, sph_wf r)
     return wf_mul(wf_splat(-2.0f), wide_grad(k, r));
 }
 
+/* ---- surface tension and adhesion (Akinci, Akinci & Teschner 2013) ---- */
+
+/* The per-h constants of sph_cohesion_c and sph_adhesion_a, splatted once
+ * per task; each is the scalar formula's subexpression with the same
+ * operations in the same order, so it has the same bits. */
+typedef struct wide_surface {
+    sph_wf h, two_h, zero, coh_k, coh_h6_64, adh_c, adh_den, eps_r;
+} wide_surface;
+
+static inline wide_surface wide_surface_make(int dim, float h)
+{
+    wide_surface o;
+    const float h2 = h * h, h4 = h2 * h2, h8 = h4 * h4;
+    const float sh = SPH_SQRT(SPH_SQRT(h)); /* h^(1/4) */
+    o.h = wf_splat(h);
+    o.two_h = wf_splat(2.0f * h);
+    o.zero = wf_splat(0.0f);
+    o.coh_k = wf_splat(dim == 2 ? (25280.0f / 627.0f) / (SPH_PI_F * h8) : 32.0f / (SPH_PI_F * h8 * h));
+    o.coh_h6_64 = wf_splat(h4 * h2 / 64.0f);
+    o.adh_c = wf_splat(dim == 2 ? 0.0108333f : 0.007f);
+    o.adh_den = wf_splat(dim == 2 ? h * h * sh : h * h * h * sh);
+    o.eps_r = wf_splat(1e-6f * h); /* the passes' "r > 1e-6 h" */
+    return o;
+}
+
+/* sph_cohesion_c: C(r), eq. 2 (0 outside 0 < r < h) */
+static inline sph_wf wide_cohesion(const wide_surface *s, sph_wf r)
+{
+    const sph_wf t = wf_sub(s->h, r), t3 = wf_mul(wf_mul(t, t), t), r3 = wf_mul(wf_mul(r, r), r);
+    const sph_wf far = wf_mul(wf_mul(s->coh_k, t3), r3);
+    const sph_wf near = wf_mul(s->coh_k, wf_sub(wf_mul(wf_mul(wf_splat(2.0f), t3), r3), s->coh_h6_64));
+    const sph_wf c = wf_select(wf_lt(s->h, wf_mul(wf_splat(2.0f), r)), far, near); /* 2r > h */
+    return wf_select(wm_and(wf_lt(r, s->h), wf_lt(s->zero, r)), c, s->zero);
+}
+
+/* sph_adhesion_a: A(r), eq. 7 (0 outside h/2 < r < h and where the base is
+ * not positive; those lanes may hold the root of a negative number, which
+ * the select discards) */
+static inline sph_wf wide_adhesion(const wide_surface *s, sph_wf r)
+{
+    const sph_wf base = wf_sub(wf_add(wf_div(wf_mul(wf_mul(wf_splat(-4.0f), r), r), s->h),
+                                      wf_mul(wf_splat(6.0f), r)),
+                               s->two_h);
+    const sph_wf q = wf_sqrt(wf_sqrt(base)); /* ^(1/4) */
+    const sph_wf a = wf_div(wf_mul(s->adh_c, q), s->adh_den);
+    const sph_wm live =
+        wm_and(wm_and(wf_lt(r, s->h), wf_lt(s->h, wf_mul(wf_splat(2.0f), r))), wf_lt(s->zero, base));
+    return wf_select(live, a, s->zero);
+}
+
+/* sph_boundary_adhesion_factor with neg_beta = -def.adhesion: s with
+ * a_i += s x_ib, 0 unless r > 1e-6 h */
+static inline sph_wf wide_adhesion_factor(const wide_surface *s, sph_wf neg_beta, sph_wf beta_b, sph_wf psi_b,
+                                          sph_wf r)
+{
+    const sph_wf f = wf_div(wf_mul(wf_mul(wf_mul(neg_beta, beta_b), psi_b), wide_adhesion(s, r)), r);
+    return wf_select(wf_lt(s->eps_r, r), f, s->zero);
+}
+
 #endif /* SPH_SIMD_FORMULAS_H */

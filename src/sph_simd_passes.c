@@ -37,14 +37,6 @@ static float density_one_scalar(const sph_world *w, uint32_t i, uint32_t *out_nb
 
 /* ---- passes ------------------------------------------------------------- */
 
-static uint32_t chunk_count(const sph_world *w) { return (w->n + SPH_SIMD_CHUNK - 1u) / SPH_SIMD_CHUNK; }
-
-static void chunk_range(const sph_world *w, uint32_t c, uint32_t *i0, uint32_t *i1)
-{
-    *i0 = c * SPH_SIMD_CHUNK;
-    *i1 = *i0 + SPH_SIMD_CHUNK < w->n ? *i0 + SPH_SIMD_CHUNK : w->n;
-}
-
 static void cells_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
 {
     (void)worker;
@@ -430,10 +422,15 @@ const sph_backend_impl sph_backend_simd_impl = {
     .host_changed = simd_host_changed,
     .boundary_moved = simd_host_changed, /* it copies only the boundary */
     .sync_to_host = NULL,                /* works on the host arrays */
-    /* surface tension and adhesion: the scalar passes, on the same arrays */
+    /* the body passes and DFSPH's: the scalar passes, on the same arrays */
     .passes = {[SPH_PASS_SORT] = simd_sort,
                [SPH_PASS_DENSITY] = simd_density,
                [SPH_PASS_PRESSURE] = simd_pressure,
                [SPH_PASS_VISCOSITY] = simd_viscosity,
+#ifndef SPH_EFFECTS_COMPILED_OUT /* sph_simd_surface.c */
+               [SPH_PASS_NORMALS] = sph_simd_normals,
+               [SPH_PASS_SURFACE_TENSION] = sph_simd_surface_tension,
+               [SPH_PASS_ADHESION] = sph_simd_adhesion,
+#endif
                [SPH_PASS_INTEGRATE] = simd_integrate},
 };

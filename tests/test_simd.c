@@ -336,6 +336,224 @@ static void test_effects_parity(void **state)
     check_effects_parity(&scene_3d);
 }
 
+/* ---- surface tension and adhesion on SIMD lanes ----------------------- */
+
+/* A drop: a disc (2D) or ball (3D) of a square lattice, either free in
+ * space without gravity (surface tension only) or resting on the floor of
+ * an open box under gravity (a drop on a wall: adhesion too). ~700
+ * particles in 2D, ~520 in 3D: three chunks, so two threads share them. */
+typedef struct drop_scene {
+    int dim, wall;
+    float dx, radius;
+} drop_scene;
+
+static const drop_scene drop_2d = {2, 0, 0.01f, 0.15f}, drop_3d = {3, 0, 0.02f, 0.1f};
+static const drop_scene wall_2d = {2, 1, 0.01f, 0.15f}, wall_3d = {3, 1, 0.02f, 0.1f};
+
+#define DROP_GAMMA 5.0f /* def.surface_tension: strong enough to matter */
+#define DROP_BETA 50.0f /* def.adhesion */
+
+static sph_world *make_drop(const drop_scene *sc, sph_backend backend, uint32_t effects, uint32_t workers)
+{
+    sph_world_def d = sph_world_def_default();
+    d.dim = sc->dim;
+    d.particle_spacing = sc->dx;
+    d.particle_capacity = 4096;
+    d.boundary_capacity = sc->wall ? 40000 : 0;
+    d.backend = backend;
+    d.effects = effects;
+    d.surface_tension = DROP_GAMMA;
+    d.adhesion = DROP_BETA;
+    d.worker_count = workers;
+    if (!sc->wall) d.gravity[1] = 0.0f;
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&d, &w), SPH_OK);
+    const float box = 2.0f * sc->radius + 0.1f; /* the drop in the middle of the floor */
+    const float c[3] = {0.5f * box, sc->radius, 0.5f * box};
+    if (sc->wall) {
+        const float tmin[3] = {0, 0, 0}, tmax[3] = {box, box, box};
+        assert_int_equal(sph_world_add_boundary_box(w, tmin, tmax, 2.0f * sc->dx, SPH_BOX_OPEN_TOP, NULL),
+                         SPH_OK);
+    }
+    static float pos[3 * 4096];
+    const int half = (int)(sc->radius / sc->dx) + 1;
+    uint32_t n = 0;
+    for (int k = (sc->dim == 3 ? -half : 0); k < (sc->dim == 3 ? half : 1); ++k)
+        for (int j = -half; j < half; ++j)
+            for (int i = -half; i < half; ++i) {
+                const float o[3] = {((float)i + 0.5f) * sc->dx, ((float)j + 0.5f) * sc->dx,
+                                    ((float)k + 0.5f) * sc->dx};
+                const float r2 = o[0] * o[0] + o[1] * o[1] + (sc->dim == 3 ? o[2] * o[2] : 0.0f);
+                if (r2 > sc->radius * sc->radius) continue;
+                for (int a = 0; a < sc->dim; ++a) pos[sc->dim * n + a] = c[a] + o[a];
+                ++n;
+            }
+    assert_true(n > 2 * 256 && n <= 4096);
+    assert_int_equal(sph_world_add_particles(w, n, pos, NULL, NULL), SPH_OK);
+    return w;
+}
+
+/* One substep of 1e-5 s from rest: v = dt a, so a = v / dt (the same
+ * division on both paths); densities are those of the initial positions. */
+#define ACCEL_DT 1e-5f
+
+static void drop_accel(const drop_scene *sc, sph_backend backend, uint32_t effects, state *out)
+{
+    sph_world *w = make_drop(sc, backend, effects, 1);
+    assert_int_equal(sph_world_step(w, ACCEL_DT), SPH_OK);
+    sph_stats st;
+    sph_world_get_stats(w, &st);
+    assert_int_equal(st.substeps, 1);
+    assert_true(st.dt_substep == ACCEL_DT);
+    read_state(w, sc->dim, out);
+    for (uint32_t i = 0; i < out->n * (uint32_t)sc->dim; ++i) out->v[i] /= ACCEL_DT;
+    sph_world_destroy(w);
+}
+
+/* Worst difference of two effects' accelerations, (a1 - a0) on the scalar
+ * path against the same on SIMD, relative to the largest scalar one. Within
+ * one path the density, pressure and viscosity passes give the same bits
+ * with and without the effect (same positions, same code), so the
+ * difference is the effect's passes and their rounding only. */
+static double effect_parity(const state *s0, const state *s1, const state *v0, const state *v1, int dim,
+                            double *out_size)
+{
+    double size = 0.0, worst = 0.0;
+    for (uint32_t i = 0; i < s0->n * (uint32_t)dim; ++i) {
+        const double es = (double)s1->v[i] - (double)s0->v[i], ev = (double)v1->v[i] - (double)v0->v[i];
+        size = fmax(size, fabs(es));
+        worst = fmax(worst, fabs(es - ev));
+    }
+    *out_size = size;
+    return worst / size;
+}
+
+/* Accelerations of surface tension (normals + cohesion/curvature) and
+ * adhesion after one substep, SIMD against scalar. Measured (SSE2, AVX2,
+ * AVX-512, none): worst 1e-6 of the largest effect acceleration (figures
+ * with SPH_TEST_VERBOSE=1); a 1 % error in the SIMD cohesion kernel's
+ * constant gave 5e-3, the curvature term's gamma 1 % off 4e-3, and the
+ * adhesion kernel's constant 1 % off 1e-2, so the bound below fails them. */
+#define EFFECT_ACC_REL_TOL 1e-4
+
+static void check_surface_accel_parity(const drop_scene *sc)
+{
+    const uint32_t sets[3] = {SPH_EFFECT_VISCOSITY, SPH_EFFECT_VISCOSITY | SPH_EFFECT_SURFACE_TENSION,
+                              SPH_EFFECT_ALL};
+    const int nsets = sc->wall ? 3 : 2;
+    state s[2][3];
+    for (int k = 0; k < nsets; ++k) {
+        drop_accel(sc, SPH_BACKEND_SCALAR, sets[k], &s[0][k]);
+        drop_accel(sc, SPH_BACKEND_SIMD, sets[k], &s[1][k]);
+        assert_int_equal(s[0][k].n, s[1][k].n);
+        double worst_rho = 0.0;
+        for (uint32_t i = 0; i < s[0][k].n; ++i) {
+            assert_int_equal(s[0][k].id[i], s[1][k].id[i]);
+            worst_rho = fmax(worst_rho, fabs((double)s[0][k].rho[i] - (double)s[1][k].rho[i]) /
+                                            (double)s[0][k].rho[i]);
+        }
+        assert_true(worst_rho <= RHO_REL_TOL);
+    }
+    double size = 0.0;
+    const double st = effect_parity(&s[0][0], &s[0][1], &s[1][0], &s[1][1], sc->dim, &size);
+    if (verbose())
+        printf("  %dD %s, %u particles: surface tension acceleration up to %.3g m/s^2, SIMD differs by "
+               "%.2e of it\n",
+               sc->dim, sc->wall ? "drop on a wall" : "free drop", (unsigned)s[0][0].n, size, st);
+    assert_true(size > 1.0);
+    assert_true(st <= EFFECT_ACC_REL_TOL);
+    if (sc->wall) {
+        const double ad = effect_parity(&s[0][1], &s[0][2], &s[1][1], &s[1][2], sc->dim, &size);
+        if (verbose())
+            printf("  %dD drop on a wall: adhesion acceleration up to %.3g m/s^2, SIMD differs by %.2e of it\n",
+                   sc->dim, size, ad);
+        assert_true(size > 1.0);
+        assert_true(ad <= EFFECT_ACC_REL_TOL);
+    }
+    for (int k = 0; k < nsets; ++k) {
+        free_state(&s[0][k]);
+        free_state(&s[1][k]);
+    }
+}
+
+static void test_surface_accel_parity_2d(void **state)
+{
+    (void)state;
+    check_surface_accel_parity(&drop_2d);
+    check_surface_accel_parity(&wall_2d);
+}
+
+static void test_surface_accel_parity_3d(void **state)
+{
+    (void)state;
+    check_surface_accel_parity(&drop_3d);
+    check_surface_accel_parity(&wall_3d);
+}
+
+/* Positions after 200 steps of 1/2000 s with all effects on, SIMD against
+ * scalar, in spacings: measured at most 1e-3 (figures with
+ * SPH_TEST_VERBOSE=1); the bound is the dam break's. */
+static void check_surface_position_parity(const drop_scene *sc, int steps)
+{
+    state s[2];
+    for (int b = 0; b < 2; ++b) {
+        sph_world *w = make_drop(sc, b ? SPH_BACKEND_SIMD : SPH_BACKEND_SCALAR, SPH_EFFECT_ALL, 1);
+        run_steps_dt(w, steps, PARITY_DT);
+        read_state(w, sc->dim, &s[b]);
+        sph_world_destroy(w);
+    }
+    assert_int_equal(s[0].n, s[1].n);
+    double worst = 0.0, moved = 0.0;
+    for (uint32_t i = 0; i < s[0].n; ++i) {
+        double d2 = 0.0, v2 = 0.0;
+        for (int k = 0; k < sc->dim; ++k) {
+            const double d = (double)s[0].x[sc->dim * i + k] - (double)s[1].x[sc->dim * i + k];
+            d2 += d * d;
+            v2 += (double)s[0].v[sc->dim * i + k] * (double)s[0].v[sc->dim * i + k];
+        }
+        worst = fmax(worst, sqrt(d2) / sc->dx);
+        moved = fmax(moved, sqrt(v2));
+    }
+    if (verbose())
+        printf("  %dD %s after %d steps: worst position difference %.2e spacings (largest speed %.3f m/s)\n",
+               sc->dim, sc->wall ? "drop on a wall" : "free drop", steps, worst, moved);
+    assert_true(moved > 0.01); /* the drop did something */
+    assert_true(worst <= (sc->dim == 2 ? POS_TOL_2D : POS_TOL_3D));
+    free_state(&s[0]);
+    free_state(&s[1]);
+}
+
+static void test_surface_position_parity(void **state)
+{
+    (void)state;
+    check_surface_position_parity(&drop_2d, 200);
+    check_surface_position_parity(&wall_2d, 80);
+    check_surface_position_parity(&drop_3d, 200);
+    check_surface_position_parity(&wall_3d, 80);
+}
+
+static uint64_t drop_hash(const drop_scene *sc, uint32_t workers, int steps)
+{
+    sph_world *w = make_drop(sc, SPH_BACKEND_SIMD, SPH_EFFECT_ALL, workers);
+    run_steps(w, steps);
+    const uint64_t h = state_hash(w, sc->dim);
+    sph_world_destroy(w);
+    return h;
+}
+
+/* The surface passes on 1, 2 and 3 pool threads: bitwise the same. */
+static void test_surface_deterministic_threads(void **state)
+{
+    (void)state;
+    const drop_scene *scenes[4] = {&drop_2d, &wall_2d, &drop_3d, &wall_3d};
+    for (int k = 0; k < 4; ++k) {
+        const int steps = scenes[k]->dim == 2 ? 20 : 10;
+        const uint64_t one = drop_hash(scenes[k], 1, steps);
+        assert_true(drop_hash(scenes[k], 2, steps) == one);
+        assert_true(drop_hash(scenes[k], 3, steps) == one);
+    }
+}
+
 /* Crowded particles (a lattice at half the spacing: 4x the neighbours in
  * 2D, 8x in 3D) overflow the neighbour lists' pools and, in 3D, the
  * candidate buffer; those particles take the scalar reference pass, and the
@@ -561,6 +779,10 @@ int main(void)
         cmocka_unit_test(test_position_parity_3d),
         cmocka_unit_test(test_velocity_parity),
         cmocka_unit_test(test_effects_parity),
+        cmocka_unit_test(test_surface_accel_parity_2d),
+        cmocka_unit_test(test_surface_accel_parity_3d),
+        cmocka_unit_test(test_surface_position_parity),
+        cmocka_unit_test(test_surface_deterministic_threads),
         cmocka_unit_test(test_crowded_falls_back_to_scalar),
         cmocka_unit_test(test_deterministic_same_scene_twice),
         cmocka_unit_test(test_deterministic_1_vs_2_threads),

@@ -76,7 +76,10 @@ int sph_neighbors_build(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c
 uint32_t sph_neighbors_lanes(void);
 
 /* Chunks of the n particles, and the particles [i0, i1) of chunk c. */
-static inline uint32_t chunk_count(const sph_world *w) { return (w->n + SPH_SIMD_CHUNK - 1u) / SPH_SIMD_CHUNK; }
+static inline uint32_t chunk_count(const sph_world *w)
+{
+    return (w->n + SPH_SIMD_CHUNK - 1u) / SPH_SIMD_CHUNK;
+}
 
 static inline void chunk_range(const sph_world *w, uint32_t c, uint32_t *i0, uint32_t *i1)
 {

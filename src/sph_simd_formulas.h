@@ -122,9 +122,8 @@ static inline sph_wf wide_cohesion(const wide_surface *s, sph_wf r)
  * the select discards) */
 static inline sph_wf wide_adhesion(const wide_surface *s, sph_wf r)
 {
-    const sph_wf base = wf_sub(wf_add(wf_div(wf_mul(wf_mul(wf_splat(-4.0f), r), r), s->h),
-                                      wf_mul(wf_splat(6.0f), r)),
-                               s->two_h);
+    const sph_wf base = wf_sub(
+        wf_add(wf_div(wf_mul(wf_mul(wf_splat(-4.0f), r), r), s->h), wf_mul(wf_splat(6.0f), r)), s->two_h);
     const sph_wf q = wf_sqrt(wf_sqrt(base)); /* ^(1/4) */
     const sph_wf a = wf_div(wf_mul(s->adh_c, q), s->adh_den);
     const sph_wm live =

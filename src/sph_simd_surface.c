@@ -54,7 +54,8 @@ static void normals_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
             const uint32_t fpad = s->fpad[i];
             sph_wf acc[3] = {k.zero, k.zero, k.zero};
             for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
-                const sph_wf f = wf_mul(wf_div(hm, wf_gather(w->rho, nj + q)), wide_grad(&k, wf_load(nr + q)));
+                const sph_wf f =
+                    wf_mul(wf_div(hm, wf_gather(w->rho, nj + q)), wide_grad(&k, wf_load(nr + q)));
                 for (int d = 0; d < dim; ++d)
                     acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
             }

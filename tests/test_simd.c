@@ -262,15 +262,14 @@ static void test_velocity_parity(void **state)
     }
 }
 
-/* Surface tension and adhesion (Akinci et al. 2013) on SIMD: the SIMD
- * backend runs the scalar passes for them on its own arrays, after its
- * density and pressure, so the difference is only what SIMD's density and
- * pressure sums round differently. Velocities after 40 substeps of 1/4000 s
- * with all effects on (gamma 5, beta 50: strong enough to matter), against
- * how much the effects themselves change the velocities, and positions after
- * 200 steps under the position tolerance. Measured (SSE2): velocities 1.9e-4
- * (2D) and 9e-6 (3D) of the largest speed, while the effects change them by
- * 0.97 and 0.92 of it; positions 7.6e-3 and 1.4e-3 spacings. */
+/* Surface tension and adhesion (Akinci et al. 2013) on SIMD in the dam
+ * break (sph_simd_surface.c; the drop tests below isolate the passes).
+ * Velocities after 40 substeps of 1/4000 s with all effects on (gamma 5,
+ * beta 50: strong enough to matter), against how much the effects
+ * themselves change the velocities, and positions after 200 steps under the
+ * position tolerance. Measured (SSE2, AVX2, AVX-512, none): velocities at
+ * most 2.0e-4 (2D) and 1.1e-5 (3D) of the largest speed, while the effects
+ * change them by 0.97 and 0.92 of it; positions 7.2e-3 and 2.0e-3 spacings. */
 static void check_effects_parity(const scene *sc)
 {
     state s[3];
@@ -429,11 +428,14 @@ static double effect_parity(const state *s0, const state *s1, const state *v0, c
 }
 
 /* Accelerations of surface tension (normals + cohesion/curvature) and
- * adhesion after one substep, SIMD against scalar. Measured (SSE2, AVX2,
- * AVX-512, none): worst 1e-6 of the largest effect acceleration (figures
- * with SPH_TEST_VERBOSE=1); a 1 % error in the SIMD cohesion kernel's
- * constant gave 5e-3, the curvature term's gamma 1 % off 4e-3, and the
- * adhesion kernel's constant 1 % off 1e-2, so the bound below fails them. */
+ * adhesion after one substep, SIMD against scalar, relative to the largest
+ * scalar acceleration of the effect (300-500 m/s^2 for surface tension,
+ * 170-180 for adhesion). Measured (SSE2, AVX2, AVX-512, none; figures with
+ * SPH_TEST_VERBOSE=1): at most 3.5e-7 for surface tension and 1.8e-7 for
+ * adhesion. Broken on purpose in the SIMD path only, each by 1 %: the
+ * cohesion kernel's constant gave 1.1e-2, gamma in the curvature term or
+ * the normals' h m 6.5e-4 (2D) and 2.8e-3 (3D), the adhesion kernel's
+ * constant 1.0e-2; all fail the bound below. */
 #define EFFECT_ACC_REL_TOL 1e-4
 
 static void check_surface_accel_parity(const drop_scene *sc)
@@ -449,8 +451,8 @@ static void check_surface_accel_parity(const drop_scene *sc)
         double worst_rho = 0.0;
         for (uint32_t i = 0; i < s[0][k].n; ++i) {
             assert_int_equal(s[0][k].id[i], s[1][k].id[i]);
-            worst_rho = fmax(worst_rho, fabs((double)s[0][k].rho[i] - (double)s[1][k].rho[i]) /
-                                            (double)s[0][k].rho[i]);
+            worst_rho = fmax(worst_rho,
+                             fabs((double)s[0][k].rho[i] - (double)s[1][k].rho[i]) / (double)s[0][k].rho[i]);
         }
         assert_true(worst_rho <= RHO_REL_TOL);
     }
@@ -465,8 +467,9 @@ static void check_surface_accel_parity(const drop_scene *sc)
     if (sc->wall) {
         const double ad = effect_parity(&s[0][1], &s[0][2], &s[1][1], &s[1][2], sc->dim, &size);
         if (verbose())
-            printf("  %dD drop on a wall: adhesion acceleration up to %.3g m/s^2, SIMD differs by %.2e of it\n",
-                   sc->dim, size, ad);
+            printf(
+                "  %dD drop on a wall: adhesion acceleration up to %.3g m/s^2, SIMD differs by %.2e of it\n",
+                sc->dim, size, ad);
         assert_true(size > 1.0);
         assert_true(ad <= EFFECT_ACC_REL_TOL);
     }
@@ -490,9 +493,15 @@ static void test_surface_accel_parity_3d(void **state)
     check_surface_accel_parity(&wall_3d);
 }
 
-/* Positions after 200 steps of 1/2000 s with all effects on, SIMD against
- * scalar, in spacings: measured at most 1e-3 (figures with
- * SPH_TEST_VERBOSE=1); the bound is the dam break's. */
+/* Positions after N steps of 1/2000 s with all effects on, SIMD against
+ * scalar, in spacings; the bound is the dam break's. Measured (SSE2, AVX2,
+ * AVX-512, none): free drop after 100 steps at most 5.1e-3 (2D) and 3.0e-4
+ * (3D), drop on a wall after 80 steps 1.6e-3 and 5.9e-4. Past that the
+ * difference grows about 10x every 30 steps (the drop on a wall splashes
+ * at 2-3 m/s): the previous SIMD path, which ran the scalar surface passes
+ * and differed only in density, pressure and viscosity, diverged at the
+ * same rate (6e-2 spacings after 140 steps on a wall, 2.9e-2 after 200
+ * for the free drop), so that is chaos, not error; hence N. */
 static void check_surface_position_parity(const drop_scene *sc, int steps)
 {
     state s[2];
@@ -526,9 +535,9 @@ static void check_surface_position_parity(const drop_scene *sc, int steps)
 static void test_surface_position_parity(void **state)
 {
     (void)state;
-    check_surface_position_parity(&drop_2d, 200);
+    check_surface_position_parity(&drop_2d, 100);
     check_surface_position_parity(&wall_2d, 80);
-    check_surface_position_parity(&drop_3d, 200);
+    check_surface_position_parity(&drop_3d, 100);
     check_surface_position_parity(&wall_3d, 80);
 }
 

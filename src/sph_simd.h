@@ -1,5 +1,6 @@
 /* State of the SIMD backend, shared by its files (sph_simd_passes.c,
- * sph_simd_surface.c and sph_neighbors.c). No intrinsics here: the wide type is in sph_simd_wide.h. */
+ * sph_simd_surface.c and sph_neighbors.c). No intrinsics here: the wide
+ * type is in sph_simd_wide.h. */
 #ifndef SPH_SIMD_H
 #define SPH_SIMD_H
 

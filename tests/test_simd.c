@@ -1,5 +1,7 @@
 /* The SIMD backend against the scalar reference: densities after one step
- * (every kernel, 2D and 3D), positions after 200 steps of a dam break, and
+ * (every kernel, 2D and 3D), positions after 200 steps of a dam break,
+ * surface tension and adhesion (a free drop and a drop on a wall: their
+ * accelerations after one substep, positions after N steps), and
  * determinism: the same scene twice, 1 vs 2 pool threads, and a host job
  * system of our own, all bitwise the same (a hash of the particle arrays in
  * id order). Also the def's task fields are validated. */

@@ -81,15 +81,15 @@ typedef struct quality_knobs {
 } quality_knobs;
 
 static const quality_knobs quality_table[] = {
-    /* FAST: DFSPH at a loose tolerance takes CFL-sized substeps */
+    /* FAST: DFSPH at 1 % (both solves) takes CFL-sized substeps */
     [SPH_QUALITY_FAST] = {SPH_KERNEL_WENDLAND_C2, 2.1f, SPH_EOS_LINEAR, 1000.0f, 31.6f, 0.4f,
                           SPH_SOLVER_DFSPH, 0.01f, 0.01f, 0u},
     /* BALANCED: the defaults above */
     [SPH_QUALITY_BALANCED] = {SPH_KERNEL_WENDLAND_C2, 2.1f, SPH_EOS_LINEAR, 1000.0f, 31.6f, 0.4f,
                               SPH_SOLVER_WCSPH, 0.001f, 0.001f, 0u},
-    /* ACCURATE: a wider support and a tight incompressibility */
+    /* ACCURATE: a wider support (about 28 neighbours in 2D, 113 in 3D) */
     [SPH_QUALITY_ACCURATE] = {SPH_KERNEL_WENDLAND_C2, 3.0f, SPH_EOS_LINEAR, 1000.0f, 31.6f, 0.4f,
-                              SPH_SOLVER_DFSPH, 0.0001f, 0.0001f, 0u},
+                              SPH_SOLVER_WCSPH, 0.001f, 0.001f, 0u},
 };
 
 static void quality_write(sph_world_def *d, sph_quality q)

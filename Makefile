@@ -193,7 +193,7 @@ SKIP_TESTS ?=
 TEST_EXTRA ?= 1
 RUN_TESTS = $(filter-out $(SKIP_TESTS:%=$(BUILD)/tests/%),$(TEST_BINS) $(BOX2D_BINS))
 test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop \
-	  $(BUILD)/tests/fuzz_replay
+	  $(BUILD)/tests/fuzz_replay $(BUILD)/sph_accuracy
 	@fail=0; for t in $(RUN_TESTS); do \
 	  echo "== $$t"; $$t || fail=1; done; \
 	if [ -n "$(strip $(SKIP_TESTS))" ]; then echo "== left out by SKIP_TESTS: $(SKIP_TESTS)"; fi; \
@@ -214,6 +214,8 @@ test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/m
 	echo "== examples/minimal"; $(BUILD)/examples/minimal > /dev/null || fail=1; \
 	echo "== examples/game_loop"; $(BUILD)/examples/game_loop --frames 60 > /dev/null || fail=1; \
 	echo "== fuzz corpus replay"; $(BUILD)/tests/fuzz_replay fuzz/corpus/* || fail=1; \
+	echo "== accuracy study, a sweep of 2 settings (bench/accuracy_smoke.sh)"; \
+	  bench/accuracy_smoke.sh $(BUILD) || fail=1; \
 	if [ "$(BOX2D)$(TEST_EXTRA)" = 11 ]; then echo "== examples/box2d_splash (light crate floats, heavy one sinks)"; \
 	  $(BUILD)/examples/box2d_splash --seconds 3 > $(BUILD)/box2d_splash.log 2>&1 || fail=1; tail -1 $(BUILD)/box2d_splash.log; fi; \
 	if [ $$fail -ne 0 ]; then echo "make test: FAILED"; exit 1; fi; echo "make test: all passed"
@@ -243,8 +245,10 @@ $(BUILD)/sph_accuracy: bench/sph_accuracy.c bench/pareto.h bench/drop_oscillatio
 # The accuracy-vs-time study: docs/accuracy.md and its plots (FULL=1: all of it).
 accuracy: $(BUILD)/sph_accuracy
 	@./.ci/install-deps gnuplot-nox
-	$(BUILD)/sph_accuracy --out docs $(if $(FULL),--full,)
-	for c in tank2d dam2d; do gnuplot -e "case='$$c'; dir='docs'" bench/plot_accuracy.gp; done
+	$(BUILD)/sph_accuracy --out docs $(if $(FULL),--full,) --commit "$$(git rev-parse --short HEAD 2>/dev/null || echo unknown)" \
+	  --command "make accuracy$(if $(FULL), FULL=1,)"
+	for f in docs/accuracy_*.dat; do c=$$(basename $$f .dat); c=$${c#accuracy_}; \
+	  gnuplot -e "case='$$c'; dir='docs'" bench/plot_accuracy.gp || exit 1; done
 
 # Runs the standard benchmark set and writes docs/bench.md. The figures are
 # for this machine, so the SIMD files are built with -march=native (AVX-512

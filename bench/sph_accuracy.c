@@ -7,7 +7,8 @@
  *                [--commit HASH] [--command TEXT]
  *
  * --settings TEXT runs only the rows whose label contains TEXT (e.g.
- * "DFSPH"), for a quick check; write those to another --out than docs.
+ * "DFSPH", or several as "dx 0.0250|CFL 0.8"), for a quick check; write
+ * those to another --out than docs.
  *
  * Cases (references in ../shared/reference/REFERENCE.md section 6):
  *   tank2d, tank3d   hydrostatic tank: RMS over depth bins of
@@ -151,8 +152,8 @@ static sph_world_def tank2d_base(void) { return study_def(2, 0.02f); }
 static sph_world_def tank3d_base(void) { return study_def(3, 0.03f); }
 
 /* Water H deep settles for `seconds`; over its last quarter second the
- * pressure is averaged per depth bin (2 spacings each, away from the
- * truncated kernel at surface and floor), which takes out the acoustic
+ * pressure is averaged per depth bin (2 spacings each, at least a support
+ * radius from surface and floor, where the kernel is truncated), which takes out the acoustic
  * ringing of the start, and the error is the RMS over bins of
  * |mean p - rho0 g depth| / (rho0 g H). Also the worst density error and
  * the residual kinetic energy per particle at the end. */
@@ -166,7 +167,7 @@ static result run_tank(const sph_world_def *d)
         return r;
     }
     const int dim = d->dim, up = 1;
-    const float H = dim == 2 ? 0.4f : 0.3f, side = dim == 2 ? 0.4f : 0.2f, seconds = dim == 2 ? 1.5f : 1.0f;
+    const float H = 0.4f, side = dim == 2 ? 0.4f : 0.2f, seconds = dim == 2 ? 1.5f : 1.0f;
     const float a[3] = {0, 0, 0}, b[3] = {side, H + 0.1f, side}, c[3] = {side, H, side};
     sph_world_add_boundary_box(w, a, b, 2.0f * d->particle_spacing, SPH_BOX_CLOSED, NULL);
     sph_world_add_box(w, a, c, NULL, &r.particles);
@@ -188,7 +189,7 @@ static result run_tank(const sph_world_def *d)
         const double surface = top + 0.5 * dx;
         for (uint32_t i = 0; i < n; ++i) {
             const double depth = surface - xbuf[dim * i + up];
-            if (depth < 2 * h || xbuf[dim * i + up] < h) continue;
+            if (depth < h || xbuf[dim * i + up] < h) continue;
             const int k = (int)(depth / (2 * dx));
             if (k >= NB) continue;
             bp[k] += pbuf[i], bd[k] += depth, bn[k]++;
@@ -205,6 +206,7 @@ static result run_tank(const sph_world_def *d)
             ++bins;
         }
     r.error = bins ? sqrt(se / bins) : 1.0;
+    if (!bins) r.failed = 1; /* too coarse for a bin a support radius from surface and floor */
     sph_stats st;
     sph_world_get_stats(w, &st);
     const uint32_t n = sph_world_particle_count(w);
@@ -473,6 +475,16 @@ static void mark_front(result *r, int n)
     for (int i = 0; i < n; ++i) r[i].pareto = pts[i].on_front;
 }
 
+/* Does label contain one of the '|'-separated texts of list? */
+static int label_matches(const char *label, const char *list)
+{
+    char text[256];
+    snprintf(text, sizeof text, "%s", list);
+    for (char *t = strtok(text, "|"); t; t = strtok(NULL, "|"))
+        if (strstr(label, t)) return 1;
+    return 0;
+}
+
 static void machine_line(char *out, size_t cap)
 {
     snprintf(out, cap, "unknown CPU");
@@ -520,7 +532,7 @@ int main(int argc, char **argv)
     static const study_case cases[] = {
         {"tank2d", "Hydrostatic tank (2D, 0.4 m deep, 1.5 s)",
          "RMS over depth bins of |p - rho0 g d| / (rho0 g H)", tank2d_base, run_tank, 0, 0},
-        {"tank3d", "Hydrostatic tank (3D, 0.2 x 0.3 x 0.2 m, 1 s)",
+        {"tank3d", "Hydrostatic tank (3D, 0.2 x 0.4 x 0.2 m, 1 s)",
          "RMS over depth bins of |p - rho0 g d| / (rho0 g H)", tank3d_base, run_tank, 1, 0},
         {"dam2d", "Dam break (2D, L = 0.25 m, T in [0.5, 3])",
          "RMS of (Z - Z_KO) / Z_KO, Koshizuka & Oka 1996", dam2d_base, run_dam, 0, 0},
@@ -559,10 +571,10 @@ int main(int argc, char **argv)
         static result res[MAX_SETTINGS];
         const sph_world_def base = cases[c].base();
         int n = build_sweep(set, full, cases[c].small_sweep, cases[c].needs_periodic, base.particle_spacing);
-        if (only_settings) { /* a quick check of some rows: keep those whose label has the text */
+        if (only_settings) { /* a quick check of some rows: keep those whose label has one of the texts */
             int kept = 0;
             for (int i = 0; i < n; ++i)
-                if (strstr(set[i].label, only_settings)) set[kept++] = set[i];
+                if (label_matches(set[i].label, only_settings)) set[kept++] = set[i];
             n = kept;
         }
         const double started = now_s();

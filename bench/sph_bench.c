@@ -5,10 +5,13 @@
  *   sph_bench [--scene dam2d|dam3d|tank2d|tank3d] [--n N] [--backend LIST]
  *             [--threads LIST] [--steps S] [--warmup W] [--effects LIST]...
  *             [--json] [--solver LIST] [--tolerance T] [--stiffness K] [--frames F]
+ *             [--quality fast|balanced|accurate]
  *
  * --solver takes a comma list too (wcsph,dfsph): every backend run is made
  * once per solver. --tolerance sets def.solver_density_tolerance and
  * --stiffness def.stiffness (WCSPH's k, hence its c0 and its dt).
+ * --quality sets def.quality: the preset's knobs win over --solver and the
+ * others (sph_world_create warns about each it overrides).
  *
  * --frames F switches from fixed one-substep steps to real time: every run
  * steps F frames of 1/60 s with the substeps its solver needs (no cap),
@@ -165,6 +168,7 @@ typedef struct solver_opts {
     sph_solver solver;
     float tolerance, stiffness; /* 0: the def's default */
     int realtime;               /* --frames: real substeps, no cap */
+    sph_quality quality;        /* --quality: a preset's knobs (SPH_QUALITY_CUSTOM: none) */
 } solver_opts;
 
 /* Builds the scene with about n particles; the def is the library default
@@ -194,6 +198,7 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
     def.solver = so->solver;
     if (so->tolerance > 0.0f) def.solver_density_tolerance = so->tolerance;
     if (so->stiffness > 0.0f) def.stiffness = so->stiffness;
+    def.quality = so->quality;
     sph_status st = sph_world_create(&def, out);
     if (st != SPH_OK) return st;
     float tmin[3] = {0, 0, 0}, tmax[3] = {4 * L, 3 * L, (float)depth};
@@ -283,6 +288,7 @@ int main(int argc, char **argv)
     const char *solvers_arg = "wcsph";
     int n = 16384, steps = 50, warmup = 10, json = 0, frames = 0;
     float tolerance = 0.0f, stiffness = 0.0f;
+    int quality = 0;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--json")) {
@@ -319,7 +325,16 @@ int main(int argc, char **argv)
             stiffness = (float)atof(v);
         else if (!strcmp(a, "--frames"))
             frames = atoi(v);
-        else {
+        else if (!strcmp(a, "--quality")) {
+            static const char *qn[] = {"custom", "fast", "balanced", "accurate"};
+            quality = -1;
+            for (int q = 0; q < 4; ++q)
+                if (!strcmp(v, qn[q])) quality = q;
+            if (quality < 0) {
+                fprintf(stderr, "sph_bench: --quality takes custom, fast, balanced or accurate\n");
+                return 2;
+            }
+        } else {
             fprintf(stderr, "sph_bench: unknown flag %s\n", a);
             return 2;
         }
@@ -395,7 +410,7 @@ int main(int argc, char **argv)
     uint32_t count[MAX_BACKENDS] = {0}, capacity[MAX_BACKENDS] = {0};
     double build_first[MAX_BACKENDS] = {0}, build_cached[MAX_BACKENDS] = {0};
     for (int b = 0; b < nb; ++b) {
-        const solver_opts so = {sol[b], tolerance, stiffness, frames > 0};
+        const solver_opts so = {sol[b], tolerance, stiffness, frames > 0, (sph_quality)quality};
         sph_status st = build(sc, n, be[b], effect_sets[fx[b]], thr[b], &so, &w[b], &count[b], &capacity[b]);
         if (st != SPH_OK) {
             fprintf(stderr, "sph_bench: backend %s: %s\n", be_name[b], sph_status_string(st));

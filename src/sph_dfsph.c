@@ -151,8 +151,9 @@ static void boundary_pressure_dv(sph_world *w, const float *xi, float ki, float 
     const float h2 = w->h * w->h, m = w->mass;
     const int bodies = w->body_live != 0;
     SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
-        const float g = w->bpsi[j] * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
-        const float s = -ki_dt * g;
+        const float grad = sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+        const float g = w->bpsi[j] * grad;
+        const float s = -ki_dt * w->bpsi[j] * grad; /* this order, as cl/sph_dfsph.cl: bitwise parity */
         for (size_t k = 0; k < d; ++k) dv[k] += s * dx[k];
         if (bodies && w->bbody[j] >= 0) { /* dx = x_i - x_b */
             float f[3];                   /* no initializer list: the macro's argument may not hold commas */

@@ -145,7 +145,9 @@ static void sph_wall_collide(const sph_world *w, float *x, float *v, int statics
 
 /* One particle's step, shared by every host-array backend: v += a dt with the
  * speed guard, x += v dt, then the wall collision. *out_v2 = |v|^2 before the
- * collision (after the guard). Returns 1 if the guard slowed it. */
+ * collision (after the guard). Returns 1 if the guard slowed it. book: see
+ * sph_wall_collide (the DFSPH density solve passes its world; the others,
+ * which may run on several threads, NULL). */
 int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, float dt, float *out_v2,
                            sph_world *book)
 {

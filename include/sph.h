@@ -369,7 +369,7 @@ typedef struct sph_world_def {
     /// radii and at most 2^20 support radii (SPH_ERR_INVALID_PARAMETER
     /// otherwise). Walls along a periodic axis are the caller's (e.g. with
     /// sph_world_add_boundary_particles); rigid bodies are refused in a
-    /// periodic world. All three backends (OpenCL with WCSPH, as always).
+    /// periodic world. All three backends, both solvers.
     int periodic[3];
 
     sph_allocator allocator; ///< memory hooks (both or neither); default malloc/free

@@ -251,8 +251,8 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info)
     for (uint32_t i = 0; i < w->n; ++i) {
         float *x = w->x + d * i;
         float v2 = 0.0f;
-        clamped +=
-            (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, sph_xsph_of(w, i), dt, &v2, NULL);
+        clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, sph_xsph_of(w, i), dt,
+                                                    &v2, NULL);
         if (v2 > new_vmax2) new_vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
         const int inside = sph_domain_keep(w, x);

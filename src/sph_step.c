@@ -41,7 +41,7 @@ void sph_pipeline_compose(sph_world *w)
          * bodies' forces, to which the two solves then add their pressure */
         if (w->body_live) SPH_ADD_PASS_(SPH_PASS_BODY_FORCES);
         if (fx & SPH_EFFECT_XSPH)
-            SPH_ADD_PASS_(SPH_PASS_XSPH); /* blends the velocities the solves start from */
+            SPH_ADD_PASS_(SPH_PASS_XSPH);         /* blends the velocities the solves start from */
         SPH_ADD_PASS_(SPH_PASS_DIVERGENCE_SOLVE); /* dt, then v made divergence-free */
         SPH_ADD_PASS_(SPH_PASS_DENSITY_SOLVE);    /* v* = v + dt a, density solve, x += dt v* */
     } else {

@@ -562,7 +562,7 @@ static void test_simd_lattice_at_rest(void **state)
  * into the hole amplifies rounding differences about 1.6x a step: SIMD's
  * 3e-6 dx after one step is 1e-2 dx after 20). Returns 0 (and says why)
  * when the backend cannot run here (no OpenCL platform). */
-static int channel_parity(int dim, sph_backend backend, double *out_rho, double *out_x)
+static int channel_parity(int dim, sph_backend backend, sph_solver solver, double *out_rho, double *out_x)
 {
     const int nx = dim == 3 ? 10 : 16, ny = 8, nz = dim == 3 ? 8 : 1, layers = 3;
     const int cells[3] = {nx, ny, nz};
@@ -572,6 +572,7 @@ static int channel_parity(int dim, sph_backend backend, double *out_rho, double 
         test_log log;
         sph_world_def def = box_def(dim, cells, per, &log);
         def.backend = b ? backend : SPH_BACKEND_SCALAR;
+        def.solver = solver;
         def.domain_min[1] = -1.0f;
         def.domain_max[1] = 1.0f;
         def.gravity[0] = 2.0f;
@@ -650,7 +651,7 @@ static void test_opencl_matches_scalar(void **state)
     (void)state;
     for (int dim = 2; dim <= 3; ++dim) {
         double rho = 0.0, x = 0.0;
-        if (!channel_parity(dim, SPH_BACKEND_OPENCL, &rho, &x)) {
+        if (!channel_parity(dim, SPH_BACKEND_OPENCL, SPH_SOLVER_WCSPH, &rho, &x)) {
             skip();
             return;
         }
@@ -665,12 +666,28 @@ static void test_opencl_matches_scalar(void **state)
     }
 }
 
+/* The same with DFSPH, which OpenCL runs through the same neighbour loops
+ * and the shared integrate kernel. */
+static void test_opencl_dfsph_matches_scalar(void **state)
+{
+    (void)state;
+    double rho = 0.0, x = 0.0;
+    if (!channel_parity(2, SPH_BACKEND_OPENCL, SPH_SOLVER_DFSPH, &rho, &x)) {
+        skip();
+        return;
+    }
+    print_measure("OpenCL vs scalar 2D channel, DFSPH: first step, worst relative density", rho);
+    print_measure("OpenCL vs scalar 2D channel, DFSPH: after 0.05 s, worst position diff, m", x);
+    assert_true(rho < 1e-5);
+    assert_true(x < 1e-4);
+}
+
 static void test_simd_channel_matches_scalar(void **state)
 {
     (void)state;
     for (int dim = 2; dim <= 3; ++dim) {
         double rho = 0.0, x = 0.0;
-        assert_true(channel_parity(dim, SPH_BACKEND_SIMD, &rho, &x));
+        assert_true(channel_parity(dim, SPH_BACKEND_SIMD, SPH_SOLVER_WCSPH, &rho, &x));
         char line[128];
         snprintf(line, sizeof line, "SIMD vs scalar %dD channel: first step, worst relative density", dim);
         print_measure(line, rho);
@@ -856,6 +873,7 @@ int main(void)
         cmocka_unit_test(test_simd_lattice_at_rest),
         cmocka_unit_test(test_simd_channel_matches_scalar),
         cmocka_unit_test(test_opencl_matches_scalar),
+        cmocka_unit_test(test_opencl_dfsph_matches_scalar),
         cmocka_unit_test(test_channel_walls_across_seam),
         cmocka_unit_test(test_snapshot_round_trip),
     };

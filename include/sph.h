@@ -530,7 +530,8 @@ SPH_API sph_body_def sph_body_def_default(void);
 /// body's own samples (Akinci et al. 2012). All or nothing: too many bodies
 /// or samples give SPH_ERR_CAPACITY_EXCEEDED; a degenerate shape (zero
 /// size, collinear or non-convex polygon) SPH_ERR_INVALID_PARAMETER; NaN or
-/// Inf SPH_ERR_NONFINITE_INPUT. Fluid inside the new body is not removed.
+/// Inf SPH_ERR_NONFINITE_INPUT; a world with periodic axes (def.periodic)
+/// SPH_ERR_INVALID_PARAMETER. Fluid inside the new body is not removed.
 SPH_API sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id *out_id);
 /// The body-space samples sph_world_add_body would make from def's shape
 /// (count * dim floats), e.g. to join several shapes into one

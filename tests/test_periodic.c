@@ -100,13 +100,15 @@ static void print_measure(const char *what, double value) { printf("   %-58s %.3
 
 /* (2) A fully periodic 2D lattice at rest has density rho0 everywhere, the
  * seam included, and stays at rest; (6) the same in 3D. */
-static void lattice_at_rest(int dim, sph_solver solver, sph_backend backend, const char *label)
+static void lattice_at_rest(int dim, sph_solver solver, sph_backend backend, uint32_t effects,
+                            const char *label)
 {
     const int cells[3] = {dim == 3 ? 10 : 24, dim == 3 ? 9 : 16, 8};
     const int per[3] = {1, 1, 1};
     sph_world_def def = box_def(dim, cells, per, NULL);
     def.solver = solver;
     def.backend = backend;
+    def.effects = effects;
     def.particle_capacity = 1024;
     def.boundary_capacity = 0;
     sph_world *w = NULL;
@@ -141,19 +143,30 @@ static void lattice_at_rest(int dim, sph_solver solver, sph_backend backend, con
 static void test_lattice_2d_at_rest(void **state)
 {
     (void)state;
-    lattice_at_rest(2, SPH_SOLVER_WCSPH, SPH_BACKEND_SCALAR, "2D WCSPH");
+    lattice_at_rest(2, SPH_SOLVER_WCSPH, SPH_BACKEND_SCALAR, SPH_EFFECT_VISCOSITY, "2D WCSPH");
+}
+
+/* With surface tension and adhesion on: a periodic lattice has no surface,
+ * so its normals vanish (Akinci et al. 2013, eq. 5) and cohesion cancels
+ * pairwise; it stays at rest on scalar and on SIMD's surface passes. */
+static void test_lattice_2d_at_rest_surface_tension(void **state)
+{
+    (void)state;
+    const uint32_t fx = SPH_EFFECT_VISCOSITY | SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION;
+    lattice_at_rest(2, SPH_SOLVER_WCSPH, SPH_BACKEND_SCALAR, fx, "2D WCSPH, surface tension");
+    lattice_at_rest(2, SPH_SOLVER_WCSPH, SPH_BACKEND_SIMD, fx, "SIMD 2D WCSPH, surface tension");
 }
 
 static void test_lattice_3d_at_rest(void **state)
 {
     (void)state;
-    lattice_at_rest(3, SPH_SOLVER_WCSPH, SPH_BACKEND_SCALAR, "3D WCSPH");
+    lattice_at_rest(3, SPH_SOLVER_WCSPH, SPH_BACKEND_SCALAR, SPH_EFFECT_VISCOSITY, "3D WCSPH");
 }
 
 static void test_lattice_2d_at_rest_dfsph(void **state)
 {
     (void)state;
-    lattice_at_rest(2, SPH_SOLVER_DFSPH, SPH_BACKEND_SCALAR, "2D DFSPH");
+    lattice_at_rest(2, SPH_SOLVER_DFSPH, SPH_BACKEND_SCALAR, SPH_EFFECT_VISCOSITY, "2D DFSPH");
 }
 
 /* (1) and (3) A periodic lattice translating at 1 m/s: every particle
@@ -550,9 +563,9 @@ static void test_simd_matches_scalar(void **state)
 static void test_simd_lattice_at_rest(void **state)
 {
     (void)state;
-    lattice_at_rest(2, SPH_SOLVER_WCSPH, SPH_BACKEND_SIMD, "SIMD 2D WCSPH");
-    lattice_at_rest(3, SPH_SOLVER_WCSPH, SPH_BACKEND_SIMD, "SIMD 3D WCSPH");
-    lattice_at_rest(2, SPH_SOLVER_DFSPH, SPH_BACKEND_SIMD, "SIMD 2D DFSPH");
+    lattice_at_rest(2, SPH_SOLVER_WCSPH, SPH_BACKEND_SIMD, SPH_EFFECT_VISCOSITY, "SIMD 2D WCSPH");
+    lattice_at_rest(3, SPH_SOLVER_WCSPH, SPH_BACKEND_SIMD, SPH_EFFECT_VISCOSITY, "SIMD 3D WCSPH");
+    lattice_at_rest(2, SPH_SOLVER_DFSPH, SPH_BACKEND_SIMD, SPH_EFFECT_VISCOSITY, "SIMD 2D DFSPH");
 }
 
 /* A channel periodic in x (and z in 3D) between walls of three sample layers
@@ -861,6 +874,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_lattice_2d_at_rest),
         cmocka_unit_test(test_lattice_3d_at_rest),
+        cmocka_unit_test(test_lattice_2d_at_rest_surface_tension),
         cmocka_unit_test(test_lattice_2d_at_rest_dfsph),
         cmocka_unit_test(test_translating_lattice),
         cmocka_unit_test(test_translating_lattice_dfsph),

@@ -87,6 +87,9 @@ static sph_world_def study_def(int dim, float dx)
     return d;
 }
 
+/* The spacing nearest dx that divides the period L. */
+static float tiled_spacing(float L, float dx) { return L / roundf(L / dx); }
+
 /* The case's base def with the row's knobs. */
 static sph_world_def def_for(const study_case *c, const setting *s)
 {
@@ -94,6 +97,8 @@ static sph_world_def def_for(const study_case *c, const setting *s)
     const float ratio =
         (d.smoothing_radius > 0.0f ? d.smoothing_radius : 2.1f * d.particle_spacing) / d.particle_spacing;
     if (s->spacing_scale > 0.0f) d.particle_spacing *= s->spacing_scale;
+    if (d.periodic[0]) /* the lattice must tile the period (and the channel): a whole number of spacings */
+        d.particle_spacing = tiled_spacing(d.domain_max[0] - d.domain_min[0], d.particle_spacing);
     d.smoothing_radius = (s->h_ratio > 0.0f ? s->h_ratio : ratio) * d.particle_spacing;
     if (s->stiffness_scale > 0.0f) {
         d.stiffness *= s->stiffness_scale;
@@ -384,7 +389,7 @@ static setting none(void)
     return s;
 }
 
-static int build_sweep(setting *out, int full, int small, int confined, float base_dx)
+static int build_sweep(setting *out, int full, int small, int confined, float base_dx, float period)
 {
     int n = 0;
     setting s;
@@ -396,7 +401,8 @@ static int build_sweep(setting *out, int full, int small, int confined, float ba
     for (int i = 0; i < nsp; ++i) {
         s = none();
         s.spacing_scale = sp[i];
-        n = add(out, n, s, "dx %.4f", (double)(base_dx * sp[i]));
+        const float dx = period > 0.0f ? tiled_spacing(period, base_dx * sp[i]) : base_dx * sp[i];
+        n = add(out, n, s, "dx %.4f", (double)dx);
     }
     if (!small || full) {
         for (int k = 0; k < 2; ++k) {
@@ -570,7 +576,9 @@ int main(int argc, char **argv)
         setting set[MAX_SETTINGS];
         static result res[MAX_SETTINGS];
         const sph_world_def base = cases[c].base();
-        int n = build_sweep(set, full, cases[c].small_sweep, cases[c].needs_periodic, base.particle_spacing);
+        const float period = base.periodic[0] ? base.domain_max[0] - base.domain_min[0] : 0.0f;
+        int n = build_sweep(set, full, cases[c].small_sweep, cases[c].needs_periodic, base.particle_spacing,
+                            period);
         if (only_settings) { /* a quick check of some rows: keep those whose label has one of the texts */
             int kept = 0;
             for (int i = 0; i < n; ++i)

@@ -145,7 +145,7 @@ typedef enum sph_eos {
 /// effects otherwise, capacities...) stay the caller's.
 typedef enum sph_quality {
     SPH_QUALITY_CUSTOM = 0, ///< the def's own knobs (default)
-    SPH_QUALITY_FAST,       ///< the cheapest per simulated second; a few % more error
+    SPH_QUALITY_FAST,       ///< about half the cost; the fluid compresses a few % (k / 4)
     SPH_QUALITY_BALANCED,   ///< the defaults of sph_world_def_default()
     SPH_QUALITY_ACCURATE    ///< the lowest error the study found, at a few times the cost
 } sph_quality;

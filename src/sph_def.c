@@ -81,9 +81,11 @@ typedef struct quality_knobs {
 } quality_knobs;
 
 static const quality_knobs quality_table[] = {
-    /* FAST: DFSPH at 1 % (both solves) takes CFL-sized substeps */
-    [SPH_QUALITY_FAST] = {SPH_KERNEL_WENDLAND_C2, 2.1f, SPH_EOS_LINEAR, 1000.0f, 31.6f, 0.4f,
-                          SPH_SOLVER_DFSPH, 0.01f, 0.01f, 0u},
+    /* FAST: a softer WCSPH, k / 4 (c0 15.8 m/s): twice the substep. DFSPH at
+     * 1 % looked cheaper in the study's small scenes but let a 64k dam
+     * break compress 14 % (median frame; README, Quality presets) */
+    [SPH_QUALITY_FAST] = {SPH_KERNEL_WENDLAND_C2, 2.1f, SPH_EOS_LINEAR, 250.0f, 15.8f, 0.4f, SPH_SOLVER_WCSPH,
+                          0.001f, 0.001f, 0u},
     /* BALANCED: the defaults above */
     [SPH_QUALITY_BALANCED] = {SPH_KERNEL_WENDLAND_C2, 2.1f, SPH_EOS_LINEAR, 1000.0f, 31.6f, 0.4f,
                               SPH_SOLVER_WCSPH, 0.001f, 0.001f, 0u},

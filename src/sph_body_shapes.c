@@ -88,7 +88,11 @@ static void round_samples(const sph_world *w, float radius, sample_sink *s)
                 put(s, r * cosf(a), r * sinf(a), 0.0f);
             }
         } else {
-            int m = (int)floorf(4.0f * SPH_PI_F * r * r / (w->dx * w->dx) + 0.5f);
+            /* up to 1e6 spacings of radius: 1e13 points, far past any
+             * capacity (the sink stops at full), so the count is capped
+             * before it becomes an int (the fuzzer found the overflow) */
+            const float mf = floorf(4.0f * SPH_PI_F * r * r / (w->dx * w->dx) + 0.5f);
+            int m = mf < 1e9f ? (int)mf : 1000000000;
             if (m < 4) m = 4;
             const float golden = SPH_PI_F * (3.0f - sqrtf(5.0f)); /* golden angle */
             for (int q = 0; q < m && !full(s); ++q) {

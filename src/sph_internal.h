@@ -245,6 +245,10 @@ struct sph_world {
     sph_particle_id *rank_id;
     uint32_t *rank_slot;
     uint32_t *slot_map; /* cap: old slot -> new slot (sort) or UINT32_MAX (removal) */
+    /* cap: 1 if a boundary sample was within h of the particle in this
+     * substep's density pass; lets the wall collision skip its search
+     * (sph_integrate_particle) */
+    uint8_t *near_wall;
     sph_particle_id next_id;
     sph_grid grid;
 
@@ -446,7 +450,7 @@ float sph_host_substep_dt(sph_world *w, sph_substep_info *info);
  * position update only; NULL without SPH_EFFECT_XSPH. book: see the wall
  * collision (sph_passes_scalar.c); NULL under WCSPH. */
 int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, const float *xsph,
-                           float dt, float *out_v2, sph_world *book);
+                           int near_wall, float dt, float *out_v2, sph_world *book);
 /* The particle's XSPH blend, or NULL when the effect is off. */
 static inline const float *sph_xsph_of(const sph_world *w, uint32_t i)
 {

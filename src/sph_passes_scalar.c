@@ -31,7 +31,12 @@ void sph_pass_density(sph_world *w, sph_substep_info *info)
             rho += m * sph_kernel_w(&w->kern, r2);
             ++nbrs;
         });
-        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, { rho += w->bpsi[j] * sph_kernel_w(&w->kern, r2); });
+        int near = 0;
+        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
+            rho += w->bpsi[j] * sph_kernel_w(&w->kern, r2);
+            near = 1;
+        });
+        w->near_wall[i] = (uint8_t)near;
         w->rho[i] = rho;
         if (!dfsph)
             w->p[i] = sph_eos_pressure(eos, rho, rho0, w->eos_stiff, w->def.background_pressure,
@@ -66,10 +71,11 @@ void sph_pressure_one(sph_world *w, uint32_t i)
         const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
         for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
     });
-    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
-        const float s = sph_boundary_pressure_s(w, w->bpsi[j], pi_term, sqrtf(r2));
-        for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
-    });
+    if (w->near_wall[i]) /* else no sample is within h: the density pass saw none at these positions */
+        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
+            const float s = sph_boundary_pressure_s(w, w->bpsi[j], pi_term, sqrtf(r2));
+            for (size_t k = 0; k < d; ++k) acc[k] += s * dx[k];
+        });
     memcpy(w->a + d * i, acc, d * sizeof(float));
 }
 
@@ -172,16 +178,17 @@ static void sph_wall_collide(const sph_world *w, float *x, float *v, int statics
 /* One particle's step, shared by every host-array backend: v += a dt with the
  * speed guard, x += v dt, then the wall collision. *out_v2 = |v|^2 before the
  * collision (after the guard). Returns 1 if the guard slowed it. xsph: the
- * XSPH blend for the position update, or NULL. book: see sph_wall_collide
- * (the DFSPH density solve passes its world; the others, which may run on
- * several threads, NULL). */
+ * XSPH blend for the position update, or NULL. near_wall: the particle's
+ * w->near_wall flag from this substep's density pass. book: see
+ * sph_wall_collide (the DFSPH density solve passes its world; the others,
+ * which may run on several threads, NULL). */
 int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, const float *xsph,
-                           float dt, float *out_v2, sph_world *book)
+                           int near_wall, float dt, float *out_v2, sph_world *book)
 {
     const size_t d = sph_dim(w);
     const float vclamp2 = w->max_speed * w->max_speed;
     int clamped = 0;
-    float v2 = 0.0f;
+    float v2 = 0.0f, step2 = 0.0f;
     for (size_t k = 0; k < d; ++k) {
         v[k] += a[k] * dt;
         v2 += v[k] * v[k];
@@ -192,12 +199,23 @@ int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *
         v2 = vclamp2;
         clamped = 1;
     }
-    if (xsph)
-        for (size_t k = 0; k < d; ++k) x[k] += (v[k] + xsph[k]) * dt;
-    else
-        for (size_t k = 0; k < d; ++k) x[k] += v[k] * dt;
-    if (w->nb && !w->body_live) sph_wall_collide(w, x, v, -1, NULL, 0.0f);
-    if (w->nb && w->body_live) {
+    for (size_t k = 0; k < d; ++k) {
+        const float step = (xsph ? v[k] + xsph[k] : v[k]) * dt;
+        x[k] += step;
+        step2 += step * step;
+    }
+    *out_v2 = v2;
+    if (!w->nb) return clamped;
+    /* No sample was within h at the density pass and static samples do not
+     * move, so a particle that moved less than h - 3/4 dx is out of the
+     * collision's reach: its search would find nothing (it was a quarter of
+     * the SIMD step at 64k particles, measured with perf). Bodies' samples
+     * move, so a world with live bodies always searches. */
+    const float margin = w->h - 0.75f * w->dx;
+    if (!near_wall && !w->body_live && margin > 0.0f && step2 < margin * margin) return clamped;
+    if (!w->body_live)
+        sph_wall_collide(w, x, v, -1, NULL, 0.0f);
+    else {
         /* the bodies' samples first, then the static walls, so the walls
          * have the last word: a heavy body pressing fluid against a wall
          * pushed a particle into it otherwise (test_stability's very heavy
@@ -205,7 +223,6 @@ int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *
         sph_wall_collide(w, x, v, 0, book, 1.0f / dt);
         sph_wall_collide(w, x, v, 1, NULL, 0.0f);
     }
-    *out_v2 = v2;
     return clamped;
 }
 
@@ -254,8 +271,8 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info)
     for (uint32_t i = 0; i < w->n; ++i) {
         float *x = w->x + d * i;
         float v2 = 0.0f;
-        clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, sph_xsph_of(w, i), dt,
-                                                    &v2, NULL);
+        clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, sph_xsph_of(w, i),
+                                                    w->near_wall[i], dt, &v2, NULL);
         if (v2 > new_vmax2) new_vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
         const int inside = sph_domain_keep(w, x);

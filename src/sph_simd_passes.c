@@ -30,7 +30,12 @@ static float density_one_scalar(const sph_world *w, uint32_t i, uint32_t *out_nb
         rho += m * sph_kernel_w(&w->kern, r2);
         ++nbrs;
     });
-    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, { rho += w->bpsi[j] * sph_kernel_w(&w->kern, r2); });
+    int near = 0;
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
+        rho += w->bpsi[j] * sph_kernel_w(&w->kern, r2);
+        near = 1;
+    });
+    w->near_wall[i] = (uint8_t)near;
     *out_nbrs = nbrs;
     return rho;
 }
@@ -130,6 +135,7 @@ static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
             uint32_t nbrs;
             if (sph_neighbors_build(w, s, &cur, &k, i, &rho)) {
                 nbrs = s->nf[i];
+                w->near_wall[i] = s->nbd[i] != 0;
             } else {
                 rho = density_one_scalar(w, i, &nbrs);
             }
@@ -307,7 +313,7 @@ static void advance_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
             float *x = w->x + d * i;
             float v2 = 0.0f;
             clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, sph_xsph_of(w, i),
-                                                        dt, &v2, NULL);
+                                                        w->near_wall[i], dt, &v2, NULL);
             if (v2 > vmax2) vmax2 = v2;
             if (!sph_all_finite(x, d) || !isfinite(v2)) nonfinite = 1;
             const int inside = sph_domain_keep(w, x);

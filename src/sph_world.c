@@ -51,6 +51,7 @@ static void world_free_arrays(sph_world *w)
                       w->rank_id,
                       w->rank_slot,
                       w->slot_map,
+                      w->near_wall,
                       w->bx_insert,
                       w->bx,
                       w->bpsi,
@@ -120,6 +121,7 @@ static sph_status world_alloc_arrays(sph_world *w)
     w->rank_id = (sph_particle_id *)sph_mem_alloc(a, us);
     w->rank_slot = (uint32_t *)sph_mem_alloc(a, us);
     w->slot_map = (uint32_t *)sph_mem_alloc(a, us);
+    w->near_wall = (uint8_t *)sph_mem_alloc(a, cap);
     w->save_x = (float *)sph_mem_alloc(a, fv);
     w->save_v = (float *)sph_mem_alloc(a, fv);
     w->save_rho = (float *)sph_mem_alloc(a, fs);
@@ -141,10 +143,11 @@ static sph_status world_alloc_arrays(sph_world *w)
         sph_bodies_alloc(w) != SPH_OK)
         return SPH_ERR_OUT_OF_MEMORY;
     if (!w->x || !w->v || !w->a || !w->rho || !w->p || !w->id || !w->scratch_vec || !w->scratch_id ||
-        !w->rank_id || !w->rank_slot || !w->slot_map || !w->save_x || !w->save_v || !w->save_rho ||
-        !w->save_p || !w->save_id || !w->save_rank_id || !w->save_rank_slot || !w->bx_insert || !w->bx ||
-        !w->bpsi || !w->bbeta_insert || !w->bbeta)
+        !w->rank_id || !w->rank_slot || !w->slot_map || !w->near_wall || !w->save_x || !w->save_v ||
+        !w->save_rho || !w->save_p || !w->save_id || !w->save_rank_id || !w->save_rank_slot ||
+        !w->bx_insert || !w->bx || !w->bpsi || !w->bbeta_insert || !w->bbeta)
         return SPH_ERR_OUT_OF_MEMORY;
+    memset(w->near_wall, 1, cap); /* "search": only a density pass may clear it */
     if (sph_world_effect_memory(w, w->def.effects) != SPH_OK) return SPH_ERR_OUT_OF_MEMORY;
     if (w->def.solver == SPH_SOLVER_DFSPH) { /* the solver's scratch: WCSPH worlds own none */
         w->dfsph_factor = (float *)sph_mem_alloc(a, fs);

@@ -191,33 +191,35 @@ examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa $(BOX2D_EXAMPLES)
 # TEST_EXTRA=0 leaves out the re-runs on other backends and solvers.
 SKIP_TESTS ?=
 TEST_EXTRA ?= 1
+# Test jobs run this many at a time (tests/run_tests.sh), the longest first
+# (TESTS_LONG_FIRST, in the order of SPH_TESTS), so the last job to end is short.
+TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 1)
+TESTS_LONG_FIRST = test_bodies test_opencl test_solver test_hydrostatic test_viscous_flows test_surface_tension \
+	test_stability test_periodic test_dam_break
 RUN_TESTS = $(filter-out $(SKIP_TESTS:%=$(BUILD)/tests/%),$(TEST_BINS) $(BOX2D_BINS))
 test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop \
 	  $(BUILD)/tests/fuzz_replay $(BUILD)/sph_accuracy
-	@fail=0; for t in $(RUN_TESTS); do \
-	  echo "== $$t"; $$t || fail=1; done; \
+	@fail=0; \
 	if [ -n "$(strip $(SKIP_TESTS))" ]; then echo "== left out by SKIP_TESTS: $(SKIP_TESTS)"; fi; \
 	if [ "$(TEST_EXTRA)" != 1 ]; then echo "== TEST_EXTRA=0: the re-runs on other backends and solvers are left out"; fi; \
-	if [ "$(TEST_EXTRA)" = 1 ] && [ "$(OPENCL)" = 1 ]; then echo "== test_api with every world on OpenCL (SPH_TEST_BACKEND=opencl)"; \
-	  SPH_TEST_BACKEND=opencl $(BUILD)/tests/test_api > $(BUILD)/test_api_opencl.log 2>&1 || fail=1; \
-	  grep -E "PASSED|FAILED" $(BUILD)/test_api_opencl.log; fi; \
-	for be in $$( [ "$(TEST_EXTRA)" = 1 ] && echo simd ) $$( [ "$(TEST_EXTRA)$(OPENCL)" = 11 ] && echo opencl ); do \
-	  echo "== stability suite on $$be (SPH_TEST_BACKEND=$$be)"; \
-	  SPH_TEST_BACKEND=$$be $(BUILD)/tests/test_stability > $(BUILD)/test_stability_$$be.log 2>&1 || fail=1; \
-	  grep -E "PASSED|FAILED" $(BUILD)/test_stability_$$be.log; done; \
-	if [ "$(TEST_EXTRA)" = 1 ]; then echo "== stability suite with the DFSPH solver (SPH_TEST_SOLVER=dfsph)"; \
-	  SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability > $(BUILD)/test_stability_dfsph.log 2>&1 || fail=1; \
-	  grep -E "PASSED|FAILED|SKIPPED" $(BUILD)/test_stability_dfsph.log; fi; \
 	echo "== headers as C++"; \
 	  printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $(BUILD)/cxx_check.cpp && \
 	  $${CXX:-c++} -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp || fail=1; \
-	echo "== examples/minimal"; $(BUILD)/examples/minimal > /dev/null || fail=1; \
-	echo "== examples/game_loop"; $(BUILD)/examples/game_loop --frames 60 > /dev/null || fail=1; \
-	echo "== fuzz corpus replay"; $(BUILD)/tests/fuzz_replay fuzz/corpus/* || fail=1; \
-	echo "== accuracy study, a sweep of 2 settings (bench/accuracy_smoke.sh)"; \
-	  bench/accuracy_smoke.sh $(BUILD) || fail=1; \
-	if [ "$(BOX2D)$(TEST_EXTRA)" = 11 ]; then echo "== examples/box2d_splash (light crate floats, heavy one sinks)"; \
-	  $(BUILD)/examples/box2d_splash --seconds 3 > $(BUILD)/box2d_splash.log 2>&1 || fail=1; tail -1 $(BUILD)/box2d_splash.log; fi; \
+	echo "== running the test jobs, $(TEST_JOBS) at a time (tests/run_tests.sh; each job's output follows when all end)"; \
+	{ if [ "$(TEST_EXTRA)" = 1 ]; then echo "stability_suite_with_dfsph SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability"; fi; \
+	  for t in $(filter $(TESTS_LONG_FIRST:%=$(BUILD)/tests/%),$(RUN_TESTS)); do echo "$$(basename $$t) $$t"; done; \
+	  for be in $$( [ "$(TEST_EXTRA)" = 1 ] && echo simd ) $$( [ "$(TEST_EXTRA)$(OPENCL)" = 11 ] && echo opencl ); do \
+	    echo "stability_suite_on_$$be SPH_TEST_BACKEND=$$be $(BUILD)/tests/test_stability"; done; \
+	  for t in $(filter-out $(TESTS_LONG_FIRST:%=$(BUILD)/tests/%),$(RUN_TESTS)); do echo "$$(basename $$t) $$t"; done; \
+	  if [ "$(TEST_EXTRA)" = 1 ] && [ "$(OPENCL)" = 1 ]; then \
+	    echo "test_api_on_opencl SPH_TEST_BACKEND=opencl $(BUILD)/tests/test_api"; fi; \
+	  echo "examples/minimal $(BUILD)/examples/minimal > /dev/null"; \
+	  echo "examples/game_loop $(BUILD)/examples/game_loop --frames 60 > /dev/null"; \
+	  echo "fuzz_corpus_replay $(BUILD)/tests/fuzz_replay fuzz/corpus/*"; \
+	  echo "accuracy_smoke bench/accuracy_smoke.sh $(BUILD)"; \
+	  if [ "$(BOX2D)$(TEST_EXTRA)" = 11 ]; then \
+	    echo "examples/box2d_splash $(BUILD)/examples/box2d_splash --seconds 3 > $(BUILD)/box2d_splash.log 2>&1; rc=\$$?; tail -1 $(BUILD)/box2d_splash.log; exit \$$rc"; fi; \
+	} | tests/run_tests.sh $(BUILD)/test_logs $(TEST_JOBS) || fail=1; \
 	if [ $$fail -ne 0 ]; then echo "make test: FAILED"; exit 1; fi; echo "make test: all passed"
 
 # Renders the default scene (2D dam break, 640x360, 90 frames) and makes the
@@ -297,8 +299,9 @@ fuzz-replay: $(BUILD)/tests/fuzz_replay
 VALGRIND_TESTS = test_kernels test_grid test_api test_alloc test_snapshot test_conservation
 valgrind:
 	$(MAKE) BUILD=build/valgrind OPENCL=0 $(VALGRIND_TESTS:%=build/valgrind/tests/%)
-	@for t in $(VALGRIND_TESTS); do echo "== valgrind $$t"; \
-	  valgrind -q --error-exitcode=99 --leak-check=full build/valgrind/tests/$$t || exit 1; done
+	@for t in $(VALGRIND_TESTS); do \
+	  echo "valgrind_$$t valgrind -q --error-exitcode=99 --leak-check=full build/valgrind/tests/$$t"; done | \
+	  tests/run_tests.sh build/valgrind/test_logs $(TEST_JOBS)
 
 # make install PREFIX=/usr/local [DESTDIR=...]: header, static and shared
 # library, pkg-config file and the CMake package (find_package(libsph)).

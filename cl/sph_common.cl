@@ -74,23 +74,11 @@ inline float sph_cl_per_o(int a) { return a == 0 ? SPH_PER_O0 : (a == 1 ? SPH_PE
 inline float sph_cl_per_l(int a) { return a == 0 ? SPH_PER_L0 : (a == 1 ? SPH_PER_L1 : SPH_PER_L2); }
 inline float sph_cl_per_h(int a) { return a == 0 ? SPH_PER_H0 : (a == 1 ? SPH_PER_H1 : SPH_PER_H2); }
 
-/* wrap_offset of src/sph_grid.c, operation for operation */
-inline float sph_cl_wrap_offset(float u, float period)
-{
-    if (u < 0.0f)
-        u += period;
-    else if (u >= period)
-        u -= period;
-    if (u >= 0.0f && u < period) return u;
-    u -= period * floor(u / period);
-    return u >= 0.0f && u < period ? u : 0.0f;
-}
-
 /* A coordinate wrapped into [origin, origin + L) on a periodic axis. */
 inline float sph_cl_wrap_coord(int a, float v)
 {
     if (sph_cl_per_n(a) == 0) return v;
-    return sph_cl_per_o(a) + sph_cl_wrap_offset(v - sph_cl_per_o(a), sph_cl_per_l(a));
+    return sph_cl_per_o(a) + sph_wrap_offset(v - sph_cl_per_o(a), sph_cl_per_l(a));
 }
 
 /* sph_grid_cell_of along axis a, periodic or not. */
@@ -98,7 +86,7 @@ inline int sph_cl_cell_axis(int a, float v, float inv_cell)
 {
     const int n = sph_cl_per_n(a);
     if (n == 0) return sph_cl_cell_coord(v, inv_cell);
-    float c = floor(sph_cl_wrap_offset(v - sph_cl_per_o(a), sph_cl_per_l(a)) * inv_cell);
+    float c = floor(sph_wrap_offset(v - sph_cl_per_o(a), sph_cl_per_l(a)) * inv_cell);
     if (!(c >= 0.0f)) c = 0.0f;
     if (c > (float)(n - 1)) c = (float)(n - 1);
     return (int)c;
@@ -112,12 +100,8 @@ inline int sph_cl_wrap_cell(int a, int c)
     return c < 0 ? c + n : (c >= n ? c - n : c);
 }
 
-/* sph_min_image (Allen & Tildesley 1987, section 1.5.2): the nearest image. */
-inline float sph_cl_min_image(int a, float dx)
-{
-    const float hp = sph_cl_per_h(a), period = sph_cl_per_l(a); /* not `half`: a type in OpenCL C */
-    return dx > hp ? dx - period : (dx < -hp ? dx + period : dx);
-}
+/* sph_min_image (src/sph_formulas.h) with axis a's period: the nearest image. */
+inline float sph_cl_min_image(int a, float dx) { return sph_min_image(dx, sph_cl_per_l(a), sph_cl_per_h(a)); }
 #define SPH_CL_CELL(a, v, inv_cell) sph_cl_cell_axis(a, v, inv_cell)
 #define SPH_CL_WRAP_CELL(a, c) sph_cl_wrap_cell(a, c)
 #define SPH_CL_MIN_IMAGE(a, dx) sph_cl_min_image(a, dx)

@@ -20,6 +20,7 @@
 #define SPH_SQRT(x) sqrt(x)
 #define SPH_FMIN(a, b) fmin(a, b)
 #define SPH_FMAX(a, b) fmax(a, b)
+#define SPH_FLOOR(x) floor(x)
 typedef uint sph_u32;
 typedef int sph_i32;
 #else
@@ -29,11 +30,41 @@ typedef int sph_i32;
 #define SPH_SQRT(x) sqrtf(x)
 #define SPH_FMIN(a, b) fminf(a, b)
 #define SPH_FMAX(a, b) fmaxf(a, b)
+#define SPH_FLOOR(x) floorf(x)
 typedef uint32_t sph_u32;
 typedef int32_t sph_i32;
 #endif
 
 #define SPH_PI_F 3.14159265358979323846f
+
+/* ---- periodic axes ---- */
+
+/* u (a coordinate relative to a periodic axis's origin) wrapped into
+ * [0, period). A particle is at most a substep's motion outside, so one add
+ * or subtract does it; anything farther (a boundary sample placed anywhere,
+ * a loaded snapshot) takes the floor. */
+SPH_FN float sph_wrap_offset(float u, float period)
+{
+    if (u < 0.0f)
+        u += period;
+    else if (u >= period)
+        u -= period;
+    if (u >= 0.0f && u < period) return u;
+    u -= period * SPH_FLOOR(u / period);
+    return u >= 0.0f && u < period ? u : 0.0f; /* u + L may round up to L; NaN goes to 0 */
+}
+
+/* Minimum image convention (Allen & Tildesley, "Computer Simulation of
+ * Liquids", 1987, section 1.5.2): of the periodic images of a difference
+ * dx, take the nearest, dx - L round(dx / L). Positions are kept in the
+ * period (a query point at most a substep's motion outside it), so |dx| <
+ * 1.5 L and one conditional correction is that rounding. On a non-periodic
+ * axis half_period = FLT_MAX and nothing changes. (Not `half`: a type in
+ * OpenCL C.) */
+SPH_FN float sph_min_image(float dx, float period, float half_period)
+{
+    return dx > half_period ? dx - period : (dx < -half_period ? dx + period : dx);
+}
 
 /* Kernel families, numbered as the public sph_kernel enum. */
 #define SPH_K_MUELLER 0

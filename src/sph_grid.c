@@ -64,26 +64,10 @@ void sph_grid_set_periodic(sph_grid *g, const sph_world_def *def)
     }
 }
 
-/* u (a coordinate relative to the origin) wrapped into [0, L). A particle is
- * at most a substep's motion outside, so one add or subtract of L does it;
- * anything farther (a boundary sample placed anywhere, a loaded snapshot)
- * takes the floor. cl/sph_common.cl (sph_cl_wrap_offset) does the same
- * operations, so both paths wrap bitwise alike. */
-static float wrap_offset(float u, float period)
-{
-    if (u < 0.0f)
-        u += period;
-    else if (u >= period)
-        u -= period;
-    if (u >= 0.0f && u < period) return u;
-    u -= period * floorf(u / period);
-    return u >= 0.0f && u < period ? u : 0.0f; /* u + L may round up to L; NaN goes to 0 */
-}
-
 void sph_grid_wrap_point(const sph_grid *g, float *p)
 {
     for (int a = 0; a < g->dim; ++a)
-        if (g->ncell[a]) p[a] = g->origin[a] + wrap_offset(p[a] - g->origin[a], g->period[a]);
+        if (g->ncell[a]) p[a] = g->origin[a] + sph_wrap_offset(p[a] - g->origin[a], g->period[a]);
 }
 
 void sph_grid_free(sph_grid *g, const sph_allocator *a)
@@ -103,7 +87,7 @@ void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3])
             const sph_i32 n = g->ncell[d];
             float c;
             if (n) { /* 0 .. n-1; the last cell is the wider one; NaN goes to 0 */
-                c = floorf(wrap_offset(p[d] - g->origin[d], g->period[d]) * g->inv_cell);
+                c = floorf(sph_wrap_offset(p[d] - g->origin[d], g->period[d]) * g->inv_cell);
                 if (!(c >= 0.0f)) c = 0.0f;
                 if (c > (float)(n - 1)) c = (float)(n - 1);
             } else {

@@ -92,16 +92,7 @@ static inline sph_i32 sph_grid_wrap_cell(const sph_grid *g, int a, sph_i32 c)
     if (n == 0) return c;
     return c < 0 ? c + n : (c >= n ? c - n : c);
 }
-/* Minimum image convention (Allen & Tildesley, "Computer Simulation of
- * Liquids", 1987, section 1.5.2): of the periodic images of a difference
- * dx, take the nearest, dx - L round(dx / L). Positions are kept in the
- * period (a query point at most a substep's motion outside it), so |dx| <
- * 1.5 L and one conditional correction is that rounding. On a non-periodic
- * axis half = FLT_MAX and nothing changes. */
-static inline float sph_min_image(float dx, float period, float half)
-{
-    return dx > half ? dx - period : (dx < -half ? dx + period : dx);
-}
+/* sph_min_image and sph_wrap_offset (periodic axes): src/sph_formulas.h. */
 
 /* Visits every item j of grid g within distance sqrt(r2max) of point p.
  * Written as a macro so the inner loop inlines in every pass; BODY sees
@@ -447,8 +438,9 @@ float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info 
  * over the host arrays v and a. */
 float sph_host_substep_dt(sph_world *w, sph_substep_info *info);
 /* xsph: the particle's XSPH velocity blend (sph_xsph.c), added to the
- * position update only; NULL without SPH_EFFECT_XSPH. book: see the wall
- * collision (sph_passes_scalar.c); NULL under WCSPH. */
+ * position update only; NULL without SPH_EFFECT_XSPH. near_wall: the
+ * particle's w->near_wall. book: see the wall collision
+ * (sph_passes_scalar.c); NULL under WCSPH. */
 int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, const float *xsph,
                            int near_wall, float dt, float *out_v2, sph_world *book);
 /* The particle's XSPH blend, or NULL when the effect is off. */
@@ -456,8 +448,11 @@ static inline const float *sph_xsph_of(const sph_world *w, uint32_t i)
 {
     return w->xsph ? w->xsph + (size_t)w->dim * i : NULL;
 }
-/* One particle of the reference pressure / viscosity passes; the SIMD path
- * calls them for particles whose neighbour list overflowed. */
+/* One particle of the reference density / pressure / viscosity passes; the
+ * SIMD path calls them for particles whose neighbour list overflowed. The
+ * density returns rho_i, counts the fluid neighbours (self included) and sets
+ * w->near_wall[i]. */
+float sph_density_one(const sph_world *w, uint32_t i, uint32_t *out_nbrs);
 void sph_pressure_one(sph_world *w, uint32_t i);
 void sph_viscosity_one(sph_world *w, uint32_t i);
 /* The static walls' drag on particle i (def.wall_friction > 0), after its viscosity. */

@@ -110,7 +110,7 @@ typedef struct list_out {
 #define SPH_NBR_INLINE static inline
 #endif
 
-/* sph_min_image (sph_internal.h) on a vector of differences, op for op:
+/* sph_min_image (sph_formulas.h) on a vector of differences, op for op:
  * dx - L where dx > L/2, then dx + L where dx < -L/2. */
 SPH_NBR_INLINE sph_wf wide_min_image(sph_wf dx, sph_wf period, sph_wf half, sph_wf neg_half, sph_wf zero)
 {

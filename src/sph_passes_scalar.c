@@ -12,31 +12,43 @@ void sph_pass_sort(sph_world *w, sph_substep_info *info)
     sph_particles_apply_sort(w);
 }
 
-/* Density by summation, fluid and boundary (Akinci et al. 2012, eq. 4):
- * rho_i = sum_j m W_ij + sum_b psi_b W_ib; then p_i from the EOS (WCSPH
- * only: a DFSPH world's p is its solver's, kept between substeps). */
-void sph_pass_density(sph_world *w, sph_substep_info *info)
+/* Density by summation at particle i, fluid and boundary (Akinci et al.
+ * 2012, eq. 4): rho_i = sum_j m W_ij + sum_b psi_b W_ib. Sets
+ * w->near_wall[i]; *out_nbrs = fluid neighbours, self included. Also the
+ * SIMD path's fallback for a crowded neighbourhood. */
+float sph_density_one(const sph_world *w, uint32_t i, uint32_t *out_nbrs)
 {
     const size_t d = sph_dim(w);
-    const float h2 = w->h * w->h, m = w->mass, rho0 = w->rho0;
+    const float h2 = w->h * w->h, m = w->mass;
+    const float *xi = w->x + d * i;
+    float rho = 0.0f;
+    uint32_t nbrs = 0;
+    SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
+        rho += m * sph_kernel_w(&w->kern, r2);
+        ++nbrs;
+    });
+    int near = 0;
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
+        rho += w->bpsi[j] * sph_kernel_w(&w->kern, r2);
+        near = 1;
+    });
+    w->near_wall[i] = (uint8_t)near;
+    *out_nbrs = nbrs;
+    return rho;
+}
+
+/* The density of every particle, then p_i from the EOS (WCSPH only: a DFSPH
+ * world's p is its solver's, kept between substeps). */
+void sph_pass_density(sph_world *w, sph_substep_info *info)
+{
+    const float rho0 = w->rho0;
     const int eos = (int)w->def.eos, clamp = w->def.clamp_negative_pressure;
     const int dfsph = w->def.solver == SPH_SOLVER_DFSPH;
     uint64_t pairs = 0;
     float max_err = 0.0f;
     for (uint32_t i = 0; i < w->n; ++i) {
-        const float *xi = w->x + d * i;
-        float rho = 0.0f;
-        uint32_t nbrs = 0;
-        SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
-            rho += m * sph_kernel_w(&w->kern, r2);
-            ++nbrs;
-        });
-        int near = 0;
-        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
-            rho += w->bpsi[j] * sph_kernel_w(&w->kern, r2);
-            near = 1;
-        });
-        w->near_wall[i] = (uint8_t)near;
+        uint32_t nbrs;
+        const float rho = sph_density_one(w, i, &nbrs);
         w->rho[i] = rho;
         if (!dfsph)
             w->p[i] = sph_eos_pressure(eos, rho, rho0, w->eos_stiff, w->def.background_pressure,

@@ -18,28 +18,6 @@
 #include <math.h>
 #include <string.h>
 
-/* ---- the scalar reference for one particle (list overflow) ------------- */
-
-static float density_one_scalar(const sph_world *w, uint32_t i, uint32_t *out_nbrs)
-{
-    const float *xi = w->x + (size_t)w->dim * i;
-    const float h2 = w->h * w->h, m = w->mass;
-    float rho = 0.0f;
-    uint32_t nbrs = 0;
-    SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
-        rho += m * sph_kernel_w(&w->kern, r2);
-        ++nbrs;
-    });
-    int near = 0;
-    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
-        rho += w->bpsi[j] * sph_kernel_w(&w->kern, r2);
-        near = 1;
-    });
-    w->near_wall[i] = (uint8_t)near;
-    *out_nbrs = nbrs;
-    return rho;
-}
-
 /* ---- passes ------------------------------------------------------------- */
 
 static void cells_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
@@ -137,7 +115,7 @@ static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
                 nbrs = s->nf[i];
                 w->near_wall[i] = s->nbd[i] != 0;
             } else {
-                rho = density_one_scalar(w, i, &nbrs);
+                rho = sph_density_one(w, i, &nbrs); /* the scalar pass's */
             }
             const float p = sph_eos_pressure(eos, rho, rho0, w->eos_stiff, w->def.background_pressure, clamp);
             w->rho[i] = rho;

@@ -81,27 +81,28 @@ static void world_free_arrays(sph_world *w)
     sph_bodies_free(w);
 }
 
+/* Allocates *array (cap * dim floats) when wanted and missing, frees it when
+ * present and not wanted. */
+static sph_status effect_array(sph_world *w, float **array, int wanted)
+{
+    if (wanted && !*array) {
+        *array = (float *)sph_mem_alloc(&w->alloc, (size_t)w->cap * (size_t)w->dim * sizeof(float));
+        if (!*array) return SPH_ERR_OUT_OF_MEMORY;
+    } else if (!wanted && *array) {
+        sph_mem_free(&w->alloc, *array);
+        *array = NULL;
+    }
+    return SPH_OK;
+}
+
 /* Per-particle memory that only some effects need: allocated when the effect
  * is switched on, freed when it is switched off (a disabled effect owns no
  * memory). Called at create and by sph_world_set_effects, never by a step. */
 sph_status sph_world_effect_memory(sph_world *w, uint32_t effects)
 {
-    const int want = (effects & SPH_EFFECT_SURFACE_TENSION) != 0;
-    if (want && !w->normals) {
-        w->normals = (float *)sph_mem_alloc(&w->alloc, (size_t)w->cap * (size_t)w->dim * sizeof(float));
-        if (!w->normals) return SPH_ERR_OUT_OF_MEMORY;
-    } else if (!want && w->normals) {
-        sph_mem_free(&w->alloc, w->normals);
-        w->normals = NULL;
-    }
-    const int want_xsph = (effects & SPH_EFFECT_XSPH) != 0;
-    if (want_xsph && !w->xsph) {
-        w->xsph = (float *)sph_mem_alloc(&w->alloc, (size_t)w->cap * (size_t)w->dim * sizeof(float));
-        if (!w->xsph) return SPH_ERR_OUT_OF_MEMORY;
-    } else if (!want_xsph && w->xsph) {
-        sph_mem_free(&w->alloc, w->xsph);
-        w->xsph = NULL;
-    }
+    if (effect_array(w, &w->normals, (effects & SPH_EFFECT_SURFACE_TENSION) != 0) != SPH_OK ||
+        effect_array(w, &w->xsph, (effects & SPH_EFFECT_XSPH) != 0) != SPH_OK)
+        return SPH_ERR_OUT_OF_MEMORY;
     return SPH_OK;
 }
 

@@ -151,6 +151,19 @@ static void finish(result *r, double t0)
     r->ms_per_step = 1e3 * r->seconds / (double)(r->substeps ? r->substeps : 1);
 }
 
+/* A zeroed result and the case's world; NULL (r->failed set) if the def is
+ * refused. */
+static sph_world *study_world(const sph_world_def *d, result *r)
+{
+    memset(r, 0, sizeof *r);
+    sph_world *w = NULL;
+    if (sph_world_create(d, &w) != SPH_OK) {
+        r->failed = 1;
+        return NULL;
+    }
+    return w;
+}
+
 /* ---- hydrostatic tank ---------------------------------------------------- */
 
 static sph_world_def tank2d_base(void) { return study_def(2, 0.02f); }
@@ -165,12 +178,8 @@ static sph_world_def tank3d_base(void) { return study_def(3, 0.03f); }
 static result run_tank(const sph_world_def *d)
 {
     result r;
-    memset(&r, 0, sizeof r);
-    sph_world *w = NULL;
-    if (sph_world_create(d, &w) != SPH_OK) {
-        r.failed = 1;
-        return r;
-    }
+    sph_world *w = study_world(d, &r);
+    if (!w) return r;
     const int dim = d->dim, up = 1;
     const float H = 0.4f, side = dim == 2 ? 0.4f : 0.2f, seconds = dim == 2 ? 1.5f : 1.0f;
     const float a[3] = {0, 0, 0}, b[3] = {side, H + 0.1f, side}, c[3] = {side, H, side};
@@ -241,12 +250,8 @@ static double mm_at(double T)
 static result run_dam(const sph_world_def *d)
 {
     result r;
-    memset(&r, 0, sizeof r);
-    sph_world *w = NULL;
-    if (sph_world_create(d, &w) != SPH_OK) {
-        r.failed = 1;
-        return r;
-    }
+    sph_world *w = study_world(d, &r);
+    if (!w) return r;
     const int dim = d->dim;
     const float L = 0.25f, a[3] = {0, 0, 0}, b[3] = {4 * L, 3 * L, L}, c[3] = {L, 2 * L, L};
     sph_world_add_boundary_box(w, a, b, 2.0f * d->particle_spacing, SPH_BOX_CLOSED, NULL);

@@ -33,18 +33,26 @@ static float flow_x[2 * FLOW_MAX], flow_v[2 * FLOW_MAX];
 #define POIS_NU 0.01f   /* kinematic viscosity, m^2/s (REFERENCE.md's nu) */
 #define POIS_UMAX 0.05f /* centreline speed, m/s: Re = 2 d u_max / nu = 0.5 */
 
+/* What both flows share: a slow flow at c0 = 10 m/s (k = 100), room for
+ * FLOW_MAX particles and `boundary` samples. */
+static inline sph_world_def flow_def(float dx, uint32_t boundary)
+{
+    sph_world_def d = sph_world_def_default();
+    d.particle_spacing = dx;
+    d.particle_capacity = FLOW_MAX;
+    d.boundary_capacity = boundary;
+    d.max_substeps = 100000;
+    d.stiffness = 100.0f;
+    d.sound_speed = 10.0f;
+    return d;
+}
+
 /* Plane Poiseuille flow: fluid between no-slip walls at y = 0 and 2d,
  * periodic in x, driven from rest by a body force f along x, so that
  * u(y) = f / (2 nu) (d^2 - (y - d)^2). */
 static inline sph_world_def poiseuille_def(float dx)
 {
-    sph_world_def d = sph_world_def_default();
-    d.particle_spacing = dx;
-    d.particle_capacity = FLOW_MAX;
-    d.boundary_capacity = 20000;
-    d.max_substeps = 100000;
-    d.stiffness = 100.0f; /* c0 = 10 m/s, 200 u_max */
-    d.sound_speed = 10.0f;
+    sph_world_def d = flow_def(dx, 20000); /* c0 = 10 m/s, 200 u_max */
     d.viscosity = POIS_NU * d.rest_density;
     d.wall_friction = 1.0f; /* no slip */
     d.gravity[0] = 2.0f * POIS_NU * POIS_UMAX / (POIS_D * POIS_D);
@@ -122,13 +130,7 @@ static inline flow_result poiseuille_run(const sph_world_def *d)
  * Negative pressures are kept (the vortex needs them); nu = U L / Re. */
 static inline sph_world_def taylorgreen_def(float dx)
 {
-    sph_world_def d = sph_world_def_default();
-    d.particle_spacing = dx;
-    d.particle_capacity = FLOW_MAX;
-    d.boundary_capacity = 0;
-    d.max_substeps = 100000;
-    d.stiffness = 100.0f; /* c0 = 10 m/s = 10 U (Mach 0.1) */
-    d.sound_speed = 10.0f;
+    sph_world_def d = flow_def(dx, 0); /* c0 = 10 m/s = 10 U (Mach 0.1) */
     d.viscosity = TG_U * TG_L / TG_RE * d.rest_density;
     d.gravity[1] = 0.0f;
     d.clamp_negative_pressure = 0;

@@ -377,8 +377,8 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info)
             for (size_t k = 0; k < d; ++k) v[k] *= s;
             ++clamped;
         }
-        clamped +=
-            (uint32_t)sph_integrate_particle(w, x, v, zero, sph_xsph_of(w, i), w->near_wall[i], dt, &v2, w);
+        clamped += (uint32_t)sph_integrate_particle(w, x, v, zero, sph_xsph_of(w, i),
+                                                    sph_wall_near_flag(w, i), dt, &v2, w);
         if (v2 > vmax2) vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
         w->p[i] = w->dfsph_ksum[i] * w->rho[i] * w->rho[i];

@@ -438,11 +438,27 @@ float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info 
  * over the host arrays v and a. */
 float sph_host_substep_dt(sph_world *w, sph_substep_info *info);
 /* xsph: the particle's XSPH velocity blend (sph_xsph.c), added to the
- * position update only; NULL without SPH_EFFECT_XSPH. near_wall: the
- * particle's w->near_wall. book: see the wall collision
+ * position update only; NULL without SPH_EFFECT_XSPH. near: see
+ * sph_wall_near. book: see the wall collision
  * (sph_passes_scalar.c); NULL under WCSPH. */
+/* What a density pass saw of the boundary samples within h of a particle:
+ * any at all (w->near_wall), and, where the backend kept them (the SIMD
+ * neighbour list), which: the samples' sorted indices, or NULL. */
+typedef struct sph_wall_near {
+    int any;
+    const int32_t *samples;
+    uint32_t count;
+} sph_wall_near;
+static inline sph_wall_near sph_wall_near_flag(const sph_world *w, uint32_t i)
+{
+    sph_wall_near n;
+    n.any = w->near_wall[i];
+    n.samples = NULL;
+    n.count = 0;
+    return n;
+}
 int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, const float *xsph,
-                           int near_wall, float dt, float *out_v2, sph_world *book);
+                           sph_wall_near near, float dt, float *out_v2, sph_world *book);
 /* The particle's XSPH blend, or NULL when the effect is off. */
 static inline const float *sph_xsph_of(const sph_world *w, uint32_t i)
 {

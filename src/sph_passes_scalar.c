@@ -159,43 +159,68 @@ void sph_wall_drag_one(sph_world *w, uint32_t i)
  * the collision conserves momentum (SPH_SOLVER_DFSPH, which has no contact
  * guard to keep particles out of the collision's reach; WCSPH's guard does,
  * and its passes pass NULL). */
+/* The collision with sample j at dx = x - x_j, r2 = |dx|^2 < rc^2. */
+static inline void collide_sample(const sph_world *w, float *x, float *v, uint32_t j, const float *dx,
+                                  float r2, float rc, int statics, sph_world *book, float inv_dt)
+{
+    const int d = (int)sph_dim(w);
+    const float r = sqrtf(r2);
+    if (r > 1e-6f * w->dx && (statics < 0 || (w->bbody[j] < 0) == statics)) {
+        const float push = (rc - r) / r;
+        const float *vb = w->bv + (size_t)d * j;
+        float vn = 0.0f;
+        for (int k = 0; k < d; ++k) {
+            x[k] += push * dx[k];
+            vn += (v[k] - vb[k]) * dx[k];
+        }
+        if (vn < 0.0f) { /* moving into the sample */
+            float f[3] = {0.0f, 0.0f, 0.0f};
+            for (int k = 0; k < d; ++k) {
+                v[k] -= vn / r2 * dx[k];
+                f[k] = w->mass * vn / r2 * dx[k] * inv_dt; /* -m dv / dt */
+            }
+            if (book && w->bbody[j] >= 0) sph_body_add_sample_force(book, j, f);
+        }
+    }
+}
+
 static void sph_wall_collide(const sph_world *w, float *x, float *v, int statics, sph_world *book,
                              float inv_dt)
 {
     const float rc = 0.75f * w->dx;
-    const int d = (int)sph_dim(w);
-    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, x, rc * rc, {
-        const float r = sqrtf(r2);
-        if (r > 1e-6f * w->dx && (statics < 0 || (w->bbody[j] < 0) == statics)) {
-            const float push = (rc - r) / r;
-            const float *vb = w->bv + (size_t)d * j;
-            float vn = 0.0f;
-            for (int k = 0; k < d; ++k) {
-                x[k] += push * dx[k];
-                vn += (v[k] - vb[k]) * dx[k];
-            }
-            if (vn < 0.0f) { /* moving into the sample */
-                float f[3];  /* no initializer list: the macro's argument may not hold commas */
-                f[2] = 0.0f;
-                for (int k = 0; k < d; ++k) {
-                    v[k] -= vn / r2 * dx[k];
-                    f[k] = w->mass * vn / r2 * dx[k] * inv_dt; /* -m dv / dt */
-                }
-                if (book && w->bbody[j] >= 0) sph_body_add_sample_force(book, j, f);
-            }
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, x, rc * rc,
+                      { collide_sample(w, x, v, j, dx, r2, rc, statics, book, inv_dt); });
+}
+
+/* sph_wall_collide over the given samples only (every sample that can be in
+ * reach), in their order, with the difference and distance computed as the
+ * grid loop does. */
+static void wall_collide_samples(const sph_world *w, float *x, float *v, const int32_t *samples,
+                                 uint32_t count)
+{
+    const float rc = 0.75f * w->dx;
+    const int dim = (int)sph_dim(w), per = w->bgrid.periodic;
+    for (uint32_t q = 0; q < count; ++q) {
+        const uint32_t j = (uint32_t)samples[q];
+        float dx[3] = {0.0f, 0.0f, 0.0f}, r2 = 0.0f;
+        for (int k = 0; k < dim; ++k) {
+            dx[k] = x[k] - w->bx[(size_t)dim * j + k];
+            if (per) dx[k] = sph_min_image(dx[k], w->bgrid.period[k], w->bgrid.half_period[k]);
+            r2 += dx[k] * dx[k];
         }
-    });
+        if (r2 < rc * rc) collide_sample(w, x, v, j, dx, r2, rc, -1, NULL, 0.0f);
+    }
 }
 
 /* One particle's step, shared by every host-array backend: v += a dt with the
  * speed guard, x += v dt, then the wall collision. *out_v2 = |v|^2 before the
  * collision (after the guard). Returns 1 if the guard slowed it. xsph: the
- * XSPH blend for the position update, or NULL. near_wall: the particle's
- * w->near_wall flag from this substep's density pass. book: see
+ * XSPH blend for the position update, or NULL. near: what this substep's
+ * density pass saw of the walls near the particle. book: see
  * sph_wall_collide (the DFSPH density solve passes its world; the others,
  * which may run on several threads, NULL). */
 int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, const float *xsph,
-                           int near_wall, float dt, float *out_v2, sph_world *book)
+                           sph_wall_near near, float dt, float *out_v2, sph_world *book)
 {
     const size_t d = sph_dim(w);
     const float vclamp2 = w->max_speed * w->max_speed;
@@ -218,13 +243,17 @@ int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *
     }
     *out_v2 = v2;
     if (!w->nb) return clamped;
-    /* No sample was within h at the density pass and static samples do not
-     * move, so a particle that moved less than h - 3/4 dx is out of the
-     * collision's reach: its search would find nothing (it was a quarter of
-     * the SIMD step at 64k particles, measured with perf). Bodies' samples
-     * move, so a world with live bodies always searches. */
+    /* Static samples do not move, so a particle that moved less than
+     * h - 3/4 dx can reach only samples that were within h at the density
+     * pass: none (the search would find nothing: it was a quarter of the
+     * SIMD step at 64k particles, measured with perf), or those the caller
+     * listed. Bodies' samples move, so a world with live bodies always
+     * searches. */
     const float margin = w->h - 0.75f * w->dx;
-    if (!near_wall && !w->body_live && margin > 0.0f && step2 < margin * margin) return clamped;
+    if (!w->body_live && margin > 0.0f && step2 < margin * margin) {
+        if (near.samples) wall_collide_samples(w, x, v, near.samples, near.count);
+        if (!near.any || near.samples) return clamped;
+    }
     if (!w->body_live)
         sph_wall_collide(w, x, v, -1, NULL, 0.0f);
     else {
@@ -284,7 +313,7 @@ void sph_pass_integrate(sph_world *w, sph_substep_info *info)
         float *x = w->x + d * i;
         float v2 = 0.0f;
         clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, sph_xsph_of(w, i),
-                                                    w->near_wall[i], dt, &v2, NULL);
+                                                    sph_wall_near_flag(w, i), dt, &v2, NULL);
         if (v2 > new_vmax2) new_vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
         const int inside = sph_domain_keep(w, x);

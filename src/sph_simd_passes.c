@@ -272,6 +272,18 @@ static void limits_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     }
 }
 
+/* The boundary entries of particle i's neighbour list: every sample within
+ * h at the density pass (the collision's candidates, sph_integrate_particle) */
+static sph_wall_near wall_near(const sph_world *w, const sph_simd_state *s, uint32_t i)
+{
+    sph_wall_near n = sph_wall_near_flag(w, i);
+    if (n.any && s->nf[i] != SPH_NBR_OVERFLOW) {
+        n.samples = s->nj + s->off[i] + s->fpad[i];
+        n.count = s->nbd[i];
+    }
+    return n;
+}
+
 /* Symplectic Euler exactly as sph_pass_integrate (the same per-particle
  * function: speed guard and wall collision included), per chunk. */
 static void advance_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
@@ -291,7 +303,7 @@ static void advance_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
             float *x = w->x + d * i;
             float v2 = 0.0f;
             clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, sph_xsph_of(w, i),
-                                                        w->near_wall[i], dt, &v2, NULL);
+                                                        wall_near(w, s, i), dt, &v2, NULL);
             if (v2 > vmax2) vmax2 = v2;
             if (!sph_all_finite(x, d) || !isfinite(v2)) nonfinite = 1;
             const int inside = sph_domain_keep(w, x);

@@ -23,7 +23,7 @@ __kernel void adhesion(__global const float *x, uint n, __constant const float *
 #define SPH_ADHESION_PAIR_                                                                                   \
     {                                                                                                        \
         const float s = sph_boundary_adhesion_factor(beta, bbeta[j], bpsi[j], SPH_DIM, h, sqrt(r2));         \
-        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                               \
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                 \
     }
     const uint nw = bnbr[i]; /* boundary samples the density kernel found */
     if (nw <= SPH_BLIST_K)
@@ -31,7 +31,7 @@ __kernel void adhesion(__global const float *x, uint n, __constant const float *
     else
         SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, inv_cell, xi, h2, SPH_ADHESION_PAIR_);
 #undef SPH_ADHESION_PAIR_
-    for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] += acc[d];
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] += acc[d];
 }
 
 #endif

@@ -37,6 +37,17 @@
 #define P_BETA 25    /* adhesion coefficient (def.adhesion) */
 #define P_COUNT 26
 
+/* Fully unrolls a loop over the SPH_DIM axes. PoCL 3.1 (LLVM 15) kept
+ * these 2- and 3-trip loops as loops with dx[], acc[] and the like in
+ * memory; the pressure kernel then read dx back as one 8-byte load after two
+ * 4-byte stores, a store-forwarding stall that perf put at 40 % of its time.
+ * Unrolled, the same operations in the same order run from registers
+ * (results bitwise the same). Measured with sph_bench at 64k particles, 2
+ * threads, the machine loaded (medians of 2): dam2d k_pressure 8.6 -> 4.9 ms,
+ * k_density 13.9 -> 12.7 ms; dam3d k_density 80 -> 52 ms, k_pressure 18.6
+ * -> 16.6 ms. */
+#define SPH_CL_UNROLL _Pragma("unroll")
+
 #define SPH_CELL_LIMIT 1073741824.0f /* as src/sph_grid.c: cell +- 1 stays inside int */
 
 inline sph_kernel_coeffs sph_cl_coeffs(__constant const float *prm)
@@ -164,7 +175,8 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
                             continue;                                                                        \
                         float dx[3] = {0.0f, 0.0f, 0.0f};                                                    \
                         float r2 = 0.0f;                                                                     \
-                        for (int d_ = 0; d_ < SPH_DIM; ++d_) {                                               \
+                        SPH_CL_UNROLL for (int d_ = 0; d_ < SPH_DIM; ++d_)                                   \
+                        {                                                                                    \
                             dx[d_] = SPH_CL_MIN_IMAGE(d_, (p)[d_] - (xs)[SPH_DIM * j + d_]);                 \
                             r2 += dx[d_] * dx[d_];                                                           \
                         }                                                                                    \
@@ -184,7 +196,8 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
             const uint j = (list)[(K)*i + c_];                                                               \
             float dx[3] = {0.0f, 0.0f, 0.0f};                                                                \
             float r2 = 0.0f;                                                                                 \
-            for (int d_ = 0; d_ < SPH_DIM; ++d_) {                                                           \
+            SPH_CL_UNROLL for (int d_ = 0; d_ < SPH_DIM; ++d_)                                               \
+            {                                                                                                \
                 dx[d_] = SPH_CL_MIN_IMAGE(d_, (p)[d_] - (xs)[SPH_DIM * j + d_]);                             \
                 r2 += dx[d_] * dx[d_];                                                                       \
             }                                                                                                \

@@ -19,17 +19,18 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
     if (i >= n) return;
     float xi[3] = {0.0f, 0.0f, 0.0f}, vi[3] = {0.0f, 0.0f, 0.0f};
     float v2 = 0.0f;
-    for (int d = 0; d < SPH_DIM; ++d) {
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
         vi[d] = v[SPH_DIM * i + d] + a[SPH_DIM * i + d] * dt;
         v2 += vi[d] * vi[d];
     }
     const float vmax = prm[P_VMAX];
     if (v2 > vmax * vmax) {
         const float s = vmax / sqrt(v2);
-        for (int d = 0; d < SPH_DIM; ++d) vi[d] *= s;
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) vi[d] *= s;
         atomic_inc(clamped);
     }
-    for (int d = 0; d < SPH_DIM; ++d) xi[d] = x[SPH_DIM * i + d] + vi[d] * dt;
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) xi[d] = x[SPH_DIM * i + d] + vi[d] * dt;
     /* with bodies: their samples first, then the static walls, so a body
      * pressing fluid against a wall cannot push it through (as the scalar
      * path, sph_wall_collide) */
@@ -40,20 +41,21 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
             if (r > 1e-6f * prm[P_DX] && (pass < 0 || (owner[j] < 0) == (pass == 1))) {
                 const float push = (rc - r) / r;
                 float vn = 0.0f;
-                for (int d = 0; d < SPH_DIM; ++d) {
+                SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+                {
                     xi[d] += push * dx[d];
                     vn += (vi[d] - bv[SPH_DIM * j + d]) * dx[d];
                 }
-                if (vn < 0.0f)
-                    for (int d = 0; d < SPH_DIM; ++d) vi[d] -= vn / r2 * dx[d];
+                if (vn < 0.0f) SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) vi[d] -= vn / r2 * dx[d];
             }
         });
     }
     uint inside = 1u;
 #ifdef SPH_PERIODIC /* a periodic axis wraps instead (sph_domain_keep) */
-    for (int d = 0; d < SPH_DIM; ++d) xi[d] = sph_cl_wrap_coord(d, xi[d]);
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) xi[d] = sph_cl_wrap_coord(d, xi[d]);
 #endif
-    for (int d = 0; d < SPH_DIM; ++d) {
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
         v[SPH_DIM * i + d] = vi[d];
         x[SPH_DIM * i + d] = xi[d];
         inside &= ((xi[d] >= prm[P_DMIN + d]) && (xi[d] <= prm[P_DMAX + d])) ? 1u : 0u;
@@ -72,7 +74,8 @@ __kernel void compact(__global const uint *pos, uint n, __global const float *x,
     if (i >= n) return;
     const uint k = pos[i];
     if (pos[i + 1] == k) return; /* removed */
-    for (int d = 0; d < SPH_DIM; ++d) {
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
         x2[SPH_DIM * k + d] = x[SPH_DIM * i + d];
         v2[SPH_DIM * k + d] = v[SPH_DIM * i + d];
     }

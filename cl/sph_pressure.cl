@@ -36,7 +36,7 @@ __kernel void pressure(__global const float *x, uint n, __constant const float *
         const float r = sqrt(r2);                                                                            \
         const float pj_term = p[j] / (rho[j] * rho[j]);                                                      \
         const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&k, r);                            \
-        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                               \
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                 \
         SPH_VISCOSITY_PAIR(vacc);                                                                            \
     }
 #else
@@ -44,14 +44,14 @@ __kernel void pressure(__global const float *x, uint n, __constant const float *
     {                                                                                                        \
         const float pj_term = p[j] / (rho[j] * rho[j]);                                                      \
         const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&k, sqrt(r2));                     \
-        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                               \
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                 \
     }
 #endif
 #define SPH_WALL_PAIR_                                                                                       \
     {                                                                                                        \
         const float r = sqrt(r2);                                                                            \
         const float s = sph_boundary_pressure_factor(&k, bpsi[j], pi_term, r, prm[P_DX], prm[P_CONTACT]);    \
-        for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                               \
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                 \
     }
     const uint nf = nbr[i] + 1, nw = bnbr[i]; /* counts the density kernel found */
     if (nf <= SPH_NLIST_K)
@@ -64,9 +64,9 @@ __kernel void pressure(__global const float *x, uint n, __constant const float *
         SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, inv_cell, xi, h2, SPH_WALL_PAIR_);
 #ifdef SPH_VISCOSITY
     const float c = prm[P_MU] / rho[i];
-    for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] = acc[d] + c * vacc[d];
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] = acc[d] + c * vacc[d];
 #else
-    for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] = acc[d];
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] = acc[d];
     (void)v;
 #endif
 }

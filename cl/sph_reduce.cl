@@ -32,7 +32,8 @@ __kernel void reduce_pre(__global const float *rho, __global const uint *nbr, __
         const float e = (rho[i] - rho0) / rho0;
         if (e > err) err = e;
         float a2 = 0.0f, v2 = 0.0f;
-        for (int d = 0; d < SPH_DIM; ++d) {
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+        {
             a2 += a[SPH_DIM * i + d] * a[SPH_DIM * i + d];
             v2 += v[SPH_DIM * i + d] * v[SPH_DIM * i + d];
         }
@@ -67,7 +68,8 @@ __kernel void reduce_post(__global const float *x, __global const float *v, __gl
     for (uint i = get_global_id(0); i < n; i += get_global_size(0)) {
         float v2 = 0.0f;
         int finite = 1;
-        for (int d = 0; d < SPH_DIM; ++d) {
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+        {
             v2 += v[SPH_DIM * i + d] * v[SPH_DIM * i + d];
             finite &= isfinite(x[SPH_DIM * i + d]) ? 1 : 0;
         }

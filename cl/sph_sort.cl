@@ -59,7 +59,8 @@ __kernel void reorder(__global const uint *perm, uint n, __global const float *x
     const uint k = get_global_id(0);
     if (k >= n) return;
     const uint s = perm[k];
-    for (int d = 0; d < SPH_DIM; ++d) {
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
         x2[SPH_DIM * k + d] = x[SPH_DIM * s + d];
         v2[SPH_DIM * k + d] = v[SPH_DIM * s + d];
     }

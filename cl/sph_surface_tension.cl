@@ -25,7 +25,7 @@ __kernel void normals(__global const float *x, uint n, __constant const float *p
 #define SPH_NORMAL_PAIR_                                                                                     \
     {                                                                                                        \
         const float s = hm / rho[j] * sph_kernel_grad_factor(&k, sqrt(r2));                                  \
-        for (int d = 0; d < SPH_DIM; ++d) nv[d] += s * dx[d];                                                \
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) nv[d] += s * dx[d];                                  \
     }
     const uint nf = nbr[i] + 1; /* the density kernel's count, self included */
     if (nf <= SPH_NLIST_K)
@@ -33,7 +33,7 @@ __kernel void normals(__global const float *x, uint n, __constant const float *p
     else
         SPH_CL_FOR_NEIGHBORS(start, cell, x, mask, inv_cell, xi, h2, SPH_NORMAL_PAIR_);
 #undef SPH_NORMAL_PAIR_
-    for (int d = 0; d < SPH_DIM; ++d) normal[SPH_DIM * i + d] = nv[d];
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) normal[SPH_DIM * i + d] = nv[d];
 }
 
 /* Cohesion and curvature, eqs. 1, 4 and 6, divided by m_i, added to a:
@@ -51,7 +51,7 @@ __kernel void surface_tension(__global const float *x, uint n, __constant const 
     const float gamma = prm[P_GAMMA], rho0 = prm[P_RHO0], rhoi = rho[i];
     float xi[3], ni[3] = {0.0f, 0.0f, 0.0f};
     sph_cl_load(x, i, xi);
-    for (int d = 0; d < SPH_DIM; ++d) ni[d] = normal[SPH_DIM * i + d];
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) ni[d] = normal[SPH_DIM * i + d];
     float acc[3] = {0.0f, 0.0f, 0.0f};
 #define SPH_TENSION_PAIR_                                                                                    \
     {                                                                                                        \
@@ -59,8 +59,8 @@ __kernel void surface_tension(__global const float *x, uint n, __constant const 
         if (r > 1e-6f * h) {                                                                                 \
             const float kij = 2.0f * rho0 / (rhoi + rho[j]);                                                 \
             const float coh = -gamma * m * sph_cohesion_c(SPH_DIM, h, r) / r;                                \
-            for (int d = 0; d < SPH_DIM; ++d)                                                                \
-                acc[d] += kij * (coh * dx[d] - gamma * (ni[d] - normal[SPH_DIM * j + d]));                   \
+            SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) acc[d] +=                                        \
+                kij * (coh * dx[d] - gamma * (ni[d] - normal[SPH_DIM * j + d]));                             \
         }                                                                                                    \
     }
     const uint nf = nbr[i] + 1;
@@ -69,7 +69,7 @@ __kernel void surface_tension(__global const float *x, uint n, __constant const 
     else
         SPH_CL_FOR_NEIGHBORS(start, cell, x, mask, inv_cell, xi, h2, SPH_TENSION_PAIR_);
 #undef SPH_TENSION_PAIR_
-    for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] += acc[d];
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] += acc[d];
 }
 
 #endif

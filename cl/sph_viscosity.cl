@@ -9,7 +9,8 @@
 #define SPH_VISCOSITY_PAIR(vacc)                                                                             \
     do {                                                                                                     \
         const float sv_ = m / rho[j] * sph_kernel_visc_lap(&k, r);                                           \
-        for (int d_ = 0; d_ < SPH_DIM; ++d_) (vacc)[d_] += sv_ * (v[SPH_DIM * j + d_] - vi[d_]);             \
+        SPH_CL_UNROLL for (int d_ = 0; d_ < SPH_DIM; ++d_)(vacc)[d_] +=                                      \
+            sv_ * (v[SPH_DIM * j + d_] - vi[d_]);                                                            \
     } while (0)
 
 #endif

@@ -12,7 +12,7 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
                         __constant const float *prm, __global uint *keep, __global const float *bx,
                         __global const uint *bstart, __global const int *bcell, uint bmask, uint nb,
                         __global const float *bv, __global const int *owner, uint bodies,
-                        __global uint *clamped)
+                        __global uint *clamped, __global const uint *bnbr)
 {
     const uint i = get_global_id(0);
     if (i == 0) keep[n] = 0u;
@@ -30,11 +30,24 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
         SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) vi[d] *= s;
         atomic_inc(clamped);
     }
-    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) xi[d] = x[SPH_DIM * i + d] + vi[d] * dt;
+    float step2 = 0.0f;
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
+        const float step = vi[d] * dt;
+        xi[d] = x[SPH_DIM * i + d] + step;
+        step2 += step * step;
+    }
+    /* As sph_integrate_particle: no sample was within h at the density pass
+     * (bnbr, this substep's count) and static samples do not move, so a
+     * particle that moved less than h - 3/4 dx is out of the collision's
+     * reach and its search would find nothing; live bodies' samples move, so
+     * with them every particle searches. */
+    const float margin = prm[P_H] - 0.75f * prm[P_DX];
+    const int far = bnbr[i] == 0u && !bodies && margin > 0.0f && step2 < margin * margin;
     /* with bodies: their samples first, then the static walls, so a body
      * pressing fluid against a wall cannot push it through (as the scalar
      * path, sph_wall_collide) */
-    for (int pass = bodies ? 0 : -1; nb > 0u && pass <= (bodies ? 1 : -1); ++pass) {
+    for (int pass = bodies ? 0 : -1; nb > 0u && !far && pass <= (bodies ? 1 : -1); ++pass) {
         const float rc = 0.75f * prm[P_DX];
         SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, rc * rc, {
             const float r = sqrt(r2);

@@ -162,12 +162,23 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
         const int cx_ = SPH_CL_CELL(0, (p)[0], inv_cell);                                                    \
         const int cy_ = SPH_CL_CELL(1, (p)[1], inv_cell);                                                    \
         const int cz_ = SPH_DIM == 3 ? SPH_CL_CELL(2, (p)[2], inv_cell) : 0;                                 \
-        for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_)                                                  \
-            for (int oy_ = -1; oy_ <= 1; ++oy_)                                                              \
+        const uint sh_ = sph_hash_shift(mask);                                                               \
+        const int xm_ = SPH_CL_WRAP_CELL(0, cx_ - 1), xp_ = SPH_CL_WRAP_CELL(0, cx_ + 1);                    \
+        const uint mxm_ = sph_hash_morton_part(xm_, sh_, 0), txm_ = sph_hash_tile_part(xm_, sh_, 0);         \
+        const uint mx0_ = sph_hash_morton_part(cx_, sh_, 0), tx0_ = sph_hash_tile_part(cx_, sh_, 0);         \
+        const uint mxp_ = sph_hash_morton_part(xp_, sh_, 0), txp_ = sph_hash_tile_part(xp_, sh_, 0);         \
+        for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_) {                                                \
+            const int nz_ = SPH_CL_WRAP_CELL(2, cz_ + oz_);                                                  \
+            const uint mz_ = sph_hash_morton_part(nz_, sh_, 2), tz_ = sph_hash_tile_part(nz_, sh_, 2);       \
+            for (int oy_ = -1; oy_ <= 1; ++oy_) {                                                            \
+                const int ny_ = SPH_CL_WRAP_CELL(1, cy_ + oy_);                                              \
+                const uint myz_ = sph_hash_morton_part(ny_, sh_, 1) | mz_;                                   \
+                const uint tyz_ = sph_hash_tile_part(ny_, sh_, 1) ^ tz_;                                     \
                 for (int ox_ = -1; ox_ <= 1; ++ox_) {                                                        \
-                    const int nx_ = SPH_CL_WRAP_CELL(0, cx_ + ox_), ny_ = SPH_CL_WRAP_CELL(1, cy_ + oy_);    \
-                    const int nz_ = SPH_CL_WRAP_CELL(2, cz_ + oz_);                                          \
-                    const uint b_ = sph_cell_hash(nx_, ny_, nz_, (mask));                                    \
+                    const int nx_ = ox_ < 0 ? xm_ : (ox_ > 0 ? xp_ : cx_);                                   \
+                    const uint mx_ = ox_ < 0 ? mxm_ : (ox_ > 0 ? mxp_ : mx0_);                               \
+                    const uint tx_ = ox_ < 0 ? txm_ : (ox_ > 0 ? txp_ : tx0_);                               \
+                    const uint b_ = ((mx_ | myz_) ^ (tx_ ^ tyz_)) & (mask); /* = sph_cell_hash */            \
                     const uint e_ = (start)[b_ + 1];                                                         \
                     for (uint j = (start)[b_]; j < e_; ++j) {                                                \
                         if ((cells)[3 * j] != nx_ || (cells)[3 * j + 1] != ny_ ||                            \
@@ -184,6 +195,8 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
                         BODY                                                                                 \
                     }                                                                                        \
                 }                                                                                            \
+            }                                                                                                \
+        }                                                                                                    \
     } while (0)
 
 /* Visits the items a density pass listed for particle i: list[i * K + c]

@@ -6,7 +6,147 @@
  * It lists the neighbours it found (up to SPH_NLIST_K fluid, SPH_BLIST_K
  * boundary per particle) so the pressure kernel need not search again; a
  * particle with more is searched again there, so the lists are a cache, not
- * a cap. */
+ * a cap.
+ *
+ * The search tests 8 candidates at a time (float8): particles are sorted
+ * by bucket, so a bucket's items are contiguous and are read with vector
+ * loads (the arrays have SPH_CL_PAD items of slack past the end, see
+ * src/sph_opencl.c); the cell check, distances and kernel values are lane
+ * for lane the scalar operations (sph_cl_kernel_w8 below is sph_kernel_w),
+ * and the lanes within h are then summed and listed one by one in candidate
+ * order, so rho, the counts and the lists are bitwise those of the
+ * sequential loop (SPH_CL_FOR_NEIGHBORS). PoCL does not vectorise the
+ * work-item loop of a kernel with inner loops, so that loop ran one
+ * candidate at a time with a branch on each. Measured (sph_bench, 64k
+ * particles, PoCL on 2 threads, user cycles of the kernel counted with perf
+ * since the machine was loaded): dam2d 257 -> 231 Mcycles, dam3d 353 -> 253
+ * Mcycles (for 21 and 7 steps). */
+
+/* sph_kernel_w (src/sph_formulas.h) on 8 values of r2 < h2, the same
+ * operations in the same order. */
+inline float8 sph_cl_kernel_w8(const sph_kernel_coeffs *k, float8 r2)
+{
+#if SPH_KERNEL == SPH_K_MUELLER
+    const float8 d = k->h2 - r2; /* poly6: c (h^2 - r^2)^3 */
+    return k->w_c * d * d * d;
+#else
+    const float8 q = sqrt(r2) * k->inv_h;
+#if SPH_KERNEL == SPH_K_CUBIC
+    const float8 t = 1.0f - q;
+    const float8 near_ = k->w_c * (6.0f * q * q * q - 6.0f * q * q + 1.0f);
+    const float8 far_ = k->w_c * 2.0f * t * t * t;
+    return select(far_, near_, q <= 0.5f);
+#else
+    const float8 t = 1.0f - q, t2 = t * t;
+    return k->w_c * t2 * t2 * (4.0f * q + 1.0f);
+#endif
+#endif
+}
+
+#ifdef SPH_PERIODIC
+inline float8 sph_cl_min_image8(int a, float8 dx)
+{
+    const float hp = sph_cl_per_h(a), period = sph_cl_per_l(a);
+    return select(select(dx, dx + period, dx < -hp), dx - period, dx > hp);
+}
+#define SPH_CL_MIN_IMAGE8(a, dx) sph_cl_min_image8(a, dx)
+#else
+#define SPH_CL_MIN_IMAGE8(a, dx) (dx)
+#endif
+
+/* Items j0 .. j0 + 7 of an array of SPH_DIM floats (xs) or 3 ints (cells)
+ * per item, split into one vector per axis. */
+inline void sph_cl_load8(__global const float *xs, uint j0, float8 *qx, float8 *qy, float8 *qz)
+{
+#if SPH_DIM == 3
+    const float8 a = vload8(0, xs + 3 * j0), b = vload8(1, xs + 3 * j0), c = vload8(2, xs + 3 * j0);
+    *qx = (float8)(a.s0, a.s3, a.s6, b.s1, b.s4, b.s7, c.s2, c.s5);
+    *qy = (float8)(a.s1, a.s4, a.s7, b.s2, b.s5, c.s0, c.s3, c.s6);
+    *qz = (float8)(a.s2, a.s5, b.s0, b.s3, b.s6, c.s1, c.s4, c.s7);
+#else
+    const float16 a = vload16(0, xs + 2 * j0);
+    *qx = a.even;
+    *qy = a.odd;
+    *qz = (float8)(0.0f);
+#endif
+}
+
+/* -1 in the lanes of items j0 + l < e whose cell is (nx, ny, nz). */
+inline int8 sph_cl_cell_match8(__global const int *cells, uint j0, uint e, int nx, int ny, int nz)
+{
+    const int8 a = vload8(0, cells + 3 * j0), b = vload8(1, cells + 3 * j0), c = vload8(2, cells + 3 * j0);
+    const int8 cx = (int8)(a.s0, a.s3, a.s6, b.s1, b.s4, b.s7, c.s2, c.s5);
+    const int8 cy = (int8)(a.s1, a.s4, a.s7, b.s2, b.s5, c.s0, c.s3, c.s6);
+    int8 ok = (cx == nx) & (cy == ny) & ((int8)(0, 1, 2, 3, 4, 5, 6, 7) < (int)(e - j0));
+#if SPH_DIM == 3
+    const int8 cz = (int8)(a.s2, a.s5, b.s0, b.s3, b.s6, c.s1, c.s4, c.s7);
+    ok &= cz == nz;
+#else
+    (void)nz;
+#endif
+    return ok;
+}
+
+/* Every item within h of (px, py, pz) in the 3^dim cells around it, in the
+ * order of SPH_CL_FOR_NEIGHBORS (the same separable hash): sum += weight *
+ * W(r2), the weight WEIGHT8(j0) (a float8), and the item listed in
+ * list[K i + c] for c < K, count counting them. The lanes within h are then
+ * taken one by one, lowest first: a chain over every lane cost more than the
+ * scalar loop (one add after another, 4 cycles each). */
+#define SPH_CL_SEARCH8(start, cells, xs, mask, WEIGHT8, list, K, sum, count)                                 \
+    do {                                                                                                     \
+        const uint sh_ = sph_hash_shift(mask);                                                               \
+        const int xm_ = SPH_CL_WRAP_CELL(0, cx - 1), xp_ = SPH_CL_WRAP_CELL(0, cx + 1);                      \
+        const uint mxm_ = sph_hash_morton_part(xm_, sh_, 0), txm_ = sph_hash_tile_part(xm_, sh_, 0);         \
+        const uint mx0_ = sph_hash_morton_part(cx, sh_, 0), tx0_ = sph_hash_tile_part(cx, sh_, 0);           \
+        const uint mxp_ = sph_hash_morton_part(xp_, sh_, 0), txp_ = sph_hash_tile_part(xp_, sh_, 0);         \
+        for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_) {                                                \
+            const int nz_ = SPH_CL_WRAP_CELL(2, cz + oz_);                                                   \
+            const uint mz_ = sph_hash_morton_part(nz_, sh_, 2), tz_ = sph_hash_tile_part(nz_, sh_, 2);       \
+            for (int oy_ = -1; oy_ <= 1; ++oy_) {                                                            \
+                const int ny_ = SPH_CL_WRAP_CELL(1, cy + oy_);                                               \
+                const uint myz_ = sph_hash_morton_part(ny_, sh_, 1) | mz_;                                   \
+                const uint tyz_ = sph_hash_tile_part(ny_, sh_, 1) ^ tz_;                                     \
+                for (int ox_ = -1; ox_ <= 1; ++ox_) {                                                        \
+                    const int nx_ = ox_ < 0 ? xm_ : (ox_ > 0 ? xp_ : cx);                                    \
+                    const uint mx_ = ox_ < 0 ? mxm_ : (ox_ > 0 ? mxp_ : mx0_);                               \
+                    const uint tx_ = ox_ < 0 ? txm_ : (ox_ > 0 ? txp_ : tx0_);                               \
+                    const uint b_ = ((mx_ | myz_) ^ (tx_ ^ tyz_)) & (mask);                                  \
+                    const uint e_ = (start)[b_ + 1];                                                         \
+                    for (uint j0 = (start)[b_]; j0 < e_; j0 += 8u) {                                         \
+                        int8 ok_ = sph_cl_cell_match8(cells, j0, e_, nx_, ny_, nz_);                         \
+                        float8 qx_, qy_, qz_;                                                                \
+                        sph_cl_load8(xs, j0, &qx_, &qy_, &qz_);                                              \
+                        const float8 dx_ = SPH_CL_MIN_IMAGE8(0, px - qx_);                                   \
+                        const float8 dy_ = SPH_CL_MIN_IMAGE8(1, py - qy_);                                   \
+                        float8 r2_ = dx_ * dx_;                                                              \
+                        r2_ += dy_ * dy_;                                                                    \
+                        if (SPH_DIM == 3) {                                                                  \
+                            const float8 dz_ = SPH_CL_MIN_IMAGE8(2, pz - qz_);                               \
+                            r2_ += dz_ * dz_;                                                                \
+                        }                                                                                    \
+                        ok_ &= (r2_ >= h2) == 0; /* as the scalar test: NaN stays in */                      \
+                        if (!any(ok_)) continue;                                                             \
+                        const float8 w_ = WEIGHT8(j0) * sph_cl_kernel_w8(&k, r2_);                           \
+                        float wl_[8];                                                                        \
+                        vstore8(w_, 0, wl_);                                                                 \
+                        const int8 bit_ = ok_ & (int8)(1, 2, 4, 8, 16, 32, 64, 128);                         \
+                        uint bits_ = (uint)(bit_.s0 | bit_.s1 | bit_.s2 | bit_.s3 | bit_.s4 | bit_.s5 |      \
+                                            bit_.s6 | bit_.s7);                                              \
+                        while (bits_) {                                                                      \
+                            const uint l_ = 31u - clz(bits_ & (0u - bits_));                                 \
+                            bits_ &= bits_ - 1u;                                                             \
+                            sum += wl_[l_];                                                                  \
+                            if (count < (uint)(K)) (list)[(K)*i + count] = j0 + l_;                          \
+                            ++count;                                                                         \
+                        }                                                                                    \
+                    }                                                                                        \
+                }                                                                                            \
+            }                                                                                                \
+        }                                                                                                    \
+    } while (0)
+#define SPH_CL_FLUID_W8_(j0) m
+#define SPH_CL_WALL_W8_(j0) vload8(0, bpsi + (j0))
 
 __kernel void density(__global const float *x, uint n, __constant const float *prm,
                       __global const uint *start, __global const int *cell, uint mask,
@@ -21,18 +161,13 @@ __kernel void density(__global const float *x, uint n, __constant const float *p
     const float h2 = prm[P_H2], m = prm[P_MASS], inv_cell = prm[P_INV_CELL];
     float xi[3];
     sph_cl_load(x, i, xi);
+    const float px = xi[0], py = xi[1], pz = xi[2];
+    const int cx = SPH_CL_CELL(0, px, inv_cell), cy = SPH_CL_CELL(1, py, inv_cell);
+    const int cz = SPH_DIM == 3 ? SPH_CL_CELL(2, pz, inv_cell) : 0;
     float rho = 0.0f;
     uint nbrs = 0, bnbrs = 0;
-    SPH_CL_FOR_NEIGHBORS(start, cell, x, mask, inv_cell, xi, h2, {
-        rho += m * sph_kernel_w(&k, r2);
-        if (nbrs < SPH_NLIST_K) nlist[SPH_NLIST_K * i + nbrs] = j;
-        ++nbrs;
-    });
-    SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, inv_cell, xi, h2, {
-        rho += bpsi[j] * sph_kernel_w(&k, r2);
-        if (bnbrs < SPH_BLIST_K) blist[SPH_BLIST_K * i + bnbrs] = j;
-        ++bnbrs;
-    });
+    SPH_CL_SEARCH8(start, cell, x, mask, SPH_CL_FLUID_W8_, nlist, SPH_NLIST_K, rho, nbrs);
+    SPH_CL_SEARCH8(bstart, bcell, bx, bmask, SPH_CL_WALL_W8_, blist, SPH_BLIST_K, rho, bnbrs);
     bnbr_out[i] = bnbrs;
     rho_out[i] = rho;
 #ifndef SPH_DFSPH

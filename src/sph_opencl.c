@@ -285,6 +285,9 @@ static sph_status cl_probe(const sph_world_def *def, const sph_logger *lg)
 
 /* ---- buffers and commands ---------------------------------------------- */
 
+/* Items of slack past the end of the arrays the density kernel reads 8 at a time. */
+#define SPH_CL_PAD 8u
+
 static cl_mem make_buffer(sph_world *w, cl_state *st, size_t bytes)
 {
     cl_int err = CL_SUCCESS;
@@ -1260,7 +1263,11 @@ static sph_status cl_create(sph_world *w)
     const size_t cap = w->cap, bcap = w->bcap ? w->bcap : 1, d = (size_t)w->dim;
     st->table = w->grid.table_mask + 1;
     st->btable = w->bgrid.table_mask + 1;
-    const size_t fv = cap * d * sizeof(float), fs = cap * sizeof(float), us = cap * sizeof(cl_uint);
+    /* Positions, cells and wall weights have SPH_CL_PAD items of slack: the
+     * density kernel reads a bucket's items 8 at a time (cl/sph_density.cl)
+     * and leaves out the lanes past its end. */
+    const size_t fv = (cap + SPH_CL_PAD) * d * sizeof(float), fs = cap * sizeof(float),
+                 us = cap * sizeof(cl_uint);
     cl_mem *vecs[] = {&st->x, &st->v, &st->a, &st->x2, &st->v2, &st->sx, &st->sv};
     cl_mem *scal[] = {&st->rho,    &st->p,    &st->id,  &st->rho2, &st->p2, &st->id2,
                       &st->bucket, &st->perm, &st->nbr, &st->srho, &st->sp, &st->sid};
@@ -1270,16 +1277,16 @@ static sph_status cl_create(sph_world *w)
     st->bnbr = make_buffer(w, st, us);
     st->nlist = make_buffer(w, st, cap * st->nlist_k * sizeof(cl_uint));
     st->blist = make_buffer(w, st, cap * st->blist_k * sizeof(cl_uint));
-    st->cell = make_buffer(w, st, 3 * cap * sizeof(cl_int));
-    st->cell2 = make_buffer(w, st, 3 * cap * sizeof(cl_int));
+    st->cell = make_buffer(w, st, 3 * (cap + SPH_CL_PAD) * sizeof(cl_int));
+    st->cell2 = make_buffer(w, st, 3 * (cap + SPH_CL_PAD) * sizeof(cl_int));
     st->keep = make_buffer(w, st, (cap + 1) * sizeof(cl_uint));
     st->start = make_buffer(w, st, ((size_t)st->table + 1) * sizeof(cl_uint));
     st->cursor = make_buffer(w, st, (size_t)st->table * sizeof(cl_uint));
     st->sums = make_buffer(w, st, SCAN_GROUPS * sizeof(cl_uint));
     st->partial = make_buffer(w, st, REDUCE_GROUPS * 4 * sizeof(cl_uint));
-    st->bx = make_buffer(w, st, bcap * d * sizeof(float));
-    st->bpsi = make_buffer(w, st, bcap * sizeof(float));
-    st->bcell = make_buffer(w, st, 3 * bcap * sizeof(cl_int));
+    st->bx = make_buffer(w, st, (bcap + SPH_CL_PAD) * d * sizeof(float));
+    st->bpsi = make_buffer(w, st, (bcap + SPH_CL_PAD) * sizeof(float));
+    st->bcell = make_buffer(w, st, 3 * (bcap + SPH_CL_PAD) * sizeof(cl_int));
     st->bstart = make_buffer(w, st, ((size_t)st->btable + 1) * sizeof(cl_uint));
     st->bv = make_buffer(w, st, bcap * d * sizeof(float));
     st->bowner = make_buffer(w, st, bcap * sizeof(cl_int));

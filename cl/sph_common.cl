@@ -151,7 +151,10 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
  * only items whose true cell coordinates (`cells`, 3 ints each) match, so hash
  * collisions cost time, never correctness (in 2D every z is 0, so only x
  * and y are compared). BODY sees j, dx[3] and r2. With SPH_PERIODIC the
- * cells wrap and dx is the nearest image, as on the host. */
+ * cells wrap and dx is the nearest image, as on the host. The buckets come
+ * from the hash's per-axis parts (sph_hash_morton_part, sph_hash_tile_part;
+ * 3 per axis instead of a full sph_cell_hash per cell, as around() in
+ * src/sph_neighbors.c), the same values. */
 #if SPH_DIM == 3
 #define SPH_CL_ZR 1
 #else

@@ -63,6 +63,7 @@ static int opencl_missing(void)
 /* A small dam break: a fluid column in a closed tank. */
 static float make_dam_max_speed = 0.0f; /* 0: the default guard */
 static sph_solver make_dam_solver = SPH_SOLVER_WCSPH;
+static sph_kernel make_dam_kernel = SPH_KERNEL_WENDLAND_C2; /* the default def's */
 /* Effect strengths of the parity scenes: well above the defaults (1 and 1),
  * so that cohesion and adhesion move the particles far more than the
  * tolerance (each effect test measures how far) and a wrong term shows. */
@@ -73,6 +74,7 @@ static sph_world *make_dam(int dim, sph_backend backend, uint32_t effects, float
     sph_world_def def = test_def(dim, log);
     def.max_speed = make_dam_max_speed;
     def.solver = make_dam_solver;
+    def.kernel = make_dam_kernel;
     def.backend = backend;
     def.effects = effects;
     def.surface_tension = parity_gamma;
@@ -264,6 +266,22 @@ static void test_parity_3d_no_viscosity(void **state)
     (void)state;
     REQUIRE_OPENCL();
     parity(3, SPH_EFFECT_NONE, 0.04f);
+}
+
+/* The other kernel families, each with its own float8 kernel value in the
+ * density search (cl/sph_density.cl, sph_cl_kernel_w8), 2D and 3D. */
+static void test_parity_kernels(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    const sph_kernel kinds[2] = {SPH_KERNEL_MUELLER, SPH_KERNEL_CUBIC};
+    for (int k = 0; k < 2; ++k) {
+        make_dam_kernel = kinds[k];
+        print_message("  kernel %d:\n", (int)kinds[k]);
+        parity(2, SPH_EFFECT_VISCOSITY, 0.02f);
+        parity(3, SPH_EFFECT_VISCOSITY, 0.04f);
+    }
+    make_dam_kernel = SPH_KERNEL_WENDLAND_C2;
 }
 
 static void test_parity_2d_surface_tension(void **state)
@@ -1475,6 +1493,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_parity_2d_no_viscosity),
         cmocka_unit_test(test_parity_3d_viscosity),
         cmocka_unit_test(test_parity_3d_no_viscosity),
+        cmocka_unit_test(test_parity_kernels),
         cmocka_unit_test(test_parity_2d_surface_tension),
         cmocka_unit_test(test_parity_3d_surface_tension),
         cmocka_unit_test(test_parity_2d_adhesion),

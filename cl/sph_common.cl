@@ -37,6 +37,17 @@
 #define P_BETA 25    /* adhesion coefficient (def.adhesion) */
 #define P_COUNT 26
 
+/* Fully unrolls a loop over the SPH_DIM axes. PoCL 3.1 (LLVM 15) kept
+ * these 2- and 3-trip loops as loops with dx[], acc[] and the like in
+ * memory; the pressure kernel then read dx back as one 8-byte load after two
+ * 4-byte stores, a store-forwarding stall that perf put at 40 % of its time.
+ * Unrolled, the same operations in the same order run from registers
+ * (results bitwise the same). Measured with sph_bench at 64k particles, 2
+ * threads, the machine loaded (medians of 2): dam2d k_pressure 8.6 -> 4.9 ms,
+ * k_density 13.9 -> 12.7 ms; dam3d k_density 80 -> 52 ms, k_pressure 18.6
+ * -> 16.6 ms. */
+#define SPH_CL_UNROLL _Pragma("unroll")
+
 #define SPH_CELL_LIMIT 1073741824.0f /* as src/sph_grid.c: cell +- 1 stays inside int */
 
 inline sph_kernel_coeffs sph_cl_coeffs(__constant const float *prm)
@@ -124,7 +135,10 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
  * only items whose true cell coordinates (`cells`, 3 ints each) match, so hash
  * collisions cost time, never correctness (in 2D every z is 0, so only x
  * and y are compared). BODY sees j, dx[3] and r2. With SPH_PERIODIC the
- * cells wrap and dx is the nearest image, as on the host. */
+ * cells wrap and dx is the nearest image, as on the host. The buckets come
+ * from the hash's per-axis parts (sph_hash_morton_part, sph_hash_tile_part;
+ * 3 per axis instead of a full sph_cell_hash per cell, as around() in
+ * src/sph_neighbors.c), the same values. */
 #if SPH_DIM == 3
 #define SPH_CL_ZR 1
 #else
@@ -135,12 +149,23 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
         const int cx_ = SPH_CL_CELL(0, (p)[0], inv_cell);                                                    \
         const int cy_ = SPH_CL_CELL(1, (p)[1], inv_cell);                                                    \
         const int cz_ = SPH_DIM == 3 ? SPH_CL_CELL(2, (p)[2], inv_cell) : 0;                                 \
-        for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_)                                                  \
-            for (int oy_ = -1; oy_ <= 1; ++oy_)                                                              \
+        const uint sh_ = sph_hash_shift(mask);                                                               \
+        const int xm_ = SPH_CL_WRAP_CELL(0, cx_ - 1), xp_ = SPH_CL_WRAP_CELL(0, cx_ + 1);                    \
+        const uint mxm_ = sph_hash_morton_part(xm_, sh_, 0), txm_ = sph_hash_tile_part(xm_, sh_, 0);         \
+        const uint mx0_ = sph_hash_morton_part(cx_, sh_, 0), tx0_ = sph_hash_tile_part(cx_, sh_, 0);         \
+        const uint mxp_ = sph_hash_morton_part(xp_, sh_, 0), txp_ = sph_hash_tile_part(xp_, sh_, 0);         \
+        for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_) {                                                \
+            const int nz_ = SPH_CL_WRAP_CELL(2, cz_ + oz_);                                                  \
+            const uint mz_ = sph_hash_morton_part(nz_, sh_, 2), tz_ = sph_hash_tile_part(nz_, sh_, 2);       \
+            for (int oy_ = -1; oy_ <= 1; ++oy_) {                                                            \
+                const int ny_ = SPH_CL_WRAP_CELL(1, cy_ + oy_);                                              \
+                const uint myz_ = sph_hash_morton_part(ny_, sh_, 1) | mz_;                                   \
+                const uint tyz_ = sph_hash_tile_part(ny_, sh_, 1) ^ tz_;                                     \
                 for (int ox_ = -1; ox_ <= 1; ++ox_) {                                                        \
-                    const int nx_ = SPH_CL_WRAP_CELL(0, cx_ + ox_), ny_ = SPH_CL_WRAP_CELL(1, cy_ + oy_);    \
-                    const int nz_ = SPH_CL_WRAP_CELL(2, cz_ + oz_);                                          \
-                    const uint b_ = sph_cell_hash(nx_, ny_, nz_, (mask));                                    \
+                    const int nx_ = ox_ < 0 ? xm_ : (ox_ > 0 ? xp_ : cx_);                                   \
+                    const uint mx_ = ox_ < 0 ? mxm_ : (ox_ > 0 ? mxp_ : mx0_);                               \
+                    const uint tx_ = ox_ < 0 ? txm_ : (ox_ > 0 ? txp_ : tx0_);                               \
+                    const uint b_ = ((mx_ | myz_) ^ (tx_ ^ tyz_)) & (mask); /* = sph_cell_hash */            \
                     const uint e_ = (start)[b_ + 1];                                                         \
                     for (uint j = (start)[b_]; j < e_; ++j) {                                                \
                         if ((cells)[3 * j] != nx_ || (cells)[3 * j + 1] != ny_ ||                            \
@@ -148,7 +173,8 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
                             continue;                                                                        \
                         float dx[3] = {0.0f, 0.0f, 0.0f};                                                    \
                         float r2 = 0.0f;                                                                     \
-                        for (int d_ = 0; d_ < SPH_DIM; ++d_) {                                               \
+                        SPH_CL_UNROLL for (int d_ = 0; d_ < SPH_DIM; ++d_)                                   \
+                        {                                                                                    \
                             dx[d_] = SPH_CL_MIN_IMAGE(d_, (p)[d_] - (xs)[SPH_DIM * j + d_]);                 \
                             r2 += dx[d_] * dx[d_];                                                           \
                         }                                                                                    \
@@ -156,6 +182,8 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
                         BODY                                                                                 \
                     }                                                                                        \
                 }                                                                                            \
+            }                                                                                                \
+        }                                                                                                    \
     } while (0)
 
 /* Visits the items a density pass listed for particle i: list[i * K + c]
@@ -168,7 +196,8 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
             const uint j = (list)[(K)*i + c_];                                                               \
             float dx[3] = {0.0f, 0.0f, 0.0f};                                                                \
             float r2 = 0.0f;                                                                                 \
-            for (int d_ = 0; d_ < SPH_DIM; ++d_) {                                                           \
+            SPH_CL_UNROLL for (int d_ = 0; d_ < SPH_DIM; ++d_)                                               \
+            {                                                                                                \
                 dx[d_] = SPH_CL_MIN_IMAGE(d_, (p)[d_] - (xs)[SPH_DIM * j + d_]);                             \
                 r2 += dx[d_] * dx[d_];                                                                       \
             }                                                                                                \

@@ -146,6 +146,32 @@ void sph_wall_drag_one(sph_world *w, uint32_t i)
     for (size_t k = 0; k < d; ++k) w->a[d * i + k] += acc[k];
 }
 
+/* The collision with sample j at dx = x - x_j, r2 = |dx|^2 < rc^2; returns
+ * how far it pushed x. */
+static inline float collide_sample(const sph_world *w, float *x, float *v, uint32_t j, const float *dx,
+                                   float r2, float rc, int statics, sph_world *book, float inv_dt)
+{
+    const int d = (int)sph_dim(w);
+    const float r = sqrtf(r2);
+    if (!(r > 1e-6f * w->dx && (statics < 0 || (w->bbody[j] < 0) == statics))) return 0.0f;
+    const float push = (rc - r) / r;
+    const float *vb = w->bv + (size_t)d * j;
+    float vn = 0.0f;
+    for (int k = 0; k < d; ++k) {
+        x[k] += push * dx[k];
+        vn += (v[k] - vb[k]) * dx[k];
+    }
+    if (vn < 0.0f) { /* moving into the sample */
+        float f[3] = {0.0f, 0.0f, 0.0f};
+        for (int k = 0; k < d; ++k) {
+            v[k] -= vn / r2 * dx[k];
+            f[k] = w->mass * vn / r2 * dx[k] * inv_dt; /* -m dv / dt */
+        }
+        if (book && w->bbody[j] >= 0) sph_body_add_sample_force(book, j, f);
+    }
+    return rc - r;
+}
+
 /* Keeps a particle at least 3/4 spacing from every boundary sample: pushes it
  * back out along the sample's direction and removes the velocity into it
  * (relative to the sample's: a moving body carries the fluid before it).
@@ -159,47 +185,26 @@ void sph_wall_drag_one(sph_world *w, uint32_t i)
  * the collision conserves momentum (SPH_SOLVER_DFSPH, which has no contact
  * guard to keep particles out of the collision's reach; WCSPH's guard does,
  * and its passes pass NULL). */
-/* The collision with sample j at dx = x - x_j, r2 = |dx|^2 < rc^2. */
-static inline void collide_sample(const sph_world *w, float *x, float *v, uint32_t j, const float *dx,
-                                  float r2, float rc, int statics, sph_world *book, float inv_dt)
-{
-    const int d = (int)sph_dim(w);
-    const float r = sqrtf(r2);
-    if (r > 1e-6f * w->dx && (statics < 0 || (w->bbody[j] < 0) == statics)) {
-        const float push = (rc - r) / r;
-        const float *vb = w->bv + (size_t)d * j;
-        float vn = 0.0f;
-        for (int k = 0; k < d; ++k) {
-            x[k] += push * dx[k];
-            vn += (v[k] - vb[k]) * dx[k];
-        }
-        if (vn < 0.0f) { /* moving into the sample */
-            float f[3] = {0.0f, 0.0f, 0.0f};
-            for (int k = 0; k < d; ++k) {
-                v[k] -= vn / r2 * dx[k];
-                f[k] = w->mass * vn / r2 * dx[k] * inv_dt; /* -m dv / dt */
-            }
-            if (book && w->bbody[j] >= 0) sph_body_add_sample_force(book, j, f);
-        }
-    }
-}
-
 static void sph_wall_collide(const sph_world *w, float *x, float *v, int statics, sph_world *book,
                              float inv_dt)
 {
     const float rc = 0.75f * w->dx;
     SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, x, rc * rc,
-                      { collide_sample(w, x, v, j, dx, r2, rc, statics, book, inv_dt); });
+                      { (void)collide_sample(w, x, v, j, dx, r2, rc, statics, book, inv_dt); });
 }
 
-/* sph_wall_collide over the given samples only (every sample that can be in
- * reach), in their order, with the difference and distance computed as the
- * grid loop does. */
-static void wall_collide_samples(const sph_world *w, float *x, float *v, const int32_t *samples,
-                                 uint32_t count)
+/* sph_wall_collide over the given samples only, in their order, with the
+ * difference and distance computed as the grid loop does. The samples are
+ * all those within h of where the particle was at the density pass; that
+ * holds every sample in reach as long as the particle stays within
+ * h - 3/4 dx of there: `budget` is what the step left of that distance.
+ * Returns 0 if the pushes used it up (the caller then searches the grid). */
+static int wall_collide_samples(const sph_world *w, float *x, float *v, const int32_t *samples,
+                                uint32_t count, float budget)
 {
     const float rc = 0.75f * w->dx;
     const int dim = (int)sph_dim(w), per = w->bgrid.periodic;
+    float pushed = 0.0f;
     for (uint32_t q = 0; q < count; ++q) {
         const uint32_t j = (uint32_t)samples[q];
         float dx[3] = {0.0f, 0.0f, 0.0f}, r2 = 0.0f;
@@ -208,8 +213,9 @@ static void wall_collide_samples(const sph_world *w, float *x, float *v, const i
             if (per) dx[k] = sph_min_image(dx[k], w->bgrid.period[k], w->bgrid.half_period[k]);
             r2 += dx[k] * dx[k];
         }
-        if (r2 < rc * rc) collide_sample(w, x, v, j, dx, r2, rc, -1, NULL, 0.0f);
+        if (r2 < rc * rc) pushed += collide_sample(w, x, v, j, dx, r2, rc, -1, NULL, 0.0f);
     }
+    return pushed < budget;
 }
 
 /* One particle's step, shared by every host-array backend: v += a dt with the
@@ -251,8 +257,16 @@ int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *
      * searches. */
     const float margin = w->h - 0.75f * w->dx;
     if (!w->body_live && margin > 0.0f && step2 < margin * margin) {
-        if (near.samples) wall_collide_samples(w, x, v, near.samples, near.count);
-        if (!near.any || near.samples) return clamped;
+        if (!near.any) return clamped;
+        if (near.samples) {
+            float x0[3], v0[3];
+            memcpy(x0, x, d * sizeof(float));
+            memcpy(v0, v, d * sizeof(float));
+            if (wall_collide_samples(w, x, v, near.samples, near.count, margin - sqrtf(step2)))
+                return clamped;
+            memcpy(x, x0, d * sizeof(float)); /* pushed too far for the list: search as below */
+            memcpy(v, v0, d * sizeof(float));
+        }
     }
     if (!w->body_live)
         sph_wall_collide(w, x, v, -1, NULL, 0.0f);

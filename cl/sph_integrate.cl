@@ -12,7 +12,7 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
                         __constant const float *prm, __global uint *keep, __global const float *bx,
                         __global const uint *bstart, __global const int *bcell, uint bmask, uint nb,
                         __global const float *bv, __global const int *owner, uint bodies,
-                        __global uint *clamped, __global const uint *bnbr)
+                        __global uint *clamped, __global const uint *bnbr, __global const uint *blist)
 {
     const uint i = get_global_id(0);
     if (i == 0) keep[n] = 0u;
@@ -43,7 +43,53 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
      * reach and its search would find nothing; live bodies' samples move, so
      * with them every particle searches. */
     const float margin = prm[P_H] - 0.75f * prm[P_DX];
-    const int far = bnbr[i] == 0u && !bodies && margin > 0.0f && step2 < margin * margin;
+    const int close = !bodies && margin > 0.0f && step2 < margin * margin;
+    int far = close && bnbr[i] == 0u;
+    /* Near a wall: the density kernel listed every sample within h of the
+     * old position (blist, in the grid loop's order), which holds every
+     * sample in reach while the particle stays within margin of there, and
+     * in the same cell the grid loop visits them in that order too; so the
+     * list gives bitwise what the search gives, unless the pushes use up the
+     * margin: then the search runs from the saved state (as
+     * sph_integrate_particle on SIMD). */
+    if (close && !far && nb > 0u && bnbr[i] <= SPH_BLIST_K) {
+        float x0[3], v0[3], old[3] = {0.0f, 0.0f, 0.0f};
+        int same = 1;
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+        {
+            x0[d] = xi[d];
+            v0[d] = vi[d];
+            old[d] = x[SPH_DIM * i + d];
+            same &= SPH_CL_CELL(d, old[d], prm[P_INV_CELL]) == SPH_CL_CELL(d, xi[d], prm[P_INV_CELL]);
+        }
+        if (same) {
+            const float rc = 0.75f * prm[P_DX];
+            float pushed = 0.0f;
+            SPH_CL_FOR_LISTED(blist, SPH_BLIST_K, bnbr[i], bx, xi, {
+                if (r2 < rc * rc) {
+                    const float r = sqrt(r2);
+                    if (r > 1e-6f * prm[P_DX]) {
+                        const float push = (rc - r) / r;
+                        float vn = 0.0f;
+                        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+                        {
+                            xi[d] += push * dx[d];
+                            vn += (vi[d] - bv[SPH_DIM * j + d]) * dx[d];
+                        }
+                        if (vn < 0.0f)
+                            SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) vi[d] -= vn / r2 * dx[d];
+                        pushed += rc - r;
+                    }
+                }
+            });
+            far = pushed < margin - sqrt(step2); /* done: the search would do the same */
+            if (!far) SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+                {
+                    xi[d] = x0[d];
+                    vi[d] = v0[d];
+                }
+        }
+    }
     /* with bodies: their samples first, then the static walls, so a body
      * pressing fluid against a wall cannot push it through (as the scalar
      * path, sph_wall_collide) */

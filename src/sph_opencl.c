@@ -644,9 +644,9 @@ static void advance(sph_world *w, cl_state *st, sph_substep_info *info, float dt
 {
     const uint32_t n = w->n;
     const size_t L = st->local;
-    set_args(w, st, K_INTEGRATE, "mmmufmmmmmuummumm", st->x, st->v, st->a, n, (double)dt, st->params,
+    set_args(w, st, K_INTEGRATE, "mmmufmmmmmuummummm", st->x, st->v, st->a, n, (double)dt, st->params,
              st->keep, st->bx, st->bstart, st->bcell, w->bgrid.table_mask, w->nb, st->bv, st->bowner,
-             (cl_uint)(w->body_live > 0), st->clamped, st->bnbr);
+             (cl_uint)(w->body_live > 0), st->clamped, st->bnbr, st->blist);
     run(w, st, K_INTEGRATE, pass, n, 0);
     cl_uint clamped = 0u;
     read_buf(w, st, st->clamped, &clamped, sizeof clamped, CL_TRUE);

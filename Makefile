@@ -208,6 +208,12 @@ test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/m
 	if [ "$(TEST_EXTRA)" = 1 ]; then echo "== stability suite with the DFSPH solver (SPH_TEST_SOLVER=dfsph)"; \
 	  SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability > $(BUILD)/test_stability_dfsph.log 2>&1 || fail=1; \
 	  grep -E "PASSED|FAILED|SKIPPED" $(BUILD)/test_stability_dfsph.log; fi; \
+	if [ "$(TEST_EXTRA)$(OPENCL)" = 11 ]; then echo "== stability suite on opencl with DFSPH (bodies included)"; \
+	  SPH_TEST_BACKEND=opencl SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability > $(BUILD)/test_stability_opencl_dfsph.log 2>&1 || fail=1; \
+	  grep -E "PASSED|FAILED|SKIPPED" $(BUILD)/test_stability_opencl_dfsph.log; \
+	  echo "== test_bodies' DFSPH cases on opencl (buoyancy, heavy box, momentum)"; \
+	  SPH_TEST_BACKEND=opencl SPH_TEST_FILTER='test_dfsph*' $(BUILD)/tests/test_bodies > $(BUILD)/test_bodies_opencl_dfsph.log 2>&1 || fail=1; \
+	  grep -E "PASSED|FAILED|DFSPH" $(BUILD)/test_bodies_opencl_dfsph.log; fi; \
 	echo "== headers as C++"; \
 	  printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $(BUILD)/cxx_check.cpp && \
 	  $${CXX:-c++} -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp || fail=1; \

@@ -15,7 +15,9 @@
  * third law, Akinci et al. 2012, eq. 13-14): pressure and contact guard,
  * adhesion (Akinci, Akinci & Teschner 2013) with SPH_ADHESION, and the drag,
  * summed over the fluid neighbours in the scalar pass's order. One dim-vector
- * per listed sample; the host sums them per body in list order.
+ * per listed sample; the host sums them per body in list order. In a DFSPH
+ * world (-DSPH_DFSPH) it leaves out the pressure, as the scalar pass does:
+ * the solves book theirs (dfsph_body_reaction in cl/sph_dfsph.cl).
  *
  * Both read v, rho and p from before the integration and body_reaction does
  * not read a, so their order does not matter. owner[b] is the sample's body
@@ -85,8 +87,12 @@ __kernel void body_reaction(__global const uint *samples, uint count, __constant
     float f[3] = {0.0f, 0.0f, 0.0f};
     SPH_CL_FOR_NEIGHBORS(start, cell, x, mask, inv_cell, xb, h2, {
         const float r = sqrt(r2);
+#ifdef SPH_DFSPH /* the solves give the bodies their pressure (cl/sph_dfsph.cl), and DFSPH has no contact guard */
+        float sv = 0.0f;
+#else
         const float pi_term = p[j] / (rho[j] * rho[j]);
         float sv = sph_boundary_pressure_factor(&k, bpsi[b], pi_term, r, prm[P_DX], prm[P_CONTACT]);
+#endif
 #ifdef SPH_ADHESION
         sv += sph_boundary_adhesion_factor(prm[P_BETA], bbeta[b], bpsi[b], SPH_DIM, prm[P_H], r);
 #endif
@@ -104,6 +110,9 @@ __kernel void body_reaction(__global const uint *samples, uint count, __constant
     for (int d = 0; d < SPH_DIM; ++d) force[SPH_DIM * s + d] = f[d];
 #ifndef SPH_ADHESION
     (void)bbeta;
+#endif
+#ifdef SPH_DFSPH
+    (void)p;
 #endif
 #ifndef SPH_VISCOSITY
     (void)owner;

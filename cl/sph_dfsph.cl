@@ -89,8 +89,10 @@ __kernel void dfsph_factor(__global const float *x, uint n, __constant const flo
 }
 
 /* The sources of both solves and this iteration's k, from D rho_i / Dt =
- * sum_j m (v_i - v_j) . grad W_ij + sum_b psi_b v_i . grad W_ib (static
- * samples; as density_rate in src/sph_dfsph.c). mode 0, the divergence
+ * sum_j m (v_i - v_j) . grad W_ij + sum_b psi_b (v_i - v_b) . grad W_ib
+ * (as density_rate in src/sph_dfsph.c; Akinci et al. 2012, eq. 4
+ * differentiated in time: v_b is a body sample's velocity, 0 for static
+ * samples, whose bv is not read while bodies is 0). mode 0, the divergence
  * solve: src = D rho / Dt (clamped, 0 at the surface), k = src factor / dt.
  * mode 1, the density solve: src = rho* - target, K = ksum + src factor /
  * dt^2 (capped) into knext and k = K - ksum; dfsph_pressure_dv commits K
@@ -103,7 +105,7 @@ __kernel void dfsph_sources(__global const float *x, __global const float *v, ui
                             __global const uint *nlist, __global const uint *blist,
                             __global const float *factor, __global const float *ksum, uint mode, float dt,
                             float inv_dt_or_dt2, float k_max, __global float *src, __global float *kk,
-                            __global float *knext)
+                            __global float *knext, __global const float *bv, uint bodies)
 {
     const uint i = get_global_id(0);
     if (i >= n) return;
@@ -119,12 +121,20 @@ __kernel void dfsph_sources(__global const float *x, __global const float *v, ui
         for (int d = 0; d < SPH_DIM; ++d) dot += (vi[d] - v[SPH_DIM * j + d]) * dx[d];
         rate += s * dot;
     });
-    SPH_DFSPH_WALL_LOOP_({
-        const float s = bpsi[j] * sph_kernel_grad_factor(&k, sqrt(r2));
-        float dot = 0.0f;
-        for (int d = 0; d < SPH_DIM; ++d) dot += vi[d] * dx[d]; /* (v_i - v_b) with v_b = 0 */
-        brate += s * dot;
-    });
+    if (bodies)
+        SPH_DFSPH_WALL_LOOP_({
+            const float s = bpsi[j] * sph_kernel_grad_factor(&k, sqrt(r2));
+            float dot = 0.0f;
+            for (int d = 0; d < SPH_DIM; ++d) dot += (vi[d] - bv[SPH_DIM * j + d]) * dx[d];
+            brate += s * dot;
+        });
+    else
+        SPH_DFSPH_WALL_LOOP_({
+            const float s = bpsi[j] * sph_kernel_grad_factor(&k, sqrt(r2));
+            float dot = 0.0f;
+            for (int d = 0; d < SPH_DIM; ++d) dot += vi[d] * dx[d]; /* (v_i - v_b) with v_b = 0 */
+            brate += s * dot;
+        });
     rate += brate;
     if (mode == 0u) {
         const uint min_nbrs = SPH_DIM == 3 ? SPH_DFSPH_MIN_NEIGHBORS_3D : SPH_DFSPH_MIN_NEIGHBORS_2D;
@@ -178,6 +188,139 @@ __kernel void dfsph_pressure_dv(__global const float *x, __global float *v, uint
     }
     for (int d = 0; d < SPH_DIM; ++d) v[SPH_DIM * i + d] += dv[d];
     if (commit) ksum[i] = knext[i];
+}
+
+/* Two-way coupling (Akinci et al. 2012, eq. 13-14): the reaction of (1)'s
+ * boundary term on the bodies, as boundary_pressure_dv in src/sph_dfsph.c.
+ * Per listed body sample b (ascending sorted index), after each
+ * dfsph_pressure_dv with the same k: acc_b += m k_i psi_b grad W_ib (x_i -
+ * x_b) over the fluid particles i with k_i != 0 within h, in ascending i,
+ * the order in which the scalar loop over particles adds them (its
+ * per-sample sum, w->dfsph_bforce). Ascending i: the 3^dim cells' hash
+ * buckets, each once, in ascending order (the sort keeps every bucket
+ * contiguous and the buckets in order), keeping the particles whose cell
+ * is one of those cells; so the sums round as on the host and the host
+ * books acc in sample order once per substep. */
+__kernel void dfsph_body_reaction(__global const uint *samples, uint count, __constant const float *prm,
+                                  __global const float *x, __global const uint *start,
+                                  __global const int *cell, uint mask, __global const float *bx,
+                                  __global const float *bpsi, __global const float *kk, __global float *acc)
+{
+    const uint s = get_global_id(0);
+    if (s >= count) return;
+    const uint b = samples[s];
+    const sph_kernel_coeffs k = sph_cl_coeffs(prm);
+    const float m = prm[P_MASS], h2 = prm[P_H2], inv_cell = prm[P_INV_CELL], psi = bpsi[b];
+    float xb[3];
+    sph_cl_load(bx, b, xb);
+    const int cx = sph_cl_cell_coord(xb[0], inv_cell), cy = sph_cl_cell_coord(xb[1], inv_cell);
+    const int cz = SPH_DIM == 3 ? sph_cl_cell_coord(xb[2], inv_cell) : 0;
+    uint buckets[27];
+    int nbk = 0;
+    for (int oz = -SPH_CL_ZR; oz <= SPH_CL_ZR; ++oz)
+        for (int oy = -1; oy <= 1; ++oy)
+            for (int ox = -1; ox <= 1; ++ox) {
+                const uint h = sph_cell_hash(cx + ox, cy + oy, cz + oz, mask);
+                int at = nbk; /* insertion into the sorted list, once */
+                while (at > 0 && buckets[at - 1] > h) --at;
+                if (at > 0 && buckets[at - 1] == h) continue;
+                for (int q = nbk; q > at; --q) buckets[q] = buckets[q - 1];
+                buckets[at] = h;
+                ++nbk;
+            }
+    float f[3];
+    for (int d = 0; d < SPH_DIM; ++d) f[d] = acc[SPH_DIM * s + d];
+    for (int q = 0; q < nbk; ++q) {
+        const uint e = start[buckets[q] + 1];
+        for (uint j = start[buckets[q]]; j < e; ++j) {
+            int out = abs(cell[3 * j] - cx) > 1u || abs(cell[3 * j + 1] - cy) > 1u;
+#if SPH_DIM == 3 /* in 2D every z is 0 */
+            out = out || abs(cell[3 * j + 2] - cz) > 1u;
+#endif
+            if (out) continue; /* a hash collision: a cell outside the 3^dim */
+            const float kj = kk[j];
+            if (kj == 0.0f) continue;         /* the scalar pass skips the boundary loop of k_i = 0 */
+            float dx[3] = {0.0f, 0.0f, 0.0f}; /* x_j - x_b, as the scalar loop's dx */
+            float r2 = 0.0f;
+            for (int d = 0; d < SPH_DIM; ++d) {
+                dx[d] = x[SPH_DIM * j + d] - xb[d];
+                r2 += dx[d] * dx[d];
+            }
+            if (r2 >= h2) continue;
+            const float c = sph_dfsph_body_reaction(m, kj, psi * sph_kernel_grad_factor(&k, sqrt(r2)));
+            for (int d = 0; d < SPH_DIM; ++d) f[d] += c * dx[d];
+        }
+    }
+    for (int d = 0; d < SPH_DIM; ++d) acc[SPH_DIM * s + d] = f[d];
+}
+
+/* The integrate kernel (cl/sph_integrate.cl) for a DFSPH world with bodies:
+ * the same step, plus the booking of the wall collision's reaction on the
+ * bodies that src/sph_passes_scalar.c (sph_wall_collide with book) does in
+ * the scalar advection, so fluid plus body momentum is conserved (Akinci
+ * et al. 2012, eq. 13-14, for the collision's impulse). Each collision
+ * with a body sample appends a record (particle i, its collision number c,
+ * sample b, force): the host sorts them by (i, c), the scalar loop's order,
+ * and books them; cap records at most (*count counts them all). */
+__kernel void dfsph_integrate(__global float *x, __global float *v, __global const float *a, uint n, float dt,
+                              __constant const float *prm, __global uint *keep, __global const float *bx,
+                              __global const uint *bstart, __global const int *bcell, uint bmask, uint nb,
+                              __global const float *bv, __global const int *owner, __global uint *clamped,
+                              float inv_dt, uint cap, __global uint *count, __global uint *rec)
+{
+    const uint i = get_global_id(0);
+    if (i == 0) keep[n] = 0u;
+    if (i >= n) return;
+    float xi[3] = {0.0f, 0.0f, 0.0f}, vi[3] = {0.0f, 0.0f, 0.0f};
+    float v2 = 0.0f;
+    for (int d = 0; d < SPH_DIM; ++d) {
+        vi[d] = v[SPH_DIM * i + d] + a[SPH_DIM * i + d] * dt;
+        v2 += vi[d] * vi[d];
+    }
+    const float vmax = prm[P_VMAX];
+    if (v2 > vmax * vmax) {
+        const float s = vmax / sqrt(v2);
+        for (int d = 0; d < SPH_DIM; ++d) vi[d] *= s;
+        atomic_inc(clamped);
+    }
+    for (int d = 0; d < SPH_DIM; ++d) xi[d] = x[SPH_DIM * i + d] + vi[d] * dt;
+    uint hits = 0u;
+    for (int pass = 0; nb > 0u && pass <= 1; ++pass) { /* the bodies' samples, then the static walls */
+        const float rc = 0.75f * prm[P_DX];
+        SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, rc * rc, {
+            const float r = sqrt(r2);
+            if (r > 1e-6f * prm[P_DX] && (owner[j] < 0) == (pass == 1)) {
+                const float push = (rc - r) / r;
+                float vn = 0.0f;
+                for (int d = 0; d < SPH_DIM; ++d) {
+                    xi[d] += push * dx[d];
+                    vn += (vi[d] - bv[SPH_DIM * j + d]) * dx[d];
+                }
+                if (vn < 0.0f) {
+                    const uint slot = pass == 0 ? atomic_inc(count) : cap;
+                    for (int d = 0; d < SPH_DIM; ++d) {
+                        vi[d] -= vn / r2 * dx[d];
+                        if (slot < cap)
+                            rec[6 * slot + 3 + d] =
+                                as_uint(sph_collision_reaction(prm[P_MASS], vn, r2, dx[d], inv_dt));
+                    }
+                    if (slot < cap) {
+                        rec[6 * slot] = i;
+                        rec[6 * slot + 1] = hits;
+                        rec[6 * slot + 2] = j;
+                    }
+                    hits += pass == 0 ? 1u : 0u;
+                }
+            }
+        });
+    }
+    uint inside = 1u;
+    for (int d = 0; d < SPH_DIM; ++d) {
+        v[SPH_DIM * i + d] = vi[d];
+        x[SPH_DIM * i + d] = xi[d];
+        inside &= ((xi[d] >= prm[P_DMIN + d]) && (xi[d] <= prm[P_DMAX + d])) ? 1u : 0u;
+    }
+    keep[i] = inside;
 }
 
 /* The density solve's start: v* = v + dt a, and the warm start k0 (half the

@@ -162,9 +162,8 @@ typedef enum sph_solver {
     /// and sound_speed are then unused. Every backend: scalar, SIMD (which
     /// runs the solver's passes on the scalar reference path) and OpenCL
     /// (the whole solve on the device, cl/sph_dfsph.cl). Rigid bodies couple
-    /// two ways as under WCSPH on scalar and SIMD (the solves' pressure on
-    /// body samples is returned to the bodies); OpenCL refuses bodies in a
-    /// DFSPH world.
+    /// two ways as under WCSPH on every backend (the solves' pressure on
+    /// body samples is returned to the bodies).
     SPH_SOLVER_DFSPH
 } sph_solver;
 

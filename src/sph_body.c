@@ -226,14 +226,6 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
         (st = check_vec(w, def->half_extents, 3, fn, "half_extents")) != SPH_OK ||
         (st = check_vec(w, &def->radius, 1, fn, "radius")) != SPH_OK)
         return st;
-    /* Independent of the check above, which goes once DFSPH is coupled on
-     * the scalar path: the OpenCL DFSPH kernels (cl/sph_dfsph.cl) have no
-     * body terms (sample velocities in the density rate, the reaction in
-     * the pressure velocity change), so that pair stays refused until they do. */
-    if (w->def.solver == SPH_SOLVER_DFSPH && w->backend == SPH_BACKEND_OPENCL)
-        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
-                        "rigid bodies with SPH_SOLVER_DFSPH are not coupled on the OpenCL backend yet "
-                        "(cl/sph_dfsph.cl has no body terms); use the scalar or simd backend");
     if (def->points && def->point_count > 0 &&
         (def->point_count > (1u << 26) ||
          !sph_all_finite(def->points, (size_t)def->point_count * (def->shape == SPH_SHAPE_SAMPLES ? d : 2u))))

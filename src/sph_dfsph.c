@@ -144,7 +144,11 @@ static float boundary_density_rate(const sph_world *w, const float *xi, const fl
  * opposite impulse -m dv_i(b) spread over the substep as the force
  * F_b = -m dv_i(b) / dt = m psi_b k_i grad W_ib: no dt in it, so the
  * iterations' forces add up to the substep's mean force however many there
- * are (Newton's third law, Akinci et al. 2012 eq. 13-14). */
+ * are (Newton's third law, Akinci et al. 2012 eq. 13-14). It is summed per
+ * sample in w->dfsph_bforce (over both solves, particles in ascending
+ * index) and booked into the bodies once, by book_body_reaction: the order
+ * cl/sph_dfsph.cl (dfsph_body_reaction) reproduces, so the two backends'
+ * body forces are bitwise the same. */
 static void boundary_pressure_dv(sph_world *w, const float *xi, float ki, float ki_dt, float dv[3])
 {
     const size_t d = sph_dim(w);
@@ -156,12 +160,32 @@ static void boundary_pressure_dv(sph_world *w, const float *xi, float ki, float 
         const float s = -ki_dt * w->bpsi[j] * grad; /* this order, as cl/sph_dfsph.cl: bitwise parity */
         for (size_t k = 0; k < d; ++k) dv[k] += s * dx[k];
         if (bodies && w->bbody[j] >= 0) { /* dx = x_i - x_b */
-            float f[3];                   /* no initializer list: the macro's argument may not hold commas */
-            f[2] = 0.0f;
-            for (size_t k = 0; k < d; ++k) f[k] = m * ki * g * dx[k];
-            sph_body_add_sample_force(w, j, f);
+            const float c = sph_dfsph_body_reaction(m, ki, g);
+            float *f = w->dfsph_bforce + d * j;
+            for (size_t k = 0; k < d; ++k) f[k] += c * dx[k];
         }
     });
+}
+
+/* Zeroes the per-sample reaction sums (the start of a substep's solves). */
+static void clear_body_reaction(sph_world *w)
+{
+    if (w->body_live) memset(w->dfsph_bforce, 0, (size_t)w->nb * sph_dim(w) * sizeof(float));
+}
+
+/* Books the solves' per-sample reactions into the bodies, samples in sorted
+ * order (as the body forces pass books its own), after the body forces
+ * pass's drag and adhesion and before the advection's wall collisions. */
+static void book_body_reaction(sph_world *w)
+{
+    if (!w->body_live) return;
+    const size_t d = sph_dim(w);
+    for (uint32_t b = 0; b < w->nb; ++b) {
+        if (w->bbody[b] < 0) continue;
+        float f[3] = {0.0f, 0.0f, 0.0f};
+        memcpy(f, w->dfsph_bforce + d * b, d * sizeof(float));
+        sph_body_add_sample_force(w, b, f);
+    }
 }
 
 /* ---- fluid terms ------------------------------------------------------- */
@@ -277,6 +301,7 @@ void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info)
     const uint32_t max_it = w->def.solver_max_iterations;
     const uint32_t min_it =
         max_it < DFSPH_MIN_DIVERGENCE_ITERATIONS ? max_it : DFSPH_MIN_DIVERGENCE_ITERATIONS;
+    clear_body_reaction(w);
     float err = divergence_sources(w, dt);
     uint32_t it = 0;
     while ((err > tol || it < min_it) && it < max_it) {
@@ -361,6 +386,7 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info)
     info->density_iterations += it;
     info->density_solve_error = err;
     if (err > tol) info->unconverged++;
+    book_body_reaction(w);
 
     /* advect: v already holds v*; a = 0 so the shared step only moves */
     static const float zero[3] = {0.0f, 0.0f, 0.0f};

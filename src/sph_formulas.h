@@ -361,6 +361,23 @@ SPH_FN float sph_dfsph_step_scale(float v2, float dt, float step_max)
     return v2 * dt * dt > step_max * step_max ? step_max / (SPH_SQRT(v2) * dt) : 0.0f;
 }
 
+/* Two-way coupling (Akinci et al. 2012, eq. 13-14, with the DFSPH pressure
+ * of Bender & Koschier 2015): the pressure velocity change a body sample b
+ * gives fluid particle i in one solve iteration, -dt psi_b k_i grad W_ib,
+ * comes back to b's body as the force m psi_b k_i grad W_ib: this factor
+ * times x_i - x_b, with psi_grad = psi_b grad W_ib (the factor of the
+ * kernel gradient). src/sph_dfsph.c and cl/sph_dfsph.cl, in this order. */
+SPH_FN float sph_dfsph_body_reaction(float m, float k, float psi_grad) { return m * k * psi_grad; }
+
+/* The wall collision's reaction on a body (src/sph_passes_scalar.c,
+ * sph_wall_collide; cl/sph_dfsph.cl): the velocity vn / r^2 dx it removes
+ * from a particle of mass m comes back as the force -m dv / dt, one
+ * component dx of x_i - x_b at a time. */
+SPH_FN float sph_collision_reaction(float m, float vn, float r2, float dx, float inv_dt)
+{
+    return m * vn / r2 * dx * inv_dt;
+}
+
 /* ---- spatial hash ------------------------------------------------------ */
 
 /* Spreads the low 10 bits of v to every third bit (Morton order). */

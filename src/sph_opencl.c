@@ -62,6 +62,8 @@ enum {
     K_DFSPH_WARM,
     K_DFSPH_ADVECT,
     K_DFSPH_SUM,
+    K_DFSPH_BODY_REACTION, /* with bodies: the solves' reaction, and the advection's collisions */
+    K_DFSPH_INTEGRATE,
     K_DFSPH_REORDER_P,
     K_REDUCE_PRE,
     K_INTEGRATE,
@@ -74,16 +76,13 @@ enum {
     T_COUNT
 };
 
-static const char *const timer_names[T_COUNT] = {"hash_count",    "scan_chunks",       "scan_sums",
-                                                 "scan_apply",    "scatter",           "bucket_sort",
-                                                 "reorder",       "density",           "pressure",
-                                                 "normals",       "surface_tension",   "adhesion",
-                                                 "body_drag",     "body_reaction",     "dfsph_factor",
-                                                 "dfsph_sources", "dfsph_pressure_dv", "dfsph_warm",
-                                                 "dfsph_advect",  "dfsph_sum",         "dfsph_reorder_p",
-                                                 "reduce_pre",    "integrate",         "reduce_post",
-                                                 "compact",       "debug_neighbors",   "fill",
-                                                 "copy"};
+static const char *const timer_names[T_COUNT] = {
+    "hash_count",          "scan_chunks",       "scan_sums",       "scan_apply",    "scatter",
+    "bucket_sort",         "reorder",           "density",         "pressure",      "normals",
+    "surface_tension",     "adhesion",          "body_drag",       "body_reaction", "dfsph_factor",
+    "dfsph_sources",       "dfsph_pressure_dv", "dfsph_warm",      "dfsph_advect",  "dfsph_sum",
+    "dfsph_body_reaction", "dfsph_integrate",   "dfsph_reorder_p", "reduce_pre",    "integrate",
+    "reduce_post",         "compact",           "debug_neighbors", "fill",          "copy"};
 
 /* Whether kernel kid is in the program the world's effects build: the
  * effect kernels are compiled only with their -D option. The body kernels
@@ -157,6 +156,13 @@ typedef struct cl_state {
      * w->dfsph_*: factor, source, k, the density solve's sum and its next
      * value; and the mean-error sum (one double, or float without fp64) */
     cl_mem dfactor, dsrc, dk, dksum, dknext, dsum;
+    /* with bodies: each listed sample's reaction summed over the solves
+     * (bscap * dim floats), and the advection's collision records (drec_cap
+     * of 6 words: particle, its collision number, sample, force) and their
+     * count; drec_host is the host's copy, sorted before booking */
+    cl_mem dbforce, drec, dreccount;
+    uint32_t drec_cap;
+    uint32_t *drec_host;
     /* the device has doubles: dfsph_sum accumulates in double (-DSPH_DFSPH_FP64) */
     int fp64;
 } cl_state;
@@ -633,6 +639,8 @@ static int reduce_limits(sph_world *w, cl_state *st, sph_substep_info *info, int
     return 1;
 }
 
+static void dfsph_integrate_bodies(sph_world *w, cl_state *st, float dt);
+
 /* x += dt (v + dt a) with the guards and the wall collision (cl/sph_integrate.cl),
  * the reductions after it and the removal of particles that left the
  * domain. The caller zeroed st->clamped (the DFSPH advect counts into it
@@ -641,10 +649,14 @@ static void advance(sph_world *w, cl_state *st, sph_substep_info *info, float dt
 {
     const uint32_t n = w->n;
     const size_t L = st->local;
-    set_args(w, st, K_INTEGRATE, "mmmufmmmmmuummum", st->x, st->v, st->a, n, (double)dt, st->params, st->keep,
-             st->bx, st->bstart, st->bcell, w->bgrid.table_mask, w->nb, st->bv, st->bowner,
-             (cl_uint)(w->body_live > 0), st->clamped);
-    run(w, st, K_INTEGRATE, pass, n, 0);
+    if (pass == SPH_PASS_DENSITY_SOLVE && w->body_live > 0)
+        dfsph_integrate_bodies(w, st, dt); /* DFSPH with bodies: the step plus the collisions' booking */
+    else {
+        set_args(w, st, K_INTEGRATE, "mmmufmmmmmuummum", st->x, st->v, st->a, n, (double)dt, st->params,
+                 st->keep, st->bx, st->bstart, st->bcell, w->bgrid.table_mask, w->nb, st->bv, st->bowner,
+                 (cl_uint)(w->body_live > 0), st->clamped);
+        run(w, st, K_INTEGRATE, pass, n, 0);
+    }
     cl_uint clamped = 0u;
     read_buf(w, st, st->clamped, &clamped, sizeof clamped, CL_TRUE);
     info->speed_clamped += clamped;
@@ -734,10 +746,10 @@ static double dfsph_sources(sph_world *w, cl_state *st, int pass, unsigned mode,
 {
     const uint32_t n = w->n;
     if (n == 0 || st->failed) return 0.0;
-    set_args(w, st, K_DFSPH_SOURCES, "mmummmummmummmmmmmmufffmmm", st->x, st->v, n, st->params, st->start,
+    set_args(w, st, K_DFSPH_SOURCES, "mmummmummmummmmmmmmufffmmmmu", st->x, st->v, n, st->params, st->start,
              st->cell, st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho,
              st->nbr, st->bnbr, st->nlist, st->blist, st->dfactor, st->dksum, mode, (double)dt, (double)inv,
-             (double)k_max, st->dsrc, st->dk, st->dknext);
+             (double)k_max, st->dsrc, st->dk, st->dknext, st->bv, (cl_uint)(w->body_live > 0));
     run(w, st, K_DFSPH_SOURCES, pass, n, group_for(st, K_DFSPH_SOURCES));
     const size_t L = group_for(st, K_DFSPH_SUM);
     set_args(w, st, K_DFSPH_SUM, "mulm", st->dsrc, n, L * (st->fp64 ? sizeof(cl_double) : sizeof(cl_float)),
@@ -758,6 +770,71 @@ static void dfsph_pressure_dv(sph_world *w, cl_state *st, int pass, float dt, un
              st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->nbr, st->bnbr,
              st->nlist, st->blist, st->dk, (double)dt, commit, st->dksum, st->dknext);
     run(w, st, K_DFSPH_DV, pass, w->n, group_for(st, K_DFSPH_DV));
+    if (w->body_live && st->nlisted) { /* the same k's reaction on the bodies' samples */
+        set_args(w, st, K_DFSPH_BODY_REACTION, "mummmmummmm", st->bsamples, st->nlisted, st->params, st->x,
+                 st->start, st->cell, st->table - 1, st->bx, st->bpsi, st->dk, st->dbforce);
+        run(w, st, K_DFSPH_BODY_REACTION, pass, st->nlisted, 0);
+    }
+}
+
+/* With bodies, the solves' reaction per listed sample (summed on the device
+ * over both solves, as src/sph_dfsph.c sums w->dfsph_bforce) is read back
+ * and booked in sample order, as book_body_reaction does. */
+static void dfsph_book_reaction(sph_world *w, cl_state *st)
+{
+    if (!w->body_live || !st->nlisted) return;
+    const size_t d = sph_dim(w);
+    read_buf(w, st, st->dbforce, st->force_host, st->nlisted * d * sizeof(float), CL_TRUE);
+    if (st->failed) return;
+    for (uint32_t k = 0; k < st->nlisted; ++k) {
+        float f[3] = {0.0f, 0.0f, 0.0f};
+        memcpy(f, st->force_host + d * k, d * sizeof(float));
+        sph_body_add_sample_force(w, st->sample_host[k], f);
+    }
+}
+
+static int rec_order(const void *pa, const void *pb)
+{
+    const uint32_t *a = (const uint32_t *)pa, *b = (const uint32_t *)pb;
+    if (a[0] != b[0]) return a[0] < b[0] ? -1 : 1;
+    return a[1] < b[1] ? -1 : (a[1] > b[1] ? 1 : 0);
+}
+
+/* The advection of a DFSPH world with bodies (dfsph_integrate): the
+ * integrate kernel's step plus a record of each collision with a body
+ * sample, booked here in the scalar advection's order (particles
+ * ascending, each one's collisions in search order), as sph_wall_collide
+ * books them with book set. Collisions are rare (none at rest spacing), so
+ * the read is a few records. */
+static void dfsph_integrate_bodies(sph_world *w, cl_state *st, float dt)
+{
+    const int P = SPH_PASS_DENSITY_SOLVE;
+    const cl_uint zero = 0u;
+    write_buf(w, st, st->dreccount, &zero, sizeof zero);
+    set_args(w, st, K_DFSPH_INTEGRATE, "mmmufmmmmmuummmfumm", st->x, st->v, st->a, w->n, (double)dt,
+             st->params, st->keep, st->bx, st->bstart, st->bcell, w->bgrid.table_mask, w->nb, st->bv,
+             st->bowner, st->clamped, (double)(1.0f / dt), st->drec_cap, st->dreccount, st->drec);
+    run(w, st, K_DFSPH_INTEGRATE, P, w->n, 0);
+    cl_uint count = 0u;
+    read_buf(w, st, st->dreccount, &count, sizeof count, CL_TRUE);
+    if (st->failed) return;
+    if (count > st->drec_cap) {
+        sph_log(&w->log, SPH_LOG_WARN,
+                "OpenCL DFSPH: %u wall collisions with body samples in one substep, %u booked",
+                (unsigned)count, (unsigned)st->drec_cap);
+        count = st->drec_cap;
+    }
+    if (count == 0u) return;
+    read_buf(w, st, st->drec, st->drec_host, (size_t)count * 6u * sizeof(cl_uint), CL_TRUE);
+    if (st->failed) return;
+    qsort(st->drec_host, count, 6u * sizeof(uint32_t), rec_order);
+    const size_t d = sph_dim(w);
+    for (uint32_t r = 0; r < count; ++r) {
+        const uint32_t *rec = st->drec_host + 6u * r;
+        float f[3] = {0.0f, 0.0f, 0.0f};
+        memcpy(f, rec + 3, d * sizeof(float));
+        sph_body_add_sample_force(w, rec[2], f);
+    }
 }
 
 /* As sph_pass_divergence_solve: dt from the device's reductions, then
@@ -775,6 +852,8 @@ static void cl_pass_divergence_solve(sph_world *w, sph_substep_info *info)
     const uint32_t min_it =
         max_it < SPH_DFSPH_MIN_DIVERGENCE_ITERATIONS ? max_it : SPH_DFSPH_MIN_DIVERGENCE_ITERATIONS;
     const double n = (double)w->n;
+    if (w->body_live && st->nlisted)
+        fill_zero(w, st, st->dbforce, st->nlisted * sph_dim(w) * sizeof(float), P);
 #define SPH_DIV_ERR_(sum) (w->n ? (float)((sum) / n * (double)dt / (double)w->rho0) : 0.0f)
     float err = SPH_DIV_ERR_(dfsph_sources(w, st, P, 0u, dt, inv_dt, k_max));
     uint32_t it = 0;
@@ -828,6 +907,7 @@ static void cl_pass_density_solve(sph_world *w, sph_substep_info *info)
     info->density_iterations += it;
     info->density_solve_error = err;
     if (err > tol) info->unconverged++;
+    dfsph_book_reaction(w, st);
     st->post_vmax2 = 0.0f;
     st->post_v2sum = 0.0;
     if (n == 0) return;
@@ -1014,14 +1094,15 @@ static void cl_destroy(sph_world *w)
     if (!st) return;
     if (st->q) clFinish(st->q);
     harvest(st);
-    cl_mem *mems[] = {&st->params,  &st->x,      &st->v,      &st->a,         &st->rho,      &st->p,
-                      &st->id,      &st->x2,     &st->v2,     &st->rho2,      &st->p2,       &st->id2,
-                      &st->cell,    &st->cell2,  &st->bucket, &st->perm,      &st->nbr,      &st->keep,
-                      &st->start,   &st->cursor, &st->sums,   &st->partial,   &st->bx,       &st->bpsi,
-                      &st->bcell,   &st->bstart, &st->sx,     &st->sv,        &st->srho,     &st->sp,
-                      &st->sid,     &st->bnbr,   &st->nlist,  &st->blist,     &st->clamped,  &st->normals,
-                      &st->bbeta,   &st->bv,     &st->bowner, &st->bfriction, &st->bsamples, &st->bforce,
-                      &st->dfactor, &st->dsrc,   &st->dk,     &st->dksum,     &st->dknext,   &st->dsum};
+    cl_mem *mems[] = {&st->params,  &st->x,      &st->v,        &st->a,         &st->rho,      &st->p,
+                      &st->id,      &st->x2,     &st->v2,       &st->rho2,      &st->p2,       &st->id2,
+                      &st->cell,    &st->cell2,  &st->bucket,   &st->perm,      &st->nbr,      &st->keep,
+                      &st->start,   &st->cursor, &st->sums,     &st->partial,   &st->bx,       &st->bpsi,
+                      &st->bcell,   &st->bstart, &st->sx,       &st->sv,        &st->srho,     &st->sp,
+                      &st->sid,     &st->bnbr,   &st->nlist,    &st->blist,     &st->clamped,  &st->normals,
+                      &st->bbeta,   &st->bv,     &st->bowner,   &st->bfriction, &st->bsamples, &st->bforce,
+                      &st->dfactor, &st->dsrc,   &st->dk,       &st->dksum,     &st->dknext,   &st->dsum,
+                      &st->dbforce, &st->drec,   &st->dreccount};
     for (size_t i = 0; i < sizeof mems / sizeof mems[0]; ++i) release_mem(mems[i]);
     for (int i = 0; i < K_COUNT; ++i)
         if (st->k[i]) {
@@ -1044,6 +1125,7 @@ static void cl_destroy(sph_world *w)
     sph_mem_free(&w->alloc, st->sample_host);
     sph_mem_free(&w->alloc, st->friction_host);
     sph_mem_free(&w->alloc, st->force_host);
+    sph_mem_free(&w->alloc, st->drec_host);
     sph_mem_free(&w->alloc, st);
     w->backend_state = NULL;
 }
@@ -1292,6 +1374,12 @@ static sph_status cl_create(sph_world *w)
         cl_mem *dfs[] = {&st->dfactor, &st->dsrc, &st->dk, &st->dksum, &st->dknext};
         for (size_t i = 0; i < sizeof dfs / sizeof dfs[0]; ++i) *dfs[i] = make_buffer(w, st, fs);
         st->dsum = make_buffer(w, st, sizeof(double));
+        st->dbforce = make_buffer(w, st, bscap * d * sizeof(float));
+        st->drec_cap = (uint32_t)(2u * cap); /* far more than the collisions of any substep measured */
+        st->drec = make_buffer(w, st, (size_t)st->drec_cap * 6u * sizeof(cl_uint));
+        st->dreccount = make_buffer(w, st, sizeof(cl_uint));
+        st->drec_host = (uint32_t *)sph_mem_alloc(&w->alloc, (size_t)st->drec_cap * 6u * sizeof(uint32_t));
+        if (!st->drec_host) st->failed = 1;
     }
     if (st->failed) {
         cl_destroy(w);

@@ -167,7 +167,7 @@ static void sph_wall_collide(const sph_world *w, float *x, float *v, int statics
                 f[2] = 0.0f;
                 for (int k = 0; k < d; ++k) {
                     v[k] -= vn / r2 * dx[k];
-                    f[k] = w->mass * vn / r2 * dx[k] * inv_dt; /* -m dv / dt */
+                    f[k] = sph_collision_reaction(w->mass, vn, r2, dx[k], inv_dt); /* -m dv / dt */
                 }
                 if (book && w->bbody[j] >= 0) sph_body_add_sample_force(book, j, f);
             }

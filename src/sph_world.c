@@ -74,7 +74,8 @@ static void world_free_arrays(sph_world *w)
                       w->dfsph_factor,
                       w->dfsph_src,
                       w->dfsph_k,
-                      w->dfsph_ksum};
+                      w->dfsph_ksum,
+                      w->dfsph_bforce};
     for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i) sph_mem_free(a, arrays[i]);
     sph_grid_free(&w->grid, a);
     sph_grid_free(&w->bgrid, a);
@@ -154,7 +155,9 @@ static sph_status world_alloc_arrays(sph_world *w)
         w->dfsph_src = (float *)sph_mem_alloc(a, fs);
         w->dfsph_k = (float *)sph_mem_alloc(a, fs);
         w->dfsph_ksum = (float *)sph_mem_alloc(a, fs);
-        if (!w->dfsph_factor || !w->dfsph_src || !w->dfsph_k || !w->dfsph_ksum) return SPH_ERR_OUT_OF_MEMORY;
+        w->dfsph_bforce = (float *)sph_mem_alloc(a, bcap * d * sizeof(float));
+        if (!w->dfsph_factor || !w->dfsph_src || !w->dfsph_k || !w->dfsph_ksum || !w->dfsph_bforce)
+            return SPH_ERR_OUT_OF_MEMORY;
     }
     if (sph_grid_init(&w->grid, a, w->dim, w->h, w->cap) != SPH_OK ||
         sph_grid_init(&w->bgrid, a, w->dim, w->h, w->bcap) != SPH_OK)

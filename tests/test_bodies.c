@@ -11,7 +11,9 @@
 
 /* SIMD unless SPH_TEST_BACKEND=scalar or opencl: these scenes run for
  * seconds of simulated time, and test_parity_scalar_simd ties SIMD and
- * scalar together (tests/test_opencl.c does OpenCL and scalar). */
+ * scalar together (tests/test_opencl.c does OpenCL and scalar). make test
+ * runs the DFSPH cases on OpenCL too (SPH_TEST_BACKEND=opencl
+ * SPH_TEST_FILTER=test_dfsph*): buoyancy, the heavy box and momentum. */
 static sph_backend test_backend(void)
 {
     const char *b = getenv("SPH_TEST_BACKEND");
@@ -597,5 +599,9 @@ int main(void)
         cmocka_unit_test(test_dfsph_parity_scalar_simd),
         cmocka_unit_test(test_bad_input),
     };
+    /* SPH_TEST_FILTER=test_dfsph* runs only the tests whose names match
+     * (make test: the DFSPH cases again on OpenCL) */
+    const char *filter = getenv("SPH_TEST_FILTER");
+    if (filter && *filter) cmocka_set_test_filter(filter);
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

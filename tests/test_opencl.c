@@ -1276,6 +1276,113 @@ static void test_dfsph_parity_effects(void **state)
     dfsph_parity(3, SPH_EFFECT_ALL, 0.04f);
 }
 
+/* Rigid bodies in a DFSPH world on the device (cl/sph_dfsph.cl: the moving
+ * samples in the divergence source, the solves' reaction per sample, the
+ * advection's collisions booked), against the scalar path: the dam break
+ * with the kinematic disc (ball) and the dropped box of make_body_dam for
+ * DFSPH_BODY_STEPS steps of 2 ms. Measured bitwise equal on PoCL (0 for
+ * every difference below); the tolerances are those of the WCSPH body
+ * parity. The box's velocity is its pose's change over the last step. */
+#define DFSPH_BODY_STEPS 100
+static void dfsph_body_parity(int dim, uint32_t effects)
+{
+    test_log la, lb;
+    sph_body_id ia[2], ib[2];
+    make_dam_solver = SPH_SOLVER_DFSPH;
+    sph_world *a = make_body_dam(dim, SPH_BACKEND_SCALAR, effects, 1.0f, ia, &la);
+    sph_world *b = make_body_dam(dim, SPH_BACKEND_OPENCL, effects, 1.0f, ib, &lb);
+    make_dam_solver = SPH_SOLVER_WCSPH;
+    assert_int_equal(sph_world_backend(b), SPH_BACKEND_OPENCL);
+    const float dt = 1.0f / 500.0f;
+    double pos = 0.0, rho_rel = 0.0, worst_f = 0.0, worst_pose = 0.0, dv = 0.0;
+    float fmax_kin = 0.0f, fmax_box = 0.0f, prev[2][3] = {{0}}, vbox = 0.0f;
+    int worst_it = 0;
+    for (int s = 1; s <= DFSPH_BODY_STEPS; ++s) {
+        for (int k = 0; k < 2; ++k) {
+            float q[4];
+            assert_int_equal(sph_body_get_transform(k ? b : a, k ? ib[1] : ia[1], prev[k], q), SPH_OK);
+        }
+        assert_int_equal(sph_world_step(a, dt), SPH_OK);
+        assert_int_equal(sph_world_step(b, dt), SPH_OK);
+        sph_stats sa, sb;
+        sph_world_get_stats(a, &sa);
+        sph_world_get_stats(b, &sb);
+        dfsph_stats_equal(&sa, &sb, &worst_it);
+        assert_int_equal(sa.substeps, sb.substeps);
+        if (s % 10 && s != DFSPH_BODY_STEPS) continue;
+        for (int k = 0; k < 2; ++k) {
+            double pose = 0.0;
+            float fa = 0.0f;
+            worst_f = fmax(worst_f, body_diff(a, b, ia[k], &pose, &fa));
+            worst_pose = fmax(worst_pose, pose);
+            if (k == 0)
+                fmax_kin = fmaxf(fmax_kin, fa);
+            else
+                fmax_box = fmaxf(fmax_box, fa);
+        }
+        pos = fmax(pos, compare(a, b, dim, &rho_rel));
+        assert_true(rho_rel <= RHO_REL_TOL);
+    }
+    float pa[3], pb[3], q[4];
+    assert_int_equal(sph_body_get_transform(a, ia[1], pa, q), SPH_OK);
+    assert_int_equal(sph_body_get_transform(b, ib[1], pb, q), SPH_OK);
+    for (int k = 0; k < dim; ++k) {
+        const double va = (pa[k] - prev[0][k]) / dt, vb = (pb[k] - prev[1][k]) / dt;
+        assert_true(isfinite(vb));
+        dv = fmax(dv, fabs(va - vb));
+        if (k == 1) vbox = (float)va;
+    }
+    sph_stats sa, sb;
+    sph_world_get_stats(a, &sa);
+    sph_world_get_stats(b, &sb);
+    print_message("  DFSPH %dD bodies, %s, %d steps (%u particles, %u samples): position diff %.3g m, "
+                  "density rel. diff %.3g, body force rel. diff %.3g, pose diff %.3g, box velocity diff "
+                  "%.3g m/s (box vy %.3g m/s); |F| up to %.3g (disc), %.3g (box), worst step apart by %d\n",
+                  dim, effects_label(effects), DFSPH_BODY_STEPS, sph_world_particle_count(a),
+                  (unsigned)sb.boundary_count, pos, rho_rel, worst_f, worst_pose, dv, (double)vbox,
+                  (double)fmax_kin, (double)fmax_box, worst_it);
+    assert_int_equal(sph_world_particle_count(a), sph_world_particle_count(b));
+    assert_int_equal(sb.body_count, 2);
+    assert_true(pos <= POS_TOL_200);
+    assert_true(worst_f <= BODY_FORCE_REL_TOL);
+    assert_true(worst_pose <= BODY_POSE_TOL);
+    assert_true(dv <= 1e-3);
+    assert_true(fmax_kin > 1.0f && fmax_box > 1.0f); /* both bodies were in the fluid */
+    assert_true(sb.pass_enabled[SPH_PASS_BODY_FORCES] && sb.pass_enabled[SPH_PASS_DENSITY_SOLVE]);
+    int saw = 0;
+    for (uint32_t k = 0; k < sb.device_kernel_count; ++k)
+        saw += (!strcmp(sb.device_kernel_names[k], "dfsph_body_reaction") ||
+                !strcmp(sb.device_kernel_names[k], "dfsph_integrate")) &&
+               sb.device_kernel_seconds[k] > 0.0;
+    assert_int_equal(saw, 2); /* the coupling ran on the device */
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+}
+
+static void test_dfsph_parity_bodies_2d(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    dfsph_body_parity(2, SPH_EFFECT_VISCOSITY);
+    dfsph_body_parity(2, SPH_EFFECT_NONE);
+}
+
+static void test_dfsph_parity_bodies_3d(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    dfsph_body_parity(3, SPH_EFFECT_VISCOSITY);
+}
+
+/* With adhesion, whose reaction the body forces pass books before the
+ * solves' pressure. */
+static void test_dfsph_parity_bodies_adhesion(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    dfsph_body_parity(2, SPH_EFFECT_VISCOSITY | SPH_EFFECT_ADHESION);
+}
+
 /* The same OpenCL DFSPH run twice: bitwise the same particles and stats
  * (the solves' sums are fixed-order trees, so no decision depends on how
  * the device scheduled its work-groups). */
@@ -1378,7 +1485,8 @@ static void test_dfsph_stats(void **state)
     assert_int_equal(sph_opencl_program_has_kernel(wc, "dfsph_sources"), 0); /* WCSPH: not compiled */
     sph_world_destroy(wc);
 #endif
-    /* rigid bodies: refused on an OpenCL DFSPH world, with the reason */
+    /* rigid bodies: taken by an OpenCL DFSPH world (once refused), and
+     * coupled (test_dfsph_parity_bodies compares it with the scalar path) */
     test_log lb;
     make_dam_solver = SPH_SOLVER_DFSPH;
     sph_world *wb = make_dam(2, SPH_BACKEND_OPENCL, SPH_EFFECT_VISCOSITY, 0.02f, &lb);
@@ -1387,9 +1495,8 @@ static void test_dfsph_stats(void **state)
     body.position[0] = 0.5f;
     body.position[1] = 0.3f;
     sph_body_id id;
-    assert_int_equal(sph_world_add_body(wb, &body, &id), SPH_ERR_INVALID_PARAMETER);
-    assert_non_null(strstr(lb.last, "DFSPH"));
-    print_message("  body on an OpenCL DFSPH world: %s\n", lb.last);
+    assert_int_equal(sph_world_add_body(wb, &body, &id), SPH_OK);
+    assert_int_equal(sph_world_step(wb, 1.0f / 250.0f), SPH_OK);
     sph_world_destroy(wb);
     sph_world_destroy(w[0]);
     sph_world_destroy(w[1]);
@@ -1502,6 +1609,9 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_dfsph_parity_2d),
         cmocka_unit_test(test_dfsph_parity_3d),
         cmocka_unit_test(test_dfsph_parity_effects),
+        cmocka_unit_test(test_dfsph_parity_bodies_2d),
+        cmocka_unit_test(test_dfsph_parity_bodies_3d),
+        cmocka_unit_test(test_dfsph_parity_bodies_adhesion),
         cmocka_unit_test(test_dfsph_deterministic),
         cmocka_unit_test(test_dfsph_stats),
         cmocka_unit_test(test_no_leaks_100_worlds),

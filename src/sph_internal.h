@@ -287,7 +287,7 @@ struct sph_world {
     float *dfsph_src;    /* the solve's source: rho* - rho0, or D rho / Dt (clamped >= 0) */
     float *dfsph_k;      /* change of kappa_i / rho_i this iteration (a p / rho^2, m^5 kg^-1 s^-2) */
     float *dfsph_ksum;   /* the density solve's kappa_i / rho_i so far (warm start + iterations) */
-    float *dfsph_bforce; /* bcap * dim: each body sample's reaction summed over the substep's solves */
+    float *dfsph_bforce; /* bcap * dim, from the first body: each sample's reaction summed over the solves */
 
     /* the step pipeline, composed from the effects at create */
     sph_pass_fn passes[SPH_PASS_COUNT];

@@ -1374,12 +1374,17 @@ static sph_status cl_create(sph_world *w)
         cl_mem *dfs[] = {&st->dfactor, &st->dsrc, &st->dk, &st->dksum, &st->dknext};
         for (size_t i = 0; i < sizeof dfs / sizeof dfs[0]; ++i) *dfs[i] = make_buffer(w, st, fs);
         st->dsum = make_buffer(w, st, sizeof(double));
-        st->dbforce = make_buffer(w, st, bscap * d * sizeof(float));
-        st->drec_cap = (uint32_t)(2u * cap); /* far more than the collisions of any substep measured */
-        st->drec = make_buffer(w, st, (size_t)st->drec_cap * 6u * sizeof(cl_uint));
-        st->dreccount = make_buffer(w, st, sizeof(cl_uint));
-        st->drec_host = (uint32_t *)sph_mem_alloc(&w->alloc, (size_t)st->drec_cap * 6u * sizeof(uint32_t));
-        if (!st->drec_host) st->failed = 1;
+        if (w->body_cap > 0 && w->bscap > 0) { /* a world that can hold bodies */
+            st->dbforce = make_buffer(w, st, bscap * d * sizeof(float));
+            /* one collision per particle: more than any substep measured
+             * (the body parity scenes: at most 3 among 204 particles) */
+            st->drec_cap = (uint32_t)cap;
+            st->drec = make_buffer(w, st, (size_t)st->drec_cap * 6u * sizeof(cl_uint));
+            st->dreccount = make_buffer(w, st, sizeof(cl_uint));
+            st->drec_host =
+                (uint32_t *)sph_mem_alloc(&w->alloc, (size_t)st->drec_cap * 6u * sizeof(uint32_t));
+            if (!st->drec_host) st->failed = 1;
+        }
     }
     if (st->failed) {
         cl_destroy(w);

@@ -155,9 +155,7 @@ static sph_status world_alloc_arrays(sph_world *w)
         w->dfsph_src = (float *)sph_mem_alloc(a, fs);
         w->dfsph_k = (float *)sph_mem_alloc(a, fs);
         w->dfsph_ksum = (float *)sph_mem_alloc(a, fs);
-        w->dfsph_bforce = (float *)sph_mem_alloc(a, bcap * d * sizeof(float));
-        if (!w->dfsph_factor || !w->dfsph_src || !w->dfsph_k || !w->dfsph_ksum || !w->dfsph_bforce)
-            return SPH_ERR_OUT_OF_MEMORY;
+        if (!w->dfsph_factor || !w->dfsph_src || !w->dfsph_k || !w->dfsph_ksum) return SPH_ERR_OUT_OF_MEMORY;
     }
     if (sph_grid_init(&w->grid, a, w->dim, w->h, w->cap) != SPH_OK ||
         sph_grid_init(&w->bgrid, a, w->dim, w->h, w->bcap) != SPH_OK)

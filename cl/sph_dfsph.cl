@@ -13,7 +13,11 @@
  * dfsph_pressure_dv and dfsph_sources again, each followed by dfsph_sum and
  * a read of its one float), the density solve (dfsph_warm, dfsph_pressure_dv
  * with the warm start, then dfsph_sources in mode 1 and the same loop) and
- * dfsph_advect before the shared integrate kernel. */
+ * dfsph_advect before the shared integrate kernel. With rigid bodies
+ * (Akinci et al. 2012 two-way coupling), dfsph_sources uses the samples'
+ * velocities, dfsph_body_reaction follows every dfsph_pressure_dv, and
+ * dfsph_integrate replaces integrate (it records the collisions with body
+ * samples for the host to book). */
 #ifdef SPH_DFSPH
 
 /* One fluid neighbour or boundary sample visit with the listed-or-search

@@ -20,7 +20,10 @@
  * samples pass) and only the boundary arrays go up (boundary_moved); the
  * body forces pass runs on the device (cl/sph_bodies.cl) and reads back one
  * small vector per body sample, which the host sums per body in sample
- * order, as the scalar pass does.
+ * order, as the scalar pass does. In a DFSPH world the solves' reaction is
+ * summed per sample on the device and read once per substep, and the
+ * advection's collisions with body samples come back as a few records
+ * (dfsph_book_reaction, dfsph_integrate_bodies).
  *
  * SPH_SOLVER_DFSPH (cl/sph_dfsph.cl): the density kernel leaves p alone
  * (the solver's, sorted with the particles), the factor kernel replaces

@@ -207,6 +207,9 @@ test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/m
 	  $${CXX:-c++} -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp || fail=1; \
 	echo "== running the test jobs, $(TEST_JOBS) at a time (tests/run_tests.sh; each job's output follows when all end)"; \
 	{ if [ "$(TEST_EXTRA)" = 1 ]; then echo "stability_suite_with_dfsph SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability"; fi; \
+	  if [ "$(TEST_EXTRA)$(OPENCL)" = 11 ]; then \
+	    echo "stability_suite_on_opencl_with_dfsph SPH_TEST_BACKEND=opencl SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability"; \
+	    echo "test_bodies_dfsph_cases_on_opencl SPH_TEST_BACKEND=opencl SPH_TEST_FILTER='test_dfsph*' $(BUILD)/tests/test_bodies"; fi; \
 	  for t in $(filter $(TESTS_LONG_FIRST:%=$(BUILD)/tests/%),$(RUN_TESTS)); do echo "$$(basename $$t) $$t"; done; \
 	  for be in $$( [ "$(TEST_EXTRA)" = 1 ] && echo simd ) $$( [ "$(TEST_EXTRA)$(OPENCL)" = 11 ] && echo opencl ); do \
 	    echo "stability_suite_on_$$be SPH_TEST_BACKEND=$$be $(BUILD)/tests/test_stability"; done; \

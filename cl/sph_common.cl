@@ -204,3 +204,45 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
             BODY                                                                                             \
         }                                                                                                    \
     } while (0)
+
+/* ---- the integrate kernels' shared ends (cl/sph_integrate.cl, cl/sph_dfsph.cl) ---- */
+
+/* As sph_integrate_particle: v += a dt with the speed guard (speeds over
+ * vmax scaled down to it, counted in *clamped), then x += v dt; returns the
+ * squared length of the step. */
+inline float sph_cl_advance(__global const float *x, __global const float *v, __global const float *a, uint i,
+                            float dt, float vmax, __global uint *clamped, float xi[3], float vi[3])
+{
+    float v2 = 0.0f, step2 = 0.0f;
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
+        vi[d] = v[SPH_DIM * i + d] + a[SPH_DIM * i + d] * dt;
+        v2 += vi[d] * vi[d];
+    }
+    if (v2 > vmax * vmax) {
+        const float s = vmax / sqrt(v2);
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) vi[d] *= s;
+        atomic_inc(clamped);
+    }
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
+        const float step = vi[d] * dt;
+        xi[d] = x[SPH_DIM * i + d] + step;
+        step2 += step * step;
+    }
+    return step2;
+}
+
+/* Stores the particle's new x and v; 1 if it is still in the domain. */
+inline uint sph_cl_store_inside(__global float *x, __global float *v, uint i, __constant const float *prm,
+                                const float xi[3], const float vi[3])
+{
+    uint inside = 1u;
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
+        v[SPH_DIM * i + d] = vi[d];
+        x[SPH_DIM * i + d] = xi[d];
+        inside &= ((xi[d] >= prm[P_DMIN + d]) && (xi[d] <= prm[P_DMAX + d])) ? 1u : 0u;
+    }
+    return inside;
+}

@@ -18,25 +18,7 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
     if (i == 0) keep[n] = 0u;
     if (i >= n) return;
     float xi[3] = {0.0f, 0.0f, 0.0f}, vi[3] = {0.0f, 0.0f, 0.0f};
-    float v2 = 0.0f;
-    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
-    {
-        vi[d] = v[SPH_DIM * i + d] + a[SPH_DIM * i + d] * dt;
-        v2 += vi[d] * vi[d];
-    }
-    const float vmax = prm[P_VMAX];
-    if (v2 > vmax * vmax) {
-        const float s = vmax / sqrt(v2);
-        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) vi[d] *= s;
-        atomic_inc(clamped);
-    }
-    float step2 = 0.0f;
-    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
-    {
-        const float step = vi[d] * dt;
-        xi[d] = x[SPH_DIM * i + d] + step;
-        step2 += step * step;
-    }
+    const float step2 = sph_cl_advance(x, v, a, i, dt, prm[P_VMAX], clamped, xi, vi);
     /* As sph_integrate_particle: no sample was within h at the density pass
      * (bnbr, this substep's count) and static samples do not move, so a
      * particle that moved less than h - 3/4 dx is out of the collision's
@@ -109,16 +91,10 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
             }
         });
     }
-    uint inside = 1u;
 #ifdef SPH_PERIODIC /* a periodic axis wraps instead (sph_domain_keep) */
     SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) xi[d] = sph_cl_wrap_coord(d, xi[d]);
 #endif
-    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
-    {
-        v[SPH_DIM * i + d] = vi[d];
-        x[SPH_DIM * i + d] = xi[d];
-        inside &= ((xi[d] >= prm[P_DMIN + d]) && (xi[d] <= prm[P_DMAX + d])) ? 1u : 0u;
-    }
+    const uint inside = sph_cl_store_inside(x, v, i, prm, xi, vi);
     keep[i] = inside;
 }
 

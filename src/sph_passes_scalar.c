@@ -165,7 +165,7 @@ static inline float collide_sample(const sph_world *w, float *x, float *v, uint3
         float f[3] = {0.0f, 0.0f, 0.0f};
         for (int k = 0; k < d; ++k) {
             v[k] -= vn / r2 * dx[k];
-            f[k] = w->mass * vn / r2 * dx[k] * inv_dt; /* -m dv / dt */
+            f[k] = sph_collision_reaction(w->mass, vn, r2, dx[k], inv_dt); /* -m dv / dt */
         }
         if (book && w->bbody[j] >= 0) sph_body_add_sample_force(book, j, f);
     }

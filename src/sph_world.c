@@ -74,7 +74,8 @@ static void world_free_arrays(sph_world *w)
                       w->dfsph_factor,
                       w->dfsph_src,
                       w->dfsph_k,
-                      w->dfsph_ksum};
+                      w->dfsph_ksum,
+                      w->dfsph_bforce};
     for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i) sph_mem_free(a, arrays[i]);
     sph_grid_free(&w->grid, a);
     sph_grid_free(&w->bgrid, a);

@@ -151,6 +151,19 @@ case "$BACKENDS" in *opencl*)
         cold="$cold $sc ${c}s"
     done ;;
 esac
+# The OpenCL target (issue 4): PoCL within 2x of SIMD on the 2 cores, the
+# issue's own command, side by side (medians of steps alternating in one process).
+vs=$(mktemp)
+case "$BACKENDS" in *opencl*)
+    for sc in "dam2d --steps 30 --warmup 5" "dam3d --steps 10 --warmup 2"; do
+        set -- --scene $sc --n 65536 --backend simd,opencl --threads 2 --json
+        echo "\$ sph_bench $*" >&2
+        echo "$bin $*" >> "$vs.cmd"
+        "$bin" "$@" 2>/dev/null > "$vs.one"
+        grep '"scene"' "$vs.one" | sed -e 's/,"ms_normals.*/}/' >> "$vs"
+        grep '"ratio"' "$vs.one" | sed -e "s/^/${sc%% *} 65536: /" >> "$vs.ratio"
+    done ;;
+esac
 run --scene dam2d --n 16384 --steps 60 --warmup 10
 run --scene dam2d --n 65536 --steps 30 --warmup 5
 run --scene dam2d --n 262144 --steps 10 --warmup 2
@@ -162,8 +175,8 @@ run --scene dam3d --n 262144 --steps 4 --warmup 1
     echo
     echo "Made by \`make bench\` (bench/run_bench.sh): median wall time of one substep"
     echo "(\`sph_world_step\` with one substep), default def (Wendland C2, h = 2.1 dx),"
-    echo "dam-break scene, pressure + viscosity. Each line of the list below ran scalar,"
-    echo "SIMD on 1 thread and SIMD on 2 threads (the built-in pool) in one process,"
+    echo "dam-break scene, pressure + viscosity. Each command below ran every backend"
+    echo "($BACKENDS) with 1 and 2 host threads (the built-in pool) in one process,"
     echo "alternating step by step; the ratios are of those side-by-side medians."
     echo
     echo "- machine: $(lscpu | sed -n 's/^Model name: *//p' | head -1), $(nproc) cores"
@@ -210,6 +223,23 @@ run --scene dam3d --n 262144 --steps 4 --warmup 1
         cat "$ratios"
         echo '```'
     fi
+    if [ -s "$vs" ]; then
+        echo
+        echo "OpenCL (PoCL, its 2 worker threads) against SIMD on 2 threads at 64k particles, the"
+        echo "command of the OpenCL issue, side by side in one process; its target is a speedup"
+        echo "simd/opencl of at least 0.5 (OpenCL at most 2x the SIMD time):"
+        echo
+        echo '```'
+        cat "$vs.cmd"
+        cat "$vs.ratio"
+        echo '```'
+        echo
+        echo "Their JSON lines (cut after the pass times):"
+        echo
+        echo '```'
+        cat "$vs"
+        echo '```'
+    fi
     echo
     echo "Commands (from the repository root, after \`make bench\` built it):"
     echo
@@ -226,5 +256,5 @@ run --scene dam3d --n 262144 --steps 4 --warmup 1
     effect_section "$tmp.fx"
     cat "$tmp.fx"
 } > "$out"
-rm -f "$tmp" "$tmp.one" "$tmp.fx" "$ratios" "$cmds"
+rm -f "$tmp" "$tmp.one" "$tmp.fx" "$ratios" "$cmds" "$vs" "$vs.cmd" "$vs.one" "$vs.ratio"
 echo "wrote $out"

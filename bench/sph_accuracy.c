@@ -572,8 +572,8 @@ int main(int argc, char **argv)
         "thread. Each row changes one knob from the case's base def (the library's defaults: Wendland C2, "
         "h = 2.1 dx, linear EOS k = 1000, CFL 0.4, WCSPH, scalar backend, unless the case says). Time is "
         "wall-clock for the whole run; **bold** rows are on the Pareto front (no other row is both faster "
-        "and more accurate). A failed row did not run to the end (or, on OpenCL, was refused: XSPH and "
-        "DFSPH have no OpenCL kernels there).\n\n",
+        "and more accurate). A failed row did not run to the end (or, on OpenCL, was refused: the OpenCL "
+        "backend has no XSPH and no wall friction, which the Poiseuille case needs).\n\n",
         command, commit, machine);
     double study_t0 = now_s();
     for (int c = 0; c < ncases; ++c) {

@@ -233,6 +233,25 @@ inline float sph_cl_advance(__global const float *x, __global const float *v, __
     return step2;
 }
 
+/* The wall collision with one sample at dx = x_i - x_b, r = |dx| > 0
+ * (collide_sample in src/sph_passes_scalar.c, op for op): pushes xi out to
+ * rc along dx and removes the velocity into the sample, relative to the
+ * sample's own vb. Returns vn: below 0, the particle was moving into the
+ * sample and lost vn / r^2 dx. */
+inline float sph_cl_collide(float xi[3], float vi[3], const float dx[3], float r, float r2, float rc,
+                            __global const float *vb)
+{
+    const float push = (rc - r) / r;
+    float vn = 0.0f;
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
+        xi[d] += push * dx[d];
+        vn += (vi[d] - vb[d]) * dx[d];
+    }
+    if (vn < 0.0f) SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) vi[d] -= vn / r2 * dx[d];
+    return vn;
+}
+
 /* Stores the particle's new x and v; 1 if it is still in the domain. */
 inline uint sph_cl_store_inside(__global float *x, __global float *v, uint i, __constant const float *prm,
                                 const float xi[3], const float vi[3])

@@ -283,20 +283,13 @@ __kernel void dfsph_integrate(__global float *x, __global float *v, __global con
         SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, rc * rc, {
             const float r = sqrt(r2);
             if (r > 1e-6f * prm[P_DX] && (owner[j] < 0) == (pass == 1)) {
-                const float push = (rc - r) / r;
-                float vn = 0.0f;
-                for (int d = 0; d < SPH_DIM; ++d) {
-                    xi[d] += push * dx[d];
-                    vn += (vi[d] - bv[SPH_DIM * j + d]) * dx[d];
-                }
-                if (vn < 0.0f) {
+                const float vn = sph_cl_collide(xi, vi, dx, r, r2, rc, bv + SPH_DIM * j);
+                if (vn < 0.0f) { /* moved into the sample: a body's is recorded for booking */
                     const uint slot = pass == 0 ? atomic_inc(count) : cap;
-                    for (int d = 0; d < SPH_DIM; ++d) {
-                        vi[d] -= vn / r2 * dx[d];
+                    for (int d = 0; d < SPH_DIM; ++d)
                         if (slot < cap)
                             rec[6 * slot + 3 + d] =
                                 as_uint(sph_collision_reaction(prm[P_MASS], vn, r2, dx[d], inv_dt));
-                    }
                     if (slot < cap) {
                         rec[6 * slot] = i;
                         rec[6 * slot + 1] = hits;

@@ -51,15 +51,7 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
                 if (r2 < rc * rc) {
                     const float r = sqrt(r2);
                     if (r > 1e-6f * prm[P_DX]) {
-                        const float push = (rc - r) / r;
-                        float vn = 0.0f;
-                        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
-                        {
-                            xi[d] += push * dx[d];
-                            vn += (vi[d] - bv[SPH_DIM * j + d]) * dx[d];
-                        }
-                        if (vn < 0.0f)
-                            SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) vi[d] -= vn / r2 * dx[d];
+                        (void)sph_cl_collide(xi, vi, dx, r, r2, rc, bv + SPH_DIM * j);
                         pushed += rc - r;
                     }
                 }
@@ -79,16 +71,8 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
         const float rc = 0.75f * prm[P_DX];
         SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, rc * rc, {
             const float r = sqrt(r2);
-            if (r > 1e-6f * prm[P_DX] && (pass < 0 || (owner[j] < 0) == (pass == 1))) {
-                const float push = (rc - r) / r;
-                float vn = 0.0f;
-                SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
-                {
-                    xi[d] += push * dx[d];
-                    vn += (vi[d] - bv[SPH_DIM * j + d]) * dx[d];
-                }
-                if (vn < 0.0f) SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) vi[d] -= vn / r2 * dx[d];
-            }
+            if (r > 1e-6f * prm[P_DX] && (pass < 0 || (owner[j] < 0) == (pass == 1)))
+                (void)sph_cl_collide(xi, vi, dx, r, r2, rc, bv + SPH_DIM * j);
         });
     }
 #ifdef SPH_PERIODIC /* a periodic axis wraps instead (sph_domain_keep) */

@@ -438,10 +438,6 @@ float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info 
 /* sph_integrate_dt with the largest squared speed and acceleration reduced
  * over the host arrays v and a. */
 float sph_host_substep_dt(sph_world *w, sph_substep_info *info);
-/* xsph: the particle's XSPH velocity blend (sph_xsph.c), added to the
- * position update only; NULL without SPH_EFFECT_XSPH. near: see
- * sph_wall_near. book: see the wall collision
- * (sph_passes_scalar.c); NULL under WCSPH. */
 /* What a density pass saw of the boundary samples within h of a particle:
  * any at all (w->near_wall), and, where the backend kept them (the SIMD
  * neighbour list), which: the samples' sorted indices, or NULL. */
@@ -458,6 +454,10 @@ static inline sph_wall_near sph_wall_near_flag(const sph_world *w, uint32_t i)
     n.count = 0;
     return n;
 }
+/* xsph: the particle's XSPH velocity blend (sph_xsph.c), added to the
+ * position update only; NULL without SPH_EFFECT_XSPH. near: see
+ * sph_wall_near. book: see the wall collision
+ * (sph_passes_scalar.c); NULL under WCSPH. */
 int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, const float *xsph,
                            sph_wall_near near, float dt, float *out_v2, sph_world *book);
 /* The particle's XSPH blend, or NULL when the effect is off. */

@@ -129,61 +129,71 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
     p[2] = SPH_DIM == 3 ? x[SPH_DIM * i + 2] : 0.0f;
 }
 
+#if SPH_DIM == 3
+#define SPH_CL_ZR 1
+#else
+#define SPH_CL_ZR 0
+#endif
+/* The buckets of the 3^dim cells around cell (cx, cy, cz), z outermost,
+ * x innermost: BODY (the variadic part, so it may hold commas) sees b_, the
+ * bucket, and (nx_, ny_, nz_), the cell, wrapped on a periodic axis. The
+ * buckets come from the hash's per-axis parts (sph_hash_morton_part,
+ * sph_hash_tile_part; 3 per axis instead of a full sph_cell_hash per cell,
+ * as around() in src/sph_neighbors.c), the same values. Shared by
+ * SPH_CL_FOR_NEIGHBORS and the density kernel's 8-wide search. */
+#define SPH_CL_FOR_CELLS(mask, cx, cy, cz, ...)                                                              \
+    do {                                                                                                     \
+        const uint sh_ = sph_hash_shift(mask);                                                               \
+        const int xm_ = SPH_CL_WRAP_CELL(0, (cx)-1), xp_ = SPH_CL_WRAP_CELL(0, (cx) + 1);                    \
+        const uint mxm_ = sph_hash_morton_part(xm_, sh_, 0), txm_ = sph_hash_tile_part(xm_, sh_, 0);         \
+        const uint mx0_ = sph_hash_morton_part((cx), sh_, 0), tx0_ = sph_hash_tile_part((cx), sh_, 0);       \
+        const uint mxp_ = sph_hash_morton_part(xp_, sh_, 0), txp_ = sph_hash_tile_part(xp_, sh_, 0);         \
+        for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_) {                                                \
+            const int nz_ = SPH_CL_WRAP_CELL(2, (cz) + oz_);                                                 \
+            const uint mz_ = sph_hash_morton_part(nz_, sh_, 2), tz_ = sph_hash_tile_part(nz_, sh_, 2);       \
+            for (int oy_ = -1; oy_ <= 1; ++oy_) {                                                            \
+                const int ny_ = SPH_CL_WRAP_CELL(1, (cy) + oy_);                                             \
+                const uint myz_ = sph_hash_morton_part(ny_, sh_, 1) | mz_;                                   \
+                const uint tyz_ = sph_hash_tile_part(ny_, sh_, 1) ^ tz_;                                     \
+                for (int ox_ = -1; ox_ <= 1; ++ox_) {                                                        \
+                    const int nx_ = ox_ < 0 ? xm_ : (ox_ > 0 ? xp_ : (cx));                                  \
+                    const uint mx_ = ox_ < 0 ? mxm_ : (ox_ > 0 ? mxp_ : mx0_);                               \
+                    const uint tx_ = ox_ < 0 ? txm_ : (ox_ > 0 ? txp_ : tx0_);                               \
+                    const uint b_ = ((mx_ | myz_) ^ (tx_ ^ tyz_)) & (mask); /* = sph_cell_hash */            \
+                    __VA_ARGS__                                                                              \
+                }                                                                                            \
+            }                                                                                                \
+        }                                                                                                    \
+    } while (0)
 /* Visits every item j (sorted index) within sqrt(r2max) of p, as
  * SPH_FOR_NEIGHBORS in src/sph_internal.h: the 3^dim cells around p's cell,
  * through the hash table `start` (size mask + 1, plus one end entry), keeping
  * only items whose true cell coordinates (`cells`, 3 ints each) match, so hash
  * collisions cost time, never correctness (in 2D every z is 0, so only x
  * and y are compared). BODY sees j, dx[3] and r2. With SPH_PERIODIC the
- * cells wrap and dx is the nearest image, as on the host. The buckets come
- * from the hash's per-axis parts (sph_hash_morton_part, sph_hash_tile_part;
- * 3 per axis instead of a full sph_cell_hash per cell, as around() in
- * src/sph_neighbors.c), the same values. */
-#if SPH_DIM == 3
-#define SPH_CL_ZR 1
-#else
-#define SPH_CL_ZR 0
-#endif
+ * cells wrap and dx is the nearest image, as on the host. */
 #define SPH_CL_FOR_NEIGHBORS(start, cells, xs, mask, inv_cell, p, r2max, BODY)                               \
     do {                                                                                                     \
         const int cx_ = SPH_CL_CELL(0, (p)[0], inv_cell);                                                    \
         const int cy_ = SPH_CL_CELL(1, (p)[1], inv_cell);                                                    \
         const int cz_ = SPH_DIM == 3 ? SPH_CL_CELL(2, (p)[2], inv_cell) : 0;                                 \
-        const uint sh_ = sph_hash_shift(mask);                                                               \
-        const int xm_ = SPH_CL_WRAP_CELL(0, cx_ - 1), xp_ = SPH_CL_WRAP_CELL(0, cx_ + 1);                    \
-        const uint mxm_ = sph_hash_morton_part(xm_, sh_, 0), txm_ = sph_hash_tile_part(xm_, sh_, 0);         \
-        const uint mx0_ = sph_hash_morton_part(cx_, sh_, 0), tx0_ = sph_hash_tile_part(cx_, sh_, 0);         \
-        const uint mxp_ = sph_hash_morton_part(xp_, sh_, 0), txp_ = sph_hash_tile_part(xp_, sh_, 0);         \
-        for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_) {                                                \
-            const int nz_ = SPH_CL_WRAP_CELL(2, cz_ + oz_);                                                  \
-            const uint mz_ = sph_hash_morton_part(nz_, sh_, 2), tz_ = sph_hash_tile_part(nz_, sh_, 2);       \
-            for (int oy_ = -1; oy_ <= 1; ++oy_) {                                                            \
-                const int ny_ = SPH_CL_WRAP_CELL(1, cy_ + oy_);                                              \
-                const uint myz_ = sph_hash_morton_part(ny_, sh_, 1) | mz_;                                   \
-                const uint tyz_ = sph_hash_tile_part(ny_, sh_, 1) ^ tz_;                                     \
-                for (int ox_ = -1; ox_ <= 1; ++ox_) {                                                        \
-                    const int nx_ = ox_ < 0 ? xm_ : (ox_ > 0 ? xp_ : cx_);                                   \
-                    const uint mx_ = ox_ < 0 ? mxm_ : (ox_ > 0 ? mxp_ : mx0_);                               \
-                    const uint tx_ = ox_ < 0 ? txm_ : (ox_ > 0 ? txp_ : tx0_);                               \
-                    const uint b_ = ((mx_ | myz_) ^ (tx_ ^ tyz_)) & (mask); /* = sph_cell_hash */            \
-                    const uint e_ = (start)[b_ + 1];                                                         \
-                    for (uint j = (start)[b_]; j < e_; ++j) {                                                \
-                        if ((cells)[3 * j] != nx_ || (cells)[3 * j + 1] != ny_ ||                            \
-                            (SPH_DIM == 3 && (cells)[3 * j + 2] != nz_))                                     \
-                            continue;                                                                        \
-                        float dx[3] = {0.0f, 0.0f, 0.0f};                                                    \
-                        float r2 = 0.0f;                                                                     \
-                        SPH_CL_UNROLL for (int d_ = 0; d_ < SPH_DIM; ++d_)                                   \
-                        {                                                                                    \
-                            dx[d_] = SPH_CL_MIN_IMAGE(d_, (p)[d_] - (xs)[SPH_DIM * j + d_]);                 \
-                            r2 += dx[d_] * dx[d_];                                                           \
-                        }                                                                                    \
-                        if (r2 >= (r2max)) continue;                                                         \
-                        BODY                                                                                 \
-                    }                                                                                        \
+        SPH_CL_FOR_CELLS(mask, cx_, cy_, cz_, {                                                              \
+            const uint e_ = (start)[b_ + 1];                                                                 \
+            for (uint j = (start)[b_]; j < e_; ++j) {                                                        \
+                if ((cells)[3 * j] != nx_ || (cells)[3 * j + 1] != ny_ ||                                    \
+                    (SPH_DIM == 3 && (cells)[3 * j + 2] != nz_))                                             \
+                    continue;                                                                                \
+                float dx[3] = {0.0f, 0.0f, 0.0f};                                                            \
+                float r2 = 0.0f;                                                                             \
+                SPH_CL_UNROLL for (int d_ = 0; d_ < SPH_DIM; ++d_)                                           \
+                {                                                                                            \
+                    dx[d_] = SPH_CL_MIN_IMAGE(d_, (p)[d_] - (xs)[SPH_DIM * j + d_]);                         \
+                    r2 += dx[d_] * dx[d_];                                                                   \
                 }                                                                                            \
+                if (r2 >= (r2max)) continue;                                                                 \
+                BODY                                                                                         \
             }                                                                                                \
-        }                                                                                                    \
+        });                                                                                                  \
     } while (0)
 
 /* Visits the items a density pass listed for particle i: list[i * K + c]

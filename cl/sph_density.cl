@@ -94,57 +94,37 @@ inline int8 sph_cl_cell_match8(__global const int *cells, uint j0, uint e, int n
  * taken one by one, lowest first: a chain over every lane cost more than the
  * scalar loop (one add after another, 4 cycles each). */
 #define SPH_CL_SEARCH8(start, cells, xs, mask, WEIGHT8, list, K, sum, count)                                 \
-    do {                                                                                                     \
-        const uint sh_ = sph_hash_shift(mask);                                                               \
-        const int xm_ = SPH_CL_WRAP_CELL(0, cx - 1), xp_ = SPH_CL_WRAP_CELL(0, cx + 1);                      \
-        const uint mxm_ = sph_hash_morton_part(xm_, sh_, 0), txm_ = sph_hash_tile_part(xm_, sh_, 0);         \
-        const uint mx0_ = sph_hash_morton_part(cx, sh_, 0), tx0_ = sph_hash_tile_part(cx, sh_, 0);           \
-        const uint mxp_ = sph_hash_morton_part(xp_, sh_, 0), txp_ = sph_hash_tile_part(xp_, sh_, 0);         \
-        for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_) {                                                \
-            const int nz_ = SPH_CL_WRAP_CELL(2, cz + oz_);                                                   \
-            const uint mz_ = sph_hash_morton_part(nz_, sh_, 2), tz_ = sph_hash_tile_part(nz_, sh_, 2);       \
-            for (int oy_ = -1; oy_ <= 1; ++oy_) {                                                            \
-                const int ny_ = SPH_CL_WRAP_CELL(1, cy + oy_);                                               \
-                const uint myz_ = sph_hash_morton_part(ny_, sh_, 1) | mz_;                                   \
-                const uint tyz_ = sph_hash_tile_part(ny_, sh_, 1) ^ tz_;                                     \
-                for (int ox_ = -1; ox_ <= 1; ++ox_) {                                                        \
-                    const int nx_ = ox_ < 0 ? xm_ : (ox_ > 0 ? xp_ : cx);                                    \
-                    const uint mx_ = ox_ < 0 ? mxm_ : (ox_ > 0 ? mxp_ : mx0_);                               \
-                    const uint tx_ = ox_ < 0 ? txm_ : (ox_ > 0 ? txp_ : tx0_);                               \
-                    const uint b_ = ((mx_ | myz_) ^ (tx_ ^ tyz_)) & (mask);                                  \
-                    const uint e_ = (start)[b_ + 1];                                                         \
-                    for (uint j0 = (start)[b_]; j0 < e_; j0 += 8u) {                                         \
-                        int8 ok_ = sph_cl_cell_match8(cells, j0, e_, nx_, ny_, nz_);                         \
-                        float8 qx_, qy_, qz_;                                                                \
-                        sph_cl_load8(xs, j0, &qx_, &qy_, &qz_);                                              \
-                        const float8 dx_ = SPH_CL_MIN_IMAGE8(0, px - qx_);                                   \
-                        const float8 dy_ = SPH_CL_MIN_IMAGE8(1, py - qy_);                                   \
-                        float8 r2_ = dx_ * dx_;                                                              \
-                        r2_ += dy_ * dy_;                                                                    \
-                        if (SPH_DIM == 3) {                                                                  \
-                            const float8 dz_ = SPH_CL_MIN_IMAGE8(2, pz - qz_);                               \
-                            r2_ += dz_ * dz_;                                                                \
-                        }                                                                                    \
-                        ok_ &= (r2_ >= h2) == 0; /* as the scalar test: NaN stays in */                      \
-                        if (!any(ok_)) continue;                                                             \
-                        const float8 w_ = WEIGHT8(j0) * sph_cl_kernel_w8(&k, r2_);                           \
-                        float wl_[8];                                                                        \
-                        vstore8(w_, 0, wl_);                                                                 \
-                        const int8 bit_ = ok_ & (int8)(1, 2, 4, 8, 16, 32, 64, 128);                         \
-                        uint bits_ = (uint)(bit_.s0 | bit_.s1 | bit_.s2 | bit_.s3 | bit_.s4 | bit_.s5 |      \
-                                            bit_.s6 | bit_.s7);                                              \
-                        while (bits_) {                                                                      \
-                            const uint l_ = 31u - clz(bits_ & (0u - bits_));                                 \
-                            bits_ &= bits_ - 1u;                                                             \
-                            sum += wl_[l_];                                                                  \
-                            if (count < (uint)(K)) (list)[(K)*i + count] = j0 + l_;                          \
-                            ++count;                                                                         \
-                        }                                                                                    \
-                    }                                                                                        \
-                }                                                                                            \
+    SPH_CL_FOR_CELLS(mask, cx, cy, cz, {                                                                     \
+        const uint e_ = (start)[b_ + 1];                                                                     \
+        for (uint j0 = (start)[b_]; j0 < e_; j0 += 8u) {                                                     \
+            int8 ok_ = sph_cl_cell_match8(cells, j0, e_, nx_, ny_, nz_);                                     \
+            float8 qx_, qy_, qz_;                                                                            \
+            sph_cl_load8(xs, j0, &qx_, &qy_, &qz_);                                                          \
+            const float8 dx_ = SPH_CL_MIN_IMAGE8(0, px - qx_);                                               \
+            const float8 dy_ = SPH_CL_MIN_IMAGE8(1, py - qy_);                                               \
+            float8 r2_ = dx_ * dx_;                                                                          \
+            r2_ += dy_ * dy_;                                                                                \
+            if (SPH_DIM == 3) {                                                                              \
+                const float8 dz_ = SPH_CL_MIN_IMAGE8(2, pz - qz_);                                           \
+                r2_ += dz_ * dz_;                                                                            \
+            }                                                                                                \
+            ok_ &= (r2_ >= h2) == 0; /* as the scalar test: NaN stays in */                                  \
+            if (!any(ok_)) continue;                                                                         \
+            const float8 w_ = WEIGHT8(j0) * sph_cl_kernel_w8(&k, r2_);                                       \
+            float wl_[8];                                                                                    \
+            vstore8(w_, 0, wl_);                                                                             \
+            const int8 bit_ = ok_ & (int8)(1, 2, 4, 8, 16, 32, 64, 128);                                     \
+            uint bits_ =                                                                                     \
+                (uint)(bit_.s0 | bit_.s1 | bit_.s2 | bit_.s3 | bit_.s4 | bit_.s5 | bit_.s6 | bit_.s7);       \
+            while (bits_) {                                                                                  \
+                const uint l_ = 31u - clz(bits_ & (0u - bits_));                                             \
+                bits_ &= bits_ - 1u;                                                                         \
+                sum += wl_[l_];                                                                              \
+                if (count < (uint)(K)) (list)[(K)*i + count] = j0 + l_;                                      \
+                ++count;                                                                                     \
             }                                                                                                \
         }                                                                                                    \
-    } while (0)
+    })
 #define SPH_CL_FLUID_W8_(j0) m
 #define SPH_CL_WALL_W8_(j0) vload8(0, bpsi + (j0))
 

@@ -137,23 +137,23 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
 /* The buckets of the 3^dim cells around cell (cx, cy, cz), z outermost,
  * x innermost: BODY (the variadic part, so it may hold commas) sees b_, the
  * bucket, and (nx_, ny_, nz_), the cell, wrapped on a periodic axis. The
- * buckets come from the hash's per-axis parts (sph_hash_morton_part,
+ * buckets come from the hash's per-axis parts (sph_hash_local_part,
  * sph_hash_tile_part; 3 per axis instead of a full sph_cell_hash per cell,
  * as around() in src/sph_neighbors.c), the same values. Shared by
  * SPH_CL_FOR_NEIGHBORS and the density kernel's 8-wide search. */
 #define SPH_CL_FOR_CELLS(mask, cx, cy, cz, ...)                                                              \
     do {                                                                                                     \
-        const uint sh_ = sph_hash_shift(mask);                                                               \
+        const uint sh_ = sph_hash_shift(mask, SPH_DIM);                                                               \
         const int xm_ = SPH_CL_WRAP_CELL(0, (cx)-1), xp_ = SPH_CL_WRAP_CELL(0, (cx) + 1);                    \
-        const uint mxm_ = sph_hash_morton_part(xm_, sh_, 0), txm_ = sph_hash_tile_part(xm_, sh_, 0);         \
-        const uint mx0_ = sph_hash_morton_part((cx), sh_, 0), tx0_ = sph_hash_tile_part((cx), sh_, 0);       \
-        const uint mxp_ = sph_hash_morton_part(xp_, sh_, 0), txp_ = sph_hash_tile_part(xp_, sh_, 0);         \
+        const uint mxm_ = sph_hash_local_part(xm_, sh_, 0), txm_ = sph_hash_tile_part(xm_, sh_, 0);         \
+        const uint mx0_ = sph_hash_local_part((cx), sh_, 0), tx0_ = sph_hash_tile_part((cx), sh_, 0);       \
+        const uint mxp_ = sph_hash_local_part(xp_, sh_, 0), txp_ = sph_hash_tile_part(xp_, sh_, 0);         \
         for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_) {                                                \
             const int nz_ = SPH_CL_WRAP_CELL(2, (cz) + oz_);                                                 \
-            const uint mz_ = sph_hash_morton_part(nz_, sh_, 2), tz_ = sph_hash_tile_part(nz_, sh_, 2);       \
+            const uint mz_ = sph_hash_local_part(nz_, sh_, 2), tz_ = sph_hash_tile_part(nz_, sh_, 2);       \
             for (int oy_ = -1; oy_ <= 1; ++oy_) {                                                            \
                 const int ny_ = SPH_CL_WRAP_CELL(1, (cy) + oy_);                                             \
-                const uint myz_ = sph_hash_morton_part(ny_, sh_, 1) | mz_;                                   \
+                const uint myz_ = sph_hash_local_part(ny_, sh_, 1) | mz_;                                   \
                 const uint tyz_ = sph_hash_tile_part(ny_, sh_, 1) ^ tz_;                                     \
                 for (int ox_ = -1; ox_ <= 1; ++ox_) {                                                        \
                     const int nx_ = ox_ < 0 ? xm_ : (ox_ > 0 ? xp_ : (cx));                                  \

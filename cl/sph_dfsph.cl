@@ -224,7 +224,7 @@ __kernel void dfsph_body_reaction(__global const uint *samples, uint count, __co
     for (int oz = -SPH_CL_ZR; oz <= SPH_CL_ZR; ++oz)
         for (int oy = -1; oy <= 1; ++oy)
             for (int ox = -1; ox <= 1; ++ox) {
-                const uint h = sph_cell_hash(cx + ox, cy + oy, cz + oz, mask);
+                const uint h = sph_cell_hash(cx + ox, cy + oy, cz + oz, mask, SPH_DIM);
                 int at = nbk; /* insertion into the sorted list, once */
                 while (at > 0 && buckets[at - 1] > h) --at;
                 if (at > 0 && buckets[at - 1] == h) continue;

@@ -19,7 +19,7 @@ __kernel void hash_count(__global const float *x, uint n, __constant const float
     cell[3 * i] = cx;
     cell[3 * i + 1] = cy;
     cell[3 * i + 2] = cz;
-    const uint b = sph_cell_hash(cx, cy, cz, mask);
+    const uint b = sph_cell_hash(cx, cy, cz, mask, SPH_DIM);
     bucket[i] = b;
     atomic_inc(&count[b]);
 }

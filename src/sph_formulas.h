@@ -411,62 +411,50 @@ SPH_FN float sph_collision_reaction(float m, float vn, float r2, float dx, float
 
 /* ---- spatial hash ------------------------------------------------------ */
 
-/* Spreads the low 10 bits of v to every third bit (Morton order). */
-SPH_FN sph_u32 sph_spread3(sph_u32 v)
-{
-    v &= 0x3FFu;
-    v = (v | (v << 16)) & 0x030000FFu;
-    v = (v | (v << 8)) & 0x0300F00Fu;
-    v = (v | (v << 4)) & 0x030C30C3u;
-    v = (v | (v << 2)) & 0x09249249u;
-    return v;
-}
-
 /* Hash of integer cell coordinates; table_mask = size - 1 for a power-of-two
  * table. Callers compare the true cell coordinates, so collisions cost time,
  * never correctness.
  *
- * The low bits of the coordinates (a tile of 2^s cells per axis, s = a third
- * of the table's bits) are interleaved in Morton order, so cells near each
- * other get nearby buckets and, after the counting sort by bucket, their
- * particles sit near each other in memory: the neighbour loops then hit the
- * cache instead of visiting 9 or 27 random places. The tile coordinates
- * (the high bits) go through the Teschner et al. 2003 hash and are XORed
- * on, which moves a whole tile without breaking its Morton blocks and keeps
- * distant tiles from aliasing. Measured on the 2D dam break at 64k
- * particles (AVX-512, loaded machine): the SIMD density pass went from
- * 9.6 to 8.5 ms per substep against the plain Teschner hash; the scalar
- * path stayed at 740-750 ns per particle per step (locality won back what
- * the longer hash costs). */
-SPH_FN sph_u32 sph_hash_shift(sph_u32 table_mask)
+ * The low bits of the coordinates (a tile of 2^s cells per axis, s = the
+ * table's bits / dim) index the tile row-major, x fastest, so within a tile
+ * no two cells share a bucket and the cells x-1, x, x+1 of a row have three
+ * consecutive buckets: after the counting sort by bucket their particles are
+ * one contiguous range, which the SIMD path reads as a whole
+ * (sph_neighbors.c) instead of visiting 3 buckets, and rows near each other
+ * stay near each other in memory. The tile coordinates (the high bits) go
+ * through the Teschner et al. 2003 hash and are XORed on above the x bits,
+ * which moves a whole tile's rows without breaking them and keeps distant
+ * tiles from aliasing. (This replaced a Morton order inside the tile, whose
+ * x neighbours were not contiguous.) */
+SPH_FN sph_u32 sph_hash_shift(sph_u32 table_mask, int dim)
 {
     sph_u32 bits = table_mask - ((table_mask >> 1) & 0x55555555u); /* popcount: log2(size) */
     bits = (bits & 0x33333333u) + ((bits >> 2) & 0x33333333u);
     bits = (((bits + (bits >> 4)) & 0x0F0F0F0Fu) * 0x01010101u) >> 24;
-    return bits / 3u;
+    return bits / (sph_u32)dim;
 }
 
-/* The hash is separable: one Morton part and one tile part per axis, so a
+/* The hash is separable: one local part and one tile part per axis, so a
  * neighbourhood search computes 3 of each per axis instead of 27 hashes. */
-SPH_FN sph_u32 sph_hash_morton_part(sph_i32 c, sph_u32 sh, int axis)
+SPH_FN sph_u32 sph_hash_local_part(sph_i32 c, sph_u32 sh, int axis)
 {
-    return sph_spread3((sph_u32)c & ((1u << sh) - 1u)) << axis;
+    return ((sph_u32)c & ((1u << sh) - 1u)) << (sh * (sph_u32)axis);
 }
 
 SPH_FN sph_u32 sph_hash_tile_part(sph_i32 c, sph_u32 sh, int axis)
 {
     const sph_u32 prime = axis == 0 ? 73856093u : axis == 1 ? 19349663u : 83492791u;
-    return ((sph_u32)c >> sh) * prime;
+    return (((sph_u32)c >> sh) * prime) << sh;
 }
 
-SPH_FN sph_u32 sph_cell_hash(sph_i32 cx, sph_i32 cy, sph_i32 cz, sph_u32 table_mask)
+SPH_FN sph_u32 sph_cell_hash(sph_i32 cx, sph_i32 cy, sph_i32 cz, sph_u32 table_mask, int dim)
 {
-    const sph_u32 sh = sph_hash_shift(table_mask);
-    const sph_u32 morton =
-        sph_hash_morton_part(cx, sh, 0) | sph_hash_morton_part(cy, sh, 1) | sph_hash_morton_part(cz, sh, 2);
+    const sph_u32 sh = sph_hash_shift(table_mask, dim);
+    const sph_u32 in_tile = /* not "local": an OpenCL keyword */
+        sph_hash_local_part(cx, sh, 0) | sph_hash_local_part(cy, sh, 1) | sph_hash_local_part(cz, sh, 2);
     const sph_u32 tile =
         sph_hash_tile_part(cx, sh, 0) ^ sph_hash_tile_part(cy, sh, 1) ^ sph_hash_tile_part(cz, sh, 2);
-    return (morton ^ tile) & table_mask;
+    return (in_tile ^ tile) & table_mask;
 }
 
 #endif /* SPH_FORMULAS_H */

@@ -112,7 +112,7 @@ void sph_grid_build_cells(sph_grid *g, const float *x, uint32_t i0, uint32_t i1)
     for (uint32_t i = i0; i < i1; ++i) {
         sph_i32 *c = g->cell_scratch + 3 * i;
         sph_grid_cell_of(g, x + (size_t)g->dim * i, c);
-        g->bucket[i] = sph_cell_hash(c[0], c[1], c[2], g->table_mask);
+        g->bucket[i] = sph_cell_hash(c[0], c[1], c[2], g->table_mask, g->dim);
     }
 }
 

@@ -38,13 +38,13 @@ static inline uint32_t popcount(uint32_t b)
  * most), from the separable hash's per-axis parts. */
 static uint32_t around(const sph_grid *g, const sph_i32 c[3], uint32_t out[27])
 {
-    const sph_u32 sh = sph_hash_shift(g->table_mask);
+    const sph_u32 sh = sph_hash_shift(g->table_mask, g->dim);
     const int zr = g->dim == 3 ? 1 : 0;
     sph_u32 m[3][3], t[3][3];
     for (int a = 0; a < 3; ++a)
         for (int o = -1; o <= 1; ++o) {
             const sph_i32 ca = sph_grid_wrap_cell(g, a, c[a] + o); /* a periodic axis wraps */
-            m[a][o + 1] = sph_hash_morton_part(ca, sh, a);
+            m[a][o + 1] = sph_hash_local_part(ca, sh, a);
             t[a][o + 1] = sph_hash_tile_part(ca, sh, a);
         }
     uint32_t n = 0;
@@ -65,29 +65,72 @@ static uint32_t around(const sph_grid *g, const sph_i32 c[3], uint32_t out[27])
  * (the minimum image leaves -1e30 + L at -1e30). */
 #define SPH_FAR 1e30f
 
-/* Copies the items of g's buckets around p into contiguous candidate arrays,
+/* The rows of cells around cell c as contiguous ranges [s, e) of g's sorted
+ * items, z outermost (the scalar search's order), when c is inside its hash
+ * tile: then its 3^dim neighbours share the tile, so they have distinct
+ * buckets and each row x-1, x, x+1 is three consecutive buckets
+ * (sph_cell_hash). Returns the row count (3 in 2D, 9 in 3D), or 0 at a
+ * tile's edge or a periodic seam, where around() is used instead. */
+static uint32_t row_ranges(const sph_grid *g, const sph_i32 c[3], uint32_t s[9], uint32_t e[9])
+{
+    const sph_u32 sh = sph_hash_shift(g->table_mask, g->dim), top = (1u << sh) - 2u;
+    for (int a = 0; a < g->dim; ++a) {
+        if (((sph_u32)c[a] & (top + 1u)) - 1u >= top) return 0; /* local 0 or 2^sh - 1 */
+        if (g->ncell[a] && (c[a] < 1 || c[a] + 1 >= g->ncell[a])) return 0;
+    }
+    const int zr = g->dim == 3 ? 1 : 0;
+    uint32_t n = 0;
+    for (int oz = -zr; oz <= zr; ++oz)
+        for (int oy = -1; oy <= 1; ++oy) {
+            const uint32_t b = sph_cell_hash(c[0] - 1, c[1] + oy, c[2] + oz, g->table_mask, g->dim);
+            s[n] = g->cell_start[b];
+            e[n] = g->cell_start[b + 3];
+            n += s[n] != e[n];
+        }
+    return n ? n : 1u; /* all empty: one empty range, still "handled" */
+}
+
+/* Appends items [s0, e) of the axis arrays (and weights) to the candidates at
+ * n; 0 if they would overflow. Whole vectors: the source arrays have
+ * SPH_SOA_PAD floats of slack and the check leaves a vector of room, so
+ * copying a little past e is safe; the next range or the padding overwrites
+ * it. */
+static int append_range(float *const soa[3], const float *weight, int dim, uint32_t s0, uint32_t e,
+                        float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_t *cj, uint32_t *n)
+{
+    const uint32_t at = *n;
+    if (e - s0 > SPH_NBR_CANDIDATES - SPH_WF_LANES - at) return 0;
+    for (uint32_t k = 0; k < e - s0; k += SPH_WF_LANES) {
+        wf_store(cand[0] + at + k, wf_load(soa[0] + s0 + k));
+        wf_store(cand[1] + at + k, wf_load(soa[1] + s0 + k));
+        if (dim == 3) wf_store(cand[2] + at + k, wf_load(soa[2] + s0 + k));
+        if (weight) wf_store(cw + at + k, wf_load(weight + s0 + k));
+    }
+    for (uint32_t k = 0; k < e - s0; ++k) cj[at + k] = (int32_t)(s0 + k);
+    *n = at + (e - s0);
+    return 1;
+}
+
+/* Copies the items of g's cells around p into contiguous candidate arrays,
  * padded to the lane count; returns the padded count, or UINT32_MAX if more
- * than SPH_NBR_CANDIDATES. */
+ * than SPH_NBR_CANDIDATES. Inside a hash tile a row of cells is one range;
+ * elsewhere every distinct bucket is copied once. */
 static uint32_t gather_candidates(const sph_grid *g, float *const soa[3], const float *weight, int dim,
                                   const sph_i32 cell[3], float cand[3][SPH_NBR_CANDIDATES], float *cw,
                                   int32_t *cj)
 {
-    uint32_t buckets[27], n = 0;
-    const uint32_t nbk = around(g, cell, buckets);
-    for (uint32_t q = 0; q < nbk; ++q) {
-        const uint32_t s0 = g->cell_start[buckets[q]], e = g->cell_start[buckets[q] + 1];
-        if (e - s0 > SPH_NBR_CANDIDATES - SPH_WF_LANES - n) return UINT32_MAX;
-        /* Whole vectors: the source arrays have SPH_SOA_PAD floats of slack
-         * and the check above leaves a vector of room, so copying a little
-         * past e is safe; the next range or the padding below overwrites it. */
-        for (uint32_t k = 0; k < e - s0; k += SPH_WF_LANES) {
-            wf_store(cand[0] + n + k, wf_load(soa[0] + s0 + k));
-            wf_store(cand[1] + n + k, wf_load(soa[1] + s0 + k));
-            if (dim == 3) wf_store(cand[2] + n + k, wf_load(soa[2] + s0 + k));
-            if (weight) wf_store(cw + n + k, wf_load(weight + s0 + k));
-        }
-        for (uint32_t k = s0; k < e; ++k) cj[n + k - s0] = (int32_t)k;
-        n += e - s0;
+    uint32_t n = 0, rs[9], re[9];
+    const uint32_t rows = row_ranges(g, cell, rs, re);
+    if (rows) {
+        for (uint32_t q = 0; q < rows; ++q)
+            if (!append_range(soa, weight, dim, rs[q], re[q], cand, cw, cj, &n)) return UINT32_MAX;
+    } else {
+        uint32_t buckets[27];
+        const uint32_t nbk = around(g, cell, buckets);
+        for (uint32_t q = 0; q < nbk; ++q)
+            if (!append_range(soa, weight, dim, g->cell_start[buckets[q]], g->cell_start[buckets[q] + 1], cand,
+                              cw, cj, &n))
+                return UINT32_MAX;
     }
     for (; n % SPH_WF_LANES; ++n) {
         cand[0][n] = SPH_FAR;
@@ -120,8 +163,8 @@ SPH_NBR_INLINE sph_wf wide_min_image(sph_wf dx, sph_wf period, sph_wf half, sph_
 
 /* Appends the candidates within sqrt(h2) of p, in candidate order, and adds
  * their density terms weight * W(r) to *acc (the weight is cw[k], or wconst
- * when cw is NULL) while r is in registers; 0 if the pool is full. PER is a
- * constant 0 or 1 at each call (the function is inlined), so the loop of a
+ * when cw is NULL) while r is in registers; 0 if the pool is full. PER (0 or 1)
+ * and dim are constants at each call (scan() below), so the loop of a
  * world without periodic axes has no minimum image in it; with them, the
  * stored differences are the nearest images (g's periods). */
 SPH_NBR_INLINE int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const float *cw, sph_wf wconst,
@@ -180,6 +223,19 @@ SPH_NBR_INLINE int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const floa
     return ok;
 }
 
+/* scan_candidates with the periodic flag and the dimension as constants:
+ * four inlined copies, so the vector loop has no test of either. */
+static int scan(float cand[3][SPH_NBR_CANDIDATES], const float *cw, sph_wf wconst, const int32_t *cj,
+                uint32_t count, int dim, const float *p, float h2, const wide_kernel *kern, sph_wf *acc,
+                list_out *o, const sph_grid *g)
+{
+    if (dim == 3)
+        return g->periodic ? scan_candidates(cand, cw, wconst, cj, count, 3, p, h2, kern, acc, o, 1, g)
+                           : scan_candidates(cand, cw, wconst, cj, count, 3, p, h2, kern, acc, o, 0, g);
+    return g->periodic ? scan_candidates(cand, cw, wconst, cj, count, 2, p, h2, kern, acc, o, 1, g)
+                       : scan_candidates(cand, cw, wconst, cj, count, 2, p, h2, kern, acc, o, 0, g);
+}
+
 /* Fills up to `to` with entries that contribute exactly 0: r = h. */
 static int pad(list_out *o, uint32_t to, int32_t j, int dim, float h)
 {
@@ -230,17 +286,10 @@ int sph_neighbors_build(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c
     o.limit = c->limit;
     sph_wf acc = kern->zero;
     const sph_grid *g = &w->grid; /* both grids have the same periods */
-    const int per = g->periodic;
-    if (!(per ? scan_candidates(c->fc, NULL, wf_splat(w->mass), c->fj, c->nfc, dim, p, h2, kern, &acc, &o, 1,
-                                g)
-              : scan_candidates(c->fc, NULL, wf_splat(w->mass), c->fj, c->nfc, dim, p, h2, kern, &acc, &o, 0,
-                                g)))
-        goto overflow;
+    if (!scan(c->fc, NULL, wf_splat(w->mass), c->fj, c->nfc, dim, p, h2, kern, &acc, &o, g)) goto overflow;
     const uint32_t nf = o.at - c->at, fpad = round_up(nf);
     if (!pad(&o, c->at + fpad, (int32_t)i, dim, w->h)) goto overflow;
-    if (!(per ? scan_candidates(c->bc, c->bw, kern->zero, c->bj, c->nbc, dim, p, h2, kern, &acc, &o, 1, g)
-              : scan_candidates(c->bc, c->bw, kern->zero, c->bj, c->nbc, dim, p, h2, kern, &acc, &o, 0, g)))
-        goto overflow;
+    if (c->nbc && !scan(c->bc, c->bw, kern->zero, c->bj, c->nbc, dim, p, h2, kern, &acc, &o, g)) goto overflow;
     const uint32_t nbd = o.at - c->at - fpad;
     if (!pad(&o, c->at + fpad + round_up(nbd), 0, dim, w->h)) goto overflow;
     s->off[i] = c->at;

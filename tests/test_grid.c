@@ -118,13 +118,13 @@ static void test_hash_collisions(void **state)
         const float h = 0.1f;
         sph_grid g;
         assert_int_equal(sph_grid_init(&g, &heap, dim, h, n), SPH_OK);
-        const uint32_t target = sph_cell_hash(0, 0, 0, g.table_mask);
+        const uint32_t target = sph_cell_hash(0, 0, 0, g.table_mask, dim);
         sph_i32 cells[64][3];
         int nc = 0;
         for (sph_i32 cz = dim == 3 ? -40 : 0; cz <= (dim == 3 ? 40 : 0) && nc < 64; ++cz)
             for (sph_i32 cy = -400; cy <= 400 && nc < 64; ++cy)
                 for (sph_i32 cx = -400; cx <= 400 && nc < 64; ++cx)
-                    if (sph_cell_hash(cx, cy, cz, g.table_mask) == target) {
+                    if (sph_cell_hash(cx, cy, cz, g.table_mask, dim) == target) {
                         cells[nc][0] = cx;
                         cells[nc][1] = cy;
                         cells[nc][2] = cz;

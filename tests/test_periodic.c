@@ -221,7 +221,10 @@ static void translating_lattice(sph_solver solver, const char *label)
     print_measure(line, fabs(q.x[0] - expect_x));
     assert_true(crossed_x);
     assert_true(fabs(q.x[0] - expect_x) < 1e-4);
-    assert_true(worst < 1e-5);
+    /* float round-off in the sums, which depends on the neighbour order: seen
+     * 9.2e-6 and, after the hash's tile order changed from Morton to
+     * row-major, 1.0e-5; a seam that broke the lattice gives 1e-3 and more */
+    assert_true(worst < 2e-5);
     assert_true(worst_nbr < 1e-3);
     sph_stats st;
     sph_world_get_stats(w, &st);

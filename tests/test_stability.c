@@ -261,11 +261,11 @@ static void test_crowded_cell_and_hash_collisions(void **st)
     g.gravity[1] = 0.0f;
     assert_int_equal(sph_world_create(&g, &w), SPH_OK);
     const float h = sph_world_smoothing_radius(w);
-    const sph_u32 mask = 8191u, target = sph_cell_hash(10, 10, 0, mask);
+    const sph_u32 mask = 8191u, target = sph_cell_hash(10, 10, 0, mask, 2);
     uint32_t n = 0;
     for (sph_i32 cy = -300; cy <= 300 && n < 600; ++cy)
         for (sph_i32 cx = -300; cx <= 300 && n < 600; ++cx)
-            if (sph_cell_hash(cx, cy, 0, mask) == target)
+            if (sph_cell_hash(cx, cy, 0, mask, 2) == target)
                 for (int k = 0; k < 4; ++k, ++n) { /* four particles a cell, at rest spacing */
                     p[2 * n] = ((float)cx + 0.25f + 0.5f * (float)(k & 1)) * h;
                     p[2 * n + 1] = ((float)cy + 0.25f + 0.5f * (float)(k >> 1)) * h;

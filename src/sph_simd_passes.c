@@ -284,15 +284,68 @@ static sph_wall_near wall_near(const sph_world *w, const sph_simd_state *s, uint
     return n;
 }
 
+/* sph_integrate_particle for a particle the density pass saw no wall sample
+ * near, in a world without XSPH or live bodies, with DIM a constant: the
+ * same operations in the same order, so the same bits. Returns 0 and writes
+ * nothing when the particle moves h - 3/4 dx or more (the caller then takes
+ * the general function, which searches the walls). */
+static inline int advance_free(const sph_world *w, float *x, float *v, const float *a, float dt, float margin2,
+                               float vclamp2, const int DIM, float *out_v2, int *clamped)
+{
+    float nv[3], nx[3], v2 = 0.0f, step2 = 0.0f;
+    for (int k = 0; k < DIM; ++k) {
+        nv[k] = v[k] + a[k] * dt;
+        v2 += nv[k] * nv[k];
+    }
+    *clamped = 0;
+    if (v2 > vclamp2) {
+        const float s = w->max_speed / sqrtf(v2);
+        for (int k = 0; k < DIM; ++k) nv[k] *= s;
+        v2 = vclamp2;
+        *clamped = 1;
+    }
+    for (int k = 0; k < DIM; ++k) {
+        const float step = nv[k] * dt;
+        nx[k] = x[k] + step;
+        step2 += step * step;
+    }
+    if (w->nb && !(step2 < margin2)) return 0;
+    for (int k = 0; k < DIM; ++k) {
+        x[k] = nx[k];
+        v[k] = nv[k];
+    }
+    *out_v2 = v2;
+    return 1;
+}
+
+/* sph_all_finite and sph_domain_keep's test for a world without periodic
+ * axes, on x's values in registers: reading x back as one vector right
+ * after its scalar stores stalled on store forwarding (perf: a quarter of
+ * the pass). */
+static inline int finite_inside(const sph_world *w, const float *x, const int DIM, int *finite)
+{
+    int inside = 1, fin = 1;
+    for (int k = 0; k < DIM; ++k) {
+        const float c = x[k];
+        fin &= isfinite(c) != 0;
+        inside &= (c >= w->def.domain_min[k]) & (c <= w->def.domain_max[k]);
+    }
+    *finite = fin;
+    return inside;
+}
+
 /* Symplectic Euler exactly as sph_pass_integrate (the same per-particle
- * function: speed guard and wall collision included), per chunk. */
+ * function: speed guard and wall collision included), per chunk; particles
+ * away from the walls take advance_free. */
 static void advance_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
 {
     (void)worker;
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const size_t d = sph_dim(w);
-    const float dt = s->dt;
+    const float dt = s->dt, vclamp2 = w->max_speed * w->max_speed;
+    const float margin = w->h - 0.75f * w->dx, margin2 = margin > 0.0f ? margin * margin : 0.0f;
+    const int fast = !w->xsph && !w->body_live;
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
         chunk_range(w, c, &i0, &i1);
@@ -300,13 +353,24 @@ static void advance_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
         float vmax2 = 0.0f;
         uint32_t clamped = 0;
         for (uint32_t i = i0; i < i1; ++i) {
-            float *x = w->x + d * i;
+            float *x = w->x + d * i, *v = w->v + d * i;
+            const float *a = w->a + d * i;
             float v2 = 0.0f;
-            clamped += (uint32_t)sph_integrate_particle(w, x, w->v + d * i, w->a + d * i, sph_xsph_of(w, i),
-                                                        wall_near(w, s, i), dt, &v2, NULL);
+            int cl = 0;
+            if (!(fast && !w->near_wall[i] &&
+                  (d == 2 ? advance_free(w, x, v, a, dt, margin2, vclamp2, 2, &v2, &cl)
+                          : advance_free(w, x, v, a, dt, margin2, vclamp2, 3, &v2, &cl))))
+                cl = sph_integrate_particle(w, x, v, a, sph_xsph_of(w, i), wall_near(w, s, i), dt, &v2, NULL);
+            clamped += (uint32_t)cl;
             if (v2 > vmax2) vmax2 = v2;
-            if (!sph_all_finite(x, d) || !isfinite(v2)) nonfinite = 1;
-            const int inside = sph_domain_keep(w, x);
+            int finite, inside;
+            if (w->grid.periodic) {
+                finite = sph_all_finite(x, d);
+                inside = sph_domain_keep(w, x);
+            } else {
+                inside = d == 2 ? finite_inside(w, x, 2, &finite) : finite_inside(w, x, 3, &finite);
+            }
+            if (!finite || !isfinite(v2)) nonfinite = 1;
             w->slot_map[i] = inside ? 0u : UINT32_MAX;
             out |= !inside;
         }

@@ -148,52 +148,64 @@ static void simd_density(sph_world *w, sph_substep_info *info)
     info->max_density_error = max_err;
 }
 
+#if defined(__GNUC__)
+#define SPH_SIMD_INLINE static inline __attribute__((always_inline))
+#else
+#define SPH_SIMD_INLINE static inline
+#endif
+
+/* One particle's pressure force from its list; DIM is a constant at each
+ * call, so the accumulators stay in registers (with a runtime dim they
+ * lived on the stack: perf showed the adds reading and writing memory). */
+SPH_SIMD_INLINE void pressure_one(sph_world *w, const sph_simd_state *s, const wide_kernel *k, sph_wf neg_m,
+                                  uint32_t i, const int DIM)
+{
+    const size_t base = s->off[i];
+    const float *nr = s->nr + base;
+    const int32_t *nj = s->nj + base;
+    const uint32_t fpad = s->fpad[i], bend = fpad + s->nbd[i];
+    const sph_wf pi = wf_splat(s->pterm[i]);
+    sph_wf acc[3] = {k->zero, k->zero, k->zero};
+    /* a_i -= sum_j m (p_i/rho_i^2 + p_j/rho_j^2) grad W_ij (Monaghan 1992) */
+    for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
+        const sph_wf g = wide_grad(k, wf_load(nr + q));
+        const sph_wf f = wf_mul(wf_mul(neg_m, wf_add(pi, wf_gather(s->pterm, nj + q))), g);
+        for (int d = 0; d < DIM; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
+    }
+    /* a_i -= sum_b psi_b (p_i/rho_i^2) grad W_ib (Akinci et al. 2012, eq. 10) */
+    for (uint32_t q = fpad; q < bend; q += SPH_WF_LANES) {
+        const sph_wf g = wide_grad(k, wf_load(nr + q));
+        const sph_wf f = wf_mul(wf_mul(wf_sub(k->zero, wf_gather(w->bpsi, nj + q)), pi), g);
+        for (int d = 0; d < DIM; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
+    }
+    /* the wall contact force (sph_wall_contact_factor), zero beyond one
+     * spacing: few entries, so a plain loop (padding has r = h > dx) */
+    float contact[3] = {0.0f, 0.0f, 0.0f};
+    for (uint32_t q = fpad; q < bend; ++q) {
+        const float f = sph_wall_contact_factor(nr[q], w->dx, w->contact_stiff);
+        if (f != 0.0f)
+            for (int d = 0; d < DIM; ++d) contact[d] += f * s->ndx[d][base + q];
+    }
+    for (int d = 0; d < DIM; ++d) w->a[(size_t)DIM * i + d] = w->def.gravity[d] + wf_hsum(acc[d]) + contact[d];
+}
+
 static void pressure_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
 {
     (void)worker;
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const wide_kernel k = wide_kernel_make(&w->kern);
-    const int dim = (int)sph_dim(w);
     const sph_wf neg_m = wf_splat(-w->mass);
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
         chunk_range(w, c, &i0, &i1);
         for (uint32_t i = i0; i < i1; ++i) {
-            if (s->nf[i] == SPH_NBR_OVERFLOW) {
+            if (s->nf[i] == SPH_NBR_OVERFLOW)
                 sph_pressure_one(w, i);
-                continue;
-            }
-            const size_t base = s->off[i];
-            const float *nr = s->nr + base;
-            const int32_t *nj = s->nj + base;
-            const uint32_t fpad = s->fpad[i], bend = fpad + s->nbd[i];
-            const sph_wf pi = wf_splat(s->pterm[i]);
-            sph_wf acc[3] = {k.zero, k.zero, k.zero};
-            /* a_i -= sum_j m (p_i/rho_i^2 + p_j/rho_j^2) grad W_ij (Monaghan 1992) */
-            for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
-                const sph_wf g = wide_grad(&k, wf_load(nr + q));
-                const sph_wf f = wf_mul(wf_mul(neg_m, wf_add(pi, wf_gather(s->pterm, nj + q))), g);
-                for (int d = 0; d < dim; ++d)
-                    acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
-            }
-            /* a_i -= sum_b psi_b (p_i/rho_i^2) grad W_ib (Akinci et al. 2012, eq. 10) */
-            for (uint32_t q = fpad; q < bend; q += SPH_WF_LANES) {
-                const sph_wf g = wide_grad(&k, wf_load(nr + q));
-                const sph_wf f = wf_mul(wf_mul(wf_sub(k.zero, wf_gather(w->bpsi, nj + q)), pi), g);
-                for (int d = 0; d < dim; ++d)
-                    acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
-            }
-            /* the wall contact force (sph_wall_contact_factor), zero beyond one
-             * spacing: few entries, so a plain loop (padding has r = h > dx) */
-            float contact[3] = {0.0f, 0.0f, 0.0f};
-            for (uint32_t q = fpad; q < bend; ++q) {
-                const float f = sph_wall_contact_factor(nr[q], w->dx, w->contact_stiff);
-                if (f != 0.0f)
-                    for (int d = 0; d < dim; ++d) contact[d] += f * s->ndx[d][base + q];
-            }
-            for (int d = 0; d < dim; ++d)
-                w->a[(size_t)dim * i + d] = w->def.gravity[d] + wf_hsum(acc[d]) + contact[d];
+            else if (w->dim == 2)
+                pressure_one(w, s, &k, neg_m, i, 2);
+            else
+                pressure_one(w, s, &k, neg_m, i, 3);
         }
     }
 }
@@ -205,36 +217,43 @@ static void simd_pressure(sph_world *w, sph_substep_info *info)
     sph_tasks_run(s->tasks, pressure_task, chunk_count(w), w);
 }
 
+/* One particle's viscosity term from its list, DIM constant as in pressure_one. */
+SPH_SIMD_INLINE void viscosity_one(sph_world *w, const sph_simd_state *s, const wide_kernel *k, float mu,
+                                   uint32_t i, const int DIM)
+{
+    const size_t base = s->off[i];
+    const float *nr = s->nr + base;
+    const int32_t *nj = s->nj + base;
+    const uint32_t fpad = s->fpad[i];
+    sph_wf vi[3], acc[3] = {k->zero, k->zero, k->zero};
+    for (int d = 0; d < DIM; ++d) vi[d] = wf_splat(s->vs[d][i]);
+    /* a_i += (mu / rho_i) sum_j (m / rho_j) (v_j - v_i) L(r_ij) (Mueller 2003, eq. 14) */
+    for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
+        const sph_wf f = wf_mul(wf_gather(s->mr, nj + q), wide_visc_lap(k, wf_load(nr + q)));
+        for (int d = 0; d < DIM; ++d)
+            acc[d] = wf_add(acc[d], wf_mul(f, wf_sub(wf_gather(s->vs[d], nj + q), vi[d])));
+    }
+    const float cf = mu / w->rho[i];
+    for (int d = 0; d < DIM; ++d) w->a[(size_t)DIM * i + d] += cf * wf_hsum(acc[d]);
+}
+
 static void viscosity_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
 {
     (void)worker;
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const wide_kernel k = wide_kernel_make(&w->kern);
-    const int dim = (int)sph_dim(w);
     const float mu = w->def.viscosity;
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
         chunk_range(w, c, &i0, &i1);
         for (uint32_t i = i0; i < i1; ++i) {
-            if (s->nf[i] == SPH_NBR_OVERFLOW) {
+            if (s->nf[i] == SPH_NBR_OVERFLOW)
                 sph_viscosity_one(w, i);
-                continue;
-            }
-            const size_t base = s->off[i];
-            const float *nr = s->nr + base;
-            const int32_t *nj = s->nj + base;
-            const uint32_t fpad = s->fpad[i];
-            sph_wf vi[3], acc[3] = {k.zero, k.zero, k.zero};
-            for (int d = 0; d < dim; ++d) vi[d] = wf_splat(s->vs[d][i]);
-            /* a_i += (mu / rho_i) sum_j (m / rho_j) (v_j - v_i) L(r_ij) (Mueller 2003, eq. 14) */
-            for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
-                const sph_wf f = wf_mul(wf_gather(s->mr, nj + q), wide_visc_lap(&k, wf_load(nr + q)));
-                for (int d = 0; d < dim; ++d)
-                    acc[d] = wf_add(acc[d], wf_mul(f, wf_sub(wf_gather(s->vs[d], nj + q), vi[d])));
-            }
-            const float cf = mu / w->rho[i];
-            for (int d = 0; d < dim; ++d) w->a[(size_t)dim * i + d] += cf * wf_hsum(acc[d]);
+            else if (w->dim == 2)
+                viscosity_one(w, s, &k, mu, i, 2);
+            else
+                viscosity_one(w, s, &k, mu, i, 3);
         }
         if (w->def.wall_friction > 0.0f) /* rare (validation scenes): the scalar loop */
             for (uint32_t i = i0; i < i1; ++i) sph_wall_drag_one(w, i);

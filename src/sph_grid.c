@@ -80,39 +80,50 @@ void sph_grid_free(sph_grid *g, const sph_allocator *a)
     memset(g, 0, sizeof *g);
 }
 
+/* floor(v) clamped to [-2^30, 2^30], NaN to -2^30: the values floorf and
+ * the clamps gave, without the libm call the default x86-64 build (no
+ * SSE4.1 round instruction) makes for floorf, which was most of the hash
+ * pass (measured: 1.0 ms of the 2D dam break's 1.8 ms sort at 64k). */
+static inline sph_i32 cell_floor(float v)
+{
+    if (!(v > -SPH_CELL_LIMIT)) v = -SPH_CELL_LIMIT;
+    if (v > SPH_CELL_LIMIT) v = SPH_CELL_LIMIT;
+    const sph_i32 t = (sph_i32)v; /* toward zero */
+    return t - ((float)t > v);
+}
+
 void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3])
 {
     if (g->periodic) {
         for (int d = 0; d < 3; ++d) {
             const sph_i32 n = g->ncell[d];
-            float c;
             if (n) { /* 0 .. n-1; the last cell is the wider one; NaN goes to 0 */
-                c = floorf(sph_wrap_offset(p[d] - g->origin[d], g->period[d]) * g->inv_cell);
-                if (!(c >= 0.0f)) c = 0.0f;
-                if (c > (float)(n - 1)) c = (float)(n - 1);
+                sph_i32 c = cell_floor(sph_wrap_offset(p[d] - g->origin[d], g->period[d]) * g->inv_cell);
+                if (c < 0) c = 0;
+                if (c > n - 1) c = n - 1;
+                out_cell[d] = c;
             } else {
-                c = d < g->dim ? floorf(p[d] * g->inv_cell) : 0.0f;
-                if (!(c > -SPH_CELL_LIMIT)) c = -SPH_CELL_LIMIT;
-                if (c > SPH_CELL_LIMIT) c = SPH_CELL_LIMIT;
+                out_cell[d] = d < g->dim ? cell_floor(p[d] * g->inv_cell) : 0;
             }
-            out_cell[d] = (sph_i32)c;
         }
         return;
     }
-    for (int d = 0; d < 3; ++d) {
-        float c = d < g->dim ? floorf(p[d] * g->inv_cell) : 0.0f;
-        if (!(c > -SPH_CELL_LIMIT)) c = -SPH_CELL_LIMIT; /* also maps NaN somewhere valid */
-        if (c > SPH_CELL_LIMIT) c = SPH_CELL_LIMIT;
-        out_cell[d] = (sph_i32)c;
-    }
+    out_cell[0] = cell_floor(p[0] * g->inv_cell);
+    out_cell[1] = cell_floor(p[1] * g->inv_cell);
+    out_cell[2] = g->dim == 3 ? cell_floor(p[2] * g->inv_cell) : 0;
 }
 
 void sph_grid_build_cells(sph_grid *g, const float *x, uint32_t i0, uint32_t i1)
 {
+    /* locals: the stores below may alias g's fields, which kept the mask
+     * reloaded and the tile shift recomputed per item */
+    const uint32_t mask = g->table_mask, dim = (uint32_t)g->dim;
+    sph_i32 *const cells = g->cell_scratch;
+    uint32_t *const bucket = g->bucket;
     for (uint32_t i = i0; i < i1; ++i) {
-        sph_i32 *c = g->cell_scratch + 3 * i;
-        sph_grid_cell_of(g, x + (size_t)g->dim * i, c);
-        g->bucket[i] = sph_cell_hash(c[0], c[1], c[2], g->table_mask, g->dim);
+        sph_i32 *c = cells + 3 * i;
+        sph_grid_cell_of(g, x + (size_t)dim * i, c);
+        bucket[i] = sph_cell_hash(c[0], c[1], c[2], mask, (int)dim);
     }
 }
 
@@ -125,17 +136,17 @@ void sph_grid_build(sph_grid *g, const float *x, uint32_t n)
 void sph_grid_build_sort(sph_grid *g, uint32_t n)
 {
     const uint32_t table = g->table_mask + 1;
-    uint32_t *start = g->cell_start;
-    memset(start, 0, ((size_t)table + 1) * sizeof(uint32_t));
-    for (uint32_t i = 0; i < n; ++i) start[g->bucket[i] + 1]++;
-    for (uint32_t b = 0; b < table; ++b) start[b + 1] += start[b]; /* prefix sum */
-    /* Stable scatter: bucket b's items land in [start[b], start[b+1]) in input
-     * order. start[b] is used as the cursor, then restored from start[b+1]. */
-    for (uint32_t i = 0; i < n; ++i) {
-        uint32_t k = start[g->bucket[i]]++;
-        g->perm[k] = i;
+    uint32_t *const start = g->cell_start, *const bucket = g->bucket, *const perm = g->perm;
+    memset(start, 0, (size_t)table * sizeof(uint32_t));
+    for (uint32_t i = 0; i < n; ++i) start[bucket[i]]++;
+    for (uint32_t b = 1; b < table; ++b) start[b] += start[b - 1]; /* start[b]: end of bucket b */
+    start[table] = n;
+    /* Stable scatter from the back: the last item of bucket b takes the
+     * last slot, and each decrement moves start[b] down, so it ends at the
+     * bucket's first slot with no restoring pass. */
+    for (uint32_t i = n; i-- > 0;) {
+        const uint32_t k = --start[bucket[i]];
+        perm[k] = i;
         memcpy(g->cell + 3 * k, g->cell_scratch + 3 * i, 3 * sizeof(sph_i32));
     }
-    for (uint32_t b = table; b > 0; --b) start[b] = start[b - 1];
-    start[0] = 0;
 }

@@ -32,6 +32,42 @@ struct sph_tasks {
     uint32_t worker_ids; /* hands out worker_index 1.. to pool threads */
 };
 
+/* A pass takes tens of microseconds to a few milliseconds and the next one
+ * follows at once, so a waiting thread first spins a while on the counter it
+ * waits for, outside the lock, before it sleeps on the condition variable:
+ * a futex wake-up costs about as much as the smaller passes (reorder and
+ * write-back) take, and a step has ten passes. The spin is bounded (about
+ * 2000 pauses, 10-100 us), so an idle world's pool threads still sleep.
+ * Compilers without GNU atomics only sleep. */
+#if defined(__GNUC__)
+#define SPH_SPIN_ITERS 2000
+#define SPH_LOAD(p) __atomic_load_n((p), __ATOMIC_ACQUIRE)
+#define SPH_STORE(p, v) __atomic_store_n((p), (v), __ATOMIC_RELEASE)
+#if defined(__x86_64__) || defined(__i386__)
+#define SPH_CPU_RELAX() __builtin_ia32_pause()
+#elif defined(__aarch64__)
+#define SPH_CPU_RELAX() __asm__ __volatile__("yield")
+#else
+#define SPH_CPU_RELAX() ((void)0)
+#endif
+#else
+#define SPH_SPIN_ITERS 0
+#define SPH_LOAD(p) (*(p))
+#define SPH_STORE(p, v) (*(p) = (v))
+#define SPH_CPU_RELAX() ((void)0)
+#endif
+
+/* Spins (mu not held) while *word == value, at most SPH_SPIN_ITERS times. */
+static void spin_while_equal_u64(const uint64_t *word, uint64_t value)
+{
+    for (int k = 0; k < SPH_SPIN_ITERS && SPH_LOAD(word) == value; ++k) SPH_CPU_RELAX();
+}
+
+static void spin_while_below(const uint32_t *word, uint32_t target)
+{
+    for (int k = 0; k < SPH_SPIN_ITERS && SPH_LOAD(word) < target; ++k) SPH_CPU_RELAX();
+}
+
 /* Takes ranges of the current job until none is left; call with mu held. */
 static void run_ranges(sph_tasks *t, uint32_t worker)
 {
@@ -44,7 +80,7 @@ static void run_ranges(sph_tasks *t, uint32_t worker)
         pthread_mutex_unlock(&t->mu);
         fn(start, end, worker, ctx);
         pthread_mutex_lock(&t->mu);
-        t->finished += end - start;
+        SPH_STORE(&t->finished, t->finished + (end - start));
         if (t->finished == t->count) pthread_cond_broadcast(&t->done);
     }
 }
@@ -56,6 +92,11 @@ static void *pool_main(void *arg)
     const uint32_t worker = ++t->worker_ids;
     uint64_t seen = t->generation;
     for (;;) {
+        if (!t->quit && t->generation == seen) {
+            pthread_mutex_unlock(&t->mu);
+            spin_while_equal_u64(&t->generation, seen);
+            pthread_mutex_lock(&t->mu);
+        }
         while (!t->quit && t->generation == seen) pthread_cond_wait(&t->wake, &t->mu);
         if (t->quit) break;
         seen = t->generation;
@@ -146,9 +187,14 @@ void sph_tasks_run(sph_tasks *t, sph_task_fn *fn, uint32_t count, void *ctx)
     /* a few ranges per worker balances load; the split never changes results */
     t->grain = count / (4 * t->workers);
     if (t->grain < 1) t->grain = 1;
-    t->generation++;
+    SPH_STORE(&t->generation, t->generation + 1);
     pthread_cond_broadcast(&t->wake);
     run_ranges(t, 0);
+    if (t->finished < t->count) {
+        pthread_mutex_unlock(&t->mu);
+        spin_while_below(&t->finished, t->count);
+        pthread_mutex_lock(&t->mu);
+    }
     while (t->finished < t->count) pthread_cond_wait(&t->done, &t->mu);
     t->fn = NULL;
     pthread_mutex_unlock(&t->mu);

@@ -87,44 +87,97 @@ inline int8 sph_cl_cell_match8(__global const int *cells, uint j0, uint e, int n
     return ok;
 }
 
-/* Every item within h of (px, py, pz) in the 3^dim cells around it, in the
- * order of SPH_CL_FOR_NEIGHBORS (the same separable hash): sum += weight *
- * W(r2), the weight WEIGHT8(j0) (a float8), and the item listed in
- * list[K i + c] for c < K, count counting them. The lanes within h are then
- * taken one by one, lowest first: a chain over every lane cost more than the
- * scalar loop (one add after another, 4 cycles each). */
-#define SPH_CL_SEARCH8(start, cells, xs, mask, WEIGHT8, list, K, sum, count)                                 \
-    SPH_CL_FOR_CELLS(mask, cx, cy, cz, {                                                                     \
-        const uint e_ = (start)[b_ + 1];                                                                     \
-        for (uint j0 = (start)[b_]; j0 < e_; j0 += 8u) {                                                     \
-            int8 ok_ = sph_cl_cell_match8(cells, j0, e_, nx_, ny_, nz_);                                     \
-            float8 qx_, qy_, qz_;                                                                            \
-            sph_cl_load8(xs, j0, &qx_, &qy_, &qz_);                                                          \
-            const float8 dx_ = SPH_CL_MIN_IMAGE8(0, px - qx_);                                               \
-            const float8 dy_ = SPH_CL_MIN_IMAGE8(1, py - qy_);                                               \
-            float8 r2_ = dx_ * dx_;                                                                          \
-            r2_ += dy_ * dy_;                                                                                \
-            if (SPH_DIM == 3) {                                                                              \
-                const float8 dz_ = SPH_CL_MIN_IMAGE8(2, pz - qz_);                                           \
-                r2_ += dz_ * dz_;                                                                            \
-            }                                                                                                \
-            ok_ &= (r2_ >= h2) == 0; /* as the scalar test: NaN stays in */                                  \
-            if (!any(ok_)) continue;                                                                         \
-            const float8 w_ = WEIGHT8(j0) * sph_cl_kernel_w8(&k, r2_);                                       \
-            float wl_[8];                                                                                    \
-            vstore8(w_, 0, wl_);                                                                             \
-            const int8 bit_ = ok_ & (int8)(1, 2, 4, 8, 16, 32, 64, 128);                                     \
-            uint bits_ =                                                                                     \
-                (uint)(bit_.s0 | bit_.s1 | bit_.s2 | bit_.s3 | bit_.s4 | bit_.s5 | bit_.s6 | bit_.s7);       \
-            while (bits_) {                                                                                  \
-                const uint l_ = 31u - clz(bits_ & (0u - bits_));                                             \
-                bits_ &= bits_ - 1u;                                                                         \
-                sum += wl_[l_];                                                                              \
-                if (count < (uint)(K)) (list)[(K)*i + count] = j0 + l_;                                      \
-                ++count;                                                                                     \
-            }                                                                                                \
+/* -1 in the lanes of items j0 + l < e whose cell is (cx - 1 .. cx + 1, ny, nz):
+ * the three cells of a row, read as one range. */
+inline int8 sph_cl_row_match8(__global const int *cells, uint j0, uint e, int cx, int ny, int nz)
+{
+    const int8 a = vload8(0, cells + 3 * j0), b = vload8(1, cells + 3 * j0), c = vload8(2, cells + 3 * j0);
+    const int8 qx = (int8)(a.s0, a.s3, a.s6, b.s1, b.s4, b.s7, c.s2, c.s5);
+    const int8 qy = (int8)(a.s1, a.s4, a.s7, b.s2, b.s5, c.s0, c.s3, c.s6);
+    int8 ok = (as_uint8(qx - (cx - 1)) <= 2u) & (qy == ny) & ((int8)(0, 1, 2, 3, 4, 5, 6, 7) < (int)(e - j0));
+#if SPH_DIM == 3
+    const int8 qz = (int8)(a.s2, a.s5, b.s0, b.s3, b.s6, c.s1, c.s4, c.s7);
+    ok &= qz == nz;
+#else
+    (void)nz;
+#endif
+    return ok;
+}
+
+/* 1 when cell (cx, cy, cz) is inside its hash tile and away from a periodic
+ * seam: its 3^dim neighbours then have distinct buckets and each row
+ * x-1, x, x+1 is three consecutive ones (sph_cell_hash), so a row's items
+ * are one contiguous range, in the order the cell-by-cell search visits
+ * them (as row_ranges in src/sph_neighbors.c). */
+inline int sph_cl_tile_interior(uint mask, int cx, int cy, int cz)
+{
+    const uint sh = sph_hash_shift(mask, SPH_DIM), top = (1u << sh) - 2u;
+    int ok = (((uint)cx & (top + 1u)) - 1u < top) & (((uint)cy & (top + 1u)) - 1u < top);
+    ok &= (SPH_CL_WRAP_CELL(0, cx - 1) == cx - 1) & (SPH_CL_WRAP_CELL(0, cx + 1) == cx + 1);
+    ok &= (SPH_CL_WRAP_CELL(1, cy - 1) == cy - 1) & (SPH_CL_WRAP_CELL(1, cy + 1) == cy + 1);
+#if SPH_DIM == 3
+    ok &= (((uint)cz & (top + 1u)) - 1u < top);
+    ok &= (SPH_CL_WRAP_CELL(2, cz - 1) == cz - 1) & (SPH_CL_WRAP_CELL(2, cz + 1) == cz + 1);
+#endif
+    return ok;
+}
+
+/* Items j0 .. e of one bucket or row, 8 at a time, lanes kept where MATCH8
+ * (an int8 of j0) holds and r < h: sum += weight * W(r2), the weight
+ * WEIGHT8(j0) (a float8), and the item listed in list[K i + c] for c < K,
+ * count counting them. The lanes within h are taken one by one, lowest
+ * first: a chain over every lane cost more than the scalar loop (one add
+ * after another, 4 cycles each). */
+#define SPH_CL_SCAN8_(first, e_, MATCH8, xs, WEIGHT8, list, K, sum, count)                                  \
+    for (uint j0 = (first); j0 < (e_); j0 += 8u) {                                                           \
+        int8 ok_ = MATCH8;                                                                                   \
+        float8 qx_, qy_, qz_;                                                                                \
+        sph_cl_load8(xs, j0, &qx_, &qy_, &qz_);                                                              \
+        const float8 dx_ = SPH_CL_MIN_IMAGE8(0, px - qx_);                                                   \
+        const float8 dy_ = SPH_CL_MIN_IMAGE8(1, py - qy_);                                                   \
+        float8 r2_ = dx_ * dx_;                                                                              \
+        r2_ += dy_ * dy_;                                                                                    \
+        if (SPH_DIM == 3) {                                                                                  \
+            const float8 dz_ = SPH_CL_MIN_IMAGE8(2, pz - qz_);                                               \
+            r2_ += dz_ * dz_;                                                                                \
         }                                                                                                    \
-    })
+        ok_ &= (r2_ >= h2) == 0; /* as the scalar test: NaN stays in */                                      \
+        if (!any(ok_)) continue;                                                                             \
+        const float8 w_ = WEIGHT8(j0) * sph_cl_kernel_w8(&k, r2_);                                           \
+        float wl_[8];                                                                                        \
+        vstore8(w_, 0, wl_);                                                                                 \
+        const int8 bit_ = ok_ & (int8)(1, 2, 4, 8, 16, 32, 64, 128);                                         \
+        uint bits_ = (uint)(bit_.s0 | bit_.s1 | bit_.s2 | bit_.s3 | bit_.s4 | bit_.s5 | bit_.s6 | bit_.s7);  \
+        while (bits_) {                                                                                      \
+            const uint l_ = 31u - clz(bits_ & (0u - bits_));                                                 \
+            bits_ &= bits_ - 1u;                                                                             \
+            sum += wl_[l_];                                                                                  \
+            if (count < (uint)(K)) (list)[(K)*i + count] = j0 + l_;                                          \
+            ++count;                                                                                         \
+        }                                                                                                    \
+    }
+
+/* Every item within h of (px, py, pz) in the 3^dim cells around it, in the
+ * order of SPH_CL_FOR_NEIGHBORS (the same separable hash), so rho, the
+ * counts and the lists are bitwise those of the sequential loop: a row of
+ * cells at a time inside a hash tile (3 ranges in 2D, 9 in 3D, instead of
+ * 9 or 27 buckets), bucket by bucket elsewhere. */
+#define SPH_CL_SEARCH8(start, cells, xs, mask, WEIGHT8, list, K, sum, count)                                 \
+    if (sph_cl_tile_interior(mask, cx, cy, cz)) {                                                            \
+        for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_)                                                  \
+            for (int oy_ = -1; oy_ <= 1; ++oy_) {                                                            \
+                const int ny_ = cy + oy_, nz_ = cz + oz_;                                                    \
+                const uint b_ = sph_cell_hash(cx - 1, ny_, nz_, mask, SPH_DIM);                              \
+                const uint e_ = (start)[b_ + 3];                                                             \
+                SPH_CL_SCAN8_((start)[b_], e_, sph_cl_row_match8(cells, j0, e_, cx, ny_, nz_), xs, WEIGHT8,  \
+                              list, K, sum, count)                                                           \
+            }                                                                                                \
+    } else                                                                                                   \
+        SPH_CL_FOR_CELLS(mask, cx, cy, cz, {                                                                 \
+            const uint e_ = (start)[b_ + 1];                                                                 \
+            SPH_CL_SCAN8_((start)[b_], e_, sph_cl_cell_match8(cells, j0, e_, nx_, ny_, nz_), xs, WEIGHT8,    \
+                          list, K, sum, count)                                                               \
+        })
 #define SPH_CL_FLUID_W8_(j0) m
 #define SPH_CL_WALL_W8_(j0) vload8(0, bpsi + (j0))
 

@@ -184,8 +184,11 @@ void sph_tasks_run(sph_tasks *t, sph_task_fn *fn, uint32_t count, void *ctx)
     t->count = count;
     t->next = 0;
     t->finished = 0;
-    /* a few ranges per worker balances load; the split never changes results */
-    t->grain = count / (4 * t->workers);
+    /* 16 ranges per worker balance the load (4 left one thread idle for up to
+     * an eighth of a pass: 2D dam 64k, 2 threads, 1.42-1.60x over one thread
+     * with 4, 1.48-1.99x with 16, in pairs of runs); the split never changes
+     * results */
+    t->grain = count / (16 * t->workers);
     if (t->grain < 1) t->grain = 1;
     SPH_STORE(&t->generation, t->generation + 1);
     pthread_cond_broadcast(&t->wake);

@@ -113,10 +113,37 @@ void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3])
     out_cell[2] = g->dim == 3 ? cell_floor(p[2] * g->inv_cell) : 0;
 }
 
+/* Cells and buckets of items [i0, i1) with the dimension a constant (DIM),
+ * for grids without periodic axes: straight-line code the compiler can
+ * schedule (through sph_grid_cell_of it was a tenth of the SIMD step,
+ * perf). The same values as sph_grid_cell_of and sph_cell_hash. */
+static inline void build_cells_plain(sph_grid *g, const float *x, uint32_t i0, uint32_t i1, const int DIM)
+{
+    const uint32_t mask = g->table_mask;
+    const float inv = g->inv_cell;
+    sph_i32 *const cells = g->cell_scratch;
+    uint32_t *const bucket = g->bucket;
+    for (uint32_t i = i0; i < i1; ++i) {
+        const float *p = x + (size_t)DIM * i;
+        const sph_i32 cx = cell_floor(p[0] * inv), cy = cell_floor(p[1] * inv);
+        const sph_i32 cz = DIM == 3 ? cell_floor(p[2] * inv) : 0;
+        cells[3 * i] = cx;
+        cells[3 * i + 1] = cy;
+        cells[3 * i + 2] = cz;
+        bucket[i] = sph_cell_hash(cx, cy, cz, mask, DIM);
+    }
+}
+
 void sph_grid_build_cells(sph_grid *g, const float *x, uint32_t i0, uint32_t i1)
 {
-    /* locals: the stores below may alias g's fields, which kept the mask
-     * reloaded and the tile shift recomputed per item */
+    if (!g->periodic) {
+        if (g->dim == 2)
+            build_cells_plain(g, x, i0, i1, 2);
+        else
+            build_cells_plain(g, x, i0, i1, 3);
+        return;
+    }
+    /* locals: the stores below may alias g's fields */
     const uint32_t mask = g->table_mask, dim = (uint32_t)g->dim;
     sph_i32 *const cells = g->cell_scratch;
     uint32_t *const bucket = g->bucket;

@@ -49,6 +49,7 @@ typedef struct sph_simd_state {
     sph_simd_chunk *chunks; /* one per SPH_SIMD_CHUNK particles */
     sph_tasks *tasks;
     float dt; /* the integrate pass's dt, read by its second task */
+    int visc_fused; /* the pressure pass did this substep's viscosity (simd_pressure) */
 } sph_simd_state;
 
 /* Where a task is in building one chunk's lists: the pool cursor and the

@@ -154,23 +154,34 @@ static void simd_density(sph_world *w, sph_substep_info *info)
 #define SPH_SIMD_INLINE static inline
 #endif
 
-/* One particle's pressure force from its list; DIM is a constant at each
- * call, so the accumulators stay in registers (with a runtime dim they
- * lived on the stack: perf showed the adds reading and writing memory). */
+/* One particle's pressure force from its list and, with VISC, its viscosity
+ * term from the same entries (the viscosity pass then has nothing left to
+ * do: one pass over the lists instead of two, as the OpenCL pressure kernel
+ * does); the additions to a are those of the two passes, in their order, so
+ * the bits are the same. DIM and VISC are constants at each call, so the
+ * accumulators stay in registers (with a runtime dim they lived on the
+ * stack: perf showed the adds reading and writing memory). */
 SPH_SIMD_INLINE void pressure_one(sph_world *w, const sph_simd_state *s, const wide_kernel *k, sph_wf neg_m,
-                                  uint32_t i, const int DIM)
+                                  uint32_t i, const int DIM, const int VISC)
 {
     const size_t base = s->off[i];
     const float *nr = s->nr + base;
     const int32_t *nj = s->nj + base;
     const uint32_t fpad = s->fpad[i], bend = fpad + s->nbd[i];
     const sph_wf pi = wf_splat(s->pterm[i]);
-    sph_wf acc[3] = {k->zero, k->zero, k->zero};
-    /* a_i -= sum_j m (p_i/rho_i^2 + p_j/rho_j^2) grad W_ij (Monaghan 1992) */
+    sph_wf acc[3] = {k->zero, k->zero, k->zero}, vacc[3] = {k->zero, k->zero, k->zero}, vi[3];
+    if (VISC)
+        for (int d = 0; d < DIM; ++d) vi[d] = wf_splat(s->vs[d][i]);
     for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
-        const sph_wf g = wide_grad(k, wf_load(nr + q));
+        /* a_i -= sum_j m (p_i/rho_i^2 + p_j/rho_j^2) grad W_ij (Monaghan 1992) */
+        const sph_wf r = wf_load(nr + q), g = wide_grad(k, r);
         const sph_wf f = wf_mul(wf_mul(neg_m, wf_add(pi, wf_gather(s->pterm, nj + q))), g);
         for (int d = 0; d < DIM; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
+        if (VISC) { /* a_i += (mu / rho_i) sum_j (m / rho_j) (v_j - v_i) L(r_ij) (Mueller 2003, eq. 14) */
+            const sph_wf fv = wf_mul(wf_gather(s->mr, nj + q), wide_visc_lap(k, r));
+            for (int d = 0; d < DIM; ++d)
+                vacc[d] = wf_add(vacc[d], wf_mul(fv, wf_sub(wf_gather(s->vs[d], nj + q), vi[d])));
+        }
     }
     /* a_i -= sum_b psi_b (p_i/rho_i^2) grad W_ib (Akinci et al. 2012, eq. 10) */
     for (uint32_t q = fpad; q < bend; q += SPH_WF_LANES) {
@@ -186,38 +197,16 @@ SPH_SIMD_INLINE void pressure_one(sph_world *w, const sph_simd_state *s, const w
         if (f != 0.0f)
             for (int d = 0; d < DIM; ++d) contact[d] += f * s->ndx[d][base + q];
     }
-    for (int d = 0; d < DIM; ++d) w->a[(size_t)DIM * i + d] = w->def.gravity[d] + wf_hsum(acc[d]) + contact[d];
-}
-
-static void pressure_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
-{
-    (void)worker;
-    sph_world *w = (sph_world *)ctx;
-    sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    const wide_kernel k = wide_kernel_make(&w->kern);
-    const sph_wf neg_m = wf_splat(-w->mass);
-    for (uint32_t c = c0; c < c1; ++c) {
-        uint32_t i0, i1;
-        chunk_range(w, c, &i0, &i1);
-        for (uint32_t i = i0; i < i1; ++i) {
-            if (s->nf[i] == SPH_NBR_OVERFLOW)
-                sph_pressure_one(w, i);
-            else if (w->dim == 2)
-                pressure_one(w, s, &k, neg_m, i, 2);
-            else
-                pressure_one(w, s, &k, neg_m, i, 3);
-        }
+    float *a = w->a + (size_t)DIM * i;
+    for (int d = 0; d < DIM; ++d) a[d] = w->def.gravity[d] + wf_hsum(acc[d]) + contact[d];
+    if (VISC) {
+        const float cf = w->def.viscosity / w->rho[i];
+        for (int d = 0; d < DIM; ++d) a[d] += cf * wf_hsum(vacc[d]);
     }
 }
 
-static void simd_pressure(sph_world *w, sph_substep_info *info)
-{
-    (void)info;
-    sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    sph_tasks_run(s->tasks, pressure_task, chunk_count(w), w);
-}
-
-/* One particle's viscosity term from its list, DIM constant as in pressure_one. */
+/* One particle's viscosity term from its list, DIM constant as in pressure_one
+ * (the DFSPH solver's viscosity pass, which has no pressure pass before it). */
 SPH_SIMD_INLINE void viscosity_one(sph_world *w, const sph_simd_state *s, const wide_kernel *k, float mu,
                                    uint32_t i, const int DIM)
 {
@@ -235,6 +224,49 @@ SPH_SIMD_INLINE void viscosity_one(sph_world *w, const sph_simd_state *s, const 
     }
     const float cf = mu / w->rho[i];
     for (int d = 0; d < DIM; ++d) w->a[(size_t)DIM * i + d] += cf * wf_hsum(acc[d]);
+}
+
+static void pressure_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    (void)worker;
+    sph_world *w = (sph_world *)ctx;
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    const wide_kernel k = wide_kernel_make(&w->kern);
+    const sph_wf neg_m = wf_splat(-w->mass);
+    const int visc = s->visc_fused, d3 = w->dim == 3;
+    for (uint32_t c = c0; c < c1; ++c) {
+        uint32_t i0, i1;
+        chunk_range(w, c, &i0, &i1);
+        for (uint32_t i = i0; i < i1; ++i) {
+            if (s->nf[i] == SPH_NBR_OVERFLOW) {
+                sph_pressure_one(w, i);
+                if (visc) sph_viscosity_one(w, i);
+            } else if (visc) {
+                if (d3)
+                    pressure_one(w, s, &k, neg_m, i, 3, 1);
+                else
+                    pressure_one(w, s, &k, neg_m, i, 2, 1);
+            } else if (d3) {
+                pressure_one(w, s, &k, neg_m, i, 3, 0);
+            } else {
+                pressure_one(w, s, &k, neg_m, i, 2, 0);
+            }
+        }
+        if (visc && w->def.wall_friction > 0.0f) /* as viscosity_task */
+            for (uint32_t i = i0; i < i1; ++i) sph_wall_drag_one(w, i);
+    }
+}
+
+/* The pressure pass; with viscosity on, it also does the viscosity pass's
+ * work (pressure_one), which the viscosity pass that follows in the same
+ * substep then skips, so the pass timings put viscosity's time in
+ * pressure's. */
+static void simd_pressure(sph_world *w, sph_substep_info *info)
+{
+    (void)info;
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    s->visc_fused = (w->def.effects & SPH_EFFECT_VISCOSITY) != 0;
+    sph_tasks_run(s->tasks, pressure_task, chunk_count(w), w);
 }
 
 static void viscosity_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
@@ -264,6 +296,10 @@ static void simd_viscosity(sph_world *w, sph_substep_info *info)
 {
     (void)info;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    if (s->visc_fused) { /* this substep's pressure pass did it */
+        s->visc_fused = 0;
+        return;
+    }
     sph_tasks_run(s->tasks, viscosity_task, chunk_count(w), w);
 }
 

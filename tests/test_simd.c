@@ -227,10 +227,11 @@ static void test_position_parity_3d(void **state)
  * the 200-step position check (chaos-limited) does not. */
 #define VEL_REL_TOL 1e-3
 
-static void check_velocity_parity(const scene *sc, sph_kernel kernel)
+static void check_velocity_parity_friction(const scene *sc, sph_kernel kernel, float wall_friction)
 {
     sph_world_def ds = scene_def(sc, SPH_BACKEND_SCALAR, kernel),
                   dv = scene_def(sc, SPH_BACKEND_SIMD, kernel);
+    ds.wall_friction = dv.wall_friction = wall_friction;
     sph_world *a = make_scene(&ds), *b = make_scene(&dv);
     run_steps_dt(a, 40, 1.0f / 4000.0f);
     run_steps_dt(b, 40, 1.0f / 4000.0f);
@@ -252,6 +253,20 @@ static void check_velocity_parity(const scene *sc, sph_kernel kernel)
     free_state(&sb);
     sph_world_destroy(a);
     sph_world_destroy(b);
+}
+
+static void check_velocity_parity(const scene *sc, sph_kernel kernel)
+{
+    check_velocity_parity_friction(sc, kernel, 0.0f);
+}
+
+/* The wall drag (def.wall_friction) runs after the viscosity sum, which the
+ * SIMD pressure pass does in the same loop when viscosity is on. */
+static void test_velocity_parity_wall_friction(void **state)
+{
+    (void)state;
+    check_velocity_parity_friction(&scene_2d, SPH_KERNEL_WENDLAND_C2, 1.0f);
+    check_velocity_parity_friction(&scene_3d, SPH_KERNEL_WENDLAND_C2, 1.0f);
 }
 
 static void test_velocity_parity(void **state)
@@ -789,6 +804,7 @@ int main(void)
         cmocka_unit_test(test_position_parity_2d),
         cmocka_unit_test(test_position_parity_3d),
         cmocka_unit_test(test_velocity_parity),
+        cmocka_unit_test(test_velocity_parity_wall_friction),
         cmocka_unit_test(test_effects_parity),
         cmocka_unit_test(test_surface_accel_parity_2d),
         cmocka_unit_test(test_surface_accel_parity_3d),

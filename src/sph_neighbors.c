@@ -23,6 +23,18 @@
 
 uint32_t sph_neighbors_lanes(void) { return SPH_WF_LANES; }
 
+/* Where a task is in building one chunk's lists: the pool cursor and the
+ * candidates around the last cell seen (particles of one cell are
+ * consecutive after the sort, so they share one gather of candidates). */
+typedef struct sph_nbr_cursor {
+    uint32_t at, limit; /* next free entry of the chunk's pool, its end */
+    int have_cell, direct;
+    sph_i32 cell[3];
+    uint32_t nfc, nbc; /* fluid / boundary candidates, padded to the lane count */
+    float fc[3][SPH_NBR_CANDIDATES], bc[3][SPH_NBR_CANDIDATES], bw[SPH_NBR_CANDIDATES];
+    int32_t fj[SPH_NBR_CANDIDATES], bj[SPH_NBR_CANDIDATES];
+} sph_nbr_cursor;
+
 static inline uint32_t popcount(uint32_t b)
 {
 #if defined(__GNUC__)
@@ -250,14 +262,16 @@ static int pad(list_out *o, uint32_t to, int32_t j, int dim, float h)
 
 static uint32_t round_up(uint32_t v) { return (v + SPH_WF_LANES - 1u) / SPH_WF_LANES * SPH_WF_LANES; }
 
-void sph_neighbors_begin(const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor *c)
+static void cursor_begin(const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor *c)
 {
     c->at = chunk * SPH_SIMD_CHUNK * s->slots;
     c->limit = c->at + SPH_SIMD_CHUNK * s->slots;
     c->have_cell = 0;
 }
 
-void sph_neighbors_candidates(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, uint32_t i)
+/* Gathers the candidates around particle i's cell into the cursor, unless
+ * the cursor holds them already (the previous particle shared the cell). */
+static inline void cursor_candidates(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, uint32_t i)
 {
     const int dim = w->dim;
     const sph_i32 *cell =
@@ -270,13 +284,15 @@ void sph_neighbors_candidates(const sph_world *w, sph_simd_state *s, sph_nbr_cur
     c->direct = c->nfc == UINT32_MAX || c->nbc == UINT32_MAX;
 }
 
-int sph_neighbors_build(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, const wide_kernel *kern,
-                        uint32_t i, float *out_rho)
+/* Particle i's list and density sum; 0 (nf[i] = SPH_NBR_OVERFLOW) when it
+ * does not fit. */
+static inline int build_one(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, const wide_kernel *kern,
+                            uint32_t i, float *out_rho)
 {
     const int dim = w->dim;
     const float *p = w->x + (size_t)dim * i;
     const float h2 = w->h * w->h;
-    sph_neighbors_candidates(w, s, c, i);
+    cursor_candidates(w, s, c, i);
     if (c->direct) goto overflow; /* a crowded neighbourhood: the scalar pass */
     list_out o;
     o.nj = s->nj;
@@ -302,4 +318,15 @@ int sph_neighbors_build(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c
 overflow:
     s->nf[i] = SPH_NBR_OVERFLOW;
     return 0;
+}
+
+void sph_neighbors_build_chunk(const sph_world *w, sph_simd_state *s, const wide_kernel *kern, uint32_t chunk,
+                               float *rho)
+{
+    sph_nbr_cursor cur;
+    uint32_t i0, i1;
+    chunk_range(w, chunk, &i0, &i1);
+    cursor_begin(s, chunk, &cur);
+    for (uint32_t i = i0; i < i1; ++i)
+        if (build_one(w, s, &cur, kern, i, rho + i)) w->near_wall[i] = s->nbd[i] != 0;
 }

@@ -52,28 +52,14 @@ typedef struct sph_simd_state {
     int visc_fused; /* the pressure pass did this substep's viscosity (simd_pressure) */
 } sph_simd_state;
 
-/* Where a task is in building one chunk's lists: the pool cursor and the
- * candidates around the last cell seen (particles of one cell are
- * consecutive after the sort, so they share one gather of candidates). */
-typedef struct sph_nbr_cursor {
-    uint32_t at, limit; /* next free entry of the chunk's pool, its end */
-    int have_cell, direct;
-    sph_i32 cell[3];
-    uint32_t nfc, nbc; /* fluid / boundary candidates, padded to the lane count */
-    float fc[3][SPH_NBR_CANDIDATES], bc[3][SPH_NBR_CANDIDATES], bw[SPH_NBR_CANDIDATES];
-    int32_t fj[SPH_NBR_CANDIDATES], bj[SPH_NBR_CANDIDATES];
-} sph_nbr_cursor;
 
-void sph_neighbors_begin(const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor *c);
-/* Gathers the candidates around particle i's cell into the cursor, unless
- * the cursor holds them already (the previous particle shared the cell). */
-void sph_neighbors_candidates(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, uint32_t i);
 struct wide_kernel; /* sph_simd_formulas.h */
-/* Builds particle i's list (i in the cursor's chunk, ascending) and its
- * density sum *out_rho; returns 0 (nf[i] = SPH_NBR_OVERFLOW) when the list
- * does not fit. Reads xs, bxs, bpsi and both grids. */
-int sph_neighbors_build(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c,
-                        const struct wide_kernel *kern, uint32_t i, float *out_rho);
+/* Builds the lists of chunk `chunk`'s particles (ascending) and writes each
+ * one's density sum to rho[i] and w->near_wall[i]; a particle whose list
+ * does not fit gets nf[i] = SPH_NBR_OVERFLOW and neither (the caller runs
+ * the scalar pass for it). Reads xs, bxs, bpsi and both grids. */
+void sph_neighbors_build_chunk(const sph_world *w, sph_simd_state *s, const struct wide_kernel *kern,
+                               uint32_t chunk, float *rho);
 /* The lane count of this build (list entries are padded to it). */
 uint32_t sph_neighbors_lanes(void);
 

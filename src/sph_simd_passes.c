@@ -101,19 +101,18 @@ static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     const float m = w->mass, rho0 = w->rho0;
     const int eos = (int)w->def.eos, clamp = w->def.clamp_negative_pressure;
     const int dfsph = w->def.solver == SPH_SOLVER_DFSPH;
-    sph_nbr_cursor cur;
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
         chunk_range(w, c, &i0, &i1);
-        sph_neighbors_begin(s, c, &cur);
+        sph_neighbors_build_chunk(w, s, &k, c, w->rho);
         uint64_t pairs = 0;
         float max_err = 0.0f;
         for (uint32_t i = i0; i < i1; ++i) {
             float rho;
             uint32_t nbrs;
-            if (sph_neighbors_build(w, s, &cur, &k, i, &rho)) {
+            if (s->nf[i] != SPH_NBR_OVERFLOW) {
+                rho = w->rho[i];
                 nbrs = s->nf[i];
-                w->near_wall[i] = s->nbd[i] != 0;
             } else {
                 rho = sph_density_one(w, i, &nbrs); /* the scalar pass's */
             }

@@ -143,17 +143,17 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
  * SPH_CL_FOR_NEIGHBORS and the density kernel's 8-wide search. */
 #define SPH_CL_FOR_CELLS(mask, cx, cy, cz, ...)                                                              \
     do {                                                                                                     \
-        const uint sh_ = sph_hash_shift(mask, SPH_DIM);                                                               \
+        const uint sh_ = sph_hash_shift(mask, SPH_DIM);                                                      \
         const int xm_ = SPH_CL_WRAP_CELL(0, (cx)-1), xp_ = SPH_CL_WRAP_CELL(0, (cx) + 1);                    \
-        const uint mxm_ = sph_hash_local_part(xm_, sh_, 0), txm_ = sph_hash_tile_part(xm_, sh_, 0);         \
-        const uint mx0_ = sph_hash_local_part((cx), sh_, 0), tx0_ = sph_hash_tile_part((cx), sh_, 0);       \
-        const uint mxp_ = sph_hash_local_part(xp_, sh_, 0), txp_ = sph_hash_tile_part(xp_, sh_, 0);         \
+        const uint mxm_ = sph_hash_local_part(xm_, sh_, 0), txm_ = sph_hash_tile_part(xm_, sh_, 0);          \
+        const uint mx0_ = sph_hash_local_part((cx), sh_, 0), tx0_ = sph_hash_tile_part((cx), sh_, 0);        \
+        const uint mxp_ = sph_hash_local_part(xp_, sh_, 0), txp_ = sph_hash_tile_part(xp_, sh_, 0);          \
         for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_) {                                                \
             const int nz_ = SPH_CL_WRAP_CELL(2, (cz) + oz_);                                                 \
-            const uint mz_ = sph_hash_local_part(nz_, sh_, 2), tz_ = sph_hash_tile_part(nz_, sh_, 2);       \
+            const uint mz_ = sph_hash_local_part(nz_, sh_, 2), tz_ = sph_hash_tile_part(nz_, sh_, 2);        \
             for (int oy_ = -1; oy_ <= 1; ++oy_) {                                                            \
                 const int ny_ = SPH_CL_WRAP_CELL(1, (cy) + oy_);                                             \
-                const uint myz_ = sph_hash_local_part(ny_, sh_, 1) | mz_;                                   \
+                const uint myz_ = sph_hash_local_part(ny_, sh_, 1) | mz_;                                    \
                 const uint tyz_ = sph_hash_tile_part(ny_, sh_, 1) ^ tz_;                                     \
                 for (int ox_ = -1; ox_ <= 1; ++ox_) {                                                        \
                     const int nx_ = ox_ < 0 ? xm_ : (ox_ > 0 ? xp_ : (cx));                                  \

@@ -71,30 +71,15 @@ inline void sph_cl_load8(__global const float *xs, uint j0, float8 *qx, float8 *
 #endif
 }
 
-/* -1 in the lanes of items j0 + l < e whose cell is (nx, ny, nz). */
-inline int8 sph_cl_cell_match8(__global const int *cells, uint j0, uint e, int nx, int ny, int nz)
-{
-    const int8 a = vload8(0, cells + 3 * j0), b = vload8(1, cells + 3 * j0), c = vload8(2, cells + 3 * j0);
-    const int8 cx = (int8)(a.s0, a.s3, a.s6, b.s1, b.s4, b.s7, c.s2, c.s5);
-    const int8 cy = (int8)(a.s1, a.s4, a.s7, b.s2, b.s5, c.s0, c.s3, c.s6);
-    int8 ok = (cx == nx) & (cy == ny) & ((int8)(0, 1, 2, 3, 4, 5, 6, 7) < (int)(e - j0));
-#if SPH_DIM == 3
-    const int8 cz = (int8)(a.s2, a.s5, b.s0, b.s3, b.s6, c.s1, c.s4, c.s7);
-    ok &= cz == nz;
-#else
-    (void)nz;
-#endif
-    return ok;
-}
-
-/* -1 in the lanes of items j0 + l < e whose cell is (cx - 1 .. cx + 1, ny, nz):
- * the three cells of a row, read as one range. */
-inline int8 sph_cl_row_match8(__global const int *cells, uint j0, uint e, int cx, int ny, int nz)
+/* -1 in the lanes of items j0 + l < e whose cell is (x0 .. x0 + span, ny,
+ * nz): one cell (span 0), or the three cells of a row read as one range
+ * (x0 = cx - 1, span 2). */
+inline int8 sph_cl_cell_match8(__global const int *cells, uint j0, uint e, int x0, uint span, int ny, int nz)
 {
     const int8 a = vload8(0, cells + 3 * j0), b = vload8(1, cells + 3 * j0), c = vload8(2, cells + 3 * j0);
     const int8 qx = (int8)(a.s0, a.s3, a.s6, b.s1, b.s4, b.s7, c.s2, c.s5);
     const int8 qy = (int8)(a.s1, a.s4, a.s7, b.s2, b.s5, c.s0, c.s3, c.s6);
-    int8 ok = (as_uint8(qx - (cx - 1)) <= 2u) & (qy == ny) & ((int8)(0, 1, 2, 3, 4, 5, 6, 7) < (int)(e - j0));
+    int8 ok = (as_uint8(qx - x0) <= span) & (qy == ny) & ((int8)(0, 1, 2, 3, 4, 5, 6, 7) < (int)(e - j0));
 #if SPH_DIM == 3
     const int8 qz = (int8)(a.s2, a.s5, b.s0, b.s3, b.s6, c.s1, c.s4, c.s7);
     ok &= qz == nz;
@@ -128,7 +113,7 @@ inline int sph_cl_tile_interior(uint mask, int cx, int cy, int cz)
  * count counting them. The lanes within h are taken one by one, lowest
  * first: a chain over every lane cost more than the scalar loop (one add
  * after another, 4 cycles each). */
-#define SPH_CL_SCAN8_(first, e_, MATCH8, xs, WEIGHT8, list, K, sum, count)                                  \
+#define SPH_CL_SCAN8_(first, e_, MATCH8, xs, WEIGHT8, list, K, sum, count)                                   \
     for (uint j0 = (first); j0 < (e_); j0 += 8u) {                                                           \
         int8 ok_ = MATCH8;                                                                                   \
         float8 qx_, qy_, qz_;                                                                                \
@@ -169,14 +154,14 @@ inline int sph_cl_tile_interior(uint mask, int cx, int cy, int cz)
                 const int ny_ = cy + oy_, nz_ = cz + oz_;                                                    \
                 const uint b_ = sph_cell_hash(cx - 1, ny_, nz_, mask, SPH_DIM);                              \
                 const uint e_ = (start)[b_ + 3];                                                             \
-                SPH_CL_SCAN8_((start)[b_], e_, sph_cl_row_match8(cells, j0, e_, cx, ny_, nz_), xs, WEIGHT8,  \
-                              list, K, sum, count)                                                           \
+                SPH_CL_SCAN8_((start)[b_], e_, sph_cl_cell_match8(cells, j0, e_, cx - 1, 2u, ny_, nz_), xs,  \
+                              WEIGHT8, list, K, sum, count)                                                  \
             }                                                                                                \
     } else                                                                                                   \
         SPH_CL_FOR_CELLS(mask, cx, cy, cz, {                                                                 \
             const uint e_ = (start)[b_ + 1];                                                                 \
-            SPH_CL_SCAN8_((start)[b_], e_, sph_cl_cell_match8(cells, j0, e_, nx_, ny_, nz_), xs, WEIGHT8,    \
-                          list, K, sum, count)                                                               \
+            SPH_CL_SCAN8_((start)[b_], e_, sph_cl_cell_match8(cells, j0, e_, nx_, 0u, ny_, nz_), xs,         \
+                          WEIGHT8, list, K, sum, count)                                                      \
         })
 #define SPH_CL_FLUID_W8_(j0) m
 #define SPH_CL_WALL_W8_(j0) vload8(0, bpsi + (j0))

@@ -125,7 +125,7 @@ static inline sph_i32 sph_grid_wrap_cell(const sph_grid *g, int a, sph_i32 c)
                         ny_ = sph_grid_wrap_cell(g_, 1, ny_);                                                \
                         nz_ = sph_grid_wrap_cell(g_, 2, nz_);                                                \
                     }                                                                                        \
-                    const sph_u32 b_ = sph_cell_hash(nx_, ny_, nz_, g_->table_mask, g_->dim);                         \
+                    const sph_u32 b_ = sph_cell_hash(nx_, ny_, nz_, g_->table_mask, g_->dim);                \
                     const uint32_t e_ = g_->cell_start[b_ + 1];                                              \
                     for (uint32_t j = g_->cell_start[b_]; j < e_; ++j) {                                     \
                         const sph_i32 *cj_ = g_->cell + 3 * j;                                               \

@@ -140,8 +140,8 @@ static uint32_t gather_candidates(const sph_grid *g, float *const soa[3], const 
         uint32_t buckets[27];
         const uint32_t nbk = around(g, cell, buckets);
         for (uint32_t q = 0; q < nbk; ++q)
-            if (!append_range(soa, weight, dim, g->cell_start[buckets[q]], g->cell_start[buckets[q] + 1], cand,
-                              cw, cj, &n))
+            if (!append_range(soa, weight, dim, g->cell_start[buckets[q]], g->cell_start[buckets[q] + 1],
+                              cand, cw, cj, &n))
                 return UINT32_MAX;
     }
     for (; n % SPH_WF_LANES; ++n) {
@@ -305,7 +305,8 @@ static inline int build_one(const sph_world *w, sph_simd_state *s, sph_nbr_curso
     if (!scan(c->fc, NULL, wf_splat(w->mass), c->fj, c->nfc, dim, p, h2, kern, &acc, &o, g)) goto overflow;
     const uint32_t nf = o.at - c->at, fpad = round_up(nf);
     if (!pad(&o, c->at + fpad, (int32_t)i, dim, w->h)) goto overflow;
-    if (c->nbc && !scan(c->bc, c->bw, kern->zero, c->bj, c->nbc, dim, p, h2, kern, &acc, &o, g)) goto overflow;
+    if (c->nbc && !scan(c->bc, c->bw, kern->zero, c->bj, c->nbc, dim, p, h2, kern, &acc, &o, g))
+        goto overflow;
     const uint32_t nbd = o.at - c->at - fpad;
     if (!pad(&o, c->at + fpad + round_up(nbd), 0, dim, w->h)) goto overflow;
     s->off[i] = c->at;

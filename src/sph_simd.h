@@ -48,10 +48,9 @@ typedef struct sph_simd_state {
     float *nr;              /* |x_i - x_j| */
     sph_simd_chunk *chunks; /* one per SPH_SIMD_CHUNK particles */
     sph_tasks *tasks;
-    float dt; /* the integrate pass's dt, read by its second task */
+    float dt;       /* the integrate pass's dt, read by its second task */
     int visc_fused; /* the pressure pass did this substep's viscosity (simd_pressure) */
 } sph_simd_state;
-
 
 struct wide_kernel; /* sph_simd_formulas.h */
 /* Builds the lists of chunk `chunk`'s particles (ascending) and writes each

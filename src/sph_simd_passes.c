@@ -343,8 +343,8 @@ static sph_wall_near wall_near(const sph_world *w, const sph_simd_state *s, uint
  * same operations in the same order, so the same bits. Returns 0 and writes
  * nothing when the particle moves h - 3/4 dx or more (the caller then takes
  * the general function, which searches the walls). */
-static inline int advance_free(const sph_world *w, float *x, float *v, const float *a, float dt, float margin2,
-                               float vclamp2, const int DIM, float *out_v2, int *clamped)
+static inline int advance_free(const sph_world *w, float *x, float *v, const float *a, float dt,
+                               float margin2, float vclamp2, const int DIM, float *out_v2, int *clamped)
 {
     float nv[3], nx[3], v2 = 0.0f, step2 = 0.0f;
     for (int k = 0; k < DIM; ++k) {

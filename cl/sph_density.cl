@@ -171,7 +171,7 @@ __kernel void density(__global const float *x, uint n, __constant const float *p
                       __global const float *bx, __global const uint *bstart, __global const int *bcell,
                       uint bmask, __global const float *bpsi, __global float *rho_out, __global float *p_out,
                       __global uint *nbr_out, __global uint *bnbr_out, __global uint *nlist,
-                      __global uint *blist)
+                      __global uint *blist, __global float *pterm_out, __global float *mr_out)
 {
     const uint i = get_global_id(0);
     if (i >= n) return;
@@ -189,9 +189,16 @@ __kernel void density(__global const float *x, uint n, __constant const float *p
     bnbr_out[i] = bnbrs;
     rho_out[i] = rho;
 #ifndef SPH_DFSPH
-    p_out[i] = sph_eos_pressure(SPH_EOS, rho, prm[P_RHO0], prm[P_STIFF], SPH_PBACK, SPH_CLAMP);
+    const float p = sph_eos_pressure(SPH_EOS, rho, prm[P_RHO0], prm[P_STIFF], SPH_PBACK, SPH_CLAMP);
+    p_out[i] = p;
+    /* the pressure kernel's per-neighbour factors, once per particle instead
+     * of a division per pair (the same expressions, so the same bits) */
+    pterm_out[i] = p / (rho * rho);
+    mr_out[i] = m / rho;
 #else
     (void)p_out; /* DFSPH: p is the solver's, kept between substeps (the warm start) */
+    (void)pterm_out;
+    (void)mr_out;
 #endif
     nbr_out[i] = nbrs - 1;
 }

@@ -61,7 +61,7 @@ __kernel void dfsph_factor(__global const float *x, uint n, __constant const flo
 #ifdef SPH_VISCOSITY
     float vi[3], vacc[3] = {0.0f, 0.0f, 0.0f};
     sph_cl_load(v, i, vi);
-#define SPH_DFSPH_VISC_(r) SPH_VISCOSITY_PAIR(vacc)
+#define SPH_DFSPH_VISC_(r) SPH_VISCOSITY_PAIR(vacc, m / rho[j])
 #else
 #define SPH_DFSPH_VISC_(r) (void)(r)
     (void)v;

@@ -16,7 +16,7 @@ __kernel void pressure(__global const float *x, uint n, __constant const float *
                        uint bmask, __global const float *bpsi, __global const float *rho,
                        __global const float *p, __global const float *v, __global const uint *nbr,
                        __global const uint *bnbr, __global const uint *nlist, __global const uint *blist,
-                       __global float *a)
+                       __global float *a, __global const float *pterm, __global const float *mr)
 {
     const uint i = get_global_id(0);
     if (i >= n) return;
@@ -24,7 +24,8 @@ __kernel void pressure(__global const float *x, uint n, __constant const float *
     const float h2 = prm[P_H2], m = prm[P_MASS], inv_cell = prm[P_INV_CELL];
     float xi[3];
     sph_cl_load(x, i, xi);
-    const float pi_term = p[i] / (rho[i] * rho[i]);
+    const float pi_term = pterm[i]; /* p_i / rho_i^2 (the density kernel's) */
+    (void)p;
     float acc[3] = {prm[P_GRAVITY], prm[P_GRAVITY + 1], prm[P_GRAVITY + 2]};
 #ifdef SPH_VISCOSITY
     float vi[3], vacc[3] = {0.0f, 0.0f, 0.0f};
@@ -34,15 +35,15 @@ __kernel void pressure(__global const float *x, uint n, __constant const float *
 #define SPH_FLUID_PAIR_                                                                                      \
     {                                                                                                        \
         const float r = sqrt(r2);                                                                            \
-        const float pj_term = p[j] / (rho[j] * rho[j]);                                                      \
+        const float pj_term = pterm[j];                                                                      \
         const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&k, r);                            \
         SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                 \
-        SPH_VISCOSITY_PAIR(vacc);                                                                            \
+        SPH_VISCOSITY_PAIR(vacc, mr[j]);                                                                     \
     }
 #else
 #define SPH_FLUID_PAIR_                                                                                      \
     {                                                                                                        \
-        const float pj_term = p[j] / (rho[j] * rho[j]);                                                      \
+        const float pj_term = pterm[j];                                                                      \
         const float s = -m * (pi_term + pj_term) * sph_kernel_grad_factor(&k, sqrt(r2));                     \
         SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * dx[d];                                 \
     }

@@ -6,9 +6,9 @@
 #ifdef SPH_VISCOSITY
 
 /* One neighbour j's term; sees i's vi[3], j, r, m, k and the accumulator. */
-#define SPH_VISCOSITY_PAIR(vacc)                                                                             \
+#define SPH_VISCOSITY_PAIR(vacc, MR_J)                                                                       \
     do {                                                                                                     \
-        const float sv_ = m / rho[j] * sph_kernel_visc_lap(&k, r);                                           \
+        const float sv_ = (MR_J)*sph_kernel_visc_lap(&k, r);                                                 \
         SPH_CL_UNROLL for (int d_ = 0; d_ < SPH_DIM; ++d_)(vacc)[d_] +=                                      \
             sv_ * (v[SPH_DIM * j + d_] - vi[d_]);                                                            \
     } while (0)

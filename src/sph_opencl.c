@@ -126,6 +126,7 @@ typedef struct cl_state {
     cl_mem x2, v2, rho2, p2, id2; /* second buffers, swapped in by sort and compaction */
     cl_mem cell, cell2, bucket, perm, nbr, keep, start, cursor, sums, partial;
     cl_mem bnbr, nlist, blist; /* neighbour lists from density for pressure */
+    cl_mem pterm, mr;          /* p / rho^2 and m / rho from density, for pressure */
     cl_mem clamped;            /* integrate: how many speeds the guard clamped */
     uint32_t nlist_k, blist_k;
     cl_mem bx, bpsi, bcell, bstart;
@@ -496,9 +497,9 @@ static void cl_pass_density(sph_world *w, sph_substep_info *info)
     (void)info;
     cl_state *st = state_of(w);
     if (w->n == 0) return;
-    set_args(w, st, K_DENSITY, "mummmummmummmmmmm", st->x, w->n, st->params, st->start, st->cell,
+    set_args(w, st, K_DENSITY, "mummmummmummmmmmmmm", st->x, w->n, st->params, st->start, st->cell,
              st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->nbr,
-             st->bnbr, st->nlist, st->blist);
+             st->bnbr, st->nlist, st->blist, st->pterm, st->mr);
     run(w, st, K_DENSITY, SPH_PASS_DENSITY, w->n, st->local);
 }
 
@@ -507,9 +508,9 @@ static void cl_pass_pressure(sph_world *w, sph_substep_info *info)
     (void)info;
     cl_state *st = state_of(w);
     if (w->n == 0) return;
-    set_args(w, st, K_PRESSURE, "mummmummmummmmmmmmm", st->x, w->n, st->params, st->start, st->cell,
+    set_args(w, st, K_PRESSURE, "mummmummmummmmmmmmmmm", st->x, w->n, st->params, st->start, st->cell,
              st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->v,
-             st->nbr, st->bnbr, st->nlist, st->blist, st->a);
+             st->nbr, st->bnbr, st->nlist, st->blist, st->a, st->pterm, st->mr);
     run(w, st, K_PRESSURE, SPH_PASS_PRESSURE, w->n, st->local);
 }
 
@@ -1100,15 +1101,15 @@ static void cl_destroy(sph_world *w)
     if (!st) return;
     if (st->q) clFinish(st->q);
     harvest(st);
-    cl_mem *mems[] = {&st->params,  &st->x,      &st->v,        &st->a,         &st->rho,      &st->p,
-                      &st->id,      &st->x2,     &st->v2,       &st->rho2,      &st->p2,       &st->id2,
-                      &st->cell,    &st->cell2,  &st->bucket,   &st->perm,      &st->nbr,      &st->keep,
-                      &st->start,   &st->cursor, &st->sums,     &st->partial,   &st->bx,       &st->bpsi,
-                      &st->bcell,   &st->bstart, &st->sx,       &st->sv,        &st->srho,     &st->sp,
-                      &st->sid,     &st->bnbr,   &st->nlist,    &st->blist,     &st->clamped,  &st->normals,
-                      &st->bbeta,   &st->bv,     &st->bowner,   &st->bfriction, &st->bsamples, &st->bforce,
-                      &st->dfactor, &st->dsrc,   &st->dk,       &st->dksum,     &st->dknext,   &st->dsum,
-                      &st->dbforce, &st->drec,   &st->dreccount};
+    cl_mem *mems[] = {&st->params,  &st->x,      &st->v,         &st->a,         &st->rho,      &st->p,
+                      &st->id,      &st->x2,     &st->v2,        &st->rho2,      &st->p2,       &st->id2,
+                      &st->cell,    &st->cell2,  &st->bucket,    &st->perm,      &st->nbr,      &st->keep,
+                      &st->start,   &st->cursor, &st->sums,      &st->partial,   &st->bx,       &st->bpsi,
+                      &st->bcell,   &st->bstart, &st->sx,        &st->sv,        &st->srho,     &st->sp,
+                      &st->sid,     &st->bnbr,   &st->nlist,     &st->blist,     &st->clamped,  &st->normals,
+                      &st->bbeta,   &st->bv,     &st->bowner,    &st->bfriction, &st->bsamples, &st->bforce,
+                      &st->dfactor, &st->dsrc,   &st->dk,        &st->dksum,     &st->dknext,   &st->dsum,
+                      &st->dbforce, &st->drec,   &st->dreccount, &st->pterm,     &st->mr};
     for (size_t i = 0; i < sizeof mems / sizeof mems[0]; ++i) release_mem(mems[i]);
     for (int i = 0; i < K_COUNT; ++i)
         if (st->k[i]) {
@@ -1360,6 +1361,8 @@ static sph_status cl_create(sph_world *w)
     for (size_t i = 0; i < sizeof scal / sizeof scal[0]; ++i)
         *scal[i] = make_buffer(w, st, fs > us ? fs : us);
     st->bnbr = make_buffer(w, st, us);
+    st->pterm = make_buffer(w, st, fs);
+    st->mr = make_buffer(w, st, fs);
     st->nlist = make_buffer(w, st, cap * st->nlist_k * sizeof(cl_uint));
     st->blist = make_buffer(w, st, cap * st->blist_k * sizeof(cl_uint));
     st->cell = make_buffer(w, st, 3 * (cap + SPH_CL_PAD) * sizeof(cl_int));

@@ -102,8 +102,9 @@ effect_section() {
                 v["ms_normals"], v["ms_surface_tension"], v["ms_adhesion"], v["ms_viscosity"],
                 v["ms_pressure"], v["ms_density"] }'
         echo
-        echo "Pass columns: mean ms per step (OpenCL: device time of the pass's kernels; its"
-        echo "viscosity sum runs inside the pressure kernel, so it shows as 0 and is in pressure)."
+        echo "Pass columns: mean ms per step (OpenCL: device time of the pass's kernels). On"
+        echo "OpenCL and SIMD (WCSPH) the viscosity sum runs in the pressure pass's loop, so"
+        echo "viscosity shows about 0 and its time is in pressure."
         echo "Without adhesion the adhesion pass is not in the pipeline (0), and so on."
         echo
         echo "Commands (from the repository root, after \`make bench\` built the binary):"
@@ -194,8 +195,9 @@ run --scene dam3d --n 262144 --steps 4 --warmup 1
             v["ms_per_step"], v["ns_per_particle_step"], v["bytes_per_particle"], v["ms_sort"],
             v["ms_density"], v["ms_pressure"], v["ms_viscosity"], v["ms_integrate"] }'
     echo
-    echo "Pass columns are mean ms per step (on OpenCL: device time from profiling events;"
-    echo "the viscosity sum runs inside the pressure kernel there, so its time is in pressure)."
+    echo "Pass columns are mean ms per step (on OpenCL: device time from profiling events)."
+    echo "On OpenCL and on SIMD (WCSPH) the viscosity sum runs in the pressure pass's loop,"
+    echo "so its time is in pressure and viscosity shows about 0."
     if grep -q '"k_density"' "$tmp"; then
         echo
         echo "OpenCL on PoCL (the CPU: its own 2 worker threads; the \`threads\` column above is"

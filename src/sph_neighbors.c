@@ -8,7 +8,7 @@
  * 5.8-6.2 ms evaluating straight from the per-cell candidate batches below
  * (lanes over the ~40 candidates of the 3x3 cells, a third of them within
  * h); 3D at 16k: 0.64-0.68 ms against 3.3-3.5 ms. So the list is kept, at
- * 20 (2D) to 24 (3D) bytes per entry.
+ * 16 (2D) to 20 (3D) bytes per entry (index, differences, distance).
  *
  * Candidates are tested a vector at a time over each cell's contiguous range
  * of the cell-sorted arrays. Every distinct hash bucket of the neighbouring

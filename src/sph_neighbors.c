@@ -26,8 +26,15 @@ uint32_t sph_neighbors_lanes(void) { return SPH_WF_LANES; }
 /* Where a task is in building one chunk's lists: the pool cursor and the
  * candidates around the last cell seen (particles of one cell are
  * consecutive after the sort, so they share one gather of candidates). */
+/* Where the entries of one chunk's pool go: the next free one and its end. */
+typedef struct list_out {
+    int32_t *nj;
+    float *ndx[3], *nr;
+    uint32_t at, limit;
+} list_out;
+
 typedef struct sph_nbr_cursor {
-    uint32_t at, limit; /* next free entry of the chunk's pool, its end */
+    list_out out; /* the chunk's pool: next free entry, end, the list arrays */
     int have_cell, direct;
     sph_i32 cell[3];
     uint32_t nfc, nbc; /* fluid / boundary candidates, padded to the lane count */
@@ -153,12 +160,6 @@ static uint32_t gather_candidates(const sph_grid *g, float *const soa[3], const 
     return n;
 }
 
-typedef struct list_out {
-    int32_t *nj;
-    float *ndx[3], *nr;
-    uint32_t at, limit;
-} list_out;
-
 #if defined(__GNUC__)
 #define SPH_NBR_INLINE static inline __attribute__((always_inline))
 #else
@@ -264,8 +265,11 @@ static uint32_t round_up(uint32_t v) { return (v + SPH_WF_LANES - 1u) / SPH_WF_L
 
 static void cursor_begin(const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor *c)
 {
-    c->at = chunk * SPH_SIMD_CHUNK * s->slots;
-    c->limit = c->at + SPH_SIMD_CHUNK * s->slots;
+    c->out.nj = s->nj;
+    c->out.nr = s->nr;
+    for (int d = 0; d < 3; ++d) c->out.ndx[d] = s->ndx[d];
+    c->out.at = chunk * SPH_SIMD_CHUNK * s->slots;
+    c->out.limit = c->out.at + SPH_SIMD_CHUNK * s->slots;
     c->have_cell = 0;
 }
 
@@ -292,31 +296,26 @@ static inline int build_one(const sph_world *w, sph_simd_state *s, sph_nbr_curso
     const int dim = w->dim;
     const float *p = w->x + (size_t)dim * i;
     const float h2 = w->h * w->h;
+    list_out *const o = &c->out; /* set up once a chunk (a struct filled per particle cost, perf) */
+    const uint32_t at = o->at;
     cursor_candidates(w, s, c, i);
     if (c->direct) goto overflow; /* a crowded neighbourhood: the scalar pass */
-    list_out o;
-    o.nj = s->nj;
-    o.nr = s->nr;
-    for (int d = 0; d < 3; ++d) o.ndx[d] = s->ndx[d];
-    o.at = c->at;
-    o.limit = c->limit;
     sph_wf acc = kern->zero;
     const sph_grid *g = &w->grid; /* both grids have the same periods */
-    if (!scan(c->fc, NULL, wf_splat(w->mass), c->fj, c->nfc, dim, p, h2, kern, &acc, &o, g)) goto overflow;
-    const uint32_t nf = o.at - c->at, fpad = round_up(nf);
-    if (!pad(&o, c->at + fpad, (int32_t)i, dim, w->h)) goto overflow;
-    if (c->nbc && !scan(c->bc, c->bw, kern->zero, c->bj, c->nbc, dim, p, h2, kern, &acc, &o, g))
-        goto overflow;
-    const uint32_t nbd = o.at - c->at - fpad;
-    if (!pad(&o, c->at + fpad + round_up(nbd), 0, dim, w->h)) goto overflow;
-    s->off[i] = c->at;
+    if (!scan(c->fc, NULL, wf_splat(w->mass), c->fj, c->nfc, dim, p, h2, kern, &acc, o, g)) goto overflow;
+    const uint32_t nf = o->at - at, fpad = round_up(nf);
+    if (!pad(o, at + fpad, (int32_t)i, dim, w->h)) goto overflow;
+    if (c->nbc && !scan(c->bc, c->bw, kern->zero, c->bj, c->nbc, dim, p, h2, kern, &acc, o, g)) goto overflow;
+    const uint32_t nbd = o->at - at - fpad;
+    if (!pad(o, at + fpad + round_up(nbd), 0, dim, w->h)) goto overflow;
+    s->off[i] = at;
     s->nf[i] = nf;
     s->fpad[i] = fpad;
     s->nbd[i] = nbd;
-    c->at = o.at;
     *out_rho = wf_hsum(acc);
     return 1;
 overflow:
+    o->at = at; /* the entries written so far are dropped */
     s->nf[i] = SPH_NBR_OVERFLOW;
     return 0;
 }

@@ -165,6 +165,16 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
             }                                                                                                \
         }                                                                                                    \
     } while (0)
+/* Declares dx[3] = p - x_j (the nearest image with SPH_PERIODIC) and r2 =
+ * |dx|^2, in the order of the host's loops: shared by the two visits below. */
+#define SPH_CL_PAIR_(xs, p, j)                                                                               \
+    float dx[3] = {0.0f, 0.0f, 0.0f};                                                                        \
+    float r2 = 0.0f;                                                                                         \
+    SPH_CL_UNROLL for (int d_ = 0; d_ < SPH_DIM; ++d_)                                                       \
+    {                                                                                                        \
+        dx[d_] = SPH_CL_MIN_IMAGE(d_, (p)[d_] - (xs)[SPH_DIM * (j) + d_]);                                   \
+        r2 += dx[d_] * dx[d_];                                                                               \
+    }
 /* Visits every item j (sorted index) within sqrt(r2max) of p, as
  * SPH_FOR_NEIGHBORS in src/sph_internal.h: the 3^dim cells around p's cell,
  * through the hash table `start` (size mask + 1, plus one end entry), keeping
@@ -183,13 +193,7 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
                 if ((cells)[3 * j] != nx_ || (cells)[3 * j + 1] != ny_ ||                                    \
                     (SPH_DIM == 3 && (cells)[3 * j + 2] != nz_))                                             \
                     continue;                                                                                \
-                float dx[3] = {0.0f, 0.0f, 0.0f};                                                            \
-                float r2 = 0.0f;                                                                             \
-                SPH_CL_UNROLL for (int d_ = 0; d_ < SPH_DIM; ++d_)                                           \
-                {                                                                                            \
-                    dx[d_] = SPH_CL_MIN_IMAGE(d_, (p)[d_] - (xs)[SPH_DIM * j + d_]);                         \
-                    r2 += dx[d_] * dx[d_];                                                                   \
-                }                                                                                            \
+                SPH_CL_PAIR_(xs, p, j)                                                                       \
                 if (r2 >= (r2max)) continue;                                                                 \
                 BODY                                                                                         \
             }                                                                                                \
@@ -204,13 +208,7 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
     do {                                                                                                     \
         for (uint c_ = 0; c_ < (count); ++c_) {                                                              \
             const uint j = (list)[(K)*i + c_];                                                               \
-            float dx[3] = {0.0f, 0.0f, 0.0f};                                                                \
-            float r2 = 0.0f;                                                                                 \
-            SPH_CL_UNROLL for (int d_ = 0; d_ < SPH_DIM; ++d_)                                               \
-            {                                                                                                \
-                dx[d_] = SPH_CL_MIN_IMAGE(d_, (p)[d_] - (xs)[SPH_DIM * j + d_]);                             \
-                r2 += dx[d_] * dx[d_];                                                                       \
-            }                                                                                                \
+            SPH_CL_PAIR_(xs, p, j)                                                                           \
             BODY                                                                                             \
         }                                                                                                    \
     } while (0)

@@ -92,6 +92,14 @@ static inline sph_i32 cell_floor(float v)
     return t - ((float)t > v);
 }
 
+/* The cell of p on a grid without periodic axes (dim constant where inlined). */
+static inline void cell_plain(float inv_cell, const float *p, int dim, sph_i32 out[3])
+{
+    out[0] = cell_floor(p[0] * inv_cell);
+    out[1] = cell_floor(p[1] * inv_cell);
+    out[2] = dim == 3 ? cell_floor(p[2] * inv_cell) : 0;
+}
+
 void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3])
 {
     if (g->periodic) {
@@ -108,9 +116,7 @@ void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3])
         }
         return;
     }
-    out_cell[0] = cell_floor(p[0] * g->inv_cell);
-    out_cell[1] = cell_floor(p[1] * g->inv_cell);
-    out_cell[2] = g->dim == 3 ? cell_floor(p[2] * g->inv_cell) : 0;
+    cell_plain(g->inv_cell, p, g->dim, out_cell);
 }
 
 /* Cells and buckets of items [i0, i1) with the dimension a constant (DIM),
@@ -124,13 +130,9 @@ static inline void build_cells_plain(sph_grid *g, const float *x, uint32_t i0, u
     sph_i32 *const cells = g->cell_scratch;
     uint32_t *const bucket = g->bucket;
     for (uint32_t i = i0; i < i1; ++i) {
-        const float *p = x + (size_t)DIM * i;
-        const sph_i32 cx = cell_floor(p[0] * inv), cy = cell_floor(p[1] * inv);
-        const sph_i32 cz = DIM == 3 ? cell_floor(p[2] * inv) : 0;
-        cells[3 * i] = cx;
-        cells[3 * i + 1] = cy;
-        cells[3 * i + 2] = cz;
-        bucket[i] = sph_cell_hash(cx, cy, cz, mask, DIM);
+        sph_i32 *c = cells + 3 * i;
+        cell_plain(inv, x + (size_t)DIM * i, DIM, c);
+        bucket[i] = sph_cell_hash(c[0], c[1], c[2], mask, DIM);
     }
 }
 

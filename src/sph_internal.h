@@ -454,10 +454,53 @@ static inline sph_wall_near sph_wall_near_flag(const sph_world *w, uint32_t i)
     n.count = 0;
     return n;
 }
-/* xsph: the particle's XSPH velocity blend (sph_xsph.c), added to the
- * position update only; NULL without SPH_EFFECT_XSPH. near: see
- * sph_wall_near. book: see the wall collision
- * (sph_passes_scalar.c); NULL under WCSPH. */
+/* One particle's step, shared by every host-array backend: v += a dt with
+ * the speed guard (speeds over max_speed scaled down to it), then x += v dt
+ * (plus the XSPH blend xsph, sph_xsph.c, or NULL). *out_v2 = |v|^2 after
+ * the guard, *out_step2 = the step's squared length; returns 1 if the guard
+ * slowed it. Inline, so a caller that passes a constant dim gets
+ * straight-line code. */
+static inline int sph_particle_advance(const sph_world *w, float *x, float *v, const float *a,
+                                       const float *xsph, float dt, int dim, float *out_v2, float *out_step2)
+{
+    const float vclamp2 = w->max_speed * w->max_speed;
+    int clamped = 0;
+    float v2 = 0.0f, step2 = 0.0f;
+    for (int k = 0; k < dim; ++k) {
+        v[k] += a[k] * dt;
+        v2 += v[k] * v[k];
+    }
+    if (v2 > vclamp2) {
+        const float s = w->max_speed / sqrtf(v2);
+        for (int k = 0; k < dim; ++k) v[k] *= s;
+        v2 = vclamp2;
+        clamped = 1;
+    }
+    for (int k = 0; k < dim; ++k) {
+        const float step = (xsph ? v[k] + xsph[k] : v[k]) * dt;
+        x[k] += step;
+        step2 += step * step;
+    }
+    *out_v2 = v2;
+    *out_step2 = step2;
+    return clamped;
+}
+/* 0 when the wall collision after a step of squared length step2 can find
+ * nothing: no live bodies, no sample within h at the density pass
+ * (near_any 0), and a step shorter than h - 3/4 dx (sph_particle_collide). */
+static inline int sph_collide_needed(const sph_world *w, int near_any, float step2)
+{
+    if (!w->nb) return 0;
+    const float margin = w->h - 0.75f * w->dx;
+    return w->body_live || near_any || !(margin > 0.0f && step2 < margin * margin);
+}
+/* The wall collision after sph_particle_advance (sph_passes_scalar.c). near:
+ * see sph_wall_near. book: see the wall collision (sph_passes_scalar.c);
+ * NULL under WCSPH. */
+void sph_particle_collide(const sph_world *w, float *x, float *v, sph_wall_near near, float step2, float dt,
+                          sph_world *book);
+/* sph_particle_advance, then sph_particle_collide; *out_v2 is |v|^2 before
+ * the collision. */
 int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, const float *xsph,
                            sph_wall_near near, float dt, float *out_v2, sph_world *book);
 /* The particle's XSPH blend, or NULL when the effect is off. */

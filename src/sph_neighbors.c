@@ -23,16 +23,17 @@
 
 uint32_t sph_neighbors_lanes(void) { return SPH_WF_LANES; }
 
-/* Where a task is in building one chunk's lists: the pool cursor and the
- * candidates around the last cell seen (particles of one cell are
- * consecutive after the sort, so they share one gather of candidates). */
-/* Where the entries of one chunk's pool go: the next free one and its end. */
+/* Where the entries of one chunk's pool go: the list arrays, the next free
+ * entry and the pool's end. */
 typedef struct list_out {
     int32_t *nj;
     float *ndx[3], *nr;
     uint32_t at, limit;
 } list_out;
 
+/* Where a task is in building one chunk's lists: the pool and the
+ * candidates around the last cell seen (particles of one cell are
+ * consecutive after the sort, so they share one gather of candidates). */
 typedef struct sph_nbr_cursor {
     list_out out; /* the chunk's pool: next free entry, end, the list arrays */
     int have_cell, direct;
@@ -106,7 +107,11 @@ static uint32_t row_ranges(const sph_grid *g, const sph_i32 c[3], uint32_t s[9],
             e[n] = g->cell_start[b + 3];
             n += s[n] != e[n];
         }
-    return n ? n : 1u; /* all empty: one empty range, still "handled" */
+    if (n == 0) { /* every row empty: one empty range (0 means "not a row case") */
+        s[0] = e[0] = 0;
+        n = 1;
+    }
+    return n;
 }
 
 /* Appends items [s0, e) of the axis arrays (and weights) to the candidates at

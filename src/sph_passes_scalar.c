@@ -218,55 +218,26 @@ static int wall_collide_samples(const sph_world *w, float *x, float *v, const in
     return pushed < budget;
 }
 
-/* One particle's step, shared by every host-array backend: v += a dt with the
- * speed guard, x += v dt, then the wall collision. *out_v2 = |v|^2 before the
- * collision (after the guard). Returns 1 if the guard slowed it. xsph: the
- * XSPH blend for the position update, or NULL. near: what this substep's
- * density pass saw of the walls near the particle. book: see
- * sph_wall_collide (the DFSPH density solve passes its world; the others,
- * which may run on several threads, NULL). */
-int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, const float *xsph,
-                           sph_wall_near near, float dt, float *out_v2, sph_world *book)
+/* The wall collision after a particle's step (sph_integrate_particle's
+ * second half). Static samples do not move, so a particle that moved less
+ * than h - 3/4 dx can reach only samples that were within h at the density
+ * pass: none (sph_collide_needed says so: the search would find nothing,
+ * and it was a quarter of the SIMD step at 64k particles, measured with
+ * perf), or those the caller listed. Bodies' samples move, so a world with
+ * live bodies always searches. */
+void sph_particle_collide(const sph_world *w, float *x, float *v, sph_wall_near near, float step2, float dt,
+                          sph_world *book)
 {
+    if (!sph_collide_needed(w, near.any, step2)) return;
     const size_t d = sph_dim(w);
-    const float vclamp2 = w->max_speed * w->max_speed;
-    int clamped = 0;
-    float v2 = 0.0f, step2 = 0.0f;
-    for (size_t k = 0; k < d; ++k) {
-        v[k] += a[k] * dt;
-        v2 += v[k] * v[k];
-    }
-    if (v2 > vclamp2) {
-        const float s = w->max_speed / sqrtf(v2);
-        for (size_t k = 0; k < d; ++k) v[k] *= s;
-        v2 = vclamp2;
-        clamped = 1;
-    }
-    for (size_t k = 0; k < d; ++k) {
-        const float step = (xsph ? v[k] + xsph[k] : v[k]) * dt;
-        x[k] += step;
-        step2 += step * step;
-    }
-    *out_v2 = v2;
-    if (!w->nb) return clamped;
-    /* Static samples do not move, so a particle that moved less than
-     * h - 3/4 dx can reach only samples that were within h at the density
-     * pass: none (the search would find nothing: it was a quarter of the
-     * SIMD step at 64k particles, measured with perf), or those the caller
-     * listed. Bodies' samples move, so a world with live bodies always
-     * searches. */
     const float margin = w->h - 0.75f * w->dx;
-    if (!w->body_live && margin > 0.0f && step2 < margin * margin) {
-        if (!near.any) return clamped;
-        if (near.samples) {
-            float x0[3], v0[3];
-            memcpy(x0, x, d * sizeof(float));
-            memcpy(v0, v, d * sizeof(float));
-            if (wall_collide_samples(w, x, v, near.samples, near.count, margin - sqrtf(step2)))
-                return clamped;
-            memcpy(x, x0, d * sizeof(float)); /* pushed too far for the list: search as below */
-            memcpy(v, v0, d * sizeof(float));
-        }
+    if (!w->body_live && margin > 0.0f && step2 < margin * margin && near.samples) {
+        float x0[3], v0[3];
+        memcpy(x0, x, d * sizeof(float));
+        memcpy(v0, v, d * sizeof(float));
+        if (wall_collide_samples(w, x, v, near.samples, near.count, margin - sqrtf(step2))) return;
+        memcpy(x, x0, d * sizeof(float)); /* pushed too far for the list: search as below */
+        memcpy(v, v0, d * sizeof(float));
     }
     if (!w->body_live)
         sph_wall_collide(w, x, v, -1, NULL, 0.0f);
@@ -278,6 +249,14 @@ int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *
         sph_wall_collide(w, x, v, 0, book, 1.0f / dt);
         sph_wall_collide(w, x, v, 1, NULL, 0.0f);
     }
+}
+
+int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, const float *xsph,
+                           sph_wall_near near, float dt, float *out_v2, sph_world *book)
+{
+    float step2;
+    const int clamped = sph_particle_advance(w, x, v, a, xsph, dt, w->dim, out_v2, &step2);
+    sph_particle_collide(w, x, v, near, step2, dt, book);
     return clamped;
 }
 

@@ -153,6 +153,15 @@ static void simd_density(sph_world *w, sph_substep_info *info)
 #define SPH_SIMD_INLINE static inline
 #endif
 
+/* One vector of list entries' viscosity terms (Mueller 2003, eq. 14):
+ * acc += (m / rho_j) L(r_ij) (v_j - v_i), for pressure_one and viscosity_one. */
+SPH_SIMD_INLINE void viscosity_add(const sph_simd_state *s, const wide_kernel *k, const int32_t *nj, sph_wf r,
+                                   const sph_wf vi[3], sph_wf acc[3], const int DIM)
+{
+    const sph_wf f = wf_mul(wf_gather(s->mr, nj), wide_visc_lap(k, r));
+    for (int d = 0; d < DIM; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_sub(wf_gather(s->vs[d], nj), vi[d])));
+}
+
 /* One particle's pressure force from its list and, with VISC, its viscosity
  * term from the same entries (the viscosity pass then has nothing left to
  * do: one pass over the lists instead of two, as the OpenCL pressure kernel
@@ -176,11 +185,7 @@ SPH_SIMD_INLINE void pressure_one(sph_world *w, const sph_simd_state *s, const w
         const sph_wf r = wf_load(nr + q), g = wide_grad(k, r);
         const sph_wf f = wf_mul(wf_mul(neg_m, wf_add(pi, wf_gather(s->pterm, nj + q))), g);
         for (int d = 0; d < DIM; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
-        if (VISC) { /* a_i += (mu / rho_i) sum_j (m / rho_j) (v_j - v_i) L(r_ij) (Mueller 2003, eq. 14) */
-            const sph_wf fv = wf_mul(wf_gather(s->mr, nj + q), wide_visc_lap(k, r));
-            for (int d = 0; d < DIM; ++d)
-                vacc[d] = wf_add(vacc[d], wf_mul(fv, wf_sub(wf_gather(s->vs[d], nj + q), vi[d])));
-        }
+        if (VISC) viscosity_add(s, k, nj + q, r, vi, vacc, DIM);
     }
     /* a_i -= sum_b psi_b (p_i/rho_i^2) grad W_ib (Akinci et al. 2012, eq. 10) */
     for (uint32_t q = fpad; q < bend; q += SPH_WF_LANES) {
@@ -216,11 +221,8 @@ SPH_SIMD_INLINE void viscosity_one(sph_world *w, const sph_simd_state *s, const 
     sph_wf vi[3], acc[3] = {k->zero, k->zero, k->zero};
     for (int d = 0; d < DIM; ++d) vi[d] = wf_splat(s->vs[d][i]);
     /* a_i += (mu / rho_i) sum_j (m / rho_j) (v_j - v_i) L(r_ij) (Mueller 2003, eq. 14) */
-    for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
-        const sph_wf f = wf_mul(wf_gather(s->mr, nj + q), wide_visc_lap(k, wf_load(nr + q)));
-        for (int d = 0; d < DIM; ++d)
-            acc[d] = wf_add(acc[d], wf_mul(f, wf_sub(wf_gather(s->vs[d], nj + q), vi[d])));
-    }
+    for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES)
+        viscosity_add(s, k, nj + q, wf_load(nr + q), vi, acc, DIM);
     const float cf = mu / w->rho[i];
     for (int d = 0; d < DIM; ++d) w->a[(size_t)DIM * i + d] += cf * wf_hsum(acc[d]);
 }
@@ -338,40 +340,6 @@ static sph_wall_near wall_near(const sph_world *w, const sph_simd_state *s, uint
     return n;
 }
 
-/* sph_integrate_particle for a particle the density pass saw no wall sample
- * near, in a world without XSPH or live bodies, with DIM a constant: the
- * same operations in the same order, so the same bits. Returns 0 and writes
- * nothing when the particle moves h - 3/4 dx or more (the caller then takes
- * the general function, which searches the walls). */
-static inline int advance_free(const sph_world *w, float *x, float *v, const float *a, float dt,
-                               float margin2, float vclamp2, const int DIM, float *out_v2, int *clamped)
-{
-    float nv[3], nx[3], v2 = 0.0f, step2 = 0.0f;
-    for (int k = 0; k < DIM; ++k) {
-        nv[k] = v[k] + a[k] * dt;
-        v2 += nv[k] * nv[k];
-    }
-    *clamped = 0;
-    if (v2 > vclamp2) {
-        const float s = w->max_speed / sqrtf(v2);
-        for (int k = 0; k < DIM; ++k) nv[k] *= s;
-        v2 = vclamp2;
-        *clamped = 1;
-    }
-    for (int k = 0; k < DIM; ++k) {
-        const float step = nv[k] * dt;
-        nx[k] = x[k] + step;
-        step2 += step * step;
-    }
-    if (w->nb && !(step2 < margin2)) return 0;
-    for (int k = 0; k < DIM; ++k) {
-        x[k] = nx[k];
-        v[k] = nv[k];
-    }
-    *out_v2 = v2;
-    return 1;
-}
-
 /* sph_all_finite and sph_domain_keep's test for a world without periodic
  * axes, on x's values in registers: reading x back as one vector right
  * after its scalar stores stalled on store forwarding (perf: a quarter of
@@ -389,17 +357,15 @@ static inline int finite_inside(const sph_world *w, const float *x, const int DI
 }
 
 /* Symplectic Euler exactly as sph_pass_integrate (the same per-particle
- * function: speed guard and wall collision included), per chunk; particles
- * away from the walls take advance_free. */
+ * step and wall collision), per chunk: the step inlined with the dimension
+ * constant, and the collision called only where it can find something. */
 static void advance_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
 {
     (void)worker;
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const size_t d = sph_dim(w);
-    const float dt = s->dt, vclamp2 = w->max_speed * w->max_speed;
-    const float margin = w->h - 0.75f * w->dx, margin2 = margin > 0.0f ? margin * margin : 0.0f;
-    const int fast = !w->xsph && !w->body_live;
+    const float dt = s->dt;
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
         chunk_range(w, c, &i0, &i1);
@@ -409,13 +375,12 @@ static void advance_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
         for (uint32_t i = i0; i < i1; ++i) {
             float *x = w->x + d * i, *v = w->v + d * i;
             const float *a = w->a + d * i;
-            float v2 = 0.0f;
-            int cl = 0;
-            if (!(fast && !w->near_wall[i] &&
-                  (d == 2 ? advance_free(w, x, v, a, dt, margin2, vclamp2, 2, &v2, &cl)
-                          : advance_free(w, x, v, a, dt, margin2, vclamp2, 3, &v2, &cl))))
-                cl = sph_integrate_particle(w, x, v, a, sph_xsph_of(w, i), wall_near(w, s, i), dt, &v2, NULL);
-            clamped += (uint32_t)cl;
+            const float *xsph = sph_xsph_of(w, i);
+            float v2, step2;
+            clamped += (uint32_t)(d == 2 ? sph_particle_advance(w, x, v, a, xsph, dt, 2, &v2, &step2)
+                                         : sph_particle_advance(w, x, v, a, xsph, dt, 3, &v2, &step2));
+            if (sph_collide_needed(w, w->near_wall[i], step2))
+                sph_particle_collide(w, x, v, wall_near(w, s, i), step2, dt, NULL);
             if (v2 > vmax2) vmax2 = v2;
             int finite, inside;
             if (w->grid.periodic) {

@@ -8,7 +8,8 @@
  * 5.8-6.2 ms evaluating straight from the per-cell candidate batches below
  * (lanes over the ~40 candidates of the 3x3 cells, a third of them within
  * h); 3D at 16k: 0.64-0.68 ms against 3.3-3.5 ms. So the list is kept, at
- * 16 (2D) to 20 (3D) bytes per entry (index, differences, distance).
+ * 12 (2D) to 16 (3D) bytes per entry (index, differences; the passes take
+ * the square root again rather than read a stored distance).
  *
  * Candidates are tested a vector at a time over each cell's contiguous range
  * of the cell-sorted arrays. Every distinct hash bucket of the neighbouring
@@ -27,7 +28,7 @@ uint32_t sph_neighbors_lanes(void) { return SPH_WF_LANES; }
  * entry and the pool's end. */
 typedef struct list_out {
     int32_t *nj;
-    float *ndx[3], *nr;
+    float *ndx[3];
     uint32_t at, limit;
 } list_out;
 
@@ -193,7 +194,7 @@ SPH_NBR_INLINE int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const floa
     /* locals, not o-> and *acc: the compressed stores could alias them, which
      * kept both in memory and chained every vector through a store */
     int32_t *const nj = o->nj;
-    float *const ndx = o->ndx[0], *const ndy = o->ndx[1], *const ndz = o->ndx[2], *const nr = o->nr;
+    float *const ndx = o->ndx[0], *const ndy = o->ndx[1], *const ndz = o->ndx[2];
     uint32_t at = o->at;
     const uint32_t limit = o->limit;
     sph_wf sum = *acc;
@@ -233,7 +234,6 @@ SPH_NBR_INLINE int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const floa
         wf_compress(ndx + at, in, dx);
         wf_compress(ndy + at, in, dy);
         if (dim == 3) wf_compress(ndz + at, in, dz);
-        wf_compress(nr + at, in, r);
         at += popcount(bits);
     }
     o->at = at;
@@ -254,14 +254,15 @@ static int scan(float cand[3][SPH_NBR_CANDIDATES], const float *cw, sph_wf wcons
                        : scan_candidates(cand, cw, wconst, cj, count, 2, p, h2, kern, acc, o, 0, g);
 }
 
-/* Fills up to `to` with entries that contribute exactly 0: r = h. */
+/* Fills up to `to` with entries that contribute exactly 0: x_ij = (h, 0, 0),
+ * so r = h (sqrt(fl(h^2)) is h). */
 static int pad(list_out *o, uint32_t to, int32_t j, int dim, float h)
 {
     if (to > o->limit) return 0;
     for (; o->at < to; o->at++) {
         o->nj[o->at] = j;
-        for (int d = 0; d < dim; ++d) o->ndx[d][o->at] = 0.0f;
-        o->nr[o->at] = h;
+        o->ndx[0][o->at] = h;
+        for (int d = 1; d < dim; ++d) o->ndx[d][o->at] = 0.0f;
     }
     return 1;
 }
@@ -271,7 +272,6 @@ static uint32_t round_up(uint32_t v) { return (v + SPH_WF_LANES - 1u) / SPH_WF_L
 static void cursor_begin(const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor *c)
 {
     c->out.nj = s->nj;
-    c->out.nr = s->nr;
     for (int d = 0; d < 3; ++d) c->out.ndx[d] = s->ndx[d];
     c->out.at = chunk * SPH_SIMD_CHUNK * s->slots;
     c->out.limit = c->out.at + SPH_SIMD_CHUNK * s->slots;

@@ -40,12 +40,12 @@ typedef struct sph_simd_state {
     /* Compact neighbour list, built in the density pass and reused by the
      * pressure and viscosity passes of the same substep. Particle i's entries
      * start at off[i]: nf[i] fluid entries (padded to fpad[i], a multiple of
-     * the lane count, with j = i, r = h, which every kernel maps to 0), then
-     * nbd[i] boundary entries (padded likewise with j = 0). */
+     * the lane count, with j = i and x_ij = (h, 0, 0): r = h, which every
+     * kernel maps to 0), then nbd[i] boundary entries (padded likewise with
+     * j = 0). r is not stored: wide_list_r recomputes it from x_ij. */
     uint32_t *off, *nf, *nbd, *fpad;
     int32_t *nj;            /* neighbour index (fluid slot or boundary sample) */
-    float *ndx[3];          /* x_i - x_j per axis */
-    float *nr;              /* |x_i - x_j| */
+    float *ndx[3];          /* x_i - x_j per axis (the nearest image) */
     sph_simd_chunk *chunks; /* one per SPH_SIMD_CHUNK particles */
     sph_tasks *tasks;
     float dt;       /* the integrate pass's dt, read by its second task */

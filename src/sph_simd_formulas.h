@@ -30,6 +30,21 @@ static inline wide_kernel wide_kernel_make(const sph_kernel_coeffs *k)
     return o;
 }
 
+/* |x_i - x_j| of a vector of list entries from their stored differences:
+ * dx^2 + dy^2 (+ dz^2) and the square root, the density pass's own ops, so
+ * the bits of the r it tested. The lists keep no distance array: 4 bytes an
+ * entry less to write and read back (sph_neighbors.c). */
+static inline sph_wf wide_list_r(float *const ndx[3], size_t at, int dim)
+{
+    const sph_wf dx = wf_load(ndx[0] + at), dy = wf_load(ndx[1] + at);
+    sph_wf r2 = wf_add(wf_mul(dx, dx), wf_mul(dy, dy));
+    if (dim == 3) {
+        const sph_wf dz = wf_load(ndx[2] + at);
+        r2 = wf_add(r2, wf_mul(dz, dz));
+    }
+    return wf_sqrt(r2);
+}
+
 /* sph_kernel_w, from r = sqrt(r^2) (Mueller's poly6 squares it back). */
 static inline sph_wf wide_w(const wide_kernel *k, sph_wf r)
 {

@@ -173,7 +173,6 @@ SPH_SIMD_INLINE void pressure_one(sph_world *w, const sph_simd_state *s, const w
                                   uint32_t i, const int DIM, const int VISC)
 {
     const size_t base = s->off[i];
-    const float *nr = s->nr + base;
     const int32_t *nj = s->nj + base;
     const uint32_t fpad = s->fpad[i], bend = fpad + s->nbd[i];
     const sph_wf pi = wf_splat(s->pterm[i]);
@@ -182,14 +181,14 @@ SPH_SIMD_INLINE void pressure_one(sph_world *w, const sph_simd_state *s, const w
         for (int d = 0; d < DIM; ++d) vi[d] = wf_splat(s->vs[d][i]);
     for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
         /* a_i -= sum_j m (p_i/rho_i^2 + p_j/rho_j^2) grad W_ij (Monaghan 1992) */
-        const sph_wf r = wf_load(nr + q), g = wide_grad(k, r);
+        const sph_wf r = wide_list_r(s->ndx, base + q, DIM), g = wide_grad(k, r);
         const sph_wf f = wf_mul(wf_mul(neg_m, wf_add(pi, wf_gather(s->pterm, nj + q))), g);
         for (int d = 0; d < DIM; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
         if (VISC) viscosity_add(s, k, nj + q, r, vi, vacc, DIM);
     }
     /* a_i -= sum_b psi_b (p_i/rho_i^2) grad W_ib (Akinci et al. 2012, eq. 10) */
     for (uint32_t q = fpad; q < bend; q += SPH_WF_LANES) {
-        const sph_wf g = wide_grad(k, wf_load(nr + q));
+        const sph_wf g = wide_grad(k, wide_list_r(s->ndx, base + q, DIM));
         const sph_wf f = wf_mul(wf_mul(wf_sub(k->zero, wf_gather(w->bpsi, nj + q)), pi), g);
         for (int d = 0; d < DIM; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
     }
@@ -197,7 +196,9 @@ SPH_SIMD_INLINE void pressure_one(sph_world *w, const sph_simd_state *s, const w
      * spacing: few entries, so a plain loop (padding has r = h > dx) */
     float contact[3] = {0.0f, 0.0f, 0.0f};
     for (uint32_t q = fpad; q < bend; ++q) {
-        const float f = sph_wall_contact_factor(nr[q], w->dx, w->contact_stiff);
+        float r2 = 0.0f;
+        for (int d = 0; d < DIM; ++d) r2 += s->ndx[d][base + q] * s->ndx[d][base + q];
+        const float f = sph_wall_contact_factor(sqrtf(r2), w->dx, w->contact_stiff);
         if (f != 0.0f)
             for (int d = 0; d < DIM; ++d) contact[d] += f * s->ndx[d][base + q];
     }
@@ -215,14 +216,13 @@ SPH_SIMD_INLINE void viscosity_one(sph_world *w, const sph_simd_state *s, const 
                                    uint32_t i, const int DIM)
 {
     const size_t base = s->off[i];
-    const float *nr = s->nr + base;
     const int32_t *nj = s->nj + base;
     const uint32_t fpad = s->fpad[i];
     sph_wf vi[3], acc[3] = {k->zero, k->zero, k->zero};
     for (int d = 0; d < DIM; ++d) vi[d] = wf_splat(s->vs[d][i]);
     /* a_i += (mu / rho_i) sum_j (m / rho_j) (v_j - v_i) L(r_ij) (Mueller 2003, eq. 14) */
     for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES)
-        viscosity_add(s, k, nj + q, wf_load(nr + q), vi, acc, DIM);
+        viscosity_add(s, k, nj + q, wide_list_r(s->ndx, base + q, DIM), vi, acc, DIM);
     const float cf = mu / w->rho[i];
     for (int d = 0; d < DIM; ++d) w->a[(size_t)DIM * i + d] += cf * wf_hsum(acc[d]);
 }
@@ -447,7 +447,7 @@ static void simd_destroy(sph_world *w)
         sph_mem_free(a, s->bxs[d]);
         sph_mem_free(a, s->ndx[d]);
     }
-    void *arrays[] = {s->bpsi, s->pterm, s->mr, s->off, s->nf, s->nbd, s->fpad, s->nj, s->nr, s->chunks};
+    void *arrays[] = {s->bpsi, s->pterm, s->mr, s->off, s->nf, s->nbd, s->fpad, s->nj, s->chunks};
     for (size_t k = 0; k < sizeof arrays / sizeof arrays[0]; ++k) sph_mem_free(a, arrays[k]);
     sph_tasks_destroy(s->tasks, a);
     sph_mem_free(a, s);
@@ -485,7 +485,6 @@ static sph_status simd_create(sph_world *w)
     ok &= (s->nbd = (uint32_t *)sph_mem_alloc(a, cap * sizeof(uint32_t))) != NULL;
     ok &= (s->fpad = (uint32_t *)sph_mem_alloc(a, cap * sizeof(uint32_t))) != NULL;
     ok &= (s->nj = (int32_t *)sph_mem_alloc(a, list * sizeof(int32_t))) != NULL;
-    ok &= (s->nr = (float *)sph_mem_alloc(a, list * sizeof(float))) != NULL;
     ok &= (s->chunks = (sph_simd_chunk *)sph_mem_alloc(a, ((size_t)w->cap / SPH_SIMD_CHUNK + 1) *
                                                               sizeof(sph_simd_chunk))) != NULL;
     if (!ok) return SPH_ERR_OUT_OF_MEMORY;

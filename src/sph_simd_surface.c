@@ -49,13 +49,12 @@ static void normals_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
                 continue;
             }
             const size_t base = s->off[i];
-            const float *nr = s->nr + base;
             const int32_t *nj = s->nj + base;
             const uint32_t fpad = s->fpad[i];
             sph_wf acc[3] = {k.zero, k.zero, k.zero};
             for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
-                const sph_wf f =
-                    wf_mul(wf_div(hm, wf_gather(w->rho, nj + q)), wide_grad(&k, wf_load(nr + q)));
+                const sph_wf f = wf_mul(wf_div(hm, wf_gather(w->rho, nj + q)),
+                                        wide_grad(&k, wide_list_r(s->ndx, base + q, dim)));
                 for (int d = 0; d < dim; ++d)
                     acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
             }
@@ -97,14 +96,13 @@ static void surface_tension_task(uint32_t c0, uint32_t c1, uint32_t worker, void
                 continue;
             }
             const size_t base = s->off[i];
-            const float *nr = s->nr + base;
             const int32_t *nj = s->nj + base;
             const uint32_t fpad = s->fpad[i];
             const sph_wf rho_i = wf_splat(w->rho[i]);
             sph_wf ni[3], acc[3] = {ws.zero, ws.zero, ws.zero};
             for (int d = 0; d < dim; ++d) ni[d] = wf_splat(ns[d][i]);
             for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
-                const sph_wf r = wf_load(nr + q);
+                const sph_wf r = wide_list_r(s->ndx, base + q, dim);
                 const sph_wf kij = wf_div(two_rho0, wf_add(rho_i, wf_gather(w->rho, nj + q)));
                 const sph_wf coh = wf_div(wf_mul(neg_gm, wide_cohesion(&ws, r)), r);
                 const sph_wm other = wf_lt(ws.eps_r, r); /* j != i: coh is 0/0 for the self entry */
@@ -147,13 +145,13 @@ static void adhesion_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
             }
             if (!s->nbd[i]) continue; /* most particles: no wall within h */
             const size_t base = s->off[i];
-            const float *nr = s->nr + base;
             const int32_t *nj = s->nj + base;
             const uint32_t fpad = s->fpad[i], bend = fpad + s->nbd[i];
             sph_wf acc[3] = {ws.zero, ws.zero, ws.zero};
             for (uint32_t q = fpad; q < bend; q += SPH_WF_LANES) {
-                const sph_wf f = wide_adhesion_factor(&ws, neg_beta, wf_gather(w->bbeta, nj + q),
-                                                      wf_gather(w->bpsi, nj + q), wf_load(nr + q));
+                const sph_wf f =
+                    wide_adhesion_factor(&ws, neg_beta, wf_gather(w->bbeta, nj + q),
+                                         wf_gather(w->bpsi, nj + q), wide_list_r(s->ndx, base + q, dim));
                 for (int d = 0; d < dim; ++d)
                     acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
             }

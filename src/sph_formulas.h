@@ -447,14 +447,20 @@ SPH_FN sph_u32 sph_hash_tile_part(sph_i32 c, sph_u32 sh, int axis)
     return (((sph_u32)c >> sh) * prime) << sh;
 }
 
-SPH_FN sph_u32 sph_cell_hash(sph_i32 cx, sph_i32 cy, sph_i32 cz, sph_u32 table_mask, int dim)
+/* sph_cell_hash with the shift sh = sph_hash_shift(table_mask, dim) given:
+ * for loops that hash many cells of one grid (the shift has a division). */
+SPH_FN sph_u32 sph_cell_hash_sh(sph_i32 cx, sph_i32 cy, sph_i32 cz, sph_u32 table_mask, sph_u32 sh)
 {
-    const sph_u32 sh = sph_hash_shift(table_mask, dim);
     const sph_u32 in_tile = /* not "local": an OpenCL keyword */
         sph_hash_local_part(cx, sh, 0) | sph_hash_local_part(cy, sh, 1) | sph_hash_local_part(cz, sh, 2);
     const sph_u32 tile =
         sph_hash_tile_part(cx, sh, 0) ^ sph_hash_tile_part(cy, sh, 1) ^ sph_hash_tile_part(cz, sh, 2);
     return (in_tile ^ tile) & table_mask;
+}
+
+SPH_FN sph_u32 sph_cell_hash(sph_i32 cx, sph_i32 cy, sph_i32 cz, sph_u32 table_mask, int dim)
+{
+    return sph_cell_hash_sh(cx, cy, cz, table_mask, sph_hash_shift(table_mask, dim));
 }
 
 #endif /* SPH_FORMULAS_H */

@@ -25,6 +25,7 @@ sph_status sph_grid_init(sph_grid *g, const sph_allocator *a, int dim, float cel
     g->capacity = capacity;
     uint32_t table = next_pow2(capacity < (1u << 30) ? 2 * capacity : capacity);
     g->table_mask = table - 1;
+    g->hash_shift = sph_hash_shift(g->table_mask, dim);
     size_t n = capacity ? capacity : 1;
     g->cell_start = (uint32_t *)sph_mem_alloc(a, ((size_t)table + 1) * sizeof(uint32_t));
     g->cell = (sph_i32 *)sph_mem_alloc(a, 3 * n * sizeof(sph_i32));
@@ -125,14 +126,14 @@ void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3])
  * perf). The same values as sph_grid_cell_of and sph_cell_hash. */
 static inline void build_cells_plain(sph_grid *g, const float *x, uint32_t i0, uint32_t i1, const int DIM)
 {
-    const uint32_t mask = g->table_mask;
+    const uint32_t mask = g->table_mask, sh = g->hash_shift;
     const float inv = g->inv_cell;
     sph_i32 *const cells = g->cell_scratch;
     uint32_t *const bucket = g->bucket;
     for (uint32_t i = i0; i < i1; ++i) {
         sph_i32 *c = cells + 3 * i;
         cell_plain(inv, x + (size_t)DIM * i, DIM, c);
-        bucket[i] = sph_cell_hash(c[0], c[1], c[2], mask, DIM);
+        bucket[i] = sph_cell_hash_sh(c[0], c[1], c[2], mask, sh);
     }
 }
 
@@ -152,7 +153,7 @@ void sph_grid_build_cells(sph_grid *g, const float *x, uint32_t i0, uint32_t i1)
     for (uint32_t i = i0; i < i1; ++i) {
         sph_i32 *c = cells + 3 * i;
         sph_grid_cell_of(g, x + (size_t)dim * i, c);
-        bucket[i] = sph_cell_hash(c[0], c[1], c[2], mask, (int)dim);
+        bucket[i] = sph_cell_hash_sh(c[0], c[1], c[2], mask, g->hash_shift);
     }
 }
 
@@ -160,6 +161,18 @@ void sph_grid_build(sph_grid *g, const float *x, uint32_t n)
 {
     sph_grid_build_cells(g, x, 0, n);
     sph_grid_build_sort(g, n);
+    sph_grid_sorted_cells(g, 0, n);
+}
+
+/* A gather after the sort rather than a copy in its scatter: the scatter is
+ * the serial part of a threaded sort, and the copy was a third of it. */
+void sph_grid_sorted_cells(sph_grid *g, uint32_t k0, uint32_t k1)
+{
+    const uint32_t *const perm = g->perm;
+    const sph_i32 *const from = g->cell_scratch;
+    sph_i32 *const to = g->cell;
+    for (uint32_t k = k0; k < k1; ++k)
+        memcpy(to + 3 * (size_t)k, from + 3 * (size_t)perm[k], 3 * sizeof(sph_i32));
 }
 
 void sph_grid_build_sort(sph_grid *g, uint32_t n)
@@ -173,9 +186,5 @@ void sph_grid_build_sort(sph_grid *g, uint32_t n)
     /* Stable scatter from the back: the last item of bucket b takes the
      * last slot, and each decrement moves start[b] down, so it ends at the
      * bucket's first slot with no restoring pass. */
-    for (uint32_t i = n; i-- > 0;) {
-        const uint32_t k = --start[bucket[i]];
-        perm[k] = i;
-        memcpy(g->cell + 3 * k, g->cell_scratch + 3 * i, 3 * sizeof(sph_i32));
-    }
+    for (uint32_t i = n; i-- > 0;) perm[--start[bucket[i]]] = i;
 }

@@ -44,6 +44,7 @@ typedef struct sph_grid {
     float inv_cell;        /* 1 / cell size; cell size = support radius */
     uint32_t capacity;     /* items the arrays hold */
     uint32_t table_mask;   /* table size - 1 (power of two) */
+    uint32_t hash_shift;   /* sph_hash_shift(table_mask, dim): log2 of a hash tile's side */
     uint32_t *cell_start;  /* table size + 1: bucket b holds sorted items [start[b], start[b+1]) */
     sph_i32 *cell;         /* capacity * 3: true cell coordinates of each sorted item */
     sph_i32 *cell_scratch; /* capacity * 3: unsorted coordinates during a build */
@@ -72,11 +73,14 @@ void sph_grid_set_periodic(sph_grid *g, const sph_world_def *def);
 /* Counting sort of n points (dim floats each) by bucket; fills perm and the
  * sorted cell coordinates. No per-cell cap, no allocation. */
 void sph_grid_build(sph_grid *g, const float *x, uint32_t n);
-/* The two halves of sph_grid_build, for callers that run the first on
- * several threads: cells and buckets of items [i0, i1) (independent per
- * item), then the counting sort of all n. */
+/* The three parts of sph_grid_build, for callers that run the first and
+ * the last on several threads: cells and buckets of items [i0, i1)
+ * (independent per item); the counting sort of all n, which fills
+ * cell_start and perm; the sorted cell coordinates of sorted items [k0, k1)
+ * (independent per item, after the sort). */
 void sph_grid_build_cells(sph_grid *g, const float *x, uint32_t i0, uint32_t i1);
 void sph_grid_build_sort(sph_grid *g, uint32_t n);
+void sph_grid_sorted_cells(sph_grid *g, uint32_t k0, uint32_t k1);
 /* Cell coordinates of a point, clamped so integer conversion never overflows;
  * along a periodic axis the point is first wrapped into the period. */
 void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3]);
@@ -125,7 +129,7 @@ static inline sph_i32 sph_grid_wrap_cell(const sph_grid *g, int a, sph_i32 c)
                         ny_ = sph_grid_wrap_cell(g_, 1, ny_);                                                \
                         nz_ = sph_grid_wrap_cell(g_, 2, nz_);                                                \
                     }                                                                                        \
-                    const sph_u32 b_ = sph_cell_hash(nx_, ny_, nz_, g_->table_mask, g_->dim);                \
+                    const sph_u32 b_ = sph_cell_hash_sh(nx_, ny_, nz_, g_->table_mask, g_->hash_shift);      \
                     const uint32_t e_ = g_->cell_start[b_ + 1];                                              \
                     for (uint32_t j = g_->cell_start[b_]; j < e_; ++j) {                                     \
                         const sph_i32 *cj_ = g_->cell + 3 * j;                                               \
@@ -526,6 +530,12 @@ float sph_substep_dt(const sph_world *w, float max_speed, float max_accel);
 
 /* sph_step.c */
 void sph_pipeline_compose(sph_world *w);
+/* The rollback's copy (the start of a step) of particles [i0, i1), for
+ * backends that split it over threads (then they set w->save_n = w->n). */
+void sph_state_save_range(sph_world *w, uint32_t i0, uint32_t i1);
+/* The kinetic energy term 0.5 m |v_i|^2 summed over particles [i0, i1) in
+ * order, in double, and the largest |v_i|^2: the end-of-step figures. */
+double sph_kinetic_energy_range(const sph_world *w, uint32_t i0, uint32_t i1, float *max_v2);
 
 /* sph_backend.c: the registry of compute paths */
 extern const sph_backend_impl sph_backend_scalar_impl;

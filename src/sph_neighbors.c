@@ -59,7 +59,7 @@ static inline uint32_t popcount(uint32_t b)
  * most), from the separable hash's per-axis parts. */
 static uint32_t around(const sph_grid *g, const sph_i32 c[3], uint32_t out[27])
 {
-    const sph_u32 sh = sph_hash_shift(g->table_mask, g->dim);
+    const sph_u32 sh = g->hash_shift;
     const int zr = g->dim == 3 ? 1 : 0;
     sph_u32 m[3][3], t[3][3];
     for (int a = 0; a < 3; ++a)
@@ -94,19 +94,23 @@ static uint32_t around(const sph_grid *g, const sph_i32 c[3], uint32_t out[27])
  * tile's edge or a periodic seam, where around() is used instead. */
 static uint32_t row_ranges(const sph_grid *g, const sph_i32 c[3], uint32_t s[9], uint32_t e[9])
 {
-    const sph_u32 sh = sph_hash_shift(g->table_mask, g->dim), top = (1u << sh) - 2u;
-    for (int a = 0; a < g->dim; ++a) {
+    /* locals: the stores to s and e may alias g's fields */
+    const sph_u32 sh = g->hash_shift, top = (1u << sh) - 2u, mask = g->table_mask;
+    const uint32_t *const start = g->cell_start;
+    const int dim = g->dim;
+    for (int a = 0; a < dim; ++a) {
         if (((sph_u32)c[a] & (top + 1u)) - 1u >= top) return 0; /* local 0 or 2^sh - 1 */
         if (g->ncell[a] && (c[a] < 1 || c[a] + 1 >= g->ncell[a])) return 0;
     }
-    const int zr = g->dim == 3 ? 1 : 0;
+    const int zr = dim == 3 ? 1 : 0;
     uint32_t n = 0;
     for (int oz = -zr; oz <= zr; ++oz)
         for (int oy = -1; oy <= 1; ++oy) {
-            const uint32_t b = sph_cell_hash(c[0] - 1, c[1] + oy, c[2] + oz, g->table_mask, g->dim);
-            s[n] = g->cell_start[b];
-            e[n] = g->cell_start[b + 3];
-            n += s[n] != e[n];
+            const uint32_t b = sph_cell_hash_sh(c[0] - 1, c[1] + oy, c[2] + oz, mask, sh);
+            const uint32_t s0 = start[b], e0 = start[b + 3];
+            s[n] = s0;
+            e[n] = e0;
+            n += s0 != e0;
         }
     if (n == 0) { /* every row empty: one empty range (0 means "not a row case") */
         s[0] = e[0] = 0;

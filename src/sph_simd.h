@@ -26,6 +26,7 @@
 
 typedef struct sph_simd_chunk {
     float max_err, max_v2, max_a2;
+    double ke; /* the end of step's kinetic energy over the chunk */
     uint64_t pairs;
     int nonfinite, out;
     uint32_t clamped; /* speeds the guard slowed */

@@ -30,8 +30,8 @@ static void cells_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     sph_grid_build_cells(&w->grid, w->x, i0, i1);
 }
 
-/* Reorders x and v by the sort's permutation into the axis arrays the lanes
- * load from, and writes the sorted AoS copies to the scratch arrays. */
+/* The sorted cell coordinates, and x and v reordered by the sort's
+ * permutation into the axis arrays the lanes load from. */
 static void reorder_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
 {
     (void)worker;
@@ -42,6 +42,7 @@ static void reorder_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     uint32_t i0, i1, j0, j1;
     chunk_range(w, c0, &i0, &j1);
     chunk_range(w, c1 - 1, &j0, &i1);
+    sph_grid_sorted_cells(&w->grid, i0, i1);
     for (uint32_t k = i0; k < i1; ++k) {
         const size_t src = dim * perm[k];
         for (size_t d = 0; d < dim; ++d) {
@@ -76,9 +77,9 @@ static void writeback_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
         for (uint32_t k = i0; k < i1; ++k) w->p[k] = w->scratch_vec[k];
 }
 
-/* sph_pass_sort (hash, counting sort, reorder) with the per-particle parts
- * on the task system; only the counting sort itself is serial. Same result
- * as the scalar pass, plus the axis arrays. */
+/* sph_pass_sort (hash, counting sort, sorted cells, reorder) with the
+ * per-particle parts on the task system; only the counting sort itself is
+ * serial. Same result as the scalar pass, plus the axis arrays. */
 static void simd_sort(sph_world *w, sph_substep_info *info)
 {
     (void)info;
@@ -202,11 +203,18 @@ SPH_SIMD_INLINE void pressure_one(sph_world *w, const sph_simd_state *s, const w
         if (f != 0.0f)
             for (int d = 0; d < DIM; ++d) contact[d] += f * s->ndx[d][base + q];
     }
+    sph_wf lanes[6];
+    float sum[6];
+    for (int d = 0; d < DIM; ++d) {
+        lanes[d] = acc[d];
+        lanes[DIM + d] = vacc[d];
+    }
+    wf_hsum_n(lanes, VISC ? 2 * DIM : DIM, sum);
     float *a = w->a + (size_t)DIM * i;
-    for (int d = 0; d < DIM; ++d) a[d] = w->def.gravity[d] + wf_hsum(acc[d]) + contact[d];
+    for (int d = 0; d < DIM; ++d) a[d] = w->def.gravity[d] + sum[d] + contact[d];
     if (VISC) {
         const float cf = w->def.viscosity / w->rho[i];
-        for (int d = 0; d < DIM; ++d) a[d] += cf * wf_hsum(vacc[d]);
+        for (int d = 0; d < DIM; ++d) a[d] += cf * sum[DIM + d];
     }
 }
 
@@ -425,6 +433,56 @@ static void simd_integrate(sph_world *w, sph_substep_info *info)
     if (out) w->stats.removed_out_of_domain += sph_particles_compact(w);
 }
 
+/* ---- the step's bookkeeping ----------------------------------------------- */
+
+/* The rollback copy, split over the threads (serial, it was a few per cent
+ * of the 2-thread step, perf). */
+static void save_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    (void)worker;
+    sph_world *w = (sph_world *)ctx;
+    uint32_t i0, i1, j0, j1;
+    chunk_range(w, c0, &i0, &j1);
+    chunk_range(w, c1 - 1, &j0, &i1);
+    sph_state_save_range(w, i0, i1);
+}
+
+static void simd_save_state(sph_world *w)
+{
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    sph_tasks_run(s->tasks, save_task, chunk_count(w), w);
+    w->save_n = w->n;
+}
+
+static void energy_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    (void)worker;
+    sph_world *w = (sph_world *)ctx;
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    for (uint32_t c = c0; c < c1; ++c) {
+        uint32_t i0, i1;
+        chunk_range(w, c, &i0, &i1);
+        s->chunks[c].ke = sph_kinetic_energy_range(w, i0, i1, &s->chunks[c].max_v2);
+    }
+}
+
+/* The end-of-step kinetic energy and top speed, per chunk on the threads
+ * and combined in chunk order (the same on any thread count). */
+static void simd_finish_step(sph_world *w)
+{
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    const uint32_t nc = chunk_count(w);
+    sph_tasks_run(s->tasks, energy_task, nc, w);
+    double ke = 0.0;
+    float vmax2 = 0.0f;
+    for (uint32_t c = 0; c < nc; ++c) {
+        ke += s->chunks[c].ke;
+        if (s->chunks[c].max_v2 > vmax2) vmax2 = s->chunks[c].max_v2;
+    }
+    w->stats.kinetic_energy = (float)ke;
+    w->stats.max_speed = sqrtf(vmax2);
+}
+
 /* ---- lifetime ------------------------------------------------------------ */
 
 static void simd_host_changed(sph_world *w)
@@ -501,6 +559,9 @@ const sph_backend_impl sph_backend_simd_impl = {
     .host_changed = simd_host_changed,
     .boundary_moved = simd_host_changed, /* it copies only the boundary */
     .sync_to_host = NULL,                /* works on the host arrays */
+    .save_state = simd_save_state,       /* the driver's copy, on the threads */
+    .restore_state = NULL,               /* the driver's (rare: after a NaN) */
+    .finish_step = simd_finish_step,
     /* the body passes and DFSPH's: the scalar passes, on the same arrays */
     .passes = {[SPH_PASS_SORT] = simd_sort,
                [SPH_PASS_DENSITY] = simd_density,

@@ -264,4 +264,30 @@ SPH_WF_ALWAYS float wf_hsum(sph_wf a)
 #endif
 }
 
+/* out[k] = wf_hsum(v[k]) for k < count, the same bits (the same lane
+ * pairs in the same order); on AVX-512 four vectors share each shuffle and
+ * add of the tree (a quarter of the pressure pass's ops were its separate
+ * lane sums). */
+SPH_WF_ALWAYS void wf_hsum_n(const sph_wf *v, int count, float *out)
+{
+    int k = 0;
+#if defined(SPH_SIMD_AVX512)
+    for (; k + 4 <= count; k += 4) {
+        /* l + l+8: [a.lo, b.lo] + [a.hi, b.hi], and c, d alike */
+        const __m512 ab = _mm512_add_ps(_mm512_shuffle_f32x4(v[k], v[k + 1], _MM_SHUFFLE(1, 0, 1, 0)),
+                                        _mm512_shuffle_f32x4(v[k], v[k + 1], _MM_SHUFFLE(3, 2, 3, 2)));
+        const __m512 cd = _mm512_add_ps(_mm512_shuffle_f32x4(v[k + 2], v[k + 3], _MM_SHUFFLE(1, 0, 1, 0)),
+                                        _mm512_shuffle_f32x4(v[k + 2], v[k + 3], _MM_SHUFFLE(3, 2, 3, 2)));
+        /* l + l+4: 128-bit blocks [a0, b0, c0, d0] + [a1, b1, c1, d1] */
+        __m512 q = _mm512_add_ps(_mm512_shuffle_f32x4(ab, cd, _MM_SHUFFLE(2, 0, 2, 0)),
+                                 _mm512_shuffle_f32x4(ab, cd, _MM_SHUFFLE(3, 1, 3, 1)));
+        q = _mm512_add_ps(q, _mm512_shuffle_ps(q, q, _MM_SHUFFLE(3, 2, 3, 2))); /* l + l+2 */
+        q = _mm512_add_ps(q, _mm512_shuffle_ps(q, q, _MM_SHUFFLE(1, 1, 1, 1))); /* 0 + 1 */
+        _mm_storeu_ps(out + k, _mm512_castps512_ps128(_mm512_permutexvar_ps(
+                                   _mm512_setr_epi32(0, 4, 8, 12, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), q)));
+    }
+#endif
+    for (; k < count; ++k) out[k] = wf_hsum(v[k]);
+}
+
 #endif /* SPH_SIMD_WIDE_H */

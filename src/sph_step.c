@@ -117,10 +117,17 @@ sph_status sph_world_set_effects(sph_world *w, uint32_t effects)
     return SPH_OK;
 }
 
-static void save_state(sph_world *w)
+void sph_state_save_range(sph_world *w, uint32_t i0, uint32_t i1)
 {
     state_array a[7];
-    for (int k = 0, n = state_arrays(w, a); k < n; ++k) memcpy(a[k].saved, a[k].live, w->n * a[k].bytes);
+    for (int k = 0, n = state_arrays(w, a); k < n; ++k)
+        memcpy((char *)a[k].saved + i0 * a[k].bytes, (const char *)a[k].live + i0 * a[k].bytes,
+               (i1 - i0) * a[k].bytes);
+}
+
+static void save_state(sph_world *w)
+{
+    sph_state_save_range(w, 0, w->n);
     w->save_n = w->n;
 }
 
@@ -135,24 +142,31 @@ static void restore_state(sph_world *w, uint64_t removed_before)
 
 static void finish_stats(sph_world *w, const sph_substep_info *last)
 {
-    const size_t d = (size_t)w->dim;
     w->stats.max_density_error = last->max_density_error;
     w->stats.mean_neighbors = w->n ? (float)((double)last->neighbor_pairs / (double)w->n) : 0.0f;
-    if (w->impl->finish_step) { /* reduced on the device: no read-back */
+    if (w->impl->finish_step) { /* the backend's own reduction: on the device, or on its threads */
         w->impl->finish_step(w);
         return;
     }
     sph_backend_sync_to_host(w, SPH_FIELD_V);
+    float vmax2 = 0.0f;
+    w->stats.kinetic_energy = (float)sph_kinetic_energy_range(w, 0, w->n, &vmax2);
+    w->stats.max_speed = sqrtf(vmax2);
+}
+
+double sph_kinetic_energy_range(const sph_world *w, uint32_t i0, uint32_t i1, float *max_v2)
+{
+    const size_t d = (size_t)w->dim;
     double ke = 0.0;
     float vmax2 = 0.0f;
-    for (uint32_t i = 0; i < w->n; ++i) {
+    for (uint32_t i = i0; i < i1; ++i) {
         float v2 = 0.0f;
         for (size_t k = 0; k < d; ++k) v2 += w->v[d * i + k] * w->v[d * i + k];
         ke += 0.5 * (double)w->mass * (double)v2;
         if (v2 > vmax2) vmax2 = v2;
     }
-    w->stats.kinetic_energy = (float)ke;
-    w->stats.max_speed = sqrtf(vmax2);
+    *max_v2 = vmax2;
+    return ke;
 }
 
 sph_status sph_world_step(sph_world *w, float dt)

@@ -191,8 +191,8 @@ SPH_NBR_INLINE sph_wf wide_min_image(sph_wf dx, sph_wf period, sph_wf half, sph_
  * world without periodic axes has no minimum image in it; with them, the
  * stored differences are the nearest images (g's periods). */
 SPH_NBR_INLINE int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const float *cw, sph_wf wconst,
-                                   const int32_t *cj, uint32_t count, int dim, const float *p, float h2,
-                                   const wide_kernel *kern, sph_wf *acc, list_out *o, const int PER,
+                                   const int32_t *cj, int32_t self, uint32_t count, int dim, const float *p,
+                                   float h2, const wide_kernel *kern, sph_wf *acc, list_out *o, const int PER,
                                    const sph_grid *g)
 {
     /* locals, not o-> and *acc: the compressed stores could alias them, which
@@ -201,6 +201,10 @@ SPH_NBR_INLINE int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const floa
     float *const ndx = o->ndx[0], *const ndy = o->ndx[1], *const ndz = o->ndx[2];
     uint32_t at = o->at;
     const uint32_t limit = o->limit;
+    /* and a local copy of the kernel constants: sph_wf may alias floats, so
+     * through kern they were reloaded after every compressed store, the
+     * kernel kind's test too (perf annotate) */
+    const wide_kernel kl = *kern;
     sph_wf sum = *acc;
     const sph_wf px = wf_splat(p[0]), py = wf_splat(p[1]), pz = wf_splat(dim == 3 ? p[2] : 0.0f);
     const sph_wf vh2 = wf_splat(h2);
@@ -214,14 +218,14 @@ SPH_NBR_INLINE int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const floa
     for (uint32_t k = 0; k < count; k += SPH_WF_LANES) {
         sph_wf dx = wf_sub(px, wf_load(cand[0] + k)), dy = wf_sub(py, wf_load(cand[1] + k));
         if (PER) {
-            dx = wide_min_image(dx, per_l[0], per_h[0], per_nh[0], kern->zero);
-            dy = wide_min_image(dy, per_l[1], per_h[1], per_nh[1], kern->zero);
+            dx = wide_min_image(dx, per_l[0], per_h[0], per_nh[0], kl.zero);
+            dy = wide_min_image(dy, per_l[1], per_h[1], per_nh[1], kl.zero);
         }
         /* same order as the scalar r2: dx^2 + dy^2 (+ dz^2) */
         sph_wf r2 = wf_add(wf_mul(dx, dx), wf_mul(dy, dy)), dz = dx;
         if (dim == 3) {
             dz = wf_sub(pz, wf_load(cand[2] + k));
-            if (PER) dz = wide_min_image(dz, per_l[2], per_h[2], per_nh[2], kern->zero);
+            if (PER) dz = wide_min_image(dz, per_l[2], per_h[2], per_nh[2], kl.zero);
             r2 = wf_add(r2, wf_mul(dz, dz));
         }
         const sph_wm in = wf_lt(r2, vh2);
@@ -233,12 +237,14 @@ SPH_NBR_INLINE int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const floa
         }
         const sph_wf r = wf_sqrt(r2), wt = cw ? wf_load(cw + k) : wconst;
         /* rho_i += m W_ij (fluid) or psi_b W_ib (Akinci et al. 2012, eq. 4) */
-        sum = wf_add(sum, wf_select(in, wf_mul(wt, wide_w(kern, r)), kern->zero));
-        wi_compress(nj + at, in, cj + k);
-        wf_compress(ndx + at, in, dx);
-        wf_compress(ndy + at, in, dy);
-        if (dim == 3) wf_compress(ndz + at, in, dz);
-        at += popcount(bits);
+        sum = wf_add(sum, wf_select(in, wf_mul(wt, wide_w(&kl, r)), kl.zero));
+        /* the entry of p itself, if self >= 0, is left out (sph_list_has_self) */
+        const sph_wm keep = !sph_list_has_self(dim) && self >= 0 ? wm_andnot(in, wi_eq(cj + k, self)) : in;
+        wi_compress(nj + at, keep, cj + k);
+        wf_compress(ndx + at, keep, dx);
+        wf_compress(ndy + at, keep, dy);
+        if (dim == 3) wf_compress(ndz + at, keep, dz);
+        at += popcount(wm_bits(keep));
     }
     o->at = at;
     *acc = sum;
@@ -248,14 +254,14 @@ SPH_NBR_INLINE int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const floa
 /* scan_candidates with the periodic flag and the dimension as constants:
  * four inlined copies, so the vector loop has no test of either. */
 static int scan(float cand[3][SPH_NBR_CANDIDATES], const float *cw, sph_wf wconst, const int32_t *cj,
-                uint32_t count, int dim, const float *p, float h2, const wide_kernel *kern, sph_wf *acc,
-                list_out *o, const sph_grid *g)
+                int32_t self, uint32_t count, int dim, const float *p, float h2, const wide_kernel *kern,
+                sph_wf *acc, list_out *o, const sph_grid *g)
 {
     if (dim == 3)
-        return g->periodic ? scan_candidates(cand, cw, wconst, cj, count, 3, p, h2, kern, acc, o, 1, g)
-                           : scan_candidates(cand, cw, wconst, cj, count, 3, p, h2, kern, acc, o, 0, g);
-    return g->periodic ? scan_candidates(cand, cw, wconst, cj, count, 2, p, h2, kern, acc, o, 1, g)
-                       : scan_candidates(cand, cw, wconst, cj, count, 2, p, h2, kern, acc, o, 0, g);
+        return g->periodic ? scan_candidates(cand, cw, wconst, cj, self, count, 3, p, h2, kern, acc, o, 1, g)
+                           : scan_candidates(cand, cw, wconst, cj, self, count, 3, p, h2, kern, acc, o, 0, g);
+    return g->periodic ? scan_candidates(cand, cw, wconst, cj, self, count, 2, p, h2, kern, acc, o, 1, g)
+                       : scan_candidates(cand, cw, wconst, cj, self, count, 2, p, h2, kern, acc, o, 0, g);
 }
 
 /* Fills up to `to` with entries that contribute exactly 0: x_ij = (h, 0, 0),
@@ -311,10 +317,13 @@ static inline int build_one(const sph_world *w, sph_simd_state *s, sph_nbr_curso
     if (c->direct) goto overflow; /* a crowded neighbourhood: the scalar pass */
     sph_wf acc = kern->zero;
     const sph_grid *g = &w->grid; /* both grids have the same periods */
-    if (!scan(c->fc, NULL, wf_splat(w->mass), c->fj, c->nfc, dim, p, h2, kern, &acc, o, g)) goto overflow;
+    const int32_t self = sph_list_has_self(dim) ? -1 : (int32_t)i;
+    if (!scan(c->fc, NULL, wf_splat(w->mass), c->fj, self, c->nfc, dim, p, h2, kern, &acc, o, g))
+        goto overflow;
     const uint32_t nf = o->at - at, fpad = round_up(nf);
     if (!pad(o, at + fpad, (int32_t)i, dim, w->h)) goto overflow;
-    if (c->nbc && !scan(c->bc, c->bw, kern->zero, c->bj, c->nbc, dim, p, h2, kern, &acc, o, g)) goto overflow;
+    if (c->nbc && !scan(c->bc, c->bw, kern->zero, c->bj, -1, c->nbc, dim, p, h2, kern, &acc, o, g))
+        goto overflow;
     const uint32_t nbd = o->at - at - fpad;
     if (!pad(o, at + fpad + round_up(nbd), 0, dim, w->h)) goto overflow;
     s->off[i] = at;

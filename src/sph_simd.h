@@ -13,7 +13,8 @@
 /* Neighbour-list slots per particle, pooled per chunk: a chunk's particles
  * share SPH_SIMD_CHUNK * slots entries, written one after the other (fluid,
  * then boundary, each padded to the lane count). The rest lattice at
- * h = 2.1 dx has 13 fluid neighbours in 2D and 33 in 3D (self included); a
+ * h = 2.1 dx has 12 fluid neighbours in 2D and 32 in 3D, plus in 2D the
+ * particle itself (sph_list_has_self); a
  * particle whose entries no longer fit its chunk's pool takes the scalar
  * reference pass for that substep (correct, slower). */
 #define SPH_NBR_SLOTS_2D 32u
@@ -40,7 +41,7 @@ typedef struct sph_simd_state {
     float *pterm, *mr;    /* p_i / rho_i^2 and m / rho_i, from the density pass */
     /* Compact neighbour list, built in the density pass and reused by the
      * pressure and viscosity passes of the same substep. Particle i's entries
-     * start at off[i]: nf[i] fluid entries (padded to fpad[i], a multiple of
+     * start at off[i]: nf[i] fluid entries, i itself among them only in 2D (padded to fpad[i], a multiple of
      * the lane count, with j = i and x_ij = (h, 0, 0): r = h, which every
      * kernel maps to 0), then nbd[i] boundary entries (padded likewise with
      * j = 0). r is not stored: wide_list_r recomputes it from x_ij. */
@@ -52,6 +53,14 @@ typedef struct sph_simd_state {
     float dt;       /* the integrate pass's dt, read by its second task */
     int visc_fused; /* the pressure pass did this substep's viscosity (simd_pressure) */
 } sph_simd_state;
+
+/* Whether particle i's fluid list holds i itself (r = 0, which adds exactly
+ * 0 to every pass over the lists). Left out in 3D, where the 32 neighbours
+ * of the rest lattice then fill two 16-lane vectors instead of three (the
+ * pressure pass 21 % faster, 3D dam 64k); kept in 2D, where its 12-13
+ * entries fill one vector either way and the extra test made the list
+ * build 1-5 % slower (two builds alternating step by step). */
+static inline int sph_list_has_self(int dim) { return dim == 2; }
 
 struct wide_kernel; /* sph_simd_formulas.h */
 /* Builds the lists of chunk `chunk`'s particles (ascending) and writes each

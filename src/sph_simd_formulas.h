@@ -97,6 +97,20 @@ static inline sph_wf wide_visc_lap(const wide_kernel *k, sph_wf r)
     return wf_mul(wf_splat(-2.0f), wide_grad(k, r));
 }
 
+/* sph_eos_pressure, op for op (linear: Mueller 2003; Tait: Becker & Teschner 2007) */
+static inline sph_wf wide_eos_pressure(int eos, sph_wf rho, float rho0, float stiff, float p_back, int clamp)
+{
+    sph_wf p;
+    if (eos == SPH_EOS_K_TAIT) {
+        const sph_wf x = wf_div(rho, wf_splat(rho0)), x2 = wf_mul(x, x), x4 = wf_mul(x2, x2);
+        p = wf_mul(wf_splat(stiff), wf_sub(wf_mul(wf_mul(x4, x2), x), wf_splat(1.0f)));
+    } else {
+        p = wf_mul(wf_splat(stiff), wf_sub(rho, wf_splat(rho0)));
+    }
+    p = wf_add(p, wf_splat(p_back));
+    return clamp ? wf_select(wf_lt(p, wf_splat(0.0f)), wf_splat(0.0f), p) : p;
+}
+
 /* ---- surface tension and adhesion (Akinci, Akinci & Teschner 2013) ---- */
 
 /* The per-h constants of sph_cohesion_c and sph_adhesion_a, splatted once

@@ -107,22 +107,41 @@ static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
         chunk_range(w, c, &i0, &i1);
         sph_neighbors_build_chunk(w, s, &k, c, w->rho);
         uint64_t pairs = 0;
-        float max_err = 0.0f;
+        const uint32_t self = (uint32_t)sph_list_has_self(w->dim); /* self is not a pair */
         for (uint32_t i = i0; i < i1; ++i) {
-            float rho;
-            uint32_t nbrs;
-            if (s->nf[i] != SPH_NBR_OVERFLOW) {
-                rho = w->rho[i];
-                nbrs = s->nf[i];
+            uint32_t nbrs = s->nf[i];
+            if (nbrs == SPH_NBR_OVERFLOW) {
+                w->rho[i] = sph_density_one(w, i, &nbrs); /* the scalar pass's; nbrs counts i */
+                pairs += nbrs - 1u;
             } else {
-                rho = sph_density_one(w, i, &nbrs); /* the scalar pass's */
+                pairs += nbrs - self;
             }
+        }
+        /* the EOS and the pressure factors a vector at a time (the scalar
+         * loop was a few per cent of the step), the rest one by one: the
+         * world's arrays have no slack past the capacity */
+        const uint32_t iv = i0 + (i1 - i0) / SPH_WF_LANES * SPH_WF_LANES;
+        sph_wf verr = k.zero;
+        for (uint32_t i = i0; i < iv; i += SPH_WF_LANES) {
+            const sph_wf rho = wf_load(w->rho + i);
+            const sph_wf p =
+                wide_eos_pressure(eos, rho, rho0, w->eos_stiff, w->def.background_pressure, clamp);
+            if (!dfsph) wf_store(w->p + i, p); /* DFSPH: p is the solver's (sph_dfsph.c) */
+            wf_store(s->pterm + i, wf_div(p, wf_mul(rho, rho)));
+            wf_store(s->mr + i, wf_div(wf_splat(m), rho));
+            const sph_wf err = wf_div(wf_sub(rho, wf_splat(rho0)), wf_splat(rho0));
+            verr = wf_select(wf_lt(verr, err), err, verr); /* NaN never wins, as below */
+        }
+        float lanes[SPH_WF_LANES], max_err = 0.0f;
+        wf_store(lanes, verr);
+        for (uint32_t l = 0; l < SPH_WF_LANES; ++l)
+            if (lanes[l] > max_err) max_err = lanes[l];
+        for (uint32_t i = iv; i < i1; ++i) {
+            const float rho = w->rho[i];
             const float p = sph_eos_pressure(eos, rho, rho0, w->eos_stiff, w->def.background_pressure, clamp);
-            w->rho[i] = rho;
-            if (!dfsph) w->p[i] = p; /* DFSPH: p is the solver's (sph_dfsph.c) */
+            if (!dfsph) w->p[i] = p;
             s->pterm[i] = p / (rho * rho);
             s->mr[i] = m / rho;
-            pairs += nbrs - 1u; /* self excluded */
             const float err = (rho - rho0) / rho0;
             if (err > max_err) max_err = err;
         }

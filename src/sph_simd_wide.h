@@ -48,6 +48,11 @@ SPH_WF_ALWAYS sph_wf wf_sqrt(sph_wf a) { return _mm512_sqrt_ps(a); }
 SPH_WF_ALWAYS sph_wm wf_lt(sph_wf a, sph_wf b) { return _mm512_cmp_ps_mask(a, b, _CMP_LT_OQ); }
 SPH_WF_ALWAYS sph_wm wf_le(sph_wf a, sph_wf b) { return _mm512_cmp_ps_mask(a, b, _CMP_LE_OQ); }
 SPH_WF_ALWAYS sph_wm wm_and(sph_wm a, sph_wm b) { return (sph_wm)(a & b); }
+SPH_WF_ALWAYS sph_wm wm_andnot(sph_wm a, sph_wm b) { return (sph_wm)(a & ~b); }
+SPH_WF_ALWAYS sph_wm wi_eq(const int32_t *idx, int32_t v)
+{
+    return _mm512_cmpeq_epi32_mask(_mm512_loadu_si512((const void *)idx), _mm512_set1_epi32(v));
+}
 SPH_WF_ALWAYS sph_wf wf_select(sph_wm m, sph_wf yes, sph_wf no) { return _mm512_mask_blend_ps(m, no, yes); }
 SPH_WF_ALWAYS uint32_t wm_bits(sph_wm m) { return (uint32_t)m; }
 SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx)
@@ -55,16 +60,16 @@ SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx)
     return _mm512_i32gather_ps(_mm512_loadu_si512((const void *)idx), base, 4);
 }
 /* Writes the lanes of m, in lane order, to dst[0..popcount(m)), and may
- * clobber dst up to dst[SPH_WF_LANES - 1]. Compress in a register, then a
- * plain store: the compress-to-memory form takes more uops and has a lower
- * throughput on Intel cores (uops.info tables). */
-SPH_WF_ALWAYS void wf_compress(float *dst, sph_wm m, sph_wf a)
-{
-    _mm512_storeu_ps(dst, _mm512_maskz_compress_ps(m, a));
-}
+ * clobber dst up to dst[SPH_WF_LANES - 1] (other ISAs do). The compressing
+ * store itself, which writes only those lanes: a compress in a register and
+ * a full 64-byte store, though fewer uops on paper (uops.info), made the
+ * list build 4-6 % slower here (Sapphire Rapids, 2D and 3D dam 64k, two
+ * builds alternating step by step): the full stores overlap one another and
+ * most of them straddle two cache lines. */
+SPH_WF_ALWAYS void wf_compress(float *dst, sph_wm m, sph_wf a) { _mm512_mask_compressstoreu_ps(dst, m, a); }
 SPH_WF_ALWAYS void wi_compress(int32_t *dst, sph_wm m, const int32_t *src)
 {
-    _mm512_storeu_si512((void *)dst, _mm512_maskz_compress_epi32(m, _mm512_loadu_si512((const void *)src)));
+    _mm512_mask_compressstoreu_epi32((void *)dst, m, _mm512_loadu_si512((const void *)src));
 }
 #define SPH_WF_HAS_COMPRESS 1
 
@@ -85,6 +90,12 @@ SPH_WF_ALWAYS sph_wf wf_sqrt(sph_wf a) { return _mm256_sqrt_ps(a); }
 SPH_WF_ALWAYS sph_wm wf_lt(sph_wf a, sph_wf b) { return _mm256_cmp_ps(a, b, _CMP_LT_OQ); }
 SPH_WF_ALWAYS sph_wm wf_le(sph_wf a, sph_wf b) { return _mm256_cmp_ps(a, b, _CMP_LE_OQ); }
 SPH_WF_ALWAYS sph_wm wm_and(sph_wm a, sph_wm b) { return _mm256_and_ps(a, b); }
+SPH_WF_ALWAYS sph_wm wm_andnot(sph_wm a, sph_wm b) { return _mm256_andnot_ps(b, a); }
+SPH_WF_ALWAYS sph_wm wi_eq(const int32_t *idx, int32_t v)
+{
+    return _mm256_castsi256_ps(
+        _mm256_cmpeq_epi32(_mm256_loadu_si256((const __m256i *)(const void *)idx), _mm256_set1_epi32(v)));
+}
 SPH_WF_ALWAYS sph_wf wf_select(sph_wm m, sph_wf yes, sph_wf no) { return _mm256_blendv_ps(no, yes, m); }
 SPH_WF_ALWAYS uint32_t wm_bits(sph_wm m) { return (uint32_t)_mm256_movemask_ps(m); }
 SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx)
@@ -109,6 +120,12 @@ SPH_WF_ALWAYS sph_wf wf_sqrt(sph_wf a) { return _mm_sqrt_ps(a); }
 SPH_WF_ALWAYS sph_wm wf_lt(sph_wf a, sph_wf b) { return _mm_cmplt_ps(a, b); }
 SPH_WF_ALWAYS sph_wm wf_le(sph_wf a, sph_wf b) { return _mm_cmple_ps(a, b); }
 SPH_WF_ALWAYS sph_wm wm_and(sph_wm a, sph_wm b) { return _mm_and_ps(a, b); }
+SPH_WF_ALWAYS sph_wm wm_andnot(sph_wm a, sph_wm b) { return _mm_andnot_ps(b, a); }
+SPH_WF_ALWAYS sph_wm wi_eq(const int32_t *idx, int32_t v)
+{
+    return _mm_castsi128_ps(
+        _mm_cmpeq_epi32(_mm_loadu_si128((const __m128i *)(const void *)idx), _mm_set1_epi32(v)));
+}
 /* SSE2 has no blend: (m & yes) | (~m & no) */
 SPH_WF_ALWAYS sph_wf wf_select(sph_wm m, sph_wf yes, sph_wf no)
 {
@@ -137,6 +154,11 @@ SPH_WF_ALWAYS sph_wf wf_sqrt(sph_wf a) { return vsqrtq_f32(a); }            /* A
 SPH_WF_ALWAYS sph_wm wf_lt(sph_wf a, sph_wf b) { return vcltq_f32(a, b); }
 SPH_WF_ALWAYS sph_wm wf_le(sph_wf a, sph_wf b) { return vcleq_f32(a, b); }
 SPH_WF_ALWAYS sph_wm wm_and(sph_wm a, sph_wm b) { return vandq_u32(a, b); }
+SPH_WF_ALWAYS sph_wm wm_andnot(sph_wm a, sph_wm b) { return vbicq_u32(a, b); }
+SPH_WF_ALWAYS sph_wm wi_eq(const int32_t *idx, int32_t v)
+{
+    return vceqq_s32(vld1q_s32(idx), vdupq_n_s32(v));
+}
 SPH_WF_ALWAYS sph_wf wf_select(sph_wm m, sph_wf yes, sph_wf no) { return vbslq_f32(m, yes, no); }
 SPH_WF_ALWAYS uint32_t wm_bits(sph_wm m)
 {
@@ -196,6 +218,18 @@ SPH_WF_ALWAYS sph_wm wm_and(sph_wm a, sph_wm b)
 {
     sph_wm r;
     for (int l = 0; l < 4; ++l) r.m[l] = a.m[l] & b.m[l];
+    return r;
+}
+SPH_WF_ALWAYS sph_wm wm_andnot(sph_wm a, sph_wm b)
+{
+    sph_wm r;
+    for (int l = 0; l < 4; ++l) r.m[l] = a.m[l] & ~b.m[l];
+    return r;
+}
+SPH_WF_ALWAYS sph_wm wi_eq(const int32_t *idx, int32_t v)
+{
+    sph_wm r;
+    for (int l = 0; l < 4; ++l) r.m[l] = idx[l] == v ? 0xFFFFFFFFu : 0u;
     return r;
 }
 SPH_WF_ALWAYS uint32_t wm_bits(sph_wm m)

@@ -36,8 +36,8 @@ typedef struct list_out {
  * candidates around the last cell seen (particles of one cell are
  * consecutive after the sort, so they share one gather of candidates). */
 typedef struct sph_nbr_cursor {
-    list_out out; /* the chunk's pool: next free entry, end, the list arrays */
-    int have_cell, direct;
+    list_out out;                /* the chunk's pool: next free entry, end, the list arrays */
+    int have_cell, direct, cull; /* cull: 3D without periodic axes (cull_cell) */
     sph_i32 cell[3];
     uint32_t nfc, nbc; /* fluid / boundary candidates, padded to the lane count */
     float fc[3][SPH_NBR_CANDIDATES], bc[3][SPH_NBR_CANDIDATES], bw[SPH_NBR_CANDIDATES];
@@ -170,6 +170,49 @@ static uint32_t gather_candidates(const sph_grid *g, float *const soa[3], const 
     return n;
 }
 
+/* Keeps, in order, the candidates (3D) within h of the box [lo, hi] that
+ * holds the particles sharing them, and pads again; returns the new padded
+ * count. Every neighbour of those particles is kept: its distance to the
+ * box is at most its distance to any of them, and the test has a margin
+ * for rounding. A cell's neighbourhood of 27 cells is 27 h^3, the points
+ * within h of its particles' box about 16-21 h^3, so the per-particle scan
+ * that follows has a quarter to two fifths fewer candidates to test; the
+ * cull runs once for all the particles of a cell: 3D dam 64k, density
+ * 9.45 -> 8.30 ms (two builds alternating step by step). Not used in 2D,
+ * where fewer particles share a cell and 9 cells of h^2 against 6-8 h^2
+ * leave little to cull (density 4-7 % slower with it), nor with periodic
+ * axes (images). */
+static uint32_t cull_to_box(float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_t *cj, uint32_t count,
+                            const float lo[3], const float hi[3], float h2)
+{
+    const sph_wf zero = wf_splat(0.0f), lim = wf_splat(h2 * (1.0f + 1e-5f));
+    const sph_wf vlo[3] = {wf_splat(lo[0]), wf_splat(lo[1]), wf_splat(lo[2])};
+    const sph_wf vhi[3] = {wf_splat(hi[0]), wf_splat(hi[1]), wf_splat(hi[2])};
+    uint32_t n = 0;
+    for (uint32_t k = 0; k < count; k += SPH_WF_LANES) {
+        sph_wf x[3], d2 = zero;
+        for (int a = 0; a < 3; ++a) {
+            x[a] = wf_load(cand[a] + k);
+            const sph_wf e = wf_select(wf_lt(x[a], vlo[a]), wf_sub(vlo[a], x[a]),
+                                       wf_select(wf_lt(vhi[a], x[a]), wf_sub(x[a], vhi[a]), zero));
+            d2 = wf_add(d2, wf_mul(e, e));
+        }
+        const sph_wm keep = wf_lt(d2, lim); /* padding (SPH_FAR) gives inf */
+        /* n <= k: the stores land on entries already read */
+        for (int a = 0; a < 3; ++a) wf_compress(cand[a] + n, keep, x[a]);
+        if (cw) wf_compress(cw + n, keep, wf_load(cw + k));
+        wi_compress(cj + n, keep, cj + k);
+        n += popcount(wm_bits(keep));
+    }
+    for (; n % SPH_WF_LANES; ++n) {
+        cand[0][n] = SPH_FAR;
+        cand[1][n] = cand[2][n] = 0.0f;
+        if (cw) cw[n] = 0.0f;
+        cj[n] = 0;
+    }
+    return n;
+}
+
 #if defined(__GNUC__)
 #define SPH_NBR_INLINE static inline __attribute__((always_inline))
 #else
@@ -279,13 +322,40 @@ static int pad(list_out *o, uint32_t to, int32_t j, int dim, float h)
 
 static uint32_t round_up(uint32_t v) { return (v + SPH_WF_LANES - 1u) / SPH_WF_LANES * SPH_WF_LANES; }
 
-static void cursor_begin(const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor *c)
+static void cursor_begin(const sph_world *w, const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor *c)
 {
     c->out.nj = s->nj;
     for (int d = 0; d < 3; ++d) c->out.ndx[d] = s->ndx[d];
     c->out.at = chunk * SPH_SIMD_CHUNK * s->slots;
     c->out.limit = c->out.at + SPH_SIMD_CHUNK * s->slots;
     c->have_cell = 0;
+    c->cull = w->dim == 3 && !w->grid.periodic;
+}
+
+/* cull_to_box for the candidates of the run of particles from i on that
+ * share i's cell (the ones that will use them). Out of line: inlined into
+ * the list build it made the 2D build 5-8 % slower, which never calls it. */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static void
+cull_cell(const sph_world *w, const sph_simd_state *s, sph_nbr_cursor *c, uint32_t i)
+{
+    const sph_i32 *cell = c->cell;
+    float lo[3], hi[3];
+    for (int a = 0; a < 3; ++a) lo[a] = hi[a] = s->xs[a][i];
+    for (uint32_t k = i + 1; k < w->n; ++k) {
+        const sph_i32 *ck = w->grid.cell + 3 * (size_t)k;
+        if (ck[0] != cell[0] || ck[1] != cell[1] || ck[2] != cell[2]) break;
+        for (int a = 0; a < 3; ++a) {
+            const float v = s->xs[a][k];
+            lo[a] = v < lo[a] ? v : lo[a];
+            hi[a] = v > hi[a] ? v : hi[a];
+        }
+    }
+    const float h2 = w->h * w->h;
+    c->nfc = cull_to_box(c->fc, NULL, c->fj, c->nfc, lo, hi, h2);
+    if (c->nbc) c->nbc = cull_to_box(c->bc, c->bw, c->bj, c->nbc, lo, hi, h2);
 }
 
 /* Gathers the candidates around particle i's cell into the cursor, unless
@@ -301,6 +371,7 @@ static inline void cursor_candidates(const sph_world *w, sph_simd_state *s, sph_
     c->nfc = gather_candidates(&w->grid, s->xs, NULL, dim, cell, c->fc, NULL, c->fj);
     c->nbc = w->nb ? gather_candidates(&w->bgrid, s->bxs, s->bpsi, dim, cell, c->bc, c->bw, c->bj) : 0u;
     c->direct = c->nfc == UINT32_MAX || c->nbc == UINT32_MAX;
+    if (c->cull && !c->direct) cull_cell(w, s, c, i);
 }
 
 /* Particle i's list and density sum; 0 (nf[i] = SPH_NBR_OVERFLOW) when it
@@ -344,7 +415,7 @@ void sph_neighbors_build_chunk(const sph_world *w, sph_simd_state *s, const wide
     sph_nbr_cursor cur;
     uint32_t i0, i1;
     chunk_range(w, chunk, &i0, &i1);
-    cursor_begin(s, chunk, &cur);
+    cursor_begin(w, s, chunk, &cur);
     for (uint32_t i = i0; i < i1; ++i)
         if (build_one(w, s, &cur, kern, i, rho + i)) w->near_wall[i] = s->nbd[i] != 0;
 }

@@ -38,7 +38,7 @@ typedef struct sph_simd_state {
     float *xs[3], *vs[3]; /* sorted fluid positions / velocities, one array per axis */
     float *bxs[3];        /* sorted boundary positions, one array per axis */
     float *bpsi;          /* w->bpsi with SPH_SOA_PAD floats of slack */
-    float *pterm, *mr;    /* p_i / rho_i^2 and m / rho_i, from the density pass */
+    float *pm;            /* pairs (p_i / rho_i^2, m / rho_i) from the density pass (gathered as pairs) */
     /* Compact neighbour list, built in the density pass and reused by the
      * pressure and viscosity passes of the same substep. Particle i's entries
      * start at off[i]: nf[i] fluid entries, i itself among them only in 2D (padded to fpad[i], a multiple of

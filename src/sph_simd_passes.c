@@ -127,8 +127,7 @@ static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
             const sph_wf p =
                 wide_eos_pressure(eos, rho, rho0, w->eos_stiff, w->def.background_pressure, clamp);
             if (!dfsph) wf_store(w->p + i, p); /* DFSPH: p is the solver's (sph_dfsph.c) */
-            wf_store(s->pterm + i, wf_div(p, wf_mul(rho, rho)));
-            wf_store(s->mr + i, wf_div(wf_splat(m), rho));
+            wf_store2(s->pm + 2 * (size_t)i, wf_div(p, wf_mul(rho, rho)), wf_div(wf_splat(m), rho));
             const sph_wf err = wf_div(wf_sub(rho, wf_splat(rho0)), wf_splat(rho0));
             verr = wf_select(wf_lt(verr, err), err, verr); /* NaN never wins, as below */
         }
@@ -140,8 +139,8 @@ static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
             const float rho = w->rho[i];
             const float p = sph_eos_pressure(eos, rho, rho0, w->eos_stiff, w->def.background_pressure, clamp);
             if (!dfsph) w->p[i] = p;
-            s->pterm[i] = p / (rho * rho);
-            s->mr[i] = m / rho;
+            s->pm[2 * (size_t)i] = p / (rho * rho);
+            s->pm[2 * (size_t)i + 1] = m / rho;
             const float err = (rho - rho0) / rho0;
             if (err > max_err) max_err = err;
         }
@@ -174,12 +173,19 @@ static void simd_density(sph_world *w, sph_substep_info *info)
 #endif
 
 /* One vector of list entries' viscosity terms (Mueller 2003, eq. 14):
- * acc += (m / rho_j) L(r_ij) (v_j - v_i), for pressure_one and viscosity_one. */
-SPH_SIMD_INLINE void viscosity_add(const sph_simd_state *s, const wide_kernel *k, const int32_t *nj, sph_wf r,
-                                   const sph_wf vi[3], sph_wf acc[3], const int DIM)
+ * acc += (m / rho_j) L(r_ij) (v_j - v_i), for pressure_one and viscosity_one,
+ * with mr = m / rho_j gathered. v_j comes from w->v, two axes a gather
+ * (wf_gather2): the sort wrote it from vs and nothing changes v before the
+ * passes over the lists. */
+SPH_SIMD_INLINE void viscosity_add(const sph_world *w, const sph_simd_state *s, const wide_kernel *k,
+                                   const int32_t *nj, sph_wf r, sph_wf mr, const sph_wf vi[3], sph_wf acc[3],
+                                   const int DIM)
 {
-    const sph_wf f = wf_mul(wf_gather(s->mr, nj), wide_visc_lap(k, r));
-    for (int d = 0; d < DIM; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_sub(wf_gather(s->vs[d], nj), vi[d])));
+    const sph_wf f = wf_mul(mr, wide_visc_lap(k, r));
+    sph_wf vj[3];
+    wf_gather2(w->v, nj, DIM, &vj[0], &vj[1]);
+    if (DIM == 3) vj[2] = wf_gather(s->vs[2], nj);
+    for (int d = 0; d < DIM; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_sub(vj[d], vi[d])));
 }
 
 /* One particle's pressure force from its list and, with VISC, its viscosity
@@ -195,16 +201,18 @@ SPH_SIMD_INLINE void pressure_one(sph_world *w, const sph_simd_state *s, const w
     const size_t base = s->off[i];
     const int32_t *nj = s->nj + base;
     const uint32_t fpad = s->fpad[i], bend = fpad + s->nbd[i];
-    const sph_wf pi = wf_splat(s->pterm[i]);
+    const sph_wf pi = wf_splat(s->pm[2 * (size_t)i]);
     sph_wf acc[3] = {k->zero, k->zero, k->zero}, vacc[3] = {k->zero, k->zero, k->zero}, vi[3];
     if (VISC)
         for (int d = 0; d < DIM; ++d) vi[d] = wf_splat(s->vs[d][i]);
     for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
         /* a_i -= sum_j m (p_i/rho_i^2 + p_j/rho_j^2) grad W_ij (Monaghan 1992) */
         const sph_wf r = wide_list_r(s->ndx, base + q, DIM), g = wide_grad(k, r);
-        const sph_wf f = wf_mul(wf_mul(neg_m, wf_add(pi, wf_gather(s->pterm, nj + q))), g);
+        sph_wf pj, mr;
+        wf_gather2(s->pm, nj + q, 2, &pj, &mr);
+        const sph_wf f = wf_mul(wf_mul(neg_m, wf_add(pi, pj)), g);
         for (int d = 0; d < DIM; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->ndx[d] + base + q)));
-        if (VISC) viscosity_add(s, k, nj + q, r, vi, vacc, DIM);
+        if (VISC) viscosity_add(w, s, k, nj + q, r, mr, vi, vacc, DIM);
     }
     /* a_i -= sum_b psi_b (p_i/rho_i^2) grad W_ib (Akinci et al. 2012, eq. 10) */
     for (uint32_t q = fpad; q < bend; q += SPH_WF_LANES) {
@@ -248,8 +256,11 @@ SPH_SIMD_INLINE void viscosity_one(sph_world *w, const sph_simd_state *s, const 
     sph_wf vi[3], acc[3] = {k->zero, k->zero, k->zero};
     for (int d = 0; d < DIM; ++d) vi[d] = wf_splat(s->vs[d][i]);
     /* a_i += (mu / rho_i) sum_j (m / rho_j) (v_j - v_i) L(r_ij) (Mueller 2003, eq. 14) */
-    for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES)
-        viscosity_add(s, k, nj + q, wide_list_r(s->ndx, base + q, DIM), vi, acc, DIM);
+    for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
+        sph_wf pj, mr;
+        wf_gather2(s->pm, nj + q, 2, &pj, &mr);
+        viscosity_add(w, s, k, nj + q, wide_list_r(s->ndx, base + q, DIM), mr, vi, acc, DIM);
+    }
     const float cf = mu / w->rho[i];
     for (int d = 0; d < DIM; ++d) w->a[(size_t)DIM * i + d] += cf * wf_hsum(acc[d]);
 }
@@ -524,7 +535,7 @@ static void simd_destroy(sph_world *w)
         sph_mem_free(a, s->bxs[d]);
         sph_mem_free(a, s->ndx[d]);
     }
-    void *arrays[] = {s->bpsi, s->pterm, s->mr, s->off, s->nf, s->nbd, s->fpad, s->nj, s->chunks};
+    void *arrays[] = {s->bpsi, s->pm, s->off, s->nf, s->nbd, s->fpad, s->nj, s->chunks};
     for (size_t k = 0; k < sizeof arrays / sizeof arrays[0]; ++k) sph_mem_free(a, arrays[k]);
     sph_tasks_destroy(s->tasks, a);
     sph_mem_free(a, s);
@@ -555,8 +566,7 @@ static sph_status simd_create(sph_world *w)
     ok &= (s->bpsi = (float *)sph_mem_alloc(a, bcap * sizeof(float))) != NULL;
     if (!ok) return SPH_ERR_OUT_OF_MEMORY;
     memset(s->bpsi, 0, bcap * sizeof(float));
-    ok &= (s->pterm = (float *)sph_mem_alloc(a, cap * sizeof(float))) != NULL;
-    ok &= (s->mr = (float *)sph_mem_alloc(a, cap * sizeof(float))) != NULL;
+    ok &= (s->pm = (float *)sph_mem_alloc(a, 2 * cap * sizeof(float))) != NULL;
     ok &= (s->off = (uint32_t *)sph_mem_alloc(a, cap * sizeof(uint32_t))) != NULL;
     ok &= (s->nf = (uint32_t *)sph_mem_alloc(a, cap * sizeof(uint32_t))) != NULL;
     ok &= (s->nbd = (uint32_t *)sph_mem_alloc(a, cap * sizeof(uint32_t))) != NULL;

@@ -59,6 +59,32 @@ SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx)
 {
     return _mm512_i32gather_ps(_mm512_loadu_si512((const void *)idx), base, 4);
 }
+/* The pair (base[stride idx], base[stride idx + 1]) per lane as one 8-byte
+ * element: two gathers of 8 elements and two permutes instead of two
+ * gathers of 16, where a gather's cost goes with its element count. */
+SPH_WF_ALWAYS void wf_gather2(const float *base, const int32_t *idx, int stride, sph_wf *a, sph_wf *b)
+{
+    __m512i v = _mm512_loadu_si512((const void *)idx);
+    if (stride == 2) v = _mm512_add_epi32(v, v);
+    if (stride == 3) v = _mm512_add_epi32(_mm512_add_epi32(v, v), v);
+    const __m512 lo = _mm512_castpd_ps(_mm512_i32gather_pd(_mm512_castsi512_si256(v), base, 4));
+    const __m512 hi = _mm512_castpd_ps(_mm512_i32gather_pd(_mm512_extracti64x4_epi64(v, 1), base, 4));
+    *a = _mm512_permutex2var_ps(
+        lo, _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30), hi);
+    *b = _mm512_permutex2var_ps(
+        lo, _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31), hi);
+}
+/* dst[2l] = a[l], dst[2l + 1] = b[l] */
+SPH_WF_ALWAYS void wf_store2(float *dst, sph_wf a, sph_wf b)
+{
+    _mm512_storeu_ps(dst,
+                     _mm512_permutex2var_ps(
+                         a, _mm512_setr_epi32(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23), b));
+    _mm512_storeu_ps(
+        dst + 16, _mm512_permutex2var_ps(
+                      a, _mm512_setr_epi32(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31), b));
+}
+#define SPH_WF_HAS_PAIRS 1
 /* Writes the lanes of m, in lane order, to dst[0..popcount(m)), and may
  * clobber dst up to dst[SPH_WF_LANES - 1] (other ISAs do). The compressing
  * store itself, which writes only those lanes: a compress in a register and
@@ -263,6 +289,32 @@ SPH_WF_ALWAYS void wi_compress(int32_t *dst, sph_wm m, const int32_t *src)
     for (int l = 0; l < SPH_WF_LANES; ++l) {
         dst[k] = src[l];
         k += (bits >> l) & 1u;
+    }
+}
+#endif
+
+#ifndef SPH_WF_HAS_PAIRS
+/* a = base[stride idx[l]], b = base[stride idx[l] + 1] per lane (AVX-512
+ * gathers each pair as one element) */
+SPH_WF_ALWAYS void wf_gather2(const float *base, const int32_t *idx, int stride, sph_wf *a, sph_wf *b)
+{
+    float ta[SPH_WF_LANES], tb[SPH_WF_LANES];
+    for (int l = 0; l < SPH_WF_LANES; ++l) {
+        ta[l] = base[stride * idx[l]];
+        tb[l] = base[stride * idx[l] + 1];
+    }
+    *a = wf_load(ta);
+    *b = wf_load(tb);
+}
+/* dst[2l] = a[l], dst[2l + 1] = b[l] */
+SPH_WF_ALWAYS void wf_store2(float *dst, sph_wf a, sph_wf b)
+{
+    float ta[SPH_WF_LANES], tb[SPH_WF_LANES];
+    wf_store(ta, a);
+    wf_store(tb, b);
+    for (int l = 0; l < SPH_WF_LANES; ++l) {
+        dst[2 * l] = ta[l];
+        dst[2 * l + 1] = tb[l];
     }
 }
 #endif

@@ -214,6 +214,7 @@ test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/m
 	  for be in $$( [ "$(TEST_EXTRA)" = 1 ] && echo simd ) $$( [ "$(TEST_EXTRA)$(OPENCL)" = 11 ] && echo opencl ); do \
 	    echo "stability_suite_on_$$be SPH_TEST_BACKEND=$$be $(BUILD)/tests/test_stability"; done; \
 	  for t in $(filter-out $(TESTS_LONG_FIRST:%=$(BUILD)/tests/%),$(RUN_TESTS)); do echo "$$(basename $$t) $$t"; done; \
+	  if [ "$(TEST_EXTRA)" = 1 ]; then echo "test_api_on_simd SPH_TEST_BACKEND=simd $(BUILD)/tests/test_api"; fi; \
 	  if [ "$(TEST_EXTRA)" = 1 ] && [ "$(OPENCL)" = 1 ]; then \
 	    echo "test_api_on_opencl SPH_TEST_BACKEND=opencl $(BUILD)/tests/test_api"; fi; \
 	  echo "examples/minimal $(BUILD)/examples/minimal > /dev/null"; \

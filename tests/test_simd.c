@@ -16,8 +16,8 @@
 #define RHO_REL_TOL 1e-5
 /* 200 steps of 1/2000 s (0.1 s of a dam break, the column collapsing;
  * one or two substeps each), positions relative to the spacing. Rounding
- * differences grow with time: measured 7e-3 spacings worst in 2D, 1e-4 in 3D
- * (SSE2); over a full second of splashing they reach tens of spacings, which
+ * differences grow with time: measured 1.5e-2 spacings worst in 2D, 7e-5 in
+ * 3D (SSE2); over a full second of splashing they reach tens of spacings, which
  * is chaos, not error, so the comparison stops before the splash. */
 #define PARITY_DT (1.0f / 2000.0f)
 #define POS_TOL_2D 0.05

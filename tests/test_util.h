@@ -74,9 +74,10 @@ static inline sph_world_def test_def(int dim, test_log *log)
     d.dim = dim;
     d.particle_capacity = 4096;
     d.boundary_capacity = 8192;
-    /* SPH_TEST_BACKEND=opencl runs a test program's worlds on OpenCL */
+    /* SPH_TEST_BACKEND=opencl (or simd) runs a test program's worlds on OpenCL (SIMD) */
     const char *backend = getenv("SPH_TEST_BACKEND");
     if (backend && !strcmp(backend, "opencl")) d.backend = SPH_BACKEND_OPENCL;
+    if (backend && !strcmp(backend, "simd")) d.backend = SPH_BACKEND_SIMD;
     if (log) {
         memset(log, 0, sizeof *log);
         d.logger.fn = test_log_fn;

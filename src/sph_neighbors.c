@@ -230,7 +230,7 @@ SPH_NBR_INLINE sph_wf wide_min_image(sph_wf dx, sph_wf period, sph_wf half, sph_
 /* Appends the candidates within sqrt(h2) of p, in candidate order, and adds
  * their density terms weight * W(r) to *acc (the weight is cw[k], or wconst
  * when cw is NULL) while r is in registers; 0 if the pool is full. PER (0 or 1)
- * and dim are constants at each call (scan() below), so the loop of a
+ * and dim are constants at each call (build_one), so the loop of a
  * world without periodic axes has no minimum image in it; with them, the
  * stored differences are the nearest images (g's periods). */
 SPH_NBR_INLINE int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const float *cw, sph_wf wconst,
@@ -292,19 +292,6 @@ SPH_NBR_INLINE int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const floa
     o->at = at;
     *acc = sum;
     return ok;
-}
-
-/* scan_candidates with the periodic flag and the dimension as constants:
- * four inlined copies, so the vector loop has no test of either. */
-static int scan(float cand[3][SPH_NBR_CANDIDATES], const float *cw, sph_wf wconst, const int32_t *cj,
-                int32_t self, uint32_t count, int dim, const float *p, float h2, const wide_kernel *kern,
-                sph_wf *acc, list_out *o, const sph_grid *g)
-{
-    if (dim == 3)
-        return g->periodic ? scan_candidates(cand, cw, wconst, cj, self, count, 3, p, h2, kern, acc, o, 1, g)
-                           : scan_candidates(cand, cw, wconst, cj, self, count, 3, p, h2, kern, acc, o, 0, g);
-    return g->periodic ? scan_candidates(cand, cw, wconst, cj, self, count, 2, p, h2, kern, acc, o, 1, g)
-                       : scan_candidates(cand, cw, wconst, cj, self, count, 2, p, h2, kern, acc, o, 0, g);
 }
 
 /* Fills up to `to` with entries that contribute exactly 0: x_ij = (h, 0, 0),
@@ -375,12 +362,14 @@ static inline void cursor_candidates(const sph_world *w, sph_simd_state *s, sph_
 }
 
 /* Particle i's list and density sum; 0 (nf[i] = SPH_NBR_OVERFLOW) when it
- * does not fit. */
-static inline int build_one(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, const wide_kernel *kern,
-                            uint32_t i, float *out_rho)
+ * does not fit. DIM and PER (periodic axes) are constants at each call
+ * (build_chunk), so the scans are inlined with them: through a call per
+ * scan the list build kept its state on the stack. */
+SPH_NBR_INLINE int build_one(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c,
+                             const wide_kernel *kern, uint32_t i, float *out_rho, const int DIM,
+                             const int PER)
 {
-    const int dim = w->dim;
-    const float *p = w->x + (size_t)dim * i;
+    const float *p = w->x + (size_t)DIM * i;
     const float h2 = w->h * w->h;
     list_out *const o = &c->out; /* set up once a chunk (a struct filled per particle cost, perf) */
     const uint32_t at = o->at;
@@ -388,15 +377,17 @@ static inline int build_one(const sph_world *w, sph_simd_state *s, sph_nbr_curso
     if (c->direct) goto overflow; /* a crowded neighbourhood: the scalar pass */
     sph_wf acc = kern->zero;
     const sph_grid *g = &w->grid; /* both grids have the same periods */
-    const int32_t self = sph_list_has_self(dim) ? -1 : (int32_t)i;
-    if (!scan(c->fc, NULL, wf_splat(w->mass), c->fj, self, c->nfc, dim, p, h2, kern, &acc, o, g))
+    const int32_t self = sph_list_has_self(DIM) ? -1 : (int32_t)i;
+    if (!scan_candidates(c->fc, NULL, wf_splat(w->mass), c->fj, self, c->nfc, DIM, p, h2, kern, &acc, o, PER,
+                         g))
         goto overflow;
     const uint32_t nf = o->at - at, fpad = round_up(nf);
-    if (!pad(o, at + fpad, (int32_t)i, dim, w->h)) goto overflow;
-    if (c->nbc && !scan(c->bc, c->bw, kern->zero, c->bj, -1, c->nbc, dim, p, h2, kern, &acc, o, g))
+    if (!pad(o, at + fpad, (int32_t)i, DIM, w->h)) goto overflow;
+    if (c->nbc &&
+        !scan_candidates(c->bc, c->bw, kern->zero, c->bj, -1, c->nbc, DIM, p, h2, kern, &acc, o, PER, g))
         goto overflow;
     const uint32_t nbd = o->at - at - fpad;
-    if (!pad(o, at + fpad + round_up(nbd), 0, dim, w->h)) goto overflow;
+    if (!pad(o, at + fpad + round_up(nbd), 0, DIM, w->h)) goto overflow;
     s->off[i] = at;
     s->nf[i] = nf;
     s->fpad[i] = fpad;
@@ -409,13 +400,27 @@ overflow:
     return 0;
 }
 
-void sph_neighbors_build_chunk(const sph_world *w, sph_simd_state *s, const wide_kernel *kern, uint32_t chunk,
-                               float *rho)
+SPH_NBR_INLINE void build_chunk(const sph_world *w, sph_simd_state *s, const wide_kernel *kern,
+                                uint32_t chunk, float *rho, const int DIM, const int PER)
 {
     sph_nbr_cursor cur;
     uint32_t i0, i1;
     chunk_range(w, chunk, &i0, &i1);
     cursor_begin(w, s, chunk, &cur);
     for (uint32_t i = i0; i < i1; ++i)
-        if (build_one(w, s, &cur, kern, i, rho + i)) w->near_wall[i] = s->nbd[i] != 0;
+        if (build_one(w, s, &cur, kern, i, rho + i, DIM, PER)) w->near_wall[i] = s->nbd[i] != 0;
+}
+
+void sph_neighbors_build_chunk(const sph_world *w, sph_simd_state *s, const wide_kernel *kern, uint32_t chunk,
+                               float *rho)
+{
+    const int per = w->grid.periodic;
+    if (w->dim == 3 && per)
+        build_chunk(w, s, kern, chunk, rho, 3, 1);
+    else if (w->dim == 3)
+        build_chunk(w, s, kern, chunk, rho, 3, 0);
+    else if (per)
+        build_chunk(w, s, kern, chunk, rho, 2, 1);
+    else
+        build_chunk(w, s, kern, chunk, rho, 2, 0);
 }

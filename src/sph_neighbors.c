@@ -22,6 +22,12 @@
 
 #include <string.h>
 
+#if defined(__GNUC__)
+#define SPH_NBR_INLINE static inline __attribute__((always_inline))
+#else
+#define SPH_NBR_INLINE static inline
+#endif
+
 uint32_t sph_neighbors_lanes(void) { return SPH_WF_LANES; }
 
 /* Where the entries of one chunk's pool go: the list arrays, the next free
@@ -92,17 +98,17 @@ static uint32_t around(const sph_grid *g, const sph_i32 c[3], uint32_t out[27])
  * buckets and each row x-1, x, x+1 is three consecutive buckets
  * (sph_cell_hash). Returns the row count (3 in 2D, 9 in 3D), or 0 at a
  * tile's edge or a periodic seam, where around() is used instead. */
-static uint32_t row_ranges(const sph_grid *g, const sph_i32 c[3], uint32_t s[9], uint32_t e[9])
+SPH_NBR_INLINE uint32_t row_ranges(const sph_grid *g, const sph_i32 c[3], uint32_t s[9], uint32_t e[9],
+                                   const int DIM)
 {
     /* locals: the stores to s and e may alias g's fields */
     const sph_u32 sh = g->hash_shift, top = (1u << sh) - 2u, mask = g->table_mask;
     const uint32_t *const start = g->cell_start;
-    const int dim = g->dim;
-    for (int a = 0; a < dim; ++a) {
+    for (int a = 0; a < DIM; ++a) {
         if (((sph_u32)c[a] & (top + 1u)) - 1u >= top) return 0; /* local 0 or 2^sh - 1 */
         if (g->ncell[a] && (c[a] < 1 || c[a] + 1 >= g->ncell[a])) return 0;
     }
-    const int zr = dim == 3 ? 1 : 0;
+    const int zr = DIM == 3 ? 1 : 0;
     uint32_t n = 0;
     for (int oz = -zr; oz <= zr; ++oz)
         for (int oy = -1; oy <= 1; ++oy) {
@@ -124,15 +130,16 @@ static uint32_t row_ranges(const sph_grid *g, const sph_i32 c[3], uint32_t s[9],
  * SPH_SOA_PAD floats of slack and the check leaves a vector of room, so
  * copying a little past e is safe; the next range or the padding overwrites
  * it. */
-static int append_range(float *const soa[3], const float *weight, int dim, uint32_t s0, uint32_t e,
-                        float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_t *cj, uint32_t *n)
+SPH_NBR_INLINE int append_range(float *const soa[3], const float *weight, const int DIM, uint32_t s0,
+                                uint32_t e, float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_t *cj,
+                                uint32_t *n)
 {
     const uint32_t at = *n;
     if (e - s0 > SPH_NBR_CANDIDATES - SPH_WF_LANES - at) return 0;
     for (uint32_t k = 0; k < e - s0; k += SPH_WF_LANES) {
         wf_store(cand[0] + at + k, wf_load(soa[0] + s0 + k));
         wf_store(cand[1] + at + k, wf_load(soa[1] + s0 + k));
-        if (dim == 3) wf_store(cand[2] + at + k, wf_load(soa[2] + s0 + k));
+        if (DIM == 3) wf_store(cand[2] + at + k, wf_load(soa[2] + s0 + k));
         if (weight) wf_store(cw + at + k, wf_load(weight + s0 + k));
     }
     for (uint32_t k = 0; k < e - s0; ++k) cj[at + k] = (int32_t)(s0 + k);
@@ -144,26 +151,26 @@ static int append_range(float *const soa[3], const float *weight, int dim, uint3
  * padded to the lane count; returns the padded count, or UINT32_MAX if more
  * than SPH_NBR_CANDIDATES. Inside a hash tile a row of cells is one range;
  * elsewhere every distinct bucket is copied once. */
-static uint32_t gather_candidates(const sph_grid *g, float *const soa[3], const float *weight, int dim,
-                                  const sph_i32 cell[3], float cand[3][SPH_NBR_CANDIDATES], float *cw,
-                                  int32_t *cj)
+SPH_NBR_INLINE uint32_t gather_candidates(const sph_grid *g, float *const soa[3], const float *weight,
+                                          const int DIM, const sph_i32 cell[3],
+                                          float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_t *cj)
 {
     uint32_t n = 0, rs[9], re[9];
-    const uint32_t rows = row_ranges(g, cell, rs, re);
+    const uint32_t rows = row_ranges(g, cell, rs, re, DIM);
     if (rows) {
         for (uint32_t q = 0; q < rows; ++q)
-            if (!append_range(soa, weight, dim, rs[q], re[q], cand, cw, cj, &n)) return UINT32_MAX;
+            if (!append_range(soa, weight, DIM, rs[q], re[q], cand, cw, cj, &n)) return UINT32_MAX;
     } else {
         uint32_t buckets[27];
         const uint32_t nbk = around(g, cell, buckets);
         for (uint32_t q = 0; q < nbk; ++q)
-            if (!append_range(soa, weight, dim, g->cell_start[buckets[q]], g->cell_start[buckets[q] + 1],
+            if (!append_range(soa, weight, DIM, g->cell_start[buckets[q]], g->cell_start[buckets[q] + 1],
                               cand, cw, cj, &n))
                 return UINT32_MAX;
     }
     for (; n % SPH_WF_LANES; ++n) {
         cand[0][n] = SPH_FAR;
-        for (int d = 1; d < dim; ++d) cand[d][n] = 0.0f;
+        for (int d = 1; d < DIM; ++d) cand[d][n] = 0.0f;
         if (weight) cw[n] = 0.0f;
         cj[n] = 0;
     }
@@ -212,12 +219,6 @@ static uint32_t cull_to_box(float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_
     }
     return n;
 }
-
-#if defined(__GNUC__)
-#define SPH_NBR_INLINE static inline __attribute__((always_inline))
-#else
-#define SPH_NBR_INLINE static inline
-#endif
 
 /* sph_min_image (sph_formulas.h) on a vector of differences, op for op:
  * dx - L where dx > L/2, then dx + L where dx < -L/2. */
@@ -347,16 +348,16 @@ cull_cell(const sph_world *w, const sph_simd_state *s, sph_nbr_cursor *c, uint32
 
 /* Gathers the candidates around particle i's cell into the cursor, unless
  * the cursor holds them already (the previous particle shared the cell). */
-static inline void cursor_candidates(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, uint32_t i)
+SPH_NBR_INLINE void cursor_candidates(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, uint32_t i,
+                                      const int DIM)
 {
-    const int dim = w->dim;
     const sph_i32 *cell =
         w->grid.cell + 3 * (size_t)i; /* the sort's cell of x_i; both grids use cells of h */
     if (c->have_cell && cell[0] == c->cell[0] && cell[1] == c->cell[1] && cell[2] == c->cell[2]) return;
     memcpy(c->cell, cell, sizeof c->cell);
     c->have_cell = 1;
-    c->nfc = gather_candidates(&w->grid, s->xs, NULL, dim, cell, c->fc, NULL, c->fj);
-    c->nbc = w->nb ? gather_candidates(&w->bgrid, s->bxs, s->bpsi, dim, cell, c->bc, c->bw, c->bj) : 0u;
+    c->nfc = gather_candidates(&w->grid, s->xs, NULL, DIM, cell, c->fc, NULL, c->fj);
+    c->nbc = w->nb ? gather_candidates(&w->bgrid, s->bxs, s->bpsi, DIM, cell, c->bc, c->bw, c->bj) : 0u;
     c->direct = c->nfc == UINT32_MAX || c->nbc == UINT32_MAX;
     if (c->cull && !c->direct) cull_cell(w, s, c, i);
 }
@@ -373,7 +374,7 @@ SPH_NBR_INLINE int build_one(const sph_world *w, sph_simd_state *s, sph_nbr_curs
     const float h2 = w->h * w->h;
     list_out *const o = &c->out; /* set up once a chunk (a struct filled per particle cost, perf) */
     const uint32_t at = o->at;
-    cursor_candidates(w, s, c, i);
+    cursor_candidates(w, s, c, i, DIM);
     if (c->direct) goto overflow; /* a crowded neighbourhood: the scalar pass */
     sph_wf acc = kern->zero;
     const sph_grid *g = &w->grid; /* both grids have the same periods */

@@ -18,6 +18,12 @@
 #include <math.h>
 #include <string.h>
 
+#if defined(__GNUC__)
+#define SPH_SIMD_INLINE static inline __attribute__((always_inline))
+#else
+#define SPH_SIMD_INLINE static inline
+#endif
+
 /* ---- passes ------------------------------------------------------------- */
 
 static void cells_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
@@ -31,29 +37,50 @@ static void cells_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
 }
 
 /* The sorted cell coordinates, and x and v reordered by the sort's
- * permutation into the axis arrays the lanes load from. */
-static void reorder_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+ * permutation into the axis arrays the lanes load from. DIM is a constant
+ * at each call here and below (the axis loops unrolled). */
+SPH_SIMD_INLINE void reorder_range(sph_world *w, sph_simd_state *s, uint32_t i0, uint32_t i1, const int DIM)
 {
-    (void)worker;
-    sph_world *w = (sph_world *)ctx;
-    sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const uint32_t *perm = w->grid.perm;
-    const size_t dim = sph_dim(w);
-    uint32_t i0, i1, j0, j1;
-    chunk_range(w, c0, &i0, &j1);
-    chunk_range(w, c1 - 1, &j0, &i1);
-    sph_grid_sorted_cells(&w->grid, i0, i1);
     for (uint32_t k = i0; k < i1; ++k) {
-        const size_t src = dim * perm[k];
-        for (size_t d = 0; d < dim; ++d) {
+        const size_t src = (size_t)DIM * perm[k];
+        for (int d = 0; d < DIM; ++d) {
             s->xs[d][k] = w->x[src + d];
             s->vs[d][k] = w->v[src + d];
         }
         w->scratch_id[k] = w->id[perm[k]];
         w->slot_map[perm[k]] = k;
     }
+}
+
+static void reorder_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    (void)worker;
+    sph_world *w = (sph_world *)ctx;
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    uint32_t i0, i1, j0, j1;
+    chunk_range(w, c0, &i0, &j1);
+    chunk_range(w, c1 - 1, &j0, &i1);
+    sph_grid_sorted_cells(&w->grid, i0, i1);
+    if (w->dim == 2)
+        reorder_range(w, s, i0, i1, 2);
+    else
+        reorder_range(w, s, i0, i1, 3);
     if (w->def.solver == SPH_SOLVER_DFSPH) /* p is the density solve's warm start: keep it */
-        for (uint32_t k = i0; k < i1; ++k) w->scratch_vec[k] = w->p[perm[k]];
+        for (uint32_t k = i0; k < i1; ++k) w->scratch_vec[k] = w->p[w->grid.perm[k]];
+}
+
+SPH_SIMD_INLINE void writeback_range(sph_world *w, const sph_simd_state *s, uint32_t i0, uint32_t i1,
+                                     const int DIM)
+{
+    for (uint32_t k = i0; k < i1; ++k) {
+        for (int d = 0; d < DIM; ++d) {
+            w->x[(size_t)DIM * k + d] = s->xs[d][k];
+            w->v[(size_t)DIM * k + d] = s->vs[d][k];
+        }
+        w->id[k] = w->scratch_id[k];
+        w->rank_slot[k] = w->slot_map[w->rank_slot[k]];
+    }
 }
 
 static void writeback_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
@@ -61,18 +88,13 @@ static void writeback_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     (void)worker;
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    const size_t dim = sph_dim(w);
     uint32_t i0, i1, j0, j1;
     chunk_range(w, c0, &i0, &j1);
     chunk_range(w, c1 - 1, &j0, &i1);
-    for (uint32_t k = i0; k < i1; ++k) {
-        for (size_t d = 0; d < dim; ++d) {
-            w->x[dim * k + d] = s->xs[d][k];
-            w->v[dim * k + d] = s->vs[d][k];
-        }
-        w->id[k] = w->scratch_id[k];
-        w->rank_slot[k] = w->slot_map[w->rank_slot[k]];
-    }
+    if (w->dim == 2)
+        writeback_range(w, s, i0, i1, 2);
+    else
+        writeback_range(w, s, i0, i1, 3);
     if (w->def.solver == SPH_SOLVER_DFSPH)
         for (uint32_t k = i0; k < i1; ++k) w->p[k] = w->scratch_vec[k];
 }
@@ -165,12 +187,6 @@ static void simd_density(sph_world *w, sph_substep_info *info)
     info->neighbor_pairs = pairs;
     info->max_density_error = max_err;
 }
-
-#if defined(__GNUC__)
-#define SPH_SIMD_INLINE static inline __attribute__((always_inline))
-#else
-#define SPH_SIMD_INLINE static inline
-#endif
 
 /* One vector of list entries' viscosity terms (Mueller 2003, eq. 14):
  * acc += (m / rho_j) L(r_ij) (v_j - v_i), for pressure_one and viscosity_one,
@@ -342,27 +358,37 @@ static void simd_viscosity(sph_world *w, sph_substep_info *info)
     sph_tasks_run(s->tasks, viscosity_task, chunk_count(w), w);
 }
 
+/* The largest |v|^2 and |a|^2 of particles [i0, i1), for the substep's dt. */
+SPH_SIMD_INLINE void limits_range(const sph_world *w, uint32_t i0, uint32_t i1, float *max_v2, float *max_a2,
+                                  const int DIM)
+{
+    float vmax2 = 0.0f, amax2 = 0.0f;
+    for (uint32_t i = i0; i < i1; ++i) {
+        const float *v = w->v + (size_t)DIM * i, *a = w->a + (size_t)DIM * i;
+        float v2 = 0.0f, a2 = 0.0f;
+        for (int k = 0; k < DIM; ++k) {
+            v2 += v[k] * v[k];
+            a2 += a[k] * a[k];
+        }
+        if (v2 > vmax2) vmax2 = v2;
+        if (a2 > amax2) amax2 = a2;
+    }
+    *max_v2 = vmax2;
+    *max_a2 = amax2;
+}
+
 static void limits_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
 {
     (void)worker;
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    const size_t d = sph_dim(w);
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
         chunk_range(w, c, &i0, &i1);
-        float vmax2 = 0.0f, amax2 = 0.0f;
-        for (uint32_t i = i0; i < i1; ++i) {
-            float v2 = 0.0f, a2 = 0.0f;
-            for (size_t k = 0; k < d; ++k) {
-                v2 += w->v[d * i + k] * w->v[d * i + k];
-                a2 += w->a[d * i + k] * w->a[d * i + k];
-            }
-            if (v2 > vmax2) vmax2 = v2;
-            if (a2 > amax2) amax2 = a2;
-        }
-        s->chunks[c].max_v2 = vmax2;
-        s->chunks[c].max_a2 = amax2;
+        if (w->dim == 2)
+            limits_range(w, i0, i1, &s->chunks[c].max_v2, &s->chunks[c].max_a2, 2);
+        else
+            limits_range(w, i0, i1, &s->chunks[c].max_v2, &s->chunks[c].max_a2, 3);
     }
 }
 
@@ -397,44 +423,51 @@ static inline int finite_inside(const sph_world *w, const float *x, const int DI
 /* Symplectic Euler exactly as sph_pass_integrate (the same per-particle
  * step and wall collision), per chunk: the step inlined with the dimension
  * constant, and the collision called only where it can find something. */
+/* One chunk of advance_task, DIM a constant. */
+SPH_SIMD_INLINE void advance_chunk(sph_world *w, sph_simd_state *s, uint32_t c, const int DIM)
+{
+    const float dt = s->dt;
+    uint32_t i0, i1;
+    chunk_range(w, c, &i0, &i1);
+    int out = 0, nonfinite = 0;
+    float vmax2 = 0.0f;
+    uint32_t clamped = 0;
+    for (uint32_t i = i0; i < i1; ++i) {
+        float *x = w->x + (size_t)DIM * i, *v = w->v + (size_t)DIM * i;
+        const float *a = w->a + (size_t)DIM * i;
+        const float *xsph = sph_xsph_of(w, i);
+        float v2, step2;
+        clamped += (uint32_t)sph_particle_advance(w, x, v, a, xsph, dt, DIM, &v2, &step2);
+        if (sph_collide_needed(w, w->near_wall[i], step2))
+            sph_particle_collide(w, x, v, wall_near(w, s, i), step2, dt, NULL);
+        if (v2 > vmax2) vmax2 = v2;
+        int finite, inside;
+        if (w->grid.periodic) {
+            finite = sph_all_finite(x, (size_t)DIM);
+            inside = sph_domain_keep(w, x);
+        } else {
+            inside = finite_inside(w, x, DIM, &finite);
+        }
+        if (!finite || !isfinite(v2)) nonfinite = 1;
+        w->slot_map[i] = inside ? 0u : UINT32_MAX;
+        out |= !inside;
+    }
+    s->chunks[c].max_v2 = vmax2;
+    s->chunks[c].out = out;
+    s->chunks[c].nonfinite = nonfinite;
+    s->chunks[c].clamped = clamped;
+}
+
 static void advance_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
 {
     (void)worker;
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    const size_t d = sph_dim(w);
-    const float dt = s->dt;
     for (uint32_t c = c0; c < c1; ++c) {
-        uint32_t i0, i1;
-        chunk_range(w, c, &i0, &i1);
-        int out = 0, nonfinite = 0;
-        float vmax2 = 0.0f;
-        uint32_t clamped = 0;
-        for (uint32_t i = i0; i < i1; ++i) {
-            float *x = w->x + d * i, *v = w->v + d * i;
-            const float *a = w->a + d * i;
-            const float *xsph = sph_xsph_of(w, i);
-            float v2, step2;
-            clamped += (uint32_t)(d == 2 ? sph_particle_advance(w, x, v, a, xsph, dt, 2, &v2, &step2)
-                                         : sph_particle_advance(w, x, v, a, xsph, dt, 3, &v2, &step2));
-            if (sph_collide_needed(w, w->near_wall[i], step2))
-                sph_particle_collide(w, x, v, wall_near(w, s, i), step2, dt, NULL);
-            if (v2 > vmax2) vmax2 = v2;
-            int finite, inside;
-            if (w->grid.periodic) {
-                finite = sph_all_finite(x, d);
-                inside = sph_domain_keep(w, x);
-            } else {
-                inside = d == 2 ? finite_inside(w, x, 2, &finite) : finite_inside(w, x, 3, &finite);
-            }
-            if (!finite || !isfinite(v2)) nonfinite = 1;
-            w->slot_map[i] = inside ? 0u : UINT32_MAX;
-            out |= !inside;
-        }
-        s->chunks[c].max_v2 = vmax2;
-        s->chunks[c].out = out;
-        s->chunks[c].nonfinite = nonfinite;
-        s->chunks[c].clamped = clamped;
+        if (w->dim == 2)
+            advance_chunk(w, s, c, 2);
+        else
+            advance_chunk(w, s, c, 3);
     }
 }
 

@@ -297,14 +297,19 @@ SPH_NBR_INLINE int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const floa
 
 /* Fills up to `to` with entries that contribute exactly 0: x_ij = (h, 0, 0),
  * so r = h (sqrt(fl(h^2)) is h). */
-static int pad(list_out *o, uint32_t to, int32_t j, int dim, float h)
+SPH_NBR_INLINE int pad(list_out *o, uint32_t to, int32_t j, const int DIM, float h)
 {
     if (to > o->limit) return 0;
-    for (; o->at < to; o->at++) {
-        o->nj[o->at] = j;
-        o->ndx[0][o->at] = h;
-        for (int d = 1; d < dim; ++d) o->ndx[d][o->at] = 0.0f;
+    /* locals: the index stores may alias o->at (int32_t and uint32_t) */
+    int32_t *const nj = o->nj;
+    float *const nx = o->ndx[0], *const ny = o->ndx[1], *const nz = o->ndx[2];
+    for (uint32_t at = o->at; at < to; ++at) {
+        nj[at] = j;
+        nx[at] = h;
+        ny[at] = 0.0f;
+        if (DIM == 3) nz[at] = 0.0f;
     }
+    o->at = to > o->at ? to : o->at;
     return 1;
 }
 

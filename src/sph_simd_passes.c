@@ -211,8 +211,14 @@ SPH_SIMD_INLINE void viscosity_add(const sph_world *w, const sph_simd_state *s, 
  * the bits are the same. DIM and VISC are constants at each call, so the
  * accumulators stay in registers (with a runtime dim they lived on the
  * stack: perf showed the adds reading and writing memory). */
+/* The def's figures pressure_one uses, copied once a task: read through w,
+ * they were reloaded after every store to a (floats may alias them). */
+typedef struct pressure_consts {
+    float gravity[3], mu, dx, contact_stiff;
+} pressure_consts;
+
 SPH_SIMD_INLINE void pressure_one(sph_world *w, const sph_simd_state *s, const wide_kernel *k, sph_wf neg_m,
-                                  uint32_t i, const int DIM, const int VISC)
+                                  const pressure_consts *pc, uint32_t i, const int DIM, const int VISC)
 {
     const size_t base = s->off[i];
     const int32_t *nj = s->nj + base;
@@ -242,7 +248,7 @@ SPH_SIMD_INLINE void pressure_one(sph_world *w, const sph_simd_state *s, const w
     for (uint32_t q = fpad; q < bend; ++q) {
         float r2 = 0.0f;
         for (int d = 0; d < DIM; ++d) r2 += s->ndx[d][base + q] * s->ndx[d][base + q];
-        const float f = sph_wall_contact_factor(sqrtf(r2), w->dx, w->contact_stiff);
+        const float f = sph_wall_contact_factor(sqrtf(r2), pc->dx, pc->contact_stiff);
         if (f != 0.0f)
             for (int d = 0; d < DIM; ++d) contact[d] += f * s->ndx[d][base + q];
     }
@@ -254,9 +260,9 @@ SPH_SIMD_INLINE void pressure_one(sph_world *w, const sph_simd_state *s, const w
     }
     wf_hsum_n(lanes, VISC ? 2 * DIM : DIM, sum);
     float *a = w->a + (size_t)DIM * i;
-    for (int d = 0; d < DIM; ++d) a[d] = w->def.gravity[d] + sum[d] + contact[d];
+    for (int d = 0; d < DIM; ++d) a[d] = pc->gravity[d] + sum[d] + contact[d];
     if (VISC) {
-        const float cf = w->def.viscosity / w->rho[i];
+        const float cf = pc->mu / w->rho[i];
         for (int d = 0; d < DIM; ++d) a[d] += cf * sum[DIM + d];
     }
 }
@@ -289,6 +295,8 @@ static void pressure_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     const wide_kernel k = wide_kernel_make(&w->kern);
     const sph_wf neg_m = wf_splat(-w->mass);
     const int visc = s->visc_fused, d3 = w->dim == 3;
+    const pressure_consts pc = {
+        {w->def.gravity[0], w->def.gravity[1], w->def.gravity[2]}, w->def.viscosity, w->dx, w->contact_stiff};
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
         chunk_range(w, c, &i0, &i1);
@@ -298,13 +306,13 @@ static void pressure_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
                 if (visc) sph_viscosity_one(w, i);
             } else if (visc) {
                 if (d3)
-                    pressure_one(w, s, &k, neg_m, i, 3, 1);
+                    pressure_one(w, s, &k, neg_m, &pc, i, 3, 1);
                 else
-                    pressure_one(w, s, &k, neg_m, i, 2, 1);
+                    pressure_one(w, s, &k, neg_m, &pc, i, 2, 1);
             } else if (d3) {
-                pressure_one(w, s, &k, neg_m, i, 3, 0);
+                pressure_one(w, s, &k, neg_m, &pc, i, 3, 0);
             } else {
-                pressure_one(w, s, &k, neg_m, i, 2, 0);
+                pressure_one(w, s, &k, neg_m, &pc, i, 2, 0);
             }
         }
         if (visc && w->def.wall_friction > 0.0f) /* as viscosity_task */

@@ -84,6 +84,15 @@ static inline void chunk_range(const sph_world *w, uint32_t c, uint32_t *i0, uin
     *i1 = *i0 + SPH_SIMD_CHUNK < w->n ? *i0 + SPH_SIMD_CHUNK : w->n;
 }
 
+/* The particles [i0, i1) of chunks [c0, c1) (c0 < c1), for tasks whose work
+ * needs no per-chunk figures. */
+static inline void chunks_range(const sph_world *w, uint32_t c0, uint32_t c1, uint32_t *i0, uint32_t *i1)
+{
+    uint32_t end0, start1;
+    chunk_range(w, c0, i0, &end0);
+    chunk_range(w, c1 - 1, &start1, i1);
+}
+
 /* sph_simd_surface.c: surface tension and adhesion over the lists */
 void sph_simd_normals(sph_world *w, sph_substep_info *info);
 void sph_simd_surface_tension(sph_world *w, sph_substep_info *info);

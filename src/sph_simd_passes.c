@@ -30,9 +30,8 @@ static void cells_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
 {
     (void)worker;
     sph_world *w = (sph_world *)ctx;
-    uint32_t i0, i1, j0, j1;
-    chunk_range(w, c0, &i0, &j1);
-    chunk_range(w, c1 - 1, &j0, &i1);
+    uint32_t i0, i1;
+    chunks_range(w, c0, c1, &i0, &i1);
     sph_grid_build_cells(&w->grid, w->x, i0, i1);
 }
 
@@ -58,9 +57,8 @@ static void reorder_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     (void)worker;
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    uint32_t i0, i1, j0, j1;
-    chunk_range(w, c0, &i0, &j1);
-    chunk_range(w, c1 - 1, &j0, &i1);
+    uint32_t i0, i1;
+    chunks_range(w, c0, c1, &i0, &i1);
     sph_grid_sorted_cells(&w->grid, i0, i1);
     if (w->dim == 2)
         reorder_range(w, s, i0, i1, 2);
@@ -88,9 +86,8 @@ static void writeback_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     (void)worker;
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    uint32_t i0, i1, j0, j1;
-    chunk_range(w, c0, &i0, &j1);
-    chunk_range(w, c1 - 1, &j0, &i1);
+    uint32_t i0, i1;
+    chunks_range(w, c0, c1, &i0, &i1);
     if (w->dim == 2)
         writeback_range(w, s, i0, i1, 2);
     else
@@ -512,9 +509,8 @@ static void save_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
 {
     (void)worker;
     sph_world *w = (sph_world *)ctx;
-    uint32_t i0, i1, j0, j1;
-    chunk_range(w, c0, &i0, &j1);
-    chunk_range(w, c1 - 1, &j0, &i1);
+    uint32_t i0, i1;
+    chunks_range(w, c0, c1, &i0, &i1);
     sph_state_save_range(w, i0, i1);
 }
 

@@ -147,13 +147,13 @@ void sph_grid_build_cells(sph_grid *g, const float *x, uint32_t i0, uint32_t i1)
         return;
     }
     /* locals: the stores below may alias g's fields */
-    const uint32_t mask = g->table_mask, dim = (uint32_t)g->dim;
+    const uint32_t mask = g->table_mask, sh = g->hash_shift, dim = (uint32_t)g->dim;
     sph_i32 *const cells = g->cell_scratch;
     uint32_t *const bucket = g->bucket;
     for (uint32_t i = i0; i < i1; ++i) {
         sph_i32 *c = cells + 3 * i;
         sph_grid_cell_of(g, x + (size_t)dim * i, c);
-        bucket[i] = sph_cell_hash_sh(c[0], c[1], c[2], mask, g->hash_shift);
+        bucket[i] = sph_cell_hash_sh(c[0], c[1], c[2], mask, sh);
     }
 }
 

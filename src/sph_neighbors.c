@@ -42,8 +42,8 @@ typedef struct list_out {
  * candidates around the last cell seen (particles of one cell are
  * consecutive after the sort, so they share one gather of candidates). */
 typedef struct sph_nbr_cursor {
-    list_out out;                /* the chunk's pool: next free entry, end, the list arrays */
-    int have_cell, direct, cull; /* cull: 3D without periodic axes (cull_cell) */
+    list_out out; /* the chunk's pool: next free entry, end, the list arrays */
+    int have_cell, direct;
     sph_i32 cell[3];
     uint32_t nfc, nbc; /* fluid / boundary candidates, padded to the lane count */
     float fc[3][SPH_NBR_CANDIDATES], bc[3][SPH_NBR_CANDIDATES], bw[SPH_NBR_CANDIDATES];
@@ -147,6 +147,20 @@ SPH_NBR_INLINE int append_range(float *const soa[3], const float *weight, const 
     return 1;
 }
 
+/* Pads candidates [n, ...) to the lane count with far-away entries that
+ * no test accepts; returns the padded count. */
+SPH_NBR_INLINE uint32_t pad_candidates(float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_t *cj, uint32_t n,
+                                       const int DIM)
+{
+    for (; n % SPH_WF_LANES; ++n) {
+        cand[0][n] = SPH_FAR;
+        for (int d = 1; d < DIM; ++d) cand[d][n] = 0.0f;
+        if (cw) cw[n] = 0.0f;
+        cj[n] = 0;
+    }
+    return n;
+}
+
 /* Copies the items of g's cells around p into contiguous candidate arrays,
  * padded to the lane count; returns the padded count, or UINT32_MAX if more
  * than SPH_NBR_CANDIDATES. Inside a hash tile a row of cells is one range;
@@ -168,13 +182,7 @@ SPH_NBR_INLINE uint32_t gather_candidates(const sph_grid *g, float *const soa[3]
                               cand, cw, cj, &n))
                 return UINT32_MAX;
     }
-    for (; n % SPH_WF_LANES; ++n) {
-        cand[0][n] = SPH_FAR;
-        for (int d = 1; d < DIM; ++d) cand[d][n] = 0.0f;
-        if (weight) cw[n] = 0.0f;
-        cj[n] = 0;
-    }
-    return n;
+    return pad_candidates(cand, weight ? cw : NULL, cj, n, DIM);
 }
 
 /* Keeps, in order, the candidates (3D) within h of the box [lo, hi] that
@@ -211,13 +219,7 @@ static uint32_t cull_to_box(float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_
         wi_compress(cj + n, keep, cj + k);
         n += popcount(wm_bits(keep));
     }
-    for (; n % SPH_WF_LANES; ++n) {
-        cand[0][n] = SPH_FAR;
-        cand[1][n] = cand[2][n] = 0.0f;
-        if (cw) cw[n] = 0.0f;
-        cj[n] = 0;
-    }
-    return n;
+    return pad_candidates(cand, cw, cj, n, 3);
 }
 
 /* sph_min_image (sph_formulas.h) on a vector of differences, op for op:
@@ -282,8 +284,9 @@ SPH_NBR_INLINE int scan_candidates(float cand[3][SPH_NBR_CANDIDATES], const floa
         const sph_wf r = wf_sqrt(r2), wt = cw ? wf_load(cw + k) : wconst;
         /* rho_i += m W_ij (fluid) or psi_b W_ib (Akinci et al. 2012, eq. 4) */
         sum = wf_add(sum, wf_select(in, wf_mul(wt, wide_w(&kl, r)), kl.zero));
-        /* the entry of p itself, if self >= 0, is left out (sph_list_has_self) */
-        const sph_wm keep = !sph_list_has_self(dim) && self >= 0 ? wm_andnot(in, wi_eq(cj + k, self)) : in;
+        /* the entry of p itself, if self >= 0, is left out (sph_list_has_self;
+         * self is the constant -1 wherever the list keeps it) */
+        const sph_wm keep = self >= 0 ? wm_andnot(in, wi_eq(cj + k, self)) : in;
         wi_compress(nj + at, keep, cj + k);
         wf_compress(ndx + at, keep, dx);
         wf_compress(ndy + at, keep, dy);
@@ -315,19 +318,19 @@ SPH_NBR_INLINE int pad(list_out *o, uint32_t to, int32_t j, const int DIM, float
 
 static uint32_t round_up(uint32_t v) { return (v + SPH_WF_LANES - 1u) / SPH_WF_LANES * SPH_WF_LANES; }
 
-static void cursor_begin(const sph_world *w, const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor *c)
+static void cursor_begin(const sph_simd_state *s, uint32_t chunk, sph_nbr_cursor *c)
 {
     c->out.nj = s->nj;
     for (int d = 0; d < 3; ++d) c->out.ndx[d] = s->ndx[d];
     c->out.at = chunk * SPH_SIMD_CHUNK * s->slots;
     c->out.limit = c->out.at + SPH_SIMD_CHUNK * s->slots;
     c->have_cell = 0;
-    c->cull = w->dim == 3 && !w->grid.periodic;
 }
 
 /* cull_to_box for the candidates of the run of particles from i on that
- * share i's cell (the ones that will use them). Out of line: inlined into
- * the list build it made the 2D build 5-8 % slower, which never calls it. */
+ * share i's cell (the ones that will use them). Out of line: it runs once a
+ * cell, and inlined into the per-particle build (when that still tested for
+ * 3D at run time) it made the 2D build 5-8 % slower. */
 #if defined(__GNUC__)
 __attribute__((noinline))
 #endif
@@ -354,7 +357,7 @@ cull_cell(const sph_world *w, const sph_simd_state *s, sph_nbr_cursor *c, uint32
 /* Gathers the candidates around particle i's cell into the cursor, unless
  * the cursor holds them already (the previous particle shared the cell). */
 SPH_NBR_INLINE void cursor_candidates(const sph_world *w, sph_simd_state *s, sph_nbr_cursor *c, uint32_t i,
-                                      const int DIM)
+                                      const int DIM, const int PER)
 {
     const sph_i32 *cell =
         w->grid.cell + 3 * (size_t)i; /* the sort's cell of x_i; both grids use cells of h */
@@ -364,7 +367,7 @@ SPH_NBR_INLINE void cursor_candidates(const sph_world *w, sph_simd_state *s, sph
     c->nfc = gather_candidates(&w->grid, s->xs, NULL, DIM, cell, c->fc, NULL, c->fj);
     c->nbc = w->nb ? gather_candidates(&w->bgrid, s->bxs, s->bpsi, DIM, cell, c->bc, c->bw, c->bj) : 0u;
     c->direct = c->nfc == UINT32_MAX || c->nbc == UINT32_MAX;
-    if (c->cull && !c->direct) cull_cell(w, s, c, i);
+    if (DIM == 3 && !PER && !c->direct) cull_cell(w, s, c, i);
 }
 
 /* Particle i's list and density sum; 0 (nf[i] = SPH_NBR_OVERFLOW) when it
@@ -379,7 +382,7 @@ SPH_NBR_INLINE int build_one(const sph_world *w, sph_simd_state *s, sph_nbr_curs
     const float h2 = w->h * w->h;
     list_out *const o = &c->out; /* set up once a chunk (a struct filled per particle cost, perf) */
     const uint32_t at = o->at;
-    cursor_candidates(w, s, c, i, DIM);
+    cursor_candidates(w, s, c, i, DIM, PER);
     if (c->direct) goto overflow; /* a crowded neighbourhood: the scalar pass */
     sph_wf acc = kern->zero;
     const sph_grid *g = &w->grid; /* both grids have the same periods */
@@ -412,7 +415,7 @@ SPH_NBR_INLINE void build_chunk(const sph_world *w, sph_simd_state *s, const wid
     sph_nbr_cursor cur;
     uint32_t i0, i1;
     chunk_range(w, chunk, &i0, &i1);
-    cursor_begin(w, s, chunk, &cur);
+    cursor_begin(s, chunk, &cur);
     for (uint32_t i = i0; i < i1; ++i)
         if (build_one(w, s, &cur, kern, i, rho + i, DIM, PER)) w->near_wall[i] = s->nbd[i] != 0;
 }

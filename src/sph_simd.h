@@ -14,9 +14,9 @@
  * share SPH_SIMD_CHUNK * slots entries, written one after the other (fluid,
  * then boundary, each padded to the lane count). The rest lattice at
  * h = 2.1 dx has 12 fluid neighbours in 2D and 32 in 3D, plus in 2D the
- * particle itself (sph_list_has_self); a
- * particle whose entries no longer fit its chunk's pool takes the scalar
- * reference pass for that substep (correct, slower). */
+ * particle itself (sph_list_has_self); a particle whose entries no longer
+ * fit its chunk's pool takes the scalar reference pass for that substep
+ * (correct, slower). */
 #define SPH_NBR_SLOTS_2D 32u
 #define SPH_NBR_SLOTS_3D 80u
 /* candidates one cell's neighbourhood may gather; more: scan buckets directly */
@@ -41,10 +41,11 @@ typedef struct sph_simd_state {
     float *pm;            /* pairs (p_i / rho_i^2, m / rho_i) from the density pass (gathered as pairs) */
     /* Compact neighbour list, built in the density pass and reused by the
      * pressure and viscosity passes of the same substep. Particle i's entries
-     * start at off[i]: nf[i] fluid entries, i itself among them only in 2D (padded to fpad[i], a multiple of
-     * the lane count, with j = i and x_ij = (h, 0, 0): r = h, which every
-     * kernel maps to 0), then nbd[i] boundary entries (padded likewise with
-     * j = 0). r is not stored: wide_list_r recomputes it from x_ij. */
+     * start at off[i]: nf[i] fluid entries, i itself among them only in 2D
+     * (sph_list_has_self), padded to fpad[i], a multiple of the lane count,
+     * with j = i and x_ij = (h, 0, 0): r = h, which every kernel maps to 0;
+     * then nbd[i] boundary entries, padded likewise with j = 0. r is not
+     * stored: wide_list_r recomputes it from x_ij. */
     uint32_t *off, *nf, *nbd, *fpad;
     int32_t *nj;            /* neighbour index (fluid slot or boundary sample) */
     float *ndx[3];          /* x_i - x_j per axis (the nearest image) */

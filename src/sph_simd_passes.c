@@ -201,6 +201,12 @@ SPH_SIMD_INLINE void viscosity_add(const sph_world *w, const sph_simd_state *s, 
     for (int d = 0; d < DIM; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_sub(vj[d], vi[d])));
 }
 
+/* The def's figures pressure_one uses, copied once a task: read through w,
+ * they were reloaded after every store to a (floats may alias them). */
+typedef struct pressure_consts {
+    float gravity[3], mu, dx, contact_stiff;
+} pressure_consts;
+
 /* One particle's pressure force from its list and, with VISC, its viscosity
  * term from the same entries (the viscosity pass then has nothing left to
  * do: one pass over the lists instead of two, as the OpenCL pressure kernel
@@ -208,12 +214,6 @@ SPH_SIMD_INLINE void viscosity_add(const sph_world *w, const sph_simd_state *s, 
  * the bits are the same. DIM and VISC are constants at each call, so the
  * accumulators stay in registers (with a runtime dim they lived on the
  * stack: perf showed the adds reading and writing memory). */
-/* The def's figures pressure_one uses, copied once a task: read through w,
- * they were reloaded after every store to a (floats may alias them). */
-typedef struct pressure_consts {
-    float gravity[3], mu, dx, contact_stiff;
-} pressure_consts;
-
 SPH_SIMD_INLINE void pressure_one(sph_world *w, const sph_simd_state *s, const wide_kernel *k, sph_wf neg_m,
                                   const pressure_consts *pc, uint32_t i, const int DIM, const int VISC)
 {
@@ -425,10 +425,10 @@ static inline int finite_inside(const sph_world *w, const float *x, const int DI
     return inside;
 }
 
-/* Symplectic Euler exactly as sph_pass_integrate (the same per-particle
- * step and wall collision), per chunk: the step inlined with the dimension
- * constant, and the collision called only where it can find something. */
-/* One chunk of advance_task, DIM a constant. */
+/* One chunk of the symplectic Euler step, exactly as sph_pass_integrate
+ * (the same per-particle step and wall collision): the step inlined with
+ * DIM a constant, and the collision called only where it can find
+ * something. */
 SPH_SIMD_INLINE void advance_chunk(sph_world *w, sph_simd_state *s, uint32_t c, const int DIM)
 {
     const float dt = s->dt;

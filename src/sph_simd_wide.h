@@ -61,7 +61,8 @@ SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx)
 }
 /* The pair (base[stride idx], base[stride idx + 1]) per lane as one 8-byte
  * element: two gathers of 8 elements and two permutes instead of two
- * gathers of 16, where a gather's cost goes with its element count. */
+ * gathers of 16, where a gather's cost goes with its element count.
+ * stride is 1, 2 or 3 (the callers': pairs, 2D and 3D vectors). */
 SPH_WF_ALWAYS void wf_gather2(const float *base, const int32_t *idx, int stride, sph_wf *a, sph_wf *b)
 {
     __m512i v = _mm512_loadu_si512((const void *)idx);

@@ -58,6 +58,7 @@ SPH_SIMD_SOURCES = \
 SPH_TESTS = \
 	test_kernels \
 	test_grid \
+	test_tasks \
 	test_api \
 	test_conservation \
 	test_hydrostatic \

@@ -6,7 +6,17 @@
  * Items are fixed-size chunks chosen by the caller, never by the thread
  * count; each chunk writes its own partial results, which the caller
  * combines in chunk order. That is what keeps a step bitwise the same on 1,
- * 2 or 64 threads. */
+ * 2 or 64 threads.
+ *
+ * The pool gives each worker the same home share of every job (worker k of
+ * W: items [k count / W, (k + 1) count / W)), so a chunk's particles are
+ * touched by the same core pass after pass and stay in its cache; a worker
+ * that finishes its share early takes ranges from the back of the largest
+ * share left, which balances a core slowed by other work. Handing ranges out
+ * first come, first served had moved most chunks to the other core between
+ * passes: on a 2-core AMD EPYC (Zen 2) VM, the 2D dam break at 64k ran 1.32x
+ * faster on 2 threads than on 1; with home shares 1.89x (the write-back of
+ * the sort 0.46 -> 0.08 ms, the density pass 3.5 -> 2.8 ms). */
 #define _POSIX_C_SOURCE 200112L
 #include "sph_internal.h"
 
@@ -28,8 +38,9 @@ struct sph_tasks {
     int quit;
     sph_task_fn *fn;
     void *ctx;
-    uint32_t count, next, grain, finished;
-    uint32_t worker_ids; /* hands out worker_index 1.. to pool threads */
+    uint32_t count, grain, finished;
+    uint32_t lo[SPH_MAX_WORKERS], hi[SPH_MAX_WORKERS]; /* the items of each worker's share not yet taken */
+    uint32_t worker_ids;                               /* hands out worker_index 1.. to pool threads */
 };
 
 /* A pass takes tens of microseconds to a few milliseconds and the next one
@@ -68,13 +79,35 @@ static void spin_while_below(const uint32_t *word, uint32_t target)
     for (int k = 0; k < SPH_SPIN_ITERS && SPH_LOAD(word) < target; ++k) SPH_CPU_RELAX();
 }
 
+/* The next range for worker: from the front of its own share, else from
+ * the back of the largest share left (whose owner works from its front);
+ * 0 when nothing is left. Call with mu held. */
+static int take_range(sph_tasks *t, uint32_t worker, uint32_t *start, uint32_t *end)
+{
+    if (t->lo[worker] < t->hi[worker]) {
+        *start = t->lo[worker];
+        *end = t->hi[worker] - *start > t->grain ? *start + t->grain : t->hi[worker];
+        t->lo[worker] = *end;
+        return 1;
+    }
+    uint32_t victim = worker, most = 0;
+    for (uint32_t k = 0; k <= t->thread_count; ++k)
+        if (t->hi[k] - t->lo[k] > most) {
+            most = t->hi[k] - t->lo[k];
+            victim = k;
+        }
+    if (most == 0) return 0;
+    *end = t->hi[victim];
+    *start = most > t->grain ? *end - t->grain : t->lo[victim];
+    t->hi[victim] = *start;
+    return 1;
+}
+
 /* Takes ranges of the current job until none is left; call with mu held. */
 static void run_ranges(sph_tasks *t, uint32_t worker)
 {
-    while (t->next < t->count) {
-        const uint32_t start = t->next;
-        const uint32_t end = t->count - start > t->grain ? start + t->grain : t->count;
-        t->next = end;
+    uint32_t start, end;
+    while (take_range(t, worker, &start, &end)) {
         sph_task_fn *fn = t->fn;
         void *ctx = t->ctx;
         pthread_mutex_unlock(&t->mu);
@@ -90,7 +123,10 @@ static void *pool_main(void *arg)
     sph_tasks *t = (sph_tasks *)arg;
     pthread_mutex_lock(&t->mu);
     const uint32_t worker = ++t->worker_ids;
-    uint64_t seen = t->generation;
+    /* 0, not the current generation: a thread that starts after the first
+     * job was posted still takes its part of it (a finished job has no
+     * ranges left, so a later start finds nothing to do) */
+    uint64_t seen = 0;
     for (;;) {
         if (!t->quit && t->generation == seen) {
             pthread_mutex_unlock(&t->mu);
@@ -182,12 +218,16 @@ void sph_tasks_run(sph_tasks *t, sph_task_fn *fn, uint32_t count, void *ctx)
     t->fn = fn;
     t->ctx = ctx;
     t->count = count;
-    t->next = 0;
     t->finished = 0;
-    /* 16 ranges per worker balance the load (4 left one thread idle for up to
-     * an eighth of a pass: 2D dam 64k, 2 threads, 1.42-1.60x over one thread
-     * with 4, 1.48-1.99x with 16, in pairs of runs); the split never changes
-     * results */
+    const uint32_t shares = t->thread_count + 1;
+    for (uint32_t k = 0; k < shares; ++k) {
+        t->lo[k] = (uint32_t)((uint64_t)count * k / shares);
+        t->hi[k] = (uint32_t)((uint64_t)count * (k + 1) / shares);
+    }
+    /* ranges of a sixteenth of a share: what a worker steals at a time, fine
+     * enough that a core slowed by other work is not waited for long (with
+     * quarters one thread sat idle for up to an eighth of a pass); the split
+     * never changes results */
     t->grain = count / (16 * t->workers);
     if (t->grain < 1) t->grain = 1;
     SPH_STORE(&t->generation, t->generation + 1);

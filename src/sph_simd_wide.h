@@ -125,10 +125,67 @@ SPH_WF_ALWAYS sph_wm wi_eq(const int32_t *idx, int32_t v)
 }
 SPH_WF_ALWAYS sph_wf wf_select(sph_wm m, sph_wf yes, sph_wf no) { return _mm256_blendv_ps(no, yes, m); }
 SPH_WF_ALWAYS uint32_t wm_bits(sph_wm m) { return (uint32_t)_mm256_movemask_ps(m); }
+/* Eight loads and inserts, not the gather instruction: on Zen 2 this made
+ * the 3D pressure pass 7.6 -> 6.1 ms (dam 64k, two builds side by side). */
 SPH_WF_ALWAYS sph_wf wf_gather(const float *base, const int32_t *idx)
 {
-    return _mm256_i32gather_ps(base, _mm256_loadu_si256((const __m256i *)(const void *)idx), 4);
+    const __m128 lo = _mm_setr_ps(base[idx[0]], base[idx[1]], base[idx[2]], base[idx[3]]);
+    const __m128 hi = _mm_setr_ps(base[idx[4]], base[idx[5]], base[idx[6]], base[idx[7]]);
+    return _mm256_insertf128_ps(_mm256_castps128_ps256(lo), hi, 1);
 }
+/* Compress a half (4 lanes) at a time: the lanes of a 4-bit mask moved to
+ * the front by one in-lane permute from a 16-entry table (entry b: the set
+ * bits of b, lowest first), and the upper half stored right after the
+ * lower half's kept lanes. Two 16-byte stores write at most dst[0..7]. The
+ * portable form below (a store of each lane) made the list build the
+ * larger part of the AVX2 step (AMD EPYC, Zen 2). */
+static const int32_t sph_wf_pack4_[16][4] = {
+    {0, 0, 0, 0}, {0, 0, 0, 0}, {1, 0, 0, 0}, {0, 1, 0, 0}, {2, 0, 0, 0}, {0, 2, 0, 0},
+    {1, 2, 0, 0}, {0, 1, 2, 0}, {3, 0, 0, 0}, {0, 3, 0, 0}, {1, 3, 0, 0}, {0, 1, 3, 0},
+    {2, 3, 0, 0}, {0, 2, 3, 0}, {1, 2, 3, 0}, {0, 1, 2, 3},
+};
+SPH_WF_ALWAYS void wf_compress(float *dst, sph_wm m, sph_wf a)
+{
+    const uint32_t bits = wm_bits(m), lo = bits & 15u, hi = bits >> 4;
+    const __m128i plo = _mm_loadu_si128((const __m128i *)(const void *)sph_wf_pack4_[lo]);
+    const __m128i phi = _mm_loadu_si128((const __m128i *)(const void *)sph_wf_pack4_[hi]);
+    _mm_storeu_ps(dst, _mm_permutevar_ps(_mm256_castps256_ps128(a), plo));
+    const uint32_t kept_lo = (uint32_t)(0x4332322132212110ull >> (4u * lo)) & 15u; /* popcount(lo) */
+    _mm_storeu_ps(dst + kept_lo, _mm_permutevar_ps(_mm256_extractf128_ps(a, 1), phi));
+}
+SPH_WF_ALWAYS void wi_compress(int32_t *dst, sph_wm m, const int32_t *src)
+{
+    wf_compress((float *)(void *)dst, m, _mm256_loadu_ps((const float *)(const void *)src));
+}
+#define SPH_WF_HAS_COMPRESS 1
+/* a = base[stride idx[l]], b = base[stride idx[l] + 1] per lane: each pair
+ * one 8-byte load, two pairs a 16-byte half, then a deinterleave. The
+ * portable form (scalar stores read back as a vector) stalled on store
+ * forwarding. */
+SPH_WF_ALWAYS __m128 wf_pairs2_(const float *base, const int32_t *idx, int stride)
+{
+    /* __m64 loads: the type may alias the floats */
+    const __m128 lo = _mm_loadl_pi(_mm_setzero_ps(), (const __m64 *)(const void *)(base + stride * idx[0]));
+    return _mm_loadh_pi(lo, (const __m64 *)(const void *)(base + stride * idx[1]));
+}
+SPH_WF_ALWAYS void wf_gather2(const float *base, const int32_t *idx, int stride, sph_wf *a, sph_wf *b)
+{
+    /* p = a0 b0 a1 b1 | a4 b4 a5 b5, q = a2 b2 a3 b3 | a6 b6 a7 b7 */
+    const __m256 p = _mm256_insertf128_ps(_mm256_castps128_ps256(wf_pairs2_(base, idx, stride)),
+                                          wf_pairs2_(base, idx + 4, stride), 1);
+    const __m256 q = _mm256_insertf128_ps(_mm256_castps128_ps256(wf_pairs2_(base, idx + 2, stride)),
+                                          wf_pairs2_(base, idx + 6, stride), 1);
+    *a = _mm256_shuffle_ps(p, q, _MM_SHUFFLE(2, 0, 2, 0)); /* a0 a1 a2 a3 | a4 a5 a6 a7 */
+    *b = _mm256_shuffle_ps(p, q, _MM_SHUFFLE(3, 1, 3, 1));
+}
+/* dst[2l] = a[l], dst[2l + 1] = b[l] */
+SPH_WF_ALWAYS void wf_store2(float *dst, sph_wf a, sph_wf b)
+{
+    const __m256 lo = _mm256_unpacklo_ps(a, b), hi = _mm256_unpackhi_ps(a, b); /* a0 b0 a1 b1 | a4 b4 a5 b5 */
+    _mm256_storeu_ps(dst, _mm256_permute2f128_ps(lo, hi, 0x20));
+    _mm256_storeu_ps(dst + 8, _mm256_permute2f128_ps(lo, hi, 0x31));
+}
+#define SPH_WF_HAS_PAIRS 1
 
 #elif defined(SPH_SIMD_SSE2)
 #include <emmintrin.h>

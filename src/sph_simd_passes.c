@@ -47,6 +47,12 @@ SPH_SIMD_INLINE void reorder_range(sph_world *w, sph_simd_state *s, uint32_t i0,
             s->xs[d][k] = w->x[src + d];
             s->vs[d][k] = w->v[src + d];
         }
+    }
+    /* a loop of its own: with the scattered slot_map store in the loop
+     * above, the 3D reorder took 1.35 ms of the dam's 2.5 ms sort at 64k
+     * (AMD EPYC Zen 2; perf put it all on the instruction after that
+     * store), split 0.4-0.65 */
+    for (uint32_t k = i0; k < i1; ++k) {
         w->scratch_id[k] = w->id[perm[k]];
         w->slot_map[perm[k]] = k;
     }

@@ -600,8 +600,12 @@ int main(void)
         cmocka_unit_test(test_bad_input),
     };
     /* SPH_TEST_FILTER=test_dfsph* runs only the tests whose names match
-     * (make test: the DFSPH cases again on OpenCL) */
+     * (make test: the DFSPH cases again on OpenCL); SPH_TEST_SKIP=*buoyancy*
+     * leaves those out (.ci/run: the four long buoyancy cases, under
+     * the sanitizers only) */
     const char *filter = getenv("SPH_TEST_FILTER");
     if (filter && *filter) cmocka_set_test_filter(filter);
+    const char *skip = getenv("SPH_TEST_SKIP");
+    if (skip && *skip) cmocka_set_skip_filter(skip);
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -2,10 +2,7 @@
  * on a worker index the def allows, inline and on the built-in pool; and a
  * worker that finishes its home share takes items of a share whose owner is
  * held up (the stealing that keeps a busy core from stalling a pass). */
-#define _POSIX_C_SOURCE 200112L
 #include "test_util.h"
-
-#include <time.h>
 
 #include "sph_internal.h"
 
@@ -71,13 +68,6 @@ static void test_every_item_once(void **state)
     }
 }
 
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 static void held_items(uint32_t start, uint32_t end, uint32_t worker, void *ctx)
 {
     job *j = (job *)ctx;
@@ -89,8 +79,8 @@ static void held_items(uint32_t start, uint32_t end, uint32_t worker, void *ctx)
     }
     /* the caller holds on to its first range until another worker has taken
      * one of its share (at most 10 s, so a broken runner fails, not hangs) */
-    const double t0 = now_s();
-    while (!__atomic_load_n(&j->stolen, __ATOMIC_ACQUIRE) && now_s() - t0 < 10.0) {
+    const double t0 = sph_seconds_now();
+    while (!__atomic_load_n(&j->stolen, __ATOMIC_ACQUIRE) && sph_seconds_now() - t0 < 10.0) {
     }
 }
 

@@ -20,7 +20,15 @@
  * candidate at a time with a branch on each. Measured (sph_bench, 64k
  * particles, PoCL on 2 threads, user cycles of the kernel counted with perf
  * since the machine was loaded): dam2d 257 -> 231 Mcycles, dam3d 353 -> 253
- * Mcycles (for 21 and 7 steps). */
+ * Mcycles (for 21 and 7 steps).
+ *
+ * The fluid candidates are read from the sort's axis-by-axis copies of x and
+ * the cells (xsoa, csoa: one vector load each instead of three loads and a
+ * shuffle per axis), the distance is tested before the cells (a vector with
+ * no candidate within h, most of them, skips the cells' loads), and the
+ * lanes' bits are formed once for the test and the loop. Measured with two
+ * builds in one process stepping alternately (AMD EPYC Zen 2, 2 threads, 64k
+ * particles): k_density dam3d 22.1 -> 10.7-10.9 ms, dam2d 4.50 -> 3.23 ms. */
 
 /* sph_kernel_w (src/sph_formulas.h) on 8 values of r2 < h2, the same
  * operations in the same order. */
@@ -71,6 +79,34 @@ inline void sph_cl_load8(__global const float *xs, uint j0, float8 *qx, float8 *
 #endif
 }
 
+/* The same from the sort's axis-by-axis copies (planes `stride` apart):
+ * three loads, no shuffles. */
+inline void sph_cl_load8_soa(__global const float *xs, uint stride, uint j0, float8 *qx, float8 *qy,
+                             float8 *qz)
+{
+    *qx = vload8(0, xs + j0);
+    *qy = vload8(0, xs + stride + j0);
+#if SPH_DIM == 3
+    *qz = vload8(0, xs + 2 * stride + j0);
+#else
+    *qz = (float8)(0.0f);
+#endif
+}
+
+/* sph_cl_cell_match8 below from the axis-by-axis cells. */
+inline int8 sph_cl_cell_match8_soa(__global const int *cells, uint stride, uint j0, uint e, int x0, uint span,
+                                   int ny, int nz)
+{
+    const int8 qx = vload8(0, cells + j0), qy = vload8(0, cells + stride + j0);
+    int8 ok = (as_uint8(qx - x0) <= span) & (qy == ny) & ((int8)(0, 1, 2, 3, 4, 5, 6, 7) < (int)(e - j0));
+#if SPH_DIM == 3
+    ok &= vload8(0, cells + 2 * stride + j0) == nz;
+#else
+    (void)nz;
+#endif
+    return ok;
+}
+
 /* -1 in the lanes of items j0 + l < e whose cell is (x0 .. x0 + span, ny,
  * nz): one cell (span 0), or the three cells of a row read as one range
  * (x0 = cx - 1, span 2). */
@@ -87,6 +123,16 @@ inline int8 sph_cl_cell_match8(__global const int *cells, uint j0, uint e, int x
     (void)nz;
 #endif
     return ok;
+}
+
+/* Bit l set where lane l of m is set (-1). Not any(): PoCL made that a
+ * branch per lane. */
+inline uint sph_cl_lane_bits(int8 m)
+{
+    const int8 b = m & (int8)(1, 2, 4, 8, 16, 32, 64, 128);
+    const int4 b4 = b.lo | b.hi;
+    const int2 b2 = b4.lo | b4.hi;
+    return (uint)(b2.s0 | b2.s1);
 }
 
 /* 1 when cell (cx, cy, cz) is inside its hash tile and away from a periodic
@@ -113,11 +159,10 @@ inline int sph_cl_tile_interior(uint mask, int cx, int cy, int cz)
  * count counting them. The lanes within h are taken one by one, lowest
  * first: a chain over every lane cost more than the scalar loop (one add
  * after another, 4 cycles each). */
-#define SPH_CL_SCAN8_(first, e_, MATCH8, xs, WEIGHT8, list, K, sum, count)                                   \
+#define SPH_CL_SCAN8_(first, e_, MATCH8, LOAD8, WEIGHT8, list, K, sum, count)                                \
     for (uint j0 = (first); j0 < (e_); j0 += 8u) {                                                           \
-        int8 ok_ = MATCH8;                                                                                   \
         float8 qx_, qy_, qz_;                                                                                \
-        sph_cl_load8(xs, j0, &qx_, &qy_, &qz_);                                                              \
+        LOAD8;                                                                                               \
         const float8 dx_ = SPH_CL_MIN_IMAGE8(0, px - qx_);                                                   \
         const float8 dy_ = SPH_CL_MIN_IMAGE8(1, py - qy_);                                                   \
         float8 r2_ = dx_ * dx_;                                                                              \
@@ -126,13 +171,14 @@ inline int sph_cl_tile_interior(uint mask, int cx, int cy, int cz)
             const float8 dz_ = SPH_CL_MIN_IMAGE8(2, pz - qz_);                                               \
             r2_ += dz_ * dz_;                                                                                \
         }                                                                                                    \
-        ok_ &= (r2_ >= h2) == 0; /* as the scalar test: NaN stays in */                                      \
-        if (!any(ok_)) continue;                                                                             \
+        const int8 near_ = (r2_ >= h2) == 0; /* as the scalar test: NaN stays in */                          \
+        if (!sph_cl_lane_bits(near_)) continue;                                                              \
+        const int8 ok_ = near_ & (MATCH8);                                                                   \
+        uint bits_ = sph_cl_lane_bits(ok_);                                                                  \
+        if (!bits_) continue;                                                                                \
         const float8 w_ = WEIGHT8(j0) * sph_cl_kernel_w8(&k, r2_);                                           \
         float wl_[8];                                                                                        \
         vstore8(w_, 0, wl_);                                                                                 \
-        const int8 bit_ = ok_ & (int8)(1, 2, 4, 8, 16, 32, 64, 128);                                         \
-        uint bits_ = (uint)(bit_.s0 | bit_.s1 | bit_.s2 | bit_.s3 | bit_.s4 | bit_.s5 | bit_.s6 | bit_.s7);  \
         while (bits_) {                                                                                      \
             const uint l_ = 31u - clz(bits_ & (0u - bits_));                                                 \
             bits_ &= bits_ - 1u;                                                                             \
@@ -147,22 +193,29 @@ inline int sph_cl_tile_interior(uint mask, int cx, int cy, int cz)
  * counts and the lists are bitwise those of the sequential loop: a row of
  * cells at a time inside a hash tile (3 ranges in 2D, 9 in 3D, instead of
  * 9 or 27 buckets), bucket by bucket elsewhere. */
-#define SPH_CL_SEARCH8(start, cells, xs, mask, WEIGHT8, list, K, sum, count)                                 \
+#define SPH_CL_SEARCH8(start, MATCH8, LOAD8, mask, WEIGHT8, list, K, sum, count)                             \
     if (sph_cl_tile_interior(mask, cx, cy, cz)) {                                                            \
         for (int oz_ = -SPH_CL_ZR; oz_ <= SPH_CL_ZR; ++oz_)                                                  \
             for (int oy_ = -1; oy_ <= 1; ++oy_) {                                                            \
                 const int ny_ = cy + oy_, nz_ = cz + oz_;                                                    \
                 const uint b_ = sph_cell_hash(cx - 1, ny_, nz_, mask, SPH_DIM);                              \
                 const uint e_ = (start)[b_ + 3];                                                             \
-                SPH_CL_SCAN8_((start)[b_], e_, sph_cl_cell_match8(cells, j0, e_, cx - 1, 2u, ny_, nz_), xs,  \
-                              WEIGHT8, list, K, sum, count)                                                  \
+                SPH_CL_SCAN8_((start)[b_], e_, MATCH8(j0, e_, cx - 1, 2u, ny_, nz_), LOAD8(j0), WEIGHT8,     \
+                              list, K, sum, count)                                                           \
             }                                                                                                \
     } else                                                                                                   \
         SPH_CL_FOR_CELLS(mask, cx, cy, cz, {                                                                 \
             const uint e_ = (start)[b_ + 1];                                                                 \
-            SPH_CL_SCAN8_((start)[b_], e_, sph_cl_cell_match8(cells, j0, e_, nx_, 0u, ny_, nz_), xs,         \
-                          WEIGHT8, list, K, sum, count)                                                      \
+            SPH_CL_SCAN8_((start)[b_], e_, MATCH8(j0, e_, nx_, 0u, ny_, nz_), LOAD8(j0), WEIGHT8, list, K,   \
+                          sum, count)                                                                        \
         })
+/* The candidates' loads and cell tests: the fluid's from the sort's
+ * axis-by-axis copies, the walls' from their interleaved arrays. */
+#define SPH_CL_FLUID_MATCH8_(j0, e, x0, span, ny, nz)                                                        \
+    sph_cl_cell_match8_soa(csoa, stride, j0, e, x0, span, ny, nz)
+#define SPH_CL_FLUID_LOAD8_(j0) sph_cl_load8_soa(xsoa, stride, j0, &qx_, &qy_, &qz_)
+#define SPH_CL_WALL_MATCH8_(j0, e, x0, span, ny, nz) sph_cl_cell_match8(bcell, j0, e, x0, span, ny, nz)
+#define SPH_CL_WALL_LOAD8_(j0) sph_cl_load8(bx, j0, &qx_, &qy_, &qz_)
 #define SPH_CL_FLUID_W8_(j0) m
 #define SPH_CL_WALL_W8_(j0) vload8(0, bpsi + (j0))
 
@@ -171,7 +224,8 @@ __kernel void density(__global const float *x, uint n, __constant const float *p
                       __global const float *bx, __global const uint *bstart, __global const int *bcell,
                       uint bmask, __global const float *bpsi, __global float *rho_out, __global float *p_out,
                       __global uint *nbr_out, __global uint *bnbr_out, __global uint *nlist,
-                      __global uint *blist, __global float *pterm_out, __global float *mr_out)
+                      __global uint *blist, __global float *pterm_out, __global float *mr_out,
+                      __global const float *xsoa, __global const int *csoa, uint stride)
 {
     const uint i = get_global_id(0);
     if (i >= n) return;
@@ -184,8 +238,11 @@ __kernel void density(__global const float *x, uint n, __constant const float *p
     const int cz = SPH_DIM == 3 ? SPH_CL_CELL(2, pz, inv_cell) : 0;
     float rho = 0.0f;
     uint nbrs = 0, bnbrs = 0;
-    SPH_CL_SEARCH8(start, cell, x, mask, SPH_CL_FLUID_W8_, nlist, SPH_NLIST_K, rho, nbrs);
-    SPH_CL_SEARCH8(bstart, bcell, bx, bmask, SPH_CL_WALL_W8_, blist, SPH_BLIST_K, rho, bnbrs);
+    (void)cell;
+    SPH_CL_SEARCH8(start, SPH_CL_FLUID_MATCH8_, SPH_CL_FLUID_LOAD8_, mask, SPH_CL_FLUID_W8_, nlist,
+                   SPH_NLIST_K, rho, nbrs);
+    SPH_CL_SEARCH8(bstart, SPH_CL_WALL_MATCH8_, SPH_CL_WALL_LOAD8_, bmask, SPH_CL_WALL_W8_, blist,
+                   SPH_BLIST_K, rho, bnbrs);
     bnbr_out[i] = bnbrs;
     rho_out[i] = rho;
 #ifndef SPH_DFSPH

@@ -124,7 +124,9 @@ typedef struct cl_state {
     cl_mem params;
     cl_mem x, v, a, rho, p, id;   /* live, sorted by cell */
     cl_mem x2, v2, rho2, p2, id2; /* second buffers, swapped in by sort and compaction */
-    cl_mem cell, cell2, bucket, perm, nbr, keep, start, cursor, sums, partial;
+    cl_mem xsoa, csoa;            /* the sort's copies of x and cell, axis by axis (planes of soa_stride) */
+    cl_uint soa_stride;
+    cl_mem cell, cell2, bucket, rank, perm, nbr, keep, start, sums, partial;
     cl_mem bnbr, nlist, blist; /* neighbour lists from density for pressure */
     cl_mem pterm, mr;          /* p / rho^2 and m / rho from density, for pressure */
     cl_mem clamped;            /* integrate: how many speeds the guard clamped */
@@ -401,6 +403,15 @@ static void write_buf(const sph_world *w, cl_state *st, cl_mem m, const void *sr
     if (err != CL_SUCCESS) fail_call(w, st, "clEnqueueWriteBuffer", err);
 }
 
+/* Zeros a buffer, outside any pass's timing (at create). */
+static void clear_buf(const sph_world *w, cl_state *st, cl_mem m, size_t bytes)
+{
+    if (st->failed || bytes == 0) return;
+    const cl_uint zero = 0;
+    cl_int err = clEnqueueFillBuffer(st->q, m, &zero, sizeof zero, 0, bytes, 0, NULL, NULL);
+    if (err != CL_SUCCESS) fail_call(w, st, "clEnqueueFillBuffer", err);
+}
+
 static void read_buf(const sph_world *w, cl_state *st, cl_mem m, void *dst, size_t bytes, cl_bool blocking)
 {
     if (st->failed || bytes == 0) return;
@@ -469,16 +480,16 @@ static void cl_pass_sort(sph_world *w, sph_substep_info *info)
     if (n == 0) return;
     const int P = SPH_PASS_SORT;
     fill_zero(w, st, st->start, ((size_t)st->table + 1) * sizeof(cl_uint), P);
-    set_args(w, st, K_HASH, "mumummm", st->x, n, st->params, st->table - 1, st->cell2, st->bucket, st->start);
+    set_args(w, st, K_HASH, "mumummmm", st->x, n, st->params, st->table - 1, st->cell2, st->bucket, st->start,
+             st->rank);
     run(w, st, K_HASH, P, n, 0);
     scan(w, st, st->start, st->table + 1, P);
-    copy_buf(w, st, st->start, st->cursor, (size_t)st->table * sizeof(cl_uint), P);
-    set_args(w, st, K_SCATTER, "mumm", st->bucket, n, st->cursor, st->perm);
+    set_args(w, st, K_SCATTER, "mummm", st->bucket, n, st->start, st->rank, st->perm);
     run(w, st, K_SCATTER, P, n, 0);
     set_args(w, st, K_BUCKET_SORT, "mum", st->start, st->table, st->perm);
     run(w, st, K_BUCKET_SORT, P, st->table, 0);
-    set_args(w, st, K_REORDER, "mummmmmmmm", st->perm, n, st->x, st->v, st->id, st->cell2, st->x2, st->v2,
-             st->id2, st->cell);
+    set_args(w, st, K_REORDER, "mummmmmmmmmmu", st->perm, n, st->x, st->v, st->id, st->cell2, st->x2, st->v2,
+             st->id2, st->cell, st->xsoa, st->csoa, st->soa_stride);
     run(w, st, K_REORDER, P, n, 0);
     swap_mem(&st->x, &st->x2);
     swap_mem(&st->v, &st->v2);
@@ -497,9 +508,9 @@ static void cl_pass_density(sph_world *w, sph_substep_info *info)
     (void)info;
     cl_state *st = state_of(w);
     if (w->n == 0) return;
-    set_args(w, st, K_DENSITY, "mummmummmummmmmmmmm", st->x, w->n, st->params, st->start, st->cell,
+    set_args(w, st, K_DENSITY, "mummmummmummmmmmmmmmmu", st->x, w->n, st->params, st->start, st->cell,
              st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->nbr,
-             st->bnbr, st->nlist, st->blist, st->pterm, st->mr);
+             st->bnbr, st->nlist, st->blist, st->pterm, st->mr, st->xsoa, st->csoa, st->soa_stride);
     run(w, st, K_DENSITY, SPH_PASS_DENSITY, w->n, st->local);
 }
 
@@ -1101,15 +1112,15 @@ static void cl_destroy(sph_world *w)
     if (!st) return;
     if (st->q) clFinish(st->q);
     harvest(st);
-    cl_mem *mems[] = {&st->params,  &st->x,      &st->v,         &st->a,         &st->rho,      &st->p,
-                      &st->id,      &st->x2,     &st->v2,        &st->rho2,      &st->p2,       &st->id2,
-                      &st->cell,    &st->cell2,  &st->bucket,    &st->perm,      &st->nbr,      &st->keep,
-                      &st->start,   &st->cursor, &st->sums,      &st->partial,   &st->bx,       &st->bpsi,
-                      &st->bcell,   &st->bstart, &st->sx,        &st->sv,        &st->srho,     &st->sp,
-                      &st->sid,     &st->bnbr,   &st->nlist,     &st->blist,     &st->clamped,  &st->normals,
-                      &st->bbeta,   &st->bv,     &st->bowner,    &st->bfriction, &st->bsamples, &st->bforce,
-                      &st->dfactor, &st->dsrc,   &st->dk,        &st->dksum,     &st->dknext,   &st->dsum,
-                      &st->dbforce, &st->drec,   &st->dreccount, &st->pterm,     &st->mr};
+    cl_mem *mems[] = {
+        &st->params,  &st->x,         &st->v,     &st->a,      &st->rho,       &st->p,        &st->id,
+        &st->x2,      &st->v2,        &st->rho2,  &st->p2,     &st->id2,       &st->cell,     &st->cell2,
+        &st->bucket,  &st->perm,      &st->nbr,   &st->keep,   &st->start,     &st->rank,     &st->sums,
+        &st->partial, &st->bx,        &st->bpsi,  &st->bcell,  &st->bstart,    &st->sx,       &st->sv,
+        &st->srho,    &st->sp,        &st->sid,   &st->bnbr,   &st->nlist,     &st->blist,    &st->clamped,
+        &st->normals, &st->bbeta,     &st->bv,    &st->bowner, &st->bfriction, &st->bsamples, &st->bforce,
+        &st->dfactor, &st->dsrc,      &st->dk,    &st->dksum,  &st->dknext,    &st->dsum,     &st->dbforce,
+        &st->drec,    &st->dreccount, &st->pterm, &st->mr,     &st->xsoa,      &st->csoa};
     for (size_t i = 0; i < sizeof mems / sizeof mems[0]; ++i) release_mem(mems[i]);
     for (int i = 0; i < K_COUNT; ++i)
         if (st->k[i]) {
@@ -1367,9 +1378,12 @@ static sph_status cl_create(sph_world *w)
     st->blist = make_buffer(w, st, cap * st->blist_k * sizeof(cl_uint));
     st->cell = make_buffer(w, st, 3 * (cap + SPH_CL_PAD) * sizeof(cl_int));
     st->cell2 = make_buffer(w, st, 3 * (cap + SPH_CL_PAD) * sizeof(cl_int));
+    st->soa_stride = (cl_uint)(cap + SPH_CL_PAD);
+    st->xsoa = make_buffer(w, st, d * (cap + SPH_CL_PAD) * sizeof(float));
+    st->csoa = make_buffer(w, st, d * (cap + SPH_CL_PAD) * sizeof(cl_int));
     st->keep = make_buffer(w, st, (cap + 1) * sizeof(cl_uint));
     st->start = make_buffer(w, st, ((size_t)st->table + 1) * sizeof(cl_uint));
-    st->cursor = make_buffer(w, st, (size_t)st->table * sizeof(cl_uint));
+    st->rank = make_buffer(w, st, us);
     st->sums = make_buffer(w, st, SCAN_GROUPS * sizeof(cl_uint));
     st->partial = make_buffer(w, st, REDUCE_GROUPS * 4 * sizeof(cl_uint));
     st->bx = make_buffer(w, st, (bcap + SPH_CL_PAD) * d * sizeof(float));
@@ -1403,6 +1417,11 @@ static sph_status cl_create(sph_world *w)
         cl_destroy(w);
         return SPH_ERR_OUT_OF_MEMORY; /* CL_MEM_OBJECT_ALLOCATION_FAILURE and the like, logged */
     }
+    /* The density kernel loads the axis-by-axis copies 8 items at a time
+     * and masks the lanes past a range, up to SPH_CL_PAD items past the live
+     * ones: zeros there rather than whatever the allocation held. */
+    clear_buf(w, st, st->xsoa, d * (cap + SPH_CL_PAD) * sizeof(float));
+    clear_buf(w, st, st->csoa, d * (cap + SPH_CL_PAD) * sizeof(cl_int));
     /* cl/sph_common.cl, P_*: the host's own coefficients, bitwise */
     const sph_kernel_coeffs *k = &w->kern;
     const float prm[26] = {k->h,

@@ -1451,6 +1451,10 @@ static sph_status cl_create(sph_world *w)
                            w->def.surface_tension,
                            w->def.adhesion};
     write_buf(w, st, st->params, prm, sizeof prm);
+    if (st->failed) { /* the fills and this upload, logged; cl_host_changed below clears the flag */
+        cl_destroy(w);
+        return SPH_ERR_BACKEND_UNAVAILABLE;
+    }
     if (cl_effect_buffers(w, st) != SPH_OK) {
         cl_destroy(w);
         return SPH_ERR_OUT_OF_MEMORY;

@@ -213,6 +213,79 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
         }                                                                                                    \
     } while (0)
 
+/* ---- listed neighbours 8 lanes at a time (pressure, surface tension) ---- */
+
+/* sph_kernel_grad_factor (src/sph_formulas.h) on 8 distances, lane for lane
+ * the same operations in the same order, its branches as selects. */
+inline float8 sph_cl_grad_factor8(const sph_kernel_coeffs *k, float8 r)
+{
+#if SPH_KERNEL == SPH_K_MUELLER
+    const float8 d = k->h - r;
+    const float8 g = select(k->grad_c * d * d / r, (float8)(0.0f), r <= k->eps_r);
+#else
+    const float8 q = r * k->inv_h, t = 1.0f - q;
+    const float s = k->grad_c * k->inv_h * k->inv_h;
+#if SPH_KERNEL == SPH_K_CUBIC
+    const float8 g = select(s * (-6.0f * t * t / q), s * (18.0f * q - 12.0f), q <= 0.5f);
+#else
+    const float8 g = s * (-20.0f * t * t * t);
+#endif
+#endif
+    return select(g, (float8)(0.0f), r >= k->h);
+}
+
+/* a[stride * j + off] for the 8 indices of jl. */
+inline float8 sph_cl_gather8(__global const float *a, uint stride, uint off, const uint jl[8])
+{
+    return (float8)(a[stride * jl[0] + off], a[stride * jl[1] + off], a[stride * jl[2] + off],
+                    a[stride * jl[3] + off], a[stride * jl[4] + off], a[stride * jl[5] + off],
+                    a[stride * jl[6] + off], a[stride * jl[7] + off]);
+}
+
+/* The entries [0, count) of a particle's list (count <= K), 8 lanes at a
+ * time: BODY (the variadic part, so it may hold commas) sees jl[8] (the
+ * entries; lanes past the end repeat the first) and c0, and stores each of its NT terms as a float8 at T[t] + c0; the
+ * terms are then added to the sums ACC[t] one after another in list order,
+ * so each sum is bitwise that of the loop over one neighbour at a time
+ * (SPH_CL_FOR_LISTED) when the lanes compute the same operations. Groups of
+ * SPH_CL_PGROUP entries: two blocks of 8 are computed before their terms
+ * are added, so the second block's loads and square roots overlap the
+ * first's (adding after each block, pressure took 4-5 % longer). DX8(j0l)
+ * declares dx, dy, dz (nearest images) and r2 from the gathered x. */
+#define SPH_CL_PGROUP 16u
+#define SPH_CL_LISTED8(list, count, NT, ACC, ...)                                                            \
+    for (uint g0_ = 0; g0_ < (count); g0_ += SPH_CL_PGROUP) {                                                \
+        const uint gn_ = min((count)-g0_, SPH_CL_PGROUP);                                                    \
+        float T[NT][SPH_CL_PGROUP];                                                                          \
+        for (uint c0 = 0; c0 < gn_; c0 += 8u) {                                                              \
+            const uint cnt_ = min(gn_ - c0, 8u);                                                             \
+            uint jl[8];                                                                                      \
+            SPH_CL_UNROLL for (uint l_ = 0; l_ < 8u; ++l_) jl[l_] =                                          \
+                l_ < cnt_ ? (list)[g0_ + c0 + l_] : jl[0];                                                   \
+            __VA_ARGS__                                                                                      \
+        }                                                                                                    \
+        for (uint c_ = 0; c_ < gn_; ++c_)                                                                    \
+            SPH_CL_UNROLL for (int t_ = 0; t_ < (NT); ++t_)(ACC)[t_] += T[t_][c_];                           \
+    }
+/* x_i - x_j of the 8 listed entries (the nearest images with SPH_PERIODIC)
+ * and r2, in the order of SPH_CL_PAIR_; dz is 0 in 2D. */
+#if SPH_DIM == 3
+#define SPH_CL_DX8(x, xi, jl)                                                                                \
+    const float8 dx = SPH_CL_MIN_IMAGE8(0, (xi)[0] - sph_cl_gather8(x, 3u, 0u, jl));                         \
+    const float8 dy = SPH_CL_MIN_IMAGE8(1, (xi)[1] - sph_cl_gather8(x, 3u, 1u, jl));                         \
+    const float8 dz = SPH_CL_MIN_IMAGE8(2, (xi)[2] - sph_cl_gather8(x, 3u, 2u, jl));                         \
+    float8 r2 = dx * dx;                                                                                     \
+    r2 += dy * dy;                                                                                           \
+    r2 += dz * dz;
+#else
+#define SPH_CL_DX8(x, xi, jl)                                                                                \
+    const float8 dx = SPH_CL_MIN_IMAGE8(0, (xi)[0] - sph_cl_gather8(x, 2u, 0u, jl));                         \
+    const float8 dy = SPH_CL_MIN_IMAGE8(1, (xi)[1] - sph_cl_gather8(x, 2u, 1u, jl));                         \
+    const float8 dz = (float8)(0.0f);                                                                        \
+    float8 r2 = dx * dx;                                                                                     \
+    r2 += dy * dy;
+#endif
+
 /* ---- the integrate kernels' shared ends (cl/sph_integrate.cl, cl/sph_dfsph.cl) ---- */
 
 /* As sph_integrate_particle: v += a dt with the speed guard (speeds over

@@ -244,14 +244,14 @@ inline float8 sph_cl_gather8(__global const float *a, uint stride, uint off, con
 
 /* The entries [0, count) of a particle's list (count <= K), 8 lanes at a
  * time: BODY (the variadic part, so it may hold commas) sees jl[8] (the
- * entries; lanes past the end repeat the first) and c0, and stores each of its NT terms as a float8 at T[t] + c0; the
- * terms are then added to the sums ACC[t] one after another in list order,
- * so each sum is bitwise that of the loop over one neighbour at a time
- * (SPH_CL_FOR_LISTED) when the lanes compute the same operations. Groups of
- * SPH_CL_PGROUP entries: two blocks of 8 are computed before their terms
- * are added, so the second block's loads and square roots overlap the
- * first's (adding after each block, pressure took 4-5 % longer). DX8(j0l)
- * declares dx, dy, dz (nearest images) and r2 from the gathered x. */
+ * entries; lanes past the end repeat the first) and c0, and stores each of
+ * its NT terms as a float8 at T[t] + c0; the terms are then added to the
+ * sums ACC[t] one after another in list order, so each sum is bitwise that
+ * of the loop over one neighbour at a time (SPH_CL_FOR_LISTED) when the
+ * lanes compute the same operations. Groups of SPH_CL_PGROUP entries: two
+ * blocks of 8 are computed before their terms are added, so the second
+ * block's loads and square roots overlap the first's (adding after each
+ * block, pressure took 4-5 % longer). */
 #define SPH_CL_PGROUP 16u
 #define SPH_CL_LISTED8(list, count, NT, ACC, ...)                                                            \
     for (uint g0_ = 0; g0_ < (count); g0_ += SPH_CL_PGROUP) {                                                \

@@ -93,36 +93,39 @@ inline void sph_cl_load8_soa(__global const float *xs, uint stride, uint j0, flo
 #endif
 }
 
-/* sph_cl_cell_match8 below from the axis-by-axis cells. */
-inline int8 sph_cl_cell_match8_soa(__global const int *cells, uint stride, uint j0, uint e, int x0, uint span,
-                                   int ny, int nz)
+/* -1 in the lanes of items j0 + l < e whose cell (qx, qy, qz) is (x0 .. x0 +
+ * span, ny, nz): one cell (span 0), or the three cells of a row read as one
+ * range (x0 = cx - 1, span 2). qz is not read in 2D. */
+inline int8 sph_cl_cell_test8(int8 qx, int8 qy, int8 qz, uint j0, uint e, int x0, uint span, int ny, int nz)
 {
-    const int8 qx = vload8(0, cells + j0), qy = vload8(0, cells + stride + j0);
     int8 ok = (as_uint8(qx - x0) <= span) & (qy == ny) & ((int8)(0, 1, 2, 3, 4, 5, 6, 7) < (int)(e - j0));
 #if SPH_DIM == 3
-    ok &= vload8(0, cells + 2 * stride + j0) == nz;
+    ok &= qz == nz;
 #else
+    (void)qz;
     (void)nz;
 #endif
     return ok;
 }
 
-/* -1 in the lanes of items j0 + l < e whose cell is (x0 .. x0 + span, ny,
- * nz): one cell (span 0), or the three cells of a row read as one range
- * (x0 = cx - 1, span 2). */
+/* sph_cl_cell_test8 on the cells of items j0 .. j0 + 7 of the sort's
+ * axis-by-axis copy (planes `stride` apart). */
+inline int8 sph_cl_cell_match8_soa(__global const int *cells, uint stride, uint j0, uint e, int x0, uint span,
+                                   int ny, int nz)
+{
+    const int8 qz = SPH_DIM == 3 ? vload8(0, cells + 2 * stride + j0) : (int8)(0);
+    return sph_cl_cell_test8(vload8(0, cells + j0), vload8(0, cells + stride + j0), qz, j0, e, x0, span, ny,
+                             nz);
+}
+
+/* The same on an array of 3 ints per item (the walls' cells). */
 inline int8 sph_cl_cell_match8(__global const int *cells, uint j0, uint e, int x0, uint span, int ny, int nz)
 {
     const int8 a = vload8(0, cells + 3 * j0), b = vload8(1, cells + 3 * j0), c = vload8(2, cells + 3 * j0);
     const int8 qx = (int8)(a.s0, a.s3, a.s6, b.s1, b.s4, b.s7, c.s2, c.s5);
     const int8 qy = (int8)(a.s1, a.s4, a.s7, b.s2, b.s5, c.s0, c.s3, c.s6);
-    int8 ok = (as_uint8(qx - x0) <= span) & (qy == ny) & ((int8)(0, 1, 2, 3, 4, 5, 6, 7) < (int)(e - j0));
-#if SPH_DIM == 3
     const int8 qz = (int8)(a.s2, a.s5, b.s0, b.s3, b.s6, c.s1, c.s4, c.s7);
-    ok &= qz == nz;
-#else
-    (void)nz;
-#endif
-    return ok;
+    return sph_cl_cell_test8(qx, qy, qz, j0, e, x0, span, ny, nz);
 }
 
 /* Bit l set where lane l of m is set (-1). Not any(): PoCL made that a
@@ -220,9 +223,9 @@ inline int sph_cl_tile_interior(uint mask, int cx, int cy, int cz)
 #define SPH_CL_WALL_W8_(j0) vload8(0, bpsi + (j0))
 
 __kernel void density(__global const float *x, uint n, __constant const float *prm,
-                      __global const uint *start, __global const int *cell, uint mask,
-                      __global const float *bx, __global const uint *bstart, __global const int *bcell,
-                      uint bmask, __global const float *bpsi, __global float *rho_out, __global float *p_out,
+                      __global const uint *start, uint mask, __global const float *bx,
+                      __global const uint *bstart, __global const int *bcell, uint bmask,
+                      __global const float *bpsi, __global float *rho_out, __global float *p_out,
                       __global uint *nbr_out, __global uint *bnbr_out, __global uint *nlist,
                       __global uint *blist, __global float *pterm_out, __global float *mr_out,
                       __global const float *xsoa, __global const int *csoa, uint stride)
@@ -238,7 +241,6 @@ __kernel void density(__global const float *x, uint n, __constant const float *p
     const int cz = SPH_DIM == 3 ? SPH_CL_CELL(2, pz, inv_cell) : 0;
     float rho = 0.0f;
     uint nbrs = 0, bnbrs = 0;
-    (void)cell;
     SPH_CL_SEARCH8(start, SPH_CL_FLUID_MATCH8_, SPH_CL_FLUID_LOAD8_, mask, SPH_CL_FLUID_W8_, nlist,
                    SPH_NLIST_K, rho, nbrs);
     SPH_CL_SEARCH8(bstart, SPH_CL_WALL_MATCH8_, SPH_CL_WALL_LOAD8_, bmask, SPH_CL_WALL_W8_, blist,

@@ -50,17 +50,14 @@ sph_cl_fluid_listed8(__global const uint *list, uint count, __global const float
         sum[d] = acc[d];
         sum[SPH_DIM + d] = vacc[d];
     }
-#else
-#define SPH_PRESSURE_TERMS_ SPH_DIM
-    float sum[SPH_DIM];
-    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) sum[d] = acc[d];
-#endif
-#ifdef SPH_VISCOSITY
 #define SPH_VISCOSITY_TERMS_                                                                                 \
     const float8 sv = sph_cl_gather8(mr, 1u, 0u, jl) * sph_cl_visc_lap8(k, r, g);                            \
     SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)                                                          \
         vstore8(sv *(sph_cl_gather8(v, SPH_DIM, (uint)d, jl) - vi[d]), 0, T[SPH_DIM + d] + c0);
 #else
+#define SPH_PRESSURE_TERMS_ SPH_DIM
+    float sum[SPH_DIM];
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) sum[d] = acc[d];
 #define SPH_VISCOSITY_TERMS_
 #endif
     SPH_CL_LISTED8(list, count, SPH_PRESSURE_TERMS_, sum, {

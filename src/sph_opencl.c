@@ -373,16 +373,19 @@ static void run(const sph_world *w, cl_state *st, int kid, int pass, size_t glob
     event_taken(st, kid, pass);
 }
 
+/* Zeros a buffer; its device time counts in pass, or nowhere when pass < 0
+ * (at create, outside any step). */
 static void fill_zero(const sph_world *w, cl_state *st, cl_mem m, size_t bytes, int pass)
 {
     if (st->failed || bytes == 0) return;
     const cl_uint zero = 0;
-    cl_int err = clEnqueueFillBuffer(st->q, m, &zero, sizeof zero, 0, bytes, 0, NULL, event_slot(st));
+    cl_event *ev = pass >= 0 ? event_slot(st) : NULL;
+    cl_int err = clEnqueueFillBuffer(st->q, m, &zero, sizeof zero, 0, bytes, 0, NULL, ev);
     if (err != CL_SUCCESS) {
         fail_call(w, st, "clEnqueueFillBuffer", err);
         return;
     }
-    event_taken(st, T_FILL, pass);
+    if (ev) event_taken(st, T_FILL, pass);
 }
 
 static void copy_buf(const sph_world *w, cl_state *st, cl_mem src, cl_mem dst, size_t bytes, int pass)
@@ -401,15 +404,6 @@ static void write_buf(const sph_world *w, cl_state *st, cl_mem m, const void *sr
     if (st->failed || bytes == 0) return;
     cl_int err = clEnqueueWriteBuffer(st->q, m, CL_FALSE, 0, bytes, src, 0, NULL, NULL);
     if (err != CL_SUCCESS) fail_call(w, st, "clEnqueueWriteBuffer", err);
-}
-
-/* Zeros a buffer, outside any pass's timing (at create). */
-static void clear_buf(const sph_world *w, cl_state *st, cl_mem m, size_t bytes)
-{
-    if (st->failed || bytes == 0) return;
-    const cl_uint zero = 0;
-    cl_int err = clEnqueueFillBuffer(st->q, m, &zero, sizeof zero, 0, bytes, 0, NULL, NULL);
-    if (err != CL_SUCCESS) fail_call(w, st, "clEnqueueFillBuffer", err);
 }
 
 static void read_buf(const sph_world *w, cl_state *st, cl_mem m, void *dst, size_t bytes, cl_bool blocking)
@@ -508,9 +502,9 @@ static void cl_pass_density(sph_world *w, sph_substep_info *info)
     (void)info;
     cl_state *st = state_of(w);
     if (w->n == 0) return;
-    set_args(w, st, K_DENSITY, "mummmummmummmmmmmmmmmu", st->x, w->n, st->params, st->start, st->cell,
-             st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->nbr,
-             st->bnbr, st->nlist, st->blist, st->pterm, st->mr, st->xsoa, st->csoa, st->soa_stride);
+    set_args(w, st, K_DENSITY, "mummummmummmmmmmmmmmu", st->x, w->n, st->params, st->start, st->table - 1,
+             st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->nbr, st->bnbr,
+             st->nlist, st->blist, st->pterm, st->mr, st->xsoa, st->csoa, st->soa_stride);
     run(w, st, K_DENSITY, SPH_PASS_DENSITY, w->n, st->local);
 }
 
@@ -1420,8 +1414,8 @@ static sph_status cl_create(sph_world *w)
     /* The density kernel loads the axis-by-axis copies 8 items at a time
      * and masks the lanes past a range, up to SPH_CL_PAD items past the live
      * ones: zeros there rather than whatever the allocation held. */
-    clear_buf(w, st, st->xsoa, d * (cap + SPH_CL_PAD) * sizeof(float));
-    clear_buf(w, st, st->csoa, d * (cap + SPH_CL_PAD) * sizeof(cl_int));
+    fill_zero(w, st, st->xsoa, d * (cap + SPH_CL_PAD) * sizeof(float), -1);
+    fill_zero(w, st, st->csoa, d * (cap + SPH_CL_PAD) * sizeof(cl_int), -1);
     /* cl/sph_common.cl, P_*: the host's own coefficients, bitwise */
     const sph_kernel_coeffs *k = &w->kern;
     const float prm[26] = {k->h,

@@ -14,6 +14,8 @@ SPH_SOURCES = \
 	src/sph_neighbors.c \
 	src/sph_passes_scalar.c \
 	src/sph_passes_surface.c \
+	src/sph_pbf.c \
+	src/sph_pbf_budget.c \
 	src/sph_snapshot.c \
 	src/sph_simd_passes.c \
 	src/sph_simd_surface.c \

@@ -91,6 +91,8 @@ static int parse_solver(const char *s, sph_solver *out)
         *out = SPH_SOLVER_WCSPH;
     else if (!strcmp(s, "dfsph"))
         *out = SPH_SOLVER_DFSPH;
+    else if (!strcmp(s, "pbf"))
+        *out = SPH_SOLVER_PBF;
     else
         return 0;
     return 1;
@@ -213,7 +215,10 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
     return st;
 }
 
-static const char *solver_name(sph_solver s) { return s == SPH_SOLVER_DFSPH ? "dfsph" : "wcsph"; }
+static const char *solver_name(sph_solver s)
+{
+    return s == SPH_SOLVER_DFSPH ? "dfsph" : s == SPH_SOLVER_PBF ? "pbf" : "wcsph";
+}
 
 /* --frames: each world steps frames of 1/60 s with its own substeps,
  * alternating frame by frame; median wall seconds per simulated second. */

@@ -164,7 +164,16 @@ typedef enum sph_solver {
     /// (the whole solve on the device, cl/sph_dfsph.cl). Rigid bodies couple
     /// two ways as under WCSPH on every backend (the solves' pressure on
     /// body samples is returned to the bodies).
-    SPH_SOLVER_DFSPH
+    SPH_SOLVER_DFSPH,
+    /// Position Based Fluids (Macklin & Mueller 2013): the density constraint
+    /// rho_i = rho0 projected on predicted positions by def.pbf_iterations
+    /// Jacobi passes per substep, velocities from the position change. No
+    /// speed of sound in the time step: a 1/60 s frame takes a few substeps
+    /// (def.substeps, or adaptive from the flow speed), so it runs at game
+    /// frame rates; the constraint is met only as far as the iterations get
+    /// (stats.density_solve_error). def.frame_budget_ms fits substeps and
+    /// iterations into a wall-time budget. Scalar and SIMD; OpenCL refuses it.
+    SPH_SOLVER_PBF
 } sph_solver;
 
 /// Effects a scene asks for; pressure and gravity are always on.
@@ -323,6 +332,42 @@ typedef struct sph_world_def {
     /// over one substep) is at most this; in (0, 1). Default 0.001 (0.1 %).
     /// At least 1 iteration runs.
     float solver_divergence_tolerance;
+    /// SPH_SOLVER_PBF: Jacobi iterations of the density constraint per
+    /// substep, in [1, 100]. Default 3.
+    uint32_t pbf_iterations;
+    /// SPH_SOLVER_PBF: the constraint relaxation epsilon of Macklin & Mueller
+    /// 2013 (eq. 11), as a share of the rest lattice's denominator sum_k
+    /// |grad_k C_i|^2, so it does not depend on the spacing; in [0, 10].
+    /// Larger is softer and steadier (1 halves each Jacobi step in the bulk,
+    /// the under-relaxation Jacobi needs with a warm start). Default 1.
+    float pbf_relaxation;
+    /// SPH_SOLVER_PBF: k of the artificial pressure s_corr = -k (W(r) /
+    /// W(0.2 h))^4 (Macklin & Mueller 2013, eq. 13), in units of the rest
+    /// lattice's 1 / sum_k |grad_k C_i|^2 (a share of rho0 of compression it
+    /// stands for); in [0, 1]. It keeps particles from clumping. Default 0.1.
+    float pbf_scorr;
+    /// SPH_SOLVER_PBF: share of the last substep's multipliers (kept as the
+    /// pressure p) the constraint solve starts from, in [0, 1]. Default 0.5.
+    /// 0 is the paper's solve from scratch, which compresses deep water
+    /// more; 1 leaves the least error but its integral action oscillates
+    /// (docs/notes.md has the measurements).
+    float pbf_warm_start;
+    /// SPH_SOLVER_PBF: the Courant number of its adaptive substep,
+    /// dt <= pbf_courant dx / v_max (flow speed only); in (0, 10]. Default 1:
+    /// no particle moves more than a spacing a substep. Ignored when
+    /// def.substeps > 0.
+    float pbf_courant;
+    /// SPH_SOLVER_PBF: substeps per sph_world_step, a fixed count in
+    /// [1, max_substeps]; 0 = adaptive (pbf_courant, max_substep_dt and the
+    /// force limit). Default 0.
+    uint32_t substeps;
+    /// SPH_SOLVER_PBF: wall-time budget of one sph_world_step in ms, 0 = off.
+    /// With a budget the step measures what its passes cost and picks the
+    /// substeps and iterations of the next steps to fit it (never more than
+    /// the def's own, never fewer than 1 and 1); stats.budget_substeps and
+    /// budget_iterations say what it chose, stats.density_solve_error what
+    /// that left of the constraint. In [0, 1e6]. Default 0.
+    float frame_budget_ms;
 
     /* Threads (used by SPH_BACKEND_SIMD; the scalar reference path always runs
      * on the calling thread). Results do not depend on the thread count. */
@@ -618,7 +663,9 @@ SPH_API sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
 /// their identity). With SPH_SOLVER_DFSPH: sort, body samples, density,
 /// dfsph_factor, normals, viscosity, surface tension, adhesion, body forces,
 /// divergence_solve, density_solve (which also advances the particles, in
-/// place of integrate).
+/// place of integrate). With SPH_SOLVER_PBF: pbf_predict, sort, body
+/// samples, density, pbf_solve, normals, viscosity, surface tension,
+/// adhesion, body forces, xsph, pbf_apply.
 typedef enum sph_pass {
     SPH_PASS_SORT = 0, ///< cell hashing and counting sort
     SPH_PASS_DENSITY,  ///< density summation and EOS
@@ -640,6 +687,16 @@ typedef enum sph_pass {
     SPH_PASS_DENSITY_SOLVE,
     /// the XSPH position-update velocity, only with SPH_EFFECT_XSPH
     SPH_PASS_XSPH,
+    /// SPH_SOLVER_PBF: dt, gravity into v, and the predicted positions (with
+    /// the displacement limit and the wall test)
+    SPH_PASS_PBF_PREDICT,
+    /// SPH_SOLVER_PBF: the Jacobi iterations of the density constraint, the
+    /// velocity from the position change, wall collision and domain check
+    SPH_PASS_PBF_SOLVE,
+    /// SPH_SOLVER_PBF: the force passes' accelerations (viscosity, surface
+    /// tension, adhesion, body drag: evaluated after the solve) and the XSPH
+    /// blend into v, and the solve's reaction booked into the bodies
+    SPH_PASS_PBF_APPLY,
     SPH_PASS_COUNT
 } sph_pass;
 
@@ -682,6 +739,17 @@ typedef struct sph_stats {
     float density_solve_error;
     /// Final mean dt (D rho / Dt) / rho0 of the last substep's divergence solve.
     float divergence_solve_error;
+    /* SPH_SOLVER_PBF only (zero otherwise); density_iterations and
+     * density_solve_error above count its constraint iterations and give the
+     * mean compression left at the last substep's last iteration. */
+    /// Particle-substeps whose predicted step was cut to the displacement
+    /// limit (a support radius) or stopped short of a wall sample, last step.
+    uint32_t displacement_limited;
+    /// With def.frame_budget_ms: the substeps and iterations per substep the
+    /// budget chose for the next step (0 without a budget).
+    uint32_t budget_substeps, budget_iterations;
+    /// Wall time of the last sph_world_step, ms (every solver).
+    float step_ms;
     /// Seconds spent in each pass during the last step (0 for passes not in
     /// the pipeline).
     double pass_seconds[SPH_PASS_COUNT];

@@ -28,7 +28,10 @@ const sph_backend_impl sph_backend_scalar_impl = {
                [SPH_PASS_BODY_FORCES] = sph_pass_body_forces,
                [SPH_PASS_DFSPH_FACTOR] = sph_pass_dfsph_factor,
                [SPH_PASS_DIVERGENCE_SOLVE] = sph_pass_divergence_solve,
-               [SPH_PASS_DENSITY_SOLVE] = sph_pass_density_solve},
+               [SPH_PASS_DENSITY_SOLVE] = sph_pass_density_solve,
+               [SPH_PASS_PBF_PREDICT] = sph_pass_pbf_predict,
+               [SPH_PASS_PBF_SOLVE] = sph_pass_pbf_solve,
+               [SPH_PASS_PBF_APPLY] = sph_pass_pbf_apply},
     .boundary_moved = scalar_boundary_moved,
 };
 

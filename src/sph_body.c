@@ -246,7 +246,7 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
                         "all %u body slots are in use (def.body_capacity)", (unsigned)w->body_cap);
     float rot[4];
     if ((st = take_rotation(w, def->rotation, rot, fn)) != SPH_OK) return st;
-    if (w->def.solver == SPH_SOLVER_DFSPH && !w->dfsph_bforce) {
+    if (w->def.solver != SPH_SOLVER_WCSPH && !w->dfsph_bforce) {
         /* the solves' per-sample reaction sums (src/sph_dfsph.c): made with
          * the first body, so a DFSPH world without bodies owns none */
         w->dfsph_bforce =

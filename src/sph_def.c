@@ -36,6 +36,13 @@ sph_world_def sph_world_def_default(void)
     d.solver_max_iterations = 100;
     d.solver_density_tolerance = 0.001f;    /* 0.1 % mean compression */
     d.solver_divergence_tolerance = 0.001f; /* 0.1 % of rho0 per substep */
+    d.pbf_iterations = 3;
+    d.pbf_relaxation = 1.0f;
+    d.pbf_scorr = 0.1f;
+    d.pbf_courant = 1.0f;
+    d.pbf_warm_start = 0.5f;
+    d.substeps = 0;
+    d.frame_budget_ms = 0.0f;
     d.worker_count = 1;
     d.enqueue_task = NULL;
     d.finish_task = NULL;
@@ -147,7 +154,8 @@ sph_status sph_def_resolve_quality(const sph_world_def *in, sph_world_def *out, 
         sph_log(lg, SPH_LOG_WARN, "sph_world_create: quality %s turns SPH_EFFECT_XSPH %s", names[in->quality],
                 (out->effects & SPH_EFFECT_XSPH) ? "on" : "off");
     sph_log(lg, SPH_LOG_INFO, "sph_world_create: quality %s: %s solver, h %.2f spacings, CFL %.2f",
-            names[in->quality], out->solver == SPH_SOLVER_DFSPH ? "DFSPH" : "WCSPH",
+            names[in->quality],
+            out->solver == SPH_SOLVER_DFSPH ? "DFSPH" : out->solver == SPH_SOLVER_PBF ? "PBF" : "WCSPH",
             (double)(out->smoothing_radius / out->particle_spacing), (double)out->cfl_factor);
     return SPH_OK;
 }
@@ -246,7 +254,7 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown eos %d", (int)d->eos);
     if ((unsigned)d->backend > SPH_BACKEND_AUTO)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown backend %d", (int)d->backend);
-    if ((unsigned)d->solver > SPH_SOLVER_DFSPH)
+    if ((unsigned)d->solver > SPH_SOLVER_PBF)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown solver %d", (int)d->solver);
     if (d->solver_max_iterations < 1 || d->solver_max_iterations > 100000)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "solver_max_iterations %u not in [1, 100000]",
@@ -256,6 +264,24 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
                         "solver_density_tolerance %g and solver_divergence_tolerance %g must be in (0, 1)",
                         (double)d->solver_density_tolerance, (double)d->solver_divergence_tolerance);
+    if (d->pbf_iterations < 1 || d->pbf_iterations > 100)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "pbf_iterations %u not in [1, 100]",
+                        (unsigned)d->pbf_iterations);
+    if (!(d->pbf_relaxation >= 0.0f && d->pbf_relaxation <= 10.0f) ||
+        !(d->pbf_scorr >= 0.0f && d->pbf_scorr <= 1.0f) ||
+        !(d->pbf_courant > 0.0f && d->pbf_courant <= 10.0f) ||
+        !(d->pbf_warm_start >= 0.0f && d->pbf_warm_start <= 1.0f)) /* also refuses NaN */
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
+                        "pbf_relaxation %g must be in [0, 10], pbf_scorr %g in [0, 1], pbf_courant %g in (0, 10], "
+                        "pbf_warm_start %g in [0, 1]",
+                        (double)d->pbf_relaxation, (double)d->pbf_scorr, (double)d->pbf_courant,
+                        (double)d->pbf_warm_start);
+    if (d->substeps > d->max_substeps)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "substeps %u over max_substeps %u (0 = adaptive)",
+                        (unsigned)d->substeps, (unsigned)d->max_substeps);
+    if (!(d->frame_budget_ms >= 0.0f && d->frame_budget_ms <= 1e6f))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "frame_budget_ms %g must be in [0, 1e6] (0 = off)",
+                        (double)d->frame_budget_ms);
     if (!in_unit(d->cfl_factor) || !in_unit(d->force_factor) || !in_unit(d->viscous_factor))
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
                         "cfl_factor, force_factor and viscous_factor must be in (0, 1]");

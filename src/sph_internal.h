@@ -160,6 +160,7 @@ typedef struct sph_substep_info {
     uint64_t neighbor_pairs;
     int nonfinite;          /* a NaN/Inf appeared: the step rolls back */
     uint32_t speed_clamped; /* particles whose speed the guard clamped */
+    uint32_t displacement_limited; /* SPH_SOLVER_PBF: predicted steps cut (sph_pbf.c) */
     /* SPH_SOLVER_DFSPH (sph_dfsph.c) */
     uint32_t density_iterations, divergence_iterations;
     uint32_t unconverged; /* solves that stopped at the iteration cap */
@@ -283,6 +284,20 @@ struct sph_world {
     float *dfsph_k;      /* change of kappa_i / rho_i this iteration (a p / rho^2, m^5 kg^-1 s^-2) */
     float *dfsph_ksum;   /* the density solve's kappa_i / rho_i so far (warm start + iterations) */
     float *dfsph_bforce; /* bcap * dim, from the first body: each sample's reaction summed over the solves */
+
+    /* SPH_SOLVER_PBF (sph_pbf.c): scratch allocated at create only for that
+     * solver, recomputed every substep (snapshots and rollback need none) */
+    float *pbf_x0;     /* cap * dim: the positions the sort and density pass saw */
+    float *pbf_lambda; /* cap: the constraint's accumulated multiplier lambda_i */
+    float *pbf_dl;     /* cap: its change in the current iteration */
+    float pbf_denom0;  /* the rest lattice's sum_k |grad_k C_i|^2 */
+    float pbf_eps, pbf_scorr_k, pbf_scorr_inv_w; /* relaxation, s_corr's k and 1 / W(0.2 h) */
+    float visc_lap0;  /* the rest lattice's sum_j V L(r_ij): explicit viscosity's stability */
+    float visc_scale; /* factor on def.viscosity this substep (1 except under PBF's cap) */
+    /* def.frame_budget_ms: what the budget chose for the next steps (0 = the def's) */
+    uint32_t budget_substeps, budget_iterations;
+    double budget_base_s, budget_iter_s; /* smoothed cost of a substep without / of one iteration */
+    int cap_warned; /* the substep cap's warning was logged once */
 
     /* the step pipeline, composed from the effects at create */
     sph_pass_fn passes[SPH_PASS_COUNT];
@@ -433,6 +448,27 @@ void sph_adhesion_one(sph_world *w, uint32_t i);
 void sph_pass_dfsph_factor(sph_world *w, sph_substep_info *info);
 void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info);
 void sph_pass_density_solve(sph_world *w, sph_substep_info *info);
+
+/* sph_pbf.c: the PBF solver's reference passes (Macklin & Mueller 2013) */
+void sph_pbf_init(sph_world *w);
+uint32_t sph_pbf_iterations(const sph_world *w);
+/* This substep's dt from the largest squared speed (sets w->substep_dt and
+ * the viscosity cap w->visc_scale). */
+float sph_pbf_substep_dt(sph_world *w, float vmax2);
+int sph_pbf_predict_particle(const sph_world *w, float *x, float *v, float dt, int dim, int near_wall);
+void sph_pbf_solve_begin(sph_world *w);
+int sph_pbf_warm_lambda(sph_world *w, uint32_t i0, uint32_t i1);
+void sph_pbf_apply_particle(const sph_world *w, uint32_t i, float dt, int dim, float *out_v2, uint32_t *cut,
+                            sph_world *book);
+float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, float len2, int dim,
+                        int near_wall);
+void sph_pbf_book_reaction(sph_world *w);
+void sph_pass_pbf_predict(sph_world *w, sph_substep_info *info);
+void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info);
+void sph_pass_pbf_apply(sph_world *w, sph_substep_info *info);
+/* sph_pbf_budget.c: after a step, the substeps and iterations of the next
+ * ones from the measured cost of this one's passes (def.frame_budget_ms) */
+void sph_pbf_budget_update(sph_world *w, const double pass_seconds[SPH_PASS_COUNT]);
 
 /* sph_world.c: per-effect memory (normals exist only with surface tension) */
 sph_status sph_world_effect_memory(sph_world *w, uint32_t effects);

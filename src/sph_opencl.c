@@ -292,6 +292,9 @@ static sph_status cl_probe(const sph_world_def *def, const sph_logger *lg)
     if (def->wall_friction > 0.0f)
         return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
                         "wall_friction > 0 has no OpenCL kernel yet (the scalar and simd backends have it)");
+    if (def->solver == SPH_SOLVER_PBF)
+        return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
+                        "SPH_SOLVER_PBF has no OpenCL kernels yet (the scalar and simd backends have it)");
     return pick_device(def, lg, 1, &dev);
 }
 

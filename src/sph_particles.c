@@ -217,7 +217,7 @@ void sph_particles_apply_sort(sph_world *w)
     reorder_vec(w->scratch_vec, w->x, perm, n, d);
     reorder_vec(w->scratch_vec, w->v, perm, n, d);
     /* DFSPH keeps p from substep to substep: the density solve's warm start */
-    if (w->def.solver == SPH_SOLVER_DFSPH) reorder_vec(w->scratch_vec, w->p, perm, n, 1);
+    if (w->def.solver != SPH_SOLVER_WCSPH) reorder_vec(w->scratch_vec, w->p, perm, n, 1);
     for (uint32_t k = 0; k < n; ++k) {
         w->scratch_id[k] = w->id[perm[k]];
         w->slot_map[perm[k]] = k;

@@ -43,7 +43,7 @@ void sph_pass_density(sph_world *w, sph_substep_info *info)
 {
     const float rho0 = w->rho0;
     const int eos = (int)w->def.eos, clamp = w->def.clamp_negative_pressure;
-    const int dfsph = w->def.solver == SPH_SOLVER_DFSPH;
+    const int dfsph = w->def.solver != SPH_SOLVER_WCSPH; /* DFSPH and PBF keep p: their solver's */
     uint64_t pairs = 0;
     float max_err = 0.0f;
     for (uint32_t i = 0; i < w->n; ++i) {
@@ -112,7 +112,7 @@ void sph_viscosity_one(sph_world *w, uint32_t i)
         const float *vj = w->v + d * j;
         for (size_t k = 0; k < d; ++k) acc[k] += s * (vj[k] - vi[k]);
     });
-    const float c = w->def.viscosity / w->rho[i];
+    const float c = w->visc_scale * w->def.viscosity / w->rho[i]; /* visc_scale: PBF's cap, else 1 */
     for (size_t k = 0; k < d; ++k) w->a[d * i + k] += c * acc[k];
 }
 

@@ -70,7 +70,7 @@ static void reorder_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
         reorder_range(w, s, i0, i1, 2);
     else
         reorder_range(w, s, i0, i1, 3);
-    if (w->def.solver == SPH_SOLVER_DFSPH) /* p is the density solve's warm start: keep it */
+    if (w->def.solver != SPH_SOLVER_WCSPH) /* p is the DFSPH / PBF solve's warm start: keep it */
         for (uint32_t k = i0; k < i1; ++k) w->scratch_vec[k] = w->p[w->grid.perm[k]];
 }
 
@@ -98,7 +98,7 @@ static void writeback_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
         writeback_range(w, s, i0, i1, 2);
     else
         writeback_range(w, s, i0, i1, 3);
-    if (w->def.solver == SPH_SOLVER_DFSPH)
+    if (w->def.solver != SPH_SOLVER_WCSPH)
         for (uint32_t k = i0; k < i1; ++k) w->p[k] = w->scratch_vec[k];
 }
 
@@ -126,7 +126,7 @@ static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     const wide_kernel k = wide_kernel_make(&w->kern);
     const float m = w->mass, rho0 = w->rho0;
     const int eos = (int)w->def.eos, clamp = w->def.clamp_negative_pressure;
-    const int dfsph = w->def.solver == SPH_SOLVER_DFSPH;
+    const int dfsph = w->def.solver != SPH_SOLVER_WCSPH; /* DFSPH and PBF: p is the solver's */
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
         chunk_range(w, c, &i0, &i1);
@@ -341,7 +341,7 @@ static void viscosity_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     sph_world *w = (sph_world *)ctx;
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const wide_kernel k = wide_kernel_make(&w->kern);
-    const float mu = w->def.viscosity;
+    const float mu = w->visc_scale * w->def.viscosity; /* visc_scale: PBF's cap, else 1 */
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
         chunk_range(w, c, &i0, &i1);
@@ -507,6 +507,34 @@ static void simd_integrate(sph_world *w, sph_substep_info *info)
     if (out) w->stats.removed_out_of_domain += sph_particles_compact(w);
 }
 
+/* ---- SPH_SOLVER_PBF ----------------------------------------------------- */
+
+/* The axis copies the force passes read (x_i and v_i: the sort wrote them,
+ * and the solve moved both) brought up to the solved state. */
+static void pbf_refresh_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    (void)worker;
+    sph_world *w = (sph_world *)ctx;
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    uint32_t i0, i1;
+    chunks_range(w, c0, c1, &i0, &i1);
+    const int d = w->dim;
+    for (uint32_t i = i0; i < i1; ++i)
+        for (int k = 0; k < d; ++k) {
+            s->xs[k][i] = w->x[(size_t)d * i + k];
+            s->vs[k][i] = w->v[(size_t)d * i + k];
+        }
+}
+
+/* The PBF solve: the reference pass (src/sph_pbf.c) on the host arrays,
+ * then the axis copies refreshed for the force passes over the lists. */
+static void simd_pbf_solve(sph_world *w, sph_substep_info *info)
+{
+    sph_simd_state *s = (sph_simd_state *)w->backend_state;
+    sph_pass_pbf_solve(w, info);
+    sph_tasks_run(s->tasks, pbf_refresh_task, chunk_count(w), w);
+}
+
 /* ---- the step's bookkeeping ----------------------------------------------- */
 
 /* The rollback copy, split over the threads (serial, it was a few per cent
@@ -644,5 +672,6 @@ const sph_backend_impl sph_backend_simd_impl = {
                [SPH_PASS_SURFACE_TENSION] = sph_simd_surface_tension,
                [SPH_PASS_ADHESION] = sph_simd_adhesion,
 #endif
-               [SPH_PASS_INTEGRATE] = simd_integrate},
+               [SPH_PASS_INTEGRATE] = simd_integrate,
+               [SPH_PASS_PBF_SOLVE] = simd_pbf_solve},
 };

@@ -16,7 +16,28 @@ void sph_pipeline_compose(sph_world *w)
     (w->pass_ids[n] = (id),                                                                                  \
      w->passes[n++] = b->passes[id] ? b->passes[id] : sph_backend_scalar_impl.passes[id])
     const uint32_t fx = w->def.effects;
-    if (w->def.solver == SPH_SOLVER_DFSPH) {
+    if (w->def.solver == SPH_SOLVER_PBF) {
+        /* Macklin & Mueller 2013, Algorithm 1 (src/sph_pbf.c): predict, then
+         * neighbours on the predicted positions, the constraint iterations,
+         * and the non-pressure forces at the solved positions, applied to v
+         * at the end of the substep (the next substep's first forces). */
+        SPH_ADD_PASS_(SPH_PASS_PBF_PREDICT); /* dt, v += dt g, x = p* */
+        SPH_ADD_PASS_(SPH_PASS_SORT);
+        if (w->body_live) SPH_ADD_PASS_(SPH_PASS_BODY_SAMPLES);
+        SPH_ADD_PASS_(SPH_PASS_DENSITY); /* rho at p* (and the SIMD lists) */
+        SPH_ADD_PASS_(SPH_PASS_PBF_SOLVE);
+#ifndef SPH_EFFECTS_COMPILED_OUT
+        if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_NORMALS);
+#endif
+        if (fx & SPH_EFFECT_VISCOSITY) SPH_ADD_PASS_(SPH_PASS_VISCOSITY);
+#ifndef SPH_EFFECTS_COMPILED_OUT
+        if (fx & SPH_EFFECT_SURFACE_TENSION) SPH_ADD_PASS_(SPH_PASS_SURFACE_TENSION);
+        if ((fx & SPH_EFFECT_ADHESION) && w->nb) SPH_ADD_PASS_(SPH_PASS_ADHESION);
+#endif
+        if (w->body_live) SPH_ADD_PASS_(SPH_PASS_BODY_FORCES);
+        if (fx & SPH_EFFECT_XSPH) SPH_ADD_PASS_(SPH_PASS_XSPH);
+        SPH_ADD_PASS_(SPH_PASS_PBF_APPLY); /* v += dt a + xsph, collisions, bodies, domain */
+    } else if (w->def.solver == SPH_SOLVER_DFSPH) {
         /* Bender & Koschier 2015, Algorithm 1, with the divergence solve of
          * the previous step's end moved to this substep (after the sort and
          * the density, as the paper's loop has it). It runs after the
@@ -187,7 +208,8 @@ sph_status sph_world_step(sph_world *w, float dt)
     w->step_remaining = dt;
     w->substeps_left = w->def.max_substeps;
     sph_bodies_begin_step(w);
-    uint32_t substeps = 0, dens_it = 0, div_it = 0, unconverged = 0;
+    uint32_t substeps = 0, dens_it = 0, div_it = 0, unconverged = 0, limited = 0;
+    const double step_t0 = sph_seconds_now();
     /* stop when what is left is round-off of dt */
     while (w->step_remaining > 1e-6f * dt && w->substeps_left > 0) {
         memset(&info, 0, sizeof info);
@@ -211,6 +233,7 @@ sph_status sph_world_step(sph_world *w, float dt)
                             (unsigned)substeps + 1, (double)w->substep_dt);
         }
         w->stats.speed_clamped += info.speed_clamped;
+        limited += info.displacement_limited;
         sph_bodies_end_substep(w, w->substep_dt);
         dens_it += info.density_iterations;
         div_it += info.divergence_iterations;
@@ -223,19 +246,28 @@ sph_status sph_world_step(sph_world *w, float dt)
     w->stats.density_iterations = dens_it;
     w->stats.divergence_iterations = div_it;
     w->stats.solver_unconverged = unconverged;
+    w->stats.displacement_limited = limited;
     w->stats.density_solve_error = info.density_solve_error; /* the last substep's */
     w->stats.divergence_solve_error = info.divergence_solve_error;
     w->stats.dt_substep = w->substep_dt;
     w->stats.dt_dropped = w->step_remaining > 1e-6f * dt ? w->step_remaining : 0.0f;
     w->stats.substep_cap_hit = w->stats.dt_dropped > 0.0f;
-    if (w->stats.substep_cap_hit)
-        sph_log(&w->log, SPH_LOG_DEBUG, "substep cap %u hit: %g s of %g dropped",
+    if (w->stats.substep_cap_hit) {
+        /* slow motion the game should hear about: a warning the first time,
+         * then a debug line (stats.substep_cap_hit says it every step) */
+        sph_log(&w->log, w->cap_warned ? SPH_LOG_DEBUG : SPH_LOG_WARN,
+                "substep cap %u hit: %g s of %g dropped (simulated time lags; raise max_substeps or "
+                "use SPH_SOLVER_PBF)",
                 (unsigned)w->def.max_substeps, (double)w->stats.dt_dropped, (double)dt);
+        w->cap_warned = 1;
+    }
     memcpy(w->stats.pass_seconds, pass_seconds, sizeof pass_seconds);
     w->stats.simulated_time += (double)(dt - w->stats.dt_dropped);
     sph_bodies_end_step(w, dt - w->step_remaining);
     w->stats.body_count = w->body_live;
     w->stats.steps++;
     finish_stats(w, &info);
+    w->stats.step_ms = (float)(1e3 * (sph_seconds_now() - step_t0));
+    if (w->def.solver == SPH_SOLVER_PBF && w->def.frame_budget_ms > 0.0f) sph_pbf_budget_update(w, pass_seconds);
     return SPH_OK;
 }

@@ -4,6 +4,9 @@
  *            SPH_SOLVER_DFSPH: dt <= lambda dx / v_max (the solver enforces
  *            incompressibility itself, so no speed of sound; Bender &
  *            Koschier 2015 adapt dt by this CFL condition alone)
+ *            SPH_SOLVER_PBF: the same with def.pbf_courant for lambda
+ *            (Macklin & Mueller 2013 take a frame-size step; the displacement
+ *            limit of src/sph_pbf.c guards what the Courant number allows)
  *   force    dt <= f sqrt(dx / |a|_max)        (Monaghan 1992)
  *   viscous  dt <= f dx^2 / nu                 (Morris et al. 1997)
  * The speed of sound is sqrt(k) for p = k (rho - rho0) (dp/drho = k) and the
@@ -18,17 +21,19 @@ float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel)
     /* The force and viscous limits below stay with DFSPH: the non-pressure
      * accelerations (gravity, viscosity, surface tension, adhesion) are still
      * explicit. */
-    const float c0 = d->solver == SPH_SOLVER_DFSPH ? 0.0f : w->c0;
+    const float c0 = d->solver == SPH_SOLVER_WCSPH ? w->c0 : 0.0f;
+    const float courant = d->solver == SPH_SOLVER_PBF ? d->pbf_courant : d->cfl_factor;
     float dt = d->max_substep_dt;
     if (c0 + max_speed > 0.0f) {
-        const float cfl = d->cfl_factor * w->dx / (c0 + max_speed);
+        const float cfl = courant * w->dx / (c0 + max_speed);
         if (cfl < dt) dt = cfl;
     }
     if (max_accel > 0.0f) {
         const float force = d->force_factor * sqrtf(w->dx / max_accel);
         if (force < dt) dt = force;
     }
-    if ((d->effects & SPH_EFFECT_VISCOSITY) && w->nu > 0.0f) {
+    /* PBF caps the viscosity to its substep instead (sph_pbf_substep_dt) */
+    if ((d->effects & SPH_EFFECT_VISCOSITY) && w->nu > 0.0f && d->solver != SPH_SOLVER_PBF) {
         const float visc = d->viscous_factor * w->dx * w->dx / w->nu;
         if (visc < dt) dt = visc;
     }

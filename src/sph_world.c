@@ -75,7 +75,10 @@ static void world_free_arrays(sph_world *w)
                       w->dfsph_src,
                       w->dfsph_k,
                       w->dfsph_ksum,
-                      w->dfsph_bforce};
+                      w->dfsph_bforce,
+                      w->pbf_x0,
+                      w->pbf_lambda,
+                      w->pbf_dl};
     for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i) sph_mem_free(a, arrays[i]);
     sph_grid_free(&w->grid, a);
     sph_grid_free(&w->bgrid, a);
@@ -158,6 +161,12 @@ static sph_status world_alloc_arrays(sph_world *w)
         w->dfsph_ksum = (float *)sph_mem_alloc(a, fs);
         if (!w->dfsph_factor || !w->dfsph_src || !w->dfsph_k || !w->dfsph_ksum) return SPH_ERR_OUT_OF_MEMORY;
     }
+    if (w->def.solver == SPH_SOLVER_PBF) {
+        w->pbf_x0 = (float *)sph_mem_alloc(a, fv);
+        w->pbf_lambda = (float *)sph_mem_alloc(a, fs);
+        w->pbf_dl = (float *)sph_mem_alloc(a, fs);
+        if (!w->pbf_x0 || !w->pbf_lambda || !w->pbf_dl) return SPH_ERR_OUT_OF_MEMORY;
+    }
     if (sph_grid_init(&w->grid, a, w->dim, w->h, w->cap) != SPH_OK ||
         sph_grid_init(&w->bgrid, a, w->dim, w->h, w->bcap) != SPH_OK)
         return SPH_ERR_OUT_OF_MEMORY;
@@ -216,6 +225,7 @@ sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
     w->contact_stiff = 10.0f * w->c0 * w->c0;
     w->kern = sph_kernel_coeffs_make((int)def->kernel, w->dim, w->h);
     w->mass = lattice_mass(&w->kern, w->dim, w->dx, w->rho0);
+    sph_pbf_init(w); /* its lattice constants; visc_scale = 1 for every solver */
     w->cap = def->particle_capacity;
     w->boundary_adhesion = 1.0f;
     w->bcap_static = def->boundary_capacity;

@@ -1,0 +1,487 @@
+/* The frame-rate pressure solver SPH_SOLVER_PBF: Position Based Fluids after
+ * Macklin & Mueller 2013, "Position Based Fluids" (ACM TOG 32(4)), with
+ * static walls and bodies as Akinci et al. 2012 boundary samples (psi_b).
+ * Scalar reference passes; the SIMD backend has its own solve over its
+ * neighbour lists (sph_simd_pbf.c) and shares the other two.
+ *
+ * Per substep (sph_pipeline_compose has the order):
+ *   predict   dt (flow-speed Courant number, no speed of sound), v += dt g,
+ *             p* = x + dt v with the displacement limit and the wall test
+ *   sort, body samples, density   on the predicted positions (the SIMD
+ *             path builds its neighbour lists here, once per substep)
+ *   solve     def.pbf_iterations Jacobi passes of the density constraint
+ *             over the pairs found at p*: lambda_i, then dp_i, x += dp,
+ *             v += dp / dt (the velocity from the position change)
+ *   forces    viscosity, surface tension, adhesion and body drag, the
+ *             existing passes, evaluated at the solved positions
+ *   apply     v += dt a (and the XSPH blend), the wall collision, the
+ *             solve's reaction into the bodies, the domain check
+ * Evaluating the non-pressure forces after the solve and applying them at
+ * the end of the substep is the same splitting as the paper's (forces, then
+ * prediction): the forces at x_{n+1} are the next substep's first forces.
+ *
+ * The constraint (paper eq. 1-2, 8-12, with masses and boundary volumes):
+ *   C_i = rho_i / rho0 - 1,  rho_i = sum_j m W_ij + sum_b psi_b W_ib
+ *         (clamped at 0 with def.clamp_negative_pressure: a free surface
+ *         does not pull)
+ *   grad_i C_i = sum_j V grad W_ij + sum_b (psi_b / rho0) grad W_ib,
+ *   grad_j C_i = -V grad W_ij,  V = m / rho0
+ *   lambda_i = -C_i / (|grad_i C_i|^2 + sum_j |grad_j C_i|^2 + eps)
+ *   dp_i = sum_j (lambda_i + lambda_j + s_corr_ij) V grad W_ij
+ *          + lambda_i sum_b (psi_b / rho0) grad W_ib
+ *   s_corr_ij = -k (W_ij / W(0.2 h))^4 (paper eq. 13, n = 4, dq = 0.2 h)
+ * A boundary sample has no constraint of its own (it does not move), so
+ * only lambda_i acts across it: the term is the projection's own, not a
+ * mirrored one. eps and k are given as shares of the rest lattice's
+ * denominator (sph_pbf_init), so they mean the same at every spacing.
+ *
+ * Bodies: each dp_i a body sample b causes is a velocity change dp_ib / dt
+ * of the particle, so the body gets the opposite impulse -m dp_ib / dt,
+ * booked as the force -m dp_ib / dt^2 over the substep (summed per sample
+ * in w->dfsph_bforce, booked once in the apply pass after the body forces
+ * pass has cleared and filled the bodies' substep forces): fluid plus body
+ * momentum changes by gravity only (tests/test_pbf.c). */
+#include "sph_internal.h"
+
+#include <math.h>
+#include <string.h>
+
+/* W(0.2 h): the reference distance of s_corr (paper: dq in 0.1 .. 0.3 h). */
+#define PBF_SCORR_DQ 0.2f
+
+void sph_pbf_init(sph_world *w)
+{
+    const sph_kernel_coeffs *k = &w->kern;
+    const float dx = w->dx, vol = w->mass / w->rho0;
+    const int reach = (int)(w->h / dx) + 1, zr = w->dim == 3 ? reach : 0;
+    double g2 = 0.0, lap = 0.0;
+    for (int z = -zr; z <= zr; ++z)
+        for (int y = -reach; y <= reach; ++y)
+            for (int x = -reach; x <= reach; ++x) {
+                const float r = dx * sqrtf((float)(x * x + y * y + z * z));
+                if (r <= 0.0f || r >= w->h) continue;
+                const double g = (double)(vol * sph_kernel_grad_factor(k, r) * r);
+                g2 += g * g; /* |grad_j C_i|^2; sum_j grad W_ij is 0 on the lattice */
+                lap += (double)(vol * sph_kernel_visc_lap(k, r));
+            }
+    w->pbf_denom0 = (float)g2;
+    w->pbf_eps = w->def.pbf_relaxation * (float)g2;
+    w->pbf_scorr_k = g2 > 0.0 ? w->def.pbf_scorr / (float)g2 : 0.0f;
+    const float wq = sph_kernel_w(k, PBF_SCORR_DQ * PBF_SCORR_DQ * w->h * w->h);
+    w->pbf_scorr_inv_w = wq > 0.0f ? 1.0f / wq : 0.0f;
+    w->visc_lap0 = (float)lap;
+    w->visc_scale = 1.0f;
+}
+
+uint32_t sph_pbf_iterations(const sph_world *w)
+{
+    return w->budget_iterations ? w->budget_iterations : w->def.pbf_iterations;
+}
+
+/* ---- predict -------------------------------------------------------------- */
+
+/* Substeps this step may still take under a fixed count (def.substeps or
+ * the budget's choice), or 0 when adaptive. */
+static uint32_t planned_substeps_left(const sph_world *w)
+{
+    uint32_t n = w->def.substeps;
+    if (w->budget_substeps && (n == 0 || w->budget_substeps < n)) n = w->budget_substeps;
+    if (n == 0) return 0;
+    const uint32_t done = w->def.max_substeps - w->substeps_left;
+    return n > done ? n - done : 1u;
+}
+
+float sph_pbf_substep_dt(sph_world *w, float vmax2)
+{
+    if (w->body_vmax2 > vmax2) vmax2 = w->body_vmax2;
+    const float g = sqrtf(w->def.gravity[0] * w->def.gravity[0] + w->def.gravity[1] * w->def.gravity[1] +
+                          w->def.gravity[2] * w->def.gravity[2]);
+    const uint32_t fixed = planned_substeps_left(w);
+    float dt;
+    if (fixed && w->def.substeps) {
+        dt = w->step_remaining / (float)fixed; /* a fixed count: no limit but the displacement one */
+    } else {
+        dt = sph_substep_dt(w, sqrtf(vmax2), g);
+        /* a budget allows fewer substeps than the flow asks for: take them,
+         * the displacement limit keeps the step safe (and counts) */
+        if (fixed && dt * (float)fixed < w->step_remaining) dt = w->step_remaining / (float)fixed;
+    }
+    if (dt > w->step_remaining) dt = w->step_remaining;
+    w->substep_dt = dt;
+    /* Explicit viscosity is stable for dt nu sum_j V L_ij < 1 (a
+     * checkerboard mode gains a factor 1 - 2 dt nu S otherwise); PBF's
+     * substeps are far longer than WCSPH's, so the viscosity is capped at
+     * the non-oscillating 0.5 of that (a fully smoothed velocity per
+     * substep) instead of shortening the substep: the viscous time step
+     * limit (Morris et al. 1997) would take 18 substeps a frame at 64k. */
+    const float nu_dt = w->nu * dt * w->visc_lap0;
+    w->visc_scale = nu_dt > 0.5f ? 0.5f / nu_dt : 1.0f;
+    return dt;
+}
+
+/* The continuous wall test of a move from x by step (|step|^2 = len2):
+ * the fraction t of it to the first point, walked in 0.4 spacings, within
+ * 3/4 spacing of a boundary sample (1 when there is none). A particle
+ * starts each substep at least 3/4 spacing from every sample (the apply
+ * pass's collision), and a move shorter than 0.4 spacings cannot get
+ * through that margin around a wall (through its thinnest part, between
+ * 2 x 2 samples of a 3D face, it is 0.5 spacings thick); samples can be
+ * in reach only when the density pass saw one within h (near_wall), with
+ * bodies (their samples move), or when the move is longer than h - 3/4
+ * spacing. Stopping at the first contact, where the collision takes over,
+ * no move crosses a thin wall or a gap between samples. */
+float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, float len2, int dim,
+                        int near_wall)
+{
+    const float rc = 0.75f * w->dx, margin = w->h - rc, lwalk = 0.4f * w->dx;
+    if (!w->nb || len2 < lwalk * lwalk || !(near_wall || w->body_live || !(len2 < margin * margin)))
+        return 1.0f;
+    const int count = (int)ceilf(sqrtf(len2) / lwalk);
+    const float rc2 = rc * rc;
+    for (int q = 1; q <= count; ++q) {
+        const float t = (float)q / (float)count;
+        float p[3] = {x[0], x[1], dim == 3 ? x[2] : 0.0f};
+        for (int k = 0; k < dim; ++k) p[k] += t * step[k];
+        int hit = 0;
+        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p, rc2, {
+            (void)dx;
+            (void)r2;
+            (void)j;
+            hit = 1;
+        });
+        if (hit) return t;
+    }
+    return 1.0f;
+}
+
+/* The step p* = x + dt v of one particle, after the speed guard: cut to one
+ * support radius (the displacement limit: a step of h cannot pass a wall
+ * one support radius thick, whose far samples then still hold it), and
+ * walked in half spacings against the boundary samples when a wall can be
+ * in reach (the continuous wall test: the particle stops at the first point
+ * within 3/4 spacing of a sample, where the collision takes over, so no
+ * step crosses a thin wall or a gap between samples). Returns 1 if either
+ * cut the step. The first cut slows v to match (a speed limit); the second
+ * leaves v, whose part into the wall the collision then removes. */
+int sph_pbf_predict_particle(const sph_world *w, float *x, float *v, float dt, int dim, int near_wall)
+{
+    float step[3] = {0.0f, 0.0f, 0.0f}, len2 = 0.0f;
+    for (int k = 0; k < dim; ++k) {
+        step[k] = v[k] * dt;
+        len2 += step[k] * step[k];
+    }
+    int cut = 0;
+    const float lmax = w->h;
+    if (len2 > lmax * lmax) {
+        const float s = lmax / sqrtf(len2);
+        for (int k = 0; k < dim; ++k) {
+            step[k] *= s;
+            v[k] *= s;
+        }
+        len2 = lmax * lmax;
+        cut = 1;
+    }
+    const float t = sph_pbf_wall_walk(w, x, step, len2, dim, near_wall);
+    if (t < 1.0f) {
+        for (int k = 0; k < dim; ++k) step[k] *= t;
+        cut = 1;
+    }
+    for (int k = 0; k < dim; ++k) x[k] += step[k];
+    return cut;
+}
+
+void sph_pass_pbf_predict(sph_world *w, sph_substep_info *info)
+{
+    const size_t d = sph_dim(w);
+    float vmax2 = 0.0f;
+    for (uint32_t i = 0; i < w->n; ++i) {
+        float v2 = 0.0f;
+        for (size_t k = 0; k < d; ++k) v2 += w->v[d * i + k] * w->v[d * i + k];
+        if (v2 > vmax2) vmax2 = v2;
+    }
+    const float dt = sph_pbf_substep_dt(w, vmax2);
+    const float vclamp2 = w->max_speed * w->max_speed;
+    uint32_t clamped = 0, cut = 0;
+    for (uint32_t i = 0; i < w->n; ++i) {
+        float *x = w->x + d * i, *v = w->v + d * i;
+        float v2 = 0.0f;
+        for (size_t k = 0; k < d; ++k) {
+            v[k] += w->def.gravity[k] * dt;
+            v2 += v[k] * v[k];
+        }
+        if (v2 > vclamp2) { /* the speed guard, as every solver has it */
+            const float s = w->max_speed / sqrtf(v2);
+            for (size_t k = 0; k < d; ++k) v[k] *= s;
+            ++clamped;
+        }
+        cut += (uint32_t)sph_pbf_predict_particle(w, x, v, dt, (int)d, w->near_wall[i]);
+    }
+    info->speed_clamped += clamped;
+    info->displacement_limited += cut;
+}
+
+/* ---- solve ---------------------------------------------------------------- */
+
+/* x_i - x_j for the current positions, the nearest image on periodic axes. */
+static inline float pair_dx(const sph_grid *g, const float *xi, const float *xj, int dim, float out[3])
+{
+    float r2 = 0.0f;
+    for (int k = 0; k < dim; ++k) {
+        float c = xi[k] - xj[k];
+        if (g->periodic) c = sph_min_image(c, g->period[k], g->half_period[k]);
+        out[k] = c;
+        r2 += c * c;
+    }
+    return r2;
+}
+
+/* s_corr_ij in lambda's units (paper eq. 13). */
+static inline float pbf_scorr(const sph_world *w, float r2)
+{
+    if (w->pbf_scorr_k == 0.0f) return 0.0f;
+    const float q = sph_kernel_w(&w->kern, r2) * w->pbf_scorr_inv_w;
+    const float q2 = q * q;
+    return -w->pbf_scorr_k * q2 * q2;
+}
+
+/* rho_i over the pairs found at x0 (the predicted positions the sort and
+ * the density pass saw), with distances from the current x, and the step
+ * dlambda_i = -C_i / (|grad_i C_i|^2 + sum_j |grad_j C_i|^2 + eps) toward
+ * C_i = 0 (paper eq. 11). */
+static float dlambda_one(sph_world *w, uint32_t i, float *out_rho)
+{
+    const int d = (int)sph_dim(w);
+    const float h2 = w->h * w->h, m = w->mass, vol = m / w->rho0, inv_rho0 = 1.0f / w->rho0;
+    const float *x0 = w->pbf_x0, *xi = w->x + (size_t)d * i;
+    float rho = 0.0f, g[3] = {0.0f, 0.0f, 0.0f}, s2 = 0.0f;
+    SPH_FOR_NEIGHBORS(&w->grid, x0, x0 + (size_t)d * i, h2, {
+        (void)dx;
+        (void)r2;
+        float e[3];
+        const float q2 = pair_dx(&w->grid, xi, w->x + (size_t)d * j, d, e);
+        rho += m * sph_kernel_w(&w->kern, q2);
+        const float gw = vol * sph_kernel_grad_factor(&w->kern, sqrtf(q2));
+        for (int k = 0; k < d; ++k) g[k] += gw * e[k];
+        s2 += gw * gw * q2;
+    });
+    if (w->near_wall[i])
+        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, x0 + (size_t)d * i, h2, {
+            (void)dx;
+            (void)r2;
+            float e[3];
+            const float q2 = pair_dx(&w->bgrid, xi, w->bx + (size_t)d * j, d, e);
+            rho += w->bpsi[j] * sph_kernel_w(&w->kern, q2);
+            const float gb = w->bpsi[j] * inv_rho0 * sph_kernel_grad_factor(&w->kern, sqrtf(q2));
+            for (int k = 0; k < d; ++k) g[k] += gb * e[k];
+        });
+    float gi2 = 0.0f;
+    for (int k = 0; k < d; ++k) gi2 += g[k] * g[k];
+    *out_rho = rho;
+    return -(rho * inv_rho0 - 1.0f) / (gi2 + s2 + w->pbf_eps);
+}
+
+/* dp_i from the multipliers l (paper eq. 12, plus the boundary term, and
+ * s_corr with `scorr`) into out; with bodies, each body sample's share
+ * comes back to it as -m dp_ib / dt^2. */
+static void correction_one(sph_world *w, const float *l, uint32_t i, int scorr, float inv_dt2, float out[3])
+{
+    const int d = (int)sph_dim(w);
+    const float h2 = w->h * w->h, vol = w->mass / w->rho0, inv_rho0 = 1.0f / w->rho0;
+    const float *x0 = w->pbf_x0, *xi = w->x + (size_t)d * i;
+    const float li = l[i];
+    float dp[3] = {0.0f, 0.0f, 0.0f};
+    SPH_FOR_NEIGHBORS(&w->grid, x0, x0 + (size_t)d * i, h2, {
+        (void)dx;
+        (void)r2;
+        float e[3];
+        const float q2 = pair_dx(&w->grid, xi, w->x + (size_t)d * j, d, e);
+        const float sc = scorr ? pbf_scorr(w, q2) : 0.0f;
+        const float s = (li + l[j] + sc) * vol * sph_kernel_grad_factor(&w->kern, sqrtf(q2));
+        for (int k = 0; k < d; ++k) dp[k] += s * e[k];
+    });
+    if (w->near_wall[i] && li != 0.0f) {
+        const int bodies = w->body_live != 0;
+        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, x0 + (size_t)d * i, h2, {
+            (void)dx;
+            (void)r2;
+            float e[3];
+            const float q2 = pair_dx(&w->bgrid, xi, w->bx + (size_t)d * j, d, e);
+            const float s = li * w->bpsi[j] * inv_rho0 * sph_kernel_grad_factor(&w->kern, sqrtf(q2));
+            for (int k = 0; k < d; ++k) dp[k] += s * e[k];
+            if (bodies && w->bbody[j] >= 0) {
+                float *f = w->dfsph_bforce + (size_t)d * j;
+                for (int k = 0; k < d; ++k) f[k] -= w->mass * s * e[k] * inv_dt2;
+            }
+        });
+    }
+    memcpy(out, dp, (size_t)d * sizeof(float));
+}
+
+void sph_pbf_solve_begin(sph_world *w)
+{
+    memcpy(w->pbf_x0, w->x, (size_t)w->n * sph_dim(w) * sizeof(float));
+    if (w->body_live) memset(w->dfsph_bforce, 0, (size_t)w->nb * sph_dim(w) * sizeof(float));
+}
+
+/* The multipliers the solve starts from: the last substep's, kept in w->p as
+ * the pressure they stand for, p_i = -rho0 lambda_i / dt^2 (dp = grad lambda
+ * = dt^2 a with a = -grad p / rho0), so a change of dt keeps the pressure.
+ * Our addition to the paper, after the warm starts of IISPH (Ihmsen et al.
+ * 2014) and DFSPH (Bender & Koschier 2015): a plain Jacobi solve that
+ * starts from 0 every substep reaches only a pressure that grows with
+ * depth by the iterations' reach, so a column of N layers compresses about
+ * N^2 dt^2 g / (iterations h) (measured: 42 % in the 4k dam break at
+ * 4 substeps and 3 iterations a frame); carried over, the multipliers
+ * accumulate the hydrostatic pressure over substeps, and each solve only
+ * corrects what changed. Returns 1 when any is nonzero. */
+int sph_pbf_warm_lambda(sph_world *w, uint32_t i0, uint32_t i1)
+{
+    const float dt = w->substep_dt, c = -w->def.pbf_warm_start * dt * dt / w->rho0;
+    int any = 0;
+    for (uint32_t i = i0; i < i1; ++i) {
+        w->pbf_lambda[i] = c * w->p[i];
+        any |= w->p[i] != 0.0f;
+    }
+    return any;
+}
+
+/* One Jacobi step of the accumulated multipliers: lambda_i += dlambda_i,
+ * kept <= 0 (the constraint only pushes: a free surface does not pull),
+ * with the change actually made in w->pbf_dl. */
+static inline float accumulate(sph_world *w, uint32_t i, float dl)
+{
+    float l = w->pbf_lambda[i] + dl;
+    if (w->def.clamp_negative_pressure && l > 0.0f) l = 0.0f;
+    const float change = l - w->pbf_lambda[i];
+    w->pbf_lambda[i] = l;
+    w->pbf_dl[i] = change;
+    return change;
+}
+
+static void apply_dp(sph_world *w, float inv_dt)
+{
+    const size_t nd = (size_t)w->n * sph_dim(w);
+    for (size_t i = 0; i < nd; ++i) { /* Jacobi: every dp from the same positions */
+        w->x[i] += w->a[i];
+        w->v[i] += w->a[i] * inv_dt;
+    }
+}
+
+void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
+{
+    const size_t d = sph_dim(w);
+    const float dt = w->substep_dt, inv_dt = 1.0f / dt, inv_dt2 = inv_dt * inv_dt;
+    const uint32_t iters = sph_pbf_iterations(w);
+    sph_pbf_solve_begin(w);
+    if (sph_pbf_warm_lambda(w, 0, w->n)) { /* the warm start's correction first */
+        for (uint32_t i = 0; i < w->n; ++i) correction_one(w, w->pbf_lambda, i, 0, inv_dt2, w->a + d * i);
+        apply_dp(w, inv_dt);
+    }
+    double err_sum = 0.0;
+    float err_max = 0.0f;
+    for (uint32_t it = 0; it < iters; ++it) {
+        err_sum = 0.0;
+        err_max = 0.0f;
+        for (uint32_t i = 0; i < w->n; ++i) {
+            float rho;
+            accumulate(w, i, dlambda_one(w, i, &rho));
+            w->rho[i] = rho;
+            const float e = (rho - w->rho0) / w->rho0;
+            if (e > 0.0f) err_sum += e;
+            if (e > err_max) err_max = e;
+        }
+        for (uint32_t i = 0; i < w->n; ++i) correction_one(w, w->pbf_dl, i, 1, inv_dt2, w->a + d * i);
+        apply_dp(w, inv_dt);
+    }
+    const float to_p = -w->rho0 * inv_dt2;
+    for (uint32_t i = 0; i < w->n; ++i) w->p[i] = to_p * w->pbf_lambda[i];
+    memset(w->a, 0, (size_t)w->n * d * sizeof(float)); /* the force passes add to it */
+    info->density_iterations += iters;
+    info->max_density_error = err_max;
+    info->density_solve_error = w->n ? (float)(err_sum / (double)w->n) : 0.0f;
+}
+
+/* ---- apply ---------------------------------------------------------------- */
+
+/* One particle's end of substep: v += dt a (+ the XSPH blend as a velocity
+ * change: PBF's viscosity in the paper, eq. 17), then the wall collision
+ * (bodies' share booked: book is the world when bodies are live). Returns
+ * |v|^2 through *out_v2. */
+void sph_pbf_apply_particle(const sph_world *w, uint32_t i, float dt, int dim, float *out_v2, uint32_t *cut,
+                            sph_world *book)
+{
+    float *x = w->x + (size_t)dim * i, *v = w->v + (size_t)dim * i;
+    const float *a = w->a + (size_t)dim * i, *xs = sph_xsph_of(w, i), *x0 = w->pbf_x0 + (size_t)dim * i;
+    float step2 = 0.0f, v2 = 0.0f, move[3] = {0.0f, 0.0f, 0.0f};
+    for (int k = 0; k < dim; ++k) {
+        v[k] += a[k] * dt + (xs ? xs[k] : 0.0f);
+        move[k] = x[k] - x0[k];
+        step2 += move[k] * move[k];
+    }
+    /* the solve's corrections walked like the predicted step: pressure must
+     * not push a particle through a wall either */
+    const float t = sph_pbf_wall_walk(w, x0, move, step2, dim, w->near_wall[i]);
+    if (t < 1.0f) {
+        step2 = 0.0f;
+        for (int k = 0; k < dim; ++k) {
+            x[k] = x0[k] + t * move[k];
+            step2 += t * t * move[k] * move[k];
+        }
+        ++*cut;
+    }
+    /* the move since the density pass (whose near_wall flag this reads),
+     * plus a spacing: the samples that pass saw are those within reach */
+    /* In a corner one sample's push can put the particle within 3/4 spacing
+     * of another (measured: 4 of 4k particles of the dam break in the
+     * first 10 frames, one of them through the floor by frame 12): repeat
+     * while a pass still moves it, at most 4 times. */
+    for (int pass = 0; pass < 4; ++pass) {
+        float before[3] = {x[0], x[1], dim == 3 ? x[2] : 0.0f};
+        sph_particle_collide(w, x, v, sph_wall_near_flag(w, i), pass ? w->h * w->h : step2, dt, book);
+        int moved = 0;
+        for (int k = 0; k < dim; ++k) moved |= x[k] != before[k];
+        if (!moved) break;
+    }
+    for (int k = 0; k < dim; ++k) v2 += v[k] * v[k];
+    *out_v2 = v2;
+}
+
+/* The solve's per-sample reaction into the bodies (after the body forces
+ * pass has cleared and filled their substep forces), samples in sorted
+ * order. */
+void sph_pbf_book_reaction(sph_world *w)
+{
+    if (!w->body_live) return;
+    const size_t d = sph_dim(w);
+    for (uint32_t b = 0; b < w->nb; ++b) {
+        if (w->bbody[b] < 0) continue;
+        float f[3] = {0.0f, 0.0f, 0.0f};
+        memcpy(f, w->dfsph_bforce + d * b, d * sizeof(float));
+        sph_body_add_sample_force(w, b, f);
+    }
+}
+
+void sph_pass_pbf_apply(sph_world *w, sph_substep_info *info)
+{
+    const size_t d = sph_dim(w);
+    const float dt = w->substep_dt;
+    sph_pbf_book_reaction(w); /* the body forces pass (always there with bodies) cleared them */
+    sph_world *book = w->body_live ? w : NULL;
+    float vmax2 = 0.0f;
+    int out = 0;
+    uint32_t cut = 0;
+    for (uint32_t i = 0; i < w->n; ++i) {
+        float v2;
+        sph_pbf_apply_particle(w, i, dt, (int)d, &v2, &cut, book);
+        if (v2 > vmax2) vmax2 = v2;
+        float *x = w->x + d * i;
+        if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
+        const int inside = sph_domain_keep(w, x);
+        w->slot_map[i] = inside ? 0u : UINT32_MAX;
+        out |= !inside;
+    }
+    info->max_speed = sqrtf(vmax2);
+    info->displacement_limited += cut;
+    if (info->nonfinite) return; /* the driver restores the saved state */
+    if (out) w->stats.removed_out_of_domain += sph_particles_compact(w);
+}

@@ -69,6 +69,7 @@ SPH_TESTS = \
 	test_snapshot \
 	test_stability \
 	test_solver \
+	test_pbf \
 	test_surface_tension \
 	test_pareto \
 	test_opencl \

@@ -155,7 +155,9 @@ sph_status sph_def_resolve_quality(const sph_world_def *in, sph_world_def *out, 
                 (out->effects & SPH_EFFECT_XSPH) ? "on" : "off");
     sph_log(lg, SPH_LOG_INFO, "sph_world_create: quality %s: %s solver, h %.2f spacings, CFL %.2f",
             names[in->quality],
-            out->solver == SPH_SOLVER_DFSPH ? "DFSPH" : out->solver == SPH_SOLVER_PBF ? "PBF" : "WCSPH",
+            out->solver == SPH_SOLVER_DFSPH ? "DFSPH"
+            : out->solver == SPH_SOLVER_PBF ? "PBF"
+                                            : "WCSPH",
             (double)(out->smoothing_radius / out->particle_spacing), (double)out->cfl_factor);
     return SPH_OK;
 }
@@ -271,11 +273,12 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
         !(d->pbf_scorr >= 0.0f && d->pbf_scorr <= 1.0f) ||
         !(d->pbf_courant > 0.0f && d->pbf_courant <= 10.0f) ||
         !(d->pbf_warm_start >= 0.0f && d->pbf_warm_start <= 1.0f)) /* also refuses NaN */
-        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
-                        "pbf_relaxation %g must be in [0, 10], pbf_scorr %g in [0, 1], pbf_courant %g in (0, 10], "
-                        "pbf_warm_start %g in [0, 1]",
-                        (double)d->pbf_relaxation, (double)d->pbf_scorr, (double)d->pbf_courant,
-                        (double)d->pbf_warm_start);
+        return sph_fail(
+            lg, SPH_ERR_INVALID_PARAMETER, fn,
+            "pbf_relaxation %g must be in [0, 10], pbf_scorr %g in [0, 1], pbf_courant %g in (0, 10], "
+            "pbf_warm_start %g in [0, 1]",
+            (double)d->pbf_relaxation, (double)d->pbf_scorr, (double)d->pbf_courant,
+            (double)d->pbf_warm_start);
     if (d->substeps > d->max_substeps)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "substeps %u over max_substeps %u (0 = adaptive)",
                         (unsigned)d->substeps, (unsigned)d->max_substeps);

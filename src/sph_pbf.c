@@ -94,8 +94,10 @@ static uint32_t planned_substeps_left(const sph_world *w)
 float sph_pbf_substep_dt(sph_world *w, float vmax2)
 {
     if (w->body_vmax2 > vmax2) vmax2 = w->body_vmax2;
-    const float g = sqrtf(w->def.gravity[0] * w->def.gravity[0] + w->def.gravity[1] * w->def.gravity[1] +
-                          w->def.gravity[2] * w->def.gravity[2]);
+    /* the force limit sees gravity and the last substep's force passes */
+    float g = sqrtf(w->def.gravity[0] * w->def.gravity[0] + w->def.gravity[1] * w->def.gravity[1] +
+                    w->def.gravity[2] * w->def.gravity[2]);
+    if (w->pbf_amax > g) g = w->pbf_amax;
     const uint32_t fixed = planned_substeps_left(w);
     float dt;
     if (fixed && w->def.substeps) {
@@ -120,20 +122,28 @@ float sph_pbf_substep_dt(sph_world *w, float vmax2)
 }
 
 /* The continuous wall test of a move from x by step (|step|^2 = len2):
- * the fraction t of it to the first point, walked in 0.4 spacings, within
- * 3/4 spacing of a boundary sample (1 when there is none). A particle
- * starts each substep at least 3/4 spacing from every sample (the apply
- * pass's collision), and a move shorter than 0.4 spacings cannot get
- * through that margin around a wall (through its thinnest part, between
- * 2 x 2 samples of a 3D face, it is 0.5 spacings thick); samples can be
+ * the fraction t of it to the first point within
+ * 3/4 spacing of a boundary sample (1 when there is none), walked in 0.4
+ * spacings (2D) or 0.2 (3D). A particle starts each substep at least 3/4
+ * spacing from every sample (the apply pass's collision), and a move
+ * shorter than the walk's step cannot get past the middle of that margin
+ * around a wall (0.25 spacings from its surface at the thinnest, between
+ * 2 x 2 samples of a 3D face; 0.56 in 2D); samples can be
  * in reach only when the density pass saw one within h (near_wall), with
- * bodies (their samples move), or when the move is longer than h - 3/4
- * spacing. Stopping at the first contact, where the collision takes over,
+ * bodies (their samples move), or when the move is longer than the margin
+ * h - 3/4 spacing less what the solve moved the particle since (the apply
+ * pass sets near_wall when that was more than a quarter of the margin). Stopping at the first contact, where the collision takes over,
  * no move crosses a thin wall or a gap between samples. */
 float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, float len2, int dim,
                         int near_wall)
 {
-    const float rc = 0.75f * w->dx, margin = w->h - rc, lwalk = 0.4f * w->dx;
+    /* 3/4 of the margin: the apply pass flags a particle near_wall when the
+     * solve moved it more than the other quarter since the density pass */
+    const float rc = 0.75f * w->dx, margin = 0.75f * (w->h - rc);
+    /* steps short enough that the first point within 3/4 spacing is still
+     * on the near side of the wall: that margin is 0.25 spacings thick on
+     * each side of a 3D face between 2 x 2 samples, 0.56 in 2D between 2 */
+    const float lwalk = (dim == 3 ? 0.2f : 0.4f) * w->dx;
     if (!w->nb || len2 < lwalk * lwalk || !(near_wall || w->body_live || !(len2 < margin * margin)))
         return 1.0f;
     const int count = (int)ceilf(sqrtf(len2) / lwalk);
@@ -218,6 +228,7 @@ void sph_pass_pbf_predict(sph_world *w, sph_substep_info *info)
     }
     info->speed_clamped += clamped;
     info->displacement_limited += cut;
+    info->speed_clamped += clamped;
 }
 
 /* ---- solve ---------------------------------------------------------------- */
@@ -408,7 +419,7 @@ void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
  * (bodies' share booked: book is the world when bodies are live). Returns
  * |v|^2 through *out_v2. */
 void sph_pbf_apply_particle(const sph_world *w, uint32_t i, float dt, int dim, float *out_v2, uint32_t *cut,
-                            sph_world *book)
+                            uint32_t *clamped, sph_world *book)
 {
     float *x = w->x + (size_t)dim * i, *v = w->v + (size_t)dim * i;
     const float *a = w->a + (size_t)dim * i, *xs = sph_xsph_of(w, i), *x0 = w->pbf_x0 + (size_t)dim * i;
@@ -443,7 +454,29 @@ void sph_pbf_apply_particle(const sph_world *w, uint32_t i, float dt, int dim, f
         if (!moved) break;
     }
     for (int k = 0; k < dim; ++k) v2 += v[k] * v[k];
+    if (v2 > w->max_speed * w->max_speed) { /* the speed guard, after the solve's velocity change */
+        const float s = w->max_speed / sqrtf(v2);
+        for (int k = 0; k < dim; ++k) v[k] *= s;
+        v2 = w->max_speed * w->max_speed;
+        ++*clamped;
+    }
+    const float quarter = 0.25f * (w->h - 0.75f * w->dx);
+    if (step2 > quarter * quarter) w->near_wall[i] = 1; /* see sph_pbf_wall_walk */
     *out_v2 = v2;
+}
+
+/* The largest |a|^2 of particles [i0, i1): the force passes' accelerations,
+ * for the next substep's force limit. */
+float sph_pbf_max_accel2(const sph_world *w, uint32_t i0, uint32_t i1)
+{
+    const size_t d = sph_dim(w);
+    float m = 0.0f;
+    for (uint32_t i = i0; i < i1; ++i) {
+        float a2 = 0.0f;
+        for (size_t k = 0; k < d; ++k) a2 += w->a[d * i + k] * w->a[d * i + k];
+        if (a2 > m) m = a2;
+    }
+    return m;
 }
 
 /* The solve's per-sample reaction into the bodies (after the body forces
@@ -469,10 +502,11 @@ void sph_pass_pbf_apply(sph_world *w, sph_substep_info *info)
     sph_world *book = w->body_live ? w : NULL;
     float vmax2 = 0.0f;
     int out = 0;
-    uint32_t cut = 0;
+    uint32_t cut = 0, clamped = 0;
+    w->pbf_amax = sqrtf(sph_pbf_max_accel2(w, 0, w->n));
     for (uint32_t i = 0; i < w->n; ++i) {
         float v2;
-        sph_pbf_apply_particle(w, i, dt, (int)d, &v2, &cut, book);
+        sph_pbf_apply_particle(w, i, dt, (int)d, &v2, &cut, &clamped, book);
         if (v2 > vmax2) vmax2 = v2;
         float *x = w->x + d * i;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
@@ -482,6 +516,7 @@ void sph_pass_pbf_apply(sph_world *w, sph_substep_info *info)
     }
     info->max_speed = sqrtf(vmax2);
     info->displacement_limited += cut;
+    info->speed_clamped += clamped;
     if (info->nonfinite) return; /* the driver restores the saved state */
     if (out) w->stats.removed_out_of_domain += sph_particles_compact(w);
 }

@@ -30,7 +30,7 @@ const char *sph_pass_name(sph_pass pass)
     static const char *const names[SPH_PASS_COUNT] = {
         "sort",         "density",          "pressure",      "viscosity",    "integrate",
         "normals",      "surface_tension",  "adhesion",      "body_samples", "body_forces",
-        "dfsph_factor", "divergence_solve", "density_solve", "xsph",
-        "pbf_predict",  "pbf_solve",        "pbf_apply"};
+        "dfsph_factor", "divergence_solve", "density_solve", "xsph",         "pbf_predict",
+        "pbf_solve",    "pbf_apply"};
     return (pass >= 0 && pass < SPH_PASS_COUNT) ? names[pass] : "unknown";
 }

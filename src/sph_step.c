@@ -268,6 +268,7 @@ sph_status sph_world_step(sph_world *w, float dt)
     w->stats.steps++;
     finish_stats(w, &info);
     w->stats.step_ms = (float)(1e3 * (sph_seconds_now() - step_t0));
-    if (w->def.solver == SPH_SOLVER_PBF && w->def.frame_budget_ms > 0.0f) sph_pbf_budget_update(w, pass_seconds);
+    if (w->def.solver == SPH_SOLVER_PBF && w->def.frame_budget_ms > 0.0f)
+        sph_pbf_budget_update(w, pass_seconds);
     return SPH_OK;
 }

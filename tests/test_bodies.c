@@ -172,8 +172,10 @@ static float box_2d(sph_solver solver, float ratio, float seconds, float *out_bo
     if (out_mean_sub) *out_mean_sub = mean_sub;
     printf("%s 2D box %.1f rho0: origin y %.4f, surface %.4f, submerged %.3f of its height (v %.3g; %.3f "
            "with the last second's mean height)\n",
-           solver == SPH_SOLVER_DFSPH ? "DFSPH" : "WCSPH", (double)ratio, (double)b.x[1], (double)surface,
-           (double)sub, (double)b.v[1], (double)mean_sub);
+           solver == SPH_SOLVER_DFSPH ? "DFSPH"
+           : solver == SPH_SOLVER_PBF ? "PBF"
+                                      : "WCSPH",
+           (double)ratio, (double)b.x[1], (double)surface, (double)sub, (double)b.v[1], (double)mean_sub);
     sph_world_destroy(t.w);
     return sub;
 }
@@ -290,7 +292,10 @@ static void momentum_body_through_still_fluid(sph_solver solver, double tol)
         if (e > worst) worst = e;
     }
     printf("%s momentum: body %.3f -> %.3f m/s, fluid px %.4f, worst |dP|/P0 %.2e\n",
-           solver == SPH_SOLVER_DFSPH ? "DFSPH" : "WCSPH", 1.0, (double)b.v[0], pf[0], worst);
+           solver == SPH_SOLVER_DFSPH ? "DFSPH"
+           : solver == SPH_SOLVER_PBF ? "PBF"
+                                      : "WCSPH",
+           1.0, (double)b.v[0], pf[0], worst);
     assert_true(b.v[0] < 0.9f); /* the fluid did push back */
     assert_true(worst < tol);
     sph_world_destroy(w);
@@ -582,6 +587,23 @@ static void test_bad_input(void **state)
     sph_world_destroy(w);
 }
 
+/* SPH_SOLVER_PBF at its defaults and 1/60 s frames: the solve's position
+ * corrections on body samples come back to the body as impulses (src/sph_pbf.c). */
+static void test_pbf_buoyancy_2d_floats_half_submerged(void **state)
+{
+    (void)state;
+    float mean_sub = 0.0f;
+    const float sub = box_2d(SPH_SOLVER_PBF, 0.5f, 4.0f, NULL, &mean_sub);
+    assert_true(fabsf(mean_sub - 0.5f) < 0.025f); /* within 5 % of 0.5 */
+    assert_true(fabsf(sub - 0.5f) < 0.05f);
+}
+
+static void test_pbf_momentum_body_through_still_fluid(void **state)
+{
+    (void)state;
+    momentum_body_through_still_fluid(SPH_SOLVER_PBF, 0.02);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -597,6 +619,8 @@ int main(void)
         cmocka_unit_test(test_dfsph_heavy_box_sinks),
         cmocka_unit_test(test_dfsph_momentum_body_through_still_fluid),
         cmocka_unit_test(test_dfsph_parity_scalar_simd),
+        cmocka_unit_test(test_pbf_buoyancy_2d_floats_half_submerged),
+        cmocka_unit_test(test_pbf_momentum_body_through_still_fluid),
         cmocka_unit_test(test_bad_input),
     };
     /* SPH_TEST_FILTER=test_dfsph* runs only the tests whose names match

@@ -168,7 +168,9 @@ typedef enum sph_solver {
 } sph_solver;
 
 /// Effects a scene asks for; pressure and gravity are always on.
-/// A disabled effect has no pass in the step and costs nothing.
+/// A disabled effect has no pass in the step and costs no time. Its
+/// per-particle arrays are made at create all the same, so that switching it
+/// on later cannot fail for memory (sph_world_create states the cost).
 typedef enum sph_effect {
     SPH_EFFECT_NONE = 0,
     SPH_EFFECT_VISCOSITY = 1u << 0, ///< viscosity by the kernel Laplacian (Mueller 2003)
@@ -422,7 +424,15 @@ SPH_API sph_world_def sph_world_def_quality(sph_quality quality);
 typedef struct sph_world sph_world;
 typedef uint32_t sph_particle_id;
 
-/// Allocates every array from the def's capacities; nothing is allocated later.
+/// Allocates every array from the def's capacities; nothing is allocated
+/// later (no step, add, remove, load or set_effects call allocates, so none
+/// can fail for memory), except that an OpenCL world's sph_world_set_effects
+/// builds a program and device buffers. This includes the arrays of
+/// effects that are off: the surface normals and the XSPH blend, 2 * dim
+/// floats per particle of capacity (16 bytes in 2D, 24 in 3D), whatever
+/// def.effects says; and with SPH_SOLVER_DFSPH and body_capacity > 0 the
+/// solves' reaction sums on bodies, dim floats per boundary sample of
+/// capacity (boundary_capacity + body_sample_capacity).
 SPH_API sph_status sph_world_create(const sph_world_def *def, sph_world **out_world);
 /// Frees everything; NULL is ignored.
 SPH_API void sph_world_destroy(sph_world *w);
@@ -563,9 +573,12 @@ SPH_API sph_status sph_body_get_samples(const sph_world *w, sph_body_id id, floa
                                         uint32_t capacity, uint32_t *out_count);
 
 /// Switches effects (sph_effect bits) between steps; the pipeline is
-/// recomposed and all particle state is kept. On OpenCL the program is
-/// rebuilt (or taken from the cache) for the new effect set. Unknown bits:
-/// SPH_ERR_INVALID_PARAMETER, effects unchanged.
+/// recomposed and all particle state is kept. Scalar and SIMD allocate
+/// nothing here (the arrays exist from create). On OpenCL the program is
+/// rebuilt (or taken from the cache) for the new effect set, with the
+/// effect's device buffers; if that fails, the old effect set is rebuilt and
+/// the error returned. Unknown bits: SPH_ERR_INVALID_PARAMETER. On any
+/// error the effects are unchanged.
 SPH_API sph_status sph_world_set_effects(sph_world *w, uint32_t effects);
 
 /// Advances the world by dt seconds (finite, > 0), in substeps chosen from the

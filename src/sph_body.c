@@ -246,14 +246,6 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
                         "all %u body slots are in use (def.body_capacity)", (unsigned)w->body_cap);
     float rot[4];
     if ((st = take_rotation(w, def->rotation, rot, fn)) != SPH_OK) return st;
-    if (w->def.solver == SPH_SOLVER_DFSPH && !w->dfsph_bforce) {
-        /* the solves' per-sample reaction sums (src/sph_dfsph.c): made with
-         * the first body, so a DFSPH world without bodies owns none */
-        w->dfsph_bforce =
-            (float *)sph_mem_alloc(&w->alloc, (size_t)(w->bcap ? w->bcap : 1u) * d * sizeof(float));
-        if (!w->dfsph_bforce)
-            return sph_fail(&w->log, SPH_ERR_OUT_OF_MEMORY, fn, "no memory for the DFSPH body reaction sums");
-    }
     uint32_t count = 0;
     st = sph_body_shape_samples(w, def, w->bs_local + d * w->nbs, w->bscap - w->nbs, &count,
                                 w->bscap - w->nbs);

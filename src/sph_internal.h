@@ -231,8 +231,8 @@ struct sph_world {
     uint32_t n, cap;
     float *x, *v, *a;    /* cap * dim */
     float *rho, *p;      /* cap */
-    float *normals;      /* cap * dim, only while SPH_EFFECT_SURFACE_TENSION is on */
-    float *xsph;         /* cap * dim, only while SPH_EFFECT_XSPH is on: the pass's velocity blend */
+    float *normals;      /* cap * dim, made at create (set_effects never allocates) */
+    float *xsph;         /* cap * dim, as normals: the XSPH pass's velocity blend */
     sph_particle_id *id; /* cap */
     float *scratch_vec;  /* cap * dim, for reordering */
     sph_particle_id *scratch_id;
@@ -282,7 +282,7 @@ struct sph_world {
     float *dfsph_src;    /* the solve's source: rho* - rho0, or D rho / Dt (clamped >= 0) */
     float *dfsph_k;      /* change of kappa_i / rho_i this iteration (a p / rho^2, m^5 kg^-1 s^-2) */
     float *dfsph_ksum;   /* the density solve's kappa_i / rho_i so far (warm start + iterations) */
-    float *dfsph_bforce; /* bcap * dim, from the first body: each sample's reaction summed over the solves */
+    float *dfsph_bforce; /* bcap * dim where body_cap > 0: each sample's reaction summed over the solves */
 
     /* the step pipeline, composed from the effects at create */
     sph_pass_fn passes[SPH_PASS_COUNT];
@@ -434,8 +434,6 @@ void sph_pass_dfsph_factor(sph_world *w, sph_substep_info *info);
 void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info);
 void sph_pass_density_solve(sph_world *w, sph_substep_info *info);
 
-/* sph_world.c: per-effect memory (normals exist only with surface tension) */
-sph_status sph_world_effect_memory(sph_world *w, uint32_t effects);
 /* This substep's dt from the largest squared speed and acceleration (sets
  * info->max_accel and w->substep_dt); shared by every backend's integrate. */
 float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info *info);
@@ -510,7 +508,7 @@ int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *
 /* The particle's XSPH blend, or NULL when the effect is off. */
 static inline const float *sph_xsph_of(const sph_world *w, uint32_t i)
 {
-    return w->xsph ? w->xsph + (size_t)w->dim * i : NULL;
+    return (w->def.effects & SPH_EFFECT_XSPH) ? w->xsph + (size_t)w->dim * i : NULL;
 }
 /* One particle of the reference density / pressure / viscosity passes; the
  * SIMD path calls them for particles whose neighbour list overflowed. The

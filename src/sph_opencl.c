@@ -1261,8 +1261,9 @@ static sph_status cl_build_program(sph_world *w, cl_state *st)
     return SPH_OK;
 }
 
-/* Device memory that only an effect needs, as sph_world_effect_memory on the
- * host: the normals while surface tension is on, the samples' adhesion
+/* Device memory that only an effect needs (the host's arrays for every
+ * effect are made at create; the device keeps only those of the effects
+ * on): the normals while surface tension is on, the samples' adhesion
  * factors while adhesion is on (uploaded when made; cl_host_changed keeps
  * them current). Released when the effect goes off. */
 static sph_status cl_effect_buffers(sph_world *w, cl_state *st)

@@ -100,15 +100,13 @@ sph_status sph_world_set_effects(sph_world *w, uint32_t effects)
 #endif
     const uint32_t old = w->def.effects;
     if (effects == old) return SPH_OK;
-    sph_status mst = sph_world_effect_memory(w, effects);
-    if (mst != SPH_OK) return sph_fail(&w->log, mst, "sph_world_set_effects", "memory for the new effects");
+    /* every effect's host arrays exist from create: nothing to allocate */
     w->def.effects = effects;
     if (w->impl->effects_changed) {
         sph_status st = w->impl->effects_changed(w);
         if (st != SPH_OK) {
             w->def.effects = old;
             w->impl->effects_changed(w);
-            sph_world_effect_memory(w, old);
             return sph_fail(&w->log, st, "sph_world_set_effects", "backend %s could not switch effects",
                             w->impl->name);
         }

@@ -82,31 +82,6 @@ static void world_free_arrays(sph_world *w)
     sph_bodies_free(w);
 }
 
-/* Allocates *array (cap * dim floats) when wanted and missing, frees it when
- * present and not wanted. */
-static sph_status effect_array(sph_world *w, float **array, int wanted)
-{
-    if (wanted && !*array) {
-        *array = (float *)sph_mem_alloc(&w->alloc, (size_t)w->cap * (size_t)w->dim * sizeof(float));
-        if (!*array) return SPH_ERR_OUT_OF_MEMORY;
-    } else if (!wanted && *array) {
-        sph_mem_free(&w->alloc, *array);
-        *array = NULL;
-    }
-    return SPH_OK;
-}
-
-/* Per-particle memory that only some effects need: allocated when the effect
- * is switched on, freed when it is switched off (a disabled effect owns no
- * memory). Called at create and by sph_world_set_effects, never by a step. */
-sph_status sph_world_effect_memory(sph_world *w, uint32_t effects)
-{
-    if (effect_array(w, &w->normals, (effects & SPH_EFFECT_SURFACE_TENSION) != 0) != SPH_OK ||
-        effect_array(w, &w->xsph, (effects & SPH_EFFECT_XSPH) != 0) != SPH_OK)
-        return SPH_ERR_OUT_OF_MEMORY;
-    return SPH_OK;
-}
-
 static sph_status world_alloc_arrays(sph_world *w)
 {
     const sph_allocator *a = &w->alloc;
@@ -131,6 +106,11 @@ static sph_status world_alloc_arrays(sph_world *w)
     w->save_id = (sph_particle_id *)sph_mem_alloc(a, us);
     w->save_rank_id = (sph_particle_id *)sph_mem_alloc(a, us);
     w->save_rank_slot = (uint32_t *)sph_mem_alloc(a, us);
+    /* the effects' arrays whether the effects are on or not: switching an
+     * effect on between steps then allocates nothing and cannot fail (sph.h,
+     * sph_world_create, states the cost) */
+    w->normals = (float *)sph_mem_alloc(a, fv);
+    w->xsph = (float *)sph_mem_alloc(a, fv);
     w->bx_insert = (float *)sph_mem_alloc(a, bcap * d * sizeof(float));
     w->bx = (float *)sph_mem_alloc(a, bcap * d * sizeof(float));
     w->bpsi = (float *)sph_mem_alloc(a, bcap * sizeof(float));
@@ -147,16 +127,21 @@ static sph_status world_alloc_arrays(sph_world *w)
     if (!w->x || !w->v || !w->a || !w->rho || !w->p || !w->id || !w->scratch_vec || !w->scratch_id ||
         !w->rank_id || !w->rank_slot || !w->slot_map || !w->near_wall || !w->save_x || !w->save_v ||
         !w->save_rho || !w->save_p || !w->save_id || !w->save_rank_id || !w->save_rank_slot ||
-        !w->bx_insert || !w->bx || !w->bpsi || !w->bbeta_insert || !w->bbeta)
+        !w->bx_insert || !w->bx || !w->bpsi || !w->bbeta_insert || !w->bbeta || !w->normals || !w->xsph)
         return SPH_ERR_OUT_OF_MEMORY;
-    memset(w->near_wall, 1, cap); /* "search": only a density pass may clear it */
-    if (sph_world_effect_memory(w, w->def.effects) != SPH_OK) return SPH_ERR_OUT_OF_MEMORY;
+    memset(w->near_wall, 1, cap);            /* "search": only a density pass may clear it */
     if (w->def.solver == SPH_SOLVER_DFSPH) { /* the solver's scratch: WCSPH worlds own none */
         w->dfsph_factor = (float *)sph_mem_alloc(a, fs);
         w->dfsph_src = (float *)sph_mem_alloc(a, fs);
         w->dfsph_k = (float *)sph_mem_alloc(a, fs);
         w->dfsph_ksum = (float *)sph_mem_alloc(a, fs);
         if (!w->dfsph_factor || !w->dfsph_src || !w->dfsph_k || !w->dfsph_ksum) return SPH_ERR_OUT_OF_MEMORY;
+        /* the solves' per-sample reaction on bodies (src/sph_dfsph.c), here
+         * and not at the first body, so adding a body never allocates */
+        if (w->body_cap > 0) {
+            w->dfsph_bforce = (float *)sph_mem_alloc(a, bcap * d * sizeof(float));
+            if (!w->dfsph_bforce) return SPH_ERR_OUT_OF_MEMORY;
+        }
     }
     if (sph_grid_init(&w->grid, a, w->dim, w->h, w->cap) != SPH_OK ||
         sph_grid_init(&w->bgrid, a, w->dim, w->h, w->bcap) != SPH_OK)

@@ -1,6 +1,8 @@
 /* Memory: sph_world_create allocates everything through the def's allocator;
  * adding, stepping, querying and removing allocate nothing; destroy frees it
- * all; and a failing allocator at any point of create leaks nothing. */
+ * all; a failing allocator at any point of create leaks nothing; and a
+ * failed allocation anywhere in a world's life (the sweep at the end) fails
+ * only its own call, leaving a world that steps on. */
 #include "test_util.h"
 
 #define NO_FAIL (-1L)
@@ -264,6 +266,184 @@ static void test_alloc_alignment_requests(void **state)
     assert_int_equal(pr.counter.live, 0);
 }
 
+/* ---- failure injection over a world's whole life ---------------------------- */
+
+/* Fails the fail_at-th allocation (0-based, counted from create on) and, when
+ * sticky, every one after it; the rest go to the counting allocator. */
+typedef struct injector {
+    test_alloc counter;
+    long calls, fail_at, failed;
+    int sticky;
+} injector;
+
+static void *inject_alloc(size_t size, size_t align, void *user)
+{
+    injector *in = (injector *)user;
+    const long k = in->calls++;
+    if (in->fail_at >= 0 && (k == in->fail_at || (in->sticky && k > in->fail_at))) {
+        in->failed++;
+        return NULL;
+    }
+    return test_alloc_fn(size, align, &in->counter);
+}
+
+static void inject_free(void *ptr, void *user) { test_free_fn(ptr, &((injector *)user)->counter); }
+
+typedef struct sweep_case {
+    sph_backend backend;
+    sph_solver solver;
+} sweep_case;
+
+/* What a failed call must leave as it was: the particles and the pipeline. */
+typedef struct sweep_state {
+    uint32_t n;
+    float x[2 * 256], v[2 * 256];
+    sph_particle_id id[256];
+    int pass_enabled[SPH_PASS_COUNT];
+    uint32_t boundary_count;
+} sweep_state;
+
+static void sweep_read(const sph_world *w, sweep_state *s)
+{
+    memset(s, 0, sizeof *s);
+    sph_query q;
+    memset(&q, 0, sizeof q);
+    q.positions = s->x;
+    q.velocities = s->v;
+    q.ids = s->id;
+    q.capacity = 256;
+    assert_int_equal(sph_world_query(w, &q, &s->n), SPH_OK);
+    sph_stats st;
+    assert_int_equal(sph_world_get_stats(w, &st), SPH_OK);
+    memcpy(s->pass_enabled, st.pass_enabled, sizeof s->pass_enabled);
+    s->boundary_count = st.boundary_count;
+}
+
+/* One call of the scenario: if an allocation failed inside it, it returned an
+ * error, changed nothing, and the world steps on; if none failed, it worked. */
+static void sweep_check(sph_world *w, const injector *in, long failed_before, const sweep_state *before,
+                        sph_status st, const char *what)
+{
+    if (in->failed == failed_before) {
+        if (st != SPH_OK) fail_msg("%s: %s with no allocation failed", what, sph_status_name(st));
+        return;
+    }
+    if (st == SPH_OK) fail_msg("%s: an allocation failed but it returned SPH_OK", what);
+    sweep_state after;
+    sweep_read(w, &after);
+    if (memcmp(before, &after, sizeof after) != 0) fail_msg("%s failed but changed the world", what);
+    assert_int_equal(sph_world_step(w, 1.0f / 240.0f), SPH_OK);
+}
+
+#define SWEEP_CALL(w, in, expr)                                                                              \
+    do {                                                                                                     \
+        static sweep_state before_;                                                                          \
+        sweep_read((w), &before_);                                                                           \
+        const long failed_ = (in)->failed;                                                                   \
+        sweep_check((w), (in), failed_, &before_, (expr), #expr);                                            \
+    } while (0)
+
+/* A 2D world through create, effects switched in several orders (surface
+ * tension off while XSPH goes on among them), bodies added and removed, and
+ * 100 steps with effect changes between them. Returns the allocations made
+ * after create; *out_total (may be NULL) = all the scenario made. */
+static long sweep_scenario(const sweep_case *sc, long fail_at, int sticky, long *out_total)
+{
+    injector in;
+    memset(&in, 0, sizeof in);
+    in.counter.fail_after = NO_FAIL;
+    in.fail_at = fail_at;
+    in.sticky = sticky;
+    test_log log;
+    sph_world_def def = test_def(2, &log);
+    def.backend = sc->backend;
+    def.solver = sc->solver;
+    def.particle_capacity = 256;
+    def.boundary_capacity = 1024;
+    def.body_capacity = 4;
+    def.body_sample_capacity = 512;
+    def.effects = SPH_EFFECT_VISCOSITY | SPH_EFFECT_SURFACE_TENSION;
+    def.allocator.alloc = inject_alloc;
+    def.allocator.free = inject_free;
+    def.allocator.user = &in;
+    sph_world *w = NULL;
+    const sph_status cst = sph_world_create(&def, &w);
+    if (in.failed) {
+        assert_int_equal(cst, SPH_ERR_OUT_OF_MEMORY);
+        assert_null(w);
+        assert_int_equal(in.counter.live, 0);
+        if (out_total) *out_total = in.calls;
+        return 0;
+    }
+    assert_int_equal(cst, SPH_OK);
+    const long at_create = in.calls;
+    const float tmin[3] = {0, 0, 0}, tmax[3] = {0.4f, 0.3f, 0}, fmax[3] = {0.2f, 0.2f, 0};
+    SWEEP_CALL(w, &in, sph_world_add_boundary_box(w, tmin, tmax, 0.04f, SPH_BOX_CLOSED, NULL));
+    SWEEP_CALL(w, &in, sph_world_add_box(w, tmin, fmax, NULL, NULL));
+    static const uint32_t orders[] = {
+        SPH_EFFECT_VISCOSITY | SPH_EFFECT_XSPH, /* surface tension off, XSPH on: the reported crash */
+        SPH_EFFECT_ALL | SPH_EFFECT_XSPH,
+        SPH_EFFECT_NONE,
+        SPH_EFFECT_SURFACE_TENSION,
+        SPH_EFFECT_XSPH,
+        SPH_EFFECT_ALL,
+        SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_XSPH,
+        SPH_EFFECT_VISCOSITY | SPH_EFFECT_SURFACE_TENSION,
+    };
+    const size_t n_orders = sizeof orders / sizeof orders[0];
+    for (size_t k = 0; k < n_orders; ++k) {
+        SWEEP_CALL(w, &in, sph_world_set_effects(w, orders[k]));
+        SWEEP_CALL(w, &in, sph_world_step(w, 1.0f / 240.0f));
+    }
+    sph_body_def box = sph_body_def_default(), disc = sph_body_def_default();
+    box.position[0] = 0.3f;
+    box.position[1] = 0.1f;
+    box.half_extents[0] = box.half_extents[1] = 0.03f;
+    disc.shape = SPH_SHAPE_CIRCLE;
+    disc.radius = 0.03f;
+    disc.position[0] = 0.3f;
+    disc.position[1] = 0.22f;
+    disc.mass = 1.0f;
+    disc.inertia[0] = 0.001f;
+    sph_body_id bodies[2] = {0, 0};
+    SWEEP_CALL(w, &in, sph_world_add_body(w, &box, &bodies[0]));
+    for (int s = 0; s < 100; ++s) {
+        if (s % 10 == 5) SWEEP_CALL(w, &in, sph_world_set_effects(w, orders[(size_t)s / 10 % n_orders]));
+        if (s == 20) SWEEP_CALL(w, &in, sph_world_add_body(w, &disc, &bodies[1]));
+        if (s == 40 && bodies[0]) SWEEP_CALL(w, &in, sph_world_remove_body(w, bodies[0]));
+        if (s == 60) SWEEP_CALL(w, &in, sph_world_add_body(w, &box, &bodies[0]));
+        SWEEP_CALL(w, &in, sph_world_step(w, 1.0f / 240.0f));
+    }
+    assert_int_equal(sph_world_particle_count(w), 100);
+    const long after_create = in.calls - at_create;
+    if (out_total) *out_total = in.calls;
+    sph_world_destroy(w);
+    assert_int_equal(in.counter.live, 0);
+    return after_create;
+}
+
+/* Every allocation of the scenario failed in turn, alone and with all after
+ * it, on scalar and SIMD, WCSPH and DFSPH: no crash (CI runs this under
+ * ASan), every failing call an error that changed nothing, and after
+ * create the scenario allocates nothing at all (sph.h, sph_world_create). */
+static void test_alloc_failure_sweep_whole_life(void **state)
+{
+    (void)state;
+    const sweep_case cases[] = {{SPH_BACKEND_SCALAR, SPH_SOLVER_WCSPH},
+                                {SPH_BACKEND_SIMD, SPH_SOLVER_WCSPH},
+                                {SPH_BACKEND_SCALAR, SPH_SOLVER_DFSPH},
+                                {SPH_BACKEND_SIMD, SPH_SOLVER_DFSPH}};
+    for (size_t c = 0; c < sizeof cases / sizeof cases[0]; ++c) {
+        long total = 0;
+        const long later = sweep_scenario(&cases[c], -1, 0, &total);
+        for (long k = 0; k <= total; ++k) {
+            sweep_scenario(&cases[c], k, 0, NULL);
+            sweep_scenario(&cases[c], k, 1, NULL);
+        }
+        if (later != 0) fail_msg("case %u: %ld allocations after create (sph.h: none)", (unsigned)c, later);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -273,6 +453,7 @@ int main(void)
         cmocka_unit_test(test_alloc_failure_injection_3d),
         cmocka_unit_test(test_alloc_failure_injection_edge_capacities),
         cmocka_unit_test(test_alloc_alignment_requests),
+        cmocka_unit_test(test_alloc_failure_sweep_whole_life),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

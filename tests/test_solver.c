@@ -439,17 +439,25 @@ static void test_opencl_runs_dfsph(void **state)
     sph_world_destroy(w);
 }
 
-/* A WCSPH world owns no solver memory and runs no solver pass. */
+/* A WCSPH world owns no solver memory and runs no solver pass. A DFSPH
+ * world owns 4 floats per particle, and where it can hold bodies the
+ * solves' reaction sums (dim floats per boundary sample), made at create. */
 static void test_pipeline_and_memory(void **state)
 {
     (void)state;
     sph_world_def d = sph_world_def_default();
     d.particle_capacity = 1000;
-    sph_world *c = NULL, *f = NULL;
+    d.body_capacity = 0;
+    sph_world *c = NULL, *f = NULL, *fb = NULL;
     assert_int_equal(sph_world_create(&d, &c), SPH_OK);
     d.solver = SPH_SOLVER_DFSPH;
     assert_int_equal(sph_world_create(&d, &f), SPH_OK);
     assert_int_equal(sph_world_memory_bytes(f) - sph_world_memory_bytes(c), 4 * 1000 * sizeof(float));
+    d.body_capacity = 1; /* the body table is one slot either way */
+    assert_int_equal(sph_world_create(&d, &fb), SPH_OK);
+    assert_int_equal(sph_world_memory_bytes(fb) - sph_world_memory_bytes(f),
+                     (size_t)(d.boundary_capacity + d.body_sample_capacity) * 2 * sizeof(float));
+    sph_world_destroy(fb);
     sph_stats sc, sf;
     sph_world_get_stats(c, &sc);
     sph_world_get_stats(f, &sf);

@@ -282,8 +282,9 @@ static void test_strong_cohesion_stays_stable(void **st)
     sph_world_destroy(w);
 }
 
-/* Off means absent: no pass and no memory; switching on allocates the
- * normals once, switching off frees them, and particle state is kept. */
+/* Off means absent from the step: no pass. Its arrays are made at create
+ * (sph.h, sph_world_create), so switching on and off allocates and frees
+ * nothing, and particle state is kept. */
 static void test_zero_cost_when_off(void **st)
 {
     (void)st;
@@ -316,12 +317,12 @@ static void test_zero_cost_when_off(void **st)
     uint32_t n = 0;
     sph_world_query(w, &q, &n);
     assert_int_equal(sph_world_set_effects(w, SPH_EFFECT_ALL), SPH_OK);
-    assert_int_equal(counter.allocs, allocs_off + 1); /* the normals, nothing else */
+    assert_int_equal(counter.allocs, allocs_off); /* the normals were made at create */
     q.positions = after;
     sph_world_query(w, &q, &n);
     assert_memory_equal(before, after, sizeof before);
     assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
-    assert_int_equal(counter.allocs, allocs_off + 1); /* the step allocates nothing */
+    assert_int_equal(counter.allocs, allocs_off); /* the step allocates nothing */
     sph_world_get_stats(w, &s);
     assert_int_equal(s.pass_enabled[SPH_PASS_NORMALS], 1);
     assert_int_equal(s.pass_enabled[SPH_PASS_SURFACE_TENSION], 1);
@@ -329,19 +330,19 @@ static void test_zero_cost_when_off(void **st)
     assert_true(s.pass_seconds[SPH_PASS_SURFACE_TENSION] > 0.0);
     const long live_on = counter.live;
     assert_int_equal(sph_world_set_effects(w, SPH_EFFECT_VISCOSITY), SPH_OK);
-    assert_int_equal(counter.live, live_on - 1); /* freed again */
+    assert_int_equal(counter.live, live_on); /* kept for the next switch */
     sph_world_destroy(w);
     assert_int_equal(counter.live, 0);
 
-    /* allocation failure when switching on: status, effects unchanged */
+    /* with the allocator failing, switching on still works: it needs none */
     counter.fail_after = -1;
     assert_int_equal(sph_world_create(&d, &w), SPH_OK);
     counter.fail_after = 0;
-    assert_int_equal(sph_world_set_effects(w, SPH_EFFECT_ALL), SPH_ERR_OUT_OF_MEMORY);
-    counter.fail_after = -1;
+    assert_int_equal(sph_world_set_effects(w, SPH_EFFECT_ALL | SPH_EFFECT_XSPH), SPH_OK);
     assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
     sph_world_get_stats(w, &s);
-    assert_int_equal(s.pass_enabled[SPH_PASS_NORMALS], 0);
+    assert_int_equal(s.pass_enabled[SPH_PASS_NORMALS], 1);
+    counter.fail_after = -1;
     sph_world_destroy(w);
     assert_int_equal(sph_world_set_boundary_adhesion(NULL, 1.0f), SPH_ERR_MISUSE);
 }

@@ -165,7 +165,7 @@ $(BUILD)/examples/box2d_splash: examples/box2d_splash.cpp $(BUILD)/libsph_box2d.
 	@mkdir -p $(dir $@)
 	$(CXX) $(CXX_FLAGS) $< -o $@ $(BUILD)/libsph_box2d.a $(BUILD)/libsph.a $(BOX2D_LIBS) $(LDLIBS_LIB)
 
-$(BUILD)/tests/%: tests/%.c tests/test_util.h $(wildcard bench/*.h) $(BUILD)/libsph.a
+$(BUILD)/tests/%: tests/%.c tests/test_util.h tests/test_poison.h $(wildcard bench/*.h) $(BUILD)/libsph.a
 	@mkdir -p $(dir $@)
 	$(CC) $(APP_CFLAGS) $(CMOCKA_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(CMOCKA_LIBS) $(LDLIBS_LIB)
 

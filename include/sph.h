@@ -227,14 +227,34 @@ typedef void *sph_enqueue_task_fn(sph_task_fn *task, uint32_t item_count, uint32
 /// Waits until every range of the task behind handle has run.
 typedef void sph_finish_task_fn(void *handle, void *user_context);
 
+/* ---- input limits ----------------------------------------------------- */
+
+/// Largest speed in m/s the library takes: for particles
+/// (sph_world_add_particles, sph_world_add_box) and bodies' linear velocity
+/// (sph_body_def, sph_body_set_velocity), and as the most def.sound_speed,
+/// sqrt(def.stiffness) and def.max_speed may be, so that no world's speed
+/// guard is above it. Above every material's speed of sound (water 1480,
+/// steel about 6000 m/s); a finite but absurd speed (1e30, whose square
+/// overflows float) would otherwise make every step fail.
+#define SPH_MAX_SPEED 1.0e4f
+/// Largest angular speed in rad/s a body takes (sph_body_def,
+/// sph_body_set_velocity): about 1600 turns per second.
+#define SPH_MAX_ANGULAR_SPEED 1.0e4f
+/// Largest |coordinate| in m of def.domain_min and def.domain_max, so every
+/// particle's position (always inside the domain) is within it too.
+#define SPH_MAX_COORDINATE 1.0e6f
+
 /* ---- world definition ----------------------------------------------- */
 
 /// Create a world from this. Get one from sph_world_def_default() and change
-/// fields; sph_world_create rejects a def that did not come from it.
+/// fields; sph_world_create rejects a def that did not come from it, and a
+/// field outside its range (stated with each field below; finite but absurd
+/// values such as 1e30 included) with SPH_ERR_INVALID_PARAMETER, the field
+/// named in the logged message.
 typedef struct sph_world_def {
     /// Spatial dimension, 2 or 3. Default 2.
     int dim;
-    /// Distance between neighbouring particles at rest, in m; > 0. Default 0.02.
+    /// Distance between neighbouring particles at rest, in m; > 0 and <= 1e3. Default 0.02.
     /// Particle mass is derived: m = rho0 / (kernel sum over the rest lattice),
     /// so a resting lattice has density rho0 exactly (see sph_world_particle_mass).
     float particle_spacing;
@@ -242,23 +262,23 @@ typedef struct sph_world_def {
     /// 2.1 * particle_spacing, which gives 12 neighbours per interior particle
     /// in 2D and 32 in 3D on the rest lattice. Must be in [1.5, 5] * spacing.
     float smoothing_radius;
-    /// Rest density rho0 in kg/m^3; > 0. Default 1000 (water).
+    /// Rest density rho0 in kg/m^3; > 0 and <= 1e6. Default 1000 (water).
     float rest_density;
     /// k in p = k (rho - rho0), in m^2/s^2 (it is the squared speed of sound
-    /// c0^2); > 0. Default 1000 (c0 = 31.6 m/s, ~1 % compression under 1 m of
-    /// water at g = 9.81). Used by SPH_EOS_LINEAR.
+    /// c0^2); > 0 and <= 1e8 (c0 <= SPH_MAX_SPEED). Default 1000 (c0 = 31.6
+    /// m/s, ~1 % compression under 1 m of water at g = 9.81). Used by SPH_EOS_LINEAR.
     float stiffness;
-    /// Speed of sound c0 for SPH_EOS_TAIT, in m/s; > 0. Default 31.6.
+    /// Speed of sound c0 for SPH_EOS_TAIT, in m/s; > 0 and <= SPH_MAX_SPEED. Default 31.6.
     float sound_speed;
-    /// Dynamic viscosity mu in Pa s (kinematic nu = mu / rho0); >= 0.
+    /// Dynamic viscosity mu in Pa s (kinematic nu = mu / rho0); >= 0 and <= 1e6.
     /// Default 1.0 (nu = 1e-3 m^2/s, thicker than water: SPH needs some
     /// dissipation at game resolutions). Used when SPH_EFFECT_VISCOSITY is on.
     float viscosity;
     /// Surface tension coefficient gamma of Akinci et al. 2013 (their model's
-    /// own unit, not sigma in N/m: docs and tests calibrate it); >= 0.
+    /// own unit, not sigma in N/m: docs and tests calibrate it); >= 0 and <= 1e6.
     /// Default 1.0. Used when SPH_EFFECT_SURFACE_TENSION is on.
     float surface_tension;
-    /// Adhesion coefficient beta of Akinci et al. 2013; >= 0. Default 1.0.
+    /// Adhesion coefficient beta of Akinci et al. 2013; >= 0 and <= 1e6. Default 1.0.
     /// Each boundary sample scales it by its adhesion factor
     /// (sph_world_set_boundary_adhesion). Used with SPH_EFFECT_ADHESION.
     float adhesion;
@@ -271,10 +291,11 @@ typedef struct sph_world_def {
     /// the fluid with the full viscosity, as bodies' friction does). Default 0.
     /// Scalar and SIMD; OpenCL refuses a value > 0.
     float wall_friction;
-    /// Gravity in m/s^2; z ignored in 2D. Default {0, -9.81, 0}.
+    /// Gravity in m/s^2, |gravity| <= 1e4 (a thousand g); z ignored in 2D.
+    /// Default {0, -9.81, 0}.
     float gravity[3];
     /// Background pressure p_b in Pa added to the equation of state's
-    /// pressure, >= 0. Default 0. For confined and periodic flows (the
+    /// pressure, >= 0 and <= 1e12. Default 0. For confined and periodic flows (the
     /// Taylor-Green vortex of docs/accuracy.md): it keeps p > 0 and the
     /// particles ordered. Never with a free surface: there it pushes the
     /// surface particles out.
@@ -285,7 +306,7 @@ typedef struct sph_world_def {
     /// Speed guard in m/s: faster particles are slowed to this speed each
     /// substep (stats.speed_clamped counts them). 0 = the speed of sound c0
     /// (sqrt(stiffness) or sound_speed), beyond which weakly compressible SPH
-    /// is not valid anyway. >= 0. Default 0.
+    /// is not valid anyway. >= 0 and <= SPH_MAX_SPEED. Default 0.
     float max_speed;
     /// Maximum number of fluid particles; >= 1. Default 16384. Fixed at create.
     uint32_t particle_capacity;
@@ -358,7 +379,7 @@ typedef struct sph_world_def {
 
     /// Axis-aligned domain in m; particles that leave it are removed and
     /// counted (stats.removed_out_of_domain), except along a periodic axis.
-    /// Default +-1e4 on every axis.
+    /// Default +-1e4 on every axis; each coordinate within +-SPH_MAX_COORDINATE.
     float domain_min[3]; ///< lower corner, m
     float domain_max[3]; ///< upper corner, m
     /// Periodic boundaries per axis, 0 or 1 (z ignored in 2D). Default 0 on
@@ -439,8 +460,12 @@ SPH_API void sph_world_destroy(sph_world *w);
 
 /// Adds `count` particles; positions (count*dim floats) required, velocities
 /// optional (NULL = at rest). Ids are consecutive from *out_first_id (may be
-/// NULL). All or nothing: capacity overflow or a non-finite value refuses the
-/// whole batch. count = 0 is allowed and does nothing. A particle closer than
+/// NULL). All or nothing: capacity overflow, a non-finite value
+/// (SPH_ERR_NONFINITE_INPUT), a position outside the domain
+/// (SPH_ERR_OUTSIDE_DOMAIN; the domain is within +-SPH_MAX_COORDINATE) or a
+/// speed over SPH_MAX_SPEED (1e4 m/s; SPH_ERR_INVALID_PARAMETER) refuses the
+/// whole batch, with the first such particle's index logged. count = 0 is
+/// allowed and does nothing. A particle closer than
 /// 3/4 spacing to a boundary sample overlaps a wall and is not added (fluid
 /// spawned inside a solid would be shot out of it): it gets no id, a warning
 /// is logged and stats.rejected_in_boundary counts it.
@@ -448,7 +473,8 @@ SPH_API sph_status sph_world_add_particles(sph_world *w, uint32_t count, const f
                                            const float *velocities, sph_particle_id *out_first_id);
 /// Fills the box [min, max] (3 floats each; z ignored in 2D) with particles on a
 /// lattice at the world's spacing, the first half a spacing in from min.
-/// velocity (3 floats) may be NULL. *out_count (may be NULL) = particles
+/// velocity (3 floats) may be NULL; a speed over SPH_MAX_SPEED is refused
+/// (SPH_ERR_INVALID_PARAMETER). *out_count (may be NULL) = particles
 /// added, after the wall-overlap rule of sph_world_add_particles.
 SPH_API sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3],
                                      const float velocity[3], uint32_t *out_count);
@@ -506,8 +532,10 @@ typedef struct sph_body_def {
     /// Initial rotation: 2D rotation[0] = angle in rad (counter-clockwise);
     /// 3D a unit quaternion (x, y, z, w). Default identity (0, 0, 0, 1).
     float rotation[4];
-    float linear_velocity[3];  ///< m/s; default 0
-    float angular_velocity[3]; ///< rad/s: 2D [0] (counter-clockwise); 3D a vector. Default 0
+    float linear_velocity[3]; ///< m/s, speed <= SPH_MAX_SPEED; default 0
+    /// rad/s: 2D [0] (counter-clockwise); 3D a vector; |angular| <=
+    /// SPH_MAX_ANGULAR_SPEED. Default 0
+    float angular_velocity[3];
     /// Adhesion factor of the body's samples (x def.adhesion; see
     /// sph_world_set_boundary_adhesion): 0 repels water, 3 is sticky. Default 1.
     float adhesion;
@@ -538,7 +566,8 @@ SPH_API sph_body_def sph_body_def_default(void);
 /// Adds a body: samples from the def's shape, with volumes psi from the
 /// body's own samples (Akinci et al. 2012). All or nothing: too many bodies
 /// or samples give SPH_ERR_CAPACITY_EXCEEDED; a degenerate shape (zero
-/// size, collinear or non-convex polygon) SPH_ERR_INVALID_PARAMETER; NaN or
+/// size, collinear or non-convex polygon) or a velocity over the limits of
+/// sph_body_def SPH_ERR_INVALID_PARAMETER; NaN or
 /// Inf SPH_ERR_NONFINITE_INPUT; a world with periodic axes (def.periodic)
 /// SPH_ERR_INVALID_PARAMETER. Fluid inside the new body is not removed.
 SPH_API sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id *out_id);
@@ -557,6 +586,8 @@ SPH_API sph_status sph_world_remove_body(sph_world *w, sph_body_id id);
 SPH_API sph_status sph_body_set_transform(sph_world *w, sph_body_id id, const float position[3],
                                           const float rotation[4]);
 /// Sets the linear and angular velocity (as in sph_body_def; NULL keeps one).
+/// A speed over SPH_MAX_SPEED or an angular speed over SPH_MAX_ANGULAR_SPEED:
+/// SPH_ERR_INVALID_PARAMETER, the body unchanged.
 SPH_API sph_status sph_body_set_velocity(sph_world *w, sph_body_id id, const float linear[3],
                                          const float angular[3]);
 /// The pose now (either pointer may be NULL).

@@ -189,6 +189,22 @@ static sph_status check_vec(const sph_world *w, const float *v, size_t n, const 
     return SPH_OK;
 }
 
+/* A finite velocity within the limits of sph.h: an absurd one (1e30) moves
+ * the samples so far in one substep that the step fails, again and again. */
+static sph_status check_speeds(const sph_world *w, const float *lin, const float *ang, const char *fn)
+{
+    const size_t d = sph_dim(w), da = w->dim == 2 ? 1u : 3u;
+    if (lin && !(sph_norm(lin, d) <= SPH_MAX_SPEED))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
+                        "linear velocity: speed %g m/s is over SPH_MAX_SPEED (%g)", sph_norm(lin, d),
+                        (double)SPH_MAX_SPEED);
+    if (ang && !(sph_norm(ang, da) <= SPH_MAX_ANGULAR_SPEED))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
+                        "angular velocity: %g rad/s is over SPH_MAX_ANGULAR_SPEED (%g)", sph_norm(ang, da),
+                        (double)SPH_MAX_ANGULAR_SPEED);
+    return SPH_OK;
+}
+
 /* The rotation as stored: 2D an angle, 3D a unit quaternion (a zero one is refused). */
 static sph_status take_rotation(const sph_world *w, const float *in, float out[4], const char *fn)
 {
@@ -224,7 +240,8 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
         (st = check_vec(w, def->linear_velocity, 3, fn, "linear_velocity")) != SPH_OK ||
         (st = check_vec(w, def->angular_velocity, 3, fn, "angular_velocity")) != SPH_OK ||
         (st = check_vec(w, def->half_extents, 3, fn, "half_extents")) != SPH_OK ||
-        (st = check_vec(w, &def->radius, 1, fn, "radius")) != SPH_OK)
+        (st = check_vec(w, &def->radius, 1, fn, "radius")) != SPH_OK ||
+        (st = check_speeds(w, def->linear_velocity, def->angular_velocity, fn)) != SPH_OK)
         return st;
     if (def->points && def->point_count > 0 &&
         (def->point_count > (1u << 26) ||
@@ -381,7 +398,8 @@ sph_status sph_body_set_velocity(sph_world *w, sph_body_id id, const float linea
     if (!b) return SPH_ERR_NOT_FOUND;
     sph_status st;
     if ((st = check_vec(w, linear, w->dim == 2 ? 2u : 3u, fn, "linear")) != SPH_OK ||
-        (st = check_vec(w, angular, w->dim == 2 ? 1u : 3u, fn, "angular")) != SPH_OK)
+        (st = check_vec(w, angular, w->dim == 2 ? 1u : 3u, fn, "angular")) != SPH_OK ||
+        (st = check_speeds(w, linear, angular, fn)) != SPH_OK)
         return st;
     if (linear) memcpy(b->lin, linear, (w->dim == 2 ? 2u : 3u) * sizeof(float));
     if (angular) memcpy(b->ang, angular, (w->dim == 2 ? 1u : 3u) * sizeof(float));

@@ -157,15 +157,25 @@ sph_status sph_def_resolve_quality(const sph_world_def *in, sph_world_def *out, 
 static int positive_finite(float x) { return isfinite(x) && x > 0.0f; }
 static int in_unit(float x) { return isfinite(x) && x > 0.0f && x <= 1.0f; }
 
+/* The physical fields' ranges (sph.h states each with its field): finite
+ * values far outside them (1e30) would overflow float in the first step,
+ * or make it fail every time. lo_open: x must be > lo, else >= lo. */
+static sph_status check_range(const sph_logger *lg, const char *field, float x, float lo, int lo_open,
+                              float hi)
+{
+    if (isfinite(x) && (lo_open ? x > lo : x >= lo) && x <= hi) return SPH_OK;
+    return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, "sph_world_create", "%s %g must be %s %g and <= %g", field,
+                    (double)x, lo_open ? ">" : ">=", (double)lo, (double)hi);
+}
+
 sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
 {
     static const char *fn = "sph_world_create";
     if (d->internal_cookie != SPH_DEF_COOKIE)
         return sph_fail(lg, SPH_ERR_INVALID_DEF, fn, "start from sph_world_def_default()");
     if (d->dim != 2 && d->dim != 3) return sph_fail(lg, SPH_ERR_INVALID_DIM, fn, "dim is %d", d->dim);
-    if (!positive_finite(d->particle_spacing))
-        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "particle_spacing %g must be > 0",
-                        (double)d->particle_spacing);
+    sph_status st;
+    if ((st = check_range(lg, "particle_spacing", d->particle_spacing, 0.0f, 1, 1e3f)) != SPH_OK) return st;
     if (d->smoothing_radius != 0.0f) {
         float ratio = d->smoothing_radius / d->particle_spacing;
         if (!isfinite(d->smoothing_radius) || !(ratio >= 1.5f && ratio <= 5.0f))
@@ -173,33 +183,31 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
                             "smoothing_radius %g must be 0 (default) or 1.5 to 5 spacings",
                             (double)d->smoothing_radius);
     }
-    if (!positive_finite(d->rest_density))
-        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "rest_density %g must be > 0",
-                        (double)d->rest_density);
-    if (!positive_finite(d->stiffness) || !positive_finite(d->sound_speed))
-        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "stiffness %g and sound_speed %g must be > 0",
-                        (double)d->stiffness, (double)d->sound_speed);
-    if (!isfinite(d->surface_tension) || d->surface_tension < 0.0f || !isfinite(d->adhesion) ||
-        d->adhesion < 0.0f)
-        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "surface_tension %g and adhesion %g must be >= 0",
-                        (double)d->surface_tension, (double)d->adhesion);
+    /* c0 = sqrt(stiffness) or sound_speed, and max_speed, at most SPH_MAX_SPEED:
+     * no world's speed guard lets a particle go faster than the library takes */
+    if ((st = check_range(lg, "rest_density", d->rest_density, 0.0f, 1, 1e6f)) != SPH_OK ||
+        (st = check_range(lg, "stiffness", d->stiffness, 0.0f, 1, SPH_MAX_SPEED * SPH_MAX_SPEED)) != SPH_OK ||
+        (st = check_range(lg, "sound_speed", d->sound_speed, 0.0f, 1, SPH_MAX_SPEED)) != SPH_OK ||
+        (st = check_range(lg, "surface_tension", d->surface_tension, 0.0f, 0, 1e6f)) != SPH_OK ||
+        (st = check_range(lg, "adhesion", d->adhesion, 0.0f, 0, 1e6f)) != SPH_OK)
+        return st;
     if (!(d->xsph_factor >= 0.0f && d->xsph_factor <= 1.0f)) /* also refuses NaN */
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "xsph_factor %g must be in [0, 1]",
                         (double)d->xsph_factor);
-    if (!(d->background_pressure >= 0.0f) || !isfinite(d->background_pressure))
-        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "background_pressure %g must be >= 0 and finite",
-                        (double)d->background_pressure);
+    if ((st = check_range(lg, "background_pressure", d->background_pressure, 0.0f, 0, 1e12f)) != SPH_OK)
+        return st;
     if (!(d->wall_friction >= 0.0f && d->wall_friction <= 1.0f))
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "wall_friction %g must be in [0, 1]",
                         (double)d->wall_friction);
-    if (!isfinite(d->max_speed) || d->max_speed < 0.0f)
-        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "max_speed %g must be >= 0 (0 = c0)",
-                        (double)d->max_speed);
-    if (!isfinite(d->viscosity) || d->viscosity < 0.0f)
-        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "viscosity %g must be >= 0", (double)d->viscosity);
+    if ((st = check_range(lg, "max_speed (0 = c0)", d->max_speed, 0.0f, 0, SPH_MAX_SPEED)) != SPH_OK ||
+        (st = check_range(lg, "viscosity", d->viscosity, 0.0f, 0, 1e6f)) != SPH_OK)
+        return st;
     for (int i = 0; i < 3; ++i)
         if (!isfinite(d->gravity[i]) || !isfinite(d->domain_min[i]) || !isfinite(d->domain_max[i]))
             return sph_fail(lg, SPH_ERR_NONFINITE_INPUT, fn, "gravity and domain must be finite");
+    const double g = sph_norm(d->gravity, (size_t)d->dim);
+    if (!(g <= 1e4))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "gravity: |gravity| = %g m/s^2 must be <= 1e4", g);
     for (int i = 0; i < d->dim; ++i)
         if (!(d->domain_min[i] < d->domain_max[i]))
             return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "domain_min[%d] >= domain_max[%d]", i, i);
@@ -222,6 +230,12 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
                             "radii (h = %g m)",
                             i, (double)span, (double)SPH_PERIODIC_MAX_CELLS, (double)h);
     }
+    for (int i = 0; i < d->dim; ++i) /* after the periodic checks: those name their axis */
+        if (!(fabsf(d->domain_min[i]) <= SPH_MAX_COORDINATE && fabsf(d->domain_max[i]) <= SPH_MAX_COORDINATE))
+            return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
+                            "domain_min[%d] %g / domain_max[%d] %g: coordinates must be within +-%g m", i,
+                            (double)d->domain_min[i], i, (double)d->domain_max[i],
+                            (double)SPH_MAX_COORDINATE);
     if (d->particle_capacity < 1 || d->particle_capacity > (1u << 28))
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "particle_capacity %u not in [1, 2^28]",
                         (unsigned)d->particle_capacity);

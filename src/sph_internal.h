@@ -505,6 +505,14 @@ void sph_particle_collide(const sph_world *w, float *x, float *v, sph_wall_near 
  * the collision. */
 int sph_integrate_particle(const sph_world *w, float *x, float *v, const float *a, const float *xsph,
                            sph_wall_near near, float dt, float *out_v2, sph_world *book);
+/* |v| of n floats, in double so that a finite 1e30 does not overflow: the
+ * input limits of sph.h (SPH_MAX_SPEED...) compare it. */
+static inline double sph_norm(const float *v, size_t n)
+{
+    double s2 = 0.0;
+    for (size_t k = 0; k < n; ++k) s2 += (double)v[k] * (double)v[k];
+    return sqrt(s2);
+}
 /* The particle's XSPH blend, or NULL when the effect is off. */
 static inline const float *sph_xsph_of(const sph_world *w, uint32_t i)
 {

@@ -47,12 +47,23 @@ static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, co
                         (unsigned)(w->cap - w->n), (unsigned)w->cap);
     if ((uint64_t)w->next_id + count > (uint64_t)UINT32_MAX)
         return sph_fail(&w->log, SPH_ERR_ID_EXHAUSTED, fn, "ids would pass 2^32 - 1");
-    if (!sph_all_finite(positions, count * d) || (velocities && !sph_all_finite(velocities, count * d)))
-        return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "NaN or Inf in the input; nothing added");
+    for (uint32_t i = 0; i < count; ++i)
+        if (!sph_all_finite(positions + d * i, d) || (velocities && !sph_all_finite(velocities + d * i, d)))
+            return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "particle %u: NaN or Inf; nothing added",
+                            (unsigned)i);
     for (uint32_t i = 0; i < count; ++i)
         if (!inside_domain(w, positions + d * i))
             return sph_fail(&w->log, SPH_ERR_OUTSIDE_DOMAIN, fn,
                             "particle %u lies outside the domain; nothing added", (unsigned)i);
+    /* a finite but absurd speed (1e30: its square overflows float) would make
+     * every step fail, and the rollback keep it */
+    for (uint32_t i = 0; velocities && i < count; ++i) {
+        const double speed = sph_norm(velocities + d * i, d);
+        if (!(speed <= SPH_MAX_SPEED))
+            return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
+                            "particle %u: speed %g m/s is over SPH_MAX_SPEED (%g); nothing added",
+                            (unsigned)i, speed, (double)SPH_MAX_SPEED);
+    }
 
     /* a device backend's data must be on the host before the host appends */
     sph_backend_sync_to_host(w, SPH_FIELD_ALL);
@@ -106,6 +117,10 @@ sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3
     if (!sph_all_finite(min, (size_t)dim) || !sph_all_finite(max, (size_t)dim) ||
         (velocity && !sph_all_finite(velocity, (size_t)dim)))
         return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "NaN or Inf in the box");
+    if (velocity && !(sph_norm(velocity, (size_t)dim) <= SPH_MAX_SPEED))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
+                        "velocity: speed %g m/s is over SPH_MAX_SPEED (%g)", sph_norm(velocity, (size_t)dim),
+                        (double)SPH_MAX_SPEED);
     uint64_t counts[3] = {1, 1, 1}, total = 1;
     for (int d = 0; d < dim; ++d) {
         if (!(max[d] > min[d]))

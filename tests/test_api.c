@@ -3,7 +3,10 @@
  * status strings behave as sph.h documents. */
 #include "test_util.h"
 
+#include <float.h>
 #include <math.h>
+
+#include "test_poison.h"
 
 /* ---- a small 2D world: a tank, 100 fluid particles, one step taken ---- */
 
@@ -104,8 +107,6 @@ static int fixture_make(void **state, float max_speed)
 }
 
 static int fixture_setup(void **state) { return fixture_make(state, 0.0f); }
-/* the speed guard out of the way, so a NaN can arise inside a step */
-static int fixture_setup_unguarded(void **state) { return fixture_make(state, 3.0e38f); }
 
 static int fixture_teardown(void **state)
 {
@@ -219,6 +220,65 @@ static void test_create_invalid_spacing(void **state)
         def.particle_spacing = bad[i];
         expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
     }
+}
+
+/* Finite but absurd physical fields (1e30, FLT_MAX) are refused with the
+ * field named: the world they made failed its first step (sph.h states each
+ * bound). Values at the bounds still create. */
+static void test_create_absurd_parameters(void **state)
+{
+    (void)state;
+    static const char *fields[] = {"particle_spacing", "rest_density",    "stiffness",          "sound_speed",
+                                   "viscosity",        "surface_tension", "adhesion",           "gravity",
+                                   "max_speed",        "domain_max[0]",   "background_pressure"};
+    const size_t n_fields = sizeof fields / sizeof fields[0];
+    const float absurd[] = {1e30f, FLT_MAX};
+    test_log log;
+    for (size_t i = 0; i < n_fields; ++i)
+        for (size_t k = 0; k < 2; ++k) {
+            sph_world_def def = test_def(2, &log);
+            const float x = absurd[k];
+            switch (i) {
+            case 0: def.particle_spacing = x; break;
+            case 1: def.rest_density = x; break;
+            case 2: def.stiffness = x; break;
+            case 3: def.sound_speed = x; break;
+            case 4: def.viscosity = x; break;
+            case 5: def.surface_tension = x; break;
+            case 6: def.adhesion = x; break;
+            case 7: def.gravity[1] = -x; break;
+            case 8: def.max_speed = x; break;
+            case 9: def.domain_max[0] = x; break;
+            default: def.background_pressure = x; break;
+            }
+            expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
+            if (!strstr(log.last, fields[i])) fail_msg("log \"%s\" does not name %s", log.last, fields[i]);
+        }
+    /* |gravity| is bounded, not each component */
+    sph_world_def def = test_def(2, &log);
+    def.gravity[0] = def.gravity[1] = 8e3f;
+    expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
+    assert_non_null(strstr(log.last, "gravity"));
+    /* the bounds themselves are in range */
+    def = test_def(3, &log);
+    def.particle_capacity = 64;
+    def.boundary_capacity = 64;
+    def.particle_spacing = 1e3f;
+    def.rest_density = 1e6f;
+    def.stiffness = SPH_MAX_SPEED * SPH_MAX_SPEED;
+    def.sound_speed = SPH_MAX_SPEED;
+    def.max_speed = SPH_MAX_SPEED;
+    def.viscosity = def.surface_tension = def.adhesion = 1e6f;
+    def.gravity[2] = -1e4f;
+    def.gravity[1] = 0.0f;
+    def.background_pressure = 1e12f;
+    for (int a = 0; a < 3; ++a) {
+        def.domain_min[a] = -SPH_MAX_COORDINATE;
+        def.domain_max[a] = SPH_MAX_COORDINATE;
+    }
+    sph_world *w = make_world(&def);
+    assert_int_equal(log.count, 0);
+    sph_world_destroy(w);
 }
 
 static void test_create_invalid_rest_density(void **state)
@@ -549,6 +609,72 @@ static void test_add_particles_nonfinite_velocity(void **state)
     }
 }
 
+/* A finite but absurd speed (FLT_MAX, 1e30, or just over SPH_MAX_SPEED) is
+ * refused at the door with the particle named: accepted, it made every later
+ * step fail with SPH_ERR_NUMERICAL (the rollback restored it each time). */
+static void test_add_particles_absurd_velocity(void **state)
+{
+    fixture *f = (fixture *)*state;
+    const float bad[] = {FLT_MAX, -1e30f, SPH_MAX_SPEED * 1.01f};
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; ++k) {
+        float pos[6], vel[6];
+        for (int i = 0; i < 3; ++i) {
+            pos[2 * i] = 0.1f + 0.02f * (float)i;
+            pos[2 * i + 1] = 0.3f;
+            vel[2 * i] = 1.0f;
+            vel[2 * i + 1] = -1.0f;
+        }
+        vel[2 * 2 + 1] = bad[k]; /* particle 2 */
+        int b = f->log.count;
+        expect_refused(f, sph_world_add_particles(f->w, 3, pos, vel, NULL), SPH_ERR_INVALID_PARAMETER, b);
+        if (!strstr(f->log.last, "particle 2")) fail_msg("log \"%s\" does not name particle 2", f->log.last);
+    }
+    const float lo[3] = {0.25f, 0.25f, 0}, hi[3] = {0.3f, 0.3f, 0}, fast[3] = {1e30f, 0, 0};
+    int b = f->log.count;
+    expect_refused(f, sph_world_add_box(f->w, lo, hi, fast, NULL), SPH_ERR_INVALID_PARAMETER, b);
+    /* SPH_MAX_SPEED itself is taken (and clamped to the guard): the world steps on */
+    const float pos[2] = {0.3f, 0.3f}, vel[2] = {0.0f, SPH_MAX_SPEED};
+    assert_int_equal(sph_world_add_particles(f->w, 1, pos, vel, NULL), SPH_OK);
+    for (int s = 0; s < 3; ++s) assert_int_equal(sph_world_step(f->w, 1.0f / 120.0f), SPH_OK);
+}
+
+/* Bodies: a linear speed over SPH_MAX_SPEED or an angular one over
+ * SPH_MAX_ANGULAR_SPEED, in the def or set later, is refused and the body
+ * keeps its velocity. */
+static void test_body_absurd_velocity(void **state)
+{
+    fixture *f = (fixture *)*state;
+    sph_body_def bd = sph_body_def_default();
+    bd.position[0] = 0.3f;
+    bd.position[1] = 0.3f;
+    bd.half_extents[0] = bd.half_extents[1] = 0.03f;
+    int b = f->log.count;
+    bd.linear_velocity[0] = 1e30f;
+    expect_refused(f, sph_world_add_body(f->w, &bd, NULL), SPH_ERR_INVALID_PARAMETER, b);
+    bd.linear_velocity[0] = 0.0f;
+    bd.angular_velocity[0] = -1e30f;
+    b = f->log.count;
+    expect_refused(f, sph_world_add_body(f->w, &bd, NULL), SPH_ERR_INVALID_PARAMETER, b);
+    bd.angular_velocity[0] = 0.0f;
+    bd.linear_velocity[1] = 0.5f;
+    sph_body_id id = 0;
+    assert_int_equal(sph_world_add_body(f->w, &bd, &id), SPH_OK);
+    const float huge[3] = {FLT_MAX, 0, 0}, over[3] = {SPH_MAX_ANGULAR_SPEED * 1.01f, 0, 0};
+    b = f->log.count;
+    assert_int_equal(sph_body_set_velocity(f->w, id, huge, NULL), SPH_ERR_INVALID_PARAMETER);
+    assert_int_equal(sph_body_set_velocity(f->w, id, NULL, huge), SPH_ERR_INVALID_PARAMETER);
+    assert_int_equal(sph_body_set_velocity(f->w, id, NULL, over), SPH_ERR_INVALID_PARAMETER);
+    assert_int_equal(f->log.count, b + 3);
+    assert_non_null(strstr(f->log.last, "angular"));
+    /* the body still moves at 0.5 m/s up, as before */
+    float p0[3], p1[3];
+    assert_int_equal(sph_body_get_transform(f->w, id, p0, NULL), SPH_OK);
+    assert_int_equal(sph_world_step(f->w, 0.01f), SPH_OK);
+    assert_int_equal(sph_body_get_transform(f->w, id, p1, NULL), SPH_OK);
+    assert_true(fabsf(p1[0] - p0[0]) < 1e-6f);
+    assert_true(fabsf(p1[1] - p0[1] - 0.005f) < 1e-5f);
+}
+
 static void test_add_box_invalid(void **state)
 {
     fixture *f = (fixture *)*state;
@@ -763,21 +889,22 @@ static void test_step_removes_out_of_domain(void **state)
 static void test_step_numerical_rolls_back(void **state)
 {
     fixture *f = (fixture *)*state;
-    /* a finite velocity whose square overflows float (1e60): the step must
-     * fail and restore the world */
-    const float pos[2] = {0.7f, 0.7f}, vel[2] = {1e30f, 0.0f};
-    assert_int_equal(sph_world_add_particles(f->w, 1, pos, vel, NULL), SPH_OK);
+    /* a NaN inside the world (planted: the API refuses any input that could
+     * make one): the step must fail and restore the world */
+    const float pos[2] = {0.7f, 0.7f};
+    assert_int_equal(sph_world_add_particles(f->w, 1, pos, NULL, NULL), SPH_OK);
+    test_poison_last_particle(f->w);
     take_snapshot(f->w, &f->before);
     int b = f->log.count;
     expect_refused(f, sph_world_step(f->w, 1.0f / 60.0f), SPH_ERR_NUMERICAL, b);
 }
 
-/* With the default guard the same input is slowed to the speed of sound
- * instead: no NaN, the step succeeds and the clamp is counted. */
+/* A speed over the guard (c0 = 31.6 m/s here) but within SPH_MAX_SPEED is
+ * slowed to the speed of sound: the step succeeds and the clamp is counted. */
 static void test_speed_guard_clamps(void **state)
 {
     fixture *f = (fixture *)*state;
-    const float pos[2] = {0.3f, 0.3f}, vel[2] = {1e30f, 0.0f};
+    const float pos[2] = {0.3f, 0.3f}, vel[2] = {1e3f, 0.0f};
     assert_int_equal(sph_world_add_particles(f->w, 1, pos, vel, NULL), SPH_OK);
     assert_int_equal(sph_world_step(f->w, 1.0f / 60.0f), SPH_OK);
     sph_stats s;
@@ -1325,6 +1452,7 @@ int main(void)
         cmocka_unit_test(test_create_invalid_dim),
         cmocka_unit_test(test_create_invalid_spacing),
         cmocka_unit_test(test_create_invalid_rest_density),
+        cmocka_unit_test(test_create_absurd_parameters),
         cmocka_unit_test(test_create_invalid_smoothing_radius),
         cmocka_unit_test(test_create_invalid_xsph),
         cmocka_unit_test(test_quality_presets),
@@ -1336,6 +1464,8 @@ int main(void)
         FX(test_null_arguments),
         FX(test_add_particles_nonfinite_position),
         FX(test_add_particles_nonfinite_velocity),
+        FX(test_add_particles_absurd_velocity),
+        FX(test_body_absurd_velocity),
         FX(test_add_box_invalid),
         FX(test_add_boundary_box_invalid),
         FX(test_add_particles_capacity_exceeded),
@@ -1344,8 +1474,7 @@ int main(void)
         cmocka_unit_test(test_boundary_capacity_zero),
         FX(test_add_outside_domain),
         FX(test_step_removes_out_of_domain),
-        cmocka_unit_test_setup_teardown(test_step_numerical_rolls_back, fixture_setup_unguarded,
-                                        fixture_teardown),
+        FX(test_step_numerical_rolls_back),
         FX(test_speed_guard_clamps),
         FX(test_remove_unknown_id),
         FX(test_remove_keeps_ids_stable),

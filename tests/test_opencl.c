@@ -24,6 +24,7 @@
 #ifdef SPH_HAVE_OPENCL
 #include "sph_opencl_internal.h"
 #endif
+#include "test_poison.h"
 
 static char skip_reason[512];
 
@@ -61,7 +62,6 @@ static int opencl_missing(void)
     } while (0)
 
 /* A small dam break: a fluid column in a closed tank. */
-static float make_dam_max_speed = 0.0f; /* 0: the default guard */
 static sph_solver make_dam_solver = SPH_SOLVER_WCSPH;
 static sph_kernel make_dam_kernel = SPH_KERNEL_WENDLAND_C2; /* the default def's */
 /* Effect strengths of the parity scenes: well above the defaults (1 and 1),
@@ -72,7 +72,6 @@ static const float parity_gamma = 5.0f, parity_beta = 50.0f;
 static sph_world *make_dam(int dim, sph_backend backend, uint32_t effects, float dx, test_log *log)
 {
     sph_world_def def = test_def(dim, log);
-    def.max_speed = make_dam_max_speed;
     def.solver = make_dam_solver;
     def.kernel = make_dam_kernel;
     def.backend = backend;
@@ -543,12 +542,11 @@ static void test_rollback(void **state)
     (void)state;
     REQUIRE_OPENCL();
     test_log log;
-    make_dam_max_speed = 3.0e38f; /* the speed guard off, or it would tame the bad particle */
     sph_world *w = make_dam(2, SPH_BACKEND_OPENCL, SPH_EFFECT_VISCOSITY, 0.02f, &log);
-    make_dam_max_speed = 0.0f;
     assert_int_equal(sph_world_step(w, 0.01f), SPH_OK);
-    const float pos[2] = {0.7f, 0.4f}, vel[2] = {1e30f, 0.0f}; /* |v|^2 overflows */
-    assert_int_equal(sph_world_add_particles(w, 1, pos, vel, NULL), SPH_OK);
+    const float pos[2] = {0.7f, 0.4f};
+    assert_int_equal(sph_world_add_particles(w, 1, pos, NULL, NULL), SPH_OK);
+    test_poison_last_particle(w); /* a NaN: the API refuses any input that could make one */
     fields before, after;
     read_fields(w, &before);
     assert_int_equal(sph_world_step(w, 0.01f), SPH_ERR_NUMERICAL);
@@ -834,16 +832,15 @@ static void test_rollback_with_bodies(void **state)
     REQUIRE_OPENCL();
     test_log la, lb;
     sph_body_id ids[2][2];
-    make_dam_max_speed = 3.0e38f; /* the speed guard off, or it would tame the bad particle */
     sph_world *w[2] = {make_body_dam(2, SPH_BACKEND_SCALAR, SPH_EFFECT_VISCOSITY, 1.0f, ids[0], &la),
                        make_body_dam(2, SPH_BACKEND_OPENCL, SPH_EFFECT_VISCOSITY, 1.0f, ids[1], &lb)};
-    make_dam_max_speed = 0.0f;
     for (int k = 0; k < 2; ++k) {
         for (int s = 0; s < 30; ++s) assert_int_equal(sph_world_step(w[k], 1.0f / 1000.0f), SPH_OK);
         float p0[3], q0[4], p1[3], q1[4];
         assert_int_equal(sph_body_get_transform(w[k], ids[k][1], p0, q0), SPH_OK);
-        const float pos[2] = {0.7f, 0.4f}, vel[2] = {1e30f, 0.0f}; /* |v|^2 overflows */
-        assert_int_equal(sph_world_add_particles(w[k], 1, pos, vel, NULL), SPH_OK);
+        const float pos[2] = {0.7f, 0.4f};
+        assert_int_equal(sph_world_add_particles(w[k], 1, pos, NULL, NULL), SPH_OK);
+        test_poison_last_particle(w[k]); /* a NaN, as in test_rollback */
         fields before, after;
         read_fields(w[k], &before);
         assert_int_equal(sph_world_step(w[k], 1.0f / 1000.0f), SPH_ERR_NUMERICAL);

@@ -10,6 +10,7 @@
 #include <math.h>
 
 #include "../bench/koshizuka_oka.h" /* the dam-break reference, as test_dam_break */
+#include "test_poison.h"
 
 static int verbose(void) { return getenv("SPH_TEST_VERBOSE") != NULL; }
 
@@ -341,7 +342,6 @@ static void test_nan_rolls_back(void **state)
     def = test_def(2, &log);
     def.backend = SPH_BACKEND_SCALAR;
     def.solver = SPH_SOLVER_DFSPH;
-    def.max_speed = 1e38f; /* no guard: let the overflow through */
     sph_world *w = NULL;
     assert_int_equal(sph_world_create(&def, &w), SPH_OK);
     const float lo[3] = {0.2f, 0.2f, 0}, hi[3] = {0.4f, 0.4f, 0};
@@ -352,8 +352,9 @@ static void test_nan_rolls_back(void **state)
     q.capacity = CAP;
     uint32_t n0 = 0, n1 = 0;
     assert_int_equal(sph_world_query(w, &q, &n0), SPH_OK);
-    const float pos[2] = {0.7f, 0.7f}, vel[2] = {1e30f, 0.0f}; /* |v|^2 overflows float */
-    assert_int_equal(sph_world_add_particles(w, 1, pos, vel, NULL), SPH_OK);
+    const float pos[2] = {0.7f, 0.7f};
+    assert_int_equal(sph_world_add_particles(w, 1, pos, NULL, NULL), SPH_OK);
+    test_poison_last_particle(w); /* a NaN: the API refuses any input that could make one */
     assert_int_equal(sph_world_query(w, &q, &n0), SPH_OK);
     const int before = log.count;
     assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_ERR_NUMERICAL);

@@ -649,11 +649,19 @@ SPH_API sph_status sph_world_query_boundary(const sph_world *w, float *out_posit
 /// little-endian format (src/sph_snapshot.c). With buffer NULL or capacity too
 /// small: SPH_ERR_BUFFER_TOO_SMALL and *out_size = the bytes needed.
 SPH_API sph_status sph_world_save(const sph_world *w, void *buffer, size_t capacity, size_t *out_size);
-/// Replaces the world's particles and boundary with a snapshot's. The world
-/// must have the same dim, kernel, spacing, smoothing radius and rest density
-/// and enough capacity (else SPH_ERR_SNAPSHOT_MISMATCH). A truncated or
-/// corrupted snapshot gives SPH_ERR_SNAPSHOT_CORRUPT; on any error the world
-/// is unchanged. A loaded world steps bitwise like the one saved.
+/// Replaces the world's particles and static boundary with a snapshot's
+/// (the world's bodies stay). The world must have the same dim, kernel,
+/// spacing, smoothing radius and rest density and enough capacity
+/// (particle_capacity and boundary_capacity for the snapshot's particles
+/// and static samples), else SPH_ERR_SNAPSHOT_MISMATCH; every other def field
+/// (stiffness, gravity, effects, solver, backend...) may differ, and the
+/// loaded state then steps under the loading world's. A truncated or
+/// corrupted snapshot, or one holding what no world holds (NaN or Inf, a
+/// coordinate beyond +-SPH_MAX_COORDINATE, a speed over 1000 *
+/// SPH_MAX_SPEED, a negative simulated time), gives SPH_ERR_SNAPSHOT_CORRUPT
+/// with the reason logged. The whole snapshot is checked before anything is
+/// written: on any error the world is unchanged. A loaded world steps
+/// bitwise like the one saved (with the same def).
 SPH_API sph_status sph_world_load(sph_world *w, const void *buffer, size_t size);
 
 /// The passes of a step, for timing. Only passes in the world's pipeline run,

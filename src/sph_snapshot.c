@@ -25,6 +25,11 @@
 #define SNAP_MAGIC 0x53485053u
 #define SNAP_VERSION 1u
 #define SNAP_HEADER (4 * 10 + 8 * 4)
+/* A loaded speed above this is absurd, not a world's: every world's speed
+ * guard is at most SPH_MAX_SPEED (a body's push can add its own speed on
+ * top for a substep, hence the wide margin). Its square stays far inside
+ * float, so the step cannot overflow on it. */
+#define SNAP_MAX_SPEED (1000.0 * (double)SPH_MAX_SPEED)
 
 static uint32_t crc32_update(uint32_t crc, const unsigned char *p, size_t n)
 {
@@ -178,26 +183,45 @@ sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
                         (unsigned)n, (unsigned)nb);
     const uint64_t steps = get_u64(&rd), removed = get_u64(&rd), clamped = get_u64(&rd);
     const double sim_time = get_f64(&rd);
+    if (!isfinite(sim_time) || sim_time < 0.0)
+        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "simulated time %g is not finite and >= 0",
+                        sim_time);
     const size_t d = dim;
-    /* validate the body in place before touching the world */
+    /* Everything is validated in place before the world is touched: a
+     * failed load leaves it as it was, scratch arrays included. Values a
+     * world never holds are refused too (a speed of FLT_MAX would make every
+     * later step fail): positions inside +-SPH_MAX_COORDINATE (every
+     * domain is), speeds up to SNAP_MAX_SPEED. */
     reader body = rd;
     for (uint32_t s = 0; s < n; ++s) {
         const uint32_t id = get_u32(&body);
         if (id >= next_id)
-            return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "id %u >= next id", (unsigned)id);
-        for (size_t k = 0; k < 2 * d + 2; ++k)
-            if (!isfinite(get_f32(&body)))
-                return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "non-finite particle data");
+            return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "particle %u: id %u >= next id",
+                            (unsigned)s, (unsigned)id);
+        float f[2 * 3 + 2]; /* x, v, rho, p */
+        for (size_t k = 0; k < 2 * d + 2; ++k) f[k] = get_f32(&body);
+        if (!sph_all_finite(f, 2 * d + 2))
+            return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "particle %u: non-finite data",
+                            (unsigned)s);
+        for (size_t k = 0; k < d; ++k)
+            if (!(fabsf(f[k]) <= SPH_MAX_COORDINATE))
+                return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn,
+                                "particle %u: coordinate %g beyond +-SPH_MAX_COORDINATE (%g m)", (unsigned)s,
+                                (double)f[k], (double)SPH_MAX_COORDINATE);
+        if (!(sph_norm(f + d, d) <= SNAP_MAX_SPEED))
+            return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn,
+                            "particle %u: speed %g m/s is absurd (> %g)", (unsigned)s, sph_norm(f + d, d),
+                            SNAP_MAX_SPEED);
     }
-    memset(w->slot_map, 0, (size_t)w->cap * sizeof(uint32_t));
+    /* Ranks: slots below n whose ids strictly ascend, so no slot repeats
+     * (it would repeat its id) and n of them are a permutation. */
     const unsigned char *ids_base = rd.p;
     const size_t rec = 4u * (1u + 2u * d + 2u);
     uint32_t prev_id = 0;
     for (uint32_t r = 0; r < n; ++r) {
         const uint32_t slot = get_u32(&body);
-        if (slot >= n || w->slot_map[slot])
+        if (slot >= n)
             return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "rank table is not a permutation");
-        w->slot_map[slot] = 1; /* scratch: slot seen */
         reader idr = {ids_base + rec * slot};
         const uint32_t id = get_u32(&idr);
         if (r > 0 && id <= prev_id)
@@ -208,7 +232,10 @@ sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
         if (!isfinite(get_f32(&body)))
             return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "non-finite boundary sample");
 
-    /* valid: replace the world's state */
+    /* valid: replace the world's state. A device backend's host arrays are
+     * a cache: fill it first, or the upload below (host_changed) would
+     * fetch the device's old particles over the loaded ones. */
+    sph_backend_sync_to_host(w, SPH_FIELD_ALL);
     for (uint32_t s = 0; s < n; ++s) {
         w->id[s] = get_u32(&rd);
         for (size_t k = 0; k < d; ++k) w->x[d * s + k] = get_f32(&rd);

@@ -10,6 +10,7 @@
 #include <math.h>
 
 #include "../bench/koshizuka_oka.h" /* the dam-break reference, as test_dam_break */
+#include "test_poison.h"
 
 static int verbose(void) { return getenv("SPH_TEST_VERBOSE") != NULL; }
 
@@ -341,7 +342,6 @@ static void test_nan_rolls_back(void **state)
     def = test_def(2, &log);
     def.backend = SPH_BACKEND_SCALAR;
     def.solver = SPH_SOLVER_DFSPH;
-    def.max_speed = 1e38f; /* no guard: let the overflow through */
     sph_world *w = NULL;
     assert_int_equal(sph_world_create(&def, &w), SPH_OK);
     const float lo[3] = {0.2f, 0.2f, 0}, hi[3] = {0.4f, 0.4f, 0};
@@ -352,8 +352,9 @@ static void test_nan_rolls_back(void **state)
     q.capacity = CAP;
     uint32_t n0 = 0, n1 = 0;
     assert_int_equal(sph_world_query(w, &q, &n0), SPH_OK);
-    const float pos[2] = {0.7f, 0.7f}, vel[2] = {1e30f, 0.0f}; /* |v|^2 overflows float */
-    assert_int_equal(sph_world_add_particles(w, 1, pos, vel, NULL), SPH_OK);
+    const float pos[2] = {0.7f, 0.7f};
+    assert_int_equal(sph_world_add_particles(w, 1, pos, NULL, NULL), SPH_OK);
+    test_poison_last_particle(w); /* a NaN: the API refuses any input that could make one */
     assert_int_equal(sph_world_query(w, &q, &n0), SPH_OK);
     const int before = log.count;
     assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_ERR_NUMERICAL);
@@ -439,17 +440,25 @@ static void test_opencl_runs_dfsph(void **state)
     sph_world_destroy(w);
 }
 
-/* A WCSPH world owns no solver memory and runs no solver pass. */
+/* A WCSPH world owns no solver memory and runs no solver pass. A DFSPH
+ * world owns 4 floats per particle, and where it can hold bodies the
+ * solves' reaction sums (dim floats per boundary sample), made at create. */
 static void test_pipeline_and_memory(void **state)
 {
     (void)state;
     sph_world_def d = sph_world_def_default();
     d.particle_capacity = 1000;
-    sph_world *c = NULL, *f = NULL;
+    d.body_capacity = 0;
+    sph_world *c = NULL, *f = NULL, *fb = NULL;
     assert_int_equal(sph_world_create(&d, &c), SPH_OK);
     d.solver = SPH_SOLVER_DFSPH;
     assert_int_equal(sph_world_create(&d, &f), SPH_OK);
     assert_int_equal(sph_world_memory_bytes(f) - sph_world_memory_bytes(c), 4 * 1000 * sizeof(float));
+    d.body_capacity = 1; /* the body table is one slot either way */
+    assert_int_equal(sph_world_create(&d, &fb), SPH_OK);
+    assert_int_equal(sph_world_memory_bytes(fb) - sph_world_memory_bytes(f),
+                     (size_t)(d.boundary_capacity + d.body_sample_capacity) * 2 * sizeof(float));
+    sph_world_destroy(fb);
     sph_stats sc, sf;
     sph_world_get_stats(c, &sc);
     sph_world_get_stats(f, &sf);

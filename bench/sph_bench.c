@@ -15,9 +15,14 @@
  *
  * --frames F switches from fixed one-substep steps to real time: every run
  * steps F frames of 1/60 s with the substeps its solver needs (no cap),
- * alternating frame by frame, and prints the median wall time per
- * simulated second over the frames and the worst density error seen; this
- * is how WCSPH and DFSPH compare, since their substeps differ tenfold.
+ * alternating frame by frame, and prints per run the wall ms per 1/60 s
+ * frame (median, p95, max), substeps a frame and iterations a substep, the
+ * worst and median-frame density error, the depth at the end (twice the
+ * mean height, against the tank's floor area: run 300 frames and more for
+ * a settled depth) and the particles lost (removed or outside the tank);
+ * with --json one line per run with those as ms_per_frame_median,
+ * settled_depth_error, lost, ... --solver wcsph,dfsph,pbf compares the
+ * solvers frame for frame.
  *
  * --backend takes a comma list (scalar,simd,opencl,...) and --threads too
  * (1,2): one run per backend and thread count (the scalar path runs once, on
@@ -250,24 +255,58 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
             iters[b] += s.density_iterations + s.divergence_iterations;
         }
     for (int b = 0; b < nb; ++b) {
+        /* per frame: t holds wall s per simulated s; ms per 1/60 s frame is t * frame * 1e3 */
+        double *ms = (double *)malloc(sizeof(double) * (size_t)frames);
+        for (int f = 0; f < frames; ++f) ms[f] = 1e3 * t[b][f] * frame;
+        qsort(ms, (size_t)frames, sizeof *ms, cmp_double);
+        const double ms_med = median(ms, frames), ms_p95 = ms[(int)(0.95 * (frames - 1))],
+                     ms_max = ms[frames - 1];
+        free(ms);
         med[b] = median(t[b], frames);
         med_err[b] = median(e[b], frames);
+        /* the depth now (twice the mean height: a settled layer is uniform)
+         * against the tank's floor area; lost = removed or outside the tank */
+        sph_stats s;
+        sph_world_get_stats(w[b], &s);
+        const uint32_t cnt = s.particle_count;
+        float *x = (float *)malloc(sizeof(float) * 3 * (cnt ? cnt : 1));
+        sph_query q = {0};
+        q.positions = x;
+        q.capacity = cnt;
+        uint32_t got = 0;
+        sph_world_query(w[b], &q, &got);
+        const double L = 0.5, dx = sph_world_smoothing_radius(w[b]) / 2.1;
+        double ysum = 0.0;
+        uint32_t outside = 0;
+        for (uint32_t i = 0; i < got; ++i) {
+            const float *p = x + sc->dim * i;
+            ysum += p[1];
+            outside += p[0] < -dx || p[0] > 4 * L + dx || p[1] < -dx || p[1] > 3 * L + dx;
+        }
+        free(x);
+        const double depth = got ? 2.0 * ysum / got : 0.0;
+        const double ideal = (double)count[b] * pow(dx, sc->dim) / (4 * L * (sc->dim == 3 ? 0.5 * L : 1.0));
+        const uint64_t lost = s.removed_out_of_domain + outside;
         if (json)
             printf(
                 "{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"solver\":\"%s\",\"threads\":%d,"
-                "\"frames\":%d,\"wall_s_per_sim_s\":%.4f,\"substeps_per_sim_s\":%.1f,"
-                "\"solver_iterations_per_substep\":%.2f,\"max_density_error\":%.5f,"
-                "\"median_frame_density_error\":%.5f}\n",
+                "\"frames\":%d,\"ms_per_frame_median\":%.3f,\"ms_per_frame_p95\":%.3f,\"ms_per_frame_max\":%."
+                "3f,"
+                "\"substeps_per_frame\":%.2f,\"iterations_per_substep\":%.2f,\"realtime_factor\":%.3f,"
+                "\"wall_s_per_sim_s\":%.4f,\"max_density_error\":%.5f,\"median_frame_density_error\":%.5f,"
+                "\"settled_depth\":%.4f,\"ideal_depth\":%.4f,\"settled_depth_error\":%.4f,\"lost\":%llu}\n",
                 sc->name, sc->dim, (unsigned)count[b], be_name[b], solver_name(sol[b]), thr[b], frames,
-                med[b], (double)substeps[b] / (frames * frame), (double)iters[b] / (double)substeps[b],
-                (double)max_err[b], med_err[b]);
+                ms_med, ms_p95, ms_max, (double)substeps[b] / frames, (double)iters[b] / (double)substeps[b],
+                1.0 / med[b], med[b], (double)max_err[b], med_err[b], depth, ideal, depth / ideal - 1.0,
+                (unsigned long long)lost);
         else
-            printf("%-7s %-7s %-5s T%d n %7u  %8.3f s wall per simulated s (median of %d frames)  %7.0f "
-                   "substeps/s  %5.1f solver iterations/substep  density error %.2f%% worst, %.2f%% median "
-                   "frame\n",
-                   sc->name, be_name[b], solver_name(sol[b]), thr[b], (unsigned)count[b], med[b], frames,
-                   (double)substeps[b] / (frames * frame), (double)iters[b] / (double)substeps[b],
-                   100.0 * (double)max_err[b], 100.0 * med_err[b]);
+            printf("%-7s %-7s %-5s T%d n %7u  %8.2f ms a 1/60 s frame (median of %d; p95 %.2f, max %.2f)  "
+                   "%6.1f substeps/frame  %5.1f iterations/substep  density error %.2f%% worst, %.2f%% "
+                   "median frame  depth %.4f m (ideal %.4f, %+.1f%%)  lost %llu\n",
+                   sc->name, be_name[b], solver_name(sol[b]), thr[b], (unsigned)count[b], ms_med, frames,
+                   ms_p95, ms_max, (double)substeps[b] / frames, (double)iters[b] / (double)substeps[b],
+                   100.0 * (double)max_err[b], 100.0 * med_err[b], depth, ideal,
+                   100.0 * (depth / ideal - 1.0), (unsigned long long)lost);
     }
     for (int b = 1; b < nb; ++b) {
         if (json)

@@ -797,9 +797,11 @@ typedef struct sph_stats {
     /// Particle-substeps whose predicted step was cut to the displacement
     /// limit (a support radius) or stopped short of a wall sample, last step.
     uint32_t displacement_limited;
-    /// With def.frame_budget_ms: the substeps and iterations per substep the
-    /// budget chose for the next step (0 without a budget).
-    uint32_t budget_substeps, budget_iterations;
+    /// With def.frame_budget_ms: the substeps the budget chose for the next
+    /// step (0 without a budget).
+    uint32_t budget_substeps;
+    /// With def.frame_budget_ms: the iterations per substep it chose (0 without).
+    uint32_t budget_iterations;
     /// Wall time of the last sph_world_step, ms (every solver).
     float step_ms;
     /// Seconds spent in each pass during the last step (0 for passes not in

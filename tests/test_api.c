@@ -1342,8 +1342,12 @@ static void test_stats_substep_cap(void **state)
     assert_float_equal(st.dt_dropped + st.dt_substep, dt, 1e-6);
     assert_float_equal(st.simulated_time, st.dt_substep, 1e-6);
     assert_int_equal(st.steps, 1);
-    /* hitting the cap is not an error */
-    assert_int_equal(log.count, 0);
+    /* hitting the cap is not an error: one warning per world (the game hears
+     * of its slow motion), then stats only */
+    assert_int_equal(log.count, 1);
+    assert_int_equal(log.last_level, SPH_LOG_WARN);
+    assert_int_equal(sph_world_step(w, dt), SPH_OK);
+    assert_int_equal(log.count, 1);
     /* a dt below every limit (CFL ~2.5e-4 s here) clears the flag */
     assert_int_equal(sph_world_step(w, 1e-4f), SPH_OK);
     assert_int_equal(sph_world_get_stats(w, &st), SPH_OK);

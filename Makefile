@@ -196,11 +196,6 @@ TEST_EXTRA ?= 1
 TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 TESTS_LONG_FIRST = test_bodies test_opencl test_solver test_hydrostatic test_viscous_flows test_surface_tension \
 	test_stability test_periodic test_dam_break
-# The stability cases SPH_SOLVER_PBF does not pass yet (README, "Pressure
-# solvers"): 200 coincident particles, a block overlapping a block, a 20 m/s
-# 3D jet into a one-sample wall, and on SIMD the churn at capacity.
-PBF_OPEN_CASES = test_coincident_particles test_overlapping_block test_fast_jet_into_thin_wall \
-	test_effects_toggled_and_churn_at_capacity
 RUN_TESTS = $(filter-out $(SKIP_TESTS:%=$(BUILD)/tests/%),$(TEST_BINS) $(BOX2D_BINS))
 test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop \
 	  $(BUILD)/tests/fuzz_replay $(BUILD)/sph_accuracy
@@ -212,8 +207,8 @@ test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/m
 	  $${CXX:-c++} -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp || fail=1; \
 	echo "== running the test jobs, $(TEST_JOBS) at a time (tests/run_tests.sh; each job's output follows when all end)"; \
 	{ if [ "$(TEST_EXTRA)" = 1 ]; then echo "stability_suite_with_dfsph SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability"; \
-	    echo "stability_suite_with_pbf SPH_TEST_SOLVER=pbf SPH_TEST_SKIP='$(PBF_OPEN_CASES)' $(BUILD)/tests/test_stability"; \
-	    echo "stability_suite_on_simd_with_pbf SPH_TEST_BACKEND=simd SPH_TEST_SOLVER=pbf SPH_TEST_SKIP='$(PBF_OPEN_CASES)' $(BUILD)/tests/test_stability"; fi; \
+	    echo "stability_suite_with_pbf SPH_TEST_SOLVER=pbf $(BUILD)/tests/test_stability"; \
+	    echo "stability_suite_on_simd_with_pbf SPH_TEST_BACKEND=simd SPH_TEST_SOLVER=pbf $(BUILD)/tests/test_stability"; fi; \
 	  if [ "$(TEST_EXTRA)$(OPENCL)" = 11 ]; then \
 	    echo "stability_suite_on_opencl_with_dfsph SPH_TEST_BACKEND=opencl SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability"; \
 	    echo "test_bodies_dfsph_cases_on_opencl SPH_TEST_BACKEND=opencl SPH_TEST_FILTER='test_dfsph*' $(BUILD)/tests/test_bodies"; fi; \

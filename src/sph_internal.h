@@ -459,6 +459,7 @@ float sph_pbf_substep_dt(sph_world *w, float vmax2);
 int sph_pbf_predict_particle(const sph_world *w, float *x, float *v, float dt, int dim, int near_wall);
 void sph_pbf_solve_begin(sph_world *w);
 int sph_pbf_warm_lambda(sph_world *w, uint32_t i0, uint32_t i1);
+uint32_t sph_pbf_apply_dp(sph_world *w, uint32_t i0, uint32_t i1, float inv_dt);
 void sph_pbf_apply_particle(const sph_world *w, uint32_t i, float dt, int dim, float *out_v2, uint32_t *cut,
                             uint32_t *clamped, sph_world *book);
 float sph_pbf_max_accel2(const sph_world *w, uint32_t i0, uint32_t i1);

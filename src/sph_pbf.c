@@ -122,17 +122,20 @@ float sph_pbf_substep_dt(sph_world *w, float vmax2)
 }
 
 /* The continuous wall test of a move from x by step (|step|^2 = len2):
- * the fraction t of it to the first point within
- * 3/4 spacing of a boundary sample (1 when there is none), walked in 0.4
- * spacings (2D) or 0.2 (3D). A particle starts each substep at least 3/4
- * spacing from every sample (the apply pass's collision), and a move
- * shorter than the walk's step cannot get past the middle of that margin
- * around a wall (0.25 spacings from its surface at the thinnest, between
- * 2 x 2 samples of a 3D face; 0.56 in 2D); samples can be
- * in reach only when the density pass saw one within h (near_wall), with
+ * the fraction t of it that may be taken (1: all). The move is walked in
+ * 0.4 spacings (2D) or 0.2 (3D). From outside the 3/4-spacing margin
+ * around the samples (where the apply pass's collision leaves particles)
+ * it stops at the first point inside it, which those steps keep on the
+ * near side of the wall: the margin is 0.25 spacings thick on each side of
+ * a 3D face between 2 x 2 samples, 0.56 in 2D between 2; the collision
+ * then removes the velocity into the wall. From inside the margin (a
+ * particle pressed against a wall) it stops before the first point closer
+ * to a sample than the start: a 20 m/s 3D jet got 4 of 125 particles
+ * through the middle of a face in small moves otherwise. Samples can be in
+ * reach only when the density pass saw one within h (near_wall), with
  * bodies (their samples move), or when the move is longer than the margin
  * h - 3/4 spacing less what the solve moved the particle since (the apply
- * pass sets near_wall when that was more than a quarter of the margin). Stopping at the first contact, where the collision takes over,
+ * pass sets near_wall when that was more than a quarter of the margin). So
  * no move crosses a thin wall or a gap between samples. */
 float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, float len2, int dim,
                         int near_wall)
@@ -144,22 +147,34 @@ float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, f
      * on the near side of the wall: that margin is 0.25 spacings thick on
      * each side of a 3D face between 2 x 2 samples, 0.56 in 2D between 2 */
     const float lwalk = (dim == 3 ? 0.2f : 0.4f) * w->dx;
-    if (!w->nb || len2 < lwalk * lwalk || !(near_wall || w->body_live || !(len2 < margin * margin)))
-        return 1.0f;
-    const int count = (int)ceilf(sqrtf(len2) / lwalk);
-    const float rc2 = rc * rc;
+    if (!w->nb || !(len2 > 0.0f) || !(near_wall || w->body_live || !(len2 < margin * margin))) return 1.0f;
+    /* where the move starts: inside the margin already (pressed against a
+     * wall), any move that brings it closer to a sample may take it through
+     * the thin middle of the margin, so such a particle may only move where
+     * it gets no closer; outside, a move shorter than the walk's step
+     * cannot reach that middle */
+    float d0 = rc * rc;
+    const float p0[3] = {x[0], x[1], dim == 3 ? x[2] : 0.0f};
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p0, rc * rc, {
+        (void)dx;
+        (void)j;
+        if (r2 < d0) d0 = r2;
+    });
+    const int inside = d0 < rc * rc;
+    if (!inside && len2 < lwalk * lwalk) return 1.0f;
+    const int count = (int)ceilf(sqrtf(len2) / lwalk) > 1 ? (int)ceilf(sqrtf(len2) / lwalk) : 1;
     for (int q = 1; q <= count; ++q) {
         const float t = (float)q / (float)count;
         float p[3] = {x[0], x[1], dim == 3 ? x[2] : 0.0f};
         for (int k = 0; k < dim; ++k) p[k] += t * step[k];
         int hit = 0;
-        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p, rc2, {
+        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p, d0, {
             (void)dx;
-            (void)r2;
             (void)j;
+            (void)r2;
             hit = 1;
         });
-        if (hit) return t;
+        if (hit) return inside ? (float)(q - 1) / (float)count : t;
     }
     return 1.0f;
 }
@@ -369,13 +384,40 @@ static inline float accumulate(sph_world *w, uint32_t i, float dl)
     return change;
 }
 
-static void apply_dp(sph_world *w, float inv_dt)
+/* Most one Jacobi step may move a particle, in spacings (our addition, as
+ * DFSPH's DFSPH_MAX_CORRECTION): a block spawned over another (2 rho0)
+ * asks for corrections of a spacing at once, and their velocity dp / dt
+ * threw particles at the speed guard (31 m/s) and through a one-layer
+ * floor in the second frame; capped, such a block relaxes over a few
+ * frames. Ordinary flows stay far below it (gravity's share is g dt^2,
+ * 0.004 spacings a substep at 16k). Counted in stats.displacement_limited. */
+#define PBF_MAX_CORRECTION SPH_PBF_MAX_CORRECTION
+
+/* x += dp, v += dp / dt for particles [i0, i1), dp (in w->a) cut to
+ * PBF_MAX_CORRECTION spacings; returns how many were cut. */
+uint32_t sph_pbf_apply_dp(sph_world *w, uint32_t i0, uint32_t i1, float inv_dt)
 {
-    const size_t nd = (size_t)w->n * sph_dim(w);
-    for (size_t i = 0; i < nd; ++i) { /* Jacobi: every dp from the same positions */
-        w->x[i] += w->a[i];
-        w->v[i] += w->a[i] * inv_dt;
+    const int d = (int)sph_dim(w);
+    /* never below what gravity asks of one substep (twice g dt^2: the warm
+     * start carries a column's weight, a solve of one iteration all of it) */
+    const float *g = w->def.gravity, dt = 1.0f / inv_dt;
+    const float lim = PBF_MAX_CORRECTION * w->dx + 2.0f * sqrtf(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) * dt * dt;
+    uint32_t cut = 0;
+    for (uint32_t i = i0; i < i1; ++i) { /* Jacobi: every dp from the same positions */
+        float *dp = w->a + (size_t)d * i;
+        float l2 = 0.0f;
+        for (int k = 0; k < d; ++k) l2 += dp[k] * dp[k];
+        if (l2 > lim * lim) {
+            const float s = lim / sqrtf(l2);
+            for (int k = 0; k < d; ++k) dp[k] *= s;
+            ++cut;
+        }
+        for (int k = 0; k < d; ++k) {
+            w->x[(size_t)d * i + k] += dp[k];
+            w->v[(size_t)d * i + k] += dp[k] * inv_dt;
+        }
     }
+    return cut;
 }
 
 void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
@@ -386,7 +428,7 @@ void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
     sph_pbf_solve_begin(w);
     if (sph_pbf_warm_lambda(w, 0, w->n)) { /* the warm start's correction first */
         for (uint32_t i = 0; i < w->n; ++i) correction_one(w, w->pbf_lambda, i, 0, inv_dt2, w->a + d * i);
-        apply_dp(w, inv_dt);
+        info->displacement_limited += sph_pbf_apply_dp(w, 0, w->n, inv_dt);
     }
     double err_sum = 0.0;
     float err_max = 0.0f;
@@ -402,7 +444,7 @@ void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
             if (e > err_max) err_max = e;
         }
         for (uint32_t i = 0; i < w->n; ++i) correction_one(w, w->pbf_dl, i, 1, inv_dt2, w->a + d * i);
-        apply_dp(w, inv_dt);
+        info->displacement_limited += sph_pbf_apply_dp(w, 0, w->n, inv_dt);
     }
     const float to_p = -w->rho0 * inv_dt2;
     for (uint32_t i = 0; i < w->n; ++i) w->p[i] = to_p * w->pbf_lambda[i];

@@ -122,13 +122,14 @@ static void test_pbf_dam_break_front(void **state)
     sph_world_destroy(w);
 }
 
-/* 2D: a block at 10 m/s into a wall one sample thick, zero gravity, 1/60 s
- * frames: no particle ends behind the wall within its span. (3D is open:
- * 5 of 125 get through between the samples, docs/notes.md.) */
+/* 2D and 3D: a block at 10 m/s into a wall one sample thick, zero gravity,
+ * 1/60 s frames: no particle ends behind the wall within its span (3D: 5 of
+ * 125 got through the middle of a face before the wall test's rule for
+ * particles pressed against a wall, src/sph_pbf.c). */
 static void test_pbf_jet_does_not_tunnel(void **state)
 {
     (void)state;
-    for (int dim = 2; dim <= 2; ++dim) {
+    for (int dim = 2; dim <= 3; ++dim) {
         sph_world_def d = pbf_def(0.02f, 2000);
         d.dim = dim;
         d.gravity[1] = 0.0f;

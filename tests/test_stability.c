@@ -518,19 +518,5 @@ int main(void)
         cmocka_unit_test(test_body_spawned_in_fluid),
         cmocka_unit_test(test_very_light_and_very_heavy_bodies),
     };
-    /* SPH_TEST_SKIP="name name ..." leaves those cases out, saying so (make
-     * test: the hard cases PBF does not pass yet, named in the Makefile) */
-    const char *skip = getenv("SPH_TEST_SKIP");
-    struct CMUnitTest kept[sizeof tests / sizeof tests[0]];
-    size_t n = 0;
-    for (size_t i = 0; i < sizeof tests / sizeof tests[0]; ++i) {
-        const char *at = skip ? strstr(skip, tests[i].name) : NULL;
-        const size_t len = strlen(tests[i].name);
-        if (at && (at == skip || at[-1] == ' ') && (at[len] == '\0' || at[len] == ' ')) {
-            printf("[ LEFT OUT ] %s (SPH_TEST_SKIP: a known open case)\n", tests[i].name);
-            continue;
-        }
-        kept[n++] = tests[i];
-    }
-    return _cmocka_run_group_tests("stability", kept, n, NULL, NULL);
+    return cmocka_run_group_tests_name("stability", tests, NULL, NULL);
 }

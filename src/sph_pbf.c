@@ -28,12 +28,19 @@
  *   grad_j C_i = -V grad W_ij,  V = m / rho0
  *   lambda_i = -C_i / (|grad_i C_i|^2 + sum_j |grad_j C_i|^2 + eps)
  *   dp_i = sum_j (lambda_i + lambda_j + s_corr_ij) V grad W_ij
- *          + lambda_i sum_b (psi_b / rho0) grad W_ib
+ *          + (lambda_i + lambda_b) sum_b (psi_b / rho0) grad W_ib
  *   s_corr_ij = -k (W_ij / W(0.2 h))^4 (paper eq. 13, n = 4, dq = 0.2 h)
- * A boundary sample has no constraint of its own (it does not move), so
- * only lambda_i acts across it: the term is the projection's own, not a
- * mirrored one. eps and k are given as shares of the rest lattice's
- * denominator (sph_pbf_init), so they mean the same at every spacing.
+ * with lambda_b = lambda_i: a sample has no constraint of its own, so
+ * the projection's own term would be lambda_i alone, but then the wall
+ * pushes half as hard as fluid does and the fluid settles into it
+ * (measured, 2D tank 40 x 10 at 2 cm, 3 s: depth -2.6 % and the lowest
+ * particle 0.24 spacings above the wall surface, against -1.0 % and 0.38
+ * spacings mirrored; WCSPH's tank: -1.2 %, 0.37). The WCSPH pass keeps the
+ * single term because the mirrored force injected energy at impacts; a
+ * position projection conserves no energy to begin with (the dam breaks
+ * of docs/notes.md run alike). eps and k are given as shares of the rest
+ * lattice's denominator (sph_pbf_init), so they mean the same at every
+ * spacing.
  *
  * Bodies: each dp_i a body sample b causes is a velocity change dp_ib / dt
  * of the particle, so the body gets the opposite impulse -m dp_ib / dt,
@@ -48,6 +55,10 @@
 
 /* W(0.2 h): the reference distance of s_corr (paper: dq in 0.1 .. 0.3 h). */
 #define PBF_SCORR_DQ 0.2f
+/* The boundary term's multiplier: lambda_i + lambda_b with lambda_b =
+ * lambda_i (a sample mirrors the particle's multiplier, as pressure
+ * mirroring does for p; see the top of this file). */
+#define PBF_BMIRROR 2.0f
 
 void sph_pbf_init(sph_world *w)
 {
@@ -306,7 +317,7 @@ static float dlambda_one(sph_world *w, uint32_t i, float *out_rho)
     return -(rho * inv_rho0 - 1.0f) / (gi2 + s2 + w->pbf_eps);
 }
 
-/* dp_i from the multipliers l (paper eq. 12, plus the boundary term, and
+/* dp_i from the multipliers l (paper eq. 12, plus the mirrored boundary term, and
  * s_corr with `scorr`) into out; with bodies, each body sample's share
  * comes back to it as -m dp_ib / dt^2. */
 static void correction_one(sph_world *w, const float *l, uint32_t i, int scorr, float inv_dt2, float out[3])
@@ -332,7 +343,8 @@ static void correction_one(sph_world *w, const float *l, uint32_t i, int scorr, 
             (void)r2;
             float e[3];
             const float q2 = pair_dx(&w->bgrid, xi, w->bx + (size_t)d * j, d, e);
-            const float s = li * w->bpsi[j] * inv_rho0 * sph_kernel_grad_factor(&w->kern, sqrtf(q2));
+            const float s =
+                PBF_BMIRROR * li * w->bpsi[j] * inv_rho0 * sph_kernel_grad_factor(&w->kern, sqrtf(q2));
             for (int k = 0; k < d; ++k) dp[k] += s * e[k];
             if (bodies && w->bbody[j] >= 0) {
                 float *f = w->dfsph_bforce + (size_t)d * j;
@@ -401,7 +413,8 @@ uint32_t sph_pbf_apply_dp(sph_world *w, uint32_t i0, uint32_t i1, float inv_dt)
     /* never below what gravity asks of one substep (twice g dt^2: the warm
      * start carries a column's weight, a solve of one iteration all of it) */
     const float *g = w->def.gravity, dt = 1.0f / inv_dt;
-    const float lim = PBF_MAX_CORRECTION * w->dx + 2.0f * sqrtf(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) * dt * dt;
+    const float lim =
+        PBF_MAX_CORRECTION * w->dx + 2.0f * sqrtf(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) * dt * dt;
     uint32_t cut = 0;
     for (uint32_t i = i0; i < i1; ++i) { /* Jacobi: every dp from the same positions */
         float *dp = w->a + (size_t)d * i;

@@ -333,7 +333,7 @@ SPH_FN float sph_body_drag_factor(float mu, float friction, float rho_i, float p
  * src/sph_dfsph.c has the measurements). */
 #define SPH_DFSPH_MAX_CORRECTION 0.05f
 /* SPH_SOLVER_PBF: most one constraint iteration moves a particle, in spacings (src/sph_pbf.c) */
-#define SPH_PBF_MAX_CORRECTION 0.1f
+#define SPH_PBF_MAX_CORRECTION 0.5f
 #define SPH_DFSPH_MAX_CORRECTION_SHARE 0.02f
 /* share of the last substep's pressure the density solve starts from */
 #define SPH_DFSPH_WARM_START 0.5f

@@ -396,13 +396,15 @@ static inline float accumulate(sph_world *w, uint32_t i, float dl)
     return change;
 }
 
-/* Most one Jacobi step may move a particle, in spacings (our addition, as
- * DFSPH's DFSPH_MAX_CORRECTION): a block spawned over another (2 rho0)
- * asks for corrections of a spacing at once, and their velocity dp / dt
- * threw particles at the speed guard (31 m/s) and through a one-layer
- * floor in the second frame; capped, such a block relaxes over a few
- * frames. Ordinary flows stay far below it (gravity's share is g dt^2,
- * 0.004 spacings a substep at 16k). Counted in stats.displacement_limited. */
+/* Most one Jacobi step may move a particle, in spacings, plus twice what
+ * gravity asks of the substep (our addition, as DFSPH's
+ * DFSPH_MAX_CORRECTION): a block spawned over another (2 rho0) asks for
+ * corrections of a spacing at once, and their velocity dp / dt threw
+ * particles at the speed guard (31 m/s) and, before the wall test's rule
+ * for particles pressed against a wall, through a one-layer floor. 0.1
+ * spacings held that block too but slowed the 16k dam's solve (mean
+ * compression 7.9 % in frame 9 against 2.1 % at 0.5, where the suite
+ * passes as well). Counted in stats.displacement_limited. */
 #define PBF_MAX_CORRECTION SPH_PBF_MAX_CORRECTION
 
 /* x += dp, v += dp / dt for particles [i0, i1), dp (in w->a) cut to

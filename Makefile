@@ -9,6 +9,7 @@
 #                        OSMesa to out/frames/frame_NNNN.png and out/demo.gif
 #   make bench           speed benchmark, writes docs/bench.md
 #   make bench-effects   only its effect cost section (the rest of docs/bench.md is kept)
+#   make bench-frames    the frame table (ms per 1/60 s frame per solver), docs/bench_frames.md
 #   make SIMD=avx2       instruction set of the SIMD backend: sse2 (default on
 #                        x86-64: runs on any x86-64), avx2, avx512, neon (AArch64),
 #                        native (-march=native, the widest this CPU has) or none
@@ -117,7 +118,7 @@ DEPS_TEST = libcmocka-dev libosmesa6-dev libpng-dev
 # no GIF or palette code of our own is needed.
 DEPS_DEMO = libosmesa6-dev libpng-dev gifsicle imagemagick
 
-.PHONY: all lib test examples demo deps deps-test deps-demo clean bench bench-effects
+.PHONY: all lib test examples demo deps deps-test deps-demo clean bench bench-effects bench-frames
 .PHONY: bench-zero-cost test-soak fuzz fuzz-replay valgrind install test-install lint accuracy test-arm64 format format-check docs
 all: lib
 lib: $(BUILD)/libsph.a $(BUILD)/libsph.so $(BOX2D_LIB)
@@ -243,6 +244,9 @@ demo: deps-demo $(BUILD)/examples/render_osmesa
 	@gifsicle --delay 3 --loopcount=forever -O2 --colors 256 $(DEMO_OUT)/gif/frame_*.gif -o $(DEMO_OUT)/demo.gif
 	@rm -rf $(DEMO_OUT)/gif
 	@echo "demo: wrote $(DEMO_OUT)/frames/frame_NNNN.png and $(DEMO_OUT)/demo.gif ($$(du -k $(DEMO_OUT)/demo.gif | cut -f1) KB)"
+
+bench-frames: $(BUILD)/sph_bench
+	bench/run_frames.sh $(BUILD)
 
 $(BUILD)/sph_bench: bench/sph_bench.c $(BUILD)/libsph.a
 	$(CC) $(APP_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(LDLIBS_LIB)

@@ -19,6 +19,7 @@ SPH_SOURCES = \
 	src/sph_snapshot.c \
 	src/sph_simd_passes.c \
 	src/sph_simd_surface.c \
+	src/sph_simd_pbf_step.c \
 	src/sph_status.c \
 	src/sph_step.c \
 	src/sph_tasks.c \

@@ -466,6 +466,9 @@ float sph_pbf_max_accel2(const sph_world *w, uint32_t i0, uint32_t i1);
 float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, float len2, int dim,
                         int near_wall);
 void sph_pbf_book_reaction(sph_world *w);
+uint32_t sph_pbf_predict_range(sph_world *w, uint32_t i0, uint32_t i1, float dt, uint32_t *cut);
+int sph_pbf_apply_range(sph_world *w, uint32_t i0, uint32_t i1, float dt, float *max_v2, uint32_t *cut,
+                        uint32_t *clamped, int *nonfinite, sph_world *book);
 void sph_pass_pbf_predict(sph_world *w, sph_substep_info *info);
 void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info);
 void sph_pass_pbf_apply(sph_world *w, sph_substep_info *info);

@@ -207,7 +207,7 @@ int sph_pbf_predict_particle(const sph_world *w, float *x, float *v, float dt, i
         len2 += step[k] * step[k];
     }
     int cut = 0;
-    const float lmax = w->h;
+    const float lmax = w->h > w->def.pbf_courant * w->dx ? w->h : w->def.pbf_courant * w->dx;
     if (len2 > lmax * lmax) {
         const float s = lmax / sqrtf(len2);
         for (int k = 0; k < dim; ++k) {
@@ -226,19 +226,15 @@ int sph_pbf_predict_particle(const sph_world *w, float *x, float *v, float dt, i
     return cut;
 }
 
-void sph_pass_pbf_predict(sph_world *w, sph_substep_info *info)
+/* Particles [i0, i1) of the predict pass: v += dt g, the speed guard, the
+ * predicted step; returns how many the guard slowed, and adds the steps
+ * the wall test cut to *cut. */
+uint32_t sph_pbf_predict_range(sph_world *w, uint32_t i0, uint32_t i1, float dt, uint32_t *cut)
 {
     const size_t d = sph_dim(w);
-    float vmax2 = 0.0f;
-    for (uint32_t i = 0; i < w->n; ++i) {
-        float v2 = 0.0f;
-        for (size_t k = 0; k < d; ++k) v2 += w->v[d * i + k] * w->v[d * i + k];
-        if (v2 > vmax2) vmax2 = v2;
-    }
-    const float dt = sph_pbf_substep_dt(w, vmax2);
     const float vclamp2 = w->max_speed * w->max_speed;
-    uint32_t clamped = 0, cut = 0;
-    for (uint32_t i = 0; i < w->n; ++i) {
+    uint32_t clamped = 0, cuts = 0;
+    for (uint32_t i = i0; i < i1; ++i) {
         float *x = w->x + d * i, *v = w->v + d * i;
         float v2 = 0.0f;
         for (size_t k = 0; k < d; ++k) {
@@ -250,11 +246,25 @@ void sph_pass_pbf_predict(sph_world *w, sph_substep_info *info)
             for (size_t k = 0; k < d; ++k) v[k] *= s;
             ++clamped;
         }
-        cut += (uint32_t)sph_pbf_predict_particle(w, x, v, dt, (int)d, w->near_wall[i]);
+        cuts += (uint32_t)sph_pbf_predict_particle(w, x, v, dt, (int)d, w->near_wall[i]);
     }
-    info->speed_clamped += clamped;
+    *cut = cuts;
+    return clamped;
+}
+
+void sph_pass_pbf_predict(sph_world *w, sph_substep_info *info)
+{
+    const size_t d = sph_dim(w);
+    float vmax2 = 0.0f;
+    for (uint32_t i = 0; i < w->n; ++i) {
+        float v2 = 0.0f;
+        for (size_t k = 0; k < d; ++k) v2 += w->v[d * i + k] * w->v[d * i + k];
+        if (v2 > vmax2) vmax2 = v2;
+    }
+    const float dt = sph_pbf_substep_dt(w, vmax2);
+    uint32_t cut = 0;
+    info->speed_clamped += sph_pbf_predict_range(w, 0, w->n, dt, &cut);
     info->displacement_limited += cut;
-    info->speed_clamped += clamped;
 }
 
 /* ---- solve ---------------------------------------------------------------- */
@@ -551,26 +561,41 @@ void sph_pbf_book_reaction(sph_world *w)
     }
 }
 
-void sph_pass_pbf_apply(sph_world *w, sph_substep_info *info)
+/* Particles [i0, i1) of the apply pass: sph_pbf_apply_particle, the
+ * finite and domain checks (slot_map marks those outside); returns whether
+ * any left the domain, with the largest |v|^2, the cut steps, the guard's
+ * slowed particles and a non-finite value reported through the pointers. */
+int sph_pbf_apply_range(sph_world *w, uint32_t i0, uint32_t i1, float dt, float *max_v2, uint32_t *cut,
+                        uint32_t *clamped, int *nonfinite, sph_world *book)
 {
     const size_t d = sph_dim(w);
-    const float dt = w->substep_dt;
-    sph_pbf_book_reaction(w); /* the body forces pass (always there with bodies) cleared them */
-    sph_world *book = w->body_live ? w : NULL;
     float vmax2 = 0.0f;
-    int out = 0;
-    uint32_t cut = 0, clamped = 0;
-    w->pbf_amax = sqrtf(sph_pbf_max_accel2(w, 0, w->n));
-    for (uint32_t i = 0; i < w->n; ++i) {
+    int out = 0, bad = 0;
+    for (uint32_t i = i0; i < i1; ++i) {
         float v2;
-        sph_pbf_apply_particle(w, i, dt, (int)d, &v2, &cut, &clamped, book);
+        sph_pbf_apply_particle(w, i, dt, (int)d, &v2, cut, clamped, book);
         if (v2 > vmax2) vmax2 = v2;
         float *x = w->x + d * i;
-        if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
+        if (!sph_all_finite(x, d) || !isfinite(v2)) bad = 1;
         const int inside = sph_domain_keep(w, x);
         w->slot_map[i] = inside ? 0u : UINT32_MAX;
         out |= !inside;
     }
+    *max_v2 = vmax2;
+    *nonfinite = bad;
+    return out;
+}
+
+void sph_pass_pbf_apply(sph_world *w, sph_substep_info *info)
+{
+    sph_pbf_book_reaction(w); /* the body forces pass (always there with bodies) cleared them */
+    w->pbf_amax = sqrtf(sph_pbf_max_accel2(w, 0, w->n));
+    float vmax2 = 0.0f;
+    uint32_t cut = 0, clamped = 0;
+    int bad = 0;
+    const int out =
+        sph_pbf_apply_range(w, 0, w->n, w->substep_dt, &vmax2, &cut, &clamped, &bad, w->body_live ? w : NULL);
+    info->nonfinite |= bad;
     info->max_speed = sqrtf(vmax2);
     info->displacement_limited += cut;
     info->speed_clamped += clamped;

@@ -31,6 +31,7 @@ typedef struct sph_simd_chunk {
     uint64_t pairs;
     int nonfinite, out;
     uint32_t clamped; /* speeds the guard slowed */
+    uint32_t limited; /* SPH_SOLVER_PBF: steps the wall test or the limits cut */
 } sph_simd_chunk;
 
 typedef struct sph_simd_state {
@@ -98,5 +99,9 @@ static inline void chunks_range(const sph_world *w, uint32_t c0, uint32_t c1, ui
 void sph_simd_normals(sph_world *w, sph_substep_info *info);
 void sph_simd_surface_tension(sph_world *w, sph_substep_info *info);
 void sph_simd_adhesion(sph_world *w, sph_substep_info *info);
+
+/* sph_simd_pbf_step.c: the PBF predict and apply passes on the threads */
+void sph_simd_pbf_predict(sph_world *w, sph_substep_info *info);
+void sph_simd_pbf_apply(sph_world *w, sph_substep_info *info);
 
 #endif /* SPH_SIMD_H */

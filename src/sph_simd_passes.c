@@ -673,5 +673,7 @@ const sph_backend_impl sph_backend_simd_impl = {
                [SPH_PASS_ADHESION] = sph_simd_adhesion,
 #endif
                [SPH_PASS_INTEGRATE] = simd_integrate,
-               [SPH_PASS_PBF_SOLVE] = simd_pbf_solve},
+               [SPH_PASS_PBF_PREDICT] = sph_simd_pbf_predict,
+               [SPH_PASS_PBF_SOLVE] = simd_pbf_solve,
+               [SPH_PASS_PBF_APPLY] = sph_simd_pbf_apply},
 };

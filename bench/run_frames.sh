@@ -1,0 +1,59 @@
+#!/bin/sh
+# The frame table (make bench-frames): wall ms per 1/60 s frame of the dam
+# breaks, per solver, backend and thread count, with the substeps a frame
+# takes and what the fluid keeps (density error, depth at the end, lost
+# particles), written to docs/bench_frames.md with the commands that made it.
+# Usage: bench/run_frames.sh BUILD_DIR
+# FRAMES (default 300: 5 s, the impact and the sloshing after it) is the
+# frame count of the PBF rows; WCSPH and DFSPH take seconds a frame at 16k,
+# so their rows run SLOW_FRAMES (default 30: the first half second) and say
+# so. SCENES overrides the scene list ("dam2d:4096 dam2d:16384 ...").
+set -eu
+bin="$1/sph_bench"
+frames="${FRAMES:-300}"
+slow="${SLOW_FRAMES:-30}"
+scenes="${SCENES:-dam2d:4096 dam2d:16384 dam2d:65536 dam3d:16384 dam3d:65536}"
+out=docs/bench_frames.md
+json=$(mktemp)
+cmds=$(mktemp)
+run() {
+    echo "sph_bench $*" >> "$cmds"
+    echo "\$ sph_bench $*" >&2
+    "$bin" "$@" --json 2>/dev/null | grep '"scene"' >> "$json" || true
+}
+for sn in $scenes; do
+    sc=${sn%%:*}
+    n=${sn#*:}
+    run --scene "$sc" --n "$n" --solver pbf --backend simd --threads 1,2 --frames "$frames"
+    run --scene "$sc" --n "$n" --solver wcsph,dfsph --backend simd --threads 2 --frames "$slow"
+done
+{
+    echo "# Frame table"
+    echo
+    echo "Made by \`make bench-frames\` (bench/run_frames.sh) on $(uname -m), $(grep -m1 'model name' /proc/cpuinfo 2>/dev/null | sed 's/.*: //'), $(nproc) CPUs, $(date -u +%Y-%m-%d)."
+    echo "Each row is one world stepping 1/60 s frames with the substeps its solver takes"
+    echo "(no cap); the runs of one command alternate frame by frame in one process."
+    echo "ms/frame: wall time of one sph_world_step(w, 1/60) (median, p95, max over the frames);"
+    echo "density error: the worst particle's compression per frame, median over frames and worst;"
+    echo "depth: twice the particles' mean height at the end against the tank's floor area"
+    echo "(settled only after a few seconds: compare it on the 300-frame rows); lost: removed or"
+    echo "outside the tank. LiquidFun's frame on dam2d 16k on this machine class, for reference:"
+    echo "9-17 ms at 1 particle iteration (settled depth -85 %), 13-25 ms at 3 (-52 to -79 %);"
+    echo "at 64k 29-36 ms (1 iteration)."
+    echo
+    echo "| scene | n | solver | backend | threads | frames | ms/frame median | p95 | max | substeps/frame | iterations/substep | density error median / worst | depth error | lost |"
+    echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    sed -e 's/[{}"]//g' "$json" | awk -F, '{
+        for (i = 1; i <= NF; ++i) { split($i, kv, ":"); v[kv[1]] = kv[2] }
+        printf "| %s | %s | %s | %s | %s | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f %% / %.2f %% | %+.1f %% | %s |\n",
+            v["scene"], v["n"], v["solver"], v["backend"], v["threads"], v["frames"], v["ms_per_frame_median"],
+            v["ms_per_frame_p95"], v["ms_per_frame_max"], v["substeps_per_frame"], v["iterations_per_substep"],
+            100 * v["median_frame_density_error"], 100 * v["max_density_error"], 100 * v["settled_depth_error"], v["lost"]
+    }'
+    echo
+    echo "Commands:"
+    echo
+    sed 's/^/    /' "$cmds"
+} > "$out"
+rm -f "$json" "$cmds"
+echo "wrote $out" >&2

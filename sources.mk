@@ -19,6 +19,7 @@ SPH_SOURCES = \
 	src/sph_snapshot.c \
 	src/sph_simd_passes.c \
 	src/sph_simd_surface.c \
+	src/sph_simd_pbf.c \
 	src/sph_status.c \
 	src/sph_step.c \
 	src/sph_tasks.c \
@@ -54,7 +55,8 @@ SPH_CL_SOURCES = \
 SPH_SIMD_SOURCES = \
 	src/sph_neighbors.c \
 	src/sph_simd_passes.c \
-	src/sph_simd_surface.c
+	src/sph_simd_surface.c \
+	src/sph_simd_pbf.c
 
 # cmocka test programs, one per concern: tests/<name>.c
 SPH_TESTS = \

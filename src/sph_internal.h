@@ -158,8 +158,8 @@ typedef struct sph_substep_info {
     float max_speed;
     float max_accel;
     uint64_t neighbor_pairs;
-    int nonfinite;          /* a NaN/Inf appeared: the step rolls back */
-    uint32_t speed_clamped; /* particles whose speed the guard clamped */
+    int nonfinite;                 /* a NaN/Inf appeared: the step rolls back */
+    uint32_t speed_clamped;        /* particles whose speed the guard clamped */
     uint32_t displacement_limited; /* SPH_SOLVER_PBF: predicted steps cut (sph_pbf.c) */
     /* SPH_SOLVER_DFSPH (sph_dfsph.c) */
     uint32_t density_iterations, divergence_iterations;
@@ -287,17 +287,17 @@ struct sph_world {
 
     /* SPH_SOLVER_PBF (sph_pbf.c): scratch allocated at create only for that
      * solver, recomputed every substep (snapshots and rollback need none) */
-    float *pbf_x0;     /* cap * dim: the positions the sort and density pass saw */
-    float *pbf_lambda; /* cap: the constraint's accumulated multiplier lambda_i */
-    float *pbf_dl;     /* cap: its change in the current iteration */
-    float pbf_denom0;  /* the rest lattice's sum_k |grad_k C_i|^2 */
+    float *pbf_x0;                               /* cap * dim: the positions the sort and density pass saw */
+    float *pbf_lambda;                           /* cap: the constraint's accumulated multiplier lambda_i */
+    float *pbf_dl;                               /* cap: its change in the current iteration */
+    float pbf_denom0;                            /* the rest lattice's sum_k |grad_k C_i|^2 */
     float pbf_eps, pbf_scorr_k, pbf_scorr_inv_w; /* relaxation, s_corr's k and 1 / W(0.2 h) */
     float visc_lap0;  /* the rest lattice's sum_j V L(r_ij): explicit viscosity's stability */
     float visc_scale; /* factor on def.viscosity this substep (1 except under PBF's cap) */
     /* def.frame_budget_ms: what the budget chose for the next steps (0 = the def's) */
     uint32_t budget_substeps, budget_iterations;
     double budget_base_s, budget_iter_s; /* smoothed cost of a substep without / of one iteration */
-    int cap_warned; /* the substep cap's warning was logged once */
+    int cap_warned;                      /* the substep cap's warning was logged once */
 
     /* the step pipeline, composed from the effects at create */
     sph_pass_fn passes[SPH_PASS_COUNT];
@@ -458,6 +458,14 @@ float sph_pbf_substep_dt(sph_world *w, float vmax2);
 int sph_pbf_predict_particle(const sph_world *w, float *x, float *v, float dt, int dim, int near_wall);
 void sph_pbf_solve_begin(sph_world *w);
 int sph_pbf_warm_lambda(sph_world *w, uint32_t i0, uint32_t i1);
+/* One particle's rho_i (into *out_rho) and multiplier step dlambda_i over the
+ * pairs within h at w->pbf_x0, distances from the current w->x; and its
+ * correction dp_i from the multipliers l into out (s_corr with scorr), the
+ * body samples' reaction added to w->dfsph_bforce when bodies are live. The
+ * scalar solve's per-particle functions; the SIMD solve takes them for a
+ * particle whose neighbour list overflowed. */
+float sph_pbf_dlambda_one(sph_world *w, uint32_t i, float *out_rho);
+void sph_pbf_correction_one(sph_world *w, const float *l, uint32_t i, int scorr, float inv_dt2, float out[3]);
 void sph_pbf_apply_particle(const sph_world *w, uint32_t i, float dt, int dim, float *out_v2, uint32_t *cut,
                             sph_world *book);
 float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, float len2, int dim,

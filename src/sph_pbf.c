@@ -248,7 +248,7 @@ static inline float pbf_scorr(const sph_world *w, float r2)
  * the density pass saw), with distances from the current x, and the step
  * dlambda_i = -C_i / (|grad_i C_i|^2 + sum_j |grad_j C_i|^2 + eps) toward
  * C_i = 0 (paper eq. 11). */
-static float dlambda_one(sph_world *w, uint32_t i, float *out_rho)
+float sph_pbf_dlambda_one(sph_world *w, uint32_t i, float *out_rho)
 {
     const int d = (int)sph_dim(w);
     const float h2 = w->h * w->h, m = w->mass, vol = m / w->rho0, inv_rho0 = 1.0f / w->rho0;
@@ -283,7 +283,7 @@ static float dlambda_one(sph_world *w, uint32_t i, float *out_rho)
 /* dp_i from the multipliers l (paper eq. 12, plus the boundary term, and
  * s_corr with `scorr`) into out; with bodies, each body sample's share
  * comes back to it as -m dp_ib / dt^2. */
-static void correction_one(sph_world *w, const float *l, uint32_t i, int scorr, float inv_dt2, float out[3])
+void sph_pbf_correction_one(sph_world *w, const float *l, uint32_t i, int scorr, float inv_dt2, float out[3])
 {
     const int d = (int)sph_dim(w);
     const float h2 = w->h * w->h, vol = w->mass / w->rho0, inv_rho0 = 1.0f / w->rho0;
@@ -374,7 +374,8 @@ void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
     const uint32_t iters = sph_pbf_iterations(w);
     sph_pbf_solve_begin(w);
     if (sph_pbf_warm_lambda(w, 0, w->n)) { /* the warm start's correction first */
-        for (uint32_t i = 0; i < w->n; ++i) correction_one(w, w->pbf_lambda, i, 0, inv_dt2, w->a + d * i);
+        for (uint32_t i = 0; i < w->n; ++i)
+            sph_pbf_correction_one(w, w->pbf_lambda, i, 0, inv_dt2, w->a + d * i);
         apply_dp(w, inv_dt);
     }
     double err_sum = 0.0;
@@ -384,13 +385,13 @@ void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
         err_max = 0.0f;
         for (uint32_t i = 0; i < w->n; ++i) {
             float rho;
-            accumulate(w, i, dlambda_one(w, i, &rho));
+            accumulate(w, i, sph_pbf_dlambda_one(w, i, &rho));
             w->rho[i] = rho;
             const float e = (rho - w->rho0) / w->rho0;
             if (e > 0.0f) err_sum += e;
             if (e > err_max) err_max = e;
         }
-        for (uint32_t i = 0; i < w->n; ++i) correction_one(w, w->pbf_dl, i, 1, inv_dt2, w->a + d * i);
+        for (uint32_t i = 0; i < w->n; ++i) sph_pbf_correction_one(w, w->pbf_dl, i, 1, inv_dt2, w->a + d * i);
         apply_dp(w, inv_dt);
     }
     const float to_p = -w->rho0 * inv_dt2;

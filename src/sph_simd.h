@@ -1,6 +1,6 @@
 /* State of the SIMD backend, shared by its files (sph_simd_passes.c,
- * sph_simd_surface.c and sph_neighbors.c). No intrinsics here: the wide
- * type is in sph_simd_wide.h. */
+ * sph_simd_surface.c, sph_simd_pbf.c and sph_neighbors.c). No intrinsics
+ * here: the wide type is in sph_simd_wide.h. */
 #ifndef SPH_SIMD_H
 #define SPH_SIMD_H
 
@@ -27,7 +27,9 @@
 
 typedef struct sph_simd_chunk {
     float max_err, max_v2, max_a2;
-    double ke; /* the end of step's kinetic energy over the chunk */
+    double ke;      /* the end of step's kinetic energy over the chunk */
+    double err_sum; /* the PBF solve's sum of positive density errors */
+    int warm;       /* the PBF solve: a warm-started multiplier is nonzero */
     uint64_t pairs;
     int nonfinite, out;
     uint32_t clamped; /* speeds the guard slowed */
@@ -98,5 +100,7 @@ static inline void chunks_range(const sph_world *w, uint32_t c0, uint32_t c1, ui
 void sph_simd_normals(sph_world *w, sph_substep_info *info);
 void sph_simd_surface_tension(sph_world *w, sph_substep_info *info);
 void sph_simd_adhesion(sph_world *w, sph_substep_info *info);
+/* sph_simd_pbf.c: the PBF solve over the lists */
+void sph_simd_pbf_solve(sph_world *w, sph_substep_info *info);
 
 #endif /* SPH_SIMD_H */

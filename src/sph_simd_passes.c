@@ -507,34 +507,6 @@ static void simd_integrate(sph_world *w, sph_substep_info *info)
     if (out) w->stats.removed_out_of_domain += sph_particles_compact(w);
 }
 
-/* ---- SPH_SOLVER_PBF ----------------------------------------------------- */
-
-/* The axis copies the force passes read (x_i and v_i: the sort wrote them,
- * and the solve moved both) brought up to the solved state. */
-static void pbf_refresh_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
-{
-    (void)worker;
-    sph_world *w = (sph_world *)ctx;
-    sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    uint32_t i0, i1;
-    chunks_range(w, c0, c1, &i0, &i1);
-    const int d = w->dim;
-    for (uint32_t i = i0; i < i1; ++i)
-        for (int k = 0; k < d; ++k) {
-            s->xs[k][i] = w->x[(size_t)d * i + k];
-            s->vs[k][i] = w->v[(size_t)d * i + k];
-        }
-}
-
-/* The PBF solve: the reference pass (src/sph_pbf.c) on the host arrays,
- * then the axis copies refreshed for the force passes over the lists. */
-static void simd_pbf_solve(sph_world *w, sph_substep_info *info)
-{
-    sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    sph_pass_pbf_solve(w, info);
-    sph_tasks_run(s->tasks, pbf_refresh_task, chunk_count(w), w);
-}
-
 /* ---- the step's bookkeeping ----------------------------------------------- */
 
 /* The rollback copy, split over the threads (serial, it was a few per cent
@@ -673,5 +645,5 @@ const sph_backend_impl sph_backend_simd_impl = {
                [SPH_PASS_ADHESION] = sph_simd_adhesion,
 #endif
                [SPH_PASS_INTEGRATE] = simd_integrate,
-               [SPH_PASS_PBF_SOLVE] = simd_pbf_solve},
+               [SPH_PASS_PBF_SOLVE] = sph_simd_pbf_solve},
 };

@@ -643,6 +643,304 @@ static void test_crowded_falls_back_to_scalar(void **state)
     check_crowded(3);
 }
 
+/* ---- SPH_SOLVER_PBF ---------------------------------------------------- */
+
+/* The SIMD backend's PBF solve (sph_simd_pbf.c) against the scalar one
+ * (sph_pbf.c): the dam break above under PBF, frames of 1/60 s (the def's
+ * substeps and iterations), also with a free box in the front's way (its
+ * samples' reaction is booked serially in particle order on SIMD) and in a
+ * channel periodic in x. Viscosity is off: the solve is then the only pass
+ * of the PBF pipeline whose SIMD and scalar versions differ (with viscosity
+ * the SIMD force passes' own rounding, there before the SIMD solve too,
+ * gave 2.3 spacings after 20 frames). Rounding differences grow about 2x a
+ * frame, so the fluid's positions (in spacings) are compared tightly after
+ * 5 frames, the box's position after 14 (the front reaches it at frame
+ * 10), and after 20 frames (the column collapsed, the front at the far
+ * wall) the mean over the particles, with a sanity bound on the worst one.
+ * The periodic channel only after 5 frames: its two fronts meet head on
+ * across the seam at frame 8, where differences grow 40x a frame.
+ * Measured (SSE2, AVX2, none): fluid after 5 frames at most 8.9e-6 (2D) and
+ * 4.4e-6 (3D), 2.2e-5 and 1.1e-5 periodic; the box after 14 frames 3.2e-4
+ * and 1.5e-5; after 20 frames the mean 0.12 and 3.5e-3, the worst 2.6 and
+ * 0.06, the box 4.1e-2 and 5.1e-4. That is chaos, not error: the scalar path
+ * against itself with gravity 1 ulp smaller gives after 20 frames the mean
+ * 0.06 and 3.3e-3, the worst 1.3 and 0.12 (periodic: the mean 1.2 and 0.64,
+ * as SIMD against scalar). Broken on purpose in the SIMD solve only, each
+ * by 1 %: s_corr's constant gave 2.5e-3 and 3.6e-3 after 5 frames (means
+ * 0.58 and 0.33 after 20), the body reaction 8.0e-3 and 4.2e-3 for the box
+ * after 14; all fail the bounds below. */
+#define PBF_EARLY_FRAMES 5
+#define PBF_EARLY_TOL 1e-4
+#define PBF_BODY_FRAMES 14
+#define PBF_BODY_TOL 1e-3
+#define PBF_FRAMES 20
+#define PBF_MEAN_TOL 0.25
+#define PBF_WORST_TOL 10.0
+#define PBF_RHO_REL_TOL 1e-4
+
+/* The scenes of the PBF checks: the dam break, with a free box in the
+ * front's way, or in a channel periodic in x (the column against the seam,
+ * so it collapses across it: pairs and boundary samples across the seam). */
+typedef enum pbf_scene { PBF_DAM, PBF_BOX, PBF_PERIODIC } pbf_scene;
+
+/* With PBF_BOX the box's id in *body_id. */
+static sph_world *make_pbf(const scene *sc, pbf_scene kind, sph_backend backend, uint32_t workers,
+                           sph_body_id *body_id)
+{
+    sph_world_def d = scene_def(sc, backend, SPH_KERNEL_WENDLAND_C2);
+    d.solver = SPH_SOLVER_PBF;
+    d.worker_count = workers;
+    d.effects = 0; /* see above */
+    sph_world *w = NULL;
+    if (kind == PBF_PERIODIC) {
+        d.periodic[0] = 1;
+        d.domain_min[0] = 0.0f;
+        d.domain_max[0] = 0.8f;
+        assert_int_equal(sph_world_create(&d, &w), SPH_OK);
+        const float tmin[3] = {0, 0, 0}, tmax[3] = {0.8f, 0.8f, 0.2f};
+        const float cmin[3] = {0.5f, 0, 0}, cmax[3] = {0.8f, 0.6f, 0.2f};
+        assert_int_equal(sph_world_add_boundary_box(w, tmin, tmax, 0.05f, SPH_BOX_CLOSED, NULL), SPH_OK);
+        uint32_t n = 0;
+        assert_int_equal(sph_world_add_box(w, cmin, cmax, NULL, &n), SPH_OK);
+        assert_true(n > 100);
+    } else {
+        w = make_scene(&d);
+    }
+    assert_int_equal(sph_world_backend(w), backend);
+    if (kind == PBF_BOX) { /* 0.1 m wide, 500 kg/m^3, no gravity of its own, no rotation */
+        sph_body_def bd = sph_body_def_default();
+        bd.shape = SPH_SHAPE_BOX;
+        bd.half_extents[0] = bd.half_extents[1] = bd.half_extents[2] = 0.05f;
+        bd.position[0] = 0.55f;
+        bd.position[1] = 0.1f;
+        bd.position[2] = 0.1f;
+        bd.mass = 500.0f * 0.1f * 0.1f * (sc->dim == 3 ? 0.1f : 1.0f);
+        bd.gravity_scale = 0.0f;
+        assert_int_equal(sph_world_add_body(w, &bd, body_id), SPH_OK);
+    }
+    return w;
+}
+
+/* Worst and mean distance between a's and b's particles, in spacings (the
+ * nearest image along x with period_x > 0). */
+static double position_difference(const sph_world *a, const sph_world *b, const scene *sc, double period_x,
+                                  double *mean, double *max_speed)
+{
+    state sa, sb;
+    read_state(a, sc->dim, &sa);
+    read_state(b, sc->dim, &sb);
+    assert_int_equal(sa.n, sb.n);
+    double worst = 0.0, sum = 0.0, moved = 0.0;
+    for (uint32_t i = 0; i < sa.n; ++i) {
+        assert_int_equal(sa.id[i], sb.id[i]);
+        double d2 = 0.0, v2 = 0.0;
+        for (int k = 0; k < sc->dim; ++k) {
+            double d = (double)sa.x[sc->dim * i + k] - (double)sb.x[sc->dim * i + k];
+            if (k == 0 && period_x > 0.0) d -= period_x * floor(d / period_x + 0.5);
+            d2 += d * d;
+            v2 += (double)sa.v[sc->dim * i + k] * (double)sa.v[sc->dim * i + k];
+        }
+        const double d = sqrt(d2) / sc->dx;
+        sum += d;
+        worst = fmax(worst, d);
+        moved = fmax(moved, sqrt(v2));
+    }
+    *mean = sum / sa.n;
+    *max_speed = moved;
+    free_state(&sa);
+    free_state(&sb);
+    return worst;
+}
+
+/* The box's distance in a and b, and from where it started, in spacings. */
+static double body_difference(const sph_world *a, sph_body_id ia, const sph_world *b, sph_body_id ib,
+                              const scene *sc, double *moved)
+{
+    float pa[3], pb[3];
+    const float p0[3] = {0.55f, 0.1f, 0.1f};
+    assert_int_equal(sph_body_get_transform(a, ia, pa, NULL), SPH_OK);
+    assert_int_equal(sph_body_get_transform(b, ib, pb, NULL), SPH_OK);
+    double d2 = 0.0, m2 = 0.0;
+    for (int k = 0; k < sc->dim; ++k) {
+        d2 += ((double)pa[k] - pb[k]) * ((double)pa[k] - pb[k]);
+        m2 += ((double)pa[k] - p0[k]) * ((double)pa[k] - p0[k]);
+    }
+    *moved = sqrt(m2) / sc->dx;
+    return sqrt(d2) / sc->dx;
+}
+
+static void check_pbf_parity(const scene *sc, pbf_scene kind)
+{
+    sph_body_id ia = 0, ib = 0;
+    sph_world *a = make_pbf(sc, kind, SPH_BACKEND_SCALAR, 1, &ia);
+    sph_world *b = make_pbf(sc, kind, SPH_BACKEND_SIMD, 1, &ib);
+    const int body = kind == PBF_BOX;
+    const char *what = body ? " with a box" : kind == PBF_PERIODIC ? " periodic in x" : "";
+    const double period = kind == PBF_PERIODIC ? 0.8 : 0.0;
+    double mean, speed, moved = 0.0;
+    run_steps_dt(a, PBF_EARLY_FRAMES, 1.0f / 60.0f);
+    run_steps_dt(b, PBF_EARLY_FRAMES, 1.0f / 60.0f);
+    const double early = position_difference(a, b, sc, period, &mean, &speed);
+    if (verbose())
+        printf("  PBF %dD%s after %d frames: worst position difference %.2e spacings, mean %.2e\n", sc->dim,
+               what, PBF_EARLY_FRAMES, early, mean);
+    assert_true(early <= PBF_EARLY_TOL);
+    if (kind == PBF_PERIODIC) { /* see above */
+        sph_world_destroy(a);
+        sph_world_destroy(b);
+        return;
+    }
+    double body_early = 0.0, body_late = 0.0;
+    if (body) {
+        run_steps_dt(a, PBF_BODY_FRAMES - PBF_EARLY_FRAMES, 1.0f / 60.0f);
+        run_steps_dt(b, PBF_BODY_FRAMES - PBF_EARLY_FRAMES, 1.0f / 60.0f);
+        body_early = body_difference(a, ia, b, ib, sc, &moved);
+        if (verbose())
+            printf("    the box after %d frames: moved %.2f spacings, differs by %.2e\n", PBF_BODY_FRAMES,
+                   moved, body_early);
+    }
+    const int done = body ? PBF_BODY_FRAMES : PBF_EARLY_FRAMES;
+    run_steps_dt(a, PBF_FRAMES - done, 1.0f / 60.0f);
+    run_steps_dt(b, PBF_FRAMES - done, 1.0f / 60.0f);
+    sph_stats st;
+    sph_world_get_stats(b, &st);
+    assert_true(st.density_iterations > 0);
+    const double worst = position_difference(a, b, sc, period, &mean, &speed);
+    if (verbose())
+        printf("  PBF %dD%s after %d frames: worst position difference %.2e spacings, mean %.2e (largest "
+               "speed %.2f m/s)\n",
+               sc->dim, what, PBF_FRAMES, worst, mean, speed);
+    if (body) {
+        body_late = body_difference(a, ia, b, ib, sc, &moved);
+        if (verbose())
+            printf("    the box after %d frames: moved %.2f spacings, differs by %.2e\n", PBF_FRAMES, moved,
+                   body_late);
+        assert_true(moved > 1.0); /* the front pushed it */
+    }
+    assert_true(speed > 0.5); /* the dam broke */
+    assert_true(body_early <= PBF_BODY_TOL);
+    assert_true(mean <= PBF_MEAN_TOL);
+    assert_true(worst <= PBF_WORST_TOL);
+    assert_true(body_late <= PBF_MEAN_TOL);
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+}
+
+static uint64_t pbf_hash(const scene *sc, uint32_t workers, pbf_scene kind)
+{
+    const int body = kind == PBF_BOX;
+    sph_body_id id = 0;
+    sph_world *w = make_pbf(sc, kind, SPH_BACKEND_SIMD, workers, &id);
+    run_steps_dt(w, PBF_FRAMES, 1.0f / 60.0f);
+    uint64_t h = state_hash(w, sc->dim);
+    if (body) {
+        float p[3] = {0.0f, 0.0f, 0.0f};
+        assert_int_equal(sph_body_get_transform(w, id, p, NULL), SPH_OK);
+        h = hash_bytes(h, p, sizeof p);
+    }
+    sph_world_destroy(w);
+    return h;
+}
+
+static void test_pbf_parity_2d(void **state)
+{
+    (void)state;
+    check_pbf_parity(&scene_2d, PBF_DAM);
+    check_pbf_parity(&scene_2d, PBF_BOX);
+    check_pbf_parity(&scene_2d, PBF_PERIODIC);
+}
+
+static void test_pbf_parity_3d(void **state)
+{
+    (void)state;
+    check_pbf_parity(&scene_3d, PBF_DAM);
+    check_pbf_parity(&scene_3d, PBF_BOX);
+    check_pbf_parity(&scene_3d, PBF_PERIODIC);
+}
+
+/* The PBF solve on 1 and 2 pool threads (the scenes have 2-3 chunks):
+ * bitwise the same, the body's reaction included. */
+static void test_pbf_deterministic_threads(void **state)
+{
+    (void)state;
+    const scene *scenes[2] = {&scene_2d, &scene_3d};
+    for (int k = 0; k < 2; ++k)
+        for (int kind = PBF_DAM; kind <= PBF_PERIODIC; ++kind)
+            assert_true(pbf_hash(scenes[k], 2, (pbf_scene)kind) == pbf_hash(scenes[k], 1, (pbf_scene)kind));
+}
+
+/* Crowded particles (check_crowded's lattice at half the spacing) under
+ * PBF: the overflowed particles take the scalar per-particle functions of
+ * the solve (in 3D all of them, in 2D about a third, next to particles
+ * with lists); one step of 1/4000 s, densities and positions against the
+ * scalar path. The lattice explodes (particles move 3.5 spacings in the
+ * step's 3 iterations) and differences grow ~10x an iteration: measured
+ * (SSE2, AVX2, none) 2D density 1.9e-5, positions 1.3e-4 spacings (2.1e-6
+ * with 1 iteration); 3D bitwise equal. */
+#define PBF_CROWDED_TOL 1e-2
+static void check_pbf_crowded(int dim)
+{
+    const float dx = 0.04f;
+    state st[2];
+    float mean_nbrs = 0.0f;
+    for (int b = 0; b < 2; ++b) {
+        sph_world_def d = sph_world_def_default();
+        d.dim = dim;
+        d.particle_spacing = dx;
+        d.particle_capacity = 4096;
+        d.boundary_capacity = 8192;
+        d.solver = SPH_SOLVER_PBF;
+        d.worker_count = 2;
+        d.backend = b ? SPH_BACKEND_SIMD : SPH_BACKEND_SCALAR;
+        sph_world *w = NULL;
+        assert_int_equal(sph_world_create(&d, &w), SPH_OK);
+        const float tmin[3] = {0, 0, 0}, tmax[3] = {0.6f, 0.6f, 0.6f};
+        assert_int_equal(sph_world_add_boundary_box(w, tmin, tmax, 0.1f, SPH_BOX_CLOSED, NULL), SPH_OK);
+        static float pos[3 * 4096];
+        const int side = dim == 2 ? 24 : 12;
+        uint32_t n = 0;
+        for (int z = 0; z < (dim == 3 ? side : 1); ++z)
+            for (int y = 0; y < side; ++y)
+                for (int x = 0; x < side; ++x) {
+                    const float p[3] = {0.1f + 0.5f * dx * x, 0.1f + 0.5f * dx * y, 0.1f + 0.5f * dx * z};
+                    for (int k = 0; k < dim; ++k) pos[dim * n + k] = p[k];
+                    ++n;
+                }
+        assert_int_equal(sph_world_add_particles(w, n, pos, NULL, NULL), SPH_OK);
+        assert_int_equal(sph_world_step(w, 1.0f / 4000.0f), SPH_OK);
+        sph_stats s;
+        sph_world_get_stats(w, &s);
+        if (b) mean_nbrs = s.mean_neighbors;
+        read_state(w, dim, &st[b]);
+        sph_world_destroy(w);
+    }
+    assert_int_equal(st[0].n, st[1].n);
+    double worst_rho = 0.0, worst_x = 0.0;
+    for (uint32_t i = 0; i < st[0].n; ++i) {
+        worst_rho = fmax(worst_rho, fabs((double)st[0].rho[i] - (double)st[1].rho[i]) / (double)st[0].rho[i]);
+        double d2 = 0.0;
+        for (int k = 0; k < dim; ++k) {
+            const double d = (double)st[0].x[dim * i + k] - (double)st[1].x[dim * i + k];
+            d2 += d * d;
+        }
+        worst_x = fmax(worst_x, sqrt(d2) / dx);
+    }
+    if (verbose())
+        printf("  PBF crowded %dD: %u particles, %.1f neighbours, density %.2e, positions %.2e spacings\n",
+               dim, (unsigned)st[0].n, (double)mean_nbrs, worst_rho, worst_x);
+    assert_true(mean_nbrs > (dim == 2 ? 32.0f : 150.0f)); /* past what the pools hold */
+    assert_true(worst_rho <= PBF_RHO_REL_TOL);
+    assert_true(worst_x <= PBF_CROWDED_TOL);
+    for (int b = 0; b < 2; ++b) free_state(&st[b]);
+}
+
+static void test_pbf_crowded_falls_back_to_scalar(void **state)
+{
+    (void)state;
+    check_pbf_crowded(2);
+    check_pbf_crowded(3);
+}
+
 /* ---- determinism -------------------------------------------------------- */
 
 static uint64_t run_hash(const scene *sc, uint32_t workers, int host_jobs, int steps);
@@ -811,6 +1109,10 @@ int main(void)
         cmocka_unit_test(test_surface_position_parity),
         cmocka_unit_test(test_surface_deterministic_threads),
         cmocka_unit_test(test_crowded_falls_back_to_scalar),
+        cmocka_unit_test(test_pbf_parity_2d),
+        cmocka_unit_test(test_pbf_parity_3d),
+        cmocka_unit_test(test_pbf_deterministic_threads),
+        cmocka_unit_test(test_pbf_crowded_falls_back_to_scalar),
         cmocka_unit_test(test_deterministic_same_scene_twice),
         cmocka_unit_test(test_deterministic_1_vs_2_threads),
         cmocka_unit_test(test_host_task_hooks),

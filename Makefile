@@ -213,6 +213,9 @@ test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/m
 	  if [ "$(TEST_EXTRA)$(OPENCL)" = 11 ]; then \
 	    echo "stability_suite_on_opencl_with_dfsph SPH_TEST_BACKEND=opencl SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability"; \
 	    echo "test_bodies_dfsph_cases_on_opencl SPH_TEST_BACKEND=opencl SPH_TEST_FILTER='test_dfsph*' $(BUILD)/tests/test_bodies"; fi; \
+	  if [ "$(TEST_EXTRA)" = 1 ]; then \
+	    echo "test_bodies_pbf_cases_on_simd SPH_TEST_BACKEND=simd SPH_TEST_FILTER='test_pbf*' $(BUILD)/tests/test_bodies"; \
+	    echo "test_pbf_on_simd SPH_TEST_BACKEND=simd $(BUILD)/tests/test_pbf"; fi; \
 	  for t in $(filter $(TESTS_LONG_FIRST:%=$(BUILD)/tests/%),$(RUN_TESTS)); do echo "$$(basename $$t) $$t"; done; \
 	  for be in $$( [ "$(TEST_EXTRA)" = 1 ] && echo simd ) $$( [ "$(TEST_EXTRA)$(OPENCL)" = 11 ] && echo opencl ); do \
 	    echo "stability_suite_on_$$be SPH_TEST_BACKEND=$$be $(BUILD)/tests/test_stability"; done; \

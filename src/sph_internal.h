@@ -451,6 +451,8 @@ void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info);
 void sph_pass_density_solve(sph_world *w, sph_substep_info *info);
 
 /* sph_pbf.c: the PBF solver's reference passes (Macklin & Mueller 2013) */
+/* lambda_i + lambda_b over a boundary sample, lambda_b = lambda_i (sph_pbf.c) */
+#define SPH_PBF_BMIRROR 2.0f
 void sph_pbf_init(sph_world *w);
 uint32_t sph_pbf_iterations(const sph_world *w);
 /* This substep's dt from the largest squared speed (sets w->substep_dt and
@@ -460,6 +462,14 @@ int sph_pbf_predict_particle(const sph_world *w, float *x, float *v, float dt, i
 void sph_pbf_solve_begin(sph_world *w);
 int sph_pbf_warm_lambda(sph_world *w, uint32_t i0, uint32_t i1);
 uint32_t sph_pbf_apply_dp(sph_world *w, uint32_t i0, uint32_t i1, float inv_dt);
+/* One particle's rho_i (into *out_rho) and multiplier step dlambda_i over the
+ * pairs within h at w->pbf_x0, distances from the current w->x; and its
+ * correction dp_i from the multipliers l into out (s_corr with scorr), the
+ * body samples' reaction added to w->dfsph_bforce when bodies are live. The
+ * scalar solve's per-particle functions; the SIMD solve takes them for a
+ * particle whose neighbour list overflowed. */
+float sph_pbf_dlambda_one(sph_world *w, uint32_t i, float *out_rho);
+void sph_pbf_correction_one(sph_world *w, const float *l, uint32_t i, int scorr, float inv_dt2, float out[3]);
 void sph_pbf_apply_particle(const sph_world *w, uint32_t i, float dt, int dim, float *out_v2, uint32_t *cut,
                             uint32_t *clamped, sph_world *book);
 float sph_pbf_max_accel2(const sph_world *w, uint32_t i0, uint32_t i1);

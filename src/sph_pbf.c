@@ -58,7 +58,7 @@
 /* The boundary term's multiplier: lambda_i + lambda_b with lambda_b =
  * lambda_i (a sample mirrors the particle's multiplier, as pressure
  * mirroring does for p; see the top of this file). */
-#define PBF_BMIRROR 2.0f
+#define PBF_BMIRROR SPH_PBF_BMIRROR
 
 void sph_pbf_init(sph_world *w)
 {
@@ -173,13 +173,18 @@ float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, f
     });
     const int inside = d0 < rc * rc;
     if (!inside && len2 < lwalk * lwalk) return 1.0f;
+    /* inside: a point counts as closer only 1 % of the distance in, so a
+     * particle sliding along the wall (at about the same distance) is not
+     * stopped, nor decided by rounding (the SIMD path's lane sums put it a
+     * few ulp elsewhere) */
+    const float lim2 = inside ? 0.98f * d0 : d0;
     const int count = (int)ceilf(sqrtf(len2) / lwalk) > 1 ? (int)ceilf(sqrtf(len2) / lwalk) : 1;
     for (int q = 1; q <= count; ++q) {
         const float t = (float)q / (float)count;
         float p[3] = {x[0], x[1], dim == 3 ? x[2] : 0.0f};
         for (int k = 0; k < dim; ++k) p[k] += t * step[k];
         int hit = 0;
-        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p, d0, {
+        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p, lim2, {
             (void)dx;
             (void)j;
             (void)r2;
@@ -295,7 +300,7 @@ static inline float pbf_scorr(const sph_world *w, float r2)
  * the density pass saw), with distances from the current x, and the step
  * dlambda_i = -C_i / (|grad_i C_i|^2 + sum_j |grad_j C_i|^2 + eps) toward
  * C_i = 0 (paper eq. 11). */
-static float dlambda_one(sph_world *w, uint32_t i, float *out_rho)
+float sph_pbf_dlambda_one(sph_world *w, uint32_t i, float *out_rho)
 {
     const int d = (int)sph_dim(w);
     const float h2 = w->h * w->h, m = w->mass, vol = m / w->rho0, inv_rho0 = 1.0f / w->rho0;
@@ -330,7 +335,7 @@ static float dlambda_one(sph_world *w, uint32_t i, float *out_rho)
 /* dp_i from the multipliers l (paper eq. 12, plus the mirrored boundary term, and
  * s_corr with `scorr`) into out; with bodies, each body sample's share
  * comes back to it as -m dp_ib / dt^2. */
-static void correction_one(sph_world *w, const float *l, uint32_t i, int scorr, float inv_dt2, float out[3])
+void sph_pbf_correction_one(sph_world *w, const float *l, uint32_t i, int scorr, float inv_dt2, float out[3])
 {
     const int d = (int)sph_dim(w);
     const float h2 = w->h * w->h, vol = w->mass / w->rho0, inv_rho0 = 1.0f / w->rho0;
@@ -452,7 +457,8 @@ void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
     const uint32_t iters = sph_pbf_iterations(w);
     sph_pbf_solve_begin(w);
     if (sph_pbf_warm_lambda(w, 0, w->n)) { /* the warm start's correction first */
-        for (uint32_t i = 0; i < w->n; ++i) correction_one(w, w->pbf_lambda, i, 0, inv_dt2, w->a + d * i);
+        for (uint32_t i = 0; i < w->n; ++i)
+            sph_pbf_correction_one(w, w->pbf_lambda, i, 0, inv_dt2, w->a + d * i);
         info->displacement_limited += sph_pbf_apply_dp(w, 0, w->n, inv_dt);
     }
     double err_sum = 0.0;
@@ -462,13 +468,13 @@ void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
         err_max = 0.0f;
         for (uint32_t i = 0; i < w->n; ++i) {
             float rho;
-            accumulate(w, i, dlambda_one(w, i, &rho));
+            accumulate(w, i, sph_pbf_dlambda_one(w, i, &rho));
             w->rho[i] = rho;
             const float e = (rho - w->rho0) / w->rho0;
             if (e > 0.0f) err_sum += e;
             if (e > err_max) err_max = e;
         }
-        for (uint32_t i = 0; i < w->n; ++i) correction_one(w, w->pbf_dl, i, 1, inv_dt2, w->a + d * i);
+        for (uint32_t i = 0; i < w->n; ++i) sph_pbf_correction_one(w, w->pbf_dl, i, 1, inv_dt2, w->a + d * i);
         info->displacement_limited += sph_pbf_apply_dp(w, 0, w->n, inv_dt);
     }
     const float to_p = -w->rho0 * inv_dt2;

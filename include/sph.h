@@ -139,7 +139,7 @@ typedef enum sph_eos {
 
 /// Quality presets: points on the Pareto front of error against time that
 /// docs/accuracy.md measured (README, "Quality presets"). A preset sets the
-/// def's numerical knobs (kernel, smoothing_radius, eos, stiffness and
+/// def's numerical knobs (kernel, h as smoothing_ratio, eos, stiffness and
 /// sound_speed, cfl_factor, solver and its tolerances, the SPH_EFFECT_XSPH
 /// bit) at sph_world_create; the scene's fields (spacing, densities,
 /// effects otherwise, capacities...) stay the caller's.
@@ -268,9 +268,15 @@ typedef struct sph_world_def {
     /// so a resting lattice has density rho0 exactly (see sph_world_particle_mass).
     float particle_spacing;
     /// Support radius h of the kernel (W = 0 for r >= h), in m. 0 = default:
-    /// 2.1 * particle_spacing, which gives 12 neighbours per interior particle
-    /// in 2D and 32 in 3D on the rest lattice. Must be in [1.5, 5] * spacing.
+    /// smoothing_ratio * particle_spacing, resolved at create. Must be in
+    /// [1.5, 5] * spacing. When set (non-zero) it wins over smoothing_ratio.
     float smoothing_radius;
+    /// h in spacings, used when smoothing_radius is 0, so that h follows the
+    /// spacing the def has at create (sph_world_def_quality() sets it; change
+    /// particle_spacing afterwards and h scales with it). 0 = default 2.1,
+    /// which gives 12 neighbours per interior particle in 2D and 32 in 3D on
+    /// the rest lattice; else in [1.5, 5].
+    float smoothing_ratio;
     /// Rest density rho0 in kg/m^3; > 0 and <= 1e6. Default 1000 (water).
     float rest_density;
     /// k in p = k (rho - rho0), in m^2/s^2 (it is the squared speed of sound
@@ -481,8 +487,10 @@ typedef struct sph_world_def {
 /// The default def; every field is documented above with its default.
 SPH_API sph_world_def sph_world_def_default(void);
 /// The default def with a preset's knobs written into it (and quality left
-/// SPH_QUALITY_CUSTOM), so any of them can still be changed. An unknown
-/// value gives the default def.
+/// SPH_QUALITY_CUSTOM), so any of them can still be changed. h is written
+/// as smoothing_ratio (smoothing_radius stays 0), so a particle_spacing set
+/// afterwards gets the preset's h in its own spacings. An unknown value
+/// gives the default def.
 SPH_API sph_world_def sph_world_def_quality(sph_quality quality);
 
 /* ---- world ------------------------------------------------------------ */

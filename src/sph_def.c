@@ -9,7 +9,8 @@ sph_world_def sph_world_def_default(void)
     /* field by field so padding does not matter and every default is visible */
     d.dim = 2;
     d.particle_spacing = 0.02f;
-    d.smoothing_radius = 0.0f; /* 0 = 2.1 * spacing, resolved at create */
+    d.smoothing_radius = 0.0f; /* 0 = smoothing_ratio * spacing, resolved at create */
+    d.smoothing_ratio = 0.0f;  /* 0 = 2.1 */
     d.rest_density = 1000.0f;
     d.stiffness = 1000.0f;
     d.sound_speed = 31.6f;
@@ -105,7 +106,11 @@ static void quality_write(sph_world_def *d, sph_quality q)
 {
     const quality_knobs *k = &quality_table[q];
     d->kernel = k->kernel;
-    d->smoothing_radius = k->h_ratio * d->particle_spacing;
+    /* h as a ratio, resolved at create: the caller may still change the
+     * spacing (an h fixed in metres here became another ratio, or one out of
+     * range, when they did; issue 26, item 8) */
+    d->smoothing_radius = 0.0f;
+    d->smoothing_ratio = k->h_ratio;
     d->eos = k->eos;
     d->stiffness = k->stiffness;
     d->sound_speed = k->sound_speed;
@@ -146,10 +151,12 @@ sph_status sph_def_resolve_quality(const sph_world_def *in, sph_world_def *out, 
     SPH_QUALITY_CHECK_(solver)
     SPH_QUALITY_CHECK_(solver_density_tolerance)
     SPH_QUALITY_CHECK_(solver_divergence_tolerance)
+    SPH_QUALITY_CHECK_(smoothing_ratio)
 #undef SPH_QUALITY_CHECK_
-    if (in->smoothing_radius != 0.0f && in->smoothing_radius != out->smoothing_radius)
+    const float h = sph_def_resolved_h(out);
+    if (in->smoothing_radius != 0.0f && in->smoothing_radius != h)
         sph_log(lg, SPH_LOG_WARN, "sph_world_create: quality %s overrides smoothing_radius (%g -> %g)",
-                names[in->quality], (double)in->smoothing_radius, (double)out->smoothing_radius);
+                names[in->quality], (double)in->smoothing_radius, (double)h);
     if ((in->effects ^ out->effects) & SPH_EFFECT_XSPH)
         sph_log(lg, SPH_LOG_WARN, "sph_world_create: quality %s turns SPH_EFFECT_XSPH %s", names[in->quality],
                 (out->effects & SPH_EFFECT_XSPH) ? "on" : "off");
@@ -158,7 +165,7 @@ sph_status sph_def_resolve_quality(const sph_world_def *in, sph_world_def *out, 
             out->solver == SPH_SOLVER_DFSPH ? "DFSPH"
             : out->solver == SPH_SOLVER_PBF ? "PBF"
                                             : "WCSPH",
-            (double)(out->smoothing_radius / out->particle_spacing), (double)out->cfl_factor);
+            (double)(h / out->particle_spacing), (double)out->cfl_factor);
     return SPH_OK;
 }
 
@@ -193,6 +200,10 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
                             "smoothing_radius %g must be 0 (default) or 1.5 to 5 spacings",
                             (double)d->smoothing_radius);
     }
+    if (d->smoothing_ratio != 0.0f && !(d->smoothing_ratio >= 1.5f && d->smoothing_ratio <= 5.0f))
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
+                        "smoothing_ratio %g must be 0 (default 2.1) or 1.5 to 5 (h in spacings)",
+                        (double)d->smoothing_ratio);
     /* c0 = sqrt(stiffness) or sound_speed, and max_speed, at most SPH_MAX_SPEED:
      * no world's speed guard lets a particle go faster than the library takes */
     if ((st = check_range(lg, "rest_density", d->rest_density, 0.0f, 1, 1e6f)) != SPH_OK ||
@@ -323,7 +334,10 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
     return SPH_OK;
 }
 
+/* The radius if given, else the ratio (def_quality's presets) times the
+ * spacing the def has now. */
 float sph_def_resolved_h(const sph_world_def *d)
 {
-    return d->smoothing_radius != 0.0f ? d->smoothing_radius : SPH_DEFAULT_H_RATIO * d->particle_spacing;
+    if (d->smoothing_radius != 0.0f) return d->smoothing_radius;
+    return (d->smoothing_ratio != 0.0f ? d->smoothing_ratio : SPH_DEFAULT_H_RATIO) * d->particle_spacing;
 }

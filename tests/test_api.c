@@ -296,13 +296,18 @@ static void test_create_invalid_rest_density(void **state)
 static void test_create_invalid_smoothing_radius(void **state)
 {
     (void)state;
-    /* must be 0 or 1.5 to 5 spacings (spacing 0.02) */
+    /* must be 0 or 1.5 to 5 spacings (spacing 0.02); the ratio 0 or 1.5 to 5 */
     const float bad[] = {0.02f, 0.029f, 0.101f, -0.04f, NAN, INFINITY};
+    const float bad_ratio[] = {1.0f, 1.49f, 5.01f, -2.1f, NAN, INFINITY};
     test_log log;
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; ++i) {
         sph_world_def def = test_def(2, &log);
         def.smoothing_radius = bad[i];
         expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
+        def.smoothing_radius = 0.0f;
+        def.smoothing_ratio = bad_ratio[i];
+        expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
+        assert_non_null(strstr(log.last, "smoothing_ratio"));
     }
     sph_world_def def = test_def(2, &log);
     sph_world *w = make_world(&def);
@@ -312,6 +317,11 @@ static void test_create_invalid_smoothing_radius(void **state)
     def.smoothing_radius = 0.05f;
     w = make_world(&def);
     assert_true(sph_world_smoothing_radius(w) == 0.05f);
+    sph_world_destroy(w);
+    def.smoothing_radius = 0.0f; /* the ratio, in spacings */
+    def.smoothing_ratio = 3.0f;
+    w = make_world(&def);
+    assert_true(sph_world_smoothing_radius(w) == 3.0f * 0.02f);
     sph_world_destroy(w);
 }
 
@@ -369,11 +379,12 @@ static void test_quality_presets(void **state)
     assert_true(b.stiffness == dflt.stiffness && b.cfl_factor == dflt.cfl_factor);
     assert_true(b.solver_density_tolerance == dflt.solver_density_tolerance);
     assert_int_equal(b.effects, dflt.effects);
-    assert_float_equal(b.smoothing_radius, 2.1f * dflt.particle_spacing, 1e-7f); /* what 0 resolves to */
+    /* h as a ratio, so that it follows a spacing set later (smoothing_radius 0 = use it) */
+    assert_true(b.smoothing_radius == 0.0f && b.smoothing_ratio == 2.1f);
     const sph_world_def f = sph_world_def_quality(SPH_QUALITY_FAST),
                         a = sph_world_def_quality(SPH_QUALITY_ACCURATE);
     assert_true(f.solver_density_tolerance != a.solver_density_tolerance ||
-                f.smoothing_radius != a.smoothing_radius);
+                f.smoothing_ratio != a.smoothing_ratio);
     /* scene fields stay */
     assert_true(f.particle_spacing == dflt.particle_spacing && f.particle_capacity == dflt.particle_capacity);
     assert_true(a.viscosity == dflt.viscosity && a.gravity[1] == dflt.gravity[1]);
@@ -395,7 +406,7 @@ static void test_quality_presets(void **state)
         const sph_world_def want = sph_world_def_quality((sph_quality)q);
         assert_int_equal(st.density_iterations > 0,
                          want.solver == SPH_SOLVER_DFSPH); /* the preset's solver runs */
-        assert_float_equal(sph_world_smoothing_radius(w), want.smoothing_radius, 1e-7f);
+        assert_float_equal(sph_world_smoothing_radius(w), want.smoothing_ratio * def.particle_spacing, 1e-7f);
         sph_world_destroy(w);
     }
     /* a knob the preset owns, changed by the caller: overridden, with a warning */
@@ -412,6 +423,42 @@ static void test_quality_presets(void **state)
     expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
     def.quality = (sph_quality)-1;
     expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
+}
+
+/* A preset's h follows the spacing the def has at create, not the one it had
+ * when sph_world_def_quality was called (issue 26, item 8): ACCURATE at
+ * dx 0.0078 was refused (its h of 3 x 0.02 = 7.7 spacings) and a finer or
+ * coarser spacing within range silently kept the old h. */
+static void test_quality_preset_follows_spacing(void **state)
+{
+    (void)state;
+    const float spacings[] = {0.0078f, 0.015f, 0.03f};
+    const sph_quality presets[] = {SPH_QUALITY_FAST, SPH_QUALITY_BALANCED, SPH_QUALITY_ACCURATE};
+    const float ratio[] = {2.1f, 2.1f, 3.0f};
+    test_log log;
+    for (int q = 0; q < 3; ++q)
+        for (int s = 0; s < 3; ++s) {
+            sph_world_def def = sph_world_def_quality(presets[q]);
+            def.logger = test_def(2, &log).logger;
+            def.backend = SPH_BACKEND_SCALAR;
+            def.particle_capacity = 64;
+            def.boundary_capacity = 64;
+            def.particle_spacing = spacings[s];
+            sph_world *w = NULL;
+            assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+            const float want = ratio[q] * spacings[s];
+            assert_float_equal(sph_world_smoothing_radius(w), want, 1e-6f * want);
+            sph_world_destroy(w);
+        }
+    /* an explicit radius still wins over the preset's ratio */
+    sph_world_def def = sph_world_def_quality(SPH_QUALITY_ACCURATE);
+    def.logger = test_def(2, &log).logger;
+    def.backend = SPH_BACKEND_SCALAR;
+    def.particle_spacing = 0.01f;
+    def.smoothing_radius = 0.025f;
+    sph_world *w = make_world(&def);
+    assert_true(sph_world_smoothing_radius(w) == 0.025f);
+    sph_world_destroy(w);
 }
 
 static void test_create_half_allocator(void **state)
@@ -1458,6 +1505,7 @@ int main(void)
         cmocka_unit_test(test_create_invalid_rest_density),
         cmocka_unit_test(test_create_absurd_parameters),
         cmocka_unit_test(test_create_invalid_smoothing_radius),
+        cmocka_unit_test(test_quality_preset_follows_spacing),
         cmocka_unit_test(test_create_invalid_xsph),
         cmocka_unit_test(test_quality_presets),
         cmocka_unit_test(test_create_half_allocator),

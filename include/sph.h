@@ -784,9 +784,18 @@ typedef struct sph_stats {
     float mean_neighbors;           ///< mean fluid neighbours per particle (self excluded)
     uint64_t removed_out_of_domain; ///< cumulative
     uint64_t speed_clamped;         ///< cumulative particle-substeps slowed by max_speed
-    uint64_t rejected_in_boundary;  ///< cumulative particles not added: they overlapped a wall
-    uint64_t steps;                 ///< cumulative calls of sph_world_step that succeeded
-    double simulated_time;          ///< cumulative, s
+    /// Cumulative particle-substeps whose neighbour search met the cap: a
+    /// grid cell (h wide) holding more than 8 x the rest lattice's particles
+    /// per cell ((h / dx)^dim rounded up: 40 in 2D, 80 in 3D at h = 2.1 dx),
+    /// of which only the first that many are visited, so that particles
+    /// piled up in one place cost a bounded multiple of a normal substep
+    /// instead of a quadratic one (README, "Numerics"). Zero in any flow
+    /// that is not compressed about three times over. The same on every
+    /// backend.
+    uint64_t neighbor_cap_hits;
+    uint64_t rejected_in_boundary; ///< cumulative particles not added: they overlapped a wall
+    uint64_t steps;                ///< cumulative calls of sph_world_step that succeeded
+    double simulated_time;         ///< cumulative, s
     /* SPH_SOLVER_DFSPH only (zero with WCSPH). */
     /// Iterations of the constant-density solve, summed over the last step's substeps.
     uint32_t density_iterations;

@@ -38,7 +38,15 @@ sph_status sph_grid_init(sph_grid *g, const sph_allocator *a, int dim, float cel
     }
     memset(g->cell_start, 0, ((size_t)table + 1) * sizeof(uint32_t));
     for (int a = 0; a < 3; ++a) g->half_period[a] = FLT_MAX;
+    g->cell_cap = UINT32_MAX;
     return SPH_OK;
+}
+
+uint32_t sph_cell_cap(int dim, float h, float dx)
+{
+    const double r = (double)h / (double)dx; /* 1.5 to 5 (sph_def_validate) */
+    const double lattice = ceil(dim == 3 ? r * r * r : r * r);
+    return SPH_CELL_CAP_FACTOR * (uint32_t)lattice;
 }
 
 float sph_grid_periodic_cells(float span, float inv_cell) { return floorf(span * inv_cell); }

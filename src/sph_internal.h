@@ -50,6 +50,10 @@ typedef struct sph_grid {
     sph_i32 *cell_scratch; /* capacity * 3: unsorted coordinates during a build */
     uint32_t *bucket;      /* capacity: bucket of each unsorted item during a build */
     uint32_t *perm;        /* capacity: sorted position k holds unsorted item perm[k] */
+    /* The neighbour loops visit only the first cell_cap items of a cell, in
+     * sorted order (UINT32_MAX, the default: all; the fluid grid's is
+     * sph_cell_cap). */
+    uint32_t cell_cap;
     /* Periodic axes (sph_grid_set_periodic; all zero without any): cells
      * along one are numbered 0 .. ncell-1 from origin and wrap around. */
     int periodic;         /* any axis periodic: the neighbour loops take the wrapping path */
@@ -98,7 +102,34 @@ static inline sph_i32 sph_grid_wrap_cell(const sph_grid *g, int a, sph_i32 c)
 }
 /* sph_min_image and sph_wrap_offset (periodic axes): src/sph_formulas.h. */
 
-/* Visits every item j of grid g within distance sqrt(r2max) of point p.
+/* The neighbour cap (issue 26, item 4). Particles piled into one cell (20k
+ * spawned at a point, 100k in one cell) made every neighbour loop
+ * quadratic: one substep of 20k at a point took 3.4 s (OpenCL) to 12 s
+ * (scalar, SIMD), 100k in a cell ran past 60 s. So the neighbour loops
+ * visit at most the first sph_cell_cap particles of a cell (in sorted
+ * order, the cell's own: hash collisions do not count), which bounds a
+ * particle's cost at 3^dim times that whatever the arrangement. The cap is
+ * SPH_CELL_CAP_FACTOR times the rest lattice's particles per cell, (h /
+ * dx)^dim rounded up (5 in 2D, 10 in 3D at h = 2.1 dx, against at most 9
+ * and 27 lattice points a cell holds), so the fluid must be compressed
+ * about three times over, far beyond what any of the solvers lets through,
+ * before it bites; sph_stats.neighbor_cap_hits counts the particle-substeps
+ * it did. In a capped cell only its first particles interact (the rest see
+ * them, not each other, and a particle left out of its own cell still
+ * counts its own density term): a crude answer to a state that has no good
+ * one, whose pressure pushes the pile apart until the cap no longer bites.
+ * Measured after it (2D, 20k particles at random in one cell, one substep,
+ * the machine shared): 76-89 ms scalar, 68-69 ms SIMD (its lists overflow:
+ * the scalar pass), against 15-16 and 7 ms for a 20k dam break (the
+ * quadratic loops took 12 s); 100k in one cell 0.35-0.4 s. The first 1/60 s
+ * frame of that pile bursts at the speed guard, 180 substeps of 4-9 times a
+ * normal one's cost (20-25 s against 1-1.5 s); a pile at one point is laid
+ * out before it can burst (sph_world_add_particles, src/sph_particles.c). */
+#define SPH_CELL_CAP_FACTOR 8u
+uint32_t sph_cell_cap(int dim, float h, float dx);
+
+/* Visits every item j of grid g within distance sqrt(r2max) of point p,
+ * of the first g->cell_cap items of each cell (sph_cell_cap).
  * Written as a macro so the inner loop inlines in every pass; BODY sees
  * `j` (sorted index), `dx[3]` (p - x_j, the nearest periodic image) and
  * `r2`. The loop is spelled out twice, without and with the periodic wrap,
@@ -106,15 +137,23 @@ static inline sph_i32 sph_grid_wrap_cell(const sph_grid *g, int a, sph_i32 c)
  * one well-predicted branch per query and nothing per neighbour. */
 #define SPH_FOR_NEIGHBORS(g, xs, p, r2max, BODY)                                                             \
     do {                                                                                                     \
+        int sph_capped_ = 0;                                                                                 \
+        SPH_FOR_NEIGHBORS_CAPPED(g, xs, p, r2max, sph_capped_, BODY);                                        \
+        (void)sph_capped_;                                                                                   \
+    } while (0)
+/* SPH_FOR_NEIGHBORS that also sets the int `capped` to 1 when a cell it
+ * visited held more than the cap (the density passes count them). */
+#define SPH_FOR_NEIGHBORS_CAPPED(g, xs, p, r2max, capped, BODY)                                              \
+    do {                                                                                                     \
         const sph_grid *g_ = (g);                                                                            \
         if (!g_->periodic)                                                                                   \
-            SPH_NEIGHBORS_LOOP_(g_, xs, p, r2max, 0, BODY);                                                  \
+            SPH_NEIGHBORS_LOOP_(g_, xs, p, r2max, 0, capped, BODY);                                          \
         else                                                                                                 \
-            SPH_NEIGHBORS_LOOP_(g_, xs, p, r2max, 1, BODY);                                                  \
+            SPH_NEIGHBORS_LOOP_(g_, xs, p, r2max, 1, capped, BODY);                                          \
     } while (0)
 
 /* One version of the loop of SPH_FOR_NEIGHBORS; PER_ is the constant 0 or 1. */
-#define SPH_NEIGHBORS_LOOP_(g_, xs, p, r2max, PER_, BODY)                                                    \
+#define SPH_NEIGHBORS_LOOP_(g_, xs, p, r2max, PER_, capped, BODY)                                            \
     do {                                                                                                     \
         const int dim_ = g_->dim == 3 ? 3 : 2;                                                               \
         sph_i32 c_[3];                                                                                       \
@@ -131,9 +170,14 @@ static inline sph_i32 sph_grid_wrap_cell(const sph_grid *g, int a, sph_i32 c)
                     }                                                                                        \
                     const sph_u32 b_ = sph_cell_hash_sh(nx_, ny_, nz_, g_->table_mask, g_->hash_shift);      \
                     const uint32_t e_ = g_->cell_start[b_ + 1];                                              \
+                    uint32_t left_ = g_->cell_cap;                                                           \
                     for (uint32_t j = g_->cell_start[b_]; j < e_; ++j) {                                     \
                         const sph_i32 *cj_ = g_->cell + 3 * j;                                               \
                         if (cj_[0] != nx_ || cj_[1] != ny_ || cj_[2] != nz_) continue;                       \
+                        if (left_-- == 0) {                                                                  \
+                            (capped) = 1;                                                                    \
+                            break;                                                                           \
+                        }                                                                                    \
                         float dx[3] = {0.0f, 0.0f, 0.0f};                                                    \
                         float r2 = 0.0f;                                                                     \
                         for (int d_ = 0; d_ < dim_; ++d_) {                                                  \
@@ -160,6 +204,7 @@ typedef struct sph_substep_info {
     uint64_t neighbor_pairs;
     int nonfinite;                 /* a NaN/Inf appeared: the step rolls back */
     uint32_t speed_clamped;        /* particles whose speed the guard clamped */
+    uint32_t neighbor_capped;      /* particles whose density pass met a cell over the cap */
     uint32_t displacement_limited; /* SPH_SOLVER_PBF: predicted steps cut (sph_pbf.c) */
     /* SPH_SOLVER_DFSPH (sph_dfsph.c) */
     uint32_t density_iterations, divergence_iterations;
@@ -558,9 +603,9 @@ static inline const float *sph_xsph_of(const sph_world *w, uint32_t i)
 }
 /* One particle of the reference density / pressure / viscosity passes; the
  * SIMD path calls them for particles whose neighbour list overflowed. The
- * density returns rho_i, counts the fluid neighbours (self included) and sets
- * w->near_wall[i]. */
-float sph_density_one(const sph_world *w, uint32_t i, uint32_t *out_nbrs);
+ * density returns rho_i, counts the fluid neighbours (self excluded), says
+ * whether the neighbour cap bit (sph_cell_cap) and sets w->near_wall[i]. */
+float sph_density_one(const sph_world *w, uint32_t i, uint32_t *out_nbrs, int *out_capped);
 void sph_pressure_one(sph_world *w, uint32_t i);
 void sph_viscosity_one(sph_world *w, uint32_t i);
 /* The static walls' drag on particle i (def.wall_friction > 0), after its viscosity. */

@@ -16,7 +16,11 @@
  * cells is visited once and only r < h is tested: a point within h of x_i
  * lies in one of the neighbouring cells (cells are h wide), and items of far
  * cells that share a bucket are farther than h, so no cell-coordinate check
- * is needed and no item is seen twice. */
+ * is needed and no item is seen twice. Around a bucket holding more than
+ * the neighbour cap (sph_cell_cap) the candidates are gathered cell by cell
+ * instead, the first g->cell_cap of each cell, as the scalar loop visits
+ * them, so a crowded cell stays on the lists at a bounded cost and both
+ * paths sum the same neighbours. */
 #include "sph_simd.h"
 #include "sph_simd_formulas.h"
 
@@ -29,6 +33,13 @@
 #endif
 
 uint32_t sph_neighbors_lanes(void) { return SPH_WF_LANES; }
+
+/* Where a gather met the neighbour cap: whether it cut a cell, and the last
+ * item it took from the gathering cell itself (UINT32_MAX: all of them). */
+typedef struct gather_cap {
+    int capped;
+    uint32_t own_last;
+} gather_cap;
 
 /* Where the entries of one chunk's pool go: the list arrays, the next free
  * entry and the pool's end. */
@@ -44,6 +55,7 @@ typedef struct list_out {
 typedef struct sph_nbr_cursor {
     list_out out; /* the chunk's pool: next free entry, end, the list arrays */
     int have_cell, direct;
+    gather_cap cap; /* what the neighbour cap did to the fluid candidates */
     sph_i32 cell[3];
     uint32_t nfc, nbc; /* fluid / boundary candidates, padded to the lane count */
     float fc[3][SPH_NBR_CANDIDATES], bc[3][SPH_NBR_CANDIDATES], bw[SPH_NBR_CANDIDATES];
@@ -99,7 +111,7 @@ static uint32_t around(const sph_grid *g, const sph_i32 c[3], uint32_t out[27])
  * (sph_cell_hash). Returns the row count (3 in 2D, 9 in 3D), or 0 at a
  * tile's edge or a periodic seam, where around() is used instead. */
 SPH_NBR_INLINE uint32_t row_ranges(const sph_grid *g, const sph_i32 c[3], uint32_t s[9], uint32_t e[9],
-                                   const int DIM)
+                                   uint32_t rb[9], const int DIM)
 {
     /* locals: the stores to s and e may alias g's fields */
     const sph_u32 sh = g->hash_shift, top = (1u << sh) - 2u, mask = g->table_mask;
@@ -116,6 +128,7 @@ SPH_NBR_INLINE uint32_t row_ranges(const sph_grid *g, const sph_i32 c[3], uint32
             const uint32_t s0 = start[b], e0 = start[b + 3];
             s[n] = s0;
             e[n] = e0;
+            rb[n] = b; /* its first bucket, for the cap */
             n += s0 != e0;
         }
     if (n == 0) { /* every row empty: one empty range (0 means "not a row case") */
@@ -161,28 +174,93 @@ SPH_NBR_INLINE uint32_t pad_candidates(float cand[3][SPH_NBR_CANDIDATES], float 
     return n;
 }
 
+/* The candidates of cell c cell by cell in the scalar loop's order (z, y,
+ * x), each cell's first g->cell_cap items (checking the cell, as a bucket
+ * over the cap may hold others), a bucket within it whole (once); for the
+ * gathers that meet a bucket over the cap. UINT32_MAX if more than
+ * SPH_NBR_CANDIDATES, else the count (unpadded). */
+static uint32_t gather_by_cell(const sph_grid *g, float *const soa[3], const float *weight, int dim,
+                               const sph_i32 c[3], float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_t *cj,
+                               gather_cap *cap)
+{
+    uint32_t n = 0, whole[27], nwhole = 0;
+    const int zr = dim == 3 ? 1 : 0;
+    for (int oz = -zr; oz <= zr; ++oz)
+        for (int oy = -1; oy <= 1; ++oy)
+            for (int ox = -1; ox <= 1; ++ox) {
+                const sph_i32 nx = sph_grid_wrap_cell(g, 0, c[0] + ox),
+                              ny = sph_grid_wrap_cell(g, 1, c[1] + oy),
+                              nz = sph_grid_wrap_cell(g, 2, c[2] + oz);
+                const uint32_t b = sph_cell_hash_sh(nx, ny, nz, g->table_mask, g->hash_shift);
+                const uint32_t s0 = g->cell_start[b], e = g->cell_start[b + 1];
+                if (e - s0 <= g->cell_cap) { /* no cell in it over the cap: whole, as the fast path */
+                    int dup = 0;
+                    for (uint32_t k = 0; k < nwhole; ++k) dup |= whole[k] == b;
+                    if (dup) continue;
+                    whole[nwhole++] = b;
+                    if (e - s0 > SPH_NBR_CANDIDATES - SPH_WF_LANES - n) return UINT32_MAX;
+                    for (uint32_t j = s0; j < e; ++j, ++n) {
+                        for (int a = 0; a < dim; ++a) cand[a][n] = soa[a][j];
+                        if (weight) cw[n] = weight[j];
+                        cj[n] = (int32_t)j;
+                    }
+                    continue;
+                }
+                uint32_t left = g->cell_cap, last = 0;
+                for (uint32_t j = s0; j < e; ++j) {
+                    const sph_i32 *cc = g->cell + 3 * (size_t)j;
+                    if (cc[0] != nx || cc[1] != ny || cc[2] != nz) continue;
+                    if (left-- == 0) { /* a cell over the cap: the rest of it is left out */
+                        cap->capped = 1;
+                        if (ox == 0 && oy == 0 && oz == 0) cap->own_last = last;
+                        break;
+                    }
+                    if (n >= SPH_NBR_CANDIDATES - SPH_WF_LANES) return UINT32_MAX;
+                    for (int a = 0; a < dim; ++a) cand[a][n] = soa[a][j];
+                    if (weight) cw[n] = weight[j];
+                    cj[n++] = (int32_t)j;
+                    last = j;
+                }
+            }
+    return n;
+}
+
 /* Copies the items of g's cells around p into contiguous candidate arrays,
  * padded to the lane count; returns the padded count, or UINT32_MAX if more
  * than SPH_NBR_CANDIDATES. Inside a hash tile a row of cells is one range;
- * elsewhere every distinct bucket is copied once. */
+ * elsewhere every distinct bucket is copied once; a bucket over the cap
+ * sends the whole gather to gather_by_cell. */
 SPH_NBR_INLINE uint32_t gather_candidates(const sph_grid *g, float *const soa[3], const float *weight,
                                           const int DIM, const sph_i32 cell[3],
-                                          float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_t *cj)
+                                          float cand[3][SPH_NBR_CANDIDATES], float *cw, int32_t *cj,
+                                          gather_cap *cap)
 {
-    uint32_t n = 0, rs[9], re[9];
-    const uint32_t rows = row_ranges(g, cell, rs, re, DIM);
+    uint32_t n = 0, rs[9], re[9], rb[9];
+    const uint32_t *const start = g->cell_start, lim = g->cell_cap;
+    cap->capped = 0;
+    cap->own_last = UINT32_MAX;
+    const uint32_t rows = row_ranges(g, cell, rs, re, rb, DIM);
     if (rows) {
-        for (uint32_t q = 0; q < rows; ++q)
+        for (uint32_t q = 0; q < rows; ++q) {
+            const uint32_t b = rb[q];
+            if (re[q] - rs[q] > lim && (start[b + 1] - start[b] > lim || start[b + 2] - start[b + 1] > lim ||
+                                        start[b + 3] - start[b + 2] > lim))
+                goto by_cell;
             if (!append_range(soa, weight, DIM, rs[q], re[q], cand, cw, cj, &n)) return UINT32_MAX;
+        }
     } else {
         uint32_t buckets[27];
         const uint32_t nbk = around(g, cell, buckets);
         for (uint32_t q = 0; q < nbk; ++q)
-            if (!append_range(soa, weight, DIM, g->cell_start[buckets[q]], g->cell_start[buckets[q] + 1],
-                              cand, cw, cj, &n))
+            if (start[buckets[q] + 1] - start[buckets[q]] > lim) goto by_cell;
+        for (uint32_t q = 0; q < nbk; ++q)
+            if (!append_range(soa, weight, DIM, start[buckets[q]], start[buckets[q] + 1], cand, cw, cj, &n))
                 return UINT32_MAX;
     }
     return pad_candidates(cand, weight ? cw : NULL, cj, n, DIM);
+by_cell:
+    n = gather_by_cell(g, soa, weight, DIM, cell, cand, cw, cj, cap);
+    return n == UINT32_MAX ? n : pad_candidates(cand, weight ? cw : NULL, cj, n, DIM);
 }
 
 /* Keeps, in order, the candidates (3D) within h of the box [lo, hi] that
@@ -364,8 +442,10 @@ SPH_NBR_INLINE void cursor_candidates(const sph_world *w, sph_simd_state *s, sph
     if (c->have_cell && cell[0] == c->cell[0] && cell[1] == c->cell[1] && cell[2] == c->cell[2]) return;
     memcpy(c->cell, cell, sizeof c->cell);
     c->have_cell = 1;
-    c->nfc = gather_candidates(&w->grid, s->xs, NULL, DIM, cell, c->fc, NULL, c->fj);
-    c->nbc = w->nb ? gather_candidates(&w->bgrid, s->bxs, s->bpsi, DIM, cell, c->bc, c->bw, c->bj) : 0u;
+    gather_cap bcap; /* the walls' grid has no cap */
+    c->nfc = gather_candidates(&w->grid, s->xs, NULL, DIM, cell, c->fc, NULL, c->fj, &c->cap);
+    c->nbc =
+        w->nb ? gather_candidates(&w->bgrid, s->bxs, s->bpsi, DIM, cell, c->bc, c->bw, c->bj, &bcap) : 0u;
     c->direct = c->nfc == UINT32_MAX || c->nbc == UINT32_MAX;
     if (DIM == 3 && !PER && !c->direct) cull_cell(w, s, c, i);
 }
@@ -402,6 +482,8 @@ SPH_NBR_INLINE int build_one(const sph_world *w, sph_simd_state *s, sph_nbr_curs
     s->fpad[i] = fpad;
     s->nbd[i] = nbd;
     *out_rho = wf_hsum(acc);
+    /* the cap left i out of its own cell: its own term still counts (as sph_density_one) */
+    if (i > c->cap.own_last) *out_rho += w->mass * sph_kernel_w(&w->kern, 0.0f);
     return 1;
 overflow:
     o->at = at; /* the entries written so far are dropped */
@@ -410,26 +492,33 @@ overflow:
 }
 
 SPH_NBR_INLINE void build_chunk(const sph_world *w, sph_simd_state *s, const wide_kernel *kern,
-                                uint32_t chunk, float *rho, const int DIM, const int PER)
+                                uint32_t chunk, float *rho, sph_nbr_capped *out, const int DIM, const int PER)
 {
     sph_nbr_cursor cur;
     uint32_t i0, i1;
     chunk_range(w, chunk, &i0, &i1);
     cursor_begin(s, chunk, &cur);
+    out->listed = out->self_missing = 0;
     for (uint32_t i = i0; i < i1; ++i)
-        if (build_one(w, s, &cur, kern, i, rho + i, DIM, PER)) w->near_wall[i] = s->nbd[i] != 0;
+        if (build_one(w, s, &cur, kern, i, rho + i, DIM, PER)) {
+            w->near_wall[i] = s->nbd[i] != 0;
+            if (cur.cap.capped) {
+                ++out->listed;
+                out->self_missing += sph_list_has_self(DIM) && i > cur.cap.own_last;
+            }
+        }
 }
 
 void sph_neighbors_build_chunk(const sph_world *w, sph_simd_state *s, const wide_kernel *kern, uint32_t chunk,
-                               float *rho)
+                               float *rho, sph_nbr_capped *out)
 {
     const int per = w->grid.periodic;
     if (w->dim == 3 && per)
-        build_chunk(w, s, kern, chunk, rho, 3, 1);
+        build_chunk(w, s, kern, chunk, rho, out, 3, 1);
     else if (w->dim == 3)
-        build_chunk(w, s, kern, chunk, rho, 3, 0);
+        build_chunk(w, s, kern, chunk, rho, out, 3, 0);
     else if (per)
-        build_chunk(w, s, kern, chunk, rho, 2, 1);
+        build_chunk(w, s, kern, chunk, rho, out, 2, 1);
     else
-        build_chunk(w, s, kern, chunk, rho, 2, 0);
+        build_chunk(w, s, kern, chunk, rho, out, 2, 0);
 }

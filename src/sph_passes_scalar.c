@@ -14,19 +14,24 @@ void sph_pass_sort(sph_world *w, sph_substep_info *info)
 
 /* Density by summation at particle i, fluid and boundary (Akinci et al.
  * 2012, eq. 4): rho_i = sum_j m W_ij + sum_b psi_b W_ib. Sets
- * w->near_wall[i]; *out_nbrs = fluid neighbours, self included. Also the
- * SIMD path's fallback for a crowded neighbourhood. */
-float sph_density_one(const sph_world *w, uint32_t i, uint32_t *out_nbrs)
+ * w->near_wall[i]; *out_nbrs = fluid neighbours other than i (under the
+ * cap, i itself may be left out too), *out_capped = 1 if the cap bit. Also
+ * the SIMD path's fallback for a crowded neighbourhood. */
+float sph_density_one(const sph_world *w, uint32_t i, uint32_t *out_nbrs, int *out_capped)
 {
     const size_t d = sph_dim(w);
     const float h2 = w->h * w->h, m = w->mass;
     const float *xi = w->x + d * i;
     float rho = 0.0f;
     uint32_t nbrs = 0;
-    SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
+    int capped = 0, self = 0;
+    SPH_FOR_NEIGHBORS_CAPPED(&w->grid, w->x, xi, h2, capped, {
         rho += m * sph_kernel_w(&w->kern, r2);
-        ++nbrs;
+        nbrs += j != i;
+        self |= j == i;
     });
+    /* the cap left i out of its own cell: its own term still counts, so rho > 0 */
+    if (!self) rho += m * sph_kernel_w(&w->kern, 0.0f);
     int near = 0;
     SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
         rho += w->bpsi[j] * sph_kernel_w(&w->kern, r2);
@@ -34,6 +39,7 @@ float sph_density_one(const sph_world *w, uint32_t i, uint32_t *out_nbrs)
     });
     w->near_wall[i] = (uint8_t)near;
     *out_nbrs = nbrs;
+    *out_capped = capped;
     return rho;
 }
 
@@ -45,19 +51,23 @@ void sph_pass_density(sph_world *w, sph_substep_info *info)
     const int eos = (int)w->def.eos, clamp = w->def.clamp_negative_pressure;
     const int dfsph = w->def.solver != SPH_SOLVER_WCSPH; /* DFSPH and PBF keep p: their solver's */
     uint64_t pairs = 0;
+    uint32_t capped = 0;
     float max_err = 0.0f;
     for (uint32_t i = 0; i < w->n; ++i) {
         uint32_t nbrs;
-        const float rho = sph_density_one(w, i, &nbrs);
+        int cap_hit;
+        const float rho = sph_density_one(w, i, &nbrs, &cap_hit);
+        capped += (uint32_t)cap_hit;
         w->rho[i] = rho;
         if (!dfsph)
             w->p[i] = sph_eos_pressure(eos, rho, rho0, w->eos_stiff, w->def.background_pressure,
                                        clamp); /* DFSPH: the solver's */
-        pairs += nbrs - 1;                     /* self excluded */
-        float err = (rho - rho0) / rho0;       /* compression only: see sph_stats */
+        pairs += nbrs;
+        float err = (rho - rho0) / rho0; /* compression only: see sph_stats */
         if (err > max_err) max_err = err;
     }
     info->neighbor_pairs = pairs;
+    info->neighbor_capped = capped;
     info->max_density_error = max_err;
 }
 

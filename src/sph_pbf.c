@@ -265,6 +265,7 @@ static float dlambda_one(sph_world *w, uint32_t i, float *out_rho)
     const float h2 = w->h * w->h, m = w->mass, vol = m / w->rho0, inv_rho0 = 1.0f / w->rho0;
     const float *x0 = w->pbf_x0, *xi = w->x + (size_t)d * i;
     float rho = 0.0f, g[3] = {0.0f, 0.0f, 0.0f}, s2 = 0.0f;
+    int self = 0;
     SPH_FOR_NEIGHBORS(&w->grid, x0, x0 + (size_t)d * i, h2, {
         (void)dx;
         (void)r2;
@@ -274,7 +275,11 @@ static float dlambda_one(sph_world *w, uint32_t i, float *out_rho)
         const float gw = vol * sph_kernel_grad_factor(&w->kern, sqrtf(q2));
         for (int k = 0; k < d; ++k) g[k] += gw * e[k];
         s2 += gw * gw * q2;
+        self |= j == i;
     });
+    /* the neighbour cap left i out of its own cell: its own term still
+     * counts, so rho > 0 (the viscosity divides by it), as sph_density_one */
+    if (!self) rho += m * sph_kernel_w(&w->kern, 0.0f);
     if (w->near_wall[i])
         SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, x0 + (size_t)d * i, h2, {
             (void)dx;

@@ -29,6 +29,7 @@ typedef struct sph_simd_chunk {
     float max_err, max_v2, max_a2;
     double ke; /* the end of step's kinetic energy over the chunk */
     uint64_t pairs;
+    uint32_t capped; /* particles the neighbour cap bit */
     int nonfinite, out;
     uint32_t clamped; /* speeds the guard slowed */
 } sph_simd_chunk;
@@ -64,12 +65,18 @@ typedef struct sph_simd_state {
 static inline int sph_list_has_self(int dim) { return dim == 2; }
 
 struct wide_kernel; /* sph_simd_formulas.h */
+/* What the neighbour cap (sph_cell_cap) did to a chunk's listed
+ * particles: how many it capped, and of those how many lists that keep
+ * self (2D) lack it, the cap having left i out of its own bucket. */
+typedef struct sph_nbr_capped {
+    uint32_t listed, self_missing;
+} sph_nbr_capped;
 /* Builds the lists of chunk `chunk`'s particles (ascending) and writes each
  * one's density sum to rho[i] and w->near_wall[i]; a particle whose list
  * does not fit gets nf[i] = SPH_NBR_OVERFLOW and neither (the caller runs
  * the scalar pass for it). Reads xs, bxs, bpsi and both grids. */
 void sph_neighbors_build_chunk(const sph_world *w, sph_simd_state *s, const struct wide_kernel *kern,
-                               uint32_t chunk, float *rho);
+                               uint32_t chunk, float *rho, sph_nbr_capped *out);
 /* The lane count of this build (list entries are padded to it). */
 uint32_t sph_neighbors_lanes(void);
 

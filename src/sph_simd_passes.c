@@ -130,18 +130,23 @@ static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
         chunk_range(w, c, &i0, &i1);
-        sph_neighbors_build_chunk(w, s, &k, c, w->rho);
-        uint64_t pairs = 0;
-        const uint32_t self = (uint32_t)sph_list_has_self(w->dim); /* self is not a pair */
+        sph_nbr_capped capped;
+        sph_neighbors_build_chunk(w, s, &k, c, w->rho, &capped);
+        /* self is not a pair; a list that keeps it may lack it under the cap */
+        uint64_t pairs = capped.self_missing;
+        const uint32_t self = (uint32_t)sph_list_has_self(w->dim);
         for (uint32_t i = i0; i < i1; ++i) {
             uint32_t nbrs = s->nf[i];
             if (nbrs == SPH_NBR_OVERFLOW) {
-                w->rho[i] = sph_density_one(w, i, &nbrs); /* the scalar pass's; nbrs counts i */
-                pairs += nbrs - 1u;
+                int cap_hit;
+                w->rho[i] = sph_density_one(w, i, &nbrs, &cap_hit); /* the scalar pass's */
+                pairs += nbrs;
+                capped.listed += (uint32_t)cap_hit;
             } else {
                 pairs += nbrs - self;
             }
         }
+        s->chunks[c].capped = capped.listed;
         /* the EOS and the pressure factors a vector at a time (the scalar
          * loop was a few per cent of the step), the rest one by one: the
          * world's arrays have no slack past the capacity */
@@ -182,12 +187,15 @@ static void simd_density(sph_world *w, sph_substep_info *info)
     const uint32_t nc = chunk_count(w);
     sph_tasks_run(s->tasks, density_task, nc, w);
     uint64_t pairs = 0;
+    uint32_t capped = 0;
     float max_err = 0.0f;
     for (uint32_t c = 0; c < nc; ++c) { /* in chunk order: same on any thread count */
         pairs += s->chunks[c].pairs;
+        capped += s->chunks[c].capped;
         if (s->chunks[c].max_err > max_err) max_err = s->chunks[c].max_err;
     }
     info->neighbor_pairs = pairs;
+    info->neighbor_capped = capped;
     info->max_density_error = max_err;
 }
 

@@ -195,6 +195,7 @@ sph_status sph_world_step(sph_world *w, float dt)
         return sph_fail(&w->log, SPH_ERR_INVALID_DT, "sph_world_step", "dt = %g", (double)dt);
     const uint64_t removed_before = w->stats.removed_out_of_domain;
     const uint64_t clamped_before = w->stats.speed_clamped;
+    const uint64_t capped_before = w->stats.neighbor_cap_hits;
     if (w->impl->save_state)
         w->impl->save_state(w);
     else
@@ -225,12 +226,14 @@ sph_status sph_world_step(sph_world *w, float dt)
                 restore_state(w, removed_before);
             }
             w->stats.speed_clamped = clamped_before;
+            w->stats.neighbor_cap_hits = capped_before;
             sph_bodies_rollback(w);
             return sph_fail(&w->log, SPH_ERR_NUMERICAL, "sph_world_step",
                             "NaN/Inf after substep %u (dt %g); state before the step restored",
                             (unsigned)substeps + 1, (double)w->substep_dt);
         }
         w->stats.speed_clamped += info.speed_clamped;
+        w->stats.neighbor_cap_hits += info.neighbor_capped;
         limited += info.displacement_limited;
         sph_bodies_end_substep(w, w->substep_dt);
         dens_it += info.density_iterations;

@@ -160,6 +160,8 @@ static sph_status world_alloc_arrays(sph_world *w)
         sph_grid_init(&w->bgrid, a, w->dim, w->h, w->bcap) != SPH_OK)
         return SPH_ERR_OUT_OF_MEMORY;
     sph_grid_set_periodic(&w->grid, &w->def); /* both grids wrap alike: passes mix their cells */
+    /* the fluid's neighbour loops are capped; the walls' are the caller's layout, left as laid */
+    w->grid.cell_cap = sph_cell_cap(w->dim, w->h, w->dx);
     sph_grid_set_periodic(&w->bgrid, &w->def);
     memset(w->a, 0, fv);
     memset(w->rho, 0, fs);

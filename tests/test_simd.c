@@ -643,6 +643,73 @@ static void test_crowded_falls_back_to_scalar(void **state)
     check_crowded(3);
 }
 
+/* A pile of particles at random in one cell (issue 26, item 4) at the
+ * corner of a block at the rest spacing: both paths take the same first particles of
+ * the pile's cell (sph_stats.neighbor_cap_hits, the same count on both),
+ * the SIMD lists over the capped candidates where they fit, the scalar
+ * pass where not, and densities and velocities match the scalar path. */
+static void check_capped_pile(int dim)
+{
+    sph_world *w[2] = {NULL, NULL};
+    state st[2];
+    sph_stats s[2];
+    const uint32_t pile = dim == 2 ? 600 : 400;
+    for (int b = 0; b < 2; ++b) {
+        sph_world_def d = sph_world_def_default();
+        d.dim = dim;
+        d.particle_capacity = 4096;
+        d.boundary_capacity = 12000;
+        d.backend = b ? SPH_BACKEND_SIMD : SPH_BACKEND_SCALAR;
+        assert_int_equal(sph_world_create(&d, &w[b]), SPH_OK);
+        const float tmin[3] = {0, 0, 0}, tmax[3] = {0.4f, 0.4f, 0.4f};
+        assert_int_equal(sph_world_add_boundary_box(w[b], tmin, tmax, 0.02f, SPH_BOX_CLOSED, NULL), SPH_OK);
+        const float bmin[3] = {0, 0, 0}, bmax[3] = {0.2f, 0.2f, 0.2f};
+        assert_int_equal(sph_world_add_box(w[b], bmin, bmax, NULL, NULL), SPH_OK);
+        static float pos[3 * 4096];
+        const float h = sph_world_smoothing_radius(w[b]), corner = 5.01f * h; /* cells are h wide from 0 */
+        uint32_t seed = 5u;
+        for (uint32_t i = 0; i < pile * (uint32_t)dim; ++i) {
+            seed = seed * 1664525u + 1013904223u;
+            pos[i] = corner + 0.98f * h * (float)(seed >> 8) / 16777216.0f;
+        }
+        assert_int_equal(sph_world_add_particles(w[b], pile, pos, NULL, NULL), SPH_OK);
+        assert_int_equal(sph_world_step(w[b], 1.0f / 20000.0f), SPH_OK);
+        read_state(w[b], dim, &st[b]);
+        sph_world_get_stats(w[b], &s[b]);
+    }
+    assert_int_equal(st[0].n, st[1].n);
+    double worst_rho = 0.0, worst_v = 0.0, vmax = 0.0;
+    for (uint32_t i = 0; i < st[0].n; ++i) {
+        worst_rho = fmax(worst_rho, fabs((double)st[0].rho[i] - (double)st[1].rho[i]) / (double)st[0].rho[i]);
+        for (int k = 0; k < dim; ++k) {
+            vmax = fmax(vmax, fabs((double)st[0].v[dim * i + k]));
+            worst_v = fmax(worst_v, fabs((double)st[0].v[dim * i + k] - (double)st[1].v[dim * i + k]));
+        }
+    }
+    if (verbose())
+        printf(
+            "  capped pile %dD: %u particles, %llu capped, %.1f neighbours, density %.2e, velocity %.2e of "
+            "%.3f m/s\n",
+            dim, (unsigned)st[0].n, (unsigned long long)s[1].neighbor_cap_hits, (double)s[1].mean_neighbors,
+            worst_rho, worst_v / vmax, vmax);
+    assert_true(s[0].neighbor_cap_hits > pile); /* the pile, and the block's corner next to its cell */
+    assert_true(s[0].neighbor_cap_hits == s[1].neighbor_cap_hits);
+    assert_true(s[0].mean_neighbors == s[1].mean_neighbors);
+    assert_true(worst_rho <= RHO_REL_TOL);
+    assert_true(worst_v <= VEL_REL_TOL * vmax);
+    for (int b = 0; b < 2; ++b) {
+        free_state(&st[b]);
+        sph_world_destroy(w[b]);
+    }
+}
+
+static void test_capped_pile_parity(void **state)
+{
+    (void)state;
+    check_capped_pile(2);
+    check_capped_pile(3);
+}
+
 /* ---- determinism -------------------------------------------------------- */
 
 static uint64_t run_hash(const scene *sc, uint32_t workers, int host_jobs, int steps);
@@ -811,6 +878,7 @@ int main(void)
         cmocka_unit_test(test_surface_position_parity),
         cmocka_unit_test(test_surface_deterministic_threads),
         cmocka_unit_test(test_crowded_falls_back_to_scalar),
+        cmocka_unit_test(test_capped_pile_parity),
         cmocka_unit_test(test_deterministic_same_scene_twice),
         cmocka_unit_test(test_deterministic_1_vs_2_threads),
         cmocka_unit_test(test_host_task_hooks),

@@ -31,6 +31,143 @@ static int overlaps_boundary(const sph_world *w, const float *p)
     return hit;
 }
 
+/* Coincident spawns (issue 26, item 4). Particles at one point feel no
+ * pressure from each other (x_ij = 0 in every gradient) and the same forces
+ * from everything else, so a pile of them never comes apart: 20k added at
+ * one point fell and lay as one point, a cell far over the neighbour cap
+ * for good; spread by a small jitter instead they blew apart at the speed
+ * of sound, a first frame of 21 s against 1 s for a dam break of 20k
+ * (scalar; SIMD the same, the pile's lists overflowing). So within one call
+ * the copies of a point, particles within SPH_SPAWN_SAME spacings of the
+ * first particle there (the same cell of a lattice that fine: bitwise
+ * copies always), are laid out around it at the rest spacing, the k-th
+ * copy where k particles fill the rest volume: in 2D on a sunflower spiral
+ * (Vogel 1979), in 3D on shells one spacing apart, each a spherical
+ * Fibonacci lattice (spawn_place), clamped into the domain. 20k at a point
+ * become a disc of water at rest density (the densest particle 0.7 % over
+ * rho0; a 3D ball 6 %), before the wall test (copies laid into a wall are
+ * not added). Measured (2D, 20k at a point in a 4 m tank, default knobs,
+ * first 1/60 s frame): scalar 1.6-2.3 s, SIMD 0.29-0.38 s, against 1.0-1.5
+ * s and 0.22-0.30 s for a 20k dam break (the machine shared; before: the
+ * frame did not end within 60 s). The copies are found through a hash
+ * table of the call's points in the grid's build scratch (cell_scratch, 3
+ * x capacity words, and bucket, capacity words, for the counts: both unused
+ * between steps, so nothing is allocated). */
+#define SPH_SPAWN_SAME 1e-3
+
+static uint32_t mix32(uint32_t x)
+{
+    x ^= x >> 16;
+    x *= 0x7feb352du;
+    x ^= x >> 15;
+    x *= 0x846ca68bu;
+    x ^= x >> 16;
+    return x;
+}
+
+/* The cell of p on the lattice of SPH_SPAWN_SAME spacings (in double: no
+ * overflow within SPH_MAX_COORDINATE). */
+static void spawn_cell(const sph_world *w, const float *p, double out[3])
+{
+    const double inv = 1.0 / (SPH_SPAWN_SAME * (double)w->dx);
+    for (int k = 0; k < 3; ++k) out[k] = k < w->dim ? floor((double)p[k] * inv) : 0.0;
+}
+
+static uint32_t spawn_hash(const double c[3])
+{
+    uint32_t h = 0x811c9dc5u;
+    for (int k = 0; k < 3; ++k) {
+        const double v = c[k] + 0.0; /* -0 as +0 */
+        uint32_t u[2];
+        memcpy(u, &v, sizeof u);
+        h = mix32(h ^ u[0]);
+        h = mix32(h ^ u[1]);
+    }
+    return h;
+}
+
+typedef struct spawn_table {
+    uint32_t *slot;  /* 0 empty, else 1 + the index in positions of the first particle there */
+    uint32_t *count; /* by that index: the copies of it so far */
+    uint32_t mask;
+} spawn_table;
+
+static spawn_table spawn_table_make(sph_world *w, uint32_t count)
+{
+    spawn_table t;
+    uint32_t size = 64;
+    while (size < 2u * count && size < (1u << 31)) size <<= 1;
+    /* at most the scratch's 3 x capacity words (still over 1.5 x count) */
+    while ((uint64_t)size > 3u * (uint64_t)w->grid.capacity) size >>= 1;
+    t.slot = (uint32_t *)(void *)w->grid.cell_scratch;
+    t.count = w->grid.bucket;
+    t.mask = size - 1u;
+    memset(t.slot, 0, (size_t)size * sizeof(uint32_t));
+    return t;
+}
+
+/* How many particles before i of this call are at its point (0: i is the
+ * first, and is recorded); *first = the first of them. */
+static uint32_t spawn_copies(const sph_world *w, spawn_table *t, const float *positions, uint32_t i,
+                             uint32_t *first)
+{
+    const size_t d = (size_t)w->dim;
+    double c[3], e[3];
+    spawn_cell(w, positions + d * i, c);
+    for (uint32_t b = spawn_hash(c) & t->mask;; b = (b + 1u) & t->mask) {
+        const uint32_t s = t->slot[b];
+        if (s == 0) {
+            t->slot[b] = i + 1u;
+            t->count[i] = 0;
+            return 0;
+        }
+        spawn_cell(w, positions + d * (s - 1u), e);
+        if (c[0] == e[0] && c[1] == e[1] && c[2] == e[2]) {
+            *first = s - 1u;
+            return ++t->count[s - 1u];
+        }
+    }
+}
+
+/* The k-th copy's place around p (see above), clamped into the domain. */
+static void spawn_place(const sph_world *w, const float *p, uint32_t k, float *out)
+{
+    const double pi = 3.14159265358979323846, golden = pi * (3.0 - sqrt(5.0)), kd = (double)k;
+    const double dx = (double)w->dx;
+    double off[3] = {0.0, 0.0, 0.0};
+    if (w->dim == 2) {
+        /* k + pi - 1: the first copy one spacing out (from k alone the
+         * innermost copies were 0.56 dx apart, 24 % over rho0) */
+        const double r = dx * sqrt((kd + pi - 1.0) / pi), a = kd * golden;
+        off[0] = r * cos(a);
+        off[1] = r * sin(a);
+    } else {
+        /* shell s >= 1, the spherical shell from s to s + 1 spacings, holds
+         * its volume's worth, 4 pi (s + 1/2)^2 + pi / 3 copies, at radius
+         * (s + 1/2) dx, spread as a spherical Fibonacci lattice (Gonzalez
+         * 2010) */
+        uint32_t at = k - 1u, in_shell;
+        double rs = 1.5;
+        for (;;) {
+            in_shell = (uint32_t)floor(4.0 * pi * rs * rs + pi / 3.0 + 0.5);
+            if (at < in_shell) break;
+            at -= in_shell;
+            rs += 1.0;
+        }
+        const double r = dx * rs, z = 1.0 - (2.0 * (double)at + 1.0) / (double)in_shell;
+        const double a = (double)at * golden, rho = sqrt(1.0 - z * z);
+        off[0] = r * rho * cos(a);
+        off[1] = r * rho * sin(a);
+        off[2] = r * z;
+    }
+    for (int j = 0; j < w->dim; ++j) {
+        float q = (float)((double)p[j] + off[j]);
+        if (q < w->def.domain_min[j]) q = w->def.domain_min[j];
+        if (q > w->def.domain_max[j]) q = w->def.domain_max[j];
+        out[j] = q;
+    }
+}
+
 static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, const float *positions,
                                 const float *velocities, sph_particle_id *out_first_id, uint32_t *out_added)
 {
@@ -69,8 +206,16 @@ static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, co
     sph_backend_sync_to_host(w, SPH_FIELD_ALL);
     const uint32_t base = w->n;
     uint32_t added = 0;
+    spawn_table seen = spawn_table_make(w, count);
     for (uint32_t i = 0; i < count; ++i) {
         const float *p = positions + d * i;
+        float moved[3];
+        uint32_t first = 0;
+        const uint32_t copy = spawn_copies(w, &seen, positions, i, &first);
+        if (copy) { /* the copy-th copy of positions[first]: laid out around it */
+            spawn_place(w, positions + d * first, copy, moved);
+            p = moved;
+        }
         if (w->nb && overlaps_boundary(w, p)) continue;
         const uint32_t s = base + added;
         memcpy(w->x + d * s, p, d * sizeof(float));

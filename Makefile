@@ -198,9 +198,11 @@ TESTS_LONG_FIRST = test_bodies test_opencl test_solver test_hydrostatic test_vis
 	test_stability test_periodic test_dam_break
 # The stability cases SPH_SOLVER_PBF does not pass yet (README, "Pressure
 # solvers"): 200 coincident particles, a block overlapping a block, a 20 m/s
-# 3D jet into a one-sample wall, and on SIMD the churn at capacity.
+# 3D jet into a one-sample wall, and on SIMD the churn at capacity; and a
+# pile of 1000 in one cell, whose burst at the speed guard gets a particle
+# through the 3-layer wall on scalar PBF (WCSPH and DFSPH hold it).
 PBF_OPEN_CASES = test_coincident_particles test_overlapping_block test_fast_jet_into_thin_wall \
-	test_effects_toggled_and_churn_at_capacity
+	test_effects_toggled_and_churn_at_capacity test_pile_in_one_cell
 RUN_TESTS = $(filter-out $(SKIP_TESTS:%=$(BUILD)/tests/%),$(TEST_BINS) $(BOX2D_BINS))
 test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop \
 	  $(BUILD)/tests/fuzz_replay $(BUILD)/sph_accuracy

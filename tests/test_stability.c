@@ -286,6 +286,89 @@ static void test_crowded_cell_and_hash_collisions(void **st)
     sph_world_destroy(w);
 }
 
+/* Issue 26, item 4: particles piled into one place. Before, every
+ * neighbour loop took the whole pile: 20k at a point cost 12 s a substep,
+ * the first 1/60 s frame did not end within 60 s. These piles are 2000
+ * (2D) and 1000 (3D) particles, a few seconds in all. */
+
+/* A world of dim with the closed tank [0, side]^dim. */
+static sph_world *pile_tank(const sph_world_def *d, float side)
+{
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(d, &w), SPH_OK);
+    const float a[3] = {0, 0, 0}, b[3] = {side, side, side};
+    assert_int_equal(sph_world_add_boundary_box(w, a, b, 0.02f, SPH_BOX_CLOSED, NULL), SPH_OK);
+    return w;
+}
+
+/* Copies of a point added in one call are laid out around it at the rest
+ * spacing (sph_world_add_particles): a disc (ball) of water at rest
+ * density, with the neighbours of the rest lattice, not n - 1. */
+static void test_spawned_at_one_point(void **st)
+{
+    (void)st;
+    for (int dim = 2; dim <= 3; ++dim) {
+        const uint32_t n = dim == 2 ? 2000 : 1000;
+        const float side = dim == 2 ? 1.2f : TANK; /* the disc's radius: 0.5 m (2D), 0.12 m (3D) */
+        sph_world_def d = base_def(dim);
+        sph_world *w = pile_tank(&d, side);
+        for (uint32_t i = 0; i < n * (uint32_t)dim; ++i) x_buf[i] = 0.5f * side;
+        assert_int_equal(sph_world_add_particles(w, n, x_buf, NULL, NULL), SPH_OK);
+        assert_int_equal(sph_world_particle_count(w), n); /* none laid into a wall */
+        /* a first frame, not a tiny step: DFSPH's and PBF's first
+         * corrections over a dt of 1e-5 s are speeds of 10 m/s */
+        bounds r = run_checked(w, &d, 1, 1.0f / 60.0f, 0.0f, side);
+        sph_stats s;
+        sph_world_get_stats(w, &s);
+        /* the rest lattice has 12 (2D) or 32 (3D) */
+        if (s.mean_neighbors > (dim == 2 ? 20.0f : 50.0f) || s.max_density_error > 0.5f)
+            fail_msg("%dD, %u at a point: %.0f neighbours, max density error %.2f", dim, n,
+                     (double)s.mean_neighbors, (double)s.max_density_error);
+        const bounds r2 = run_checked(w, &d, 5, 1.0f / 60.0f, 0.0f, side);
+        r.max_density_error = fmaxf(r.max_density_error, r2.max_density_error);
+        r.max_speed = fmaxf(r.max_speed, r2.max_speed);
+        r.max_ke = fmaxf(r.max_ke, r2.max_ke);
+        note(dim == 2 ? "2000 at a point, 2D" : "1000 at a point, 3D", &r);
+        sph_world_get_stats(w, &s);
+        assert_true(r.max_density_error < 0.5f && r.max_speed < 3.0f); /* no burst: falling, 0.1 s */
+        assert_true(s.neighbor_cap_hits == 0);
+        sph_world_destroy(w);
+    }
+}
+
+/* Distinct particles at random in one cell of the grid keep their places
+ * and meet the neighbour cap (sph_stats.neighbor_cap_hits): 8 x 5 (2D) or
+ * 8 x 10 (3D) neighbours of the pile's cell at most, whatever it holds;
+ * the pile then bursts, within the invariants. */
+static void test_pile_in_one_cell(void **st)
+{
+    (void)st;
+    for (int dim = 2; dim <= 3; ++dim) {
+        /* half the point case's: its burst is dearer (DFSPH's solves at their cap) */
+        const uint32_t n = dim == 2 ? 1000 : 500;
+        const float side = dim == 2 ? 1.2f : TANK;
+        sph_world_def d = base_def(dim);
+        sph_world *w = pile_tank(&d, side);
+        /* cells are h wide from the origin */
+        const float h = sph_world_smoothing_radius(w), corner = (floorf(0.5f * side / h) + 0.01f) * h;
+        uint32_t seed = 11u;
+        for (uint32_t i = 0; i < n * (uint32_t)dim; ++i) {
+            seed = seed * 1664525u + 1013904223u;
+            x_buf[i] = corner + 0.98f * h * (float)(seed >> 8) / 16777216.0f;
+        }
+        assert_int_equal(sph_world_add_particles(w, n, x_buf, NULL, NULL), SPH_OK);
+        assert_int_equal(sph_world_step(w, 1e-5f), SPH_OK);
+        sph_stats s;
+        sph_world_get_stats(w, &s);
+        if (!(s.mean_neighbors <= (dim == 2 ? 40.0f : 80.0f)))
+            fail_msg("%dD, %u in one cell: %.0f neighbours", dim, n, (double)s.mean_neighbors);
+        assert_int_equal(s.neighbor_cap_hits, n);
+        bounds r = run_checked(w, &d, 2, 1.0f / 60.0f, 0.0f, side);
+        note(dim == 2 ? "1000 in one cell, 2D" : "500 in one cell, 3D", &r);
+        sph_world_destroy(w);
+    }
+}
+
 static void test_flung_outside_domain(void **st)
 {
     (void)st;
@@ -511,6 +594,8 @@ int main(void)
         cmocka_unit_test(test_spawned_inside_a_wall),
         cmocka_unit_test(test_fast_jet_into_thin_wall),
         cmocka_unit_test(test_crowded_cell_and_hash_collisions),
+        cmocka_unit_test(test_spawned_at_one_point),
+        cmocka_unit_test(test_pile_in_one_cell),
         cmocka_unit_test(test_flung_outside_domain),
         cmocka_unit_test(test_effects_toggled_and_churn_at_capacity),
         cmocka_unit_test(test_strong_surface_tension_and_adhesion),

@@ -54,7 +54,7 @@ __kernel void body_drag(__global const float *x, __global const float *v, __glob
         if (nw <= SPH_BLIST_K)
             SPH_CL_FOR_LISTED(blist, SPH_BLIST_K, nw, bx, xi, SPH_BODY_NEXT_);
         else
-            SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, inv_cell, xi, h2, SPH_BODY_NEXT_);
+            SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, inv_cell, xi, h2, SPH_BODY_NEXT_);
 #undef SPH_BODY_NEXT_
         if (b == 0xFFFFFFFFu) break;
         const float c = sph_body_drag_factor(prm[P_MU], friction[owner[b]], rho[i], bpsi[b], prm[P_RHO0],

@@ -180,25 +180,37 @@ inline void sph_cl_load(__global const float *x, uint i, float p[3])
  * through the hash table `start` (size mask + 1, plus one end entry), keeping
  * only items whose true cell coordinates (`cells`, 3 ints each) match, so hash
  * collisions cost time, never correctness (in 2D every z is 0, so only x
- * and y are compared). BODY sees j, dx[3] and r2. With SPH_PERIODIC the
- * cells wrap and dx is the nearest image, as on the host. */
-#define SPH_CL_FOR_NEIGHBORS(start, cells, xs, mask, inv_cell, p, r2max, BODY)                               \
+ * and y are compared), and of each cell only its first `cap` items. BODY
+ * sees j, dx[3] and r2. With SPH_PERIODIC the cells wrap and dx is the
+ * nearest image, as on the host. */
+#define SPH_CL_FOR_CAPPED_(start, cells, xs, mask, inv_cell, p, r2max, cap, BODY)                            \
     do {                                                                                                     \
         const int cx_ = SPH_CL_CELL(0, (p)[0], inv_cell);                                                    \
         const int cy_ = SPH_CL_CELL(1, (p)[1], inv_cell);                                                    \
         const int cz_ = SPH_DIM == 3 ? SPH_CL_CELL(2, (p)[2], inv_cell) : 0;                                 \
         SPH_CL_FOR_CELLS(mask, cx_, cy_, cz_, {                                                              \
             const uint e_ = (start)[b_ + 1];                                                                 \
+            uint left_ = (cap);                                                                              \
             for (uint j = (start)[b_]; j < e_; ++j) {                                                        \
                 if ((cells)[3 * j] != nx_ || (cells)[3 * j + 1] != ny_ ||                                    \
                     (SPH_DIM == 3 && (cells)[3 * j + 2] != nz_))                                             \
                     continue;                                                                                \
+                if (left_-- == 0u) break;                                                                    \
                 SPH_CL_PAIR_(xs, p, j)                                                                       \
                 if (r2 >= (r2max)) continue;                                                                 \
                 BODY                                                                                         \
             }                                                                                                \
         });                                                                                                  \
     } while (0)
+/* The fluid's neighbours, capped at SPH_CELL_CAP a cell as the host's
+ * fluid grid (sph_cell_cap in src/sph_internal.h: particles piled into one
+ * cell cost a bounded multiple of a normal substep, not a quadratic one). */
+#define SPH_CL_FOR_NEIGHBORS(start, cells, xs, mask, inv_cell, p, r2max, BODY)                               \
+    SPH_CL_FOR_CAPPED_(start, cells, xs, mask, inv_cell, p, r2max, SPH_CELL_CAP, BODY)
+/* The boundary samples: every one (the host's walls' grid has no cap); also
+ * the debug kernel's full fluid search (cl/sph_debug.cl). */
+#define SPH_CL_FOR_SAMPLES(start, cells, xs, mask, inv_cell, p, r2max, BODY)                                 \
+    SPH_CL_FOR_CAPPED_(start, cells, xs, mask, inv_cell, p, r2max, 0xFFFFFFFFu, BODY)
 
 /* Visits the items a density pass listed for particle i: list[i * K + c]
  * for c < count, the same items in the same order SPH_CL_FOR_NEIGHBORS

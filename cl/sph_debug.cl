@@ -21,7 +21,8 @@ __kernel void debug_neighbors(__global const float *x, uint n, __constant const 
     float xi[3];
     sph_cl_load(x, i, xi);
     uint c = 0, s = 0;
-    SPH_CL_FOR_NEIGHBORS(start, cell, x, mask, prm[P_INV_CELL], xi, prm[P_H2], {
+    /* every neighbour, past the cap (SPH_CELL_CAP) too: this checks the sort and the search */
+    SPH_CL_FOR_SAMPLES(start, cell, x, mask, prm[P_INV_CELL], xi, prm[P_H2], {
         ++c;
         s += sph_cl_mix(id[j]);
     });

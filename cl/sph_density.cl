@@ -228,7 +228,8 @@ __kernel void density(__global const float *x, uint n, __constant const float *p
                       __global const float *bpsi, __global float *rho_out, __global float *p_out,
                       __global uint *nbr_out, __global uint *bnbr_out, __global uint *nlist,
                       __global uint *blist, __global float *pterm_out, __global float *mr_out,
-                      __global const float *xsoa, __global const int *csoa, uint stride)
+                      __global const float *xsoa, __global const int *csoa, uint stride,
+                      __global uint *capped_out)
 {
     const uint i = get_global_id(0);
     if (i >= n) return;
@@ -241,8 +242,40 @@ __kernel void density(__global const float *x, uint n, __constant const float *p
     const int cz = SPH_DIM == 3 ? SPH_CL_CELL(2, pz, inv_cell) : 0;
     float rho = 0.0f;
     uint nbrs = 0, bnbrs = 0;
-    SPH_CL_SEARCH8(start, SPH_CL_FLUID_MATCH8_, SPH_CL_FLUID_LOAD8_, mask, SPH_CL_FLUID_W8_, nlist,
-                   SPH_NLIST_K, rho, nbrs);
+    /* a bucket around over the neighbour cap (SPH_CELL_CAP, the host's
+     * sph_cell_cap): the sequential search with the cap instead, in the
+     * same order, and i's own term if the cap left i out (sph_density_one) */
+    int over = 0;
+    uint capped = 0u;
+    SPH_CL_FOR_CELLS(mask, cx, cy, cz, { over |= (start)[b_ + 1] - (start)[b_] > SPH_CELL_CAP; });
+    if (!over) {
+        SPH_CL_SEARCH8(start, SPH_CL_FLUID_MATCH8_, SPH_CL_FLUID_LOAD8_, mask, SPH_CL_FLUID_W8_, nlist,
+                       SPH_NLIST_K, rho, nbrs);
+    } else {
+        int self = 0;
+        SPH_CL_FOR_CELLS(mask, cx, cy, cz, {
+            const uint e_ = start[b_ + 1];
+            uint left_ = SPH_CELL_CAP;
+            for (uint j = start[b_]; j < e_; ++j) {
+                if (csoa[j] != nx_ || csoa[stride + j] != ny_ ||
+                    (SPH_DIM == 3 && csoa[2 * stride + j] != nz_))
+                    continue;
+                if (left_-- == 0u) {
+                    capped = 1u;
+                    break;
+                }
+                SPH_CL_PAIR_(x, xi, j)
+                if (r2 >= h2) continue;
+                rho += m * sph_kernel_w(&k, r2);
+                if (nbrs < (uint)SPH_NLIST_K) nlist[SPH_NLIST_K * i + nbrs] = j;
+                ++nbrs;
+                self |= j == i;
+            }
+        });
+        if (!self) rho += m * sph_kernel_w(&k, 0.0f);
+        if (capped && !self) capped = 2u;
+    }
+    capped_out[i] = capped;
     SPH_CL_SEARCH8(bstart, SPH_CL_WALL_MATCH8_, SPH_CL_WALL_LOAD8_, bmask, SPH_CL_WALL_W8_, blist,
                    SPH_BLIST_K, rho, bnbrs);
     bnbr_out[i] = bnbrs;

@@ -36,7 +36,7 @@
         if (nw_ <= SPH_BLIST_K)                                                                              \
             SPH_CL_FOR_LISTED(blist, SPH_BLIST_K, nw_, bx, xi, BODY);                                        \
         else                                                                                                 \
-            SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, prm[P_H2], BODY);            \
+            SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, prm[P_H2], BODY);              \
     } while (0)
 
 /* alpha_i / rho_i (section 3.1) as sph_pass_dfsph_factor, and a_i = g, the
@@ -234,6 +234,8 @@ __kernel void dfsph_body_reaction(__global const uint *samples, uint count, __co
             }
     float f[3];
     for (int d = 0; d < SPH_DIM; ++d) f[d] = acc[SPH_DIM * s + d];
+    uint left[27]; /* the neighbour cap, per cell of the 3^dim (SPH_CL_FOR_NEIGHBORS) */
+    for (int c = 0; c < 27; ++c) left[c] = SPH_CELL_CAP;
     for (int q = 0; q < nbk; ++q) {
         const uint e = start[buckets[q] + 1];
         for (uint j = start[buckets[q]]; j < e; ++j) {
@@ -242,6 +244,10 @@ __kernel void dfsph_body_reaction(__global const uint *samples, uint count, __co
             out = out || abs(cell[3 * j + 2] - cz) > 1u;
 #endif
             if (out) continue; /* a hash collision: a cell outside the 3^dim */
+            const int oc = (cell[3 * j] - cx + 1) + 3 * (cell[3 * j + 1] - cy + 1) +
+                           (SPH_DIM == 3 ? 9 * (cell[3 * j + 2] - cz + 1) : 0);
+            if (left[oc] == 0u) continue; /* items of one cell come in sorted order: its first ones taken */
+            --left[oc];
             const float kj = kk[j];
             if (kj == 0.0f) continue;         /* the scalar pass skips the boundary loop of k_i = 0 */
             float dx[3] = {0.0f, 0.0f, 0.0f}; /* x_j - x_b, as the scalar loop's dx */
@@ -280,7 +286,7 @@ __kernel void dfsph_integrate(__global float *x, __global float *v, __global con
     uint hits = 0u;
     for (int pass = 0; nb > 0u && pass <= 1; ++pass) { /* the bodies' samples, then the static walls */
         const float rc = 0.75f * prm[P_DX];
-        SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, rc * rc, {
+        SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, rc * rc, {
             const float r = sqrt(r2);
             if (r > 1e-6f * prm[P_DX] && (owner[j] < 0) == (pass == 1)) {
                 const float vn = sph_cl_collide(xi, vi, dx, r, r2, rc, bv + SPH_DIM * j);

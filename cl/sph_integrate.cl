@@ -69,7 +69,7 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
      * path, sph_wall_collide) */
     for (int pass = bodies ? 0 : -1; nb > 0u && !far && pass <= (bodies ? 1 : -1); ++pass) {
         const float rc = 0.75f * prm[P_DX];
-        SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, rc * rc, {
+        SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, rc * rc, {
             const float r = sqrt(r2);
             if (r > 1e-6f * prm[P_DX] && (pass < 0 || (owner[j] < 0) == (pass == 1)))
                 (void)sph_cl_collide(xi, vi, dx, r, r2, rc, bv + SPH_DIM * j);

@@ -134,7 +134,7 @@ __kernel void pressure(__global const float *x, uint n, __constant const float *
     if (nw <= SPH_BLIST_K)
         SPH_CL_FOR_LISTED(blist, SPH_BLIST_K, nw, bx, xi, SPH_WALL_PAIR_);
     else
-        SPH_CL_FOR_NEIGHBORS(bstart, bcell, bx, bmask, inv_cell, xi, h2, SPH_WALL_PAIR_);
+        SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, inv_cell, xi, h2, SPH_WALL_PAIR_);
 #ifdef SPH_VISCOSITY
     const float c = prm[P_MU] / rho[i];
     SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] = acc[d] + c * vacc[d];

@@ -3,6 +3,8 @@
  * tree in local memory; each group writes 4 words to out[4 g ...] and the host
  * finishes over the G groups. Non-negative floats travel as their bits. */
 
+#define SPH_REDUCE_WORDS 5u /* words per group in out (REDUCE_WORDS in src/sph_opencl.c) */
+
 /* lmax: 3 maxima per item, lsum: one float sum, lcnt: one uint sum. */
 #define SPH_REDUCE_TREE(L_)                                                                                  \
     do {                                                                                                     \
@@ -19,15 +21,20 @@
     } while (0)
 
 /* Before integration: max (rho - rho0)/rho0 (compression only, as the scalar
- * pass), max |a|^2 and max |v|^2 for the limits, and the neighbour count. */
-__kernel void reduce_pre(__global const float *rho, __global const uint *nbr, __global const float *a,
-                         __global const float *v, uint n, __constant const float *prm, __local float *lmax,
-                         __local float *lsum, __local uint *lcnt, __global uint *out)
+ * pass), max |a|^2 and max |v|^2 for the limits, the neighbour count and
+ * the particles the neighbour cap bit (capped[i], the density kernel's: 2
+ * where it left i out of its own cell, whose nbr is then one short). The
+ * count is summed as a float, exact below 2^24 a group. */
+__kernel void reduce_pre(__global const float *rho, __global const uint *nbr, __global const uint *capped,
+                         __global const float *a, __global const float *v, uint n,
+                         __constant const float *prm, __local float *lmax, __local float *lsum,
+                         __local uint *lcnt, __global uint *out)
 {
     const uint lid = get_local_id(0), L = get_local_size(0);
     const float rho0 = prm[P_RHO0];
     float err = 0.0f, a2max = 0.0f, v2max = 0.0f;
     uint pairs = 0;
+    float ncap = 0.0f;
     for (uint i = get_global_id(0); i < n; i += get_global_size(0)) {
         const float e = (rho[i] - rho0) / rho0;
         if (e > err) err = e;
@@ -39,20 +46,22 @@ __kernel void reduce_pre(__global const float *rho, __global const uint *nbr, __
         }
         if (a2 > a2max) a2max = a2;
         if (v2 > v2max) v2max = v2;
-        pairs += nbr[i];
+        pairs += nbr[i] + (capped[i] == 2u);
+        ncap += capped[i] != 0u ? 1.0f : 0.0f;
     }
     lmax[3 * lid] = err;
     lmax[3 * lid + 1] = a2max;
     lmax[3 * lid + 2] = v2max;
-    lsum[lid] = 0.0f;
+    lsum[lid] = ncap;
     lcnt[lid] = pairs;
     SPH_REDUCE_TREE(L);
     if (lid == 0) {
         const uint g = get_group_id(0);
-        out[4 * g] = as_uint(lmax[0]);
-        out[4 * g + 1] = as_uint(lmax[1]);
-        out[4 * g + 2] = as_uint(lmax[2]);
-        out[4 * g + 3] = lcnt[0];
+        out[SPH_REDUCE_WORDS * g] = as_uint(lmax[0]);
+        out[SPH_REDUCE_WORDS * g + 1] = as_uint(lmax[1]);
+        out[SPH_REDUCE_WORDS * g + 2] = as_uint(lmax[2]);
+        out[SPH_REDUCE_WORDS * g + 3] = lcnt[0];
+        out[SPH_REDUCE_WORDS * g + 4] = (uint)lsum[0];
     }
 }
 
@@ -89,9 +98,10 @@ __kernel void reduce_post(__global const float *x, __global const float *v, __gl
     SPH_REDUCE_TREE(L);
     if (lid == 0) {
         const uint g = get_group_id(0);
-        out[4 * g] = as_uint(lmax[0]);
-        out[4 * g + 1] = as_uint(lsum[0]);
-        out[4 * g + 2] = lcnt[0];
-        out[4 * g + 3] = lmax[1] > 0.0f ? 1u : 0u;
+        out[SPH_REDUCE_WORDS * g] = as_uint(lmax[0]);
+        out[SPH_REDUCE_WORDS * g + 1] = as_uint(lsum[0]);
+        out[SPH_REDUCE_WORDS * g + 2] = lcnt[0];
+        out[SPH_REDUCE_WORDS * g + 3] = lmax[1] > 0.0f ? 1u : 0u;
+        out[SPH_REDUCE_WORDS * g + 4] = 0u;
     }
 }

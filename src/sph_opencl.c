@@ -107,6 +107,7 @@ static int kernel_built(const sph_world *w, int kid)
 
 #define SCAN_GROUPS 1024u /* work-items of the scan; chunk = len / this */
 #define REDUCE_GROUPS 64u /* work-groups of the reductions */
+#define REDUCE_WORDS 5u   /* words each group writes (cl/sph_reduce.cl, SPH_REDUCE_WORDS) */
 #define PENDING_MAX 64
 
 typedef struct pending_event {
@@ -127,6 +128,7 @@ typedef struct cl_state {
     cl_mem xsoa, csoa;            /* the sort's copies of x and cell, axis by axis (planes of soa_stride) */
     cl_uint soa_stride;
     cl_mem cell, cell2, bucket, rank, perm, nbr, keep, start, sums, partial;
+    cl_mem capped; /* per particle: 0, or the neighbour cap bit (1; 2: and left i out of its own cell) */
     cl_mem bnbr, nlist, blist; /* neighbour lists from density for pressure */
     cl_mem pterm, mr;          /* p / rho^2 and m / rho from density, for pressure */
     cl_mem clamped;            /* integrate: how many speeds the guard clamped */
@@ -146,7 +148,7 @@ typedef struct cl_state {
     uint32_t table, btable;       /* hash buckets (power of two) */
     size_t local;                 /* reduction work-group size */
     size_t kwg[K_COUNT];          /* CL_KERNEL_WORK_GROUP_SIZE of each kernel (0: unknown) */
-    uint32_t *partial_host;       /* REDUCE_GROUPS * 4 */
+    uint32_t *partial_host;       /* REDUCE_GROUPS * REDUCE_WORDS */
     unsigned host_valid;          /* SPH_FIELD_* the host arrays hold */
     int ids_stale;                /* device ids reordered or removed since the last sync */
     uint32_t rank_n;              /* entries in the host rank arrays */
@@ -505,9 +507,9 @@ static void cl_pass_density(sph_world *w, sph_substep_info *info)
     (void)info;
     cl_state *st = state_of(w);
     if (w->n == 0) return;
-    set_args(w, st, K_DENSITY, "mummummmummmmmmmmmmmu", st->x, w->n, st->params, st->start, st->table - 1,
+    set_args(w, st, K_DENSITY, "mummummmummmmmmmmmmmum", st->x, w->n, st->params, st->start, st->table - 1,
              st->bx, st->bstart, st->bcell, st->btable - 1, st->bpsi, st->rho, st->p, st->nbr, st->bnbr,
-             st->nlist, st->blist, st->pterm, st->mr, st->xsoa, st->csoa, st->soa_stride);
+             st->nlist, st->blist, st->pterm, st->mr, st->xsoa, st->csoa, st->soa_stride, st->capped);
     run(w, st, K_DENSITY, SPH_PASS_DENSITY, w->n, st->local);
 }
 
@@ -613,18 +615,19 @@ static float bits_float(uint32_t u)
     return f;
 }
 
-/* Runs a reduction kernel and reads the REDUCE_GROUPS x 4 words back (blocking). */
+/* Runs a reduction kernel and reads the REDUCE_GROUPS x REDUCE_WORDS words back (blocking). */
 static int reduce(const sph_world *w, cl_state *st, int kid, int pass)
 {
     run(w, st, kid, pass, (size_t)REDUCE_GROUPS * st->local, st->local);
-    read_buf(w, st, st->partial, st->partial_host, REDUCE_GROUPS * 4 * sizeof(uint32_t), CL_TRUE);
+    read_buf(w, st, st->partial, st->partial_host, REDUCE_GROUPS * REDUCE_WORDS * sizeof(uint32_t), CL_TRUE);
     harvest(st);
     return !st->failed;
 }
 
 /* The reductions before a substep's dt (cl/sph_reduce.cl, reduce_pre): max
- * compression and the neighbour count into info, the largest |v|^2 and
- * |a|^2 out. 0 after a failure (info->nonfinite set). */
+ * compression, the neighbour count and the particles the neighbour cap bit
+ * into info, the largest |v|^2 and |a|^2 out. 0 after a failure
+ * (info->nonfinite set). */
 static int reduce_limits(sph_world *w, cl_state *st, sph_substep_info *info, int pass, float *out_v2,
                          float *out_a2)
 {
@@ -632,23 +635,27 @@ static int reduce_limits(sph_world *w, cl_state *st, sph_substep_info *info, int
     const size_t L = st->local;
     float err = 0.0f, a2 = 0.0f, v2 = 0.0f;
     uint64_t pairs = 0;
+    uint32_t capped = 0;
     if (n > 0) {
-        set_args(w, st, K_REDUCE_PRE, "mmmmumlllm", st->rho, st->nbr, st->a, st->v, n, st->params,
-                 3 * L * sizeof(cl_float), L * sizeof(cl_float), L * sizeof(cl_uint), st->partial);
+        set_args(w, st, K_REDUCE_PRE, "mmmmmumlllm", st->rho, st->nbr, st->capped, st->a, st->v, n,
+                 st->params, 3 * L * sizeof(cl_float), L * sizeof(cl_float), L * sizeof(cl_uint),
+                 st->partial);
         if (!reduce(w, st, K_REDUCE_PRE, pass)) {
             info->nonfinite = 1;
             return 0;
         }
         for (uint32_t g = 0; g < REDUCE_GROUPS; ++g) {
-            const uint32_t *o = st->partial_host + 4 * g;
+            const uint32_t *o = st->partial_host + REDUCE_WORDS * g;
             err = fmaxf(err, bits_float(o[0]));
             a2 = fmaxf(a2, bits_float(o[1]));
             v2 = fmaxf(v2, bits_float(o[2]));
             pairs += o[3];
+            capped += o[4];
         }
     }
     info->max_density_error = err;
     info->neighbor_pairs = pairs;
+    info->neighbor_capped = capped;
     *out_v2 = v2;
     *out_a2 = a2;
     return 1;
@@ -685,7 +692,7 @@ static void advance(sph_world *w, cl_state *st, sph_substep_info *info, float dt
     double v2sum = 0.0;
     uint32_t kept = 0, bad = 0;
     for (uint32_t g = 0; g < REDUCE_GROUPS; ++g) {
-        const uint32_t *o = st->partial_host + 4 * g;
+        const uint32_t *o = st->partial_host + REDUCE_WORDS * g;
         vmax2 = fmaxf(vmax2, bits_float(o[0]));
         v2sum += (double)bits_float(o[1]);
         kept += o[2];
@@ -1117,7 +1124,7 @@ static void cl_destroy(sph_world *w)
         &st->srho,    &st->sp,        &st->sid,   &st->bnbr,   &st->nlist,     &st->blist,    &st->clamped,
         &st->normals, &st->bbeta,     &st->bv,    &st->bowner, &st->bfriction, &st->bsamples, &st->bforce,
         &st->dfactor, &st->dsrc,      &st->dk,    &st->dksum,  &st->dknext,    &st->dsum,     &st->dbforce,
-        &st->drec,    &st->dreccount, &st->pterm, &st->mr,     &st->xsoa,      &st->csoa};
+        &st->drec,    &st->dreccount, &st->pterm, &st->mr,     &st->xsoa,      &st->csoa,     &st->capped};
     for (size_t i = 0; i < sizeof mems / sizeof mems[0]; ++i) release_mem(mems[i]);
     for (int i = 0; i < K_COUNT; ++i)
         if (st->k[i]) {
@@ -1200,9 +1207,9 @@ static void build_options(const sph_world *w, const cl_state *st, cl_device_id d
         snprintf(pback, sizeof pback, " -DSPH_PBACK=%af", (double)w->def.background_pressure);
     snprintf(out, size,
              "-cl-std=CL1.2 -DSPH_DIM=%d -DSPH_KERNEL=%d -DSPH_EOS=%d -DSPH_CLAMP=%d -DSPH_NLIST_K=%u "
-             "-DSPH_BLIST_K=%u%s%s%s%s%s%s%s%s%s",
+             "-DSPH_BLIST_K=%u -DSPH_CELL_CAP=%uu%s%s%s%s%s%s%s%s%s",
              w->dim, (int)w->def.kernel, (int)w->def.eos, w->def.clamp_negative_pressure ? 1 : 0,
-             (unsigned)st->nlist_k, (unsigned)st->blist_k,
+             (unsigned)st->nlist_k, (unsigned)st->blist_k, (unsigned)w->grid.cell_cap,
              (w->def.effects & SPH_EFFECT_VISCOSITY) ? " -DSPH_VISCOSITY=1" : "",
              (w->def.effects & SPH_EFFECT_SURFACE_TENSION) ? " -DSPH_SURFACE_TENSION=1" : "",
              (w->def.effects & SPH_EFFECT_ADHESION) ? " -DSPH_ADHESION=1" : "", per, pback,
@@ -1310,7 +1317,7 @@ static sph_status cl_create(sph_world *w)
     memset(st, 0, sizeof *st);
     w->backend_state = st;
     const size_t bscap = w->bscap ? w->bscap : 1u, bodies = w->body_cap ? w->body_cap : 1u;
-    st->partial_host = (uint32_t *)sph_mem_alloc(&w->alloc, REDUCE_GROUPS * 4 * sizeof(uint32_t));
+    st->partial_host = (uint32_t *)sph_mem_alloc(&w->alloc, REDUCE_GROUPS * REDUCE_WORDS * sizeof(uint32_t));
     st->sample_host = (uint32_t *)sph_mem_alloc(&w->alloc, bscap * sizeof(uint32_t));
     st->friction_host = (float *)sph_mem_alloc(&w->alloc, bodies * sizeof(float));
     st->force_host = (float *)sph_mem_alloc(&w->alloc, bscap * sph_dim(w) * sizeof(float));
@@ -1370,6 +1377,7 @@ static sph_status cl_create(sph_world *w)
     for (size_t i = 0; i < sizeof scal / sizeof scal[0]; ++i)
         *scal[i] = make_buffer(w, st, fs > us ? fs : us);
     st->bnbr = make_buffer(w, st, us);
+    st->capped = make_buffer(w, st, us);
     st->pterm = make_buffer(w, st, fs);
     st->mr = make_buffer(w, st, fs);
     st->nlist = make_buffer(w, st, cap * st->nlist_k * sizeof(cl_uint));
@@ -1383,7 +1391,7 @@ static sph_status cl_create(sph_world *w)
     st->start = make_buffer(w, st, ((size_t)st->table + 1) * sizeof(cl_uint));
     st->rank = make_buffer(w, st, us);
     st->sums = make_buffer(w, st, SCAN_GROUPS * sizeof(cl_uint));
-    st->partial = make_buffer(w, st, REDUCE_GROUPS * 4 * sizeof(cl_uint));
+    st->partial = make_buffer(w, st, REDUCE_GROUPS * REDUCE_WORDS * sizeof(cl_uint));
     st->bx = make_buffer(w, st, (bcap + SPH_CL_PAD) * d * sizeof(float));
     st->bpsi = make_buffer(w, st, (bcap + SPH_CL_PAD) * sizeof(float));
     st->bcell = make_buffer(w, st, 3 * (bcap + SPH_CL_PAD) * sizeof(cl_int));

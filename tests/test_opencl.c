@@ -536,6 +536,60 @@ static void test_parity_dense_cluster(void **state)
     }
 }
 
+/* A pile of 300 particles at random in one cell (issue 26, item 4): the
+ * kernels take the same first particles of the cell as the host's loops
+ * (the neighbour cap, SPH_CELL_CAP), so the paths still agree, and count
+ * the particles it bit (sph_stats.neighbor_cap_hits) and the pairs alike. */
+static void test_parity_capped_pile(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    for (int run = 0; run < 4; ++run) {
+        const int dim = 2 + run % 2;
+        const sph_solver solver = run < 2 ? SPH_SOLVER_WCSPH : SPH_SOLVER_DFSPH;
+        sph_world *w[2];
+        const sph_backend be[2] = {SPH_BACKEND_SCALAR, SPH_BACKEND_OPENCL};
+        test_log logs[2];
+        sph_stats st[2];
+        const uint32_t n = 300;
+        static float x[3 * 300];
+        for (int k = 0; k < 2; ++k) {
+            sph_world_def def = test_def(dim, &logs[k]);
+            def.backend = be[k];
+            def.solver = solver;
+            def.effects = SPH_EFFECT_ALL;
+            def.surface_tension = parity_gamma;
+            def.adhesion = parity_beta;
+            assert_int_equal(sph_world_create(&def, &w[k]), SPH_OK);
+            const float h = sph_world_smoothing_radius(w[k]),
+                        corner = 12.01f * h; /* one cell: h wide from 0 */
+            uint32_t r = 3u;
+            for (uint32_t i = 0; i < n * (uint32_t)dim; ++i) {
+                r = r * 1664525u + 1013904223u;
+                x[i] = corner + 0.98f * h * (float)(r >> 8) / 16777216.0f;
+            }
+            const float tmin[3] = {0.44f, 0.44f, 0.44f}, tmax[3] = {0.58f, 0.58f, 0.58f};
+            assert_int_equal(sph_world_add_boundary_box(w[k], tmin, tmax, 0.02f, SPH_BOX_CLOSED, NULL),
+                             SPH_OK);
+            assert_int_equal(sph_world_add_particles(w[k], n, x, NULL, NULL), SPH_OK);
+            assert_int_equal(sph_world_step(w[k], 1e-5f), SPH_OK);
+            sph_world_get_stats(w[k], &st[k]);
+        }
+        double rho_rel = 0.0;
+        const double pos = compare(w[0], w[1], dim, &rho_rel);
+        print_message(
+            "  %s %dD, 300 in one cell: %llu capped (%llu), %.2f neighbours (%.2f), density rel. diff "
+            "%.3g, position diff %.3g m\n",
+            solver == SPH_SOLVER_DFSPH ? "DFSPH" : "WCSPH", dim, (unsigned long long)st[1].neighbor_cap_hits,
+            (unsigned long long)st[0].neighbor_cap_hits, (double)st[1].mean_neighbors,
+            (double)st[0].mean_neighbors, rho_rel, pos);
+        assert_true(st[0].neighbor_cap_hits == n && st[1].neighbor_cap_hits == n);
+        assert_true(st[0].mean_neighbors == st[1].mean_neighbors);
+        assert_true(rho_rel <= RHO_REL_TOL && pos <= 1e-6);
+        for (int k = 0; k < 2; ++k) sph_world_destroy(w[k]);
+    }
+}
+
 /* A NaN inside the step rolls the device state back, ids and count too. */
 static void test_rollback(void **state)
 {
@@ -1607,6 +1661,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_effects_switched_between_steps),
         cmocka_unit_test(test_parity_removal),
         cmocka_unit_test(test_parity_dense_cluster),
+        cmocka_unit_test(test_parity_capped_pile),
         cmocka_unit_test(test_rollback),
         cmocka_unit_test(test_parity_bodies_2d_viscosity),
         cmocka_unit_test(test_parity_bodies_2d_no_viscosity),

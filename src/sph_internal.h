@@ -120,11 +120,13 @@ static inline sph_i32 sph_grid_wrap_cell(const sph_grid *g, int a, sph_i32 c)
  * one, whose pressure pushes the pile apart until the cap no longer bites.
  * Measured after it (2D, 20k particles at random in one cell, one substep,
  * the machine shared): 76-89 ms scalar, 68-69 ms SIMD (its lists overflow:
- * the scalar pass), against 15-16 and 7 ms for a 20k dam break (the
- * quadratic loops took 12 s); 100k in one cell 0.35-0.4 s. The first 1/60 s
- * frame of that pile bursts at the speed guard, 180 substeps of 4-9 times a
- * normal one's cost (20-25 s against 1-1.5 s); a pile at one point is laid
- * out before it can burst (sph_world_add_particles, src/sph_particles.c). */
+ * the scalar pass), 38 ms OpenCL (PoCL), against 15-16 and 7 ms for a 20k
+ * dam break on scalar and SIMD; the quadratic loops took 8.1 s (scalar,
+ * SIMD) and 3.6 s (OpenCL); 100k in one cell 0.35-0.4 s. The first 1/60 s
+ * frame of that pile bursts at the speed guard, 180 substeps of 4-9 times
+ * a normal one's cost (20-25 s against 1-1.5 s); a pile at one point is
+ * laid out before it can burst (sph_world_add_particles,
+ * src/sph_particles.c). */
 #define SPH_CELL_CAP_FACTOR 8u
 uint32_t sph_cell_cap(int dim, float h, float dx);
 

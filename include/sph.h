@@ -521,7 +521,13 @@ SPH_API void sph_world_destroy(sph_world *w);
 /// allowed and does nothing. A particle closer than
 /// 3/4 spacing to a boundary sample overlaps a wall and is not added (fluid
 /// spawned inside a solid would be shot out of it): it gets no id, a warning
-/// is logged and stats.rejected_in_boundary counts it.
+/// is logged and stats.rejected_in_boundary counts it. Copies of one point in
+/// one call (particles within 1e-3 spacings of the first there) are laid
+/// out around it at the rest spacing before that test, the k-th where k
+/// particles fill the rest volume (a sunflower spiral in 2D, spherical
+/// shells in 3D), clamped into the domain: particles at one point feel no
+/// pressure from each other and would never come apart, so 20k given at a
+/// point become a disc (ball) of water at rest density.
 SPH_API sph_status sph_world_add_particles(sph_world *w, uint32_t count, const float *positions,
                                            const float *velocities, sph_particle_id *out_first_id);
 /// Fills the box [min, max] (3 floats each; z ignored in 2D) with particles on a

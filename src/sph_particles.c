@@ -47,9 +47,9 @@ static int overlaps_boundary(const sph_world *w, const float *p)
  * become a disc of water at rest density (the densest particle 0.7 % over
  * rho0; a 3D ball 6 %), before the wall test (copies laid into a wall are
  * not added). Measured (2D, 20k at a point in a 4 m tank, default knobs,
- * first 1/60 s frame): scalar 1.6-2.3 s, SIMD 0.29-0.38 s, against 1.0-1.5
- * s and 0.22-0.30 s for a 20k dam break (the machine shared; before: the
- * frame did not end within 60 s). The copies are found through a hash
+ * first 1/60 s frame, 67 substeps): scalar 1.51 s, SIMD 0.28 s, OpenCL
+ * (PoCL) 0.35 s, against 0.98, 0.21 and 0.27 s for a 20k dam break in the
+ * same tank (1.3-1.5x; before, the frame did not end within 60 s). The copies are found through a hash
  * table of the call's points in the grid's build scratch (cell_scratch, 3
  * x capacity words, and bucket, capacity words, for the counts: both unused
  * between steps, so nothing is allocated). */

@@ -7,12 +7,13 @@
 # FRAMES (default 300: 5 s, the impact and the sloshing after it) is the
 # frame count of the PBF rows; WCSPH and DFSPH take seconds a frame at 16k,
 # so their rows run SLOW_FRAMES (default 30: the first half second) and say
-# so. SCENES overrides the scene list ("dam2d:4096 dam2d:16384 ...").
+# so. SCENES overrides the scene list ("dam2d:4096 dam2d:16384 ..."); a
+# third field sets that scene's PBF frame count (dam2d:65536:60).
 set -eu
 bin="$1/sph_bench"
 frames="${FRAMES:-300}"
 slow="${SLOW_FRAMES:-30}"
-scenes="${SCENES:-dam2d:4096 dam2d:16384 dam2d:65536 dam3d:16384 dam3d:65536}"
+scenes="${SCENES:-dam2d:4096 dam2d:16384 dam2d:65536:60 dam3d:16384:60 dam3d:65536:20}"
 out=docs/bench_frames.md
 json=$(mktemp)
 cmds=$(mktemp)
@@ -23,9 +24,14 @@ run() {
 }
 for sn in $scenes; do
     sc=${sn%%:*}
-    n=${sn#*:}
-    run --scene "$sc" --n "$n" --solver pbf --backend simd --threads 1,2 --frames "$frames"
-    run --scene "$sc" --n "$n" --solver wcsph,dfsph --backend simd --threads 2 --frames "$slow"
+    rest=${sn#*:}
+    n=${rest%%:*}
+    f=$frames
+    [ "$rest" != "$n" ] && f=${rest#*:}
+    s=$slow
+    [ "$f" -lt "$s" ] && s=$f
+    run --scene "$sc" --n "$n" --solver pbf --backend simd --threads 1,2 --frames "$f"
+    run --scene "$sc" --n "$n" --solver wcsph,dfsph --backend simd --threads 2 --frames "$s"
 done
 {
     echo "# Frame table"

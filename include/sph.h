@@ -139,7 +139,7 @@ typedef enum sph_eos {
 
 /// Quality presets: points on the Pareto front of error against time that
 /// docs/accuracy.md measured (README, "Quality presets"). A preset sets the
-/// def's numerical knobs (kernel, smoothing_radius, eos, stiffness and
+/// def's numerical knobs (kernel, h as smoothing_ratio, eos, stiffness and
 /// sound_speed, cfl_factor, solver and its tolerances, the SPH_EFFECT_XSPH
 /// bit) at sph_world_create; the scene's fields (spacing, densities,
 /// effects otherwise, capacities...) stay the caller's.
@@ -268,9 +268,15 @@ typedef struct sph_world_def {
     /// so a resting lattice has density rho0 exactly (see sph_world_particle_mass).
     float particle_spacing;
     /// Support radius h of the kernel (W = 0 for r >= h), in m. 0 = default:
-    /// 2.1 * particle_spacing, which gives 12 neighbours per interior particle
-    /// in 2D and 32 in 3D on the rest lattice. Must be in [1.5, 5] * spacing.
+    /// smoothing_ratio * particle_spacing, resolved at create. Must be in
+    /// [1.5, 5] * spacing. When set (non-zero) it wins over smoothing_ratio.
     float smoothing_radius;
+    /// h in spacings, used when smoothing_radius is 0, so that h follows the
+    /// spacing the def has at create (sph_world_def_quality() sets it; change
+    /// particle_spacing afterwards and h scales with it). 0 = default 2.1,
+    /// which gives 12 neighbours per interior particle in 2D and 32 in 3D on
+    /// the rest lattice; else in [1.5, 5].
+    float smoothing_ratio;
     /// Rest density rho0 in kg/m^3; > 0 and <= 1e6. Default 1000 (water).
     float rest_density;
     /// k in p = k (rho - rho0), in m^2/s^2 (it is the squared speed of sound
@@ -481,8 +487,10 @@ typedef struct sph_world_def {
 /// The default def; every field is documented above with its default.
 SPH_API sph_world_def sph_world_def_default(void);
 /// The default def with a preset's knobs written into it (and quality left
-/// SPH_QUALITY_CUSTOM), so any of them can still be changed. An unknown
-/// value gives the default def.
+/// SPH_QUALITY_CUSTOM), so any of them can still be changed. h is written
+/// as smoothing_ratio (smoothing_radius stays 0), so a particle_spacing set
+/// afterwards gets the preset's h in its own spacings. An unknown value
+/// gives the default def.
 SPH_API sph_world_def sph_world_def_quality(sph_quality quality);
 
 /* ---- world ------------------------------------------------------------ */
@@ -513,7 +521,13 @@ SPH_API void sph_world_destroy(sph_world *w);
 /// allowed and does nothing. A particle closer than
 /// 3/4 spacing to a boundary sample overlaps a wall and is not added (fluid
 /// spawned inside a solid would be shot out of it): it gets no id, a warning
-/// is logged and stats.rejected_in_boundary counts it.
+/// is logged and stats.rejected_in_boundary counts it. Copies of one point in
+/// one call (particles within 1e-3 spacings of the first there) are laid
+/// out around it at the rest spacing before that test, the k-th where k
+/// particles fill the rest volume (a sunflower spiral in 2D, spherical
+/// shells in 3D), clamped into the domain: particles at one point feel no
+/// pressure from each other and would never come apart, so 20k given at a
+/// point become a disc (ball) of water at rest density.
 SPH_API sph_status sph_world_add_particles(sph_world *w, uint32_t count, const float *positions,
                                            const float *velocities, sph_particle_id *out_first_id);
 /// Fills the box [min, max] (3 floats each; z ignored in 2D) with particles on a
@@ -776,9 +790,18 @@ typedef struct sph_stats {
     float mean_neighbors;           ///< mean fluid neighbours per particle (self excluded)
     uint64_t removed_out_of_domain; ///< cumulative
     uint64_t speed_clamped;         ///< cumulative particle-substeps slowed by max_speed
-    uint64_t rejected_in_boundary;  ///< cumulative particles not added: they overlapped a wall
-    uint64_t steps;                 ///< cumulative calls of sph_world_step that succeeded
-    double simulated_time;          ///< cumulative, s
+    /// Cumulative particle-substeps whose neighbour search met the cap: a
+    /// grid cell (h wide) holding more than 8 x the rest lattice's particles
+    /// per cell ((h / dx)^dim rounded up: 40 in 2D, 80 in 3D at h = 2.1 dx),
+    /// of which only the first that many are visited, so that particles
+    /// piled up in one place cost a bounded multiple of a normal substep
+    /// instead of a quadratic one (README, "Numerics"). Zero in any flow
+    /// that is not compressed about three times over. The same on every
+    /// backend.
+    uint64_t neighbor_cap_hits;
+    uint64_t rejected_in_boundary; ///< cumulative particles not added: they overlapped a wall
+    uint64_t steps;                ///< cumulative calls of sph_world_step that succeeded
+    double simulated_time;         ///< cumulative, s
     /* SPH_SOLVER_DFSPH only (zero with WCSPH). */
     /// Iterations of the constant-density solve, summed over the last step's substeps.
     uint32_t density_iterations;

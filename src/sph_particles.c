@@ -160,7 +160,7 @@ static void spawn_place(const sph_world *w, const float *p, uint32_t k, float *o
         off[1] = r * rho * sin(a);
         off[2] = r * z;
     }
-    for (int j = 0; j < w->dim; ++j) {
+    for (int j = 0; j < (int)sph_dim(w); ++j) {
         float q = (float)((double)p[j] + off[j]);
         if (q < w->def.domain_min[j]) q = w->def.domain_min[j];
         if (q > w->def.domain_max[j]) q = w->def.domain_max[j];
@@ -209,7 +209,7 @@ static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, co
     spawn_table seen = spawn_table_make(w, count);
     for (uint32_t i = 0; i < count; ++i) {
         const float *p = positions + d * i;
-        float moved[3];
+        float moved[3] = {0.0f, 0.0f, 0.0f};
         uint32_t first = 0;
         const uint32_t copy = spawn_copies(w, &seen, positions, i, &first);
         if (copy) { /* the copy-th copy of positions[first]: laid out around it */

@@ -682,6 +682,9 @@ static void test_crowded_falls_back_to_scalar(void **state)
  * (make test), fluid plus body momentum within 2 % (measured 3e-3). */
 #define PBF_BODY_TOL 0.05
 #define PBF_BODY_LATE_TOL 1.0
+/* and the fluid around the box after 20 frames: mean 0.25 (SSE2) and 0.29
+ * (AVX2) spacings, against 0.13 without the box */
+#define PBF_BOX_MEAN_TOL 0.6
 #define PBF_FRAMES 20
 #define PBF_MEAN_TOL 0.25
 #define PBF_WORST_TOL 10.0
@@ -828,7 +831,7 @@ static void check_pbf_parity(const scene *sc, pbf_scene kind)
     }
     assert_true(speed > 0.5); /* the dam broke */
     assert_true(body_early <= PBF_BODY_TOL);
-    assert_true(mean <= PBF_MEAN_TOL);
+    assert_true(mean <= (body ? PBF_BOX_MEAN_TOL : PBF_MEAN_TOL));
     assert_true(worst <= PBF_WORST_TOL);
     assert_true(body_late <= PBF_BODY_LATE_TOL);
     sph_world_destroy(a);

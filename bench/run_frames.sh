@@ -8,12 +8,13 @@
 # frame count of the PBF rows; WCSPH and DFSPH take seconds a frame at 16k,
 # so their rows run SLOW_FRAMES (default 30: the first half second) and say
 # so. SCENES overrides the scene list ("dam2d:4096 dam2d:16384 ..."); a
-# third field sets that scene's PBF frame count (dam2d:65536:60).
+# third field sets that scene's PBF frame count (dam2d:65536:60), and a p
+# after it (dam3d:65536:20p) runs PBF alone there.
 set -eu
 bin="$1/sph_bench"
 frames="${FRAMES:-300}"
 slow="${SLOW_FRAMES:-30}"
-scenes="${SCENES:-dam2d:4096 dam2d:16384 dam2d:65536:60 dam3d:16384:60 dam3d:65536:20}"
+scenes="${SCENES:-dam2d:4096 dam2d:16384 dam2d:65536:60 dam3d:16384:60 dam3d:65536:20p}"
 out=docs/bench_frames.md
 json=$(mktemp)
 cmds=$(mktemp)
@@ -28,10 +29,12 @@ for sn in $scenes; do
     n=${rest%%:*}
     f=$frames
     [ "$rest" != "$n" ] && f=${rest#*:}
+    pbf_only=0
+    case "$f" in *p) pbf_only=1 f=${f%p} ;; esac
     s=$slow
     [ "$f" -lt "$s" ] && s=$f
     run --scene "$sc" --n "$n" --solver pbf --backend simd --threads 1,2 --frames "$f"
-    run --scene "$sc" --n "$n" --solver wcsph,dfsph --backend simd --threads 2 --frames "$s"
+    [ "$pbf_only" = 1 ] || run --scene "$sc" --n "$n" --solver wcsph,dfsph --backend simd --threads 2 --frames "$s"
 done
 {
     echo "# Frame table"

@@ -103,3 +103,19 @@ void sph_pass_body_forces(sph_world *w, sph_substep_info *info)
         sph_body_add_sample_force(w, b, f);
     }
 }
+
+/* The pressure solves' per-sample reaction sums (w->dfsph_bforce: DFSPH's
+ * two solves, PBF's corrections) into the bodies, samples in sorted order,
+ * after the body forces pass has cleared and filled their substep forces
+ * (the order cl/sph_dfsph.cl's dfsph_body_reaction reproduces). */
+void sph_bodies_book_reaction(sph_world *w)
+{
+    if (!w->body_live) return;
+    const size_t d = sph_dim(w);
+    for (uint32_t b = 0; b < w->nb; ++b) {
+        if (w->bbody[b] < 0) continue;
+        float f[3] = {0.0f, 0.0f, 0.0f};
+        memcpy(f, w->dfsph_bforce + d * b, d * sizeof(float));
+        sph_body_add_sample_force(w, b, f);
+    }
+}

@@ -146,7 +146,7 @@ static float boundary_density_rate(const sph_world *w, const float *xi, const fl
  * iterations' forces add up to the substep's mean force however many there
  * are (Newton's third law, Akinci et al. 2012 eq. 13-14). It is summed per
  * sample in w->dfsph_bforce (over both solves, particles in ascending
- * index) and booked into the bodies once, by book_body_reaction: the order
+ * index) and booked into the bodies once, by sph_bodies_book_reaction: the order
  * cl/sph_dfsph.cl (dfsph_body_reaction) reproduces, so the two backends'
  * body forces are bitwise the same. */
 static void boundary_pressure_dv(sph_world *w, const float *xi, float ki, float ki_dt, float dv[3])
@@ -171,21 +171,6 @@ static void boundary_pressure_dv(sph_world *w, const float *xi, float ki, float 
 static void clear_body_reaction(sph_world *w)
 {
     if (w->body_live) memset(w->dfsph_bforce, 0, (size_t)w->nb * sph_dim(w) * sizeof(float));
-}
-
-/* Books the solves' per-sample reactions into the bodies, samples in sorted
- * order (as the body forces pass books its own), after the body forces
- * pass's drag and adhesion and before the advection's wall collisions. */
-static void book_body_reaction(sph_world *w)
-{
-    if (!w->body_live) return;
-    const size_t d = sph_dim(w);
-    for (uint32_t b = 0; b < w->nb; ++b) {
-        if (w->bbody[b] < 0) continue;
-        float f[3] = {0.0f, 0.0f, 0.0f};
-        memcpy(f, w->dfsph_bforce + d * b, d * sizeof(float));
-        sph_body_add_sample_force(w, b, f);
-    }
 }
 
 /* ---- fluid terms ------------------------------------------------------- */
@@ -386,7 +371,7 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info)
     info->density_iterations += it;
     info->density_solve_error = err;
     if (err > tol) info->unconverged++;
-    book_body_reaction(w);
+    sph_bodies_book_reaction(w);
 
     /* advect: v already holds v*; a = 0 so the shared step only moves */
     static const float zero[3] = {0.0f, 0.0f, 0.0f};

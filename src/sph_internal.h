@@ -451,6 +451,9 @@ void sph_pass_body_forces(sph_world *w, sph_substep_info *info);
  * order, so the sums are deterministic and alike on every backend. */
 void sph_bodies_clear_forces(sph_world *w);
 void sph_body_add_sample_force(sph_world *w, uint32_t b, const float f[3]);
+/* The DFSPH / PBF solves' per-sample reaction sums (w->dfsph_bforce) into
+ * the bodies, samples in sorted order (sph_body_passes.c). */
+void sph_bodies_book_reaction(sph_world *w);
 /* Body-space shapes to samples (sph_body_shapes.c): writes at most `cap`
  * samples (dim floats each) to out and sets *count to the number needed,
  * except that generation stops once it passes `stop` (then *count is just
@@ -522,7 +525,6 @@ void sph_pbf_apply_particle(const sph_world *w, uint32_t i, float dt, int dim, f
 float sph_pbf_max_accel2(const sph_world *w, uint32_t i0, uint32_t i1);
 float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, float len2, int dim,
                         int near_wall);
-void sph_pbf_book_reaction(sph_world *w);
 uint32_t sph_pbf_predict_range(sph_world *w, uint32_t i0, uint32_t i1, float dt, uint32_t *cut);
 int sph_pbf_apply_range(sph_world *w, uint32_t i0, uint32_t i1, float dt, float *max_v2, uint32_t *cut,
                         uint32_t *clamped, int *nonfinite, sph_world *book);

@@ -801,7 +801,7 @@ static void dfsph_pressure_dv(sph_world *w, cl_state *st, int pass, float dt, un
 
 /* With bodies, the solves' reaction per listed sample (summed on the device
  * over both solves, as src/sph_dfsph.c sums w->dfsph_bforce) is read back
- * and booked in sample order, as book_body_reaction does. */
+ * and booked in sample order, as sph_bodies_book_reaction does. */
 static void dfsph_book_reaction(sph_world *w, cl_state *st)
 {
     if (!w->body_live || !st->nlisted) return;

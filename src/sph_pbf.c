@@ -557,21 +557,6 @@ float sph_pbf_max_accel2(const sph_world *w, uint32_t i0, uint32_t i1)
     return m;
 }
 
-/* The solve's per-sample reaction into the bodies (after the body forces
- * pass has cleared and filled their substep forces), samples in sorted
- * order. */
-void sph_pbf_book_reaction(sph_world *w)
-{
-    if (!w->body_live) return;
-    const size_t d = sph_dim(w);
-    for (uint32_t b = 0; b < w->nb; ++b) {
-        if (w->bbody[b] < 0) continue;
-        float f[3] = {0.0f, 0.0f, 0.0f};
-        memcpy(f, w->dfsph_bforce + d * b, d * sizeof(float));
-        sph_body_add_sample_force(w, b, f);
-    }
-}
-
 /* Particles [i0, i1) of the apply pass: sph_pbf_apply_particle, the
  * finite and domain checks (slot_map marks those outside); returns whether
  * any left the domain, with the largest |v|^2, the cut steps, the guard's
@@ -599,7 +584,7 @@ int sph_pbf_apply_range(sph_world *w, uint32_t i0, uint32_t i1, float dt, float 
 
 void sph_pass_pbf_apply(sph_world *w, sph_substep_info *info)
 {
-    sph_pbf_book_reaction(w); /* the body forces pass (always there with bodies) cleared them */
+    sph_bodies_book_reaction(w); /* the body forces pass (always there with bodies) cleared them */
     w->pbf_amax = sqrtf(sph_pbf_max_accel2(w, 0, w->n));
     float vmax2 = 0.0f;
     uint32_t cut = 0, clamped = 0;

@@ -413,7 +413,8 @@ typedef struct sph_world_def {
     /// Passed to enqueue_task and finish_task as user_context. Default NULL.
     void *user_task_context;
 
-    /* Time step control (REFERENCE.md section 5). Lengths in these limits use
+    /* Time step control: the CFL (Monaghan 1992), force (Monaghan 1992) and
+     * viscous (Morris et al. 1997) limits of src/sph_timestep.c. Lengths in these limits use
      * the particle spacing dx (not the support radius). */
     /// CFL factor lambda in dt <= lambda dx / (c0 + v_max); (0, 1]. Default 0.4.
     float cfl_factor;

@@ -470,7 +470,7 @@ static inline float sph_boundary_pressure_s(const sph_world *w, float psi_b, flo
 {
     return sph_boundary_pressure_factor(&w->kern, psi_b, pi_term, r, w->dx, w->contact_stiff);
 }
-/* Adhesion of Akinci, Akinci & Teschner 2013, eq. 7 (REFERENCE.md section 4). */
+/* Adhesion of Akinci, Akinci & Teschner 2013 (ACM TOG 32(6)), eq. 7. */
 static inline float sph_boundary_adhesion_s(const sph_world *w, float beta_b, float psi_b, float r)
 {
     return sph_boundary_adhesion_factor(w->def.adhesion, beta_b, psi_b, w->dim, w->h, r);

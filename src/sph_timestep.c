@@ -1,4 +1,4 @@
-/* Time step limits (REFERENCE.md section 5), with the particle spacing dx as
+/* Time step limits, with the particle spacing dx as
  * the length scale:
  *   CFL      dt <= lambda dx / (c0 + v_max)   (Monaghan 1992)
  *            SPH_SOLVER_DFSPH: dt <= lambda dx / v_max (the solver enforces

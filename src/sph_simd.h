@@ -111,6 +111,9 @@ void sph_simd_adhesion(sph_world *w, sph_substep_info *info);
 /* sph_simd_pbf.c: the PBF solve over the lists */
 void sph_simd_pbf_solve(sph_world *w, sph_substep_info *info);
 
+/* Each chunk's largest |v|^2 and |a|^2 into chunks[c].max_v2 / max_a2
+ * (sph_simd_passes.c; a task over chunks, ctx the world). */
+void sph_simd_limits_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx);
 /* sph_simd_pbf_step.c: the PBF predict and apply passes on the threads */
 void sph_simd_pbf_predict(sph_world *w, sph_substep_info *info);
 void sph_simd_pbf_apply(sph_world *w, sph_substep_info *info);

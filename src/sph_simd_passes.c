@@ -396,7 +396,7 @@ SPH_SIMD_INLINE void limits_range(const sph_world *w, uint32_t i0, uint32_t i1, 
     *max_a2 = amax2;
 }
 
-static void limits_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+void sph_simd_limits_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
 {
     (void)worker;
     sph_world *w = (sph_world *)ctx;
@@ -494,7 +494,7 @@ static void simd_integrate(sph_world *w, sph_substep_info *info)
 {
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const uint32_t nc = chunk_count(w);
-    sph_tasks_run(s->tasks, limits_task, nc, w);
+    sph_tasks_run(s->tasks, sph_simd_limits_task, nc, w);
     float vmax2 = 0.0f, amax2 = 0.0f;
     for (uint32_t c = 0; c < nc; ++c) {
         if (s->chunks[c].max_v2 > vmax2) vmax2 = s->chunks[c].max_v2;

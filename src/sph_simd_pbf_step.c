@@ -8,26 +8,6 @@
 
 #include <math.h>
 
-static void speed_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
-{
-    (void)worker;
-    sph_world *w = (sph_world *)ctx;
-    sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    const size_t d = sph_dim(w);
-    for (uint32_t c = c0; c < c1; ++c) {
-        uint32_t i0, i1;
-        chunk_range(w, c, &i0, &i1);
-        float vmax2 = 0.0f;
-        for (uint32_t i = i0; i < i1; ++i) {
-            float v2 = 0.0f;
-            for (size_t k = 0; k < d; ++k) v2 += w->v[d * i + k] * w->v[d * i + k];
-            if (v2 > vmax2) vmax2 = v2;
-        }
-        s->chunks[c].max_v2 = vmax2;
-        s->chunks[c].max_a2 = sph_pbf_max_accel2(w, i0, i1);
-    }
-}
-
 static void predict_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
 {
     (void)worker;
@@ -44,7 +24,7 @@ void sph_simd_pbf_predict(sph_world *w, sph_substep_info *info)
 {
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const uint32_t nc = chunk_count(w);
-    sph_tasks_run(s->tasks, speed_task, nc, w);
+    sph_tasks_run(s->tasks, sph_simd_limits_task, nc, w);
     float vmax2 = 0.0f;
     for (uint32_t c = 0; c < nc; ++c)
         if (s->chunks[c].max_v2 > vmax2) vmax2 = s->chunks[c].max_v2;
@@ -80,7 +60,7 @@ void sph_simd_pbf_apply(sph_world *w, sph_substep_info *info)
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const uint32_t nc = chunk_count(w);
     /* the force passes' largest acceleration, for the next substep's limit */
-    sph_tasks_run(s->tasks, speed_task, nc, w);
+    sph_tasks_run(s->tasks, sph_simd_limits_task, nc, w);
     float amax2 = 0.0f;
     for (uint32_t c = 0; c < nc; ++c)
         if (s->chunks[c].max_a2 > amax2) amax2 = s->chunks[c].max_a2;

@@ -49,6 +49,12 @@ endif
 # 1.4-1.6x faster than at -O2 (2D dam break, 64k, AVX-512, side by side).
 SIMD_OPT ?= -O3
 SIMD_FLAGS = $(SIMD_OPT) $(SIMD_FLAGS_$(SIMD))
+# SIMD_DISPATCH=1 (the default with SIMD=sse2): the SIMD files are built a
+# second time for AVX2 + FMA and the library takes that copy at run time
+# where the CPU has both (sph_simd.h), so a baseline x86-64 build still runs
+# 8 lanes on the CPUs that have them. SIMD_DISPATCH=0: the baseline alone.
+SIMD_DISPATCH ?= $(if $(filter sse2,$(SIMD)),1,0)
+SIMD_AVX2_FLAGS = $(SIMD_OPT) $(SIMD_FLAGS_avx2) -DSPH_SIMD_VARIANT_AVX2
 
 WARN = -Wall -Wextra -Werror
 # -ffp-contract=off: no fused multiply-add behind our back, so paths can agree bitwise.
@@ -105,6 +111,11 @@ CXX_FLAGS = -std=c++14 $(WARN) $(OPT) -g -Iinclude $(BOX2D_CFLAGS) $(SAN_FLAGS) 
 
 OBJS = $(LIB_SOURCES:src/%.c=$(BUILD)/obj/%.o) $(CL_EMBED_OBJ)
 SIMD_OBJS = $(SPH_SIMD_SOURCES:src/%.c=$(BUILD)/obj/%.o)
+ifeq ($(SIMD_DISPATCH),1)
+SIMD_AVX2_OBJS = $(SPH_SIMD_SOURCES:src/%.c=$(BUILD)/obj/avx2/%.o)
+OBJS += $(SIMD_AVX2_OBJS)
+LIB_CFLAGS += -DSPH_SIMD_DISPATCH_AVX2
+endif
 DEPS = $(OBJS:.o=.d)
 TEST_BINS = $(SPH_TESTS:%=$(BUILD)/tests/%)
 EXAMPLE_BINS = $(SPH_EXAMPLES:%=$(BUILD)/examples/%)
@@ -132,6 +143,10 @@ $(SIMD_OBJS): $(BUILD)/simd_isa.$(SIMD)
 $(BUILD)/obj/%.o: src/%.c
 	@mkdir -p $(dir $@)
 	$(CC) $(LIB_CFLAGS) $(EXTRA_CFLAGS) -MMD -MP -c $< -o $@
+
+$(BUILD)/obj/avx2/%.o: src/%.c
+	@mkdir -p $(dir $@)
+	$(CC) $(LIB_CFLAGS) $(SIMD_AVX2_FLAGS) -MMD -MP -c $< -o $@
 
 # The kernels, embedded as C strings by the one script CMake runs too.
 $(BUILD)/gen/sph_cl_embed.c: cl/embed.sh src/sph_formulas.h $(SPH_CL_SOURCES)
@@ -216,6 +231,8 @@ test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/m
 	  if [ "$(TEST_EXTRA)" = 1 ]; then \
 	    echo "test_bodies_pbf_cases_on_simd SPH_TEST_BACKEND=simd SPH_TEST_FILTER='test_pbf*' $(BUILD)/tests/test_bodies"; \
 	    echo "test_pbf_on_simd SPH_TEST_BACKEND=simd $(BUILD)/tests/test_pbf"; fi; \
+	  if [ "$(TEST_EXTRA)$(SIMD_DISPATCH)" = 11 ]; then \
+	    echo "test_simd_on_the_sse2_path SPH_SIMD_ISA=sse2 $(BUILD)/tests/test_simd"; fi; \
 	  for t in $(filter $(TESTS_LONG_FIRST:%=$(BUILD)/tests/%),$(RUN_TESTS)); do echo "$$(basename $$t) $$t"; done; \
 	  for be in $$( [ "$(TEST_EXTRA)" = 1 ] && echo simd ) $$( [ "$(TEST_EXTRA)$(OPENCL)" = 11 ] && echo opencl ); do \
 	    echo "stability_suite_on_$$be SPH_TEST_BACKEND=$$be $(BUILD)/tests/test_stability"; done; \

@@ -17,12 +17,16 @@
  * steps F frames of 1/60 s with the substeps its solver needs (no cap),
  * alternating frame by frame, and prints per run the wall ms per 1/60 s
  * frame (median, p95, max), substeps a frame and iterations a substep, the
- * worst and median-frame density error, the depth at the end (twice the
- * mean height, against the tank's floor area: run 300 frames and more for
- * a settled depth) and the particles lost (removed or outside the tank);
- * with --json one line per run with those as ms_per_frame_median,
- * settled_depth_error, lost, ... --solver wcsph,dfsph,pbf compares the
- * solvers frame for frame.
+ * worst particle's density error (median frame, worst frame) and the mean
+ * one the solve left (median frame), the depth at the end (the mean height
+ * of the surface, and twice the mean height, against the tank's floor
+ * area: run 300 frames and more for a settled depth) and the particles lost
+ * (removed or outside the tank); with --json one line per run with those
+ * as ms_per_frame_median, settled_depth_error, lost, ... --solver
+ * wcsph,dfsph,pbf compares the solvers frame for frame. For PBF,
+ * --substeps S (def.substeps), --iterations I (def.pbf_iterations),
+ * --courant C (def.pbf_courant) and --budget MS (def.frame_budget_ms) set
+ * the frame solver's knobs.
  *
  * --backend takes a comma list (scalar,simd,opencl,...) and --threads too
  * (1,2): one run per backend and thread count (the scalar path runs once, on
@@ -176,6 +180,9 @@ typedef struct solver_opts {
     float tolerance, stiffness; /* 0: the def's default */
     int realtime;               /* --frames: real substeps, no cap */
     sph_quality quality;        /* --quality: a preset's knobs (SPH_QUALITY_CUSTOM: none) */
+    /* PBF: --substeps, --iterations, --courant, --budget (0: the def's default) */
+    uint32_t substeps, iterations;
+    float courant, budget_ms;
 } solver_opts;
 
 /* Builds the scene with about n particles; the def is the library default
@@ -206,6 +213,10 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
     if (so->tolerance > 0.0f) def.solver_density_tolerance = so->tolerance;
     if (so->stiffness > 0.0f) def.stiffness = so->stiffness;
     def.quality = so->quality;
+    if (so->substeps) def.substeps = so->substeps;
+    if (so->iterations) def.pbf_iterations = so->iterations;
+    if (so->courant > 0.0f) def.pbf_courant = so->courant;
+    def.frame_budget_ms = so->budget_ms;
     sph_status st = sph_world_create(&def, out);
     if (st != SPH_OK) return st;
     float tmin[3] = {0, 0, 0}, tmax[3] = {4 * L, 3 * L, (float)depth};
@@ -225,18 +236,74 @@ static const char *solver_name(sph_solver s)
     return s == SPH_SOLVER_DFSPH ? "dfsph" : s == SPH_SOLVER_PBF ? "pbf" : "wcsph";
 }
 
+/* The depth of the layer as its mean surface height: the tank's width in
+ * columns 4 spacings wide; in each, the top of the particles that reach
+ * up from the floor without a gap of 3 spacings (spray above a gap is not
+ * the surface), plus half a spacing. Twice the mean height, the other
+ * figure, reads a wave as extra depth (a column of height H holds H^2 / 2
+ * of height sum, so the mean over a sloshing surface exceeds the layer's
+ * own half: +5 % on the 4k dam at 5 s where this reads +0.8 %). */
+static int cmp_float(const void *a, const void *b)
+{
+    float x = *(const float *)a, y = *(const float *)b;
+    return (x > y) - (x < y);
+}
+
+static int column_of(const float *p, int dim, int cx, int cz, double cw, double cd)
+{
+    int a = (int)(p[0] / cw), c = dim == 3 ? (int)(p[2] / cd) : 0;
+    a = a < 0 ? 0 : a >= cx ? cx - 1 : a;
+    c = c < 0 ? 0 : c >= cz ? cz - 1 : c;
+    return a + cx * c;
+}
+
+static double surface_depth(const float *x, uint32_t n, int dim, double dx, double width, double depth_z)
+{
+    const int cx = width / (4.0 * dx) < 1.0 ? 1 : (int)(width / (4.0 * dx)),
+              cz = dim == 2 || depth_z / (4.0 * dx) < 1.0 ? 1 : (int)(depth_z / (4.0 * dx)), cols = cx * cz;
+    const double cw = width / cx, cd = depth_z / cz;
+    float *y = (float *)malloc(sizeof(float) * (n ? n : 1));
+    uint32_t *start = (uint32_t *)calloc((size_t)cols + 1, sizeof(uint32_t)), *fill = NULL;
+    double sum = 0.0;
+    if (y && start && (fill = (uint32_t *)calloc((size_t)cols, sizeof(uint32_t))) != NULL) {
+        for (uint32_t i = 0; i < n; ++i) ++start[column_of(x + (size_t)dim * i, dim, cx, cz, cw, cd) + 1];
+        for (int c = 0; c < cols; ++c) start[c + 1] += start[c];
+        for (uint32_t i = 0; i < n; ++i) {
+            const int c = column_of(x + (size_t)dim * i, dim, cx, cz, cw, cd);
+            y[start[c] + fill[c]++] = x[(size_t)dim * i + 1];
+        }
+        for (int c = 0; c < cols; ++c) {
+            float *col = y + start[c];
+            const uint32_t k = start[c + 1] - start[c];
+            qsort(col, k, sizeof *col, cmp_float);
+            double top = 0.0, prev = 0.0;
+            for (uint32_t q = 0; q < k && col[q] - prev <= 3.0 * dx; ++q) {
+                prev = col[q];
+                top = prev + 0.5 * dx;
+            }
+            sum += top;
+        }
+    }
+    free(fill);
+    free(start);
+    free(y);
+    return sum / cols;
+}
+
 /* --frames: each world steps frames of 1/60 s with its own substeps,
  * alternating frame by frame; median wall seconds per simulated second. */
 static int run_realtime(const scene *sc, sph_world **w, const char **be_name, const sph_solver *sol,
                         const int *thr, const uint32_t *count, int nb, int frames, int json)
 {
     const float frame = 1.0f / 60.0f;
-    double *t[MAX_BACKENDS], *e[MAX_BACKENDS], med[MAX_BACKENDS], med_err[MAX_BACKENDS];
+    double *t[MAX_BACKENDS], *e[MAX_BACKENDS], *me[MAX_BACKENDS], med[MAX_BACKENDS], med_err[MAX_BACKENDS],
+        med_mean_err[MAX_BACKENDS];
     float max_err[MAX_BACKENDS] = {0};
     uint64_t substeps[MAX_BACKENDS] = {0}, iters[MAX_BACKENDS] = {0};
     for (int b = 0; b < nb; ++b) {
         t[b] = (double *)malloc(sizeof(double) * (size_t)frames);
         e[b] = (double *)malloc(sizeof(double) * (size_t)frames);
+        me[b] = (double *)malloc(sizeof(double) * (size_t)frames);
     }
     for (int f = 0; f < frames; ++f)
         for (int b = 0; b < nb; ++b) {
@@ -251,6 +318,7 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
             sph_world_get_stats(w[b], &s);
             if (s.max_density_error > max_err[b]) max_err[b] = s.max_density_error;
             e[b][f] = s.max_density_error;
+            me[b][f] = s.density_solve_error; /* the mean compression the solve left (PBF, DFSPH) */
             substeps[b] += s.substeps;
             iters[b] += s.density_iterations + s.divergence_iterations;
         }
@@ -264,8 +332,10 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
         free(ms);
         med[b] = median(t[b], frames);
         med_err[b] = median(e[b], frames);
-        /* the depth now (twice the mean height: a settled layer is uniform)
-         * against the tank's floor area; lost = removed or outside the tank */
+        med_mean_err[b] = median(me[b], frames);
+        /* the depth now, as the mean surface height (surface_depth) and as
+         * twice the mean height, against the tank's floor area; lost =
+         * removed or outside the tank */
         sph_stats s;
         sph_world_get_stats(w[b], &s);
         const uint32_t cnt = s.particle_count;
@@ -283,8 +353,9 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
             ysum += p[1];
             outside += p[0] < -dx || p[0] > 4 * L + dx || p[1] < -dx || p[1] > 3 * L + dx;
         }
+        const double depth = got ? 2.0 * ysum / got : 0.0,
+                     surface = surface_depth(x, got, sc->dim, dx, 4 * L, sc->dim == 3 ? 0.5 * L : 1.0);
         free(x);
-        const double depth = got ? 2.0 * ysum / got : 0.0;
         const double ideal = (double)count[b] * pow(dx, sc->dim) / (4 * L * (sc->dim == 3 ? 0.5 * L : 1.0));
         const uint64_t lost = s.removed_out_of_domain + outside;
         if (json)
@@ -294,19 +365,22 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
                 "3f,"
                 "\"substeps_per_frame\":%.2f,\"iterations_per_substep\":%.2f,\"realtime_factor\":%.3f,"
                 "\"wall_s_per_sim_s\":%.4f,\"max_density_error\":%.5f,\"median_frame_density_error\":%.5f,"
-                "\"settled_depth\":%.4f,\"ideal_depth\":%.4f,\"settled_depth_error\":%.4f,\"lost\":%llu}\n",
+                "\"median_frame_mean_density_error\":%.5f,"
+                "\"settled_depth\":%.4f,\"ideal_depth\":%.4f,\"settled_depth_error\":%.4f,"
+                "\"mean_height_depth_error\":%.4f,\"lost\":%llu}\n",
                 sc->name, sc->dim, (unsigned)count[b], be_name[b], solver_name(sol[b]), thr[b], frames,
                 ms_med, ms_p95, ms_max, (double)substeps[b] / frames, (double)iters[b] / (double)substeps[b],
-                1.0 / med[b], med[b], (double)max_err[b], med_err[b], depth, ideal, depth / ideal - 1.0,
-                (unsigned long long)lost);
+                1.0 / med[b], med[b], (double)max_err[b], med_err[b], med_mean_err[b], surface, ideal,
+                surface / ideal - 1.0, depth / ideal - 1.0, (unsigned long long)lost);
         else
             printf("%-7s %-7s %-5s T%d n %7u  %8.2f ms a 1/60 s frame (median of %d; p95 %.2f, max %.2f)  "
                    "%6.1f substeps/frame  %5.1f iterations/substep  density error %.2f%% worst, %.2f%% "
-                   "median frame  depth %.4f m (ideal %.4f, %+.1f%%)  lost %llu\n",
+                   "median frame, mean %.2f%% median frame  depth %.4f m (ideal %.4f, %+.1f%%; twice the "
+                   "mean height %+.1f%%)  lost %llu\n",
                    sc->name, be_name[b], solver_name(sol[b]), thr[b], (unsigned)count[b], ms_med, frames,
                    ms_p95, ms_max, (double)substeps[b] / frames, (double)iters[b] / (double)substeps[b],
-                   100.0 * (double)max_err[b], 100.0 * med_err[b], depth, ideal,
-                   100.0 * (depth / ideal - 1.0), (unsigned long long)lost);
+                   100.0 * (double)max_err[b], 100.0 * med_err[b], 100.0 * med_mean_err[b], surface, ideal,
+                   100.0 * (surface / ideal - 1.0), 100.0 * (depth / ideal - 1.0), (unsigned long long)lost);
     }
     for (int b = 1; b < nb; ++b) {
         if (json)
@@ -319,6 +393,7 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
     for (int b = 0; b < nb; ++b) {
         free(t[b]);
         free(e[b]);
+        free(me[b]);
         sph_world_destroy(w[b]);
     }
     return 0;
@@ -331,8 +406,8 @@ int main(int argc, char **argv)
     int n_effect_sets = 0; /* --effects given so far; none given: the default above */
     const char *solvers_arg = "wcsph";
     int n = 16384, steps = 50, warmup = 10, json = 0, frames = 0;
-    float tolerance = 0.0f, stiffness = 0.0f;
-    int quality = 0;
+    float tolerance = 0.0f, stiffness = 0.0f, courant = 0.0f, budget = 0.0f;
+    int quality = 0, substeps = 0, iterations = 0;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--json")) {
@@ -369,6 +444,14 @@ int main(int argc, char **argv)
             stiffness = (float)atof(v);
         else if (!strcmp(a, "--frames"))
             frames = atoi(v);
+        else if (!strcmp(a, "--substeps"))
+            substeps = atoi(v);
+        else if (!strcmp(a, "--iterations"))
+            iterations = atoi(v);
+        else if (!strcmp(a, "--courant"))
+            courant = (float)atof(v);
+        else if (!strcmp(a, "--budget"))
+            budget = (float)atof(v);
         else if (!strcmp(a, "--quality")) {
             static const char *qn[] = {"custom", "fast", "balanced", "accurate"};
             quality = -1;
@@ -395,7 +478,7 @@ int main(int argc, char **argv)
         effects_ok &=
             parse_effects(effects_args[e], &effect_sets[e], effect_names[e], sizeof effect_names[e]);
     if (!sc || n < 100 || steps < 1 || warmup < 0 || !effects_ok || frames < 0 || tolerance < 0.0f ||
-        stiffness < 0.0f) {
+        stiffness < 0.0f || substeps < 0 || iterations < 0 || courant < 0.0f || budget < 0.0f) {
         fprintf(stderr,
                 "sph_bench: bad --scene, --n (>= 100), --steps (>= 1), --warmup, --frames, --tolerance, "
                 "--stiffness or --effects (a comma list of none, viscosity, surface_tension, adhesion, xsph, "
@@ -454,7 +537,15 @@ int main(int argc, char **argv)
     uint32_t count[MAX_BACKENDS] = {0}, capacity[MAX_BACKENDS] = {0};
     double build_first[MAX_BACKENDS] = {0}, build_cached[MAX_BACKENDS] = {0};
     for (int b = 0; b < nb; ++b) {
-        const solver_opts so = {sol[b], tolerance, stiffness, frames > 0, (sph_quality)quality};
+        const solver_opts so = {sol[b],
+                                tolerance,
+                                stiffness,
+                                frames > 0,
+                                (sph_quality)quality,
+                                (uint32_t)substeps,
+                                (uint32_t)iterations,
+                                courant,
+                                budget};
         sph_status st = build(sc, n, be[b], effect_sets[fx[b]], thr[b], &so, &w[b], &count[b], &capacity[b]);
         if (st != SPH_OK) {
             fprintf(stderr, "sph_bench: backend %s: %s\n", be_name[b], sph_status_string(st));

@@ -862,7 +862,10 @@ SPH_API float sph_world_smoothing_radius(const sph_world *w);
 /// The backend the world runs on (AUTO resolved).
 SPH_API sph_backend sph_world_backend(const sph_world *w);
 /// The instruction set the world's passes use: "scalar" for SPH_BACKEND_SCALAR,
-/// else the SIMD build's ("sse2", "avx2", "avx512", "neon", "none"). Never NULL.
+/// else the SIMD path's ("sse2", "avx2", "avx512", "neon", "none"). A default
+/// x86-64 build has an SSE2 path and an AVX2 + FMA one and runs the second
+/// where the CPU has both (the environment's SPH_SIMD_ISA=sse2 picks the
+/// first). Never NULL.
 SPH_API const char *sph_world_isa(const sph_world *w);
 /// Bytes the world allocated (all of it at create, from its capacities); 0 for NULL.
 SPH_API size_t sph_world_memory_bytes(const sph_world *w);

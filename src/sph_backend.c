@@ -41,6 +41,9 @@ static const sph_backend_impl *const registry[] = {
 #ifdef SPH_HAVE_OPENCL
     &sph_backend_opencl_impl, /* its probe prefers a GPU, then takes any device */
 #endif
+#ifdef SPH_SIMD_DISPATCH_AVX2
+    &sph_backend_simd_avx2_impl, /* probes the CPU; else the SSE2 baseline next */
+#endif
     &sph_backend_simd_impl,
     &sph_backend_scalar_impl,
 };
@@ -71,16 +74,21 @@ sph_status sph_backend_resolve(const sph_world_def *def, const sph_logger *lg, c
         }
         return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create", "no backend can run");
     }
+    sph_status failed = SPH_OK; /* a probe's refusal, if no later path of the kind runs */
     for (size_t i = 0; i < count; ++i) {
         const sph_backend_impl *b = registry[i];
         if (b->kind != def->backend) continue;
         if (b->probe) {
             sph_status st = b->probe(def, lg); /* the probe logs its reason */
-            if (st != SPH_OK) return st;
+            if (st != SPH_OK) {
+                failed = st;
+                continue;
+            }
         }
         *out = b;
         return SPH_OK;
     }
+    if (failed != SPH_OK) return failed;
     return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
                     "the %s backend is not part of this build", kind_name(def->backend));
 }

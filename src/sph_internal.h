@@ -650,6 +650,10 @@ extern const sph_backend_impl sph_backend_scalar_impl;
 extern const sph_backend_impl sph_backend_opencl_impl; /* sph_opencl.c */
 #endif
 extern const sph_backend_impl sph_backend_simd_impl; /* sph_simd_passes.c */
+#ifdef SPH_SIMD_DISPATCH_AVX2
+/* sph_simd_passes.c built again for AVX2 + FMA (sph_simd.h renames it) */
+extern const sph_backend_impl sph_backend_simd_avx2_impl;
+#endif
 /* Picks the implementation for def->backend (AUTO: the best that probes
  * fine, logged); SPH_ERR_BACKEND_UNAVAILABLE with a logged reason otherwise. */
 sph_status sph_backend_resolve(const sph_world_def *def, const sph_logger *lg, const sph_backend_impl **out);

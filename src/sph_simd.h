@@ -4,6 +4,21 @@
 #ifndef SPH_SIMD_H
 #define SPH_SIMD_H
 
+/* The AVX2 + FMA copy of the SIMD files that a default x86-64 build adds
+ * beside its SSE2 baseline (the Makefile's SIMD_DISPATCH; sph_backend.c
+ * takes it where the CPU has AVX2 and FMA): the same sources with other
+ * flags, so their external names get a suffix here. */
+#ifdef SPH_SIMD_VARIANT_AVX2
+#define sph_backend_simd_impl sph_backend_simd_avx2_impl
+#define sph_neighbors_build_chunk sph_neighbors_build_chunk_avx2
+#define sph_neighbors_lanes sph_neighbors_lanes_avx2
+#define sph_simd_limits_task sph_simd_limits_task_avx2
+#define sph_simd_pbf_solve sph_simd_pbf_solve_avx2
+#define sph_simd_normals sph_simd_normals_avx2
+#define sph_simd_surface_tension sph_simd_surface_tension_avx2
+#define sph_simd_adhesion sph_simd_adhesion_avx2
+#endif
+
 #include "sph_internal.h"
 
 /* Particles per work item. Fixed, never derived from the thread count, so
@@ -51,8 +66,14 @@ typedef struct sph_simd_state {
      * then nbd[i] boundary entries, padded likewise with j = 0. r is not
      * stored: wide_list_r recomputes it from x_ij. */
     uint32_t *off, *nf, *nbd, *fpad;
-    int32_t *nj;            /* neighbour index (fluid slot or boundary sample) */
-    float *ndx[3];          /* x_i - x_j per axis (the nearest image) */
+    int32_t *nj;   /* neighbour index (fluid slot or boundary sample) */
+    float *ndx[3]; /* x_i - x_j per axis (the nearest image) */
+    /* SPH_SOLVER_PBF only (NULL otherwise): per list entry, what the lambda
+     * pass of a Jacobi iteration found at the positions the correction pass
+     * of the same iteration reads again: the weighted gradient G_d (fluid:
+     * V grad W_ij, boundary: psi_b / rho0 grad W_ib) and, for fluid entries,
+     * s_corr_ij (sph_simd_pbf.c). */
+    float *pg[3], *psc;
     sph_simd_chunk *chunks; /* one per SPH_SIMD_CHUNK particles */
     sph_tasks *tasks;
     float dt;       /* the integrate pass's dt, read by its second task */

@@ -16,6 +16,7 @@
 #include "sph_simd_formulas.h"
 
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #if defined(__GNUC__)
@@ -585,8 +586,9 @@ static void simd_destroy(sph_world *w)
         sph_mem_free(a, s->vs[d]);
         sph_mem_free(a, s->bxs[d]);
         sph_mem_free(a, s->ndx[d]);
+        sph_mem_free(a, s->pg[d]);
     }
-    void *arrays[] = {s->bpsi, s->pm, s->off, s->nf, s->nbd, s->fpad, s->nj, s->chunks};
+    void *arrays[] = {s->psc, s->bpsi, s->pm, s->off, s->nf, s->nbd, s->fpad, s->nj, s->chunks};
     for (size_t k = 0; k < sizeof arrays / sizeof arrays[0]; ++k) sph_mem_free(a, arrays[k]);
     sph_tasks_destroy(s->tasks, a);
     sph_mem_free(a, s);
@@ -610,11 +612,15 @@ static sph_status simd_create(sph_world *w)
         ok &= (s->vs[d] = (float *)sph_mem_alloc(a, cap * sizeof(float))) != NULL;
         ok &= (s->bxs[d] = (float *)sph_mem_alloc(a, bcap * sizeof(float))) != NULL;
         ok &= (s->ndx[d] = (float *)sph_mem_alloc(a, list * sizeof(float))) != NULL;
+        if (w->def.solver == SPH_SOLVER_PBF) /* the solve's pair cache (sph_simd_pbf.c) */
+            ok &= (s->pg[d] = (float *)sph_mem_alloc(a, list * sizeof(float))) != NULL;
         if (!ok) return SPH_ERR_OUT_OF_MEMORY;
         memset(s->xs[d], 0, cap * sizeof(float));
         memset(s->bxs[d], 0, bcap * sizeof(float));
     }
     ok &= (s->bpsi = (float *)sph_mem_alloc(a, bcap * sizeof(float))) != NULL;
+    if (w->def.solver == SPH_SOLVER_PBF)
+        ok &= (s->psc = (float *)sph_mem_alloc(a, list * sizeof(float))) != NULL;
     if (!ok) return SPH_ERR_OUT_OF_MEMORY;
     memset(s->bpsi, 0, bcap * sizeof(float));
     ok &= (s->pm = (float *)sph_mem_alloc(a, 2 * cap * sizeof(float))) != NULL;
@@ -629,11 +635,36 @@ static sph_status simd_create(sph_world *w)
     return sph_tasks_create(&w->def, a, &w->log, &s->tasks);
 }
 
+#ifdef SPH_SIMD_VARIANT_AVX2
+/* The AVX2 copy runs where the CPU has AVX2 and FMA, unless the
+ * environment asks for the baseline (SPH_SIMD_ISA=sse2: tests and
+ * comparisons of the two); otherwise sph_backend.c takes the SSE2 one. */
+static sph_status simd_avx2_probe(const sph_world_def *def, const sph_logger *lg)
+{
+    (void)def;
+    const char *want = getenv("SPH_SIMD_ISA");
+    if (want && strcmp(want, "avx2") != 0) {
+        sph_log(lg, SPH_LOG_INFO, "simd: SPH_SIMD_ISA=%s, AVX2 path not used", want);
+        return SPH_ERR_BACKEND_UNAVAILABLE;
+    }
+    __builtin_cpu_init();
+    if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) {
+        sph_log(lg, SPH_LOG_INFO, "simd: this CPU has no AVX2 + FMA, the SSE2 path runs");
+        return SPH_ERR_BACKEND_UNAVAILABLE;
+    }
+    return SPH_OK;
+}
+#endif
+
 const sph_backend_impl sph_backend_simd_impl = {
     .kind = SPH_BACKEND_SIMD,
     .name = "simd",
     .isa = SPH_WF_ISA,
+#ifdef SPH_SIMD_VARIANT_AVX2
+    .probe = simd_avx2_probe,
+#else
     .probe = NULL, /* compiled for this build's instruction set, always runs */
+#endif
     .create = simd_create,
     .destroy = simd_destroy,
     .host_changed = simd_host_changed,

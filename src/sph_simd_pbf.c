@@ -17,7 +17,13 @@
  * Per Jacobi iteration, three tasks over the fixed chunks: lambda (rho_i,
  * dlambda_i, the accumulated multiplier, per-chunk error figures, combined
  * in chunk order), the correction dp_i into w->a, and the apply x += dp,
- * v += dp / dt with the axis copies. Every particle writes only its own
+ * v += dp / dt with the axis copies. The positions do not change between
+ * an iteration's lambda and correction, so the lambda task keeps each
+ * entry's weighted gradient and s_corr (s->pg, s->psc) and the correction
+ * reads them back instead of gathering x_j and evaluating the kernels again
+ * (dam2d 16k, 4 substeps and 4 iterations a frame, 1 thread, CPU time:
+ * 72-82 -> 58-63 ms a frame). The warm start's correction, before any
+ * lambda pass, still evaluates its pairs. Every particle writes only its own
  * entries, so a step is bitwise the same on any number of threads. A
  * particle whose list overflowed takes the scalar per-particle functions
  * (sph_pbf_dlambda_one, sph_pbf_correction_one).
@@ -49,6 +55,7 @@ typedef struct pbf_ctx {
     sph_simd_state *s;
     const float *l; /* the correction's multipliers: lambda (warm start) or dlambda */
     int scorr;      /* the correction with s_corr */
+    int cached;     /* the lambda pass just filled the pair cache at these positions */
     float inv_dt, inv_dt2;
 } pbf_ctx;
 
@@ -147,8 +154,8 @@ static inline void accumulate(sph_world *w, uint32_t i, float dl)
 
 /* rho_i and dlambda_i of a particle with a list (sph_pbf_dlambda_one over
  * the list's entries). */
-SPH_SIMD_INLINE float dlambda_list(const sph_world *w, const sph_simd_state *s, const pbf_wide *c,
-                                   float self_rho, uint32_t i, float *out_rho, const int DIM, const int PER)
+SPH_SIMD_INLINE float dlambda_list(const sph_world *w, sph_simd_state *s, const pbf_wide *c, float self_rho,
+                                   uint32_t i, float *out_rho, const int DIM, const int PER)
 {
     const size_t base = s->off[i];
     const int32_t *nj = s->nj + base;
@@ -159,11 +166,18 @@ SPH_SIMD_INLINE float dlambda_list(const sph_world *w, const sph_simd_state *s, 
     for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
         sph_wf e[3];
         const sph_wf q2 = pair_e(c, w->x, s->xs, nj + q, xi, lanes_below(c, nf, q), e, DIM, PER);
-        const sph_wf r = wf_sqrt(q2);
-        rho = wf_add(rho, wf_mul(c->m, pbf_w(&c->k, q2, r)));
+        const sph_wf r = wf_sqrt(q2), wij = pbf_w(&c->k, q2, r);
+        rho = wf_add(rho, wf_mul(c->m, wij));
         const sph_wf gw = wf_mul(c->vol, wide_grad(&c->k, r));
-        for (int d = 0; d < DIM; ++d) g[d] = wf_add(g[d], wf_mul(gw, e[d]));
+        for (int d = 0; d < DIM; ++d) {
+            const sph_wf gd = wf_mul(gw, e[d]);
+            g[d] = wf_add(g[d], gd);
+            wf_store(s->pg[d] + base + q, gd); /* the correction pass's V grad W_ij */
+        }
         s2 = wf_add(s2, wf_mul(wf_mul(gw, gw), q2));
+        /* s_corr = -k (W_ij / W(0.2 h))^4 (paper eq. 13), pbf_scorr's ops */
+        const sph_wf wq = wf_mul(wij, c->scorr_inv_w), wq2 = wf_mul(wq, wq);
+        wf_store(s->psc + base + q, wf_mul(wf_mul(c->neg_scorr_k, wq2), wq2));
     }
     /* rho_i += psi_b W_ib, grad_i C_i += (psi_b / rho0) grad W_ib */
     const uint32_t bend = fpad + nbd;
@@ -173,7 +187,11 @@ SPH_SIMD_INLINE float dlambda_list(const sph_world *w, const sph_simd_state *s, 
         const sph_wf r = wf_sqrt(q2), psi = wf_gather(w->bpsi, nj + q);
         rho = wf_add(rho, wf_mul(psi, pbf_w(&c->k, q2, r)));
         const sph_wf gb = wf_mul(wf_mul(psi, c->inv_rho0), wide_grad(&c->k, r));
-        for (int d = 0; d < DIM; ++d) g[d] = wf_add(g[d], wf_mul(gb, e[d]));
+        for (int d = 0; d < DIM; ++d) {
+            const sph_wf gd = wf_mul(gb, e[d]);
+            g[d] = wf_add(g[d], gd);
+            wf_store(s->pg[d] + base + q, gd); /* (psi_b / rho0) grad W_ib */
+        }
     }
     sph_wf lanes[5] = {rho, s2, g[0], g[1], g[2]};
     float sum[5];
@@ -189,7 +207,7 @@ SPH_SIMD_INLINE void lambda_chunk(const pbf_ctx *x, const pbf_wide *c, uint32_t 
                                   const int PER)
 {
     sph_world *w = x->w;
-    const sph_simd_state *s = x->s;
+    sph_simd_state *s = x->s;
     /* i's own m W(0): in the list in 2D (its x_ii = 0 gives it), not in 3D */
     const float self_rho = sph_list_has_self(DIM) ? 0.0f : w->mass * sph_kernel_w(&w->kern, 0.0f);
     const float rho0 = w->rho0;
@@ -274,6 +292,37 @@ SPH_SIMD_INLINE void correction_list(const pbf_ctx *x, const pbf_wide *c, uint32
     wf_hsum_n(acc, DIM, out);
 }
 
+/* dp_i of a particle with a list from the pair cache the lambda pass of
+ * this iteration filled at the same positions (s->pg, s->psc): the sums of
+ * correction_list without a gather of x_j, a square root or a kernel. */
+SPH_SIMD_INLINE void correction_cached(const pbf_ctx *x, const pbf_wide *c, uint32_t i, float *out,
+                                       const int DIM)
+{
+    const sph_simd_state *s = x->s;
+    const size_t base = s->off[i];
+    const int32_t *nj = s->nj + base;
+    const uint32_t fpad = s->fpad[i], nbd = s->nbd[i];
+    const float *l = x->l;
+    const float li = l[i];
+    const sph_wf vli = wf_splat(li);
+    sph_wf acc[3] = {c->k.zero, c->k.zero, c->k.zero}, gb[3] = {c->k.zero, c->k.zero, c->k.zero};
+    /* dp_i += (lambda_i + lambda_j + s_corr_ij) V grad W_ij */
+    for (uint32_t q = 0; q < fpad; q += SPH_WF_LANES) {
+        sph_wf f = wf_add(vli, wf_gather(l, nj + q));
+        if (x->scorr) f = wf_add(f, wf_load(s->psc + base + q));
+        for (int d = 0; d < DIM; ++d) acc[d] = wf_add(acc[d], wf_mul(f, wf_load(s->pg[d] + base + q)));
+    }
+    /* dp_i += (lambda_i + lambda_b) sum_b (psi_b / rho0) grad W_ib, lambda_b = lambda_i */
+    const uint32_t bend = fpad + nbd;
+    if (li != 0.0f && nbd) {
+        for (uint32_t q = fpad; q < bend; q += SPH_WF_LANES)
+            for (int d = 0; d < DIM; ++d) gb[d] = wf_add(gb[d], wf_load(s->pg[d] + base + q));
+        const sph_wf coef = wf_splat(SPH_PBF_BMIRROR * li);
+        for (int d = 0; d < DIM; ++d) acc[d] = wf_add(acc[d], wf_mul(coef, gb[d]));
+    }
+    wf_hsum_n(acc, DIM, out);
+}
+
 SPH_SIMD_INLINE void correction_chunk(const pbf_ctx *x, const pbf_wide *c, uint32_t chunk, const int DIM,
                                       const int PER)
 {
@@ -282,7 +331,9 @@ SPH_SIMD_INLINE void correction_chunk(const pbf_ctx *x, const pbf_wide *c, uint3
     chunk_range(w, chunk, &i0, &i1);
     for (uint32_t i = i0; i < i1; ++i) {
         float *out = w->a + (size_t)DIM * i;
-        if (x->s->nf[i] != SPH_NBR_OVERFLOW)
+        if (x->s->nf[i] != SPH_NBR_OVERFLOW && x->cached)
+            correction_cached(x, c, i, out, DIM);
+        else if (x->s->nf[i] != SPH_NBR_OVERFLOW)
             correction_list(x, c, i, out, DIM, PER);
         else if (!w->body_live) /* with bodies it books their reaction: body_reaction, in order */
             sph_pbf_correction_one(w, x->l, i, x->scorr, x->inv_dt2, out);
@@ -403,9 +454,10 @@ static void finish_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
 }
 
 /* One correction (multipliers l, s_corr with scorr) and its apply. */
-static void correct(pbf_ctx *x, uint32_t nc, const float *l, int scorr)
+static void correct(pbf_ctx *x, uint32_t nc, const float *l, int scorr, int cached)
 {
     x->l = l;
+    x->cached = cached;
     x->scorr = scorr && x->w->pbf_scorr_k != 0.0f; /* pbf_scorr's 0 without k */
     sph_tasks_run(x->s->tasks, correction_task, nc, x);
     if (x->w->body_live) body_reaction(x);
@@ -417,13 +469,13 @@ void sph_simd_pbf_solve(sph_world *w, sph_substep_info *info)
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const uint32_t nc = chunk_count(w), iters = sph_pbf_iterations(w);
     const float dt = w->substep_dt, inv_dt = 1.0f / dt;
-    pbf_ctx x = {w, s, NULL, 0, inv_dt, inv_dt * inv_dt};
+    pbf_ctx x = {w, s, NULL, 0, 0, inv_dt, inv_dt * inv_dt};
     if (w->body_live) memset(w->dfsph_bforce, 0, (size_t)w->nb * sph_dim(w) * sizeof(float));
     for (uint32_t c = 0; c < nc; ++c) s->chunks[c].limited = 0;
     sph_tasks_run(s->tasks, warm_task, nc, &x);
     int warm = 0;
     for (uint32_t c = 0; c < nc; ++c) warm |= s->chunks[c].warm;
-    if (warm) correct(&x, nc, w->pbf_lambda, 0); /* the warm start's correction first */
+    if (warm) correct(&x, nc, w->pbf_lambda, 0, 0); /* the warm start's correction first */
     double err_sum = 0.0;
     float err_max = 0.0f;
     for (uint32_t it = 0; it < iters; ++it) {
@@ -434,7 +486,7 @@ void sph_simd_pbf_solve(sph_world *w, sph_substep_info *info)
             err_sum += s->chunks[c].err_sum;
             if (s->chunks[c].max_err > err_max) err_max = s->chunks[c].max_err;
         }
-        correct(&x, nc, w->pbf_dl, 1);
+        correct(&x, nc, w->pbf_dl, 1, 1);
     }
     if (nc) sph_tasks_run(s->tasks, finish_task, nc, &x);
     for (uint32_t c = 0; c < nc; ++c) info->displacement_limited += s->chunks[c].limited;

@@ -676,11 +676,14 @@ static void test_crowded_falls_back_to_scalar(void **state)
  * (src/sph_pbf.c: no move that brings one closer to a sample) is a yes or
  * no that rounding can tip, and the fluid on the box's face tips it: the
  * box after 14 frames differed by 3.2e-4 (2D) before that rule, 2.4e-2
- * and 4.5e-5 with it, and after 20 frames by up to 0.3 spacings. So the
- * box is held to 0.05 and 1.0 spacings here, and the body reaction's sums
+ * and 4.5e-5 with it, and after 20 frames by up to 0.3 spacings; with the
+ * solve's pair cache (sph_simd_pbf.c: the correction reuses the lambda
+ * pass's gradients, so its sums round differently) 5.3e-2 (SSE2) and
+ * 7.9e-2 (AVX2) after 14 frames, 4.5e-5 in 3D. So the box is held to 0.15
+ * and 1.0 spacings here, and the body reaction's sums
  * are checked by momentum instead: test_bodies' PBF cases run on SIMD too
  * (make test), fluid plus body momentum within 2 % (measured 3e-3). */
-#define PBF_BODY_TOL 0.05
+#define PBF_BODY_TOL 0.15
 #define PBF_BODY_LATE_TOL 1.0
 /* and the fluid around the box after 20 frames: mean 0.25 (SSE2) and 0.29
  * (AVX2) spacings, against 0.13 without the box */

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # libsph: CMake build. The source, test and example lists come from
 # sources.mk, which the plain Makefile includes too.
 cmake_minimum_required(VERSION 3.16)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # libsph: plain Makefile, no configuration step. Sources come from sources.mk,
 # which CMakeLists.txt reads too, so the two builds cannot drift.
 #   make                 build/libsph.a and build/libsph.so

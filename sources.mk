@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # The one list of sources; the Makefile includes it and CMakeLists.txt parses it.
 SPH_SOURCES = \
 	src/sph_alloc.c \

@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: MIT
 # The accuracy study's own check (run by make test): a sweep of two settings
 # of the dam break must write a well-formed table (header, separator, one row
 # per setting, at least one on the Pareto front) and its plot data.

@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: MIT
 # Does a disabled effect cost anything? Builds the library twice without
 # OpenCL, once as usual and once with -DSPH_EFFECTS_COMPILED_OUT (no
 # surface-tension or adhesion code at all), then runs the pressure-only dam

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Pareto front of (time, error) points: a point is on the front when no
  * other point is at least as good on both and better on one. Header-only so
  * the accuracy study and its unit test share it. */

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # gnuplot -e "case='dam2d'; dir='docs'" bench/plot_accuracy.gp
 # Error against run time, both on log axes (a bad setting can be 100x off);
 # only the Pareto front is labelled, so the labels stay readable.

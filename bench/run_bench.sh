@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: MIT
 # Runs the standard benchmark set and writes docs/bench.md (make bench).
 # Usage: bench/run_bench.sh BUILD_DIR SIMD_CHOICE [effects]
 # Every line runs scalar, SIMD on 1 thread and SIMD on 2 threads side by side

@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: MIT
 # The frame table (make bench-frames): wall ms per 1/60 s frame of the dam
 # breaks, per solver, backend and thread count, with the substeps a frame
 # takes and what the fluid keeps (density error, depth at the end, lost

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Speed benchmark: runs a standard scene for a number of steps and prints
  * the median time per step (one substep per step, so figures compare across
  * resolutions), per particle, and per pass.

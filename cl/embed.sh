@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: MIT
 # Turns the OpenCL sources into C: one array of lines per program, each file
 # opening with `#line 1 "<path>"` so build errors name the .cl line. The lines
 # are separate strings (not one literal) because C99 only promises 4095-char

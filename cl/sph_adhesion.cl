@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Fluid-solid adhesion of Akinci, Akinci & Teschner 2013, eq. 7, divided by
  * m_i, as sph_pass_adhesion in src/sph_passes_surface.c (same terms, same
  * sample order):

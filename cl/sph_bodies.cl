@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Rigid-body coupling (Akinci, Ihmsen, Akinci, Solenthaler & Teschner 2012,
  * "Versatile rigid-fluid coupling for incompressible SPH"), as
  * sph_pass_body_forces in src/sph_body_passes.c, in two kernels:

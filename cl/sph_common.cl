@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Shared by every kernel: the world's constants and the neighbour loop.
  * src/sph_formulas.h is prepended to the program, so the kernels evaluate the
  * very formulas the scalar path does. Build options (-D) fix the dimension

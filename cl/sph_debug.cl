@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* For tests only: the neighbour set of each particle as a count and an
  * order-independent checksum of the neighbours' ids, so tests/test_opencl.c
  * can compare the device's sort and neighbour search with brute force. */

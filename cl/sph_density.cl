@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Density by summation, fluid and boundary (Akinci et al. 2012, eq. 4):
  * rho_i = sum_j m W_ij + sum_b psi_b W_ib, then p_i from the EOS
  * (sph_eos_pressure in src/sph_formulas.h; not with SPH_DFSPH, whose p is

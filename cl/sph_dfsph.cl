@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The DFSPH solver (Bender & Koschier 2015) on the device, as the scalar
  * passes of src/sph_dfsph.c (its header comment has the derivation and the
  * notation: k_i = kappa_i / rho_i, factor_i = alpha_i / rho_i) with the

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Symplectic Euler, v += a dt then x += v dt (as sph_pass_integrate), with
  * the speed guard (speeds over P_VMAX are scaled down to it, counted in
  * *clamped) and the wall collision of sph_wall_collide: a particle closer

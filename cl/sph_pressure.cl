@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Gravity plus the symmetric pressure acceleration (Monaghan 1992; Mueller
  * 2003, eq. 10) and the boundary term of Akinci et al. 2012, eq. 10, exactly
  * as sph_pass_pressure (see its comment for why the single wall term):

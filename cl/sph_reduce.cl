@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The reductions the adaptive time step and the stats need, in one launch of
  * G work-groups of L items each (L a power of two): a grid-stride loop, then a
  * tree in local memory; each group writes 4 words to out[4 g ...] and the host

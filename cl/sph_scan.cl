@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Exclusive prefix sum of a uint buffer in place, in three launches that suit
  * CPUs and GPUs alike without local memory: each of G work-items sums one
  * contiguous chunk, one work-item scans the G chunk sums, then each work-item

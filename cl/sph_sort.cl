@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Counting sort of the particles by hash bucket, as src/sph_grid.c does it on
  * the host: hash each particle's cell and count per bucket (atomics, each
  * particle keeping its rank in the count), prefix sum the counts into bucket

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Surface tension of Akinci, Akinci & Teschner 2013 ("Versatile surface
  * tension and adhesion for SPH fluids"), as the scalar reference passes in
  * src/sph_passes_surface.c, term for term and in the same neighbour order, so

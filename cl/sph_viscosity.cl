@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Viscosity by the kernel Laplacian (Mueller 2003, eq. 14), as
  * sph_pass_viscosity: a_i += (mu / rho_i) sum_j m (v_j - v_i) / rho_j L(r_ij).
  * Only in the program when the world enables SPH_EFFECT_VISCOSITY. It runs

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # find_package(libsph) config, installed by both `make install` and CMake's
 # install(): gives the imported target libsph::sph (the shared library),
 # located relative to this file so the install prefix can move.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 // A level built in Box2D holds the fluid: a tank of static boxes, a heavy
 // crate dropped into the water, a light crate floating, and a paddle turned
 // by a Box2D motor joint. Prints the bodies' positions once a second.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Dam break (2D or 3D): a water column of width L and height 2L collapses in a
  * tank 4L wide, as in Koshizuka & Oka 1996 and Martin & Moyce 1952. Prints a
  * progress line per reported frame and a summary with the surge front Z/L

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* A game's fixed-timestep loop around libsph: a frame budget, particles read
  * for drawing, an emitter that spawns water and a drain that removes it, and
  * a reaction to the stats when the fluid goes over its budget.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The README's embedding example: a 2D tank, a block of water, one second. */
 #include <stdio.h>
 #include "sph.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Offscreen renderer: runs a scene with libsph and renders every output frame
  * with OSMesa (software GL, no display, no GPU) into a buffer, then writes it
  * as a PNG with libpng. Fluid particles are discs coloured by speed (legend on

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* libFuzzer target: random sequences of API calls with random arguments
  * (NaN, huge and negative values included) and random snapshot bytes.
  * Any crash, sanitizer report or broken invariant is a finding.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Replays fuzz inputs (files named on the command line) through the fuzz
  * target without libFuzzer, so crashers found once stay regression tests in
  * every build, sanitized or not. */

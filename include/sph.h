@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* libsph: Smoothed Particle Hydrodynamics for games, in plain C99.
  *
  * Usage guide

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* libsph <-> Box2D 2.4 adapter (C linkage; implemented in C++ in
  * src/sph_box2d.cpp, built when Box2D is found: make BOX2D=1, the default
  * when pkg-config finds box2d; CMake -DSPH_BOX2D=ON). Link libsph_box2d and

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* libsph OpenCL interop (optional): include this after sph.h in code that
  * shares device buffers with the library, e.g. to draw particles straight
  * from the simulation's buffers through cl_gl sharing, without a copy through

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Memory through the def's allocator hook; the default aligns malloc'ed
  * blocks to 64 bytes (cache lines, widest SIMD loads) by over-allocating. */
 #include "sph_internal.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The registry of compute paths: which backends this build has, and how
  * SPH_BACKEND_AUTO chooses among them. */
 #include "sph_internal.h"

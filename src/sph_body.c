@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Rigid bodies: the public API, body poses, and the step hooks.
  *
  * A body is a group of boundary samples in body space (Akinci et al. 2012).

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The two passes that exist only while bodies do.
  *
  * body samples: each substep, every body's samples go to the pose at that

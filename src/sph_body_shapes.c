@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Body shapes to boundary samples in body space.
  *
  * Akinci et al. 2012 sample a rigid body's surface and give each sample a

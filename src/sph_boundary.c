@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Static solid boundaries as boundary samples with volumes (Akinci, Ihmsen,
  * Akinci, Solenthaler & Teschner 2012, "Versatile rigid-fluid coupling for
  * incompressible SPH"): each sample b gets V_b = 1 / sum_k W(x_b - x_k) over

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 // The Box2D 2.4 adapter: the library's only C++ file (Box2D 2.4 is C++).
 // It turns b2Fixtures into boundary samples through the core C API and, per
 // frame, moves poses and velocities in and forces out (include/sph_box2d.h).

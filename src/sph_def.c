@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The world definition: documented defaults and their validation. */
 #include "sph_internal.h"
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The incompressible pressure solver SPH_SOLVER_DFSPH: Divergence-Free SPH
  * after Bender & Koschier 2015, "Divergence-Free Smoothed Particle
  * Hydrodynamics" (SCA 2015; extended in IEEE TVCG 23(3), 2017), with

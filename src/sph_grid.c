@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Spatial hashing of points into cells of the support radius, and a counting
  * sort by bucket (prefix sums, no per-cell cap). Buckets are a power-of-two
  * hash table over an unbounded lattice of cells; lookups compare the true

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Internal declarations shared by the library's source files. Not API. */
 #ifndef SPH_INTERNAL_H
 #define SPH_INTERNAL_H

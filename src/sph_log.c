@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Logging through the def's logger hook (stderr for warnings and errors when
  * none is given). Messages are formatted into a stack buffer: no allocation. */
 #include "sph_internal.h"

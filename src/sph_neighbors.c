@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Compact neighbour lists for the SIMD path: once per substep (in the density
  * pass) each particle's fluid and boundary neighbours within the support
  * radius are found and written with their offsets and distances, so the

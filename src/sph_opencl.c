@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The OpenCL backend: the whole substep on the device (the kernels in cl/), particles
  * resident there between steps.
  *

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Internal to the OpenCL backend (sph_opencl.c, sph_opencl_program.c) and its
  * tests. Not API. */
 #ifndef SPH_OPENCL_INTERNAL_H

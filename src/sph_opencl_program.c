@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* OpenCL programs: sources (embedded at build time, or read from a directory
  * for kernel development), the build with its log going to the logger, and an
  * in-process cache keyed by context, device and options, so the second world

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The scalar reference passes of one substep. Every other backend is tested
  * against these; they favour plain loops over speed. */
 #include "sph_internal.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Surface tension and adhesion, scalar reference passes, after Akinci,
  * Akinci & Teschner 2013, "Versatile surface tension and adhesion for SPH
  * fluids". Each runs only when its effect is on. The per-particle functions

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The frame-rate pressure solver SPH_SOLVER_PBF: Position Based Fluids after
  * Macklin & Mueller 2013, "Position Based Fluids" (ACM TOG 32(4)), with
  * static walls and bodies as Akinci et al. 2012 boundary samples (psi_b).

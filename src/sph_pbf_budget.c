@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The frame budget of SPH_SOLVER_PBF (def.frame_budget_ms): after each step
  * the cost of a substep is split, from the passes' measured times, into a
  * base (sort, lists, forces, predict and apply) and a share per constraint

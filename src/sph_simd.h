@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* State of the SIMD backend, shared by its files (sph_simd_passes.c,
  * sph_simd_surface.c, sph_simd_pbf.c and sph_neighbors.c). No intrinsics
  * here: the wide type is in sph_simd_wide.h. */

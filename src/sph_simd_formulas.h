@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Wide versions of the kernels in sph_formulas.h for the SIMD path, term for
  * term in the same order as the scalar formulas, so that lane by lane they
  * give the scalar bits. Private: included only by the SIMD path's .c files. */

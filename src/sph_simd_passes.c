@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The SIMD backend: the scalar reference passes (sph_passes_scalar.c) over
  * SIMD lanes, on as many threads as the def asks for.
  *

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The SIMD backend's PBF solve (SPH_SOLVER_PBF, Macklin & Mueller 2013):
  * sph_pass_pbf_solve of sph_pbf.c, term for term, over the compact
  * neighbour lists this substep's density pass built (sph_neighbors.c), on

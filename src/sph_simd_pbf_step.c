@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The SIMD backend's PBF predict and apply passes (src/sph_pbf.c has the
  * reference passes and the math): the same per-particle steps over chunks
  * on the backend's threads, with the per-chunk figures combined in chunk

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Surface tension and adhesion on the SIMD backend: the scalar reference
  * passes of sph_passes_surface.c (Akinci, Akinci & Teschner 2013) over SIMD
  * lanes, on the backend's threads.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The wide-float type of the SIMD path: one small set of ops with the same
  * names on AVX-512 (16 lanes), AVX2 (8), SSE2 (4), NEON (4) and a portable
  * scalar fallback (4 lanes in a struct), after Box2D v3's b2FloatW. Private:

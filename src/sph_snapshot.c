@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Snapshots: the world's particles and boundary in a caller buffer, so a
  * game can save and restore a world.
  *

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Status strings and the version, generated from the one list in sph.h. */
 #include "sph_internal.h"
 

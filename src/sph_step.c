@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The step driver: composes the pipeline from the effects, runs substeps
  * until the caller's dt is covered (or the substep cap is reached), times
  * each pass, and rolls the world back if a NaN/Inf appears. */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Running a pass's work items on several threads: through the host's job
  * system (def.enqueue_task / finish_task, Box2D v3's parallel-for form), or a
  * small built-in pthread pool of def.worker_count - 1 threads, or inline on

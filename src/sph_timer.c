@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* A monotonic clock for per-pass timings. */
 #define _POSIX_C_SOURCE 199309L
 #include "sph_internal.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Time step limits, with the particle spacing dx as
  * the length scale:
  *   CFL      dt <= lambda dx / (c0 + v_max)   (Monaghan 1992)

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* World lifetime: every array is allocated here, from the def's capacities. */
 #include "sph_internal.h"
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* XSPH, the scalar reference pass (Monaghan 1989, "On the problem of
  * penetration in particle methods", J. Comput. Phys. 82, eq. 2.6): particles
  * move with

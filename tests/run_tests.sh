@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: MIT
 # Runs make test's jobs a few at a time (the programs are single-threaded and
 # independent, so two cores halve the wall time), then prints every job's
 # output in the order given, with its time, and fails if any job failed.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Soak (make test-soak, not part of make test): a resting 2D tank for 100k
  * substeps. Energy must not creep up and volume must be kept. */
 #include "test_util.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Memory: sph_world_create allocates everything through the def's allocator;
  * adding, stepping, querying and removing allocate nothing; destroy frees it
  * all; a failing allocator at any point of create leaks nothing; and a

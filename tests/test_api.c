@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The public API's contract: every bad input returns its specific status,
  * logs one error and leaves the world unchanged; ids, queries, stats and the
  * status strings behave as sph.h documents. */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Rigid bodies coupled two ways with the fluid (issue: bodies): buoyancy
  * (Archimedes) in 2D and 3D, momentum of fluid plus body, torque from an
  * off-centre jet, no leaking through moving bodies or thin static walls,

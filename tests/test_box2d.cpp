@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 // The Box2D adapter with real b2World stepping: a level of static Box2D
 // boxes holds the water, a crate of density 0.5 rho0 floats half submerged
 // and one of 2 rho0 sinks to the floor; bad input gets its status.

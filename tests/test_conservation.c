@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Pairwise pressure and viscosity forces are antisymmetric: with no gravity
  * and no walls, total momentum stays at its initial value to float round-off
  * over 100 steps, for every kernel, in 2D and 3D. */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The spatial hash grid finds exactly the brute-force neighbour sets: random
  * clouds, all particles in one cell, clouds built to collide in the hash
  * table, and clouds far from the origin, in 2D and 3D. */

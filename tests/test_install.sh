@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: MIT
 # Packaging checks (make test-install):
 #  1. make install PREFIX=... then examples/minimal.c built through pkg-config
 #     and through CMake find_package(libsph) against the installed copy;

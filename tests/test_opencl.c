@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The OpenCL backend against the scalar reference: parity in 2D and 3D with
  * and without viscosity, with surface tension and with adhesion (Akinci et
  * al. 2013) and per-sample adhesion factors, effects switched between

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The accuracy study's Pareto front, on made-up points. */
 #include "test_util.h"
 

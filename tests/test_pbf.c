@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* SPH_SOLVER_PBF (src/sph_pbf.c) at frame-size steps: a settled tank keeps
  * its depth, the dam-break front follows Koshizuka & Oka as the WCSPH test
  * asks, a 10 m/s jet does not pass a one-sample wall, the frame budget

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Periodic boundaries (def.periodic): the neighbour search wraps across the
  * seam with the minimum image, integration wraps positions instead of
  * removing particles, and bad periods are refused. Each check is one that

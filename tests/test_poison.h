@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* A NaN planted in a world from inside, for the tests of the step's
  * rollback: the public API refuses every input that could make one (sph.h,
  * the input limits), so these tests reach into the internal arrays (src/ is

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* examples/render_osmesa runs headless (OSMesa) at 128x128 for 10 frames; its
  * PNGs are read back with libpng and checked: right size, the fluid colour
  * covers a plausible part of the image, and the fluid's centroid moves right

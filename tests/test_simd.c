@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The SIMD backend against the scalar reference: densities after one step
  * (every kernel, 2D and 3D), positions after 200 steps of a dam break,
  * surface tension and adhesion (a free drop and a drop on a wall: their

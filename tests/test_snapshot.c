@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Snapshots: bitwise round trip (also after stepping on), every kind of
  * damaged or absurd snapshot refused with a status and the world unchanged,
  * and loads into worlds whose def differs where sph.h allows it. */

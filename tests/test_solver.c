@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The incompressible solver SPH_SOLVER_DFSPH (src/sph_dfsph.c): a settled
  * tank stays within 1 % density at a far longer substep than WCSPH, the dam
  * break front follows Koshizuka & Oka as the WCSPH test asks, tighter

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The task runner (src/sph_tasks.c): every item of a job runs exactly once,
  * on a worker index the def allows, inline and on the built-in pool; and a
  * worker that finishes its home share takes items of a share whose owner is

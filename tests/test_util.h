@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Helpers shared by the cmocka tests: a logger that records the last message
  * and a counting allocator. */
 #ifndef SPH_TEST_UTIL_H

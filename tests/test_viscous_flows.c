@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* The viscous validation cases of the accuracy study at a coarse setting
  * (scenes in bench/viscous_flows.h): plane Poiseuille flow between no-slip
  * walls, periodic in x, a periodic shear wave, and the 2D Taylor-Green

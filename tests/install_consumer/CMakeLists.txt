@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # Builds examples/minimal.c against an installed libsph via find_package.
 cmake_minimum_required(VERSION 3.16)
 project(libsph_consumer C)

@@ -1,4 +1,5 @@
-/* The oscillating 2D drop (REFERENCE.md section 6; tests/test_surface_tension.c
+/* SPDX-License-Identifier: MIT */
+/* The oscillating 2D drop (docs/validation.md; tests/test_surface_tension.c
  * explains each choice): a disc of radius 0.1 m cut from a square lattice,
  * relaxed 0.3 s with viscosity, then kicked into mode 2 with the potential
  * flow v = a (x, -y), a = sqrt(gamma) 1/s, and left to oscillate with

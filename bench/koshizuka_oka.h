@@ -1,5 +1,6 @@
-/* The dam-break surge front of Koshizuka & Oka 1996 (../shared/reference/
- * dam_break.csv): T = t sqrt(2 g / L), Z = front / L, linearly interpolated.
+/* SPDX-License-Identifier: MIT */
+/* The dam-break surge front of Koshizuka & Oka 1996 (Nucl. Sci. Eng. 123;
+ * table in docs/validation.md): T = t sqrt(2 g / L), Z = front / L, linearly interpolated.
  * One copy for the accuracy study and the tests that check against it. */
 #ifndef SPH_KOSHIZUKA_OKA_H
 #define SPH_KOSHIZUKA_OKA_H

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* What accuracy costs in time: runs validation cases over sweeps of the
  * knobs, records error against a reference answer and the time it took,
  * marks the Pareto front (no other setting is both faster and more
@@ -10,7 +11,7 @@
  * "DFSPH", or several as "dx 0.0250|CFL 0.8"), for a quick check; write
  * those to another --out than docs.
  *
- * Cases (references in ../shared/reference/REFERENCE.md section 6):
+ * Cases (their references, with sources: docs/validation.md):
  *   tank2d, tank3d   hydrostatic tank: RMS over depth bins of
  *                    |p - rho0 g d| / (rho0 g H)
  *   dam2d, dam3d     dam break: RMS of (Z - Z_KO) / Z_KO over T in [0.5, 3]

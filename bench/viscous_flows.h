@@ -1,4 +1,5 @@
-/* The two periodic validation scenes (REFERENCE.md section 6), one copy for
+/* SPDX-License-Identifier: MIT */
+/* The two periodic validation scenes (docs/validation.md), one copy for
  * the accuracy study and tests/test_viscous_flows.c:
  *   plane Poiseuille flow, periodic in x between no-slip walls, and
  *   the 2D Taylor-Green vortex, periodic in x and y.
@@ -30,7 +31,7 @@ static float flow_x[2 * FLOW_MAX], flow_v[2 * FLOW_MAX];
 
 #define POIS_D 0.05f    /* half-width d of the channel, m */
 #define POIS_L 0.1f     /* period along x, m */
-#define POIS_NU 0.01f   /* kinematic viscosity, m^2/s (REFERENCE.md's nu) */
+#define POIS_NU 0.01f   /* kinematic viscosity, m^2/s (docs/validation.md) */
 #define POIS_UMAX 0.05f /* centreline speed, m/s: Re = 2 d u_max / nu = 0.5 */
 
 /* What both flows share: a slow flow at c0 = 10 m/s (k = 100), room for

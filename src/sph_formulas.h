@@ -1,10 +1,11 @@
+/* SPDX-License-Identifier: MIT */
 /* The SPH math, written once: smoothing kernels, equations of state and the
  * spatial hash. Plain C99 and OpenCL C 1.2 both compile this header (no libc
  * beyond sqrt, float only), so every backend evaluates the same formulas.
  *
  * Convention: h is the support radius (W = 0 for r >= h). Gradients are
  * returned as a factor g with grad_i W(x_i - x_j) = g * (x_i - x_j), which makes
- * grad W(0) = 0 exactly (REFERENCE.md section 1: never NaN at r = 0).
+ * grad W(0) = 0 exactly: never NaN at r = 0 (docs/validation.md).
  */
 #ifndef SPH_FORMULAS_H
 #define SPH_FORMULAS_H
@@ -95,7 +96,7 @@ SPH_FN sph_kernel_coeffs sph_kernel_coeffs_make(int kind, int dim, float h)
     k.visc_c = 0.0f;
     if (kind == SPH_K_MUELLER) {
         /* Mueller, Charypar & Gross 2003, eqs. 20-22 (3D); 2D constants from
-         * the same normalisation over a disc (REFERENCE.md table 1). */
+         * the same normalisation over a disc (docs/validation.md). */
         k.w_c = dim == 2 ? 4.0f / (SPH_PI_F * h8) : 315.0f / (64.0f * SPH_PI_F * h9);
         k.grad_c = dim == 2 ? -30.0f / (SPH_PI_F * h5) : -45.0f / (SPH_PI_F * h6);
         k.visc_c = dim == 2 ? 40.0f / (SPH_PI_F * h5) : 45.0f / (SPH_PI_F * h6);

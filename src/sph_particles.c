@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Fluid particles: adding, removing, the stable id order, and reordering by
  * cell. Ids grow monotonically; rank_id lists live ids ascending and
  * rank_slot[r] is where the r-th of them sits in the cell-sorted arrays. */
@@ -21,8 +22,8 @@ static int inside_domain(const sph_world *w, const float *p)
 }
 
 /* A particle closer than 3/4 spacing to a boundary sample overlaps the wall:
- * spawned there it would be shot out of either side of the wall (REFERENCE.md
- * section 7, "fluid spawned inside a solid"), so it is not added. */
+ * spawned there it would be shot out of either side of the wall (a known
+ * hard case of SPH, docs/validation.md), so it is not added. */
 static int overlaps_boundary(const sph_world *w, const float *p)
 {
     const float r = 0.75f * w->dx;

@@ -1,6 +1,7 @@
+/* SPDX-License-Identifier: MIT */
 /* A 2D dam break (column L x 2L in a tank 4L wide) runs 1 s of simulated
  * time: no NaN, no particle leaves the container, the surge front moves and
- * follows Koshizuka & Oka 1996 loosely (../shared/reference/dam_break.csv). */
+ * follows Koshizuka & Oka 1996 loosely (their data: docs/validation.md). */
 #include "test_util.h"
 
 #include <math.h>

@@ -1,5 +1,6 @@
+/* SPDX-License-Identifier: MIT */
 /* A hydrostatic tank settles: density error within 1-3 %, pressure follows
- * rho0 g depth, and the fluid comes to rest (REFERENCE.md section 6). */
+ * rho0 g depth, and the fluid comes to rest (docs/validation.md). */
 #include "test_util.h"
 
 #include <math.h>

@@ -1,6 +1,7 @@
+/* SPDX-License-Identifier: MIT */
 /* Smoothing kernels and EOS (src/sph_formulas.h): normalisation, gradients
  * and Laplacians against finite differences, viscosity-Laplacian consistency,
- * and r = 0. Catches the known wrong-constant bugs of REFERENCE.md section 1. */
+ * and r = 0. Catches the known wrong-constant bugs (docs/validation.md). */
 #include "test_util.h"
 
 #include <math.h>

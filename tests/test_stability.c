@@ -1,4 +1,5 @@
-/* Hard cases known to break SPH (REFERENCE.md section 7) stay numerically
+/* SPDX-License-Identifier: MIT */
+/* Hard cases known to break SPH (docs/validation.md) stay numerically
  * stable. Every case runs under the same invariants, checked after every
  * frame: no NaN/Inf, no particle outside its container, particle count
  * conserved or every loss counted, speed bounded by the guard, substeps

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Surface tension and adhesion (Akinci, Akinci & Teschner 2013): the 2D
  * kernel normalisations we derived, square to circle, the mode-2 oscillation
  * of a drop (period against gamma, effective sigma), adhesion slowing a drop
@@ -118,7 +119,7 @@ static void test_square_becomes_round(void **st)
     assert_true(without < 0.85);
 }
 
-/* ---- oscillating 2D drop (REFERENCE.md section 6) ----------------------
+/* ---- oscillating 2D drop (Rayleigh 1879; docs/validation.md) ----------
  *
  * A drop of radius r0 in zero gravity, perturbed in mode 2, oscillates with
  *   omega^2 = (n^3 - n) sigma / (rho r0^3) = 6 sigma / (rho r0^3)   (n = 2)

@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: MIT
 # libsph: plain Makefile, no configuration step. Sources come from sources.mk,
 # which CMakeLists.txt reads too, so the two builds cannot drift.
-#   make                 build/libsph.a and build/libsph.so
+#   make                 build/libsph.a and build/libsph.so (-> libsph.so.0 -> libsph.so.0.x.y)
 #   make test            build and run the cmocka tests
 #   make SANITIZE=1 test the same under AddressSanitizer + UBSan
 #   make OPENCL=0        leave the OpenCL backend out (no -lOpenCL)
@@ -27,6 +27,11 @@ BUILD := $(BUILD)/sanitize
 SAN_FLAGS = -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
 endif
 OPT ?= -O2
+# The shared library is versioned: libsph.so -> libsph.so.0 (the SONAME) ->
+# libsph.so.0.x.y, the version CMakeLists.txt's project() names.
+SPH_VERSION_STR := $(shell sed -n 's/^project.libsph VERSION \([0-9.]*\).*/\1/p' CMakeLists.txt)
+SPH_SOVERSION := $(firstword $(subst ., ,$(SPH_VERSION_STR)))
+SPH_SONAME = libsph.so.$(SPH_SOVERSION)
 
 # The SIMD backend's instruction set; its flags go to SPH_SIMD_SOURCES only.
 ARCH := $(shell uname -m)
@@ -75,6 +80,7 @@ CL_DEFS = -DSPH_HAVE_OPENCL=1 -DCL_TARGET_OPENCL_VERSION=120
 LIB_CFLAGS += $(CL_DEFS)
 APP_CFLAGS += $(CL_DEFS)
 LDLIBS_LIB += -lOpenCL
+OPENCL_HEADER = include/sph_opencl.h
 LIB_SOURCES = $(SPH_SOURCES) $(SPH_OPENCL_SOURCES)
 CL_EMBED_OBJ = $(BUILD)/obj/sph_cl_embed.o
 DEPS_OPENCL = ocl-icd-opencl-dev opencl-headers pocl-opencl-icd clinfo
@@ -147,8 +153,12 @@ $(BUILD)/libsph.a: $(OBJS)
 	@rm -f $@
 	ar rcs $@ $^
 
-$(BUILD)/libsph.so: $(OBJS)
-	$(CC) -shared $(SAN_FLAGS) -o $@ $^ $(LDLIBS_LIB)
+$(BUILD)/libsph.so.$(SPH_VERSION_STR): $(OBJS)
+	$(CC) -shared -Wl,-soname,$(SPH_SONAME) $(SAN_FLAGS) -o $@ $^ $(LDLIBS_LIB)
+
+$(BUILD)/libsph.so: $(BUILD)/libsph.so.$(SPH_VERSION_STR)
+	ln -sf libsph.so.$(SPH_VERSION_STR) $(BUILD)/$(SPH_SONAME)
+	ln -sf $(SPH_SONAME) $@
 
 $(BUILD)/obj/sph_box2d.o: src/sph_box2d.cpp include/sph_box2d.h include/sph.h
 	@mkdir -p $(dir $@)
@@ -317,22 +327,32 @@ valgrind:
 	  echo "valgrind_$$t valgrind -q --error-exitcode=99 --leak-check=full build/valgrind/tests/$$t"; done | \
 	  tests/run_tests.sh build/valgrind/test_logs $(TEST_JOBS)
 
-# make install PREFIX=/usr/local [DESTDIR=...]: header, static and shared
-# library, pkg-config file and the CMake package (find_package(libsph)).
+# make install PREFIX=/usr/local [DESTDIR=...]: headers, static and shared
+# library (with its SONAME links), the Box2D adapter, pkg-config files and the
+# CMake package (find_package(libsph)). The .pc's Libs.private and the CMake
+# static target carry what this build linked (LDLIBS_LIB).
 PREFIX ?= /usr/local
-SPH_VERSION_STR = $(shell sed -n 's/^project.libsph VERSION \([0-9.]*\).*/\1/p' CMakeLists.txt)
+LIBDIR = $(DESTDIR)$(PREFIX)/lib
+SPH_CMAKE_STATIC_LIBS = $(subst $(space),;,$(strip $(patsubst -l%,%,$(subst -pthread,Threads::Threads,$(LDLIBS_LIB)))))
+empty :=
+space := $(empty) $(empty)
 install: lib
-	install -d $(DESTDIR)$(PREFIX)/include $(DESTDIR)$(PREFIX)/lib/pkgconfig $(DESTDIR)$(PREFIX)/lib/cmake/libsph
-	install -m 644 include/sph.h $(DESTDIR)$(PREFIX)/include/
-	install -m 644 $(BUILD)/libsph.a $(DESTDIR)$(PREFIX)/lib/
-	install -m 755 $(BUILD)/libsph.so $(DESTDIR)$(PREFIX)/lib/
-	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(SPH_VERSION_STR)|' cmake/libsph.pc.in \
-		> $(DESTDIR)$(PREFIX)/lib/pkgconfig/libsph.pc
-	install -m 644 cmake/libsphConfig.cmake $(DESTDIR)$(PREFIX)/lib/cmake/libsph/
+	install -d $(DESTDIR)$(PREFIX)/include $(LIBDIR)/pkgconfig $(LIBDIR)/cmake/libsph
+	install -m 644 include/sph.h $(OPENCL_HEADER) $(if $(BOX2D_LIB),include/sph_box2d.h) $(DESTDIR)$(PREFIX)/include/
+	install -m 644 $(BUILD)/libsph.a $(BOX2D_LIB) $(LIBDIR)/
+	install -m 755 $(BUILD)/libsph.so.$(SPH_VERSION_STR) $(LIBDIR)/
+	ln -sf libsph.so.$(SPH_VERSION_STR) $(LIBDIR)/$(SPH_SONAME)
+	ln -sf $(SPH_SONAME) $(LIBDIR)/libsph.so
+	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(SPH_VERSION_STR)|' -e 's|@LIBS_PRIVATE@|$(LDLIBS_LIB)|' \
+		cmake/libsph.pc.in > $(LIBDIR)/pkgconfig/libsph.pc
+	$(if $(BOX2D_LIB),sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(SPH_VERSION_STR)|' \
+		-e 's|@BOX2D_LIBS@|$(BOX2D_LIBS)|' cmake/libsph-box2d.pc.in > $(LIBDIR)/pkgconfig/libsph-box2d.pc)
+	sed -e 's|@SPH_VERSION@|$(SPH_VERSION_STR)|' -e 's|@SPH_SOVERSION@|$(SPH_SOVERSION)|' \
+		-e 's|@SPH_STATIC_LIBS@|$(SPH_CMAKE_STATIC_LIBS)|' cmake/libsphConfig.cmake.in > $(LIBDIR)/cmake/libsph/libsphConfig.cmake
 
 # Install, consume (pkg-config, CMake), exported symbols, plain-cc build.
 test-install: lib
-	./tests/test_install.sh $(BUILD)
+	./tests/test_install.sh $(BUILD) $(if $(BOX2D_LIB),1,0)
 
 # ARM64 with the NEON SIMD path, cross-compiled and run under qemu-user
 # (Debian gcc-aarch64-linux-gnu, libc6-dev-arm64-cross, qemu-user and
@@ -362,7 +382,7 @@ docs:
 
 # clang-format (.clang-format) over every C, C++ and OpenCL source.
 FORMAT_FILES = $(wildcard include/*.h src/*.c src/*.cpp src/*.h tests/*.c tests/*.cpp tests/*.h examples/*.c examples/*.cpp bench/*.c bench/*.h \
-	fuzz/*.c cl/*.cl)
+	fuzz/*.c cl/*.cl tests/install_consumer/*.cpp)
 format:
 	clang-format -i $(FORMAT_FILES)
 format-check:

@@ -515,13 +515,30 @@ static void machine_line(char *out, size_t cap)
     fclose(f);
 }
 
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: sph_accuracy [flags]   (the comment at the top of bench/sph_accuracy.c lists the cases)\n"
+            "  --full           every resolution and knob in every case (default: the quick set)\n"
+            "  --out DIR        where the report and gnuplot data go (default docs)\n"
+            "  --only CASE      one case: tank2d, tank3d, dam2d, dam3d, drop2d, poiseuille2d,\n"
+            "                   taylorgreen2d (default all)\n"
+            "  --settings TEXT  only the rows whose label contains TEXT ('|' separates several)\n"
+            "  --commit HASH    commit named in the report (default unknown)\n"
+            "  --command TEXT   command named in the report (default \"make accuracy\")\n"
+            "  --help           this text\n");
+}
+
 int main(int argc, char **argv)
 {
     int full = 0;
     const char *out_dir = "docs", *only = NULL, *only_settings = NULL, *commit = "unknown";
     const char *command = "make accuracy";
     for (int i = 1; i < argc; ++i) {
-        if (!strcmp(argv[i], "--full"))
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            usage(stdout);
+            return 0;
+        } else if (!strcmp(argv[i], "--full"))
             full = 1;
         else if (!strcmp(argv[i], "--out") && i + 1 < argc)
             out_dir = argv[++i];
@@ -534,10 +551,8 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[i], "--command") && i + 1 < argc)
             command = argv[++i];
         else {
-            fprintf(stderr,
-                    "usage: %s [--full] [--out DIR] [--only CASE] [--settings TEXT] [--commit HASH] "
-                    "[--command TEXT]\n",
-                    argv[0]);
+            fprintf(stderr, "sph_accuracy: unknown flag or missing value: %s\n", argv[i]);
+            usage(stderr);
             return 2;
         }
     }

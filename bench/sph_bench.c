@@ -325,6 +325,26 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
     return 0;
 }
 
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: sph_bench [flags]   (the comment at the top of bench/sph_bench.c has the details)\n"
+               "  --scene S        dam2d, dam3d, tank2d or tank3d (default dam2d)\n"
+               "  --n N            particles, >= 100 (default 16384)\n"
+               "  --backend LIST   comma list of scalar, simd, opencl, auto (default scalar)\n"
+               "  --threads LIST   comma list of worker counts, 1 to 64 (default 1)\n"
+               "  --solver LIST    comma list of wcsph, dfsph, pbf (default wcsph)\n"
+               "  --steps S        timed one-substep steps (default 50)\n"
+               "  --warmup W       untimed steps first (default 10)\n"
+               "  --frames F       time F frames of 1/60 s instead of fixed steps (default 0: off)\n"
+               "  --effects LIST   comma list of none, viscosity, surface_tension, adhesion, xsph,\n"
+               "                   bodies (default viscosity); repeat to compare sets\n"
+               "  --tolerance T    def.solver_density_tolerance (default 0: the library's)\n"
+               "  --stiffness K    def.stiffness, WCSPH's k (default 0: the library's)\n"
+               "  --quality Q      custom, fast, balanced or accurate (default custom)\n"
+               "  --json           one JSON line per run\n"
+               "  --help           this text\n");
+}
+
 int main(int argc, char **argv)
 {
     const char *scene_name = "dam2d", *backends_arg = "scalar", *threads_arg = "1";
@@ -336,12 +356,27 @@ int main(int argc, char **argv)
     int quality = 0;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            usage(stdout);
+            return 0;
+        }
         if (!strcmp(a, "--json")) {
             json = 1;
             continue;
         }
+        static const char *value_flags[] = {"--scene",     "--n",         "--backend", "--threads",
+                                            "--steps",     "--warmup",    "--effects", "--solver",
+                                            "--tolerance", "--stiffness", "--frames",  "--quality"};
+        int known = 0;
+        for (size_t k = 0; k < sizeof value_flags / sizeof value_flags[0]; ++k)
+            known |= !strcmp(a, value_flags[k]);
+        if (!known) {
+            fprintf(stderr, "sph_bench: unknown flag %s\n", a);
+            usage(stderr);
+            return 2;
+        }
         if (!v) {
-            fprintf(stderr, "sph_bench: %s needs a value\n", a);
+            fprintf(stderr, "sph_bench: %s needs a value (--help lists the flags)\n", a);
             return 2;
         }
         if (!strcmp(a, "--scene"))
@@ -381,6 +416,7 @@ int main(int argc, char **argv)
             }
         } else {
             fprintf(stderr, "sph_bench: unknown flag %s\n", a);
+            usage(stderr);
             return 2;
         }
         ++i;
@@ -409,7 +445,7 @@ int main(int argc, char **argv)
     snprintf(slist, sizeof slist, "%s", solvers_arg);
     for (char *tok = strtok(slist, ","); tok && ns < MAX_BACKENDS; tok = strtok(NULL, ","))
         if (!parse_solver(tok, &solver_list[ns++])) {
-            fprintf(stderr, "sph_bench: unknown solver %s (wcsph, dfsph)\n", tok);
+            fprintf(stderr, "sph_bench: unknown solver %s (wcsph, dfsph, pbf)\n", tok);
             return 2;
         }
     int thread_list[MAX_BACKENDS], nt = 0;

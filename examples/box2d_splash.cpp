@@ -39,8 +39,23 @@ static void check(sph_status st, const char *what)
 int main(int argc, char **argv)
 {
     float seconds = 6.0f;
-    for (int i = 1; i + 1 < argc; ++i)
-        if (!std::strcmp(argv[i], "--seconds")) seconds = (float)std::atof(argv[++i]);
+    for (int i = 1; i < argc; ++i) {
+        if (!std::strcmp(argv[i], "--help") || !std::strcmp(argv[i], "-h")) {
+            std::printf("usage: box2d_splash [--seconds S]\n"
+                        "  --seconds S  simulated seconds, > 0 (default 6)\n");
+            return 0;
+        }
+        if (!std::strcmp(argv[i], "--seconds") && i + 1 < argc) {
+            seconds = (float)std::atof(argv[++i]);
+        } else {
+            std::fprintf(stderr, "box2d_splash: unknown flag %s (--help lists the flags)\n", argv[i]);
+            return 2;
+        }
+    }
+    if (!(seconds > 0.0f)) {
+        std::fprintf(stderr, "box2d_splash: --seconds must be > 0\n");
+        return 2;
+    }
 
     b2World world(b2Vec2(0.0f, -9.81f));
     sph_world_def def = sph_world_def_default();

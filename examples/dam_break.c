@@ -21,7 +21,14 @@ int main(int argc, char **argv)
     int n_target = 16000, dim = 2, quiet = 0;
     double t_end = 1.0;
     for (int i = 1; i < argc; ++i) {
-        if (!strcmp(argv[i], "--n") && i + 1 < argc)
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            printf("usage: dam_break [--n N] [--dim 2|3] [--time SECONDS] [--quiet]\n"
+                   "  --n N       particles, >= 100 (default 16000)\n"
+                   "  --dim D     2 or 3 (default 2)\n"
+                   "  --time S    simulated seconds (default 1)\n"
+                   "  --quiet     no per-frame lines\n");
+            return 0;
+        } else if (!strcmp(argv[i], "--n") && i + 1 < argc)
             n_target = atoi(argv[++i]);
         else if (!strcmp(argv[i], "--dim") && i + 1 < argc)
             dim = atoi(argv[++i]);

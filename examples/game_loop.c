@@ -26,13 +26,21 @@ int main(int argc, char **argv)
 {
     int frames = 240;
     double budget_ms = 4.0; /* what the game gives the fluid per frame */
-    for (int i = 1; i + 1 < argc; i += 2) {
-        if (!strcmp(argv[i], "--frames"))
-            frames = atoi(argv[i + 1]);
-        else if (!strcmp(argv[i], "--budget-ms"))
-            budget_ms = atof(argv[i + 1]);
+    int bad = 0;
+    for (int i = 1; i < argc; ++i) {
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            printf("usage: game_loop [--frames N] [--budget-ms MS]\n"
+                   "  --frames N      frames of 1/60 s, >= 1 (default 240)\n"
+                   "  --budget-ms MS  what the game gives the fluid per frame, > 0 (default 4)\n");
+            return 0;
+        } else if (!strcmp(argv[i], "--frames") && i + 1 < argc)
+            frames = atoi(argv[++i]);
+        else if (!strcmp(argv[i], "--budget-ms") && i + 1 < argc)
+            budget_ms = atof(argv[++i]);
+        else
+            bad = 1;
     }
-    if (frames < 1 || !(budget_ms > 0.0)) {
+    if (bad || frames < 1 || !(budget_ms > 0.0)) {
         fprintf(stderr, "usage: game_loop [--frames N >= 1] [--budget-ms MS > 0]\n");
         return 2;
     }

@@ -273,9 +273,9 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
     if (count > w->bscap - w->nbs)
         return sph_fail(
             &w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
-            "the shape needs more than the %u of %u samples free (def.body_sample_capacity); nothing "
-            "added",
-            (unsigned)(w->bscap - w->nbs), (unsigned)w->bscap);
+            "the shape needs more than the %u samples free; capacity %u (def.body_sample_capacity), %u in "
+            "use; nothing added",
+            (unsigned)(w->bscap - w->nbs), (unsigned)w->bscap, (unsigned)w->nbs);
 
     sph_body *b = &w->bodies[slot];
     const uint32_t generation = b->generation;

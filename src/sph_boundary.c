@@ -102,8 +102,9 @@ static sph_status append_samples(sph_world *w, const char *fn, uint32_t count)
 {
     if (count > w->bcap_static - w->nb_static)
         return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
-                        "%u boundary samples asked, %u of %u free; nothing added", (unsigned)count,
-                        (unsigned)(w->bcap_static - w->nb_static), (unsigned)w->bcap_static);
+                        "%u boundary samples asked; capacity %u (def.boundary_capacity), %u in use; nothing "
+                        "added",
+                        (unsigned)count, (unsigned)w->bcap_static, (unsigned)w->nb_static);
     return SPH_OK;
 }
 
@@ -219,7 +220,8 @@ sph_status sph_world_add_boundary_box(sph_world *w, const float inner_min[3], co
             return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "inner_max[%d] <= inner_min[%d]", d, d);
         double inner = ceil((double)span / (double)w->dx - 1e-4);
         if (inner > 1e6)
-            return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn, "box spans %g spacings", inner);
+            return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
+                            "box spans %g spacings; at most 1e6 an axis", inner);
         /* along a periodic axis the box has no end walls: the side walls run
          * through [inner_min, inner_max] evenly spaced, so given the period
          * they join across the seam (a channel: sph.h) */
@@ -234,8 +236,9 @@ sph_status sph_world_add_boundary_box(sph_world *w, const float inner_min[3], co
     uint64_t count = box_sample_count(ax, dim, open_top);
     if (count > (uint64_t)(w->bcap_static - w->nb_static))
         return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
-                        "box needs %llu boundary samples, %u free; nothing added", (unsigned long long)count,
-                        (unsigned)(w->bcap_static - w->nb_static));
+                        "box needs %llu boundary samples; capacity %u (def.boundary_capacity), %u in use; "
+                        "nothing added",
+                        (unsigned long long)count, (unsigned)w->bcap_static, (unsigned)w->nb_static);
     box_samples(ax, dim, open_top, reserve_static(w, (uint32_t)count)); /* writes `count` */
     commit_static(w, (uint32_t)count);
     if (out_count) *out_count = (uint32_t)count;

@@ -181,8 +181,8 @@ static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, co
     const size_t d = (size_t)w->dim;
     if (count > w->cap - w->n)
         return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
-                        "%u particles asked, %u of %u free; nothing added", (unsigned)count,
-                        (unsigned)(w->cap - w->n), (unsigned)w->cap);
+                        "%u particles asked; capacity %u (def.particle_capacity), %u in use; nothing added",
+                        (unsigned)count, (unsigned)w->cap, (unsigned)w->n);
     if ((uint64_t)w->next_id + count > (uint64_t)UINT32_MAX)
         return sph_fail(&w->log, SPH_ERR_ID_EXHAUSTED, fn, "ids would pass 2^32 - 1");
     for (uint32_t i = 0; i < count; ++i)
@@ -268,11 +268,13 @@ sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3
                         "velocity: speed %g m/s is over SPH_MAX_SPEED (%g)", sph_norm(velocity, (size_t)dim),
                         (double)SPH_MAX_SPEED);
     uint64_t counts[3] = {1, 1, 1}, total = 1;
+    double asked = 1.0;
     for (int d = 0; d < dim; ++d) {
         if (!(max[d] > min[d]))
             return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "max[%d] <= min[%d]", d, d);
         double c = floor((double)(max[d] - min[d]) / (double)w->dx + 1e-4);
         if (c < 1.0) c = 1.0;
+        asked *= c; /* unclamped, for the message */
         if (c > (double)w->cap) c = (double)w->cap + 1.0;
         counts[d] = (uint64_t)c;
         total *= counts[d];
@@ -280,8 +282,9 @@ sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3
     }
     if (total > (uint64_t)(w->cap - w->n))
         return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
-                        "box needs %llu particles, %u free; nothing added", (unsigned long long)total,
-                        (unsigned)(w->cap - w->n));
+                        "box needs %.0f particles; capacity %u (def.particle_capacity), %u in use; nothing "
+                        "added",
+                        asked, (unsigned)w->cap, (unsigned)w->n);
     /* Write the lattice straight into the free tail of the arrays, then let
      * add_particles validate and register it (it copies onto itself: no
      * scratch memory needed). */

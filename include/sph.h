@@ -139,7 +139,7 @@ typedef enum sph_eos {
 } sph_eos;
 
 /// Quality presets: points on the Pareto front of error against time that
-/// docs/accuracy.md measured (README, "Quality presets"). A preset sets the
+/// docs/accuracy.md measured (docs/accuracy_study.md, "Quality presets"). A preset sets the
 /// def's numerical knobs (kernel, h as smoothing_ratio, eos, stiffness and
 /// sound_speed, cfl_factor, solver and its tolerances, the SPH_EFFECT_XSPH
 /// bit) at sph_world_create; the scene's fields (spacing, densities,
@@ -151,7 +151,7 @@ typedef enum sph_quality {
     SPH_QUALITY_ACCURATE    ///< the lowest error the study found, at a few times the cost
 } sph_quality;
 
-/// How pressure is computed (README, "Pressure solvers").
+/// How pressure is computed (docs/solvers.md).
 typedef enum sph_solver {
     /// Weakly compressible SPH: pressure from the EOS (def.eos), one pass per
     /// substep; substeps are limited by the speed of sound.
@@ -339,14 +339,14 @@ typedef struct sph_world_def {
     /// Default SPH_KERNEL_WENDLAND_C2: energy-consistent and free of pairing.
     /// SPH_KERNEL_MUELLER is the seed's choice; poly6 density with a spiky
     /// gradient is not energy-consistent and was measured to gain energy in a
-    /// 2D dam break (README, Numerics).
+    /// 2D dam break (docs/numerics.md).
     sph_kernel kernel;
     /// Default SPH_EOS_LINEAR.
     sph_eos eos;
     /// Default SPH_BACKEND_SCALAR.
     sph_backend backend;
 
-    /* Pressure solver (README, "Pressure solvers"). */
+    /* Pressure solver (docs/solvers.md). */
     /// Default SPH_SOLVER_WCSPH.
     sph_solver solver;
     /// SPH_SOLVER_DFSPH: most iterations of each solve (density and
@@ -797,7 +797,7 @@ typedef struct sph_stats {
     /// per cell ((h / dx)^dim rounded up: 40 in 2D, 80 in 3D at h = 2.1 dx),
     /// of which only the first that many are visited, so that particles
     /// piled up in one place cost a bounded multiple of a normal substep
-    /// instead of a quadratic one (README, "Numerics"). Zero in any flow
+    /// instead of a quadratic one (docs/numerics.md, "Piles"). Zero in any flow
     /// that is not compressed about three times over. The same on every
     /// backend.
     uint64_t neighbor_cap_hits;

@@ -78,7 +78,7 @@ sph_world_def sph_world_def_default(void)
 }
 
 /* The presets: knobs chosen from the Pareto fronts of docs/accuracy.md
- * (README, "Quality presets", says which rows). h is in spacings. */
+ * (docs/accuracy_study.md, "Quality presets", says which rows). h is in spacings. */
 typedef struct quality_knobs {
     sph_kernel kernel;
     float h_ratio;
@@ -92,7 +92,7 @@ typedef struct quality_knobs {
 static const quality_knobs quality_table[] = {
     /* FAST: a softer WCSPH, k / 4 (c0 15.8 m/s): twice the substep. DFSPH at
      * 1 % looked cheaper in the study's small scenes but let a 64k dam
-     * break compress 14 % (median frame; README, Quality presets) */
+     * break compress 14 % (median frame; docs/accuracy_study.md, "Quality presets") */
     [SPH_QUALITY_FAST] = {SPH_KERNEL_WENDLAND_C2, 2.1f, SPH_EOS_LINEAR, 250.0f, 15.8f, 0.4f, SPH_SOLVER_WCSPH,
                           0.001f, 0.001f, 0u},
     /* BALANCED: the defaults above */

@@ -96,7 +96,7 @@ static double worst_density(const snapshot_q *s, float rho0)
     return worst;
 }
 
-/* One measured figure, for the record (the README quotes them). */
+/* One measured figure, for the record (docs/periodic.md quotes them). */
 static void print_measure(const char *what, double value) { printf("   %-58s %.3g\n", what, value); }
 
 /* (2) A fully periodic 2D lattice at rest has density rho0 everywhere, the

@@ -2,7 +2,8 @@
 # libsph: plain Makefile, no configuration step. Sources come from sources.mk,
 # which CMakeLists.txt reads too, so the two builds cannot drift.
 #   make                 build/libsph.a and build/libsph.so (-> libsph.so.0 -> libsph.so.0.x.y)
-#   make test            build and run the cmocka tests
+#   make test            build and run the cmocka tests (quiet: logs in build/test-logs)
+#   make check           the fast subset of make test, under a minute
 #   make SANITIZE=1 test the same under AddressSanitizer + UBSan
 #   make OPENCL=0        leave the OpenCL backend out (no -lOpenCL)
 #   make BOX2D=0         leave the Box2D adapter (build/libsph_box2d.a, C++) out
@@ -125,7 +126,7 @@ DEPS_TEST = libcmocka-dev libosmesa6-dev libpng-dev
 # no GIF or palette code of our own is needed.
 DEPS_DEMO = libosmesa6-dev libpng-dev gifsicle imagemagick
 
-.PHONY: all lib test examples demo deps deps-test deps-demo clean bench bench-effects bench-frames
+.PHONY: all lib test check examples demo deps deps-test deps-demo clean bench bench-effects bench-frames
 .PHONY: bench-zero-cost test-soak fuzz fuzz-replay valgrind install test-install lint accuracy test-arm64 format format-check docs
 all: lib
 lib: $(BUILD)/libsph.a $(BUILD)/libsph.so $(BOX2D_LIB)
@@ -197,7 +198,10 @@ $(BUILD)/tests/test_render: tests/test_render.c tests/test_util.h $(BUILD)/libsp
 
 examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa $(BOX2D_EXAMPLES)
 
-# Runs every test program; each prints cmocka's summary. Fails if any fails.
+# Runs every test program through tests/run_tests.sh: one line per job as it
+# ends, ([k/N] name (s)), each job's output in $(BUILD)/test-logs/<name>.log,
+# printed only for a job that failed, and one line at the end, "N passed,
+# N failed". Fails if any fails.
 # For the extra CI passes (sanitizers, clang) that need not repeat the long
 # physics: SKIP_TESTS="test_a test_b" leaves programs out (said, not hidden),
 # TEST_EXTRA=0 leaves out the re-runs on other backends and solvers.
@@ -206,19 +210,22 @@ TEST_EXTRA ?= 1
 # Test jobs run this many at a time (tests/run_tests.sh), the longest first
 # (TESTS_LONG_FIRST, in the order of SPH_TESTS), so the last job to end is short.
 TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 1)
+TEST_LOGS = $(BUILD)/test-logs
 TESTS_LONG_FIRST = test_bodies test_opencl test_solver test_hydrostatic test_viscous_flows test_surface_tension \
 	test_stability test_periodic test_dam_break
 RUN_TESTS = $(filter-out $(SKIP_TESTS:%=$(BUILD)/tests/%),$(TEST_BINS) $(BOX2D_BINS))
+# the public headers compile as C++ (the job list's first job)
+$(BUILD)/cxx_check.cpp: include/sph.h $(OPENCL_HEADER) Makefile
+	@mkdir -p $(BUILD)
+	@printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $@
+CXX_CHECK_JOB = echo "headers_as_cxx $(CXX) -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp"
 test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop \
-	  $(BUILD)/tests/fuzz_replay $(BUILD)/sph_accuracy
-	@fail=0; \
-	if [ -n "$(strip $(SKIP_TESTS))" ]; then echo "== left out by SKIP_TESTS: $(SKIP_TESTS)"; fi; \
+	  $(BUILD)/tests/fuzz_replay $(BUILD)/sph_accuracy $(BUILD)/cxx_check.cpp
+	@if [ -n "$(strip $(SKIP_TESTS))" ]; then echo "== left out by SKIP_TESTS: $(SKIP_TESTS)"; fi; \
 	if [ "$(TEST_EXTRA)" != 1 ]; then echo "== TEST_EXTRA=0: the re-runs on other backends and solvers are left out"; fi; \
-	echo "== headers as C++"; \
-	  printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $(BUILD)/cxx_check.cpp && \
-	  $${CXX:-c++} -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp || fail=1; \
-	echo "== running the test jobs, $(TEST_JOBS) at a time (tests/run_tests.sh; each job's output follows when all end)"; \
-	{ if [ "$(TEST_EXTRA)" = 1 ]; then echo "stability_suite_with_dfsph SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability"; \
+	echo "== running the test jobs, $(TEST_JOBS) at a time (tests/run_tests.sh; logs in $(TEST_LOGS))"; \
+	{ $(CXX_CHECK_JOB); \
+	  if [ "$(TEST_EXTRA)" = 1 ]; then echo "stability_suite_with_dfsph SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability"; \
 	    echo "stability_suite_with_pbf SPH_TEST_SOLVER=pbf $(BUILD)/tests/test_stability"; \
 	    echo "stability_suite_on_simd_with_pbf SPH_TEST_BACKEND=simd SPH_TEST_SOLVER=pbf $(BUILD)/tests/test_stability"; fi; \
 	  if [ "$(TEST_EXTRA)$(OPENCL)" = 11 ]; then \
@@ -234,14 +241,24 @@ test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/m
 	  if [ "$(TEST_EXTRA)" = 1 ]; then echo "test_api_on_simd SPH_TEST_BACKEND=simd $(BUILD)/tests/test_api"; fi; \
 	  if [ "$(TEST_EXTRA)" = 1 ] && [ "$(OPENCL)" = 1 ]; then \
 	    echo "test_api_on_opencl SPH_TEST_BACKEND=opencl $(BUILD)/tests/test_api"; fi; \
-	  echo "examples/minimal $(BUILD)/examples/minimal > /dev/null"; \
-	  echo "examples/game_loop $(BUILD)/examples/game_loop --frames 60 > /dev/null"; \
+	  echo "examples/minimal $(BUILD)/examples/minimal"; \
+	  echo "examples/game_loop $(BUILD)/examples/game_loop --frames 60"; \
 	  echo "fuzz_corpus_replay $(BUILD)/tests/fuzz_replay fuzz/corpus/*"; \
 	  echo "accuracy_smoke bench/accuracy_smoke.sh $(BUILD)"; \
 	  if [ "$(BOX2D)$(TEST_EXTRA)" = 11 ]; then \
-	    echo "examples/box2d_splash $(BUILD)/examples/box2d_splash --seconds 3 > $(BUILD)/box2d_splash.log 2>&1; rc=\$$?; tail -1 $(BUILD)/box2d_splash.log; exit \$$rc"; fi; \
-	} | tests/run_tests.sh $(BUILD)/test_logs $(TEST_JOBS) || fail=1; \
-	if [ $$fail -ne 0 ]; then echo "make test: FAILED"; exit 1; fi; echo "make test: all passed"
+	    echo "examples/box2d_splash $(BUILD)/examples/box2d_splash --seconds 3"; fi; \
+	} | tests/run_tests.sh $(TEST_LOGS) $(TEST_JOBS)
+
+# The fast subset (well under a minute on 2 cores): the headers as C++, the
+# kernels, grid, task, API, allocation, snapshot and Pareto tests, the
+# minimal example and the fuzz corpus. Same runner and logs as make test.
+CHECK_TESTS = test_kernels test_grid test_tasks test_api test_alloc test_snapshot test_pareto
+check: $(CHECK_TESTS:%=$(BUILD)/tests/%) $(BUILD)/examples/minimal $(BUILD)/tests/fuzz_replay $(BUILD)/cxx_check.cpp
+	@{ $(CXX_CHECK_JOB); \
+	  for t in $(CHECK_TESTS); do echo "$$t $(BUILD)/tests/$$t"; done; \
+	  echo "examples/minimal $(BUILD)/examples/minimal"; \
+	  echo "fuzz_corpus_replay $(BUILD)/tests/fuzz_replay fuzz/corpus/*"; \
+	} | tests/run_tests.sh $(TEST_LOGS)/check $(TEST_JOBS)
 
 # Renders the default scene (2D dam break, 640x360, 90 frames) and makes the
 # animation. DEMO_ARGS adds flags for render_osmesa, e.g.
@@ -325,7 +342,7 @@ valgrind:
 	$(MAKE) BUILD=build/valgrind OPENCL=0 $(VALGRIND_TESTS:%=build/valgrind/tests/%)
 	@for t in $(VALGRIND_TESTS); do \
 	  echo "valgrind_$$t valgrind -q --error-exitcode=99 --leak-check=full build/valgrind/tests/$$t"; done | \
-	  tests/run_tests.sh build/valgrind/test_logs $(TEST_JOBS)
+	  tests/run_tests.sh build/valgrind/test-logs $(TEST_JOBS)
 
 # make install PREFIX=/usr/local [DESTDIR=...]: headers, static and shared
 # library (with its SONAME links), the Box2D adapter, pkg-config files and the

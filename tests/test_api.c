@@ -134,10 +134,13 @@ static void test_create_null_def(void **state)
 {
     (void)state;
     sph_world *w = NULL;
-    /* no def, so no logger: the message goes to stderr */
+    /* no def, so no logger: the message goes to stderr (captured here) */
+    test_stderr err;
+    test_stderr_begin(&err);
     assert_int_equal(sph_world_create(NULL, &w), SPH_ERR_NULL_ARGUMENT);
     assert_null(w);
     assert_int_equal(sph_world_create(NULL, NULL), SPH_ERR_NULL_ARGUMENT);
+    assert_non_null(strstr(test_stderr_end(&err), "libsph error: sph_world_create: def and out_world"));
 }
 
 static void test_create_null_out_world(void **state)
@@ -169,11 +172,14 @@ static void test_create_zeroed_def(void **state)
     assert_int_equal(log.count, 1);
     assert_int_equal(log.last_level, SPH_LOG_ERROR);
 
-    /* all zero, logger included (so the message goes to stderr) */
+    /* all zero, logger included (so the message goes to stderr, captured) */
     memset(&def, 0, sizeof def);
     w = (sph_world *)(void *)&dummy;
+    test_stderr err;
+    test_stderr_begin(&err);
     assert_int_equal(sph_world_create(&def, &w), SPH_ERR_INVALID_DEF);
     assert_null(w);
+    assert_non_null(strstr(test_stderr_end(&err), "start from sph_world_def_default()"));
 
     /* a default def with the cookie damaged is refused too */
     def = test_def(2, &log);

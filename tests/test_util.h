@@ -1,6 +1,7 @@
 /* SPDX-License-Identifier: MIT */
-/* Helpers shared by the cmocka tests: a logger that records the last message
- * and a counting allocator. */
+/* Helpers shared by the cmocka tests: a logger that records the last message,
+ * a capture of stderr (for the messages that have no logger to go to) and a
+ * counting allocator. */
 #ifndef SPH_TEST_UTIL_H
 #define SPH_TEST_UTIL_H
 
@@ -18,6 +19,7 @@
 #include <string.h>
 
 #include <cmocka.h>
+#include <unistd.h>
 
 #include "sph.h"
 
@@ -34,6 +36,37 @@ static inline void test_log_fn(sph_log_level level, const char *message, void *u
     t->last_level = level;
     strncpy(t->last, message, sizeof t->last - 1);
     t->last[sizeof t->last - 1] = '\0';
+}
+
+/* Captures what is written to stderr between begin and end (the messages of
+ * calls that have no def, hence no logger), so expected errors are checked
+ * instead of printed. end returns the text, cut to sizeof c->text - 1. */
+typedef struct test_stderr {
+    int saved;
+    FILE *tmp;
+    char text[1024];
+} test_stderr;
+
+static inline void test_stderr_begin(test_stderr *c)
+{
+    fflush(stderr);
+    c->tmp = tmpfile();
+    c->saved = dup(fileno(stderr));
+    assert_non_null(c->tmp);
+    assert_true(c->saved >= 0);
+    assert_true(dup2(fileno(c->tmp), fileno(stderr)) >= 0);
+}
+
+static inline const char *test_stderr_end(test_stderr *c)
+{
+    fflush(stderr);
+    dup2(c->saved, fileno(stderr));
+    close(c->saved);
+    rewind(c->tmp);
+    size_t n = fread(c->text, 1, sizeof c->text - 1, c->tmp);
+    c->text[n] = '\0';
+    fclose(c->tmp);
+    return c->text;
 }
 
 /* Counts live allocations and bytes; fail_after >= 0 makes the N-th

@@ -1,7 +1,9 @@
+# SPDX-License-Identifier: MIT
 # libsph: plain Makefile, no configuration step. Sources come from sources.mk,
 # which CMakeLists.txt reads too, so the two builds cannot drift.
-#   make                 build/libsph.a and build/libsph.so
-#   make test            build and run the cmocka tests
+#   make                 build/libsph.a and build/libsph.so (-> libsph.so.0 -> libsph.so.0.x.y)
+#   make test            build and run the cmocka tests (quiet: logs in build/test-logs)
+#   make check           the fast subset of make test, under a minute
 #   make SANITIZE=1 test the same under AddressSanitizer + UBSan
 #   make OPENCL=0        leave the OpenCL backend out (no -lOpenCL)
 #   make BOX2D=0         leave the Box2D adapter (build/libsph_box2d.a, C++) out
@@ -26,6 +28,11 @@ BUILD := $(BUILD)/sanitize
 SAN_FLAGS = -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
 endif
 OPT ?= -O2
+# The shared library is versioned: libsph.so -> libsph.so.0 (the SONAME) ->
+# libsph.so.0.x.y, the version CMakeLists.txt's project() names.
+SPH_VERSION_STR := $(shell sed -n 's/^project.libsph VERSION \([0-9.]*\).*/\1/p' CMakeLists.txt)
+SPH_SOVERSION := $(firstword $(subst ., ,$(SPH_VERSION_STR)))
+SPH_SONAME = libsph.so.$(SPH_SOVERSION)
 
 # The SIMD backend's instruction set; its flags go to SPH_SIMD_SOURCES only.
 ARCH := $(shell uname -m)
@@ -80,6 +87,7 @@ CL_DEFS = -DSPH_HAVE_OPENCL=1 -DCL_TARGET_OPENCL_VERSION=120
 LIB_CFLAGS += $(CL_DEFS)
 APP_CFLAGS += $(CL_DEFS)
 LDLIBS_LIB += -lOpenCL
+OPENCL_HEADER = include/sph_opencl.h
 LIB_SOURCES = $(SPH_SOURCES) $(SPH_OPENCL_SOURCES)
 CL_EMBED_OBJ = $(BUILD)/obj/sph_cl_embed.o
 DEPS_OPENCL = ocl-icd-opencl-dev opencl-headers pocl-opencl-icd clinfo
@@ -129,7 +137,7 @@ DEPS_TEST = libcmocka-dev libosmesa6-dev libpng-dev
 # no GIF or palette code of our own is needed.
 DEPS_DEMO = libosmesa6-dev libpng-dev gifsicle imagemagick
 
-.PHONY: all lib test examples demo deps deps-test deps-demo clean bench bench-effects bench-frames
+.PHONY: all lib test check examples demo deps deps-test deps-demo clean bench bench-effects bench-frames
 .PHONY: bench-zero-cost test-soak fuzz fuzz-replay valgrind install test-install lint accuracy test-arm64 format format-check docs
 all: lib
 lib: $(BUILD)/libsph.a $(BUILD)/libsph.so $(BOX2D_LIB)
@@ -161,8 +169,12 @@ $(BUILD)/libsph.a: $(OBJS)
 	@rm -f $@
 	ar rcs $@ $^
 
-$(BUILD)/libsph.so: $(OBJS)
-	$(CC) -shared $(SAN_FLAGS) -o $@ $^ $(LDLIBS_LIB)
+$(BUILD)/libsph.so.$(SPH_VERSION_STR): $(OBJS)
+	$(CC) -shared -Wl,-soname,$(SPH_SONAME) $(SAN_FLAGS) -o $@ $^ $(LDLIBS_LIB)
+
+$(BUILD)/libsph.so: $(BUILD)/libsph.so.$(SPH_VERSION_STR)
+	ln -sf libsph.so.$(SPH_VERSION_STR) $(BUILD)/$(SPH_SONAME)
+	ln -sf $(SPH_SONAME) $@
 
 $(BUILD)/obj/sph_box2d.o: src/sph_box2d.cpp include/sph_box2d.h include/sph.h
 	@mkdir -p $(dir $@)
@@ -201,7 +213,10 @@ $(BUILD)/tests/test_render: tests/test_render.c tests/test_util.h $(BUILD)/libsp
 
 examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa $(BOX2D_EXAMPLES)
 
-# Runs every test program; each prints cmocka's summary. Fails if any fails.
+# Runs every test program through tests/run_tests.sh: one line per job as it
+# ends, ([k/N] name (s)), each job's output in $(BUILD)/test-logs/<name>.log,
+# printed only for a job that failed, and one line at the end, "N passed,
+# N failed". Fails if any fails.
 # For the extra CI passes (sanitizers, clang) that need not repeat the long
 # physics: SKIP_TESTS="test_a test_b" leaves programs out (said, not hidden),
 # TEST_EXTRA=0 leaves out the re-runs on other backends and solvers.
@@ -210,19 +225,22 @@ TEST_EXTRA ?= 1
 # Test jobs run this many at a time (tests/run_tests.sh), the longest first
 # (TESTS_LONG_FIRST, in the order of SPH_TESTS), so the last job to end is short.
 TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 1)
+TEST_LOGS = $(BUILD)/test-logs
 TESTS_LONG_FIRST = test_bodies test_opencl test_solver test_hydrostatic test_viscous_flows test_surface_tension \
 	test_stability test_periodic test_dam_break
 RUN_TESTS = $(filter-out $(SKIP_TESTS:%=$(BUILD)/tests/%),$(TEST_BINS) $(BOX2D_BINS))
+# the public headers compile as C++ (the job list's first job)
+$(BUILD)/cxx_check.cpp: include/sph.h $(OPENCL_HEADER) Makefile
+	@mkdir -p $(BUILD)
+	@printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $@
+CXX_CHECK_JOB = echo "headers_as_cxx $(CXX) -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp"
 test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop \
-	  $(BUILD)/tests/fuzz_replay $(BUILD)/sph_accuracy
-	@fail=0; \
-	if [ -n "$(strip $(SKIP_TESTS))" ]; then echo "== left out by SKIP_TESTS: $(SKIP_TESTS)"; fi; \
+	  $(BUILD)/tests/fuzz_replay $(BUILD)/sph_accuracy $(BUILD)/cxx_check.cpp
+	@if [ -n "$(strip $(SKIP_TESTS))" ]; then echo "== left out by SKIP_TESTS: $(SKIP_TESTS)"; fi; \
 	if [ "$(TEST_EXTRA)" != 1 ]; then echo "== TEST_EXTRA=0: the re-runs on other backends and solvers are left out"; fi; \
-	echo "== headers as C++"; \
-	  printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $(BUILD)/cxx_check.cpp && \
-	  $${CXX:-c++} -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp || fail=1; \
-	echo "== running the test jobs, $(TEST_JOBS) at a time (tests/run_tests.sh; each job's output follows when all end)"; \
-	{ if [ "$(TEST_EXTRA)" = 1 ]; then echo "stability_suite_with_dfsph SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability"; \
+	echo "== running the test jobs, $(TEST_JOBS) at a time (tests/run_tests.sh; logs in $(TEST_LOGS))"; \
+	{ $(CXX_CHECK_JOB); \
+	  if [ "$(TEST_EXTRA)" = 1 ]; then echo "stability_suite_with_dfsph SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability"; \
 	    echo "stability_suite_with_pbf SPH_TEST_SOLVER=pbf $(BUILD)/tests/test_stability"; \
 	    echo "stability_suite_on_simd_with_pbf SPH_TEST_BACKEND=simd SPH_TEST_SOLVER=pbf $(BUILD)/tests/test_stability"; fi; \
 	  if [ "$(TEST_EXTRA)$(OPENCL)" = 11 ]; then \
@@ -240,14 +258,24 @@ test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/m
 	  if [ "$(TEST_EXTRA)" = 1 ]; then echo "test_api_on_simd SPH_TEST_BACKEND=simd $(BUILD)/tests/test_api"; fi; \
 	  if [ "$(TEST_EXTRA)" = 1 ] && [ "$(OPENCL)" = 1 ]; then \
 	    echo "test_api_on_opencl SPH_TEST_BACKEND=opencl $(BUILD)/tests/test_api"; fi; \
-	  echo "examples/minimal $(BUILD)/examples/minimal > /dev/null"; \
-	  echo "examples/game_loop $(BUILD)/examples/game_loop --frames 60 > /dev/null"; \
+	  echo "examples/minimal $(BUILD)/examples/minimal"; \
+	  echo "examples/game_loop $(BUILD)/examples/game_loop --frames 60"; \
 	  echo "fuzz_corpus_replay $(BUILD)/tests/fuzz_replay fuzz/corpus/*"; \
 	  echo "accuracy_smoke bench/accuracy_smoke.sh $(BUILD)"; \
 	  if [ "$(BOX2D)$(TEST_EXTRA)" = 11 ]; then \
-	    echo "examples/box2d_splash $(BUILD)/examples/box2d_splash --seconds 3 > $(BUILD)/box2d_splash.log 2>&1; rc=\$$?; tail -1 $(BUILD)/box2d_splash.log; exit \$$rc"; fi; \
-	} | tests/run_tests.sh $(BUILD)/test_logs $(TEST_JOBS) || fail=1; \
-	if [ $$fail -ne 0 ]; then echo "make test: FAILED"; exit 1; fi; echo "make test: all passed"
+	    echo "examples/box2d_splash $(BUILD)/examples/box2d_splash --seconds 3"; fi; \
+	} | tests/run_tests.sh $(TEST_LOGS) $(TEST_JOBS)
+
+# The fast subset (well under a minute on 2 cores): the headers as C++, the
+# kernels, grid, task, API, allocation, snapshot and Pareto tests, the
+# minimal example and the fuzz corpus. Same runner and logs as make test.
+CHECK_TESTS = test_kernels test_grid test_tasks test_api test_alloc test_snapshot test_pareto
+check: $(CHECK_TESTS:%=$(BUILD)/tests/%) $(BUILD)/examples/minimal $(BUILD)/tests/fuzz_replay $(BUILD)/cxx_check.cpp
+	@{ $(CXX_CHECK_JOB); \
+	  for t in $(CHECK_TESTS); do echo "$$t $(BUILD)/tests/$$t"; done; \
+	  echo "examples/minimal $(BUILD)/examples/minimal"; \
+	  echo "fuzz_corpus_replay $(BUILD)/tests/fuzz_replay fuzz/corpus/*"; \
+	} | tests/run_tests.sh $(TEST_LOGS)/check $(TEST_JOBS)
 
 # Renders the default scene (2D dam break, 640x360, 90 frames) and makes the
 # animation. DEMO_ARGS adds flags for render_osmesa, e.g.
@@ -331,24 +359,34 @@ valgrind:
 	$(MAKE) BUILD=build/valgrind OPENCL=0 $(VALGRIND_TESTS:%=build/valgrind/tests/%)
 	@for t in $(VALGRIND_TESTS); do \
 	  echo "valgrind_$$t valgrind -q --error-exitcode=99 --leak-check=full build/valgrind/tests/$$t"; done | \
-	  tests/run_tests.sh build/valgrind/test_logs $(TEST_JOBS)
+	  tests/run_tests.sh build/valgrind/test-logs $(TEST_JOBS)
 
-# make install PREFIX=/usr/local [DESTDIR=...]: header, static and shared
-# library, pkg-config file and the CMake package (find_package(libsph)).
+# make install PREFIX=/usr/local [DESTDIR=...]: headers, static and shared
+# library (with its SONAME links), the Box2D adapter, pkg-config files and the
+# CMake package (find_package(libsph)). The .pc's Libs.private and the CMake
+# static target carry what this build linked (LDLIBS_LIB).
 PREFIX ?= /usr/local
-SPH_VERSION_STR = $(shell sed -n 's/^project.libsph VERSION \([0-9.]*\).*/\1/p' CMakeLists.txt)
+LIBDIR = $(DESTDIR)$(PREFIX)/lib
+SPH_CMAKE_STATIC_LIBS = $(subst $(space),;,$(strip $(patsubst -l%,%,$(subst -pthread,Threads::Threads,$(LDLIBS_LIB)))))
+empty :=
+space := $(empty) $(empty)
 install: lib
-	install -d $(DESTDIR)$(PREFIX)/include $(DESTDIR)$(PREFIX)/lib/pkgconfig $(DESTDIR)$(PREFIX)/lib/cmake/libsph
-	install -m 644 include/sph.h $(DESTDIR)$(PREFIX)/include/
-	install -m 644 $(BUILD)/libsph.a $(DESTDIR)$(PREFIX)/lib/
-	install -m 755 $(BUILD)/libsph.so $(DESTDIR)$(PREFIX)/lib/
-	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(SPH_VERSION_STR)|' cmake/libsph.pc.in \
-		> $(DESTDIR)$(PREFIX)/lib/pkgconfig/libsph.pc
-	install -m 644 cmake/libsphConfig.cmake $(DESTDIR)$(PREFIX)/lib/cmake/libsph/
+	install -d $(DESTDIR)$(PREFIX)/include $(LIBDIR)/pkgconfig $(LIBDIR)/cmake/libsph
+	install -m 644 include/sph.h $(OPENCL_HEADER) $(if $(BOX2D_LIB),include/sph_box2d.h) $(DESTDIR)$(PREFIX)/include/
+	install -m 644 $(BUILD)/libsph.a $(BOX2D_LIB) $(LIBDIR)/
+	install -m 755 $(BUILD)/libsph.so.$(SPH_VERSION_STR) $(LIBDIR)/
+	ln -sf libsph.so.$(SPH_VERSION_STR) $(LIBDIR)/$(SPH_SONAME)
+	ln -sf $(SPH_SONAME) $(LIBDIR)/libsph.so
+	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(SPH_VERSION_STR)|' -e 's|@LIBS_PRIVATE@|$(LDLIBS_LIB)|' \
+		cmake/libsph.pc.in > $(LIBDIR)/pkgconfig/libsph.pc
+	$(if $(BOX2D_LIB),sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(SPH_VERSION_STR)|' \
+		-e 's|@BOX2D_LIBS@|$(BOX2D_LIBS)|' cmake/libsph-box2d.pc.in > $(LIBDIR)/pkgconfig/libsph-box2d.pc)
+	sed -e 's|@SPH_VERSION@|$(SPH_VERSION_STR)|' -e 's|@SPH_SOVERSION@|$(SPH_SOVERSION)|' \
+		-e 's|@SPH_STATIC_LIBS@|$(SPH_CMAKE_STATIC_LIBS)|' cmake/libsphConfig.cmake.in > $(LIBDIR)/cmake/libsph/libsphConfig.cmake
 
 # Install, consume (pkg-config, CMake), exported symbols, plain-cc build.
 test-install: lib
-	./tests/test_install.sh $(BUILD)
+	./tests/test_install.sh $(BUILD) $(if $(BOX2D_LIB),1,0)
 
 # ARM64 with the NEON SIMD path, cross-compiled and run under qemu-user
 # (Debian gcc-aarch64-linux-gnu, libc6-dev-arm64-cross, qemu-user and
@@ -378,7 +416,7 @@ docs:
 
 # clang-format (.clang-format) over every C, C++ and OpenCL source.
 FORMAT_FILES = $(wildcard include/*.h src/*.c src/*.cpp src/*.h tests/*.c tests/*.cpp tests/*.h examples/*.c examples/*.cpp bench/*.c bench/*.h \
-	fuzz/*.c cl/*.cl)
+	fuzz/*.c cl/*.cl tests/install_consumer/*.cpp)
 format:
 	clang-format -i $(FORMAT_FILES)
 format-check:

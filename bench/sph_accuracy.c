@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* What accuracy costs in time: runs validation cases over sweeps of the
  * knobs, records error against a reference answer and the time it took,
  * marks the Pareto front (no other setting is both faster and more
@@ -10,7 +11,7 @@
  * "DFSPH", or several as "dx 0.0250|CFL 0.8"), for a quick check; write
  * those to another --out than docs.
  *
- * Cases (references in ../shared/reference/REFERENCE.md section 6):
+ * Cases (their references, with sources: docs/validation.md):
  *   tank2d, tank3d   hydrostatic tank: RMS over depth bins of
  *                    |p - rho0 g d| / (rho0 g H)
  *   dam2d, dam3d     dam break: RMS of (Z - Z_KO) / Z_KO over T in [0.5, 3]
@@ -514,13 +515,30 @@ static void machine_line(char *out, size_t cap)
     fclose(f);
 }
 
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: sph_accuracy [flags]   (the comment at the top of bench/sph_accuracy.c lists the cases)\n"
+            "  --full           every resolution and knob in every case (default: the quick set)\n"
+            "  --out DIR        where the report and gnuplot data go (default docs)\n"
+            "  --only CASE      one case: tank2d, tank3d, dam2d, dam3d, drop2d, poiseuille2d,\n"
+            "                   taylorgreen2d (default all)\n"
+            "  --settings TEXT  only the rows whose label contains TEXT ('|' separates several)\n"
+            "  --commit HASH    commit named in the report (default unknown)\n"
+            "  --command TEXT   command named in the report (default \"make accuracy\")\n"
+            "  --help           this text\n");
+}
+
 int main(int argc, char **argv)
 {
     int full = 0;
     const char *out_dir = "docs", *only = NULL, *only_settings = NULL, *commit = "unknown";
     const char *command = "make accuracy";
     for (int i = 1; i < argc; ++i) {
-        if (!strcmp(argv[i], "--full"))
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            usage(stdout);
+            return 0;
+        } else if (!strcmp(argv[i], "--full"))
             full = 1;
         else if (!strcmp(argv[i], "--out") && i + 1 < argc)
             out_dir = argv[++i];
@@ -533,10 +551,8 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[i], "--command") && i + 1 < argc)
             command = argv[++i];
         else {
-            fprintf(stderr,
-                    "usage: %s [--full] [--out DIR] [--only CASE] [--settings TEXT] [--commit HASH] "
-                    "[--command TEXT]\n",
-                    argv[0]);
+            fprintf(stderr, "sph_accuracy: unknown flag or missing value: %s\n", argv[i]);
+            usage(stderr);
             return 2;
         }
     }

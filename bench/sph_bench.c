@@ -416,6 +416,10 @@ static void usage(FILE *f)
                "  --tolerance T    def.solver_density_tolerance (default 0: the library's)\n"
                "  --stiffness K    def.stiffness, WCSPH's k (default 0: the library's)\n"
                "  --quality Q      custom, fast, balanced or accurate (default custom)\n"
+               "  --substeps S     PBF: def.substeps, a fixed count a frame (default 0: adaptive)\n"
+               "  --iterations I   PBF: def.pbf_iterations (default 0: the library's)\n"
+               "  --courant C      PBF: def.pbf_courant (default 0: the library's)\n"
+               "  --budget MS      PBF: def.frame_budget_ms (default 0: off)\n"
                "  --json           one JSON line per run\n"
                "  --help           this text\n");
 }

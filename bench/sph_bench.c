@@ -443,9 +443,10 @@ int main(int argc, char **argv)
             json = 1;
             continue;
         }
-        static const char *value_flags[] = {"--scene",     "--n",         "--backend", "--threads",
-                                            "--steps",     "--warmup",    "--effects", "--solver",
-                                            "--tolerance", "--stiffness", "--frames",  "--quality"};
+        static const char *value_flags[] = {"--scene",     "--n",          "--backend", "--threads",
+                                            "--steps",     "--warmup",     "--effects", "--solver",
+                                            "--tolerance", "--stiffness",  "--frames",  "--quality",
+                                            "--substeps",  "--iterations", "--courant", "--budget"};
         int known = 0;
         for (size_t k = 0; k < sizeof value_flags / sizeof value_flags[0]; ++k)
             known |= !strcmp(a, value_flags[k]);

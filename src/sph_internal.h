@@ -504,6 +504,11 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info);
 /* sph_pbf.c: the PBF solver's reference passes (Macklin & Mueller 2013) */
 /* lambda_i + lambda_b over a boundary sample, lambda_b = lambda_i (sph_pbf.c) */
 #define SPH_PBF_BMIRROR 2.0f
+/* How far def.frame_budget_ms may stretch the flow's Courant number
+ * (def.pbf_courant): fewer substeps than that cost more, not less (the
+ * wall walk's steps grow with the displacement) and the column falls
+ * (dam2d 16k at 1 substep a frame: 188 ms a frame, 827 particles lost). */
+#define SPH_PBF_BUDGET_COURANT_STRETCH 4.0f
 void sph_pbf_init(sph_world *w);
 uint32_t sph_pbf_iterations(const sph_world *w);
 /* This substep's dt from the largest squared speed (sets w->substep_dt and

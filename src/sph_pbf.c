@@ -117,8 +117,15 @@ float sph_pbf_substep_dt(sph_world *w, float vmax2)
     } else {
         dt = sph_substep_dt(w, sqrtf(vmax2), g);
         /* a budget allows fewer substeps than the flow asks for: take them,
-         * the displacement limit keeps the step safe (and counts) */
-        if (fixed && dt * (float)fixed < w->step_remaining) dt = w->step_remaining / (float)fixed;
+         * the displacement limit keeps the step safe (and counts), up to a
+         * Courant number SPH_PBF_BUDGET_COURANT_STRETCH times the def's */
+        if (fixed && dt * (float)fixed < w->step_remaining) {
+            const float v = sqrtf(vmax2),
+                        longest = v > 0.0f ? SPH_PBF_BUDGET_COURANT_STRETCH * w->def.pbf_courant * w->dx / v
+                                           : w->step_remaining;
+            const float want = w->step_remaining / (float)fixed;
+            dt = want < longest ? want : (longest > dt ? longest : dt);
+        }
     }
     if (dt > w->step_remaining) dt = w->step_remaining;
     w->substep_dt = dt;

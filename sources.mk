@@ -17,6 +17,7 @@ SPH_SOURCES = \
 	src/sph_passes_surface.c \
 	src/sph_pbf.c \
 	src/sph_pbf_budget.c \
+	src/sph_recover.c \
 	src/sph_snapshot.c \
 	src/sph_simd_passes.c \
 	src/sph_simd_surface.c \
@@ -72,6 +73,7 @@ SPH_TESTS = \
 	test_alloc \
 	test_snapshot \
 	test_stability \
+	test_recover \
 	test_solver \
 	test_pbf \
 	test_surface_tension \

@@ -676,7 +676,15 @@ SPH_API sph_status sph_world_set_effects(sph_world *w, uint32_t effects);
 /// Advances the world by dt seconds (finite, > 0), in substeps chosen from the
 /// CFL, force and viscous limits, at most def.max_substeps of them.
 /// SPH_ERR_NUMERICAL: a NaN/Inf appeared; the world is restored to its state
-/// before the call.
+/// before the call, less the particles at fault, so that the next call goes
+/// on: those whose state before the call could not step (a NaN/Inf in
+/// position, velocity, density or pressure, a speed over SPH_MAX_SPEED, a
+/// position outside the domain), or if there were none, those whose
+/// position or velocity went NaN/Inf in the substep that failed (on OpenCL
+/// only the first kind). They are removed, counted in
+/// stats.removed_numerical and their ids logged in a warning after the
+/// error. A failure that no particle explains (a body driven to NaN, a
+/// device error) removes nothing.
 SPH_API sph_status sph_world_step(sph_world *w, float dt);
 
 /// What sph_world_query copies. Each pointer may be NULL (field not wanted).
@@ -791,7 +799,11 @@ typedef struct sph_stats {
     float kinetic_energy;           ///< J (per metre of depth in 2D)
     float mean_neighbors;           ///< mean fluid neighbours per particle (self excluded)
     uint64_t removed_out_of_domain; ///< cumulative
-    uint64_t speed_clamped;         ///< cumulative particle-substeps slowed by max_speed
+    /// Cumulative particles removed after a step failed with
+    /// SPH_ERR_NUMERICAL (see sph_world_step): those at fault, each named in
+    /// a warning. Not kept in snapshots.
+    uint64_t removed_numerical;
+    uint64_t speed_clamped; ///< cumulative particle-substeps slowed by max_speed
     /// Cumulative particle-substeps whose neighbour search met the cap: a
     /// grid cell (h wide) holding more than 8 x the rest lattice's particles
     /// per cell ((h / dx)^dim rounded up: 40 in 2D, 80 in 3D at h = 2.1 dx),

@@ -396,6 +396,8 @@ int sph_all_finite(const float *v, size_t count);
 /* Removes the slots marked UINT32_MAX in w->slot_map (others must hold 0),
  * keeping slot and id order; returns how many were removed. */
 uint32_t sph_particles_compact(sph_world *w);
+/* Binary search of a live id; returns its rank or UINT32_MAX. */
+uint32_t sph_particles_rank_of_id(const sph_world *w, sph_particle_id id);
 /* Reorders the particle arrays by w->grid.perm and keeps the id order valid. */
 void sph_particles_apply_sort(sph_world *w);
 
@@ -640,6 +642,14 @@ float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel);
 /* This substep's dt from the limits and the substep plan (step_remaining,
  * substeps_left); every backend's integrate pass calls it. */
 float sph_substep_dt(const sph_world *w, float max_speed, float max_accel);
+
+/* sph_recover.c: after a step rolled back (SPH_ERR_NUMERICAL). Before the
+ * restore, the ids of the particles the failed substep left NaN/Inf (into
+ * w->scratch_id; 0 where the host arrays are not the live state); after
+ * it, removes the particles at fault (sph_world_step in sph.h says which),
+ * counts and names them. */
+uint32_t sph_recover_collect(sph_world *w);
+void sph_recover_remove(sph_world *w, uint32_t failed);
 
 /* sph_step.c */
 void sph_pipeline_compose(sph_world *w);

@@ -306,8 +306,7 @@ sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3
     return st;
 }
 
-/* Binary search of a live id; returns its rank or UINT32_MAX. */
-static uint32_t rank_of_id(const sph_world *w, sph_particle_id id)
+uint32_t sph_particles_rank_of_id(const sph_world *w, sph_particle_id id)
 {
     uint32_t lo = 0, hi = w->n;
     while (lo < hi) {
@@ -358,11 +357,12 @@ sph_status sph_world_remove_particles(sph_world *w, uint32_t count, const sph_pa
     /* a device backend may have removed particles since the host last looked */
     sph_backend_sync_to_host(w, SPH_FIELD_ALL);
     for (uint32_t i = 0; i < count; ++i)
-        if (rank_of_id(w, ids[i]) == UINT32_MAX)
+        if (sph_particles_rank_of_id(w, ids[i]) == UINT32_MAX)
             return sph_fail(&w->log, SPH_ERR_NOT_FOUND, fn, "id %u is not live; nothing removed",
                             (unsigned)ids[i]);
     memset(w->slot_map, 0, (size_t)w->n * sizeof(uint32_t));
-    for (uint32_t i = 0; i < count; ++i) w->slot_map[w->rank_slot[rank_of_id(w, ids[i])]] = UINT32_MAX;
+    for (uint32_t i = 0; i < count; ++i)
+        w->slot_map[w->rank_slot[sph_particles_rank_of_id(w, ids[i])]] = UINT32_MAX;
     sph_particles_compact(w);
     sph_backend_host_changed(w);
     return SPH_OK;

@@ -213,6 +213,7 @@ sph_status sph_world_step(sph_world *w, float dt)
             pass_seconds[w->pass_ids[k]] += sph_seconds_now() - t0;
         }
         if (info.nonfinite) {
+            const uint32_t failed = sph_recover_collect(w);
             if (w->impl->restore_state) {
                 w->impl->restore_state(w);
                 w->stats.removed_out_of_domain = removed_before;
@@ -223,9 +224,11 @@ sph_status sph_world_step(sph_world *w, float dt)
             w->stats.speed_clamped = clamped_before;
             w->stats.neighbor_cap_hits = capped_before;
             sph_bodies_rollback(w);
-            return sph_fail(&w->log, SPH_ERR_NUMERICAL, "sph_world_step",
-                            "NaN/Inf after substep %u (dt %g); state before the step restored",
-                            (unsigned)substeps + 1, (double)w->substep_dt);
+            sph_fail(&w->log, SPH_ERR_NUMERICAL, "sph_world_step",
+                     "NaN/Inf after substep %u (dt %g); state before the step restored",
+                     (unsigned)substeps + 1, (double)w->substep_dt);
+            sph_recover_remove(w, failed); /* or every later step fails the same way */
+            return SPH_ERR_NUMERICAL;
         }
         w->stats.speed_clamped += info.speed_clamped;
         w->stats.neighbor_cap_hits += info.neighbor_capped;

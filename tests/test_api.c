@@ -948,9 +948,13 @@ static void test_step_numerical_rolls_back(void **state)
     const float pos[2] = {0.7f, 0.7f};
     assert_int_equal(sph_world_add_particles(f->w, 1, pos, NULL, NULL), SPH_OK);
     test_poison_last_particle(f->w);
-    take_snapshot(f->w, &f->before);
     int b = f->log.count;
-    expect_refused(f, sph_world_step(f->w, 1.0f / 60.0f), SPH_ERR_NUMERICAL, b);
+    assert_int_equal(sph_world_step(f->w, 1.0f / 60.0f), SPH_ERR_NUMERICAL);
+    /* the error, then the warning that names the particle removed for it
+     * (tests/test_recover.c): the world is as before that particle came */
+    assert_int_equal(f->log.count, b + 2);
+    assert_int_equal(f->log.last_level, SPH_LOG_WARN);
+    assert_unchanged(f);
 }
 
 /* A speed over the guard (c0 = 31.6 m/s here) but within SPH_MAX_SPEED is

@@ -606,16 +606,15 @@ static void test_rollback(void **state)
     read_fields(w, &before);
     assert_int_equal(sph_world_step(w, 0.01f), SPH_ERR_NUMERICAL);
     read_fields(w, &after);
-    assert_int_equal(before.n, after.n);
-    assert_memory_equal(before.id, after.id, before.n * sizeof(sph_particle_id));
-    assert_memory_equal(before.x, after.x, before.n * 2 * sizeof(float));
-    assert_memory_equal(before.v, after.v, before.n * 2 * sizeof(float));
-    assert_memory_equal(before.rho, after.rho, before.n * sizeof(float));
+    /* restored, less the bad particle (the last id), which the step removed */
+    assert_int_equal(after.n, before.n - 1);
+    assert_memory_equal(before.id, after.id, after.n * sizeof(sph_particle_id));
+    assert_memory_equal(before.x, after.x, after.n * 2 * sizeof(float));
+    assert_memory_equal(before.v, after.v, after.n * 2 * sizeof(float));
+    assert_memory_equal(before.rho, after.rho, after.n * sizeof(float));
     free_fields(&before);
     free_fields(&after);
-    /* and it goes on once the bad particle is gone */
-    const sph_particle_id bad = sph_world_particle_count(w) - 1; /* ids 0.. in order, none removed */
-    assert_int_equal(sph_world_remove_particles(w, 1, &bad), SPH_OK);
+    /* and it goes on */
     assert_int_equal(sph_world_step(w, 0.01f), SPH_OK);
     sph_world_destroy(w);
 }
@@ -900,16 +899,14 @@ static void test_rollback_with_bodies(void **state)
         read_fields(w[k], &before);
         assert_int_equal(sph_world_step(w[k], 1.0f / 1000.0f), SPH_ERR_NUMERICAL);
         read_fields(w[k], &after);
-        assert_int_equal(before.n, after.n);
-        assert_memory_equal(before.x, after.x, before.n * 2 * sizeof(float));
-        assert_memory_equal(before.v, after.v, before.n * 2 * sizeof(float));
+        assert_int_equal(after.n, before.n - 1); /* less the bad particle, removed by the step */
+        assert_memory_equal(before.x, after.x, after.n * 2 * sizeof(float));
+        assert_memory_equal(before.v, after.v, after.n * 2 * sizeof(float));
         free_fields(&before);
         free_fields(&after);
         assert_int_equal(sph_body_get_transform(w[k], ids[k][1], p1, q1), SPH_OK);
         assert_memory_equal(p0, p1, sizeof p0);
         assert_memory_equal(q0, q1, sizeof q0);
-        const sph_particle_id bad = sph_world_particle_count(w[k]) - 1;
-        assert_int_equal(sph_world_remove_particles(w[k], 1, &bad), SPH_OK);
         for (int s = 0; s < 30; ++s) assert_int_equal(sph_world_step(w[k], 1.0f / 1000.0f), SPH_OK);
     }
     double rho_rel = 0.0, pose = 0.0;

@@ -362,8 +362,8 @@ static void test_nan_rolls_back(void **state)
     assert_true(log.count > before);
     q.positions = xr;
     assert_int_equal(sph_world_query(w, &q, &n1), SPH_OK);
-    assert_int_equal(n0, n1);
-    assert_memory_equal(xq, xr, 2 * n0 * sizeof(float)); /* restored */
+    assert_int_equal(n1, n0 - 1); /* the poisoned particle removed (tests/test_recover.c) */
+    assert_memory_equal(xq, xr, 2 * n1 * sizeof(float)); /* the others restored */
     sph_world_destroy(w);
 }
 

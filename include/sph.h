@@ -529,7 +529,11 @@ SPH_API void sph_world_destroy(sph_world *w);
 /// particles fill the rest volume (a sunflower spiral in 2D, spherical
 /// shells in 3D), clamped into the domain: particles at one point feel no
 /// pressure from each other and would never come apart, so 20k given at a
-/// point become a disc (ball) of water at rest density.
+/// point become a disc (ball) of water at rest density. A particle that
+/// still lands exactly on a live particle or an earlier one of the call
+/// (the same point added one call at a time, copies clamped onto one domain
+/// corner) is moved 0.1 spacing along a direction from its id, so that the
+/// two part the same way on every backend.
 SPH_API sph_status sph_world_add_particles(sph_world *w, uint32_t count, const float *positions,
                                            const float *velocities, sph_particle_id *out_first_id);
 /// Fills the box [min, max] (3 floats each; z ignored in 2D) with particles on a

@@ -169,6 +169,86 @@ static void spawn_place(const sph_world *w, const float *p, uint32_t k, float *o
     }
 }
 
+/* Copies across calls (issue 26, item 5). The layout above sees one call;
+ * a particle added at the exact place of a live one (the same point added
+ * one call at a time, or copies clamped onto one domain corner) felt no
+ * pressure from it, ever: 200 added one by one without gravity kept a
+ * spread of 0 m. Such a particle is moved 0.1 spacing (enough for the
+ * kernel gradient to have a direction) along a direction from its id, so
+ * the copies part the same way on every backend and every run. */
+static void nudge_by_id(const sph_world *w, float *x, sph_particle_id id)
+{
+    const double pi = 3.14159265358979323846, golden = pi * (3.0 - sqrt(5.0));
+    const double a = (double)id * golden;
+    /* 3D: the id's point of a spherical Fibonacci lattice of 1024 (Gonzalez 2010) */
+    const double z = w->dim == 3 ? 1.0 - (2.0 * (double)(id % 1024u) + 1.0) / 1024.0 : 0.0;
+    const double dir[3] = {sqrt(1.0 - z * z) * cos(a), sqrt(1.0 - z * z) * sin(a), z};
+    const float x0[3] = {x[0], x[1], w->dim == 3 ? x[2] : 0.0f};
+    double r = 0.1 * (double)w->dx;
+    for (int doubling = 0; doubling < 14; ++doubling, r *= 2.0) { /* up to 1600 spacings */
+        int moved = 0;
+        for (int k = 0; k < (int)sph_dim(w); ++k) {
+            double q = (double)x0[k] + r * dir[k];
+            if (q < w->def.domain_min[k]) q = w->def.domain_min[k];
+            if (q > w->def.domain_max[k]) q = w->def.domain_max[k];
+            x[k] = (float)q;
+            moved |= x[k] != x0[k];
+        }
+        if (moved) return; /* else the offset was under the coordinates' rounding */
+    }
+}
+
+static uint32_t exact_hash(const float *p, size_t d)
+{
+    uint32_t h = 0x811c9dc5u;
+    for (size_t k = 0; k < d; ++k) {
+        const float v = p[k] + 0.0f; /* -0 as +0 */
+        uint32_t u;
+        memcpy(&u, &v, sizeof u);
+        h = mix32(h ^ u);
+    }
+    return h;
+}
+
+/* Slot of a new particle in [base, base + count) whose position equals p
+ * exactly, else UINT32_MAX; with insert, p's slot s goes in if absent. */
+static uint32_t exact_find(const sph_world *w, spawn_table *t, const float *p, uint32_t s, int insert)
+{
+    const size_t d = (size_t)w->dim;
+    for (uint32_t b = exact_hash(p, d) & t->mask;; b = (b + 1u) & t->mask) {
+        const uint32_t e = t->slot[b];
+        if (e == 0) {
+            if (insert) t->slot[b] = s + 1u;
+            return UINT32_MAX;
+        }
+        const float *q = w->x + d * (e - 1u);
+        int same = 1;
+        for (size_t k = 0; k < d; ++k) same &= q[k] == p[k];
+        if (same && e - 1u != s) return e - 1u;
+        if (e - 1u == s) return UINT32_MAX;
+    }
+}
+
+/* The new particles [base, base + count) that sit exactly on a live
+ * particle or an earlier new one are nudged (nudge_by_id): one pass over
+ * the live particles against a table of the new ones. */
+static void separate_exact_copies(sph_world *w, uint32_t base, uint32_t count)
+{
+    if (count == 0) return;
+    const size_t d = (size_t)w->dim;
+    spawn_table t = spawn_table_make(w, count);
+    uint32_t *hit = w->slot_map + base; /* scratch between steps */
+    memset(hit, 0, (size_t)count * sizeof(uint32_t));
+    for (uint32_t s = base; s < base + count; ++s)
+        if (exact_find(w, &t, w->x + d * s, s, 1) != UINT32_MAX) hit[s - base] = 1;
+    for (uint32_t s = 0; s < base; ++s) {
+        const uint32_t c = exact_find(w, &t, w->x + d * s, UINT32_MAX, 0);
+        if (c != UINT32_MAX) hit[c - base] = 1;
+    }
+    for (uint32_t s = base; s < base + count; ++s)
+        if (hit[s - base]) nudge_by_id(w, w->x + d * s, w->id[s]);
+}
+
 static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, const float *positions,
                                 const float *velocities, sph_particle_id *out_first_id, uint32_t *out_added)
 {
@@ -238,6 +318,7 @@ static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, co
         sph_log(&w->log, SPH_LOG_WARN, "%s: %u of %u particles overlap a wall and were not added", fn,
                 (unsigned)(count - added), (unsigned)count);
     }
+    separate_exact_copies(w, base, added);
     if (out_first_id) *out_first_id = w->next_id;
     if (out_added) *out_added = added;
     w->next_id += added;

@@ -1073,7 +1073,13 @@ static void test_add_particles_ids_consecutive(void **state)
     assert_int_equal(n, 5);
     for (uint32_t i = 0; i < 5; ++i) assert_int_equal(ids[i], first + i);
     assert_memory_equal(x, p, sizeof p);
-    assert_memory_equal(x + 9, p, 6 * sizeof(float));
+    /* the second call's two sit on the first call's: each moved 0.1 spacing */
+    for (int i = 0; i < 2; ++i) {
+        const float *a = x + 9 + 3 * i, *b = p + 3 * i;
+        const double r = sqrt((double)(a[0] - b[0]) * (a[0] - b[0]) + (double)(a[1] - b[1]) * (a[1] - b[1]) +
+                              (double)(a[2] - b[2]) * (a[2] - b[2]));
+        assert_float_equal(r, 0.1 * def.particle_spacing, 1e-3 * def.particle_spacing);
+    }
     assert_memory_equal(vel, v, sizeof v);
     for (int i = 9; i < 15; ++i) assert_true(vel[i] == 0.0f);
     assert_int_equal(log.count, 0);

@@ -177,6 +177,35 @@ static void test_coincident_particles(void **st)
     sph_world_destroy(w);
 }
 
+/* Copies of a point added one call at a time (issue 26, item 5): no
+ * gravity, so nothing but their own pressure could part them, which is
+ * zero between particles at one point. They part and spread over a disc
+ * (200 at the rest spacing: radius 8 spacings); before, after 30 frames,
+ * the spread was 0. */
+static void test_coincident_across_calls(void **st)
+{
+    (void)st;
+    sph_world_def d = base_def(2);
+    d.gravity[1] = 0.0f;
+    sph_world *w = tank(&d, 0.0f, 0.0f);
+    const float p[2] = {0.3f, 0.3f};
+    for (int i = 0; i < 200; ++i) assert_int_equal(sph_world_add_particles(w, 1, p, NULL, NULL), SPH_OK);
+    bounds b = run_checked(w, &d, 30, 1.0f / 60.0f, 0.0f, TANK);
+    note("200 coincident, one call each", &b);
+    sph_query q = {0};
+    q.positions = x_buf;
+    q.capacity = CAP;
+    uint32_t n = 0;
+    assert_int_equal(sph_world_query(w, &q, &n), SPH_OK);
+    assert_int_equal(n, 200);
+    float spread = 0.0f;
+    for (uint32_t i = 0; i < n; ++i)
+        spread = fmaxf(spread, hypotf(x_buf[2 * i] - 0.3f, x_buf[2 * i + 1] - 0.3f));
+    if (!(spread > 4.0f * d.particle_spacing))
+        fail_msg("spread %g m after 30 frames (4 spacings: %g)", (double)spread, 4.0 * d.particle_spacing);
+    sph_world_destroy(w);
+}
+
 static void test_overlapping_block(void **st)
 {
     (void)st;
@@ -591,6 +620,7 @@ int main(void)
         cmocka_unit_test(test_stiff_eos_adaptive_dt),
         cmocka_unit_test(test_caller_dt_too_large_and_too_small),
         cmocka_unit_test(test_coincident_particles),
+        cmocka_unit_test(test_coincident_across_calls),
         cmocka_unit_test(test_overlapping_block),
         cmocka_unit_test(test_spawned_inside_a_wall),
         cmocka_unit_test(test_fast_jet_into_thin_wall),

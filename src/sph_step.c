@@ -203,9 +203,6 @@ sph_status sph_world_step(sph_world *w, float dt)
     w->substeps_left = w->def.max_substeps;
     sph_bodies_begin_step(w);
     uint32_t substeps = 0, dens_it = 0, div_it = 0, unconverged = 0, limited = 0;
-    /* the time the substeps took, in double: step_remaining in float lost a
-     * substep against its rounding at a dt of 1e5 s (issue 26, item 5) */
-    double done = 0.0;
     const double step_t0 = sph_seconds_now();
     /* stop when what is left is round-off of dt */
     while (w->step_remaining > 1e-6f * dt && w->substeps_left > 0) {
@@ -240,8 +237,7 @@ sph_status sph_world_step(sph_world *w, float dt)
         dens_it += info.density_iterations;
         div_it += info.divergence_iterations;
         unconverged += info.unconverged;
-        done += (double)w->substep_dt;
-        w->step_remaining = (float)((double)dt - done);
+        w->step_remaining -= w->substep_dt;
         w->substeps_left--;
         ++substeps;
     }
@@ -253,8 +249,7 @@ sph_status sph_world_step(sph_world *w, float dt)
     w->stats.density_solve_error = info.density_solve_error; /* the last substep's */
     w->stats.divergence_solve_error = info.divergence_solve_error;
     w->stats.dt_substep = w->substep_dt;
-    const int dropped = w->step_remaining > 1e-6f * dt;
-    w->stats.dt_dropped = dropped ? w->step_remaining : 0.0f;
+    w->stats.dt_dropped = w->step_remaining > 1e-6f * dt ? w->step_remaining : 0.0f;
     w->stats.substep_cap_hit = w->stats.dt_dropped > 0.0f;
     if (w->stats.substep_cap_hit) {
         /* slow motion the game should hear about: a warning the first time,
@@ -266,9 +261,8 @@ sph_status sph_world_step(sph_world *w, float dt)
         w->cap_warned = 1;
     }
     memcpy(w->stats.pass_seconds, pass_seconds, sizeof pass_seconds);
-    /* what the substeps took; all of dt when only its round-off is left */
-    w->stats.simulated_time += dropped ? done : (double)dt;
-    sph_bodies_end_step(w, (float)done);
+    w->stats.simulated_time += (double)(dt - w->stats.dt_dropped);
+    sph_bodies_end_step(w, dt - w->step_remaining);
     w->stats.body_count = w->body_live;
     w->stats.steps++;
     finish_stats(w, &info);

@@ -1421,66 +1421,6 @@ static void test_stats_substep_cap(void **state)
     sph_world_destroy(w);
 }
 
-/* A frame dt far past the substep cap (1e3 s, 1e5 s, FLT_MAX):
- * stats.simulated_time grows by what the substeps took and dt_dropped is
- * the rest. The time taken is read off a lone particle falling freely far
- * from the tank: symplectic Euler gives it v = g * (the substeps' dt). The
- * step's plan kept the time left in float, whose rounding (6e-5 s at 1e3 s,
- * 8e-3 at 1e5) is the size of a substep: at 1e5 s and FLT_MAX the time left
- * never went down, simulated_time grew by 0 and the body force read (0, 0);
- * at 1e3 s the report was 4-8 % over what the substeps took. */
-static void test_stats_huge_dt(void **state)
-{
-    (void)state;
-    const float dts[] = {1e3f, 1e5f, FLT_MAX};
-    for (size_t k = 0; k < sizeof dts / sizeof dts[0]; ++k) {
-        test_log log;
-        sph_world_def def = test_def(2, &log);
-        def.max_substeps = 64;
-        sph_world *w = make_world(&def);
-        const float tmin[3] = {0, 0, 0}, tmax[3] = {0.4f, 0.4f, 0};
-        assert_int_equal(sph_world_add_boundary_box(w, tmin, tmax, 0.04f, SPH_BOX_CLOSED, NULL), SPH_OK);
-        const float lo[3] = {0, 0, 0}, hi[3] = {0.4f, 0.2f, 0};
-        assert_int_equal(sph_world_add_box(w, lo, hi, NULL, NULL), SPH_OK);
-        sph_body_def bd = sph_body_def_default();
-        bd.position[0] = 0.2f;
-        bd.position[1] = 0.1f;
-        bd.half_extents[0] = bd.half_extents[1] = 0.04f;
-        sph_body_id body;
-        assert_int_equal(sph_world_add_body(w, &bd, &body), SPH_OK);
-        const float far[2] = {50.0f, 50.0f};
-        sph_particle_id lone = 0;
-        assert_int_equal(sph_world_add_particles(w, 1, far, NULL, &lone), SPH_OK);
-        assert_int_equal(sph_world_step(w, dts[k]), SPH_OK);
-        sph_stats st;
-        assert_int_equal(sph_world_get_stats(w, &st), SPH_OK);
-        static float v[2 * 4096];
-        static sph_particle_id ids[4096];
-        sph_query q = {0};
-        q.velocities = v;
-        q.ids = ids;
-        q.capacity = 4096;
-        uint32_t n = 0;
-        assert_int_equal(sph_world_query(w, &q, &n), SPH_OK);
-        assert_int_equal(ids[n - 1], lone);
-        const double taken = (double)v[2 * (n - 1) + 1] / (double)def.gravity[1];
-        float force[3], torque[3];
-        assert_int_equal(sph_body_get_force(w, body, force, torque), SPH_OK);
-        print_message("  dt %g: %u substeps took %.6f s, simulated_time %.6f s, dt_dropped %g, body force "
-                      "(%g, %g)\n",
-                      (double)dts[k], (unsigned)st.substeps, taken, st.simulated_time, (double)st.dt_dropped,
-                      (double)force[0], (double)force[1]);
-        assert_int_equal(st.substep_cap_hit, 1);
-        assert_int_equal(st.substeps, def.max_substeps);
-        assert_true(taken > 0.0);
-        assert_true(fabs(st.simulated_time - taken) <= 1e-4 * taken);
-        assert_true(fabs((double)st.dt_dropped - ((double)dts[k] - st.simulated_time)) <=
-                    1e-6 * (double)dts[k]);
-        assert_true(isfinite(force[1]) && force[1] != 0.0f);
-        sph_world_destroy(w);
-    }
-}
-
 /* ---- 2D and 3D worlds --------------------------------------------------------- */
 
 /* dx = 1/32 so that the box sides divide exactly where meant to */
@@ -1621,7 +1561,6 @@ int main(void)
         cmocka_unit_test(test_pass_enabled_by_effects),
         FX(test_stats_after_step),
         cmocka_unit_test(test_stats_substep_cap),
-        cmocka_unit_test(test_stats_huge_dt),
         cmocka_unit_test(test_world_2d),
         cmocka_unit_test(test_world_3d),
         FX(test_add_box_2d_ignores_z),

@@ -513,6 +513,7 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info);
 #define SPH_PBF_BUDGET_COURANT_STRETCH 4.0f
 void sph_pbf_init(sph_world *w);
 uint32_t sph_pbf_iterations(const sph_world *w);
+int sph_pbf_force_limited(const sph_world *w);
 /* This substep's dt from the largest squared speed (sets w->substep_dt and
  * the viscosity cap w->visc_scale). */
 float sph_pbf_substep_dt(sph_world *w, float vmax2);

@@ -85,6 +85,18 @@ void sph_pbf_init(sph_world *w)
     w->visc_scale = 1.0f;
 }
 
+/* Whether the force passes' accelerations limit the substep (the force
+ * limit, Monaghan 1992): surface tension, adhesion and bodies' drag are
+ * explicit forces; viscosity alone is not, as the substep caps it
+ * (visc_scale below: dt |a_visc| <= 0.5 |v_j - v_i|), so its acceleration
+ * limited dt to about 0.125 dx / |v_j - v_i|, a Courant number of 1/8 on
+ * the velocity jumps of an impact: dam2d 16k at pbf_courant 3 took 10.5
+ * substeps a frame instead of 5 (docs/notes.md). */
+int sph_pbf_force_limited(const sph_world *w)
+{
+    return w->body_live || (w->def.effects & (SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION)) != 0;
+}
+
 uint32_t sph_pbf_iterations(const sph_world *w)
 {
     return w->budget_iterations ? w->budget_iterations : w->def.pbf_iterations;
@@ -109,7 +121,7 @@ float sph_pbf_substep_dt(sph_world *w, float vmax2)
     /* the force limit sees gravity and the last substep's force passes */
     float g = sqrtf(w->def.gravity[0] * w->def.gravity[0] + w->def.gravity[1] * w->def.gravity[1] +
                     w->def.gravity[2] * w->def.gravity[2]);
-    if (w->pbf_amax > g) g = w->pbf_amax;
+    if (sph_pbf_force_limited(w) && w->pbf_amax > g) g = w->pbf_amax;
     const uint32_t fixed = planned_substeps_left(w);
     float dt;
     if (fixed && w->def.substeps) {

@@ -415,7 +415,7 @@ static void usage(FILE *f)
                "                   bodies (default viscosity); repeat to compare sets\n"
                "  --tolerance T    def.solver_density_tolerance (default 0: the library's)\n"
                "  --stiffness K    def.stiffness, WCSPH's k (default 0: the library's)\n"
-               "  --quality Q      custom, fast, balanced or accurate (default custom)\n"
+               "  --quality Q      custom, fast, balanced, accurate or realtime (default custom)\n"
                "  --substeps S     PBF: def.substeps, a fixed count a frame (default 0: adaptive)\n"
                "  --iterations I   PBF: def.pbf_iterations (default 0: the library's)\n"
                "  --courant C      PBF: def.pbf_courant (default 0: the library's)\n"
@@ -494,12 +494,12 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--budget"))
             budget = (float)atof(v);
         else if (!strcmp(a, "--quality")) {
-            static const char *qn[] = {"custom", "fast", "balanced", "accurate"};
+            static const char *qn[] = {"custom", "fast", "balanced", "accurate", "realtime"};
             quality = -1;
-            for (int q = 0; q < 4; ++q)
+            for (int q = 0; q < 5; ++q)
                 if (!strcmp(v, qn[q])) quality = q;
             if (quality < 0) {
-                fprintf(stderr, "sph_bench: --quality takes custom, fast, balanced or accurate\n");
+                fprintf(stderr, "sph_bench: --quality takes custom, fast, balanced, accurate or realtime\n");
                 return 2;
             }
         } else {

@@ -148,7 +148,12 @@ typedef enum sph_quality {
     SPH_QUALITY_CUSTOM = 0, ///< the def's own knobs (default)
     SPH_QUALITY_FAST,       ///< about half the cost; the fluid compresses a few % (k / 4)
     SPH_QUALITY_BALANCED,   ///< the defaults of sph_world_def_default()
-    SPH_QUALITY_ACCURATE    ///< the lowest error the study found, at a few times the cost
+    SPH_QUALITY_ACCURATE,   ///< the lowest error the study found, at a few times the cost
+    /// The frame solver (SPH_SOLVER_PBF, its default iterations and Courant
+    /// number): 5-9x less wall time a 1/60 s frame than BALANCED on the dam
+    /// breaks of docs/bench_frames.md, at a mean compression of about 1 %;
+    /// pick the SIMD backend with it
+    SPH_QUALITY_REALTIME
 } sph_quality;
 
 /// How pressure is computed (docs/solvers.md).

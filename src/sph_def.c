@@ -101,6 +101,11 @@ static const quality_knobs quality_table[] = {
     /* ACCURATE: a wider support (about 28 neighbours in 2D, 113 in 3D) */
     [SPH_QUALITY_ACCURATE] = {SPH_KERNEL_WENDLAND_C2, 3.0f, SPH_EOS_LINEAR, 1000.0f, 31.6f, 0.4f,
                               SPH_SOLVER_WCSPH, 0.001f, 0.001f, 0u},
+    /* REALTIME: the frame solver at its defaults (docs/bench_frames.md: dam2d
+     * 16k on SIMD, 2 threads, about 1 % mean compression, the surface within
+     * 2 % of the ideal depth after 5 s) */
+    [SPH_QUALITY_REALTIME] = {SPH_KERNEL_WENDLAND_C2, 2.1f, SPH_EOS_LINEAR, 1000.0f, 31.6f, 0.4f,
+                              SPH_SOLVER_PBF, 0.001f, 0.001f, 0u},
 };
 
 static void quality_write(sph_world_def *d, sph_quality q)
@@ -125,7 +130,7 @@ static void quality_write(sph_world_def *d, sph_quality q)
 sph_world_def sph_world_def_quality(sph_quality quality)
 {
     sph_world_def d = sph_world_def_default();
-    if (quality > SPH_QUALITY_CUSTOM && quality <= SPH_QUALITY_ACCURATE) quality_write(&d, quality);
+    if (quality > SPH_QUALITY_CUSTOM && quality <= SPH_QUALITY_REALTIME) quality_write(&d, quality);
     return d;
 }
 
@@ -134,9 +139,9 @@ sph_status sph_def_resolve_quality(const sph_world_def *in, sph_world_def *out, 
     static const char *fn = "sph_world_create";
     *out = *in;
     if (in->quality == SPH_QUALITY_CUSTOM) return SPH_OK;
-    if ((unsigned)in->quality > SPH_QUALITY_ACCURATE)
+    if ((unsigned)in->quality > SPH_QUALITY_REALTIME)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown quality %d", (int)in->quality);
-    static const char *names[] = {"custom", "fast", "balanced", "accurate"};
+    static const char *names[] = {"custom", "fast", "balanced", "accurate", "realtime"};
     const sph_world_def dflt = sph_world_def_default();
     quality_write(out, in->quality);
     /* the caller changed a knob the preset owns: say that it is overridden */

@@ -398,7 +398,7 @@ static void test_quality_presets(void **state)
     assert_true(sph_world_def_quality((sph_quality)77).solver == dflt.solver); /* unknown: the default */
 
     test_log log;
-    for (int q = SPH_QUALITY_FAST; q <= SPH_QUALITY_ACCURATE; ++q) {
+    for (int q = SPH_QUALITY_FAST; q <= SPH_QUALITY_REALTIME; ++q) {
         sph_world_def def = test_def(2, &log);
         def.backend = SPH_BACKEND_SCALAR;
         def.quality = (sph_quality)q;
@@ -412,7 +412,8 @@ static void test_quality_presets(void **state)
         sph_world_get_stats(w, &st);
         const sph_world_def want = sph_world_def_quality((sph_quality)q);
         assert_int_equal(st.density_iterations > 0,
-                         want.solver == SPH_SOLVER_DFSPH); /* the preset's solver runs */
+                         want.solver != SPH_SOLVER_WCSPH); /* the preset's solver runs */
+        assert_int_equal(want.solver == SPH_SOLVER_PBF, q == SPH_QUALITY_REALTIME);
         assert_float_equal(sph_world_smoothing_radius(w), want.smoothing_ratio * def.particle_spacing, 1e-7f);
         sph_world_destroy(w);
     }
@@ -426,7 +427,7 @@ static void test_quality_presets(void **state)
     assert_int_equal(log.last_level, SPH_LOG_WARN);
     assert_non_null(strstr(log.last, "cfl_factor"));
     sph_world_destroy(w);
-    def.quality = (sph_quality)4;
+    def.quality = (sph_quality)(SPH_QUALITY_REALTIME + 1);
     expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
     def.quality = (sph_quality)-1;
     expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);

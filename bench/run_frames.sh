@@ -37,6 +37,12 @@ for sn in $scenes; do
     run --scene "$sc" --n "$n" --solver pbf --backend simd --threads 1,2 --frames "$f"
     [ "$pbf_only" = 1 ] || run --scene "$sc" --n "$n" --solver wcsph,dfsph --backend simd --threads 2 --frames "$s"
 done
+# the frame budget (def.frame_budget_ms) at 8 and 4 ms: BUDGETS "scene:n ..."
+for sn in ${BUDGETS:-dam2d:16384 dam2d:65536}; do
+    for ms in 8 4; do
+        run --scene "${sn%%:*}" --n "${sn#*:}" --solver pbf --backend simd --threads 2 --frames "${BUDGET_FRAMES:-120}" --budget "$ms"
+    done
+done
 {
     echo "# Frame table"
     echo
@@ -44,21 +50,28 @@ done
     echo "Each row is one world stepping 1/60 s frames with the substeps its solver takes"
     echo "(no cap); the runs of one command alternate frame by frame in one process."
     echo "ms/frame: wall time of one sph_world_step(w, 1/60) (median, p95, max over the frames);"
-    echo "density error: the worst particle's compression per frame, median over frames and worst;"
-    echo "depth: twice the particles' mean height at the end against the tank's floor area"
-    echo "(settled only after a few seconds: compare it on the 300-frame rows); lost: removed or"
+    echo "density error: the worst particle's compression per frame, median over frames and worst,"
+    echo "and the mean compression the solve left (PBF, DFSPH), median over frames;"
+    echo "depth: the mean height of the surface at the end against the tank's floor area (in"
+    echo "columns 4 spacings wide, the top of the particles reaching up from the floor without a"
+    echo "gap of 3 spacings), and in brackets twice the particles' mean height, which a sloshing"
+    echo "surface reads as extra depth (settled only after a few seconds: compare them on the"
+    echo "300-frame rows); budget: def.frame_budget_ms (-: none); lost: removed or"
     echo "outside the tank. LiquidFun's frame on dam2d 16k on this machine class, for reference:"
     echo "9-17 ms at 1 particle iteration (settled depth -85 %), 13-25 ms at 3 (-52 to -79 %);"
     echo "at 64k 29-36 ms (1 iteration)."
     echo
-    echo "| scene | n | solver | backend | threads | frames | ms/frame median | p95 | max | substeps/frame | iterations/substep | density error median / worst | depth error | lost |"
-    echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    echo "| scene | n | solver | backend | threads | budget | frames | ms/frame median | p95 | max | substeps/frame | iterations/substep | density error median / worst / mean | depth error (2 x mean height) | lost |"
+    echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     sed -e 's/[{}"]//g' "$json" | awk -F, '{
         for (i = 1; i <= NF; ++i) { split($i, kv, ":"); v[kv[1]] = kv[2] }
-        printf "| %s | %s | %s | %s | %s | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f %% / %.2f %% | %+.1f %% | %s |\n",
-            v["scene"], v["n"], v["solver"], v["backend"], v["threads"], v["frames"], v["ms_per_frame_median"],
+        b = "-"; if (v["budget_ms"] + 0 > 0) b = v["budget_ms"] " ms"
+        printf "| %s | %s | %s | %s | %s | %s | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f %% / %.2f %% / %.2f %% | %+.1f %% (%+.1f %%) | %s |\n",
+            v["scene"], v["n"], v["solver"], v["backend"], v["threads"], b,
+            v["frames"], v["ms_per_frame_median"],
             v["ms_per_frame_p95"], v["ms_per_frame_max"], v["substeps_per_frame"], v["iterations_per_substep"],
-            100 * v["median_frame_density_error"], 100 * v["max_density_error"], 100 * v["settled_depth_error"], v["lost"]
+            100 * v["median_frame_density_error"], 100 * v["max_density_error"], 100 * v["median_frame_mean_density_error"],
+            100 * v["settled_depth_error"], 100 * v["mean_height_depth_error"], v["lost"]
     }'
     echo
     echo "Commands:"

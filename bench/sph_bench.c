@@ -293,6 +293,9 @@ static double surface_depth(const float *x, uint32_t n, int dim, double dx, doub
 
 /* --frames: each world steps frames of 1/60 s with its own substeps,
  * alternating frame by frame; median wall seconds per simulated second. */
+/* --budget, for the JSON lines (0: none) */
+static float budget_printed;
+
 static int run_realtime(const scene *sc, sph_world **w, const char **be_name, const sph_solver *sol,
                         const int *thr, const uint32_t *count, int nb, int frames, int json)
 {
@@ -368,11 +371,11 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
                 "\"wall_s_per_sim_s\":%.4f,\"max_density_error\":%.5f,\"median_frame_density_error\":%.5f,"
                 "\"median_frame_mean_density_error\":%.5f,"
                 "\"settled_depth\":%.4f,\"ideal_depth\":%.4f,\"settled_depth_error\":%.4f,"
-                "\"mean_height_depth_error\":%.4f,\"lost\":%llu}\n",
+                "\"mean_height_depth_error\":%.4f,\"budget_ms\":%g,\"lost\":%llu}\n",
                 sc->name, sc->dim, (unsigned)count[b], be_name[b], solver_name(sol[b]), thr[b], frames,
                 ms_med, ms_p95, ms_max, (double)substeps[b] / frames, (double)iters[b] / (double)substeps[b],
                 1.0 / med[b], med[b], (double)max_err[b], med_err[b], med_mean_err[b], surface, ideal,
-                surface / ideal - 1.0, depth / ideal - 1.0, (unsigned long long)lost);
+                surface / ideal - 1.0, depth / ideal - 1.0, (double)budget_printed, (unsigned long long)lost);
         else
             printf("%-7s %-7s %-5s T%d n %7u  %8.2f ms a 1/60 s frame (median of %d; p95 %.2f, max %.2f)  "
                    "%6.1f substeps/frame  %5.1f iterations/substep  density error %.2f%% worst, %.2f%% "
@@ -606,6 +609,7 @@ int main(int argc, char **argv)
             }
         }
     }
+    budget_printed = budget;
     if (frames > 0) return run_realtime(sc, w, be_name, sol, thr, count, nb, frames, json);
     double *t[MAX_BACKENDS], pass[MAX_BACKENDS][SPH_PASS_COUNT];
     double kern[MAX_BACKENDS][SPH_MAX_DEVICE_KERNELS];

@@ -32,6 +32,7 @@ SPH_SOURCES = \
 # The OpenCL backend (make OPENCL=0 / CMake SPH_OPENCL=OFF leaves these out).
 SPH_OPENCL_SOURCES = \
 	src/sph_opencl.c \
+	src/sph_opencl_pbf.c \
 	src/sph_opencl_program.c
 
 # OpenCL C kernels, in program order; cl/embed.sh turns src/sph_formulas.h and
@@ -47,6 +48,7 @@ SPH_CL_SOURCES = \
 	cl/sph_adhesion.cl \
 	cl/sph_bodies.cl \
 	cl/sph_dfsph.cl \
+	cl/sph_pbf.cl \
 	cl/sph_integrate.cl \
 	cl/sph_reduce.cl \
 	cl/sph_debug.cl
@@ -76,6 +78,7 @@ SPH_TESTS = \
 	test_surface_tension \
 	test_pareto \
 	test_opencl \
+	test_opencl_pbf \
 	test_simd \
 	test_bodies \
 	test_periodic \

@@ -1,6 +1,6 @@
 /* Density by summation, fluid and boundary (Akinci et al. 2012, eq. 4):
  * rho_i = sum_j m W_ij + sum_b psi_b W_ib, then p_i from the EOS
- * (sph_eos_pressure in src/sph_formulas.h; not with SPH_DFSPH, whose p is
+ * (sph_eos_pressure in src/sph_formulas.h; not with SPH_DFSPH or SPH_PBF, whose p is
  * the solver's, as sph_pass_density). Also counts fluid neighbours
  * (self excluded) for the stats. Same loop order as sph_pass_density.
  * It lists the neighbours it found (up to SPH_NLIST_K fluid, SPH_BLIST_K
@@ -280,7 +280,7 @@ __kernel void density(__global const float *x, uint n, __constant const float *p
                    SPH_BLIST_K, rho, bnbrs);
     bnbr_out[i] = bnbrs;
     rho_out[i] = rho;
-#ifndef SPH_DFSPH
+#if !defined(SPH_DFSPH) && !defined(SPH_PBF)
     const float p = sph_eos_pressure(SPH_EOS, rho, prm[P_RHO0], prm[P_STIFF], SPH_PBACK, SPH_CLAMP);
     p_out[i] = p;
     /* the pressure kernel's per-neighbour factors, once per particle instead
@@ -288,7 +288,7 @@ __kernel void density(__global const float *x, uint n, __constant const float *p
     pterm_out[i] = p / (rho * rho);
     mr_out[i] = m / rho;
 #else
-    (void)p_out; /* DFSPH: p is the solver's, kept between substeps (the warm start) */
+    (void)p_out; /* DFSPH and PBF: p is the solver's, kept between substeps (the warm start) */
     (void)pterm_out;
     (void)mr_out;
 #endif

@@ -7,8 +7,9 @@
  * cl/sph_viscosity.cl (SPH_VISCOSITY_PAIR), in its own accumulator added
  * last, so the result is bitwise that of the two scalar passes while the
  * neighbours are searched once instead of twice (the search dominates).
- * Not in a DFSPH world's program (its solver is cl/sph_dfsph.cl). */
-#ifndef SPH_DFSPH
+ * Not in a DFSPH or PBF world's program (their solvers are cl/sph_dfsph.cl
+ * and cl/sph_pbf.cl). */
+#if !defined(SPH_DFSPH) && !defined(SPH_PBF)
 
 #ifdef SPH_VISCOSITY
 /* sph_kernel_visc_lap on 8 distances, given their grad factors g. */
@@ -144,4 +145,4 @@ __kernel void pressure(__global const float *x, uint n, __constant const float *
 #endif
 }
 
-#endif /* !SPH_DFSPH */
+#endif /* !SPH_DFSPH && !SPH_PBF */

@@ -233,6 +233,10 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
     if (w->grid.periodic) /* a body's samples, pose and torque would all need the minimum image */
         return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
                         "rigid bodies are not supported in a world with periodic axes (def.periodic)");
+    if (w->backend == SPH_BACKEND_OPENCL && w->def.solver == SPH_SOLVER_PBF) /* src/sph_opencl_pbf.c */
+        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn,
+                        "rigid bodies have no OpenCL coupling under SPH_SOLVER_PBF yet (the scalar and simd "
+                        "backends have it)");
     const size_t d = sph_dim(w);
     sph_status st;
     if ((st = check_vec(w, def->position, 3, fn, "position")) != SPH_OK ||

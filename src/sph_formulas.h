@@ -334,6 +334,8 @@ SPH_FN float sph_body_drag_factor(float mu, float friction, float rho_i, float p
 #define SPH_DFSPH_MAX_CORRECTION 0.05f
 /* SPH_SOLVER_PBF: most one constraint iteration moves a particle, in spacings (src/sph_pbf.c) */
 #define SPH_PBF_MAX_CORRECTION 0.5f
+/* lambda_i + lambda_b over a boundary sample, lambda_b = lambda_i (src/sph_pbf.c) */
+#define SPH_PBF_BMIRROR 2.0f
 #define SPH_DFSPH_MAX_CORRECTION_SHARE 0.02f
 /* share of the last substep's pressure the density solve starts from */
 #define SPH_DFSPH_WARM_START 0.5f

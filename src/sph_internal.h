@@ -501,8 +501,6 @@ void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info);
 void sph_pass_density_solve(sph_world *w, sph_substep_info *info);
 
 /* sph_pbf.c: the PBF solver's reference passes (Macklin & Mueller 2013) */
-/* lambda_i + lambda_b over a boundary sample, lambda_b = lambda_i (sph_pbf.c) */
-#define SPH_PBF_BMIRROR 2.0f
 void sph_pbf_init(sph_world *w);
 uint32_t sph_pbf_iterations(const sph_world *w);
 /* This substep's dt from the largest squared speed (sets w->substep_dt and

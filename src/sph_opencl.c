@@ -43,49 +43,45 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* Kernels, and the timed commands of a step (kernels plus fills/copies). */
-enum {
-    K_HASH,
-    K_SCAN_CHUNKS,
-    K_SCAN_SUMS,
-    K_SCAN_APPLY,
-    K_SCATTER,
-    K_BUCKET_SORT,
-    K_REORDER,
-    K_DENSITY,
-    K_PRESSURE, /* with SPH_EFFECT_VISCOSITY, the viscosity sum too */
-    K_NORMALS,  /* the effect kernels: only in the program while their effect is on */
-    K_SURFACE_TENSION,
-    K_ADHESION,
-    K_BODY_DRAG, /* with SPH_EFFECT_VISCOSITY */
-    K_BODY_REACTION,
-    K_DFSPH_FACTOR, /* the DFSPH kernels (cl/sph_dfsph.cl): only in a DFSPH world's program */
-    K_DFSPH_SOURCES,
-    K_DFSPH_DV,
-    K_DFSPH_WARM,
-    K_DFSPH_ADVECT,
-    K_DFSPH_SUM,
-    K_DFSPH_BODY_REACTION, /* with bodies: the solves' reaction, and the advection's collisions */
-    K_DFSPH_INTEGRATE,
-    K_DFSPH_REORDER_P,
-    K_REDUCE_PRE,
-    K_INTEGRATE,
-    K_REDUCE_POST,
-    K_COMPACT,
-    K_DEBUG,
-    K_COUNT,
-    T_FILL = K_COUNT,
-    T_COPY,
-    T_COUNT
-};
-
-static const char *const timer_names[T_COUNT] = {
-    "hash_count",          "scan_chunks",       "scan_sums",       "scan_apply",    "scatter",
-    "bucket_sort",         "reorder",           "density",         "pressure",      "normals",
-    "surface_tension",     "adhesion",          "body_drag",       "body_reaction", "dfsph_factor",
-    "dfsph_sources",       "dfsph_pressure_dv", "dfsph_warm",      "dfsph_advect",  "dfsph_sum",
-    "dfsph_body_reaction", "dfsph_integrate",   "dfsph_reorder_p", "reduce_pre",    "integrate",
-    "reduce_post",         "compact",           "debug_neighbors", "fill",          "copy"};
+static const char *const timer_names[T_COUNT] = {"hash_count",
+                                                 "scan_chunks",
+                                                 "scan_sums",
+                                                 "scan_apply",
+                                                 "scatter",
+                                                 "bucket_sort",
+                                                 "reorder",
+                                                 "density",
+                                                 "pressure",
+                                                 "normals",
+                                                 "surface_tension",
+                                                 "adhesion",
+                                                 "body_drag",
+                                                 "body_reaction",
+                                                 "dfsph_factor",
+                                                 "dfsph_sources",
+                                                 "dfsph_pressure_dv",
+                                                 "dfsph_warm",
+                                                 "dfsph_advect",
+                                                 "dfsph_sum",
+                                                 "dfsph_body_reaction",
+                                                 "dfsph_integrate",
+                                                 "dfsph_reorder_p",
+                                                 "pbf_predict",
+                                                 "pbf_reorder_p",
+                                                 "pbf_begin",
+                                                 "pbf_lambda",
+                                                 "pbf_correct",
+                                                 "pbf_finish",
+                                                 "pbf_viscosity",
+                                                 "pbf_apply",
+                                                 "pbf_error",
+                                                 "reduce_pre",
+                                                 "integrate",
+                                                 "reduce_post",
+                                                 "compact",
+                                                 "debug_neighbors",
+                                                 "fill",
+                                                 "copy"};
 
 /* Whether kernel kid is in the program the world's effects build: the
  * effect kernels are compiled only with their -D option. The body kernels
@@ -97,83 +93,14 @@ static int kernel_built(const sph_world *w, int kid)
 {
     /* the solver's kernels: a DFSPH world's program has its own, not WCSPH's pressure */
     if (kid >= K_DFSPH_FACTOR && kid <= K_DFSPH_REORDER_P) return w->def.solver == SPH_SOLVER_DFSPH;
-    if (kid == K_PRESSURE) return w->def.solver != SPH_SOLVER_DFSPH;
+    if (kid >= K_PBF_PREDICT && kid <= K_PBF_ERROR) return w->def.solver == SPH_SOLVER_PBF;
+    if (kid == K_PRESSURE) return w->def.solver == SPH_SOLVER_WCSPH;
     if (kid == K_BODY_DRAG) return (w->def.effects & SPH_EFFECT_VISCOSITY) != 0;
     if (kid == K_NORMALS || kid == K_SURFACE_TENSION)
         return (w->def.effects & SPH_EFFECT_SURFACE_TENSION) != 0;
     if (kid == K_ADHESION) return (w->def.effects & SPH_EFFECT_ADHESION) != 0;
     return 1;
 }
-
-#define SCAN_GROUPS 1024u /* work-items of the scan; chunk = len / this */
-#define REDUCE_GROUPS 64u /* work-groups of the reductions */
-#define REDUCE_WORDS 5u   /* words each group writes (cl/sph_reduce.cl, SPH_REDUCE_WORDS) */
-#define PENDING_MAX 64
-
-typedef struct pending_event {
-    cl_event ev;
-    int timer, pass;
-} pending_event;
-
-typedef struct cl_state {
-    cl_device_id dev;
-    cl_context ctx;
-    cl_command_queue q;
-    cl_program prog;
-    cl_kernel k[K_COUNT];
-    int profiling, failed;
-    cl_mem params;
-    cl_mem x, v, a, rho, p, id;   /* live, sorted by cell */
-    cl_mem x2, v2, rho2, p2, id2; /* second buffers, swapped in by sort and compaction */
-    cl_mem xsoa, csoa;            /* the sort's copies of x and cell, axis by axis (planes of soa_stride) */
-    cl_uint soa_stride;
-    cl_mem cell, cell2, bucket, rank, perm, nbr, keep, start, sums, partial;
-    cl_mem capped; /* per particle: 0, or the neighbour cap bit (1; 2: and left i out of its own cell) */
-    cl_mem bnbr, nlist, blist; /* neighbour lists from density for pressure */
-    cl_mem pterm, mr;          /* p / rho^2 and m / rho from density, for pressure */
-    cl_mem clamped;            /* integrate: how many speeds the guard clamped */
-    uint32_t nlist_k, blist_k;
-    cl_mem bx, bpsi, bcell, bstart;
-    cl_mem normals; /* cap * dim, only while SPH_EFFECT_SURFACE_TENSION is on */
-    cl_mem bbeta;   /* bcap adhesion factors (sorted as bx), only while SPH_EFFECT_ADHESION is on */
-    /* bodies: per sample (sorted as bx) velocity and owner slot (-1 static),
-     * the bodies' friction by slot, the sorted indices of the body samples
-     * and one force vector per listed sample */
-    cl_mem bv, bowner, bfriction, bsamples, bforce;
-    uint32_t *sample_host;        /* bscap: the list uploaded to bsamples */
-    float *friction_host;         /* body_cap */
-    float *force_host;            /* bscap * dim */
-    uint32_t nlisted;             /* body samples in the list */
-    cl_mem sx, sv, srho, sp, sid; /* rollback copy */
-    uint32_t table, btable;       /* hash buckets (power of two) */
-    size_t local;                 /* reduction work-group size */
-    size_t kwg[K_COUNT];          /* CL_KERNEL_WORK_GROUP_SIZE of each kernel (0: unknown) */
-    uint32_t *partial_host;       /* REDUCE_GROUPS * REDUCE_WORDS */
-    unsigned host_valid;          /* SPH_FIELD_* the host arrays hold */
-    int ids_stale;                /* device ids reordered or removed since the last sync */
-    uint32_t rank_n;              /* entries in the host rank arrays */
-    unsigned save_host_valid;
-    int save_ids_stale;
-    uint32_t save_rank_n, save_n;
-    float post_vmax2;
-    double post_v2sum;
-    pending_event pending[PENDING_MAX];
-    int npending;
-    double timer_s[T_COUNT], pass_s[SPH_PASS_COUNT];
-    /* SPH_SOLVER_DFSPH scratch (cap floats each, only in a DFSPH world), as
-     * w->dfsph_*: factor, source, k, the density solve's sum and its next
-     * value; and the mean-error sum (one double, or float without fp64) */
-    cl_mem dfactor, dsrc, dk, dksum, dknext, dsum;
-    /* with bodies: each listed sample's reaction summed over the solves
-     * (bscap * dim floats), and the advection's collision records (drec_cap
-     * of 6 words: particle, its collision number, sample, force) and their
-     * count; drec_host is the host's copy, sorted before booking */
-    cl_mem dbforce, drec, dreccount;
-    uint32_t drec_cap;
-    uint32_t *drec_host;
-    /* the device has doubles: dfsph_sum accumulates in double (-DSPH_DFSPH_FP64) */
-    int fp64;
-} cl_state;
 
 static cl_state *state_of(const sph_world *w) { return (cl_state *)w->backend_state; }
 
@@ -294,9 +221,6 @@ static sph_status cl_probe(const sph_world_def *def, const sph_logger *lg)
     if (def->wall_friction > 0.0f)
         return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
                         "wall_friction > 0 has no OpenCL kernel yet (the scalar and simd backends have it)");
-    if (def->solver == SPH_SOLVER_PBF)
-        return sph_fail(lg, SPH_ERR_BACKEND_UNAVAILABLE, "sph_world_create",
-                        "SPH_SOLVER_PBF has no OpenCL kernels yet (the scalar and simd backends have it)");
     return pick_device(def, lg, 1, &dev);
 }
 
@@ -420,10 +344,8 @@ static void read_buf(const sph_world *w, cl_state *st, cl_mem m, void *dst, size
 
 /* Kernel arguments, in order: set_args(w, st, kernel, "mmuf", ...) with
  * m = cl_mem, u = uint32, f = float, l = local bytes (size_t). */
-static void set_args(const sph_world *w, cl_state *st, int kid, const char *types, ...)
+static void set_args_v(const sph_world *w, cl_state *st, int kid, const char *types, va_list ap)
 {
-    va_list ap;
-    va_start(ap, types);
     for (cl_uint i = 0; types[i] && !st->failed; ++i) {
         cl_int err = CL_SUCCESS;
         if (types[i] == 'm') {
@@ -446,6 +368,13 @@ static void set_args(const sph_world *w, cl_state *st, int kid, const char *type
             fail_call(w, st, what, err);
         }
     }
+}
+
+static void set_args(const sph_world *w, cl_state *st, int kid, const char *types, ...)
+{
+    va_list ap;
+    va_start(ap, types);
+    set_args_v(w, st, kid, types, ap);
     va_end(ap);
 }
 
@@ -468,6 +397,33 @@ static void scan(const sph_world *w, cl_state *st, cl_mem buf, uint32_t len, int
     set_args(w, st, K_SCAN_APPLY, "muum", buf, len, chunk, st->sums);
     run(w, st, K_SCAN_APPLY, pass, groups, 0);
 }
+
+/* The helpers under the names src/sph_opencl_pbf.c calls them by. */
+void sph_cl_set_args(const sph_world *w, cl_state *st, int kid, const char *types, ...)
+{
+    va_list ap;
+    va_start(ap, types);
+    set_args_v(w, st, kid, types, ap);
+    va_end(ap);
+}
+void sph_cl_run(const sph_world *w, cl_state *st, int kid, int pass, size_t global, size_t local)
+{
+    run(w, st, kid, pass, global, local);
+}
+void sph_cl_fill_zero(const sph_world *w, cl_state *st, cl_mem m, size_t bytes, int pass)
+{
+    fill_zero(w, st, m, bytes, pass);
+}
+void sph_cl_copy(const sph_world *w, cl_state *st, cl_mem src, cl_mem dst, size_t bytes, int pass)
+{
+    copy_buf(w, st, src, dst, bytes, pass);
+}
+void sph_cl_read(const sph_world *w, cl_state *st, cl_mem m, void *dst, size_t bytes, cl_bool blocking)
+{
+    read_buf(w, st, m, dst, bytes, blocking);
+}
+cl_mem sph_cl_make_buffer(sph_world *w, cl_state *st, size_t bytes) { return make_buffer(w, st, bytes); }
+void sph_cl_harvest(cl_state *st) { harvest(st); }
 
 /* ---- the passes ---------------------------------------------------------- */
 
@@ -493,9 +449,11 @@ static void cl_pass_sort(sph_world *w, sph_substep_info *info)
     swap_mem(&st->x, &st->x2);
     swap_mem(&st->v, &st->v2);
     swap_mem(&st->id, &st->id2);
-    if (st->k[K_DFSPH_REORDER_P]) { /* DFSPH: p is the next warm start, so it moves with its particle */
-        set_args(w, st, K_DFSPH_REORDER_P, "mumm", st->perm, n, st->p, st->p2);
-        run(w, st, K_DFSPH_REORDER_P, P, n, 0);
+    /* DFSPH and PBF: p is the next warm start, so it moves with its particle */
+    const int reorder_p = st->k[K_DFSPH_REORDER_P] ? K_DFSPH_REORDER_P : K_PBF_REORDER_P;
+    if (st->k[reorder_p]) {
+        set_args(w, st, reorder_p, "mumm", st->perm, n, st->p, st->p2);
+        run(w, st, reorder_p, P, n, 0);
         swap_mem(&st->p, &st->p2);
     }
     st->host_valid = 0;
@@ -532,6 +490,7 @@ static size_t group_for(const cl_state *st, int kid)
     while (g > 1 && st->kwg[kid] && g > st->kwg[kid]) g /= 2;
     return g;
 }
+size_t sph_cl_group_for(const cl_state *st, int kid) { return group_for(st, kid); }
 
 /* Surface tension (cl/sph_surface_tension.cl): the normals after density,
  * then cohesion and curvature added to a after pressure and viscosity, as
@@ -568,11 +527,11 @@ static void cl_pass_adhesion(sph_world *w, sph_substep_info *info)
 }
 
 /* The viscosity sum runs inside the pressure kernel (cl/sph_pressure.cl):
- * one neighbour search for both forces. Its time is in the pressure pass. */
+ * one neighbour search for both forces. Its time is in the pressure pass.
+ * PBF has no pressure pass: its own kernel, after the solve. */
 static void cl_pass_viscosity(sph_world *w, sph_substep_info *info)
 {
-    (void)w;
-    (void)info;
+    if (w->def.solver == SPH_SOLVER_PBF) sph_cl_pbf_viscosity(w, info);
 }
 
 /* Body forces (cl/sph_bodies.cl): the drag on the fluid added to a, and
@@ -629,6 +588,13 @@ static int reduce(const sph_world *w, cl_state *st, int kid, int pass)
  * into info, the largest |v|^2 and |a|^2 out. 0 after a failure
  * (info->nonfinite set). */
 static int reduce_limits(sph_world *w, cl_state *st, sph_substep_info *info, int pass, float *out_v2,
+                         float *out_a2);
+int sph_cl_reduce_limits(sph_world *w, cl_state *st, sph_substep_info *info, int pass, float *out_v2,
+                         float *out_a2)
+{
+    return reduce_limits(w, st, info, pass, out_v2, out_a2);
+}
+static int reduce_limits(sph_world *w, cl_state *st, sph_substep_info *info, int pass, float *out_v2,
                          float *out_a2)
 {
     const uint32_t n = w->n;
@@ -670,7 +636,6 @@ static void dfsph_integrate_bodies(sph_world *w, cl_state *st, float dt);
 static void advance(sph_world *w, cl_state *st, sph_substep_info *info, float dt, int pass)
 {
     const uint32_t n = w->n;
-    const size_t L = st->local;
     if (pass == SPH_PASS_DENSITY_SOLVE && w->body_live > 0)
         dfsph_integrate_bodies(w, st, dt); /* DFSPH with bodies: the step plus the collisions' booking */
     else {
@@ -682,6 +647,13 @@ static void advance(sph_world *w, cl_state *st, sph_substep_info *info, float dt
     cl_uint clamped = 0u;
     read_buf(w, st, st->clamped, &clamped, sizeof clamped, CL_TRUE);
     info->speed_clamped += clamped;
+    sph_cl_finish_advance(w, st, info, pass);
+}
+
+void sph_cl_finish_advance(sph_world *w, cl_state *st, sph_substep_info *info, int pass)
+{
+    const uint32_t n = w->n;
+    const size_t L = st->local;
     set_args(w, st, K_REDUCE_POST, "mmmulllm", st->x, st->v, st->keep, n, 3 * L * sizeof(cl_float),
              L * sizeof(cl_float), L * sizeof(cl_uint), st->partial);
     if (!reduce(w, st, K_REDUCE_POST, pass)) {
@@ -1124,7 +1096,8 @@ static void cl_destroy(sph_world *w)
         &st->srho,    &st->sp,        &st->sid,   &st->bnbr,   &st->nlist,     &st->blist,    &st->clamped,
         &st->normals, &st->bbeta,     &st->bv,    &st->bowner, &st->bfriction, &st->bsamples, &st->bforce,
         &st->dfactor, &st->dsrc,      &st->dk,    &st->dksum,  &st->dknext,    &st->dsum,     &st->dbforce,
-        &st->drec,    &st->dreccount, &st->pterm, &st->mr,     &st->xsoa,      &st->csoa,     &st->capped};
+        &st->drec,    &st->dreccount, &st->pterm, &st->mr,     &st->xsoa,      &st->csoa,     &st->capped,
+        &st->px0,     &st->plambda,   &st->pdl,   &st->pnear,  &st->pcount,    &st->perr};
     for (size_t i = 0; i < sizeof mems / sizeof mems[0]; ++i) release_mem(mems[i]);
     for (int i = 0; i < K_COUNT; ++i)
         if (st->k[i]) {
@@ -1207,7 +1180,7 @@ static void build_options(const sph_world *w, const cl_state *st, cl_device_id d
         snprintf(pback, sizeof pback, " -DSPH_PBACK=%af", (double)w->def.background_pressure);
     snprintf(out, size,
              "-cl-std=CL1.2 -DSPH_DIM=%d -DSPH_KERNEL=%d -DSPH_EOS=%d -DSPH_CLAMP=%d -DSPH_NLIST_K=%u "
-             "-DSPH_BLIST_K=%u -DSPH_CELL_CAP=%uu%s%s%s%s%s%s%s%s%s",
+             "-DSPH_BLIST_K=%u -DSPH_CELL_CAP=%uu%s%s%s%s%s%s%s%s%s%s",
              w->dim, (int)w->def.kernel, (int)w->def.eos, w->def.clamp_negative_pressure ? 1 : 0,
              (unsigned)st->nlist_k, (unsigned)st->blist_k, (unsigned)w->grid.cell_cap,
              (w->def.effects & SPH_EFFECT_VISCOSITY) ? " -DSPH_VISCOSITY=1" : "",
@@ -1216,6 +1189,7 @@ static void build_options(const sph_world *w, const cl_state *st, cl_device_id d
              !dfsph     ? ""
              : st->fp64 ? " -DSPH_DFSPH=1 -DSPH_DFSPH_FP64=1"
                         : " -DSPH_DFSPH=1",
+             w->def.solver == SPH_SOLVER_PBF ? " -DSPH_PBF=1" : "",
              (fp & CL_FP_CORRECTLY_ROUNDED_DIVIDE_SQRT) ? " -cl-fp32-correctly-rounded-divide-sqrt" : "",
              w->def.opencl_build_options ? " " : "",
              w->def.opencl_build_options ? w->def.opencl_build_options : "");
@@ -1419,6 +1393,7 @@ static sph_status cl_create(sph_world *w)
             if (!st->drec_host) st->failed = 1;
         }
     }
+    if (w->def.solver == SPH_SOLVER_PBF && sph_cl_pbf_buffers(w, st) != SPH_OK) st->failed = 1;
     if (st->failed) {
         cl_destroy(w);
         return SPH_ERR_OUT_OF_MEMORY; /* CL_MEM_OBJECT_ALLOCATION_FAILURE and the like, logged */
@@ -1493,7 +1468,10 @@ const sph_backend_impl sph_backend_opencl_impl = {
                [SPH_PASS_INTEGRATE] = cl_pass_integrate,
                [SPH_PASS_DFSPH_FACTOR] = cl_pass_dfsph_factor,
                [SPH_PASS_DIVERGENCE_SOLVE] = cl_pass_divergence_solve,
-               [SPH_PASS_DENSITY_SOLVE] = cl_pass_density_solve},
+               [SPH_PASS_DENSITY_SOLVE] = cl_pass_density_solve,
+               [SPH_PASS_PBF_PREDICT] = sph_cl_pbf_predict,
+               [SPH_PASS_PBF_SOLVE] = sph_cl_pbf_solve,
+               [SPH_PASS_PBF_APPLY] = sph_cl_pbf_apply},
     .save_state = cl_save_state,
     .restore_state = cl_restore_state,
     .finish_step = cl_finish_step,

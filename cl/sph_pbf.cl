@@ -1,0 +1,420 @@
+/* Position Based Fluids (Macklin & Mueller 2013, "Position Based Fluids",
+ * ACM TOG 32(4)) on the device, as the scalar passes of src/sph_pbf.c
+ * (its header comment has the constraint, the boundary term and the
+ * additions to the paper), step for step and op for op, so the two paths
+ * round alike. Only in the program of a world with SPH_SOLVER_PBF
+ * (-DSPH_PBF).
+ *
+ * Per substep src/sph_opencl_pbf.c runs: pbf_predict (v += dt g, the speed
+ * guard, p* = x + dt v with the displacement limit and the wall walk), the
+ * shared sort (pbf_reorder_p carries the warm start p with its particle)
+ * and density kernels at p*, then the solve: pbf_begin (x0 = p*, the warm
+ * multipliers), pbf_correct with them, and per Jacobi iteration pbf_lambda
+ * and pbf_correct (each reads every position from one buffer and writes
+ * the new ones to another: a Jacobi step), pbf_finish (p from lambda, a =
+ * 0), pbf_viscosity and the other force kernels, and pbf_apply (v += dt a,
+ * the wall walk of the solve's move, the collisions, the speed guard, the
+ * domain check) with pbf_error for the stats.
+ *
+ * Pairs: the solve's pairs are those within h at x0 (the density kernel's
+ * lists, in the grid loop's order; the grid searched again at x0 where a
+ * list overflowed), their distances from the current positions, as
+ * sph_pbf_dlambda_one. */
+#ifdef SPH_PBF
+
+/* Counters of a substep (PBF_COUNTERS in src/sph_opencl_pbf.c). */
+#define SPH_PBF_C_PREDICT_CLAMPED 0
+#define SPH_PBF_C_PREDICT_CUT 1
+#define SPH_PBF_C_SOLVE_CUT 2
+#define SPH_PBF_C_APPLY_CUT 3
+#define SPH_PBF_C_APPLY_CLAMPED 4
+
+/* The continuous wall test of a move from p0 by step (|step|^2 = len2),
+ * sph_pbf_wall_walk: the share of it that may be taken (1: all). near: a
+ * sample was within h at the last density pass, or the solve moved the
+ * particle since (the flag of src/sph_pbf.c). No bodies: the OpenCL PBF
+ * path refuses them. */
+inline float sph_cl_pbf_walk(const float p0[3], const float step[3], float len2, int near,
+                             __constant const float *prm, __global const float *bx,
+                             __global const uint *bstart, __global const int *bcell, uint bmask, uint nb)
+{
+    const float spacing = prm[P_DX];
+    const float rc = 0.75f * spacing, margin = 0.75f * (prm[P_H] - rc);
+    const float lwalk = (SPH_DIM == 3 ? 0.2f : 0.4f) * spacing;
+    if (nb == 0u || !(len2 > 0.0f) || !(near || !(len2 < margin * margin))) return 1.0f;
+    float d0 = rc * rc;
+    SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], p0, rc * rc, {
+        (void)dx;
+        (void)j;
+        if (r2 < d0) d0 = r2;
+    });
+    const int inside = d0 < rc * rc;
+    if (!inside && len2 < lwalk * lwalk) return 1.0f;
+    const float lim2 = inside ? 0.98f * d0 : d0;
+    const int steps = (int)ceil(sqrt(len2) / lwalk);
+    const int count = steps > 1 ? steps : 1;
+    for (int q = 1; q <= count; ++q) {
+        const float t = (float)q / (float)count;
+        float p[3] = {p0[0], p0[1], SPH_DIM == 3 ? p0[2] : 0.0f};
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) p[d] += t * step[d];
+        int hit = 0;
+        SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], p, lim2, {
+            (void)dx;
+            (void)j;
+            (void)r2;
+            hit = 1;
+        });
+        if (hit) return inside ? (float)(q - 1) / (float)count : t;
+    }
+    return 1.0f;
+}
+
+/* The predicted step (sph_pbf_predict_range and sph_pbf_predict_particle):
+ * v += dt g (Macklin & Mueller 2013, Algorithm 1, line 2), the speed guard,
+ * p* = x + dt v (line 3) cut to lmax (the displacement limit, which slows v
+ * to match) and by the wall walk (which leaves v). */
+__kernel void pbf_predict(__global float *x, __global float *v, uint n, __constant const float *prm, float dt,
+                          float lmax, __global const float *bx, __global const uint *bstart,
+                          __global const int *bcell, uint bmask, uint nb, __global const uint *near,
+                          __global uint *count)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    const float vmax = prm[P_VMAX];
+    float xi[3], vi[3], step[3] = {0.0f, 0.0f, 0.0f}, v2 = 0.0f, len2 = 0.0f;
+    sph_cl_load(x, i, xi);
+    sph_cl_load(v, i, vi);
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
+        vi[d] += prm[P_GRAVITY + d] * dt;
+        v2 += vi[d] * vi[d];
+    }
+    if (v2 > vmax * vmax) {
+        const float s = vmax / sqrt(v2);
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) vi[d] *= s;
+        atomic_inc(count + SPH_PBF_C_PREDICT_CLAMPED);
+    }
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
+        step[d] = vi[d] * dt;
+        len2 += step[d] * step[d];
+    }
+    int cut = 0;
+    if (len2 > lmax * lmax) {
+        const float s = lmax / sqrt(len2);
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+        {
+            step[d] *= s;
+            vi[d] *= s;
+        }
+        len2 = lmax * lmax;
+        cut = 1;
+    }
+    const float t = sph_cl_pbf_walk(xi, step, len2, near[i] != 0u, prm, bx, bstart, bcell, bmask, nb);
+    if (t < 1.0f) {
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) step[d] *= t;
+        cut = 1;
+    }
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
+        x[SPH_DIM * i + d] = xi[d] + step[d];
+        v[SPH_DIM * i + d] = vi[d];
+    }
+    if (cut) atomic_inc(count + SPH_PBF_C_PREDICT_CUT);
+}
+
+/* The sort's gather for p, the multipliers' warm start (as dfsph_reorder_p
+ * for DFSPH and sph_particles_apply_sort on the host). */
+__kernel void pbf_reorder_p(__global const uint *perm, uint n, __global const float *p, __global float *p2)
+{
+    const uint k = get_global_id(0);
+    if (k >= n) return;
+    p2[k] = p[perm[k]];
+}
+
+/* sph_pbf_solve_begin and sph_pbf_warm_lambda: x0 = p*, lambda_i = c p_i
+ * with c = -warm dt^2 / rho0 (the last substep's pressure as a multiplier). */
+__kernel void pbf_begin(__global const float *x, __global float *x0, __global const float *p,
+                        __global float *lambda, uint n, float c)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) x0[SPH_DIM * i + d] = x[SPH_DIM * i + d];
+    lambda[i] = c * p[i];
+}
+
+/* e = x_i - x_j and q2 = |e|^2 from the current positions (pair_dx in
+ * src/sph_pbf.c), for the pairs a search at x0 found. No initializer
+ * lists here or in the pair bodies: their commas would split the
+ * arguments of the neighbour macros they are passed through. */
+#define SPH_PBF_CURRENT_(xs, j)                                                                              \
+    float e[3];                                                                                              \
+    float q2 = 0.0f;                                                                                         \
+    SPH_CL_UNROLL for (int d_ = 0; d_ < SPH_DIM; ++d_)                                                       \
+    {                                                                                                        \
+        e[d_] = SPH_CL_MIN_IMAGE(d_, xi[d_] - (xs)[SPH_DIM * (j) + d_]);                                     \
+        q2 += e[d_] * e[d_];                                                                                 \
+    }
+/* The pairs of particle i: fluid (FLUID) and, where a sample was within h
+ * at x0 and WALLS holds, boundary (WALL); BODY sees j, e and q2. Listed
+ * entries give the current e directly (the list macro's dx and r2 from
+ * xi); an overflowed list is searched again at x0. */
+#define SPH_PBF_PAIRS_(WALLS, FLUID, WALL)                                                                   \
+    do {                                                                                                     \
+        const uint nf_ = nbr[i] + 1, nw_ = bnbr[i];                                                          \
+        if (nf_ <= SPH_NLIST_K) {                                                                            \
+            SPH_CL_FOR_LISTED(nlist, SPH_NLIST_K, nf_, x, xi, {                                              \
+                const float *e = dx;                                                                         \
+                const float q2 = r2;                                                                         \
+                FLUID                                                                                        \
+            });                                                                                              \
+        } else {                                                                                             \
+            SPH_CL_FOR_NEIGHBORS(start, cell, x0, mask, prm[P_INV_CELL], x0i, prm[P_H2], {                   \
+                (void)dx;                                                                                    \
+                (void)r2;                                                                                    \
+                SPH_PBF_CURRENT_(x, j)                                                                       \
+                FLUID                                                                                        \
+            });                                                                                              \
+        }                                                                                                    \
+        if (nw_ > 0u && (WALLS)) {                                                                           \
+            if (nw_ <= SPH_BLIST_K) {                                                                        \
+                SPH_CL_FOR_LISTED(blist, SPH_BLIST_K, nw_, bx, xi, {                                         \
+                    const float *e = dx;                                                                     \
+                    const float q2 = r2;                                                                     \
+                    WALL                                                                                     \
+                });                                                                                          \
+            } else {                                                                                         \
+                SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], x0i, prm[P_H2], {              \
+                    (void)dx;                                                                                \
+                    (void)r2;                                                                                \
+                    SPH_PBF_CURRENT_(bx, j)                                                                  \
+                    WALL                                                                                     \
+                });                                                                                          \
+            }                                                                                                \
+        }                                                                                                    \
+    } while (0)
+
+/* rho_i, the step dlambda_i = -C_i / (|grad_i C_i|^2 + sum_j |grad_j C_i|^2
+ * + eps) (paper eq. 11, with C_i = rho_i / rho0 - 1, eq. 1, and the
+ * gradients of eq. 8 with masses and the boundary volumes psi_b), and the
+ * accumulated multiplier kept <= 0 with SPH_CLAMP (sph_pbf_dlambda_one and
+ * accumulate in src/sph_pbf.c). */
+__kernel void pbf_lambda(__global const float *x, __global const float *x0, uint n,
+                         __constant const float *prm, __global const uint *start, __global const int *cell,
+                         uint mask, __global const float *bx, __global const uint *bstart,
+                         __global const int *bcell, uint bmask, __global const float *bpsi,
+                         __global const uint *nbr, __global const uint *bnbr, __global const uint *nlist,
+                         __global const uint *blist, float vol, float inv_rho0, float eps,
+                         __global float *lambda, __global float *dl, __global float *rho_out)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    const sph_kernel_coeffs k = sph_cl_coeffs(prm);
+    const float m = prm[P_MASS];
+    float xi[3], x0i[3];
+    sph_cl_load(x, i, xi);
+    sph_cl_load(x0, i, x0i);
+    float rho = 0.0f, g[3] = {0.0f, 0.0f, 0.0f}, s2 = 0.0f;
+    int self = 0;
+    SPH_PBF_PAIRS_(
+        1,
+        {
+            rho += m * sph_kernel_w(&k, q2);
+            const float gw = vol * sph_kernel_grad_factor(&k, sqrt(q2));
+            SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) g[d] += gw * e[d];
+            s2 += gw * gw * q2;
+            self |= j == i;
+        },
+        {
+            rho += bpsi[j] * sph_kernel_w(&k, q2);
+            const float gb = bpsi[j] * inv_rho0 * sph_kernel_grad_factor(&k, sqrt(q2));
+            SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) g[d] += gb * e[d];
+        });
+    if (!self) rho += m * sph_kernel_w(&k, 0.0f); /* the cap left i out of its own cell */
+    float gi2 = 0.0f;
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) gi2 += g[d] * g[d];
+    const float step = -(rho * inv_rho0 - 1.0f) / (gi2 + s2 + eps);
+    const float old = lambda[i];
+    float l = old + step;
+    if (SPH_CLAMP && l > 0.0f) l = 0.0f; /* the constraint only pushes */
+    dl[i] = l - old;
+    lambda[i] = l;
+    rho_out[i] = rho;
+}
+
+/* dp_i = sum_j (lambda_i + lambda_j + s_corr_ij) V grad W_ij (paper eq. 12
+ * with s_corr of eq. 13, n = 4) + (lambda_i + lambda_b) sum_b (psi_b /
+ * rho0) grad W_ib, lambda_b = lambda_i (SPH_PBF_BMIRROR), from the
+ * multipliers l (the warm start's lambda without s_corr, or an iteration's
+ * dlambda with it), cut to lim (sph_pbf_apply_dp), then x_new = x + dp
+ * (into the other buffer: every dp from the same positions) and v += dp /
+ * dt (the velocity from the position change, Algorithm 1, line 21). */
+__kernel void pbf_correct(__global const float *x, __global const float *x0, __global float *xnew,
+                          __global float *v, uint n, __constant const float *prm, __global const uint *start,
+                          __global const int *cell, uint mask, __global const float *bx,
+                          __global const uint *bstart, __global const int *bcell, uint bmask,
+                          __global const float *bpsi, __global const uint *nbr, __global const uint *bnbr,
+                          __global const uint *nlist, __global const uint *blist, __global const float *l,
+                          uint scorr, float scorr_k, float scorr_inv_w, float vol, float inv_rho0, float lim,
+                          float inv_dt, __global uint *count)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    const sph_kernel_coeffs k = sph_cl_coeffs(prm);
+    float xi[3], x0i[3];
+    sph_cl_load(x, i, xi);
+    sph_cl_load(x0, i, x0i);
+    const float li = l[i];
+    float dp[3] = {0.0f, 0.0f, 0.0f};
+    SPH_PBF_PAIRS_(
+        li != 0.0f,
+        {
+            float sc = 0.0f;
+            if (scorr && scorr_k != 0.0f) { /* pbf_scorr: -k (W_ij / W(0.2 h))^4 */
+                const float q = sph_kernel_w(&k, q2) * scorr_inv_w;
+                const float qq = q * q;
+                sc = -scorr_k * qq * qq;
+            }
+            const float s = (li + l[j] + sc) * vol * sph_kernel_grad_factor(&k, sqrt(q2));
+            SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) dp[d] += s * e[d];
+        },
+        {
+            const float s = SPH_PBF_BMIRROR * li * bpsi[j] * inv_rho0 * sph_kernel_grad_factor(&k, sqrt(q2));
+            SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) dp[d] += s * e[d];
+        });
+    float l2 = 0.0f;
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) l2 += dp[d] * dp[d];
+    if (l2 > lim * lim) {
+        const float s = lim / sqrt(l2);
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) dp[d] *= s;
+        atomic_inc(count + SPH_PBF_C_SOLVE_CUT);
+    }
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
+        xnew[SPH_DIM * i + d] = xi[d] + dp[d];
+        v[SPH_DIM * i + d] += dp[d] * inv_dt;
+    }
+}
+
+/* The solve's end: p_i = -rho0 lambda_i / dt^2 (to_p), the next warm start,
+ * and a = 0 for the force kernels that add to it. */
+__kernel void pbf_finish(__global const float *lambda, __global float *p, __global float *a, uint n,
+                         float to_p)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    p[i] = to_p * lambda[i];
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] = 0.0f;
+}
+
+/* Viscosity by the kernel Laplacian (Mueller 2003, eq. 14) at the solved
+ * positions, as sph_viscosity_one: the grid built at x0 searched around the
+ * current x (the density kernel's lists hold the pairs at x0), with c the
+ * substep's visc_scale * mu (PBF's cap, src/sph_pbf.c). */
+__kernel void pbf_viscosity(__global const float *x, __global const float *v, __global const float *rho,
+                            uint n, __constant const float *prm, __global const uint *start,
+                            __global const int *cell, uint mask, float c, __global float *a)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    const sph_kernel_coeffs k = sph_cl_coeffs(prm);
+    const float m = prm[P_MASS];
+    float xi[3], vi[3], acc[3] = {0.0f, 0.0f, 0.0f};
+    sph_cl_load(x, i, xi);
+    sph_cl_load(v, i, vi);
+    SPH_CL_FOR_NEIGHBORS(start, cell, x, mask, prm[P_INV_CELL], xi, prm[P_H2], {
+        const float s = m / rho[j] * sph_kernel_visc_lap(&k, sqrt(r2));
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * (v[SPH_DIM * j + d] - vi[d]);
+    });
+    const float ci = c / rho[i];
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] += ci * acc[d];
+}
+
+/* The end of the substep (sph_pbf_apply_particle): v += dt a (the force
+ * kernels' accelerations at the solved positions), the wall walk of the
+ * solve's move from x0, the wall collision (repeated while it still moves
+ * the particle, at most 4 times), the speed guard, the near-wall flag for
+ * the next predict, and the domain check into keep (keep[n] = 0 ends the
+ * list for the prefix sum, as the integrate kernel). */
+__kernel void pbf_apply(__global float *x, __global const float *x0, __global float *v,
+                        __global const float *a, uint n, float dt, __constant const float *prm,
+                        __global uint *keep, __global const float *bx, __global const uint *bstart,
+                        __global const int *bcell, uint bmask, uint nb, __global const float *bv,
+                        __global const uint *bnbr, __global uint *near_out, __global uint *count)
+{
+    const uint i = get_global_id(0);
+    if (i == 0) keep[n] = 0u;
+    if (i >= n) return;
+    const float spacing = prm[P_DX], h = prm[P_H], vmax = prm[P_VMAX];
+    float xi[3], vi[3], x0i[3], move[3] = {0.0f, 0.0f, 0.0f}, step2 = 0.0f;
+    sph_cl_load(x, i, xi);
+    sph_cl_load(v, i, vi);
+    sph_cl_load(x0, i, x0i);
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
+        vi[d] += a[SPH_DIM * i + d] * dt + 0.0f; /* + 0: the host's XSPH-off term, for its zeros' signs */
+        move[d] = xi[d] - x0i[d];
+        step2 += move[d] * move[d];
+    }
+    const int near = bnbr[i] > 0u;
+    const float t = sph_cl_pbf_walk(x0i, move, step2, near, prm, bx, bstart, bcell, bmask, nb);
+    if (t < 1.0f) {
+        step2 = 0.0f;
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+        {
+            xi[d] = x0i[d] + t * move[d];
+            step2 += t * t * move[d] * move[d];
+        }
+        atomic_inc(count + SPH_PBF_C_APPLY_CUT);
+    }
+    const float rc = 0.75f * spacing, margin = h - 0.75f * spacing;
+    for (int pass = 0; pass < 4; ++pass) {
+        const float reach2 = pass ? h * h : step2;
+        if (nb == 0u || !(near || !(margin > 0.0f && reach2 < margin * margin)))
+            break; /* sph_collide_needed */
+        const float before[3] = {xi[0], xi[1], xi[2]};
+        SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, rc * rc, {
+            const float r = sqrt(r2);
+            if (r > 1e-6f * spacing) (void)sph_cl_collide(xi, vi, dx, r, r2, rc, bv + SPH_DIM * j);
+        });
+        int moved = 0;
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) moved |= xi[d] != before[d];
+        if (!moved) break;
+    }
+    float v2 = 0.0f;
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) v2 += vi[d] * vi[d];
+    if (v2 > vmax * vmax) { /* the speed guard, after the solve's velocity change */
+        const float s = vmax / sqrt(v2);
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) vi[d] *= s;
+        atomic_inc(count + SPH_PBF_C_APPLY_CLAMPED);
+    }
+    const float quarter = 0.25f * (h - 0.75f * spacing);
+    near_out[i] = (near || step2 > quarter * quarter) ? 1u : 0u; /* see sph_pbf_wall_walk */
+#ifdef SPH_PERIODIC /* a periodic axis wraps instead (sph_domain_keep) */
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) xi[d] = sph_cl_wrap_coord(d, xi[d]);
+#endif
+    keep[i] = sph_cl_store_inside(x, v, i, prm, xi, vi);
+}
+
+/* sum over i of max(0, (rho_i - rho0) / rho0) into out[0] (the stats' mean
+ * compression, divided by n on the host), by one work-group of L items (a
+ * power of two) in a fixed order, so it is the same run after run. */
+__kernel void pbf_error(__global const float *rho, uint n, __constant const float *prm, __local float *lsum,
+                        __global float *out)
+{
+    const uint lid = get_local_id(0), L = get_local_size(0);
+    const float rho0 = prm[P_RHO0];
+    float s = 0.0f;
+    for (uint i = lid; i < n; i += L) {
+        const float e = (rho[i] - rho0) / rho0;
+        if (e > 0.0f) s += e;
+    }
+    lsum[lid] = s;
+    for (uint h = L / 2; h > 0; h >>= 1) {
+        barrier(CLK_LOCAL_MEM_FENCE);
+        if (lid < h) lsum[lid] += lsum[lid + h];
+    }
+    if (lid == 0) out[0] = lsum[0];
+}
+
+#endif /* SPH_PBF */

@@ -212,6 +212,8 @@ test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/m
 	    echo "stability_suite_on_simd_with_pbf SPH_TEST_BACKEND=simd SPH_TEST_SOLVER=pbf $(BUILD)/tests/test_stability"; fi; \
 	  if [ "$(TEST_EXTRA)$(OPENCL)" = 11 ]; then \
 	    echo "stability_suite_on_opencl_with_dfsph SPH_TEST_BACKEND=opencl SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability"; \
+	    echo "stability_suite_on_opencl_with_pbf SPH_TEST_BACKEND=opencl SPH_TEST_SOLVER=pbf $(BUILD)/tests/test_stability"; \
+	    echo "test_pbf_on_opencl SPH_TEST_BACKEND=opencl $(BUILD)/tests/test_pbf"; \
 	    echo "test_bodies_dfsph_cases_on_opencl SPH_TEST_BACKEND=opencl SPH_TEST_FILTER='test_dfsph*' $(BUILD)/tests/test_bodies"; fi; \
 	  if [ "$(TEST_EXTRA)" = 1 ]; then \
 	    echo "test_bodies_pbf_cases_on_simd SPH_TEST_BACKEND=simd SPH_TEST_FILTER='test_pbf*' $(BUILD)/tests/test_bodies"; \

@@ -2,8 +2,9 @@
  * its depth, the dam-break front follows Koshizuka & Oka as the WCSPH test
  * asks, a 10 m/s jet does not pass a one-sample wall, the frame budget
  * takes fewer iterations when it shrinks and says what error it left, and
- * OpenCL refuses the solver with a reason. SPH_TEST_BACKEND=simd runs it on
- * the SIMD backend. */
+ * the OpenCL backend runs the solver (tests/test_opencl_pbf.c compares it
+ * with this path). SPH_TEST_BACKEND=simd or opencl runs it on that
+ * backend. */
 #include "test_util.h"
 
 #include <math.h>
@@ -13,6 +14,7 @@
 static sph_backend test_backend(void)
 {
     const char *b = getenv("SPH_TEST_BACKEND");
+    if (b && !strcmp(b, "opencl")) return SPH_BACKEND_OPENCL;
     return b && !strcmp(b, "simd") ? SPH_BACKEND_SIMD : SPH_BACKEND_SCALAR;
 }
 
@@ -213,19 +215,36 @@ static void test_pbf_budget_takes_fewer_iterations(void **state)
     assert_true(err[1] > 0.0f); /* the error it accepted is reported */
 }
 
-/* OpenCL has no PBF kernels: refused at create, with a reason. */
-static void test_pbf_opencl_refused(void **state)
+/* The OpenCL backend runs PBF (it refused it before src/sph_opencl_pbf.c):
+ * a small column in a tank steps 10 frames with the solver's iterations,
+ * or the test skips, saying why, where no OpenCL world can be made. */
+static void test_pbf_opencl_runs(void **state)
 {
     (void)state;
     test_log lg = {0};
-    sph_world_def d = pbf_def(0.02f, 100);
+    sph_world_def d = pbf_def(0.02f, 400);
     d.backend = SPH_BACKEND_OPENCL;
     d.logger.fn = test_log_fn;
     d.logger.user = &lg;
     sph_world *w = NULL;
-    assert_int_equal(sph_world_create(&d, &w), SPH_ERR_BACKEND_UNAVAILABLE);
-    assert_null(w);
-    assert_true(lg.count > 0);
+    const sph_status st = sph_world_create(&d, &w);
+    if (st == SPH_ERR_BACKEND_UNAVAILABLE) {
+        print_message("SKIP: no OpenCL world here: %s\n", lg.count ? lg.last : "(no message)");
+        skip();
+        return;
+    }
+    assert_int_equal(st, SPH_OK);
+    const float tmin[3] = {0, 0, 0}, tmax[3] = {0.4f, 0.5f, 0}, cmax[3] = {0.2f, 0.3f, 0};
+    assert_int_equal(sph_world_add_boundary_box(w, tmin, tmax, 2 * 0.02f, SPH_BOX_CLOSED, NULL), SPH_OK);
+    uint32_t n = 0;
+    assert_int_equal(sph_world_add_box(w, tmin, cmax, NULL, &n), SPH_OK);
+    for (int f = 0; f < 10; ++f) assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+    sph_stats s;
+    sph_world_get_stats(w, &s);
+    assert_int_equal(s.particle_count, n);
+    assert_true(s.density_iterations >= s.substeps * d.pbf_iterations);
+    assert_true(s.max_speed > 0.1f); /* the column is collapsing */
+    sph_world_destroy(w);
 }
 
 int main(void)
@@ -235,7 +254,7 @@ int main(void)
         cmocka_unit_test(test_pbf_dam_break_front),
         cmocka_unit_test(test_pbf_jet_does_not_tunnel),
         cmocka_unit_test(test_pbf_budget_takes_fewer_iterations),
-        cmocka_unit_test(test_pbf_opencl_refused),
+        cmocka_unit_test(test_pbf_opencl_runs),
     };
     return cmocka_run_group_tests_name("pbf", tests, NULL, NULL);
 }

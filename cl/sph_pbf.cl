@@ -155,44 +155,48 @@ __kernel void pbf_begin(__global const float *x, __global float *x0, __global co
         e[d_] = SPH_CL_MIN_IMAGE(d_, xi[d_] - (xs)[SPH_DIM * (j) + d_]);                                     \
         q2 += e[d_] * e[d_];                                                                                 \
     }
-/* The pairs of particle i: fluid (FLUID) and, where a sample was within h
- * at x0 and WALLS holds, boundary (WALL); BODY sees j, e and q2. Listed
- * entries give the current e directly (the list macro's dx and r2 from
- * xi); an overflowed list is searched again at x0. */
-#define SPH_PBF_PAIRS_(WALLS, FLUID, WALL)                                                                   \
+/* The fluid pairs of particle i whose list overflowed: the grid searched
+ * again at x0, as sph_pbf_dlambda_one does; BODY sees j, e and q2. */
+#define SPH_PBF_FLUID_SEARCH_(BODY)                                                                          \
+    SPH_CL_FOR_NEIGHBORS(start, cell, x0, mask, prm[P_INV_CELL], x0i, prm[P_H2], {                           \
+        (void)dx;                                                                                            \
+        (void)r2;                                                                                            \
+        SPH_PBF_CURRENT_(x, j)                                                                               \
+        BODY                                                                                                 \
+    })
+/* The boundary samples within h of x0 (the density kernel's list, or the
+ * search where it overflowed), one at a time; BODY sees j, e and q2. */
+#define SPH_PBF_WALLS_(BODY)                                                                                 \
     do {                                                                                                     \
-        const uint nf_ = nbr[i] + 1, nw_ = bnbr[i];                                                          \
-        if (nf_ <= SPH_NLIST_K) {                                                                            \
-            SPH_CL_FOR_LISTED(nlist, SPH_NLIST_K, nf_, x, xi, {                                              \
+        const uint nw_ = bnbr[i];                                                                            \
+        if (nw_ <= SPH_BLIST_K) {                                                                            \
+            SPH_CL_FOR_LISTED(blist, SPH_BLIST_K, nw_, bx, xi, {                                             \
                 const float *e = dx;                                                                         \
                 const float q2 = r2;                                                                         \
-                FLUID                                                                                        \
+                BODY                                                                                         \
             });                                                                                              \
         } else {                                                                                             \
-            SPH_CL_FOR_NEIGHBORS(start, cell, x0, mask, prm[P_INV_CELL], x0i, prm[P_H2], {                   \
+            SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], x0i, prm[P_H2], {                  \
                 (void)dx;                                                                                    \
                 (void)r2;                                                                                    \
-                SPH_PBF_CURRENT_(x, j)                                                                       \
-                FLUID                                                                                        \
+                SPH_PBF_CURRENT_(bx, j)                                                                      \
+                BODY                                                                                         \
             });                                                                                              \
         }                                                                                                    \
-        if (nw_ > 0u && (WALLS)) {                                                                           \
-            if (nw_ <= SPH_BLIST_K) {                                                                        \
-                SPH_CL_FOR_LISTED(blist, SPH_BLIST_K, nw_, bx, xi, {                                         \
-                    const float *e = dx;                                                                     \
-                    const float q2 = r2;                                                                     \
-                    WALL                                                                                     \
-                });                                                                                          \
-            } else {                                                                                         \
-                SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], x0i, prm[P_H2], {              \
-                    (void)dx;                                                                                \
-                    (void)r2;                                                                                \
-                    SPH_PBF_CURRENT_(bx, j)                                                                  \
-                    WALL                                                                                     \
-                });                                                                                          \
-            }                                                                                                \
-        }                                                                                                    \
     } while (0)
+
+/* sph_kernel_w on 8 values of r2, 0 from h on as the scalar one (a listed
+ * pair may have moved apart since the list was made). */
+inline float8 sph_cl_pbf_w8(const sph_kernel_coeffs *k, float8 r2)
+{
+    return select(sph_cl_kernel_w8(k, r2), (float8)(0.0f), r2 >= k->h2);
+}
+
+/* The listed fluid pairs are taken 8 lanes at a time (SPH_CL_LISTED8, as
+ * the pressure kernel: each lane the scalar operations, the terms added in
+ * list order, so the sums are bitwise the one-at-a-time loop's). Measured
+ * (sph_bench --scene dam2d --n 16384 --solver pbf --steps 20, device ms a
+ * substep, one-at-a-time -> 8 lanes): see docs/notes.md, 2026-12-22. */
 
 /* rho_i, the step dlambda_i = -C_i / (|grad_i C_i|^2 + sum_j |grad_j C_i|^2
  * + eps) (paper eq. 11, with C_i = rho_i / rho0 - 1, eq. 1, and the
@@ -214,26 +218,43 @@ __kernel void pbf_lambda(__global const float *x, __global const float *x0, uint
     float xi[3], x0i[3];
     sph_cl_load(x, i, xi);
     sph_cl_load(x0, i, x0i);
-    float rho = 0.0f, g[3] = {0.0f, 0.0f, 0.0f}, s2 = 0.0f;
+    /* the sums: rho, sum_j |grad_j C_i|^2, grad_i C_i */
+    float sum[2 + SPH_DIM];
+    SPH_CL_UNROLL for (int t = 0; t < 2 + SPH_DIM; ++t) sum[t] = 0.0f;
     int self = 0;
-    SPH_PBF_PAIRS_(
-        1,
-        {
-            rho += m * sph_kernel_w(&k, q2);
+    const uint nf = nbr[i] + 1;
+    if (nf <= SPH_NLIST_K) {
+        __global const uint *list = nlist + SPH_NLIST_K * i;
+        for (uint c = 0; c < nf; ++c) self |= list[c] == i;
+        SPH_CL_LISTED8(list, nf, 2 + SPH_DIM, sum, {
+            SPH_CL_DX8(x, xi, jl)
+            const float8 gw = vol * sph_cl_grad_factor8(&k, sqrt(r2));
+            vstore8(m * sph_cl_pbf_w8(&k, r2), 0, T[0] + c0);
+            vstore8(gw * gw * r2, 0, T[1] + c0);
+            vstore8(gw * dx, 0, T[2] + c0);
+            vstore8(gw * dy, 0, T[3] + c0);
+            if (SPH_DIM == 3) vstore8(gw * dz, 0, T[1 + SPH_DIM] + c0);
+        })
+    } else {
+        SPH_PBF_FLUID_SEARCH_({
+            sum[0] += m * sph_kernel_w(&k, q2);
             const float gw = vol * sph_kernel_grad_factor(&k, sqrt(q2));
-            SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) g[d] += gw * e[d];
-            s2 += gw * gw * q2;
+            SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) sum[2 + d] += gw * e[d];
+            sum[1] += gw * gw * q2;
             self |= j == i;
-        },
-        {
+        });
+    }
+    float rho = sum[0], g[3] = {sum[2], sum[3], SPH_DIM == 3 ? sum[1 + SPH_DIM] : 0.0f};
+    if (!self) rho += m * sph_kernel_w(&k, 0.0f); /* the cap left i out of its own cell */
+    if (bnbr[i] > 0u)
+        SPH_PBF_WALLS_({
             rho += bpsi[j] * sph_kernel_w(&k, q2);
             const float gb = bpsi[j] * inv_rho0 * sph_kernel_grad_factor(&k, sqrt(q2));
             SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) g[d] += gb * e[d];
         });
-    if (!self) rho += m * sph_kernel_w(&k, 0.0f); /* the cap left i out of its own cell */
     float gi2 = 0.0f;
     SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) gi2 += g[d] * g[d];
-    const float step = -(rho * inv_rho0 - 1.0f) / (gi2 + s2 + eps);
+    const float step = -(rho * inv_rho0 - 1.0f) / (gi2 + sum[1] + eps);
     const float old = lambda[i];
     float l = old + step;
     if (SPH_CLAMP && l > 0.0f) l = 0.0f; /* the constraint only pushes */
@@ -265,20 +286,38 @@ __kernel void pbf_correct(__global const float *x, __global const float *x0, __g
     sph_cl_load(x, i, xi);
     sph_cl_load(x0, i, x0i);
     const float li = l[i];
+    const int with_scorr = scorr && scorr_k != 0.0f; /* pbf_scorr: -k (W_ij / W(0.2 h))^4, 0 with k = 0 */
     float dp[3] = {0.0f, 0.0f, 0.0f};
-    SPH_PBF_PAIRS_(
-        li != 0.0f,
-        {
+    const uint nf = nbr[i] + 1;
+    if (nf <= SPH_NLIST_K) {
+        SPH_CL_LISTED8(nlist + SPH_NLIST_K * i, nf, SPH_DIM, dp, {
+            SPH_CL_DX8(x, xi, jl)
+            float8 sc = (float8)(0.0f);
+            if (with_scorr) {
+                const float8 q = sph_cl_pbf_w8(&k, r2) * scorr_inv_w;
+                const float8 qq = q * q;
+                sc = -scorr_k * qq * qq;
+            }
+            const float8 s =
+                (li + sph_cl_gather8(l, 1u, 0u, jl) + sc) * vol * sph_cl_grad_factor8(&k, sqrt(r2));
+            vstore8(s * dx, 0, T[0] + c0);
+            vstore8(s * dy, 0, T[1] + c0);
+            if (SPH_DIM == 3) vstore8(s * dz, 0, T[SPH_DIM - 1] + c0);
+        })
+    } else {
+        SPH_PBF_FLUID_SEARCH_({
             float sc = 0.0f;
-            if (scorr && scorr_k != 0.0f) { /* pbf_scorr: -k (W_ij / W(0.2 h))^4 */
+            if (with_scorr) {
                 const float q = sph_kernel_w(&k, q2) * scorr_inv_w;
                 const float qq = q * q;
                 sc = -scorr_k * qq * qq;
             }
             const float s = (li + l[j] + sc) * vol * sph_kernel_grad_factor(&k, sqrt(q2));
             SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) dp[d] += s * e[d];
-        },
-        {
+        });
+    }
+    if (bnbr[i] > 0u && li != 0.0f)
+        SPH_PBF_WALLS_({
             const float s = SPH_PBF_BMIRROR * li * bpsi[j] * inv_rho0 * sph_kernel_grad_factor(&k, sqrt(q2));
             SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) dp[d] += s * e[d];
         });
@@ -297,13 +336,17 @@ __kernel void pbf_correct(__global const float *x, __global const float *x0, __g
 }
 
 /* The solve's end: p_i = -rho0 lambda_i / dt^2 (to_p), the next warm start,
- * and a = 0 for the force kernels that add to it. */
+ * m / rho_i for the viscosity's pairs (the division the scalar pass makes
+ * per pair, the same bits once per particle), and a = 0 for the force
+ * kernels that add to it. */
 __kernel void pbf_finish(__global const float *lambda, __global float *p, __global float *a, uint n,
-                         float to_p)
+                         float to_p, __global const float *rho, __global float *mr,
+                         __constant const float *prm)
 {
     const uint i = get_global_id(0);
     if (i >= n) return;
     p[i] = to_p * lambda[i];
+    mr[i] = prm[P_MASS] / rho[i];
     SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] = 0.0f;
 }
 
@@ -313,17 +356,17 @@ __kernel void pbf_finish(__global const float *lambda, __global float *p, __glob
  * substep's visc_scale * mu (PBF's cap, src/sph_pbf.c). */
 __kernel void pbf_viscosity(__global const float *x, __global const float *v, __global const float *rho,
                             uint n, __constant const float *prm, __global const uint *start,
-                            __global const int *cell, uint mask, float c, __global float *a)
+                            __global const int *cell, uint mask, float c, __global float *a,
+                            __global const float *mr)
 {
     const uint i = get_global_id(0);
     if (i >= n) return;
     const sph_kernel_coeffs k = sph_cl_coeffs(prm);
-    const float m = prm[P_MASS];
     float xi[3], vi[3], acc[3] = {0.0f, 0.0f, 0.0f};
     sph_cl_load(x, i, xi);
     sph_cl_load(v, i, vi);
     SPH_CL_FOR_NEIGHBORS(start, cell, x, mask, prm[P_INV_CELL], xi, prm[P_H2], {
-        const float s = m / rho[j] * sph_kernel_visc_lap(&k, sqrt(r2));
+        const float s = mr[j] * sph_kernel_visc_lap(&k, sqrt(r2));
         SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * (v[SPH_DIM * j + d] - vi[d]);
     });
     const float ci = c / rho[i];

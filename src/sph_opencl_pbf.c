@@ -122,7 +122,8 @@ void sph_cl_pbf_solve(sph_world *w, sph_substep_info *info)
         correct(w, st, st->pdl, 1u, lim, inv_dt);
     }
     const float to_p = -w->rho0 * inv_dt2;
-    sph_cl_set_args(w, st, K_PBF_FINISH, "mmmuf", st->plambda, st->p, st->a, n, (double)to_p);
+    sph_cl_set_args(w, st, K_PBF_FINISH, "mmmufmmm", st->plambda, st->p, st->a, n, (double)to_p, st->rho,
+                    st->mr, st->params);
     sph_cl_run(w, st, K_PBF_FINISH, P, n, 0);
     const size_t L = sph_cl_group_for(st, K_PBF_ERROR);
     sph_cl_set_args(w, st, K_PBF_ERROR, "mumlm", st->rho, n, st->params, L * sizeof(cl_float), st->perr);
@@ -136,8 +137,8 @@ void sph_cl_pbf_viscosity(sph_world *w, sph_substep_info *info)
     cl_state *st = pbf_state(w);
     if (w->n == 0) return;
     const float c = w->visc_scale * w->def.viscosity; /* over rho_i in the kernel, as sph_viscosity_one */
-    sph_cl_set_args(w, st, K_PBF_VISCOSITY, "mmmummmufm", st->x, st->v, st->rho, w->n, st->params, st->start,
-                    st->cell, st->table - 1, (double)c, st->a);
+    sph_cl_set_args(w, st, K_PBF_VISCOSITY, "mmmummmufmm", st->x, st->v, st->rho, w->n, st->params, st->start,
+                    st->cell, st->table - 1, (double)c, st->a, st->mr);
     sph_cl_run(w, st, K_PBF_VISCOSITY, SPH_PASS_VISCOSITY, w->n, sph_cl_group_for(st, K_PBF_VISCOSITY));
 }
 

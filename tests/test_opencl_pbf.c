@@ -1,7 +1,8 @@
 /* SPH_SOLVER_PBF on the OpenCL backend (src/sph_opencl_pbf.c,
  * cl/sph_pbf.cl) against the scalar reference (src/sph_pbf.c): a dam
  * break in 2D and 3D with and without viscosity and in a channel periodic
- * in x, frames of 1/60 s at the def's substeps and iterations; two runs
+ * in x, frames of 1/60 s at the def's substeps and iterations, and a
+ * crowded lattice whose neighbour lists overflow; two runs
  * bitwise the same; a settled tank's depth; live bodies refused with a
  * reason. Every test skips, saying why, when there is no OpenCL platform
  * (or the library was built with OPENCL=0). */
@@ -229,6 +230,63 @@ static void test_pbf_parity_3d(void **state)
     check_parity(3, SPH_EFFECT_VISCOSITY, 1);
 }
 
+/* Crowded particles (a lattice at half the spacing, tests/test_simd.c's
+ * check_pbf_crowded): the density kernel's lists overflow (2D: for some
+ * particles, 3D: for all), so the solve searches the grid again at x0.
+ * One step of 1/4000 s against the scalar path; measured bitwise on PoCL.
+ * The lattice explodes (3.5 spacings in the step's 3 iterations), so a
+ * device that rounds otherwise gets test_simd's bound, 1e-2 spacings. */
+static void check_crowded(int dim)
+{
+    const float dx = 0.04f;
+    sph_world *w[2];
+    for (int b = 0; b < 2; ++b) {
+        sph_world_def d = sph_world_def_default();
+        d.dim = dim;
+        d.particle_spacing = dx;
+        d.particle_capacity = 4096;
+        d.boundary_capacity = 8192;
+        d.solver = SPH_SOLVER_PBF;
+        d.backend = b ? SPH_BACKEND_OPENCL : SPH_BACKEND_SCALAR;
+        assert_int_equal(sph_world_create(&d, &w[b]), SPH_OK);
+        const float tmin[3] = {0, 0, 0}, tmax[3] = {0.6f, 0.6f, 0.6f};
+        assert_int_equal(sph_world_add_boundary_box(w[b], tmin, tmax, 0.1f, SPH_BOX_CLOSED, NULL), SPH_OK);
+        static float pos[3 * 4096];
+        const int side = dim == 2 ? 24 : 12;
+        uint32_t n = 0;
+        for (int z = 0; z < (dim == 3 ? side : 1); ++z)
+            for (int y = 0; y < side; ++y)
+                for (int x = 0; x < side; ++x) {
+                    const float p[3] = {0.1f + 0.5f * dx * x, 0.1f + 0.5f * dx * y, 0.1f + 0.5f * dx * z};
+                    for (int k = 0; k < dim; ++k) pos[dim * n + k] = p[k];
+                    ++n;
+                }
+        assert_int_equal(sph_world_add_particles(w[b], n, pos, NULL, NULL), SPH_OK);
+        assert_int_equal(sph_world_step(w[b], 1.0f / 4000.0f), SPH_OK);
+    }
+    sph_stats s;
+    sph_world_get_stats(w[1], &s);
+    double mean, rho_rel, speed;
+    const double worst = difference(w[0], w[1], dim, dx, 0.0, &mean, &rho_rel, &speed);
+    if (verbose())
+        printf("  PBF crowded %dD: %.1f neighbours, density %.2e, positions %.2e spacings (largest speed "
+               "%.2f)\n",
+               dim, (double)s.mean_neighbors, rho_rel, worst, speed);
+    assert_true(s.mean_neighbors > (dim == 2 ? 32.0f : 150.0f)); /* past the lists' 32 and 64 */
+    assert_true(rho_rel <= PBF_RHO_REL_TOL);
+    assert_true(worst <= 1e-2);
+    sph_world_destroy(w[0]);
+    sph_world_destroy(w[1]);
+}
+
+static void test_pbf_parity_crowded(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    check_crowded(2);
+    check_crowded(3);
+}
+
 static uint64_t state_hash(const sph_world *w, int dim)
 {
     fields f;
@@ -335,9 +393,9 @@ static void test_pbf_bodies_refused(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_pbf_parity_2d),      cmocka_unit_test(test_pbf_parity_3d),
-        cmocka_unit_test(test_pbf_deterministic),  cmocka_unit_test(test_pbf_settled_tank_depth),
-        cmocka_unit_test(test_pbf_bodies_refused),
+        cmocka_unit_test(test_pbf_parity_2d),          cmocka_unit_test(test_pbf_parity_3d),
+        cmocka_unit_test(test_pbf_parity_crowded),     cmocka_unit_test(test_pbf_deterministic),
+        cmocka_unit_test(test_pbf_settled_tank_depth), cmocka_unit_test(test_pbf_bodies_refused),
     };
     return cmocka_run_group_tests_name("opencl_pbf", tests, NULL, NULL);
 }

@@ -508,10 +508,19 @@ static void test_extreme_parameters(void **st)
 }
 
 /* Adds a body; every backend takes bodies (OpenCL too, as the stability
- * suite runs with SPH_TEST_BACKEND=opencl in make test). */
+ * suite runs with SPH_TEST_BACKEND=opencl in make test), except OpenCL
+ * under PBF, whose body coupling is not ported (sph_world_add_body refuses
+ * it; bodies_refused skips those cases, saying so). */
 static void add_body(sph_world *w, const sph_body_def *bd, sph_body_id *id)
 {
     assert_int_equal(sph_world_add_body(w, bd, id), SPH_OK);
+}
+
+static int bodies_refused(const sph_world_def *d)
+{
+    if (d->backend != SPH_BACKEND_OPENCL || d->solver != SPH_SOLVER_PBF) return 0;
+    print_message("SKIP: OpenCL refuses rigid bodies under SPH_SOLVER_PBF (src/sph_opencl_pbf.c)\n");
+    return 1;
 }
 
 /* 4b. A body placed onto fluid that is already there (the host forgot to
@@ -521,6 +530,10 @@ static void test_body_spawned_in_fluid(void **st)
 {
     (void)st;
     sph_world_def d = base_def(2);
+    if (bodies_refused(&d)) {
+        skip();
+        return;
+    }
     sph_world *w = tank(&d, TANK, 0.4f);
     sph_body_def bd = sph_body_def_default();
     bd.half_extents[0] = bd.half_extents[1] = 0.08f;
@@ -543,6 +556,10 @@ static void test_very_light_and_very_heavy_bodies(void **st)
 {
     (void)st;
     sph_world_def d = base_def(2);
+    if (bodies_refused(&d)) {
+        skip();
+        return;
+    }
     sph_world *w = tank(&d, TANK, 0.3f);
     const float ratios[2] = {0.05f, 20.0f}, xs[2] = {0.15f, 0.45f};
     sph_body_id ids[2] = {0, 0};

@@ -185,6 +185,14 @@ __kernel void pbf_begin(__global const float *x, __global float *x0, __global co
         }                                                                                                    \
     } while (0)
 
+/* |x_i - x_j|^2 of 8 listed entries, as SPH_CL_DX8 forms it. */
+inline float8 sph_cl_pbf_r2_8(__global const float *x, const float xi[3], const uint jl[8])
+{
+    SPH_CL_DX8(x, xi, jl)
+    (void)dz;
+    return r2;
+}
+
 /* sph_kernel_w on 8 values of r2, 0 from h on as the scalar one (a listed
  * pair may have moved apart since the list was made). */
 inline float8 sph_cl_pbf_w8(const sph_kernel_coeffs *k, float8 r2)
@@ -350,25 +358,66 @@ __kernel void pbf_finish(__global const float *lambda, __global float *p, __glob
     SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] = 0.0f;
 }
 
+/* sph_kernel_visc_lap on 8 distances, lane for lane its operations. */
+inline float8 sph_cl_pbf_visc_lap8(const sph_kernel_coeffs *k, float8 r)
+{
+#if SPH_KERNEL == SPH_K_MUELLER
+    const float8 l = k->visc_c * (k->h - r);
+#else
+    const float8 l = -2.0f * sph_cl_grad_factor8(k, r);
+#endif
+    return select(l, (float8)(0.0f), r >= k->h);
+}
+
+/* The current positions of items j0 .. j0 + 7 for the 8-wide search. */
+#define SPH_PBF_X_LOAD8_(j0) sph_cl_load8(x, j0, &qx_, &qy_, &qz_)
+
 /* Viscosity by the kernel Laplacian (Mueller 2003, eq. 14) at the solved
  * positions, as sph_viscosity_one: the grid built at x0 searched around the
  * current x (the density kernel's lists hold the pairs at x0), with c the
- * substep's visc_scale * mu (PBF's cap, src/sph_pbf.c). */
+ * substep's visc_scale * mu (PBF's cap, src/sph_pbf.c). The search is the
+ * density kernel's 8-wide one (its cells from the sort's copy, csoa, the
+ * candidates' current positions from x), which lists the pairs in the
+ * sequential loop's order into vlist; the sum then runs over that list 8
+ * lanes at a time, its terms added in list order. Where a bucket is over
+ * the cell cap or the list overflows, the sequential search instead. */
 __kernel void pbf_viscosity(__global const float *x, __global const float *v, __global const float *rho,
                             uint n, __constant const float *prm, __global const uint *start,
                             __global const int *cell, uint mask, float c, __global float *a,
-                            __global const float *mr)
+                            __global const float *mr, __global const int *csoa, uint stride,
+                            __global uint *vlist)
 {
     const uint i = get_global_id(0);
     if (i >= n) return;
     const sph_kernel_coeffs k = sph_cl_coeffs(prm);
+    const float h2 = prm[P_H2], inv_cell = prm[P_INV_CELL], m = prm[P_MASS];
     float xi[3], vi[3], acc[3] = {0.0f, 0.0f, 0.0f};
     sph_cl_load(x, i, xi);
     sph_cl_load(v, i, vi);
-    SPH_CL_FOR_NEIGHBORS(start, cell, x, mask, prm[P_INV_CELL], xi, prm[P_H2], {
-        const float s = mr[j] * sph_kernel_visc_lap(&k, sqrt(r2));
-        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * (v[SPH_DIM * j + d] - vi[d]);
-    });
+    const float px = xi[0], py = xi[1], pz = xi[2];
+    const int cx = SPH_CL_CELL(0, px, inv_cell), cy = SPH_CL_CELL(1, py, inv_cell);
+    const int cz = SPH_DIM == 3 ? SPH_CL_CELL(2, pz, inv_cell) : 0;
+    int over = 0;
+    SPH_CL_FOR_CELLS(mask, cx, cy, cz, { over |= start[b_ + 1] - start[b_] > SPH_CELL_CAP; });
+    uint count = 0;
+    float unused = 0.0f;
+    if (!over)
+        SPH_CL_SEARCH8(start, SPH_CL_FLUID_MATCH8_, SPH_PBF_X_LOAD8_, mask, SPH_CL_FLUID_W8_, vlist,
+                       SPH_NLIST_K, unused, count);
+    (void)unused;
+    if (!over && count <= SPH_NLIST_K) {
+        SPH_CL_LISTED8(vlist + SPH_NLIST_K * i, count, SPH_DIM, acc, {
+            const float8 r = sqrt(sph_cl_pbf_r2_8(x, xi, jl));
+            const float8 s = sph_cl_gather8(mr, 1u, 0u, jl) * sph_cl_pbf_visc_lap8(&k, r);
+            SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+                vstore8(s * (sph_cl_gather8(v, SPH_DIM, (uint)d, jl) - vi[d]), 0, T[d] + c0);
+        })
+    } else {
+        SPH_CL_FOR_NEIGHBORS(start, cell, x, mask, inv_cell, xi, h2, {
+            const float s = mr[j] * sph_kernel_visc_lap(&k, sqrt(r2));
+            SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) acc[d] += s * (v[SPH_DIM * j + d] - vi[d]);
+        });
+    }
     const float ci = c / rho[i];
     SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) a[SPH_DIM * i + d] += ci * acc[d];
 }

@@ -1097,7 +1097,7 @@ static void cl_destroy(sph_world *w)
         &st->normals, &st->bbeta,     &st->bv,    &st->bowner, &st->bfriction, &st->bsamples, &st->bforce,
         &st->dfactor, &st->dsrc,      &st->dk,    &st->dksum,  &st->dknext,    &st->dsum,     &st->dbforce,
         &st->drec,    &st->dreccount, &st->pterm, &st->mr,     &st->xsoa,      &st->csoa,     &st->capped,
-        &st->px0,     &st->plambda,   &st->pdl,   &st->pnear,  &st->pcount,    &st->perr};
+        &st->px0,     &st->plambda,   &st->pdl,   &st->pnear,  &st->pcount,    &st->perr,     &st->pvlist};
     for (size_t i = 0; i < sizeof mems / sizeof mems[0]; ++i) release_mem(mems[i]);
     for (int i = 0; i < K_COUNT; ++i)
         if (st->k[i]) {

@@ -15,7 +15,7 @@
  *            x2: a Jacobi step reads every position from one buffer),
  *            pbf_finish (p from lambda, a = 0) and pbf_error; no read
  *   forces   pbf_viscosity (the scalar pass's search at the solved
- *            positions), the shared effect kernels (over the density
+ *            positions, 8 wide as the density kernel's), the shared effect kernels (over the density
  *            kernel's lists, the pairs at p*: the scalar passes search
  *            again, so with surface tension or adhesion the paths differ
  *            by more than rounding)
@@ -44,6 +44,7 @@ sph_status sph_cl_pbf_buffers(sph_world *w, cl_state *st)
     st->pnear = sph_cl_make_buffer(w, st, cap * sizeof(cl_uint));
     st->pcount = sph_cl_make_buffer(w, st, PBF_COUNTERS * sizeof(cl_uint));
     st->perr = sph_cl_make_buffer(w, st, 2 * sizeof(float));
+    st->pvlist = sph_cl_make_buffer(w, st, cap * st->nlist_k * sizeof(cl_uint));
     if (st->failed) return SPH_ERR_OUT_OF_MEMORY; /* logged */
     /* near-wall "search" until a density pass says otherwise, as the host's
      * w->near_wall starts; the multipliers and a start at 0 */
@@ -137,8 +138,9 @@ void sph_cl_pbf_viscosity(sph_world *w, sph_substep_info *info)
     cl_state *st = pbf_state(w);
     if (w->n == 0) return;
     const float c = w->visc_scale * w->def.viscosity; /* over rho_i in the kernel, as sph_viscosity_one */
-    sph_cl_set_args(w, st, K_PBF_VISCOSITY, "mmmummmufmm", st->x, st->v, st->rho, w->n, st->params, st->start,
-                    st->cell, st->table - 1, (double)c, st->a, st->mr);
+    sph_cl_set_args(w, st, K_PBF_VISCOSITY, "mmmummmufmmmum", st->x, st->v, st->rho, w->n, st->params,
+                    st->start, st->cell, st->table - 1, (double)c, st->a, st->mr, st->csoa, st->soa_stride,
+                    st->pvlist);
     sph_cl_run(w, st, K_PBF_VISCOSITY, SPH_PASS_VISCOSITY, w->n, sph_cl_group_for(st, K_PBF_VISCOSITY));
 }
 

@@ -172,7 +172,9 @@ typedef enum sph_solver {
     /// (def.substeps, or adaptive from the flow speed), so it runs at game
     /// frame rates; the constraint is met only as far as the iterations get
     /// (stats.density_solve_error). def.frame_budget_ms fits substeps and
-    /// iterations into a wall-time budget. Scalar and SIMD; OpenCL refuses it.
+    /// iterations into a wall-time budget. Scalar, SIMD and OpenCL (bitwise
+    /// the scalar path's on PoCL); OpenCL does not couple rigid bodies to it
+    /// yet: sph_world_add_body refuses them there (plain walls work).
     SPH_SOLVER_PBF
 } sph_solver;
 
@@ -629,7 +631,9 @@ SPH_API sph_body_def sph_body_def_default(void);
 /// size, collinear or non-convex polygon) or a velocity over the limits of
 /// sph_body_def SPH_ERR_INVALID_PARAMETER; NaN or
 /// Inf SPH_ERR_NONFINITE_INPUT; a world with periodic axes (def.periodic)
-/// SPH_ERR_INVALID_PARAMETER. Fluid inside the new body is not removed.
+/// SPH_ERR_INVALID_PARAMETER; an OpenCL world with SPH_SOLVER_PBF (its body
+/// coupling is not ported yet) SPH_ERR_BACKEND_UNAVAILABLE, with the reason
+/// logged. Fluid inside the new body is not removed.
 SPH_API sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id *out_id);
 /// The body-space samples sph_world_add_body would make from def's shape
 /// (count * dim floats), e.g. to join several shapes into one

@@ -32,6 +32,10 @@
  * sources) for the host's convergence test, as the scalar solver decides
  * it; the density solve ends with the integrate kernel (a = 0).
  *
+ * SPH_SOLVER_PBF (cl/sph_pbf.cl): its passes are src/sph_opencl_pbf.c's,
+ * over this file's sort, density, reductions and compaction (shared
+ * through sph_opencl_internal.h).
+ *
  * Rollback keeps a device-side copy of x, v, rho, p and ids made at the start
  * of each step (five buffer copies on the device, no transfer): cheaper than
  * reading the state back every step, and exact. */

@@ -1,5 +1,5 @@
-/* Internal to the OpenCL backend (sph_opencl.c, sph_opencl_program.c) and its
- * tests. Not API. */
+/* Internal to the OpenCL backend (sph_opencl.c, sph_opencl_pbf.c,
+ * sph_opencl_program.c) and its tests. Not API. */
 #ifndef SPH_OPENCL_INTERNAL_H
 #define SPH_OPENCL_INTERNAL_H
 

@@ -504,8 +504,6 @@ void sph_pass_divergence_solve(sph_world *w, sph_substep_info *info);
 void sph_pass_density_solve(sph_world *w, sph_substep_info *info);
 
 /* sph_pbf.c: the PBF solver's reference passes (Macklin & Mueller 2013) */
-/* lambda_i + lambda_b over a boundary sample, lambda_b = lambda_i (sph_pbf.c) */
-#define SPH_PBF_BMIRROR 2.0f
 /* How far def.frame_budget_ms may stretch the flow's Courant number
  * (def.pbf_courant): fewer substeps than that cost more, not less (the
  * wall walk's steps grow with the displacement) and the column falls

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* Recovery after a step that went NaN/Inf (issue 26, item 2). The rollback
  * alone restored the state that failed, so one bad particle (a NaN planted
  * by a host writing through a stale pointer, a speed that overflows, a

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: MIT */
 /* A step that goes NaN/Inf does not brick the world (issue 26, item 2): the
  * step is rolled back, the particles at fault are removed, counted in
  * stats.removed_numerical and named in a warning, and the next steps go on.

@@ -403,7 +403,10 @@ typedef struct sph_world_def {
     /// substeps and iterations of the next steps to fit it (never more than
     /// the def's own, never fewer than 1 and 1); stats.budget_substeps and
     /// budget_iterations say what it chose, stats.density_solve_error what
-    /// that left of the constraint. In [0, 1e6]. Default 0.
+    /// that left of the constraint. Substeps stay within 4 times pbf_courant.
+    /// A budget below what the scene needs is not held and the fluid does
+    /// not keep its volume: dam2d 16k at 8 ms took 25 ms a frame and lost
+    /// 38 % of its depth (docs/bench_frames.md). In [0, 1e6]. Default 0.
     float frame_budget_ms;
 
     /* Threads (used by SPH_BACKEND_SIMD; the scalar reference path always runs

@@ -109,8 +109,9 @@ typedef enum sph_backend {
     /// is (make OPENCL=1, the default; CMake SPH_OPENCL=ON). No platform:
     /// SPH_ERR_BACKEND_UNAVAILABLE with the reason logged.
     SPH_BACKEND_OPENCL,
-    /// Best available, logged with the reason: an OpenCL GPU, then any OpenCL
-    /// device, then SIMD, then SCALAR.
+    /// Best available, logged with the reason: an OpenCL GPU, then SIMD, then
+    /// SCALAR. An OpenCL CPU device (PoCL) only when opencl_device_type says
+    /// SPH_DEVICE_CPU or SPH_DEVICE_ANY: on a CPU the SIMD path is faster.
     SPH_BACKEND_AUTO
 } sph_backend;
 
@@ -467,7 +468,8 @@ typedef struct sph_world_def {
     /// or across all platforms in order when that is -1); -1 = the first that
     /// fits. Default -1. An index past the last device: SPH_ERR_INVALID_PARAMETER.
     int opencl_device;
-    /// Default SPH_DEVICE_PREFER_GPU.
+    /// Default SPH_DEVICE_PREFER_GPU (with SPH_BACKEND_AUTO and no GPU, the
+    /// SIMD path runs).
     sph_device_type opencl_device_type;
     /// An existing cl_context and cl_command_queue (as void pointers, so this
     /// header needs no CL headers) to run on, e.g. one shared with the game's

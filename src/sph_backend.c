@@ -40,7 +40,7 @@ const sph_backend_impl sph_backend_scalar_impl = {
  * Later backends add themselves here behind their build switch. */
 static const sph_backend_impl *const registry[] = {
 #ifdef SPH_HAVE_OPENCL
-    &sph_backend_opencl_impl, /* its probe prefers a GPU, then takes any device */
+    &sph_backend_opencl_impl, /* under AUTO a GPU only, unless a device type is asked for */
 #endif
 #ifdef SPH_SIMD_DISPATCH_AVX2
     &sph_backend_simd_avx2_impl, /* probes the CPU; else the SSE2 baseline next */

@@ -195,6 +195,14 @@ static sph_status pick_device(const sph_world_def *def, const sph_logger *lg, in
     default:
         nd = list_devices(plats, np, def->opencl_platform, CL_DEVICE_TYPE_GPU, devs);
         why = "a GPU, preferred";
+        if (nd == 0 && def->backend == SPH_BACKEND_AUTO) {
+            /* AUTO on a machine without a GPU: the SIMD path, not an OpenCL
+             * CPU device (PoCL's PBF frame was 1.2-1.3x SIMD's at 16k-64k,
+             * docs/notes.md); asking for OPENCL or a device type still gets one */
+            return probe_fail(def, lg, SPH_ERR_BACKEND_UNAVAILABLE,
+                              "no GPU device; AUTO takes the next backend (set opencl_device_type to "
+                              "SPH_DEVICE_CPU or SPH_DEVICE_ANY for an OpenCL CPU device)");
+        }
         if (nd == 0) {
             nd = list_devices(plats, np, def->opencl_platform, CL_DEVICE_TYPE_ALL, devs);
             why = "no GPU found, so the first device of any type";

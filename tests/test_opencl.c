@@ -1105,6 +1105,22 @@ static void test_invalid_device_index(void **state)
     assert_non_null(strstr(log.last, "opencl_platform 42"));
     def.opencl_platform = -3;
     assert_int_equal(sph_world_create(&def, &w), SPH_ERR_INVALID_PARAMETER);
+    /* AUTO takes OpenCL only on a GPU (on a CPU the SIMD path is faster),
+     * and an OpenCL CPU device when a device type asks for one */
+    def = test_def(2, &log);
+    def.backend = SPH_BACKEND_OPENCL;
+    def.opencl_device_type = SPH_DEVICE_GPU;
+    const int have_gpu = sph_world_create(&def, &w) == SPH_OK;
+    if (have_gpu) sph_world_destroy(w);
+    def = test_def(2, &log);
+    def.backend = SPH_BACKEND_AUTO;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    assert_int_equal(sph_world_backend(w), have_gpu ? SPH_BACKEND_OPENCL : SPH_BACKEND_SIMD);
+    sph_world_destroy(w);
+    def.opencl_device_type = SPH_DEVICE_ANY;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    assert_int_equal(sph_world_backend(w), SPH_BACKEND_OPENCL);
+    sph_world_destroy(w);
     /* AUTO with a bad index falls back to the next backend (simd), logged as info */
     def = test_def(2, &log);
     def.backend = SPH_BACKEND_AUTO;

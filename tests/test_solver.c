@@ -435,6 +435,7 @@ static void test_opencl_runs_dfsph(void **state)
         sph_world_destroy(w);
     }
     d.backend = SPH_BACKEND_AUTO;
+    d.opencl_device_type = SPH_DEVICE_ANY; /* AUTO takes a CPU device only when asked */
     w = NULL;
     assert_int_equal(sph_world_create(&d, &w), SPH_OK);
     assert_true(st != SPH_OK || sph_world_backend(w) == SPH_BACKEND_OPENCL);

@@ -44,7 +44,9 @@ int main(int argc, char **argv)
         fprintf(stderr, "usage: game_loop [--frames N >= 1] [--budget-ms MS > 0]\n");
         return 2;
     }
-    sph_world_def def = sph_world_def_default();
+    /* the frame solver (PBF): a few substeps a frame where WCSPH's speed of
+     * sound took 74 (7-9 ms a frame here at 440 particles, over the 4 ms) */
+    sph_world_def def = sph_world_def_quality(SPH_QUALITY_REALTIME);
     def.particle_spacing = 0.025f;
     def.particle_capacity = CAPACITY;
     /* SIMD: on a CPU-only machine AUTO picks an OpenCL CPU device (PoCL) when

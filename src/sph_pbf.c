@@ -605,7 +605,8 @@ int sph_pbf_apply_range(sph_world *w, uint32_t i0, uint32_t i1, float dt, float 
 void sph_pass_pbf_apply(sph_world *w, sph_substep_info *info)
 {
     sph_bodies_book_reaction(w); /* the body forces pass (always there with bodies) cleared them */
-    w->pbf_amax = sqrtf(sph_pbf_max_accel2(w, 0, w->n));
+    /* only a force that limits the substep needs the scan (sph_pbf_force_limited) */
+    w->pbf_amax = sph_pbf_force_limited(w) ? sqrtf(sph_pbf_max_accel2(w, 0, w->n)) : 0.0f;
     float vmax2 = 0.0f;
     uint32_t cut = 0, clamped = 0;
     int bad = 0;

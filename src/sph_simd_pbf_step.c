@@ -60,11 +60,14 @@ void sph_simd_pbf_apply(sph_world *w, sph_substep_info *info)
     }
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const uint32_t nc = chunk_count(w);
-    /* the force passes' largest acceleration, for the next substep's limit */
-    sph_tasks_run(s->tasks, sph_simd_limits_task, nc, w);
+    /* the force passes' largest acceleration, for the next substep's limit,
+     * where a force limits it (sph_pbf_force_limited) */
     float amax2 = 0.0f;
-    for (uint32_t c = 0; c < nc; ++c)
-        if (s->chunks[c].max_a2 > amax2) amax2 = s->chunks[c].max_a2;
+    if (sph_pbf_force_limited(w)) {
+        sph_tasks_run(s->tasks, sph_simd_limits_task, nc, w);
+        for (uint32_t c = 0; c < nc; ++c)
+            if (s->chunks[c].max_a2 > amax2) amax2 = s->chunks[c].max_a2;
+    }
     w->pbf_amax = sqrtf(amax2);
     sph_tasks_run(s->tasks, apply_task, nc, w);
     float vmax2 = 0.0f;

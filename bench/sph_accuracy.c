@@ -79,6 +79,8 @@ typedef struct study_case {
 static sph_world_def study_def(int dim, float dx)
 {
     sph_world_def d = sph_world_def_default();
+    d.solver = SPH_SOLVER_WCSPH; /* the study's base: the seed's model on the reference path */
+    d.backend = SPH_BACKEND_SCALAR;
     d.dim = dim;
     d.particle_spacing = dx;
     d.particle_capacity = 200000;

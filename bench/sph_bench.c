@@ -68,6 +68,14 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* process CPU time, all threads */
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 static int cmp_double(const void *a, const void *b)
 {
     double x = *(const double *)a, y = *(const double *)b;
@@ -184,6 +192,8 @@ typedef struct solver_opts {
     /* PBF: --substeps, --iterations, --courant, --budget (0: the def's default) */
     uint32_t substeps, iterations;
     float courant, budget_ms;
+    float warm, relaxation,
+        chebyshev; /* PBF: --warm, --relaxation, --chebyshev (negative: the def's default) */
 } solver_opts;
 
 /* Builds the scene with about n particles; the def is the library default
@@ -218,6 +228,9 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
     if (so->iterations) def.pbf_iterations = so->iterations;
     if (so->courant > 0.0f) def.pbf_courant = so->courant;
     def.frame_budget_ms = so->budget_ms;
+    if (so->warm >= 0.0f) def.pbf_warm_start = so->warm;
+    if (so->relaxation >= 0.0f) def.pbf_relaxation = so->relaxation;
+    if (so->chebyshev >= 0.0f) def.pbf_chebyshev = so->chebyshev;
     sph_status st = sph_world_create(&def, out);
     if (st != SPH_OK) return st;
     float tmin[3] = {0, 0, 0}, tmax[3] = {4 * L, 3 * L, (float)depth};
@@ -304,6 +317,10 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
         med_mean_err[MAX_BACKENDS];
     float max_err[MAX_BACKENDS] = {0};
     uint64_t substeps[MAX_BACKENDS] = {0}, iters[MAX_BACKENDS] = {0};
+    /* where a frame goes: each pass's seconds summed over the frames, and
+     * the process CPU time (all threads) beside the wall time, which a
+     * loaded machine stretches less */
+    double pass[MAX_BACKENDS][SPH_PASS_COUNT] = {{0}}, cpu[MAX_BACKENDS] = {0};
     for (int b = 0; b < nb; ++b) {
         t[b] = (double *)malloc(sizeof(double) * (size_t)frames);
         e[b] = (double *)malloc(sizeof(double) * (size_t)frames);
@@ -311,9 +328,10 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
     }
     for (int f = 0; f < frames; ++f)
         for (int b = 0; b < nb; ++b) {
-            double t0 = now_s();
+            double t0 = now_s(), c0 = cpu_s();
             sph_status st = sph_world_step(w[b], frame);
             t[b][f] = (now_s() - t0) / frame;
+            cpu[b] += cpu_s() - c0;
             if (st != SPH_OK) {
                 fprintf(stderr, "sph_bench: step: %s\n", sph_status_string(st));
                 return 1;
@@ -325,6 +343,7 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
             me[b][f] = s.density_solve_error; /* the mean compression the solve left (PBF, DFSPH) */
             substeps[b] += s.substeps;
             iters[b] += s.density_iterations + s.divergence_iterations;
+            for (int p = 0; p < SPH_PASS_COUNT; ++p) pass[b][p] += s.pass_seconds[p];
         }
     for (int b = 0; b < nb; ++b) {
         /* per frame: t holds wall s per simulated s; ms per 1/60 s frame is t * frame * 1e3 */
@@ -385,6 +404,20 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
                    ms_p95, ms_max, (double)substeps[b] / frames, (double)iters[b] / (double)substeps[b],
                    100.0 * (double)max_err[b], 100.0 * med_err[b], 100.0 * med_mean_err[b], surface, ideal,
                    100.0 * (surface / ideal - 1.0), 100.0 * (depth / ideal - 1.0), (unsigned long long)lost);
+        /* the split: mean ms a frame per pass (wall), and CPU ms a frame */
+        if (json) {
+            printf("{\"split\":\"%s-%s-T%d\",\"cpu_ms_per_frame_mean\":%.3f", be_name[b], solver_name(sol[b]),
+                   thr[b], 1e3 * cpu[b] / frames);
+            for (int p = 0; p < SPH_PASS_COUNT; ++p)
+                if (pass[b][p] > 0)
+                    printf(",\"ms_%s\":%.4f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p] / frames);
+            printf("}\n");
+        } else {
+            printf("  a frame's mean split, ms:");
+            for (int p = 0; p < SPH_PASS_COUNT; ++p)
+                if (pass[b][p] > 0) printf(" %s %.2f", sph_pass_name((sph_pass)p), 1e3 * pass[b][p] / frames);
+            printf("  (CPU %.1f ms a frame, all threads)\n", 1e3 * cpu[b] / frames);
+        }
     }
     for (int b = 1; b < nb; ++b) {
         if (json)
@@ -422,6 +455,9 @@ static void usage(FILE *f)
                "  --substeps S     PBF: def.substeps, a fixed count a frame (default 0: adaptive)\n"
                "  --iterations I   PBF: def.pbf_iterations (default 0: the library's)\n"
                "  --courant C      PBF: def.pbf_courant (default 0: the library's)\n"
+               "  --warm W         PBF: def.pbf_warm_start, in [0, 1] (default: the library's)\n"
+               "  --chebyshev R    PBF: def.pbf_chebyshev, in [0, 0.99) (default: the library's)\n"
+               "  --relaxation R   PBF: def.pbf_relaxation, in [0, 10] (default: the library's)\n"
                "  --budget MS      PBF: def.frame_budget_ms (default 0: off)\n"
                "  --json           one JSON line per run\n"
                "  --help           this text\n");
@@ -434,7 +470,8 @@ int main(int argc, char **argv)
     int n_effect_sets = 0; /* --effects given so far; none given: the default above */
     const char *solvers_arg = "wcsph";
     int n = 16384, steps = 50, warmup = 10, json = 0, frames = 0;
-    float tolerance = 0.0f, stiffness = 0.0f, courant = 0.0f, budget = 0.0f;
+    float tolerance = 0.0f, stiffness = 0.0f, courant = 0.0f, budget = 0.0f, warm = -1.0f, relaxation = -1.0f,
+          chebyshev = -1.0f;
     int quality = 0, substeps = 0, iterations = 0;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -446,10 +483,11 @@ int main(int argc, char **argv)
             json = 1;
             continue;
         }
-        static const char *value_flags[] = {"--scene",     "--n",          "--backend", "--threads",
-                                            "--steps",     "--warmup",     "--effects", "--solver",
-                                            "--tolerance", "--stiffness",  "--frames",  "--quality",
-                                            "--substeps",  "--iterations", "--courant", "--budget"};
+        static const char *value_flags[] = {"--scene",     "--n",          "--backend",  "--threads",
+                                            "--steps",     "--warmup",     "--effects",  "--solver",
+                                            "--tolerance", "--stiffness",  "--frames",   "--quality",
+                                            "--substeps",  "--iterations", "--courant",  "--budget",
+                                            "--warm",      "--relaxation", "--chebyshev"};
         int known = 0;
         for (size_t k = 0; k < sizeof value_flags / sizeof value_flags[0]; ++k)
             known |= !strcmp(a, value_flags[k]);
@@ -496,6 +534,12 @@ int main(int argc, char **argv)
             courant = (float)atof(v);
         else if (!strcmp(a, "--budget"))
             budget = (float)atof(v);
+        else if (!strcmp(a, "--warm"))
+            warm = (float)atof(v);
+        else if (!strcmp(a, "--relaxation"))
+            relaxation = (float)atof(v);
+        else if (!strcmp(a, "--chebyshev"))
+            chebyshev = (float)atof(v);
         else if (!strcmp(a, "--quality")) {
             static const char *qn[] = {"custom", "fast", "balanced", "accurate", "realtime"};
             quality = -1;
@@ -590,7 +634,10 @@ int main(int argc, char **argv)
                                 (uint32_t)substeps,
                                 (uint32_t)iterations,
                                 courant,
-                                budget};
+                                budget,
+                                warm,
+                                relaxation,
+                                chebyshev};
         sph_status st = build(sc, n, be[b], effect_sets[fx[b]], thr[b], &so, &w[b], &count[b], &capacity[b]);
         if (st != SPH_OK) {
             fprintf(stderr, "sph_bench: backend %s: %s\n", be_name[b], sph_status_string(st));

@@ -39,6 +39,8 @@ static float flow_x[2 * FLOW_MAX], flow_v[2 * FLOW_MAX];
 static inline sph_world_def flow_def(float dx, uint32_t boundary)
 {
     sph_world_def d = sph_world_def_default();
+    d.solver = SPH_SOLVER_WCSPH; /* the study's base: the seed's model on the reference path */
+    d.backend = SPH_BACKEND_SCALAR;
     d.particle_spacing = dx;
     d.particle_capacity = FLOW_MAX;
     d.boundary_capacity = boundary;

@@ -211,14 +211,15 @@ inline float8 sph_cl_pbf_w8(const sph_kernel_coeffs *k, float8 r2)
  * + eps) (paper eq. 11, with C_i = rho_i / rho0 - 1, eq. 1, and the
  * gradients of eq. 8 with masses and the boundary volumes psi_b), and the
  * accumulated multiplier kept <= 0 with SPH_CLAMP (sph_pbf_dlambda_one and
- * accumulate in src/sph_pbf.c). */
+ * accumulate in src/sph_pbf.c), Chebyshev-weighted when cheb is set. */
 __kernel void pbf_lambda(__global const float *x, __global const float *x0, uint n,
                          __constant const float *prm, __global const uint *start, __global const int *cell,
                          uint mask, __global const float *bx, __global const uint *bstart,
                          __global const int *bcell, uint bmask, __global const float *bpsi,
                          __global const uint *nbr, __global const uint *bnbr, __global const uint *nlist,
                          __global const uint *blist, float vol, float inv_rho0, float eps,
-                         __global float *lambda, __global float *dl, __global float *rho_out)
+                         __global float *lambda, __global float *dl, __global float *rho_out, float omega,
+                         uint cheb, __global float *lprev)
 {
     const uint i = get_global_id(0);
     if (i >= n) return;
@@ -266,6 +267,10 @@ __kernel void pbf_lambda(__global const float *x, __global const float *x0, uint
     const float step = -(rho * inv_rho0 - 1.0f) / (gi2 + sum[1] + eps);
     const float old = lambda[i];
     float l = old + step;
+    if (cheb) { /* Chebyshev weight omega (sph_pbf_omega_next); lprev: two iterations back */
+        if (omega != 1.0f) l = omega * (l - lprev[i]) + lprev[i];
+        lprev[i] = old;
+    }
     if (SPH_CLAMP && l > 0.0f) l = 0.0f; /* the constraint only pushes */
     dl[i] = l - old;
     lambda[i] = l;

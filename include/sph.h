@@ -148,12 +148,11 @@ typedef enum sph_eos {
 typedef enum sph_quality {
     SPH_QUALITY_CUSTOM = 0, ///< the def's own knobs (default)
     SPH_QUALITY_FAST,       ///< about half the cost; the fluid compresses a few % (k / 4)
-    SPH_QUALITY_BALANCED,   ///< the defaults of sph_world_def_default()
+    SPH_QUALITY_BALANCED,   ///< WCSPH at the seed's knobs (the default def's numerics, solver WCSPH)
     SPH_QUALITY_ACCURATE,   ///< the lowest error the study found, at a few times the cost
-    /// The frame solver (SPH_SOLVER_PBF, its default iterations and Courant
-    /// number): 5-9x less wall time a 1/60 s frame than BALANCED on the dam
-    /// breaks of docs/bench_frames.md, at a mean compression of about 1 %;
-    /// pick the SIMD backend with it
+    /// The frame solver (SPH_SOLVER_PBF at its defaults, the default def's
+    /// solver): 5-9x less wall time a 1/60 s frame than BALANCED on the dam
+    /// breaks of docs/bench_frames.md, at a mean compression of about 1 %
     SPH_QUALITY_REALTIME
 } sph_quality;
 
@@ -351,11 +350,16 @@ typedef struct sph_world_def {
     sph_kernel kernel;
     /// Default SPH_EOS_LINEAR.
     sph_eos eos;
-    /// Default SPH_BACKEND_SCALAR.
+    /// Default SPH_BACKEND_AUTO: an OpenCL GPU where there is one, else SIMD
+    /// (SPH_BACKEND_SCALAR is the readable reference every path is tested
+    /// against).
     sph_backend backend;
 
     /* Pressure solver (docs/solvers.md). */
-    /// Default SPH_SOLVER_WCSPH.
+    /// Default SPH_SOLVER_PBF, the frame solver: dam2d 16k takes 12.5 substeps
+    /// a 1/60 s frame against WCSPH's 268 (docs/bench_frames.md).
+    /// SPH_SOLVER_WCSPH is the seed's weakly compressible model, DFSPH the
+    /// divergence-free one; both stay selectable and tested.
     sph_solver solver;
     /// SPH_SOLVER_DFSPH: most iterations of each solve (density and
     /// divergence) per substep; >= 1. Default 100. A solve that reaches it
@@ -371,7 +375,7 @@ typedef struct sph_world_def {
     /// At least 1 iteration runs.
     float solver_divergence_tolerance;
     /// SPH_SOLVER_PBF: Jacobi iterations of the density constraint per
-    /// substep, in [1, 100]. Default 3.
+    /// substep, in [1, 100]. Default 5 (with pbf_chebyshev; 3 before it).
     uint32_t pbf_iterations;
     /// SPH_SOLVER_PBF: the constraint relaxation epsilon of Macklin & Mueller
     /// 2013 (eq. 11), as a share of the rest lattice's denominator sum_k
@@ -390,9 +394,23 @@ typedef struct sph_world_def {
     /// more; 1 leaves the least error but its integral action oscillates
     /// (docs/notes.md has the measurements).
     float pbf_warm_start;
+    /// SPH_SOLVER_PBF: Chebyshev semi-iterative acceleration of the Jacobi
+    /// iterations (Wang 2015, "A Chebyshev semi-iterative approach for
+    /// accelerating projective and position-based dynamics"), applied to
+    /// the multipliers: rho, the estimated spectral radius of one Jacobi
+    /// iteration, in [0, 0.99); 0 = off (plain Jacobi, no extra memory
+    /// traffic). Larger reaches deeper water in fewer iterations but
+    /// overshoots: with 3 iterations, or rho >= 0.95, the 16k dam did not
+    /// settle, and from 0.8 up particles got through one-sample walls (a 3D
+    /// jet at 10 m/s, a 5-spacing support). Default 0.75: with 5 iterations
+    /// and pbf_courant 2, the 16k dam's mean compression 1.6 % at 6.7
+    /// substeps a frame, against 1.2 % at 12.5 with 3 plain iterations at
+    /// Courant 1 (docs/notes.md has the measurements).
+    float pbf_chebyshev;
     /// SPH_SOLVER_PBF: the Courant number of its adaptive substep,
-    /// dt <= pbf_courant dx / v_max (flow speed only); in (0, 10]. Default 1:
-    /// no particle moves more than a spacing a substep. Ignored when
+    /// dt <= pbf_courant dx / v_max (flow speed only); in (0, 10]. Default 2:
+    /// no particle moves more than about two spacings a substep (the walls' test
+    /// walks longer moves, so none crosses a wall). Ignored when
     /// def.substeps > 0.
     float pbf_courant;
     /// SPH_SOLVER_PBF: substeps per sph_world_step, a fixed count in

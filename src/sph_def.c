@@ -33,16 +33,17 @@ sph_world_def sph_world_def_default(void)
     d.effects = SPH_EFFECT_VISCOSITY;
     d.kernel = SPH_KERNEL_WENDLAND_C2;
     d.eos = SPH_EOS_LINEAR;
-    d.backend = SPH_BACKEND_SCALAR;
-    d.solver = SPH_SOLVER_WCSPH;
+    d.backend = SPH_BACKEND_AUTO; /* issue 21: a game's defaults, SIMD on a CPU */
+    d.solver = SPH_SOLVER_PBF;    /* the frame solver (docs/bench_frames.md) */
     d.solver_max_iterations = 100;
     d.solver_density_tolerance = 0.001f;    /* 0.1 % mean compression */
     d.solver_divergence_tolerance = 0.001f; /* 0.1 % of rho0 per substep */
-    d.pbf_iterations = 3;
+    d.pbf_iterations = 5;
     d.pbf_relaxation = 1.0f;
     d.pbf_scorr = 0.1f;
-    d.pbf_courant = 1.0f;
+    d.pbf_courant = 2.0f;
     d.pbf_warm_start = 0.5f;
+    d.pbf_chebyshev = 0.75f;
     d.substeps = 0;
     d.frame_budget_ms = 0.0f;
     d.worker_count = 1;
@@ -303,13 +304,14 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
     if (!(d->pbf_relaxation >= 0.0f && d->pbf_relaxation <= 10.0f) ||
         !(d->pbf_scorr >= 0.0f && d->pbf_scorr <= 1.0f) ||
         !(d->pbf_courant > 0.0f && d->pbf_courant <= 10.0f) ||
-        !(d->pbf_warm_start >= 0.0f && d->pbf_warm_start <= 1.0f)) /* also refuses NaN */
+        !(d->pbf_warm_start >= 0.0f && d->pbf_warm_start <= 1.0f) ||
+        !(d->pbf_chebyshev >= 0.0f && d->pbf_chebyshev < 0.99f)) /* also refuses NaN */
         return sph_fail(
             lg, SPH_ERR_INVALID_PARAMETER, fn,
             "pbf_relaxation %g must be in [0, 10], pbf_scorr %g in [0, 1], pbf_courant %g in (0, 10], "
-            "pbf_warm_start %g in [0, 1]",
+            "pbf_warm_start %g in [0, 1], pbf_chebyshev %g in [0, 0.99)",
             (double)d->pbf_relaxation, (double)d->pbf_scorr, (double)d->pbf_courant,
-            (double)d->pbf_warm_start);
+            (double)d->pbf_warm_start, (double)d->pbf_chebyshev);
     if (d->substeps > d->max_substeps)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "substeps %u over max_substeps %u (0 = adaptive)",
                         (unsigned)d->substeps, (unsigned)d->max_substeps);

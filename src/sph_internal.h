@@ -335,10 +335,12 @@ struct sph_world {
 
     /* SPH_SOLVER_PBF (sph_pbf.c): scratch allocated at create only for that
      * solver, recomputed every substep (snapshots and rollback need none) */
-    float *pbf_x0;                               /* cap * dim: the positions the sort and density pass saw */
-    float *pbf_lambda;                           /* cap: the constraint's accumulated multiplier lambda_i */
-    float *pbf_dl;                               /* cap: its change in the current iteration */
-    float pbf_denom0;                            /* the rest lattice's sum_k |grad_k C_i|^2 */
+    float *pbf_x0;     /* cap * dim: the positions the sort and density pass saw */
+    float *pbf_lambda; /* cap: the constraint's accumulated multiplier lambda_i */
+    float *pbf_dl;     /* cap: its change in the current iteration */
+    float *pbf_lprev;  /* cap, with def.pbf_chebyshev only: the multipliers two iterations back */
+    float pbf_omega;   /* the current iteration's Chebyshev weight (1: plain Jacobi) */
+    float pbf_denom0;  /* the rest lattice's sum_k |grad_k C_i|^2 */
     float pbf_eps, pbf_scorr_k, pbf_scorr_inv_w; /* relaxation, s_corr's k and 1 / W(0.2 h) */
     float pbf_amax;   /* the last substep's largest force-pass acceleration, m/s^2 */
     float visc_lap0;  /* the rest lattice's sum_j V L(r_ij): explicit viscosity's stability */
@@ -519,6 +521,9 @@ int sph_pbf_predict_particle(const sph_world *w, float *x, float *v, float dt, i
 void sph_pbf_solve_begin(sph_world *w);
 int sph_pbf_warm_lambda(sph_world *w, uint32_t i0, uint32_t i1);
 uint32_t sph_pbf_apply_dp(sph_world *w, uint32_t i0, uint32_t i1, float inv_dt);
+/* The Chebyshev weight of iteration it (from 0) after prev (Wang 2015);
+ * 1 when def.pbf_chebyshev is 0. */
+float sph_pbf_omega_next(const sph_world *w, uint32_t it, float prev);
 /* One particle's rho_i (into *out_rho) and multiplier step dlambda_i over the
  * pairs within h at w->pbf_x0, distances from the current w->x; and its
  * correction dp_i from the multipliers l into out (s_corr with scorr), the

@@ -1101,16 +1101,17 @@ static void cl_destroy(sph_world *w)
     if (!st) return;
     if (st->q) clFinish(st->q);
     harvest(st);
-    cl_mem *mems[] = {
-        &st->params,  &st->x,         &st->v,     &st->a,      &st->rho,       &st->p,        &st->id,
-        &st->x2,      &st->v2,        &st->rho2,  &st->p2,     &st->id2,       &st->cell,     &st->cell2,
-        &st->bucket,  &st->perm,      &st->nbr,   &st->keep,   &st->start,     &st->rank,     &st->sums,
-        &st->partial, &st->bx,        &st->bpsi,  &st->bcell,  &st->bstart,    &st->sx,       &st->sv,
-        &st->srho,    &st->sp,        &st->sid,   &st->bnbr,   &st->nlist,     &st->blist,    &st->clamped,
-        &st->normals, &st->bbeta,     &st->bv,    &st->bowner, &st->bfriction, &st->bsamples, &st->bforce,
-        &st->dfactor, &st->dsrc,      &st->dk,    &st->dksum,  &st->dknext,    &st->dsum,     &st->dbforce,
-        &st->drec,    &st->dreccount, &st->pterm, &st->mr,     &st->xsoa,      &st->csoa,     &st->capped,
-        &st->px0,     &st->plambda,   &st->pdl,   &st->pnear,  &st->pcount,    &st->perr,     &st->pvlist};
+    cl_mem *mems[] = {&st->params,  &st->x,      &st->v,         &st->a,         &st->rho,      &st->p,
+                      &st->id,      &st->x2,     &st->v2,        &st->rho2,      &st->p2,       &st->id2,
+                      &st->cell,    &st->cell2,  &st->bucket,    &st->perm,      &st->nbr,      &st->keep,
+                      &st->start,   &st->rank,   &st->sums,      &st->partial,   &st->bx,       &st->bpsi,
+                      &st->bcell,   &st->bstart, &st->sx,        &st->sv,        &st->srho,     &st->sp,
+                      &st->sid,     &st->bnbr,   &st->nlist,     &st->blist,     &st->clamped,  &st->normals,
+                      &st->bbeta,   &st->bv,     &st->bowner,    &st->bfriction, &st->bsamples, &st->bforce,
+                      &st->dfactor, &st->dsrc,   &st->dk,        &st->dksum,     &st->dknext,   &st->dsum,
+                      &st->dbforce, &st->drec,   &st->dreccount, &st->pterm,     &st->mr,       &st->xsoa,
+                      &st->csoa,    &st->capped, &st->px0,       &st->plambda,   &st->pdl,      &st->plprev,
+                      &st->pnear,   &st->pcount, &st->perr,      &st->pvlist};
     for (size_t i = 0; i < sizeof mems / sizeof mems[0]; ++i) release_mem(mems[i]);
     for (int i = 0; i < K_COUNT; ++i)
         if (st->k[i]) {

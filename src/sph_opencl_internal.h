@@ -148,7 +148,7 @@ typedef struct cl_state {
      * by slot as w->near_wall), the substep's counters (PBF_COUNTERS) and
      * the error sum's two floats; the viscosity's pairs at the solved
      * positions (cap * nlist_k) */
-    cl_mem px0, plambda, pdl, pnear, pcount, perr, pvlist;
+    cl_mem px0, plambda, pdl, plprev, pnear, pcount, perr, pvlist;
     uint32_t pcount_host[8]; /* their host copies, read once per substep */
     float perr_host[2];
 } cl_state;

@@ -42,6 +42,8 @@ sph_status sph_cl_pbf_buffers(sph_world *w, cl_state *st)
     st->px0 = sph_cl_make_buffer(w, st, cap * d * sizeof(float));
     st->plambda = sph_cl_make_buffer(w, st, cap * sizeof(float));
     st->pdl = sph_cl_make_buffer(w, st, cap * sizeof(float));
+    /* Chebyshev's multipliers two iterations back; one float when off, a valid argument */
+    st->plprev = sph_cl_make_buffer(w, st, (w->def.pbf_chebyshev > 0.0f ? cap : 1u) * sizeof(float));
     st->pnear = sph_cl_make_buffer(w, st, cap * sizeof(cl_uint));
     st->pcount = sph_cl_make_buffer(w, st, PBF_COUNTERS * sizeof(cl_uint));
     st->perr = sph_cl_make_buffer(w, st, 2 * sizeof(float));
@@ -115,11 +117,14 @@ void sph_cl_pbf_solve(sph_world *w, sph_substep_info *info)
         SPH_PBF_MAX_CORRECTION * w->dx + 2.0f * sqrtf(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) * dtc * dtc;
     correct(w, st, st->plambda, 0u, lim, inv_dt);
     const float vol = w->mass / w->rho0, inv_rho0 = 1.0f / w->rho0;
+    const cl_uint cheb = w->def.pbf_chebyshev > 0.0f;
+    float omega = 1.0f;
     for (uint32_t it = 0; it < iters; ++it) {
-        sph_cl_set_args(w, st, K_PBF_LAMBDA, "mmummmummmummmmmfffmmm", st->x, st->px0, n, st->params,
+        omega = sph_pbf_omega_next(w, it, omega);
+        sph_cl_set_args(w, st, K_PBF_LAMBDA, "mmummmummmummmmmfffmmmfum", st->x, st->px0, n, st->params,
                         st->start, st->cell, st->table - 1, st->bx, st->bstart, st->bcell, st->btable - 1,
                         st->bpsi, st->nbr, st->bnbr, st->nlist, st->blist, (double)vol, (double)inv_rho0,
-                        (double)w->pbf_eps, st->plambda, st->pdl, st->rho);
+                        (double)w->pbf_eps, st->plambda, st->pdl, st->rho, (double)omega, cheb, st->plprev);
         sph_cl_run(w, st, K_PBF_LAMBDA, P, n, sph_cl_group_for(st, K_PBF_LAMBDA));
         correct(w, st, st->pdl, 1u, lim, inv_dt);
     }

@@ -97,6 +97,20 @@ int sph_pbf_force_limited(const sph_world *w)
     return w->body_live || (w->def.effects & (SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION)) != 0;
 }
 
+/* Chebyshev semi-iterative acceleration (Wang 2015, eq. 12 with the
+ * delay S = 1): omega_1 = 1, omega_2 = 2 / (2 - rho^2), omega_{k+1} =
+ * 4 / (4 - rho^2 omega_k), and each iteration's multipliers
+ * l_{k+1} = omega_{k+1} (l^_{k+1} - l_{k-1}) + l_{k-1}. Wang applies it to
+ * positions; on the multipliers it keeps the clamp l <= 0 exact and adds one
+ * array. it counts from 0 (the first iteration, plain Jacobi). */
+float sph_pbf_omega_next(const sph_world *w, uint32_t it, float prev)
+{
+    const float r2 = w->def.pbf_chebyshev * w->def.pbf_chebyshev;
+    if (!(r2 > 0.0f) || it == 0) return 1.0f;
+    if (it == 1) return 2.0f / (2.0f - r2);
+    return 4.0f / (4.0f - r2 * prev);
+}
+
 uint32_t sph_pbf_iterations(const sph_world *w)
 {
     return w->budget_iterations ? w->budget_iterations : w->def.pbf_iterations;
@@ -429,6 +443,10 @@ int sph_pbf_warm_lambda(sph_world *w, uint32_t i0, uint32_t i1)
 static inline float accumulate(sph_world *w, uint32_t i, float dl)
 {
     float l = w->pbf_lambda[i] + dl;
+    if (w->pbf_lprev) { /* Chebyshev (sph_pbf_omega_next): l_{k-1} kept */
+        if (w->pbf_omega != 1.0f) l = w->pbf_omega * (l - w->pbf_lprev[i]) + w->pbf_lprev[i];
+        w->pbf_lprev[i] = w->pbf_lambda[i];
+    }
     if (w->def.clamp_negative_pressure && l > 0.0f) l = 0.0f;
     const float change = l - w->pbf_lambda[i];
     w->pbf_lambda[i] = l;
@@ -488,7 +506,9 @@ void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
     }
     double err_sum = 0.0;
     float err_max = 0.0f;
+    w->pbf_omega = 1.0f;
     for (uint32_t it = 0; it < iters; ++it) {
+        w->pbf_omega = sph_pbf_omega_next(w, it, w->pbf_omega);
         err_sum = 0.0;
         err_max = 0.0f;
         for (uint32_t i = 0; i < w->n; ++i) {

@@ -148,6 +148,10 @@ SPH_SIMD_INLINE sph_wm lanes_below(const pbf_wide *c, uint32_t count, uint32_t q
 static inline void accumulate(sph_world *w, uint32_t i, float dl)
 {
     float l = w->pbf_lambda[i] + dl;
+    if (w->pbf_lprev) { /* Chebyshev (sph_pbf_omega_next): l_{k-1} kept */
+        if (w->pbf_omega != 1.0f) l = w->pbf_omega * (l - w->pbf_lprev[i]) + w->pbf_lprev[i];
+        w->pbf_lprev[i] = w->pbf_lambda[i];
+    }
     if (w->def.clamp_negative_pressure && l > 0.0f) l = 0.0f;
     w->pbf_dl[i] = l - w->pbf_lambda[i];
     w->pbf_lambda[i] = l;
@@ -479,7 +483,9 @@ void sph_simd_pbf_solve(sph_world *w, sph_substep_info *info)
     if (warm) correct(&x, nc, w->pbf_lambda, 0, 0); /* the warm start's correction first */
     double err_sum = 0.0;
     float err_max = 0.0f;
+    w->pbf_omega = 1.0f;
     for (uint32_t it = 0; it < iters; ++it) {
+        w->pbf_omega = sph_pbf_omega_next(w, it, w->pbf_omega);
         sph_tasks_run(s->tasks, lambda_task, nc, &x);
         err_sum = 0.0;
         err_max = 0.0f;

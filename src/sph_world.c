@@ -79,7 +79,8 @@ static void world_free_arrays(sph_world *w)
                       w->dfsph_bforce,
                       w->pbf_x0,
                       w->pbf_lambda,
-                      w->pbf_dl};
+                      w->pbf_dl,
+                      w->pbf_lprev};
     for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i) sph_mem_free(a, arrays[i]);
     sph_grid_free(&w->grid, a);
     sph_grid_free(&w->bgrid, a);
@@ -151,7 +152,9 @@ static sph_status world_alloc_arrays(sph_world *w)
         w->pbf_x0 = (float *)sph_mem_alloc(a, fv);
         w->pbf_lambda = (float *)sph_mem_alloc(a, fs);
         w->pbf_dl = (float *)sph_mem_alloc(a, fs);
-        if (!w->pbf_x0 || !w->pbf_lambda || !w->pbf_dl) return SPH_ERR_OUT_OF_MEMORY;
+        if (w->def.pbf_chebyshev > 0.0f) w->pbf_lprev = (float *)sph_mem_alloc(a, fs);
+        if (!w->pbf_x0 || !w->pbf_lambda || !w->pbf_dl || (w->def.pbf_chebyshev > 0.0f && !w->pbf_lprev))
+            return SPH_ERR_OUT_OF_MEMORY;
         if (w->body_cap > 0) { /* the solve's reaction on bodies, as DFSPH's above */
             w->dfsph_bforce = (float *)sph_mem_alloc(a, bcap * d * sizeof(float));
             if (!w->dfsph_bforce) return SPH_ERR_OUT_OF_MEMORY;

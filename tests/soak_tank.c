@@ -8,7 +8,7 @@
 static void test_resting_tank_100k_steps(void **st)
 {
     (void)st;
-    sph_world_def d = sph_world_def_default();
+    sph_world_def d = test_def_wcsph();
     d.particle_capacity = 1000;
     d.boundary_capacity = 4000;
     d.max_substeps = 1;

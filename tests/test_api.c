@@ -371,17 +371,21 @@ static void test_create_invalid_xsph(void **state)
     sph_world_destroy(w);
 }
 
-/* Quality presets: BALANCED is the default def; FAST and ACCURATE change
- * only the knobs sph_quality lists; a changed knob is overridden with a
- * warning; an unknown preset is refused. */
+/* Quality presets: BALANCED is the default def's numerics with the seed's
+ * WCSPH, REALTIME the default def's solver (the frame solver); FAST and
+ * ACCURATE change only the knobs sph_quality lists; a changed knob is
+ * overridden with a warning; an unknown preset is refused. */
 static void test_quality_presets(void **state)
 {
     (void)state;
     const sph_world_def dflt = sph_world_def_default();
+    assert_int_equal(dflt.solver, SPH_SOLVER_PBF); /* a game's defaults (issue 21) */
+    assert_int_equal(dflt.backend, SPH_BACKEND_AUTO);
+    assert_int_equal(sph_world_def_quality(SPH_QUALITY_REALTIME).solver, dflt.solver);
     sph_world_def b = sph_world_def_quality(SPH_QUALITY_BALANCED);
     assert_int_equal(b.quality, SPH_QUALITY_CUSTOM);
     assert_int_equal(b.kernel, dflt.kernel);
-    assert_int_equal(b.solver, dflt.solver);
+    assert_int_equal(b.solver, SPH_SOLVER_WCSPH);
     assert_int_equal(b.eos, dflt.eos);
     assert_true(b.stiffness == dflt.stiffness && b.cfl_factor == dflt.cfl_factor);
     assert_true(b.solver_density_tolerance == dflt.solver_density_tolerance);
@@ -401,6 +405,7 @@ static void test_quality_presets(void **state)
     for (int q = SPH_QUALITY_FAST; q <= SPH_QUALITY_REALTIME; ++q) {
         sph_world_def def = test_def(2, &log);
         def.backend = SPH_BACKEND_SCALAR;
+        def.solver = dflt.solver; /* test_def's WCSPH would count as a changed knob */
         def.quality = (sph_quality)q;
         sph_world *w = make_world(&def);
         assert_int_equal(log.count, 0); /* nothing overridden: no warning (INFO is below the default level) */
@@ -420,6 +425,7 @@ static void test_quality_presets(void **state)
     /* a knob the preset owns, changed by the caller: overridden, with a warning */
     sph_world_def def = test_def(2, &log);
     def.backend = SPH_BACKEND_SCALAR;
+    def.solver = dflt.solver;
     def.quality = SPH_QUALITY_FAST;
     def.cfl_factor = 0.3f;
     sph_world *w = make_world(&def);
@@ -431,6 +437,38 @@ static void test_quality_presets(void **state)
     expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
     def.quality = (sph_quality)-1;
     expect_create_fails(&def, &log, SPH_ERR_INVALID_PARAMETER);
+}
+
+/* The default def is a game's (issue 21): the frame solver on SIMD (an
+ * OpenCL GPU where there is one), and a 1/60 s frame of a small dam takes
+ * a few substeps, not WCSPH's hundreds, with the water kept in its tank. */
+static void test_default_def_is_the_frame_solver(void **state)
+{
+    (void)state;
+    sph_world_def def = sph_world_def_default();
+    def.particle_capacity = 2048;
+    def.boundary_capacity = 4096;
+    sph_world *w = make_world(&def);
+    assert_true(sph_world_backend(w) == SPH_BACKEND_SIMD || sph_world_backend(w) == SPH_BACKEND_OPENCL);
+    const float lo[3] = {0, 0, 0}, hi[3] = {0.8f, 0.5f, 0}, c[3] = {0.25f, 0.35f, 0};
+    assert_int_equal(sph_world_add_boundary_box(w, lo, hi, 0.04f, SPH_BOX_CLOSED, NULL), SPH_OK);
+    uint32_t n = 0;
+    assert_int_equal(sph_world_add_box(w, lo, c, NULL, &n), SPH_OK);
+    assert_true(n > 150);
+    uint32_t substeps = 0;
+    for (int f = 0; f < 30; ++f) {
+        assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+        sph_stats st;
+        sph_world_get_stats(w, &st);
+        substeps += st.substeps;
+        assert_int_equal(st.substep_cap_hit, 0);
+    }
+    if (getenv("SPH_TEST_VERBOSE"))
+        printf("  default def: %s, %.1f substeps a frame over 30 frames\n",
+               sph_world_backend(w) == SPH_BACKEND_SIMD ? "SIMD" : "OpenCL", substeps / 30.0);
+    assert_true(substeps <= 30 * 16); /* measured 4.0 a frame on SIMD; the bound is 4 times that */
+    assert_int_equal(sph_world_particle_count(w), n);
+    sph_world_destroy(w);
 }
 
 /* A preset's h follows the spacing the def has at create, not the one it had
@@ -1526,6 +1564,7 @@ int main(void)
         cmocka_unit_test(test_quality_preset_follows_spacing),
         cmocka_unit_test(test_create_invalid_xsph),
         cmocka_unit_test(test_quality_presets),
+        cmocka_unit_test(test_default_def_is_the_frame_solver),
         cmocka_unit_test(test_create_half_allocator),
         cmocka_unit_test(test_create_backend_unavailable),
         cmocka_unit_test(test_create_backend_auto),

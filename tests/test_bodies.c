@@ -68,7 +68,7 @@ typedef struct tank {
 
 static void make_tank(tank *t, sph_solver solver, int dim, float dx, float width, float depth, float height)
 {
-    t->def = sph_world_def_default();
+    t->def = test_def_wcsph();
     t->def.solver = solver;
     t->def.dim = dim;
     t->def.particle_spacing = dx;
@@ -247,7 +247,7 @@ static void fluid_momentum(sph_world *w, int dim, double out[3])
 /* A 2D world without gravity or walls (the def is written to *def). */
 static sph_world *free_space(sph_world_def *def, sph_solver solver)
 {
-    *def = sph_world_def_default();
+    *def = test_def_wcsph();
     def->solver = solver;
     def->particle_spacing = 0.02f;
     def->gravity[1] = 0.0f;
@@ -388,7 +388,7 @@ static void test_no_leak_thin_static_wall(void **state)
     (void)state;
     tank t;
     const float dx = 0.02f;
-    t.def = sph_world_def_default();
+    t.def = test_def_wcsph();
     t.def.particle_spacing = dx;
     t.def.particle_capacity = 4000;
     t.def.backend = test_backend();
@@ -432,7 +432,7 @@ static void parity_scalar_simd(sph_solver solver)
     float fs[2][3];
     uint32_t counts[2] = {0, 0};
     for (int run = 0; run < 2; ++run) {
-        sph_world_def def = sph_world_def_default();
+        sph_world_def def = test_def_wcsph();
         def.particle_spacing = 0.02f;
         def.particle_capacity = 4000;
         def.backend = run ? SPH_BACKEND_SIMD : SPH_BACKEND_SCALAR;
@@ -521,7 +521,7 @@ static void test_bad_input(void **state)
     (void)state;
     test_log lg;
     memset(&lg, 0, sizeof lg);
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = test_def_wcsph();
     def.body_capacity = 2;
     def.body_sample_capacity = 500;
     def.logger.fn = test_log_fn;

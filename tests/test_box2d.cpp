@@ -18,6 +18,16 @@ extern "C" { // cmocka's header has no C++ guard
 #include <cmath>
 #include <cstdio>
 
+// The seed's WCSPH on the scalar path, which these cases were written
+// against (the frame solver became the default later: issue 21).
+static sph_world_def wcsph_def()
+{
+    sph_world_def d = sph_world_def_default();
+    d.solver = SPH_SOLVER_WCSPH;
+    d.backend = SPH_BACKEND_SCALAR;
+    return d;
+}
+
 namespace {
 
 b2Body *add_box(b2World &world, b2BodyType type, float x, float y, float hx, float hy, float density)
@@ -40,7 +50,7 @@ void quiet(sph_log_level, const char *, void *) {}
 float crate(float density, float seconds, float *out_y)
 {
     b2World world(b2Vec2(0.0f, -9.81f));
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = wcsph_def();
     def.particle_spacing = 0.02f;
     def.particle_capacity = 4000;
     def.viscosity = 5.0f;
@@ -123,7 +133,7 @@ void test_box2d_heavy_crate_sinks(void **)
 void drop_on_box(float beta, double *body_px, double *fluid_px)
 {
     b2World world(b2Vec2(0.0f, 0.0f));
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = wcsph_def();
     def.particle_spacing = 0.02f;
     def.particle_capacity = 2000;
     def.gravity[1] = 0.0f;
@@ -179,7 +189,7 @@ void test_box2d_adhesion_pulls_the_body(void **)
 void test_box2d_bad_input(void **)
 {
     b2World world(b2Vec2(0.0f, -9.81f));
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = wcsph_def();
     def.logger.fn = quiet;
     sph_world *w = nullptr;
     assert_int_equal(sph_world_create(&def, &w), SPH_OK);
@@ -199,7 +209,7 @@ void test_box2d_bad_input(void **)
     assert_int_equal(sph_b2_remove_body(a, box), SPH_ERR_NOT_FOUND);
     sph_b2_destroy(a);
     sph_world_destroy(w);
-    sph_world_def d3 = sph_world_def_default();
+    sph_world_def d3 = wcsph_def();
     d3.dim = 3;
     d3.logger.fn = quiet;
     assert_int_equal(sph_world_create(&d3, &w), SPH_OK);

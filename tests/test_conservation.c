@@ -18,7 +18,7 @@ static float frand(void)
  * of |m v| (the scale round-off works at). */
 static double momentum_drift(int dim, sph_kernel kernel, uint32_t effects)
 {
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = test_def_wcsph();
     def.dim = dim;
     def.kernel = kernel;
     def.effects = effects;
@@ -111,7 +111,7 @@ static void test_momentum_xsph(void **state)
  * `odd` moves at 1 m/s and the rest stand still; returns the positions. */
 static void xsph_one_step(uint32_t effects, float xsph_factor, float *out_x, uint32_t *out_n, uint32_t *odd)
 {
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = test_def_wcsph();
     def.gravity[1] = 0.0f;
     def.effects = effects;
     def.xsph_factor = xsph_factor;
@@ -175,7 +175,7 @@ static void test_xsph_blends_and_keeps_centre(void **state)
  * falls, and falls faster with a larger mu. */
 static double shear_energy_after(float mu)
 {
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = test_def_wcsph();
     def.gravity[1] = 0.0f;
     def.viscosity = mu;
     def.particle_capacity = 500;

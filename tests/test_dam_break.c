@@ -12,7 +12,7 @@ static void test_dam_break_2d(void **state)
 {
     (void)state;
     const float L = 0.25f, g = 9.81f, dx = 0.0125f;
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = test_def_wcsph();
     def.particle_spacing = dx;
     def.particle_capacity = 1000;
     def.boundary_capacity = 4000;

@@ -16,7 +16,7 @@ typedef struct tank_result {
 
 static tank_result settle_tank(int dim, sph_kernel kernel, float seconds)
 {
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = test_def_wcsph();
     def.dim = dim;
     def.kernel = kernel;
     def.particle_spacing = dim == 2 ? 0.02f : 0.04f;

@@ -38,7 +38,7 @@ static void reason_logger(sph_log_level level, const char *message, void *user)
 /* Skips the calling test when no OpenCL world can be created here. */
 static int opencl_missing(void)
 {
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = test_def_wcsph();
     def.backend = SPH_BACKEND_OPENCL;
     def.particle_capacity = 16;
     def.boundary_capacity = 16;
@@ -1156,7 +1156,7 @@ static void test_kernel_build_failure(void **state)
     (void)state;
     REQUIRE_OPENCL();
     build_log b = {0, 0, ""};
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = test_def_wcsph();
     def.backend = SPH_BACKEND_OPENCL;
     def.logger.fn = build_log_fn;
     def.logger.user = &b;

@@ -21,7 +21,7 @@ static void reason_logger(sph_log_level level, const char *message, void *user)
 
 static int opencl_missing(void)
 {
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = test_def_wcsph();
     def.backend = SPH_BACKEND_OPENCL;
     def.solver = SPH_SOLVER_PBF;
     def.particle_capacity = 16;
@@ -51,10 +51,14 @@ static int verbose(void) { return getenv("SPH_TEST_VERBOSE") != NULL; }
 /* The dam: a column 0.25 x 0.35 (x 0.16) m in a closed tank 0.8 x 0.5 (x
  * 0.16) m, walls two samples thick; with `periodic` the channel is periodic
  * in x over 0.8 m (no side walls) and the column stands against the seam. */
+/* def.pbf_chebyshev of the dams make_dam builds, negative: the def's
+ * default (test_pbf_parity_plain_jacobi) */
+static float chebyshev_rho = -1.0f;
+
 static sph_world *make_dam(int dim, sph_backend backend, uint32_t effects, int periodic, float *out_dx)
 {
     const float dx = dim == 2 ? 0.02f : 0.04f;
-    sph_world_def d = sph_world_def_default();
+    sph_world_def d = test_def_wcsph();
     d.dim = dim;
     d.solver = SPH_SOLVER_PBF;
     d.backend = backend;
@@ -62,6 +66,7 @@ static sph_world *make_dam(int dim, sph_backend backend, uint32_t effects, int p
     d.particle_spacing = dx;
     d.particle_capacity = 8192;
     d.boundary_capacity = 20000;
+    if (chebyshev_rho >= 0.0f) d.pbf_chebyshev = chebyshev_rho;
     d.logger.min_level = SPH_LOG_ERROR;
     if (periodic) {
         d.periodic[0] = 1;
@@ -231,6 +236,20 @@ static void test_pbf_parity_3d(void **state)
     check_parity(3, SPH_EFFECT_VISCOSITY, 1);
 }
 
+/* The cases above run the def's Chebyshev-accelerated iterations
+ * (def.pbf_chebyshev, Wang 2015: the host computes each iteration's weight
+ * for the kernel, which weighs the multipliers in the scalar path's
+ * operations); this one the plain Jacobi solve (pbf_chebyshev 0), which
+ * leaves the extra array out (measured bitwise on PoCL). */
+static void test_pbf_parity_plain_jacobi(void **state)
+{
+    (void)state;
+    REQUIRE_OPENCL();
+    chebyshev_rho = 0.0f;
+    check_parity(2, SPH_EFFECT_VISCOSITY, 0);
+    chebyshev_rho = -1.0f;
+}
+
 /* Crowded particles (a lattice at half the spacing, tests/test_simd.c's
  * check_pbf_crowded): the density kernel's lists overflow (2D: for some
  * particles, 3D: for all), so the solve searches the grid again at x0.
@@ -242,7 +261,7 @@ static void check_crowded(int dim)
     const float dx = 0.04f;
     sph_world *w[2];
     for (int b = 0; b < 2; ++b) {
-        sph_world_def d = sph_world_def_default();
+        sph_world_def d = test_def_wcsph();
         d.dim = dim;
         d.particle_spacing = dx;
         d.particle_capacity = 4096;
@@ -331,7 +350,7 @@ static void test_pbf_settled_tank_depth(void **state)
     (void)state;
     REQUIRE_OPENCL();
     const float dx = 0.02f, W = 0.8f, H = 0.2f;
-    sph_world_def d = sph_world_def_default();
+    sph_world_def d = test_def_wcsph();
     d.solver = SPH_SOLVER_PBF;
     d.backend = SPH_BACKEND_OPENCL;
     d.particle_spacing = dx;
@@ -394,9 +413,10 @@ static void test_pbf_bodies_refused(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_pbf_parity_2d),          cmocka_unit_test(test_pbf_parity_3d),
-        cmocka_unit_test(test_pbf_parity_crowded),     cmocka_unit_test(test_pbf_deterministic),
-        cmocka_unit_test(test_pbf_settled_tank_depth), cmocka_unit_test(test_pbf_bodies_refused),
+        cmocka_unit_test(test_pbf_parity_2d),           cmocka_unit_test(test_pbf_parity_3d),
+        cmocka_unit_test(test_pbf_parity_plain_jacobi), cmocka_unit_test(test_pbf_parity_crowded),
+        cmocka_unit_test(test_pbf_deterministic),       cmocka_unit_test(test_pbf_settled_tank_depth),
+        cmocka_unit_test(test_pbf_bodies_refused),
     };
     return cmocka_run_group_tests_name("opencl_pbf", tests, NULL, NULL);
 }

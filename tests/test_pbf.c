@@ -21,7 +21,7 @@ static sph_backend test_backend(void)
 
 static sph_world_def pbf_def(float dx, uint32_t cap)
 {
-    sph_world_def d = sph_world_def_default();
+    sph_world_def d = test_def_wcsph();
     d.solver = SPH_SOLVER_PBF;
     d.backend = test_backend();
     d.particle_spacing = dx;

@@ -35,7 +35,7 @@ static const scene scene_3d = {3, 3000, 12000, 0.04f};
 
 static sph_world_def scene_def(const scene *sc, sph_backend backend, sph_kernel kernel)
 {
-    sph_world_def d = sph_world_def_default();
+    sph_world_def d = test_def_wcsph();
     d.dim = sc->dim;
     d.particle_spacing = sc->dx;
     d.particle_capacity = sc->cap;
@@ -372,7 +372,7 @@ static const drop_scene wall_2d = {2, 1, 0.01f, 0.15f}, wall_3d = {3, 1, 0.02f, 
 
 static sph_world *make_drop(const drop_scene *sc, sph_backend backend, uint32_t effects, uint32_t workers)
 {
-    sph_world_def d = sph_world_def_default();
+    sph_world_def d = test_def_wcsph();
     d.dim = sc->dim;
     d.particle_spacing = sc->dx;
     d.particle_capacity = 4096;
@@ -591,7 +591,7 @@ static void check_crowded(int dim)
     sph_world *w[2] = {NULL, NULL};
     state st[2];
     for (int b = 0; b < 2; ++b) {
-        sph_world_def d = sph_world_def_default();
+        sph_world_def d = test_def_wcsph();
         d.dim = dim;
         d.particle_spacing = dx;
         d.particle_capacity = 4096;
@@ -647,8 +647,8 @@ static void test_crowded_falls_back_to_scalar(void **state)
 /* ---- SPH_SOLVER_PBF ---------------------------------------------------- */
 
 /* The SIMD backend's PBF solve (sph_simd_pbf.c) against the scalar one
- * (sph_pbf.c): the dam break above under PBF, frames of 1/60 s (the def's
- * substeps and iterations), also with a free box in the front's way (its
+ * (sph_pbf.c): the dam break above under PBF, frames of 1/60 s (at
+ * Courant 1 and 3 iterations, see make_pbf), also with a free box in the front's way (its
  * samples' reaction is booked serially in particle order on SIMD) and in a
  * channel periodic in x. Viscosity is off: the solve is then the only pass
  * of the PBF pipeline whose SIMD and scalar versions differ (with viscosity
@@ -699,6 +699,9 @@ static void test_crowded_falls_back_to_scalar(void **state)
  * so it collapses across it: pairs and boundary samples across the seam). */
 typedef enum pbf_scene { PBF_DAM, PBF_BOX, PBF_PERIODIC } pbf_scene;
 
+/* def.pbf_chebyshev of the worlds make_pbf builds (test_pbf_parity_chebyshev) */
+static float pbf_chebyshev_rho = 0.0f;
+
 /* With PBF_BOX the box's id in *body_id. */
 static sph_world *make_pbf(const scene *sc, pbf_scene kind, sph_backend backend, uint32_t workers,
                            sph_body_id *body_id)
@@ -707,6 +710,12 @@ static sph_world *make_pbf(const scene *sc, pbf_scene kind, sph_backend backend,
     d.solver = SPH_SOLVER_PBF;
     d.worker_count = workers;
     d.effects = 0; /* see above */
+    /* the knobs the bounds above were measured at (the defaults before
+     * Chebyshev: Courant 1, 3 plain Jacobi iterations); see
+     * test_pbf_parity_chebyshev */
+    d.pbf_courant = 1.0f;
+    d.pbf_iterations = 3;
+    d.pbf_chebyshev = pbf_chebyshev_rho;
     sph_world *w = NULL;
     if (kind == PBF_PERIODIC) {
         d.periodic[0] = 1;
@@ -874,6 +883,26 @@ static void test_pbf_parity_3d(void **state)
     check_pbf_parity(&scene_3d, PBF_PERIODIC);
 }
 
+/* Chebyshev-accelerated iterations (def.pbf_chebyshev, Wang 2015, the
+ * default): the weights are the same on both paths; with the box the
+ * solve's reaction too, and thread counts stay bitwise. The weights amplify
+ * the paths' rounding differences with rho: the dam after 5 frames
+ * differed by 1.0e-5 (rho 0.01), 2.0e-5 (0.3), 1.0e-5 (0.6), 2.9e-5 (SSE2)
+ * and 4.6e-5 (AVX2) at 0.8, 2.2e-3 and 3.0e-3 at 0.9; with rho 0.85,
+ * Courant 2 and 5 iterations the periodic channel 1.6e-4 (SSE2) and the
+ * dam with the box 14 spacings worst after 20 frames (a splash's chaos:
+ * its mean 0.27). So this case runs at 0.8 (the default is 0.75) on
+ * make_pbf's pinned Courant number and iterations, inside the bounds above. */
+static void test_pbf_parity_chebyshev(void **state)
+{
+    (void)state;
+    pbf_chebyshev_rho = 0.8f;
+    check_pbf_parity(&scene_2d, PBF_DAM);
+    check_pbf_parity(&scene_3d, PBF_BOX);
+    assert_true(pbf_hash(&scene_2d, 2, PBF_BOX) == pbf_hash(&scene_2d, 1, PBF_BOX));
+    pbf_chebyshev_rho = 0.0f;
+}
+
 /* The PBF solve on 1 and 2 pool threads (the scenes have 2-3 chunks):
  * bitwise the same, the body's reaction included. */
 static void test_pbf_deterministic_threads(void **state)
@@ -900,12 +929,14 @@ static void check_pbf_crowded(int dim)
     state st[2];
     float mean_nbrs = 0.0f;
     for (int b = 0; b < 2; ++b) {
-        sph_world_def d = sph_world_def_default();
+        sph_world_def d = test_def_wcsph();
         d.dim = dim;
         d.particle_spacing = dx;
         d.particle_capacity = 4096;
         d.boundary_capacity = 8192;
         d.solver = SPH_SOLVER_PBF;
+        d.pbf_iterations = 3;   /* the knobs the bound was measured at: the exploding */
+        d.pbf_chebyshev = 0.0f; /* lattice grows differences ~10x an iteration */
         d.worker_count = 2;
         d.backend = b ? SPH_BACKEND_SIMD : SPH_BACKEND_SCALAR;
         sph_world *w = NULL;
@@ -969,7 +1000,7 @@ static void check_capped_pile(int dim)
     sph_stats s[2];
     const uint32_t pile = dim == 2 ? 600 : 400;
     for (int b = 0; b < 2; ++b) {
-        sph_world_def d = sph_world_def_default();
+        sph_world_def d = test_def_wcsph();
         d.dim = dim;
         d.particle_capacity = 4096;
         d.boundary_capacity = 12000;
@@ -1194,6 +1225,7 @@ int main(void)
         cmocka_unit_test(test_crowded_falls_back_to_scalar),
         cmocka_unit_test(test_pbf_parity_2d),
         cmocka_unit_test(test_pbf_parity_3d),
+        cmocka_unit_test(test_pbf_parity_chebyshev),
         cmocka_unit_test(test_pbf_deterministic_threads),
         cmocka_unit_test(test_pbf_crowded_falls_back_to_scalar),
         cmocka_unit_test(test_capped_pile_parity),

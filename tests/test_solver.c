@@ -33,7 +33,7 @@ typedef struct tank_run {
 
 static tank_run settle_tank(int dim, sph_solver solver, float seconds)
 {
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = test_def_wcsph();
     def.dim = dim;
     def.solver = solver;
     def.particle_spacing = dim == 2 ? 0.02f : 0.04f;
@@ -141,7 +141,7 @@ static const float L = 0.25f, DX = 0.0125f;
 
 static sph_world *dam(sph_backend backend, float tolerance, uint32_t effects)
 {
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = test_def_wcsph();
     def.particle_spacing = DX;
     def.particle_capacity = 1000;
     def.boundary_capacity = 4000;
@@ -338,7 +338,7 @@ static void test_snapshot_resumes_bitwise(void **state)
 static void test_nan_rolls_back(void **state)
 {
     (void)state;
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = test_def_wcsph();
     test_log log;
     def = test_def(2, &log);
     def.backend = SPH_BACKEND_SCALAR;
@@ -406,7 +406,7 @@ static void test_bad_parameters(void **state)
         expect_refused(&d, &log, SPH_ERR_INVALID_PARAMETER, "solver_divergence_tolerance");
     }
     /* the defaults, as documented, are accepted */
-    d = sph_world_def_default();
+    d = test_def_wcsph();
     assert_int_equal(d.solver, SPH_SOLVER_WCSPH);
     assert_int_equal(d.solver_max_iterations, 100);
     assert_true(d.solver_density_tolerance == 0.001f && d.solver_divergence_tolerance == 0.001f);
@@ -448,7 +448,7 @@ static void test_opencl_runs_dfsph(void **state)
 static void test_pipeline_and_memory(void **state)
 {
     (void)state;
-    sph_world_def d = sph_world_def_default();
+    sph_world_def d = test_def_wcsph();
     d.particle_capacity = 1000;
     d.body_capacity = 0;
     sph_world *c = NULL, *f = NULL, *fb = NULL;

@@ -91,7 +91,7 @@ static sph_solver test_solver(void)
 
 static sph_world_def base_def(int dim)
 {
-    sph_world_def d = sph_world_def_default();
+    sph_world_def d = test_def_wcsph();
     d.backend = test_backend();
     d.solver = test_solver();
     d.dim = dim;

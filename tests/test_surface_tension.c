@@ -84,7 +84,7 @@ static double circularity(float *p, int n)
 
 static double square_circularity_after(uint32_t effects, float seconds)
 {
-    sph_world_def d = sph_world_def_default();
+    sph_world_def d = test_def_wcsph();
     d.gravity[1] = 0.0f;
     d.particle_spacing = 0.01f;
     d.particle_capacity = 1000;
@@ -160,7 +160,7 @@ static void test_square_becomes_round(void **st)
 static drop_result oscillating_drop(float gamma, float max_seconds)
 {
     const float dx = 0.01f;
-    sph_world_def d = sph_world_def_default();
+    sph_world_def d = test_def_wcsph();
     d.particle_spacing = dx;
     d.smoothing_radius = 3.0f * dx;
     d.stiffness = 100.0f;
@@ -198,7 +198,7 @@ static void test_drop_oscillation_period(void **st)
  * more slowly than without. Returns the mean height after `seconds`. */
 static double mean_height_on_wall(float beta, uint32_t effects, float wall_factor)
 {
-    sph_world_def d = sph_world_def_default();
+    sph_world_def d = test_def_wcsph();
     d.particle_spacing = 0.01f;
     d.particle_capacity = 1000;
     d.boundary_capacity = 20000;
@@ -241,7 +241,7 @@ static void test_adhesion_holds_a_drop_on_a_wall(void **st)
 static void test_strong_cohesion_stays_stable(void **st)
 {
     (void)st;
-    sph_world_def d = sph_world_def_default();
+    sph_world_def d = test_def_wcsph();
     d.gravity[1] = 0.0f;
     d.particle_spacing = 0.01f;
     d.particle_capacity = 1000;
@@ -290,7 +290,7 @@ static void test_zero_cost_when_off(void **st)
 {
     (void)st;
     test_alloc counter = {0, 0, 0, -1};
-    sph_world_def d = sph_world_def_default();
+    sph_world_def d = test_def_wcsph();
     d.particle_capacity = 500;
     d.boundary_capacity = 2000;
     d.allocator.alloc = test_alloc_fn;

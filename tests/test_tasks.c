@@ -37,7 +37,7 @@ static void count_items(uint32_t start, uint32_t end, uint32_t worker, void *ctx
 
 static sph_tasks *make_pool(uint32_t workers)
 {
-    sph_world_def def = sph_world_def_default();
+    sph_world_def def = test_def_wcsph();
     def.worker_count = workers;
     sph_tasks *t = NULL;
     assert_int_equal(sph_tasks_create(&def, &heap, NULL, &t), SPH_OK);

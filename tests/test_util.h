@@ -100,11 +100,22 @@ static inline void test_free_fn(void *ptr, void *user)
     free(ptr);
 }
 
+/* The def most tests were written against: sph_world_def_default() before
+ * the frame solver became the default (issue 21), the seed's WCSPH on the
+ * scalar reference path. A test of another solver or backend says so. */
+static inline sph_world_def test_def_wcsph(void)
+{
+    sph_world_def d = sph_world_def_default();
+    d.solver = SPH_SOLVER_WCSPH;
+    d.backend = SPH_BACKEND_SCALAR;
+    return d;
+}
+
 /* A def with a recording logger (so bad-input tests stay quiet and can check
  * that a message was logged). */
 static inline sph_world_def test_def(int dim, test_log *log)
 {
-    sph_world_def d = sph_world_def_default();
+    sph_world_def d = test_def_wcsph();
     d.dim = dim;
     d.particle_capacity = 4096;
     d.boundary_capacity = 8192;

@@ -202,9 +202,13 @@ $(BUILD)/examples/%: examples/%.c $(BUILD)/libsph.a
 	$(CC) $(APP_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(LDLIBS_LIB)
 
 # Own rules: these two link OSMesa and libpng, which the library does not need.
-$(BUILD)/examples/render_osmesa: examples/render_osmesa.c include/sph.h $(BUILD)/libsph.a
+# The surface style (examples/render_surface.c) is GLSL through libOSMesa's
+# own GL entry points.
+$(BUILD)/examples/render_osmesa: examples/render_osmesa.c examples/render_surface.c examples/render_surface.h \
+	  examples/font5x7.h include/sph.h $(BUILD)/libsph.a
 	@mkdir -p $(dir $@)
-	$(CC) $(APP_CFLAGS) $(RENDER_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(RENDER_LIBS) $(LDLIBS_LIB)
+	$(CC) $(APP_CFLAGS) $(RENDER_CFLAGS) $< examples/render_surface.c -o $@ $(BUILD)/libsph.a $(RENDER_LIBS) \
+	  $(LDLIBS_LIB)
 
 $(BUILD)/tests/test_render: tests/test_render.c tests/test_util.h $(BUILD)/libsph.a $(BUILD)/examples/render_osmesa
 	@mkdir -p $(dir $@)

@@ -1,30 +1,42 @@
 /* SPDX-License-Identifier: MIT */
 /* Offscreen renderer: runs a scene with libsph and renders every output frame
  * with OSMesa (software GL, no display, no GPU) into a buffer, then writes it
- * as a PNG with libpng. Fluid particles are discs coloured by speed (legend on
- * the right), walls are solid grey, and a caption gives the frame number,
- * simulated time, particle count, backend and ms/step (wall-clock
- * milliseconds per solver substep; each frame takes many substeps).
+ * as a PNG with libpng.
  *
- *   render_osmesa [--scene dam2d|dam3d|splash2d|drop2d] [--width W] [--height H]
- *                 [--n N] [--frames F] [--backend scalar|auto] [--out DIR]
+ *   render_osmesa [--scene dam2d|dam3d|splash2d|drop2d] [--style surface|points]
+ *                 [--solver pbf|wcsph|dfsph] [--width W] [--height H] [--n N]
+ *                 [--frames F] [--backend auto|simd|scalar] [--out DIR]
+ *
+ * --style surface (the default in 2D): the fluid as one continuous water
+ * surface (examples/render_surface.c: splatted field, smoothed, thresholded
+ * in a fragment shader, tinted by thickness, rim, spray and foam), walls as
+ * stone, bodies as crates. --style points (and every 3D scene): particles as
+ * discs coloured by speed (legend on the right), walls as grey squares; for
+ * debugging. The caption gives what a game would ask: fluid wall time per
+ * 1/60 s frame (one sph_world_step of 1/60 s; each output frame is two),
+ * substeps a frame, particles, solver and backend.
  *
  * dam2d (default): a water column L x 2L collapses in a tank 4L wide
  * (L = 0.5 m, as examples/dam_break.c), drawn orthographically.
  * dam3d: the same in 3D (a slab 0.5 L deep), seen through a perspective camera,
  * points shaded by depth. drop2d: a round drop with surface tension falls
  * into a shallow pool. splash2d: a heavy box (2x water) is dropped into a
- * pool where a light one (0.5x) floats; the bodies (light brown) are moved by
- * a few lines of rigid-body integration standing in for a game's engine.
- * Frames go to DIR/frame_NNNN.png (default out/frames), each written to a
- * temporary name first and renamed, so a failed run leaves no partial file.
- * Exit status: 0 success, 1 run-time failure, 2 bad arguments or output
- * directory.
+ * pool where a light one (0.5x) floats; the bodies are moved by a few lines
+ * of rigid-body integration standing in for a game's engine.
+ * --solver pbf (default) is the frame solver at its defaults
+ * (SPH_QUALITY_REALTIME); wcsph and dfsph are sph_world_def_default() with
+ * that solver. Frames go to DIR/frame_NNNN.png (default out/frames), each
+ * written to a temporary name first and renamed, so a failed run leaves no
+ * partial file. Exit status: 0 success, 1 run-time failure, 2 bad arguments
+ * or output directory.
  *
- * Uses only the public sph.h API; GL is legacy fixed-function 1.x.
+ * Uses only the public sph.h API; points are legacy fixed-function GL 1.x,
+ * the surface style GLSL 1.30 (Mesa's llvmpipe).
  */
 #define _POSIX_C_SOURCE 200809L
 
+#include "font5x7.h"
+#include "render_surface.h"
 #include "sph.h"
 
 #include <GL/gl.h>
@@ -46,9 +58,8 @@
 #define MAX_CREATED_DIRS 64
 
 static const double FRAME_DT = 1.0 / 30.0;
-/* each frame is advanced in sph_world_step calls of at most this much, so the
- * substep cap (def.max_substeps) is never what limits a step */
-static const double STEP_DT = 1.0 / 120.0;
+/* each output frame is two game frames: sph_world_step calls of 1/60 s */
+static const double GAME_DT = 1.0 / 60.0;
 static const float SPEED_MAX = 4.0f; /* m/s at the top of the colour legend */
 
 /* Mesa's OSMesa keeps a few hundred bytes per framebuffer after
@@ -109,46 +120,7 @@ static rgb speed_colour(float speed)
     return c;
 }
 
-/* ---- a 5x7 bitmap font, drawn straight into the RGBA buffer -------------- */
-
-typedef struct glyph {
-    char c;
-    unsigned char rows[7];
-} glyph;
-
-static const glyph FONT[] = {
-    {'0', {0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E}}, {'1', {0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E}},
-    {'2', {0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F}}, {'3', {0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E}},
-    {'4', {0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02}}, {'5', {0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E}},
-    {'6', {0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E}}, {'7', {0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08}},
-    {'8', {0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E}}, {'9', {0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C}},
-    {'A', {0x0E, 0x11, 0x11, 0x11, 0x1F, 0x11, 0x11}}, {'B', {0x1E, 0x11, 0x11, 0x1E, 0x11, 0x11, 0x1E}},
-    {'C', {0x0E, 0x11, 0x10, 0x10, 0x10, 0x11, 0x0E}}, {'D', {0x1C, 0x12, 0x11, 0x11, 0x11, 0x12, 0x1C}},
-    {'E', {0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x1F}}, {'F', {0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x10}},
-    {'G', {0x0E, 0x11, 0x10, 0x17, 0x11, 0x11, 0x0F}}, {'H', {0x11, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11}},
-    {'I', {0x0E, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0E}}, {'J', {0x07, 0x02, 0x02, 0x02, 0x02, 0x12, 0x0C}},
-    {'K', {0x11, 0x12, 0x14, 0x18, 0x14, 0x12, 0x11}}, {'L', {0x10, 0x10, 0x10, 0x10, 0x10, 0x10, 0x1F}},
-    {'M', {0x11, 0x1B, 0x15, 0x15, 0x11, 0x11, 0x11}}, {'N', {0x11, 0x11, 0x19, 0x15, 0x13, 0x11, 0x11}},
-    {'O', {0x0E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E}}, {'P', {0x1E, 0x11, 0x11, 0x1E, 0x10, 0x10, 0x10}},
-    {'Q', {0x0E, 0x11, 0x11, 0x11, 0x15, 0x12, 0x0D}}, {'R', {0x1E, 0x11, 0x11, 0x1E, 0x14, 0x12, 0x11}},
-    {'S', {0x0F, 0x10, 0x10, 0x0E, 0x01, 0x01, 0x1E}}, {'T', {0x1F, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04}},
-    {'U', {0x11, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E}}, {'V', {0x11, 0x11, 0x11, 0x11, 0x11, 0x0A, 0x04}},
-    {'W', {0x11, 0x11, 0x11, 0x15, 0x15, 0x15, 0x0A}}, {'X', {0x11, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x11}},
-    {'Y', {0x11, 0x11, 0x11, 0x0A, 0x04, 0x04, 0x04}}, {'Z', {0x1F, 0x01, 0x02, 0x04, 0x08, 0x10, 0x1F}},
-    {'.', {0x00, 0x00, 0x00, 0x00, 0x00, 0x0C, 0x0C}}, {',', {0x00, 0x00, 0x00, 0x00, 0x0C, 0x04, 0x08}},
-    {'/', {0x00, 0x01, 0x02, 0x04, 0x08, 0x10, 0x00}}, {':', {0x00, 0x0C, 0x0C, 0x00, 0x0C, 0x0C, 0x00}},
-    {'-', {0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00}}, {'+', {0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00}},
-    {'=', {0x00, 0x00, 0x1F, 0x00, 0x1F, 0x00, 0x00}}, {'%', {0x18, 0x19, 0x02, 0x04, 0x08, 0x13, 0x03}},
-    {'(', {0x02, 0x04, 0x08, 0x08, 0x08, 0x04, 0x02}}, {')', {0x08, 0x04, 0x02, 0x02, 0x02, 0x04, 0x08}},
-};
-
-static const unsigned char *glyph_rows(char c)
-{
-    if (c >= 'a' && c <= 'z') c = (char)(c - 'a' + 'A');
-    for (size_t i = 0; i < sizeof FONT / sizeof FONT[0]; ++i)
-        if (FONT[i].c == c) return FONT[i].rows;
-    return NULL; /* space and anything unknown: blank */
-}
+/* ---- captions: the 5x7 font, drawn straight into the RGBA buffer -------- */
 
 typedef struct image {
     int w, h;
@@ -299,11 +271,12 @@ typedef struct scene {
     float L;
     float tank_min[3], tank_max[3]; /* inner walls */
     float wall;                     /* wall thickness */
+    float wall_drawn;               /* as drawn: the surface style draws a thicker level */
     float dx;
 } scene;
 
-static sph_world *make_dam(int dim, int drop, int splash, int n_target, sph_backend backend, scene *sc,
-                           uint32_t *out_count, uint32_t *out_boundary_capacity)
+static sph_world *make_dam(int dim, int drop, int splash, int n_target, sph_backend backend,
+                           sph_solver solver, scene *sc, uint32_t *out_count, uint32_t *out_boundary_capacity)
 {
     const float L = 0.5f;
     /* drop2d: a pool 4L x 0.3L plus a drop of radius 0.35L; splash2d: a pool 4L x 0.6L */
@@ -316,6 +289,7 @@ static sph_world *make_dam(int dim, int drop, int splash, int n_target, sph_back
     sc->L = L;
     sc->dx = dx;
     sc->wall = 2.0f * dx;
+    sc->wall_drawn = sc->wall;
     float tmax[3] = {4 * L, 3 * L, dim == 3 ? 0.5f * L : 0.0f};
     memcpy(sc->tank_max, tmax, sizeof tmax);
 
@@ -324,7 +298,10 @@ static sph_world *make_dam(int dim, int drop, int splash, int n_target, sph_back
     double shell =
         dim == 2 ? 2.0 * (outer_w + outer_h) / dx
                  : 2.0 * (outer_w * outer_h + outer_w * outer_d + outer_h * outer_d) / ((double)dx * dx);
-    sph_world_def def = sph_world_def_default();
+    /* PBF: the frame solver at its defaults; the others at the library's */
+    sph_world_def def =
+        solver == SPH_SOLVER_PBF ? sph_world_def_quality(SPH_QUALITY_REALTIME) : sph_world_def_default();
+    def.solver = solver;
     def.dim = dim;
     def.particle_spacing = dx;
     def.particle_capacity = (uint32_t)(n_target * 1.2) + 64;
@@ -447,13 +424,13 @@ typedef struct layout {
     int view_x, view_y, view_w, view_h; /* scene area, GL pixel coordinates (y up) */
 } layout;
 
-static layout make_layout(int W, int H)
+static layout make_layout(int W, int H, int legend)
 {
     layout lo;
     lo.text_scale = (W >= 560 && H >= 300) ? 2 : 1;
     int s = lo.text_scale;
     lo.band = 2 * (7 * s + 3 * s) + 2 * s;
-    lo.legend_w = 6 * s + 3 * 6 * s + 6 * s; /* bar, gap, three characters, margin */
+    lo.legend_w = legend ? 6 * s + 3 * 6 * s + 6 * s : 0; /* bar, gap, three characters, margin */
     lo.legend_x = W - lo.legend_w;
     lo.view_x = 0;
     lo.view_y = 3 * s;
@@ -514,17 +491,25 @@ static void draw_squares(const float *p, uint32_t n, float ox, float oy, float k
     glEnd();
 }
 
-/* 2D: orthographic, equal scale on both axes, tank centred in the view. */
-static void draw_2d(const scene *sc, const layout *lo, const float *pos, const float *vel, uint32_t n,
-                    const float *bpos, uint32_t nb, const float *body_pos, uint32_t n_body)
+/* 2D: orthographic, equal scale on both axes, tank centred in the view:
+ * pixel = (ox, oy) + k * position. */
+static void map_2d(const scene *sc, const layout *lo, float *ox_, float *oy_, float *k_)
 {
-    float pad = sc->wall + 2.0f * sc->dx;
+    float pad = sc->wall_drawn + 2.0f * sc->dx;
     float wx0 = sc->tank_min[0] - pad, wx1 = sc->tank_max[0] + pad;
     float wy0 = sc->tank_min[1] - pad, wy1 = sc->tank_max[1] + pad;
     float sx = (float)lo->view_w / (wx1 - wx0), sy = (float)lo->view_h / (wy1 - wy0);
     float k = sx < sy ? sx : sy;
-    float ox = (float)lo->view_x + 0.5f * ((float)lo->view_w - k * (wx1 - wx0)) - k * wx0;
-    float oy = (float)lo->view_y + 0.5f * ((float)lo->view_h - k * (wy1 - wy0)) - k * wy0;
+    *ox_ = (float)lo->view_x + 0.5f * ((float)lo->view_w - k * (wx1 - wx0)) - k * wx0;
+    *oy_ = (float)lo->view_y + 0.5f * ((float)lo->view_h - k * (wy1 - wy0)) - k * wy0;
+    *k_ = k;
+}
+
+static void draw_2d(const scene *sc, const layout *lo, const float *pos, const float *vel, uint32_t n,
+                    const float *bpos, uint32_t nb, const float *body_pos, uint32_t n_body)
+{
+    float ox, oy, k;
+    map_2d(sc, lo, &ox, &oy, &k);
 
     /* walls: a grey square of one spacing around every boundary sample;
      * rigid bodies the same in their colour */
@@ -643,14 +628,54 @@ static void draw_3d(const scene *sc, const layout *lo, const float *pos, const f
     glMatrixMode(GL_MODELVIEW);
 }
 
+/* The surface style (render_surface.c): the tank's walls as stone, the
+ * crates as boxes. */
+static int draw_surface_2d(render_surface *rs, const scene *sc, const layout *lo, const float *pos,
+                           const float *vel, uint32_t n, const crate *crates, int n_crates)
+{
+    rs_frame fr;
+    memset(&fr, 0, sizeof fr);
+    fr.pos = pos;
+    fr.vel = vel;
+    fr.n = n;
+    fr.spacing = sc->dx;
+    map_2d(sc, lo, &fr.origin[0], &fr.origin[1], &fr.scale);
+    fr.view[0] = lo->view_x;
+    fr.view[1] = lo->view_y;
+    fr.view[2] = lo->view_w;
+    fr.view[3] = lo->view_h;
+    const float t = sc->wall_drawn, x0 = sc->tank_min[0], x1 = sc->tank_max[0], y0 = sc->tank_min[1],
+                y1 = sc->tank_max[1];
+    const float cx = 0.5f * (x0 + x1), cy = 0.5f * (y0 + y1), hx = 0.5f * (x1 - x0) + t,
+                hy = 0.5f * (y1 - y0) + t;
+    const rs_box walls[4] = {
+        {x0 - 0.5f * t, cy, 0.5f * t, hy, 0.0f}, /* left */
+        {x1 + 0.5f * t, cy, 0.5f * t, hy, 0.0f}, /* right */
+        {cx, y0 - 0.5f * t, hx, 0.5f * t, 0.0f}, /* floor */
+        {cx, y1 + 0.5f * t, hx, 0.5f * t, 0.0f}, /* lid: the 2D tank is closed */
+    };
+    rs_box bodies[2];
+    for (int b = 0; b < n_crates && b < 2; ++b) {
+        rs_box box = {crates[b].x[0], crates[b].x[1], crates[b].hx, crates[b].hy, crates[b].angle};
+        bodies[b] = box;
+    }
+    fr.walls = walls;
+    fr.n_walls = 4;
+    fr.bodies = bodies;
+    fr.n_bodies = n_crates < 2 ? n_crates : 2;
+    return render_surface_draw(rs, &fr);
+}
+
 /* ---- main --------------------------------------------------------------- */
 
 static void usage(FILE *f)
 {
-    fprintf(f, "usage: render_osmesa [--scene dam2d|dam3d|drop2d|splash2d] [--width W] [--height H]\n"
-               "                     [--n N] [--frames F] [--backend scalar|auto] [--out DIR]\n"
-               "  defaults: --scene dam2d --width 640 --height 360 --n 3000 (4000 in 3D)\n"
-               "            --frames 90 (1/30 s each) --backend scalar --out out/frames\n");
+    fprintf(f, "usage: render_osmesa [--scene dam2d|dam3d|drop2d|splash2d] [--style surface|points]\n"
+               "                     [--solver pbf|wcsph|dfsph] [--width W] [--height H] [--n N]\n"
+               "                     [--frames F] [--backend auto|simd|scalar] [--out DIR]\n"
+               "  defaults: --scene dam2d --style surface (points in 3D) --solver pbf\n"
+               "            --width 640 --height 360 --n 3000 (4000 in 3D)\n"
+               "            --frames 90 (1/30 s each) --backend auto --out out/frames\n");
 }
 
 static const char *backend_name(sph_backend b)
@@ -663,15 +688,25 @@ static const char *backend_name(sph_backend b)
     }
 }
 
+static const char *solver_name(sph_solver s)
+{
+    switch (s) {
+    case SPH_SOLVER_PBF: return "pbf";
+    case SPH_SOLVER_DFSPH: return "dfsph";
+    default: return "wcsph";
+    }
+}
+
 int main(int argc, char **argv)
 {
-    const char *scene_name = "dam2d", *out = "out/frames", *backend_arg = "scalar";
+    const char *scene_name = "dam2d", *out = "out/frames", *backend_arg = "auto", *style_arg = NULL,
+               *solver_arg = "pbf";
     int W = 640, H = 360, n_target = 0, frames = 90;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i];
         int is_value_flag = !strcmp(a, "--scene") || !strcmp(a, "--width") || !strcmp(a, "--height") ||
                             !strcmp(a, "--n") || !strcmp(a, "--frames") || !strcmp(a, "--backend") ||
-                            !strcmp(a, "--out");
+                            !strcmp(a, "--out") || !strcmp(a, "--style") || !strcmp(a, "--solver");
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
             usage(stdout);
             return 0;
@@ -693,6 +728,10 @@ int main(int argc, char **argv)
             out = v;
         else if (!strcmp(a, "--backend"))
             backend_arg = v;
+        else if (!strcmp(a, "--style"))
+            style_arg = v;
+        else if (!strcmp(a, "--solver"))
+            solver_arg = v;
         else if (!strcmp(a, "--width"))
             ok = parse_int(v, &W);
         else if (!strcmp(a, "--height"))
@@ -721,14 +760,42 @@ int main(int argc, char **argv)
                 scene_name);
         return 2;
     }
+    int surface;
+    if (!style_arg)
+        surface = dim == 2;
+    else if (!strcmp(style_arg, "surface"))
+        surface = 1;
+    else if (!strcmp(style_arg, "points"))
+        surface = 0;
+    else {
+        fprintf(stderr, "render_osmesa: unknown style '%s' (surface or points)\n", style_arg);
+        return 2;
+    }
+    if (surface && dim == 3) {
+        fprintf(stderr, "render_osmesa: --style surface is 2D only; draw dam3d with --style points\n");
+        return 2;
+    }
+    sph_solver solver;
+    if (!strcmp(solver_arg, "pbf"))
+        solver = SPH_SOLVER_PBF;
+    else if (!strcmp(solver_arg, "wcsph"))
+        solver = SPH_SOLVER_WCSPH;
+    else if (!strcmp(solver_arg, "dfsph"))
+        solver = SPH_SOLVER_DFSPH;
+    else {
+        fprintf(stderr, "render_osmesa: unknown solver '%s' (pbf, wcsph or dfsph)\n", solver_arg);
+        return 2;
+    }
     if (n_target == 0) n_target = dim == 2 ? 3000 : 4000;
     sph_backend backend;
     if (!strcmp(backend_arg, "scalar"))
         backend = SPH_BACKEND_SCALAR;
+    else if (!strcmp(backend_arg, "simd"))
+        backend = SPH_BACKEND_SIMD;
     else if (!strcmp(backend_arg, "auto"))
         backend = SPH_BACKEND_AUTO;
     else {
-        fprintf(stderr, "render_osmesa: unknown backend '%s' (scalar or auto)\n", backend_arg);
+        fprintf(stderr, "render_osmesa: unknown backend '%s' (auto, simd or scalar)\n", backend_arg);
         return 2;
     }
     if (W < 32 || W > 4096 || H < 32 || H > 4096) {
@@ -753,7 +820,7 @@ int main(int argc, char **argv)
     scene sc;
     uint32_t count = 0;
     uint32_t nb = 0;
-    sph_world *w = make_dam(dim, drop, splash, n_target, backend, &sc, &count, &nb);
+    sph_world *w = make_dam(dim, drop, splash, n_target, backend, solver, &sc, &count, &nb);
     if (!w) return 1;
     enum { MAX_BODY_SAMPLES = 8192 };
     crate crates[2];
@@ -765,6 +832,7 @@ int main(int argc, char **argv)
     float *bpos = (float *)malloc(sizeof(float) * (size_t)dim * (nb + 1));
     image im = {W, H, (unsigned char *)calloc((size_t)W * (size_t)H, 4)};
     OSMesaContext ctx = OSMesaCreateContextExt(OSMESA_RGBA, 16, 0, 0, NULL);
+    render_surface *rs = NULL;
     int rc = 1;
     outdir od;
     od.ncreated = 0;
@@ -790,21 +858,32 @@ int main(int argc, char **argv)
         fprintf(stderr, "render_osmesa: cannot create an OSMesa context (is libosmesa6 installed?)\n");
         goto done;
     }
+    if (surface) {
+        char err[1200];
+        rs = render_surface_create(W, H, err, sizeof err);
+        if (!rs) {
+            fprintf(stderr, "render_osmesa: the surface style needs GLSL 1.30: %s\n", err);
+            goto done;
+        }
+    }
     if (!prepare_outdir(out, &od)) {
         rc = 2;
         goto done;
     }
 
-    layout lo = make_layout(W, H);
-    const char *bname = backend_name(sph_world_backend(w));
-    printf("render_osmesa: scene %s, %u particles, %u wall samples, spacing %.4f m, backend %s, %dx%d, "
-           "%d frames of %.4f s -> %s/frame_NNNN.png\n",
-           scene_name, (unsigned)count, (unsigned)nb, (double)sc.dx, bname, W, H, frames, FRAME_DT, out);
+    layout lo = make_layout(W, H, !surface);
+    if (surface && sc.wall_drawn < 0.04f * (sc.tank_max[0] - sc.tank_min[0]))
+        sc.wall_drawn = 0.04f * (sc.tank_max[0] - sc.tank_min[0]);
+    const char *bname = backend_name(sph_world_backend(w)), *sname = solver_name(solver);
+    printf("render_osmesa: scene %s, style %s, %u particles, %u wall samples, spacing %.4f m, solver %s, "
+           "backend %s, %dx%d, %d frames of %.4f s -> %s/frame_NNNN.png\n",
+           scene_name, surface ? "surface" : "points", (unsigned)count, (unsigned)nb, (double)sc.dx, sname,
+           bname, W, H, frames, FRAME_DT, out);
     fflush(stdout);
 
-    double t_start = now_s(), sim_wall = 0.0, render_wall = 0.0;
-    uint64_t substeps_total = 0;
-    const int calls = (int)ceil(FRAME_DT / STEP_DT - 1e-9);
+    double t_start = now_s(), sim_wall = 0.0, render_wall = 0.0, draw_wall = 0.0;
+    uint64_t substeps_total = 0, game_frames_total = 0;
+    const int calls = (int)floor(FRAME_DT / GAME_DT + 0.5);
     for (int f = 0; f < frames; ++f) {
         /* frame 0 shows the initial state; frame f is at t = f / 30 s */
         uint32_t frame_substeps = 0;
@@ -812,10 +891,10 @@ int main(int argc, char **argv)
         if (f > 0) {
             for (int c = 0; c < calls; ++c) {
                 double t0 = now_s();
-                sph_status st = sph_world_step(w, (float)(FRAME_DT / calls));
+                sph_status st = sph_world_step(w, (float)GAME_DT);
                 step_wall += now_s() - t0;
                 for (int b = 0; b < n_crates && st == SPH_OK; ++b)
-                    crate_step(w, &crates[b], &sc, (float)(FRAME_DT / calls));
+                    crate_step(w, &crates[b], &sc, (float)GAME_DT);
                 if (st != SPH_OK) {
                     fprintf(stderr, "render_osmesa: step failed at frame %d: %s\n", f, sph_status_string(st));
                     goto done;
@@ -824,6 +903,7 @@ int main(int argc, char **argv)
                 sph_world_get_stats(w, &s);
                 frame_substeps += s.substeps;
             }
+            game_frames_total += (uint64_t)calls;
         }
         sim_wall += step_wall;
         substeps_total += frame_substeps;
@@ -848,33 +928,44 @@ int main(int argc, char **argv)
         glLoadIdentity();
         glClearColor(BACKGROUND.r, BACKGROUND.g, BACKGROUND.b, 1.0f);
         glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-        n_body = 0;
-        for (int b = 0; b < n_crates; ++b) {
-            uint32_t got = 0;
-            if (sph_body_get_samples(w, crates[b].id, body_pos + 2 * n_body, MAX_BODY_SAMPLES - n_body,
-                                     &got) != SPH_OK) {
-                fprintf(stderr, "render_osmesa: sph_body_get_samples failed\n");
+        if (surface) {
+            if (!draw_surface_2d(rs, &sc, &lo, pos, vel, n, crates, n_crates)) {
+                fprintf(stderr, "render_osmesa: the surface draw failed (GL error) at frame %d\n", f);
                 goto done;
             }
-            n_body += got;
+        } else {
+            n_body = 0;
+            for (int b = 0; b < n_crates; ++b) {
+                uint32_t got = 0;
+                if (sph_body_get_samples(w, crates[b].id, body_pos + 2 * n_body, MAX_BODY_SAMPLES - n_body,
+                                         &got) != SPH_OK) {
+                    fprintf(stderr, "render_osmesa: sph_body_get_samples failed\n");
+                    goto done;
+                }
+                n_body += got;
+            }
+            if (dim == 2)
+                draw_2d(&sc, &lo, pos, vel, n, bpos, nb, body_pos, n_body);
+            else
+                draw_3d(&sc, &lo, pos, vel, n, bpos, nb);
+            glViewport(0, 0, W, H);
+            draw_legend(&im, &lo);
         }
-        if (dim == 2)
-            draw_2d(&sc, &lo, pos, vel, n, bpos, nb, body_pos, n_body);
-        else
-            draw_3d(&sc, &lo, pos, vel, n, bpos, nb);
-        glViewport(0, 0, W, H);
-        draw_legend(&im, &lo);
         glFinish();
+        draw_wall += now_s() - tr0;
 
-        double ms_step = frame_substeps ? 1000.0 * step_wall / frame_substeps
-                                        : (substeps_total ? 1000.0 * sim_wall / (double)substeps_total : 0.0);
-        char line1[128], line2[128];
-        snprintf(line1, sizeof line1, "FRAME %d/%d  T %.3f S", f + 1, frames, s.simulated_time);
-        snprintf(line2, sizeof line2, "%u PARTICLES  %s  %.2f MS/STEP", (unsigned)n, bname, ms_step);
+        /* game terms: the fluid's wall time per 1/60 s frame and its substeps */
+        const double ms_frame = f > 0 ? 1000.0 * step_wall / calls : 0.0;
+        const double sub_frame = f > 0 ? (double)frame_substeps / calls : 0.0;
+        char line1[160], line2[160];
+        snprintf(line1, sizeof line1, "FRAME %d/%d  T %.2f S  %u PARTICLES  %s  %s", f + 1, frames,
+                 s.simulated_time, (unsigned)n, sname, bname);
+        snprintf(line2, sizeof line2, "FLUID %.1f MS PER 1/60 S FRAME  %.0f SUBSTEPS A FRAME", ms_frame,
+                 sub_frame);
         int ts = lo.text_scale;
         draw_text(&im, 4 * ts, 2 * ts, ts, line1, TEXT);
         draw_text(&im, 4 * ts, 2 * ts + 10 * ts, ts, line2, TEXT);
-        legend_labels(&im, &lo);
+        if (!surface) legend_labels(&im, &lo);
 
         char tmp[1100], final[1100];
         snprintf(final, sizeof final, "%s/frame_%04d.png", out, f + 1);
@@ -888,25 +979,30 @@ int main(int argc, char **argv)
 
         double elapsed = now_s() - t_start;
         double eta = elapsed / (f + 1) * (frames - f - 1);
-        printf("frame %4d/%d  t %.3f s  %.2f ms/step  %3u substeps  elapsed %.1f s  ETA %.1f s\n", f + 1,
-               frames, s.simulated_time, ms_step, (unsigned)frame_substeps, elapsed, eta);
+        printf("frame %4d/%d  t %.3f s  fluid %.2f ms per 1/60 s frame, %.1f substeps  elapsed %.1f s  ETA "
+               "%.1f s\n",
+               f + 1, frames, s.simulated_time, ms_frame, sub_frame, elapsed, eta);
         fflush(stdout);
     }
     {
         double total = now_s() - t_start;
         sph_stats s;
         sph_world_get_stats(w, &s);
+        printf("summary: %d frames in %.1f s (simulation %.1f s, drawing %.1f s = %.1f ms a frame, "
+               "drawing + PNG %.1f s)\n",
+               frames, total, sim_wall, draw_wall, 1000.0 * draw_wall / frames, render_wall);
         printf(
-            "summary: %d frames in %.1f s (simulation %.1f s, rendering + PNG %.1f s, %.1f ms per frame)\n",
-            frames, total, sim_wall, render_wall, 1000.0 * render_wall / frames);
-        printf("         %u particles, %.3f s simulated, %llu substeps, %.2f ms/step, backend %s, "
-               "max speed %.2f m/s\n",
-               (unsigned)s.particle_count, s.simulated_time, (unsigned long long)substeps_total,
-               substeps_total ? 1000.0 * sim_wall / (double)substeps_total : 0.0, bname, (double)s.max_speed);
+            "         %u particles, %.3f s simulated, solver %s, backend %s: fluid %.2f ms per 1/60 s frame, "
+            "%.1f substeps a frame, max speed %.2f m/s\n",
+            (unsigned)s.particle_count, s.simulated_time, sname, bname,
+            game_frames_total ? 1000.0 * sim_wall / (double)game_frames_total : 0.0,
+            game_frames_total ? (double)substeps_total / (double)game_frames_total : 0.0,
+            (double)s.max_speed);
         printf("         frames in %s/frame_0001.png .. frame_%04d.png\n", out, frames);
     }
     rc = 0;
 done:
+    render_surface_destroy(rs);
     if (ctx) OSMesaDestroyContext(ctx);
     free(im.rgba);
     free(bpos);

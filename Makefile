@@ -7,8 +7,9 @@
 #   make SANITIZE=1 test the same under AddressSanitizer + UBSan
 #   make OPENCL=0        leave the OpenCL backend out (no -lOpenCL)
 #   make BOX2D=0         leave the Box2D adapter (build/libsph_box2d.a, C++) out
-#   make demo            install missing Debian packages, render the dam break with
-#                        OSMesa to out/frames/frame_NNNN.png and out/demo.gif
+#   make demo            install missing Debian packages, render the dam break (surface
+#                        style, OSMesa) to out/frames/frame_NNNN.png, a crates splash to
+#                        out/frames_splash, both into out/demo.gif
 #   make bench           speed benchmark, writes docs/bench.md
 #   make bench-effects   only its effect cost section (the rest of docs/bench.md is kept)
 #   make bench-frames    the frame table (ms per 1/60 s frame per solver), docs/bench_frames.md
@@ -283,21 +284,31 @@ check: $(CHECK_TESTS:%=$(BUILD)/tests/%) $(BUILD)/examples/minimal $(BUILD)/test
 	  echo "fuzz_corpus_replay $(BUILD)/tests/fuzz_replay fuzz/corpus/*"; \
 	} | tests/run_tests.sh $(TEST_LOGS)/check $(TEST_JOBS)
 
-# Renders the default scene (2D dam break, 640x360, 90 frames) and makes the
-# animation. DEMO_ARGS adds flags for render_osmesa, e.g.
+# Renders the 2D dam break (surface style, the frame solver, 640x360, 90
+# frames of 1/30 s) to out/frames and the crates splash to out/frames_splash,
+# and makes one animation of both, out/demo.gif. DEMO_ARGS adds flags for
+# both render_osmesa runs, e.g.
 #   make demo DEMO_ARGS="--width 128 --height 128 --frames 10"
+# DEMO_DAM / DEMO_SPLASH are each scene's own flags.
 DEMO_ARGS ?=
+DEMO_DAM ?= --scene dam2d --n 6000 --frames 90
+DEMO_SPLASH ?= --scene splash2d --n 3000 --frames 60
 DEMO_OUT = out
 demo: deps-demo $(BUILD)/examples/render_osmesa
-	@rm -rf $(DEMO_OUT)/frames $(DEMO_OUT)/gif $(DEMO_OUT)/demo.gif
-	$(BUILD)/examples/render_osmesa --out $(DEMO_OUT)/frames $(DEMO_ARGS)
+	@rm -rf $(DEMO_OUT)/frames $(DEMO_OUT)/frames_splash $(DEMO_OUT)/gif $(DEMO_OUT)/demo.gif
+	$(BUILD)/examples/render_osmesa $(DEMO_DAM) --out $(DEMO_OUT)/frames $(DEMO_ARGS)
+	$(BUILD)/examples/render_osmesa $(DEMO_SPLASH) --out $(DEMO_OUT)/frames_splash $(DEMO_ARGS)
 	@echo "demo: converting frames to GIF (ImageMagick) and assembling $(DEMO_OUT)/demo.gif (gifsicle)"
 	@mkdir -p $(DEMO_OUT)/gif
 	@for f in $(DEMO_OUT)/frames/frame_*.png; do \
-	  convert "$$f" "$(DEMO_OUT)/gif/$$(basename "$$f" .png).gif" || exit 1; done
-	@gifsicle --delay 3 --loopcount=forever -O2 --colors 256 $(DEMO_OUT)/gif/frame_*.gif -o $(DEMO_OUT)/demo.gif
+	  convert "$$f" "$(DEMO_OUT)/gif/a_$$(basename "$$f" .png).gif" || exit 1; done
+	@for f in $(DEMO_OUT)/frames_splash/frame_*.png; do \
+	  convert "$$f" "$(DEMO_OUT)/gif/b_$$(basename "$$f" .png).gif" || exit 1; done
+	@gifsicle --delay 3 --loopcount=forever -O2 --colors 256 $(DEMO_OUT)/gif/a_frame_*.gif \
+	  $(DEMO_OUT)/gif/b_frame_*.gif -o $(DEMO_OUT)/demo.gif
 	@rm -rf $(DEMO_OUT)/gif
-	@echo "demo: wrote $(DEMO_OUT)/frames/frame_NNNN.png and $(DEMO_OUT)/demo.gif ($$(du -k $(DEMO_OUT)/demo.gif | cut -f1) KB)"
+	@echo "demo: wrote $(DEMO_OUT)/frames/frame_NNNN.png, $(DEMO_OUT)/frames_splash/frame_NNNN.png and" \
+	  "$(DEMO_OUT)/demo.gif ($$(du -k $(DEMO_OUT)/demo.gif | cut -f1) KB)"
 
 bench-frames: $(BUILD)/sph_bench
 	bench/run_frames.sh $(BUILD)

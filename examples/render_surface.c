@@ -156,7 +156,7 @@ static const char *SPRAY_VS =
     "  float fast = smoothstep(2.2, 4.0, a_p.z) * (1.0 - smoothstep(0.55, 0.95, f.b));\n"
     "  vec3 drop = vec3(0.30, 0.66, 0.98), foam = vec3(0.86, 0.95, 1.0);\n"
     "  /* droplets small and opaque; foam wide and faint, so that it adds up to a haze */\n"
-    "  bool is_foam = fast > isolated;\n"
+    "  bool is_foam = fast > 0.3 && isolated < 0.5; /* over the backdrop a haze reads as smoke */\n"
     "  float a = is_foam ? 0.30 * fast : 0.95 * isolated;\n"
     "  v_col = vec4(is_foam ? foam : drop, a);\n"
     "  gl_Position = a > 0.02 ? to_clip(px) : vec4(2.0, 2.0, 2.0, 1.0);\n"

@@ -2,14 +2,20 @@
 /* examples/render_osmesa runs headless (OSMesa) at 128x128 for 10 frames; its
  * PNGs are read back with libpng and checked: right size, the fluid colour
  * covers a plausible part of the image, and the fluid's centroid moves right
- * and down between the first and last frame (the dam collapses). Bad input
- * (unknown scene or flag, --frames 0, a scene not built yet, an output
+ * and down between the first and last frame (the dam collapses), in both
+ * styles (surface, the default in 2D, and points). The surface style on a
+ * settled tank: the water is one connected region covering about the
+ * particles' own area, its outline is smooth (perimeter / sqrt(area) close to
+ * a flat pool's), water fills the bottom rows and nothing
+ * of it is in the upper half of the tank; the frames change over time. Bad
+ * input (unknown scene, style, solver or flag, --frames 0, an output
  * directory that cannot be made or written) must fail with a message and
  * leave no files behind. */
 #define _POSIX_C_SOURCE 200809L
 #include "test_util.h"
 
 #include <dirent.h>
+#include <math.h>
 #include <png.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -144,12 +150,11 @@ static int analyse(const char *path, frame_stats *fs)
     return 1;
 }
 
-static void test_render_dam2d(void **state)
+static void render_dam2d(const char *style)
 {
-    (void)state;
     char args[512], path[512];
-    snprintf(args, sizeof args, "--width %d --height %d --frames %d --n 1000 --out %s/frames", SIZE, SIZE,
-             FRAMES, tmp);
+    snprintf(args, sizeof args, "--style %s --width %d --height %d --frames %d --n 1000 --out %s/frames",
+             style, SIZE, SIZE, FRAMES, tmp);
     assert_int_equal(run(args), 0);
 
     frame_stats first = {0}, last = {0};
@@ -191,6 +196,180 @@ static void test_render_dam2d(void **state)
     assert_int_equal(entries, FRAMES);
 }
 
+static void test_render_dam2d(void **state)
+{
+    (void)state;
+    render_dam2d("surface");
+}
+
+static void test_render_dam2d_points(void **state)
+{
+    (void)state;
+    render_dam2d("points");
+}
+
+/* ---- the surface style's shape ------------------------------------------ */
+
+typedef struct shape {
+    int w, h;
+    unsigned char *px;              /* RGB, top row first */
+    int in_x0, in_x1, in_y0, in_y1; /* the tank's inside (image rows, y down) */
+    long fluid;                     /* fluid pixels inside the tank */
+    long largest;                   /* of them, in the largest 4-connected region */
+    long perimeter;                 /* its pixels with a 4-neighbour outside it */
+    int components;                 /* regions of at least one pixel */
+    long upper_half;                /* fluid pixels in the upper half of the tank */
+    double bottom_cover;            /* share of the row 2 px over the floor that is fluid */
+} shape;
+
+static int load_rgb(const char *path, shape *sh)
+{
+    png_image img;
+    memset(&img, 0, sizeof img);
+    img.version = PNG_IMAGE_VERSION;
+    if (!png_image_begin_read_from_file(&img, path)) return 0;
+    img.format = PNG_FORMAT_RGB;
+    sh->px = (unsigned char *)malloc(PNG_IMAGE_SIZE(img));
+    if (!sh->px || !png_image_finish_read(&img, NULL, sh->px, 0, NULL)) {
+        free(sh->px);
+        sh->px = NULL;
+        png_image_free(&img);
+        return 0;
+    }
+    sh->w = (int)img.width;
+    sh->h = (int)img.height;
+    return 1;
+}
+
+#define PX(sh, x, y) ((sh)->px + 3 * ((size_t)(y) * (size_t)(sh)->w + (size_t)(x)))
+
+/* Reads the frame and measures the water inside the tank. */
+static int measure(const char *path, shape *sh)
+{
+    memset(sh, 0, sizeof *sh);
+    if (!load_rgb(path, sh)) return 0;
+    frame_stats fs;
+    if (!analyse(path, &fs) || fs.wall_x1 <= fs.wall_x0 + 8 || fs.wall_y1 <= fs.wall_y0 + 8) return 0;
+    /* the inside: walk in from the wall's bounding box along a row in the
+     * upper third (backdrop there) and the middle column from the floor up */
+    const int row = fs.wall_y0 + (fs.wall_y1 - fs.wall_y0) / 3, col = (fs.wall_x0 + fs.wall_x1) / 2;
+    sh->in_x0 = fs.wall_x0;
+    while (sh->in_x0 < col && is_wall(PX(sh, sh->in_x0, row))) sh->in_x0++;
+    sh->in_x1 = fs.wall_x1;
+    while (sh->in_x1 > col && is_wall(PX(sh, sh->in_x1, row))) sh->in_x1--;
+    sh->in_y0 = fs.wall_y0;
+    while (sh->in_y0 < row && is_wall(PX(sh, col, sh->in_y0))) sh->in_y0++;
+    sh->in_y1 = fs.wall_y1;
+    while (sh->in_y1 > row && is_wall(PX(sh, col, sh->in_y1))) sh->in_y1--;
+    while (sh->in_y1 > row && !is_wall(PX(sh, col, sh->in_y1)) && !is_fluid(PX(sh, col, sh->in_y1)) &&
+           sh->in_y1 > fs.wall_y1 - 3)
+        sh->in_y1--; /* an antialiased edge between floor and water */
+    const int W = sh->in_x1 - sh->in_x0 + 1, H = sh->in_y1 - sh->in_y0 + 1;
+    if (W < 8 || H < 8) return 0;
+    /* 4-connected regions of fluid pixels (flood fill with an explicit stack) */
+    int *label = (int *)calloc((size_t)W * (size_t)H, sizeof(int));
+    int *stack = (int *)malloc(sizeof(int) * (size_t)W * (size_t)H);
+    if (!label || !stack) {
+        free(label);
+        free(stack);
+        return 0;
+    }
+    long best = 0;
+    int best_label = 0;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            if (label[y * W + x] || !is_fluid(PX(sh, sh->in_x0 + x, sh->in_y0 + y))) continue;
+            const int lab = ++sh->components;
+            long size = 0;
+            int top = 0;
+            stack[top++] = y * W + x;
+            label[y * W + x] = lab;
+            while (top > 0) {
+                const int k = stack[--top], kx = k % W, ky = k / W;
+                ++size;
+                const int nx[4] = {kx - 1, kx + 1, kx, kx}, ny[4] = {ky, ky, ky - 1, ky + 1};
+                for (int j = 0; j < 4; ++j) {
+                    if (nx[j] < 0 || nx[j] >= W || ny[j] < 0 || ny[j] >= H) continue;
+                    const int m = ny[j] * W + nx[j];
+                    if (label[m] || !is_fluid(PX(sh, sh->in_x0 + nx[j], sh->in_y0 + ny[j]))) continue;
+                    label[m] = lab;
+                    stack[top++] = m;
+                }
+            }
+            sh->fluid += size;
+            if (size > best) best = size, best_label = lab;
+        }
+    sh->largest = best;
+    long bottom = 0;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const int lab = label[y * W + x];
+            if (lab && y < H / 2) sh->upper_half++;
+            if (lab && y == H - 3) bottom++;
+            if (lab != best_label) continue;
+            const int nx[4] = {x - 1, x + 1, x, x}, ny[4] = {y, y, y - 1, y + 1};
+            for (int j = 0; j < 4; ++j)
+                if (nx[j] < 0 || nx[j] >= W || ny[j] < 0 || ny[j] >= H ||
+                    label[ny[j] * W + nx[j]] != best_label) {
+                    sh->perimeter++;
+                    break;
+                }
+        }
+    sh->bottom_cover = (double)bottom / W;
+    free(label);
+    free(stack);
+    return 1;
+}
+
+/* the dam run to rest (4 s, 120 frames of a 1000-particle PBF tank) */
+static void test_render_surface_settled(void **state)
+{
+    (void)state;
+    char args[512], path[512];
+    const int frames = 120;
+    snprintf(args, sizeof args, "--width %d --height %d --frames %d --n 1000 --out %s/settled", SIZE, SIZE,
+             frames, tmp);
+    assert_int_equal(run(args), 0);
+    shape sh, sp;
+    snprintf(path, sizeof path, "%s/settled/frame_%04d.png", tmp, frames);
+    assert_true(measure(path, &sh));
+    const double ratio = (double)sh.perimeter / sqrt((double)sh.largest);
+    /* the particles' own area: the column's 2 L^2 in the tank's 4L x 3L
+     * inside, as a share of the inside in pixels */
+    const double inside = (double)(sh.in_x1 - sh.in_x0 + 1) * (sh.in_y1 - sh.in_y0 + 1);
+    const double particle_area = inside * (2.0 / 12.0);
+    printf(
+        "  settled: inside %dx%d px, fluid %ld px (%.0f px expected from the particles), largest region "
+        "%ld in %d regions, perimeter %ld, perimeter/sqrt(area) %.2f, upper half %ld px, bottom row %.0f %% "
+        "water\n",
+        sh.in_x1 - sh.in_x0 + 1, sh.in_y1 - sh.in_y0 + 1, sh.fluid, particle_area, sh.largest, sh.components,
+        sh.perimeter, ratio, sh.upper_half, 100.0 * sh.bottom_cover);
+    /* one body of water, not a dust of dots, at least as large as the particles */
+    assert_true(sh.largest >= 0.97 * sh.fluid);
+    assert_true(sh.largest >= 0.85 * particle_area);
+    assert_true(sh.largest <= 1.6 * particle_area);
+    /* a smooth outline: a flat pool w x d has 2 (w + d) / sqrt(w d), 6.5 for
+     * this one (116 x 14 px); measured 6.3 (a surface with a ragged edge of
+     * one pixel's amplitude every other pixel would be over 9) */
+    assert_true(ratio < 8.0);
+    /* water along the floor, none in the upper half of the tank (its depth
+     * at rest is a sixth of the height) */
+    assert_true(sh.bottom_cover > 0.9);
+    assert_true(sh.upper_half <= sh.fluid / 200);
+
+    /* the frames change: the first (the column) and the last differ a lot */
+    snprintf(path, sizeof path, "%s/settled/frame_%04d.png", tmp, 1);
+    assert_true(load_rgb(path, &sp));
+    assert_int_equal(sp.w, sh.w);
+    long changed = 0;
+    for (long i = 0; i < (long)sh.w * sh.h; ++i)
+        if (is_fluid(sh.px + 3 * i) != is_fluid(sp.px + 3 * i)) changed++;
+    printf("  first vs last frame: %ld px changed between water and not\n", changed);
+    assert_true(changed > sh.fluid / 2);
+    free(sp.px);
+    free(sh.px);
+}
+
 /* runs with bad arguments: non-zero exit, a message on stderr, and `out`
  * never created */
 static void expect_failure(const char *extra, const char *out)
@@ -215,6 +394,9 @@ static void test_render_bad_input(void **state)
     expect_failure("--frames -3", out);
     expect_failure("--width 0", out);
     expect_failure("--backend warp", out);
+    expect_failure("--style fancy", out);
+    expect_failure("--solver sph", out);
+    expect_failure("--scene dam3d --style surface", out); /* the surface style is 2D only */
     expect_failure("--bogus", out);
     expect_failure("--frames", out); /* flag without value: "--out" is taken as its value */
 
@@ -305,6 +487,8 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test_setup_teardown(test_render_dam2d, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_render_dam2d_points, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_render_surface_settled, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_drop2d, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_splash2d, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_bad_input, setup, teardown),

@@ -205,7 +205,7 @@ $(BUILD)/examples/%: examples/%.c $(BUILD)/libsph.a
 # Own rules: these two link OSMesa and libpng, which the library does not need.
 # The surface style (examples/render_surface.c) is GLSL through libOSMesa's
 # own GL entry points.
-$(BUILD)/examples/render_osmesa: examples/render_osmesa.c examples/render_surface.c examples/render_surface.h \
+$(BUILD)/examples/render_osmesa: examples/render_osmesa.c examples/render_surface.c examples/render_surface.h examples/crate2d.h \
 	  examples/font5x7.h include/sph.h $(BUILD)/libsph.a
 	@mkdir -p $(dir $@)
 	$(CC) $(APP_CFLAGS) $(RENDER_CFLAGS) $< examples/render_surface.c -o $@ $(BUILD)/libsph.a $(RENDER_LIBS) \
@@ -216,7 +216,32 @@ $(BUILD)/tests/test_render: tests/test_render.c tests/test_util.h $(BUILD)/libsp
 	$(CC) $(APP_CFLAGS) $(CMOCKA_CFLAGS) $(PNG_CFLAGS) -DRENDER_BIN='"$(BUILD)/examples/render_osmesa"' \
 	  $< -o $@ $(BUILD)/libsph.a $(CMOCKA_LIBS) $(PNG_LIBS) $(LDLIBS_LIB)
 
-examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa $(BOX2D_EXAMPLES)
+# The real-time windowed sample (examples/sdl_fluid.c): SDL2 (Debian's
+# libsdl2-dev) and OpenGL, built only where pkg-config finds SDL2; its test
+# (tests/test_render_sdl.c) runs it under Xvfb (xvfb-run, Debian's xvfb) and
+# skips itself where xvfb-run is missing.
+SDL2 ?= $(shell pkg-config --exists sdl2 2>/dev/null && echo 1 || echo 0)
+ifeq ($(SDL2),1)
+SDL_CFLAGS = $(shell pkg-config --cflags sdl2 2>/dev/null)
+SDL_LIBS = $(shell pkg-config --libs sdl2 gl 2>/dev/null || echo -lSDL2 -lGL)
+SDL_EXAMPLES = $(BUILD)/examples/sdl_fluid
+SDL_TESTS = $(BUILD)/tests/test_render_sdl
+endif
+
+$(BUILD)/examples/sdl_fluid: examples/sdl_fluid.c examples/render_surface.c examples/render_surface.h \
+	  examples/crate2d.h examples/font5x7.h include/sph.h $(BUILD)/libsph.a
+	@mkdir -p $(dir $@)
+	$(CC) $(APP_CFLAGS) $(SDL_CFLAGS) $(PNG_CFLAGS) $< examples/render_surface.c -o $@ $(BUILD)/libsph.a \
+	  $(SDL_LIBS) $(PNG_LIBS) $(LDLIBS_LIB)
+
+$(BUILD)/tests/test_render_sdl: tests/test_render_sdl.c tests/test_util.h $(BUILD)/libsph.a $(BUILD)/examples/sdl_fluid
+	@mkdir -p $(dir $@)
+	$(CC) $(APP_CFLAGS) $(CMOCKA_CFLAGS) $(PNG_CFLAGS) -DSDL_FLUID_BIN='"$(BUILD)/examples/sdl_fluid"' \
+	  $< -o $@ $(BUILD)/libsph.a $(CMOCKA_LIBS) $(PNG_LIBS) $(LDLIBS_LIB)
+
+examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa $(BOX2D_EXAMPLES) $(SDL_EXAMPLES)
+	@if [ "$(SDL2)" != 1 ]; then echo "examples: sdl_fluid skipped: SDL2 not found by pkg-config" \
+	  "(Debian: apt-get install libsdl2-dev)"; fi
 
 # Runs every test program through tests/run_tests.sh: one line per job as it
 # ends, ([k/N] name (s)), each job's output in $(BUILD)/test-logs/<name>.log,
@@ -233,13 +258,13 @@ TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 TEST_LOGS = $(BUILD)/test-logs
 TESTS_LONG_FIRST = test_bodies test_opencl test_solver test_hydrostatic test_viscous_flows test_surface_tension \
 	test_stability test_periodic test_dam_break
-RUN_TESTS = $(filter-out $(SKIP_TESTS:%=$(BUILD)/tests/%),$(TEST_BINS) $(BOX2D_BINS))
+RUN_TESTS = $(filter-out $(SKIP_TESTS:%=$(BUILD)/tests/%),$(TEST_BINS) $(BOX2D_BINS) $(SDL_TESTS))
 # the public headers compile as C++ (the job list's first job)
 $(BUILD)/cxx_check.cpp: include/sph.h $(OPENCL_HEADER) Makefile
 	@mkdir -p $(BUILD)
 	@printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $@
 CXX_CHECK_JOB = echo "headers_as_cxx $(CXX) -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp"
-test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop \
+test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(SDL_TESTS) $(BOX2D_EXAMPLES) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop \
 	  $(BUILD)/tests/fuzz_replay $(BUILD)/sph_accuracy $(BUILD)/cxx_check.cpp
 	@if [ -n "$(strip $(SKIP_TESTS))" ]; then echo "== left out by SKIP_TESTS: $(SKIP_TESTS)"; fi; \
 	if [ "$(TEST_EXTRA)" != 1 ]; then echo "== TEST_EXTRA=0: the re-runs on other backends and solvers are left out"; fi; \

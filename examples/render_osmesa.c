@@ -35,6 +35,7 @@
  */
 #define _POSIX_C_SOURCE 200809L
 
+#include "crate2d.h"
 #include "font5x7.h"
 #include "render_surface.h"
 #include "sph.h"
@@ -61,6 +62,7 @@ static const double FRAME_DT = 1.0 / 30.0;
 /* each output frame is two game frames: sph_world_step calls of 1/60 s */
 static const double GAME_DT = 1.0 / 60.0;
 static const float SPEED_MAX = 4.0f; /* m/s at the top of the colour legend */
+static const float G_DOWN[2] = {0.0f, -9.81f};
 
 /* Mesa's OSMesa keeps a few hundred bytes per framebuffer after
  * OSMesaDestroyContext (Mesa 22); under `make SANITIZE=1` LeakSanitizer would
@@ -350,69 +352,6 @@ static sph_world *make_dam(int dim, int drop, int splash, int n_target, sph_back
         return NULL;
     }
     return w;
-}
-
-/* ---- splash2d: two boxes and the host's rigid-body integration ------------ */
-
-typedef struct crate {
-    sph_body_id id;
-    float hx, hy, mass, inertia;
-    float x[3], angle, v[3], omega;
-} crate;
-
-/* A box of density ratio * rho0 at (x, y), the fluid where it goes removed. */
-static int add_crate(sph_world *w, const scene *sc, crate *c, float ratio, float x, float y, float hx,
-                     float hy)
-{
-    static sph_particle_id ids[1 << 16];
-    const float dx = sc->dx;
-    const float lo[3] = {x - hx - dx, y - hy - dx, -1}, hi[3] = {x + hx + dx, y + hy + dx, 1};
-    uint32_t n = 0;
-    if (sph_world_query_aabb(w, lo, hi, ids, 1 << 16, &n) != SPH_OK ||
-        sph_world_remove_particles(w, n, ids) != SPH_OK)
-        return 0;
-    memset(c, 0, sizeof *c);
-    c->hx = hx;
-    c->hy = hy;
-    c->mass = ratio * 1000.0f * 4.0f * hx * hy; /* the default rest density */
-    c->inertia = c->mass * (4.0f * hx * hx + 4.0f * hy * hy) / 12.0f;
-    c->x[0] = x;
-    c->x[1] = y;
-    sph_body_def bd = sph_body_def_default();
-    bd.half_extents[0] = hx;
-    bd.half_extents[1] = hy;
-    bd.position[0] = x;
-    bd.position[1] = y;
-    bd.mass = c->mass; /* so the library moves it within a step too */
-    bd.inertia[0] = c->inertia;
-    sph_status st = sph_world_add_body(w, &bd, &c->id);
-    if (st != SPH_OK) fprintf(stderr, "render_osmesa: sph_world_add_body: %s\n", sph_status_string(st));
-    return st == SPH_OK;
-}
-
-/* The host's engine for one step of dt: the fluid's force and gravity, then
- * contact with the tank as a clamp (a game would have its physics engine). */
-static void crate_step(sph_world *w, crate *c, const scene *sc, float dt)
-{
-    float f[3], t[3];
-    sph_body_get_force(w, c->id, f, t);
-    c->v[0] += f[0] / c->mass * dt;
-    c->v[1] += (f[1] / c->mass - 9.81f) * dt;
-    c->omega += t[0] / c->inertia * dt;
-    c->x[0] += c->v[0] * dt;
-    c->x[1] += c->v[1] * dt;
-    c->angle += c->omega * dt;
-    const float r = sqrtf(c->hx * c->hx + c->hy * c->hy);
-    const float lo[2] = {sc->tank_min[0] + r, sc->tank_min[1] + c->hy},
-                hi[2] = {sc->tank_max[0] - r, sc->tank_max[1] - r};
-    for (int k = 0; k < 2; ++k) {
-        if (c->x[k] < lo[k]) c->x[k] = lo[k], c->v[k] = c->v[k] < 0 ? 0 : c->v[k];
-        if (c->x[k] > hi[k]) c->x[k] = hi[k], c->v[k] = c->v[k] > 0 ? 0 : c->v[k];
-    }
-    if (c->x[1] <= lo[1]) c->omega *= 0.9f, c->angle *= 0.9f; /* resting on the floor: settles flat */
-    const float rot[4] = {c->angle, 0, 0, 1}, w3[3] = {c->omega, 0, 0};
-    sph_body_set_transform(w, c->id, c->x, rot);
-    sph_body_set_velocity(w, c->id, c->v, w3);
 }
 
 /* ---- drawing ------------------------------------------------------------ */
@@ -848,8 +787,8 @@ int main(int argc, char **argv)
         const float L = sc.L;
         body_pos = (float *)malloc(sizeof(float) * 2 * MAX_BODY_SAMPLES);
         if (!body_pos ||
-            !add_crate(w, &sc, &crates[0], 0.5f, 2.8f * L, 0.6f * L + 0.06f - 0.12f * 0.5f, 0.15f, 0.06f) ||
-            !add_crate(w, &sc, &crates[1], 2.0f, 1.2f * L, 2.2f * L, 0.08f, 0.08f))
+            !crate_add(w, sc.dx, &crates[0], 0.5f, 2.8f * L, 0.6f * L + 0.06f - 0.12f * 0.5f, 0.15f, 0.06f) ||
+            !crate_add(w, sc.dx, &crates[1], 2.0f, 1.2f * L, 2.2f * L, 0.08f, 0.08f))
             goto done;
         n_crates = 2;
         count = sph_world_particle_count(w);
@@ -894,7 +833,7 @@ int main(int argc, char **argv)
                 sph_status st = sph_world_step(w, (float)GAME_DT);
                 step_wall += now_s() - t0;
                 for (int b = 0; b < n_crates && st == SPH_OK; ++b)
-                    crate_step(w, &crates[b], &sc, (float)GAME_DT);
+                    crate_step(w, &crates[b], G_DOWN, sc.tank_min, sc.tank_max, (float)GAME_DT);
                 if (st != SPH_OK) {
                     fprintf(stderr, "render_osmesa: step failed at frame %d: %s\n", f, sph_status_string(st));
                     goto done;

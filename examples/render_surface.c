@@ -179,16 +179,17 @@ static const char *BOX_VS = "#version 130\n"
                             "  gl_Position = vec4(a_q.xy / u_win * 2.0 - 1.0, 0.0, 1.0); }\n";
 static const char *BOX_FS =
     "#version 130\n"
-    "in vec2 v_uv; in vec2 v_px; uniform int u_mode; uniform vec2 u_half; uniform float u_block;\n"
+    "in vec2 v_uv; in vec2 v_px; uniform int u_mode; uniform vec2 u_half; uniform float u_block, u_pxm;\n"
     "uniform sampler2D u_field; uniform vec2 u_win;\n"
     "float hash(vec2 p) { return fract(sin(dot(p, vec2(127.1, 311.7))) * 43758.5453); }\n"
     "void main() {\n"
     "  if (u_mode == 0) {\n"
     "    vec2 b = vec2(2.0 * u_block, u_block);\n"
-    "    float row = floor(v_px.y / b.y);\n"
-    "    vec2 q = vec2(v_px.x / b.x + 0.5 * mod(row, 2.0), v_px.y / b.y);\n"
+    "    vec2 sp = (v_uv + u_half) * u_pxm; /* the block's own pixels: courses follow a tilt */\n"
+    "    float row = floor(sp.y / b.y);\n"
+    "    vec2 q = vec2(sp.x / b.x + 0.5 * mod(row, 2.0), sp.y / b.y);\n"
     "    vec2 cell = floor(q), fq = fract(q);\n"
-    "    float grey = 0.44 + 0.14 * hash(cell) + 0.03 * hash(floor(v_px / 2.0));\n"
+    "    float grey = 0.44 + 0.14 * hash(cell) + 0.03 * hash(floor(sp / 2.0));\n"
     "    vec2 e = min(fq, 1.0 - fq) * b;\n"
     "    float mortar = 1.0 - smoothstep(0.6, 1.6, min(e.x, e.y));\n"
     "    float bevel = smoothstep(0.0, 3.0, (1.0 - fq.y) * b.y) * 0.06;\n"
@@ -365,6 +366,7 @@ static void draw_boxes(const render_surface *rs, const rs_frame *f, const rs_box
     glUniform2f(loc(p, "u_win"), (float)rs->w, (float)rs->h);
     glUniform1i(loc(p, "u_field"), 0);
     glUniform1i(loc(p, "u_mode"), mode);
+    glUniform1f(loc(p, "u_pxm"), f->scale);
     /* stone courses: a third of the thinnest wall, at least 6 px */
     float block = 1e30f;
     for (int i = 0; i < n; ++i) {

@@ -240,7 +240,7 @@ $(BUILD)/tests/test_render_sdl: tests/test_render_sdl.c tests/test_util.h $(BUIL
 	  $< -o $@ $(BUILD)/libsph.a $(CMOCKA_LIBS) $(PNG_LIBS) $(LDLIBS_LIB)
 
 examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa $(BOX2D_EXAMPLES) $(SDL_EXAMPLES)
-	@if [ "$(SDL2)" != 1 ]; then echo "examples: sdl_fluid skipped: SDL2 not found by pkg-config" \
+	@if [ "$(SDL2)" != 1 ]; then echo "examples: sdl_fluid skipped: SDL2 not found by pkg-config, or SDL2=0" \
 	  "(Debian: apt-get install libsdl2-dev)"; fi
 
 # Runs every test program through tests/run_tests.sh: one line per job as it

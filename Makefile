@@ -9,7 +9,7 @@
 #   make BOX2D=0         leave the Box2D adapter (build/libsph_box2d.a, C++) out
 #   make demo            install missing Debian packages, render the dam break (surface
 #                        style, OSMesa) to out/frames/frame_NNNN.png, a crates splash to
-#                        out/frames_splash, both into out/demo.gif
+#                        out/frames_splash, the 3D dam to out/frames_3d, all into out/demo.gif
 #   make bench           speed benchmark, writes docs/bench.md
 #   make bench-effects   only its effect cost section (the rest of docs/bench.md is kept)
 #   make bench-frames    the frame table (ms per 1/60 s frame per solver), docs/bench_frames.md
@@ -310,29 +310,33 @@ check: $(CHECK_TESTS:%=$(BUILD)/tests/%) $(BUILD)/examples/minimal $(BUILD)/test
 	} | tests/run_tests.sh $(TEST_LOGS)/check $(TEST_JOBS)
 
 # Renders the 2D dam break (surface style, the frame solver, 640x360, 90
-# frames of 1/30 s) to out/frames and the crates splash to out/frames_splash,
-# and makes one animation of both, out/demo.gif. DEMO_ARGS adds flags for
-# both render_osmesa runs, e.g.
+# frames of 1/30 s) to out/frames, the crates splash to out/frames_splash and
+# the 3D dam (screen-space fluid) to out/frames_3d, and makes one animation of
+# all three, out/demo.gif. DEMO_ARGS adds flags for every render_osmesa run, e.g.
 #   make demo DEMO_ARGS="--width 128 --height 128 --frames 10"
-# DEMO_DAM / DEMO_SPLASH are each scene's own flags.
+# DEMO_DAM / DEMO_SPLASH / DEMO_3D are each scene's own flags.
 DEMO_ARGS ?=
 DEMO_DAM ?= --scene dam2d --n 6000 --frames 90
 DEMO_SPLASH ?= --scene splash2d --n 3000 --frames 60
+DEMO_3D ?= --scene dam3d --n 4000 --frames 60
 DEMO_OUT = out
 demo: deps-demo $(BUILD)/examples/render_osmesa
-	@rm -rf $(DEMO_OUT)/frames $(DEMO_OUT)/frames_splash $(DEMO_OUT)/gif $(DEMO_OUT)/demo.gif
+	@rm -rf $(DEMO_OUT)/frames $(DEMO_OUT)/frames_splash $(DEMO_OUT)/frames_3d $(DEMO_OUT)/gif $(DEMO_OUT)/demo.gif
 	$(BUILD)/examples/render_osmesa $(DEMO_DAM) --out $(DEMO_OUT)/frames $(DEMO_ARGS)
 	$(BUILD)/examples/render_osmesa $(DEMO_SPLASH) --out $(DEMO_OUT)/frames_splash $(DEMO_ARGS)
+	$(BUILD)/examples/render_osmesa $(DEMO_3D) --out $(DEMO_OUT)/frames_3d $(DEMO_ARGS)
 	@echo "demo: converting frames to GIF (ImageMagick) and assembling $(DEMO_OUT)/demo.gif (gifsicle)"
 	@mkdir -p $(DEMO_OUT)/gif
 	@for f in $(DEMO_OUT)/frames/frame_*.png; do \
 	  convert "$$f" "$(DEMO_OUT)/gif/a_$$(basename "$$f" .png).gif" || exit 1; done
 	@for f in $(DEMO_OUT)/frames_splash/frame_*.png; do \
 	  convert "$$f" "$(DEMO_OUT)/gif/b_$$(basename "$$f" .png).gif" || exit 1; done
+	@for f in $(DEMO_OUT)/frames_3d/frame_*.png; do \
+	  convert "$$f" "$(DEMO_OUT)/gif/c_$$(basename "$$f" .png).gif" || exit 1; done
 	@gifsicle --delay 3 --loopcount=forever -O2 --colors 256 $(DEMO_OUT)/gif/a_frame_*.gif \
-	  $(DEMO_OUT)/gif/b_frame_*.gif -o $(DEMO_OUT)/demo.gif
+	  $(DEMO_OUT)/gif/b_frame_*.gif $(DEMO_OUT)/gif/c_frame_*.gif -o $(DEMO_OUT)/demo.gif
 	@rm -rf $(DEMO_OUT)/gif
-	@echo "demo: wrote $(DEMO_OUT)/frames/frame_NNNN.png, $(DEMO_OUT)/frames_splash/frame_NNNN.png and" \
+	@echo "demo: wrote $(DEMO_OUT)/frames/frame_NNNN.png, $(DEMO_OUT)/frames_splash/, $(DEMO_OUT)/frames_3d/ and" \
 	  "$(DEMO_OUT)/demo.gif ($$(du -k $(DEMO_OUT)/demo.gif | cut -f1) KB)"
 
 bench-frames: $(BUILD)/sph_bench

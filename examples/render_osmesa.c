@@ -7,12 +7,13 @@
  *                 [--solver pbf|wcsph|dfsph] [--width W] [--height H] [--n N]
  *                 [--frames F] [--backend auto|simd|scalar] [--out DIR]
  *
- * --style surface (the default in 2D): the fluid as one continuous water
+ * --style surface (the default): in 2D the fluid as one continuous water
  * surface (examples/render_surface.c: splatted field, smoothed, thresholded
  * in a fragment shader, tinted by thickness, rim, spray and foam), walls as
- * stone, bodies as crates. --style points (and every 3D scene): particles as
- * discs coloured by speed (legend on the right), walls as grey squares; for
- * debugging. The caption gives what a game would ask: fluid wall time per
+ * stone, bodies as crates; in 3D screen-space fluid (sphere depth splats,
+ * bilateral smoothing, normals from depth, Fresnel, thickness absorption) in
+ * a tiled and stone tank. --style points: particles as discs coloured by
+ * speed (legend on the right), walls as grey squares; for debugging. The caption gives what a game would ask: fluid wall time per
  * 1/60 s frame (one sph_world_step of 1/60 s; each output frame is two),
  * substeps a frame, particles, solver and backend.
  *
@@ -497,8 +498,9 @@ static void to_eye(const camera *cam, const float *p, float e[3])
     e[2] = z2 - cam->dist;
 }
 
-static void draw_3d(const scene *sc, const layout *lo, const float *pos, const float *vel, uint32_t n,
-                    const float *bpos, uint32_t nb)
+/* The 3D camera: looking at the tank from above its front right corner,
+ * far enough back that it fills the view. */
+static camera make_camera(const scene *sc, const layout *lo, float *tan_x_, float *tan_y_, float *half_w_)
 {
     const float yaw = 0.42f, pitch = 0.38f, fovy = 0.62f; /* radians */
     camera cam;
@@ -513,6 +515,17 @@ static void draw_3d(const scene *sc, const layout *lo, const float *pos, const f
     float tan_y = tanf(0.5f * fovy), tan_x = tan_y * aspect;
     float need_x = 1.15f * half_w / tan_x, need_y = 1.25f * 0.5f * (sc->tank_max[1] + sc->wall) / tan_y;
     cam.dist = need_x > need_y ? need_x : need_y;
+    *tan_x_ = tan_x;
+    *tan_y_ = tan_y;
+    *half_w_ = half_w;
+    return cam;
+}
+
+static void draw_3d(const scene *sc, const layout *lo, const float *pos, const float *vel, uint32_t n,
+                    const float *bpos, uint32_t nb)
+{
+    float tan_x, tan_y, half_w;
+    const camera cam = make_camera(sc, lo, &tan_x, &tan_y, &half_w);
     float znear = 0.1f, zfar = cam.dist * 3.0f;
 
     glViewport(lo->view_x, lo->view_y, lo->view_w, lo->view_h);
@@ -605,6 +618,50 @@ static int draw_surface_2d(render_surface *rs, const scene *sc, const layout *lo
     return render_surface_draw(rs, &fr);
 }
 
+/* The 3D surface style (render_surface.c, screen-space fluid): the
+ * particles and the tank's floor, back and side walls in eye space. */
+static int draw_surface_3d(render_surface3d *rs, const scene *sc, const layout *lo, const float *pos,
+                           const float *vel, uint32_t n, float *eye)
+{
+    float tan_x, tan_y, half_w;
+    const camera cam = make_camera(sc, lo, &tan_x, &tan_y, &half_w);
+    for (uint32_t i = 0; i < n; ++i) to_eye(&cam, pos + 3 * i, eye + 3 * i);
+    const float x0 = sc->tank_min[0], x1 = sc->tank_max[0], y1 = sc->tank_max[1], z0 = sc->tank_min[2],
+                z1 = sc->tank_max[2];
+    /* corners (world) and pattern coordinates of floor, back, left, right */
+    const float wc[4][4][3] = {{{x0, 0, z0}, {x1, 0, z0}, {x1, 0, z1}, {x0, 0, z1}},
+                               {{x0, 0, z0}, {x1, 0, z0}, {x1, y1, z0}, {x0, y1, z0}},
+                               {{x0, 0, z0}, {x0, 0, z1}, {x0, y1, z1}, {x0, y1, z0}},
+                               {{x1, 0, z0}, {x1, 0, z1}, {x1, y1, z1}, {x1, y1, z0}}};
+    rs_quad3d quads[4];
+    for (int q = 0; q < 4; ++q) {
+        quads[q].kind = q == 0 ? 0 : 1;
+        for (int k = 0; k < 4; ++k) {
+            to_eye(&cam, wc[q][k], quads[q].eye[k]);
+            const float *c = wc[q][k];
+            quads[q].uv[k][0] = q == 0 ? c[0] : q == 1 ? c[0] : c[2];
+            quads[q].uv[k][1] = q == 0 ? c[2] : c[1];
+        }
+    }
+    rs_frame3d fr;
+    memset(&fr, 0, sizeof fr);
+    fr.eye = eye;
+    fr.vel = vel;
+    fr.n = n;
+    fr.radius = 0.8f * sc->dx;
+    fr.tan_x = tan_x;
+    fr.tan_y = tan_y;
+    fr.znear = 0.1f;
+    fr.zfar = cam.dist * 3.0f;
+    fr.view[0] = lo->view_x;
+    fr.view[1] = lo->view_y;
+    fr.view[2] = lo->view_w;
+    fr.view[3] = lo->view_h;
+    fr.quads = quads;
+    fr.n_quads = 4;
+    return render_surface3d_draw(rs, &fr);
+}
+
 /* ---- main --------------------------------------------------------------- */
 
 static void usage(FILE *f)
@@ -612,7 +669,7 @@ static void usage(FILE *f)
     fprintf(f, "usage: render_osmesa [--scene dam2d|dam3d|drop2d|splash2d] [--style surface|points]\n"
                "                     [--solver pbf|wcsph|dfsph] [--width W] [--height H] [--n N]\n"
                "                     [--frames F] [--backend auto|simd|scalar] [--out DIR]\n"
-               "  defaults: --scene dam2d --style surface (points in 3D) --solver pbf\n"
+               "  defaults: --scene dam2d --style surface --solver pbf\n"
                "            --width 640 --height 360 --n 3000 (4000 in 3D)\n"
                "            --frames 90 (1/30 s each) --backend auto --out out/frames\n");
 }
@@ -701,17 +758,13 @@ int main(int argc, char **argv)
     }
     int surface;
     if (!style_arg)
-        surface = dim == 2;
+        surface = 1;
     else if (!strcmp(style_arg, "surface"))
         surface = 1;
     else if (!strcmp(style_arg, "points"))
         surface = 0;
     else {
         fprintf(stderr, "render_osmesa: unknown style '%s' (surface or points)\n", style_arg);
-        return 2;
-    }
-    if (surface && dim == 3) {
-        fprintf(stderr, "render_osmesa: --style surface is 2D only; draw dam3d with --style points\n");
         return 2;
     }
     sph_solver solver;
@@ -772,10 +825,12 @@ int main(int argc, char **argv)
     image im = {W, H, (unsigned char *)calloc((size_t)W * (size_t)H, 4)};
     OSMesaContext ctx = OSMesaCreateContextExt(OSMESA_RGBA, 16, 0, 0, NULL);
     render_surface *rs = NULL;
+    render_surface3d *rs3 = NULL;
+    float *eye = dim == 3 ? (float *)malloc(sizeof(float) * 3 * (count + 1)) : NULL;
     int rc = 1;
     outdir od;
     od.ncreated = 0;
-    if (!pos || !vel || !bpos || !im.rgba) {
+    if (!pos || !vel || !bpos || !im.rgba || (dim == 3 && !eye)) {
         fprintf(stderr, "render_osmesa: out of memory\n");
         goto done;
     }
@@ -797,10 +852,14 @@ int main(int argc, char **argv)
         fprintf(stderr, "render_osmesa: cannot create an OSMesa context (is libosmesa6 installed?)\n");
         goto done;
     }
+    layout lo = make_layout(W, H, !surface);
     if (surface) {
         char err[1200];
-        rs = render_surface_create(W, H, err, sizeof err);
-        if (!rs) {
+        if (dim == 2)
+            rs = render_surface_create(W, H, err, sizeof err);
+        else
+            rs3 = render_surface3d_create(W, H, lo.view_w, lo.view_h, err, sizeof err);
+        if (!rs && !rs3) {
             fprintf(stderr, "render_osmesa: the surface style needs GLSL 1.30: %s\n", err);
             goto done;
         }
@@ -810,8 +869,7 @@ int main(int argc, char **argv)
         goto done;
     }
 
-    layout lo = make_layout(W, H, !surface);
-    if (surface && sc.wall_drawn < 0.04f * (sc.tank_max[0] - sc.tank_min[0]))
+    if (surface && dim == 2 && sc.wall_drawn < 0.04f * (sc.tank_max[0] - sc.tank_min[0]))
         sc.wall_drawn = 0.04f * (sc.tank_max[0] - sc.tank_min[0]);
     const char *bname = backend_name(sph_world_backend(w)), *sname = solver_name(solver);
     printf("render_osmesa: scene %s, style %s, %u particles, %u wall samples, spacing %.4f m, solver %s, "
@@ -868,7 +926,8 @@ int main(int argc, char **argv)
         glClearColor(BACKGROUND.r, BACKGROUND.g, BACKGROUND.b, 1.0f);
         glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
         if (surface) {
-            if (!draw_surface_2d(rs, &sc, &lo, pos, vel, n, crates, n_crates)) {
+            if (dim == 2 ? !draw_surface_2d(rs, &sc, &lo, pos, vel, n, crates, n_crates)
+                         : !draw_surface_3d(rs3, &sc, &lo, pos, vel, n, eye)) {
                 fprintf(stderr, "render_osmesa: the surface draw failed (GL error) at frame %d\n", f);
                 goto done;
             }
@@ -942,12 +1001,14 @@ int main(int argc, char **argv)
     rc = 0;
 done:
     render_surface_destroy(rs);
+    render_surface3d_destroy(rs3);
     if (ctx) OSMesaDestroyContext(ctx);
     free(im.rgba);
     free(bpos);
     free(body_pos);
     free(vel);
     free(pos);
+    free(eye);
     sph_world_destroy(w);
     return rc;
 }

@@ -537,3 +537,398 @@ void render_surface_text(const render_surface *rs, int x, int y_top, int scale, 
     }
     glEnd();
 }
+
+/* ---- 3D: screen-space fluid --------------------------------------------- */
+/* Van der Laan, Green & Sainz 2009, "Screen space fluid rendering with
+ * curvature flow" (I3D), with the separable bilateral depth filter of
+ * Green 2010, "Screen space fluid rendering for games" (GDC) in place of
+ * curvature flow:
+ *  1. the level (floor tiles, stone walls) into a scene target: colour and
+ *     eye distance;
+ *  2. each particle as a sphere impostor (a point sprite writing the
+ *     sphere's depth), the nearest distance kept;
+ *  3. the same sprites added up as chords through each sphere: thickness;
+ *  4. the distance smoothed by a bilateral filter, along x then y, twice;
+ *  5. a full-view pass: eye positions rebuilt from the smoothed distance,
+ *     normals from their differences (the smaller one-sided difference, as
+ *     the paper does, so edges do not bend), Schlick's Fresnel term mixing a
+ *     sky reflection with the scene behind, displaced along the normal and
+ *     absorbed by exp(-k t) per colour channel (Beer-Lambert), and a
+ *     Blinn-Phong highlight. */
+
+enum { P3_SCENE, P3_DEPTH, P3_THICK, P3_SMOOTH, P3_COMPOSITE, P3_COUNT };
+
+struct render_surface3d {
+    int w, h, vw, vh;
+    GLuint prog[P3_COUNT];
+    GLuint tex_scene, tex_d[2], tex_thick;
+    GLuint fbo_scene, fbo_d[2], fbo_thick;
+    GLuint rb_scene, rb_d;
+    GLuint vbo;
+};
+
+#define GLSL_PROJ                                                                                            \
+    "uniform vec4 u_proj; /* 1 / tan_x, 1 / tan_y, A, B */\n"                                                \
+    "vec4 project(vec3 e) { return vec4(e.x * u_proj.x, e.y * u_proj.y, u_proj.z * e.z + u_proj.w, -e.z); "  \
+    "}\n"
+
+static const char *SCENE3_VS =
+    "#version 130\n" GLSL_PROJ "in vec3 a_e; in vec2 a_uv; out vec3 v_e; out vec2 v_uv;\n"
+    "void main() { v_e = a_e; v_uv = a_uv; gl_Position = project(a_e); }\n";
+static const char *SCENE3_FS =
+    "#version 130\n"
+    "in vec3 v_e; in vec2 v_uv; uniform int u_kind;\n"
+    "float hash(vec2 p) { return fract(sin(dot(p, vec2(127.1, 311.7))) * 43758.5453); }\n"
+    "void main() {\n"
+    "  vec3 n = normalize(cross(dFdx(v_e), dFdy(v_e)));\n"
+    "  if (dot(n, v_e) > 0.0) n = -n;\n"
+    "  float lit = 0.45 + 0.55 * max(dot(n, normalize(vec3(0.35, 0.85, 0.4))), 0.0);\n"
+    "  vec3 c;\n"
+    "  if (u_kind == 0) { /* floor tiles, 0.1 m */\n"
+    "    vec2 q = v_uv / 0.1; vec2 f = fract(q);\n"
+    "    float chk = mod(floor(q.x) + floor(q.y), 2.0);\n"
+    "    float grout = 1.0 - smoothstep(0.0, 0.06, min(min(f.x, 1.0 - f.x), min(f.y, 1.0 - f.y)));\n"
+    "    c = mix(vec3(0.62, 0.60, 0.55), vec3(0.70, 0.68, 0.62), chk) * (1.0 - 0.45 * grout);\n"
+    "  } else { /* stone: 0.1 x 0.05 m blocks in staggered courses */\n"
+    "    float row = floor(v_uv.y / 0.05);\n"
+    "    vec2 q = vec2(v_uv.x / 0.1 + 0.5 * mod(row, 2.0), v_uv.y / 0.05); vec2 f = fract(q);\n"
+    "    float mortar = 1.0 - smoothstep(0.0, 0.08, min(min(f.x, 1.0 - f.x) * 2.0, min(f.y, 1.0 - f.y)));\n"
+    "    float g = 0.46 + 0.12 * hash(floor(q));\n"
+    "    c = mix(vec3(g, g, g * 1.02), vec3(0.18), mortar);\n"
+    "  }\n"
+    "  gl_FragColor = vec4(c * lit, -v_e.z);\n"
+    "}\n";
+
+static const char *SPHERE3_VS =
+    "#version 130\n" GLSL_PROJ "in vec3 a_e; uniform float u_r, u_ppx; out vec3 v_c;\n"
+    "void main() { v_c = a_e; gl_Position = project(a_e);\n"
+    "  gl_PointSize = 2.0 * u_r * u_ppx / max(-a_e.z, 1e-3); }\n";
+/* depth: the sphere's front surface; thickness: its chord */
+static const char *SPHERE3_DEPTH_FS = "#version 130\n" GLSL_PROJ "in vec3 v_c; uniform float u_r;\n"
+                                      "void main() {\n"
+                                      "  vec2 d = gl_PointCoord * 2.0 - 1.0; d.y = -d.y;\n"
+                                      "  float r2 = dot(d, d); if (r2 >= 1.0) discard;\n"
+                                      "  vec3 p = v_c + vec3(d, sqrt(1.0 - r2)) * u_r;\n"
+                                      "  vec4 c = project(p);\n"
+                                      "  gl_FragDepth = 0.5 * c.z / c.w + 0.5;\n"
+                                      "  gl_FragColor = vec4(-p.z, 0.0, 0.0, 0.0);\n"
+                                      "}\n";
+static const char *SPHERE3_THICK_FS = "#version 130\n"
+                                      "in vec3 v_c; uniform float u_r;\n"
+                                      "void main() {\n"
+                                      "  vec2 d = gl_PointCoord * 2.0 - 1.0;\n"
+                                      "  float r2 = dot(d, d); if (r2 >= 1.0) discard;\n"
+                                      "  gl_FragColor = vec4(2.0 * sqrt(1.0 - r2) * u_r, 0.0, 0.0, 0.0);\n"
+                                      "}\n";
+
+/* separable bilateral filter on the distance; 0 = no fluid, left alone */
+static const char *SMOOTH3_FS =
+    "#version 130\n"
+    "uniform sampler2D u_tex; uniform vec2 u_texel, u_dir; uniform float u_step, u_sigma_d;\n"
+    "void main() {\n"
+    "  vec2 uv = gl_FragCoord.xy * u_texel;\n"
+    "  float d0 = texture(u_tex, uv).r;\n"
+    "  if (d0 <= 0.0) { gl_FragColor = vec4(0.0); return; }\n"
+    "  float acc = 0.0, ws = 0.0;\n"
+    "  for (int i = -8; i <= 8; ++i) {\n"
+    "    float d = texture(u_tex, uv + u_dir * u_texel * (float(i) * u_step)).r;\n"
+    "    if (d <= 0.0) continue;\n"
+    "    float dd = (d - d0) / u_sigma_d;\n"
+    "    float w = exp(-float(i * i) / 24.0 - dd * dd);\n"
+    "    acc += d * w; ws += w;\n"
+    "  }\n"
+    "  gl_FragColor = vec4(acc / ws, 0.0, 0.0, 0.0);\n"
+    "}\n";
+
+static const char *COMPOSITE3_FS =
+    "#version 130\n"
+    "uniform sampler2D u_depth, u_thick, u_scene; uniform vec4 u_view; uniform vec2 u_texel, u_tan;\n"
+    "vec3 eye_at(vec2 uv, float d) { return vec3((uv * 2.0 - 1.0) * u_tan * d, -d); }\n"
+    "vec3 sky(vec3 r) {\n"
+    "  float t = r.y;\n"
+    "  return t > 0.0 ? mix(vec3(0.62, 0.72, 0.82), vec3(0.16, 0.32, 0.62), sqrt(t)) : vec3(0.16, 0.16, "
+    "0.18);\n"
+    "}\n"
+    "void main() {\n"
+    "  vec2 uv = (gl_FragCoord.xy - u_view.xy) / u_view.zw;\n"
+    "  vec4 sc = texture(u_scene, uv);\n"
+    "  float d = texture(u_depth, uv).r;\n"
+    "  if (d <= 0.0 || sc.a < d - 0.01) { gl_FragColor = vec4(sc.rgb, 1.0); return; }\n"
+    "  vec3 p = eye_at(uv, d);\n"
+    "  /* one-sided differences, the smaller in depth (no fluid: the other side) */\n"
+    "  float dxp = texture(u_depth, uv + vec2(u_texel.x, 0.0)).r, dxm = texture(u_depth, uv - "
+    "vec2(u_texel.x, "
+    "0.0)).r;\n"
+    "  float dyp = texture(u_depth, uv + vec2(0.0, u_texel.y)).r, dym = texture(u_depth, uv - vec2(0.0, "
+    "u_texel.y)).r;\n"
+    "  vec3 ex1 = dxp > 0.0 ? eye_at(uv + vec2(u_texel.x, 0.0), dxp) - p : vec3(1e9);\n"
+    "  vec3 ex2 = dxm > 0.0 ? p - eye_at(uv - vec2(u_texel.x, 0.0), dxm) : vec3(1e9);\n"
+    "  vec3 ey1 = dyp > 0.0 ? eye_at(uv + vec2(0.0, u_texel.y), dyp) - p : vec3(1e9);\n"
+    "  vec3 ey2 = dym > 0.0 ? p - eye_at(uv - vec2(0.0, u_texel.y), dym) : vec3(1e9);\n"
+    "  vec3 ex = abs(ex1.z) < abs(ex2.z) ? ex1 : ex2, ey = abs(ey1.z) < abs(ey2.z) ? ey1 : ey2;\n"
+    "  vec3 n = (ex.x > 1e8 || ey.x > 1e8) ? vec3(0.0, 0.0, 1.0) : normalize(cross(ex, ey));\n"
+    "  vec3 v = normalize(-p);\n"
+    "  if (dot(n, v) < 0.0) n = -n;\n"
+    "  float t = texture(u_thick, uv).r;\n"
+    "  float fres = 0.02 + 0.98 * pow(1.0 - max(dot(n, v), 0.0), 5.0); /* Schlick, water's F0 */\n"
+    "  vec3 behind = texture(u_scene, clamp(uv + n.xy * 0.025, 0.0, 1.0)).rgb;\n"
+    "  vec3 trans = exp(-vec3(14.0, 5.0, 2.0) * t); /* Beer-Lambert per channel, 1/m */\n"
+    "  vec3 refr = behind * trans + vec3(0.03, 0.22, 0.52) * (1.0 - trans);\n"
+    "  vec3 refl = sky(reflect(-v, n));\n"
+    "  vec3 h = normalize(normalize(vec3(0.35, 0.85, 0.4)) + v);\n"
+    "  vec3 col = mix(refr, refl, fres) + vec3(0.9) * pow(max(dot(n, h), 0.0), 90.0);\n"
+    "  gl_FragColor = vec4(col, 1.0);\n"
+    "}\n";
+
+static GLuint link2(const char *vs_src, const char *fs_src, const char *a0, const char *a1, const char *what,
+                    char *err, size_t err_len)
+{
+    GLuint vs = compile(GL_VERTEX_SHADER, vs_src, what, err, err_len);
+    if (!vs) return 0;
+    GLuint fs = compile(GL_FRAGMENT_SHADER, fs_src, what, err, err_len);
+    if (!fs) {
+        glDeleteShader(vs);
+        return 0;
+    }
+    GLuint p = glCreateProgram();
+    glAttachShader(p, vs);
+    glAttachShader(p, fs);
+    glBindAttribLocation(p, 0, a0);
+    if (a1) glBindAttribLocation(p, 1, a1);
+    glLinkProgram(p);
+    glDeleteShader(vs);
+    glDeleteShader(fs);
+    GLint ok = 0;
+    glGetProgramiv(p, GL_LINK_STATUS, &ok);
+    if (!ok) {
+        char log[1024] = "";
+        glGetProgramInfoLog(p, sizeof log, NULL, log);
+        snprintf(err, err_len, "%s program: %s", what, log);
+        glDeleteProgram(p);
+        return 0;
+    }
+    return p;
+}
+
+static GLuint make_target(GLint internal, GLenum format, int w, int h, GLuint *fbo, GLuint depth_rb)
+{
+    GLuint t = 0;
+    glGenTextures(1, &t);
+    glBindTexture(GL_TEXTURE_2D, t);
+    glTexImage2D(GL_TEXTURE_2D, 0, internal, w, h, 0, format, GL_FLOAT, NULL);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    glGenFramebuffers(1, fbo);
+    glBindFramebuffer(GL_FRAMEBUFFER, *fbo);
+    glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, t, 0);
+    if (depth_rb) glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth_rb);
+    GLenum st = glCheckFramebufferStatus(GL_FRAMEBUFFER);
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    return st == GL_FRAMEBUFFER_COMPLETE ? t : 0;
+}
+
+static GLuint make_depth_rb(int w, int h)
+{
+    GLuint rb = 0;
+    glGenRenderbuffers(1, &rb);
+    glBindRenderbuffer(GL_RENDERBUFFER, rb);
+    glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, w, h);
+    glBindRenderbuffer(GL_RENDERBUFFER, 0);
+    return rb;
+}
+
+render_surface3d *render_surface3d_create(int width, int height, int view_w, int view_h, char *err,
+                                          size_t err_len)
+{
+    if (width < 1 || height < 1 || view_w < 1 || view_h < 1 || view_w > width || view_h > height) {
+        snprintf(err, err_len, "bad sizes: window %dx%d, view %dx%d", width, height, view_w, view_h);
+        return NULL;
+    }
+    const char *ver = (const char *)glGetString(GL_SHADING_LANGUAGE_VERSION);
+    if (!ver || atof(ver) < 1.295) {
+        snprintf(err, err_len, "GLSL 1.30 needed, the context has %s", ver ? ver : "none");
+        return NULL;
+    }
+    render_surface3d *rs = (render_surface3d *)calloc(1, sizeof *rs);
+    if (!rs) {
+        snprintf(err, err_len, "out of memory");
+        return NULL;
+    }
+    rs->w = width;
+    rs->h = height;
+    rs->vw = view_w;
+    rs->vh = view_h;
+    rs->prog[P3_SCENE] = link2(SCENE3_VS, SCENE3_FS, "a_e", "a_uv", "scene", err, err_len);
+    if (rs->prog[P3_SCENE])
+        rs->prog[P3_DEPTH] = link2(SPHERE3_VS, SPHERE3_DEPTH_FS, "a_e", NULL, "sphere depth", err, err_len);
+    if (rs->prog[P3_DEPTH])
+        rs->prog[P3_THICK] = link2(SPHERE3_VS, SPHERE3_THICK_FS, "a_e", NULL, "thickness", err, err_len);
+    if (rs->prog[P3_THICK])
+        rs->prog[P3_SMOOTH] = link2(QUAD_VS, SMOOTH3_FS, "a_px", NULL, "smooth", err, err_len);
+    if (rs->prog[P3_SMOOTH])
+        rs->prog[P3_COMPOSITE] = link2(QUAD_VS, COMPOSITE3_FS, "a_px", NULL, "composite 3D", err, err_len);
+    if (!rs->prog[P3_COMPOSITE]) {
+        render_surface3d_destroy(rs);
+        return NULL;
+    }
+    rs->rb_scene = make_depth_rb(view_w, view_h);
+    rs->rb_d = make_depth_rb(view_w, view_h);
+    rs->tex_scene = make_target(GL_RGBA16F, GL_RGBA, view_w, view_h, &rs->fbo_scene, rs->rb_scene);
+    rs->tex_d[0] = make_target(GL_R32F, GL_RED, view_w, view_h, &rs->fbo_d[0], rs->rb_d);
+    rs->tex_d[1] = make_target(GL_R32F, GL_RED, view_w, view_h, &rs->fbo_d[1], 0);
+    rs->tex_thick = make_target(GL_R16F, GL_RED, view_w, view_h, &rs->fbo_thick, 0);
+    glBindTexture(GL_TEXTURE_2D, 0);
+    glGenBuffers(1, &rs->vbo);
+    if (!rs->tex_scene || !rs->tex_d[0] || !rs->tex_d[1] || !rs->tex_thick || glGetError() != GL_NO_ERROR) {
+        snprintf(err, err_len, "float render targets (RGBA16F, R32F, R16F) not supported");
+        render_surface3d_destroy(rs);
+        return NULL;
+    }
+    return rs;
+}
+
+void render_surface3d_destroy(render_surface3d *rs)
+{
+    if (!rs) return;
+    for (int i = 0; i < P3_COUNT; ++i)
+        if (rs->prog[i]) glDeleteProgram(rs->prog[i]);
+    GLuint fbos[4] = {rs->fbo_scene, rs->fbo_d[0], rs->fbo_d[1], rs->fbo_thick};
+    GLuint texs[4] = {rs->tex_scene, rs->tex_d[0], rs->tex_d[1], rs->tex_thick};
+    for (int i = 0; i < 4; ++i) {
+        if (fbos[i]) glDeleteFramebuffers(1, &fbos[i]);
+        if (texs[i]) glDeleteTextures(1, &texs[i]);
+    }
+    if (rs->rb_scene) glDeleteRenderbuffers(1, &rs->rb_scene);
+    if (rs->rb_d) glDeleteRenderbuffers(1, &rs->rb_d);
+    if (rs->vbo) glDeleteBuffers(1, &rs->vbo);
+    free(rs);
+}
+
+int render_surface3d_draw(render_surface3d *rs, const rs_frame3d *f)
+{
+    if (!rs || !f || (f->n && !f->eye) || !(f->radius > 0.0f) || !(f->tan_x > 0.0f) || !(f->tan_y > 0.0f) ||
+        !(f->zfar > f->znear) || !(f->znear > 0.0f) || f->view[2] != rs->vw || f->view[3] != rs->vh)
+        return 0;
+    const float A = -(f->zfar + f->znear) / (f->zfar - f->znear),
+                B = -2.0f * f->zfar * f->znear / (f->zfar - f->znear);
+    const float ppx = 0.5f * (float)rs->vh / f->tan_y; /* pixels per unit of x / -z */
+    glViewport(0, 0, rs->vw, rs->vh);
+    glDisable(GL_BLEND);
+    glDisable(GL_SCISSOR_TEST);
+
+    /* 1. the level */
+    glBindFramebuffer(GL_FRAMEBUFFER, rs->fbo_scene);
+    glClearColor(0.063f, 0.071f, 0.102f, 1e4f);
+    glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+    glEnable(GL_DEPTH_TEST);
+    glDepthFunc(GL_LESS);
+    GLuint p = rs->prog[P3_SCENE];
+    glUseProgram(p);
+    glUniform4f(loc(p, "u_proj"), 1.0f / f->tan_x, 1.0f / f->tan_y, A, B);
+    glBindBuffer(GL_ARRAY_BUFFER, 0);
+    glEnableVertexAttribArray(0);
+    glEnableVertexAttribArray(1);
+    for (int q = 0; q < f->n_quads; ++q) {
+        const rs_quad3d *qd = &f->quads[q];
+        const int order[4] = {0, 1, 3, 2}; /* around -> strip */
+        float e[12], uv[8];
+        for (int k = 0; k < 4; ++k) {
+            memcpy(e + 3 * k, qd->eye[order[k]], sizeof(float) * 3);
+            memcpy(uv + 2 * k, qd->uv[order[k]], sizeof(float) * 2);
+        }
+        glUniform1i(loc(p, "u_kind"), qd->kind);
+        glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 0, e);
+        glVertexAttribPointer(1, 2, GL_FLOAT, GL_FALSE, 0, uv);
+        glDrawArrays(GL_TRIANGLE_STRIP, 0, 4);
+    }
+    glDisableVertexAttribArray(1);
+
+    /* 2. sphere depth, 3. thickness */
+    glBindBuffer(GL_ARRAY_BUFFER, rs->vbo);
+    glBufferData(GL_ARRAY_BUFFER, (GLsizeiptr)(sizeof(float) * 3 * (size_t)f->n), f->eye, GL_STREAM_DRAW);
+    glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 0, (const void *)0);
+    glEnable(GL_PROGRAM_POINT_SIZE);
+    glEnable(GL_POINT_SPRITE);
+    glBindFramebuffer(GL_FRAMEBUFFER, rs->fbo_d[0]);
+    glClearColor(0, 0, 0, 0);
+    glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+    for (int pass = 0; pass < 2; ++pass) {
+        p = rs->prog[pass == 0 ? P3_DEPTH : P3_THICK];
+        glUseProgram(p);
+        glUniform4f(loc(p, "u_proj"), 1.0f / f->tan_x, 1.0f / f->tan_y, A, B);
+        glUniform1f(loc(p, "u_r"), f->radius);
+        glUniform1f(loc(p, "u_ppx"), ppx);
+        if (pass == 1) {
+            glBindFramebuffer(GL_FRAMEBUFFER, rs->fbo_thick);
+            glClear(GL_COLOR_BUFFER_BIT);
+            glDisable(GL_DEPTH_TEST);
+            glEnable(GL_BLEND);
+            glBlendFunc(GL_ONE, GL_ONE);
+        }
+        glDrawArrays(GL_POINTS, 0, (GLsizei)f->n);
+    }
+    glDisable(GL_BLEND);
+    glDisableVertexAttribArray(0);
+    glBindBuffer(GL_ARRAY_BUFFER, 0);
+    glDisable(GL_PROGRAM_POINT_SIZE);
+    glDisable(GL_POINT_SPRITE);
+
+    /* 4. smooth: x then y, twice; ends in tex_d[0] */
+    p = rs->prog[P3_SMOOTH];
+    glUseProgram(p);
+    glUniform2f(loc(p, "u_win"), (float)rs->vw, (float)rs->vh);
+    glUniform2f(loc(p, "u_texel"), 1.0f / (float)rs->vw, 1.0f / (float)rs->vh);
+    glUniform1i(loc(p, "u_tex"), 0);
+    /* a filter as wide as about two particles on screen at the tank's distance */
+    float zmid = 0.0f;
+    for (int q = 0; q < f->n_quads; ++q) zmid += -f->quads[q].eye[0][2] / (float)f->n_quads;
+    if (!(zmid > 0.0f)) zmid = 1.0f;
+    float step = 2.0f * f->radius * ppx / zmid / 8.0f;
+    glUniform1f(loc(p, "u_step"), step < 0.5f ? 0.5f : step);
+    glUniform1f(loc(p, "u_sigma_d"), 2.0f * f->radius);
+    glActiveTexture(GL_TEXTURE0);
+    for (int it = 0; it < 4; ++it) {
+        glBindFramebuffer(GL_FRAMEBUFFER, rs->fbo_d[(it + 1) & 1]);
+        glBindTexture(GL_TEXTURE_2D, rs->tex_d[it & 1]);
+        glUniform2f(loc(p, "u_dir"), (it & 1) ? 0.0f : 1.0f, (it & 1) ? 1.0f : 0.0f);
+        draw_rect(0, 0, (float)rs->vw, (float)rs->vh);
+    }
+
+    /* 5. composite into the window's view */
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    glViewport(0, 0, rs->w, rs->h);
+    p = rs->prog[P3_COMPOSITE];
+    glUseProgram(p);
+    glUniform2f(loc(p, "u_win"), (float)rs->w, (float)rs->h);
+    glUniform4f(loc(p, "u_view"), (float)f->view[0], (float)f->view[1], (float)f->view[2], (float)f->view[3]);
+    glUniform2f(loc(p, "u_texel"), 1.0f / (float)rs->vw, 1.0f / (float)rs->vh);
+    glUniform2f(loc(p, "u_tan"), f->tan_x, f->tan_y);
+    glUniform1i(loc(p, "u_depth"), 0);
+    glUniform1i(loc(p, "u_thick"), 1);
+    glUniform1i(loc(p, "u_scene"), 2);
+    glActiveTexture(GL_TEXTURE0);
+    glBindTexture(GL_TEXTURE_2D, rs->tex_d[0]);
+    glActiveTexture(GL_TEXTURE1);
+    glBindTexture(GL_TEXTURE_2D, rs->tex_thick);
+    glActiveTexture(GL_TEXTURE2);
+    glBindTexture(GL_TEXTURE_2D, rs->tex_scene);
+    glEnable(GL_SCISSOR_TEST);
+    glScissor(f->view[0], f->view[1], f->view[2], f->view[3]);
+    draw_rect((float)f->view[0], (float)f->view[1], (float)(f->view[0] + f->view[2]),
+              (float)(f->view[1] + f->view[3]));
+    glDisable(GL_SCISSOR_TEST);
+    for (int u = 2; u >= 0; --u) {
+        glActiveTexture(GL_TEXTURE0 + (GLenum)u);
+        glBindTexture(GL_TEXTURE_2D, 0);
+    }
+    glDisable(GL_DEPTH_TEST);
+    glUseProgram(0);
+    glMatrixMode(GL_PROJECTION);
+    glLoadIdentity();
+    glOrtho(0.0, (double)rs->w, 0.0, (double)rs->h, -1.0, 1.0);
+    glMatrixMode(GL_MODELVIEW);
+    glLoadIdentity();
+    return glGetError() == GL_NO_ERROR;
+}

@@ -51,4 +51,42 @@ int render_surface_draw(render_surface *rs, const rs_frame *f);
 void render_surface_text(const render_surface *rs, int x, int y_top, int scale, const char *s, float r,
                          float g, float b);
 
+/* ---- 3D: screen-space fluid (the second half of render_surface.c) -------
+ * Van der Laan, Green & Sainz 2009: particles as sphere depth splats, the
+ * depth smoothed by a bilateral filter, normals from the smoothed depth,
+ * thickness by additive splats, Fresnel-weighted reflection of a sky and
+ * refraction of the scene behind, absorbed by the thickness. Everything is
+ * given in eye space (camera at the origin looking down -z, y up). */
+
+/* A quad of the level (the tank's floor and walls): 4 eye-space corners in
+ * order around it, and each corner's own coordinates in metres (for the
+ * pattern). kind 0: floor tiles, 1: stone. */
+typedef struct rs_quad3d {
+    float eye[4][3];
+    float uv[4][2];
+    int kind;
+} rs_quad3d;
+
+typedef struct rs_frame3d {
+    const float *eye; /* 3 floats per particle, eye space */
+    const float *vel; /* 3 floats per particle */
+    uint32_t n;
+    float radius;           /* sphere radius drawn, m */
+    float tan_x, tan_y;     /* half-angle tangents of the symmetric frustum */
+    float znear, zfar;      /* m */
+    int view[4];            /* x, y, w, h in window pixels (GL, y up) */
+    const rs_quad3d *quads; /* the level */
+    int n_quads;
+} rs_frame3d;
+
+typedef struct render_surface3d render_surface3d;
+
+/* Targets for a view of view_w x view_h pixels in a window of width x
+ * height; NULL with the reason in err on failure. */
+render_surface3d *render_surface3d_create(int width, int height, int view_w, int view_h, char *err,
+                                          size_t err_len);
+void render_surface3d_destroy(render_surface3d *rs);
+/* Draws into framebuffer 0, inside f->view; 0 if GL reported an error. */
+int render_surface3d_draw(render_surface3d *rs, const rs_frame3d *f);
+
 #endif

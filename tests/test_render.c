@@ -10,7 +10,9 @@
  * of it is in the upper half of the tank; the frames change over time. Bad
  * input (unknown scene, style, solver or flag, --frames 0, an output
  * directory that cannot be made or written) must fail with a message and
- * leave no files behind. */
+ * leave no files behind. dam3d in the 3D surface style (screen-space fluid):
+ * water-coloured pixels, most of them in one region, moving right as the
+ * column collapses. */
 #define _POSIX_C_SOURCE 200809L
 #include "test_util.h"
 
@@ -243,6 +245,10 @@ static int load_rgb(const char *path, shape *sh)
 
 #define PX(sh, x, y) ((sh)->px + 3 * ((size_t)(y) * (size_t)(sh)->w + (size_t)(x)))
 
+/* inside the tank: water, or the backdrop (dark, bluish; stone and its
+ * mortar are neutral grey) */
+static int is_open(const unsigned char *p) { return is_fluid(p) || (p[2] < 100 && p[2] >= p[0] + 10); }
+
 /* Reads the frame and measures the water inside the tank. */
 static int measure(const char *path, shape *sh)
 {
@@ -251,19 +257,18 @@ static int measure(const char *path, shape *sh)
     frame_stats fs;
     if (!analyse(path, &fs) || fs.wall_x1 <= fs.wall_x0 + 8 || fs.wall_y1 <= fs.wall_y0 + 8) return 0;
     /* the inside: walk in from the wall's bounding box along a row in the
-     * upper third (backdrop there) and the middle column from the floor up */
+     * upper third (backdrop there) and up the middle column from below the
+     * floor, through stone and its dark mortar, to the first backdrop or
+     * water pixel */
     const int row = fs.wall_y0 + (fs.wall_y1 - fs.wall_y0) / 3, col = (fs.wall_x0 + fs.wall_x1) / 2;
     sh->in_x0 = fs.wall_x0;
-    while (sh->in_x0 < col && is_wall(PX(sh, sh->in_x0, row))) sh->in_x0++;
+    while (sh->in_x0 < col && !is_open(PX(sh, sh->in_x0, row))) sh->in_x0++;
     sh->in_x1 = fs.wall_x1;
-    while (sh->in_x1 > col && is_wall(PX(sh, sh->in_x1, row))) sh->in_x1--;
+    while (sh->in_x1 > col && !is_open(PX(sh, sh->in_x1, row))) sh->in_x1--;
     sh->in_y0 = fs.wall_y0;
-    while (sh->in_y0 < row && is_wall(PX(sh, col, sh->in_y0))) sh->in_y0++;
+    while (sh->in_y0 < row && !is_open(PX(sh, col, sh->in_y0))) sh->in_y0++;
     sh->in_y1 = fs.wall_y1;
-    while (sh->in_y1 > row && is_wall(PX(sh, col, sh->in_y1))) sh->in_y1--;
-    while (sh->in_y1 > row && !is_wall(PX(sh, col, sh->in_y1)) && !is_fluid(PX(sh, col, sh->in_y1)) &&
-           sh->in_y1 > fs.wall_y1 - 3)
-        sh->in_y1--; /* an antialiased edge between floor and water */
+    while (sh->in_y1 > row && !is_open(PX(sh, col, sh->in_y1))) sh->in_y1--;
     const int W = sh->in_x1 - sh->in_x0 + 1, H = sh->in_y1 - sh->in_y0 + 1;
     if (W < 8 || H < 8) return 0;
     /* 4-connected regions of fluid pixels (flood fill with an explicit stack) */
@@ -347,7 +352,7 @@ static void test_render_surface_settled(void **state)
     /* one body of water, not a dust of dots, at least as large as the particles */
     assert_true(sh.largest >= 0.97 * sh.fluid);
     assert_true(sh.largest >= 0.85 * particle_area);
-    assert_true(sh.largest <= 1.6 * particle_area);
+    assert_true(sh.largest <= 1.3 * particle_area);
     /* a smooth outline: a flat pool w x d has 2 (w + d) / sqrt(w d), 6.5 for
      * this one (116 x 14 px); measured 6.3 (a surface with a ragged edge of
      * one pixel's amplitude every other pixel would be over 9) */
@@ -368,6 +373,73 @@ static void test_render_surface_settled(void **state)
     assert_true(changed > sh.fluid / 2);
     free(sp.px);
     free(sh.px);
+}
+
+/* the 3D style's water: refracted and absorbed, so darker than in 2D, but
+ * blue well over red (walls, tiles and the backdrop are grey) */
+static int is_water3d(const unsigned char *p) { return p[2] >= 90 && p[2] >= p[0] + 40; }
+
+/* water pixels, the share of them in the largest 4-connected region, their
+ * centroid's column */
+static long water3d(const char *path, double *largest_share, double *cx)
+{
+    shape sh;
+    memset(&sh, 0, sizeof sh);
+    if (!load_rgb(path, &sh)) return -1;
+    const int W = sh.w, H = sh.h;
+    int *label = (int *)calloc((size_t)W * (size_t)H, sizeof(int));
+    int *stack = (int *)malloc(sizeof(int) * (size_t)W * (size_t)H);
+    long total = 0, best = 0;
+    double sx = 0.0;
+    for (int y = 0; label && stack && y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            if (label[y * W + x] || !is_water3d(PX(&sh, x, y))) continue;
+            long size = 0;
+            int top = 0;
+            stack[top++] = y * W + x;
+            label[y * W + x] = 1;
+            while (top > 0) {
+                const int k = stack[--top], kx = k % W, ky = k / W;
+                ++size;
+                sx += kx;
+                const int nx[4] = {kx - 1, kx + 1, kx, kx}, ny[4] = {ky, ky, ky - 1, ky + 1};
+                for (int j = 0; j < 4; ++j) {
+                    if (nx[j] < 0 || nx[j] >= W || ny[j] < 0 || ny[j] >= H) continue;
+                    const int m = ny[j] * W + nx[j];
+                    if (label[m] || !is_water3d(PX(&sh, nx[j], ny[j]))) continue;
+                    label[m] = 1;
+                    stack[top++] = m;
+                }
+            }
+            total += size;
+            if (size > best) best = size;
+        }
+    free(label);
+    free(stack);
+    free(sh.px);
+    *largest_share = total ? (double)best / total : 0.0;
+    *cx = total ? sx / total : 0.0;
+    return total;
+}
+
+static void test_render_dam3d_surface(void **state)
+{
+    (void)state;
+    char args[512], path[512];
+    snprintf(args, sizeof args, "--scene dam3d --width %d --height %d --frames 8 --n 1500 --out %s/d3", SIZE,
+             SIZE, tmp);
+    assert_int_equal(run(args), 0);
+    double share0 = 0, share1 = 0, cx0 = 0, cx1 = 0;
+    snprintf(path, sizeof path, "%s/d3/frame_0001.png", tmp);
+    const long n0 = water3d(path, &share0, &cx0);
+    snprintf(path, sizeof path, "%s/d3/frame_0008.png", tmp);
+    const long n1 = water3d(path, &share1, &cx1);
+    printf("  dam3d surface: water %ld -> %ld px, largest region %.0f %% -> %.0f %%, centroid x %.1f -> %.1f "
+           "px\n",
+           n0, n1, 100.0 * share0, 100.0 * share1, cx0, cx1);
+    assert_true(n0 > SIZE * SIZE / 50 && n1 > SIZE * SIZE / 50);
+    assert_true(share0 > 0.9 && share1 > 0.8); /* one body of water, not a dust */
+    assert_true(cx1 > cx0 + 3.0);              /* the column collapses to the right */
 }
 
 /* runs with bad arguments: non-zero exit, a message on stderr, and `out`
@@ -396,7 +468,6 @@ static void test_render_bad_input(void **state)
     expect_failure("--backend warp", out);
     expect_failure("--style fancy", out);
     expect_failure("--solver sph", out);
-    expect_failure("--scene dam3d --style surface", out); /* the surface style is 2D only */
     expect_failure("--bogus", out);
     expect_failure("--frames", out); /* flag without value: "--out" is taken as its value */
 
@@ -490,6 +561,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_render_dam2d_points, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_surface_settled, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_drop2d, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_render_dam3d_surface, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_splash2d, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_bad_input, setup, teardown),
     };

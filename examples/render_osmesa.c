@@ -5,7 +5,7 @@
  *
  *   render_osmesa [--scene dam2d|dam3d|splash2d|drop2d] [--style surface|points]
  *                 [--solver pbf|wcsph|dfsph] [--width W] [--height H] [--n N]
- *                 [--frames F] [--backend auto|simd|scalar] [--out DIR]
+ *                 [--frames F] [--backend auto|simd|scalar] [--threads T] [--out DIR]
  *
  * --style surface (the default): in 2D the fluid as one continuous water
  * surface (examples/render_surface.c: splatted field, smoothed, thresholded
@@ -279,7 +279,8 @@ typedef struct scene {
 } scene;
 
 static sph_world *make_dam(int dim, int drop, int splash, int n_target, sph_backend backend,
-                           sph_solver solver, scene *sc, uint32_t *out_count, uint32_t *out_boundary_capacity)
+                           sph_solver solver, int threads, scene *sc, uint32_t *out_count,
+                           uint32_t *out_boundary_capacity)
 {
     const float L = 0.5f;
     /* drop2d: a pool 4L x 0.3L plus a drop of radius 0.35L; splash2d: a pool 4L x 0.6L */
@@ -310,6 +311,7 @@ static sph_world *make_dam(int dim, int drop, int splash, int n_target, sph_back
     def.particle_capacity = (uint32_t)(n_target * 1.2) + 64;
     def.boundary_capacity = (uint32_t)(shell * 3.0) + 1024;
     def.backend = backend;
+    def.worker_count = (uint32_t)threads; /* the SIMD backend's; results do not depend on it */
     if (drop) def.effects |= SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION;
     *out_boundary_capacity = def.boundary_capacity;
     sph_world *w = NULL;
@@ -668,10 +670,10 @@ static void usage(FILE *f)
 {
     fprintf(f, "usage: render_osmesa [--scene dam2d|dam3d|drop2d|splash2d] [--style surface|points]\n"
                "                     [--solver pbf|wcsph|dfsph] [--width W] [--height H] [--n N]\n"
-               "                     [--frames F] [--backend auto|simd|scalar] [--out DIR]\n"
+               "                     [--frames F] [--backend auto|simd|scalar] [--threads T] [--out DIR]\n"
                "  defaults: --scene dam2d --style surface --solver pbf\n"
                "            --width 640 --height 360 --n 3000 (4000 in 3D)\n"
-               "            --frames 90 (1/30 s each) --backend auto --out out/frames\n");
+               "            --frames 90 (1/30 s each) --backend auto --threads <cores> --out out/frames\n");
 }
 
 static const char *backend_name(sph_backend b)
@@ -698,11 +700,14 @@ int main(int argc, char **argv)
     const char *scene_name = "dam2d", *out = "out/frames", *backend_arg = "auto", *style_arg = NULL,
                *solver_arg = "pbf";
     int W = 640, H = 360, n_target = 0, frames = 90;
+    long cores = sysconf(_SC_NPROCESSORS_ONLN);
+    int threads = cores < 1 ? 1 : cores > 64 ? 64 : (int)cores;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i];
         int is_value_flag = !strcmp(a, "--scene") || !strcmp(a, "--width") || !strcmp(a, "--height") ||
                             !strcmp(a, "--n") || !strcmp(a, "--frames") || !strcmp(a, "--backend") ||
-                            !strcmp(a, "--out") || !strcmp(a, "--style") || !strcmp(a, "--solver");
+                            !strcmp(a, "--out") || !strcmp(a, "--style") || !strcmp(a, "--solver") ||
+                            !strcmp(a, "--threads");
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
             usage(stdout);
             return 0;
@@ -734,6 +739,8 @@ int main(int argc, char **argv)
             ok = parse_int(v, &H);
         else if (!strcmp(a, "--n"))
             ok = parse_int(v, &n_target);
+        else if (!strcmp(a, "--threads"))
+            ok = parse_int(v, &threads);
         else
             ok = parse_int(v, &frames);
         if (!ok) {
@@ -798,6 +805,10 @@ int main(int argc, char **argv)
         fprintf(stderr, "render_osmesa: --frames must be in [1, %d], got %d\n", MAX_FRAMES, frames);
         return 2;
     }
+    if (threads < 1 || threads > 64) {
+        fprintf(stderr, "render_osmesa: --threads must be in [1, 64], got %d\n", threads);
+        return 2;
+    }
     if (n_target < 100 || n_target > 2000000) {
         fprintf(stderr, "render_osmesa: --n must be in [100, 2000000], got %d\n", n_target);
         return 2;
@@ -812,7 +823,7 @@ int main(int argc, char **argv)
     scene sc;
     uint32_t count = 0;
     uint32_t nb = 0;
-    sph_world *w = make_dam(dim, drop, splash, n_target, backend, solver, &sc, &count, &nb);
+    sph_world *w = make_dam(dim, drop, splash, n_target, backend, solver, threads, &sc, &count, &nb);
     if (!w) return 1;
     enum { MAX_BODY_SAMPLES = 8192 };
     crate crates[2];
@@ -873,9 +884,9 @@ int main(int argc, char **argv)
         sc.wall_drawn = 0.04f * (sc.tank_max[0] - sc.tank_min[0]);
     const char *bname = backend_name(sph_world_backend(w)), *sname = solver_name(solver);
     printf("render_osmesa: scene %s, style %s, %u particles, %u wall samples, spacing %.4f m, solver %s, "
-           "backend %s, %dx%d, %d frames of %.4f s -> %s/frame_NNNN.png\n",
+           "backend %s (%d threads), %dx%d, %d frames of %.4f s -> %s/frame_NNNN.png\n",
            scene_name, surface ? "surface" : "points", (unsigned)count, (unsigned)nb, (double)sc.dx, sname,
-           bname, W, H, frames, FRAME_DT, out);
+           bname, threads, W, H, frames, FRAME_DT, out);
     fflush(stdout);
 
     double t_start = now_s(), sim_wall = 0.0, render_wall = 0.0, draw_wall = 0.0;

@@ -10,7 +10,7 @@
  *   left mouse button    pours water where the pointer is
  *   Esc, Q               quit
  *
- *   sdl_fluid [--n N] [--width W] [--height H] [--backend simd|scalar|auto]
+ *   sdl_fluid [--n N] [--width W] [--height H] [--backend simd|scalar|auto] [--threads T]
  *             [--frames F] [--script] [--screenshot FILE.png]
  *
  * --frames F stops after F frames; --script replaces the user by a fixed
@@ -37,6 +37,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 /* Leaks inside the GL driver, X11 and SDL themselves (Mesa keeps per-screen
  * state to exit) would fail a `make SANITIZE=1` run; only those are ignored. */
@@ -148,15 +149,19 @@ static const char *backend_name(sph_backend b)
 
 static void usage(FILE *f)
 {
-    fprintf(f, "usage: sdl_fluid [--n N] [--width W] [--height H] [--backend simd|scalar|auto]\n"
-               "                 [--frames F] [--script] [--screenshot FILE.png]\n"
-               "  defaults: --n 8000 --width 960 --height 540 --backend simd, run until closed\n"
-               "  arrows tilt, the left mouse button pours, Esc quits\n");
+    fprintf(f,
+            "usage: sdl_fluid [--n N] [--width W] [--height H] [--backend simd|scalar|auto] [--threads T]\n"
+            "                 [--frames F] [--script] [--screenshot FILE.png]\n"
+            "  defaults: --n 8000 --width 960 --height 540 --backend simd --threads <cores>\n"
+            "            (run until closed)\n"
+            "  arrows tilt, the left mouse button pours, Esc quits\n");
 }
 
 int main(int argc, char **argv)
 {
     int n_target = 8000, W = 960, H = 540, frames = 0, script = 0;
+    const long cores = sysconf(_SC_NPROCESSORS_ONLN);
+    int threads = cores < 1 ? 1 : cores > 64 ? 64 : (int)cores;
     const char *shot = NULL, *backend_arg = "simd";
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i];
@@ -175,6 +180,8 @@ int main(int argc, char **argv)
             ok = parse_int(argv[++i], &W);
         else if (ok && !strcmp(a, "--height"))
             ok = parse_int(argv[++i], &H);
+        else if (ok && !strcmp(a, "--threads"))
+            ok = parse_int(argv[++i], &threads);
         else if (ok && !strcmp(a, "--frames"))
             ok = parse_int(argv[++i], &frames);
         else if (ok && !strcmp(a, "--screenshot"))
@@ -200,9 +207,10 @@ int main(int argc, char **argv)
         fprintf(stderr, "sdl_fluid: unknown backend '%s' (simd, scalar or auto)\n", backend_arg);
         return 2;
     }
-    if (n_target < 200 || n_target > 500000 || W < 160 || W > 4096 || H < 120 || H > 4096 || frames < 0 ||
-        (script && frames == 0)) {
-        fprintf(stderr, "sdl_fluid: --n in [200, 500000], --width in [160, 4096], --height in [120, 4096], "
+    if (n_target < 200 || n_target > 500000 || threads < 1 || threads > 64 || W < 160 || W > 4096 ||
+        H < 120 || H > 4096 || frames < 0 || (script && frames == 0)) {
+        fprintf(stderr, "sdl_fluid: --n in [200, 500000], --threads in [1, 64], --width in [160, 4096], "
+                        "--height in [120, 4096], "
                         "--frames >= 0 (and > 0 with --script)\n");
         return 2;
     }
@@ -216,6 +224,7 @@ int main(int argc, char **argv)
     def.boundary_capacity = (uint32_t)(6.0 * (TANK_W + TANK_H + 8 * dx) / dx) + 4096;
     def.body_capacity = N_CRATES;
     def.backend = backend;
+    def.worker_count = (uint32_t)threads; /* the SIMD backend's; results do not depend on it */
     def.logger.min_level = SPH_LOG_ERROR;
     sph_world *w = NULL;
     sph_status st = sph_world_create(&def, &w);
@@ -273,9 +282,9 @@ int main(int argc, char **argv)
         fprintf(stderr, "sdl_fluid: %s\n", err);
         goto done;
     }
-    printf("sdl_fluid: %u particles, spacing %.4f m, PBF, backend %s, %dx%d, GL %s\n",
-           (unsigned)sph_world_particle_count(w), (double)dx, backend_name(sph_world_backend(w)), W, H,
-           (const char *)glGetString(GL_VERSION));
+    printf("sdl_fluid: %u particles, spacing %.4f m, PBF, backend %s (%d threads), %dx%d, GL %s\n",
+           (unsigned)sph_world_particle_count(w), (double)dx, backend_name(sph_world_backend(w)), threads, W,
+           H, (const char *)glGetString(GL_VERSION));
     fflush(stdout);
 
     view v;

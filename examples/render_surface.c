@@ -554,9 +554,13 @@ void render_surface_text(const render_surface *rs, int x, int y_top, int scale, 
  *     the paper does, so edges do not bend), Schlick's Fresnel term mixing a
  *     sky reflection with the scene behind, displaced along the normal and
  *     absorbed by exp(-k t) per colour channel (Beer-Lambert), and a
- *     Blinn-Phong highlight. */
+ *     Blinn-Phong highlight;
+ *  6. spray: particles whose thickness is about one sphere's (alone in
+ *     their line of sight) and not behind the smoothed surface, drawn again
+ *     as light, soft droplets (a lone sphere through the composite is a dark
+ *     speck of absorbed backdrop). */
 
-enum { P3_SCENE, P3_DEPTH, P3_THICK, P3_SMOOTH, P3_COMPOSITE, P3_COUNT };
+enum { P3_SCENE, P3_DEPTH, P3_THICK, P3_SMOOTH, P3_COMPOSITE, P3_SPRAY, P3_COUNT };
 
 struct render_surface3d {
     int w, h, vw, vh;
@@ -680,6 +684,26 @@ static const char *COMPOSITE3_FS =
     "  gl_FragColor = vec4(col, 1.0);\n"
     "}\n";
 
+static const char *SPRAY3_VS =
+    "#version 130\n" GLSL_PROJ
+    "in vec3 a_e; uniform sampler2D u_depth, u_thick; uniform float u_r, u_ppx; out float v_a;\n"
+    "void main() {\n"
+    "  vec4 c = project(a_e); vec2 uv = c.xy / c.w * 0.5 + 0.5;\n"
+    "  float t = textureLod(u_thick, uv, 0.0).r, d = textureLod(u_depth, uv, 0.0).r;\n"
+    "  float alone = 1.0 - smoothstep(2.05 * u_r, 2.6 * u_r, t);\n"
+    "  float front = d <= 0.0 || -a_e.z < d + 2.0 * u_r ? 1.0 : 0.0;\n"
+    "  v_a = alone * front;\n"
+    "  gl_Position = v_a > 0.02 ? c : vec4(2.0, 2.0, 2.0, 1.0);\n"
+    "  gl_PointSize = 1.5 * u_r * u_ppx / max(-a_e.z, 1e-3); /* a droplet, smaller than its sphere */\n"
+    "}\n";
+static const char *SPRAY3_FS = "#version 130\n"
+                               "in float v_a;\n"
+                               "void main() {\n"
+                               "  vec2 d = gl_PointCoord * 2.0 - 1.0; float r2 = dot(d, d);\n"
+                               "  if (r2 >= 1.0) discard;\n"
+                               "  gl_FragColor = vec4(0.72, 0.86, 1.0, 0.7 * v_a * (1.0 - r2 * r2));\n"
+                               "}\n";
+
 static GLuint link2(const char *vs_src, const char *fs_src, const char *a0, const char *a1, const char *what,
                     char *err, size_t err_len)
 {
@@ -769,7 +793,9 @@ render_surface3d *render_surface3d_create(int width, int height, int view_w, int
         rs->prog[P3_SMOOTH] = link2(QUAD_VS, SMOOTH3_FS, "a_px", NULL, "smooth", err, err_len);
     if (rs->prog[P3_SMOOTH])
         rs->prog[P3_COMPOSITE] = link2(QUAD_VS, COMPOSITE3_FS, "a_px", NULL, "composite 3D", err, err_len);
-    if (!rs->prog[P3_COMPOSITE]) {
+    if (rs->prog[P3_COMPOSITE])
+        rs->prog[P3_SPRAY] = link2(SPRAY3_VS, SPRAY3_FS, "a_e", NULL, "spray 3D", err, err_len);
+    if (!rs->prog[P3_SPRAY]) {
         render_surface3d_destroy(rs);
         return NULL;
     }
@@ -918,6 +944,30 @@ int render_surface3d_draw(render_surface3d *rs, const rs_frame3d *f)
     glScissor(f->view[0], f->view[1], f->view[2], f->view[3]);
     draw_rect((float)f->view[0], (float)f->view[1], (float)(f->view[0] + f->view[2]),
               (float)(f->view[1] + f->view[3]));
+
+    /* 6. spray, in the view's viewport (the textures are the view's) */
+    glViewport(f->view[0], f->view[1], f->view[2], f->view[3]);
+    p = rs->prog[P3_SPRAY];
+    glUseProgram(p);
+    glUniform4f(loc(p, "u_proj"), 1.0f / f->tan_x, 1.0f / f->tan_y, A, B);
+    glUniform1f(loc(p, "u_r"), f->radius);
+    glUniform1f(loc(p, "u_ppx"), ppx);
+    glUniform1i(loc(p, "u_depth"), 0);
+    glUniform1i(loc(p, "u_thick"), 1);
+    glEnable(GL_BLEND);
+    glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+    glEnable(GL_PROGRAM_POINT_SIZE);
+    glEnable(GL_POINT_SPRITE);
+    glBindBuffer(GL_ARRAY_BUFFER, rs->vbo);
+    glEnableVertexAttribArray(0);
+    glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 0, (const void *)0);
+    glDrawArrays(GL_POINTS, 0, (GLsizei)f->n);
+    glDisableVertexAttribArray(0);
+    glBindBuffer(GL_ARRAY_BUFFER, 0);
+    glDisable(GL_PROGRAM_POINT_SIZE);
+    glDisable(GL_POINT_SPRITE);
+    glDisable(GL_BLEND);
+    glViewport(0, 0, rs->w, rs->h);
     glDisable(GL_SCISSOR_TEST);
     for (int u = 2; u >= 0; --u) {
         glActiveTexture(GL_TEXTURE0 + (GLenum)u);

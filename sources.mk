@@ -88,7 +88,8 @@ SPH_TESTS = \
 	test_viscous_flows \
 	test_render
 
-# test_render and examples/render_osmesa.c need OSMesa and libpng; the Makefile
+# test_render and examples/render_osmesa.c need OSMesa and libpng (test_render_sdl
+# and examples/sdl_fluid.c SDL2 and GL, built only where found); the Makefile
 # and CMakeLists.txt give them their own rules (render_osmesa is not in
 # SPH_EXAMPLES because that rule links only the library).
 

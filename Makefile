@@ -7,8 +7,9 @@
 #   make SANITIZE=1 test the same under AddressSanitizer + UBSan
 #   make OPENCL=0        leave the OpenCL backend out (no -lOpenCL)
 #   make BOX2D=0         leave the Box2D adapter (build/libsph_box2d.a, C++) out
-#   make demo            install missing Debian packages, render the dam break with
-#                        OSMesa to out/frames/frame_NNNN.png and out/demo.gif
+#   make demo            install missing Debian packages, render the dam break (surface
+#                        style, OSMesa) to out/frames/frame_NNNN.png, a crates splash to
+#                        out/frames_splash, the 3D dam to out/frames_3d, all into out/demo.gif
 #   make bench           speed benchmark, writes docs/bench.md
 #   make bench-effects   only its effect cost section (the rest of docs/bench.md is kept)
 #   make bench-frames    the frame table (ms per 1/60 s frame per solver), docs/bench_frames.md
@@ -202,16 +203,45 @@ $(BUILD)/examples/%: examples/%.c $(BUILD)/libsph.a
 	$(CC) $(APP_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(LDLIBS_LIB)
 
 # Own rules: these two link OSMesa and libpng, which the library does not need.
-$(BUILD)/examples/render_osmesa: examples/render_osmesa.c include/sph.h $(BUILD)/libsph.a
+# The surface style (examples/render_surface.c) is GLSL through libOSMesa's
+# own GL entry points.
+$(BUILD)/examples/render_osmesa: examples/render_osmesa.c examples/render_surface.c examples/render_surface.h examples/crate2d.h \
+	  examples/font5x7.h include/sph.h $(BUILD)/libsph.a
 	@mkdir -p $(dir $@)
-	$(CC) $(APP_CFLAGS) $(RENDER_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(RENDER_LIBS) $(LDLIBS_LIB)
+	$(CC) $(APP_CFLAGS) $(RENDER_CFLAGS) $< examples/render_surface.c -o $@ $(BUILD)/libsph.a $(RENDER_LIBS) \
+	  $(LDLIBS_LIB)
 
 $(BUILD)/tests/test_render: tests/test_render.c tests/test_util.h $(BUILD)/libsph.a $(BUILD)/examples/render_osmesa
 	@mkdir -p $(dir $@)
 	$(CC) $(APP_CFLAGS) $(CMOCKA_CFLAGS) $(PNG_CFLAGS) -DRENDER_BIN='"$(BUILD)/examples/render_osmesa"' \
 	  $< -o $@ $(BUILD)/libsph.a $(CMOCKA_LIBS) $(PNG_LIBS) $(LDLIBS_LIB)
 
-examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa $(BOX2D_EXAMPLES)
+# The real-time windowed sample (examples/sdl_fluid.c): SDL2 (Debian's
+# libsdl2-dev) and OpenGL, built only where pkg-config finds SDL2; its test
+# (tests/test_render_sdl.c) runs it under Xvfb (xvfb-run, Debian's xvfb) and
+# skips itself where xvfb-run is missing.
+SDL2 ?= $(shell pkg-config --exists sdl2 2>/dev/null && echo 1 || echo 0)
+ifeq ($(SDL2),1)
+SDL_CFLAGS = $(shell pkg-config --cflags sdl2 2>/dev/null)
+SDL_LIBS = $(shell pkg-config --libs sdl2 gl 2>/dev/null || echo -lSDL2 -lGL)
+SDL_EXAMPLES = $(BUILD)/examples/sdl_fluid
+SDL_TESTS = $(BUILD)/tests/test_render_sdl
+endif
+
+$(BUILD)/examples/sdl_fluid: examples/sdl_fluid.c examples/render_surface.c examples/render_surface.h \
+	  examples/crate2d.h examples/font5x7.h include/sph.h $(BUILD)/libsph.a
+	@mkdir -p $(dir $@)
+	$(CC) $(APP_CFLAGS) $(SDL_CFLAGS) $(PNG_CFLAGS) $< examples/render_surface.c -o $@ $(BUILD)/libsph.a \
+	  $(SDL_LIBS) $(PNG_LIBS) $(LDLIBS_LIB)
+
+$(BUILD)/tests/test_render_sdl: tests/test_render_sdl.c tests/test_util.h $(BUILD)/libsph.a $(BUILD)/examples/sdl_fluid
+	@mkdir -p $(dir $@)
+	$(CC) $(APP_CFLAGS) $(CMOCKA_CFLAGS) $(PNG_CFLAGS) -DSDL_FLUID_BIN='"$(BUILD)/examples/sdl_fluid"' \
+	  $< -o $@ $(BUILD)/libsph.a $(CMOCKA_LIBS) $(PNG_LIBS) $(LDLIBS_LIB)
+
+examples: $(EXAMPLE_BINS) $(BUILD)/examples/render_osmesa $(BOX2D_EXAMPLES) $(SDL_EXAMPLES)
+	@if [ "$(SDL2)" != 1 ]; then echo "examples: sdl_fluid skipped: SDL2 not found by pkg-config, or SDL2=0" \
+	  "(Debian: apt-get install libsdl2-dev)"; fi
 
 # Runs every test program through tests/run_tests.sh: one line per job as it
 # ends, ([k/N] name (s)), each job's output in $(BUILD)/test-logs/<name>.log,
@@ -228,13 +258,13 @@ TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 TEST_LOGS = $(BUILD)/test-logs
 TESTS_LONG_FIRST = test_bodies test_opencl test_solver test_hydrostatic test_viscous_flows test_surface_tension \
 	test_stability test_periodic test_dam_break
-RUN_TESTS = $(filter-out $(SKIP_TESTS:%=$(BUILD)/tests/%),$(TEST_BINS) $(BOX2D_BINS))
+RUN_TESTS = $(filter-out $(SKIP_TESTS:%=$(BUILD)/tests/%),$(TEST_BINS) $(BOX2D_BINS) $(SDL_TESTS))
 # the public headers compile as C++ (the job list's first job)
 $(BUILD)/cxx_check.cpp: include/sph.h $(OPENCL_HEADER) Makefile
 	@mkdir -p $(BUILD)
 	@printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $@
 CXX_CHECK_JOB = echo "headers_as_cxx $(CXX) -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp"
-test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(BOX2D_EXAMPLES) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop \
+test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(SDL_TESTS) $(BOX2D_EXAMPLES) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop \
 	  $(BUILD)/tests/fuzz_replay $(BUILD)/sph_accuracy $(BUILD)/cxx_check.cpp
 	@if [ -n "$(strip $(SKIP_TESTS))" ]; then echo "== left out by SKIP_TESTS: $(SKIP_TESTS)"; fi; \
 	if [ "$(TEST_EXTRA)" != 1 ]; then echo "== TEST_EXTRA=0: the re-runs on other backends and solvers are left out"; fi; \
@@ -279,21 +309,35 @@ check: $(CHECK_TESTS:%=$(BUILD)/tests/%) $(BUILD)/examples/minimal $(BUILD)/test
 	  echo "fuzz_corpus_replay $(BUILD)/tests/fuzz_replay fuzz/corpus/*"; \
 	} | tests/run_tests.sh $(TEST_LOGS)/check $(TEST_JOBS)
 
-# Renders the default scene (2D dam break, 640x360, 90 frames) and makes the
-# animation. DEMO_ARGS adds flags for render_osmesa, e.g.
+# Renders the 2D dam break (surface style, the frame solver, 640x360, 90
+# frames of 1/30 s) to out/frames, the crates splash to out/frames_splash and
+# the 3D dam (screen-space fluid) to out/frames_3d, and makes one animation of
+# all three, out/demo.gif. DEMO_ARGS adds flags for every render_osmesa run, e.g.
 #   make demo DEMO_ARGS="--width 128 --height 128 --frames 10"
+# DEMO_DAM / DEMO_SPLASH / DEMO_3D are each scene's own flags.
 DEMO_ARGS ?=
+DEMO_DAM ?= --scene dam2d --n 6000 --frames 90
+DEMO_SPLASH ?= --scene splash2d --n 3000 --frames 60
+DEMO_3D ?= --scene dam3d --n 4000 --frames 60
 DEMO_OUT = out
 demo: deps-demo $(BUILD)/examples/render_osmesa
-	@rm -rf $(DEMO_OUT)/frames $(DEMO_OUT)/gif $(DEMO_OUT)/demo.gif
-	$(BUILD)/examples/render_osmesa --out $(DEMO_OUT)/frames $(DEMO_ARGS)
+	@rm -rf $(DEMO_OUT)/frames $(DEMO_OUT)/frames_splash $(DEMO_OUT)/frames_3d $(DEMO_OUT)/gif $(DEMO_OUT)/demo.gif
+	$(BUILD)/examples/render_osmesa $(DEMO_DAM) --out $(DEMO_OUT)/frames $(DEMO_ARGS)
+	$(BUILD)/examples/render_osmesa $(DEMO_SPLASH) --out $(DEMO_OUT)/frames_splash $(DEMO_ARGS)
+	$(BUILD)/examples/render_osmesa $(DEMO_3D) --out $(DEMO_OUT)/frames_3d $(DEMO_ARGS)
 	@echo "demo: converting frames to GIF (ImageMagick) and assembling $(DEMO_OUT)/demo.gif (gifsicle)"
 	@mkdir -p $(DEMO_OUT)/gif
 	@for f in $(DEMO_OUT)/frames/frame_*.png; do \
-	  convert "$$f" "$(DEMO_OUT)/gif/$$(basename "$$f" .png).gif" || exit 1; done
-	@gifsicle --delay 3 --loopcount=forever -O2 --colors 256 $(DEMO_OUT)/gif/frame_*.gif -o $(DEMO_OUT)/demo.gif
+	  convert "$$f" "$(DEMO_OUT)/gif/a_$$(basename "$$f" .png).gif" || exit 1; done
+	@for f in $(DEMO_OUT)/frames_splash/frame_*.png; do \
+	  convert "$$f" "$(DEMO_OUT)/gif/b_$$(basename "$$f" .png).gif" || exit 1; done
+	@for f in $(DEMO_OUT)/frames_3d/frame_*.png; do \
+	  convert "$$f" "$(DEMO_OUT)/gif/c_$$(basename "$$f" .png).gif" || exit 1; done
+	@gifsicle --delay 3 --loopcount=forever -O2 --colors 256 $(DEMO_OUT)/gif/a_frame_*.gif \
+	  $(DEMO_OUT)/gif/b_frame_*.gif $(DEMO_OUT)/gif/c_frame_*.gif -o $(DEMO_OUT)/demo.gif
 	@rm -rf $(DEMO_OUT)/gif
-	@echo "demo: wrote $(DEMO_OUT)/frames/frame_NNNN.png and $(DEMO_OUT)/demo.gif ($$(du -k $(DEMO_OUT)/demo.gif | cut -f1) KB)"
+	@echo "demo: wrote $(DEMO_OUT)/frames/frame_NNNN.png, $(DEMO_OUT)/frames_splash/, $(DEMO_OUT)/frames_3d/ and" \
+	  "$(DEMO_OUT)/demo.gif ($$(du -k $(DEMO_OUT)/demo.gif | cut -f1) KB)"
 
 bench-frames: $(BUILD)/sph_bench
 	bench/run_frames.sh $(BUILD)

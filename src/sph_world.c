@@ -263,3 +263,22 @@ const char *sph_world_isa(const sph_world *w)
 }
 size_t sph_world_memory_bytes(const sph_world *w) { return w ? w->mem_bytes : 0u; }
 uint32_t sph_world_particle_count(const sph_world *w) { return w ? w->n : 0u; }
+
+sph_status sph_world_set_gravity(sph_world *w, const float g[3])
+{
+    static const char *fn = "sph_world_set_gravity";
+    if (!w) return SPH_ERR_MISUSE;
+    if (!g) return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, fn, "g is NULL");
+    for (int i = 0; i < 3; ++i)
+        if (!isfinite(g[i])) return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "gravity must be finite");
+    const double norm = sph_norm(g, (size_t)w->dim);
+    if (!(norm <= 1e4))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "|gravity| = %g m/s^2 must be <= 1e4", norm);
+    /* the OpenCL path uploads gravity into its parameter buffer at create */
+    if (w->backend == SPH_BACKEND_OPENCL)
+        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn,
+                        "the OpenCL backend takes gravity at create only (def.gravity)");
+    /* every CPU pass reads def.gravity each substep, so the next step uses it */
+    memcpy(w->def.gravity, g, 3 * sizeof(float));
+    return SPH_OK;
+}

@@ -973,6 +973,47 @@ static void test_speed_guard_clamps(void **state)
     assert_int_equal(s.particle_count, 101);
 }
 
+/* sph_world_set_gravity: bad values are refused and change nothing; a valid
+ * one (sideways, a tilted tank) pushes the resting particles along +x from
+ * the next step on. OpenCL refuses it (gravity is on the device from create). */
+static void test_set_gravity(void **state)
+{
+    fixture *f = (fixture *)*state;
+    const float nan_g[3] = {0.0f, NAN, 0.0f}, huge[3] = {0.0f, -2e4f, 0.0f}, tilt[3] = {5.0f, -8.5f, 0.0f};
+    assert_int_equal(sph_world_set_gravity(NULL, tilt), SPH_ERR_MISUSE);
+    int b = f->log.count;
+    expect_refused(f, sph_world_set_gravity(f->w, NULL), SPH_ERR_NULL_ARGUMENT, b);
+    expect_refused(f, sph_world_set_gravity(f->w, nan_g), SPH_ERR_NONFINITE_INPUT, b + 1);
+    expect_refused(f, sph_world_set_gravity(f->w, huge), SPH_ERR_INVALID_PARAMETER, b + 2);
+    if (sph_world_backend(f->w) == SPH_BACKEND_OPENCL) {
+        expect_refused(f, sph_world_set_gravity(f->w, tilt), SPH_ERR_BACKEND_UNAVAILABLE, b + 3);
+        return;
+    }
+    /* a twin world keeps the default gravity; after the refused calls one
+     * step moves both alike, then the tilted one gains g_x dt in x velocity
+     * (0.083 m/s for a free particle; the right wall holds some back) */
+    void *twin_state = NULL;
+    assert_int_equal(fixture_make(&twin_state, 0.0f), 0);
+    fixture *twin = (fixture *)twin_state;
+    const float dt = 1.0f / 60.0f;
+    double vx[2][2];
+    for (int k = 0; k < 2; ++k) {
+        if (k == 1) assert_int_equal(sph_world_set_gravity(f->w, tilt), SPH_OK);
+        for (int which = 0; which < 2; ++which) {
+            fixture *x = which ? twin : f;
+            assert_int_equal(sph_world_step(x->w, dt), SPH_OK);
+            take_snapshot(x->w, &x->after);
+            double sum = 0.0;
+            for (uint32_t i = 0; i < x->after.n; ++i) sum += x->after.v[2 * i];
+            vx[k][which] = sum / x->after.n;
+        }
+    }
+    assert_int_equal(f->log.count, b + 3);
+    assert_true(fabs(vx[0][0] - vx[0][1]) < 1e-6);
+    assert_true(vx[1][0] > vx[1][1] + 0.3 * tilt[0] * dt);
+    fixture_teardown(&twin_state);
+}
+
 /* ---- removal and ids -------------------------------------------------------- */
 
 static void test_remove_unknown_id(void **state)
@@ -1546,6 +1587,7 @@ int main(void)
         FX(test_step_removes_out_of_domain),
         FX(test_step_numerical_rolls_back),
         FX(test_speed_guard_clamps),
+        FX(test_set_gravity),
         FX(test_remove_unknown_id),
         FX(test_remove_keeps_ids_stable),
         cmocka_unit_test(test_add_particles_ids_consecutive),

@@ -12,6 +12,7 @@ SPH_SOURCES = \
 	src/sph_grid.c \
 	src/sph_log.c \
 	src/sph_particles.c \
+	src/sph_particle_data.c \
 	src/sph_neighbors.c \
 	src/sph_passes_scalar.c \
 	src/sph_passes_surface.c \
@@ -86,6 +87,7 @@ SPH_TESTS = \
 	test_bodies \
 	test_periodic \
 	test_viscous_flows \
+	test_game \
 	test_render
 
 # test_render and examples/render_osmesa.c need OSMesa and libpng; the Makefile

@@ -494,6 +494,12 @@ typedef struct sph_world_def {
     /// from sph_world_def_quality() instead.
     sph_quality quality;
 
+    /* What a game attaches to the fluid (docs/game_features.md); all fixed
+     * at create, all off by default (no memory, no cost in the step). */
+    /// Bitmask of sph_particle_data: the per-particle arrays to make (user
+    /// value, colour, lifetime). Default 0: none.
+    uint32_t particle_data;
+
     /// Set by sph_world_def_default(); do not touch.
     uint32_t internal_cookie;
 } sph_world_def;
@@ -558,6 +564,56 @@ SPH_API sph_status sph_world_add_box(sph_world *w, const float min[3], const flo
 /// Removes particles by id. All or nothing: an unknown id returns
 /// SPH_ERR_NOT_FOUND and removes none. An id repeated in the list is removed once.
 SPH_API sph_status sph_world_remove_particles(sph_world *w, uint32_t count, const sph_particle_id *ids);
+
+/* ---- game data carried by particles (docs/game_features.md) ---------- */
+
+/// def.particle_data bits: which per-particle arrays the world makes. Each
+/// rides with its particle through sorts, removals, rollback and snapshots
+/// (stored in id order, so the step never touches them).
+typedef enum sph_particle_data {
+    SPH_PARTICLE_DATA_NONE = 0,
+    SPH_PARTICLE_DATA_USER = 1u << 0,     ///< a uint32_t the game owns (default 0); 4 bytes x 2 per particle
+    SPH_PARTICLE_DATA_COLOR = 1u << 1,    ///< an RGBA8 colour, SPH_RGBA (default opaque white); 4 x 2 bytes
+    SPH_PARTICLE_DATA_LIFETIME = 1u << 2, ///< a lifetime in s (default forever); 8 x 2 bytes
+    SPH_PARTICLE_DATA_ALL = SPH_PARTICLE_DATA_USER | SPH_PARTICLE_DATA_COLOR | SPH_PARTICLE_DATA_LIFETIME
+} sph_particle_data;
+
+/// An RGBA8 colour as one uint32_t: r in the low byte, a in the high one
+/// (so an array of them is r, g, b, a bytes on a little-endian machine,
+/// GL_RGBA / GL_UNSIGNED_BYTE).
+#define SPH_RGBA(r, g, b, a)                                                                                 \
+    ((uint32_t)(uint8_t)(r) | (uint32_t)(uint8_t)(g) << 8 | (uint32_t)(uint8_t)(b) << 16 |                   \
+     (uint32_t)(uint8_t)(a) << 24)
+/// The colour a particle gets when none is given.
+#define SPH_COLOR_DEFAULT SPH_RGBA(255, 255, 255, 255)
+
+/// Per-particle data for sph_world_add_particles_ex and
+/// sph_world_set_particle_attrs: count values each, any pointer NULL (the
+/// default for adds, left as it is for sets). A non-NULL array whose bit is
+/// not in def.particle_data: SPH_ERR_INVALID_PARAMETER.
+typedef struct sph_particle_attrs {
+    const uint32_t *user_values; ///< SPH_PARTICLE_DATA_USER
+    const uint32_t *colors;      ///< SPH_PARTICLE_DATA_COLOR, SPH_RGBA
+    /// SPH_PARTICLE_DATA_LIFETIME: seconds of simulated time from now, > 0
+    /// (INFINITY: forever). The particle is removed at the end of the first
+    /// sph_world_step after which its age is at least this (counted in
+    /// stats.expired).
+    const float *lifetimes;
+} sph_particle_attrs;
+
+/// sph_world_add_particles with per-particle data (attrs may be NULL) and
+/// *out_added (may be NULL): the particles added, after the wall-overlap
+/// rule; attrs[i] goes with positions[i]. A lifetime <= 0 or NaN:
+/// SPH_ERR_INVALID_PARAMETER, nothing added.
+SPH_API sph_status sph_world_add_particles_ex(sph_world *w, uint32_t count, const float *positions,
+                                              const float *velocities, const sph_particle_attrs *attrs,
+                                              sph_particle_id *out_first_id, uint32_t *out_added);
+/// Sets the data of live particles by id (attrs[i] for ids[i]; NULL arrays
+/// are left as they are). All or nothing: an unknown id SPH_ERR_NOT_FOUND,
+/// a bad lifetime or a bit missing from def.particle_data
+/// SPH_ERR_INVALID_PARAMETER; nothing is changed then.
+SPH_API sph_status sph_world_set_particle_attrs(sph_world *w, uint32_t count, const sph_particle_id *ids,
+                                                const sph_particle_attrs *attrs);
 
 /// Adds a container: walls of boundary samples of the given thickness (m,
 /// at least one layer) around the open region [inner_min, inner_max]. flags:
@@ -714,11 +770,19 @@ typedef struct sph_query {
     float *pressures;     ///< one float per particle (Pa), or NULL
     sph_particle_id *ids; ///< one id per particle, or NULL
     uint32_t capacity;    ///< particles the buffers hold
+    /// one value per particle, or NULL; needs SPH_PARTICLE_DATA_USER
+    uint32_t *user_values;
+    uint32_t *colors; ///< one SPH_RGBA per particle, or NULL; needs SPH_PARTICLE_DATA_COLOR
+    /// seconds each particle has left (INFINITY: no lifetime), or NULL;
+    /// needs SPH_PARTICLE_DATA_LIFETIME
+    float *lifetimes_left;
 } sph_query;
 
 /// Copies the requested fields of all live particles in id order. If
 /// capacity < particle count, copies nothing, sets *out_count to the count
-/// and returns SPH_ERR_BUFFER_TOO_SMALL. Allocates nothing.
+/// and returns SPH_ERR_BUFFER_TOO_SMALL. A data field the world was not made
+/// with (def.particle_data): SPH_ERR_INVALID_PARAMETER, nothing copied.
+/// Allocates nothing.
 SPH_API sph_status sph_world_query(const sph_world *w, const sph_query *q, uint32_t *out_count);
 /// Ids of the particles inside [min, max] (3 floats each), in ascending id
 /// order. Returns SPH_ERR_BUFFER_TOO_SMALL (with *out_count = total) when
@@ -882,6 +946,11 @@ typedef struct sph_stats {
     double program_build_seconds;
     /// 1 if that program came from the in-process cache.
     int program_from_cache;
+
+    /// Particles whose lifetime ran out at the end of the last step
+    /// (SPH_PARTICLE_DATA_LIFETIME), and their total since create.
+    uint32_t expired;
+    uint64_t expired_total;
 } sph_stats;
 
 SPH_API sph_status sph_world_get_stats(const sph_world *w, sph_stats *out_stats);

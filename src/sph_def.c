@@ -73,6 +73,7 @@ sph_world_def sph_world_def_default(void)
     d.opencl_source_dir = NULL;
     d.opencl_build_options = NULL;
     d.quality = SPH_QUALITY_CUSTOM;
+    d.particle_data = 0;
     d.internal_cookie = SPH_DEF_COOKIE;
     return d;
 }
@@ -278,6 +279,9 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
                         "surface tension and adhesion are compiled out of this build");
 #endif
+    if (d->particle_data & ~(uint32_t)SPH_PARTICLE_DATA_ALL)
+        return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown particle_data bits 0x%x",
+                        (unsigned)(d->particle_data & ~(uint32_t)SPH_PARTICLE_DATA_ALL));
     if (d->effects & ~SPH_EFFECTS_KNOWN)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown effect bits 0x%x",
                         (unsigned)(d->effects & ~SPH_EFFECTS_KNOWN));

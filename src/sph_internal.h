@@ -295,6 +295,11 @@ struct sph_world {
     uint8_t *near_wall;
     sph_particle_id next_id;
     sph_grid grid;
+    /* game data by rank (id order, so sorts never move it), made at create
+     * per def.particle_data, NULL otherwise (src/sph_particle_data.c) */
+    uint32_t *pd_user, *pd_color;
+    double *pd_expire;   /* simulated time at which the particle expires; INFINITY = never */
+    int pd_any_lifetime; /* some particle was given a finite lifetime */
 
     /* boundary samples (Akinci et al. 2012): the static ones [0, nb_static)
      * in insertion order, then every body's samples at its pose this
@@ -362,6 +367,8 @@ struct sph_world {
     float *save_x, *save_v, *save_rho, *save_p;
     sph_particle_id *save_id, *save_rank_id;
     uint32_t *save_rank_slot;
+    uint32_t *save_pd_user, *save_pd_color; /* with their pd_ arrays only */
+    double *save_pd_expire;
     uint32_t save_n;
     sph_particle_id save_next_id;
 
@@ -400,6 +407,25 @@ uint32_t sph_particles_compact(sph_world *w);
 uint32_t sph_particles_rank_of_id(const sph_world *w, sph_particle_id id);
 /* Reorders the particle arrays by w->grid.perm and keeps the id order valid. */
 void sph_particles_apply_sort(sph_world *w);
+
+/* sph_particle_data.c: the per-particle game data (by rank) */
+sph_status sph_pd_alloc(sph_world *w);
+void sph_pd_free(sph_world *w);
+/* Checks attrs (count values) against the world's arrays; fn names the caller. */
+sph_status sph_pd_validate(const sph_world *w, const char *fn, uint32_t count,
+                           const sph_particle_attrs *attrs);
+/* Rank r gets attrs' i-th values (the defaults where attrs or an array is NULL). */
+void sph_pd_init(sph_world *w, uint32_t r, const sph_particle_attrs *attrs, uint32_t i);
+/* End of a step: removes the particles whose lifetime has run out (in id
+ * order, through sph_particles_compact); returns how many. */
+uint32_t sph_pd_expire(sph_world *w);
+/* Rank `to` takes rank `from`'s data (compaction, to <= from). */
+static inline void sph_pd_move(sph_world *w, uint32_t to, uint32_t from)
+{
+    if (w->pd_user) w->pd_user[to] = w->pd_user[from];
+    if (w->pd_color) w->pd_color[to] = w->pd_color[from];
+    if (w->pd_expire) w->pd_expire[to] = w->pd_expire[from];
+}
 
 /* sph_boundary.c */
 /* Static samples changed: recomputes their volumes, then sorts all samples. */

@@ -950,6 +950,7 @@ static void rebuild_ranks(sph_world *w, cl_state *st)
     for (uint32_t r = 0; r < m; ++r) {
         if (w->rank_slot[r] == UINT32_MAX) continue;
         w->rank_id[out] = w->rank_id[r];
+        sph_pd_move(w, out, r); /* the game data rides with its rank */
         w->rank_slot[out++] = w->rank_slot[r];
     }
     st->rank_n = out;

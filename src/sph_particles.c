@@ -250,9 +250,11 @@ static void separate_exact_copies(sph_world *w, uint32_t base, uint32_t count)
 }
 
 static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, const float *positions,
-                                const float *velocities, sph_particle_id *out_first_id, uint32_t *out_added)
+                                const float *velocities, const sph_particle_attrs *attrs,
+                                sph_particle_id *out_first_id, uint32_t *out_added)
 {
     if (!w) return SPH_ERR_MISUSE;
+    if (out_added) *out_added = 0;
     if (count == 0) {
         if (out_first_id) *out_first_id = w->next_id;
         return SPH_OK;
@@ -282,6 +284,8 @@ static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, co
                             "particle %u: speed %g m/s is over SPH_MAX_SPEED (%g); nothing added",
                             (unsigned)i, speed, (double)SPH_MAX_SPEED);
     }
+    const sph_status attr_st = sph_pd_validate(w, fn, count, attrs);
+    if (attr_st != SPH_OK) return attr_st;
 
     /* a device backend's data must be on the host before the host appends */
     sph_backend_sync_to_host(w, SPH_FIELD_ALL);
@@ -311,6 +315,7 @@ static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, co
         /* new ids are the largest, so appending keeps rank_id ascending */
         w->rank_id[s] = w->next_id + added;
         w->rank_slot[s] = s;
+        sph_pd_init(w, s, attrs, i); /* rank s: the ranks of new particles are their slots */
         ++added;
     }
     if (added < count) {
@@ -331,7 +336,16 @@ static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, co
 sph_status sph_world_add_particles(sph_world *w, uint32_t count, const float *positions,
                                    const float *velocities, sph_particle_id *out_first_id)
 {
-    return add_particles(w, "sph_world_add_particles", count, positions, velocities, out_first_id, NULL);
+    return add_particles(w, "sph_world_add_particles", count, positions, velocities, NULL, out_first_id,
+                         NULL);
+}
+
+sph_status sph_world_add_particles_ex(sph_world *w, uint32_t count, const float *positions,
+                                      const float *velocities, const sph_particle_attrs *attrs,
+                                      sph_particle_id *out_first_id, uint32_t *out_added)
+{
+    return add_particles(w, "sph_world_add_particles_ex", count, positions, velocities, attrs, out_first_id,
+                         out_added);
 }
 
 sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3], const float velocity[3],
@@ -382,7 +396,7 @@ sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3
                 }
             }
     uint32_t added = 0;
-    sph_status st = add_particles(w, fn, k, px, pv, NULL, &added);
+    sph_status st = add_particles(w, fn, k, px, pv, NULL, NULL, &added);
     if (st == SPH_OK && out_count) *out_count = added;
     return st;
 }
@@ -421,6 +435,7 @@ uint32_t sph_particles_compact(sph_world *w)
         uint32_t ns = w->slot_map[w->rank_slot[r]];
         if (ns == UINT32_MAX) continue;
         w->rank_id[r_out] = w->rank_id[r];
+        sph_pd_move(w, r_out, r);
         w->rank_slot[r_out++] = ns;
     }
     uint32_t removed = w->n - out;
@@ -480,6 +495,10 @@ sph_status sph_world_query(const sph_world *w, const sph_query *q, uint32_t *out
     if (!w) return SPH_ERR_MISUSE;
     if (!q) return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, fn, "query is NULL");
     if (out_count) *out_count = w->n;
+    if ((q->user_values && !w->pd_user) || (q->colors && !w->pd_color) ||
+        (q->lifetimes_left && !w->pd_expire))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
+                        "a data field was asked that def.particle_data did not make; nothing copied");
     if (q->capacity < w->n)
         return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "%u particles, buffers hold %u",
                         (unsigned)w->n, (unsigned)q->capacity);
@@ -493,6 +512,9 @@ sph_status sph_world_query(const sph_world *w, const sph_query *q, uint32_t *out
         if (q->densities) q->densities[r] = w->rho[s];
         if (q->pressures) q->pressures[r] = w->p[s];
         if (q->ids) q->ids[r] = w->rank_id[r];
+        if (q->user_values) q->user_values[r] = w->pd_user[r];
+        if (q->colors) q->colors[r] = w->pd_color[r];
+        if (q->lifetimes_left) q->lifetimes_left[r] = (float)(w->pd_expire[r] - w->stats.simulated_time);
     }
     return SPH_OK;
 }

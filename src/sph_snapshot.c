@@ -2,16 +2,20 @@
 /* Snapshots: the world's particles and boundary in a caller buffer, so a
  * game can save and restore a world.
  *
- * Format (version 1), all integers and floats little-endian, floats as
- * IEEE-754 binary32 bit patterns:
+ * Format (version 2), all integers and floats little-endian, floats as
+ * IEEE-754 binary32 (f64: binary64) bit patterns:
  *   u32 magic "SPHS" (0x53485053), u32 version, u32 dim, u32 kernel,
  *   f32 spacing, f32 support radius, f32 rest density,
- *   u32 n, u32 nb, u32 next_id,
+ *   u32 n, u32 nb, u32 next_id, u32 data (sph_particle_data bits saved),
  *   u64 steps, u64 removed_out_of_domain, u64 speed_clamped, f64 simulated_time,
  *   n x (u32 id, dim x f32 x, dim x f32 v, f32 rho, f32 p)   in slot order
  *   n x u32 rank_slot                                         (id order)
+ *   n x u32 user value, if data has SPH_PARTICLE_DATA_USER    (id order)
+ *   n x u32 colour, if SPH_PARTICLE_DATA_COLOR                (id order)
+ *   n x f64 expiry time, if SPH_PARTICLE_DATA_LIFETIME        (id order)
  *   nb x (dim x f32)                                          boundary samples
  *   u32 CRC-32 (IEEE 802.3, reflected 0xEDB88320) of every byte before it.
+ * Version 1 is version 2 without the data word and sections; it loads too.
  * Slot order and ranks are kept so a loaded world steps bitwise like the
  * saved one. The def is not stored (the header's fields must match the
  * loading world's): its periodic axes are the loading world's, and loaded
@@ -24,8 +28,9 @@
 #include <string.h>
 
 #define SNAP_MAGIC 0x53485053u
-#define SNAP_VERSION 1u
-#define SNAP_HEADER (4 * 10 + 8 * 4)
+#define SNAP_VERSION 2u
+#define SNAP_HEADER_V1 (4 * 10 + 8 * 4)
+#define SNAP_HEADER(version) (SNAP_HEADER_V1 + ((version) >= 2u ? 4 : 0))
 /* A loaded speed above this is absurd, not a world's: every world's speed
  * guard is at most SPH_MAX_SPEED (a body's push can add its own speed on
  * top for a substep, hence the wide margin). Its square stays far inside
@@ -98,17 +103,34 @@ static double get_f64(reader *rd)
     return f;
 }
 
-static size_t snapshot_size(uint32_t dim, uint32_t n, uint32_t nb)
+/* Bytes per particle of the game data sections for these data bits. */
+static size_t data_bytes(uint32_t data)
+{
+    return (data & SPH_PARTICLE_DATA_USER ? 4u : 0u) + (data & SPH_PARTICLE_DATA_COLOR ? 4u : 0u) +
+           (data & SPH_PARTICLE_DATA_LIFETIME ? 8u : 0u);
+}
+
+static size_t snapshot_size(uint32_t version, uint32_t dim, uint32_t n, uint32_t nb, uint32_t data)
 {
     const size_t particle = 4u * (1u + 2u * dim + 2u + 1u); /* id, x, v, rho, p, rank_slot */
-    return SNAP_HEADER + (size_t)n * particle + (size_t)nb * 4u * dim + 4u;
+    return SNAP_HEADER(version) + (size_t)n * (particle + data_bytes(data)) + (size_t)nb * 4u * dim + 4u;
+}
+
+/* The data bits this world has arrays for. */
+static uint32_t world_data(const sph_world *w)
+{
+    return (w->pd_user ? (uint32_t)SPH_PARTICLE_DATA_USER : 0u) |
+           (w->pd_color ? (uint32_t)SPH_PARTICLE_DATA_COLOR : 0u) |
+           (w->pd_expire ? (uint32_t)SPH_PARTICLE_DATA_LIFETIME : 0u);
 }
 
 sph_status sph_world_save(const sph_world *w, void *buffer, size_t capacity, size_t *out_size)
 {
     static const char *fn = "sph_world_save";
     if (!w) return SPH_ERR_MISUSE;
-    const size_t need = snapshot_size((uint32_t)w->dim, w->n, w->nb_static); /* bodies are the host's */
+    const uint32_t data = world_data(w);
+    const size_t need =
+        snapshot_size(SNAP_VERSION, (uint32_t)w->dim, w->n, w->nb_static, data); /* bodies are the host's */
     if (out_size) *out_size = need;
     if (!buffer || capacity < need)
         return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "snapshot needs %lu bytes, buffer has %lu",
@@ -126,6 +148,7 @@ sph_status sph_world_save(const sph_world *w, void *buffer, size_t capacity, siz
     put_u32(&wr, w->n);
     put_u32(&wr, w->nb_static);
     put_u32(&wr, w->next_id);
+    put_u32(&wr, data);
     put_u64(&wr, w->stats.steps);
     put_u64(&wr, w->stats.removed_out_of_domain);
     put_u64(&wr, w->stats.speed_clamped);
@@ -138,6 +161,9 @@ sph_status sph_world_save(const sph_world *w, void *buffer, size_t capacity, siz
         put_f32(&wr, w->p[s]);
     }
     for (uint32_t r = 0; r < w->n; ++r) put_u32(&wr, w->rank_slot[r]);
+    for (uint32_t r = 0; w->pd_user && r < w->n; ++r) put_u32(&wr, w->pd_user[r]);
+    for (uint32_t r = 0; w->pd_color && r < w->n; ++r) put_u32(&wr, w->pd_color[r]);
+    for (uint32_t r = 0; w->pd_expire && r < w->n; ++r) put_f64(&wr, w->pd_expire[r]);
     for (size_t k = 0; k < (size_t)w->nb_static * d; ++k) put_f32(&wr, w->bx_insert[k]);
     put_u32(&wr, crc32_update(0u, (const unsigned char *)buffer, need - 4u));
     return SPH_OK;
@@ -156,20 +182,26 @@ sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
     static const char *fn = "sph_world_load";
     if (!w) return SPH_ERR_MISUSE;
     if (!buffer) return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, fn, "buffer is NULL");
-    if (size < SNAP_HEADER + 4u)
+    if (size < SNAP_HEADER_V1 + 4u)
         return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "%lu bytes is shorter than a header",
                         (unsigned long)size);
     reader rd = {(const unsigned char *)buffer};
     const uint32_t magic = get_u32(&rd), version = get_u32(&rd), dim = get_u32(&rd), kernel = get_u32(&rd);
     const float dx = get_f32(&rd), h = get_f32(&rd), rho0 = get_f32(&rd);
     const uint32_t n = get_u32(&rd), nb = get_u32(&rd), next_id = get_u32(&rd);
-    if (magic != SNAP_MAGIC || version != SNAP_VERSION)
-        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "not a version %u libsph snapshot",
+    if (magic != SNAP_MAGIC || version < 1u || version > SNAP_VERSION)
+        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "not a version 1 to %u libsph snapshot",
                         SNAP_VERSION);
+    if (size < SNAP_HEADER(version) + 4u)
+        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "%lu bytes is shorter than a header",
+                        (unsigned long)size);
+    const uint32_t data = version >= 2u ? get_u32(&rd) : 0u;
+    if (data & ~(uint32_t)SPH_PARTICLE_DATA_ALL)
+        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "unknown data bits 0x%x", (unsigned)data);
     if (dim != 2u && dim != 3u)
         return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "dim %u in the header", (unsigned)dim);
     /* sizes are checked in 64 bits before anything is read past the header */
-    if (n > (1u << 28) || nb > (1u << 28) || snapshot_size(dim, n, nb) != size)
+    if (n > (1u << 28) || nb > (1u << 28) || snapshot_size(version, dim, n, nb, data) != size)
         return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "size %lu does not match the header",
                         (unsigned long)size);
     reader tail = {(const unsigned char *)buffer + size - 4u};
@@ -179,6 +211,10 @@ sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
         !same_bits(h, w->h) || !same_bits(rho0, w->rho0))
         return sph_fail(&w->log, SPH_ERR_SNAPSHOT_MISMATCH, fn,
                         "saved by a world with other dim, kernel, spacing, radius or density");
+    if (data & ~world_data(w))
+        return sph_fail(&w->log, SPH_ERR_SNAPSHOT_MISMATCH, fn,
+                        "the snapshot has particle data (0x%x) this world's def.particle_data (0x%x) lacks",
+                        (unsigned)data, (unsigned)world_data(w));
     if (n > w->cap || nb > w->bcap_static)
         return sph_fail(&w->log, SPH_ERR_SNAPSHOT_MISMATCH, fn, "%u particles / %u samples exceed capacity",
                         (unsigned)n, (unsigned)nb);
@@ -229,6 +265,15 @@ sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
             return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "ids are not ascending in rank order");
         prev_id = id;
     }
+    const unsigned char *data_base = body.p;
+    for (uint32_t r = 0; r < n && (data & SPH_PARTICLE_DATA_USER); ++r) (void)get_u32(&body);
+    for (uint32_t r = 0; r < n && (data & SPH_PARTICLE_DATA_COLOR); ++r) (void)get_u32(&body);
+    for (uint32_t r = 0; r < n && (data & SPH_PARTICLE_DATA_LIFETIME); ++r) {
+        const double t = get_f64(&body); /* NaN never; INFINITY = no lifetime */
+        if (isnan(t))
+            return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "rank %u: expiry time is NaN",
+                            (unsigned)r);
+    }
     for (size_t k = 0; k < (size_t)nb * d; ++k)
         if (!isfinite(get_f32(&body)))
             return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "non-finite boundary sample");
@@ -249,6 +294,17 @@ sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
         w->rank_slot[r] = get_u32(&rd);
         w->rank_id[r] = w->id[w->rank_slot[r]];
     }
+    /* the game data: the snapshot's sections, else the defaults */
+    reader dr = {data_base};
+    w->pd_any_lifetime = 0;
+    for (uint32_t r = 0; r < n; ++r) sph_pd_init(w, r, NULL, 0);
+    for (uint32_t r = 0; r < n && (data & SPH_PARTICLE_DATA_USER); ++r) w->pd_user[r] = get_u32(&dr);
+    for (uint32_t r = 0; r < n && (data & SPH_PARTICLE_DATA_COLOR); ++r) w->pd_color[r] = get_u32(&dr);
+    for (uint32_t r = 0; r < n && (data & SPH_PARTICLE_DATA_LIFETIME); ++r) {
+        w->pd_expire[r] = get_f64(&dr);
+        if (!isinf(w->pd_expire[r])) w->pd_any_lifetime = 1;
+    }
+    rd.p = dr.p;
     sph_boundary_shift_bodies(w, nb); /* the world's bodies stay as they are */
     for (size_t k = 0; k < (size_t)nb * d; ++k) w->bx_insert[k] = get_f32(&rd);
     for (uint32_t k = 0; k < nb; ++k) {

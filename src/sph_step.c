@@ -89,7 +89,9 @@ typedef struct state_array {
     size_t bytes;
 } state_array;
 
-static int state_arrays(sph_world *w, state_array out[7])
+#define SPH_STATE_ARRAYS 10
+
+static int state_arrays(sph_world *w, state_array out[SPH_STATE_ARRAYS])
 {
     const size_t vec = (size_t)w->dim * sizeof(float);
     const state_array a[7] = {{w->x, w->save_x, vec},
@@ -100,7 +102,11 @@ static int state_arrays(sph_world *w, state_array out[7])
                               {w->rank_id, w->save_rank_id, sizeof(sph_particle_id)},
                               {w->rank_slot, w->save_rank_slot, sizeof(uint32_t)}};
     memcpy(out, a, sizeof a);
-    return 7;
+    int n = 7; /* then the game data that exists (by rank, as rank_id) */
+    if (w->pd_user) out[n++] = (state_array){w->pd_user, w->save_pd_user, sizeof(uint32_t)};
+    if (w->pd_color) out[n++] = (state_array){w->pd_color, w->save_pd_color, sizeof(uint32_t)};
+    if (w->pd_expire) out[n++] = (state_array){w->pd_expire, w->save_pd_expire, sizeof(double)};
+    return n;
 }
 
 sph_status sph_world_set_effects(sph_world *w, uint32_t effects)
@@ -133,7 +139,7 @@ sph_status sph_world_set_effects(sph_world *w, uint32_t effects)
 
 void sph_state_save_range(sph_world *w, uint32_t i0, uint32_t i1)
 {
-    state_array a[7];
+    state_array a[SPH_STATE_ARRAYS];
     for (int k = 0, n = state_arrays(w, a); k < n; ++k)
         memcpy((char *)a[k].saved + i0 * a[k].bytes, (const char *)a[k].live + i0 * a[k].bytes,
                (i1 - i0) * a[k].bytes);
@@ -147,7 +153,7 @@ static void save_state(sph_world *w)
 
 static void restore_state(sph_world *w, uint64_t removed_before)
 {
-    state_array a[7];
+    state_array a[SPH_STATE_ARRAYS];
     w->n = w->save_n;
     for (int k = 0, n = state_arrays(w, a); k < n; ++k) memcpy(a[k].live, a[k].saved, w->n * a[k].bytes);
     w->stats.removed_out_of_domain = removed_before;
@@ -263,6 +269,8 @@ sph_status sph_world_step(sph_world *w, float dt)
     memcpy(w->stats.pass_seconds, pass_seconds, sizeof pass_seconds);
     w->stats.simulated_time += (double)(dt - w->stats.dt_dropped);
     sph_bodies_end_step(w, dt - w->step_remaining);
+    w->stats.expired = sph_pd_expire(w); /* a branch when no particle has a lifetime */
+    w->stats.expired_total += w->stats.expired;
     w->stats.body_count = w->body_live;
     w->stats.steps++;
     finish_stats(w, &info);

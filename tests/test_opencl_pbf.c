@@ -95,7 +95,7 @@ static void read_fields(const sph_world *w, fields *f)
     f->v = calloc((size_t)n * 3 + 1, sizeof(float));
     f->rho = calloc((size_t)n + 1, sizeof(float));
     f->id = calloc((size_t)n + 1, sizeof(sph_particle_id));
-    sph_query q = {f->x, f->v, f->rho, NULL, f->id, n};
+    sph_query q = {.positions = f->x, .velocities = f->v, .densities = f->rho, .ids = f->id, .capacity = n};
     uint32_t c = 0;
     assert_int_equal(sph_world_query(w, &q, &c), SPH_OK);
     assert_int_equal(c, n);

@@ -29,7 +29,12 @@ typedef struct state {
 static void read_state(const sph_world *w, state *s)
 {
     memset(s, 0, sizeof *s);
-    sph_query q = {s->x, s->v, s->rho, s->p, s->id, 2000};
+    sph_query q = {.positions = s->x,
+                   .velocities = s->v,
+                   .densities = s->rho,
+                   .pressures = s->p,
+                   .ids = s->id,
+                   .capacity = 2000};
     assert_int_equal(sph_world_query(w, &q, &s->n), SPH_OK);
 }
 
@@ -290,9 +295,10 @@ static void test_absurd_snapshots_refused(void **st)
     size_t size = 0;
     unsigned char *buf = save_of(src, &size), *bad = malloc(size);
     assert_non_null(bad);
-    /* the layout of src/sph_snapshot.c: a 72-byte header (simulated time
-     * at 64), then per particle id, x, v, rho, p (28 bytes in 2D) */
-    const size_t header = 72, rec = 28, k = 5;
+    /* the layout of src/sph_snapshot.c (version 2): a 76-byte header
+     * (simulated time at 68), then per particle id, x, v, rho, p (28 bytes
+     * in 2D) */
+    const size_t header = 76, rec = 28, k = 5;
     const size_t vx = header + rec * k + 4 + 8, x = header + rec * k + 4 + 4;
     const float huge_v = FLT_MAX, far = 1e30f, neg_v = -1e30f;
     const double nan_t = NAN, neg_t = -1.0, inf_t = INFINITY;
@@ -303,7 +309,7 @@ static void test_absurd_snapshots_refused(void **st)
         const char *word;
     } cases[] = {
         {vx, &huge_v, 4, "speed"},    {vx + 4, &neg_v, 4, "speed"}, {x, &far, 4, "coordinate"},
-        {64, &nan_t, 8, "simulated"}, {64, &neg_t, 8, "simulated"}, {64, &inf_t, 8, "simulated"},
+        {68, &nan_t, 8, "simulated"}, {68, &neg_t, 8, "simulated"}, {68, &inf_t, 8, "simulated"},
     };
     test_log lt, lw;
     sph_body_id body = 0, twin_body = 0;

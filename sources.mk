@@ -13,6 +13,7 @@ SPH_SOURCES = \
 	src/sph_log.c \
 	src/sph_particles.c \
 	src/sph_particle_data.c \
+	src/sph_emitter.c \
 	src/sph_neighbors.c \
 	src/sph_passes_scalar.c \
 	src/sph_passes_surface.c \

@@ -1,7 +1,9 @@
 /* SPDX-License-Identifier: MIT */
 /* A game's fixed-timestep loop around libsph: a frame budget, particles read
- * for drawing, an emitter that spawns water and a drain that removes it, and
- * a reaction to the stats when the fluid goes over its budget.
+ * for drawing (with their colours), a tap (sph_world_add_emitter) that pours
+ * water whose particles live 3 s, a drain (sph_world_add_drain) that
+ * removes it, the removal events counted per kind, and a reaction to the
+ * stats when the fluid goes over its budget.
  *
  *   game_loop [--frames N] [--budget-ms MS]
  */
@@ -54,27 +56,46 @@ int main(int argc, char **argv)
      * measured 165 ms a frame for 200 particles here */
     def.backend = SPH_BACKEND_SIMD;
     def.logger.min_level = SPH_LOG_ERROR;
+    def.particle_data = SPH_PARTICLE_DATA_COLOR | SPH_PARTICLE_DATA_LIFETIME;
+    def.removal_event_capacity = 1024; /* what one frame can remove, kept; more is counted */
     sph_world *w = NULL;
     if (sph_world_create(&def, &w) != SPH_OK) return 1;
     const float tank_min[3] = {0, 0, 0}, tank_max[3] = {2.0f, 1.0f, 0};
     sph_world_add_boundary_box(w, tank_min, tank_max, 0.05f, SPH_BOX_OPEN_TOP, NULL);
 
-    static float draw_xy[2 * CAPACITY];
-    static sph_particle_id draw_ids[CAPACITY], drained[CAPACITY];
-    const float dt = 1.0f / 60.0f; /* fixed timestep: the game's frame */
-    int emit_per_frame = 8, over_budget_frames = 0;
-    double fluid_ms_total = 0.0;
-    uint64_t spawned = 0, removed = 0;
-    for (int frame = 0; frame < frames; ++frame) {
-        /* emitter: a short row of particles poured in at the top left */
-        float row[2 * 16];
-        for (int k = 0; k < emit_per_frame; ++k) {
-            row[2 * k] = 0.1f + 0.03f * (float)k;
-            row[2 * k + 1] = 0.9f;
-        }
-        if (sph_world_add_particles(w, (uint32_t)emit_per_frame, row, NULL, NULL) == SPH_OK)
-            spawned += (uint32_t)emit_per_frame; /* at capacity it is refused whole: skip a frame */
+    /* the tap: a row of 8 spots at the top left, 480 particles a second
+     * poured down at 2 m/s, blue, each living 3 s */
+    sph_emitter_def tap_def = sph_emitter_def_default();
+    tap_def.shape = SPH_EMITTER_LINE;
+    tap_def.position[0] = 0.2f;
+    tap_def.position[1] = 0.9f;
+    tap_def.axis[0] = 1.0f;
+    tap_def.axis[1] = 0.0f;
+    tap_def.half_length = 0.0875f; /* 8 spots at the 2.5 cm spacing */
+    tap_def.velocity[1] = -2.0f;
+    tap_def.rate = 480.0f;
+    tap_def.color = SPH_RGBA(40, 110, 255, 255);
+    tap_def.lifetime = 3.0f;
+    sph_emitter_id tap = 0;
+    /* the drain: the bottom-right corner leaves the level */
+    sph_drain_def drain_def = sph_drain_def_default();
+    drain_def.min[0] = 1.8f;
+    drain_def.max[0] = 2.0f;
+    drain_def.min[1] = 0.0f;
+    drain_def.max[1] = 0.15f;
+    if (sph_world_add_emitter(w, &tap_def, &tap) != SPH_OK ||
+        sph_world_add_drain(w, &drain_def, NULL) != SPH_OK)
+        return 1;
 
+    static float draw_xy[2 * CAPACITY];
+    static uint32_t draw_rgba[CAPACITY];
+    static sph_particle_id draw_ids[CAPACITY];
+    const float dt = 1.0f / 60.0f; /* fixed timestep: the game's frame */
+    float rate = tap_def.rate;
+    int over_budget_frames = 0;
+    double fluid_ms_total = 0.0;
+    uint64_t by_reason[SPH_REMOVED_NUMERICAL + 1] = {0};
+    for (int frame = 0; frame < frames; ++frame) {
         const double t0 = now_ms();
         if (sph_world_step(w, dt) != SPH_OK) break;
         const double fluid_ms = now_ms() - t0;
@@ -84,36 +105,48 @@ int main(int argc, char **argv)
         sph_query q = {0};
         q.positions = draw_xy;
         q.ids = draw_ids;
+        q.colors = draw_rgba;
         q.capacity = CAPACITY;
         uint32_t n = 0;
         sph_world_query(w, &q, &n);
 
-        /* drain: everything in the bottom-right corner leaves the level */
-        uint32_t nd = 0;
-        for (uint32_t i = 0; i < n; ++i)
-            if (draw_xy[2 * i] > 1.8f && draw_xy[2 * i + 1] < 0.15f) drained[nd++] = draw_ids[i];
-        if (nd && sph_world_remove_particles(w, nd, drained) == SPH_OK) removed += nd;
+        /* what left this frame, and why (a sound per drained particle...) */
+        const sph_removal_event *events = NULL;
+        uint32_t nev = 0;
+        sph_world_removal_events(w, &events, &nev, NULL);
+        for (uint32_t k = 0; k < nev; ++k)
+            if (events[k].reason <= SPH_REMOVED_NUMERICAL) by_reason[events[k].reason]++;
 
         /* over budget: pour less and drop viscosity, the cheapest knobs */
         sph_stats s;
         sph_world_get_stats(w, &s);
         if (fluid_ms > budget_ms) {
-            if (++over_budget_frames == 10 && (emit_per_frame > 2 || s.pass_enabled[SPH_PASS_VISCOSITY])) {
-                if (emit_per_frame > 2) emit_per_frame /= 2;
+            if (++over_budget_frames == 10 && (rate > 120.0f || s.pass_enabled[SPH_PASS_VISCOSITY])) {
+                if (rate > 120.0f) rate *= 0.5f;
+                sph_world_set_emitter_rate(w, tap, rate, 1);
                 sph_world_set_effects(w, SPH_EFFECT_NONE);
-                printf("frame %d: over budget (%.2f ms > %.2f ms, %u substeps): pouring %d a frame, "
+                printf("frame %d: over budget (%.2f ms > %.2f ms, %u substeps): pouring %.0f a second, "
                        "viscosity off\n",
-                       frame, fluid_ms, budget_ms, (unsigned)s.substeps, emit_per_frame);
+                       frame, fluid_ms, budget_ms, (unsigned)s.substeps, (double)rate);
                 over_budget_frames = 0;
             }
         } else {
             over_budget_frames = 0;
         }
         if (frame % 60 == 59)
-            printf("t %5.2f s: %5u particles (spawned %llu, drained %llu), %.2f ms/frame fluid, backend %d\n",
-                   s.simulated_time, (unsigned)n, (unsigned long long)spawned, (unsigned long long)removed,
-                   fluid_ms_total / (frame + 1), (int)sph_world_backend(w));
+            printf(
+                "t %5.2f s: %5u particles (emitted %llu, drained %llu, expired %llu), %.2f ms/frame fluid, "
+                "backend %d\n",
+                s.simulated_time, (unsigned)n, (unsigned long long)s.emitted_total,
+                (unsigned long long)s.drained_total, (unsigned long long)s.expired_total,
+                fluid_ms_total / (frame + 1), (int)sph_world_backend(w));
     }
+    sph_stats s;
+    sph_world_get_stats(w, &s);
+    printf("events: emitted %llu, drained %llu, expired %llu, out of domain %llu, events dropped %llu\n",
+           (unsigned long long)s.emitted_total, (unsigned long long)by_reason[SPH_REMOVED_DRAIN],
+           (unsigned long long)by_reason[SPH_REMOVED_LIFETIME],
+           (unsigned long long)by_reason[SPH_REMOVED_OUT_OF_DOMAIN], (unsigned long long)s.events_dropped);
     sph_world_destroy(w);
     return 0;
 }

@@ -499,6 +499,13 @@ typedef struct sph_world_def {
     /// Bitmask of sph_particle_data: the per-particle arrays to make (user
     /// value, colour, lifetime). Default 0: none.
     uint32_t particle_data;
+    /// Emitters alive at once (sph_world_add_emitter), <= 4096. Default 8.
+    uint32_t emitter_capacity;
+    /// Drains alive at once (sph_world_add_drain), <= 4096. Default 8.
+    uint32_t drain_capacity;
+    /// Removal events one step records (sph_world_removal_events), <= 2^24;
+    /// more are counted, not kept. Default 0: none recorded.
+    uint32_t removal_event_capacity;
 
     /// Set by sph_world_def_default(); do not touch.
     uint32_t internal_cookie;
@@ -630,6 +637,146 @@ SPH_API sph_status sph_world_set_boundary_adhesion(sph_world *w, float factor);
 /// Adds arbitrary static boundary samples (count*dim floats), spaced about one
 /// particle spacing apart. Their volumes psi are recomputed with all samples.
 SPH_API sph_status sph_world_add_boundary_particles(sph_world *w, uint32_t count, const float *positions);
+
+/* ---- emitters, drains and removal events (docs/game_features.md) ----- */
+
+/// Handles of emitters and drains: slot and generation, as sph_body_id (a
+/// removed one is refused with SPH_ERR_NOT_FOUND). 0 is never an id.
+typedef uint32_t sph_emitter_id;
+typedef uint32_t sph_drain_id;
+
+/// Where an emitter places particles: its spots, on a lattice at the
+/// particle spacing inside the shape (centred on def.position).
+typedef enum sph_emitter_shape {
+    SPH_EMITTER_POINT = 0, ///< one spot
+    SPH_EMITTER_LINE,      ///< 2D: a segment of 2 half_length along axis (a nozzle)
+    /// 2D: a filled disc of radius; 3D: a flat disc of radius facing axis (a nozzle)
+    SPH_EMITTER_DISC,
+    SPH_EMITTER_BOX ///< 3D (and 2D): a filled box of half_extents
+} sph_emitter_shape;
+
+/// What sph_emitter_def.rate counts.
+typedef enum sph_rate_unit {
+    SPH_RATE_PARTICLES = 0, ///< particles per second
+    /// m^3 of fluid at rest per second (2D: m^2 per metre of depth), one
+    /// particle per spacing^dim
+    SPH_RATE_VOLUME
+} sph_rate_unit;
+
+/// Get one from sph_emitter_def_default() and change fields.
+typedef struct sph_emitter_def {
+    sph_emitter_shape shape; ///< default SPH_EMITTER_POINT
+    float position[3];       ///< centre, m, inside the domain; default 0
+    /// LINE: the segment's direction; 3D DISC: its normal. Non-zero. Default (0, 1, 0)
+    float axis[3];
+    float half_length;       ///< LINE, m, > 0; default 0.1
+    float radius;            ///< DISC, m, > 0; default 0.1
+    float half_extents[3];   ///< BOX, m, > 0 each; default 0.1
+    float rate;              ///< > 0 and <= 1e9, in rate_unit; default 100
+    sph_rate_unit rate_unit; ///< default SPH_RATE_PARTICLES
+    float velocity[3];       ///< of the new particles, m/s, speed <= SPH_MAX_SPEED; default 0
+    uint32_t color;          ///< their colour (with SPH_PARTICLE_DATA_COLOR); default SPH_COLOR_DEFAULT
+    uint32_t user_value;     ///< their user value (with SPH_PARTICLE_DATA_USER); default 0
+    /// Their lifetime in s, > 0; INFINITY = forever (default). A finite one
+    /// needs SPH_PARTICLE_DATA_LIFETIME.
+    float lifetime;
+    uint32_t internal_cookie; ///< set by sph_emitter_def_default(); do not touch
+} sph_emitter_def;
+
+/// The default emitter def; every field is documented above with its default.
+SPH_API sph_emitter_def sph_emitter_def_default(void);
+/// Adds an emitter. At the end of every sph_world_step (after expiry and the
+/// drains) it owes rate x (simulated time of the step) particles more (the
+/// fraction carried to the next step) and places them, at most one per spot
+/// a step, going round its spots, with the def's velocity, colour, user
+/// value and lifetime. A spot closer than 0.75 spacing to a live particle
+/// (or one just emitted) is blocked: its particle waits for the next step;
+/// what is owed beyond one spot-full is dropped and counted as blocked. At
+/// capacity the rest is dropped and counted (a warning the first time);
+/// walls reject as in sph_world_add_particles. sph_world_get_emitter_info
+/// has the counts. The check reads all positions once a step (an O(n) scan;
+/// on OpenCL a read of the positions).
+/// All or nothing: SPH_ERR_CAPACITY_EXCEEDED (def.emitter_capacity), NaN or
+/// Inf SPH_ERR_NONFINITE_INPUT, a field out of its range
+/// SPH_ERR_INVALID_PARAMETER (LINE in 3D, DISC's axis zero, a lattice of
+/// more than 65536 spots, a position outside the domain...).
+SPH_API sph_status sph_world_add_emitter(sph_world *w, const sph_emitter_def *def, sph_emitter_id *out_id);
+/// Removes an emitter (its particles stay). Unknown or removed: SPH_ERR_NOT_FOUND.
+SPH_API sph_status sph_world_remove_emitter(sph_world *w, sph_emitter_id id);
+/// Moves an emitter and/or changes its particles' velocity (NULL keeps
+/// one), checked as in sph_world_add_emitter.
+SPH_API sph_status sph_world_set_emitter_pose(sph_world *w, sph_emitter_id id, const float position[3],
+                                              const float velocity[3]);
+/// Changes an emitter's rate (> 0, its rate_unit), or pauses it (enabled 0)
+/// or resumes it (1).
+SPH_API sph_status sph_world_set_emitter_rate(sph_world *w, sph_emitter_id id, float rate, int enabled);
+
+/// What an emitter has done since it was added.
+typedef struct sph_emitter_info {
+    uint64_t emitted;          ///< particles it added
+    uint64_t blocked;          ///< particles dropped: their places stayed blocked
+    uint64_t capacity_dropped; ///< particles dropped: def.particle_capacity was full
+    uint64_t wall_rejected;    ///< particles not added: they overlapped a wall
+    uint32_t spots;            ///< places it emits at
+    int enabled;               ///< 1 unless paused
+} sph_emitter_info;
+SPH_API sph_status sph_world_get_emitter_info(const sph_world *w, sph_emitter_id id, sph_emitter_info *out);
+
+typedef enum sph_drain_shape {
+    SPH_DRAIN_BOX = 0, ///< [min, max]
+    SPH_DRAIN_CIRCLE   ///< centre and radius: a disc in 2D, a ball in 3D
+} sph_drain_shape;
+
+/// Get one from sph_drain_def_default() and change fields.
+typedef struct sph_drain_def {
+    sph_drain_shape shape;    ///< default SPH_DRAIN_BOX
+    float min[3], max[3];     ///< BOX corners, m, max > min; default -0.1, 0.1
+    float center[3];          ///< CIRCLE centre, m; default 0
+    float radius;             ///< CIRCLE, m, > 0; default 0.1
+    uint32_t internal_cookie; ///< set by sph_drain_def_default(); do not touch
+} sph_drain_def;
+
+SPH_API sph_drain_def sph_drain_def_default(void);
+/// Adds a drain: at the end of every sph_world_step the particles inside it
+/// (the box closed, the circle's boundary included) are removed, each as an
+/// SPH_REMOVED_DRAIN event. SPH_ERR_CAPACITY_EXCEEDED (def.drain_capacity),
+/// SPH_ERR_NONFINITE_INPUT, SPH_ERR_INVALID_PARAMETER as for emitters.
+SPH_API sph_status sph_world_add_drain(sph_world *w, const sph_drain_def *def, sph_drain_id *out_id);
+/// Removes a drain. Unknown or removed: SPH_ERR_NOT_FOUND.
+SPH_API sph_status sph_world_remove_drain(sph_world *w, sph_drain_id id);
+/// Particles the drain has removed since it was added.
+SPH_API sph_status sph_world_get_drain_count(const sph_world *w, sph_drain_id id, uint64_t *out_removed);
+
+/// Why a particle left (sph_removal_event.reason).
+typedef enum sph_removal_reason {
+    SPH_REMOVED_DRAIN = 1,     ///< it was inside a drain at the end of a step
+    SPH_REMOVED_LIFETIME,      ///< its lifetime ran out
+    SPH_REMOVED_OUT_OF_DOMAIN, ///< it left def.domain (during a substep)
+    SPH_REMOVED_NUMERICAL      ///< it went NaN/Inf and was removed (stats.removed_numerical)
+} sph_removal_reason;
+
+/// One particle the last step removed.
+typedef struct sph_removal_event {
+    sph_particle_id id;
+    uint32_t reason;     ///< sph_removal_reason
+    uint32_t source;     ///< the drain's id for SPH_REMOVED_DRAIN, else 0
+    uint32_t user_value; ///< its user value (0 without SPH_PARTICLE_DATA_USER)
+    /// where it was (OpenCL, out of domain: NaN, the device does not keep it;
+    /// 3D: z, 2D: 0)
+    float position[3];
+} sph_removal_event;
+
+/// The removal events of the last sph_world_step, in a fixed buffer of
+/// def.removal_event_capacity made at create: *out_events (valid until the
+/// next step; NULL when the capacity is 0), *out_count of them, in the
+/// order of the removals: out of domain (each substep's by id; on OpenCL
+/// all of the step's together, by id, found when the step ends), NaN/Inf,
+/// lifetime (by id), then the drains (drain by drain in slot order, each by
+/// id); *out_dropped (may be NULL) the events of that step that did not fit
+/// (stats.events_dropped counts them all). sph_world_remove_particles
+/// records none. out_events and out_count may be NULL too.
+SPH_API sph_status sph_world_removal_events(const sph_world *w, const sph_removal_event **out_events,
+                                            uint32_t *out_count, uint64_t *out_dropped);
 
 /* ---- rigid bodies: two-way coupling (Akinci et al. 2012) ------------- */
 
@@ -951,6 +1098,13 @@ typedef struct sph_stats {
     /// (SPH_PARTICLE_DATA_LIFETIME), and their total since create.
     uint32_t expired;
     uint64_t expired_total;
+    /* Emitters and drains (docs/game_features.md). */
+    uint32_t emitted;        ///< particles the emitters added at the end of the last step
+    uint32_t drained;        ///< particles the drains removed at the end of the last step
+    uint64_t emitted_total;  ///< cumulative emitted
+    uint64_t drained_total;  ///< cumulative drained
+    uint64_t emit_dropped;   ///< cumulative particles emitters dropped (blocked or at capacity)
+    uint64_t events_dropped; ///< cumulative removal events that did not fit their buffer
 } sph_stats;
 
 SPH_API sph_status sph_world_get_stats(const sph_world *w, sph_stats *out_stats);

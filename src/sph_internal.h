@@ -301,6 +301,20 @@ struct sph_world {
     double *pd_expire;   /* simulated time at which the particle expires; INFINITY = never */
     int pd_any_lifetime; /* some particle was given a finite lifetime */
 
+    /* emitters, drains and removal events (src/sph_emitter.c): the slot
+     * tables and the event buffer are made at create (def.emitter_capacity,
+     * drain_capacity, removal_event_capacity), an emitter's spots when it
+     * is added; the step allocates nothing */
+    struct sph_emitter_slot *emitters;
+    struct sph_drain_slot *drains;
+    uint32_t emitter_live, drain_live;
+    uint32_t *em_scratch;          /* cap words: slots near an emitter (made at the first add) */
+    sph_removal_event *events;     /* def.removal_event_capacity of them */
+    uint32_t event_count;          /* this step's */
+    uint64_t events_step_dropped;  /* this step's */
+    uint32_t ev_reason, ev_source; /* what sph_particles_compact records now (0: nothing) */
+    int emit_cap_warned;
+
     /* boundary samples (Akinci et al. 2012): the static ones [0, nb_static)
      * in insertion order, then every body's samples at its pose this
      * substep. Passes see only the sorted arrays, so static walls and
@@ -426,6 +440,20 @@ static inline void sph_pd_move(sph_world *w, uint32_t to, uint32_t from)
     if (w->pd_color) w->pd_color[to] = w->pd_color[from];
     if (w->pd_expire) w->pd_expire[to] = w->pd_expire[from];
 }
+
+/* sph_emitter.c */
+sph_status sph_emitters_alloc(sph_world *w);
+void sph_emitters_free(sph_world *w);
+/* Records one removal event (id order is the caller's) at slot s, rank r. */
+void sph_event_record(sph_world *w, uint32_t r, uint32_t s);
+/* The end of a step: expiry, drains, emitters, in that order. */
+void sph_game_end_step(sph_world *w, double step_time);
+/* Whether a point lies within 3/4 spacing of a boundary sample (sph_particles.c). */
+int sph_particles_overlaps_boundary(const sph_world *w, const float *p);
+/* sph_world_add_particles_ex without the logging of wall rejections when quiet. */
+sph_status sph_particles_add(sph_world *w, const char *fn, uint32_t count, const float *positions,
+                             const float *velocities, const sph_particle_attrs *attrs,
+                             sph_particle_id *out_first_id, uint32_t *out_added);
 
 /* sph_boundary.c */
 /* Static samples changed: recomputes their volumes, then sorts all samples. */

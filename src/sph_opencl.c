@@ -946,6 +946,12 @@ static void rebuild_ranks(sph_world *w, cl_state *st)
         }
         if (lo < m) w->rank_slot[lo] = s;
     }
+    /* the ranks the device dropped left the domain: their events (no position) */
+    const uint32_t reason = w->ev_reason;
+    w->ev_reason = SPH_REMOVED_OUT_OF_DOMAIN;
+    for (uint32_t r = 0; w->events && r < m; ++r)
+        if (w->rank_slot[r] == UINT32_MAX) sph_event_record(w, r, UINT32_MAX);
+    w->ev_reason = reason;
     uint32_t out = 0;
     for (uint32_t r = 0; r < m; ++r) {
         if (w->rank_slot[r] == UINT32_MAX) continue;

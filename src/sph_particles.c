@@ -24,7 +24,7 @@ static int inside_domain(const sph_world *w, const float *p)
 /* A particle closer than 3/4 spacing to a boundary sample overlaps the wall:
  * spawned there it would be shot out of either side of the wall (a known
  * hard case of SPH, docs/validation.md), so it is not added. */
-static int overlaps_boundary(const sph_world *w, const float *p)
+int sph_particles_overlaps_boundary(const sph_world *w, const float *p)
 {
     const float r = 0.75f * w->dx;
     int hit = 0;
@@ -249,9 +249,9 @@ static void separate_exact_copies(sph_world *w, uint32_t base, uint32_t count)
         if (hit[s - base]) nudge_by_id(w, w->x + d * s, w->id[s]);
 }
 
-static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, const float *positions,
-                                const float *velocities, const sph_particle_attrs *attrs,
-                                sph_particle_id *out_first_id, uint32_t *out_added)
+sph_status sph_particles_add(sph_world *w, const char *fn, uint32_t count, const float *positions,
+                             const float *velocities, const sph_particle_attrs *attrs,
+                             sph_particle_id *out_first_id, uint32_t *out_added)
 {
     if (!w) return SPH_ERR_MISUSE;
     if (out_added) *out_added = 0;
@@ -301,7 +301,7 @@ static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, co
             spawn_place(w, positions + d * first, copy, moved);
             p = moved;
         }
-        if (w->nb && overlaps_boundary(w, p)) continue;
+        if (w->nb && sph_particles_overlaps_boundary(w, p)) continue;
         const uint32_t s = base + added;
         memcpy(w->x + d * s, p, d * sizeof(float));
         if (velocities)
@@ -336,16 +336,16 @@ static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, co
 sph_status sph_world_add_particles(sph_world *w, uint32_t count, const float *positions,
                                    const float *velocities, sph_particle_id *out_first_id)
 {
-    return add_particles(w, "sph_world_add_particles", count, positions, velocities, NULL, out_first_id,
-                         NULL);
+    return sph_particles_add(w, "sph_world_add_particles", count, positions, velocities, NULL, out_first_id,
+                             NULL);
 }
 
 sph_status sph_world_add_particles_ex(sph_world *w, uint32_t count, const float *positions,
                                       const float *velocities, const sph_particle_attrs *attrs,
                                       sph_particle_id *out_first_id, uint32_t *out_added)
 {
-    return add_particles(w, "sph_world_add_particles_ex", count, positions, velocities, attrs, out_first_id,
-                         out_added);
+    return sph_particles_add(w, "sph_world_add_particles_ex", count, positions, velocities, attrs,
+                             out_first_id, out_added);
 }
 
 sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3], const float velocity[3],
@@ -396,7 +396,7 @@ sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3
                 }
             }
     uint32_t added = 0;
-    sph_status st = add_particles(w, fn, k, px, pv, NULL, NULL, &added);
+    sph_status st = sph_particles_add(w, fn, k, px, pv, NULL, NULL, &added);
     if (st == SPH_OK && out_count) *out_count = added;
     return st;
 }
@@ -417,6 +417,9 @@ uint32_t sph_particles_rank_of_id(const sph_world *w, sph_particle_id id)
 uint32_t sph_particles_compact(sph_world *w)
 {
     const size_t d = (size_t)w->dim;
+    /* the removal events first, in id order, while the positions are there */
+    for (uint32_t r = 0; w->ev_reason && r < w->n; ++r)
+        if (w->slot_map[w->rank_slot[r]] == UINT32_MAX) sph_event_record(w, r, w->rank_slot[r]);
     uint32_t out = 0;
     for (uint32_t s = 0; s < w->n; ++s) {
         if (w->slot_map[s] == UINT32_MAX) continue;

@@ -197,6 +197,11 @@ sph_status sph_world_step(sph_world *w, float dt)
     const uint64_t removed_before = w->stats.removed_out_of_domain;
     const uint64_t clamped_before = w->stats.speed_clamped;
     const uint64_t capped_before = w->stats.neighbor_cap_hits;
+    const uint64_t events_dropped_before = w->stats.events_dropped;
+    /* the removals of this step are recorded from here on (when asked) */
+    w->event_count = 0;
+    w->events_step_dropped = 0;
+    w->ev_reason = w->events ? (uint32_t)SPH_REMOVED_OUT_OF_DOMAIN : 0u;
     if (w->impl->save_state)
         w->impl->save_state(w);
     else
@@ -230,10 +235,15 @@ sph_status sph_world_step(sph_world *w, float dt)
             w->stats.speed_clamped = clamped_before;
             w->stats.neighbor_cap_hits = capped_before;
             sph_bodies_rollback(w);
+            w->event_count = 0; /* the failed substeps' removals are undone */
+            w->events_step_dropped = 0;
+            w->stats.events_dropped = events_dropped_before;
             sph_fail(&w->log, SPH_ERR_NUMERICAL, "sph_world_step",
                      "NaN/Inf after substep %u (dt %g); state before the step restored",
                      (unsigned)substeps + 1, (double)w->substep_dt);
+            w->ev_reason = w->events ? (uint32_t)SPH_REMOVED_NUMERICAL : 0u;
             sph_recover_remove(w, failed); /* or every later step fails the same way */
+            w->ev_reason = 0;
             return SPH_ERR_NUMERICAL;
         }
         w->stats.speed_clamped += info.speed_clamped;
@@ -269,8 +279,7 @@ sph_status sph_world_step(sph_world *w, float dt)
     memcpy(w->stats.pass_seconds, pass_seconds, sizeof pass_seconds);
     w->stats.simulated_time += (double)(dt - w->stats.dt_dropped);
     sph_bodies_end_step(w, dt - w->step_remaining);
-    w->stats.expired = sph_pd_expire(w); /* a branch when no particle has a lifetime */
-    w->stats.expired_total += w->stats.expired;
+    sph_game_end_step(w, (double)(dt - w->stats.dt_dropped)); /* expiry, drains, emitters */
     w->stats.body_count = w->body_live;
     w->stats.steps++;
     finish_stats(w, &info);

@@ -391,12 +391,287 @@ static void test_no_data_costs_no_memory(void **state)
     sph_world_destroy(all);
 }
 
+/* ---- emitters, drains, removal events ---------------------------------- */
+
+/* A closed 1 x 0.6 m tank, 2D, PBF, with events. */
+static sph_world *make_pool(sph_backend be, uint32_t capacity, uint32_t events, test_log *log)
+{
+    sph_world_def def = game_def(be, SPH_PARTICLE_DATA_USER | SPH_PARTICLE_DATA_LIFETIME, log);
+    def.particle_capacity = capacity;
+    def.removal_event_capacity = events;
+    def.domain_max[1] = 1.0f;
+    sph_world *w = NULL;
+    const sph_status st = sph_world_create(&def, &w);
+    if (st == SPH_ERR_BACKEND_UNAVAILABLE) return NULL;
+    assert_int_equal(st, SPH_OK);
+    const float tmin[3] = {0, 0, 0}, tmax[3] = {1.0f, 0.6f, 0};
+    assert_int_equal(sph_world_add_boundary_box(w, tmin, tmax, 0.03f, SPH_BOX_OPEN_TOP, NULL), SPH_OK);
+    return w;
+}
+
+/* The smallest distance from a particle with id >= first to any other. */
+static float min_gap_of_new(const sph_world *w, sph_particle_id first)
+{
+    static float x[2 * 2048];
+    static sph_particle_id id[2048];
+    sph_query q = {0};
+    q.positions = x;
+    q.ids = id;
+    q.capacity = 2048;
+    uint32_t n = 0;
+    assert_int_equal(sph_world_query(w, &q, &n), SPH_OK);
+    float best = INFINITY;
+    for (uint32_t i = 0; i < n; ++i) {
+        if (id[i] < first) continue;
+        for (uint32_t j = 0; j < n; ++j) {
+            if (j == i) continue;
+            const float dx = x[2 * i] - x[2 * j], dy = x[2 * i + 1] - x[2 * j + 1];
+            best = fminf(best, sqrtf(dx * dx + dy * dy));
+        }
+    }
+    return best;
+}
+
+/* A tap: 0.01 m^2/s (100 particles a second at 1 cm) for 3 s gives the
+ * volume within 5 %, never closer than half a spacing to a particle; a
+ * drain on the floor takes what reaches it, each with an event. */
+static void test_emitter_and_drain(void **state)
+{
+    (void)state;
+    for (size_t b = 0; b < sizeof backends / sizeof backends[0]; ++b) {
+        test_log log;
+        sph_world *w = make_pool(backends[b], 2048, 64, &log);
+        if (!w) continue;
+        sph_emitter_def e = sph_emitter_def_default();
+        e.shape = SPH_EMITTER_LINE;
+        e.position[0] = 0.3f;
+        e.position[1] = 0.5f;
+        e.axis[0] = 1.0f;
+        e.axis[1] = 0.0f;
+        e.half_length = 0.05f; /* 11 spots */
+        e.velocity[1] = -1.0f;
+        e.rate = 0.01f;
+        e.rate_unit = SPH_RATE_VOLUME;
+        e.user_value = 77u;
+        sph_emitter_id tap = 0;
+        assert_int_equal(sph_world_add_emitter(w, &e, &tap), SPH_OK);
+        assert_true(tap != 0);
+        sph_drain_def dd = sph_drain_def_default();
+        dd.min[0] = 0.7f;
+        dd.max[0] = 1.0f;
+        dd.min[1] = 0.0f;
+        dd.max[1] = 0.1f;
+        sph_drain_id drain = 0;
+        assert_int_equal(sph_world_add_drain(w, &dd, &drain), SPH_OK);
+        uint64_t events_seen = 0;
+        float worst_gap = INFINITY;
+        for (int step = 0; step < 180; ++step) {
+            sph_particle_id next = 0;
+            assert_int_equal(sph_world_add_particles(w, 0, NULL, NULL, &next), SPH_OK);
+            assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+            sph_stats st;
+            assert_int_equal(sph_world_get_stats(w, &st), SPH_OK);
+            if (st.emitted) worst_gap = fminf(worst_gap, min_gap_of_new(w, next));
+            const sph_removal_event *ev = NULL;
+            uint32_t count = 0;
+            uint64_t dropped = 9;
+            assert_int_equal(sph_world_removal_events(w, &ev, &count, &dropped), SPH_OK);
+            assert_int_equal(dropped, 0);
+            assert_int_equal(count, st.drained + st.expired + 0u);
+            for (uint32_t k = 0; k < count; ++k) {
+                assert_int_equal(ev[k].reason, SPH_REMOVED_DRAIN);
+                assert_int_equal(ev[k].source, drain);
+                assert_int_equal(ev[k].user_value, 77u);
+                assert_true(ev[k].position[0] >= 0.7f && ev[k].position[1] <= 0.1f);
+                if (k) assert_true(ev[k].id > ev[k - 1].id); /* by id */
+            }
+            events_seen += count;
+        }
+        sph_stats st;
+        assert_int_equal(sph_world_get_stats(w, &st), SPH_OK);
+        sph_emitter_info info;
+        assert_int_equal(sph_world_get_emitter_info(w, tap, &info), SPH_OK);
+        uint64_t in_drain = 0;
+        assert_int_equal(sph_world_get_drain_count(w, drain, &in_drain), SPH_OK);
+        print_message(
+            "  %s: emitted %lu (300 asked), blocked %lu, drained %lu, closest new particle %.2f dx\n",
+            backend_names[b], (unsigned long)st.emitted_total, (unsigned long)info.blocked,
+            (unsigned long)in_drain, (double)(worst_gap / TG_DX));
+        assert_int_equal(info.spots, 11);
+        assert_int_equal(info.emitted, st.emitted_total);
+        assert_true(fabs((double)st.emitted_total - 300.0) <= 15.0);
+        assert_true(worst_gap >= 0.5f * TG_DX);
+        assert_true(in_drain > 20); /* the fluid spreads along the floor into it */
+        assert_int_equal(in_drain, st.drained_total);
+        assert_int_equal(events_seen, st.drained_total);
+        assert_int_equal(sph_world_particle_count(w), st.emitted_total - st.drained_total);
+        /* nothing is left inside the drain */
+        static float x[2 * 2048];
+        sph_query q = {0};
+        q.positions = x;
+        q.capacity = 2048;
+        uint32_t n = 0;
+        assert_int_equal(sph_world_query(w, &q, &n), SPH_OK);
+        for (uint32_t i = 0; i < n; ++i) assert_false(x[2 * i] >= 0.7f && x[2 * i + 1] <= 0.1f);
+        sph_world_destroy(w);
+    }
+}
+
+/* At capacity the emitter stops, counts what it dropped and warns once;
+ * a small event buffer counts its overflow and is never written past. */
+static void test_emitter_capacity_and_event_overflow(void **state)
+{
+    (void)state;
+    test_log log;
+    sph_world *w = make_pool(SPH_BACKEND_SCALAR, 60, 4, &log);
+    sph_emitter_def e = sph_emitter_def_default();
+    e.shape = SPH_EMITTER_BOX;
+    e.position[0] = 0.5f;
+    e.position[1] = 0.3f;
+    e.half_extents[0] = e.half_extents[1] = 0.1f; /* 21 x 21 spots */
+    e.rate = 1e4f;
+    e.lifetime = 0.05f;
+    sph_emitter_id id = 0;
+    assert_int_equal(sph_world_add_emitter(w, &e, &id), SPH_OK);
+    assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+    assert_int_equal(sph_world_particle_count(w), 60);
+    sph_emitter_info info;
+    assert_int_equal(sph_world_get_emitter_info(w, id, &info), SPH_OK);
+    assert_int_equal(info.emitted, 60);
+    assert_true(info.capacity_dropped > 0);
+    assert_non_null(strstr(log.last, "capacity"));
+    const int warnings = log.count;
+    assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK); /* full: dropped again, no new warning */
+    assert_int_equal(log.count, warnings);
+    /* the lifetimes (3 steps) run out together: 60 events, 4 kept */
+    sph_stats st;
+    for (int k = 0; k < 3; ++k) assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+    assert_int_equal(sph_world_get_stats(w, &st), SPH_OK);
+    assert_true(st.expired_total >= 60);
+    const sph_removal_event *ev = NULL;
+    uint32_t count = 0;
+    uint64_t dropped = 0;
+    for (int k = 0; k < 3 && st.expired < 60; ++k) {
+        assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+        assert_int_equal(sph_world_get_stats(w, &st), SPH_OK);
+    }
+    assert_int_equal(sph_world_removal_events(w, &ev, &count, &dropped), SPH_OK);
+    assert_true(count <= 4);
+    assert_true(st.events_dropped > 0);
+    for (uint32_t k = 0; k < count; ++k) assert_true(ev[k].reason == SPH_REMOVED_LIFETIME);
+    sph_world_destroy(w);
+}
+
+/* Bad emitter and drain input: a status, the world unchanged; stale ids. */
+static void test_bad_emitter_input(void **state)
+{
+    (void)state;
+    test_log log;
+    sph_world *w = make_pool(SPH_BACKEND_SCALAR, 256, 0, &log);
+    sph_emitter_def e = sph_emitter_def_default();
+    e.position[0] = e.position[1] = 0.3f;
+    sph_emitter_id id = 0;
+    sph_emitter_def bad = e;
+    bad.rate = 0.0f;
+    assert_int_equal(sph_world_add_emitter(w, &bad, &id), SPH_ERR_INVALID_PARAMETER);
+    bad.rate = -5.0f;
+    assert_int_equal(sph_world_add_emitter(w, &bad, &id), SPH_ERR_INVALID_PARAMETER);
+    bad = e;
+    bad.position[0] = NAN;
+    assert_int_equal(sph_world_add_emitter(w, &bad, &id), SPH_ERR_NONFINITE_INPUT);
+    bad = e;
+    bad.position[1] = 50.0f; /* outside the domain */
+    assert_int_equal(sph_world_add_emitter(w, &bad, &id), SPH_ERR_INVALID_PARAMETER);
+    bad = e;
+    bad.shape = SPH_EMITTER_LINE;
+    bad.axis[0] = bad.axis[1] = 0.0f;
+    assert_int_equal(sph_world_add_emitter(w, &bad, &id), SPH_ERR_INVALID_PARAMETER);
+    bad = e;
+    bad.shape = SPH_EMITTER_BOX;
+    bad.half_extents[0] = 100.0f; /* far over 65536 spots */
+    assert_int_equal(sph_world_add_emitter(w, &bad, &id), SPH_ERR_INVALID_PARAMETER);
+    bad = e;
+    bad.velocity[1] = 1e9f;
+    assert_int_equal(sph_world_add_emitter(w, &bad, &id), SPH_ERR_INVALID_PARAMETER);
+    bad = e;
+    bad.internal_cookie = 0;
+    assert_int_equal(sph_world_add_emitter(w, &bad, &id), SPH_ERR_INVALID_PARAMETER);
+    assert_int_equal(id, 0);
+    assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+    assert_int_equal(sph_world_particle_count(w), 0); /* nothing was added */
+
+    /* ids: a removed one is refused, its slot's next id differs */
+    assert_int_equal(sph_world_add_emitter(w, &e, &id), SPH_OK);
+    assert_int_equal(sph_world_remove_emitter(w, id), SPH_OK);
+    assert_int_equal(sph_world_remove_emitter(w, id), SPH_ERR_NOT_FOUND);
+    sph_emitter_info info;
+    assert_int_equal(sph_world_get_emitter_info(w, id, &info), SPH_ERR_NOT_FOUND);
+    assert_int_equal(sph_world_set_emitter_rate(w, id, 10.0f, 1), SPH_ERR_NOT_FOUND);
+    assert_int_equal(sph_world_get_emitter_info(w, 12345u, &info), SPH_ERR_NOT_FOUND);
+    sph_emitter_id again = 0;
+    assert_int_equal(sph_world_add_emitter(w, &e, &again), SPH_OK);
+    assert_true(again != id);
+    assert_int_equal(sph_world_set_emitter_rate(w, again, NAN, 1), SPH_ERR_NONFINITE_INPUT);
+    assert_int_equal(sph_world_set_emitter_rate(w, again, -1.0f, 1), SPH_ERR_INVALID_PARAMETER);
+    const float nan_pos[3] = {NAN, 0, 0};
+    assert_int_equal(sph_world_set_emitter_pose(w, again, nan_pos, NULL), SPH_ERR_NONFINITE_INPUT);
+    assert_int_equal(sph_world_set_emitter_rate(w, again, 60.0f, 0), SPH_OK); /* paused: emits nothing */
+    assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+    assert_int_equal(sph_world_particle_count(w), 0);
+    assert_int_equal(sph_world_set_emitter_rate(w, again, 60.0f, 1), SPH_OK);
+    assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+    assert_int_equal(sph_world_particle_count(w), 1);
+    /* def.emitter_capacity (8) */
+    for (int k = 0; k < 7; ++k) assert_int_equal(sph_world_add_emitter(w, &e, NULL), SPH_OK);
+    assert_int_equal(sph_world_add_emitter(w, &e, NULL), SPH_ERR_CAPACITY_EXCEEDED);
+    /* a finite lifetime needs SPH_PARTICLE_DATA_LIFETIME: this world has it, a bare one not */
+    sph_world *bare = make_tank(SPH_BACKEND_SCALAR, 0u, &log);
+    bad = e;
+    bad.lifetime = 1.0f;
+    assert_int_equal(sph_world_add_emitter(bare, &bad, NULL), SPH_ERR_INVALID_PARAMETER);
+    sph_world_destroy(bare);
+
+    sph_drain_def d = sph_drain_def_default();
+    sph_drain_def dbad = d;
+    dbad.max[0] = dbad.min[0];
+    sph_drain_id did = 0;
+    assert_int_equal(sph_world_add_drain(w, &dbad, &did), SPH_ERR_INVALID_PARAMETER);
+    dbad = d;
+    dbad.shape = SPH_DRAIN_CIRCLE;
+    dbad.radius = -1.0f;
+    assert_int_equal(sph_world_add_drain(w, &dbad, &did), SPH_ERR_INVALID_PARAMETER);
+    dbad.radius = NAN;
+    assert_int_equal(sph_world_add_drain(w, &dbad, &did), SPH_ERR_NONFINITE_INPUT);
+    assert_int_equal(sph_world_add_drain(w, &d, &did), SPH_OK);
+    assert_int_equal(sph_world_remove_drain(w, did), SPH_OK);
+    uint64_t n = 0;
+    assert_int_equal(sph_world_get_drain_count(w, did, &n), SPH_ERR_NOT_FOUND);
+    assert_int_equal(sph_world_remove_drain(w, did), SPH_ERR_NOT_FOUND);
+    /* no event buffer: no events, and no failure */
+    const sph_removal_event *ev = (const sph_removal_event *)&n;
+    uint32_t count = 9;
+    assert_int_equal(sph_world_removal_events(w, &ev, &count, NULL), SPH_OK);
+    assert_null(ev);
+    assert_int_equal(count, 0);
+    sph_world_destroy(w);
+
+    sph_world_def def = game_def(SPH_BACKEND_SCALAR, 0u, &log);
+    def.emitter_capacity = 5000;
+    assert_int_equal(sph_world_create(&def, &w), SPH_ERR_INVALID_PARAMETER);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_bad_data_input),           cmocka_unit_test(test_no_data_costs_no_memory),
-        cmocka_unit_test(test_lifetime_expires_on_time), cmocka_unit_test(test_snapshot_keeps_data),
-        cmocka_unit_test(test_version_1_snapshot_loads), cmocka_unit_test(test_data_rides_through_500_steps),
+        cmocka_unit_test(test_bad_data_input),
+        cmocka_unit_test(test_no_data_costs_no_memory),
+        cmocka_unit_test(test_lifetime_expires_on_time),
+        cmocka_unit_test(test_snapshot_keeps_data),
+        cmocka_unit_test(test_version_1_snapshot_loads),
+        cmocka_unit_test(test_data_rides_through_500_steps),
+        cmocka_unit_test(test_bad_emitter_input),
+        cmocka_unit_test(test_emitter_capacity_and_event_overflow),
+        cmocka_unit_test(test_emitter_and_drain),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -778,6 +778,41 @@ typedef struct sph_removal_event {
 SPH_API sph_status sph_world_removal_events(const sph_world *w, const sph_removal_event **out_events,
                                             uint32_t *out_count, uint64_t *out_dropped);
 
+/* ---- changing particles between steps (docs/game_features.md) -------- */
+
+/// Sets the velocities (dim floats each) of live particles by id. All or
+/// nothing: an unknown id SPH_ERR_NOT_FOUND, NaN or Inf
+/// SPH_ERR_NONFINITE_INPUT, a speed over SPH_MAX_SPEED SPH_ERR_INVALID_PARAMETER.
+SPH_API sph_status sph_world_set_particle_velocities(sph_world *w, uint32_t count, const sph_particle_id *ids,
+                                                     const float *velocities);
+
+typedef enum sph_region_shape {
+    SPH_REGION_SPHERE = 0, ///< centre and radius: a disc in 2D
+    SPH_REGION_BOX         ///< centre and half_extents
+} sph_region_shape;
+
+/// A velocity change given to the particles in a region: an explosion
+/// (radial, from the centre) or a fan or jet (along direction). For a
+/// steady push (a fan's acceleration a), call it every step with
+/// strength = |a| dt.
+typedef struct sph_push {
+    sph_region_shape shape;
+    float center[3];       ///< m
+    float radius;          ///< SPHERE, m, > 0
+    float half_extents[3]; ///< BOX, m, > 0 each
+    /// 0: along direction (normalised inside); 1: away from the centre,
+    /// strength falling linearly from the centre to 0 at radius (SPHERE only)
+    int radial;
+    float direction[3]; ///< non-zero unless radial
+    float strength;     ///< m/s of velocity change (an impulse per unit mass), finite, |.| <= SPH_MAX_SPEED
+} sph_push;
+/// Adds the push to the particles inside its region (the box closed, the
+/// sphere's boundary included; a radial push leaves a particle exactly at
+/// the centre as it is; speeds stay within SPH_MAX_SPEED); *out_count (may
+/// be NULL) = how many changed. A bad field: SPH_ERR_NONFINITE_INPUT or
+/// SPH_ERR_INVALID_PARAMETER, no particle changed.
+SPH_API sph_status sph_world_apply_push(sph_world *w, const sph_push *push, uint32_t *out_count);
+
 /* ---- rigid bodies: two-way coupling (Akinci et al. 2012) ------------- */
 
 /// A body's handle: slot and generation, so a removed body's id is refused

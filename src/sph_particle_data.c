@@ -120,3 +120,116 @@ uint32_t sph_pd_expire(sph_world *w)
     sph_backend_host_changed(w);
     return removed;
 }
+
+/* ---- velocities and pushes ------------------------------------------------ */
+
+sph_status sph_world_set_particle_velocities(sph_world *w, uint32_t count, const sph_particle_id *ids,
+                                             const float *velocities)
+{
+    static const char *fn = "sph_world_set_particle_velocities";
+    if (!w) return SPH_ERR_MISUSE;
+    if (count == 0) return SPH_OK;
+    if (!ids || !velocities)
+        return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, fn, "ids and velocities are required");
+    const size_t d = (size_t)w->dim;
+    for (uint32_t i = 0; i < count; ++i) {
+        if (!sph_all_finite(velocities + d * i, d))
+            return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "velocity %u: NaN or Inf; nothing changed",
+                            (unsigned)i);
+        if (!(sph_norm(velocities + d * i, d) <= SPH_MAX_SPEED))
+            return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
+                            "velocity %u: speed over SPH_MAX_SPEED (%g m/s); nothing changed", (unsigned)i,
+                            (double)SPH_MAX_SPEED);
+    }
+    sph_backend_sync_to_host(w, SPH_FIELD_ALL);
+    for (uint32_t i = 0; i < count; ++i)
+        if (sph_particles_rank_of_id(w, ids[i]) == UINT32_MAX)
+            return sph_fail(&w->log, SPH_ERR_NOT_FOUND, fn, "id %u is not live; nothing changed",
+                            (unsigned)ids[i]);
+    for (uint32_t i = 0; i < count; ++i) {
+        const uint32_t s = w->rank_slot[sph_particles_rank_of_id(w, ids[i])];
+        memcpy(w->v + d * s, velocities + d * i, d * sizeof(float));
+    }
+    sph_backend_host_changed(w);
+    return SPH_OK;
+}
+
+static sph_status check_push(const sph_world *w, const char *fn, const sph_push *p)
+{
+    const size_t d = (size_t)w->dim;
+    if ((unsigned)p->shape > SPH_REGION_BOX || (p->radial != 0 && p->radial != 1))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "unknown shape %d or radial %d",
+                        (int)p->shape, p->radial);
+    if (!sph_all_finite(p->center, d) || !isfinite(p->strength) ||
+        (p->shape == SPH_REGION_SPHERE && !isfinite(p->radius)) ||
+        (p->shape == SPH_REGION_BOX && !sph_all_finite(p->half_extents, d)) ||
+        (!p->radial && !sph_all_finite(p->direction, d)))
+        return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "NaN or Inf in the push; nothing changed");
+    if (!(fabsf(p->strength) <= SPH_MAX_SPEED))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "|strength| %g over SPH_MAX_SPEED",
+                        (double)p->strength);
+    if (p->shape == SPH_REGION_SPHERE && !(p->radius > 0.0f))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "radius must be > 0");
+    for (size_t k = 0; p->shape == SPH_REGION_BOX && k < d; ++k)
+        if (!(p->half_extents[k] > 0.0f))
+            return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "half_extents must be > 0");
+    if (p->radial && p->shape != SPH_REGION_SPHERE)
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "a radial push needs SPH_REGION_SPHERE");
+    if (!p->radial && !(sph_norm(p->direction, d) > 0.0))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "direction is zero");
+    return SPH_OK;
+}
+
+sph_status sph_world_apply_push(sph_world *w, const sph_push *push, uint32_t *out_count)
+{
+    static const char *fn = "sph_world_apply_push";
+    if (!w) return SPH_ERR_MISUSE;
+    if (out_count) *out_count = 0;
+    if (!push) return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, fn, "push is NULL");
+    const sph_status st = check_push(w, fn, push);
+    if (st != SPH_OK) return st;
+    const int dim = w->dim;
+    const size_t d = (size_t)dim;
+    float dir[3] = {0.0f, 0.0f, 0.0f};
+    if (!push->radial) {
+        const float l = (float)sph_norm(push->direction, d);
+        for (int k = 0; k < dim; ++k) dir[k] = push->direction[k] / l;
+    }
+    sph_backend_sync_to_host(w, SPH_FIELD_ALL);
+    uint32_t changed = 0;
+    const float max2 = SPH_MAX_SPEED * SPH_MAX_SPEED;
+    for (uint32_t s = 0; s < w->n; ++s) {
+        const float *x = w->x + d * s;
+        float rel[3] = {0.0f, 0.0f, 0.0f}, r2 = 0.0f;
+        int in = 1;
+        for (int k = 0; k < dim; ++k) {
+            rel[k] = x[k] - push->center[k];
+            r2 += rel[k] * rel[k];
+            if (push->shape == SPH_REGION_BOX) in &= fabsf(rel[k]) <= push->half_extents[k];
+        }
+        if (push->shape == SPH_REGION_SPHERE) in = r2 <= push->radius * push->radius;
+        if (!in) continue;
+        float dv[3] = {0.0f, 0.0f, 0.0f};
+        if (push->radial) {
+            const float r = sqrtf(r2);
+            if (!(r > 0.0f)) continue; /* at the centre: no direction */
+            const float mag = push->strength * (1.0f - r / push->radius);
+            for (int k = 0; k < dim; ++k) dv[k] = mag * rel[k] / r;
+        } else {
+            for (int k = 0; k < dim; ++k) dv[k] = push->strength * dir[k];
+        }
+        float *v = w->v + d * s, v2 = 0.0f;
+        for (int k = 0; k < dim; ++k) {
+            v[k] += dv[k];
+            v2 += v[k] * v[k];
+        }
+        if (v2 > max2) { /* held to SPH_MAX_SPEED, as every input speed is */
+            const float f = SPH_MAX_SPEED / sqrtf(v2);
+            for (int k = 0; k < dim; ++k) v[k] *= f;
+        }
+        ++changed;
+    }
+    if (changed) sph_backend_host_changed(w);
+    if (out_count) *out_count = changed;
+    return SPH_OK;
+}

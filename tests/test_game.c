@@ -660,6 +660,132 @@ static void test_bad_emitter_input(void **state)
     assert_int_equal(sph_world_create(&def, &w), SPH_ERR_INVALID_PARAMETER);
 }
 
+/* ---- velocities and pushes ------------------------------------------------ */
+
+typedef struct kin_state {
+    uint32_t n;
+    sph_particle_id id[1024];
+    float x[2 * 1024], v[2 * 1024];
+} kin_state;
+
+static void read_kin(const sph_world *w, kin_state *s)
+{
+    memset(s, 0, sizeof *s);
+    sph_query q = {0};
+    q.ids = s->id;
+    q.positions = s->x;
+    q.velocities = s->v;
+    q.capacity = 1024;
+    assert_int_equal(sph_world_query(w, &q, &s->n), SPH_OK);
+}
+
+/* Velocities set by id, and pushes in a box (a fan) and a disc (an
+ * explosion) change exactly the particles inside by exactly their amount;
+ * bad input changes nothing. */
+static void test_velocities_and_pushes(void **state)
+{
+    (void)state;
+    for (size_t b = 0; b < sizeof backends / sizeof backends[0]; ++b) {
+        test_log log;
+        sph_world *w = make_tank(backends[b], 0u, &log);
+        if (!w) continue;
+        float x[2 * 200];
+        for (int i = 0; i < 200; ++i) {
+            x[2 * i] = 0.005f + TG_DX * (float)(i % 20);
+            x[2 * i + 1] = 0.005f + TG_DX * (float)(i / 20);
+        }
+        sph_particle_id first = 0;
+        assert_int_equal(sph_world_add_particles(w, 200, x, NULL, &first), SPH_OK);
+        static kin_state a, c;
+        read_kin(w, &a);
+
+        const sph_particle_id ids[3] = {first + 3, first + 40, first + 199};
+        const float vel[6] = {1.0f, 2.0f, -0.5f, 0.25f, 0.0f, -3.0f};
+        const sph_particle_id bad_ids[2] = {first + 3, first + 999};
+        assert_int_equal(sph_world_set_particle_velocities(w, 2, bad_ids, vel), SPH_ERR_NOT_FOUND);
+        const float nan_vel[6] = {1.0f, 2.0f, NAN, 0.0f};
+        assert_int_equal(sph_world_set_particle_velocities(w, 2, ids, nan_vel), SPH_ERR_NONFINITE_INPUT);
+        const float fast[6] = {1e9f, 0.0f};
+        assert_int_equal(sph_world_set_particle_velocities(w, 1, ids, fast), SPH_ERR_INVALID_PARAMETER);
+        read_kin(w, &c);
+        assert_memory_equal(a.v, c.v, sizeof a.v); /* nothing changed */
+        assert_int_equal(sph_world_set_particle_velocities(w, 3, ids, vel), SPH_OK);
+        read_kin(w, &c);
+        for (uint32_t r = 0; r < c.n; ++r) {
+            const int k = c.id[r] == ids[0] ? 0 : c.id[r] == ids[1] ? 1 : c.id[r] == ids[2] ? 2 : -1;
+            const float want[2] = {k >= 0 ? vel[2 * k] : 0.0f, k >= 0 ? vel[2 * k + 1] : 0.0f};
+            assert_true(c.v[2 * r] == want[0] && c.v[2 * r + 1] == want[1]);
+        }
+
+        /* a fan: +0.5 m/s along x in a box */
+        sph_push fan;
+        memset(&fan, 0, sizeof fan);
+        fan.shape = SPH_REGION_BOX;
+        fan.center[0] = 0.1f;
+        fan.center[1] = 0.05f;
+        fan.half_extents[0] = 0.05f;
+        fan.half_extents[1] = 0.03f;
+        fan.direction[0] = 2.0f; /* normalised inside */
+        fan.strength = 0.5f;
+        sph_push bad = fan;
+        bad.direction[0] = 0.0f;
+        uint32_t count = 7;
+        assert_int_equal(sph_world_apply_push(w, &bad, &count), SPH_ERR_INVALID_PARAMETER);
+        assert_int_equal(count, 0);
+        bad = fan;
+        bad.center[1] = NAN;
+        assert_int_equal(sph_world_apply_push(w, &bad, NULL), SPH_ERR_NONFINITE_INPUT);
+        bad = fan;
+        bad.radial = 1; /* radial needs a sphere */
+        assert_int_equal(sph_world_apply_push(w, &bad, NULL), SPH_ERR_INVALID_PARAMETER);
+        bad = fan;
+        bad.half_extents[1] = -1.0f;
+        assert_int_equal(sph_world_apply_push(w, &bad, NULL), SPH_ERR_INVALID_PARAMETER);
+        read_kin(w, &a);
+        assert_memory_equal(a.v, c.v, sizeof a.v);
+        assert_int_equal(sph_world_apply_push(w, &fan, &count), SPH_OK);
+        read_kin(w, &c);
+        uint32_t inside = 0;
+        for (uint32_t r = 0; r < c.n; ++r) {
+            const int in = fabsf(a.x[2 * r] - 0.1f) <= 0.05f && fabsf(a.x[2 * r + 1] - 0.05f) <= 0.03f;
+            inside += (uint32_t)in;
+            assert_true(c.v[2 * r] == a.v[2 * r] + (in ? 0.5f : 0.0f));
+            assert_true(c.v[2 * r + 1] == a.v[2 * r + 1]);
+        }
+        assert_true(inside > 20);
+        assert_int_equal(count, inside);
+
+        /* an explosion: outward, strength 1 at the centre falling to 0 at 0.06 m */
+        sph_push boom;
+        memset(&boom, 0, sizeof boom);
+        boom.shape = SPH_REGION_SPHERE;
+        boom.center[0] = 0.1f;
+        boom.center[1] = 0.1f;
+        boom.radius = 0.06f;
+        boom.radial = 1;
+        boom.strength = 1.0f;
+        a = c;
+        assert_int_equal(sph_world_apply_push(w, &boom, &count), SPH_OK);
+        read_kin(w, &c);
+        inside = 0;
+        for (uint32_t r = 0; r < c.n; ++r) {
+            const float rx = a.x[2 * r] - 0.1f, ry = a.x[2 * r + 1] - 0.1f, rr = sqrtf(rx * rx + ry * ry);
+            const float dvx = c.v[2 * r] - a.v[2 * r], dvy = c.v[2 * r + 1] - a.v[2 * r + 1];
+            if (rr <= 0.06f && rr > 0.0f) {
+                ++inside;
+                assert_true(dvx * rx + dvy * ry > 0.0f); /* outward */
+                assert_true(fabsf(sqrtf(dvx * dvx + dvy * dvy) - (1.0f - rr / 0.06f)) < 1e-5f);
+            } else {
+                assert_true(dvx == 0.0f && dvy == 0.0f);
+            }
+        }
+        assert_int_equal(count, inside);
+        /* the step goes on from the pushed state */
+        assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+        sph_world_destroy(w);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -672,6 +798,7 @@ int main(void)
         cmocka_unit_test(test_bad_emitter_input),
         cmocka_unit_test(test_emitter_capacity_and_event_overflow),
         cmocka_unit_test(test_emitter_and_drain),
+        cmocka_unit_test(test_velocities_and_pushes),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

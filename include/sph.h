@@ -971,6 +971,56 @@ SPH_API sph_status sph_world_query(const sph_world *w, const sph_query *q, uint3
 /// more than `capacity` match; then the first `capacity` are written.
 SPH_API sph_status sph_world_query_aabb(const sph_world *w, const float min[3], const float max[3],
                                         sph_particle_id *out_ids, uint32_t capacity, uint32_t *out_count);
+
+/* ---- raycast and field sampling (src/sph_query.c, docs/game_features.md) */
+
+/// What sph_world_raycast found.
+typedef struct sph_raycast_hit {
+    int hit;            ///< 1 if a particle was hit, else 0 (the rest is then 0)
+    sph_particle_id id; ///< the particle hit first
+    /// where along the segment, 0 (from) to 1 (to): the first point within
+    /// radius of the particle's centre (0 when from already is)
+    float fraction;
+    float point[3]; ///< from + fraction (to - from), m (z 0 in 2D)
+    /// the fluid surface's outward normal there: -grad c / |grad c| of the
+    /// colour field c = sum_j m / rho_j W(|x - x_j|) (Mueller et al. 2003,
+    /// sec. 4.4); where that gradient vanishes, the particle sphere's normal
+    float normal[3];
+} sph_raycast_hit;
+
+/// The first live particle along the segment from -> to, each particle a
+/// sphere of the given radius (m, > 0, <= 1e3; e.g. half the spacing, plus
+/// a bullet's own radius). Ties go to the lower id. Deterministic; reads
+/// every particle once (O(n); docs/game_features.md has its cost);
+/// allocates nothing. NaN/Inf: SPH_ERR_NONFINITE_INPUT; a bad radius:
+/// SPH_ERR_INVALID_PARAMETER; *out is then cleared.
+SPH_API sph_status sph_world_raycast(const sph_world *w, const float from[3], const float to[3], float radius,
+                                     sph_raycast_hit *out);
+
+/// The fluid at one point (sph_world_sample_field).
+typedef struct sph_field_sample {
+    /// kg/m^3: sum_j m W + sum_b psi_b W, the density pass's sum (Akinci et
+    /// al. 2012, eq. 4) at this point
+    float density;
+    /// Pa and m/s: Shepard-normalised SPH interpolations sum_j (m / rho_j)
+    /// A_j W / sum_j (m / rho_j) W (Monaghan 1992, sec. 2); 0 where no
+    /// particle is within the support radius
+    float pressure;
+    float velocity[3];
+    /// the colour field sum_j (m / rho_j) W, about 1 inside the fluid
+    float color_field;
+    int inside;         ///< 1 when color_field >= 0.5 (the surface at c = 1/2)
+    uint32_t neighbors; ///< fluid particles within the support radius
+} sph_field_sample;
+
+/// Samples the fluid at count points (dim floats each) into out[count], for
+/// the buoyancy of objects that are not coupled bodies, AI and rendering.
+/// Reads the particles as the last step left them (densities and pressures
+/// are the last density pass's). Each point reads every particle once
+/// (O(n) per point); allocates nothing. A NaN/Inf point:
+/// SPH_ERR_NONFINITE_INPUT, nothing written.
+SPH_API sph_status sph_world_sample_field(const sph_world *w, uint32_t count, const float *points,
+                                          sph_field_sample *out);
 /// Positions of boundary samples (count*dim floats) in insertion order.
 SPH_API sph_status sph_world_query_boundary(const sph_world *w, float *out_positions, uint32_t capacity,
                                             uint32_t *out_count);

@@ -96,6 +96,7 @@ sph_status sph_backend_resolve(const sph_world_def *def, const sph_logger *lg, c
 
 void sph_backend_host_changed(sph_world *w)
 {
+    w->qgrid_valid = 0; /* the host's particles changed: the query grid is stale */
     if (w->impl->host_changed) w->impl->host_changed(w);
 }
 

@@ -314,6 +314,9 @@ struct sph_world {
     uint64_t events_step_dropped;  /* this step's */
     uint32_t ev_reason, ev_source; /* what sph_particles_compact records now (0: nothing) */
     int emit_cap_warned;
+    /* w->grid was sorted over the current positions by a query
+     * (src/sph_query.c); cleared whenever positions change */
+    int qgrid_valid;
 
     /* boundary samples (Akinci et al. 2012): the static ones [0, nb_static)
      * in insertion order, then every body's samples at its pose this

@@ -417,6 +417,7 @@ uint32_t sph_particles_rank_of_id(const sph_world *w, sph_particle_id id)
 uint32_t sph_particles_compact(sph_world *w)
 {
     const size_t d = (size_t)w->dim;
+    w->qgrid_valid = 0;
     /* the removal events first, in id order, while the positions are there */
     for (uint32_t r = 0; w->ev_reason && r < w->n; ++r)
         if (w->slot_map[w->rank_slot[r]] == UINT32_MAX) sph_event_record(w, r, w->rank_slot[r]);

@@ -202,6 +202,7 @@ sph_status sph_world_step(sph_world *w, float dt)
     w->event_count = 0;
     w->events_step_dropped = 0;
     w->ev_reason = w->events ? (uint32_t)SPH_REMOVED_OUT_OF_DOMAIN : 0u;
+    w->qgrid_valid = 0; /* the substeps sort the grid their own way and move the particles */
     if (w->impl->save_state)
         w->impl->save_state(w);
     else

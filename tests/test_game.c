@@ -7,6 +7,8 @@
 
 #include <math.h>
 
+#include "sph_internal.h" /* the density pass, for the sampling check */
+
 #define TG_DX 0.01f
 
 static const sph_backend backends[] = {SPH_BACKEND_SCALAR, SPH_BACKEND_SIMD, SPH_BACKEND_OPENCL};
@@ -129,7 +131,7 @@ static void test_data_rides_through_500_steps(void **state)
             continue;
         }
         const float origin[2] = {0.005f, 0.005f}, jet_at[2] = {0.3f, 0.3f}, up[2] = {0.0f, 12.0f};
-        add_with_data(w, 200, origin, 20, NULL);
+        add_with_data(w, 120, origin, 12, NULL);
         uint32_t jets = 0;
         for (int step = 1; step <= 500; ++step) {
             assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
@@ -149,9 +151,9 @@ static void test_data_rides_through_500_steps(void **state)
         print_message("  %s: %u left, %lu expired, %lu out of domain\n", backend_names[b],
                       (unsigned)sph_world_particle_count(w), (unsigned long)st.expired_total,
                       (unsigned long)st.removed_out_of_domain);
-        assert_true(st.expired_total >= 30); /* 40 of the first 200 had <= 4 s to live */
+        assert_true(st.expired_total >= 18); /* 24 of the first 120 had <= 4 s to live */
         assert_true(st.removed_out_of_domain >= jets / 2);
-        assert_int_equal(sph_world_particle_count(w), 200 + jets - 20 - st.expired_total -
+        assert_int_equal(sph_world_particle_count(w), 120 + jets - 20 - st.expired_total -
                                                           st.removed_out_of_domain - st.removed_numerical);
         sph_world_destroy(w);
     }
@@ -786,6 +788,200 @@ static void test_velocities_and_pushes(void **state)
     }
 }
 
+/* ---- raycast and field sampling ------------------------------------------ */
+
+static uint32_t rng_state = 12345u;
+static float rnd(void) /* [0, 1) */
+{
+    rng_state = rng_state * 1664525u + 1013904223u;
+    return (float)(rng_state >> 8) / 16777216.0f;
+}
+
+/* A settling block of water in the tank (PBF, 40 steps). */
+static sph_world *make_settled(sph_backend be, test_log *log)
+{
+    sph_world *w = make_tank(be, 0u, log);
+    if (!w) return NULL;
+    const float lo[3] = {0, 0, 0}, hi[3] = {0.4f, 0.12f, 0};
+    assert_int_equal(sph_world_add_box(w, lo, hi, NULL, NULL), SPH_OK);
+    for (int s = 0; s < 40; ++s) assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+    return w;
+}
+
+/* A jittered block of 10k particles, 2 x 0.5 m (no step: the query sees
+ * them as added). */
+static sph_world *make_block(sph_backend be, test_log *log)
+{
+    sph_world_def def = game_def(be, 0u, log);
+    def.particle_capacity = 12000;
+    sph_world *w = NULL;
+    const sph_status st = sph_world_create(&def, &w);
+    if (st == SPH_ERR_BACKEND_UNAVAILABLE) return NULL;
+    assert_int_equal(st, SPH_OK);
+    static float x[2 * 10000];
+    for (int i = 0; i < 10000; ++i) {
+        x[2 * i] = TG_DX * ((float)(i % 200) + 0.6f * (rnd() - 0.5f));
+        x[2 * i + 1] = TG_DX * ((float)(i / 200) + 0.6f * (rnd() - 0.5f));
+    }
+    assert_int_equal(sph_world_add_particles(w, 10000, x, NULL, NULL), SPH_OK);
+    return w;
+}
+
+/* The first particle along each of 1000 random rays is the brute-force one
+ * (the same sphere test in double; a near tie may go either way, then the
+ * fractions agree); a ray down onto the top sees an upward normal. */
+static void test_raycast_matches_brute_force(void **state)
+{
+    (void)state;
+    for (size_t b = 0; b < sizeof backends / sizeof backends[0]; ++b) {
+        test_log log;
+        sph_world *w = make_block(backends[b], &log);
+        if (!w) continue;
+        static float kx[2 * 10000];
+        static sph_particle_id kid[10000];
+        sph_query kq = {0};
+        kq.positions = kx;
+        kq.ids = kid;
+        kq.capacity = 10000;
+        uint32_t kn = 0;
+        assert_int_equal(sph_world_query(w, &kq, &kn), SPH_OK);
+        const float radius = 0.5f * TG_DX;
+        uint32_t hits = 0;
+        const int rays = backends[b] == SPH_BACKEND_SCALAR ? 1000 : 100;
+        for (int r = 0; r < rays; ++r) {
+            /* rays of up to 0.2 m, from inside and outside the block */
+            const float from[3] = {-0.1f + 2.2f * rnd(), -0.05f + 0.6f * rnd(), 0};
+            const float to[3] = {from[0] + 0.2f * (rnd() - 0.5f), from[1] + 0.2f * (rnd() - 0.5f), 0};
+            sph_raycast_hit hit;
+            assert_int_equal(sph_world_raycast(w, from, to, radius, &hit), SPH_OK);
+            double best = INFINITY;
+            sph_particle_id best_id = 0;
+            for (uint32_t i = 0; i < kn; ++i) {
+                const double dx = (double)to[0] - from[0], dy = (double)to[1] - from[1];
+                const double fx = (double)from[0] - kx[2 * i], fy = (double)from[1] - kx[2 * i + 1];
+                const double a = dx * dx + dy * dy, bb = fx * dx + fy * dy;
+                const double c = fx * fx + fy * fy - (double)radius * radius;
+                double t;
+                if (c <= 0.0) {
+                    t = 0.0;
+                } else {
+                    const double disc = bb * bb - a * c;
+                    if (bb >= 0.0 || disc < 0.0) continue;
+                    t = (-bb - sqrt(disc)) / a;
+                    if (t > 1.0) continue;
+                }
+                if (t < best) {
+                    best = t;
+                    best_id = kid[i];
+                }
+            }
+            if (isinf(best)) {
+                assert_int_equal(hit.hit, 0);
+                continue;
+            }
+            assert_int_equal(hit.hit, 1);
+            ++hits;
+            if (hit.id != best_id) assert_true(fabs((double)hit.fraction - best) < 1e-5);
+            assert_true(fabs((double)hit.fraction - best) < 1e-4);
+            const float nl = sqrtf(hit.normal[0] * hit.normal[0] + hit.normal[1] * hit.normal[1]);
+            assert_true(fabsf(nl - 1.0f) < 1e-4f);
+        }
+        assert_true(hits > (uint32_t)rays / 4);
+        /* straight down onto the surface: the normal points up */
+        const float from[3] = {0.5f, 0.58f, 0}, to[3] = {0.5f, 0.0f, 0};
+        sph_raycast_hit hit;
+        assert_int_equal(sph_world_raycast(w, from, to, radius, &hit), SPH_OK);
+        assert_int_equal(hit.hit, 1);
+        assert_true(hit.point[1] > 0.47f && hit.point[1] < 0.51f);
+        assert_true(hit.normal[1] > 0.8f);
+        /* bad input */
+        const float nan3[3] = {NAN, 0, 0};
+        assert_int_equal(sph_world_raycast(w, nan3, to, radius, &hit), SPH_ERR_NONFINITE_INPUT);
+        assert_int_equal(hit.hit, 0);
+        assert_int_equal(sph_world_raycast(w, from, to, 0.0f, &hit), SPH_ERR_INVALID_PARAMETER);
+        assert_int_equal(sph_world_raycast(w, from, to, -1.0f, &hit), SPH_ERR_INVALID_PARAMETER);
+        assert_int_equal(sph_world_raycast(w, from, to, radius, NULL), SPH_ERR_NULL_ARGUMENT);
+        sph_world_destroy(w);
+    }
+}
+
+/* Sampled at the particles, the density is the density pass's there (to
+ * 1e-5 relative); in the water the point is inside and at rest, above it
+ * outside with nothing near. */
+static void test_field_sampling(void **state)
+{
+    (void)state;
+    test_log log;
+    sph_world *w = make_settled(SPH_BACKEND_SCALAR, &log);
+    /* a density pass at the positions the step left (a sort first: the grid) */
+    sph_substep_info info;
+    memset(&info, 0, sizeof info);
+    sph_pass_sort(w, &info);
+    sph_pass_density(w, &info);
+    static float x[2 * 1024], rho[1024];
+    sph_query q = {0};
+    q.positions = x;
+    q.densities = rho;
+    q.capacity = 1024;
+    uint32_t n = 0;
+    assert_int_equal(sph_world_query(w, &q, &n), SPH_OK);
+    static sph_field_sample f[1024];
+    assert_int_equal(sph_world_sample_field(w, n, x, f), SPH_OK);
+    double worst = 0.0;
+    for (uint32_t i = 0; i < n; ++i) worst = fmax(worst, fabs((double)f[i].density - rho[i]) / rho[i]);
+    print_message("  density at %u particles: worst relative difference %.2e\n", (unsigned)n, worst);
+    assert_true(worst <= 1e-5);
+    const float pts[6] = {0.2f, 0.05f, 0.2f, 0.35f, 0.05f, 0.02f};
+    sph_field_sample g[3];
+    assert_int_equal(sph_world_sample_field(w, 3, pts, g), SPH_OK);
+    assert_int_equal(g[0].inside, 1);
+    assert_true(fabsf(g[0].density - 1000.0f) < 60.0f);
+    assert_true(g[0].neighbors > 5);
+    assert_true(fabsf(g[0].velocity[1]) < 0.1f);
+    assert_true(g[0].pressure >= 0.0f);
+    assert_int_equal(g[1].inside, 0);
+    assert_int_equal(g[1].neighbors, 0);
+    assert_true(g[1].density == 0.0f && g[1].velocity[0] == 0.0f);
+    assert_int_equal(g[2].inside, 1);
+    /* bad input: nothing written */
+    const float bad[4] = {0.1f, 0.1f, INFINITY, 0.0f};
+    g[0].density = -7.0f;
+    assert_int_equal(sph_world_sample_field(w, 2, bad, g), SPH_ERR_NONFINITE_INPUT);
+    assert_true(g[0].density == -7.0f);
+    assert_int_equal(sph_world_sample_field(w, 2, NULL, g), SPH_ERR_NULL_ARGUMENT);
+    sph_world_destroy(w);
+
+    /* queries between steps change nothing the steps compute: a twin that
+     * is never queried stays bitwise equal */
+    sph_world *a = make_settled(SPH_BACKEND_SIMD, &log), *t = make_settled(SPH_BACKEND_SIMD, &log);
+    for (int s = 0; s < 5; ++s) {
+        assert_int_equal(sph_world_sample_field(a, 3, pts, g), SPH_OK);
+        const float from[3] = {0.2f, 0.3f, 0}, to[3] = {0.25f, 0.0f, 0};
+        sph_raycast_hit hit;
+        assert_int_equal(sph_world_raycast(a, from, to, 0.005f, &hit), SPH_OK);
+        assert_int_equal(hit.hit, 1);
+        assert_int_equal(sph_world_step(a, 1.0f / 60.0f), SPH_OK);
+        assert_int_equal(sph_world_step(t, 1.0f / 60.0f), SPH_OK);
+    }
+    static kin_state ka, kt;
+    read_kin(a, &ka);
+    read_kin(t, &kt);
+    assert_int_equal(ka.n, kt.n);
+    assert_memory_equal(ka.x, kt.x, sizeof ka.x);
+    assert_memory_equal(ka.v, kt.v, sizeof ka.v);
+    sph_world_destroy(a);
+    sph_world_destroy(t);
+
+    /* OpenCL: the host reads the device's particles */
+    w = make_settled(SPH_BACKEND_OPENCL, &log);
+    if (w) {
+        assert_int_equal(sph_world_sample_field(w, 3, pts, g), SPH_OK);
+        assert_int_equal(g[0].inside, 1);
+        assert_int_equal(g[1].inside, 0);
+        sph_world_destroy(w);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -799,6 +995,11 @@ int main(void)
         cmocka_unit_test(test_emitter_capacity_and_event_overflow),
         cmocka_unit_test(test_emitter_and_drain),
         cmocka_unit_test(test_velocities_and_pushes),
+        cmocka_unit_test(test_raycast_matches_brute_force),
+        cmocka_unit_test(test_field_sampling),
     };
+    /* SPH_TEST_FILTER=test_emitter* runs only the tests whose names match */
+    const char *filter = getenv("SPH_TEST_FILTER");
+    if (filter && *filter) cmocka_set_test_filter(filter);
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

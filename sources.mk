@@ -15,6 +15,7 @@ SPH_SOURCES = \
 	src/sph_particle_data.c \
 	src/sph_emitter.c \
 	src/sph_query.c \
+	src/sph_contacts.c \
 	src/sph_neighbors.c \
 	src/sph_passes_scalar.c \
 	src/sph_passes_surface.c \

@@ -1,9 +1,11 @@
 /* SPDX-License-Identifier: MIT */
 /* A game's fixed-timestep loop around libsph: a frame budget, particles read
  * for drawing (with their colours), a tap (sph_world_add_emitter) that pours
- * water whose particles live 3 s, a drain (sph_world_add_drain) that
- * removes it, the removal events counted per kind, and a reaction to the
- * stats when the fluid goes over its budget.
+ * water whose particles live 3 s, a fountain whose drops live 0.5 s, a drain (sph_world_add_drain) that
+ * removes it, the removal events counted per kind, a crate under the tap
+ * whose contacts and entered/left-water events are counted (a splash sound
+ * per entry), and a reaction to the stats when the fluid goes over its
+ * budget.
  *
  *   game_loop [--frames N] [--budget-ms MS]
  */
@@ -58,6 +60,7 @@ int main(int argc, char **argv)
     def.logger.min_level = SPH_LOG_ERROR;
     def.particle_data = SPH_PARTICLE_DATA_COLOR | SPH_PARTICLE_DATA_LIFETIME;
     def.removal_event_capacity = 1024; /* what one frame can remove, kept; more is counted */
+    def.contact_event_capacity = 512;  /* the crate's contacts a frame */
     sph_world *w = NULL;
     if (sph_world_create(&def, &w) != SPH_OK) return 1;
     const float tank_min[3] = {0, 0, 0}, tank_max[3] = {2.0f, 1.0f, 0};
@@ -83,9 +86,29 @@ int main(int argc, char **argv)
     drain_def.max[0] = 2.0f;
     drain_def.min[1] = 0.0f;
     drain_def.max[1] = 0.15f;
+    /* a fountain in the middle: 30 drops a second shot up, each gone after
+     * 0.5 s (spray that should not pile up) */
+    sph_emitter_def spray_def = sph_emitter_def_default();
+    spray_def.position[0] = 1.0f;
+    spray_def.position[1] = 0.3f;
+    spray_def.velocity[0] = 0.3f;
+    spray_def.velocity[1] = 2.5f;
+    spray_def.rate = 30.0f;
+    spray_def.lifetime = 0.5f;
+    sph_emitter_id spray = 0;
     if (sph_world_add_emitter(w, &tap_def, &tap) != SPH_OK ||
+        sph_world_add_emitter(w, &spray_def, &spray) != SPH_OK ||
         sph_world_add_drain(w, &drain_def, NULL) != SPH_OK)
         return 1;
+
+    /* a crate on a shelf under the tap (kinematic: the game holds it) */
+    sph_body_def crate_def = sph_body_def_default();
+    crate_def.shape = SPH_SHAPE_BOX;
+    crate_def.half_extents[0] = 0.1f;
+    crate_def.half_extents[1] = 0.06f;
+    crate_def.position[0] = 0.3f;
+    crate_def.position[1] = 0.5f;
+    if (sph_world_add_body(w, &crate_def, NULL) != SPH_OK) return 1;
 
     static float draw_xy[2 * CAPACITY];
     static uint32_t draw_rgba[CAPACITY];
@@ -95,6 +118,7 @@ int main(int argc, char **argv)
     int over_budget_frames = 0;
     double fluid_ms_total = 0.0;
     uint64_t by_reason[SPH_REMOVED_NUMERICAL + 1] = {0};
+    uint64_t contacts = 0, splashes = 0;
     for (int frame = 0; frame < frames; ++frame) {
         const double t0 = now_ms();
         if (sph_world_step(w, dt) != SPH_OK) break;
@@ -116,6 +140,14 @@ int main(int argc, char **argv)
         sph_world_removal_events(w, &events, &nev, NULL);
         for (uint32_t k = 0; k < nev; ++k)
             if (events[k].reason <= SPH_REMOVED_NUMERICAL) by_reason[events[k].reason]++;
+        /* the crate: its contacts (impulse, normal: a splash's strength and
+         * direction) and its entering the water */
+        uint32_t ncontact = 0, nwater = 0;
+        const sph_body_water_event *water = NULL;
+        sph_world_contact_events(w, NULL, &ncontact, NULL);
+        sph_world_body_water_events(w, &water, &nwater);
+        contacts += ncontact;
+        for (uint32_t k = 0; k < nwater; ++k) splashes += (uint64_t)water[k].entered;
 
         /* over budget: pour less and drop viscosity, the cheapest knobs */
         sph_stats s;
@@ -143,10 +175,17 @@ int main(int argc, char **argv)
     }
     sph_stats s;
     sph_world_get_stats(w, &s);
-    printf("events: emitted %llu, drained %llu, expired %llu, out of domain %llu, events dropped %llu\n",
-           (unsigned long long)s.emitted_total, (unsigned long long)by_reason[SPH_REMOVED_DRAIN],
-           (unsigned long long)by_reason[SPH_REMOVED_LIFETIME],
-           (unsigned long long)by_reason[SPH_REMOVED_OUT_OF_DOMAIN], (unsigned long long)s.events_dropped);
+    sph_emitter_info spray_info;
+    sph_world_get_emitter_info(w, spray, &spray_info);
+    printf("fountain: %llu drops, %llu blocked\n", (unsigned long long)spray_info.emitted,
+           (unsigned long long)spray_info.blocked);
+    printf(
+        "events: emitted %llu, drained %llu, expired %llu, out of domain %llu, contacts %llu, crate entered "
+        "the water %llu time(s), events dropped %llu\n",
+        (unsigned long long)s.emitted_total, (unsigned long long)by_reason[SPH_REMOVED_DRAIN],
+        (unsigned long long)by_reason[SPH_REMOVED_LIFETIME],
+        (unsigned long long)by_reason[SPH_REMOVED_OUT_OF_DOMAIN], (unsigned long long)contacts,
+        (unsigned long long)splashes, (unsigned long long)(s.events_dropped + s.contacts_dropped));
     sph_world_destroy(w);
     return 0;
 }

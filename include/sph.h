@@ -506,6 +506,10 @@ typedef struct sph_world_def {
     /// Removal events one step records (sph_world_removal_events), <= 2^24;
     /// more are counted, not kept. Default 0: none recorded.
     uint32_t removal_event_capacity;
+    /// Particle-body contact events one step records (sph_world_contact_events),
+    /// <= 2^24; more are counted, not kept. Default 0: none recorded, no
+    /// per-body water events either.
+    uint32_t contact_event_capacity;
 
     /// Set by sph_world_def_default(); do not touch.
     uint32_t internal_cookie;
@@ -972,6 +976,42 @@ SPH_API sph_status sph_world_query(const sph_world *w, const sph_query *q, uint3
 SPH_API sph_status sph_world_query_aabb(const sph_world *w, const float min[3], const float max[3],
                                         sph_particle_id *out_ids, uint32_t capacity, uint32_t *out_count);
 
+/* ---- particle-body contacts (docs/game_features.md) ------------------- */
+
+/// One fluid particle touching a body at the end of a step.
+typedef struct sph_contact_event {
+    sph_body_id body;
+    sph_particle_id particle;
+    float position[3]; ///< midway between the particle and the body's nearest sample, m
+    float normal[3];   ///< unit, from that sample towards the particle (out of the body)
+    /// N s (2D: per metre of depth): the fluid's impulse on the body over
+    /// the step (its force x dt summed over the substeps, what moved it),
+    /// shared among the body's contacts in proportion to their kernel
+    /// weight sum_b W(|x_particle - x_b|) over the body's samples b: an
+    /// attribution, so that a body's contacts sum to what it received
+    float impulse[3];
+} sph_contact_event;
+
+/// A body whose contact with the fluid began or ended in the last step.
+typedef struct sph_body_water_event {
+    sph_body_id body;
+    int entered;       ///< 1: it touched no fluid at the end of the step before; 0: it left the fluid
+    uint32_t contacts; ///< particles touching it now
+} sph_body_water_event;
+
+/// The last step's contacts (def.contact_event_capacity > 0): every fluid
+/// particle within the support radius of a body's sample, body by body in
+/// slot order, each body's by particle id; *out_dropped (may be NULL) those
+/// that did not fit (stats.contacts_dropped counts them all); valid until
+/// the next step; out_events NULL when the capacity is 0. The scan runs at
+/// the end of a step with live bodies only.
+SPH_API sph_status sph_world_contact_events(const sph_world *w, const sph_contact_event **out_events,
+                                            uint32_t *out_count, uint64_t *out_dropped);
+/// The last step's entered/left events (def.contact_event_capacity > 0), in
+/// body slot order; a removed body leaves none.
+SPH_API sph_status sph_world_body_water_events(const sph_world *w, const sph_body_water_event **out_events,
+                                               uint32_t *out_count);
+
 /* ---- raycast and field sampling (src/sph_query.c, docs/game_features.md) */
 
 /// What sph_world_raycast found.
@@ -1184,12 +1224,14 @@ typedef struct sph_stats {
     uint32_t expired;
     uint64_t expired_total;
     /* Emitters and drains (docs/game_features.md). */
-    uint32_t emitted;        ///< particles the emitters added at the end of the last step
-    uint32_t drained;        ///< particles the drains removed at the end of the last step
-    uint64_t emitted_total;  ///< cumulative emitted
-    uint64_t drained_total;  ///< cumulative drained
-    uint64_t emit_dropped;   ///< cumulative particles emitters dropped (blocked or at capacity)
-    uint64_t events_dropped; ///< cumulative removal events that did not fit their buffer
+    uint32_t emitted;          ///< particles the emitters added at the end of the last step
+    uint32_t drained;          ///< particles the drains removed at the end of the last step
+    uint64_t emitted_total;    ///< cumulative emitted
+    uint64_t drained_total;    ///< cumulative drained
+    uint64_t emit_dropped;     ///< cumulative particles emitters dropped (blocked or at capacity)
+    uint64_t events_dropped;   ///< cumulative removal events that did not fit their buffer
+    uint32_t contacts;         ///< particle-body contacts at the end of the last step
+    uint64_t contacts_dropped; ///< cumulative contact events that did not fit their buffer
 } sph_stats;
 
 SPH_API sph_status sph_world_get_stats(const sph_world *w, sph_stats *out_stats);

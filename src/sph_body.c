@@ -134,6 +134,12 @@ void sph_body_point_velocity(const sph_world *w, const sph_body *b, const float 
 
 /* ---- ids ------------------------------------------------------------------ */
 
+static sph_body_id make_id(uint32_t slot, uint32_t generation);
+sph_body_id sph_body_public_id(const sph_world *w, uint32_t slot)
+{
+    return make_id(slot, w->bodies[slot].generation);
+}
+
 static sph_body_id make_id(uint32_t slot, uint32_t generation)
 {
     return ((generation & 0xFFFFu) << BODY_SLOT_BITS | slot) + 1u;

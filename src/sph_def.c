@@ -77,6 +77,7 @@ sph_world_def sph_world_def_default(void)
     d.emitter_capacity = 8;
     d.drain_capacity = 8;
     d.removal_event_capacity = 0;
+    d.contact_event_capacity = 0;
     d.internal_cookie = SPH_DEF_COOKIE;
     return d;
 }
@@ -285,7 +286,8 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
     if (d->particle_data & ~(uint32_t)SPH_PARTICLE_DATA_ALL)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "unknown particle_data bits 0x%x",
                         (unsigned)(d->particle_data & ~(uint32_t)SPH_PARTICLE_DATA_ALL));
-    if (d->emitter_capacity > 4096u || d->drain_capacity > 4096u || d->removal_event_capacity > (1u << 24))
+    if (d->emitter_capacity > 4096u || d->drain_capacity > 4096u || d->removal_event_capacity > (1u << 24) ||
+        d->contact_event_capacity > (1u << 24))
         return sph_fail(
             lg, SPH_ERR_INVALID_PARAMETER, fn,
             "emitter_capacity %u or drain_capacity %u over 4096, or removal_event_capacity %u over 2^24",

@@ -646,6 +646,7 @@ static uint32_t run_drain(sph_world *w, uint32_t k)
 
 void sph_game_end_step(sph_world *w, double step_time)
 {
+    if (w->contacts) sph_contacts_end_step(w); /* the bodies as the substeps left them */
     const uint32_t ev_on = w->events ? 1u : 0u;
     if (ev_on) sph_backend_sync_to_host(w, 0u); /* a device's removals are found (and recorded) now */
     w->ev_reason = ev_on ? (uint32_t)SPH_REMOVED_LIFETIME : 0u;

@@ -317,6 +317,16 @@ struct sph_world {
     /* w->grid was sorted over the current positions by a query
      * (src/sph_query.c); cleared whenever positions change */
     int qgrid_valid;
+    /* particle-body contacts (src/sph_contacts.c), made at create when
+     * def.contact_event_capacity > 0 */
+    sph_contact_event *contacts;
+    float *contact_weight; /* contact_event_capacity */
+    uint32_t contact_count;
+    uint64_t contacts_step_dropped;
+    sph_body_water_event *water_events; /* body_capacity */
+    uint32_t water_count;
+    uint32_t
+        *body_wet; /* body_capacity: the slot's body id if it touched fluid at the last step's end, else 0 */
 
     /* boundary samples (Akinci et al. 2012): the static ones [0, nb_static)
      * in insertion order, then every body's samples at its pose this
@@ -457,6 +467,15 @@ int sph_particles_overlaps_boundary(const sph_world *w, const float *p);
 sph_status sph_particles_add(sph_world *w, const char *fn, uint32_t count, const float *positions,
                              const float *velocities, const sph_particle_attrs *attrs,
                              sph_particle_id *out_first_id, uint32_t *out_added);
+
+/* sph_query.c: sorts w->grid over the current positions unless it is */
+void sph_query_grid(const sph_world *w);
+/* sph_contacts.c */
+sph_status sph_contacts_alloc(sph_world *w);
+void sph_contacts_free(sph_world *w);
+void sph_contacts_end_step(sph_world *w);
+/* A body's public id (sph_body.c) */
+sph_body_id sph_body_public_id(const sph_world *w, uint32_t slot);
 
 /* sph_boundary.c */
 /* Static samples changed: recomputes their volumes, then sorts all samples. */

@@ -23,7 +23,7 @@
 #include <string.h>
 
 /* The grid over the current positions (a cache; const queries fill it). */
-static void query_grid(const sph_world *cw)
+void sph_query_grid(const sph_world *cw)
 {
     sph_world *w = (sph_world *)cw;
     if (w->qgrid_valid) return;
@@ -162,7 +162,7 @@ sph_status sph_world_raycast(const sph_world *w, const float from[3], const floa
     if (radius > w->h || w->grid.periodic || cells > (double)w->n) {
         for (uint32_t s = 0; s < w->n; ++s) ray_consider(&rc, s); /* short of cells: every particle */
     } else {
-        query_grid(w);
+        sph_query_grid(w);
         const uint32_t nc = (uint32_t)chunks;
         for (uint32_t k = 0; k < nc; ++k) {
             const float tm = ((float)k + 0.5f) / (float)nc, t_end = (float)(k + 1) / (float)nc;
@@ -229,7 +229,7 @@ sph_status sph_world_sample_field(const sph_world *w, uint32_t count, const floa
             return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "point %u: NaN or Inf; nothing written",
                             (unsigned)i);
     sph_backend_sync_to_host(w, SPH_FIELD_ALL);
-    query_grid(w);
+    sph_query_grid(w);
     const float h2 = w->h * w->h;
     for (uint32_t i = 0; i < count; ++i) {
         const float *p = points + d * i;

@@ -83,6 +83,7 @@ static void world_free_arrays(sph_world *w)
     for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i) sph_mem_free(a, arrays[i]);
     sph_pd_free(w);
     sph_emitters_free(w);
+    sph_contacts_free(w);
     sph_grid_free(&w->grid, a);
     sph_grid_free(&w->bgrid, a);
     sph_bodies_free(w);
@@ -160,7 +161,7 @@ static sph_status world_alloc_arrays(sph_world *w)
         }
     }
     if (sph_pd_alloc(w) != SPH_OK) return SPH_ERR_OUT_OF_MEMORY; /* only what def.particle_data asks */
-    if (sph_emitters_alloc(w) != SPH_OK) return SPH_ERR_OUT_OF_MEMORY;
+    if (sph_emitters_alloc(w) != SPH_OK || sph_contacts_alloc(w) != SPH_OK) return SPH_ERR_OUT_OF_MEMORY;
     if (sph_grid_init(&w->grid, a, w->dim, w->h, w->cap) != SPH_OK ||
         sph_grid_init(&w->bgrid, a, w->dim, w->h, w->bcap) != SPH_OK)
         return SPH_ERR_OUT_OF_MEMORY;

@@ -982,6 +982,111 @@ static void test_field_sampling(void **state)
     }
 }
 
+/* ---- particle-body contacts ------------------------------------------------ */
+
+/* A box of half the water's density dropped into a settled pool: contacts
+ * name the box, their impulses sum to the momentum it received from the
+ * fluid (m dv - m g t, within 5 %), it enters the water once; a small
+ * buffer counts its overflow. */
+static void test_contacts_of_a_dropped_box(void **state)
+{
+    (void)state;
+    const sph_backend bes[2] = {SPH_BACKEND_SCALAR, SPH_BACKEND_SIMD};
+    for (int b = 0; b < 2; ++b) {
+        for (int small = 0; small <= (b == 0); ++small) { /* the overflow case on scalar only */
+            test_log log;
+            sph_world_def def = game_def(bes[b], 0u, &log);
+            def.particle_spacing = 0.02f;
+            def.contact_event_capacity = small ? 8 : 4096;
+            def.domain_max[1] = 2.0f;
+            sph_world *w = NULL;
+            assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+            const float tmin[3] = {0, 0, 0}, tmax[3] = {1.0f, 0.8f, 0};
+            assert_int_equal(sph_world_add_boundary_box(w, tmin, tmax, 0.06f, SPH_BOX_OPEN_TOP, NULL),
+                             SPH_OK);
+            const float lo[3] = {0, 0, 0}, hi[3] = {1.0f, 0.3f, 0};
+            assert_int_equal(sph_world_add_box(w, lo, hi, NULL, NULL), SPH_OK);
+            for (int s = 0; s < 30; ++s) assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+            sph_body_def bd = sph_body_def_default();
+            bd.shape = SPH_SHAPE_BOX;
+            bd.half_extents[0] = 0.1f;
+            bd.half_extents[1] = 0.05f;
+            bd.position[0] = 0.5f;
+            bd.position[1] = 0.45f;
+            bd.linear_velocity[1] = -1.0f;
+            bd.mass = 0.5f * 1000.0f * 0.2f * 0.1f;
+            sph_body_id box = 0;
+            assert_int_equal(sph_world_add_body(w, &bd, &box), SPH_OK);
+            const sph_body *body = &w->bodies[(box - 1u) & 0xFFFFu];
+            const float v0 = body->lin[1];
+            double sum[2] = {0, 0}, fluid[2] = {0, 0}, t = 0.0;
+            int entered = 0, left = 0;
+            uint64_t dropped_total = 0;
+            for (int s = 0; s < 45; ++s) {
+                assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+                sph_stats st;
+                assert_int_equal(sph_world_get_stats(w, &st), SPH_OK);
+                t += 1.0 / 60.0 - st.dt_dropped;
+                const sph_contact_event *ev = NULL;
+                uint32_t n = 0;
+                uint64_t dropped = 0;
+                assert_int_equal(sph_world_contact_events(w, &ev, &n, &dropped), SPH_OK);
+                assert_true(n <= def.contact_event_capacity);
+                assert_int_equal(n + dropped, st.contacts);
+                dropped_total += dropped;
+                for (uint32_t k = 0; k < n; ++k) {
+                    assert_int_equal(ev[k].body, box);
+                    if (k) assert_true(ev[k].particle > ev[k - 1].particle);
+                    const float nl =
+                        sqrtf(ev[k].normal[0] * ev[k].normal[0] + ev[k].normal[1] * ev[k].normal[1]);
+                    assert_true(fabsf(nl - 1.0f) < 1e-4f);
+                    sum[0] += ev[k].impulse[0];
+                    sum[1] += ev[k].impulse[1];
+                }
+                float f[3], tq[3];
+                assert_int_equal(sph_body_get_force(w, box, f, tq), SPH_OK);
+                fluid[0] += (double)f[0] * (1.0 / 60.0 - st.dt_dropped);
+                fluid[1] += (double)f[1] * (1.0 / 60.0 - st.dt_dropped);
+                const sph_body_water_event *we = NULL;
+                uint32_t nw = 0;
+                assert_int_equal(sph_world_body_water_events(w, &we, &nw), SPH_OK);
+                for (uint32_t k = 0; k < nw; ++k) {
+                    assert_int_equal(we[k].body, box);
+                    entered += we[k].entered;
+                    left += !we[k].entered;
+                }
+            }
+            /* the momentum it received from the fluid: m dv less gravity's */
+            const double got =
+                (double)bd.mass * ((double)body->lin[1] - v0) - (double)bd.mass * def.gravity[1] * t;
+            print_message(
+                "  %s, %u-event buffer: contacts' impulse (%.4f, %.4f), fluid's (%.4f, %.4f), m dv - m g t "
+                "%.4f N s, %lu dropped, entered %d left %d\n",
+                b ? "simd" : "scalar", (unsigned)def.contact_event_capacity, sum[0], sum[1], fluid[0],
+                fluid[1], got, (unsigned long)dropped_total, entered, left);
+            assert_int_equal(entered, 1);
+            assert_int_equal(left, 0);
+            if (small) {
+                assert_true(dropped_total > 0);
+                sph_stats st;
+                assert_int_equal(sph_world_get_stats(w, &st), SPH_OK);
+                assert_int_equal(st.contacts_dropped, dropped_total);
+            } else {
+                assert_int_equal(dropped_total, 0);
+                assert_true(got > 0.5); /* the water held it up */
+                assert_true(fabs(sum[1] - got) <= 0.05 * fabs(got));
+                assert_true(fabs(sum[0]) <= 0.05 * fabs(got));
+            }
+            assert_int_equal(sph_world_remove_body(w, box), SPH_OK);
+            assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+            uint32_t n = 9;
+            assert_int_equal(sph_world_contact_events(w, NULL, &n, NULL), SPH_OK);
+            assert_int_equal(n, 0);
+            sph_world_destroy(w);
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -997,6 +1102,7 @@ int main(void)
         cmocka_unit_test(test_velocities_and_pushes),
         cmocka_unit_test(test_raycast_matches_brute_force),
         cmocka_unit_test(test_field_sampling),
+        cmocka_unit_test(test_contacts_of_a_dropped_box),
     };
     /* SPH_TEST_FILTER=test_emitter* runs only the tests whose names match */
     const char *filter = getenv("SPH_TEST_FILTER");

@@ -91,6 +91,7 @@ SPH_TESTS = \
 	test_periodic \
 	test_viscous_flows \
 	test_game \
+	test_game_queries \
 	test_render
 
 # test_render and examples/render_osmesa.c need OSMesa and libpng; the Makefile

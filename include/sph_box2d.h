@@ -50,6 +50,19 @@ SPH_API sph_status sph_b2_remove_body(sph_b2_adapter *a, b2Body *body);
 /// world, steps the fluid by dt, applies the fluid's force and torque to the
 /// b2Bodies, then steps the b2World (dt, velocity and position iterations).
 SPH_API sph_status sph_b2_step(sph_b2_adapter *a, float dt, int velocity_iterations, int position_iterations);
+/// The b2Body behind an sph body id, or NULL if the adapter did not add it.
+SPH_API b2Body *sph_b2_body_of(const sph_b2_adapter *a, sph_body_id id);
+
+/// Fluid contact callbacks (sph_b2_forward_contacts).
+typedef void (*sph_b2_contact_fn)(b2Body *body, const sph_contact_event *contact, void *user);
+typedef void (*sph_b2_water_fn)(b2Body *body, int entered, uint32_t contacts, void *user);
+/// Hands the last step's fluid contacts (def.contact_event_capacity > 0;
+/// sph_world_contact_events) to contact_fn and its entered/left-water
+/// events to water_fn, each with its b2Body, as a b2ContactListener would
+/// (either callback may be NULL). Returns the contacts handed on; bodies the
+/// adapter did not add are skipped.
+SPH_API uint32_t sph_b2_forward_contacts(const sph_b2_adapter *a, sph_b2_contact_fn contact_fn,
+                                         sph_b2_water_fn water_fn, void *user);
 
 #ifdef __cplusplus
 }

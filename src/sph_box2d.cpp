@@ -232,4 +232,38 @@ sph_status sph_b2_step(sph_b2_adapter *a, float dt, int velocity_iterations, int
     return SPH_OK;
 }
 
+b2Body *sph_b2_body_of(const sph_b2_adapter *a, sph_body_id id)
+{
+    if (!a || id == 0u) return nullptr;
+    for (int i = 0; i < a->count; ++i)
+        if (a->bodies[i].id == id) return a->bodies[i].body;
+    return nullptr;
+}
+
+uint32_t sph_b2_forward_contacts(const sph_b2_adapter *a, sph_b2_contact_fn contact_fn,
+                                 sph_b2_water_fn water_fn, void *user)
+{
+    if (!a) return 0u;
+    const sph_body_water_event *we = nullptr;
+    uint32_t nwe = 0;
+    sph_world_body_water_events(a->world, &we, &nwe);
+    for (uint32_t k = 0; water_fn && k < nwe; ++k)
+        if (b2Body *b = sph_b2_body_of(a, we[k].body)) water_fn(b, we[k].entered, we[k].contacts, user);
+    const sph_contact_event *ev = nullptr;
+    uint32_t n = 0, handed = 0;
+    sph_world_contact_events(a->world, &ev, &n, nullptr);
+    b2Body *last = nullptr;
+    sph_body_id last_id = 0u;
+    for (uint32_t k = 0; k < n; ++k) {
+        if (ev[k].body != last_id) { // events come body by body
+            last_id = ev[k].body;
+            last = sph_b2_body_of(a, last_id);
+        }
+        if (!last) continue;
+        if (contact_fn) contact_fn(last, &ev[k], user);
+        ++handed;
+    }
+    return handed;
+}
+
 } // extern "C"

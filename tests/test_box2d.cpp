@@ -105,6 +105,80 @@ float crate(float density, float seconds, float *out_y)
     return sub;
 }
 
+struct forwarded {
+    b2Body *crate;
+    int contacts, other, entered;
+    double impulse_y;
+};
+
+void on_contact(b2Body *body, const sph_contact_event *c, void *user)
+{
+    forwarded *f = static_cast<forwarded *>(user);
+    if (body == f->crate) {
+        ++f->contacts;
+        f->impulse_y += c->impulse[1];
+    } else {
+        ++f->other;
+    }
+}
+
+void on_water(b2Body *body, int entered, uint32_t, void *user)
+{
+    forwarded *f = static_cast<forwarded *>(user);
+    if (body == f->crate && entered) ++f->entered;
+}
+
+// A crate dropped into water: its fluid contacts reach the game with its
+// b2Body, their impulses sum to the fluid's on it, it enters once.
+void test_box2d_forwards_contacts(void **)
+{
+    b2World world(b2Vec2(0.0f, -9.81f));
+    sph_world_def def = sph_world_def_default();
+    def.particle_spacing = 0.02f;
+    def.particle_capacity = 2000;
+    def.backend = SPH_BACKEND_SIMD;
+    def.solver = SPH_SOLVER_PBF;
+    def.contact_event_capacity = 2048;
+    def.logger.fn = quiet;
+    sph_world *w = nullptr;
+    assert_int_equal(sph_world_create(&def, &w), SPH_OK);
+    sph_b2_adapter *a = nullptr;
+    assert_int_equal(sph_b2_create(w, &world, &a), SPH_OK);
+    assert_int_equal(sph_b2_add_body(a, add_box(world, b2_staticBody, 0.5f, -0.05f, 0.6f, 0.05f, 0), nullptr),
+                     SPH_OK);
+    assert_int_equal(sph_b2_add_body(a, add_box(world, b2_staticBody, -0.05f, 0.6f, 0.05f, 0.7f, 0), nullptr),
+                     SPH_OK);
+    assert_int_equal(sph_b2_add_body(a, add_box(world, b2_staticBody, 1.05f, 0.6f, 0.05f, 0.7f, 0), nullptr),
+                     SPH_OK);
+    const float w0[3] = {0, 0, 0}, w1[3] = {1.0f, 0.3f, 0};
+    assert_int_equal(sph_world_add_box(w, w0, w1, nullptr, nullptr), SPH_OK);
+    forwarded f = {};
+    f.crate = add_box(world, b2_dynamicBody, 0.5f, 0.5f, 0.1f, 0.05f, 500.0f);
+    sph_body_id id = 0;
+    assert_int_equal(sph_b2_add_body(a, f.crate, &id), SPH_OK);
+    assert_true(sph_b2_body_of(a, id) == f.crate);
+    assert_null(sph_b2_body_of(a, id + 12345u));
+    double fluid_y = 0.0;
+    for (int frame = 0; frame < 45; ++frame) {
+        assert_int_equal(sph_b2_step(a, 1.0f / 60.0f, 8, 3), SPH_OK);
+        const uint32_t handed = sph_b2_forward_contacts(a, on_contact, on_water, &f);
+        uint32_t n = 0;
+        sph_world_contact_events(w, nullptr, &n, nullptr);
+        assert_int_equal(handed, n);
+        float force[3], torque[3];
+        sph_body_get_force(w, id, force, torque);
+        fluid_y += (double)force[1] / 60.0;
+    }
+    std::printf("Box2D contacts forwarded: %d, impulse %.4f N s against the fluid's %.4f\n", f.contacts,
+                f.impulse_y, fluid_y);
+    assert_true(f.contacts > 100);
+    assert_int_equal(f.other, 0);
+    assert_int_equal(f.entered, 1);
+    assert_true(std::fabs(f.impulse_y - fluid_y) <= 0.05 * std::fabs(fluid_y));
+    sph_b2_destroy(a);
+    sph_world_destroy(w);
+}
+
 void test_box2d_light_crate_floats(void **)
 {
     const float sub = crate(500.0f, 4.0f, nullptr);
@@ -212,10 +286,9 @@ void test_box2d_bad_input(void **)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_box2d_light_crate_floats),
-        cmocka_unit_test(test_box2d_heavy_crate_sinks),
-        cmocka_unit_test(test_box2d_adhesion_pulls_the_body),
-        cmocka_unit_test(test_box2d_bad_input),
+        cmocka_unit_test(test_box2d_light_crate_floats),      cmocka_unit_test(test_box2d_heavy_crate_sinks),
+        cmocka_unit_test(test_box2d_adhesion_pulls_the_body), cmocka_unit_test(test_box2d_bad_input),
+        cmocka_unit_test(test_box2d_forwards_contacts),
     };
     return cmocka_run_group_tests(tests, nullptr, nullptr);
 }

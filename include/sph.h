@@ -734,7 +734,8 @@ typedef enum sph_drain_shape {
 /// Get one from sph_drain_def_default() and change fields.
 typedef struct sph_drain_def {
     sph_drain_shape shape;    ///< default SPH_DRAIN_BOX
-    float min[3], max[3];     ///< BOX corners, m, max > min; default -0.1, 0.1
+    float min[3];             ///< BOX lower corner, m; default -0.1 each
+    float max[3];             ///< BOX upper corner, m, > min; default 0.1 each
     float center[3];          ///< CIRCLE centre, m; default 0
     float radius;             ///< CIRCLE, m, > 0; default 0.1
     uint32_t internal_cookie; ///< set by sph_drain_def_default(); do not touch
@@ -761,7 +762,7 @@ typedef enum sph_removal_reason {
 
 /// One particle the last step removed.
 typedef struct sph_removal_event {
-    sph_particle_id id;
+    sph_particle_id id;  ///< the particle removed
     uint32_t reason;     ///< sph_removal_reason
     uint32_t source;     ///< the drain's id for SPH_REMOVED_DRAIN, else 0
     uint32_t user_value; ///< its user value (0 without SPH_PARTICLE_DATA_USER)
@@ -800,10 +801,10 @@ typedef enum sph_region_shape {
 /// steady push (a fan's acceleration a), call it every step with
 /// strength = |a| dt.
 typedef struct sph_push {
-    sph_region_shape shape;
-    float center[3];       ///< m
-    float radius;          ///< SPHERE, m, > 0
-    float half_extents[3]; ///< BOX, m, > 0 each
+    sph_region_shape shape; ///< the region
+    float center[3];        ///< m
+    float radius;           ///< SPHERE, m, > 0
+    float half_extents[3];  ///< BOX, m, > 0 each
     /// 0: along direction (normalised inside); 1: away from the centre,
     /// strength falling linearly from the centre to 0 at radius (SPHERE only)
     int radial;
@@ -980,10 +981,10 @@ SPH_API sph_status sph_world_query_aabb(const sph_world *w, const float min[3], 
 
 /// One fluid particle touching a body at the end of a step.
 typedef struct sph_contact_event {
-    sph_body_id body;
-    sph_particle_id particle;
-    float position[3]; ///< midway between the particle and the body's nearest sample, m
-    float normal[3];   ///< unit, from that sample towards the particle (out of the body)
+    sph_body_id body;         ///< the body touched
+    sph_particle_id particle; ///< the particle touching it
+    float position[3];        ///< midway between the particle and the body's nearest sample, m
+    float normal[3];          ///< unit, from that sample towards the particle (out of the body)
     /// N s (2D: per metre of depth): the fluid's impulse on the body over
     /// the step (its force x dt summed over the substeps, what moved it),
     /// shared among the body's contacts in proportion to their kernel
@@ -994,7 +995,7 @@ typedef struct sph_contact_event {
 
 /// A body whose contact with the fluid began or ended in the last step.
 typedef struct sph_body_water_event {
-    sph_body_id body;
+    sph_body_id body;  ///< the body
     int entered;       ///< 1: it touched no fluid at the end of the step before; 0: it left the fluid
     uint32_t contacts; ///< particles touching it now
 } sph_body_water_event;
@@ -1046,7 +1047,7 @@ typedef struct sph_field_sample {
     /// A_j W / sum_j (m / rho_j) W (Monaghan 1992, sec. 2); 0 where no
     /// particle is within the support radius
     float pressure;
-    float velocity[3];
+    float velocity[3]; ///< m/s, interpolated as pressure is
     /// the colour field sum_j (m / rho_j) W, about 1 inside the fluid
     float color_field;
     int inside;         ///< 1 when color_field >= 0.5 (the surface at c = 1/2)
@@ -1222,7 +1223,7 @@ typedef struct sph_stats {
     /// Particles whose lifetime ran out at the end of the last step
     /// (SPH_PARTICLE_DATA_LIFETIME), and their total since create.
     uint32_t expired;
-    uint64_t expired_total;
+    uint64_t expired_total; ///< cumulative expired
     /* Emitters and drains (docs/game_features.md). */
     uint32_t emitted;          ///< particles the emitters added at the end of the last step
     uint32_t drained;          ///< particles the drains removed at the end of the last step

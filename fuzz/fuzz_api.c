@@ -73,6 +73,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     def.logger.fn = silent;
     def.kernel = (sph_kernel)(take_u8(&in) % 3);
     def.eos = (sph_eos)(take_u8(&in) % 2);
+    def.particle_data = take_u8(&in) & (uint32_t)SPH_PARTICLE_DATA_ALL; /* issue 22: the game features */
+    def.removal_event_capacity = take_u8(&in) & 15u;
+    def.contact_event_capacity = take_u8(&in) & 15u;
+    def.emitter_capacity = 2;
+    def.drain_capacity = 2;
     sph_world *w = NULL;
     if (sph_world_create(&def, &w) != SPH_OK) abort(); /* a valid def must create */
     static float buf[3 * FZ_CAP * 2];
@@ -80,9 +85,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     static unsigned char snap[1 << 16];
     const int dim = def.dim;
     sph_body_id bodies[4] = {0, 0, 0, 0};
+    uint32_t emitters[2] = {0, 0}, drains[2] = {0, 0};
     for (int op = 0; op < 64 && in.n; ++op) {
         const uint8_t code = take_u8(&in);
-        switch (code % 12) {
+        switch (code % 16) {
         case 0: { /* add particles */
             uint32_t count = take_u8(&in) % 40;
             for (uint32_t i = 0; i < count * (uint32_t)dim; ++i) buf[i] = take_float(&in);
@@ -180,6 +186,94 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             case 3: sph_body_get_samples(w, id, buf, take_u8(&in) & 1 ? FZ_CAP : take_u8(&in), NULL); break;
             default: sph_world_remove_body(w, id); break;
             }
+            break;
+        }
+        case 12: { /* an emitter of any def, or one used: maybe stale */
+            sph_emitter_def e = sph_emitter_def_default();
+            e.shape = (sph_emitter_shape)(take_u8(&in) % 5); /* 4 is not a shape */
+            for (int k = 0; k < 3; ++k) e.position[k] = take_float(&in);
+            for (int k = 0; k < 3; ++k) e.axis[k] = take_float(&in);
+            e.half_length = take_float(&in);
+            e.radius = take_float(&in);
+            for (int k = 0; k < 3; ++k) e.half_extents[k] = take_float(&in);
+            e.rate = take_float(&in);
+            e.rate_unit = (sph_rate_unit)(take_u8(&in) % 3);
+            for (int k = 0; k < 3; ++k) e.velocity[k] = take_float(&in);
+            e.lifetime = (take_u8(&in) & 1) ? take_float(&in) : INFINITY;
+            const uint8_t how = take_u8(&in) % 4;
+            const uint32_t id = emitters[take_u8(&in) & 1];
+            if (how == 0) {
+                uint32_t nid = 0;
+                if (sph_world_add_emitter(w, &e, &nid) == SPH_OK) emitters[take_u8(&in) & 1] = nid;
+            } else if (how == 1) {
+                sph_world_remove_emitter(w, id);
+            } else if (how == 2) {
+                sph_world_set_emitter_rate(w, id, take_float(&in), take_u8(&in) % 3);
+            } else {
+                sph_world_set_emitter_pose(w, id, e.position, (take_u8(&in) & 1) ? e.velocity : NULL);
+            }
+            break;
+        }
+        case 13: { /* a drain, or one removed; then the events */
+            sph_drain_def d = sph_drain_def_default();
+            d.shape = (sph_drain_shape)(take_u8(&in) % 3);
+            for (int k = 0; k < 3; ++k) d.min[k] = take_float(&in);
+            for (int k = 0; k < 3; ++k) d.max[k] = take_float(&in);
+            for (int k = 0; k < 3; ++k) d.center[k] = take_float(&in);
+            d.radius = take_float(&in);
+            if (take_u8(&in) & 1) {
+                uint32_t nid = 0;
+                if (sph_world_add_drain(w, &d, &nid) == SPH_OK) drains[take_u8(&in) & 1] = nid;
+            } else {
+                sph_world_remove_drain(w, drains[take_u8(&in) & 1]);
+            }
+            const sph_removal_event *ev = NULL;
+            uint32_t n = 0;
+            sph_world_removal_events(w, &ev, &n, NULL);
+            if (n > 15u || (n && !ev)) abort(); /* never past the buffer */
+            const sph_contact_event *ce = NULL;
+            sph_world_contact_events(w, &ce, &n, NULL);
+            if (n > 15u || (n && !ce)) abort();
+            break;
+        }
+        case 14: { /* pushes, velocities, data set by id */
+            sph_push p;
+            memset(&p, 0, sizeof p);
+            p.shape = (sph_region_shape)(take_u8(&in) % 3);
+            for (int k = 0; k < 3; ++k) p.center[k] = take_float(&in);
+            p.radius = take_float(&in);
+            for (int k = 0; k < 3; ++k) p.half_extents[k] = take_float(&in);
+            p.radial = take_u8(&in) % 3;
+            for (int k = 0; k < 3; ++k) p.direction[k] = take_float(&in);
+            p.strength = take_float(&in);
+            uint32_t hit = 0;
+            sph_world_apply_push(w, &p, &hit);
+            uint32_t count = take_u8(&in) % 8;
+            for (uint32_t i = 0; i < count; ++i) ids[i] = take_u8(&in);
+            for (uint32_t i = 0; i < count * (uint32_t)dim; ++i) buf[i] = take_float(&in);
+            sph_world_set_particle_velocities(w, count, ids, buf);
+            uint32_t vals[8];
+            float life[8];
+            for (uint32_t i = 0; i < count; ++i) {
+                vals[i] = take_u32(&in);
+                life[i] = take_float(&in);
+            }
+            const sph_particle_attrs at = {(take_u8(&in) & 1) ? vals : NULL, (take_u8(&in) & 1) ? vals : NULL,
+                                           (take_u8(&in) & 1) ? life : NULL};
+            sph_world_set_particle_attrs(w, count, ids, &at);
+            break;
+        }
+        case 15: { /* a raycast and samples anywhere */
+            float a[3] = {take_float(&in), take_float(&in), take_float(&in)};
+            float b[3] = {take_float(&in), take_float(&in), take_float(&in)};
+            sph_raycast_hit hit;
+            if (sph_world_raycast(w, a, b, take_float(&in), &hit) == SPH_OK && hit.hit &&
+                !(hit.fraction >= 0.0f && hit.fraction <= 1.0f))
+                abort();
+            uint32_t count = take_u8(&in) % 8;
+            for (uint32_t i = 0; i < count * (uint32_t)dim; ++i) buf[i] = take_float(&in);
+            static sph_field_sample fs[8];
+            sph_world_sample_field(w, count, buf, fs);
             break;
         }
         case 9: { /* snapshot: save, maybe damage, load */

@@ -568,6 +568,57 @@ static void test_bad_emitter_input(void **state)
     assert_int_equal(sph_world_create(&def, &w), SPH_ERR_INVALID_PARAMETER);
 }
 
+/* Removal order and ids are deterministic: the same inputs twice give the
+ * same removal events (ids, reasons, positions) and the same particles. */
+static void test_removals_are_deterministic(void **state)
+{
+    (void)state;
+    static sph_removal_event seen[2][2048];
+    uint32_t count[2] = {0, 0};
+    static sph_particle_id end_id[2][2048];
+    static float end_x[2][2 * 2048];
+    uint32_t end_n[2] = {0, 0};
+    for (int run = 0; run < 2; ++run) {
+        test_log log;
+        sph_world *w = make_pool(SPH_BACKEND_SIMD, 2048, 64, &log);
+        sph_emitter_def e = sph_emitter_def_default();
+        e.shape = SPH_EMITTER_DISC;
+        e.position[0] = 0.5f;
+        e.position[1] = 0.4f;
+        e.radius = 0.03f;
+        e.velocity[0] = 1.0f;
+        e.rate = 400.0f;
+        e.lifetime = 0.6f;
+        assert_int_equal(sph_world_add_emitter(w, &e, NULL), SPH_OK);
+        sph_drain_def d = sph_drain_def_default();
+        d.shape = SPH_DRAIN_CIRCLE;
+        d.center[0] = 0.9f;
+        d.center[1] = 0.05f;
+        d.radius = 0.1f;
+        assert_int_equal(sph_world_add_drain(w, &d, NULL), SPH_OK);
+        for (int s = 0; s < 60; ++s) {
+            assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+            const sph_removal_event *ev = NULL;
+            uint32_t n = 0;
+            assert_int_equal(sph_world_removal_events(w, &ev, &n, NULL), SPH_OK);
+            for (uint32_t k = 0; k < n && count[run] < 2048; ++k) seen[run][count[run]++] = ev[k];
+        }
+        sph_query q = {0};
+        q.ids = end_id[run];
+        q.positions = end_x[run];
+        q.capacity = 2048;
+        assert_int_equal(sph_world_query(w, &q, &end_n[run]), SPH_OK);
+        sph_world_destroy(w);
+    }
+    print_message("  %u removal events, %u particles left\n", (unsigned)count[0], (unsigned)end_n[0]);
+    assert_true(count[0] > 50);
+    assert_int_equal(count[0], count[1]);
+    assert_memory_equal(seen[0], seen[1], count[0] * sizeof(sph_removal_event));
+    assert_int_equal(end_n[0], end_n[1]);
+    assert_memory_equal(end_id[0], end_id[1], end_n[0] * sizeof(sph_particle_id));
+    assert_memory_equal(end_x[0], end_x[1], 2 * end_n[0] * sizeof(float));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -580,6 +631,7 @@ int main(void)
         cmocka_unit_test(test_bad_emitter_input),
         cmocka_unit_test(test_emitter_capacity_and_event_overflow),
         cmocka_unit_test(test_emitter_and_drain),
+        cmocka_unit_test(test_removals_are_deterministic),
     };
     /* SPH_TEST_FILTER=test_emitter* runs only the tests whose names match */
     const char *filter = getenv("SPH_TEST_FILTER");

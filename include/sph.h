@@ -1244,8 +1244,8 @@ SPH_API float sph_world_smoothing_radius(const sph_world *w);
 /// Sets gravity (m/s^2, as def.gravity: finite, |g| <= 1e4, z ignored in 2D)
 /// from the next step on, e.g. to tilt a tank. Bad values give
 /// SPH_ERR_NONFINITE_INPUT or SPH_ERR_INVALID_PARAMETER and leave gravity
-/// as it was; an OpenCL world gives SPH_ERR_BACKEND_UNAVAILABLE (its
-/// gravity is uploaded at create).
+/// as it was. An OpenCL world uploads it to the device (a failed upload:
+/// SPH_ERR_BACKEND_UNAVAILABLE, gravity as it was).
 SPH_API sph_status sph_world_set_gravity(sph_world *w, const float g[3]);
 /// The backend the world runs on (AUTO resolved).
 SPH_API sph_backend sph_world_backend(const sph_world *w);

@@ -258,6 +258,9 @@ typedef struct sph_backend_impl {
     /* Boundary samples moved or were re-sorted (bodies, each substep); the
      * particles did not change. NULL: host_changed is called instead. */
     void (*boundary_moved)(sph_world *w);
+    /* Def fields a setter changed between steps (def.gravity): upload what
+     * depends on them. NULL: the passes read w->def each substep. */
+    sph_status (*params_changed)(sph_world *w);
 } sph_backend_impl;
 
 struct sph_world {

@@ -1100,6 +1100,49 @@ static void cl_finish_step(sph_world *w)
         }
 }
 
+/* cl/sph_common.cl, P_*: the host's own coefficients, bitwise (at create,
+ * and again when sph_world_set_gravity changes def.gravity) */
+static void upload_params(sph_world *w, cl_state *st)
+{
+    const sph_kernel_coeffs *k = &w->kern;
+    const float prm[26] = {k->h,
+                           k->h2,
+                           k->inv_h,
+                           k->w_c,
+                           k->grad_c,
+                           k->visc_c,
+                           k->eps_r,
+                           w->mass,
+                           w->rho0,
+                           w->eos_stiff,
+                           w->def.viscosity,
+                           w->def.gravity[0],
+                           w->def.gravity[1],
+                           w->def.gravity[2],
+                           w->grid.inv_cell,
+                           w->def.domain_min[0],
+                           w->def.domain_min[1],
+                           w->def.domain_min[2],
+                           w->def.domain_max[0],
+                           w->def.domain_max[1],
+                           w->def.domain_max[2],
+                           w->dx,
+                           w->contact_stiff,
+                           w->max_speed,
+                           w->def.surface_tension,
+                           w->def.adhesion};
+    write_buf(w, st, st->params, prm, sizeof prm);
+    clFinish(st->q); /* the write reads prm, which lives in this frame */
+}
+
+static sph_status cl_params_changed(sph_world *w)
+{
+    cl_state *st = state_of(w);
+    st->failed = 0;
+    upload_params(w, st);
+    return st->failed ? SPH_ERR_BACKEND_UNAVAILABLE : SPH_OK;
+}
+
 /* ---- create and destroy ------------------------------------------------ */
 
 static void cl_destroy(sph_world *w)
@@ -1423,35 +1466,7 @@ static sph_status cl_create(sph_world *w)
      * ones: zeros there rather than whatever the allocation held. */
     fill_zero(w, st, st->xsoa, d * (cap + SPH_CL_PAD) * sizeof(float), -1);
     fill_zero(w, st, st->csoa, d * (cap + SPH_CL_PAD) * sizeof(cl_int), -1);
-    /* cl/sph_common.cl, P_*: the host's own coefficients, bitwise */
-    const sph_kernel_coeffs *k = &w->kern;
-    const float prm[26] = {k->h,
-                           k->h2,
-                           k->inv_h,
-                           k->w_c,
-                           k->grad_c,
-                           k->visc_c,
-                           k->eps_r,
-                           w->mass,
-                           w->rho0,
-                           w->eos_stiff,
-                           w->def.viscosity,
-                           w->def.gravity[0],
-                           w->def.gravity[1],
-                           w->def.gravity[2],
-                           w->grid.inv_cell,
-                           w->def.domain_min[0],
-                           w->def.domain_min[1],
-                           w->def.domain_min[2],
-                           w->def.domain_max[0],
-                           w->def.domain_max[1],
-                           w->def.domain_max[2],
-                           w->dx,
-                           w->contact_stiff,
-                           w->max_speed,
-                           w->def.surface_tension,
-                           w->def.adhesion};
-    write_buf(w, st, st->params, prm, sizeof prm);
+    upload_params(w, st);
     if (st->failed) { /* the fills and this upload, logged; cl_host_changed below clears the flag */
         cl_destroy(w);
         return SPH_ERR_BACKEND_UNAVAILABLE;
@@ -1476,6 +1491,7 @@ const sph_backend_impl sph_backend_opencl_impl = {
     .create = cl_create,
     .destroy = cl_destroy,
     .host_changed = cl_host_changed,
+    .params_changed = cl_params_changed,
     .sync_to_host = cl_sync_to_host,
     .passes = {[SPH_PASS_SORT] = cl_pass_sort,
                [SPH_PASS_DENSITY] = cl_pass_density,

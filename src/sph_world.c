@@ -279,11 +279,15 @@ sph_status sph_world_set_gravity(sph_world *w, const float g[3])
     const double norm = sph_norm(g, (size_t)w->dim);
     if (!(norm <= 1e4))
         return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "|gravity| = %g m/s^2 must be <= 1e4", norm);
-    /* the OpenCL path uploads gravity into its parameter buffer at create */
-    if (w->backend == SPH_BACKEND_OPENCL)
-        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn,
-                        "the OpenCL backend takes gravity at create only (def.gravity)");
-    /* every CPU pass reads def.gravity each substep, so the next step uses it */
+    /* every CPU pass reads def.gravity each substep, so the next step uses
+     * it; a device backend uploads its parameters again */
+    float old[3];
+    memcpy(old, w->def.gravity, sizeof old);
     memcpy(w->def.gravity, g, 3 * sizeof(float));
+    if (w->impl->params_changed && w->impl->params_changed(w) != SPH_OK) {
+        memcpy(w->def.gravity, old, sizeof old);
+        (void)w->impl->params_changed(w);
+        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn, "the device did not take the new gravity");
+    }
     return SPH_OK;
 }

@@ -975,7 +975,7 @@ static void test_speed_guard_clamps(void **state)
 
 /* sph_world_set_gravity: bad values are refused and change nothing; a valid
  * one (sideways, a tilted tank) pushes the resting particles along +x from
- * the next step on. OpenCL refuses it (gravity is on the device from create). */
+ * the next step on, on every backend (OpenCL uploads its parameters again). */
 static void test_set_gravity(void **state)
 {
     fixture *f = (fixture *)*state;
@@ -985,10 +985,6 @@ static void test_set_gravity(void **state)
     expect_refused(f, sph_world_set_gravity(f->w, NULL), SPH_ERR_NULL_ARGUMENT, b);
     expect_refused(f, sph_world_set_gravity(f->w, nan_g), SPH_ERR_NONFINITE_INPUT, b + 1);
     expect_refused(f, sph_world_set_gravity(f->w, huge), SPH_ERR_INVALID_PARAMETER, b + 2);
-    if (sph_world_backend(f->w) == SPH_BACKEND_OPENCL) {
-        expect_refused(f, sph_world_set_gravity(f->w, tilt), SPH_ERR_BACKEND_UNAVAILABLE, b + 3);
-        return;
-    }
     /* a twin world keeps the default gravity; after the refused calls one
      * step moves both alike, then the tilted one gains g_x dt in x velocity
      * (0.083 m/s for a free particle; the right wall holds some back) */

@@ -1247,6 +1247,10 @@ SPH_API float sph_world_smoothing_radius(const sph_world *w);
 /// as it was. An OpenCL world uploads it to the device (a failed upload:
 /// SPH_ERR_BACKEND_UNAVAILABLE, gravity as it was).
 SPH_API sph_status sph_world_set_gravity(sph_world *w, const float g[3]);
+/// Sets def.viscosity (Pa s, as at create: finite, in [0, 1e6]) from the
+/// next step on (with SPH_EFFECT_VISCOSITY; a thicker fluid takes shorter
+/// substeps on WCSPH and DFSPH). Bad values: a status, viscosity unchanged.
+SPH_API sph_status sph_world_set_viscosity(sph_world *w, float viscosity);
 /// The backend the world runs on (AUTO resolved).
 SPH_API sph_backend sph_world_backend(const sph_world *w);
 /// The instruction set the world's passes use: "scalar" for SPH_BACKEND_SCALAR,

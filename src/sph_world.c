@@ -291,3 +291,26 @@ sph_status sph_world_set_gravity(sph_world *w, const float g[3])
     }
     return SPH_OK;
 }
+
+sph_status sph_world_set_viscosity(sph_world *w, float viscosity)
+{
+    static const char *fn = "sph_world_set_viscosity";
+    if (!w) return SPH_ERR_MISUSE;
+    if (!isfinite(viscosity)) return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "viscosity is NaN/Inf");
+    if (!(viscosity >= 0.0f && viscosity <= 1e6f))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "viscosity %g Pa s must be in [0, 1e6]",
+                        (double)viscosity);
+    /* the passes read def.viscosity and nu (the viscous substep limit, PBF's
+     * cap) each substep; a device backend uploads its parameters again */
+    const float old = w->def.viscosity;
+    w->def.viscosity = viscosity;
+    w->nu = viscosity / w->rho0;
+    if (w->impl->params_changed && w->impl->params_changed(w) != SPH_OK) {
+        w->def.viscosity = old;
+        w->nu = old / w->rho0;
+        (void)w->impl->params_changed(w);
+        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn,
+                        "the device did not take the new viscosity");
+    }
+    return SPH_OK;
+}

@@ -407,12 +407,47 @@ static void test_contacts_of_a_dropped_box(void **state)
     }
 }
 
+/* sph_world_set_viscosity: bad values change nothing; a thick fluid stops
+ * two sliding layers sooner than its twin, on every backend. */
+static void test_set_viscosity(void **state)
+{
+    (void)state;
+    for (size_t b = 0; b < sizeof backends / sizeof backends[0]; ++b) {
+        test_log log;
+        sph_world *thick = make_tank(backends[b], 0u, &log), *thin = make_tank(backends[b], 0u, &log);
+        if (!thick) continue;
+        assert_int_equal(sph_world_set_viscosity(thick, NAN), SPH_ERR_NONFINITE_INPUT);
+        assert_int_equal(sph_world_set_viscosity(thick, -1.0f), SPH_ERR_INVALID_PARAMETER);
+        assert_int_equal(sph_world_set_viscosity(thick, 2e6f), SPH_ERR_INVALID_PARAMETER);
+        assert_int_equal(sph_world_set_viscosity(NULL, 1.0f), SPH_ERR_MISUSE);
+        /* no gravity (sph_world_set_gravity), two layers sliding past each other */
+        const float zero[3] = {0.0f, 0.0f, 0.0f};
+        const float lo1[3] = {0.1f, 0.1f, 0}, hi1[3] = {0.3f, 0.15f, 0}, v1[3] = {0.5f, 0.0f, 0.0f};
+        const float lo2[3] = {0.1f, 0.15f, 0}, hi2[3] = {0.3f, 0.2f, 0}, v2[3] = {-0.5f, 0.0f, 0.0f};
+        double ke[2];
+        for (int k = 0; k < 2; ++k) {
+            sph_world *w = k ? thin : thick;
+            assert_int_equal(sph_world_set_gravity(w, zero), SPH_OK);
+            assert_int_equal(sph_world_add_box(w, lo1, hi1, v1, NULL), SPH_OK);
+            assert_int_equal(sph_world_add_box(w, lo2, hi2, v2, NULL), SPH_OK);
+            if (k == 0) assert_int_equal(sph_world_set_viscosity(w, 50.0f), SPH_OK);
+            for (int s = 0; s < 6; ++s) assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+            sph_stats st;
+            assert_int_equal(sph_world_get_stats(w, &st), SPH_OK);
+            ke[k] = st.kinetic_energy;
+        }
+        print_message("  %s: kinetic energy %.4g J thick, %.4g J thin\n", backend_names[b], ke[0], ke[1]);
+        assert_true(ke[0] < 0.9 * ke[1]);
+        sph_world_destroy(thick);
+        sph_world_destroy(thin);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_velocities_and_pushes),
-        cmocka_unit_test(test_raycast_matches_brute_force),
-        cmocka_unit_test(test_field_sampling),
+        cmocka_unit_test(test_velocities_and_pushes),       cmocka_unit_test(test_set_viscosity),
+        cmocka_unit_test(test_raycast_matches_brute_force), cmocka_unit_test(test_field_sampling),
         cmocka_unit_test(test_contacts_of_a_dropped_box),
     };
     /* SPH_TEST_FILTER=test_emitter* runs only the tests whose names match */

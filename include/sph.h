@@ -691,11 +691,14 @@ typedef struct sph_emitter_def {
 SPH_API sph_emitter_def sph_emitter_def_default(void);
 /// Adds an emitter. At the end of every sph_world_step (after expiry and the
 /// drains) it owes rate x (simulated time of the step) particles more (the
-/// fraction carried to the next step) and places them, at most one per spot
-/// a step, going round its spots, with the def's velocity, colour, user
-/// value and lifetime. A spot closer than 0.75 spacing to a live particle
-/// (or one just emitted) is blocked: its particle waits for the next step;
-/// what is owed beyond one spot-full is dropped and counted as blocked. At
+/// fraction carried to the next step) and places them going round its
+/// places, with the def's velocity, colour, user value and lifetime. A spot
+/// has one place a step, or, where |velocity| dt spans L >= 2 spacings, L
+/// places (at most 8) along the velocity, the earlier ones of the step
+/// moved downstream: a fast nozzle pours a stream one spacing apart. A
+/// place closer than 0.75 spacing to a live particle (or one just emitted)
+/// is blocked: its particle waits for the next step; what is owed beyond
+/// one step's places is dropped and counted as blocked. At
 /// capacity the rest is dropped and counted (a warning the first time);
 /// walls reject as in sph_world_add_particles. sph_world_get_emitter_info
 /// has the counts. The check reads all positions once a step (an O(n) scan;

@@ -22,6 +22,11 @@
  * distance at which sph_world_add_particles calls a particle overlapping a
  * wall sample, so a new particle is never closer to anything than that. */
 #define EMITTER_CLEARANCE 0.75f
+/* A spot emits up to this many particles a step, the earlier ones of the
+ * step moved downstream by velocity x the time since they were due, one
+ * spacing apart at least (so a fast nozzle is not held to one particle a
+ * spot a step). */
+#define EMITTER_MAX_LAYERS 8u
 /* Lattice counts: a length that is a whole number of spacings in decimal
  * (0.175 / 0.025) is a hair under it in float; the slack counts it whole. */
 #define LATTICE_SLACK 1e-4
@@ -340,7 +345,8 @@ sph_status sph_world_add_emitter(sph_world *w, const sph_emitter_def *def, sph_e
         if (!w->em_scratch) return sph_fail(&w->log, SPH_ERR_OUT_OF_MEMORY, fn, "no memory for the scratch");
     }
     float *spot = (float *)sph_mem_alloc(&w->alloc, (size_t)spots * d * sizeof(float));
-    float *stage = (float *)sph_mem_alloc(&w->alloc, (size_t)spots * (2 * d + 3) * sizeof(float));
+    float *stage =
+        (float *)sph_mem_alloc(&w->alloc, (size_t)spots * EMITTER_MAX_LAYERS * (2 * d + 3) * sizeof(float));
     if (!spot || !stage) {
         sph_mem_free(&w->alloc, spot);
         sph_mem_free(&w->alloc, stage);
@@ -442,7 +448,15 @@ static uint32_t run_emitter(sph_world *w, sph_emitter_slot *e, double step_time)
     const int dim = w->dim;
     const size_t d = (size_t)dim;
     e->owed += e->per_second * step_time;
-    uint32_t want = e->owed >= (double)e->spots ? e->spots : (uint32_t)e->owed;
+    /* layers: the places a step has along the velocity from each spot, at
+     * least a spacing apart */
+    const float speed = (float)sph_norm(e->def.velocity, d);
+    const double reach = (double)speed * step_time;
+    double lf = floor(reach / (double)w->dx);
+    if (lf < 1.0) lf = 1.0;
+    if (lf > EMITTER_MAX_LAYERS) lf = EMITTER_MAX_LAYERS;
+    const uint32_t layers = (uint32_t)lf, places = e->spots * layers;
+    uint32_t want = e->owed >= (double)places ? places : (uint32_t)e->owed;
     if (want == 0) return 0;
     const uint32_t room = w->cap - w->n;
     if (want > room) {
@@ -461,11 +475,13 @@ static uint32_t run_emitter(sph_world *w, sph_emitter_slot *e, double step_time)
     const float clear = EMITTER_CLEARANCE * w->dx, clear2 = clear * clear;
     float lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
     for (int k = 0; k < dim; ++k) lo[k] = hi[k] = e->def.position[k];
+    const float stride = layers > 1 ? (float)(step_time / (double)layers) : 0.0f; /* s between layers */
     for (uint32_t m = 0; m < e->spots; ++m)
         for (int k = 0; k < dim; ++k) {
             const float p = e->def.position[k] + e->spot[d * m + (size_t)k];
-            lo[k] = fminf(lo[k], p - clear);
-            hi[k] = fmaxf(hi[k], p + clear);
+            const float q = p + e->def.velocity[k] * stride * (float)(layers - 1);
+            lo[k] = fminf(lo[k], fminf(p, q) - clear);
+            hi[k] = fmaxf(hi[k], fmaxf(p, q) + clear);
         }
     uint32_t near = 0;
     for (uint32_t s = 0; s < w->n; ++s) {
@@ -474,14 +490,18 @@ static uint32_t run_emitter(sph_world *w, sph_emitter_slot *e, double step_time)
         for (int k = 0; k < dim; ++k) in &= x[k] >= lo[k] && x[k] <= hi[k];
         if (in) w->em_scratch[near++] = s;
     }
-    float *pos = e->stage, *vel = e->stage + d * e->spots;
-    uint32_t *user = (uint32_t *)(void *)(vel + d * e->spots), *color = user + e->spots;
-    float *life = (float *)(void *)(color + e->spots);
-    uint32_t placed = 0, walled = 0, next = e->cursor;
-    for (uint32_t tried = 0; tried < e->spots && placed < want; ++tried) {
-        const uint32_t m = (e->cursor + tried) % e->spots;
+    const size_t cap_places = (size_t)e->spots * EMITTER_MAX_LAYERS;
+    float *pos = e->stage, *vel = e->stage + d * cap_places;
+    uint32_t *user = (uint32_t *)(void *)(vel + d * cap_places), *color = user + cap_places;
+    float *life = (float *)(void *)(color + cap_places);
+    uint32_t placed = 0, walled = 0, next = e->cursor % places;
+    const uint32_t start = next;
+    for (uint32_t tried = 0; tried < places && placed < want; ++tried) {
+        const uint32_t pl = (start + tried) % places, m = pl % e->spots, layer = pl / e->spots;
         float p[3] = {0, 0, 0};
-        for (int k = 0; k < dim; ++k) p[k] = e->def.position[k] + e->spot[d * m + (size_t)k];
+        for (int k = 0; k < dim; ++k)
+            p[k] =
+                e->def.position[k] + e->spot[d * m + (size_t)k] + e->def.velocity[k] * stride * (float)layer;
         if (!inside_domain(w, p)) continue;
         int blocked = 0;
         for (uint32_t c = 0; c < near && !blocked; ++c) {
@@ -511,7 +531,7 @@ static uint32_t run_emitter(sph_world *w, sph_emitter_slot *e, double step_time)
         color[placed] = e->def.color;
         life[placed] = e->def.lifetime;
         ++placed;
-        next = (m + 1) % e->spots; /* the next step starts after the last spot used */
+        next = (pl + 1) % places; /* the next step starts after the last place used */
     }
     e->cursor = next;
     e->info.wall_rejected += walled;
@@ -525,8 +545,8 @@ static uint32_t run_emitter(sph_world *w, sph_emitter_slot *e, double step_time)
     }
     e->owed -= (double)placed;
     e->info.emitted += added;
-    if (e->owed > (double)e->spots) { /* one spot-full waits, the rest is dropped */
-        const double lost = floor(e->owed - (double)e->spots);
+    if (e->owed > (double)places) { /* one step's places wait, the rest is dropped */
+        const double lost = floor(e->owed - (double)places);
         e->info.blocked += (uint64_t)lost;
         w->stats.emit_dropped += (uint64_t)lost;
         e->owed -= lost;

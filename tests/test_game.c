@@ -619,6 +619,37 @@ static void test_removals_are_deterministic(void **state)
     assert_memory_equal(end_x[0], end_x[1], 2 * end_n[0] * sizeof(float));
 }
 
+/* A fast point nozzle (3 m/s, 5 spacings a step) pours 200 particles a
+ * second, more than one a step: its stream keeps them apart. */
+static void test_fast_nozzle(void **state)
+{
+    (void)state;
+    test_log log;
+    sph_world *w = make_pool(SPH_BACKEND_SIMD, 2048, 0, &log);
+    sph_emitter_def e = sph_emitter_def_default();
+    e.position[0] = 0.5f;
+    e.position[1] = 0.55f;
+    e.velocity[0] = 1.0f;
+    e.velocity[1] = -2.8f;
+    e.rate = 200.0f;
+    sph_emitter_id id = 0;
+    assert_int_equal(sph_world_add_emitter(w, &e, &id), SPH_OK);
+    float worst_gap = INFINITY;
+    for (int s = 0; s < 60; ++s) {
+        sph_particle_id next = 0;
+        assert_int_equal(sph_world_add_particles(w, 0, NULL, NULL, &next), SPH_OK);
+        assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+        worst_gap = fminf(worst_gap, min_gap_of_new(w, next));
+    }
+    sph_emitter_info info;
+    assert_int_equal(sph_world_get_emitter_info(w, id, &info), SPH_OK);
+    print_message("  fast nozzle: %lu emitted in 1 s (200 asked), %lu blocked, closest new %.2f dx\n",
+                  (unsigned long)info.emitted, (unsigned long)info.blocked, (double)(worst_gap / TG_DX));
+    assert_true(fabs((double)info.emitted - 200.0) <= 10.0);
+    assert_true(worst_gap >= 0.5f * TG_DX);
+    sph_world_destroy(w);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -632,6 +663,7 @@ int main(void)
         cmocka_unit_test(test_emitter_capacity_and_event_overflow),
         cmocka_unit_test(test_emitter_and_drain),
         cmocka_unit_test(test_removals_are_deterministic),
+        cmocka_unit_test(test_fast_nozzle),
     };
     /* SPH_TEST_FILTER=test_emitter* runs only the tests whose names match */
     const char *filter = getenv("SPH_TEST_FILTER");

@@ -443,12 +443,62 @@ static void test_set_viscosity(void **state)
     }
 }
 
+/* OpenCL (WCSPH: its PBF refuses bodies): a box resting on water gets
+ * contacts whose impulses sum to the fluid's impulse on it. */
+static void test_contacts_on_opencl(void **state)
+{
+    (void)state;
+    test_log log;
+    sph_world_def def = game_def(SPH_BACKEND_OPENCL, 0u, &log);
+    def.solver = SPH_SOLVER_WCSPH;
+    def.particle_spacing = 0.02f;
+    def.contact_event_capacity = 1024;
+    sph_world *w = NULL;
+    const sph_status cst = sph_world_create(&def, &w);
+    if (cst == SPH_ERR_BACKEND_UNAVAILABLE) {
+        skip();
+        return;
+    }
+    assert_int_equal(cst, SPH_OK);
+    const float tmin[3] = {0, 0, 0}, tmax[3] = {0.6f, 0.4f, 0};
+    assert_int_equal(sph_world_add_boundary_box(w, tmin, tmax, 0.06f, SPH_BOX_OPEN_TOP, NULL), SPH_OK);
+    const float lo[3] = {0, 0, 0}, hi[3] = {0.6f, 0.14f, 0};
+    assert_int_equal(sph_world_add_box(w, lo, hi, NULL, NULL), SPH_OK);
+    sph_body_def bd = sph_body_def_default();
+    bd.half_extents[0] = 0.1f;
+    bd.half_extents[1] = 0.04f;
+    bd.position[0] = 0.3f;
+    bd.position[1] = 0.19f;
+    sph_body_id box = 0;
+    assert_int_equal(sph_world_add_body(w, &bd, &box), SPH_OK); /* kinematic: held in place */
+    uint32_t total = 0;
+    for (int s = 0; s < 4; ++s) {
+        assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+        const sph_contact_event *ev = NULL;
+        uint32_t n = 0;
+        assert_int_equal(sph_world_contact_events(w, &ev, &n, NULL), SPH_OK);
+        double sum = 0.0;
+        for (uint32_t k = 0; k < n; ++k) {
+            assert_int_equal(ev[k].body, box);
+            sum += ev[k].impulse[1];
+        }
+        float f[3], t[3];
+        assert_int_equal(sph_body_get_force(w, box, f, t), SPH_OK);
+        const double fluid = (double)f[1] / 60.0;
+        if (n) assert_true(fabs(sum - fluid) <= 1e-3 * fabs(fluid) + 1e-6);
+        total += n;
+    }
+    print_message("  opencl: %u contacts over 4 frames\n", (unsigned)total);
+    assert_true(total > 20);
+    sph_world_destroy(w);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_velocities_and_pushes),       cmocka_unit_test(test_set_viscosity),
         cmocka_unit_test(test_raycast_matches_brute_force), cmocka_unit_test(test_field_sampling),
-        cmocka_unit_test(test_contacts_of_a_dropped_box),
+        cmocka_unit_test(test_contacts_of_a_dropped_box),   cmocka_unit_test(test_contacts_on_opencl),
     };
     /* SPH_TEST_FILTER=test_emitter* runs only the tests whose names match */
     const char *filter = getenv("SPH_TEST_FILTER");

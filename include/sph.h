@@ -1034,9 +1034,12 @@ typedef struct sph_raycast_hit {
 
 /// The first live particle along the segment from -> to, each particle a
 /// sphere of the given radius (m, > 0, <= 1e3; e.g. half the spacing, plus
-/// a bullet's own radius). Ties go to the lower id. Deterministic; reads
-/// every particle once (O(n); docs/game_features.md has its cost);
-/// allocates nothing. NaN/Inf: SPH_ERR_NONFINITE_INPUT; a bad radius:
+/// a bullet's own radius). Ties go to the lower id. Deterministic;
+/// allocates nothing. The first query after the particles moved sorts the
+/// neighbour grid over them (O(n), particles unmoved); a ray then walks its
+/// cells and stops after its first hit (a ray thicker than the support
+/// radius, a periodic world or a very long ray scans every particle);
+/// figures in docs/game_features.md. NaN/Inf: SPH_ERR_NONFINITE_INPUT; a bad radius:
 /// SPH_ERR_INVALID_PARAMETER; *out is then cleared.
 SPH_API sph_status sph_world_raycast(const sph_world *w, const float from[3], const float to[3], float radius,
                                      sph_raycast_hit *out);
@@ -1060,8 +1063,8 @@ typedef struct sph_field_sample {
 /// Samples the fluid at count points (dim floats each) into out[count], for
 /// the buoyancy of objects that are not coupled bodies, AI and rendering.
 /// Reads the particles as the last step left them (densities and pressures
-/// are the last density pass's). Each point reads every particle once
-/// (O(n) per point); allocates nothing. A NaN/Inf point:
+/// are the last density pass's). Each point visits the grid cells around
+/// it (the grid sorted as for sph_world_raycast); allocates nothing. A NaN/Inf point:
 /// SPH_ERR_NONFINITE_INPUT, nothing written.
 SPH_API sph_status sph_world_sample_field(const sph_world *w, uint32_t count, const float *points,
                                           sph_field_sample *out);

@@ -6,6 +6,7 @@
  * input gets a status and changes nothing. The queries, pushes and contacts
  * are in tests/test_game_queries.c. */
 #include "test_game.h"
+#include "test_poison.h"
 
 static void check_own_data(const sph_world *w)
 {
@@ -650,6 +651,37 @@ static void test_fast_nozzle(void **state)
     sph_world_destroy(w);
 }
 
+/* A particle gone NaN is removed after the rollback (issue 26's recovery)
+ * and reported as SPH_REMOVED_NUMERICAL; the failed substeps' events are
+ * forgotten. */
+static void test_numerical_removal_event(void **state)
+{
+    (void)state;
+    const sph_backend bes[2] = {SPH_BACKEND_SCALAR, SPH_BACKEND_SIMD};
+    for (int b = 0; b < 2; ++b) {
+        test_log log;
+        sph_world *w = make_pool(bes[b], 512, 16, &log);
+        const float lo[3] = {0.1f, 0.0f, 0}, hi[3] = {0.3f, 0.1f, 0};
+        assert_int_equal(sph_world_add_box(w, lo, hi, NULL, NULL), SPH_OK);
+        assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+        const float one[2] = {0.6f, 0.3f};
+        sph_particle_id bad = 0;
+        assert_int_equal(sph_world_add_particles(w, 1, one, NULL, &bad), SPH_OK);
+        test_poison_last_particle(w);
+        assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_ERR_NUMERICAL);
+        const sph_removal_event *ev = NULL;
+        uint32_t n = 0;
+        assert_int_equal(sph_world_removal_events(w, &ev, &n, NULL), SPH_OK);
+        assert_int_equal(n, 1);
+        assert_int_equal(ev[0].id, bad);
+        assert_int_equal(ev[0].reason, SPH_REMOVED_NUMERICAL);
+        assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
+        assert_int_equal(sph_world_removal_events(w, &ev, &n, NULL), SPH_OK);
+        assert_int_equal(n, 0);
+        sph_world_destroy(w);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -664,6 +696,7 @@ int main(void)
         cmocka_unit_test(test_emitter_and_drain),
         cmocka_unit_test(test_removals_are_deterministic),
         cmocka_unit_test(test_fast_nozzle),
+        cmocka_unit_test(test_numerical_removal_event),
     };
     /* SPH_TEST_FILTER=test_emitter* runs only the tests whose names match */
     const char *filter = getenv("SPH_TEST_FILTER");

@@ -1257,6 +1257,11 @@ SPH_API sph_status sph_world_set_gravity(sph_world *w, const float g[3]);
 /// next step on (with SPH_EFFECT_VISCOSITY; a thicker fluid takes shorter
 /// substeps on WCSPH and DFSPH). Bad values: a status, viscosity unchanged.
 SPH_API sph_status sph_world_set_viscosity(sph_world *w, float viscosity);
+/// Sets def.surface_tension and def.adhesion (as at create: finite, in [0,
+/// 1e6]) from the next step on; they act where SPH_EFFECT_SURFACE_TENSION /
+/// SPH_EFFECT_ADHESION are on (sph_world_set_effects). Bad values: a
+/// status, both unchanged.
+SPH_API sph_status sph_world_set_surface_tension(sph_world *w, float surface_tension, float adhesion);
 /// The backend the world runs on (AUTO resolved).
 SPH_API sph_backend sph_world_backend(const sph_world *w);
 /// The instruction set the world's passes use: "scalar" for SPH_BACKEND_SCALAR,

@@ -314,3 +314,26 @@ sph_status sph_world_set_viscosity(sph_world *w, float viscosity)
     }
     return SPH_OK;
 }
+
+sph_status sph_world_set_surface_tension(sph_world *w, float surface_tension, float adhesion)
+{
+    static const char *fn = "sph_world_set_surface_tension";
+    if (!w) return SPH_ERR_MISUSE;
+    if (!isfinite(surface_tension) || !isfinite(adhesion))
+        return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "surface_tension or adhesion is NaN/Inf");
+    if (!(surface_tension >= 0.0f && surface_tension <= 1e6f) || !(adhesion >= 0.0f && adhesion <= 1e6f))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
+                        "surface_tension %g and adhesion %g must be in [0, 1e6]", (double)surface_tension,
+                        (double)adhesion);
+    /* the passes read both each substep; a device backend uploads them */
+    const float old_st = w->def.surface_tension, old_ad = w->def.adhesion;
+    w->def.surface_tension = surface_tension;
+    w->def.adhesion = adhesion;
+    if (w->impl->params_changed && w->impl->params_changed(w) != SPH_OK) {
+        w->def.surface_tension = old_st;
+        w->def.adhesion = old_ad;
+        (void)w->impl->params_changed(w);
+        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn, "the device did not take the new values");
+    }
+    return SPH_OK;
+}

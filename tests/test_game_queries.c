@@ -493,12 +493,56 @@ static void test_contacts_on_opencl(void **state)
     sph_world_destroy(w);
 }
 
+/* sph_world_set_surface_tension: bad values change nothing; set between
+ * steps, a world steps bitwise as its twin created with those values. */
+static void test_set_surface_tension(void **state)
+{
+    (void)state;
+    for (size_t b = 0; b < sizeof backends / sizeof backends[0]; ++b) {
+        test_log log;
+        sph_world *w[2] = {NULL, NULL};
+        for (int k = 0; k < 2; ++k) {
+            sph_world_def def = game_def(backends[b], 0u, &log);
+            def.effects = SPH_EFFECT_VISCOSITY | SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION;
+            def.surface_tension = k ? 5.0f : 1.0f;
+            def.adhesion = k ? 20.0f : 1.0f;
+            const sph_status st = sph_world_create(&def, &w[k]);
+            if (st == SPH_ERR_BACKEND_UNAVAILABLE) break;
+            assert_int_equal(st, SPH_OK);
+            const float tmin[3] = {0, 0, 0}, tmax[3] = {0.4f, 0.4f, 0};
+            assert_int_equal(sph_world_add_boundary_box(w[k], tmin, tmax, 0.03f, SPH_BOX_OPEN_TOP, NULL),
+                             SPH_OK);
+            const float lo[3] = {0.0f, 0.0f, 0}, hi[3] = {0.12f, 0.12f, 0};
+            assert_int_equal(sph_world_add_box(w[k], lo, hi, NULL, NULL), SPH_OK);
+        }
+        if (!w[1]) {
+            sph_world_destroy(w[0]);
+            continue;
+        }
+        assert_int_equal(sph_world_set_surface_tension(w[0], NAN, 1.0f), SPH_ERR_NONFINITE_INPUT);
+        assert_int_equal(sph_world_set_surface_tension(w[0], 1.0f, -1.0f), SPH_ERR_INVALID_PARAMETER);
+        assert_int_equal(sph_world_set_surface_tension(w[0], 2e6f, 1.0f), SPH_ERR_INVALID_PARAMETER);
+        assert_int_equal(sph_world_set_surface_tension(w[0], 5.0f, 20.0f), SPH_OK);
+        for (int s = 0; s < 5; ++s)
+            for (int k = 0; k < 2; ++k) assert_int_equal(sph_world_step(w[k], 1.0f / 60.0f), SPH_OK);
+        static kin_state a, c;
+        read_kin(w[0], &a);
+        read_kin(w[1], &c);
+        assert_int_equal(a.n, c.n);
+        assert_memory_equal(a.x, c.x, sizeof a.x);
+        assert_memory_equal(a.v, c.v, sizeof a.v);
+        sph_world_destroy(w[0]);
+        sph_world_destroy(w[1]);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_velocities_and_pushes),       cmocka_unit_test(test_set_viscosity),
         cmocka_unit_test(test_raycast_matches_brute_force), cmocka_unit_test(test_field_sampling),
         cmocka_unit_test(test_contacts_of_a_dropped_box),   cmocka_unit_test(test_contacts_on_opencl),
+        cmocka_unit_test(test_set_surface_tension),
     };
     /* SPH_TEST_FILTER=test_emitter* runs only the tests whose names match */
     const char *filter = getenv("SPH_TEST_FILTER");

@@ -12,6 +12,10 @@ SPH_SOURCES = \
 	src/sph_grid.c \
 	src/sph_log.c \
 	src/sph_particles.c \
+	src/sph_particle_data.c \
+	src/sph_emitter.c \
+	src/sph_query.c \
+	src/sph_contacts.c \
 	src/sph_neighbors.c \
 	src/sph_passes_scalar.c \
 	src/sph_passes_surface.c \
@@ -86,6 +90,8 @@ SPH_TESTS = \
 	test_bodies \
 	test_periodic \
 	test_viscous_flows \
+	test_game \
+	test_game_queries \
 	test_render
 
 # test_render and examples/render_osmesa.c need OSMesa and libpng (test_render_sdl

@@ -512,6 +512,23 @@ typedef struct sph_world_def {
     /// from sph_world_def_quality() instead.
     sph_quality quality;
 
+    /* What a game attaches to the fluid (docs/game_features.md); all fixed
+     * at create, all off by default (no memory, no cost in the step). */
+    /// Bitmask of sph_particle_data: the per-particle arrays to make (user
+    /// value, colour, lifetime). Default 0: none.
+    uint32_t particle_data;
+    /// Emitters alive at once (sph_world_add_emitter), <= 4096. Default 8.
+    uint32_t emitter_capacity;
+    /// Drains alive at once (sph_world_add_drain), <= 4096. Default 8.
+    uint32_t drain_capacity;
+    /// Removal events one step records (sph_world_removal_events), <= 2^24;
+    /// more are counted, not kept. Default 0: none recorded.
+    uint32_t removal_event_capacity;
+    /// Particle-body contact events one step records (sph_world_contact_events),
+    /// <= 2^24; more are counted, not kept. Default 0: none recorded, no
+    /// per-body water events either.
+    uint32_t contact_event_capacity;
+
     /// Set by sph_world_def_default(); do not touch.
     uint32_t internal_cookie;
 } sph_world_def;
@@ -577,6 +594,56 @@ SPH_API sph_status sph_world_add_box(sph_world *w, const float min[3], const flo
 /// SPH_ERR_NOT_FOUND and removes none. An id repeated in the list is removed once.
 SPH_API sph_status sph_world_remove_particles(sph_world *w, uint32_t count, const sph_particle_id *ids);
 
+/* ---- game data carried by particles (docs/game_features.md) ---------- */
+
+/// def.particle_data bits: which per-particle arrays the world makes. Each
+/// rides with its particle through sorts, removals, rollback and snapshots
+/// (stored in id order, so the step never touches them).
+typedef enum sph_particle_data {
+    SPH_PARTICLE_DATA_NONE = 0,
+    SPH_PARTICLE_DATA_USER = 1u << 0,     ///< a uint32_t the game owns (default 0); 4 bytes x 2 per particle
+    SPH_PARTICLE_DATA_COLOR = 1u << 1,    ///< an RGBA8 colour, SPH_RGBA (default opaque white); 4 x 2 bytes
+    SPH_PARTICLE_DATA_LIFETIME = 1u << 2, ///< a lifetime in s (default forever); 8 x 2 bytes
+    SPH_PARTICLE_DATA_ALL = SPH_PARTICLE_DATA_USER | SPH_PARTICLE_DATA_COLOR | SPH_PARTICLE_DATA_LIFETIME
+} sph_particle_data;
+
+/// An RGBA8 colour as one uint32_t: r in the low byte, a in the high one
+/// (so an array of them is r, g, b, a bytes on a little-endian machine,
+/// GL_RGBA / GL_UNSIGNED_BYTE).
+#define SPH_RGBA(r, g, b, a)                                                                                 \
+    ((uint32_t)(uint8_t)(r) | (uint32_t)(uint8_t)(g) << 8 | (uint32_t)(uint8_t)(b) << 16 |                   \
+     (uint32_t)(uint8_t)(a) << 24)
+/// The colour a particle gets when none is given.
+#define SPH_COLOR_DEFAULT SPH_RGBA(255, 255, 255, 255)
+
+/// Per-particle data for sph_world_add_particles_ex and
+/// sph_world_set_particle_attrs: count values each, any pointer NULL (the
+/// default for adds, left as it is for sets). A non-NULL array whose bit is
+/// not in def.particle_data: SPH_ERR_INVALID_PARAMETER.
+typedef struct sph_particle_attrs {
+    const uint32_t *user_values; ///< SPH_PARTICLE_DATA_USER
+    const uint32_t *colors;      ///< SPH_PARTICLE_DATA_COLOR, SPH_RGBA
+    /// SPH_PARTICLE_DATA_LIFETIME: seconds of simulated time from now, > 0
+    /// (INFINITY: forever). The particle is removed at the end of the first
+    /// sph_world_step after which its age is at least this (counted in
+    /// stats.expired).
+    const float *lifetimes;
+} sph_particle_attrs;
+
+/// sph_world_add_particles with per-particle data (attrs may be NULL) and
+/// *out_added (may be NULL): the particles added, after the wall-overlap
+/// rule; attrs[i] goes with positions[i]. A lifetime <= 0 or NaN:
+/// SPH_ERR_INVALID_PARAMETER, nothing added.
+SPH_API sph_status sph_world_add_particles_ex(sph_world *w, uint32_t count, const float *positions,
+                                              const float *velocities, const sph_particle_attrs *attrs,
+                                              sph_particle_id *out_first_id, uint32_t *out_added);
+/// Sets the data of live particles by id (attrs[i] for ids[i]; NULL arrays
+/// are left as they are). All or nothing: an unknown id SPH_ERR_NOT_FOUND,
+/// a bad lifetime or a bit missing from def.particle_data
+/// SPH_ERR_INVALID_PARAMETER; nothing is changed then.
+SPH_API sph_status sph_world_set_particle_attrs(sph_world *w, uint32_t count, const sph_particle_id *ids,
+                                                const sph_particle_attrs *attrs);
+
 /// Adds a container: walls of boundary samples of the given thickness (m,
 /// at least one layer) around the open region [inner_min, inner_max]. flags:
 /// sph_box_flags. Samples get volumes psi (Akinci et al. 2012). Along a
@@ -592,6 +659,185 @@ SPH_API sph_status sph_world_set_boundary_adhesion(sph_world *w, float factor);
 /// Adds arbitrary static boundary samples (count*dim floats), spaced about one
 /// particle spacing apart. Their volumes psi are recomputed with all samples.
 SPH_API sph_status sph_world_add_boundary_particles(sph_world *w, uint32_t count, const float *positions);
+
+/* ---- emitters, drains and removal events (docs/game_features.md) ----- */
+
+/// Handles of emitters and drains: slot and generation, as sph_body_id (a
+/// removed one is refused with SPH_ERR_NOT_FOUND). 0 is never an id.
+typedef uint32_t sph_emitter_id;
+typedef uint32_t sph_drain_id;
+
+/// Where an emitter places particles: its spots, on a lattice at the
+/// particle spacing inside the shape (centred on def.position).
+typedef enum sph_emitter_shape {
+    SPH_EMITTER_POINT = 0, ///< one spot
+    SPH_EMITTER_LINE,      ///< 2D: a segment of 2 half_length along axis (a nozzle)
+    /// 2D: a filled disc of radius; 3D: a flat disc of radius facing axis (a nozzle)
+    SPH_EMITTER_DISC,
+    SPH_EMITTER_BOX ///< 3D (and 2D): a filled box of half_extents
+} sph_emitter_shape;
+
+/// What sph_emitter_def.rate counts.
+typedef enum sph_rate_unit {
+    SPH_RATE_PARTICLES = 0, ///< particles per second
+    /// m^3 of fluid at rest per second (2D: m^2 per metre of depth), one
+    /// particle per spacing^dim
+    SPH_RATE_VOLUME
+} sph_rate_unit;
+
+/// Get one from sph_emitter_def_default() and change fields.
+typedef struct sph_emitter_def {
+    sph_emitter_shape shape; ///< default SPH_EMITTER_POINT
+    float position[3];       ///< centre, m, inside the domain; default 0
+    /// LINE: the segment's direction; 3D DISC: its normal. Non-zero. Default (0, 1, 0)
+    float axis[3];
+    float half_length;       ///< LINE, m, > 0; default 0.1
+    float radius;            ///< DISC, m, > 0; default 0.1
+    float half_extents[3];   ///< BOX, m, > 0 each; default 0.1
+    float rate;              ///< > 0 and <= 1e9, in rate_unit; default 100
+    sph_rate_unit rate_unit; ///< default SPH_RATE_PARTICLES
+    float velocity[3];       ///< of the new particles, m/s, speed <= SPH_MAX_SPEED; default 0
+    uint32_t color;          ///< their colour (with SPH_PARTICLE_DATA_COLOR); default SPH_COLOR_DEFAULT
+    uint32_t user_value;     ///< their user value (with SPH_PARTICLE_DATA_USER); default 0
+    /// Their lifetime in s, > 0; INFINITY = forever (default). A finite one
+    /// needs SPH_PARTICLE_DATA_LIFETIME.
+    float lifetime;
+    uint32_t internal_cookie; ///< set by sph_emitter_def_default(); do not touch
+} sph_emitter_def;
+
+/// The default emitter def; every field is documented above with its default.
+SPH_API sph_emitter_def sph_emitter_def_default(void);
+/// Adds an emitter. At the end of every sph_world_step (after expiry and the
+/// drains) it owes rate x (simulated time of the step) particles more (the
+/// fraction carried to the next step) and places them going round its
+/// places, with the def's velocity, colour, user value and lifetime. A spot
+/// has one place a step, or, where |velocity| dt spans L >= 2 spacings, L
+/// places (at most 8) along the velocity, the earlier ones of the step
+/// moved downstream: a fast nozzle pours a stream one spacing apart. A
+/// place closer than 0.75 spacing to a live particle (or one just emitted)
+/// is blocked: its particle waits for the next step; what is owed beyond
+/// one step's places is dropped and counted as blocked. At
+/// capacity the rest is dropped and counted (a warning the first time);
+/// walls reject as in sph_world_add_particles. sph_world_get_emitter_info
+/// has the counts. The check reads all positions once a step (an O(n) scan;
+/// on OpenCL a read of the positions).
+/// All or nothing: SPH_ERR_CAPACITY_EXCEEDED (def.emitter_capacity), NaN or
+/// Inf SPH_ERR_NONFINITE_INPUT, a field out of its range
+/// SPH_ERR_INVALID_PARAMETER (LINE in 3D, DISC's axis zero, a lattice of
+/// more than 65536 spots, a position outside the domain...).
+SPH_API sph_status sph_world_add_emitter(sph_world *w, const sph_emitter_def *def, sph_emitter_id *out_id);
+/// Removes an emitter (its particles stay). Unknown or removed: SPH_ERR_NOT_FOUND.
+SPH_API sph_status sph_world_remove_emitter(sph_world *w, sph_emitter_id id);
+/// Moves an emitter and/or changes its particles' velocity (NULL keeps
+/// one), checked as in sph_world_add_emitter.
+SPH_API sph_status sph_world_set_emitter_pose(sph_world *w, sph_emitter_id id, const float position[3],
+                                              const float velocity[3]);
+/// Changes an emitter's rate (> 0, its rate_unit), or pauses it (enabled 0)
+/// or resumes it (1).
+SPH_API sph_status sph_world_set_emitter_rate(sph_world *w, sph_emitter_id id, float rate, int enabled);
+
+/// What an emitter has done since it was added.
+typedef struct sph_emitter_info {
+    uint64_t emitted;          ///< particles it added
+    uint64_t blocked;          ///< particles dropped: their places stayed blocked
+    uint64_t capacity_dropped; ///< particles dropped: def.particle_capacity was full
+    uint64_t wall_rejected;    ///< particles not added: they overlapped a wall
+    uint32_t spots;            ///< places it emits at
+    int enabled;               ///< 1 unless paused
+} sph_emitter_info;
+SPH_API sph_status sph_world_get_emitter_info(const sph_world *w, sph_emitter_id id, sph_emitter_info *out);
+
+typedef enum sph_drain_shape {
+    SPH_DRAIN_BOX = 0, ///< [min, max]
+    SPH_DRAIN_CIRCLE   ///< centre and radius: a disc in 2D, a ball in 3D
+} sph_drain_shape;
+
+/// Get one from sph_drain_def_default() and change fields.
+typedef struct sph_drain_def {
+    sph_drain_shape shape;    ///< default SPH_DRAIN_BOX
+    float min[3];             ///< BOX lower corner, m; default -0.1 each
+    float max[3];             ///< BOX upper corner, m, > min; default 0.1 each
+    float center[3];          ///< CIRCLE centre, m; default 0
+    float radius;             ///< CIRCLE, m, > 0; default 0.1
+    uint32_t internal_cookie; ///< set by sph_drain_def_default(); do not touch
+} sph_drain_def;
+
+SPH_API sph_drain_def sph_drain_def_default(void);
+/// Adds a drain: at the end of every sph_world_step the particles inside it
+/// (the box closed, the circle's boundary included) are removed, each as an
+/// SPH_REMOVED_DRAIN event. SPH_ERR_CAPACITY_EXCEEDED (def.drain_capacity),
+/// SPH_ERR_NONFINITE_INPUT, SPH_ERR_INVALID_PARAMETER as for emitters.
+SPH_API sph_status sph_world_add_drain(sph_world *w, const sph_drain_def *def, sph_drain_id *out_id);
+/// Removes a drain. Unknown or removed: SPH_ERR_NOT_FOUND.
+SPH_API sph_status sph_world_remove_drain(sph_world *w, sph_drain_id id);
+/// Particles the drain has removed since it was added.
+SPH_API sph_status sph_world_get_drain_count(const sph_world *w, sph_drain_id id, uint64_t *out_removed);
+
+/// Why a particle left (sph_removal_event.reason).
+typedef enum sph_removal_reason {
+    SPH_REMOVED_DRAIN = 1,     ///< it was inside a drain at the end of a step
+    SPH_REMOVED_LIFETIME,      ///< its lifetime ran out
+    SPH_REMOVED_OUT_OF_DOMAIN, ///< it left def.domain (during a substep)
+    SPH_REMOVED_NUMERICAL      ///< it went NaN/Inf and was removed (stats.removed_numerical)
+} sph_removal_reason;
+
+/// One particle the last step removed.
+typedef struct sph_removal_event {
+    sph_particle_id id;  ///< the particle removed
+    uint32_t reason;     ///< sph_removal_reason
+    uint32_t source;     ///< the drain's id for SPH_REMOVED_DRAIN, else 0
+    uint32_t user_value; ///< its user value (0 without SPH_PARTICLE_DATA_USER)
+    /// where it was (OpenCL, out of domain: NaN, the device does not keep it;
+    /// 3D: z, 2D: 0)
+    float position[3];
+} sph_removal_event;
+
+/// The removal events of the last sph_world_step, in a fixed buffer of
+/// def.removal_event_capacity made at create: *out_events (valid until the
+/// next step; NULL when the capacity is 0), *out_count of them, in the
+/// order of the removals: out of domain (each substep's by id; on OpenCL
+/// all of the step's together, by id, found when the step ends), NaN/Inf,
+/// lifetime (by id), then the drains (drain by drain in slot order, each by
+/// id); *out_dropped (may be NULL) the events of that step that did not fit
+/// (stats.events_dropped counts them all). sph_world_remove_particles
+/// records none. out_events and out_count may be NULL too.
+SPH_API sph_status sph_world_removal_events(const sph_world *w, const sph_removal_event **out_events,
+                                            uint32_t *out_count, uint64_t *out_dropped);
+
+/* ---- changing particles between steps (docs/game_features.md) -------- */
+
+/// Sets the velocities (dim floats each) of live particles by id. All or
+/// nothing: an unknown id SPH_ERR_NOT_FOUND, NaN or Inf
+/// SPH_ERR_NONFINITE_INPUT, a speed over SPH_MAX_SPEED SPH_ERR_INVALID_PARAMETER.
+SPH_API sph_status sph_world_set_particle_velocities(sph_world *w, uint32_t count, const sph_particle_id *ids,
+                                                     const float *velocities);
+
+typedef enum sph_region_shape {
+    SPH_REGION_SPHERE = 0, ///< centre and radius: a disc in 2D
+    SPH_REGION_BOX         ///< centre and half_extents
+} sph_region_shape;
+
+/// A velocity change given to the particles in a region: an explosion
+/// (radial, from the centre) or a fan or jet (along direction). For a
+/// steady push (a fan's acceleration a), call it every step with
+/// strength = |a| dt.
+typedef struct sph_push {
+    sph_region_shape shape; ///< the region
+    float center[3];        ///< m
+    float radius;           ///< SPHERE, m, > 0
+    float half_extents[3];  ///< BOX, m, > 0 each
+    /// 0: along direction (normalised inside); 1: away from the centre,
+    /// strength falling linearly from the centre to 0 at radius (SPHERE only)
+    int radial;
+    float direction[3]; ///< non-zero unless radial
+    float strength;     ///< m/s of velocity change (an impulse per unit mass), finite, |.| <= SPH_MAX_SPEED
+} sph_push;
+/// Adds the push to the particles inside its region (the box closed, the
+/// sphere's boundary included; a radial push leaves a particle exactly at
+/// the centre as it is; speeds stay within SPH_MAX_SPEED); *out_count (may
+/// be NULL) = how many changed. A bad field: SPH_ERR_NONFINITE_INPUT or
+/// SPH_ERR_INVALID_PARAMETER, no particle changed.
+SPH_API sph_status sph_world_apply_push(sph_world *w, const sph_push *push, uint32_t *out_count);
 
 /* ---- rigid bodies: two-way coupling (Akinci et al. 2012) ------------- */
 
@@ -732,17 +978,114 @@ typedef struct sph_query {
     float *pressures;     ///< one float per particle (Pa), or NULL
     sph_particle_id *ids; ///< one id per particle, or NULL
     uint32_t capacity;    ///< particles the buffers hold
+    /// one value per particle, or NULL; needs SPH_PARTICLE_DATA_USER
+    uint32_t *user_values;
+    uint32_t *colors; ///< one SPH_RGBA per particle, or NULL; needs SPH_PARTICLE_DATA_COLOR
+    /// seconds each particle has left (INFINITY: no lifetime), or NULL;
+    /// needs SPH_PARTICLE_DATA_LIFETIME
+    float *lifetimes_left;
 } sph_query;
 
 /// Copies the requested fields of all live particles in id order. If
 /// capacity < particle count, copies nothing, sets *out_count to the count
-/// and returns SPH_ERR_BUFFER_TOO_SMALL. Allocates nothing.
+/// and returns SPH_ERR_BUFFER_TOO_SMALL. A data field the world was not made
+/// with (def.particle_data): SPH_ERR_INVALID_PARAMETER, nothing copied.
+/// Allocates nothing.
 SPH_API sph_status sph_world_query(const sph_world *w, const sph_query *q, uint32_t *out_count);
 /// Ids of the particles inside [min, max] (3 floats each), in ascending id
 /// order. Returns SPH_ERR_BUFFER_TOO_SMALL (with *out_count = total) when
 /// more than `capacity` match; then the first `capacity` are written.
 SPH_API sph_status sph_world_query_aabb(const sph_world *w, const float min[3], const float max[3],
                                         sph_particle_id *out_ids, uint32_t capacity, uint32_t *out_count);
+
+/* ---- particle-body contacts (docs/game_features.md) ------------------- */
+
+/// One fluid particle touching a body at the end of a step.
+typedef struct sph_contact_event {
+    sph_body_id body;         ///< the body touched
+    sph_particle_id particle; ///< the particle touching it
+    float position[3];        ///< midway between the particle and the body's nearest sample, m
+    float normal[3];          ///< unit, from that sample towards the particle (out of the body)
+    /// N s (2D: per metre of depth): the fluid's impulse on the body over
+    /// the step (its force x dt summed over the substeps, what moved it),
+    /// shared among the body's contacts in proportion to their kernel
+    /// weight sum_b W(|x_particle - x_b|) over the body's samples b: an
+    /// attribution, so that a body's contacts sum to what it received
+    float impulse[3];
+} sph_contact_event;
+
+/// A body whose contact with the fluid began or ended in the last step.
+typedef struct sph_body_water_event {
+    sph_body_id body;  ///< the body
+    int entered;       ///< 1: it touched no fluid at the end of the step before; 0: it left the fluid
+    uint32_t contacts; ///< particles touching it now
+} sph_body_water_event;
+
+/// The last step's contacts (def.contact_event_capacity > 0): every fluid
+/// particle within the support radius of a body's sample, body by body in
+/// slot order, each body's by particle id; *out_dropped (may be NULL) those
+/// that did not fit (stats.contacts_dropped counts them all); valid until
+/// the next step; out_events NULL when the capacity is 0. The scan runs at
+/// the end of a step with live bodies only.
+SPH_API sph_status sph_world_contact_events(const sph_world *w, const sph_contact_event **out_events,
+                                            uint32_t *out_count, uint64_t *out_dropped);
+/// The last step's entered/left events (def.contact_event_capacity > 0), in
+/// body slot order; a removed body leaves none.
+SPH_API sph_status sph_world_body_water_events(const sph_world *w, const sph_body_water_event **out_events,
+                                               uint32_t *out_count);
+
+/* ---- raycast and field sampling (src/sph_query.c, docs/game_features.md) */
+
+/// What sph_world_raycast found.
+typedef struct sph_raycast_hit {
+    int hit;            ///< 1 if a particle was hit, else 0 (the rest is then 0)
+    sph_particle_id id; ///< the particle hit first
+    /// where along the segment, 0 (from) to 1 (to): the first point within
+    /// radius of the particle's centre (0 when from already is)
+    float fraction;
+    float point[3]; ///< from + fraction (to - from), m (z 0 in 2D)
+    /// the fluid surface's outward normal there: -grad c / |grad c| of the
+    /// colour field c = sum_j m / rho_j W(|x - x_j|) (Mueller et al. 2003,
+    /// sec. 4.4); where that gradient vanishes, the particle sphere's normal
+    float normal[3];
+} sph_raycast_hit;
+
+/// The first live particle along the segment from -> to, each particle a
+/// sphere of the given radius (m, > 0, <= 1e3; e.g. half the spacing, plus
+/// a bullet's own radius). Ties go to the lower id. Deterministic;
+/// allocates nothing. The first query after the particles moved sorts the
+/// neighbour grid over them (O(n), particles unmoved); a ray then walks its
+/// cells and stops after its first hit (a ray thicker than the support
+/// radius, a periodic world or a very long ray scans every particle);
+/// figures in docs/game_features.md. NaN/Inf: SPH_ERR_NONFINITE_INPUT; a bad radius:
+/// SPH_ERR_INVALID_PARAMETER; *out is then cleared.
+SPH_API sph_status sph_world_raycast(const sph_world *w, const float from[3], const float to[3], float radius,
+                                     sph_raycast_hit *out);
+
+/// The fluid at one point (sph_world_sample_field).
+typedef struct sph_field_sample {
+    /// kg/m^3: sum_j m W + sum_b psi_b W, the density pass's sum (Akinci et
+    /// al. 2012, eq. 4) at this point
+    float density;
+    /// Pa and m/s: Shepard-normalised SPH interpolations sum_j (m / rho_j)
+    /// A_j W / sum_j (m / rho_j) W (Monaghan 1992, sec. 2); 0 where no
+    /// particle is within the support radius
+    float pressure;
+    float velocity[3]; ///< m/s, interpolated as pressure is
+    /// the colour field sum_j (m / rho_j) W, about 1 inside the fluid
+    float color_field;
+    int inside;         ///< 1 when color_field >= 0.5 (the surface at c = 1/2)
+    uint32_t neighbors; ///< fluid particles within the support radius
+} sph_field_sample;
+
+/// Samples the fluid at count points (dim floats each) into out[count], for
+/// the buoyancy of objects that are not coupled bodies, AI and rendering.
+/// Reads the particles as the last step left them (densities and pressures
+/// are the last density pass's). Each point visits the grid cells around
+/// it (the grid sorted as for sph_world_raycast); allocates nothing. A NaN/Inf point:
+/// SPH_ERR_NONFINITE_INPUT, nothing written.
+SPH_API sph_status sph_world_sample_field(const sph_world *w, uint32_t count, const float *points,
+                                          sph_field_sample *out);
 /// Positions of boundary samples (count*dim floats) in insertion order.
 SPH_API sph_status sph_world_query_boundary(const sph_world *w, float *out_positions, uint32_t capacity,
                                             uint32_t *out_count);
@@ -900,6 +1243,20 @@ typedef struct sph_stats {
     double program_build_seconds;
     /// 1 if that program came from the in-process cache.
     int program_from_cache;
+
+    /// Particles whose lifetime ran out at the end of the last step
+    /// (SPH_PARTICLE_DATA_LIFETIME), and their total since create.
+    uint32_t expired;
+    uint64_t expired_total; ///< cumulative expired
+    /* Emitters and drains (docs/game_features.md). */
+    uint32_t emitted;          ///< particles the emitters added at the end of the last step
+    uint32_t drained;          ///< particles the drains removed at the end of the last step
+    uint64_t emitted_total;    ///< cumulative emitted
+    uint64_t drained_total;    ///< cumulative drained
+    uint64_t emit_dropped;     ///< cumulative particles emitters dropped (blocked or at capacity)
+    uint64_t events_dropped;   ///< cumulative removal events that did not fit their buffer
+    uint32_t contacts;         ///< particle-body contacts at the end of the last step
+    uint64_t contacts_dropped; ///< cumulative contact events that did not fit their buffer
 } sph_stats;
 
 SPH_API sph_status sph_world_get_stats(const sph_world *w, sph_stats *out_stats);
@@ -911,9 +1268,18 @@ SPH_API float sph_world_smoothing_radius(const sph_world *w);
 /// Sets gravity (m/s^2, as def.gravity: finite, |g| <= 1e4, z ignored in 2D)
 /// from the next step on, e.g. to tilt a tank. Bad values give
 /// SPH_ERR_NONFINITE_INPUT or SPH_ERR_INVALID_PARAMETER and leave gravity
-/// as it was; an OpenCL world gives SPH_ERR_BACKEND_UNAVAILABLE (its
-/// gravity is uploaded at create).
+/// as it was. An OpenCL world uploads it to the device (a failed upload:
+/// SPH_ERR_BACKEND_UNAVAILABLE, gravity as it was).
 SPH_API sph_status sph_world_set_gravity(sph_world *w, const float g[3]);
+/// Sets def.viscosity (Pa s, as at create: finite, in [0, 1e6]) from the
+/// next step on (with SPH_EFFECT_VISCOSITY; a thicker fluid takes shorter
+/// substeps on WCSPH and DFSPH). Bad values: a status, viscosity unchanged.
+SPH_API sph_status sph_world_set_viscosity(sph_world *w, float viscosity);
+/// Sets def.surface_tension and def.adhesion (as at create: finite, in [0,
+/// 1e6]) from the next step on; they act where SPH_EFFECT_SURFACE_TENSION /
+/// SPH_EFFECT_ADHESION are on (sph_world_set_effects). Bad values: a
+/// status, both unchanged.
+SPH_API sph_status sph_world_set_surface_tension(sph_world *w, float surface_tension, float adhesion);
 /// The backend the world runs on (AUTO resolved).
 SPH_API sph_backend sph_world_backend(const sph_world *w);
 /// The instruction set the world's passes use: "scalar" for SPH_BACKEND_SCALAR,

@@ -258,6 +258,9 @@ typedef struct sph_backend_impl {
     /* Boundary samples moved or were re-sorted (bodies, each substep); the
      * particles did not change. NULL: host_changed is called instead. */
     void (*boundary_moved)(sph_world *w);
+    /* Def fields a setter changed between steps (def.gravity): upload what
+     * depends on them. NULL: the passes read w->def each substep. */
+    sph_status (*params_changed)(sph_world *w);
 } sph_backend_impl;
 
 struct sph_world {
@@ -295,6 +298,38 @@ struct sph_world {
     uint8_t *near_wall;
     sph_particle_id next_id;
     sph_grid grid;
+    /* game data by rank (id order, so sorts never move it), made at create
+     * per def.particle_data, NULL otherwise (src/sph_particle_data.c) */
+    uint32_t *pd_user, *pd_color;
+    double *pd_expire;   /* simulated time at which the particle expires; INFINITY = never */
+    int pd_any_lifetime; /* some particle was given a finite lifetime */
+
+    /* emitters, drains and removal events (src/sph_emitter.c): the slot
+     * tables and the event buffer are made at create (def.emitter_capacity,
+     * drain_capacity, removal_event_capacity), an emitter's spots when it
+     * is added; the step allocates nothing */
+    struct sph_emitter_slot *emitters;
+    struct sph_drain_slot *drains;
+    uint32_t emitter_live, drain_live;
+    uint32_t *em_scratch;          /* cap words: slots near an emitter (made at the first add) */
+    sph_removal_event *events;     /* def.removal_event_capacity of them */
+    uint32_t event_count;          /* this step's */
+    uint64_t events_step_dropped;  /* this step's */
+    uint32_t ev_reason, ev_source; /* what sph_particles_compact records now (0: nothing) */
+    int emit_cap_warned;
+    /* w->grid was sorted over the current positions by a query
+     * (src/sph_query.c); cleared whenever positions change */
+    int qgrid_valid;
+    /* particle-body contacts (src/sph_contacts.c), made at create when
+     * def.contact_event_capacity > 0 */
+    sph_contact_event *contacts;
+    float *contact_weight; /* contact_event_capacity */
+    uint32_t contact_count;
+    uint64_t contacts_step_dropped;
+    sph_body_water_event *water_events; /* body_capacity */
+    uint32_t water_count;
+    uint32_t
+        *body_wet; /* body_capacity: the slot's body id if it touched fluid at the last step's end, else 0 */
 
     /* boundary samples (Akinci et al. 2012): the static ones [0, nb_static)
      * in insertion order, then every body's samples at its pose this
@@ -364,6 +399,8 @@ struct sph_world {
     float *save_x, *save_v, *save_rho, *save_p;
     sph_particle_id *save_id, *save_rank_id;
     uint32_t *save_rank_slot;
+    uint32_t *save_pd_user, *save_pd_color; /* with their pd_ arrays only */
+    double *save_pd_expire;
     uint32_t save_n;
     sph_particle_id save_next_id;
 
@@ -402,6 +439,48 @@ uint32_t sph_particles_compact(sph_world *w);
 uint32_t sph_particles_rank_of_id(const sph_world *w, sph_particle_id id);
 /* Reorders the particle arrays by w->grid.perm and keeps the id order valid. */
 void sph_particles_apply_sort(sph_world *w);
+
+/* sph_particle_data.c: the per-particle game data (by rank) */
+sph_status sph_pd_alloc(sph_world *w);
+void sph_pd_free(sph_world *w);
+/* Checks attrs (count values) against the world's arrays; fn names the caller. */
+sph_status sph_pd_validate(const sph_world *w, const char *fn, uint32_t count,
+                           const sph_particle_attrs *attrs);
+/* Rank r gets attrs' i-th values (the defaults where attrs or an array is NULL). */
+void sph_pd_init(sph_world *w, uint32_t r, const sph_particle_attrs *attrs, uint32_t i);
+/* End of a step: removes the particles whose lifetime has run out (in id
+ * order, through sph_particles_compact); returns how many. */
+uint32_t sph_pd_expire(sph_world *w);
+/* Rank `to` takes rank `from`'s data (compaction, to <= from). */
+static inline void sph_pd_move(sph_world *w, uint32_t to, uint32_t from)
+{
+    if (w->pd_user) w->pd_user[to] = w->pd_user[from];
+    if (w->pd_color) w->pd_color[to] = w->pd_color[from];
+    if (w->pd_expire) w->pd_expire[to] = w->pd_expire[from];
+}
+
+/* sph_emitter.c */
+sph_status sph_emitters_alloc(sph_world *w);
+void sph_emitters_free(sph_world *w);
+/* Records one removal event (id order is the caller's) at slot s, rank r. */
+void sph_event_record(sph_world *w, uint32_t r, uint32_t s);
+/* The end of a step: expiry, drains, emitters, in that order. */
+void sph_game_end_step(sph_world *w, double step_time);
+/* Whether a point lies within 3/4 spacing of a boundary sample (sph_particles.c). */
+int sph_particles_overlaps_boundary(const sph_world *w, const float *p);
+/* sph_world_add_particles_ex without the logging of wall rejections when quiet. */
+sph_status sph_particles_add(sph_world *w, const char *fn, uint32_t count, const float *positions,
+                             const float *velocities, const sph_particle_attrs *attrs,
+                             sph_particle_id *out_first_id, uint32_t *out_added);
+
+/* sph_query.c: sorts w->grid over the current positions unless it is */
+void sph_query_grid(const sph_world *w);
+/* sph_contacts.c */
+sph_status sph_contacts_alloc(sph_world *w);
+void sph_contacts_free(sph_world *w);
+void sph_contacts_end_step(sph_world *w);
+/* A body's public id (sph_body.c) */
+sph_body_id sph_body_public_id(const sph_world *w, uint32_t slot);
 
 /* sph_boundary.c */
 /* Static samples changed: recomputes their volumes, then sorts all samples. */

@@ -24,7 +24,7 @@ static int inside_domain(const sph_world *w, const float *p)
 /* A particle closer than 3/4 spacing to a boundary sample overlaps the wall:
  * spawned there it would be shot out of either side of the wall (a known
  * hard case of SPH, docs/validation.md), so it is not added. */
-static int overlaps_boundary(const sph_world *w, const float *p)
+int sph_particles_overlaps_boundary(const sph_world *w, const float *p)
 {
     const float r = 0.75f * w->dx;
     int hit = 0;
@@ -249,10 +249,12 @@ static void separate_exact_copies(sph_world *w, uint32_t base, uint32_t count)
         if (hit[s - base]) nudge_by_id(w, w->x + d * s, w->id[s]);
 }
 
-static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, const float *positions,
-                                const float *velocities, sph_particle_id *out_first_id, uint32_t *out_added)
+sph_status sph_particles_add(sph_world *w, const char *fn, uint32_t count, const float *positions,
+                             const float *velocities, const sph_particle_attrs *attrs,
+                             sph_particle_id *out_first_id, uint32_t *out_added)
 {
     if (!w) return SPH_ERR_MISUSE;
+    if (out_added) *out_added = 0;
     if (count == 0) {
         if (out_first_id) *out_first_id = w->next_id;
         return SPH_OK;
@@ -282,6 +284,8 @@ static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, co
                             "particle %u: speed %g m/s is over SPH_MAX_SPEED (%g); nothing added",
                             (unsigned)i, speed, (double)SPH_MAX_SPEED);
     }
+    const sph_status attr_st = sph_pd_validate(w, fn, count, attrs);
+    if (attr_st != SPH_OK) return attr_st;
 
     /* a device backend's data must be on the host before the host appends */
     sph_backend_sync_to_host(w, SPH_FIELD_ALL);
@@ -297,7 +301,7 @@ static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, co
             spawn_place(w, positions + d * first, copy, moved);
             p = moved;
         }
-        if (w->nb && overlaps_boundary(w, p)) continue;
+        if (w->nb && sph_particles_overlaps_boundary(w, p)) continue;
         const uint32_t s = base + added;
         memcpy(w->x + d * s, p, d * sizeof(float));
         if (velocities)
@@ -311,6 +315,7 @@ static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, co
         /* new ids are the largest, so appending keeps rank_id ascending */
         w->rank_id[s] = w->next_id + added;
         w->rank_slot[s] = s;
+        sph_pd_init(w, s, attrs, i); /* rank s: the ranks of new particles are their slots */
         ++added;
     }
     if (added < count) {
@@ -331,7 +336,16 @@ static sph_status add_particles(sph_world *w, const char *fn, uint32_t count, co
 sph_status sph_world_add_particles(sph_world *w, uint32_t count, const float *positions,
                                    const float *velocities, sph_particle_id *out_first_id)
 {
-    return add_particles(w, "sph_world_add_particles", count, positions, velocities, out_first_id, NULL);
+    return sph_particles_add(w, "sph_world_add_particles", count, positions, velocities, NULL, out_first_id,
+                             NULL);
+}
+
+sph_status sph_world_add_particles_ex(sph_world *w, uint32_t count, const float *positions,
+                                      const float *velocities, const sph_particle_attrs *attrs,
+                                      sph_particle_id *out_first_id, uint32_t *out_added)
+{
+    return sph_particles_add(w, "sph_world_add_particles_ex", count, positions, velocities, attrs,
+                             out_first_id, out_added);
 }
 
 sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3], const float velocity[3],
@@ -382,7 +396,7 @@ sph_status sph_world_add_box(sph_world *w, const float min[3], const float max[3
                 }
             }
     uint32_t added = 0;
-    sph_status st = add_particles(w, fn, k, px, pv, NULL, &added);
+    sph_status st = sph_particles_add(w, fn, k, px, pv, NULL, NULL, &added);
     if (st == SPH_OK && out_count) *out_count = added;
     return st;
 }
@@ -403,6 +417,10 @@ uint32_t sph_particles_rank_of_id(const sph_world *w, sph_particle_id id)
 uint32_t sph_particles_compact(sph_world *w)
 {
     const size_t d = (size_t)w->dim;
+    w->qgrid_valid = 0;
+    /* the removal events first, in id order, while the positions are there */
+    for (uint32_t r = 0; w->ev_reason && r < w->n; ++r)
+        if (w->slot_map[w->rank_slot[r]] == UINT32_MAX) sph_event_record(w, r, w->rank_slot[r]);
     uint32_t out = 0;
     for (uint32_t s = 0; s < w->n; ++s) {
         if (w->slot_map[s] == UINT32_MAX) continue;
@@ -421,6 +439,7 @@ uint32_t sph_particles_compact(sph_world *w)
         uint32_t ns = w->slot_map[w->rank_slot[r]];
         if (ns == UINT32_MAX) continue;
         w->rank_id[r_out] = w->rank_id[r];
+        sph_pd_move(w, r_out, r);
         w->rank_slot[r_out++] = ns;
     }
     uint32_t removed = w->n - out;
@@ -480,6 +499,10 @@ sph_status sph_world_query(const sph_world *w, const sph_query *q, uint32_t *out
     if (!w) return SPH_ERR_MISUSE;
     if (!q) return sph_fail(&w->log, SPH_ERR_NULL_ARGUMENT, fn, "query is NULL");
     if (out_count) *out_count = w->n;
+    if ((q->user_values && !w->pd_user) || (q->colors && !w->pd_color) ||
+        (q->lifetimes_left && !w->pd_expire))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
+                        "a data field was asked that def.particle_data did not make; nothing copied");
     if (q->capacity < w->n)
         return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "%u particles, buffers hold %u",
                         (unsigned)w->n, (unsigned)q->capacity);
@@ -493,6 +516,9 @@ sph_status sph_world_query(const sph_world *w, const sph_query *q, uint32_t *out
         if (q->densities) q->densities[r] = w->rho[s];
         if (q->pressures) q->pressures[r] = w->p[s];
         if (q->ids) q->ids[r] = w->rank_id[r];
+        if (q->user_values) q->user_values[r] = w->pd_user[r];
+        if (q->colors) q->colors[r] = w->pd_color[r];
+        if (q->lifetimes_left) q->lifetimes_left[r] = (float)(w->pd_expire[r] - w->stats.simulated_time);
     }
     return SPH_OK;
 }

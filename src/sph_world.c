@@ -82,6 +82,9 @@ static void world_free_arrays(sph_world *w)
                       w->pbf_dl,
                       w->pbf_lprev};
     for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i) sph_mem_free(a, arrays[i]);
+    sph_pd_free(w);
+    sph_emitters_free(w);
+    sph_contacts_free(w);
     sph_grid_free(&w->grid, a);
     sph_grid_free(&w->bgrid, a);
     sph_bodies_free(w);
@@ -160,6 +163,8 @@ static sph_status world_alloc_arrays(sph_world *w)
             if (!w->dfsph_bforce) return SPH_ERR_OUT_OF_MEMORY;
         }
     }
+    if (sph_pd_alloc(w) != SPH_OK) return SPH_ERR_OUT_OF_MEMORY; /* only what def.particle_data asks */
+    if (sph_emitters_alloc(w) != SPH_OK || sph_contacts_alloc(w) != SPH_OK) return SPH_ERR_OUT_OF_MEMORY;
     if (sph_grid_init(&w->grid, a, w->dim, w->h, w->cap) != SPH_OK ||
         sph_grid_init(&w->bgrid, a, w->dim, w->h, w->bcap) != SPH_OK)
         return SPH_ERR_OUT_OF_MEMORY;
@@ -277,11 +282,61 @@ sph_status sph_world_set_gravity(sph_world *w, const float g[3])
     const double norm = sph_norm(g, (size_t)w->dim);
     if (!(norm <= 1e4))
         return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "|gravity| = %g m/s^2 must be <= 1e4", norm);
-    /* the OpenCL path uploads gravity into its parameter buffer at create */
-    if (w->backend == SPH_BACKEND_OPENCL)
-        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn,
-                        "the OpenCL backend takes gravity at create only (def.gravity)");
-    /* every CPU pass reads def.gravity each substep, so the next step uses it */
+    /* every CPU pass reads def.gravity each substep, so the next step uses
+     * it; a device backend uploads its parameters again */
+    float old[3];
+    memcpy(old, w->def.gravity, sizeof old);
     memcpy(w->def.gravity, g, 3 * sizeof(float));
+    if (w->impl->params_changed && w->impl->params_changed(w) != SPH_OK) {
+        memcpy(w->def.gravity, old, sizeof old);
+        (void)w->impl->params_changed(w);
+        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn, "the device did not take the new gravity");
+    }
+    return SPH_OK;
+}
+
+sph_status sph_world_set_viscosity(sph_world *w, float viscosity)
+{
+    static const char *fn = "sph_world_set_viscosity";
+    if (!w) return SPH_ERR_MISUSE;
+    if (!isfinite(viscosity)) return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "viscosity is NaN/Inf");
+    if (!(viscosity >= 0.0f && viscosity <= 1e6f))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "viscosity %g Pa s must be in [0, 1e6]",
+                        (double)viscosity);
+    /* the passes read def.viscosity and nu (the viscous substep limit, PBF's
+     * cap) each substep; a device backend uploads its parameters again */
+    const float old = w->def.viscosity;
+    w->def.viscosity = viscosity;
+    w->nu = viscosity / w->rho0;
+    if (w->impl->params_changed && w->impl->params_changed(w) != SPH_OK) {
+        w->def.viscosity = old;
+        w->nu = old / w->rho0;
+        (void)w->impl->params_changed(w);
+        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn,
+                        "the device did not take the new viscosity");
+    }
+    return SPH_OK;
+}
+
+sph_status sph_world_set_surface_tension(sph_world *w, float surface_tension, float adhesion)
+{
+    static const char *fn = "sph_world_set_surface_tension";
+    if (!w) return SPH_ERR_MISUSE;
+    if (!isfinite(surface_tension) || !isfinite(adhesion))
+        return sph_fail(&w->log, SPH_ERR_NONFINITE_INPUT, fn, "surface_tension or adhesion is NaN/Inf");
+    if (!(surface_tension >= 0.0f && surface_tension <= 1e6f) || !(adhesion >= 0.0f && adhesion <= 1e6f))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
+                        "surface_tension %g and adhesion %g must be in [0, 1e6]", (double)surface_tension,
+                        (double)adhesion);
+    /* the passes read both each substep; a device backend uploads them */
+    const float old_st = w->def.surface_tension, old_ad = w->def.adhesion;
+    w->def.surface_tension = surface_tension;
+    w->def.adhesion = adhesion;
+    if (w->impl->params_changed && w->impl->params_changed(w) != SPH_OK) {
+        w->def.surface_tension = old_st;
+        w->def.adhesion = old_ad;
+        (void)w->impl->params_changed(w);
+        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn, "the device did not take the new values");
+    }
     return SPH_OK;
 }

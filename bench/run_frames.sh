@@ -37,6 +37,13 @@ for sn in $scenes; do
     run --scene "$sc" --n "$n" --solver pbf --backend simd --threads 1,2 --frames "$f"
     [ "$pbf_only" = 1 ] || run --scene "$sc" --n "$n" --solver wcsph,dfsph --backend simd --threads 2 --frames "$s"
 done
+# OpenCL's PBF beside SIMD's (PoCL on a CPU, a GPU where there is one):
+# OPENCL "scene:n:frames ..." (empty: none)
+for sn in ${OPENCL-dam2d:65536:60}; do
+    sc=${sn%%:*}
+    rest=${sn#*:}
+    run --scene "$sc" --n "${rest%%:*}" --solver pbf --backend simd,opencl --threads 2 --frames "${rest#*:}"
+done
 # the frame budget (def.frame_budget_ms) at 8 and 4 ms: BUDGETS "scene:n ..."
 for sn in ${BUDGETS:-dam2d:16384 dam2d:65536}; do
     for ms in 8 4; do

@@ -271,7 +271,8 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
     while (slot < w->body_cap && w->bodies[slot].live) ++slot;
     if (slot >= w->body_cap)
         return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
-                        "all %u body slots are in use (def.body_capacity)", (unsigned)w->body_cap);
+                        "1 body asked; capacity %u (def.body_capacity), %u in use; nothing added",
+                        (unsigned)w->body_cap, (unsigned)w->body_live);
     float rot[4];
     if ((st = take_rotation(w, def->rotation, rot, fn)) != SPH_OK) return st;
     uint32_t count = 0;
@@ -280,12 +281,21 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
     if (st != SPH_OK)
         return sph_fail(&w->log, st, fn, "degenerate shape %d (zero size, too few points, or not convex)",
                         (int)def->shape);
-    if (count > w->bscap - w->nbs)
-        return sph_fail(
-            &w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
-            "the shape needs more than the %u samples free; capacity %u (def.body_sample_capacity), %u in "
-            "use; nothing added",
-            (unsigned)(w->bscap - w->nbs), (unsigned)w->bscap, (unsigned)w->nbs);
+    if (count > w->bscap - w->nbs) {
+        /* the sampling above stopped at the free room: count the whole shape
+         * (no output, at most 2^26) so the message says what was asked */
+        uint32_t needed = 0;
+        if (sph_body_shape_samples(w, def, NULL, 0u, &needed, 1u << 26) != SPH_OK || needed > (1u << 26))
+            return sph_fail(
+                &w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
+                "shape needs more than 2^26 body samples; capacity %u (def.body_sample_capacity), "
+                "%u in use; nothing added",
+                (unsigned)w->bscap, (unsigned)w->nbs);
+        return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
+                        "shape needs %u body samples; capacity %u (def.body_sample_capacity), %u in use; "
+                        "nothing added",
+                        (unsigned)needed, (unsigned)w->bscap, (unsigned)w->nbs);
+    }
 
     sph_body *b = &w->bodies[slot];
     const uint32_t generation = b->generation;

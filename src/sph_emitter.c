@@ -337,8 +337,9 @@ sph_status sph_world_add_emitter(sph_world *w, const sph_emitter_def *def, sph_e
     for (uint32_t k = 0; k < w->def.emitter_capacity && slot == UINT32_MAX; ++k)
         if (!w->emitters[k].live) slot = k;
     if (slot == UINT32_MAX)
-        return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn, "%u emitters live (def.emitter_capacity)",
-                        (unsigned)w->def.emitter_capacity);
+        return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
+                        "1 emitter asked; capacity %u (def.emitter_capacity), %u in use; nothing added",
+                        (unsigned)w->def.emitter_capacity, (unsigned)w->def.emitter_capacity);
     const size_t d = (size_t)w->dim;
     if (!w->em_scratch) {
         w->em_scratch = (uint32_t *)sph_mem_alloc(&w->alloc, (size_t)w->cap * sizeof(uint32_t));
@@ -593,8 +594,9 @@ sph_status sph_world_add_drain(sph_world *w, const sph_drain_def *def, sph_drain
     for (uint32_t k = 0; k < w->def.drain_capacity && slot == UINT32_MAX; ++k)
         if (!w->drains[k].live) slot = k;
     if (slot == UINT32_MAX)
-        return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn, "%u drains live (def.drain_capacity)",
-                        (unsigned)w->def.drain_capacity);
+        return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
+                        "1 drain asked; capacity %u (def.drain_capacity), %u in use; nothing added",
+                        (unsigned)w->def.drain_capacity, (unsigned)w->def.drain_capacity);
     sph_drain_slot *dr = &w->drains[slot];
     const uint32_t generation = dr->generation;
     memset(dr, 0, sizeof *dr);

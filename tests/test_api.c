@@ -855,6 +855,8 @@ static void test_add_box_capacity_exceeded(void **state)
     int b = f->log.count;
     expect_refused(f, sph_world_add_box(f->w, lo, hi, NULL, &count), SPH_ERR_CAPACITY_EXCEEDED, b);
     assert_int_equal(count, 999);
+    assert_non_null(
+        strstr(f->log.last, "box needs 30 particles; capacity 128 (def.particle_capacity), 100 in use"));
     /* a huge box is refused without trying to build it */
     const float big_lo[3] = {-0.9f, -0.9f, 0}, big_hi[3] = {0.9f, 0.9f, 0};
     b = f->log.count;

@@ -553,6 +553,15 @@ static void test_bad_input(void **state)
     bd = sph_body_def_default();
     bd.half_extents[0] = bd.half_extents[1] = 1.0f; /* ~ 1100 samples: over 500 */
     assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_CAPACITY_EXCEEDED);
+    /* the message says what was asked (the whole shape, not the 500 that fit), the capacity, the use */
+    uint32_t need = 0;
+    assert_int_equal(sph_world_sample_shape(w, &bd, NULL, 0, &need), SPH_OK);
+    assert_true(need > 1000);
+    char want[160];
+    snprintf(want, sizeof want,
+             "shape needs %u body samples; capacity 500 (def.body_sample_capacity), 0 in use",
+             (unsigned)need);
+    if (!strstr(lg.last, want)) fail_msg("log \"%s\" lacks \"%s\"", lg.last, want);
     bd.half_extents[0] = bd.half_extents[1] = 90.0f; /* 9000 spacings a side: stops at capacity, fast */
     assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_CAPACITY_EXCEEDED);
     bd.half_extents[0] = 1e9f; /* past 1e6 spacings */
@@ -565,6 +574,7 @@ static void test_bad_input(void **state)
     assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_OK);
     assert_int_equal(sph_world_add_body(w, &bd, &b), SPH_OK);
     assert_int_equal(sph_world_add_body(w, &bd, &c), SPH_ERR_CAPACITY_EXCEEDED); /* body_capacity 2 */
+    assert_non_null(strstr(lg.last, "1 body asked; capacity 2 (def.body_capacity), 2 in use"));
     assert_int_equal(sph_world_remove_body(w, a), SPH_OK);
     assert_int_equal(sph_world_remove_body(w, a), SPH_ERR_NOT_FOUND); /* twice */
     assert_int_equal(sph_world_add_body(w, &bd, &c), SPH_OK);         /* reuses a's slot */

@@ -533,6 +533,7 @@ static void test_bad_emitter_input(void **state)
     /* def.emitter_capacity (8) */
     for (int k = 0; k < 7; ++k) assert_int_equal(sph_world_add_emitter(w, &e, NULL), SPH_OK);
     assert_int_equal(sph_world_add_emitter(w, &e, NULL), SPH_ERR_CAPACITY_EXCEEDED);
+    assert_non_null(strstr(log.last, "1 emitter asked; capacity 8 (def.emitter_capacity), 8 in use"));
     /* a finite lifetime needs SPH_PARTICLE_DATA_LIFETIME: this world has it, a bare one not */
     sph_world *bare = make_tank(SPH_BACKEND_SCALAR, 0u, &log);
     bad = e;

@@ -265,7 +265,8 @@ $(BUILD)/cxx_check.cpp: include/sph.h $(OPENCL_HEADER) Makefile
 	@printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $@
 CXX_CHECK_JOB = echo "headers_as_cxx $(CXX) -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp"
 test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(SDL_TESTS) $(BOX2D_EXAMPLES) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop \
-	  $(BUILD)/tests/fuzz_replay $(BUILD)/sph_accuracy $(BUILD)/cxx_check.cpp
+	  $(BUILD)/tests/fuzz_replay $(BUILD)/sph_accuracy $(BUILD)/sph_bench $(BUILD)/examples/dam_break \
+	  $(BUILD)/cxx_check.cpp
 	@if [ -n "$(strip $(SKIP_TESTS))" ]; then echo "== left out by SKIP_TESTS: $(SKIP_TESTS)"; fi; \
 	if [ "$(TEST_EXTRA)" != 1 ]; then echo "== TEST_EXTRA=0: the re-runs on other backends and solvers are left out"; fi; \
 	echo "== running the test jobs, $(TEST_JOBS) at a time (tests/run_tests.sh; logs in $(TEST_LOGS))"; \
@@ -294,6 +295,7 @@ test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(SDL_TESTS) $(BOX2D_EXAMPLES) $(BUIL
 	  echo "examples/game_loop $(BUILD)/examples/game_loop --frames 60"; \
 	  echo "fuzz_corpus_replay $(BUILD)/tests/fuzz_replay fuzz/corpus/*"; \
 	  echo "accuracy_smoke bench/accuracy_smoke.sh $(BUILD)"; \
+	  echo "usage_texts tests/test_usage.sh $(BUILD)"; \
 	  if [ "$(BOX2D)$(TEST_EXTRA)" = 11 ]; then \
 	    echo "examples/box2d_splash $(BUILD)/examples/box2d_splash --seconds 3"; fi; \
 	} | tests/run_tests.sh $(TEST_LOGS) $(TEST_JOBS)

@@ -36,19 +36,26 @@ static void check(sph_status st, const char *what)
     }
 }
 
+static void usage(std::FILE *f)
+{
+    std::fprintf(f, "usage: box2d_splash [--seconds S]\n"
+                    "  --seconds S  simulated seconds, > 0 (default 6)\n"
+                    "  --help, -h   this text\n");
+}
+
 int main(int argc, char **argv)
 {
     float seconds = 6.0f;
     for (int i = 1; i < argc; ++i) {
         if (!std::strcmp(argv[i], "--help") || !std::strcmp(argv[i], "-h")) {
-            std::printf("usage: box2d_splash [--seconds S]\n"
-                        "  --seconds S  simulated seconds, > 0 (default 6)\n");
+            usage(stdout);
             return 0;
         }
         if (!std::strcmp(argv[i], "--seconds") && i + 1 < argc) {
             seconds = (float)std::atof(argv[++i]);
         } else {
-            std::fprintf(stderr, "box2d_splash: unknown flag %s (--help lists the flags)\n", argv[i]);
+            std::fprintf(stderr, "box2d_splash: unknown flag or missing value: %s\n", argv[i]);
+            usage(stderr);
             return 2;
         }
     }

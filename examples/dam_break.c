@@ -16,17 +16,23 @@
 
 static double now_s(void) { return (double)clock() / CLOCKS_PER_SEC; }
 
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: dam_break [--n N] [--dim 2|3] [--time SECONDS] [--quiet]\n"
+               "  --n N       particles, >= 100 (default 16000)\n"
+               "  --dim D     2 or 3 (default 2)\n"
+               "  --time S    simulated seconds, > 0 (default 1)\n"
+               "  --quiet     no per-frame lines (default: a line per frame)\n"
+               "  --help, -h  this text\n");
+}
+
 int main(int argc, char **argv)
 {
     int n_target = 16000, dim = 2, quiet = 0;
     double t_end = 1.0;
     for (int i = 1; i < argc; ++i) {
         if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            printf("usage: dam_break [--n N] [--dim 2|3] [--time SECONDS] [--quiet]\n"
-                   "  --n N       particles, >= 100 (default 16000)\n"
-                   "  --dim D     2 or 3 (default 2)\n"
-                   "  --time S    simulated seconds (default 1)\n"
-                   "  --quiet     no per-frame lines\n");
+            usage(stdout);
             return 0;
         } else if (!strcmp(argv[i], "--n") && i + 1 < argc)
             n_target = atoi(argv[++i]);
@@ -37,7 +43,8 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[i], "--quiet"))
             quiet = 1;
         else {
-            fprintf(stderr, "usage: %s [--n N] [--dim 2|3] [--time SECONDS] [--quiet]\n", argv[0]);
+            fprintf(stderr, "dam_break: unknown flag or missing value: %s\n", argv[i]);
+            usage(stderr);
             return 2;
         }
     }

@@ -26,6 +26,14 @@ static double now_ms(void)
     return 1e3 * (double)ts.tv_sec + 1e-6 * (double)ts.tv_nsec;
 }
 
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: game_loop [--frames N] [--budget-ms MS]\n"
+               "  --frames N      frames of 1/60 s, >= 1 (default 240)\n"
+               "  --budget-ms MS  what the game gives the fluid per frame, > 0 (default 4)\n"
+               "  --help, -h      this text\n");
+}
+
 int main(int argc, char **argv)
 {
     int frames = 240;
@@ -33,19 +41,21 @@ int main(int argc, char **argv)
     int bad = 0;
     for (int i = 1; i < argc; ++i) {
         if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            printf("usage: game_loop [--frames N] [--budget-ms MS]\n"
-                   "  --frames N      frames of 1/60 s, >= 1 (default 240)\n"
-                   "  --budget-ms MS  what the game gives the fluid per frame, > 0 (default 4)\n");
+            usage(stdout);
             return 0;
         } else if (!strcmp(argv[i], "--frames") && i + 1 < argc)
             frames = atoi(argv[++i]);
         else if (!strcmp(argv[i], "--budget-ms") && i + 1 < argc)
             budget_ms = atof(argv[++i]);
-        else
+        else {
+            fprintf(stderr, "game_loop: unknown flag or missing value: %s\n", argv[i]);
             bad = 1;
+            break;
+        }
     }
     if (bad || frames < 1 || !(budget_ms > 0.0)) {
-        fprintf(stderr, "usage: game_loop [--frames N >= 1] [--budget-ms MS > 0]\n");
+        if (!bad) fprintf(stderr, "game_loop: need --frames >= 1 and --budget-ms > 0\n");
+        usage(stderr);
         return 2;
     }
     /* the frame solver (PBF): a few substeps a frame where WCSPH's speed of

@@ -673,7 +673,8 @@ static void usage(FILE *f)
                "                     [--frames F] [--backend auto|simd|scalar] [--threads T] [--out DIR]\n"
                "  defaults: --scene dam2d --style surface --solver pbf\n"
                "            --width 640 --height 360 --n 3000 (4000 in 3D)\n"
-               "            --frames 90 (1/30 s each) --backend auto --threads <cores> --out out/frames\n");
+               "            --frames 90 (1/30 s each) --backend auto --threads <cores> --out out/frames\n"
+               "  --help, -h  this text\n");
 }
 
 static const char *backend_name(sph_backend b)

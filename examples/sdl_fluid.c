@@ -154,7 +154,8 @@ static void usage(FILE *f)
             "                 [--frames F] [--script] [--screenshot FILE.png]\n"
             "  defaults: --n 8000 --width 960 --height 540 --backend simd --threads <cores>\n"
             "            (run until closed)\n"
-            "  arrows tilt, the left mouse button pours, Esc quits\n");
+            "  arrows tilt, the left mouse button pours, Esc quits\n"
+            "  --help, -h  this text\n");
 }
 
 int main(int argc, char **argv)

@@ -142,6 +142,9 @@ foreach(kind STATIC SHARED)
                         C_VISIBILITY_PRESET hidden)
   if(kind STREQUAL "SHARED") # libsph.so -> libsph.so.0 (SONAME) -> libsph.so.0.x.y, as make builds it
     set_target_properties(sph_${k} PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+    if(WIN32) # users of the DLL get __declspec(dllimport) (SPH_API in include/sph.h)
+      target_compile_definitions(sph_${k} INTERFACE SPH_DLL)
+    endif()
   endif()
   target_include_directories(sph_${k} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                              PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

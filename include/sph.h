@@ -51,8 +51,17 @@ extern "C" {
 /// Header version as one number: major * 10000 + minor * 100 + patch.
 #define SPH_VERSION (SPH_VERSION_MAJOR * 10000 + SPH_VERSION_MINOR * 100 + SPH_VERSION_PATCH)
 
+/// Marks the functions the library exports. Building the library (its own
+/// sources define SPH_BUILD_SHARED): __declspec(dllexport) on Windows
+/// (_WIN32), visibility("default") with GCC and Clang elsewhere (the build
+/// passes -fvisibility=hidden, so nothing else is exported). A program that
+/// links the Windows DLL defines SPH_DLL to get __declspec(dllimport) (CMake's
+/// shared target does it for its users); static use, and any use on other
+/// platforms, needs no define.
 #if defined(_WIN32) && defined(SPH_BUILD_SHARED)
 #define SPH_API __declspec(dllexport)
+#elif defined(_WIN32) && defined(SPH_DLL)
+#define SPH_API __declspec(dllimport)
 #elif defined(__GNUC__) && defined(SPH_BUILD_SHARED)
 #define SPH_API __attribute__((visibility("default")))
 #else

@@ -457,6 +457,7 @@ static uint32_t run_emitter(sph_world *w, sph_emitter_slot *e, double step_time)
     if (lf < 1.0) lf = 1.0;
     if (lf > EMITTER_MAX_LAYERS) lf = EMITTER_MAX_LAYERS;
     const uint32_t layers = (uint32_t)lf, places = e->spots * layers;
+    if (places == 0) return 0; /* an emitter without spots places nothing */
     uint32_t want = e->owed >= (double)places ? places : (uint32_t)e->owed;
     if (want == 0) return 0;
     const uint32_t room = w->cap - w->n;

@@ -451,7 +451,8 @@ test-arm64:
 lint:
 	cppcheck --quiet --enable=warning,performance,portability --std=c99 --error-exitcode=1 \
 		-Iinclude -Isrc src/
-	clang-tidy --quiet src/*.c -- -std=c99 -Iinclude -Isrc
+	@# two files at a time (CI has 2 cores); xargs fails if any run does
+	ls src/*.c | xargs -P2 -n1 sh -c 'clang-tidy --quiet "$$0" -- -std=c99 -Iinclude -Isrc'
 
 # API reference from the public headers (Doxygen): build/docs/html. Fails on
 # any warning, e.g. an undocumented public symbol.

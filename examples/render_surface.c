@@ -267,17 +267,23 @@ static GLint loc(GLuint p, const char *name) { return glGetUniformLocation(p, na
 
 /* ---- create / destroy --------------------------------------------------- */
 
+/* Whether the context runs GLSL 1.30 (both styles' shaders need it); if not,
+ * says so in err. */
+static int glsl_130(char *err, size_t err_len)
+{
+    const char *ver = (const char *)glGetString(GL_SHADING_LANGUAGE_VERSION);
+    if (ver && atof(ver) >= 1.295) return 1;
+    snprintf(err, err_len, "GLSL 1.30 needed, the context has %s", ver ? ver : "none");
+    return 0;
+}
+
 render_surface *render_surface_create(int width, int height, char *err, size_t err_len)
 {
     if (width < 1 || height < 1) {
         snprintf(err, err_len, "bad window size %dx%d", width, height);
         return NULL;
     }
-    const char *ver = (const char *)glGetString(GL_SHADING_LANGUAGE_VERSION);
-    if (!ver || atof(ver) < 1.295) {
-        snprintf(err, err_len, "GLSL 1.30 needed, the context has %s", ver ? ver : "none");
-        return NULL;
-    }
+    if (!glsl_130(err, err_len)) return NULL;
     render_surface *rs = (render_surface *)calloc(1, sizeof *rs);
     if (!rs) {
         snprintf(err, err_len, "out of memory");
@@ -770,11 +776,7 @@ render_surface3d *render_surface3d_create(int width, int height, int view_w, int
         snprintf(err, err_len, "bad sizes: window %dx%d, view %dx%d", width, height, view_w, view_h);
         return NULL;
     }
-    const char *ver = (const char *)glGetString(GL_SHADING_LANGUAGE_VERSION);
-    if (!ver || atof(ver) < 1.295) {
-        snprintf(err, err_len, "GLSL 1.30 needed, the context has %s", ver ? ver : "none");
-        return NULL;
-    }
+    if (!glsl_130(err, err_len)) return NULL;
     render_surface3d *rs = (render_surface3d *)calloc(1, sizeof *rs);
     if (!rs) {
         snprintf(err, err_len, "out of memory");

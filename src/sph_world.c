@@ -272,6 +272,18 @@ const char *sph_world_isa(const sph_world *w)
 size_t sph_world_memory_bytes(const sph_world *w) { return w ? w->mem_bytes : 0u; }
 uint32_t sph_world_particle_count(const sph_world *w) { return w ? w->n : 0u; }
 
+/* After a setter changed w->def, a device backend uploads its parameters
+ * again; if it cannot, the def is put back as it was (nu with it, uploaded
+ * again) and the setter fails, naming what it set. */
+static sph_status commit_params(sph_world *w, const sph_world_def *old, const char *fn, const char *what)
+{
+    if (!w->impl->params_changed || w->impl->params_changed(w) == SPH_OK) return SPH_OK;
+    w->def = *old;
+    w->nu = w->def.viscosity / w->rho0;
+    (void)w->impl->params_changed(w);
+    return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn, "the device did not take the new %s", what);
+}
+
 sph_status sph_world_set_gravity(sph_world *w, const float g[3])
 {
     static const char *fn = "sph_world_set_gravity";
@@ -282,17 +294,10 @@ sph_status sph_world_set_gravity(sph_world *w, const float g[3])
     const double norm = sph_norm(g, (size_t)w->dim);
     if (!(norm <= 1e4))
         return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "|gravity| = %g m/s^2 must be <= 1e4", norm);
-    /* every CPU pass reads def.gravity each substep, so the next step uses
-     * it; a device backend uploads its parameters again */
-    float old[3];
-    memcpy(old, w->def.gravity, sizeof old);
+    /* every CPU pass reads def.gravity each substep, so the next step uses it */
+    const sph_world_def old = w->def;
     memcpy(w->def.gravity, g, 3 * sizeof(float));
-    if (w->impl->params_changed && w->impl->params_changed(w) != SPH_OK) {
-        memcpy(w->def.gravity, old, sizeof old);
-        (void)w->impl->params_changed(w);
-        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn, "the device did not take the new gravity");
-    }
-    return SPH_OK;
+    return commit_params(w, &old, fn, "gravity");
 }
 
 sph_status sph_world_set_viscosity(sph_world *w, float viscosity)
@@ -304,18 +309,11 @@ sph_status sph_world_set_viscosity(sph_world *w, float viscosity)
         return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn, "viscosity %g Pa s must be in [0, 1e6]",
                         (double)viscosity);
     /* the passes read def.viscosity and nu (the viscous substep limit, PBF's
-     * cap) each substep; a device backend uploads its parameters again */
-    const float old = w->def.viscosity;
+     * cap) each substep */
+    const sph_world_def old = w->def;
     w->def.viscosity = viscosity;
     w->nu = viscosity / w->rho0;
-    if (w->impl->params_changed && w->impl->params_changed(w) != SPH_OK) {
-        w->def.viscosity = old;
-        w->nu = old / w->rho0;
-        (void)w->impl->params_changed(w);
-        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn,
-                        "the device did not take the new viscosity");
-    }
-    return SPH_OK;
+    return commit_params(w, &old, fn, "viscosity");
 }
 
 sph_status sph_world_set_surface_tension(sph_world *w, float surface_tension, float adhesion)
@@ -328,15 +326,9 @@ sph_status sph_world_set_surface_tension(sph_world *w, float surface_tension, fl
         return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, fn,
                         "surface_tension %g and adhesion %g must be in [0, 1e6]", (double)surface_tension,
                         (double)adhesion);
-    /* the passes read both each substep; a device backend uploads them */
-    const float old_st = w->def.surface_tension, old_ad = w->def.adhesion;
+    /* the passes read both each substep */
+    const sph_world_def old = w->def;
     w->def.surface_tension = surface_tension;
     w->def.adhesion = adhesion;
-    if (w->impl->params_changed && w->impl->params_changed(w) != SPH_OK) {
-        w->def.surface_tension = old_st;
-        w->def.adhesion = old_ad;
-        (void)w->impl->params_changed(w);
-        return sph_fail(&w->log, SPH_ERR_BACKEND_UNAVAILABLE, fn, "the device did not take the new values");
-    }
-    return SPH_OK;
+    return commit_params(w, &old, fn, "surface tension and adhesion");
 }

@@ -603,6 +603,17 @@ uint32_t sph_pbf_apply_dp(sph_world *w, uint32_t i0, uint32_t i1, float inv_dt);
 /* The Chebyshev weight of iteration it (from 0) after prev (Wang 2015);
  * 1 when def.pbf_chebyshev is 0. */
 float sph_pbf_omega_next(const sph_world *w, uint32_t it, float prev);
+/* l, an iteration's Jacobi update of lambda_i, weighed against lambda_i two
+ * iterations back by the iteration's weight w->pbf_omega (Wang 2015, eq.
+ * 12), which it keeps for the next; l as it is without def.pbf_chebyshev.
+ * The scalar and SIMD solves' accumulate (cl/sph_pbf.cl does the same). */
+static inline float sph_pbf_chebyshev_weigh(sph_world *w, uint32_t i, float l)
+{
+    if (!w->pbf_lprev) return l;
+    if (w->pbf_omega != 1.0f) l = w->pbf_omega * (l - w->pbf_lprev[i]) + w->pbf_lprev[i];
+    w->pbf_lprev[i] = w->pbf_lambda[i];
+    return l;
+}
 /* One particle's rho_i (into *out_rho) and multiplier step dlambda_i over the
  * pairs within h at w->pbf_x0, distances from the current w->x; and its
  * correction dp_i from the multipliers l into out (s_corr with scorr), the

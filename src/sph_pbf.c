@@ -442,11 +442,7 @@ int sph_pbf_warm_lambda(sph_world *w, uint32_t i0, uint32_t i1)
  * with the change actually made in w->pbf_dl. */
 static inline float accumulate(sph_world *w, uint32_t i, float dl)
 {
-    float l = w->pbf_lambda[i] + dl;
-    if (w->pbf_lprev) { /* Chebyshev (sph_pbf_omega_next): l_{k-1} kept */
-        if (w->pbf_omega != 1.0f) l = w->pbf_omega * (l - w->pbf_lprev[i]) + w->pbf_lprev[i];
-        w->pbf_lprev[i] = w->pbf_lambda[i];
-    }
+    float l = sph_pbf_chebyshev_weigh(w, i, w->pbf_lambda[i] + dl);
     if (w->def.clamp_negative_pressure && l > 0.0f) l = 0.0f;
     const float change = l - w->pbf_lambda[i];
     w->pbf_lambda[i] = l;

@@ -147,11 +147,7 @@ SPH_SIMD_INLINE sph_wm lanes_below(const pbf_wide *c, uint32_t count, uint32_t q
 /* One Jacobi step of the accumulated multiplier, as sph_pbf.c's accumulate. */
 static inline void accumulate(sph_world *w, uint32_t i, float dl)
 {
-    float l = w->pbf_lambda[i] + dl;
-    if (w->pbf_lprev) { /* Chebyshev (sph_pbf_omega_next): l_{k-1} kept */
-        if (w->pbf_omega != 1.0f) l = w->pbf_omega * (l - w->pbf_lprev[i]) + w->pbf_lprev[i];
-        w->pbf_lprev[i] = w->pbf_lambda[i];
-    }
+    float l = sph_pbf_chebyshev_weigh(w, i, w->pbf_lambda[i] + dl);
     if (w->def.clamp_negative_pressure && l > 0.0f) l = 0.0f;
     w->pbf_dl[i] = l - w->pbf_lambda[i];
     w->pbf_lambda[i] = l;

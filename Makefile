@@ -205,7 +205,7 @@ $(BUILD)/examples/%: examples/%.c $(BUILD)/libsph.a
 # Own rules: these two link OSMesa and libpng, which the library does not need.
 # The surface style (examples/render_surface.c) is GLSL through libOSMesa's
 # own GL entry points.
-$(BUILD)/examples/render_osmesa: examples/render_osmesa.c examples/render_surface.c examples/render_surface.h examples/crate2d.h \
+$(BUILD)/examples/render_osmesa: examples/render_osmesa.c examples/render_surface.c examples/render_surface.h examples/crate2d.h examples/cli_args.h \
 	  examples/font5x7.h include/sph.h $(BUILD)/libsph.a
 	@mkdir -p $(dir $@)
 	$(CC) $(APP_CFLAGS) $(RENDER_CFLAGS) $< examples/render_surface.c -o $@ $(BUILD)/libsph.a $(RENDER_LIBS) \
@@ -229,7 +229,7 @@ SDL_TESTS = $(BUILD)/tests/test_render_sdl
 endif
 
 $(BUILD)/examples/sdl_fluid: examples/sdl_fluid.c examples/render_surface.c examples/render_surface.h \
-	  examples/crate2d.h examples/font5x7.h include/sph.h $(BUILD)/libsph.a
+	  examples/crate2d.h examples/cli_args.h examples/font5x7.h include/sph.h $(BUILD)/libsph.a
 	@mkdir -p $(dir $@)
 	$(CC) $(APP_CFLAGS) $(SDL_CFLAGS) $(PNG_CFLAGS) $< examples/render_surface.c -o $@ $(BUILD)/libsph.a \
 	  $(SDL_LIBS) $(PNG_LIBS) $(LDLIBS_LIB)

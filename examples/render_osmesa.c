@@ -36,6 +36,7 @@
  */
 #define _POSIX_C_SOURCE 200809L
 
+#include "cli_args.h"
 #include "crate2d.h"
 #include "font5x7.h"
 #include "render_surface.h"
@@ -85,16 +86,6 @@ static double now_s(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-static int parse_int(const char *s, int *out)
-{
-    char *end = NULL;
-    errno = 0;
-    long v = strtol(s, &end, 10);
-    if (errno || end == s || *end != '\0' || v < -1000000000L || v > 1000000000L) return 0;
-    *out = (int)v;
-    return 1;
 }
 
 /* ---- colours ------------------------------------------------------------ */

@@ -23,6 +23,7 @@
  */
 #define _POSIX_C_SOURCE 200809L
 
+#include "cli_args.h"
 #include "crate2d.h"
 #include "render_surface.h"
 #include "sph.h"
@@ -66,16 +67,6 @@ static double now_ms(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return 1e3 * (double)ts.tv_sec + 1e-6 * (double)ts.tv_nsec;
-}
-
-static int parse_int(const char *s, int *out)
-{
-    char *end = NULL;
-    errno = 0;
-    long v = strtol(s, &end, 10);
-    if (errno || end == s || *end != '\0' || v < -1000000000L || v > 1000000000L) return 0;
-    *out = (int)v;
-    return 1;
 }
 
 /* The view: the tank, rotated by tilt about its centre, fitted (at the

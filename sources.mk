@@ -21,6 +21,7 @@ SPH_SOURCES = \
 	src/sph_passes_surface.c \
 	src/sph_pbf.c \
 	src/sph_pbf_budget.c \
+	src/sph_pbf_coarse.c \
 	src/sph_recover.c \
 	src/sph_snapshot.c \
 	src/sph_simd_passes.c \

@@ -192,8 +192,9 @@ typedef struct solver_opts {
     /* PBF: --substeps, --iterations, --courant, --budget (0: the def's default) */
     uint32_t substeps, iterations;
     float courant, budget_ms;
-    float warm, relaxation,
-        chebyshev; /* PBF: --warm, --relaxation, --chebyshev (negative: the def's default) */
+    float warm, relaxation, chebyshev,
+        coarse;   /* PBF: --warm, --relaxation, --chebyshev, --coarse (negative: the def's default) */
+    float max_dt; /* --max-dt: def.max_substep_dt (0: the def's default) */
 } solver_opts;
 
 /* Builds the scene with about n particles; the def is the library default
@@ -231,6 +232,8 @@ static sph_status build(const scene *sc, int n, sph_backend backend, uint32_t ef
     if (so->warm >= 0.0f) def.pbf_warm_start = so->warm;
     if (so->relaxation >= 0.0f) def.pbf_relaxation = so->relaxation;
     if (so->chebyshev >= 0.0f) def.pbf_chebyshev = so->chebyshev;
+    if (so->coarse >= 0.0f) def.pbf_coarse = so->coarse;
+    if (so->max_dt > 0.0f) def.max_substep_dt = so->max_dt;
     sph_status st = sph_world_create(&def, out);
     if (st != SPH_OK) return st;
     float tmin[3] = {0, 0, 0}, tmax[3] = {4 * L, 3 * L, (float)depth};
@@ -316,7 +319,7 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
     double *t[MAX_BACKENDS], *e[MAX_BACKENDS], *me[MAX_BACKENDS], med[MAX_BACKENDS], med_err[MAX_BACKENDS],
         med_mean_err[MAX_BACKENDS];
     float max_err[MAX_BACKENDS] = {0};
-    uint64_t substeps[MAX_BACKENDS] = {0}, iters[MAX_BACKENDS] = {0};
+    uint64_t substeps[MAX_BACKENDS] = {0}, iters[MAX_BACKENDS] = {0}, coarse[MAX_BACKENDS] = {0};
     /* where a frame goes: each pass's seconds summed over the frames, and
      * the process CPU time (all threads) beside the wall time, which a
      * loaded machine stretches less */
@@ -343,6 +346,7 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
             me[b][f] = s.density_solve_error; /* the mean compression the solve left (PBF, DFSPH) */
             substeps[b] += s.substeps;
             iters[b] += s.density_iterations + s.divergence_iterations;
+            coarse[b] += s.coarse_iterations;
             for (int p = 0; p < SPH_PASS_COUNT; ++p) pass[b][p] += s.pass_seconds[p];
         }
     for (int b = 0; b < nb; ++b) {
@@ -386,15 +390,18 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
                 "{\"scene\":\"%s\",\"dim\":%d,\"n\":%u,\"backend\":\"%s\",\"solver\":\"%s\",\"threads\":%d,"
                 "\"frames\":%d,\"ms_per_frame_median\":%.3f,\"ms_per_frame_p95\":%.3f,\"ms_per_frame_max\":%."
                 "3f,"
-                "\"substeps_per_frame\":%.2f,\"iterations_per_substep\":%.2f,\"realtime_factor\":%.3f,"
+                "\"substeps_per_frame\":%.2f,\"iterations_per_substep\":%.2f,\"coarse_iterations_per_"
+                "substep\":%.2f,"
+                "\"realtime_factor\":%.3f,"
                 "\"wall_s_per_sim_s\":%.4f,\"max_density_error\":%.5f,\"median_frame_density_error\":%.5f,"
                 "\"median_frame_mean_density_error\":%.5f,"
                 "\"settled_depth\":%.4f,\"ideal_depth\":%.4f,\"settled_depth_error\":%.4f,"
                 "\"mean_height_depth_error\":%.4f,\"budget_ms\":%g,\"lost\":%llu}\n",
                 sc->name, sc->dim, (unsigned)count[b], be_name[b], solver_name(sol[b]), thr[b], frames,
                 ms_med, ms_p95, ms_max, (double)substeps[b] / frames, (double)iters[b] / (double)substeps[b],
-                1.0 / med[b], med[b], (double)max_err[b], med_err[b], med_mean_err[b], surface, ideal,
-                surface / ideal - 1.0, depth / ideal - 1.0, (double)budget_printed, (unsigned long long)lost);
+                (double)coarse[b] / (double)substeps[b], 1.0 / med[b], med[b], (double)max_err[b], med_err[b],
+                med_mean_err[b], surface, ideal, surface / ideal - 1.0, depth / ideal - 1.0,
+                (double)budget_printed, (unsigned long long)lost);
         else
             printf("%-7s %-7s %-5s T%d n %7u  %8.2f ms a 1/60 s frame (median of %d; p95 %.2f, max %.2f)  "
                    "%6.1f substeps/frame  %5.1f iterations/substep  density error %.2f%% worst, %.2f%% "
@@ -457,6 +464,8 @@ static void usage(FILE *f)
                "  --courant C      PBF: def.pbf_courant (default 0: the library's)\n"
                "  --warm W         PBF: def.pbf_warm_start, in [0, 1] (default: the library's)\n"
                "  --chebyshev R    PBF: def.pbf_chebyshev, in [0, 0.99) (default: the library's)\n"
+               "  --coarse R       PBF: def.pbf_coarse, in [0, 1.5] (default: the library's)\n"
+               "  --max-dt S       def.max_substep_dt in s (default: the library's)\n"
                "  --relaxation R   PBF: def.pbf_relaxation, in [0, 10] (default: the library's)\n"
                "  --budget MS      PBF: def.frame_budget_ms (default 0: off)\n"
                "  --json           one JSON line per run\n"
@@ -471,7 +480,7 @@ int main(int argc, char **argv)
     const char *solvers_arg = "wcsph";
     int n = 16384, steps = 50, warmup = 10, json = 0, frames = 0;
     float tolerance = 0.0f, stiffness = 0.0f, courant = 0.0f, budget = 0.0f, warm = -1.0f, relaxation = -1.0f,
-          chebyshev = -1.0f;
+          chebyshev = -1.0f, coarse = -1.0f, max_dt = 0.0f;
     int quality = 0, substeps = 0, iterations = 0;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -483,11 +492,11 @@ int main(int argc, char **argv)
             json = 1;
             continue;
         }
-        static const char *value_flags[] = {"--scene",     "--n",          "--backend",  "--threads",
-                                            "--steps",     "--warmup",     "--effects",  "--solver",
-                                            "--tolerance", "--stiffness",  "--frames",   "--quality",
-                                            "--substeps",  "--iterations", "--courant",  "--budget",
-                                            "--warm",      "--relaxation", "--chebyshev"};
+        static const char *value_flags[] = {
+            "--scene",     "--n",          "--backend",   "--threads",   "--steps",  "--warmup",
+            "--effects",   "--solver",     "--tolerance", "--stiffness", "--frames", "--quality",
+            "--substeps",  "--iterations", "--courant",   "--budget",    "--warm",   "--relaxation",
+            "--chebyshev", "--coarse",     "--max-dt"};
         int known = 0;
         for (size_t k = 0; k < sizeof value_flags / sizeof value_flags[0]; ++k)
             known |= !strcmp(a, value_flags[k]);
@@ -540,6 +549,10 @@ int main(int argc, char **argv)
             relaxation = (float)atof(v);
         else if (!strcmp(a, "--chebyshev"))
             chebyshev = (float)atof(v);
+        else if (!strcmp(a, "--coarse"))
+            coarse = (float)atof(v);
+        else if (!strcmp(a, "--max-dt"))
+            max_dt = (float)atof(v);
         else if (!strcmp(a, "--quality")) {
             static const char *qn[] = {"custom", "fast", "balanced", "accurate", "realtime"};
             quality = -1;
@@ -637,7 +650,9 @@ int main(int argc, char **argv)
                                 budget,
                                 warm,
                                 relaxation,
-                                chebyshev};
+                                chebyshev,
+                                coarse,
+                                max_dt};
         sph_status st = build(sc, n, be[b], effect_sets[fx[b]], thr[b], &so, &w[b], &count[b], &capacity[b]);
         if (st != SPH_OK) {
             fprintf(stderr, "sph_bench: backend %s: %s\n", be_name[b], sph_status_string(st));

@@ -30,28 +30,118 @@
 #define SPH_PBF_C_APPLY_CUT 3
 #define SPH_PBF_C_APPLY_CLAMPED 4
 
+/* plane_cut of src/sph_pbf.c, op for op. */
+inline float sph_cl_pbf_plane_cut(float delta, float sn, float dx)
+{
+    if (!(sn < 0.0f)) return 1.0f;
+    if (!(delta > 0.0f)) return 0.0f;
+    const float keep = 0.5f * (delta < 0.5f * dx ? delta : 0.5f * dx);
+    if (delta + sn >= keep) return 1.0f;
+    const float t = (delta - keep) / -sn;
+    return t > 0.0f ? t : 0.0f;
+}
+
+/* wall_plane_share of src/sph_pbf.c, op for op: the share of a move from
+ * p0 (within 3/4 spacing of a sample) that keeps it in front of the wall's
+ * outer samples (the normal: the least axis of the covariance of the
+ * samples within h, by 8 power iterations of tr(C) I - C from p0 - c). */
+inline float sph_cl_pbf_plane_share(const float p0[3], const float step[3], __constant const float *prm,
+                                    __global const float *bx, __global const uint *bstart,
+                                    __global const int *bcell, uint bmask)
+{
+    const float h2 = prm[P_H] * prm[P_H], inv_h2 = 1.0f / h2;
+    float ws = 0.0f, c[3] = {0.0f, 0.0f, 0.0f};
+    SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], p0, h2, {
+        (void)j;
+        const float q = 1.0f - r2 * inv_h2;
+        const float wt = q * q;
+        ws += wt;
+        SPH_CL_UNROLL for (int k = 0; k < SPH_DIM; ++k) c[k] += wt * dx[k];
+    });
+    if (!(ws > 0.0f)) return 1.0f;
+    SPH_CL_UNROLL for (int k = 0; k < SPH_DIM; ++k) c[k] /= ws;
+    float cv[3][3] = {{0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}};
+    SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], p0, h2, {
+        (void)j;
+        const float q = 1.0f - r2 * inv_h2;
+        const float wt = q * q;
+        float e[3];
+        SPH_CL_UNROLL for (int k = 0; k < 3; ++k) e[k] = k < SPH_DIM ? dx[k] - c[k] : 0.0f;
+        SPH_CL_UNROLL for (int a = 0; a < SPH_DIM; ++a) SPH_CL_UNROLL for (int b = 0; b < SPH_DIM; ++b)
+            cv[a][b] += wt * e[a] * e[b];
+    });
+    float tr = 0.0f;
+    SPH_CL_UNROLL for (int k = 0; k < SPH_DIM; ++k) tr += cv[k][k];
+    if (!(tr > 0.0f)) return 1.0f;
+    float n[3] = {c[0], c[1], SPH_DIM == 3 ? c[2] : 0.0f}, n2 = 0.0f;
+    SPH_CL_UNROLL for (int k = 0; k < SPH_DIM; ++k) n2 += n[k] * n[k];
+    if (!(n2 > 0.0f)) return 1.0f;
+    for (int it = 0; it < 8; ++it) {
+        float m[3] = {0.0f, 0.0f, 0.0f}, l2 = 0.0f;
+        SPH_CL_UNROLL for (int a = 0; a < SPH_DIM; ++a)
+        {
+            m[a] = tr * n[a];
+            SPH_CL_UNROLL for (int b = 0; b < SPH_DIM; ++b) m[a] -= cv[a][b] * n[b];
+            l2 += m[a] * m[a];
+        }
+        if (!(l2 > 0.0f)) return 1.0f;
+        const float inv = 1.0f / sqrt(l2);
+        SPH_CL_UNROLL for (int a = 0; a < SPH_DIM; ++a) n[a] = m[a] * inv;
+    }
+    float flat = 0.0f, side = 0.0f, sn = 0.0f;
+    SPH_CL_UNROLL for (int a = 0; a < SPH_DIM; ++a)
+    {
+        float cn = 0.0f;
+        SPH_CL_UNROLL for (int b = 0; b < SPH_DIM; ++b) cn += cv[a][b] * n[b];
+        flat += n[a] * cn;
+        side += c[a] * n[a];
+        sn += step[a] * n[a];
+    }
+    const float share = flat / tr;
+    if (!(share < 0.35f)) return 1.0f;
+    const float fade = share > 0.25f ? (share - 0.25f) * 10.0f : 0.0f;
+    const float spacing = prm[P_DX];
+    const float spread = sqrt(flat / ws);
+    const float ta = sph_cl_pbf_plane_cut(side - spread, sn, spacing),
+                tb = sph_cl_pbf_plane_cut(-side - spread, -sn, spacing);
+    const float sure = fabs(side) < 0.25f * spacing ? fabs(side) / (0.25f * spacing) : 1.0f;
+    const float t = sure * (side >= 0.0f ? ta : tb) + (1.0f - sure) * (ta < tb ? ta : tb);
+    return t + (1.0f - t) * fade;
+}
+
 /* The continuous wall test of a move from p0 by step (|step|^2 = len2),
  * sph_pbf_wall_walk: the share of it that may be taken (1: all). near: a
  * sample was within h at the last density pass, or the solve moved the
  * particle since (the flag of src/sph_pbf.c). No bodies: the OpenCL PBF
- * path refuses them. */
+ * path refuses them. (The host's shortcuts, the clearance map, the box test
+ * and the skipped points, change no result, so the kernel has none.) */
 inline float sph_cl_pbf_walk(const float p0[3], const float step[3], float len2, int near,
                              __constant const float *prm, __global const float *bx,
-                             __global const uint *bstart, __global const int *bcell, uint bmask, uint nb)
+                             __global const uint *bstart, __global const int *bcell, uint bmask, uint nb,
+                             float *plane_share)
 {
+    *plane_share = 1.0f;
     const float spacing = prm[P_DX];
     const float rc = 0.75f * spacing, margin = 0.75f * (prm[P_H] - rc);
     const float lwalk = (SPH_DIM == 3 ? 0.2f : 0.4f) * spacing;
     if (nb == 0u || !(len2 > 0.0f) || !(near || !(len2 < margin * margin))) return 1.0f;
-    float d0 = rc * rc;
-    SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], p0, rc * rc, {
+    const float h2 = prm[P_H] * prm[P_H], rc2 = rc * rc;
+    float near2 = h2;
+    SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], p0, h2, {
         (void)dx;
         (void)j;
-        if (r2 < d0) d0 = r2;
+        if (r2 < near2) near2 = r2;
     });
-    const int inside = d0 < rc * rc;
-    if (!inside && len2 < lwalk * lwalk) return 1.0f;
-    const float lim2 = inside ? 0.98f * d0 : d0;
+    const int inside = near2 < rc2;
+    float tmax = 1.0f;
+    const float reach = rc + 0.25f * spacing;
+    if (near2 < reach * reach) {
+        const float r0 = sqrt(near2), wgt = r0 <= rc ? 1.0f : (reach - r0) / (0.25f * spacing);
+        tmax = 1.0f - wgt * (1.0f - sph_cl_pbf_plane_share(p0, step, prm, bx, bstart, bcell, bmask));
+    }
+    *plane_share = tmax;
+    if (!inside && len2 < lwalk * lwalk) return tmax;
+    const float lim2 = inside ? 0.98f * near2 : rc2;
     const int steps = (int)ceil(sqrt(len2) / lwalk);
     const int count = steps > 1 ? steps : 1;
     for (int q = 1; q <= count; ++q) {
@@ -65,9 +155,12 @@ inline float sph_cl_pbf_walk(const float p0[3], const float step[3], float len2,
             (void)r2;
             hit = 1;
         });
-        if (hit) return inside ? (float)(q - 1) / (float)count : t;
+        if (hit) {
+            const float at = inside ? (float)(q - 1) / (float)count : t;
+            return at < tmax ? at : tmax;
+        }
     }
-    return 1.0f;
+    return tmax;
 }
 
 /* The predicted step (sph_pbf_predict_range and sph_pbf_predict_particle):
@@ -111,11 +204,13 @@ __kernel void pbf_predict(__global float *x, __global float *v, uint n, __consta
         len2 = lmax * lmax;
         cut = 1;
     }
-    const float t = sph_cl_pbf_walk(xi, step, len2, near[i] != 0u, prm, bx, bstart, bcell, bmask, nb);
+    float plane = 1.0f;
+    const float t = sph_cl_pbf_walk(xi, step, len2, near[i] != 0u, prm, bx, bstart, bcell, bmask, nb, &plane);
     if (t < 1.0f) {
         SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) step[d] *= t;
         cut = 1;
     }
+    if (plane < 1.0f) SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) vi[d] *= plane;
     SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
     {
         x[SPH_DIM * i + d] = xi[d] + step[d];
@@ -349,6 +444,32 @@ __kernel void pbf_correct(__global const float *x, __global const float *x0, __g
     }
 }
 
+/* The coarse projection's moves (src/sph_pbf_coarse.c, solved on the host,
+ * uploaded into a): x += dp, v += dp / dt with the correction cap lim, as
+ * sph_pbf_apply_dp. */
+__kernel void pbf_move(__global float *x, __global float *v, __global const float *a, uint n, float lim,
+                       float inv_dt, __global uint *count)
+{
+    const uint i = get_global_id(0);
+    if (i >= n) return;
+    float dp[3] = {0.0f, 0.0f, 0.0f}, l2 = 0.0f;
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
+        dp[d] = a[SPH_DIM * i + d];
+        l2 += dp[d] * dp[d];
+    }
+    if (l2 > lim * lim) {
+        const float s = lim / sqrt(l2);
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) dp[d] *= s;
+        atomic_inc(count + SPH_PBF_C_SOLVE_CUT);
+    }
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
+        x[SPH_DIM * i + d] += dp[d];
+        v[SPH_DIM * i + d] += dp[d] * inv_dt;
+    }
+}
+
 /* The solve's end: p_i = -rho0 lambda_i / dt^2 (to_p), the next warm start,
  * m / rho_i for the viscosity's pairs (the division the scalar pass makes
  * per pair, the same bits once per particle), and a = 0 for the force
@@ -455,7 +576,9 @@ __kernel void pbf_apply(__global float *x, __global const float *x0, __global fl
         step2 += move[d] * move[d];
     }
     const int near = bnbr[i] > 0u;
-    const float t = sph_cl_pbf_walk(x0i, move, step2, near, prm, bx, bstart, bcell, bmask, nb);
+    float plane = 1.0f;
+    const float t = sph_cl_pbf_walk(x0i, move, step2, near, prm, bx, bstart, bcell, bmask, nb, &plane);
+    (void)plane; /* the solve's move: v keeps what the solve gave it, as on the host */
     if (t < 1.0f) {
         step2 = 0.0f;
         SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)

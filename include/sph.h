@@ -384,7 +384,9 @@ typedef struct sph_world_def {
     /// At least 1 iteration runs.
     float solver_divergence_tolerance;
     /// SPH_SOLVER_PBF: Jacobi iterations of the density constraint per
-    /// substep, in [1, 100]. Default 5 (with pbf_chebyshev; 3 before it).
+    /// substep, in [1, 100]. Default 3 (with pbf_coarse doing the deep
+    /// water's share; a substep the projection cannot run, with live bodies
+    /// or periodic axes, takes twice as many).
     uint32_t pbf_iterations;
     /// SPH_SOLVER_PBF: the constraint relaxation epsilon of Macklin & Mueller
     /// 2013 (eq. 11), as a share of the rest lattice's denominator sum_k
@@ -416,11 +418,26 @@ typedef struct sph_world_def {
     /// substeps a frame, against 1.2 % at 12.5 with 3 plain iterations at
     /// Courant 1 (docs/notes.md has the measurements).
     float pbf_chebyshev;
+    /// SPH_SOLVER_PBF: the coarse density projection, our addition to the
+    /// paper: one Poisson solve a substep on a background grid of 2-spacing
+    /// cells (after Kugelstadt et al. 2021, on SPH's own density error)
+    /// moves the particles to remove the compression a Jacobi solve cannot
+    /// reach in a few iterations, that of deep water; the iterations then
+    /// remove the rest (src/sph_pbf_coarse.c). The share of its move
+    /// applied, in [0, 1.5]; 0 = off (no grid allocated). Default 0.7 (the
+    /// whole move rang in a resting tank). It is what lets the substep be a
+    /// frame: dam2d 16k at 12 ms a frame and 0.3 % mean compression against
+    /// 41 ms and 1.6 % without it (docs/bench_frames.md). It runs only
+    /// where it can: not with live bodies (the grid's pressure on a body
+    /// does not conserve momentum), not on periodic axes, and fades out
+    /// for substeps whose free fall g dt^2 is under 0.008 spacings.
+    /// Memory: about 150 bytes per particle of capacity.
+    float pbf_coarse;
     /// SPH_SOLVER_PBF: the Courant number of its adaptive substep,
-    /// dt <= pbf_courant dx / v_max (flow speed only); in (0, 10]. Default 2:
-    /// no particle moves more than about two spacings a substep (the walls' test
-    /// walks longer moves, so none crosses a wall). Ignored when
-    /// def.substeps > 0.
+    /// dt <= pbf_courant dx / v_max (flow speed only); in (0, 10]. Default 8:
+    /// a particle may move up to eight spacings a substep (the walls' test
+    /// walks every move, so none crosses a wall; and a substep falls at most
+    /// a spacing under gravity alone). Ignored when def.substeps > 0.
     float pbf_courant;
     /// SPH_SOLVER_PBF: substeps per sph_world_step, a fixed count in
     /// [1, max_substeps]; 0 = adaptive (pbf_courant, max_substep_dt and the
@@ -462,7 +479,9 @@ typedef struct sph_world_def {
     float force_factor;
     /// Factor in the viscous limit dt <= f dx^2 / nu; (0, 1]. Default 0.125.
     float viscous_factor;
-    /// Largest substep in s; > 0. Default 1/240.
+    /// Largest substep in s; >= 0. Default 0: the solver's own, 1/240 s for
+    /// WCSPH and DFSPH, 1/60 s for PBF (a frame: its substeps follow the
+    /// flow speed, pbf_courant).
     float max_substep_dt;
     /// Most substeps one sph_world_step takes; >= 1. Default 256. When a dt
     /// needs more, the step still takes only stable substeps and the rest of
@@ -1223,6 +1242,9 @@ typedef struct sph_stats {
     /// Particle-substeps whose predicted step was cut to the displacement
     /// limit (a support radius) or stopped short of a wall sample, last step.
     uint32_t displacement_limited;
+    /// With def.pbf_coarse: conjugate-gradient iterations of the coarse
+    /// projection, summed over the last step's substeps.
+    uint32_t coarse_iterations;
     /// With def.frame_budget_ms: the substeps the budget chose for the next
     /// step (0 without a budget).
     uint32_t budget_substeps;

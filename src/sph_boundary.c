@@ -61,6 +61,7 @@ void sph_boundary_sort(sph_world *w, int moved_only)
 
 void sph_boundary_rebuild(sph_world *w)
 {
+    w->coarse.clear_valid = 0; /* the wall clearance map saw the old samples */
     sph_boundary_volumes(w, w->bx_insert, w->nb_static, w->bpsi_insert);
     sph_boundary_sort(w, 0);
 }

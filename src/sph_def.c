@@ -38,12 +38,13 @@ sph_world_def sph_world_def_default(void)
     d.solver_max_iterations = 100;
     d.solver_density_tolerance = 0.001f;    /* 0.1 % mean compression */
     d.solver_divergence_tolerance = 0.001f; /* 0.1 % of rho0 per substep */
-    d.pbf_iterations = 5;
+    d.pbf_iterations = 3;                   /* with the coarse projection (docs/notes.md) */
     d.pbf_relaxation = 1.0f;
     d.pbf_scorr = 0.1f;
-    d.pbf_courant = 2.0f;
+    d.pbf_courant = 8.0f;
     d.pbf_warm_start = 0.5f;
     d.pbf_chebyshev = 0.75f;
+    d.pbf_coarse = 0.7f;
     d.substeps = 0;
     d.frame_budget_ms = 0.0f;
     d.worker_count = 1;
@@ -53,7 +54,7 @@ sph_world_def sph_world_def_default(void)
     d.cfl_factor = 0.4f;
     d.force_factor = 0.25f;
     d.viscous_factor = 0.125f;
-    d.max_substep_dt = 1.0f / 240.0f;
+    d.max_substep_dt = 0.0f; /* the solver's own (sph_timestep_limit) */
     d.max_substeps = 256;
     for (int i = 0; i < 3; ++i) {
         d.domain_min[i] = -1e4f;
@@ -319,13 +320,14 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
         !(d->pbf_scorr >= 0.0f && d->pbf_scorr <= 1.0f) ||
         !(d->pbf_courant > 0.0f && d->pbf_courant <= 10.0f) ||
         !(d->pbf_warm_start >= 0.0f && d->pbf_warm_start <= 1.0f) ||
-        !(d->pbf_chebyshev >= 0.0f && d->pbf_chebyshev < 0.99f)) /* also refuses NaN */
+        !(d->pbf_chebyshev >= 0.0f && d->pbf_chebyshev < 0.99f) ||
+        !(d->pbf_coarse >= 0.0f && d->pbf_coarse <= 1.5f)) /* also refuses NaN */
         return sph_fail(
             lg, SPH_ERR_INVALID_PARAMETER, fn,
             "pbf_relaxation %g must be in [0, 10], pbf_scorr %g in [0, 1], pbf_courant %g in (0, 10], "
-            "pbf_warm_start %g in [0, 1], pbf_chebyshev %g in [0, 0.99)",
+            "pbf_warm_start %g in [0, 1], pbf_chebyshev %g in [0, 0.99), pbf_coarse %g in [0, 1.5]",
             (double)d->pbf_relaxation, (double)d->pbf_scorr, (double)d->pbf_courant,
-            (double)d->pbf_warm_start, (double)d->pbf_chebyshev);
+            (double)d->pbf_warm_start, (double)d->pbf_chebyshev, (double)d->pbf_coarse);
     if (d->substeps > d->max_substeps)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn, "substeps %u over max_substeps %u (0 = adaptive)",
                         (unsigned)d->substeps, (unsigned)d->max_substeps);
@@ -335,9 +337,9 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
     if (!in_unit(d->cfl_factor) || !in_unit(d->force_factor) || !in_unit(d->viscous_factor))
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
                         "cfl_factor, force_factor and viscous_factor must be in (0, 1]");
-    if (!positive_finite(d->max_substep_dt) || d->max_substeps < 1)
+    if (!(d->max_substep_dt == 0.0f || positive_finite(d->max_substep_dt)) || d->max_substeps < 1)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
-                        "max_substep_dt must be > 0 and max_substeps >= 1");
+                        "max_substep_dt must be > 0 (or 0: the solver's own) and max_substeps >= 1");
     if ((unsigned)d->opencl_device_type > SPH_DEVICE_ANY || d->opencl_platform < -1 || d->opencl_device < -1)
         return sph_fail(lg, SPH_ERR_INVALID_PARAMETER, fn,
                         "opencl_device_type %d unknown or opencl_platform %d / opencl_device %d below -1",

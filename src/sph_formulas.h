@@ -333,6 +333,10 @@ SPH_FN float sph_body_drag_factor(float mu, float friction, float rho_i, float p
  * rho0, or this share of rho_i where that is more (our addition;
  * src/sph_dfsph.c has the measurements). */
 #define SPH_DFSPH_MAX_CORRECTION 0.05f
+/* def.max_substep_dt 0: the largest substep, WCSPH and DFSPH, and PBF (a
+ * frame; its substeps follow the flow speed, src/sph_timestep.c) */
+#define SPH_MAX_SUBSTEP_DT (1.0f / 240.0f)
+#define SPH_PBF_MAX_SUBSTEP_DT (1.0f / 60.0f)
 /* SPH_SOLVER_PBF: most one constraint iteration moves a particle, in spacings (src/sph_pbf.c) */
 #define SPH_PBF_MAX_CORRECTION 0.5f
 /* lambda_i + lambda_b over a boundary sample, lambda_b = lambda_i (src/sph_pbf.c) */

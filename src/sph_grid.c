@@ -129,6 +129,27 @@ void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3])
     cell_plain(g->inv_cell, p, g->dim, out_cell);
 }
 
+int sph_grid_any_in_box(const sph_grid *g, const float *lo, const float *hi)
+{
+    if (g->periodic) return 1; /* conservative: the caller looks closer */
+    sph_i32 a[3], b[3];
+    cell_plain(g->inv_cell, lo, g->dim, a);
+    cell_plain(g->inv_cell, hi, g->dim, b);
+    long cells = 1;
+    for (int d = 0; d < g->dim; ++d) cells *= (long)(b[d] - a[d] + 1);
+    if (cells > 64) return 1; /* a long box: cheaper to walk it */
+    for (sph_i32 z = a[2]; z <= b[2]; ++z)
+        for (sph_i32 y = a[1]; y <= b[1]; ++y)
+            for (sph_i32 x = a[0]; x <= b[0]; ++x) {
+                const uint32_t bk = sph_cell_hash_sh(x, y, z, g->table_mask, g->hash_shift);
+                for (uint32_t j = g->cell_start[bk]; j < g->cell_start[bk + 1]; ++j) {
+                    const sph_i32 *c = g->cell + 3 * j;
+                    if (c[0] == x && c[1] == y && c[2] == z) return 1;
+                }
+            }
+    return 0;
+}
+
 /* Cells and buckets of items [i0, i1) with the dimension a constant (DIM),
  * for grids without periodic axes: straight-line code the compiler can
  * schedule (through sph_grid_cell_of it was a tenth of the SIMD step,

@@ -89,6 +89,9 @@ void sph_grid_sorted_cells(sph_grid *g, uint32_t k0, uint32_t k1);
 /* Cell coordinates of a point, clamped so integer conversion never overflows;
  * along a periodic axis the point is first wrapped into the period. */
 void sph_grid_cell_of(const sph_grid *g, const float *p, sph_i32 out_cell[3]);
+/* Whether any item may lie in the box [lo, hi] (1 also on periodic grids
+ * and for boxes over 64 cells: a cheap conservative test; 0 is exact). */
+int sph_grid_any_in_box(const sph_grid *g, const float *lo, const float *hi);
 /* Wraps a periodic point into [origin, origin + L) on every periodic axis
  * (other axes untouched). */
 void sph_grid_wrap_point(const sph_grid *g, float *p);
@@ -213,6 +216,7 @@ typedef struct sph_substep_info {
     uint32_t density_iterations, divergence_iterations;
     uint32_t unconverged; /* solves that stopped at the iteration cap */
     float density_solve_error, divergence_solve_error;
+    uint32_t coarse_iterations; /* SPH_SOLVER_PBF with def.pbf_coarse: the projection's CG iterations */
 } sph_substep_info;
 
 typedef void (*sph_pass_fn)(sph_world *w, sph_substep_info *info);
@@ -262,6 +266,32 @@ typedef struct sph_backend_impl {
      * depends on them. NULL: the passes read w->def each substep. */
     sph_status (*params_changed)(sph_world *w);
 } sph_backend_impl;
+
+/* The frame solver's coarse projection grid (sph_pbf_coarse.c), allocated
+ * at create with def.pbf_coarse only, laid anew each substep over the
+ * fluid's bounding box. */
+typedef struct sph_pbf_coarse {
+    uint32_t dense_cap, compact_cap; /* cells of the dense grid; fluid cells */
+    float *phi;                      /* dense: the potential (the compression sums while assembling) */
+    float *phi_prev;                 /* dense: the last substep's, by its grid (the warm start) */
+    float *grad;                     /* dense * dim: phi's gradient at each cell's lower face per axis */
+    uint8_t *flag;                   /* dense: fluid, samples */
+    uint8_t *clear;                  /* dense: cells (Chebyshev) to the nearest sample cell or the edge */
+    int32_t *index;                  /* dense: compact index of a fluid cell, -1 otherwise */
+    uint32_t *cells;                 /* compact: the dense cell */
+    int32_t *nbr;                    /* compact * 2 dim: neighbour (>= 0), -1 free surface, -2 closed */
+    float *work;                     /* compact * 7: diagonal, b, r, z, p, phi, MIC(0) factor */
+    float origin[3], cell, inv_cell; /* origin = base * cell */
+    int32_t base[3], n[3];
+    uint32_t total, nfluid;
+    int32_t prev_base[3], prev_n[3]; /* the last substep's grid */
+    float prev_cell, prev_dt;
+    int prev_valid;
+    int skipped; /* this substep's projection could not run (bodies, periodic axes, spread) */
+    float relax; /* the share of the move this substep applies (def.pbf_coarse, faded for short substeps) */
+    int clear_valid;     /* clear[] describes the current samples (sph_pbf_wall_clear) */
+    uint32_t iterations; /* the last solve's CG iterations */
+} sph_pbf_coarse;
 
 struct sph_world {
     sph_world_def def;        /* as given, with defaults resolved */
@@ -377,9 +407,10 @@ struct sph_world {
     float pbf_omega;   /* the current iteration's Chebyshev weight (1: plain Jacobi) */
     float pbf_denom0;  /* the rest lattice's sum_k |grad_k C_i|^2 */
     float pbf_eps, pbf_scorr_k, pbf_scorr_inv_w; /* relaxation, s_corr's k and 1 / W(0.2 h) */
-    float pbf_amax;   /* the last substep's largest force-pass acceleration, m/s^2 */
-    float visc_lap0;  /* the rest lattice's sum_j V L(r_ij): explicit viscosity's stability */
-    float visc_scale; /* factor on def.viscosity this substep (1 except under PBF's cap) */
+    float pbf_amax;        /* the last substep's largest force-pass acceleration, m/s^2 */
+    sph_pbf_coarse coarse; /* with def.pbf_coarse (sph_pbf_coarse.c) */
+    float visc_lap0;       /* the rest lattice's sum_j V L(r_ij): explicit viscosity's stability */
+    float visc_scale;      /* factor on def.viscosity this substep (1 except under PBF's cap) */
     /* def.frame_budget_ms: what the budget chose for the next steps (0 = the def's) */
     uint32_t budget_substeps, budget_iterations;
     double budget_base_s, budget_iter_s; /* smoothed cost of a substep without / of one iteration */
@@ -600,6 +631,20 @@ int sph_pbf_predict_particle(const sph_world *w, float *x, float *v, float dt, i
 void sph_pbf_solve_begin(sph_world *w);
 int sph_pbf_warm_lambda(sph_world *w, uint32_t i0, uint32_t i1);
 uint32_t sph_pbf_apply_dp(sph_world *w, uint32_t i0, uint32_t i1, float inv_dt);
+sph_status sph_pbf_coarse_alloc(sph_world *w);
+void sph_pbf_coarse_free(sph_world *w);
+/* The coarse projection of this substep's compression (w->rho at w->x):
+ * solve lays the grid and solves for the potential (0: nothing to move);
+ * displace writes particles [i0, i1)'s moves into w->a (the caller applies
+ * them as the solve's, sph_pbf_apply_dp). */
+int sph_pbf_coarse_solve(sph_world *w);
+/* Whether the projection can run in this world (PBF with def.pbf_coarse,
+ * no live bodies, no periodic axes): PBF's substeps may then be a frame. */
+int sph_pbf_coarse_usable(const sph_world *w);
+void sph_pbf_coarse_displace(sph_world *w, uint32_t i0, uint32_t i1);
+/* Whether a move of length sqrt(len2) from x stays farther than reach from
+ * every boundary sample, by the coarse grid's clearance map (0: unknown). */
+int sph_pbf_wall_clear(const sph_world *w, const float *x, float len2, float reach);
 /* The Chebyshev weight of iteration it (from 0) after prev (Wang 2015);
  * 1 when def.pbf_chebyshev is 0. */
 float sph_pbf_omega_next(const sph_world *w, uint32_t it, float prev);
@@ -626,7 +671,7 @@ void sph_pbf_apply_particle(const sph_world *w, uint32_t i, float dt, int dim, f
                             uint32_t *clamped, sph_world *book);
 float sph_pbf_max_accel2(const sph_world *w, uint32_t i0, uint32_t i1);
 float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, float len2, int dim,
-                        int near_wall);
+                        int near_wall, float *plane_share);
 uint32_t sph_pbf_predict_range(sph_world *w, uint32_t i0, uint32_t i1, float dt, uint32_t *cut);
 int sph_pbf_apply_range(sph_world *w, uint32_t i0, uint32_t i1, float dt, float *max_v2, uint32_t *cut,
                         uint32_t *clamped, int *nonfinite, sph_world *book);

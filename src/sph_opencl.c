@@ -48,45 +48,15 @@
 #include <stdlib.h>
 #include <string.h>
 
-static const char *const timer_names[T_COUNT] = {"hash_count",
-                                                 "scan_chunks",
-                                                 "scan_sums",
-                                                 "scan_apply",
-                                                 "scatter",
-                                                 "bucket_sort",
-                                                 "reorder",
-                                                 "density",
-                                                 "pressure",
-                                                 "normals",
-                                                 "surface_tension",
-                                                 "adhesion",
-                                                 "body_drag",
-                                                 "body_reaction",
-                                                 "dfsph_factor",
-                                                 "dfsph_sources",
-                                                 "dfsph_pressure_dv",
-                                                 "dfsph_warm",
-                                                 "dfsph_advect",
-                                                 "dfsph_sum",
-                                                 "dfsph_body_reaction",
-                                                 "dfsph_integrate",
-                                                 "dfsph_reorder_p",
-                                                 "pbf_predict",
-                                                 "pbf_reorder_p",
-                                                 "pbf_begin",
-                                                 "pbf_lambda",
-                                                 "pbf_correct",
-                                                 "pbf_finish",
-                                                 "pbf_viscosity",
-                                                 "pbf_apply",
-                                                 "pbf_error",
-                                                 "reduce_pre",
-                                                 "integrate",
-                                                 "reduce_post",
-                                                 "compact",
-                                                 "debug_neighbors",
-                                                 "fill",
-                                                 "copy"};
+static const char *const timer_names[T_COUNT] = {
+    "hash_count",          "scan_chunks",       "scan_sums",       "scan_apply",    "scatter",
+    "bucket_sort",         "reorder",           "density",         "pressure",      "normals",
+    "surface_tension",     "adhesion",          "body_drag",       "body_reaction", "dfsph_factor",
+    "dfsph_sources",       "dfsph_pressure_dv", "dfsph_warm",      "dfsph_advect",  "dfsph_sum",
+    "dfsph_body_reaction", "dfsph_integrate",   "dfsph_reorder_p", "pbf_predict",   "pbf_reorder_p",
+    "pbf_begin",           "pbf_lambda",        "pbf_correct",     "pbf_finish",    "pbf_move",
+    "pbf_viscosity",       "pbf_apply",         "pbf_error",       "reduce_pre",    "integrate",
+    "reduce_post",         "compact",           "debug_neighbors", "fill",          "copy"};
 
 /* Whether kernel kid is in the program the world's effects build: the
  * effect kernels are compiled only with their -D option. The body kernels
@@ -434,6 +404,10 @@ void sph_cl_copy(const sph_world *w, cl_state *st, cl_mem src, cl_mem dst, size_
 void sph_cl_read(const sph_world *w, cl_state *st, cl_mem m, void *dst, size_t bytes, cl_bool blocking)
 {
     read_buf(w, st, m, dst, bytes, blocking);
+}
+void sph_cl_write(const sph_world *w, cl_state *st, cl_mem m, const void *src, size_t bytes)
+{
+    write_buf(w, st, m, src, bytes);
 }
 cl_mem sph_cl_make_buffer(sph_world *w, cl_state *st, size_t bytes) { return make_buffer(w, st, bytes); }
 void sph_cl_harvest(cl_state *st) { harvest(st); }

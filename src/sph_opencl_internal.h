@@ -60,6 +60,7 @@ enum {
     K_PBF_LAMBDA,
     K_PBF_CORRECT,
     K_PBF_FINISH,
+    K_PBF_MOVE,
     K_PBF_VISCOSITY,
     K_PBF_APPLY,
     K_PBF_ERROR,
@@ -160,6 +161,7 @@ void sph_cl_run(const sph_world *w, cl_state *st, int kid, int pass, size_t glob
 void sph_cl_fill_zero(const sph_world *w, cl_state *st, cl_mem m, size_t bytes, int pass);
 void sph_cl_copy(const sph_world *w, cl_state *st, cl_mem src, cl_mem dst, size_t bytes, int pass);
 void sph_cl_read(const sph_world *w, cl_state *st, cl_mem m, void *dst, size_t bytes, cl_bool blocking);
+void sph_cl_write(const sph_world *w, cl_state *st, cl_mem m, const void *src, size_t bytes);
 cl_mem sph_cl_make_buffer(sph_world *w, cl_state *st, size_t bytes);
 size_t sph_cl_group_for(const cl_state *st, int kid);
 void sph_cl_harvest(cl_state *st);

@@ -4,14 +4,17 @@
  * Fluids", ACM TOG 32(4)); src/sph_pbf.c is the reference these passes
  * follow step for step, and its header comment has the math.
  *
- * Everything runs on the device; the host only picks dt and reads a few
- * words a substep:
+ * Everything but the coarse projection runs on the device; the host picks
+ * dt and reads a few words a substep:
  *   predict  reduce_pre for the largest |v|^2 (one read), dt from
  *            sph_pbf_substep_dt as the scalar pass, then pbf_predict
  *            (gravity, speed guard, displacement limit, wall walk)
  *   sort, density   the shared kernels at p* (pbf_reorder_p moves p, the
  *            warm start, with its particle; the density kernel leaves p)
- *   solve    pbf_begin, the warm start's pbf_correct, then per iteration
+ *   solve    pbf_begin, with def.pbf_coarse the coarse projection (x and
+ *            rho read, solved on the host by sph_pbf_coarse.c, the moves
+ *            written to a and applied by pbf_move), the warm start's
+ *            pbf_correct, then per iteration
  *            pbf_lambda and pbf_correct (positions ping-pong between x and
  *            x2: a Jacobi step reads every position from one buffer),
  *            pbf_finish (p from lambda, a = 0) and pbf_error; no read
@@ -102,10 +105,12 @@ void sph_cl_pbf_solve(sph_world *w, sph_substep_info *info)
 {
     cl_state *st = pbf_state(w);
     const int P = SPH_PASS_PBF_SOLVE;
-    const uint32_t n = w->n, iters = sph_pbf_iterations(w);
+    const uint32_t n = w->n;
     const float dt = w->substep_dt, inv_dt = 1.0f / dt, inv_dt2 = inv_dt * inv_dt;
-    info->density_iterations += iters;
-    if (n == 0) return;
+    if (n == 0) {
+        info->density_iterations += sph_pbf_iterations(w);
+        return;
+    }
     /* the warm start (sph_pbf_warm_lambda): its correction always runs; with
      * every p 0 it moves nothing, and skipping it would cost a read */
     const float c = -w->def.pbf_warm_start * dt * dt / w->rho0;
@@ -115,6 +120,21 @@ void sph_cl_pbf_solve(sph_world *w, sph_substep_info *info)
     const float *g = w->def.gravity, dtc = 1.0f / inv_dt;
     const float lim =
         SPH_PBF_MAX_CORRECTION * w->dx + 2.0f * sqrtf(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) * dtc * dtc;
+    if (w->coarse.phi) { /* def.pbf_coarse: the projection on the host, its moves applied here */
+        const size_t d = sph_dim(w);
+        sph_cl_read(w, st, st->x, w->x, (size_t)n * d * sizeof(float), CL_FALSE);
+        sph_cl_read(w, st, st->rho, w->rho, (size_t)n * sizeof(float), CL_TRUE);
+        if (!st->failed && sph_pbf_coarse_solve(w)) {
+            sph_pbf_coarse_displace(w, 0, n);
+            sph_cl_write(w, st, st->a, w->a, (size_t)n * d * sizeof(float));
+            sph_cl_set_args(w, st, K_PBF_MOVE, "mmmuffm", st->x, st->v, st->a, n, (double)lim, (double)inv_dt,
+                            st->pcount);
+            sph_cl_run(w, st, K_PBF_MOVE, P, n, 0);
+        }
+        info->coarse_iterations += w->coarse.iterations;
+    }
+    const uint32_t iters = sph_pbf_iterations(w); /* after the projection: it may double them */
+    info->density_iterations += iters;
     correct(w, st, st->plambda, 0u, lim, inv_dt);
     const float vol = w->mass / w->rho0, inv_rho0 = 1.0f / w->rho0;
     const cl_uint cheb = w->def.pbf_chebyshev > 0.0f;

@@ -111,9 +111,13 @@ float sph_pbf_omega_next(const sph_world *w, uint32_t it, float prev)
     return 4.0f / (4.0f - r2 * prev);
 }
 
+/* The Jacobi iterations of this substep: the budget's choice, else the
+ * def's, twice that when the coarse projection is on but could not run
+ * (sph_pbf_coarse_solve says why): the def's count is chosen with it. */
 uint32_t sph_pbf_iterations(const sph_world *w)
 {
-    return w->budget_iterations ? w->budget_iterations : w->def.pbf_iterations;
+    if (w->budget_iterations) return w->budget_iterations;
+    return w->coarse.skipped ? 2u * w->def.pbf_iterations : w->def.pbf_iterations;
 }
 
 /* ---- predict -------------------------------------------------------------- */
@@ -132,16 +136,35 @@ static uint32_t planned_substeps_left(const sph_world *w)
 float sph_pbf_substep_dt(sph_world *w, float vmax2)
 {
     if (w->body_vmax2 > vmax2) vmax2 = w->body_vmax2;
-    /* the force limit sees gravity and the last substep's force passes */
-    float g = sqrtf(w->def.gravity[0] * w->def.gravity[0] + w->def.gravity[1] * w->def.gravity[1] +
-                    w->def.gravity[2] * w->def.gravity[2]);
-    if (sph_pbf_force_limited(w) && w->pbf_amax > g) g = w->pbf_amax;
+    /* the force limit sees gravity and the last substep's force passes, and
+     * only when an explicit force is on (sph_pbf_force_limited): gravity
+     * alone is exact in the prediction, and its limit, 0.25 sqrt(dx / g),
+     * took 3 substeps a frame at 16k where the flow asks for 2 */
+    float g = 0.0f;
+    if (sph_pbf_force_limited(w)) {
+        g = sqrtf(w->def.gravity[0] * w->def.gravity[0] + w->def.gravity[1] * w->def.gravity[1] +
+                  w->def.gravity[2] * w->def.gravity[2]);
+        if (w->pbf_amax > g) g = w->pbf_amax;
+    }
     const uint32_t fixed = planned_substeps_left(w);
     float dt;
     if (fixed && w->def.substeps) {
         dt = w->step_remaining / (float)fixed; /* a fixed count: no limit but the displacement one */
     } else {
         dt = sph_substep_dt(w, sqrtf(vmax2), g);
+        /* gravity alone: at most a spacing of free fall a substep (g dt^2 <=
+         * dx, spread evenly over the rest of the step; never binding at
+         * 9.81 m/s^2 from 2.8 mm spacing up, but at 1000 m/s^2 a 1/60 s
+         * substep fell 2.8 m and crossed a two-layer floor) */
+        const float *gv = w->def.gravity;
+        const float g2 = gv[0] * gv[0] + gv[1] * gv[1] + gv[2] * gv[2];
+        if (!(g > 0.0f) && g2 > 0.0f) {
+            const float fall = sqrtf(w->dx / sqrtf(g2));
+            if (dt > fall) {
+                const float k = ceilf(w->step_remaining / fall - 1e-4f);
+                dt = w->step_remaining / (k > 1.0f ? k : 1.0f);
+            }
+        }
         /* a budget allows fewer substeps than the flow asks for: take them,
          * the displacement limit keeps the step safe (and counts), up to a
          * Courant number SPH_PBF_BUDGET_COURANT_STRETCH times the def's */
@@ -182,9 +205,110 @@ float sph_pbf_substep_dt(sph_world *w, float vmax2)
  * h - 3/4 spacing less what the solve moved the particle since (the apply
  * pass sets near_wall when that was more than a quarter of the margin). So
  * no move crosses a thin wall or a gap between samples. */
-float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, float len2, int dim,
-                        int near_wall)
+/* The share of a move whose height over a wall's samples is delta and
+ * changes by sn that keeps it in front: 1 when it does not head
+ * in (sn >= 0) or ends at least half of min(delta, 1/2 spacing) in front,
+ * else cut there; 0 when delta <= 0 (at or past them: no move deeper). */
+static float plane_cut(float delta, float sn, float dx)
 {
+    if (!(sn < 0.0f)) return 1.0f;
+    if (!(delta > 0.0f)) return 0.0f;
+    const float keep = 0.5f * (delta < 0.5f * dx ? delta : 0.5f * dx);
+    if (delta + sn >= keep) return 1.0f;
+    const float t = (delta - keep) / -sn;
+    return t > 0.0f ? t : 0.0f;
+}
+
+/* The share of a move from x (pressed against a wall: within 3/4 spacing
+ * of a sample) that keeps it in front of the wall's outer samples. The
+ * wall's normal n is fitted to the samples within h: the least principal
+ * axis of their covariance about their centroid c (weights (1 - r^2 /
+ * h^2)^2; 8 power iterations of tr(C) I - C from x - c, so only products
+ * and sums: the OpenCL kernel rounds alike); x's height over the wall is
+ * (x - c).n less the samples' spread along n, and plane_cut does the rest (with it <= 0 no move goes deeper:
+ * the collision, pushing radially from each sample, pushed such a particle
+ * on through a two-layer floor at 1 mm spacing). Without it a particle near the middle of a
+ * face of a one-sample 3D wall (0.71 spacing from its four samples) could
+ * cross it: crossing there brings it no closer to any sample than the 2 %
+ * the distance rule of sph_pbf_wall_walk asks (the 3D jet of test_pbf, 1 to
+ * 15 of 125 through the wall with the coarse projection on). 1 when the
+ * samples are not flat (an edge, a corner: the least axis' variance over
+ * a tenth of the total) or the move does not head for the plane. */
+static float wall_plane_share(const sph_world *w, const float *x, const float *step, int dim)
+{
+    const float h2 = w->h * w->h, inv_h2 = 1.0f / h2;
+    const float p0[3] = {x[0], x[1], dim == 3 ? x[2] : 0.0f};
+    float ws = 0.0f, c[3] = {0.0f, 0.0f, 0.0f};
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p0, h2, {
+        (void)j;
+        const float q = 1.0f - r2 * inv_h2;
+        const float wt = q * q;
+        ws += wt;
+        for (int k = 0; k < dim; ++k) c[k] += wt * dx[k]; /* offsets x - x_j */
+    });
+    if (!(ws > 0.0f)) return 1.0f;
+    for (int k = 0; k < dim; ++k) c[k] /= ws; /* x - centroid */
+    float cv[3][3] = {{0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}};
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p0, h2, {
+        (void)j;
+        const float q = 1.0f - r2 * inv_h2;
+        const float wt = q * q;
+        float e[3];
+        for (int k = 0; k < 3; ++k) e[k] = k < dim ? dx[k] - c[k] : 0.0f; /* centroid - x_j */
+        for (int a = 0; a < dim; ++a)
+            for (int b = 0; b < dim; ++b) cv[a][b] += wt * e[a] * e[b];
+    });
+    float tr = 0.0f;
+    for (int k = 0; k < dim; ++k) tr += cv[k][k];
+    if (!(tr > 0.0f)) return 1.0f;
+    float n[3] = {c[0], c[1], dim == 3 ? c[2] : 0.0f}, n2 = 0.0f;
+    for (int k = 0; k < dim; ++k) n2 += n[k] * n[k];
+    if (!(n2 > 0.0f)) return 1.0f;
+    for (int it = 0; it < 8; ++it) {
+        float m[3] = {0.0f, 0.0f, 0.0f}, l2 = 0.0f;
+        for (int a = 0; a < dim; ++a) {
+            m[a] = tr * n[a];
+            for (int b = 0; b < dim; ++b) m[a] -= cv[a][b] * n[b];
+            l2 += m[a] * m[a];
+        }
+        if (!(l2 > 0.0f)) return 1.0f;
+        const float inv = 1.0f / sqrtf(l2);
+        for (int a = 0; a < dim; ++a) n[a] = m[a] * inv;
+    }
+    float flat = 0.0f, side = 0.0f, sn = 0.0f;
+    for (int a = 0; a < dim; ++a) {
+        float cn = 0.0f;
+        for (int b = 0; b < dim; ++b) cn += cv[a][b] * n[b];
+        flat += n[a] * cn;
+        side += c[a] * n[a];
+        sn += step[a] * n[a];
+    }
+    /* how flat: the cut fades out as the least axis' share of the variance
+     * goes from 0.25 to 0.35 (a yes or no there, rounding tipped it: the
+     * SIMD path's 3D dam with a box drifted 0.1 spacings from the scalar
+     * one in 5 frames) */
+    const float share = flat / tr;
+    if (!(share < 0.35f)) return 1.0f;
+    const float fade = share > 0.25f ? (share - 0.25f) * 10.0f : 0.0f;
+    /* x's height over the wall along n: the samples' weighted mean height
+     * less its spread (the mean alone lies between a thick wall's layers,
+     * and a burst went past the outer one; their least over those within h
+     * jumped as a sample crossed h, a yes or no rounding tipped); the cut
+     * with the wall
+     * on either side of x (ta: along n, tb: against it), then x's side
+     * trusted fully from a quarter spacing off the samples' plane and
+     * blended into the stricter of the two nearer (where the side flips) */
+    const float spread = sqrtf(flat / ws); /* the heights' spread: 0 for one layer */
+    const float ta = plane_cut(side - spread, sn, w->dx), tb = plane_cut(-side - spread, -sn, w->dx);
+    const float sure = fabsf(side) < 0.25f * w->dx ? fabsf(side) / (0.25f * w->dx) : 1.0f;
+    const float t = sure * (side >= 0.0f ? ta : tb) + (1.0f - sure) * (ta < tb ? ta : tb);
+    return t + (1.0f - t) * fade;
+}
+
+float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, float len2, int dim,
+                        int near_wall, float *plane_share)
+{
+    if (plane_share) *plane_share = 1.0f;
     /* 3/4 of the margin: the apply pass flags a particle near_wall when the
      * solve moved it more than the other quarter since the density pass */
     const float rc = 0.75f * w->dx, margin = 0.75f * (w->h - rc);
@@ -193,40 +317,74 @@ float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, f
      * each side of a 3D face between 2 x 2 samples, 0.56 in 2D between 2 */
     const float lwalk = (dim == 3 ? 0.2f : 0.4f) * w->dx;
     if (!w->nb || !(len2 > 0.0f) || !(near_wall || w->body_live || !(len2 < margin * margin))) return 1.0f;
+    if (sph_pbf_wall_clear(w, x, len2, rc)) return 1.0f; /* the coarse grid's map: no sample in reach */
+    /* no sample within rc of the move's box: nothing to walk (most moves
+     * away from walls; a few hash lookups instead of one query a step) */
+    float lo[3] = {0.0f, 0.0f, 0.0f}, hi[3] = {0.0f, 0.0f, 0.0f};
+    for (int k = 0; k < dim; ++k) {
+        const float e = x[k] + step[k];
+        lo[k] = (e < x[k] ? e : x[k]) - rc;
+        hi[k] = (e < x[k] ? x[k] : e) + rc;
+    }
+    if (!sph_grid_any_in_box(&w->bgrid, lo, hi)) return 1.0f;
     /* where the move starts: inside the margin already (pressed against a
      * wall), any move that brings it closer to a sample may take it through
      * the thin middle of the margin, so such a particle may only move where
      * it gets no closer; outside, a move shorter than the walk's step
-     * cannot reach that middle */
-    float d0 = rc * rc;
+     * cannot reach that middle. Each query also gives the nearest sample
+     * within h, and the walk skips the points that are provably farther
+     * than the limit from every sample (the same points are stopped at as
+     * with a query at each: no sample is nearer a point than the nearest
+     * to the last query point less the distance between the two). */
+    const float h2 = w->h * w->h, rc2 = rc * rc;
+    float near2 = h2;
     const float p0[3] = {x[0], x[1], dim == 3 ? x[2] : 0.0f};
-    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p0, rc * rc, {
+    SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p0, h2, {
         (void)dx;
         (void)j;
-        if (r2 < d0) d0 = r2;
+        if (r2 < near2) near2 = r2;
     });
-    const int inside = d0 < rc * rc;
-    if (!inside && len2 < lwalk * lwalk) return 1.0f;
+    const int inside = near2 < rc2;
+    /* the plane test (wall_plane_share) for a particle pressed against a
+     * wall, faded out over the quarter spacing outside the margin (a yes
+     * or no at its edge, rounding tipped it: the SIMD path's 3D dam with a
+     * box drifted 0.1 spacings from the scalar one in 5 frames) */
+    float tmax = 1.0f;
+    const float reach = rc + 0.25f * w->dx;
+    if (near2 < reach * reach) {
+        const float r0 = sqrtf(near2), wgt = r0 <= rc ? 1.0f : (reach - r0) / (0.25f * w->dx);
+        tmax = 1.0f - wgt * (1.0f - wall_plane_share(w, x, step, dim));
+    }
+    if (plane_share) *plane_share = tmax;
+    if (!inside && len2 < lwalk * lwalk) return tmax;
     /* inside: a point counts as closer only 1 % of the distance in, so a
      * particle sliding along the wall (at about the same distance) is not
      * stopped, nor decided by rounding (the SIMD path's lane sums put it a
      * few ulp elsewhere) */
-    const float lim2 = inside ? 0.98f * d0 : d0;
+    const float lim2 = inside ? 0.98f * near2 : rc2, lim = sqrtf(lim2);
     const int count = (int)ceilf(sqrtf(len2) / lwalk) > 1 ? (int)ceilf(sqrtf(len2) / lwalk) : 1;
+    const float seg = sqrtf(len2) / (float)count, slack = 1e-3f * w->dx;
+    float near = sqrtf(near2);
+    int from = 0; /* the point near was measured at */
     for (int q = 1; q <= count; ++q) {
+        if ((float)(q - from) * seg < near - lim - slack) continue; /* provably clear */
         const float t = (float)q / (float)count;
         float p[3] = {x[0], x[1], dim == 3 ? x[2] : 0.0f};
         for (int k = 0; k < dim; ++k) p[k] += t * step[k];
-        int hit = 0;
-        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p, lim2, {
+        float m2 = h2;
+        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p, h2, {
             (void)dx;
             (void)j;
-            (void)r2;
-            hit = 1;
+            if (r2 < m2) m2 = r2;
         });
-        if (hit) return inside ? (float)(q - 1) / (float)count : t;
+        if (m2 < lim2) {
+            const float hit = inside ? (float)(q - 1) / (float)count : t;
+            return hit < tmax ? hit : tmax;
+        }
+        near = sqrtf(m2);
+        from = q;
     }
-    return 1.0f;
+    return tmax;
 }
 
 /* The step p* = x + dt v of one particle, after the speed guard: cut to one
@@ -256,11 +414,18 @@ int sph_pbf_predict_particle(const sph_world *w, float *x, float *v, float dt, i
         len2 = lmax * lmax;
         cut = 1;
     }
-    const float t = sph_pbf_wall_walk(w, x, step, len2, dim, near_wall);
+    float plane = 1.0f;
+    const float t = sph_pbf_wall_walk(w, x, step, len2, dim, near_wall, &plane);
     if (t < 1.0f) {
         for (int k = 0; k < dim; ++k) step[k] *= t;
         cut = 1;
     }
+    /* the plane test's share slows v too (the particle may be outside the
+     * collision's reach, which removes the velocity into a wall: left, it
+     * grew a substep's g dt at a time, 0.5 m/s in the resting tank of
+     * test_pbf) */
+    if (plane < 1.0f)
+        for (int k = 0; k < dim; ++k) v[k] *= plane;
     for (int k = 0; k < dim; ++k) x[k] += step[k];
     return cut;
 }
@@ -434,7 +599,7 @@ int sph_pbf_warm_lambda(sph_world *w, uint32_t i0, uint32_t i1)
         w->pbf_lambda[i] = c * w->p[i];
         any |= w->p[i] != 0.0f;
     }
-    return any;
+    return any && c != 0.0f; /* no warm start: no correction to make */
 }
 
 /* One Jacobi step of the accumulated multipliers: lambda_i += dlambda_i,
@@ -493,8 +658,12 @@ void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
 {
     const size_t d = sph_dim(w);
     const float dt = w->substep_dt, inv_dt = 1.0f / dt, inv_dt2 = inv_dt * inv_dt;
-    const uint32_t iters = sph_pbf_iterations(w);
     sph_pbf_solve_begin(w);
+    if (sph_pbf_coarse_solve(w)) { /* the coarse projection first (sph_pbf_coarse.c) */
+        sph_pbf_coarse_displace(w, 0, w->n);
+        info->displacement_limited += sph_pbf_apply_dp(w, 0, w->n, inv_dt);
+    }
+    const uint32_t iters = sph_pbf_iterations(w);
     if (sph_pbf_warm_lambda(w, 0, w->n)) { /* the warm start's correction first */
         for (uint32_t i = 0; i < w->n; ++i)
             sph_pbf_correction_one(w, w->pbf_lambda, i, 0, inv_dt2, w->a + d * i);
@@ -522,6 +691,7 @@ void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
     for (uint32_t i = 0; i < w->n; ++i) w->p[i] = to_p * w->pbf_lambda[i];
     memset(w->a, 0, (size_t)w->n * d * sizeof(float)); /* the force passes add to it */
     info->density_iterations += iters;
+    info->coarse_iterations += w->coarse.iterations;
     info->max_density_error = err_max;
     info->density_solve_error = w->n ? (float)(err_sum / (double)w->n) : 0.0f;
 }
@@ -545,7 +715,7 @@ void sph_pbf_apply_particle(const sph_world *w, uint32_t i, float dt, int dim, f
     }
     /* the solve's corrections walked like the predicted step: pressure must
      * not push a particle through a wall either */
-    const float t = sph_pbf_wall_walk(w, x0, move, step2, dim, w->near_wall[i]);
+    const float t = sph_pbf_wall_walk(w, x0, move, step2, dim, w->near_wall[i], NULL);
     if (t < 1.0f) {
         step2 = 0.0f;
         for (int k = 0; k < dim; ++k) {

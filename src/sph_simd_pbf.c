@@ -413,6 +413,18 @@ static void apply_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     }
 }
 
+/* The coarse projection's moves (sph_pbf_coarse.c), applied as apply_task's. */
+static void coarse_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    const pbf_ctx *x = (const pbf_ctx *)ctx;
+    for (uint32_t c = c0; c < c1; ++c) {
+        uint32_t i0, i1;
+        chunk_range(x->w, c, &i0, &i1);
+        sph_pbf_coarse_displace(x->w, i0, i1);
+    }
+    apply_task(c0, c1, worker, ctx);
+}
+
 /* The positions the sort and density pass saw (sph_pbf_solve_begin's copy)
  * and the warm-started multipliers, per chunk; whether any is nonzero. */
 static void warm_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
@@ -468,12 +480,14 @@ static void correct(pbf_ctx *x, uint32_t nc, const float *l, int scorr, int cach
 void sph_simd_pbf_solve(sph_world *w, sph_substep_info *info)
 {
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
-    const uint32_t nc = chunk_count(w), iters = sph_pbf_iterations(w);
+    const uint32_t nc = chunk_count(w);
     const float dt = w->substep_dt, inv_dt = 1.0f / dt;
     pbf_ctx x = {w, s, NULL, 0, 0, inv_dt, inv_dt * inv_dt};
     if (w->body_live) memset(w->dfsph_bforce, 0, (size_t)w->nb * sph_dim(w) * sizeof(float));
     for (uint32_t c = 0; c < nc; ++c) s->chunks[c].limited = 0;
     sph_tasks_run(s->tasks, warm_task, nc, &x);
+    if (sph_pbf_coarse_solve(w)) sph_tasks_run(s->tasks, coarse_task, nc, &x);
+    const uint32_t iters = sph_pbf_iterations(w); /* after the projection: it may double them */
     int warm = 0;
     for (uint32_t c = 0; c < nc; ++c) warm |= s->chunks[c].warm;
     if (warm) correct(&x, nc, w->pbf_lambda, 0, 0); /* the warm start's correction first */
@@ -494,6 +508,7 @@ void sph_simd_pbf_solve(sph_world *w, sph_substep_info *info)
     if (nc) sph_tasks_run(s->tasks, finish_task, nc, &x);
     for (uint32_t c = 0; c < nc; ++c) info->displacement_limited += s->chunks[c].limited;
     info->density_iterations += iters;
+    info->coarse_iterations += w->coarse.iterations;
     info->max_density_error = err_max;
     info->density_solve_error = w->n ? (float)(err_sum / (double)w->n) : 0.0f;
 }

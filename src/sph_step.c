@@ -214,7 +214,7 @@ sph_status sph_world_step(sph_world *w, float dt)
     w->step_remaining = dt;
     w->substeps_left = w->def.max_substeps;
     sph_bodies_begin_step(w);
-    uint32_t substeps = 0, dens_it = 0, div_it = 0, unconverged = 0, limited = 0;
+    uint32_t substeps = 0, dens_it = 0, div_it = 0, coarse_it = 0, unconverged = 0, limited = 0;
     const double step_t0 = sph_seconds_now();
     /* stop when what is left is round-off of dt */
     while (w->step_remaining > 1e-6f * dt && w->substeps_left > 0) {
@@ -253,6 +253,7 @@ sph_status sph_world_step(sph_world *w, float dt)
         sph_bodies_end_substep(w, w->substep_dt);
         dens_it += info.density_iterations;
         div_it += info.divergence_iterations;
+        coarse_it += info.coarse_iterations;
         unconverged += info.unconverged;
         w->step_remaining -= w->substep_dt;
         w->substeps_left--;
@@ -261,6 +262,7 @@ sph_status sph_world_step(sph_world *w, float dt)
     w->stats.substeps = substeps;
     w->stats.density_iterations = dens_it;
     w->stats.divergence_iterations = div_it;
+    w->stats.coarse_iterations = coarse_it;
     w->stats.solver_unconverged = unconverged;
     w->stats.displacement_limited = limited;
     w->stats.density_solve_error = info.density_solve_error; /* the last substep's */

@@ -24,7 +24,12 @@ float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel)
      * explicit. */
     const float c0 = d->solver == SPH_SOLVER_WCSPH ? w->c0 : 0.0f;
     const float courant = d->solver == SPH_SOLVER_PBF ? d->pbf_courant : d->cfl_factor;
-    float dt = d->max_substep_dt;
+    /* 0: the solver's own largest substep; PBF's frame-size one needs its
+     * coarse projection (src/sph_pbf_coarse.c), which bodies and periodic
+     * axes turn off */
+    float dt = d->max_substep_dt > 0.0f
+                   ? d->max_substep_dt
+                   : (sph_pbf_coarse_usable(w) ? SPH_PBF_MAX_SUBSTEP_DT : SPH_MAX_SUBSTEP_DT);
     if (c0 + max_speed > 0.0f) {
         const float cfl = courant * w->dx / (c0 + max_speed);
         if (cfl < dt) dt = cfl;

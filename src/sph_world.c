@@ -83,6 +83,7 @@ static void world_free_arrays(sph_world *w)
                       w->pbf_lprev};
     for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i) sph_mem_free(a, arrays[i]);
     sph_pd_free(w);
+    sph_pbf_coarse_free(w);
     sph_emitters_free(w);
     sph_contacts_free(w);
     sph_grid_free(&w->grid, a);
@@ -163,6 +164,7 @@ static sph_status world_alloc_arrays(sph_world *w)
             if (!w->dfsph_bforce) return SPH_ERR_OUT_OF_MEMORY;
         }
     }
+    if (sph_pbf_coarse_alloc(w) != SPH_OK) return SPH_ERR_OUT_OF_MEMORY;
     if (sph_pd_alloc(w) != SPH_OK) return SPH_ERR_OUT_OF_MEMORY; /* only what def.particle_data asks */
     if (sph_emitters_alloc(w) != SPH_OK || sph_contacts_alloc(w) != SPH_OK) return SPH_ERR_OUT_OF_MEMORY;
     if (sph_grid_init(&w->grid, a, w->dim, w->h, w->cap) != SPH_OK ||

@@ -1480,7 +1480,8 @@ static void test_stats_substep_cap(void **state)
     assert_int_equal(st.substeps, 1);
     assert_int_equal(st.substep_cap_hit, 1);
     assert_true(st.dt_dropped > 0.0f);
-    assert_true(st.dt_substep > 0.0f && st.dt_substep <= def.max_substep_dt * 1.0001f);
+    const float cap = def.max_substep_dt > 0.0f ? def.max_substep_dt : 1.0f / 240.0f; /* 0: WCSPH's own */
+    assert_true(st.dt_substep > 0.0f && st.dt_substep <= cap * 1.0001f);
     assert_float_equal(st.dt_dropped + st.dt_substep, dt, 1e-6);
     assert_float_equal(st.simulated_time, st.dt_substep, 1e-6);
     assert_int_equal(st.steps, 1);

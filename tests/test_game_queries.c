@@ -430,7 +430,11 @@ static void test_set_viscosity(void **state)
             assert_int_equal(sph_world_set_gravity(w, zero), SPH_OK);
             assert_int_equal(sph_world_add_box(w, lo1, hi1, v1, NULL), SPH_OK);
             assert_int_equal(sph_world_add_box(w, lo2, hi2, v2, NULL), SPH_OK);
-            if (k == 0) assert_int_equal(sph_world_set_viscosity(w, 50.0f), SPH_OK);
+            /* thick 50 Pa s against thin 0.01: at PBF's frame-size substeps
+             * the explicit viscosity is capped at one smoothing a substep
+             * (sph_pbf_substep_dt), which the default 1 Pa s already
+             * reaches at this spacing */
+            assert_int_equal(sph_world_set_viscosity(w, k == 0 ? 50.0f : 0.01f), SPH_OK);
             for (int s = 0; s < 6; ++s) assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
             sph_stats st;
             assert_int_equal(sph_world_get_stats(w, &st), SPH_OK);

@@ -9,6 +9,7 @@
 #include "test_util.h"
 
 #include <math.h>
+#include <string.h>
 
 #include "../bench/koshizuka_oka.h"
 
@@ -130,9 +131,15 @@ static void test_pbf_dam_break_front(void **state)
 }
 
 /* 2D and 3D: a block at 10 m/s into a wall one sample thick, zero gravity,
- * 1/60 s frames: no particle ends behind the wall within its span (3D: 5 of
+ * 1/60 s frames: no particle crosses the wall within its span (3D: 5 of
  * 125 got through the middle of a face before the wall test's rule for
- * particles pressed against a wall, src/sph_pbf.c). */
+ * particles pressed against a wall, and 1 to 15 with the coarse projection
+ * before the rule's plane test, src/sph_pbf.c). A crossing is a particle
+ * in front of the wall one frame and behind it the next, at least 5
+ * spacings inside the wall's edges both times: the sheet the jet spreads
+ * into runs around the edges and curls in behind the wall, which is flow,
+ * not tunnelling, and going around takes 10 spacings or more in a frame
+ * (12 m/s, over the jet's speed). */
 static void test_pbf_jet_does_not_tunnel(void **state)
 {
     (void)state;
@@ -154,27 +161,32 @@ static void test_pbf_jet_does_not_tunnel(void **state)
         const float a[3] = {0.2f, -0.05f, -0.05f}, c[3] = {0.3f, 0.05f, 0.05f}, v[3] = {10.0f, 0, 0};
         uint32_t n = 0;
         assert_int_equal(sph_world_add_box(w, a, c, v, &n), SPH_OK);
-        uint32_t limited = 0;
+        static float x[3 * 2000], before[3 * 2000];
+        sph_query q = {0};
+        q.positions = x;
+        q.capacity = 2000;
+        uint32_t got = 0, crossed = 0, limited = 0;
+        assert_int_equal(sph_world_query(w, &q, &got), SPH_OK);
+        const float lo = -0.3f + 5 * 0.02f, hi = 0.28f - 5 * 0.02f;
         for (int f = 0; f < 30; ++f) {
+            memcpy(before, x, sizeof(float) * (size_t)dim * got);
             assert_int_equal(sph_world_step(w, 1.0f / 60.0f), SPH_OK);
             sph_stats s;
             sph_world_get_stats(w, &s);
             limited += s.displacement_limited;
+            uint32_t now = 0;
+            assert_int_equal(sph_world_query(w, &q, &now), SPH_OK);
+            assert_int_equal(now, got); /* none removed: the same index is the same particle */
+            for (uint32_t i = 0; i < got; ++i) {
+                const float *p = x + dim * i, *b = before + dim * i;
+                const int span = p[1] > lo && p[1] < hi && b[1] > lo && b[1] < hi &&
+                                 (dim == 2 || (p[2] > lo && p[2] < hi && b[2] > lo && b[2] < hi));
+                crossed += span && b[0] < 0.5f && p[0] > 0.5f;
+            }
         }
-        static float x[3 * 2000];
-        sph_query q = {0};
-        q.positions = x;
-        q.capacity = 2000;
-        uint32_t got = 0, through = 0;
-        assert_int_equal(sph_world_query(w, &q, &got), SPH_OK);
-        for (uint32_t i = 0; i < got; ++i) {
-            const float *p = x + dim * i;
-            const int in_span = p[1] > -0.3f && p[1] < 0.28f && (dim == 2 || (p[2] > -0.3f && p[2] < 0.28f));
-            through += p[0] > 0.5f && in_span;
-        }
-        printf("  PBF %dD 10 m/s jet: %u of %u behind the wall, %u steps cut by the wall test\n", dim,
-               (unsigned)through, (unsigned)got, (unsigned)limited);
-        assert_int_equal(through, 0);
+        printf("  PBF %dD 10 m/s jet: %u of %u crossed the wall, %u steps cut by the wall test\n", dim,
+               (unsigned)crossed, (unsigned)got, (unsigned)limited);
+        assert_int_equal(crossed, 0);
         assert_true(limited > 0); /* the wall test did act */
         sph_world_destroy(w);
     }

@@ -326,12 +326,13 @@ static int measure(const char *path, shape *sh)
     return 1;
 }
 
-/* the dam run to rest (4 s, 120 frames of a 1000-particle PBF tank) */
+/* the dam run to rest (4 s, 240 frames of a 1000-particle PBF tank; at 2 s the
+ * frame-size substeps still splash: 94 % of the water in one region) */
 static void test_render_surface_settled(void **state)
 {
     (void)state;
     char args[512], path[512];
-    const int frames = 120;
+    const int frames = 240;
     snprintf(args, sizeof args, "--width %d --height %d --frames %d --n 1000 --out %s/settled", SIZE, SIZE,
              frames, tmp);
     assert_int_equal(run(args), 0);

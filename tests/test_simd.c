@@ -699,8 +699,11 @@ static void test_crowded_falls_back_to_scalar(void **state)
  * so it collapses across it: pairs and boundary samples across the seam). */
 typedef enum pbf_scene { PBF_DAM, PBF_BOX, PBF_PERIODIC } pbf_scene;
 
-/* def.pbf_chebyshev of the worlds make_pbf builds (test_pbf_parity_chebyshev) */
-static float pbf_chebyshev_rho = 0.0f;
+/* def.pbf_chebyshev and def.pbf_coarse of the worlds make_pbf builds
+ * (test_pbf_parity_chebyshev, test_pbf_parity_coarse) */
+static float pbf_chebyshev_rho = 0.0f, pbf_coarse_share = 0.0f;
+/* check_pbf_parity stops after its early frames (test_pbf_parity_coarse) */
+static int pbf_early_only = 0;
 
 /* With PBF_BOX the box's id in *body_id. */
 static sph_world *make_pbf(const scene *sc, pbf_scene kind, sph_backend backend, uint32_t workers,
@@ -716,6 +719,7 @@ static sph_world *make_pbf(const scene *sc, pbf_scene kind, sph_backend backend,
     d.pbf_courant = 1.0f;
     d.pbf_iterations = 3;
     d.pbf_chebyshev = pbf_chebyshev_rho;
+    d.pbf_coarse = pbf_coarse_share; /* 0: off, and substeps of 1/240 s at most */
     sph_world *w = NULL;
     if (kind == PBF_PERIODIC) {
         d.periodic[0] = 1;
@@ -810,7 +814,7 @@ static void check_pbf_parity(const scene *sc, pbf_scene kind)
         printf("  PBF %dD%s after %d frames: worst position difference %.2e spacings, mean %.2e\n", sc->dim,
                what, PBF_EARLY_FRAMES, early, mean);
     assert_true(early <= PBF_EARLY_TOL);
-    if (kind == PBF_PERIODIC) { /* see above */
+    if (kind == PBF_PERIODIC || pbf_early_only) { /* see above and test_pbf_parity_coarse */
         sph_world_destroy(a);
         sph_world_destroy(b);
         return;
@@ -903,6 +907,29 @@ static void test_pbf_parity_chebyshev(void **state)
     pbf_chebyshev_rho = 0.0f;
 }
 
+/* The coarse projection (src/sph_pbf_coarse.c) is one serial function on
+ * both paths, fed the densities each path's density pass computed: the 2D
+ * dam at the default share (0.7), Courant 1 and 3 iterations as above,
+ * after the early frames only (measured 6.4e-6 to 9.1e-6 spacings): the
+ * CG's last iteration, where the residual first falls under its
+ * tolerance, and a cell's being fluid are yes-or-no decisions that
+ * rounding tips. After 20 frames the means were 0.04 spacings (2D) and
+ * 0.97 (3D) against 0.25, and the 3D dam differed by 6e-6 to 0.16
+ * spacings after 5 frames from one build to the next, so 3D is left to
+ * the determinism check;
+ * bitwise the same on 1 and 2 threads in 2D and 3D. */
+static void test_pbf_parity_coarse(void **state)
+{
+    (void)state;
+    pbf_coarse_share = 0.7f;
+    pbf_early_only = 1;
+    check_pbf_parity(&scene_2d, PBF_DAM);
+    pbf_early_only = 0;
+    assert_true(pbf_hash(&scene_2d, 2, PBF_DAM) == pbf_hash(&scene_2d, 1, PBF_DAM));
+    assert_true(pbf_hash(&scene_3d, 2, PBF_DAM) == pbf_hash(&scene_3d, 1, PBF_DAM));
+    pbf_coarse_share = 0.0f;
+}
+
 /* The PBF solve on 1 and 2 pool threads (the scenes have 2-3 chunks):
  * bitwise the same, the body's reaction included. */
 static void test_pbf_deterministic_threads(void **state)
@@ -937,6 +964,7 @@ static void check_pbf_crowded(int dim)
         d.solver = SPH_SOLVER_PBF;
         d.pbf_iterations = 3;   /* the knobs the bound was measured at: the exploding */
         d.pbf_chebyshev = 0.0f; /* lattice grows differences ~10x an iteration */
+        d.pbf_coarse = 0.0f;
         d.worker_count = 2;
         d.backend = b ? SPH_BACKEND_SIMD : SPH_BACKEND_SCALAR;
         sph_world *w = NULL;
@@ -1226,6 +1254,7 @@ int main(void)
         cmocka_unit_test(test_pbf_parity_2d),
         cmocka_unit_test(test_pbf_parity_3d),
         cmocka_unit_test(test_pbf_parity_chebyshev),
+        cmocka_unit_test(test_pbf_parity_coarse),
         cmocka_unit_test(test_pbf_deterministic_threads),
         cmocka_unit_test(test_pbf_crowded_falls_back_to_scalar),
         cmocka_unit_test(test_capped_pile_parity),

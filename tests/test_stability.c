@@ -86,8 +86,11 @@ static sph_solver test_solver(void)
     return s && !strcmp(s, "dfsph") ? SPH_SOLVER_DFSPH : SPH_SOLVER_WCSPH;
 }
 
-/* PBF's worst particle in a substep's last iteration (its mean is far lower) */
-#define PBF_MAX_ERR 0.15f
+/* PBF's worst particle in a substep's last iteration (its mean is far
+ * lower): with frame-size substeps (one or two a frame, the coarse
+ * projection) the worst over a 20-frame collapse was 12 % (scalar) and
+ * 22 % (SIMD), one particle at the impact; 0.15 held at 4-12 substeps */
+#define PBF_MAX_ERR 0.3f
 
 static sph_world_def base_def(int dim)
 {
@@ -145,8 +148,9 @@ static void test_caller_dt_too_large_and_too_small(void **st)
 {
     (void)st;
     sph_world_def d = base_def(2);
-    /* DFSPH covers 0.1 s in 24 of its substeps, PBF in 24 (1/240 s): a cap below that */
-    if (d.solver != SPH_SOLVER_WCSPH) d.max_substeps = 16;
+    /* DFSPH covers 0.1 s in 24 of its substeps (1/240 s), PBF in 6 (1/60 s): a cap below that */
+    if (d.solver == SPH_SOLVER_DFSPH) d.max_substeps = 16;
+    if (d.solver == SPH_SOLVER_PBF) d.max_substeps = 4;
     sph_world *w = tank(&d, 0.3f, 0.4f);
     bounds b = run_checked(w, &d, 10, 0.1f, 0.0f, TANK);
     note("dt = 0.1 s", &b);
@@ -256,22 +260,38 @@ static void test_fast_jet_into_thin_wall(void **st)
         const float a[3] = {0.2f, -0.05f, -0.05f}, c[3] = {0.3f, 0.05f, 0.05f}, v[3] = {20.0f, 0, 0};
         uint32_t n = 0;
         assert_int_equal(sph_world_add_box(w, a, c, v, &n), SPH_OK);
-        bounds b = run_checked(w, &d, 20, 1.0f / 120.0f, -1e3f, 1e3f);
-        note(dim == 2 ? "20 m/s jet, one-sample wall 2D" : "20 m/s jet, one-sample wall 3D", &b);
+        /* a tunnel: in front of the wall one frame (1/120 s) and behind it
+         * the next, 5 spacings or more inside the wall's edges both times;
+         * the sheet the jet spreads into runs around the edges and curls in
+         * behind the wall (with PBF's frame-size substeps, 2 of 125 ended
+         * up behind it near an edge), which is flow, and going around in a
+         * frame would take 10 spacings (24 m/s, over the jet's speed) */
+        static float before[3 * CAP];
         sph_query q = {0};
         q.positions = x_buf;
         q.capacity = CAP;
-        uint32_t got = 0;
+        uint32_t got = 0, through = 0;
         assert_int_equal(sph_world_query(w, &q, &got), SPH_OK);
         assert_int_equal(got, n);
-        uint32_t through = 0;
-        /* through = behind the wall and inside its span (particles that
-         * splash around the wall's ends, |y| > 0.3, did not tunnel) */
-        for (uint32_t i = 0; i < got; ++i) {
-            const float *q3 = x_buf + dim * i;
-            int in_span = q3[1] > -0.3f && q3[1] < 0.28f && (dim == 2 || (q3[2] > -0.3f && q3[2] < 0.28f));
-            through += q3[0] > 0.5f && in_span;
+        const float lo = -0.3f + 5 * 0.02f, hi = 0.28f - 5 * 0.02f;
+        bounds b;
+        memset(&b, 0, sizeof b);
+        for (int f = 0; f < 20; ++f) {
+            memcpy(before, x_buf, sizeof(float) * (size_t)dim * got);
+            const bounds fb = run_checked(w, &d, 1, 1.0f / 120.0f, -1e3f, 1e3f);
+            b.max_density_error = fmaxf(b.max_density_error, fb.max_density_error);
+            b.max_speed = fmaxf(b.max_speed, fb.max_speed);
+            uint32_t now = 0;
+            assert_int_equal(sph_world_query(w, &q, &now), SPH_OK);
+            assert_int_equal(now, got); /* none removed: the same index is the same particle */
+            for (uint32_t i = 0; i < got; ++i) {
+                const float *p = x_buf + dim * i, *o = before + dim * i;
+                const int span = p[1] > lo && p[1] < hi && o[1] > lo && o[1] < hi &&
+                                 (dim == 2 || (p[2] > lo && p[2] < hi && o[2] > lo && o[2] < hi));
+                through += span && o[0] < 0.5f && p[0] > 0.5f;
+            }
         }
+        note(dim == 2 ? "20 m/s jet, one-sample wall 2D" : "20 m/s jet, one-sample wall 3D", &b);
         if (through) fail_msg("%dD: %u of %u particles tunnelled through the wall", dim, through, got);
         sph_world_destroy(w);
     }

@@ -386,7 +386,10 @@ typedef struct sph_world_def {
     /// SPH_SOLVER_PBF: Jacobi iterations of the density constraint per
     /// substep, in [1, 100]. Default 3 (with pbf_coarse doing the deep
     /// water's share; a substep the projection cannot run, with live bodies
-    /// or periodic axes, takes twice as many).
+    /// or periodic axes, takes twice as many). 2 is faster and looser: the
+    /// 16k dam at 6.5-7.4 ms a frame against 9.8, mean compression 0.6 %
+    /// against 0.5 %, but single particles up to 39 % compressed in the
+    /// median frame against 8 % (docs/notes.md).
     uint32_t pbf_iterations;
     /// SPH_SOLVER_PBF: the constraint relaxation epsilon of Macklin & Mueller
     /// 2013 (eq. 11), as a share of the rest lattice's denominator sum_k
@@ -426,16 +429,16 @@ typedef struct sph_world_def {
     /// remove the rest (src/sph_pbf_coarse.c). The share of its move
     /// applied, in [0, 1.5]; 0 = off (no grid allocated). Default 0.7 (the
     /// whole move rang in a resting tank). It is what lets the substep be a
-    /// frame: dam2d 16k at 12 ms a frame and 0.3 % mean compression against
-    /// 41 ms and 1.6 % without it (docs/bench_frames.md). It runs only
+    /// frame: dam2d 16k at about 10 ms a frame and 0.5 % mean compression
+    /// against 41 ms and 1.6 % without it (docs/bench_frames.md). It runs only
     /// where it can: not with live bodies (the grid's pressure on a body
     /// does not conserve momentum), not on periodic axes, and fades out
     /// for substeps whose free fall g dt^2 is under 0.008 spacings.
     /// Memory: about 150 bytes per particle of capacity.
     float pbf_coarse;
     /// SPH_SOLVER_PBF: the Courant number of its adaptive substep,
-    /// dt <= pbf_courant dx / v_max (flow speed only); in (0, 10]. Default 8:
-    /// a particle may move up to eight spacings a substep (the walls' test
+    /// dt <= pbf_courant dx / v_max (flow speed only); in (0, 10]. Default 10:
+    /// a particle may move up to ten spacings a substep (the walls' test
     /// walks every move, so none crosses a wall; and a substep falls at most
     /// a spacing under gravity alone). Ignored when def.substeps > 0.
     float pbf_courant;

@@ -444,8 +444,10 @@ ARM64_TESTS = test_kernels test_simd test_api
 test-arm64:
 	$(MAKE) CC=aarch64-linux-gnu-gcc BUILD=build/arm64 SIMD=neon OPENCL=0 \
 		$(ARM64_TESTS:%=build/arm64/tests/%)
+	@# under qemu (about 25x slower) test_simd leaves out its longest case,
+	@# the surface-tension position run (the forces' parity still runs)
 	@for t in $(ARM64_TESTS); do echo "== qemu-aarch64 $$t (NEON)"; \
-	  qemu-aarch64 -L / build/arm64/tests/$$t || exit 1; done
+	  SPH_TEST_SKIP=test_surface_position_parity qemu-aarch64 -L / build/arm64/tests/$$t || exit 1; done
 
 # Static analysis: cppcheck and clang-tidy (.clang-tidy) on src/.
 lint:

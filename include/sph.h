@@ -452,10 +452,12 @@ typedef struct sph_world_def {
     /// the def's own, never fewer than 1 and 1); stats.budget_substeps and
     /// budget_iterations say what it chose, stats.density_solve_error what
     /// that left of the constraint. Substeps stay within 4 times pbf_courant.
-    /// A budget below what the scene needs is not held and the fluid does
-    /// not keep its volume: dam2d 16k at 8 ms took 14.8 ms a frame and lost
-    /// 42 particles, at 4 ms 17.5 ms and 93 % of its depth
-    /// (docs/bench_frames.md). In [0, 1e6]. Default 0.
+    /// dam2d 16k at 8 ms: 5.8 ms a frame (median; p95 10.4), 1.1 % mean
+    /// compression, nothing lost; at 4 ms 5.1 ms (not held), 2.2 %. A
+    /// budget below what the scene needs is not held and the fluid does not
+    /// keep its volume: dam2d 64k at 8 ms took 28 ms a frame and its
+    /// surface stood 28 % high (docs/bench_frames.md). In [0, 1e6].
+    /// Default 0.
     float frame_budget_ms;
 
     /* Threads (used by SPH_BACKEND_SIMD; the scalar reference path always runs

@@ -136,7 +136,8 @@ int sph_grid_any_in_box(const sph_grid *g, const float *lo, const float *hi)
     cell_plain(g->inv_cell, lo, g->dim, a);
     cell_plain(g->inv_cell, hi, g->dim, b);
     long cells = 1;
-    for (int d = 0; d < g->dim; ++d) cells *= (long)(b[d] - a[d] + 1);
+    const int dim = g->dim == 3 ? 3 : 2;
+    for (int d = 0; d < dim; ++d) cells *= (long)(b[d] - a[d] + 1);
     if (cells > 64) return 1; /* a long box: cheaper to walk it */
     for (sph_i32 z = a[2]; z <= b[2]; ++z)
         for (sph_i32 y = a[1]; y <= b[1]; ++y)

@@ -236,6 +236,7 @@ static float plane_cut(float delta, float sn, float dx)
  * a tenth of the total) or the move does not head for the plane. */
 static float wall_plane_share(const sph_world *w, const float *x, const float *step, int dim)
 {
+    dim = dim == 3 ? 3 : 2;
     const float h2 = w->h * w->h, inv_h2 = 1.0f / h2;
     const float p0[3] = {x[0], x[1], dim == 3 ? x[2] : 0.0f};
     float ws = 0.0f, c[3] = {0.0f, 0.0f, 0.0f};

@@ -126,7 +126,7 @@ static inline int32_t cell_of(const sph_pbf_coarse *c, const float *x, int dim)
 static int lay_grid(sph_world *w)
 {
     sph_pbf_coarse *c = &w->coarse;
-    const int d = w->dim;
+    const int d = w->dim == 3 ? 3 : 2;
     float lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
     for (int k = 0; k < d; ++k) {
         lo[k] = w->x[k];
@@ -168,6 +168,7 @@ static int lay_grid(sph_world *w)
  * a pressure). */
 static float warm_phi(const sph_pbf_coarse *c, const int32_t q[3], int dim, float scale)
 {
+    dim = dim == 3 ? 3 : 2;
     if (!c->prev_valid || c->prev_cell != c->cell) return 0.0f;
     int32_t id = 0, stride = 1;
     for (int k = 0; k < dim; ++k) {
@@ -197,7 +198,7 @@ static inline float face_grad(const sph_pbf_coarse *c, int32_t a, int32_t b)
 static float assemble(sph_world *w, float scale)
 {
     sph_pbf_coarse *c = &w->coarse;
-    const int d = w->dim, nb = 2 * d;
+    const int d = w->dim == 3 ? 3 : 2, nb = 2 * d; /* 2 or 3 (the analyzer's bound too) */
     const float inv_rho0 = 1.0f / w->rho0;
     float *csum = c->phi;  /* phi's array holds the sums until the solve */
     float *wsum = c->grad; /* and grad's the weights */
@@ -480,6 +481,7 @@ int sph_pbf_wall_clear(const sph_world *w, const float *x, float len2, float rea
  * start. */
 static void finish(sph_pbf_coarse *c, int d, float dt)
 {
+    d = d == 3 ? 3 : 2;
     const float *phi = c->work + 5u * (size_t)c->compact_cap;
     memset(c->phi, 0, (size_t)c->total * sizeof(float));
     for (uint32_t f = 0; f < c->nfluid; ++f) c->phi[c->cells[f]] = phi[f];
@@ -567,7 +569,7 @@ int sph_pbf_coarse_solve(sph_world *w)
 void sph_pbf_coarse_displace(sph_world *w, uint32_t i0, uint32_t i1)
 {
     const sph_pbf_coarse *c = &w->coarse;
-    const int d = w->dim;
+    const int d = w->dim == 3 ? 3 : 2;
     const float relax = c->relax;
     const int32_t stride[3] = {1, c->n[0], c->n[0] * c->n[1]};
     const int corners = 1 << d;

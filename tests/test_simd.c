@@ -1264,5 +1264,12 @@ int main(void)
         cmocka_unit_test(test_task_fields_validated),
         cmocka_unit_test(test_memory_bytes_counted),
     };
+    /* SPH_TEST_FILTER / SPH_TEST_SKIP: run only, or leave out, the tests
+     * whose names match (.ci/run: under qemu-aarch64 the longest PBF cases
+     * are left out, the NEON path of the PBF solve runs in the 2D case) */
+    const char *filter = getenv("SPH_TEST_FILTER");
+    if (filter && *filter) cmocka_set_test_filter(filter);
+    const char *skip = getenv("SPH_TEST_SKIP");
+    if (skip && *skip) cmocka_set_skip_filter(skip);
     return cmocka_run_group_tests_name("simd", tests, NULL, NULL);
 }

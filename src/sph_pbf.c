@@ -140,12 +140,10 @@ float sph_pbf_substep_dt(sph_world *w, float vmax2)
      * only when an explicit force is on (sph_pbf_force_limited): gravity
      * alone is exact in the prediction, and its limit, 0.25 sqrt(dx / g),
      * took 3 substeps a frame at 16k where the flow asks for 2 */
+    const float *gv = w->def.gravity;
+    const float gravity = sqrtf(gv[0] * gv[0] + gv[1] * gv[1] + gv[2] * gv[2]);
     float g = 0.0f;
-    if (sph_pbf_force_limited(w)) {
-        g = sqrtf(w->def.gravity[0] * w->def.gravity[0] + w->def.gravity[1] * w->def.gravity[1] +
-                  w->def.gravity[2] * w->def.gravity[2]);
-        if (w->pbf_amax > g) g = w->pbf_amax;
-    }
+    if (sph_pbf_force_limited(w)) g = w->pbf_amax > gravity ? w->pbf_amax : gravity;
     const uint32_t fixed = planned_substeps_left(w);
     float dt;
     if (fixed && w->def.substeps) {
@@ -156,10 +154,8 @@ float sph_pbf_substep_dt(sph_world *w, float vmax2)
          * dx, spread evenly over the rest of the step; never binding at
          * 9.81 m/s^2 from 2.8 mm spacing up, but at 1000 m/s^2 a 1/60 s
          * substep fell 2.8 m and crossed a two-layer floor) */
-        const float *gv = w->def.gravity;
-        const float g2 = gv[0] * gv[0] + gv[1] * gv[1] + gv[2] * gv[2];
-        if (!(g > 0.0f) && g2 > 0.0f) {
-            const float fall = sqrtf(w->dx / sqrtf(g2));
+        if (!(g > 0.0f) && gravity > 0.0f) {
+            const float fall = sqrtf(w->dx / gravity);
             if (dt > fall) {
                 const float k = ceilf(w->step_remaining / fall - 1e-4f);
                 dt = w->step_remaining / (k > 1.0f ? k : 1.0f);
@@ -189,22 +185,6 @@ float sph_pbf_substep_dt(sph_world *w, float vmax2)
     return dt;
 }
 
-/* The continuous wall test of a move from x by step (|step|^2 = len2):
- * the fraction t of it that may be taken (1: all). The move is walked in
- * 0.4 spacings (2D) or 0.2 (3D). From outside the 3/4-spacing margin
- * around the samples (where the apply pass's collision leaves particles)
- * it stops at the first point inside it, which those steps keep on the
- * near side of the wall: the margin is 0.25 spacings thick on each side of
- * a 3D face between 2 x 2 samples, 0.56 in 2D between 2; the collision
- * then removes the velocity into the wall. From inside the margin (a
- * particle pressed against a wall) it stops before the first point closer
- * to a sample than the start: a 20 m/s 3D jet got 4 of 125 particles
- * through the middle of a face in small moves otherwise. Samples can be in
- * reach only when the density pass saw one within h (near_wall), with
- * bodies (their samples move), or when the move is longer than the margin
- * h - 3/4 spacing less what the solve moved the particle since (the apply
- * pass sets near_wall when that was more than a quarter of the margin). So
- * no move crosses a thin wall or a gap between samples. */
 /* The share of a move whose height over a wall's samples is delta and
  * changes by sn that keeps it in front: 1 when it does not head
  * in (sn >= 0) or ends at least half of min(delta, 1/2 spacing) in front,
@@ -224,16 +204,18 @@ static float plane_cut(float delta, float sn, float dx)
  * wall's normal n is fitted to the samples within h: the least principal
  * axis of their covariance about their centroid c (weights (1 - r^2 /
  * h^2)^2; 8 power iterations of tr(C) I - C from x - c, so only products
- * and sums: the OpenCL kernel rounds alike); x's height over the wall is
- * (x - c).n less the samples' spread along n, and plane_cut does the rest (with it <= 0 no move goes deeper:
- * the collision, pushing radially from each sample, pushed such a particle
- * on through a two-layer floor at 1 mm spacing). Without it a particle near the middle of a
- * face of a one-sample 3D wall (0.71 spacing from its four samples) could
- * cross it: crossing there brings it no closer to any sample than the 2 %
- * the distance rule of sph_pbf_wall_walk asks (the 3D jet of test_pbf, 1 to
- * 15 of 125 through the wall with the coarse projection on). 1 when the
- * samples are not flat (an edge, a corner: the least axis' variance over
- * a tenth of the total) or the move does not head for the plane. */
+ * and sums: the OpenCL kernel rounds alike). x's height over the wall is
+ * (x - c).n less the samples' spread along n, and plane_cut does the rest
+ * (with it <= 0 no move goes deeper: the collision, pushing radially from
+ * each sample, pushed such a particle on through a two-layer floor at 1 mm
+ * spacing). Without it a particle near the middle of a face of a
+ * one-sample 3D wall (0.71 spacing from its four samples) could cross it:
+ * crossing there brings it no closer to any sample than the 2 % the
+ * distance rule of sph_pbf_wall_walk asks (the 3D jet of test_pbf, 1 to 15
+ * of 125 through the wall with the coarse projection on). 1 when the
+ * samples are not flat (a corner: the least axis' variance over 0.35 of
+ * the total, faded from 0.25; two layers within h give about 0.16) or the
+ * move does not head into the wall. */
 static float wall_plane_share(const sph_world *w, const float *x, const float *step, int dim)
 {
     dim = dim == 3 ? 3 : 2;
@@ -295,10 +277,9 @@ static float wall_plane_share(const sph_world *w, const float *x, const float *s
      * less its spread (the mean alone lies between a thick wall's layers,
      * and a burst went past the outer one; their least over those within h
      * jumped as a sample crossed h, a yes or no rounding tipped); the cut
-     * with the wall
-     * on either side of x (ta: along n, tb: against it), then x's side
-     * trusted fully from a quarter spacing off the samples' plane and
-     * blended into the stricter of the two nearer (where the side flips) */
+     * with the wall on either side of x (ta: along n, tb: against it), then
+     * x's side trusted fully from a quarter spacing off the samples' plane
+     * and blended into the stricter of the two nearer (where the side flips) */
     const float spread = sqrtf(flat / ws); /* the heights' spread: 0 for one layer */
     const float ta = plane_cut(side - spread, sn, w->dx), tb = plane_cut(-side - spread, -sn, w->dx);
     const float sure = fabsf(side) < 0.25f * w->dx ? fabsf(side) / (0.25f * w->dx) : 1.0f;
@@ -306,6 +287,22 @@ static float wall_plane_share(const sph_world *w, const float *x, const float *s
     return t + (1.0f - t) * fade;
 }
 
+/* The continuous wall test of a move from x by step (|step|^2 = len2):
+ * the fraction t of it that may be taken (1: all). The move is walked in
+ * 0.4 spacings (2D) or 0.2 (3D). From outside the 3/4-spacing margin
+ * around the samples (where the apply pass's collision leaves particles)
+ * it stops at the first point inside it, which those steps keep on the
+ * near side of the wall: the margin is 0.25 spacings thick on each side of
+ * a 3D face between 2 x 2 samples, 0.56 in 2D between 2; the collision
+ * then removes the velocity into the wall. From inside the margin (a
+ * particle pressed against a wall) it stops before the first point closer
+ * to a sample than the start: a 20 m/s 3D jet got 4 of 125 particles
+ * through the middle of a face in small moves otherwise. Samples can be in
+ * reach only when the density pass saw one within h (near_wall), with
+ * bodies (their samples move), or when the move is longer than the margin
+ * h - 3/4 spacing less what the solve moved the particle since (the apply
+ * pass sets near_wall when that was more than a quarter of the margin). So
+ * no move crosses a thin wall or a gap between samples. */
 float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, float len2, int dim,
                         int near_wall, float *plane_share)
 {

@@ -193,6 +193,23 @@ static inline float face_grad(const sph_pbf_coarse *c, int32_t a, int32_t b)
     return (c->phi[b] - c->phi[a]) * c->inv_cell;
 }
 
+/* Corner q (bit k: the upper cell along axis k) of the 2^d cells around a
+ * point at base + t (fractions t per axis): its bilinear / trilinear
+ * weight, and its cell in *id. The particles' C_i go to the cells and the
+ * faces' gradients come back to the particles through it. */
+static inline float corner(int q, int32_t base, const float t[3], const int32_t stride[3], int d, int32_t *id)
+{
+    float wgt = 1.0f;
+    int32_t cell = base;
+    for (int k = 0; k < d; ++k) {
+        const int bit = (q >> k) & 1;
+        wgt *= bit ? t[k] : 1.0f - t[k];
+        cell += bit ? stride[k] : 0;
+    }
+    *id = cell;
+    return wgt;
+}
+
 /* Bins the particles' compression and the samples, compacts the fluid cells
  * with their neighbours; returns the source's largest magnitude. */
 static float assemble(sph_world *w, float scale)
@@ -227,13 +244,8 @@ static float assemble(sph_world *w, float scale)
         if (!ok) continue;
         const float e = w->rho[i] * inv_rho0 - 1.0f;
         for (int q = 0; q < corners; ++q) {
-            float wgt = 1.0f;
-            int32_t id = base;
-            for (int k = 0; k < d; ++k) {
-                const int bit = (q >> k) & 1;
-                wgt *= bit ? t[k] : 1.0f - t[k];
-                id += bit ? stride[k] : 0;
-            }
+            int32_t id;
+            const float wgt = corner(q, base, t, stride, d, &id);
             csum[id] += wgt * e;
             wsum[id] += wgt;
         }
@@ -591,13 +603,8 @@ void sph_pbf_coarse_displace(sph_world *w, uint32_t i0, uint32_t i1)
             }
             float sum = 0.0f;
             for (int q = 0; q < corners; ++q) {
-                float wgt = 1.0f;
-                int32_t id = i0c;
-                for (int m = 0; m < d; ++m) {
-                    const int bit = (q >> m) & 1;
-                    wgt *= bit ? t[m] : 1.0f - t[m];
-                    id += bit ? stride[m] : 0;
-                }
+                int32_t id;
+                const float wgt = corner(q, i0c, t, stride, d, &id);
                 sum += wgt * c->grad[(size_t)d * (size_t)id + (size_t)k];
             }
             dp[k] = relax * sum;

@@ -83,6 +83,7 @@ SPH_TESTS = \
 	test_recover \
 	test_solver \
 	test_pbf \
+	test_wall_walk \
 	test_surface_tension \
 	test_pareto \
 	test_opencl \

@@ -118,7 +118,7 @@ inline float sph_cl_pbf_plane_share(const float p0[3], const float step[3], __co
 inline float sph_cl_pbf_walk(const float p0[3], const float step[3], float len2, int near,
                              __constant const float *prm, __global const float *bx,
                              __global const uint *bstart, __global const int *bcell, uint bmask, uint nb,
-                             float *plane_share)
+                             __global const float *bpsi, float *plane_share)
 {
     *plane_share = 1.0f;
     const float spacing = prm[P_DX];
@@ -133,6 +133,20 @@ inline float sph_cl_pbf_walk(const float p0[3], const float step[3], float len2,
         if (r2 < near2) near2 = r2;
     });
     const int inside = near2 < rc2;
+    /* inside: the walls' share of the kernel may not pass slim (the host's
+     * comment has why) */
+    const sph_kernel_coeffs k = sph_cl_coeffs(prm);
+    float slim = 0.0f;
+    if (inside) {
+        float s0 = 0.0f;
+        SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], p0, h2, {
+            (void)dx;
+            s0 += bpsi[j] * sph_kernel_w(&k, r2);
+        });
+        slim = 1.02f * s0;
+        if (slim < SPH_PBF_WALL_SHARE * prm[P_RHO0]) slim = SPH_PBF_WALL_SHARE * prm[P_RHO0];
+        if (slim > SPH_PBF_WALL_SHARE_MAX * prm[P_RHO0]) slim = SPH_PBF_WALL_SHARE_MAX * prm[P_RHO0];
+    }
     float tmax = 1.0f;
     const float reach = rc + 0.25f * spacing;
     if (near2 < reach * reach) {
@@ -149,12 +163,22 @@ inline float sph_cl_pbf_walk(const float p0[3], const float step[3], float len2,
         float p[3] = {p0[0], p0[1], SPH_DIM == 3 ? p0[2] : 0.0f};
         SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) p[d] += t * step[d];
         int hit = 0;
-        SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], p, lim2, {
-            (void)dx;
-            (void)j;
-            (void)r2;
-            hit = 1;
-        });
+        if (inside) {
+            float m2 = h2, sb = 0.0f;
+            SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], p, h2, {
+                (void)dx;
+                if (r2 < m2) m2 = r2;
+                sb += bpsi[j] * sph_kernel_w(&k, r2);
+            });
+            hit = m2 < lim2 || sb > slim;
+        } else {
+            SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], p, lim2, {
+                (void)dx;
+                (void)j;
+                (void)r2;
+                hit = 1;
+            });
+        }
         if (hit) {
             const float at = inside ? (float)(q - 1) / (float)count : t;
             return at < tmax ? at : tmax;
@@ -170,7 +194,7 @@ inline float sph_cl_pbf_walk(const float p0[3], const float step[3], float len2,
 __kernel void pbf_predict(__global float *x, __global float *v, uint n, __constant const float *prm, float dt,
                           float lmax, __global const float *bx, __global const uint *bstart,
                           __global const int *bcell, uint bmask, uint nb, __global const uint *near,
-                          __global uint *count)
+                          __global uint *count, __global const float *bpsi)
 {
     const uint i = get_global_id(0);
     if (i >= n) return;
@@ -205,7 +229,8 @@ __kernel void pbf_predict(__global float *x, __global float *v, uint n, __consta
         cut = 1;
     }
     float plane = 1.0f;
-    const float t = sph_cl_pbf_walk(xi, step, len2, near[i] != 0u, prm, bx, bstart, bcell, bmask, nb, &plane);
+    const float t =
+        sph_cl_pbf_walk(xi, step, len2, near[i] != 0u, prm, bx, bstart, bcell, bmask, nb, bpsi, &plane);
     if (t < 1.0f) {
         SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) step[d] *= t;
         cut = 1;
@@ -559,7 +584,8 @@ __kernel void pbf_apply(__global float *x, __global const float *x0, __global fl
                         __global const float *a, uint n, float dt, __constant const float *prm,
                         __global uint *keep, __global const float *bx, __global const uint *bstart,
                         __global const int *bcell, uint bmask, uint nb, __global const float *bv,
-                        __global const uint *bnbr, __global uint *near_out, __global uint *count)
+                        __global const uint *bnbr, __global uint *near_out, __global uint *count,
+                        __global const float *bpsi)
 {
     const uint i = get_global_id(0);
     if (i == 0) keep[n] = 0u;
@@ -577,7 +603,7 @@ __kernel void pbf_apply(__global float *x, __global const float *x0, __global fl
     }
     const int near = bnbr[i] > 0u;
     float plane = 1.0f;
-    const float t = sph_cl_pbf_walk(x0i, move, step2, near, prm, bx, bstart, bcell, bmask, nb, &plane);
+    const float t = sph_cl_pbf_walk(x0i, move, step2, near, prm, bx, bstart, bcell, bmask, nb, bpsi, &plane);
     (void)plane; /* the solve's move: v keeps what the solve gave it, as on the host */
     if (t < 1.0f) {
         step2 = 0.0f;

@@ -437,7 +437,7 @@ typedef struct sph_world_def {
     /// Memory: about 150 bytes per particle of capacity.
     float pbf_coarse;
     /// SPH_SOLVER_PBF: the Courant number of its adaptive substep,
-    /// dt <= pbf_courant dx / v_max (flow speed only); in (0, 10]. Default 10:
+    /// dt <= pbf_courant dx / v_max (flow speed only); in (0, 40]. Default 10:
     /// a particle may move up to ten spacings a substep (the walls' test
     /// walks every move, so none crosses a wall; and a substep falls at most
     /// a spacing under gravity alone). Ignored when def.substeps > 0.

@@ -318,13 +318,13 @@ sph_status sph_def_validate(const sph_world_def *d, const sph_logger *lg)
                         (unsigned)d->pbf_iterations);
     if (!(d->pbf_relaxation >= 0.0f && d->pbf_relaxation <= 10.0f) ||
         !(d->pbf_scorr >= 0.0f && d->pbf_scorr <= 1.0f) ||
-        !(d->pbf_courant > 0.0f && d->pbf_courant <= 10.0f) ||
+        !(d->pbf_courant > 0.0f && d->pbf_courant <= 40.0f) ||
         !(d->pbf_warm_start >= 0.0f && d->pbf_warm_start <= 1.0f) ||
         !(d->pbf_chebyshev >= 0.0f && d->pbf_chebyshev < 0.99f) ||
         !(d->pbf_coarse >= 0.0f && d->pbf_coarse <= 1.5f)) /* also refuses NaN */
         return sph_fail(
             lg, SPH_ERR_INVALID_PARAMETER, fn,
-            "pbf_relaxation %g must be in [0, 10], pbf_scorr %g in [0, 1], pbf_courant %g in (0, 10], "
+            "pbf_relaxation %g must be in [0, 10], pbf_scorr %g in [0, 1], pbf_courant %g in (0, 40], "
             "pbf_warm_start %g in [0, 1], pbf_chebyshev %g in [0, 0.99), pbf_coarse %g in [0, 1.5]",
             (double)d->pbf_relaxation, (double)d->pbf_scorr, (double)d->pbf_courant,
             (double)d->pbf_warm_start, (double)d->pbf_chebyshev, (double)d->pbf_coarse);

@@ -339,6 +339,13 @@ SPH_FN float sph_body_drag_factor(float mu, float friction, float rho_i, float p
 #define SPH_PBF_MAX_SUBSTEP_DT (1.0f / 60.0f)
 /* SPH_SOLVER_PBF: most one constraint iteration moves a particle, in spacings (src/sph_pbf.c) */
 #define SPH_PBF_MAX_CORRECTION 0.5f
+/* SPH_SOLVER_PBF's wall walk: a move from within 3/4 spacing of a sample
+ * may not take a particle where the walls' share of its kernel, sum_b
+ * psi_b W / rho0 (Akinci et al. 2012), passes the first, or 1.02 times the
+ * start's where that is more, but never the second (0.82 on a wall's outer
+ * sample layer, 0.48 half a spacing in front of it: src/sph_pbf.c) */
+#define SPH_PBF_WALL_SHARE 0.7f
+#define SPH_PBF_WALL_SHARE_MAX 0.78f
 /* lambda_i + lambda_b over a boundary sample, lambda_b = lambda_i (src/sph_pbf.c) */
 #define SPH_PBF_BMIRROR 2.0f
 #define SPH_DFSPH_MAX_CORRECTION_SHARE 0.02f

@@ -78,9 +78,9 @@ void sph_cl_pbf_predict(sph_world *w, sph_substep_info *info)
     sph_cl_fill_zero(w, st, st->pcount, PBF_COUNTERS * sizeof(cl_uint), P);
     if (w->n == 0) return;
     const float lmax = w->h > w->def.pbf_courant * w->dx ? w->h : w->def.pbf_courant * w->dx;
-    sph_cl_set_args(w, st, K_PBF_PREDICT, "mmumffmmmuumm", st->x, st->v, w->n, st->params, (double)dt,
+    sph_cl_set_args(w, st, K_PBF_PREDICT, "mmumffmmmuummm", st->x, st->v, w->n, st->params, (double)dt,
                     (double)lmax, st->bx, st->bstart, st->bcell, w->bgrid.table_mask, w->nb, st->pnear,
-                    st->pcount);
+                    st->pcount, st->bpsi);
     sph_cl_run(w, st, K_PBF_PREDICT, P, w->n, 0);
     st->host_valid = 0;
 }
@@ -183,9 +183,9 @@ void sph_cl_pbf_apply(sph_world *w, sph_substep_info *info)
     st->post_vmax2 = 0.0f;
     st->post_v2sum = 0.0;
     if (n == 0) return;
-    sph_cl_set_args(w, st, K_PBF_APPLY, "mmmmufmmmmmuummmm", st->x, st->px0, st->v, st->a, n,
+    sph_cl_set_args(w, st, K_PBF_APPLY, "mmmmufmmmmmuummmmm", st->x, st->px0, st->v, st->a, n,
                     (double)w->substep_dt, st->params, st->keep, st->bx, st->bstart, st->bcell,
-                    w->bgrid.table_mask, w->nb, st->bv, st->bnbr, st->pnear, st->pcount);
+                    w->bgrid.table_mask, w->nb, st->bv, st->bnbr, st->pnear, st->pcount, st->bpsi);
     sph_cl_run(w, st, K_PBF_APPLY, P, n, 0);
     /* in queue order: done when the reductions' blocking read returns */
     sph_cl_read(w, st, st->pcount, st->pcount_host, PBF_COUNTERS * sizeof(cl_uint), CL_FALSE);

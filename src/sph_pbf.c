@@ -343,6 +343,27 @@ float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, f
         if (r2 < near2) near2 = r2;
     });
     const int inside = near2 < rc2;
+    /* inside, also the walls' share of the kernel, S = sum_b psi_b W: no
+     * point may raise it past SPH_PBF_WALL_SHARE rho0, or 1.02 times the
+     * start's where that is more (a corner), but never past
+     * SPH_PBF_WALL_SHARE_MAX rho0. A point between two samples of the outer
+     * layer lies half a spacing from each, so the distance rule alone let a
+     * particle 0.41 spacings from one sample slip through that gap into a
+     * floor (dam2d 64k at one substep a frame, the tank's corner); S is 0.82
+     * there and below 0.5 half a spacing in front of the layer (smooth
+     * along it, as the kernel is wider than the samples' spacing;
+     * tests/test_wall_walk.c) */
+    float slim = 0.0f;
+    if (inside) {
+        float s0 = 0.0f;
+        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p0, h2, {
+            (void)dx;
+            s0 += w->bpsi[j] * sph_kernel_w(&w->kern, r2);
+        });
+        slim = 1.02f * s0;
+        if (slim < SPH_PBF_WALL_SHARE * w->rho0) slim = SPH_PBF_WALL_SHARE * w->rho0;
+        if (slim > SPH_PBF_WALL_SHARE_MAX * w->rho0) slim = SPH_PBF_WALL_SHARE_MAX * w->rho0;
+    }
     /* the plane test (wall_plane_share) for a particle pressed against a
      * wall, faded out over the quarter spacing outside the margin (a yes
      * or no at its edge, rounding tipped it: the SIMD path's 3D dam with a
@@ -365,17 +386,18 @@ float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, f
     float near = sqrtf(near2);
     int from = 0; /* the point near was measured at */
     for (int q = 1; q <= count; ++q) {
-        if ((float)(q - from) * seg < near - lim - slack) continue; /* provably clear */
+        /* provably clear (S has no such bound: inside, every point) */
+        if (!inside && (float)(q - from) * seg < near - lim - slack) continue;
         const float t = (float)q / (float)count;
         float p[3] = {x[0], x[1], dim == 3 ? x[2] : 0.0f};
         for (int k = 0; k < dim; ++k) p[k] += t * step[k];
-        float m2 = h2;
+        float m2 = h2, s = 0.0f;
         SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p, h2, {
             (void)dx;
-            (void)j;
             if (r2 < m2) m2 = r2;
+            if (inside) s += w->bpsi[j] * sph_kernel_w(&w->kern, r2);
         });
-        if (m2 < lim2) {
+        if (m2 < lim2 || s > slim) {
             const float hit = inside ? (float)(q - 1) / (float)count : t;
             return hit < tmax ? hit : tmax;
         }

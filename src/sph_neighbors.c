@@ -471,6 +471,17 @@ SPH_NBR_INLINE int build_one(const sph_world *w, sph_simd_state *s, sph_nbr_curs
     if (!scan_candidates(c->fc, NULL, wf_splat(w->mass), c->fj, self, c->nfc, DIM, p, h2, kern, &acc, o, PER,
                          g))
         goto overflow;
+    /* the cap left i out of its own cell: where the list keeps i (2D),
+     * list it anyway, so every pass over the list sees rho_i's own term
+     * (without it the PBF solve's rho_i of a particle in a pile at a wall
+     * read 0 and the viscosity divided by it: dam2d 64k at 40-spacing
+     * moves) */
+    if (sph_list_has_self(DIM) && i > c->cap.own_last) {
+        if (o->at >= o->limit) goto overflow;
+        o->nj[o->at] = (int32_t)i;
+        for (int d = 0; d < DIM; ++d) o->ndx[d][o->at] = 0.0f;
+        ++o->at;
+    }
     const uint32_t nf = o->at - at, fpad = round_up(nf);
     if (!pad(o, at + fpad, (int32_t)i, DIM, w->h)) goto overflow;
     if (c->nbc &&
@@ -499,14 +510,11 @@ SPH_NBR_INLINE void build_chunk(const sph_world *w, sph_simd_state *s, const wid
     uint32_t i0, i1;
     chunk_range(w, chunk, &i0, &i1);
     cursor_begin(s, chunk, &cur);
-    out->listed = out->self_missing = 0;
+    out->listed = 0;
     for (uint32_t i = i0; i < i1; ++i)
         if (build_one(w, s, &cur, kern, i, rho + i, DIM, PER)) {
             w->near_wall[i] = s->nbd[i] != 0;
-            if (cur.cap.capped) {
-                ++out->listed;
-                out->self_missing += sph_list_has_self(DIM) && i > cur.cap.own_last;
-            }
+            if (cur.cap.capped) ++out->listed;
         }
 }
 

@@ -91,10 +91,10 @@ static inline int sph_list_has_self(int dim) { return dim == 2; }
 
 struct wide_kernel; /* sph_simd_formulas.h */
 /* What the neighbour cap (sph_cell_cap) did to a chunk's listed
- * particles: how many it capped, and of those how many lists that keep
- * self (2D) lack it, the cap having left i out of its own bucket. */
+ * particles: how many it capped (a list that keeps self, 2D, lists i
+ * even where the cap left it out of its own bucket). */
 typedef struct sph_nbr_capped {
-    uint32_t listed, self_missing;
+    uint32_t listed;
 } sph_nbr_capped;
 /* Builds the lists of chunk `chunk`'s particles (ascending) and writes each
  * one's density sum to rho[i] and w->near_wall[i]; a particle whose list

@@ -134,8 +134,7 @@ static void density_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
         chunk_range(w, c, &i0, &i1);
         sph_nbr_capped capped;
         sph_neighbors_build_chunk(w, s, &k, c, w->rho, &capped);
-        /* self is not a pair; a list that keeps it may lack it under the cap */
-        uint64_t pairs = capped.self_missing;
+        uint64_t pairs = 0; /* self is not a pair: a list that keeps it always has it */
         const uint32_t self = (uint32_t)sph_list_has_self(w->dim);
         for (uint32_t i = i0; i < i1; ++i) {
             uint32_t nbrs = s->nf[i];

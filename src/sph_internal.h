@@ -291,6 +291,7 @@ typedef struct sph_pbf_coarse {
     float relax; /* the share of the move this substep applies (def.pbf_coarse, faded for short substeps) */
     int clear_valid;     /* clear[] describes the current samples (sph_pbf_wall_clear) */
     uint32_t iterations; /* the last solve's CG iterations */
+    double step_seconds; /* this step's time in sph_pbf_coarse_solve (the budget's per-substep cost) */
 } sph_pbf_coarse;
 
 struct sph_world {
@@ -617,10 +618,12 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info);
 
 /* sph_pbf.c: the PBF solver's reference passes (Macklin & Mueller 2013) */
 /* How far def.frame_budget_ms may stretch the flow's Courant number
- * (def.pbf_courant): fewer substeps than that cost more, not less (the
- * wall walk's steps grow with the displacement) and the column falls
- * (dam2d 16k at 1 substep a frame: 188 ms a frame, 827 particles lost). */
+ * (def.pbf_courant): under a budget the substeps are the budget's, and a
+ * predicted move is cut (v slowed to match, counted in
+ * stats.displacement_limited) at this many times pbf_courant spacings
+ * instead of pbf_courant (sph_pbf_max_step). */
 #define SPH_PBF_BUDGET_COURANT_STRETCH 4.0f
+float sph_pbf_max_step(const sph_world *w);
 void sph_pbf_init(sph_world *w);
 uint32_t sph_pbf_iterations(const sph_world *w);
 int sph_pbf_force_limited(const sph_world *w);

@@ -77,7 +77,7 @@ void sph_cl_pbf_predict(sph_world *w, sph_substep_info *info)
     const float dt = sph_pbf_substep_dt(w, v2); /* sets substep_dt and the viscosity cap */
     sph_cl_fill_zero(w, st, st->pcount, PBF_COUNTERS * sizeof(cl_uint), P);
     if (w->n == 0) return;
-    const float lmax = w->h > w->def.pbf_courant * w->dx ? w->h : w->def.pbf_courant * w->dx;
+    const float lmax = sph_pbf_max_step(w);
     sph_cl_set_args(w, st, K_PBF_PREDICT, "mmumffmmmuummm", st->x, st->v, w->n, st->params, (double)dt,
                     (double)lmax, st->bx, st->bstart, st->bcell, w->bgrid.table_mask, w->nb, st->pnear,
                     st->pcount, st->bpsi);

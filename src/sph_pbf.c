@@ -161,16 +161,13 @@ float sph_pbf_substep_dt(sph_world *w, float vmax2)
                 dt = w->step_remaining / (k > 1.0f ? k : 1.0f);
             }
         }
-        /* a budget allows fewer substeps than the flow asks for: take them,
-         * the displacement limit keeps the step safe (and counts), up to a
-         * Courant number SPH_PBF_BUDGET_COURANT_STRETCH times the def's */
-        if (fixed && dt * (float)fixed < w->step_remaining) {
-            const float v = sqrtf(vmax2),
-                        longest = v > 0.0f ? SPH_PBF_BUDGET_COURANT_STRETCH * w->def.pbf_courant * w->dx / v
-                                           : w->step_remaining;
-            const float want = w->step_remaining / (float)fixed;
-            dt = want < longest ? want : (longest > dt ? longest : dt);
-        }
+        /* a budget allows fewer substeps than the flow asks for: take them;
+         * the displacement limit (sph_pbf_max_step) slows what would move
+         * more than SPH_PBF_BUDGET_COURANT_STRETCH times pbf_courant
+         * spacings, and counts it. (Stretching the Courant number by that
+         * instead, 64k's 10 m/s spray took the 40 ms budget to 2 substeps
+         * a frame and 58 ms.) */
+        if (fixed && dt * (float)fixed < w->step_remaining) dt = w->step_remaining / (float)fixed;
     }
     if (dt > w->step_remaining) dt = w->step_remaining;
     w->substep_dt = dt;
@@ -407,6 +404,16 @@ float sph_pbf_wall_walk(const sph_world *w, const float *x, const float *step, f
     return tmax;
 }
 
+/* The longest predicted move: pbf_courant spacings, times
+ * SPH_PBF_BUDGET_COURANT_STRETCH while a frame budget sets the substeps,
+ * and at least h. */
+float sph_pbf_max_step(const sph_world *w)
+{
+    float l = w->def.pbf_courant * w->dx;
+    if (w->budget_substeps) l *= SPH_PBF_BUDGET_COURANT_STRETCH;
+    return l > w->h ? l : w->h;
+}
+
 /* The step p* = x + dt v of one particle, after the speed guard: cut to one
  * support radius (the displacement limit: a step of h cannot pass a wall
  * one support radius thick, whose far samples then still hold it), and
@@ -424,7 +431,7 @@ int sph_pbf_predict_particle(const sph_world *w, float *x, float *v, float dt, i
         len2 += step[k] * step[k];
     }
     int cut = 0;
-    const float lmax = w->h > w->def.pbf_courant * w->dx ? w->h : w->def.pbf_courant * w->dx;
+    const float lmax = sph_pbf_max_step(w);
     if (len2 > lmax * lmax) {
         const float s = lmax / sqrtf(len2);
         for (int k = 0; k < dim; ++k) {

@@ -1,12 +1,16 @@
 /* SPDX-License-Identifier: MIT */
 /* The frame budget of SPH_SOLVER_PBF (def.frame_budget_ms): after each step
  * the cost of a substep is split, from the passes' measured times, into a
- * base (sort, lists, forces, predict and apply) and a share per constraint
- * iteration; both are smoothed over steps, and the next step takes the most
- * substeps and iterations that fit the budget. Substeps are kept before
- * iterations: a shorter substep cuts the compression of a Jacobi solve
- * with the square of dt, an iteration only in proportion (Macklin et al.
- * 2019, "Small steps in physics simulation"). */
+ * base (sort, lists, forces, predict, apply and the coarse projection) and
+ * a share per constraint iteration; both are smoothed over steps, and the
+ * next step takes the most substeps and iterations that fit the budget.
+ * Substeps are kept before iterations: a shorter substep cuts the
+ * compression of a Jacobi solve with the square of dt, an iteration only
+ * in proportion (Macklin et al. 2019, "Small steps in physics
+ * simulation"). The coarse projection runs once a substep inside the
+ * solve pass: counted per iteration, at 64k it made a 1-iteration
+ * substep look 40 % cheaper than it was and the 40 ms budget ran to 67
+ * ms at p95 (docs/notes.md). */
 #include "sph_internal.h"
 
 /* weight of the newest step in the smoothed costs */
@@ -18,7 +22,9 @@ void sph_pbf_budget_update(sph_world *w, const double pass_seconds[SPH_PASS_COUN
     if (substeps == 0 || iters == 0) return;
     double total = 0.0;
     for (int p = 0; p < SPH_PASS_COUNT; ++p) total += pass_seconds[p];
-    const double solve = pass_seconds[SPH_PASS_PBF_SOLVE];
+    double coarse = w->coarse.step_seconds;
+    if (coarse > pass_seconds[SPH_PASS_PBF_SOLVE]) coarse = pass_seconds[SPH_PASS_PBF_SOLVE];
+    const double solve = pass_seconds[SPH_PASS_PBF_SOLVE] - coarse;
     /* the step's wall time beyond its passes (rollback copy, stats) is base cost */
     const double other = (double)w->stats.step_ms * 1e-3 - total;
     const double base = (total - solve + (other > 0.0 ? other : 0.0)) / (double)substeps;

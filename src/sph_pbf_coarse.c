@@ -524,7 +524,19 @@ int sph_pbf_coarse_usable(const sph_world *w)
     return w->def.solver == SPH_SOLVER_PBF && w->coarse.phi && !w->body_live && !w->grid.periodic;
 }
 
+static int coarse_solve(sph_world *w);
+
+/* The solve, timed: a cost per substep, not per iteration, to the frame
+ * budget (sph_pbf_budget.c). */
 int sph_pbf_coarse_solve(sph_world *w)
+{
+    const double t0 = sph_seconds_now();
+    const int ran = coarse_solve(w);
+    w->coarse.step_seconds += sph_seconds_now() - t0;
+    return ran;
+}
+
+static int coarse_solve(sph_world *w)
 {
     sph_pbf_coarse *c = &w->coarse;
     c->iterations = 0;

@@ -437,10 +437,13 @@ typedef struct sph_world_def {
     /// Memory: about 150 bytes per particle of capacity.
     float pbf_coarse;
     /// SPH_SOLVER_PBF: the Courant number of its adaptive substep,
-    /// dt <= pbf_courant dx / v_max (flow speed only); in (0, 40]. Default 10:
-    /// a particle may move up to ten spacings a substep (the walls' test
+    /// dt <= pbf_courant dx / v_max (flow speed only); in (0, 40]. Default 16:
+    /// a particle may move up to sixteen spacings a substep (the walls' test
     /// walks every move, so none crosses a wall; and a substep falls at most
-    /// a spacing under gravity alone). Ignored when def.substeps > 0.
+    /// a spacing under gravity alone): dam2d 16k at 1.2 substeps a frame
+    /// (1.6 at 10), 64k at 2.2 (3.7). Above about 20 the splash's fastest
+    /// particles grow faster and the substeps do not fall further (64k: 1.9
+    /// at 24). Ignored when def.substeps > 0.
     float pbf_courant;
     /// SPH_SOLVER_PBF: substeps per sph_world_step, a fixed count in
     /// [1, max_substeps]; 0 = adaptive (pbf_courant, max_substep_dt and the

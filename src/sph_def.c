@@ -41,7 +41,7 @@ sph_world_def sph_world_def_default(void)
     d.pbf_iterations = 3;                   /* with the coarse projection (docs/notes.md) */
     d.pbf_relaxation = 1.0f;
     d.pbf_scorr = 0.1f;
-    d.pbf_courant = 10.0f;
+    d.pbf_courant = 16.0f;
     d.pbf_warm_start = 0.5f;
     d.pbf_chebyshev = 0.75f;
     d.pbf_coarse = 0.7f;

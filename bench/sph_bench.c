@@ -21,7 +21,9 @@
  * worst particle's density error (median frame, worst frame) and the mean
  * one the solve left (median frame), the depth at the end (the mean height
  * of the surface, and twice the mean height, against the tank's floor
- * area: run 300 frames and more for a settled depth) and the particles lost
+ * area: run 300 frames and more for a settled depth; the surface's also
+ * averaged over the last 2.5 s, depth_error_last_2_5s, as the tank still
+ * sloshes then) and the particles lost
  * (removed or outside the tank); with --json one line per run with those
  * as ms_per_frame_median, settled_depth_error, lost, ... --solver
  * wcsph,dfsph,pbf compares the solvers frame for frame. For PBF,
@@ -324,6 +326,15 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
      * the process CPU time (all threads) beside the wall time, which a
      * loaded machine stretches less */
     double pass[MAX_BACKENDS][SPH_PASS_COUNT] = {{0}}, cpu[MAX_BACKENDS] = {0};
+    /* the surface depth averaged over the last 2.5 s (150 frames, or the
+     * second half of a shorter run): the tank's sloshing, period about
+     * 2.5 s at this depth, moves the depth at one instant by +-5 % between
+     * 5 and 10 s (dam2d 16k), which a mean over a period mostly removes */
+    const int avg_from = frames > 300 ? frames - 150 : frames / 2;
+    double surf_sum[MAX_BACKENDS] = {0};
+    uint32_t qcap = 64;
+    for (int b = 0; b < nb; ++b) qcap = count[b] + 64 > qcap ? count[b] + 64 : qcap;
+    float *qx = (float *)malloc(sizeof(float) * 3 * (size_t)qcap);
     for (int b = 0; b < nb; ++b) {
         t[b] = (double *)malloc(sizeof(double) * (size_t)frames);
         e[b] = (double *)malloc(sizeof(double) * (size_t)frames);
@@ -348,6 +359,15 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
             iters[b] += s.density_iterations + s.divergence_iterations;
             coarse[b] += s.coarse_iterations;
             for (int p = 0; p < SPH_PASS_COUNT; ++p) pass[b][p] += s.pass_seconds[p];
+            if (f >= avg_from) { /* outside the timed call */
+                const double dxs = sph_world_smoothing_radius(w[b]) / 2.1;
+                sph_query q = {0};
+                q.positions = qx;
+                q.capacity = qcap;
+                uint32_t got = 0;
+                if (sph_world_query(w[b], &q, &got) == SPH_OK)
+                    surf_sum[b] += surface_depth(qx, got, sc->dim, dxs, 2.0, sc->dim == 3 ? 0.25 : 1.0);
+            }
         }
     for (int b = 0; b < nb; ++b) {
         /* per frame: t holds wall s per simulated s; ms per 1/60 s frame is t * frame * 1e3 */
@@ -396,21 +416,24 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
                 "\"wall_s_per_sim_s\":%.4f,\"max_density_error\":%.5f,\"median_frame_density_error\":%.5f,"
                 "\"median_frame_mean_density_error\":%.5f,"
                 "\"settled_depth\":%.4f,\"ideal_depth\":%.4f,\"settled_depth_error\":%.4f,"
-                "\"mean_height_depth_error\":%.4f,\"budget_ms\":%g,\"lost\":%llu}\n",
+                "\"mean_height_depth_error\":%.4f,\"depth_error_last_2_5s\":%.4f,\"budget_ms\":%g,"
+                "\"lost\":%llu}\n",
                 sc->name, sc->dim, (unsigned)count[b], be_name[b], solver_name(sol[b]), thr[b], frames,
                 ms_med, ms_p95, ms_max, (double)substeps[b] / frames, (double)iters[b] / (double)substeps[b],
                 (double)coarse[b] / (double)substeps[b], 1.0 / med[b], med[b], (double)max_err[b], med_err[b],
                 med_mean_err[b], surface, ideal, surface / ideal - 1.0, depth / ideal - 1.0,
-                (double)budget_printed, (unsigned long long)lost);
+                surf_sum[b] / (frames - avg_from) / ideal - 1.0, (double)budget_printed,
+                (unsigned long long)lost);
         else
             printf("%-7s %-7s %-5s T%d n %7u  %8.2f ms a 1/60 s frame (median of %d; p95 %.2f, max %.2f)  "
                    "%6.1f substeps/frame  %5.1f iterations/substep  density error %.2f%% worst, %.2f%% "
-                   "median frame, mean %.2f%% median frame  depth %.4f m (ideal %.4f, %+.1f%%; twice the "
-                   "mean height %+.1f%%)  lost %llu\n",
+                   "median frame, mean %.2f%% median frame  depth %.4f m (ideal %.4f, %+.1f%%; over the "
+                   "last 2.5 s %+.1f%%; twice the mean height %+.1f%%)  lost %llu\n",
                    sc->name, be_name[b], solver_name(sol[b]), thr[b], (unsigned)count[b], ms_med, frames,
                    ms_p95, ms_max, (double)substeps[b] / frames, (double)iters[b] / (double)substeps[b],
                    100.0 * (double)max_err[b], 100.0 * med_err[b], 100.0 * med_mean_err[b], surface, ideal,
-                   100.0 * (surface / ideal - 1.0), 100.0 * (depth / ideal - 1.0), (unsigned long long)lost);
+                   100.0 * (surface / ideal - 1.0), 100.0 * (surf_sum[b] / (frames - avg_from) / ideal - 1.0),
+                   100.0 * (depth / ideal - 1.0), (unsigned long long)lost);
         /* the split: mean ms a frame per pass (wall), and CPU ms a frame */
         if (json) {
             printf("{\"split\":\"%s-%s-T%d\",\"cpu_ms_per_frame_mean\":%.3f", be_name[b], solver_name(sol[b]),
@@ -440,6 +463,7 @@ static int run_realtime(const scene *sc, sph_world **w, const char **be_name, co
         free(me[b]);
         sph_world_destroy(w[b]);
     }
+    free(qx);
     return 0;
 }
 

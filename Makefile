@@ -273,7 +273,8 @@ test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(SDL_TESTS) $(BOX2D_EXAMPLES) $(BUIL
 	{ $(CXX_CHECK_JOB); \
 	  if [ "$(TEST_EXTRA)" = 1 ]; then echo "stability_suite_with_dfsph SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability"; \
 	    echo "stability_suite_with_pbf SPH_TEST_SOLVER=pbf $(BUILD)/tests/test_stability"; \
-	    echo "stability_suite_on_simd_with_pbf SPH_TEST_BACKEND=simd SPH_TEST_SOLVER=pbf $(BUILD)/tests/test_stability"; fi; \
+	    echo "stability_suite_on_simd_with_pbf SPH_TEST_BACKEND=simd SPH_TEST_SOLVER=pbf $(BUILD)/tests/test_stability"; \
+	    echo "stability_suite_on_simd_with_dfsph SPH_TEST_BACKEND=simd SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability"; fi; \
 	  if [ "$(TEST_EXTRA)$(OPENCL)" = 11 ]; then \
 	    echo "stability_suite_on_opencl_with_dfsph SPH_TEST_BACKEND=opencl SPH_TEST_SOLVER=dfsph $(BUILD)/tests/test_stability"; \
 	    echo "stability_suite_on_opencl_with_pbf SPH_TEST_BACKEND=opencl SPH_TEST_SOLVER=pbf $(BUILD)/tests/test_stability"; \
@@ -281,6 +282,7 @@ test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(SDL_TESTS) $(BOX2D_EXAMPLES) $(BUIL
 	    echo "test_bodies_dfsph_cases_on_opencl SPH_TEST_BACKEND=opencl SPH_TEST_FILTER='test_dfsph*' $(BUILD)/tests/test_bodies"; fi; \
 	  if [ "$(TEST_EXTRA)" = 1 ]; then \
 	    echo "test_bodies_pbf_cases_on_simd SPH_TEST_BACKEND=simd SPH_TEST_FILTER='test_pbf*' $(BUILD)/tests/test_bodies"; \
+	    echo "test_bodies_dfsph_cases_on_simd SPH_TEST_BACKEND=simd SPH_TEST_FILTER='test_dfsph*' $(BUILD)/tests/test_bodies"; \
 	    echo "test_pbf_on_simd SPH_TEST_BACKEND=simd $(BUILD)/tests/test_pbf"; fi; \
 	  if [ "$(TEST_EXTRA)$(SIMD_DISPATCH)" = 11 ]; then \
 	    echo "test_simd_on_the_sse2_path SPH_SIMD_ISA=sse2 $(BUILD)/tests/test_simd"; fi; \

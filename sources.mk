@@ -28,6 +28,7 @@ SPH_SOURCES = \
 	src/sph_simd_surface.c \
 	src/sph_simd_pbf.c \
 	src/sph_simd_pbf_step.c \
+	src/sph_simd_dfsph.c \
 	src/sph_status.c \
 	src/sph_step.c \
 	src/sph_tasks.c \
@@ -66,7 +67,8 @@ SPH_SIMD_SOURCES = \
 	src/sph_neighbors.c \
 	src/sph_simd_passes.c \
 	src/sph_simd_surface.c \
-	src/sph_simd_pbf.c
+	src/sph_simd_pbf.c \
+	src/sph_simd_dfsph.c
 
 # cmocka test programs, one per concern: tests/<name>.c
 SPH_TESTS = \

@@ -174,9 +174,9 @@ typedef enum sph_solver {
     /// divergence-free solve and a constant-density solve per substep, to
     /// def.solver_density_tolerance; substeps are limited by the flow speed
     /// only (no speed of sound), so they are much longer. def.eos, stiffness
-    /// and sound_speed are then unused. Every backend: scalar, SIMD (which
-    /// runs the solver's passes on the scalar reference path) and OpenCL
-    /// (the whole solve on the device, cl/sph_dfsph.cl). Rigid bodies couple
+    /// and sound_speed are then unused. Every backend: scalar, SIMD (its own
+    /// passes over the neighbour lists, on its threads) and OpenCL (the
+    /// whole solve on the device, cl/sph_dfsph.cl). Rigid bodies couple
     /// two ways as under WCSPH on every backend (the solves' pressure on
     /// body samples is returned to the bodies).
     SPH_SOLVER_DFSPH,

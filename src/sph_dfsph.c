@@ -3,7 +3,9 @@
  * after Bender & Koschier 2015, "Divergence-Free Smoothed Particle
  * Hydrodynamics" (SCA 2015; extended in IEEE TVCG 23(3), 2017), with
  * static boundaries as Akinci et al. 2012 boundary samples (psi_b).
- * Scalar reference passes; the SIMD backend runs these too.
+ * Scalar reference passes; the SIMD backend has its own over its neighbour
+ * lists (sph_simd_dfsph.c), which call the per-particle functions here for
+ * a particle whose list overflowed.
  *
  * Per substep (sph_pipeline_compose has the order):
  *   factor pass       alpha_i (section 3.1), a_i = g
@@ -150,11 +152,11 @@ static float boundary_density_rate(const sph_world *w, const float *xi, const fl
  * index) and booked into the bodies once, by sph_bodies_book_reaction: the order
  * cl/sph_dfsph.cl (dfsph_body_reaction) reproduces, so the two backends'
  * body forces are bitwise the same. */
-static void boundary_pressure_dv(sph_world *w, const float *xi, float ki, float ki_dt, float dv[3])
+static void boundary_pressure_dv(sph_world *w, const float *xi, float ki, float ki_dt, int book, float dv[3])
 {
     const size_t d = sph_dim(w);
     const float h2 = w->h * w->h, m = w->mass;
-    const int bodies = w->body_live != 0;
+    const int bodies = book && w->body_live != 0;
     SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, xi, h2, {
         const float grad = sph_kernel_grad_factor(&w->kern, sqrtf(r2));
         const float g = w->bpsi[j] * grad;
@@ -178,7 +180,7 @@ static void clear_body_reaction(sph_world *w)
 
 /* D rho_i / Dt = sum_j m (v_i - v_j) . grad W_ij + the boundary's share
  * (the SPH continuity equation the paper's solves are built on). */
-static float density_rate(const sph_world *w, uint32_t i, uint32_t *out_nbrs)
+float sph_dfsph_density_rate_one(const sph_world *w, uint32_t i, uint32_t *out_nbrs)
 {
     const size_t d = sph_dim(w);
     const float h2 = w->h * w->h, m = w->mass;
@@ -198,27 +200,32 @@ static float density_rate(const sph_world *w, uint32_t i, uint32_t *out_nbrs)
     return rate;
 }
 
-/* Applies (1) with the current w->dfsph_k to every particle's v. Reads only
- * k, so updating v in place is the same as a separate pass. */
-static void apply_pressure_dv(sph_world *w, float dt)
+/* Applies (1) with the current w->dfsph_k to particle i's v; with book, the
+ * body samples' reaction is summed too. Reads only x and k. */
+void sph_dfsph_pressure_dv_one(sph_world *w, uint32_t i, float dt, int book)
 {
     const size_t d = sph_dim(w);
     const float h2 = w->h * w->h, m = w->mass;
     const float *kk = w->dfsph_k;
-    for (uint32_t i = 0; i < w->n; ++i) {
-        const float *xi = w->x + d * i;
-        const float ki = kk[i];
-        float dv[3] = {0.0f, 0.0f, 0.0f};
-        SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
-            const float ksum = ki + kk[j];
-            if (ksum != 0.0f) {
-                const float s = -dt * m * ksum * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
-                for (size_t k = 0; k < d; ++k) dv[k] += s * dx[k];
-            }
-        });
-        if (ki != 0.0f) boundary_pressure_dv(w, xi, ki, dt * ki, dv);
-        for (size_t k = 0; k < d; ++k) w->v[d * i + k] += dv[k];
-    }
+    const float *xi = w->x + d * i;
+    const float ki = kk[i];
+    float dv[3] = {0.0f, 0.0f, 0.0f};
+    SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
+        const float ksum = ki + kk[j];
+        if (ksum != 0.0f) {
+            const float s = -dt * m * ksum * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+            for (size_t k = 0; k < d; ++k) dv[k] += s * dx[k];
+        }
+    });
+    if (ki != 0.0f) boundary_pressure_dv(w, xi, ki, dt * ki, book, dv);
+    for (size_t k = 0; k < d; ++k) w->v[d * i + k] += dv[k];
+}
+
+/* (1) for every particle. It reads only k, so updating v in place is the
+ * same as a separate pass. */
+static void apply_pressure_dv(sph_world *w, float dt)
+{
+    for (uint32_t i = 0; i < w->n; ++i) sph_dfsph_pressure_dv_one(w, i, dt, 1);
 }
 
 /* The largest k = kappa / rho (p / rho^2) a particle takes: p <= rho0 u^2
@@ -234,29 +241,31 @@ static float pressure_cap(const sph_world *w) { return sph_dfsph_pressure_cap(w-
 
 /* alpha_i / rho_i (section 3.1; see the top of this file) and a_i = g, the
  * first non-pressure acceleration: the force passes that follow add to a. */
+void sph_dfsph_factor_one(sph_world *w, uint32_t i)
+{
+    const size_t d = sph_dim(w);
+    const float h2 = w->h * w->h, m = w->mass;
+    const float *xi = w->x + d * i;
+    float g[3] = {0.0f, 0.0f, 0.0f}, sq = 0.0f;
+    SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
+        const float s = m * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
+        for (size_t k = 0; k < d; ++k) {
+            g[k] += s * dx[k];
+            sq += s * s * dx[k] * dx[k];
+        }
+    });
+    boundary_grad_sum(w, xi, g);
+    float den = sq;
+    for (size_t k = 0; k < d; ++k) den += g[k] * g[k];
+    /* below eps the particle has (almost) no neighbours: no pressure */
+    w->dfsph_factor[i] = sph_dfsph_factor(den, sph_dfsph_factor_eps(w->rho0, w->h));
+    memcpy(w->a + d * i, w->def.gravity, d * sizeof(float));
+}
+
 void sph_pass_dfsph_factor(sph_world *w, sph_substep_info *info)
 {
     (void)info;
-    const size_t d = sph_dim(w);
-    const float h2 = w->h * w->h, m = w->mass;
-    /* below this the particle has (almost) no neighbours: no pressure */
-    const float eps = sph_dfsph_factor_eps(w->rho0, w->h);
-    for (uint32_t i = 0; i < w->n; ++i) {
-        const float *xi = w->x + d * i;
-        float g[3] = {0.0f, 0.0f, 0.0f}, sq = 0.0f;
-        SPH_FOR_NEIGHBORS(&w->grid, w->x, xi, h2, {
-            const float s = m * sph_kernel_grad_factor(&w->kern, sqrtf(r2));
-            for (size_t k = 0; k < d; ++k) {
-                g[k] += s * dx[k];
-                sq += s * s * dx[k] * dx[k];
-            }
-        });
-        boundary_grad_sum(w, xi, g);
-        float den = sq;
-        for (size_t k = 0; k < d; ++k) den += g[k] * g[k];
-        w->dfsph_factor[i] = sph_dfsph_factor(den, eps);
-        memcpy(w->a + d * i, w->def.gravity, d * sizeof(float));
-    }
+    for (uint32_t i = 0; i < w->n; ++i) sph_dfsph_factor_one(w, i);
 }
 
 /* Divergence sources s_i = D rho_i / Dt, clamped to compression (>= 0) and
@@ -267,7 +276,7 @@ static float divergence_sources(sph_world *w, float dt)
     double sum = 0.0;
     for (uint32_t i = 0; i < w->n; ++i) {
         uint32_t nbrs = 0;
-        const float rate = density_rate(w, i, &nbrs);
+        const float rate = sph_dfsph_density_rate_one(w, i, &nbrs);
         const float s = sph_dfsph_divergence_source(rate, nbrs, min_nbrs); /* expansion, surface, NaN: 0 */
         w->dfsph_src[i] = s;
         sum += (double)s;
@@ -317,11 +326,38 @@ static float density_sources(sph_world *w, float dt)
         uint32_t nbrs = 0;
         /* the target: rho0, or at most the larger cap below rho_i; expansion
          * (or NaN: the advect step reports it) gives 0 */
-        const float s = sph_dfsph_density_source(w->rho[i], density_rate(w, i, &nbrs), dt, w->rho0);
+        const float s =
+            sph_dfsph_density_source(w->rho[i], sph_dfsph_density_rate_one(w, i, &nbrs), dt, w->rho0);
         w->dfsph_src[i] = s;
         sum += (double)s;
     }
     return w->n ? (float)(sum / (double)w->n / (double)w->rho0) : 0.0f;
+}
+
+/* One particle's advection at the end of the density solve: the
+ * displacement guard (DFSPH_MAX_STEP), then the WCSPH integrate pass's step
+ * with a = 0 (v already holds v*: the step only moves), its speed guard and
+ * wall collision (book: the bodies' reaction, or NULL), and p = K rho^2,
+ * the next substep's warm start. Returns how many guards slowed it;
+ * *out_v2 = |v|^2 before the collision. */
+uint32_t sph_dfsph_advect_one(sph_world *w, uint32_t i, float dt, sph_wall_near near, sph_world *book,
+                              float *out_v2)
+{
+    static const float zero[3] = {0.0f, 0.0f, 0.0f};
+    const size_t d = sph_dim(w);
+    const float step_max = DFSPH_MAX_STEP * w->dx;
+    float *x = w->x + d * i, *v = w->v + d * i;
+    float v2 = 0.0f;
+    uint32_t clamped = 0;
+    for (size_t k = 0; k < d; ++k) v2 += v[k] * v[k];
+    const float s = sph_dfsph_step_scale(v2, dt, step_max);
+    if (s > 0.0f) {
+        for (size_t k = 0; k < d; ++k) v[k] *= s;
+        ++clamped;
+    }
+    clamped += (uint32_t)sph_integrate_particle(w, x, v, zero, sph_xsph_of(w, i), near, dt, out_v2, book);
+    w->p[i] = w->dfsph_ksum[i] * w->rho[i] * w->rho[i];
+    return clamped;
 }
 
 /* v* = v + dt a (the non-pressure accelerations), the constant-density
@@ -374,26 +410,15 @@ void sph_pass_density_solve(sph_world *w, sph_substep_info *info)
     if (err > tol) info->unconverged++;
     sph_bodies_book_reaction(w);
 
-    /* advect: v already holds v*; a = 0 so the shared step only moves */
-    static const float zero[3] = {0.0f, 0.0f, 0.0f};
-    const float step_max = DFSPH_MAX_STEP * w->dx;
+    /* advect: v already holds v* */
     int out = 0;
     float vmax2 = 0.0f;
     uint32_t clamped = 0;
     for (uint32_t i = 0; i < w->n; ++i) {
-        float *x = w->x + d * i, *v = w->v + d * i;
-        float v2 = 0.0f;
-        for (size_t k = 0; k < d; ++k) v2 += v[k] * v[k];
-        const float s = sph_dfsph_step_scale(v2, dt, step_max);
-        if (s > 0.0f) { /* the displacement guard (DFSPH_MAX_STEP) */
-            for (size_t k = 0; k < d; ++k) v[k] *= s;
-            ++clamped;
-        }
-        clamped += (uint32_t)sph_integrate_particle(w, x, v, zero, sph_xsph_of(w, i),
-                                                    sph_wall_near_flag(w, i), dt, &v2, w);
+        float *x = w->x + d * i, v2;
+        clamped += sph_dfsph_advect_one(w, i, dt, sph_wall_near_flag(w, i), w, &v2);
         if (v2 > vmax2) vmax2 = v2;
         if (!sph_all_finite(x, d) || !isfinite(v2)) info->nonfinite = 1;
-        w->p[i] = w->dfsph_ksum[i] * w->rho[i] * w->rho[i];
         const int inside = sph_domain_keep(w, x);
         w->slot_map[i] = inside ? 0u : UINT32_MAX;
         out |= !inside;

@@ -778,6 +778,19 @@ void sph_pressure_one(sph_world *w, uint32_t i);
 void sph_viscosity_one(sph_world *w, uint32_t i);
 /* The static walls' drag on particle i (def.wall_friction > 0), after its viscosity. */
 void sph_wall_drag_one(sph_world *w, uint32_t i);
+/* sph_dfsph.c: the DFSPH passes' per-particle steps, which the SIMD backend
+ * (sph_simd_dfsph.c) calls
+ * for a particle whose neighbour list overflowed: alpha_i / rho_i into
+ * w->dfsph_factor[i] and a_i = g; D rho_i / Dt (*nbrs: the fluid and
+ * boundary neighbours, self included); the pressure velocity change of
+ * w->dfsph_k added to v_i (with book, the body samples' reaction summed
+ * into w->dfsph_bforce); the advection at the end of the density solve
+ * (returns the guards that acted, *out_v2 = |v|^2 before the collision). */
+void sph_dfsph_factor_one(sph_world *w, uint32_t i);
+float sph_dfsph_density_rate_one(const sph_world *w, uint32_t i, uint32_t *nbrs);
+void sph_dfsph_pressure_dv_one(sph_world *w, uint32_t i, float dt, int book);
+uint32_t sph_dfsph_advect_one(sph_world *w, uint32_t i, float dt, sph_wall_near near, sph_world *book,
+                              float *out_v2);
 
 /* sph_timestep.c */
 float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel);

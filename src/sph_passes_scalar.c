@@ -288,7 +288,8 @@ float sph_integrate_dt(sph_world *w, float vmax2, float amax2, sph_substep_info 
  * speed is how a bad configuration explodes). Particles that leave the
  * domain are removed. */
 /* This substep's dt from the host arrays' largest speed and acceleration
- * (the reduction the scalar integrate and the DFSPH divergence solve share). */
+ * (the reduction the scalar integrate and the scalar DFSPH divergence solve
+ * share). */
 float sph_host_substep_dt(sph_world *w, sph_substep_info *info)
 {
     const size_t d = sph_dim(w);

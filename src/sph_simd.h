@@ -1,6 +1,6 @@
 /* SPDX-License-Identifier: MIT */
 /* State of the SIMD backend, shared by its files (sph_simd_passes.c,
- * sph_simd_surface.c, sph_simd_pbf.c and sph_neighbors.c). No intrinsics
+ * sph_simd_surface.c, sph_simd_pbf.c, sph_simd_dfsph.c and sph_neighbors.c). No intrinsics
  * here: the wide type is in sph_simd_wide.h. */
 #ifndef SPH_SIMD_H
 #define SPH_SIMD_H
@@ -15,6 +15,9 @@
 #define sph_neighbors_lanes sph_neighbors_lanes_avx2
 #define sph_simd_limits_task sph_simd_limits_task_avx2
 #define sph_simd_pbf_solve sph_simd_pbf_solve_avx2
+#define sph_simd_dfsph_factor sph_simd_dfsph_factor_avx2
+#define sph_simd_divergence_solve sph_simd_divergence_solve_avx2
+#define sph_simd_density_solve sph_simd_density_solve_avx2
 #define sph_simd_normals sph_simd_normals_avx2
 #define sph_simd_surface_tension sph_simd_surface_tension_avx2
 #define sph_simd_adhesion sph_simd_adhesion_avx2
@@ -73,8 +76,14 @@ typedef struct sph_simd_state {
      * pass of a Jacobi iteration found at the positions the correction pass
      * of the same iteration reads again: the weighted gradient G_d (fluid:
      * V grad W_ij, boundary: psi_b / rho0 grad W_ib) and, for fluid entries,
-     * s_corr_ij (sph_simd_pbf.c). */
+     * s_corr_ij (sph_simd_pbf.c). pg also under SPH_SOLVER_DFSPH, whose
+     * solves move no particle: the factor pass's kernel gradients (fluid:
+     * grad W_ij, boundary: psi_b grad W_ib), read by every iteration of the
+     * substep's solves (sph_simd_dfsph.c). */
     float *pg[3], *psc;
+    /* SPH_SOLVER_DFSPH only (NULL otherwise): the density solve's next
+     * K_i, waiting for the velocity change that commits it (sph_simd_dfsph.c) */
+    float *dks;
     sph_simd_chunk *chunks; /* one per SPH_SIMD_CHUNK particles */
     sph_tasks *tasks;
     float dt;       /* the integrate pass's dt, read by its second task */
@@ -132,6 +141,22 @@ void sph_simd_surface_tension(sph_world *w, sph_substep_info *info);
 void sph_simd_adhesion(sph_world *w, sph_substep_info *info);
 /* sph_simd_pbf.c: the PBF solve over the lists */
 void sph_simd_pbf_solve(sph_world *w, sph_substep_info *info);
+/* sph_simd_dfsph.c: the DFSPH passes over the lists */
+void sph_simd_dfsph_factor(sph_world *w, sph_substep_info *info);
+void sph_simd_divergence_solve(sph_world *w, sph_substep_info *info);
+void sph_simd_density_solve(sph_world *w, sph_substep_info *info);
+
+/* The boundary entries of particle i's neighbour list: every sample within
+ * h at the density pass (the collision's candidates, sph_integrate_particle) */
+static inline sph_wall_near sph_simd_wall_near(const sph_world *w, const sph_simd_state *s, uint32_t i)
+{
+    sph_wall_near n = sph_wall_near_flag(w, i);
+    if (n.any && s->nf[i] != SPH_NBR_OVERFLOW) {
+        n.samples = s->nj + s->off[i] + s->fpad[i];
+        n.count = s->nbd[i];
+    }
+    return n;
+}
 
 /* Each chunk's largest |v|^2 and |a|^2 into chunks[c].max_v2 / max_a2
  * (sph_simd_passes.c; a task over chunks, ctx the world). */

@@ -412,18 +412,6 @@ void sph_simd_limits_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     }
 }
 
-/* The boundary entries of particle i's neighbour list: every sample within
- * h at the density pass (the collision's candidates, sph_integrate_particle) */
-static sph_wall_near wall_near(const sph_world *w, const sph_simd_state *s, uint32_t i)
-{
-    sph_wall_near n = sph_wall_near_flag(w, i);
-    if (n.any && s->nf[i] != SPH_NBR_OVERFLOW) {
-        n.samples = s->nj + s->off[i] + s->fpad[i];
-        n.count = s->nbd[i];
-    }
-    return n;
-}
-
 /* sph_all_finite and sph_domain_keep's test for a world without periodic
  * axes, on x's values in registers: reading x back as one vector right
  * after its scalar stores stalled on store forwarding (perf: a quarter of
@@ -459,7 +447,7 @@ SPH_SIMD_INLINE void advance_chunk(sph_world *w, sph_simd_state *s, uint32_t c, 
         float v2, step2;
         clamped += (uint32_t)sph_particle_advance(w, x, v, a, xsph, dt, DIM, &v2, &step2);
         if (sph_collide_needed(w, w->near_wall[i], step2))
-            sph_particle_collide(w, x, v, wall_near(w, s, i), step2, dt, NULL);
+            sph_particle_collide(w, x, v, sph_simd_wall_near(w, s, i), step2, dt, NULL);
         if (v2 > vmax2) vmax2 = v2;
         int finite, inside;
         if (w->grid.periodic) {
@@ -588,7 +576,7 @@ static void simd_destroy(sph_world *w)
         sph_mem_free(a, s->ndx[d]);
         sph_mem_free(a, s->pg[d]);
     }
-    void *arrays[] = {s->psc, s->bpsi, s->pm, s->off, s->nf, s->nbd, s->fpad, s->nj, s->chunks};
+    void *arrays[] = {s->psc, s->dks, s->bpsi, s->pm, s->off, s->nf, s->nbd, s->fpad, s->nj, s->chunks};
     for (size_t k = 0; k < sizeof arrays / sizeof arrays[0]; ++k) sph_mem_free(a, arrays[k]);
     sph_tasks_destroy(s->tasks, a);
     sph_mem_free(a, s);
@@ -612,7 +600,7 @@ static sph_status simd_create(sph_world *w)
         ok &= (s->vs[d] = (float *)sph_mem_alloc(a, cap * sizeof(float))) != NULL;
         ok &= (s->bxs[d] = (float *)sph_mem_alloc(a, bcap * sizeof(float))) != NULL;
         ok &= (s->ndx[d] = (float *)sph_mem_alloc(a, list * sizeof(float))) != NULL;
-        if (w->def.solver == SPH_SOLVER_PBF) /* the solve's pair cache (sph_simd_pbf.c) */
+        if (w->def.solver != SPH_SOLVER_WCSPH) /* the solves' pair cache (sph_simd_pbf.c, sph_simd_dfsph.c) */
             ok &= (s->pg[d] = (float *)sph_mem_alloc(a, list * sizeof(float))) != NULL;
         if (!ok) return SPH_ERR_OUT_OF_MEMORY;
         memset(s->xs[d], 0, cap * sizeof(float));
@@ -621,6 +609,8 @@ static sph_status simd_create(sph_world *w)
     ok &= (s->bpsi = (float *)sph_mem_alloc(a, bcap * sizeof(float))) != NULL;
     if (w->def.solver == SPH_SOLVER_PBF)
         ok &= (s->psc = (float *)sph_mem_alloc(a, list * sizeof(float))) != NULL;
+    if (w->def.solver == SPH_SOLVER_DFSPH) /* the density solve's next K (sph_simd_dfsph.c) */
+        ok &= (s->dks = (float *)sph_mem_alloc(a, cap * sizeof(float))) != NULL;
     if (!ok) return SPH_ERR_OUT_OF_MEMORY;
     memset(s->bpsi, 0, bcap * sizeof(float));
     ok &= (s->pm = (float *)sph_mem_alloc(a, 2 * cap * sizeof(float))) != NULL;
@@ -673,7 +663,7 @@ const sph_backend_impl sph_backend_simd_impl = {
     .save_state = simd_save_state,       /* the driver's copy, on the threads */
     .restore_state = NULL,               /* the driver's (rare: after a NaN) */
     .finish_step = simd_finish_step,
-    /* the body passes and DFSPH's: the scalar passes, on the same arrays */
+    /* the body passes: the scalar passes, on the same arrays */
     .passes = {[SPH_PASS_SORT] = simd_sort,
                [SPH_PASS_DENSITY] = simd_density,
                [SPH_PASS_PRESSURE] = simd_pressure,
@@ -684,6 +674,9 @@ const sph_backend_impl sph_backend_simd_impl = {
                [SPH_PASS_ADHESION] = sph_simd_adhesion,
 #endif
                [SPH_PASS_INTEGRATE] = simd_integrate,
+               [SPH_PASS_DFSPH_FACTOR] = sph_simd_dfsph_factor,
+               [SPH_PASS_DIVERGENCE_SOLVE] = sph_simd_divergence_solve,
+               [SPH_PASS_DENSITY_SOLVE] = sph_simd_density_solve,
                [SPH_PASS_PBF_PREDICT] = sph_simd_pbf_predict,
                [SPH_PASS_PBF_SOLVE] = sph_simd_pbf_solve,
                [SPH_PASS_PBF_APPLY] = sph_simd_pbf_apply},

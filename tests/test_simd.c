@@ -585,13 +585,14 @@ static void test_surface_deterministic_threads(void **state)
  * 2D, 8x in 3D) overflow the neighbour lists' pools and, in 3D, the
  * candidate buffer; those particles take the scalar reference pass, and the
  * densities and velocities still match the scalar path. */
-static void check_crowded(int dim)
+static void check_crowded(int dim, sph_solver solver)
 {
     const float dx = 0.04f;
     sph_world *w[2] = {NULL, NULL};
     state st[2];
     for (int b = 0; b < 2; ++b) {
         sph_world_def d = test_def_wcsph();
+        d.solver = solver;
         d.dim = dim;
         d.particle_spacing = dx;
         d.particle_capacity = 4096;
@@ -626,8 +627,9 @@ static void check_crowded(int dim)
     sph_stats s;
     sph_world_get_stats(w[1], &s);
     if (verbose())
-        printf("  crowded %dD: %u particles, %.1f neighbours, density %.2e, velocity %.2e of %.3f m/s\n", dim,
-               (unsigned)st[0].n, (double)s.mean_neighbors, worst_rho, worst_v / vmax, vmax);
+        printf("  crowded %dD%s: %u particles, %.1f neighbours, density %.2e, velocity %.2e of %.3f m/s\n",
+               dim, solver == SPH_SOLVER_DFSPH ? " (DFSPH)" : "", (unsigned)st[0].n, (double)s.mean_neighbors,
+               worst_rho, worst_v / vmax, vmax);
     assert_true(s.mean_neighbors > (dim == 2 ? 32.0f : 150.0f)); /* past what the pools hold */
     assert_true(worst_rho <= RHO_REL_TOL);
     assert_true(worst_v <= VEL_REL_TOL * vmax);
@@ -640,8 +642,20 @@ static void check_crowded(int dim)
 static void test_crowded_falls_back_to_scalar(void **state)
 {
     (void)state;
-    check_crowded(2);
-    check_crowded(3);
+    check_crowded(2, SPH_SOLVER_WCSPH);
+    check_crowded(3, SPH_SOLVER_WCSPH);
+}
+
+/* The same lattice under DFSPH: the overflowed particles take sph_dfsph.c's
+ * per-particle functions in every pass of the SIMD solves (in 3D all of
+ * them, in 2D next to particles with lists). Measured (AVX2) velocities
+ * 3.0e-7 of the largest speed in 2D, bitwise equal in 3D, within the
+ * bounds above. */
+static void test_dfsph_crowded_falls_back_to_scalar(void **state)
+{
+    (void)state;
+    check_crowded(2, SPH_SOLVER_DFSPH);
+    check_crowded(3, SPH_SOLVER_DFSPH);
 }
 
 /* ---- SPH_SOLVER_PBF ---------------------------------------------------- */
@@ -705,21 +719,11 @@ static float pbf_chebyshev_rho = 0.0f, pbf_coarse_share = 0.0f;
 /* check_pbf_parity stops after its early frames (test_pbf_parity_coarse) */
 static int pbf_early_only = 0;
 
-/* With PBF_BOX the box's id in *body_id. */
-static sph_world *make_pbf(const scene *sc, pbf_scene kind, sph_backend backend, uint32_t workers,
-                           sph_body_id *body_id)
+/* The world of scene `kind` for def d (the solver's checks set its knobs);
+ * with PBF_BOX the box's id in *body_id. */
+static sph_world *make_solver_scene(const scene *sc, sph_world_def d, pbf_scene kind, sph_body_id *body_id)
 {
-    sph_world_def d = scene_def(sc, backend, SPH_KERNEL_WENDLAND_C2);
-    d.solver = SPH_SOLVER_PBF;
-    d.worker_count = workers;
-    d.effects = 0; /* see above */
-    /* the knobs the bounds above were measured at (the defaults before
-     * Chebyshev: Courant 1, 3 plain Jacobi iterations); see
-     * test_pbf_parity_chebyshev */
-    d.pbf_courant = 1.0f;
-    d.pbf_iterations = 3;
-    d.pbf_chebyshev = pbf_chebyshev_rho;
-    d.pbf_coarse = pbf_coarse_share; /* 0: off, and substeps of 1/240 s at most */
+    const sph_backend backend = d.backend;
     sph_world *w = NULL;
     if (kind == PBF_PERIODIC) {
         d.periodic[0] = 1;
@@ -748,6 +752,23 @@ static sph_world *make_pbf(const scene *sc, pbf_scene kind, sph_backend backend,
         assert_int_equal(sph_world_add_body(w, &bd, body_id), SPH_OK);
     }
     return w;
+}
+
+static sph_world *make_pbf(const scene *sc, pbf_scene kind, sph_backend backend, uint32_t workers,
+                           sph_body_id *body_id)
+{
+    sph_world_def d = scene_def(sc, backend, SPH_KERNEL_WENDLAND_C2);
+    d.solver = SPH_SOLVER_PBF;
+    d.worker_count = workers;
+    d.effects = 0; /* see above */
+    /* the knobs the bounds above were measured at (the defaults before
+     * Chebyshev: Courant 1, 3 plain Jacobi iterations); see
+     * test_pbf_parity_chebyshev */
+    d.pbf_courant = 1.0f;
+    d.pbf_iterations = 3;
+    d.pbf_chebyshev = pbf_chebyshev_rho;
+    d.pbf_coarse = pbf_coarse_share; /* 0: off, and substeps of 1/240 s at most */
+    return make_solver_scene(sc, d, kind, body_id);
 }
 
 /* Worst and mean distance between a's and b's particles, in spacings (the
@@ -1016,6 +1037,163 @@ static void test_pbf_crowded_falls_back_to_scalar(void **state)
     check_pbf_crowded(3);
 }
 
+/* ---- SPH_SOLVER_DFSPH -------------------------------------------------- */
+
+/* The SIMD backend's DFSPH passes (sph_simd_dfsph.c) against the scalar
+ * ones (sph_dfsph.c) at the solver's defaults (tolerances, iteration cap,
+ * substeps of 1/240 s at most, viscosity on): the dam break, with a free
+ * box in the front's way (the solves' reaction on it is booked serially in
+ * particle order on SIMD), and in a channel periodic in x, steps of 1/240
+ * s. The fluid is compared after DFSPH_EARLY_STEPS (the column
+ * collapsing, before any front meets a wall or the box): measured (AVX2,
+ * SSE2) positions at most 1.8e-5 and 2.0e-5 spacings (2D), 2.7e-5 and
+ * 3.3e-5 periodic, 1.3e-5 and 1.5e-5 (3D); velocities at most 2.1e-5,
+ * 4.0e-5 periodic and 2.7e-5 (3D) of the largest speed, with the same
+ * iteration counts on both paths. The box after DFSPH_BOX_STEPS (the front
+ * pushed it 4.6 spacings in 2D, 1.9 in 3D): at most 6.2e-4 and 5.6e-5
+ * spacings. Later the splash's chaos takes over (after 80 steps the 2D dam
+ * differs by 2 spacings worst, the periodic fronts by 7 after they meet).
+ * Broken on purpose in the SIMD passes only, each by 1 %: the density
+ * rate's m gave after 20 steps 3.0e-3 to 1.3e-2 spacings and 2.3e-3 to
+ * 4.2e-2 in velocity, alpha's denominator 8.8e-3 to 1.9e-2 and 2.7e-2 to
+ * 6.8e-2, the body reaction 1.7e-2 (2D) and 6.2e-3 (3D) for the box: all
+ * fail the bounds below, which leave 5x or more over the measured ones. */
+#define DFSPH_EARLY_STEPS 20
+#define DFSPH_POS_TOL 2e-4
+#define DFSPH_VEL_TOL 2e-4
+#define DFSPH_BOX_STEPS 60
+#define DFSPH_BOX_TOL 4e-3
+/* the determinism check's steps */
+#define DFSPH_STEPS 60
+
+static sph_world *make_dfsph(const scene *sc, pbf_scene kind, sph_backend backend, uint32_t workers,
+                             sph_body_id *body_id)
+{
+    sph_world_def d = scene_def(sc, backend, SPH_KERNEL_WENDLAND_C2);
+    d.solver = SPH_SOLVER_DFSPH; /* with the solver's defaults */
+    d.worker_count = workers;
+    return make_solver_scene(sc, d, kind, body_id);
+}
+
+/* The worst difference between a's and b's velocities, relative to a's
+ * largest speed (*speed). */
+static double velocity_difference(const sph_world *a, const sph_world *b, const scene *sc, double *speed)
+{
+    state sa, sb;
+    read_state(a, sc->dim, &sa);
+    read_state(b, sc->dim, &sb);
+    assert_int_equal(sa.n, sb.n);
+    double worst = 0.0, vmax = 0.0;
+    for (uint32_t i = 0; i < sa.n; ++i) {
+        assert_int_equal(sa.id[i], sb.id[i]);
+        double d2 = 0.0, v2 = 0.0;
+        for (int k = 0; k < sc->dim; ++k) {
+            const double va = (double)sa.v[sc->dim * i + k], vb = (double)sb.v[sc->dim * i + k];
+            d2 += (va - vb) * (va - vb);
+            v2 += va * va;
+        }
+        worst = fmax(worst, sqrt(d2));
+        vmax = fmax(vmax, sqrt(v2));
+    }
+    free_state(&sa);
+    free_state(&sb);
+    *speed = vmax;
+    return vmax > 0.0 ? worst / vmax : worst;
+}
+
+/* Steps a and b `steps` steps of 1/240 s; their solve iterations (density
+ * and divergence) are added to it[0] and it[1]. */
+static void dfsph_steps(sph_world *a, sph_world *b, int steps, uint64_t it[2])
+{
+    for (int k = 0; k < steps; ++k) {
+        sph_world *w[2] = {a, b};
+        for (int j = 0; j < 2; ++j) {
+            assert_int_equal(sph_world_step(w[j], 1.0f / 240.0f), SPH_OK);
+            sph_stats st;
+            sph_world_get_stats(w[j], &st);
+            it[j] += st.density_iterations + st.divergence_iterations;
+        }
+    }
+}
+
+static void check_dfsph_parity(const scene *sc, pbf_scene kind)
+{
+    sph_body_id ia = 0, ib = 0;
+    sph_world *a = make_dfsph(sc, kind, SPH_BACKEND_SCALAR, 1, &ia);
+    sph_world *b = make_dfsph(sc, kind, SPH_BACKEND_SIMD, 1, &ib);
+    assert_int_equal(sph_world_backend(b), SPH_BACKEND_SIMD);
+    const char *what = kind == PBF_BOX ? " with a box" : kind == PBF_PERIODIC ? " periodic in x" : "";
+    const double period = kind == PBF_PERIODIC ? 0.8 : 0.0;
+    uint64_t it[2] = {0, 0};
+    dfsph_steps(a, b, DFSPH_EARLY_STEPS, it);
+    double mean, speed, vspeed;
+    const double worst = position_difference(a, b, sc, period, &mean, &speed);
+    const double vel = velocity_difference(a, b, sc, &vspeed);
+    if (verbose())
+        printf("  DFSPH %dD%s after %d steps: positions %.2e spacings worst (mean %.2e), velocities %.2e of "
+               "%.2f m/s, iterations %llu and %llu\n",
+               sc->dim, what, DFSPH_EARLY_STEPS, worst, mean, vel, vspeed, (unsigned long long)it[0],
+               (unsigned long long)it[1]);
+    assert_true(vspeed > 1.0); /* the dam is breaking */
+    assert_true(it[1] > (uint64_t)(2 * DFSPH_EARLY_STEPS));
+    assert_true(worst <= DFSPH_POS_TOL);
+    assert_true(vel <= DFSPH_VEL_TOL);
+    if (kind == PBF_BOX) {
+        dfsph_steps(a, b, DFSPH_BOX_STEPS - DFSPH_EARLY_STEPS, it);
+        double moved;
+        const double body = body_difference(a, ia, b, ib, sc, &moved);
+        if (verbose())
+            printf("    the box after %d steps: moved %.2f spacings, differs by %.2e\n", DFSPH_BOX_STEPS,
+                   moved, body);
+        assert_true(moved > 1.0); /* the front pushed it */
+        assert_true(body <= DFSPH_BOX_TOL);
+    }
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+}
+
+static uint64_t dfsph_hash(const scene *sc, uint32_t workers, pbf_scene kind)
+{
+    sph_body_id id = 0;
+    sph_world *w = make_dfsph(sc, kind, SPH_BACKEND_SIMD, workers, &id);
+    run_steps(w, DFSPH_STEPS);
+    uint64_t h = state_hash(w, sc->dim);
+    if (kind == PBF_BOX) {
+        float p[3] = {0.0f, 0.0f, 0.0f};
+        assert_int_equal(sph_body_get_transform(w, id, p, NULL), SPH_OK);
+        h = hash_bytes(h, p, sizeof p);
+    }
+    sph_world_destroy(w);
+    return h;
+}
+
+static void test_dfsph_parity_2d(void **state)
+{
+    (void)state;
+    check_dfsph_parity(&scene_2d, PBF_DAM);
+    check_dfsph_parity(&scene_2d, PBF_BOX);
+    check_dfsph_parity(&scene_2d, PBF_PERIODIC);
+}
+
+static void test_dfsph_parity_3d(void **state)
+{
+    (void)state;
+    check_dfsph_parity(&scene_3d, PBF_DAM);
+    check_dfsph_parity(&scene_3d, PBF_BOX);
+}
+
+/* The DFSPH passes on 1 and 2 pool threads (2 and 3 chunks): bitwise the
+ * same, the box's reaction included. */
+static void test_dfsph_deterministic_threads(void **state)
+{
+    (void)state;
+    const scene *scenes[2] = {&scene_2d, &scene_3d};
+    for (int k = 0; k < 2; ++k)
+        for (int kind = PBF_DAM; kind <= PBF_PERIODIC; ++kind)
+            assert_true(dfsph_hash(scenes[k], 2, (pbf_scene)kind) ==
+                        dfsph_hash(scenes[k], 1, (pbf_scene)kind));
+}
+
 /* A pile of particles at random in one cell (issue 26, item 4) at the
  * corner of a block at the rest spacing: both paths take the same first particles of
  * the pile's cell (sph_stats.neighbor_cap_hits, the same count on both),
@@ -1257,6 +1435,10 @@ int main(void)
         cmocka_unit_test(test_pbf_parity_coarse),
         cmocka_unit_test(test_pbf_deterministic_threads),
         cmocka_unit_test(test_pbf_crowded_falls_back_to_scalar),
+        cmocka_unit_test(test_dfsph_crowded_falls_back_to_scalar),
+        cmocka_unit_test(test_dfsph_parity_2d),
+        cmocka_unit_test(test_dfsph_parity_3d),
+        cmocka_unit_test(test_dfsph_deterministic_threads),
         cmocka_unit_test(test_capped_pile_parity),
         cmocka_unit_test(test_deterministic_same_scene_twice),
         cmocka_unit_test(test_deterministic_1_vs_2_threads),

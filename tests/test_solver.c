@@ -2,8 +2,8 @@
 /* The incompressible solver SPH_SOLVER_DFSPH (src/sph_dfsph.c): a settled
  * tank stays within 1 % density at a far longer substep than WCSPH, the dam
  * break front follows Koshizuka & Oka as the WCSPH test asks, tighter
- * tolerances cost iterations and buy accuracy, the SIMD backend (which runs
- * the solver's passes on the scalar path) matches scalar, snapshots and
+ * tolerances cost iterations and buy accuracy, the SIMD backend (its own
+ * passes, src/sph_simd_dfsph.c) matches scalar, snapshots and
  * rollback keep working, and bad parameters are refused.
  * SPH_TEST_VERBOSE=1 prints the measured figures. */
 #include "test_util.h"
@@ -251,8 +251,8 @@ static void test_iterations_vs_tolerance(void **state)
 static void test_simd_matches_scalar(void **state)
 {
     (void)state;
-    /* all effects: SIMD's own density and viscosity passes, the scalar
-     * surface passes and the solver's scalar passes on the SIMD world */
+    /* all effects: SIMD's own density, viscosity, surface and solver
+     * passes (tests/test_simd.c compares the solver's more closely) */
     const uint32_t fx[2] = {SPH_EFFECT_VISCOSITY, SPH_EFFECT_ALL};
     for (int e = 0; e < 2; ++e) {
         sph_world *a = dam(SPH_BACKEND_SCALAR, 0.001f, fx[e]), *b = dam(SPH_BACKEND_SIMD, 0.001f, fx[e]);

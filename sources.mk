@@ -39,8 +39,15 @@ SPH_SOURCES = \
 # The OpenCL backend (make OPENCL=0 / CMake SPH_OPENCL=OFF leaves these out).
 SPH_OPENCL_SOURCES = \
 	src/sph_opencl.c \
+	src/sph_opencl_commands.c \
+	src/sph_opencl_device.c \
+	src/sph_opencl_dfsph.c \
+	src/sph_opencl_integrate.c \
+	src/sph_opencl_kernels.c \
+	src/sph_opencl_passes.c \
 	src/sph_opencl_pbf.c \
-	src/sph_opencl_program.c
+	src/sph_opencl_program.c \
+	src/sph_opencl_sync.c
 
 # OpenCL C kernels, in program order; cl/embed.sh turns src/sph_formulas.h and
 # these into build/.../sph_cl_embed.c.

@@ -12,7 +12,7 @@
  * two paths round alike. */
 #pragma OPENCL FP_CONTRACT OFF
 
-/* Layout of the params buffer (src/sph_opencl.c fills it). */
+/* Layout of the params buffer (sph_cl_upload_params in src/sph_opencl_sync.c fills it). */
 #define P_H 0
 #define P_H2 1
 #define P_INV_H 2

@@ -12,7 +12,7 @@
  * The search tests 8 candidates at a time (float8): particles are sorted
  * by bucket, so a bucket's items are contiguous and are read with vector
  * loads (the arrays have SPH_CL_PAD items of slack past the end, see
- * src/sph_opencl.c); the cell check, distances and kernel values are lane
+ * src/sph_opencl_internal.h); the cell check, distances and kernel values are lane
  * for lane the scalar operations (sph_cl_kernel_w8 below is sph_kernel_w),
  * and the lanes within h are then summed and listed one by one in candidate
  * order, so rho, the counts and the lists are bitwise those of the

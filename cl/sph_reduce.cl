@@ -4,7 +4,7 @@
  * tree in local memory; each group writes 4 words to out[4 g ...] and the host
  * finishes over the G groups. Non-negative floats travel as their bits. */
 
-#define SPH_REDUCE_WORDS 5u /* words per group in out (REDUCE_WORDS in src/sph_opencl.c) */
+#define SPH_REDUCE_WORDS 5u /* words per group in out (REDUCE_WORDS in src/sph_opencl_internal.h) */
 
 /* lmax: 3 maxima per item, lsum: one float sum, lcnt: one uint sum. */
 #define SPH_REDUCE_TREE(L_)                                                                                  \

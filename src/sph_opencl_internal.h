@@ -1,6 +1,10 @@
 /* SPDX-License-Identifier: MIT */
-/* Internal to the OpenCL backend (sph_opencl.c, sph_opencl_pbf.c,
- * sph_opencl_program.c) and its tests. Not API. */
+/* Internal to the OpenCL backend (src/sph_opencl*.c) and its tests. Not API.
+ * sph_opencl.c: create, destroy, the backend table; _device.c: device and
+ * queue; _program.c: program cache; _kernels.c: the world's program;
+ * _commands.c: buffers and launches; _passes.c: sort, density, forces;
+ * _integrate.c: reductions, integration, compaction; _dfsph.c and _pbf.c:
+ * the solvers' passes; _sync.c: the host mirror and rollback. */
 #ifndef SPH_OPENCL_INTERNAL_H
 #define SPH_OPENCL_INTERNAL_H
 
@@ -154,8 +158,28 @@ typedef struct cl_state {
     float perr_host[2];
 } cl_state;
 
-/* The helpers of src/sph_opencl.c that src/sph_opencl_pbf.c shares; see
- * their definitions there. */
+static inline cl_state *sph_cl_state(const sph_world *w) { return (cl_state *)w->backend_state; }
+
+/* Items of slack past the end of the arrays the density kernel reads 8 at a time. */
+#define SPH_CL_PAD 8u
+
+/* The kernels' names (clCreateKernel's, and the device timers'), then the
+ * fill and copy timers (src/sph_opencl_kernels.c). */
+extern const char *const sph_cl_kernel_names[T_COUNT];
+
+/* Device choice (src/sph_opencl_device.c): the backend's probe, and the
+ * queue of a new world (the def's, or one on the device's shared context). */
+sph_status sph_cl_probe(const sph_world_def *def, const sph_logger *lg);
+sph_status sph_cl_create_queue(sph_world *w, cl_state *st);
+
+/* The world's program for its current options, and its kernels; releases
+ * any earlier ones first (src/sph_opencl_kernels.c). */
+sph_status sph_cl_build_program(sph_world *w, cl_state *st);
+
+/* Commands (src/sph_opencl_commands.c). Each does nothing once st->failed
+ * is set, and a failure logs once and sets it. pass is where the command's
+ * device time counts (fill_zero: nowhere when pass < 0). set_args' types:
+ * m = cl_mem, u = uint32, f = float, l = local bytes (size_t). */
 void sph_cl_set_args(const sph_world *w, cl_state *st, int kid, const char *types, ...);
 void sph_cl_run(const sph_world *w, cl_state *st, int kid, int pass, size_t global, size_t local);
 void sph_cl_fill_zero(const sph_world *w, cl_state *st, cl_mem m, size_t bytes, int pass);
@@ -163,17 +187,57 @@ void sph_cl_copy(const sph_world *w, cl_state *st, cl_mem src, cl_mem dst, size_
 void sph_cl_read(const sph_world *w, cl_state *st, cl_mem m, void *dst, size_t bytes, cl_bool blocking);
 void sph_cl_write(const sph_world *w, cl_state *st, cl_mem m, const void *src, size_t bytes);
 cl_mem sph_cl_make_buffer(sph_world *w, cl_state *st, size_t bytes);
+void sph_cl_release_mem(cl_mem *m);
+void sph_cl_swap_mem(cl_mem *a, cl_mem *b);
+/* Exclusive prefix sum of len uints of buf, in place (cl/sph_scan.cl). */
+void sph_cl_scan(const sph_world *w, cl_state *st, cl_mem buf, uint32_t len, int pass);
 size_t sph_cl_group_for(const cl_state *st, int kid);
+/* Adds the finished timed commands' device times to the timers. */
 void sph_cl_harvest(cl_state *st);
+
+/* The passes of the shared pipeline and WCSPH (src/sph_opencl_passes.c). */
+void sph_cl_pass_sort(sph_world *w, sph_substep_info *info);
+void sph_cl_pass_density(sph_world *w, sph_substep_info *info);
+void sph_cl_pass_pressure(sph_world *w, sph_substep_info *info);
+void sph_cl_pass_normals(sph_world *w, sph_substep_info *info);
+void sph_cl_pass_surface_tension(sph_world *w, sph_substep_info *info);
+void sph_cl_pass_adhesion(sph_world *w, sph_substep_info *info);
+void sph_cl_pass_viscosity(sph_world *w, sph_substep_info *info);
+void sph_cl_pass_body_forces(sph_world *w, sph_substep_info *info);
+
+/* The integration and its reductions (src/sph_opencl_integrate.c). */
 /* The reductions before a substep's dt (reduce_pre): max compression,
  * neighbour count and cap hits into info, the largest |v|^2 and |a|^2 out;
  * 0 after a failure (info->nonfinite set). */
 int sph_cl_reduce_limits(sph_world *w, cl_state *st, sph_substep_info *info, int pass, float *out_v2,
                          float *out_a2);
+/* The step of x and v by dt (the caller zeroed st->clamped), then
+ * sph_cl_finish_advance. */
+void sph_cl_advance(sph_world *w, cl_state *st, sph_substep_info *info, float dt, int pass);
 /* After a kernel wrote x, v and keep: the reductions (max speed, kinetic
  * energy, kept count, NaN flag) and the removal of the particles that left
  * the domain. */
 void sph_cl_finish_advance(sph_world *w, cl_state *st, sph_substep_info *info, int pass);
+void sph_cl_pass_integrate(sph_world *w, sph_substep_info *info);
+
+/* The DFSPH passes (src/sph_opencl_dfsph.c), and its advection with live
+ * bodies (the step plus the booking of its collisions with body samples). */
+void sph_cl_pass_dfsph_factor(sph_world *w, sph_substep_info *info);
+void sph_cl_pass_divergence_solve(sph_world *w, sph_substep_info *info);
+void sph_cl_pass_density_solve(sph_world *w, sph_substep_info *info);
+void sph_cl_dfsph_integrate_bodies(sph_world *w, cl_state *st, float dt);
+
+/* The host mirror (src/sph_opencl_sync.c): the backend's sync_to_host,
+ * boundary_moved, host_changed, save_state, restore_state, finish_step and
+ * params_changed, and the params buffer's upload. */
+void sph_cl_sync_to_host(const sph_world *cw, unsigned fields);
+void sph_cl_boundary_moved(sph_world *w);
+void sph_cl_host_changed(sph_world *w);
+void sph_cl_save_state(sph_world *w);
+void sph_cl_restore_state(sph_world *w);
+void sph_cl_finish_step(sph_world *w);
+void sph_cl_upload_params(sph_world *w, cl_state *st);
+sph_status sph_cl_params_changed(sph_world *w);
 
 /* The PBF passes (src/sph_opencl_pbf.c), its viscosity pass, and its
  * buffers made at create (SPH_OK, or SPH_ERR_OUT_OF_MEMORY logged). */

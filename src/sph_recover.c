@@ -33,7 +33,7 @@ static int cannot_step(const sph_world *w, uint32_t s)
 uint32_t sph_recover_collect(sph_world *w)
 {
     /* a device backend's host arrays are a cache; reading the failed state
-     * back would rebuild the id ranks from it (sph_opencl.c), which the
+     * back would rebuild the id ranks from it (sph_opencl_sync.c), which the
      * restore does not undo */
     if (w->impl->sync_to_host) return 0;
     const size_t d = sph_dim(w);

@@ -22,8 +22,10 @@ SPH_SOURCES = \
 	src/sph_pbf.c \
 	src/sph_pbf_budget.c \
 	src/sph_pbf_coarse.c \
+	src/sph_pipeline.c \
 	src/sph_recover.c \
 	src/sph_snapshot.c \
+	src/sph_state.c \
 	src/sph_simd_passes.c \
 	src/sph_simd_surface.c \
 	src/sph_simd_pbf.c \

@@ -793,11 +793,17 @@ float sph_substep_dt(const sph_world *w, float max_speed, float max_accel);
 uint32_t sph_recover_collect(sph_world *w);
 void sph_recover_remove(sph_world *w, uint32_t failed);
 
-/* sph_step.c */
+/* sph_pipeline.c: w->passes for the world's solver, effects, bodies and
+ * walls (again after any of them changes). */
 void sph_pipeline_compose(sph_world *w);
-/* The rollback's copy (the start of a step) of particles [i0, i1), for
- * backends that split it over threads (then they set w->save_n = w->n). */
+
+/* sph_state.c: the rollback's copy (the start of a step) of particles
+ * [i0, i1), for backends that split it over threads (then they set
+ * w->save_n = w->n); the whole copy (w->save_n set); and its restore, which
+ * puts the step's starting removed_out_of_domain back. */
 void sph_state_save_range(sph_world *w, uint32_t i0, uint32_t i1);
+void sph_state_save(sph_world *w);
+void sph_state_restore(sph_world *w, uint64_t removed_before);
 /* The kinetic energy term 0.5 m |v_i|^2 summed over particles [i0, i1) in
  * order, in double, and the largest |v_i|^2: the end-of-step figures. */
 double sph_kinetic_energy_range(const sph_world *w, uint32_t i0, uint32_t i1, float *max_v2);

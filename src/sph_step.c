@@ -1,164 +1,13 @@
 /* SPDX-License-Identifier: MIT */
-/* The step driver: composes the pipeline from the effects, runs substeps
- * until the caller's dt is covered (or the substep cap is reached), times
- * each pass, and rolls the world back if a NaN/Inf appears. */
+/* The step driver: runs the pipeline's substeps until the caller's dt is
+ * covered (or the substep cap is reached), times each pass, and rolls the
+ * world back if a NaN/Inf appears. It sits above what it drives: the
+ * pipeline (sph_pipeline.c), the rollback copy (sph_state.c), the bodies,
+ * the recovery and the game features; none of them calls back up here. */
 #include "sph_internal.h"
 
 #include <math.h>
 #include <string.h>
-
-/* The pipeline is the backend's passes for what the scene asks for: a
- * disabled effect has no entry, so it costs nothing per substep. */
-static void add_pass(sph_world *w, int *n, sph_pass id)
-{
-    const sph_backend_impl *b = w->impl;
-    w->pass_ids[*n] = id;
-    w->passes[(*n)++] = b->passes[id] ? b->passes[id] : sph_backend_scalar_impl.passes[id];
-}
-
-/* Every solver's neighbour search: the sort, the bodies' samples at this
- * substep's pose, the density (with the SIMD path's lists). */
-static void add_sort_density(sph_world *w, int *n)
-{
-    add_pass(w, n, SPH_PASS_SORT);
-    if (w->body_live) add_pass(w, n, SPH_PASS_BODY_SAMPLES);
-    add_pass(w, n, SPH_PASS_DENSITY);
-}
-
-/* The non-pressure passes, which add to a (WCSPH's pressure pass, which
- * writes a, comes after the normals: `first`, else SPH_PASS_COUNT), then
- * the body forces (drag on the fluid, adhesion's reaction on the bodies;
- * it clears the bodies' forces, to which the DFSPH and PBF solves' reaction
- * is added later) and the XSPH blend of this substep's v. */
-static void add_force_passes(sph_world *w, int *n, sph_pass first)
-{
-    const uint32_t fx = w->def.effects;
-#ifndef SPH_EFFECTS_COMPILED_OUT
-    if (fx & SPH_EFFECT_SURFACE_TENSION) add_pass(w, n, SPH_PASS_NORMALS);
-#endif
-    if (first != SPH_PASS_COUNT) add_pass(w, n, first);
-    if (fx & SPH_EFFECT_VISCOSITY) add_pass(w, n, SPH_PASS_VISCOSITY);
-#ifndef SPH_EFFECTS_COMPILED_OUT
-    if (fx & SPH_EFFECT_SURFACE_TENSION) add_pass(w, n, SPH_PASS_SURFACE_TENSION);
-    if ((fx & SPH_EFFECT_ADHESION) && w->nb) add_pass(w, n, SPH_PASS_ADHESION);
-#endif
-    if (w->body_live) add_pass(w, n, SPH_PASS_BODY_FORCES);
-    if (fx & SPH_EFFECT_XSPH) add_pass(w, n, SPH_PASS_XSPH);
-}
-
-void sph_pipeline_compose(sph_world *w)
-{
-    int n = 0;
-    if (w->def.solver == SPH_SOLVER_PBF) {
-        /* Macklin & Mueller 2013, Algorithm 1 (src/sph_pbf.c): predict, then
-         * neighbours on the predicted positions, the constraint iterations,
-         * and the non-pressure forces at the solved positions, applied to v
-         * at the end of the substep (the next substep's first forces). */
-        add_pass(w, &n, SPH_PASS_PBF_PREDICT); /* dt, v += dt g, x = p* */
-        add_sort_density(w, &n);               /* at p* */
-        add_pass(w, &n, SPH_PASS_PBF_SOLVE);
-        add_force_passes(w, &n, SPH_PASS_COUNT);
-        add_pass(w, &n, SPH_PASS_PBF_APPLY); /* v += dt a + xsph, collisions, bodies, domain */
-    } else if (w->def.solver == SPH_SOLVER_DFSPH) {
-        /* Bender & Koschier 2015, Algorithm 1, with the divergence solve of
-         * the previous step's end moved to this substep (after the sort and
-         * the density, as the paper's loop has it). It runs after the
-         * non-pressure accelerations are summed, so those see the velocity
-         * before the correction (the paper's order has them after it); this
-         * keeps every backend's force passes valid as they are (SIMD's
-         * viscosity reads the copy of v its sort made), and the correction,
-         * the prediction and the density solve share one dt. */
-        add_sort_density(w, &n);                    /* rho (its EOS pressure is unused) */
-        add_pass(w, &n, SPH_PASS_DFSPH_FACTOR);     /* alpha, and a = gravity */
-        add_force_passes(w, &n, SPH_PASS_COUNT);    /* XSPH blends the velocities the solves start from */
-        add_pass(w, &n, SPH_PASS_DIVERGENCE_SOLVE); /* dt, then v made divergence-free */
-        add_pass(w, &n, SPH_PASS_DENSITY_SOLVE);    /* v* = v + dt a, density solve, x += dt v* */
-    } else {
-        add_sort_density(w, &n);
-        add_force_passes(w, &n, SPH_PASS_PRESSURE); /* pressure writes a; the passes after it add to a */
-        add_pass(w, &n, SPH_PASS_INTEGRATE);
-    }
-    w->pass_count = n;
-    memset(w->stats.pass_enabled, 0, sizeof w->stats.pass_enabled);
-    for (int i = 0; i < n; ++i) w->stats.pass_enabled[w->pass_ids[i]] = 1;
-}
-
-/* The arrays a rollback restores, as (live, saved, bytes per particle). */
-typedef struct state_array {
-    void *live, *saved;
-    size_t bytes;
-} state_array;
-
-#define SPH_STATE_ARRAYS 10
-
-static int state_arrays(sph_world *w, state_array out[SPH_STATE_ARRAYS])
-{
-    const size_t vec = (size_t)w->dim * sizeof(float);
-    const state_array a[7] = {{w->x, w->save_x, vec},
-                              {w->v, w->save_v, vec},
-                              {w->rho, w->save_rho, sizeof(float)},
-                              {w->p, w->save_p, sizeof(float)},
-                              {w->id, w->save_id, sizeof(sph_particle_id)},
-                              {w->rank_id, w->save_rank_id, sizeof(sph_particle_id)},
-                              {w->rank_slot, w->save_rank_slot, sizeof(uint32_t)}};
-    memcpy(out, a, sizeof a);
-    int n = 7; /* then the game data that exists (by rank, as rank_id) */
-    if (w->pd_user) out[n++] = (state_array){w->pd_user, w->save_pd_user, sizeof(uint32_t)};
-    if (w->pd_color) out[n++] = (state_array){w->pd_color, w->save_pd_color, sizeof(uint32_t)};
-    if (w->pd_expire) out[n++] = (state_array){w->pd_expire, w->save_pd_expire, sizeof(double)};
-    return n;
-}
-
-sph_status sph_world_set_effects(sph_world *w, uint32_t effects)
-{
-    if (!w) return SPH_ERR_MISUSE;
-    if (effects & ~SPH_EFFECTS_KNOWN)
-        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, "sph_world_set_effects",
-                        "unknown effect bits 0x%x", (unsigned)(effects & ~SPH_EFFECTS_KNOWN));
-#ifdef SPH_EFFECTS_COMPILED_OUT
-    if (effects & (SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION))
-        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, "sph_world_set_effects",
-                        "surface tension and adhesion are compiled out of this build");
-#endif
-    const uint32_t old = w->def.effects;
-    if (effects == old) return SPH_OK;
-    /* every effect's host arrays exist from create: nothing to allocate */
-    w->def.effects = effects;
-    if (w->impl->effects_changed) {
-        sph_status st = w->impl->effects_changed(w);
-        if (st != SPH_OK) {
-            w->def.effects = old;
-            w->impl->effects_changed(w);
-            return sph_fail(&w->log, st, "sph_world_set_effects", "backend %s could not switch effects",
-                            w->impl->name);
-        }
-    }
-    sph_pipeline_compose(w); /* particle state is untouched */
-    return SPH_OK;
-}
-
-void sph_state_save_range(sph_world *w, uint32_t i0, uint32_t i1)
-{
-    state_array a[SPH_STATE_ARRAYS];
-    for (int k = 0, n = state_arrays(w, a); k < n; ++k)
-        memcpy((char *)a[k].saved + i0 * a[k].bytes, (const char *)a[k].live + i0 * a[k].bytes,
-               (i1 - i0) * a[k].bytes);
-}
-
-static void save_state(sph_world *w)
-{
-    sph_state_save_range(w, 0, w->n);
-    w->save_n = w->n;
-}
-
-static void restore_state(sph_world *w, uint64_t removed_before)
-{
-    state_array a[SPH_STATE_ARRAYS];
-    w->n = w->save_n;
-    for (int k = 0, n = state_arrays(w, a); k < n; ++k) memcpy(a[k].live, a[k].saved, w->n * a[k].bytes);
-    w->stats.removed_out_of_domain = removed_before;
-    w->stats.particle_count = w->n;
-}
 
 static void finish_stats(sph_world *w, const sph_substep_info *last)
 {
@@ -172,21 +21,6 @@ static void finish_stats(sph_world *w, const sph_substep_info *last)
     float vmax2 = 0.0f;
     w->stats.kinetic_energy = (float)sph_kinetic_energy_range(w, 0, w->n, &vmax2);
     w->stats.max_speed = sqrtf(vmax2);
-}
-
-double sph_kinetic_energy_range(const sph_world *w, uint32_t i0, uint32_t i1, float *max_v2)
-{
-    const size_t d = (size_t)w->dim;
-    double ke = 0.0;
-    float vmax2 = 0.0f;
-    for (uint32_t i = i0; i < i1; ++i) {
-        float v2 = 0.0f;
-        for (size_t k = 0; k < d; ++k) v2 += w->v[d * i + k] * w->v[d * i + k];
-        ke += 0.5 * (double)w->mass * (double)v2;
-        if (v2 > vmax2) vmax2 = v2;
-    }
-    *max_v2 = vmax2;
-    return ke;
 }
 
 sph_status sph_world_step(sph_world *w, float dt)
@@ -206,7 +40,7 @@ sph_status sph_world_step(sph_world *w, float dt)
     if (w->impl->save_state)
         w->impl->save_state(w);
     else
-        save_state(w);
+        sph_state_save(w);
 
     double pass_seconds[SPH_PASS_COUNT] = {0};
     w->coarse.step_seconds = 0.0;
@@ -232,7 +66,7 @@ sph_status sph_world_step(sph_world *w, float dt)
                 w->stats.removed_out_of_domain = removed_before;
                 w->stats.particle_count = w->n;
             } else {
-                restore_state(w, removed_before);
+                sph_state_restore(w, removed_before);
             }
             w->stats.speed_clamped = clamped_before;
             w->stats.neighbor_cap_hits = capped_before;

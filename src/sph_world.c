@@ -334,3 +334,33 @@ sph_status sph_world_set_surface_tension(sph_world *w, float surface_tension, fl
     w->def.adhesion = adhesion;
     return commit_params(w, &old, fn, "surface tension and adhesion");
 }
+
+/* The effect set at run time: the backend switches its programs or buffers,
+ * then the pipeline is composed again. */
+sph_status sph_world_set_effects(sph_world *w, uint32_t effects)
+{
+    if (!w) return SPH_ERR_MISUSE;
+    if (effects & ~SPH_EFFECTS_KNOWN)
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, "sph_world_set_effects",
+                        "unknown effect bits 0x%x", (unsigned)(effects & ~SPH_EFFECTS_KNOWN));
+#ifdef SPH_EFFECTS_COMPILED_OUT
+    if (effects & (SPH_EFFECT_SURFACE_TENSION | SPH_EFFECT_ADHESION))
+        return sph_fail(&w->log, SPH_ERR_INVALID_PARAMETER, "sph_world_set_effects",
+                        "surface tension and adhesion are compiled out of this build");
+#endif
+    const uint32_t old = w->def.effects;
+    if (effects == old) return SPH_OK;
+    /* every effect's host arrays exist from create: nothing to allocate */
+    w->def.effects = effects;
+    if (w->impl->effects_changed) {
+        sph_status st = w->impl->effects_changed(w);
+        if (st != SPH_OK) {
+            w->def.effects = old;
+            w->impl->effects_changed(w);
+            return sph_fail(&w->log, st, "sph_world_set_effects", "backend %s could not switch effects",
+                            w->impl->name);
+        }
+    }
+    sph_pipeline_compose(w); /* particle state is untouched */
+    return SPH_OK;
+}

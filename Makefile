@@ -13,6 +13,7 @@
 #   make bench           speed benchmark, writes docs/bench.md
 #   make bench-effects   only its effect cost section (the rest of docs/bench.md is kept)
 #   make bench-frames    the frame table (ms per 1/60 s frame per solver), docs/bench_frames.md
+#   make test-windows    mingw-w64 cross build, core tests and a DLL consumer under wine
 #   make SIMD=avx2       instruction set of the SIMD backend: sse2 (default on
 #                        x86-64: runs on any x86-64), avx2, avx512, neon (AArch64),
 #                        native (-march=native, the widest this CPU has) or none
@@ -449,6 +450,39 @@ test-arm64:
 	@for t in $(ARM64_TESTS); do echo "== qemu-aarch64 $$t (NEON)"; \
 	  SPH_TEST_SKIP=test_surface_position_parity qemu-aarch64 -L / build/arm64/tests/$$t || exit 1; done
 
+# Windows: the library cross-built with mingw-w64 (Debian gcc-mingw-w64-x86-64;
+# no OpenCL, no Box2D), the core tests statically linked and run under wine
+# (Debian wine64), and sph.dll with examples/minimal linked against its import
+# library (SPH_DLL: dllimport), also run. Debian has no mingw cmocka, so the
+# tests build against tests/mingw/cmocka.h, a stand-in for the part of its
+# API they use. The wine prefix lives in the BUILD dir (created on first use).
+WIN_CC ?= x86_64-w64-mingw32-gcc
+WIN_BUILD ?= build/mingw
+WINE ?= $(shell command -v wine64 2>/dev/null || echo /usr/lib/wine/wine64)
+WIN_TESTS = test_kernels test_grid test_tasks test_api test_snapshot test_simd
+WIN_ENV = WINEPREFIX=$(abspath $(WIN_BUILD))/wineprefix WINEDEBUG=-all WINEDLLOVERRIDES="mscoree,mshtml="
+.PHONY: test-windows
+test-windows:
+	@./.ci/install-deps gcc-mingw-w64-x86-64 wine64
+	$(MAKE) CC=$(WIN_CC) BUILD=$(WIN_BUILD) OPENCL=0 BOX2D=0 $(WIN_TESTS:%=$(WIN_BUILD)/tests/%.exe) \
+		$(WIN_BUILD)/minimal_dll.exe
+	@for t in $(WIN_TESTS); do echo "== wine $$t"; \
+	  $(WIN_ENV) $(WINE) $(WIN_BUILD)/tests/$$t.exe > $(WIN_BUILD)/$$t.log 2>&1 || { cat $(WIN_BUILD)/$$t.log; exit 1; }; \
+	  grep -E "^\[  (PASSED|FAILED|SKIPPED) " $(WIN_BUILD)/$$t.log; done
+	@echo "== wine examples/minimal against sph.dll"
+	@cd $(WIN_BUILD) && $(WIN_ENV) $(WINE) ./minimal_dll.exe
+
+# The Windows rules (used through test-windows, CC a mingw-w64 compiler).
+$(BUILD)/tests/%.exe: tests/%.c tests/test_util.h tests/test_poison.h tests/mingw/cmocka.h $(BUILD)/libsph.a
+	@mkdir -p $(dir $@)
+	$(CC) $(APP_CFLAGS) -Itests/mingw $< -o $@ $(BUILD)/libsph.a -static $(LDLIBS_LIB)
+
+$(BUILD)/sph.dll: $(OBJS)
+	$(CC) -shared -o $@ $^ -Wl,--out-implib,$(BUILD)/libsph.dll.a -static $(LDLIBS_LIB)
+
+$(BUILD)/minimal_dll.exe: examples/minimal.c include/sph.h $(BUILD)/sph.dll
+	$(CC) $(APP_CFLAGS) -DSPH_DLL $< -o $@ $(BUILD)/libsph.dll.a
+
 # Static analysis: cppcheck and clang-tidy (.clang-tidy) on src/.
 lint:
 	cppcheck --quiet --enable=warning,performance,portability --std=c99 --error-exitcode=1 \
@@ -466,7 +500,7 @@ docs:
 	@echo "make docs: build/docs/html/index.html, no warnings"
 
 # clang-format (.clang-format) over every C, C++ and OpenCL source.
-FORMAT_FILES = $(wildcard include/*.h src/*.c src/*.cpp src/*.h tests/*.c tests/*.cpp tests/*.h examples/*.c examples/*.cpp bench/*.c bench/*.h \
+FORMAT_FILES = $(wildcard include/*.h src/*.c src/*.cpp src/*.h tests/*.c tests/*.cpp tests/*.h tests/mingw/*.h examples/*.c examples/*.cpp bench/*.c bench/*.h \
 	fuzz/*.c cl/*.cl tests/install_consumer/*.cpp)
 format:
 	clang-format -i $(FORMAT_FILES)

@@ -19,7 +19,12 @@
 #include <string.h>
 
 #include <cmocka.h>
+#ifdef _WIN32
+#include <io.h> /* dup, dup2, close; malloc.h: _aligned_malloc */
+#include <malloc.h>
+#else
 #include <unistd.h>
+#endif
 
 #include "sph.h"
 
@@ -83,7 +88,11 @@ static inline void *test_alloc_fn(size_t size, size_t align, void *user)
     if (t->fail_after > 0) t->fail_after--;
     void *p = NULL;
     if (align < sizeof(void *)) align = sizeof(void *);
+#ifdef _WIN32 /* no posix_memalign there; its own aligned pair */
+    p = _aligned_malloc(size, align);
+#else
     if (posix_memalign(&p, align, size) != 0) p = NULL;
+#endif
     if (p) {
         t->allocs++;
         t->live++;
@@ -97,7 +106,11 @@ static inline void test_free_fn(void *ptr, void *user)
     if (!ptr) return;
     t->frees++;
     t->live--;
+#ifdef _WIN32
+    _aligned_free(ptr);
+#else
     free(ptr);
+#endif
 }
 
 /* The def most tests were written against: sph_world_def_default() before

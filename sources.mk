@@ -22,8 +22,10 @@ SPH_SOURCES = \
 	src/sph_pbf.c \
 	src/sph_pbf_budget.c \
 	src/sph_pbf_coarse.c \
+	src/sph_pipeline.c \
 	src/sph_recover.c \
 	src/sph_snapshot.c \
+	src/sph_state.c \
 	src/sph_simd_passes.c \
 	src/sph_simd_surface.c \
 	src/sph_simd_pbf.c \
@@ -40,8 +42,15 @@ SPH_SOURCES = \
 # The OpenCL backend (make OPENCL=0 / CMake SPH_OPENCL=OFF leaves these out).
 SPH_OPENCL_SOURCES = \
 	src/sph_opencl.c \
+	src/sph_opencl_commands.c \
+	src/sph_opencl_device.c \
+	src/sph_opencl_dfsph.c \
+	src/sph_opencl_integrate.c \
+	src/sph_opencl_kernels.c \
+	src/sph_opencl_passes.c \
 	src/sph_opencl_pbf.c \
-	src/sph_opencl_program.c
+	src/sph_opencl_program.c \
+	src/sph_opencl_sync.c
 
 # OpenCL C kernels, in program order; cl/embed.sh turns src/sph_formulas.h and
 # these into build/.../sph_cl_embed.c.

@@ -286,6 +286,7 @@ typedef struct sph_pbf_coarse {
     uint32_t total, nfluid;
     int32_t prev_base[3], prev_n[3]; /* the last substep's grid */
     float prev_cell, prev_dt;
+    float spacings; /* the cell size in spacings, 2 or 3 (COARSE_CELL_FINE, lay_grid) */
     int prev_valid;
     int skipped; /* this substep's projection could not run (bodies, periodic axes, spread) */
     float relax; /* the share of the move this substep applies (def.pbf_coarse, faded for short substeps) */

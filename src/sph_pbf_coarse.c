@@ -20,7 +20,7 @@
  *     lap phi = C  in fluid cells,
  *     phi = 0      at faces to empty cells (the free surface),
  *     d phi / dn = 0 at faces to cells that hold wall or body samples.
- * Discretised with the 5-point (7 in 3D) Laplacian on cells of 2 spacings,
+ * Discretised with the 5-point (7 in 3D) Laplacian on cells of 2 or 3 spacings,
  * solved by conjugate gradients preconditioned with MIC(0) (Saad 2003,
  * Alg. 9.1; Bridson 2008, sec. 4.3) from the last substep's phi, to a
  * loose tolerance (the Jacobi iterations after it remove what is left),
@@ -40,8 +40,22 @@
 #include <math.h>
 #include <string.h>
 
-/* Cell size in spacings: 2 holds 4 particles a cell in 2D, 8 in 3D. */
-#define COARSE_CELL_SPACINGS 2.0f
+/* Cell size in spacings: 2 (4 particles a cell in 2D, 8 in 3D), or 3 (9,
+ * 27) where the fluid spans more than COARSE_DEEP spacings along gravity
+ * (back to 2 under COARSE_SHALLOW: a band, so a depth near the edge does
+ * not flip the grid, and its warm start, substep by substep). On 2-spacing
+ * cells the 64k dam's solve took 20-25 CG iterations a substep at Courant
+ * 16 (10-19 ms of CPU on one thread, more than the rest of the substep),
+ * on 3-spacing ones 9 (6 ms), with errors as small (mean compression
+ * 0.37 % against 0.51 %; the 16k dam 0.42 % against 0.54 %, the 4k and 3D
+ * dams alike); but a resting tank 10 spacings deep, 3 cells of 3, jittered
+ * at 10.8 cm/s against 4.2 (docs/notes.md). The Jacobi iterations after
+ * the solve reach about 3 h = 6 spacings, the shortest wave 3-spacing
+ * cells hold. */
+#define COARSE_CELL_FINE 2.0f
+#define COARSE_CELL_DEEP 3.0f
+#define COARSE_DEEP 66.0f
+#define COARSE_SHALLOW 54.0f
 /* Dense cells per particle of capacity (the grid covers the fluid's
  * bounding box; a wider spread takes cells twice as large). */
 #define COARSE_CELLS_PER_PARTICLE 4u
@@ -62,9 +76,10 @@
  * Neumann problem of a fluid region with no free surface solvable. */
 #define COARSE_REGULARIZE 1e-3f
 
-/* Cloud-in-cell weight a cell needs to count as fluid (a full 2D cell has
- * about 4, a 3D one 8). */
-#define COARSE_FLUID_WEIGHT 0.25f
+/* Cloud-in-cell weight a cell needs to count as fluid, as a share of a
+ * full cell's (cell / dx)^dim particles: 1/16 (a quarter of a particle in
+ * a 2-spacing 2D cell). */
+#define COARSE_FLUID_SHARE 0.0625f
 
 #define FLAG_FLUID 1u
 #define FLAG_SAMPLE 2u
@@ -74,6 +89,7 @@ sph_status sph_pbf_coarse_alloc(sph_world *w)
     const sph_allocator *a = &w->alloc;
     sph_pbf_coarse *c = &w->coarse;
     memset(c, 0, sizeof *c);
+    c->spacings = COARSE_CELL_FINE;
     if (w->def.solver != SPH_SOLVER_PBF || !(w->def.pbf_coarse > 0.0f)) return SPH_OK;
     const size_t dense = (size_t)w->cap * COARSE_CELLS_PER_PARTICLE < COARSE_MIN_CELLS
                              ? COARSE_MIN_CELLS
@@ -138,7 +154,17 @@ static int lay_grid(sph_world *w)
             lo[k] = v < lo[k] ? v : lo[k];
             hi[k] = v > hi[k] ? v : hi[k];
         }
-    float cell = COARSE_CELL_SPACINGS * w->dx;
+    /* the fluid's span along gravity's largest axis, in spacings */
+    const float *g = w->def.gravity;
+    int down = 0;
+    for (int k = 1; k < d; ++k)
+        if (fabsf(g[k]) > fabsf(g[down])) down = k;
+    if (g[down] != 0.0f) {
+        const float span = (hi[down] - lo[down]) / w->dx;
+        if (c->spacings == COARSE_CELL_FINE && span > COARSE_DEEP) c->spacings = COARSE_CELL_DEEP;
+        if (c->spacings == COARSE_CELL_DEEP && span < COARSE_SHALLOW) c->spacings = COARSE_CELL_FINE;
+    }
+    float cell = c->spacings * w->dx;
     for (int k = 0; k < d; ++k) /* cell numbers must fit an int32 (and be finite) */
         if (!(fabsf(lo[k]) / cell < 1e9f && fabsf(hi[k]) / cell < 1e9f)) return 0;
     for (int tries = 0; tries < 7; ++tries, cell *= 2.0f) {
@@ -250,11 +276,13 @@ static float assemble(sph_world *w, float scale)
             wsum[id] += wgt;
         }
     }
-    /* a cell holds fluid with a particle's worth of weight over a quarter
-     * (by the particles in it, the free surface jumped a cell as one
+    /* a cell holds fluid with weight over COARSE_FLUID_SHARE of a full
+     * cell's (by the particles in it, the free surface jumped a cell as one
      * crossed, and the resting tank jittered at 11 cm/s) */
+    const float per_axis = c->cell / w->dx;
+    const float fluid_weight = COARSE_FLUID_SHARE * per_axis * per_axis * (d == 3 ? per_axis : 1.0f);
     for (uint32_t cell = 0; cell < c->total; ++cell)
-        if (wsum[cell] > COARSE_FLUID_WEIGHT) c->flag[cell] = FLAG_FLUID;
+        if (wsum[cell] > fluid_weight) c->flag[cell] = FLAG_FLUID;
     for (uint32_t j = 0; j < w->nb; ++j) {
         const int32_t cell = cell_of(c, w->bx + (size_t)d * j, d);
         if (cell >= 0) c->flag[cell] |= FLAG_SAMPLE;

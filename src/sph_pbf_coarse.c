@@ -41,8 +41,8 @@
 #include <string.h>
 
 /* Cell size in spacings: 2 (4 particles a cell in 2D, 8 in 3D), or 3 (9,
- * 27) where the fluid spans more than COARSE_DEEP spacings along gravity
- * (back to 2 under COARSE_SHALLOW: a band, so a depth near the edge does
+ * 27) where the fluid is more than COARSE_DEEP spacings deep along gravity
+ * (lay_grid; back to 2 under COARSE_SHALLOW: a band, so a depth near the edge does
  * not flip the grid, and its warm start, substep by substep). On 2-spacing
  * cells the 64k dam's solve took 20-25 CG iterations a substep at Courant
  * 16 (10-19 ms of CPU on one thread, more than the rest of the substep),
@@ -143,26 +143,34 @@ static int lay_grid(sph_world *w)
 {
     sph_pbf_coarse *c = &w->coarse;
     const int d = w->dim == 3 ? 3 : 2;
+    const float *g = w->def.gravity;
+    int down = 0; /* gravity's largest axis */
+    for (int k = 1; k < d; ++k)
+        if (fabsf(g[k]) > fabsf(g[down])) down = k;
     float lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
     for (int k = 0; k < d; ++k) {
         lo[k] = w->x[k];
         hi[k] = w->x[k];
     }
-    for (uint32_t i = 1; i < w->n; ++i)
+    double along = 0.0; /* the particles' summed coordinate along it */
+    for (uint32_t i = 0; i < w->n; ++i) {
         for (int k = 0; k < d; ++k) {
             const float v = w->x[(size_t)d * i + k];
             lo[k] = v < lo[k] ? v : lo[k];
             hi[k] = v > hi[k] ? v : hi[k];
         }
-    /* the fluid's span along gravity's largest axis, in spacings */
-    const float *g = w->def.gravity;
-    int down = 0;
-    for (int k = 1; k < d; ++k)
-        if (fabsf(g[k]) > fabsf(g[down])) down = k;
-    if (g[down] != 0.0f) {
-        const float span = (hi[down] - lo[down]) / w->dx;
-        if (c->spacings == COARSE_CELL_FINE && span > COARSE_DEEP) c->spacings = COARSE_CELL_DEEP;
-        if (c->spacings == COARSE_CELL_DEEP && span < COARSE_SHALLOW) c->spacings = COARSE_CELL_FINE;
+        along += (double)w->x[(size_t)d * i + (size_t)down];
+    }
+    /* the fluid's depth in spacings as twice its mean height over its
+     * lowest particle (a layer of depth D: D; a few drops of spray move it
+     * little, where they set the bounding box: the 1000-particle dam of
+     * tests/test_render.c, 11 spacings deep at rest, took 3-spacing cells
+     * from a splash's height and had not settled at 4 s) */
+    if (g[down] != 0.0f && w->n > 0) {
+        const double mean = along / (double)w->n, floor_at = g[down] < 0.0f ? lo[down] : hi[down];
+        const float depth = (float)(2.0 * fabs(mean - floor_at)) / w->dx;
+        if (c->spacings == COARSE_CELL_FINE && depth > COARSE_DEEP) c->spacings = COARSE_CELL_DEEP;
+        if (c->spacings == COARSE_CELL_DEEP && depth < COARSE_SHALLOW) c->spacings = COARSE_CELL_FINE;
     }
     float cell = c->spacings * w->dx;
     for (int k = 0; k < d; ++k) /* cell numbers must fit an int32 (and be finite) */

@@ -416,7 +416,8 @@ struct sph_world {
     /* def.frame_budget_ms: what the budget chose for the next steps (0 = the def's) */
     uint32_t budget_substeps, budget_iterations;
     double budget_base_s, budget_iter_s; /* smoothed cost of a substep without / of one iteration */
-    int cap_warned;                      /* the substep cap's warning was logged once */
+    double pbf_iter_seconds; /* this step's time in the Jacobi iterations (scalar, SIMD; 0: not timed) */
+    int cap_warned;          /* the substep cap's warning was logged once */
 
     /* the step pipeline, composed from the effects at create */
     sph_pass_fn passes[SPH_PASS_COUNT];

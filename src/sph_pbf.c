@@ -699,6 +699,7 @@ void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
     double err_sum = 0.0;
     float err_max = 0.0f;
     w->pbf_omega = 1.0f;
+    const double t_iter = sph_seconds_now(); /* the frame budget's per-iteration cost */
     for (uint32_t it = 0; it < iters; ++it) {
         w->pbf_omega = sph_pbf_omega_next(w, it, w->pbf_omega);
         err_sum = 0.0;
@@ -714,6 +715,7 @@ void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
         for (uint32_t i = 0; i < w->n; ++i) sph_pbf_correction_one(w, w->pbf_dl, i, 1, inv_dt2, w->a + d * i);
         info->displacement_limited += sph_pbf_apply_dp(w, 0, w->n, inv_dt);
     }
+    w->pbf_iter_seconds += sph_seconds_now() - t_iter;
     const float to_p = -w->rho0 * inv_dt2;
     for (uint32_t i = 0; i < w->n; ++i) w->p[i] = to_p * w->pbf_lambda[i];
     memset(w->a, 0, (size_t)w->n * d * sizeof(float)); /* the force passes add to it */

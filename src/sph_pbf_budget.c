@@ -7,10 +7,10 @@
  * Substeps are kept before iterations: a shorter substep cuts the
  * compression of a Jacobi solve with the square of dt, an iteration only
  * in proportion (Macklin et al. 2019, "Small steps in physics
- * simulation"). The coarse projection runs once a substep inside the
- * solve pass: counted per iteration, at 64k it made a 1-iteration
- * substep look 40 % cheaper than it was and the 40 ms budget ran to 67
- * ms at p95 (docs/notes.md). */
+ * simulation"). The coarse projection and the warm start's correction
+ * run once a substep inside the solve pass: counted per iteration, at 64k
+ * they made a 1-iteration substep look 40 % cheaper than it was and the
+ * 40 ms budget ran to 67 ms at p95 (docs/notes.md). */
 #include "sph_internal.h"
 
 /* weight of the newest step in the smoothed costs */
@@ -22,9 +22,17 @@ void sph_pbf_budget_update(sph_world *w, const double pass_seconds[SPH_PASS_COUN
     if (substeps == 0 || iters == 0) return;
     double total = 0.0;
     for (int p = 0; p < SPH_PASS_COUNT; ++p) total += pass_seconds[p];
+    /* the iterations' own time where the backend times them (scalar,
+     * SIMD): the solve pass also holds a fixed part (the warm start's
+     * correction, the coarse projection), and split per iteration it made
+     * one iteration at 16k look twice what it costs (2.0 ms against 1.0
+     * measured at 3), so the 8 ms budget kept 1 iteration where 3 fit;
+     * else (OpenCL, whose passes are queued) the solve pass less the
+     * coarse projection */
     double coarse = w->coarse.step_seconds;
     if (coarse > pass_seconds[SPH_PASS_PBF_SOLVE]) coarse = pass_seconds[SPH_PASS_PBF_SOLVE];
-    const double solve = pass_seconds[SPH_PASS_PBF_SOLVE] - coarse;
+    double solve = pass_seconds[SPH_PASS_PBF_SOLVE] - coarse;
+    if (w->pbf_iter_seconds > 0.0 && w->pbf_iter_seconds < solve) solve = w->pbf_iter_seconds;
     /* the step's wall time beyond its passes (rollback copy, stats) is base cost */
     const double other = (double)w->stats.step_ms * 1e-3 - total;
     const double base = (total - solve + (other > 0.0 ? other : 0.0)) / (double)substeps;

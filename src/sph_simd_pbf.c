@@ -494,6 +494,7 @@ void sph_simd_pbf_solve(sph_world *w, sph_substep_info *info)
     double err_sum = 0.0;
     float err_max = 0.0f;
     w->pbf_omega = 1.0f;
+    const double t_iter = sph_seconds_now(); /* the frame budget's per-iteration cost */
     for (uint32_t it = 0; it < iters; ++it) {
         w->pbf_omega = sph_pbf_omega_next(w, it, w->pbf_omega);
         sph_tasks_run(s->tasks, lambda_task, nc, &x);
@@ -505,6 +506,7 @@ void sph_simd_pbf_solve(sph_world *w, sph_substep_info *info)
         }
         correct(&x, nc, w->pbf_dl, 1, 1);
     }
+    w->pbf_iter_seconds += sph_seconds_now() - t_iter;
     if (nc) sph_tasks_run(s->tasks, finish_task, nc, &x);
     for (uint32_t c = 0; c < nc; ++c) info->displacement_limited += s->chunks[c].limited;
     info->density_iterations += iters;

@@ -44,6 +44,7 @@ sph_status sph_world_step(sph_world *w, float dt)
 
     double pass_seconds[SPH_PASS_COUNT] = {0};
     w->coarse.step_seconds = 0.0;
+    w->pbf_iter_seconds = 0.0;
     sph_substep_info info;
     memset(&info, 0, sizeof info);
     w->step_remaining = dt;

@@ -422,14 +422,14 @@ typedef struct sph_world_def {
     /// Courant 1 (docs/notes.md has the measurements).
     float pbf_chebyshev;
     /// SPH_SOLVER_PBF: the coarse density projection, our addition to the
-    /// paper: one Poisson solve a substep on a background grid of 2-spacing
-    /// cells (after Kugelstadt et al. 2021, on SPH's own density error)
+    /// paper: one Poisson solve a substep on a background grid of cells 2
+    /// spacings wide (3 where the fluid is over 66 spacings deep; after Kugelstadt et al. 2021, on SPH's own density error)
     /// moves the particles to remove the compression a Jacobi solve cannot
     /// reach in a few iterations, that of deep water; the iterations then
     /// remove the rest (src/sph_pbf_coarse.c). The share of its move
     /// applied, in [0, 1.5]; 0 = off (no grid allocated). Default 0.7 (the
     /// whole move rang in a resting tank). It is what lets the substep be a
-    /// frame: dam2d 16k at about 10 ms a frame and 0.5 % mean compression
+    /// frame: dam2d 16k at about 8 ms a frame and 0.5 % mean compression
     /// against 41 ms and 1.6 % without it (docs/bench_frames.md). It runs only
     /// where it can: not with live bodies (the grid's pressure on a body
     /// does not conserve momentum), not on periodic axes, and fades out
@@ -454,12 +454,13 @@ typedef struct sph_world_def {
     /// substeps and iterations of the next steps to fit it (never more than
     /// the def's own, never fewer than 1 and 1); stats.budget_substeps and
     /// budget_iterations say what it chose, stats.density_solve_error what
-    /// that left of the constraint. Substeps stay within 4 times pbf_courant.
-    /// dam2d 16k at 8 ms: 5.8 ms a frame (median; p95 10.4), 1.1 % mean
-    /// compression, nothing lost; at 4 ms 5.1 ms (not held), 2.2 %. A
-    /// budget below what the scene needs is not held and the fluid does not
-    /// keep its volume: dam2d 64k at 8 ms took 28 ms a frame and its
-    /// surface stood 28 % high (docs/bench_frames.md). In [0, 1e6].
+    /// that left of the constraint. A substep's move stays within 4 times
+    /// pbf_courant spacings. dam2d 16k at 8 ms: 7.3-7.5 ms a frame (median;
+    /// p95 9.1-9.4), 0.6-0.9 % mean compression, nothing lost; 64k at 40
+    /// ms: 32 ms (p95 45), 1.2-1.4 %. A budget below one substep of one
+    /// iteration is not held and the fluid compresses: 16k at 4 ms took 5.3
+    /// ms (2.2 %), 64k at 8 ms 25 ms with its surface 9-16 % low
+    /// (docs/bench_frames.md). In [0, 1e6].
     /// Default 0.
     float frame_budget_ms;
 

@@ -401,7 +401,8 @@ __kernel void pbf_lambda(__global const float *x, __global const float *x0, uint
  * with s_corr of eq. 13, n = 4) + (lambda_i + lambda_b) sum_b (psi_b /
  * rho0) grad W_ib, lambda_b = lambda_i (SPH_PBF_BMIRROR), from the
  * multipliers l (the warm start's lambda without s_corr, or an iteration's
- * dlambda with it), cut to lim (sph_pbf_apply_dp), then x_new = x + dp
+ * dlambda with it), with_add plus the coarse projection's move in add
+ * (solved on the host, src/sph_pbf_coarse.c), cut to lim (sph_pbf_apply_dp), then x_new = x + dp
  * (into the other buffer: every dp from the same positions) and v += dp /
  * dt (the velocity from the position change, Algorithm 1, line 21). */
 __kernel void pbf_correct(__global const float *x, __global const float *x0, __global float *xnew,
@@ -411,7 +412,7 @@ __kernel void pbf_correct(__global const float *x, __global const float *x0, __g
                           __global const float *bpsi, __global const uint *nbr, __global const uint *bnbr,
                           __global const uint *nlist, __global const uint *blist, __global const float *l,
                           uint scorr, float scorr_k, float scorr_inv_w, float vol, float inv_rho0, float lim,
-                          float inv_dt, __global uint *count)
+                          float inv_dt, __global uint *count, __global const float *add, uint with_add)
 {
     const uint i = get_global_id(0);
     if (i >= n) return;
@@ -455,6 +456,8 @@ __kernel void pbf_correct(__global const float *x, __global const float *x0, __g
             const float s = SPH_PBF_BMIRROR * li * bpsi[j] * inv_rho0 * sph_kernel_grad_factor(&k, sqrt(q2));
             SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) dp[d] += s * e[d];
         });
+    if (with_add) /* the coarse projection's move, from the same positions (sph_pass_pbf_solve) */
+        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) dp[d] += add[SPH_DIM * i + d];
     float l2 = 0.0f;
     SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) l2 += dp[d] * dp[d];
     if (l2 > lim * lim) {
@@ -465,32 +468,6 @@ __kernel void pbf_correct(__global const float *x, __global const float *x0, __g
     SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
     {
         xnew[SPH_DIM * i + d] = xi[d] + dp[d];
-        v[SPH_DIM * i + d] += dp[d] * inv_dt;
-    }
-}
-
-/* The coarse projection's moves (src/sph_pbf_coarse.c, solved on the host,
- * uploaded into a): x += dp, v += dp / dt with the correction cap lim, as
- * sph_pbf_apply_dp. */
-__kernel void pbf_move(__global float *x, __global float *v, __global const float *a, uint n, float lim,
-                       float inv_dt, __global uint *count)
-{
-    const uint i = get_global_id(0);
-    if (i >= n) return;
-    float dp[3] = {0.0f, 0.0f, 0.0f}, l2 = 0.0f;
-    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
-    {
-        dp[d] = a[SPH_DIM * i + d];
-        l2 += dp[d] * dp[d];
-    }
-    if (l2 > lim * lim) {
-        const float s = lim / sqrt(l2);
-        SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) dp[d] *= s;
-        atomic_inc(count + SPH_PBF_C_SOLVE_CUT);
-    }
-    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
-    {
-        x[SPH_DIM * i + d] += dp[d];
         v[SPH_DIM * i + d] += dp[d] * inv_dt;
     }
 }

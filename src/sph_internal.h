@@ -640,13 +640,14 @@ sph_status sph_pbf_coarse_alloc(sph_world *w);
 void sph_pbf_coarse_free(sph_world *w);
 /* The coarse projection of this substep's compression (w->rho at w->x):
  * solve lays the grid and solves for the potential (0: nothing to move);
- * displace writes particles [i0, i1)'s moves into w->a (the caller applies
- * them as the solve's, sph_pbf_apply_dp). */
+ * displace writes particles [i0, i1)'s moves into w->a, or with add adds
+ * them to what a holds (the warm start's correction from the same
+ * positions; the caller applies them as the solve's, sph_pbf_apply_dp). */
 int sph_pbf_coarse_solve(sph_world *w);
 /* Whether the projection can run in this world (PBF with def.pbf_coarse,
  * no live bodies, no periodic axes): PBF's substeps may then be a frame. */
 int sph_pbf_coarse_usable(const sph_world *w);
-void sph_pbf_coarse_displace(sph_world *w, uint32_t i0, uint32_t i1);
+void sph_pbf_coarse_displace(sph_world *w, uint32_t i0, uint32_t i1, int add);
 /* Whether a move of length sqrt(len2) from x stays farther than reach from
  * every boundary sample, by the coarse grid's clearance map (0: unknown). */
 int sph_pbf_wall_clear(const sph_world *w, const float *x, float len2, float reach);

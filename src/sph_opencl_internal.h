@@ -64,7 +64,6 @@ enum {
     K_PBF_LAMBDA,
     K_PBF_CORRECT,
     K_PBF_FINISH,
-    K_PBF_MOVE,
     K_PBF_VISCOSITY,
     K_PBF_APPLY,
     K_PBF_ERROR,

@@ -9,15 +9,18 @@
 #include <stdio.h>
 #include <stdlib.h>
 
+/* clang-format off */
 const char *const sph_cl_kernel_names[T_COUNT] = {
-    "hash_count",          "scan_chunks",       "scan_sums",       "scan_apply",    "scatter",
-    "bucket_sort",         "reorder",           "density",         "pressure",      "normals",
-    "surface_tension",     "adhesion",          "body_drag",       "body_reaction", "dfsph_factor",
-    "dfsph_sources",       "dfsph_pressure_dv", "dfsph_warm",      "dfsph_advect",  "dfsph_sum",
-    "dfsph_body_reaction", "dfsph_integrate",   "dfsph_reorder_p", "pbf_predict",   "pbf_reorder_p",
-    "pbf_begin",           "pbf_lambda",        "pbf_correct",     "pbf_finish",    "pbf_move",
-    "pbf_viscosity",       "pbf_apply",         "pbf_error",       "reduce_pre",    "integrate",
-    "reduce_post",         "compact",           "debug_neighbors", "fill",          "copy"};
+    "hash_count", "scan_chunks", "scan_sums", "scan_apply", "scatter",
+    "bucket_sort", "reorder", "density", "pressure", "normals",
+    "surface_tension", "adhesion", "body_drag", "body_reaction", "dfsph_factor",
+    "dfsph_sources", "dfsph_pressure_dv", "dfsph_warm", "dfsph_advect", "dfsph_sum",
+    "dfsph_body_reaction", "dfsph_integrate", "dfsph_reorder_p", "pbf_predict", "pbf_reorder_p",
+    "pbf_begin", "pbf_lambda", "pbf_correct", "pbf_finish", "pbf_viscosity",
+    "pbf_apply", "pbf_error", "reduce_pre", "integrate", "reduce_post",
+    "compact", "debug_neighbors", "fill", "copy",
+};
+/* clang-format on */
 
 /* Whether kernel kid is in the program the world's effects build: the
  * effect kernels are compiled only with their -D option. The body kernels

@@ -13,8 +13,8 @@
  *            warm start, with its particle; the density kernel leaves p)
  *   solve    pbf_begin, with def.pbf_coarse the coarse projection (x and
  *            rho read, solved on the host by sph_pbf_coarse.c, the moves
- *            written to a and applied by pbf_move), the warm start's
- *            pbf_correct, then per iteration
+ *            written to a), the warm start's pbf_correct with those moves
+ *            added (one move from the same positions), then per iteration
  *            pbf_lambda and pbf_correct (positions ping-pong between x and
  *            x2: a Jacobi step reads every position from one buffer),
  *            pbf_finish (p from lambda, a = 0) and pbf_error; no read
@@ -87,14 +87,15 @@ void sph_cl_pbf_predict(sph_world *w, sph_substep_info *info)
 
 /* One pbf_correct from the multipliers l (with s_corr or not), then the
  * new positions swapped in. */
-static void correct(sph_world *w, cl_state *st, cl_mem l, unsigned scorr, float lim, float inv_dt)
+static void correct(sph_world *w, cl_state *st, cl_mem l, unsigned scorr, float lim, float inv_dt,
+                    unsigned with_add)
 {
     const float vol = w->mass / w->rho0, inv_rho0 = 1.0f / w->rho0;
-    sph_cl_set_args(w, st, K_PBF_CORRECT, "mmmmummmummmummmmmmuffffffm", st->x, st->px0, st->x2, st->v, w->n,
-                    st->params, st->start, st->cell, st->table - 1, st->bx, st->bstart, st->bcell,
+    sph_cl_set_args(w, st, K_PBF_CORRECT, "mmmmummmummmummmmmmuffffffmmu", st->x, st->px0, st->x2, st->v,
+                    w->n, st->params, st->start, st->cell, st->table - 1, st->bx, st->bstart, st->bcell,
                     st->btable - 1, st->bpsi, st->nbr, st->bnbr, st->nlist, st->blist, l, scorr,
                     (double)w->pbf_scorr_k, (double)w->pbf_scorr_inv_w, (double)vol, (double)inv_rho0,
-                    (double)lim, (double)inv_dt, st->pcount);
+                    (double)lim, (double)inv_dt, st->pcount, st->a, with_add);
     sph_cl_run(w, st, K_PBF_CORRECT, SPH_PASS_PBF_SOLVE, w->n, sph_cl_group_for(st, K_PBF_CORRECT));
     cl_mem t = st->x;
     st->x = st->x2;
@@ -120,22 +121,21 @@ void sph_cl_pbf_solve(sph_world *w, sph_substep_info *info)
     const float *g = w->def.gravity, dtc = 1.0f / inv_dt;
     const float lim =
         SPH_PBF_MAX_CORRECTION * w->dx + 2.0f * sqrtf(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) * dtc * dtc;
-    if (w->coarse.phi) { /* def.pbf_coarse: the projection on the host, its moves applied here */
+    unsigned coarse = 0;
+    if (w->coarse.phi) { /* def.pbf_coarse: the projection on the host, its moves added to the warm start's */
         const size_t d = sph_dim(w);
         sph_cl_read(w, st, st->x, w->x, (size_t)n * d * sizeof(float), CL_FALSE);
         sph_cl_read(w, st, st->rho, w->rho, (size_t)n * sizeof(float), CL_TRUE);
         if (!st->failed && sph_pbf_coarse_solve(w)) {
-            sph_pbf_coarse_displace(w, 0, n);
+            sph_pbf_coarse_displace(w, 0, n, 0);
             sph_cl_write(w, st, st->a, w->a, (size_t)n * d * sizeof(float));
-            sph_cl_set_args(w, st, K_PBF_MOVE, "mmmuffm", st->x, st->v, st->a, n, (double)lim, (double)inv_dt,
-                            st->pcount);
-            sph_cl_run(w, st, K_PBF_MOVE, P, n, 0);
+            coarse = 1;
         }
         info->coarse_iterations += w->coarse.iterations;
     }
     const uint32_t iters = sph_pbf_iterations(w); /* after the projection: it may double them */
     info->density_iterations += iters;
-    correct(w, st, st->plambda, 0u, lim, inv_dt);
+    correct(w, st, st->plambda, 0u, lim, inv_dt, coarse);
     const float vol = w->mass / w->rho0, inv_rho0 = 1.0f / w->rho0;
     const cl_uint cheb = w->def.pbf_chebyshev > 0.0f;
     float omega = 1.0f;
@@ -146,7 +146,7 @@ void sph_cl_pbf_solve(sph_world *w, sph_substep_info *info)
                         st->bpsi, st->nbr, st->bnbr, st->nlist, st->blist, (double)vol, (double)inv_rho0,
                         (double)w->pbf_eps, st->plambda, st->pdl, st->rho, (double)omega, cheb, st->plprev);
         sph_cl_run(w, st, K_PBF_LAMBDA, P, n, sph_cl_group_for(st, K_PBF_LAMBDA));
-        correct(w, st, st->pdl, 1u, lim, inv_dt);
+        correct(w, st, st->pdl, 1u, lim, inv_dt, 0u);
     }
     const float to_p = -w->rho0 * inv_dt2;
     sph_cl_set_args(w, st, K_PBF_FINISH, "mmmufmmm", st->plambda, st->p, st->a, n, (double)to_p, st->rho,

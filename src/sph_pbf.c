@@ -686,16 +686,20 @@ void sph_pass_pbf_solve(sph_world *w, sph_substep_info *info)
     const size_t d = sph_dim(w);
     const float dt = w->substep_dt, inv_dt = 1.0f / dt, inv_dt2 = inv_dt * inv_dt;
     sph_pbf_solve_begin(w);
-    if (sph_pbf_coarse_solve(w)) { /* the coarse projection first (sph_pbf_coarse.c) */
-        sph_pbf_coarse_displace(w, 0, w->n);
-        info->displacement_limited += sph_pbf_apply_dp(w, 0, w->n, inv_dt);
-    }
-    const uint32_t iters = sph_pbf_iterations(w);
-    if (sph_pbf_warm_lambda(w, 0, w->n)) { /* the warm start's correction first */
+    /* the warm start's correction and the coarse projection (sph_pbf_coarse.c)
+     * first, both from the predicted positions and applied as one move: the
+     * SIMD path solves the projection, which is serial, on one thread while
+     * the others compute the correction (in turn, the projection's move
+     * first and the correction from the moved positions, 64k took 10-20 %
+     * longer a frame for the same compression) */
+    const int warm = sph_pbf_warm_lambda(w, 0, w->n);
+    if (warm)
         for (uint32_t i = 0; i < w->n; ++i)
             sph_pbf_correction_one(w, w->pbf_lambda, i, 0, inv_dt2, w->a + d * i);
-        info->displacement_limited += sph_pbf_apply_dp(w, 0, w->n, inv_dt);
-    }
+    const int coarse = sph_pbf_coarse_solve(w);
+    if (coarse) sph_pbf_coarse_displace(w, 0, w->n, warm);
+    if (warm || coarse) info->displacement_limited += sph_pbf_apply_dp(w, 0, w->n, inv_dt);
+    const uint32_t iters = sph_pbf_iterations(w); /* after the projection: it may double them */
     double err_sum = 0.0;
     float err_max = 0.0f;
     w->pbf_omega = 1.0f;

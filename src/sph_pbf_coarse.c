@@ -626,7 +626,7 @@ static int coarse_solve(sph_world *w)
     return 1;
 }
 
-void sph_pbf_coarse_displace(sph_world *w, uint32_t i0, uint32_t i1)
+void sph_pbf_coarse_displace(sph_world *w, uint32_t i0, uint32_t i1, int add)
 {
     const sph_pbf_coarse *c = &w->coarse;
     const int d = w->dim == 3 ? 3 : 2;
@@ -655,7 +655,7 @@ void sph_pbf_coarse_displace(sph_world *w, uint32_t i0, uint32_t i1)
                 const float wgt = corner(q, i0c, t, stride, d, &id);
                 sum += wgt * c->grad[(size_t)d * (size_t)id + (size_t)k];
             }
-            dp[k] = relax * sum;
+            dp[k] = add ? dp[k] + relax * sum : relax * sum;
         }
     }
 }

@@ -58,6 +58,8 @@ typedef struct pbf_ctx {
     int scorr;      /* the correction with s_corr */
     int cached;     /* the lambda pass just filled the pair cache at these positions */
     float inv_dt, inv_dt2;
+    int *coarse_ran; /* warm_coarse_task: whether the projection ran */
+    int add;         /* coarse_task adds its moves to the warm start's */
 } pbf_ctx;
 
 /* The constants of the wide loops, splatted once per task. */
@@ -420,9 +422,22 @@ static void coarse_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
     for (uint32_t c = c0; c < c1; ++c) {
         uint32_t i0, i1;
         chunk_range(x->w, c, &i0, &i1);
-        sph_pbf_coarse_displace(x->w, i0, i1);
+        sph_pbf_coarse_displace(x->w, i0, i1, x->add);
     }
     apply_task(c0, c1, worker, ctx);
+}
+
+/* Chunk 0: the coarse solve, which is serial, on one worker while the
+ * others take chunks 1..nc, the warm start's correction of chunks 0..nc-1
+ * (both from the predicted positions; they write different arrays). */
+static void warm_coarse_task(uint32_t c0, uint32_t c1, uint32_t worker, void *ctx)
+{
+    const pbf_ctx *x = (const pbf_ctx *)ctx;
+    if (c0 == 0) {
+        *x->coarse_ran = sph_pbf_coarse_solve(x->w);
+        c0 = 1;
+    }
+    if (c0 < c1) correction_task(c0 - 1, c1 - 1, worker, ctx);
 }
 
 /* The positions the sort and density pass saw (sph_pbf_solve_begin's copy)
@@ -482,15 +497,23 @@ void sph_simd_pbf_solve(sph_world *w, sph_substep_info *info)
     sph_simd_state *s = (sph_simd_state *)w->backend_state;
     const uint32_t nc = chunk_count(w);
     const float dt = w->substep_dt, inv_dt = 1.0f / dt;
-    pbf_ctx x = {w, s, NULL, 0, 0, inv_dt, inv_dt * inv_dt};
+    pbf_ctx x = {w, s, NULL, 0, 0, inv_dt, inv_dt * inv_dt, NULL, 0};
     if (w->body_live) memset(w->dfsph_bforce, 0, (size_t)w->nb * sph_dim(w) * sizeof(float));
     for (uint32_t c = 0; c < nc; ++c) s->chunks[c].limited = 0;
     sph_tasks_run(s->tasks, warm_task, nc, &x);
-    if (sph_pbf_coarse_solve(w)) sph_tasks_run(s->tasks, coarse_task, nc, &x);
-    const uint32_t iters = sph_pbf_iterations(w); /* after the projection: it may double them */
-    int warm = 0;
+    int warm = 0, coarse_ran = 0;
     for (uint32_t c = 0; c < nc; ++c) warm |= s->chunks[c].warm;
-    if (warm) correct(&x, nc, w->pbf_lambda, 0, 0); /* the warm start's correction first */
+    x.coarse_ran = &coarse_ran;
+    if (warm) { /* the warm start's correction and the coarse projection, one move (sph_pass_pbf_solve) */
+        x.l = w->pbf_lambda;
+        sph_tasks_run(s->tasks, warm_coarse_task, nc + 1, &x);
+        if (w->body_live) body_reaction(&x);
+        x.add = 1;
+        sph_tasks_run(s->tasks, coarse_ran ? coarse_task : apply_task, nc, &x);
+    } else if (sph_pbf_coarse_solve(w)) {
+        sph_tasks_run(s->tasks, coarse_task, nc, &x);
+    }
+    const uint32_t iters = sph_pbf_iterations(w); /* after the projection: it may double them */
     double err_sum = 0.0;
     float err_max = 0.0f;
     w->pbf_omega = 1.0f;

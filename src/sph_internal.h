@@ -290,6 +290,7 @@ typedef struct sph_pbf_coarse {
     int prev_valid;
     int skipped; /* this substep's projection could not run (bodies, periodic axes, spread) */
     float relax; /* the share of the move this substep applies (def.pbf_coarse, faded for short substeps) */
+    float to_pressure;   /* phi_prev to the pressure its move stands for, -rho0 relax / dt^2; 0: none */
     int clear_valid;     /* clear[] describes the current samples (sph_pbf_wall_clear) */
     uint32_t iterations; /* the last solve's CG iterations */
     double step_seconds; /* this step's time in sph_pbf_coarse_solve (the budget's per-substep cost) */
@@ -648,6 +649,10 @@ int sph_pbf_coarse_solve(sph_world *w);
  * no live bodies, no periodic axes): PBF's substeps may then be a frame. */
 int sph_pbf_coarse_usable(const sph_world *w);
 void sph_pbf_coarse_displace(sph_world *w, uint32_t i0, uint32_t i1, int add);
+/* The pressure the last substep's coarse move stands for at x (Pa; 0
+ * where it did not run): what PBF reports beside the multipliers' share,
+ * w->p (sph_world_query, sph_world_sample_field). */
+float sph_pbf_coarse_pressure(const sph_world *w, const float *x);
 /* Whether a move of length sqrt(len2) from x stays farther than reach from
  * every boundary sample, by the coarse grid's clearance map (0: unknown). */
 int sph_pbf_wall_clear(const sph_world *w, const float *x, float len2, float reach);

@@ -507,14 +507,18 @@ sph_status sph_world_query(const sph_world *w, const sph_query *q, uint32_t *out
         return sph_fail(&w->log, SPH_ERR_BUFFER_TOO_SMALL, fn, "%u particles, buffers hold %u",
                         (unsigned)w->n, (unsigned)q->capacity);
     const size_t d = (size_t)w->dim;
-    sph_backend_sync_to_host(w, (q->positions ? SPH_FIELD_X : 0u) | (q->velocities ? SPH_FIELD_V : 0u) |
-                                    (q->densities ? SPH_FIELD_RHO : 0u) | (q->pressures ? SPH_FIELD_P : 0u));
+    /* PBF's pressure is its multipliers' (w->p) and the coarse move's, read at x */
+    const int coarse_p = q->pressures && w->coarse.to_pressure != 0.0f;
+    sph_backend_sync_to_host(w, (q->positions || coarse_p ? SPH_FIELD_X : 0u) |
+                                    (q->velocities ? SPH_FIELD_V : 0u) | (q->densities ? SPH_FIELD_RHO : 0u) |
+                                    (q->pressures ? SPH_FIELD_P : 0u));
     for (uint32_t r = 0; r < w->n; ++r) {
         uint32_t s = w->rank_slot[r];
         if (q->positions) memcpy(q->positions + d * r, w->x + d * s, d * sizeof(float));
         if (q->velocities) memcpy(q->velocities + d * r, w->v + d * s, d * sizeof(float));
         if (q->densities) q->densities[r] = w->rho[s];
-        if (q->pressures) q->pressures[r] = w->p[s];
+        if (q->pressures)
+            q->pressures[r] = w->p[s] + (coarse_p ? sph_pbf_coarse_pressure(w, w->x + d * s) : 0.0f);
         if (q->ids) q->ids[r] = w->rank_id[r];
         if (q->user_values) q->user_values[r] = w->pd_user[r];
         if (q->colors) q->colors[r] = w->pd_color[r];

@@ -555,6 +555,36 @@ static void finish(sph_pbf_coarse *c, int d, float dt)
     c->prev_valid = 1;
 }
 
+/* A move dx = relax grad phi is the impulse of a pressure p with dx = -dt^2
+ * grad p / rho0 (the symplectic Euler step of dv/dt = -grad p / rho0), so
+ * p = -rho0 relax phi / dt^2, 0 at the free surface like phi; phi is read
+ * at x by the cloud-in-cell weights of the cell centres. */
+float sph_pbf_coarse_pressure(const sph_world *w, const float *x)
+{
+    const sph_pbf_coarse *c = &w->coarse;
+    if (!c->phi_prev || c->to_pressure == 0.0f || !c->prev_valid) return 0.0f;
+    const int d = w->dim == 3 ? 3 : 2;
+    const int32_t stride[3] = {1, c->prev_n[0], c->prev_n[0] * c->prev_n[1]};
+    int32_t q[3] = {0, 0, 0};
+    float t[3] = {0.0f, 0.0f, 0.0f};
+    for (int k = 0; k < d; ++k) {
+        const float u = (x[k] / c->prev_cell - (float)c->prev_base[k]) - 0.5f;
+        if (!(u >= 0.0f && u < (float)(c->prev_n[k] - 1)))
+            return 0.0f; /* off the grid (no fluid there), or NaN */
+        q[k] = (int32_t)u;
+        t[k] = u - (float)q[k];
+    }
+    int32_t base = 0;
+    for (int k = 0; k < d; ++k) base += q[k] * stride[k];
+    float phi = 0.0f;
+    for (int corner_bits = 0; corner_bits < (1 << d); ++corner_bits) {
+        int32_t id;
+        const float wgt = corner(corner_bits, base, t, stride, d, &id);
+        phi += wgt * c->phi_prev[id];
+    }
+    return c->to_pressure * phi;
+}
+
 int sph_pbf_coarse_usable(const sph_world *w)
 {
     return w->def.solver == SPH_SOLVER_PBF && w->coarse.phi && !w->body_live && !w->grid.periodic;
@@ -577,7 +607,8 @@ static int coarse_solve(sph_world *w)
     sph_pbf_coarse *c = &w->coarse;
     c->iterations = 0;
     c->skipped = 0;
-    c->clear_valid = 0; /* until this substep's map is made */
+    c->to_pressure = 0.0f; /* until this substep's phi is solved */
+    c->clear_valid = 0;    /* until this substep's map is made */
     if (!c->phi || w->n == 0) return 0;
     /* Skipped with live bodies: a closed face pushes fluid off a body, and
      * booking that as the body's reaction (-rho0 phi n A / dt^2 per face,
@@ -622,6 +653,7 @@ static int coarse_solve(sph_world *w)
     }
     c->iterations = solve(c, w->dim, COARSE_TOLERANCE * bmax);
     finish(c, w->dim, dt);
+    c->to_pressure = -w->rho0 * c->relax / (dt * dt);
     clearance(c, w->dim);
     return 1;
 }

@@ -211,7 +211,8 @@ static void sample_visit(void *ctx, uint32_t s, const float *r, float r2)
     c->rho += w->mass * wk;
     const float vol = w->mass / (w->rho[s] > 0.0f ? w->rho[s] : w->rho0) * wk;
     c->c += vol;
-    c->pc += vol * w->p[s];
+    c->pc += vol * (w->p[s] +
+                    sph_pbf_coarse_pressure(w, w->x + (size_t)w->dim * s)); /* PBF: the coarse move's too */
     for (int k = 0; k < w->dim; ++k) c->vc[k] += vol * w->v[(size_t)w->dim * s + (size_t)k];
     c->neighbors++;
 }

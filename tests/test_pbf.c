@@ -34,7 +34,8 @@ static sph_world_def pbf_def(float dx, uint32_t cap)
 /* A 2D tank 0.8 m wide filled 0.2 m deep (40 x 10 particles at 2 cm) settles
  * for 3 s of 1/60 s frames: its depth (twice the mean height of a uniform
  * column) within 2 % of the filled depth, and it comes to rest (measured
- * -1.0 %; -2.6 % before the boundary term mirrored the multiplier). */
+ * -1.0 %; -2.6 % before the boundary term mirrored the multiplier); the
+ * pressure it reports carries the water's weight. */
 static void test_pbf_settled_tank_depth(void **state)
 {
     (void)state;
@@ -53,9 +54,10 @@ static void test_pbf_settled_tank_depth(void **state)
         sph_world_get_stats(w, &s);
         substeps += s.substeps;
     }
-    static float x[2 * 1000];
+    static float x[2 * 1000], p[1000];
     sph_query q = {0};
     q.positions = x;
+    q.pressures = p;
     q.capacity = 1000;
     uint32_t got = 0;
     assert_int_equal(sph_world_query(w, &q, &got), SPH_OK);
@@ -63,15 +65,30 @@ static void test_pbf_settled_tank_depth(void **state)
     double ysum = 0.0;
     for (uint32_t i = 0; i < got; ++i) ysum += x[2 * i + 1];
     const double depth = 2.0 * ysum / got, ideal = (double)n * dx * dx / W;
+    /* the pressure it reports carries the water's weight: the multipliers'
+     * share and the coarse move's (sph_pbf_coarse_pressure; the
+     * multipliers alone read 0.4 % of it), over the lower half away from
+     * the side walls */
+    double p_sum = 0.0, hydro_sum = 0.0;
+    for (uint32_t i = 0; i < got; ++i) {
+        const double xi = x[2 * i], yi = x[2 * i + 1];
+        if (yi > 0.5 * ideal || xi < 3.0 * dx || xi > W - 3.0 * dx) continue;
+        p_sum += p[i];
+        hydro_sum += 1000.0 * 9.81 * (ideal - yi);
+    }
+    const double p_ratio = p_sum / hydro_sum;
     sph_stats s;
     sph_world_get_stats(w, &s);
     const double v_rms = sqrt(2.0 * s.kinetic_energy / (got * (double)sph_world_particle_mass(w)));
     printf(
         "  PBF tank: depth %.4f m (ideal %.4f, %+.2f %%), mean compression %.3f %%, speed rms %.4f, max %.3f "
-        "m/s, %.1f substeps a frame\n",
+        "m/s, %.1f substeps a frame, pressure %.3f of hydrostatic in the lower half\n",
         depth, ideal, 100.0 * (depth / ideal - 1.0), 100.0 * (double)s.density_solve_error, v_rms,
-        (double)s.max_speed, substeps / 180.0);
+        (double)s.max_speed, substeps / 180.0, p_ratio);
     assert_true(fabs(depth / ideal - 1.0) < 0.02);
+    /* measured 1.19 (scalar, OpenCL), 1.24 (SIMD): the grid's free surface,
+     * where phi is 0, lies up to a cell above the water's */
+    assert_true(p_ratio > 0.8 && p_ratio < 1.4);
     /* at rest up to PBD's jitter: a residual correction of 0.5 % of a
      * spacing a substep is 2.5 cm/s (measured rms 2.7 cm/s, max 0.12-0.15) */
     assert_true(v_rms < 0.05);

@@ -27,6 +27,7 @@
 #include "sph.h"
 #include "drop_oscillation.h"
 #include "koshizuka_oka.h"
+#include "martin_moyce.h"
 #include "pareto.h"
 #include "viscous_flows.h"
 
@@ -237,17 +238,6 @@ static result run_tank(const sph_world_def *d)
 
 static sph_world_def dam2d_base(void) { return study_def(2, 0.0125f); }
 static sph_world_def dam3d_base(void) { return study_def(3, 0.03f); }
-
-/* Martin & Moyce 1952 (a = 1.125 in), the second reference series. */
-static double mm_at(double T)
-{
-    static const double t[] = {0.849, 1.212, 1.602, 2.283, 2.950, 3.598};
-    static const double z[] = {1.245, 1.443, 1.884, 2.689, 3.728, 4.528};
-    if (T <= t[0]) return z[0];
-    for (int i = 0; i + 1 < 6; ++i)
-        if (T <= t[i + 1]) return z[i] + (z[i + 1] - z[i]) * (T - t[i]) / (t[i + 1] - t[i]);
-    return z[5];
-}
 
 /* Column L = 0.25 m wide and 2L high in a 4L tank (3D: L deep), to T = 3. */
 static result run_dam(const sph_world_def *d)

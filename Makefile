@@ -266,7 +266,7 @@ $(BUILD)/cxx_check.cpp: include/sph.h $(OPENCL_HEADER) Makefile
 	@printf '#include "sph.h"\n$(CXX_CL_INCLUDE)int main(void){return sph_version()==SPH_VERSION?0:1;}\n' > $@
 CXX_CHECK_JOB = echo "headers_as_cxx $(CXX) -Wall -Wextra -Werror -Iinclude -fsyntax-only $(BUILD)/cxx_check.cpp"
 test: deps-test $(TEST_BINS) $(BOX2D_BINS) $(SDL_TESTS) $(BOX2D_EXAMPLES) $(BUILD)/examples/minimal $(BUILD)/examples/game_loop \
-	  $(BUILD)/tests/fuzz_replay $(BUILD)/sph_accuracy $(BUILD)/sph_bench $(BUILD)/examples/dam_break \
+	  $(BUILD)/tests/fuzz_replay $(BUILD)/sph_accuracy $(BUILD)/sph_scale_accuracy $(BUILD)/sph_bench $(BUILD)/examples/dam_break \
 	  $(BUILD)/cxx_check.cpp
 	@if [ -n "$(strip $(SKIP_TESTS))" ]; then echo "== left out by SKIP_TESTS: $(SKIP_TESTS)"; fi; \
 	if [ "$(TEST_EXTRA)" != 1 ]; then echo "== TEST_EXTRA=0: the re-runs on other backends and solvers are left out"; fi; \
@@ -350,13 +350,18 @@ bench-frames: $(BUILD)/sph_bench
 $(BUILD)/sph_bench: bench/sph_bench.c $(BUILD)/libsph.a
 	$(CC) $(APP_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(LDLIBS_LIB)
 
-$(BUILD)/sph_accuracy: bench/sph_accuracy.c bench/pareto.h bench/drop_oscillation.h bench/koshizuka_oka.h bench/viscous_flows.h $(BUILD)/libsph.a
+$(BUILD)/sph_accuracy: bench/sph_accuracy.c bench/pareto.h bench/drop_oscillation.h bench/koshizuka_oka.h bench/martin_moyce.h bench/viscous_flows.h $(BUILD)/libsph.a
+	$(CC) $(APP_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(LDLIBS_LIB)
+
+$(BUILD)/sph_scale_accuracy: bench/sph_scale_accuracy.c bench/dam_front.h bench/koshizuka_oka.h bench/martin_moyce.h bench/standing_wave.h $(BUILD)/libsph.a
 	$(CC) $(APP_CFLAGS) $< -o $@ $(BUILD)/libsph.a $(LDLIBS_LIB)
 
 # The accuracy-vs-time study: docs/accuracy.md and its plots (FULL=1: all of it).
-accuracy: $(BUILD)/sph_accuracy
+accuracy: $(BUILD)/sph_accuracy $(BUILD)/sph_scale_accuracy
 	@./.ci/install-deps gnuplot-nox
 	$(BUILD)/sph_accuracy --out docs $(if $(FULL),--full,) --commit "$$(git rev-parse --short HEAD 2>/dev/null || echo unknown)" \
+	  --command "make accuracy$(if $(FULL), FULL=1,)"
+	$(BUILD)/sph_scale_accuracy --out docs $(if $(FULL),--full,) --commit "$$(git rev-parse --short HEAD 2>/dev/null || echo unknown)" \
 	  --command "make accuracy$(if $(FULL), FULL=1,)"
 	for f in docs/accuracy_*.dat; do c=$$(basename $$f .dat); c=$${c#accuracy_}; \
 	  gnuplot -e "case='$$c'; dir='docs'" bench/plot_accuracy.gp || exit 1; done

@@ -57,6 +57,21 @@ static uint32_t query_positions(sph_world *w, int with_pressure)
     return sph_world_query(w, &q, &n) == SPH_OK ? n : 0;
 }
 
+/* The subsections, in the report's order; a run replaces those it made and
+ * keeps the others (each names the command and commit that made it). */
+static const char *const subsection_titles[] = {"### Dam break, reference-grade",
+                                                "### Standing wave against the dispersion relation",
+                                                "### Hydrostatic pressure", "### Frame budget"};
+enum { SUBSECTIONS = 4 };
+
+/* "Made by ..." under each subsection's title (main sets it). */
+static char provenance[600];
+
+static void subsection(FILE *md, int which)
+{
+    fprintf(md, "%s\n\n%s\n\n", subsection_titles[which], provenance);
+}
+
 /* ---- the solvers ---------------------------------------------------------- */
 
 typedef struct solver_row {
@@ -241,9 +256,9 @@ static void dam_case(FILE *md, const uint32_t *sizes, int nsizes, int full)
     for (int i = 0; i < nsizes; ++i)
         if (dam_runs[0][i].frames) finest = i;
     const double shift = fit_shift(&dam_runs[0][finest]), scale = dam_T_scale();
+    subsection(md, 0);
     fprintf(
         md,
-        "### Dam break, reference-grade\n\n"
         "Column L x 2L, L = 0.5 m, in a tank 4L wide (bench/sph_bench.c's dam2d), 1/60 s frames, "
         "SIMD at one thread. The front is the floor-contact front (bench/dam_front.h: the largest x of the "
         "particles within 2 spacings of the floor that have at least 3 others within 2 spacings); the "
@@ -378,9 +393,9 @@ static void budget_case(FILE *md, double shift, int full)
     const uint32_t sizes[2] = {16000, 64000};
     const float budgets[5] = {2, 4, 8, 16, 0};
     const int nsizes = full ? 2 : 1;
+    subsection(md, 3);
     fprintf(
         md,
-        "### Frame budget\n\n"
         "The dam break (as above) with PBF at its defaults and def.frame_budget_ms (0: no budget), SIMD at "
         "one thread; the front's error against K&O, raw and with the declared shift (%+.4f s); mean "
         "compression as in the dam table; the median and worst frame's "
@@ -434,7 +449,7 @@ static void budget_case(FILE *md, double shift, int full)
 
 typedef struct wave_result {
     uint32_t particles;
-    double period, period_mode, theory, amplitude_ratio;
+    double period, period_mode, theory, amplitude_ratio, compression_sum;
     int crossings;
     run_cost cost;
 } wave_result;
@@ -444,7 +459,7 @@ typedef struct wave_result {
  * four periods. Measured: the period of eta(0) - eta(lambda / 2) (the two
  * antinodes; their difference cancels a drift of the mean level), and of
  * the wave's Fourier mode sum y_i cos(k x_i) over every particle. */
-static wave_result run_wave(const solver_row *s, int cells)
+static wave_result run_wave(const solver_row *s, int cells, uint32_t substeps)
 {
     wave_result r;
     memset(&r, 0, sizeof r);
@@ -453,6 +468,7 @@ static wave_result run_wave(const solver_row *s, int cells)
     static float lattice[2 * MAX_PARTICLES];
     const uint32_t n0 = standing_wave_lattice(&sw, dx, lattice);
     sph_world_def d = row_def(s, dx, n0);
+    d.substeps = substeps; /* PBF: 0 = adaptive (the default) */
     d.periodic[0] = 1;
     d.domain_min[0] = 0.0f, d.domain_max[0] = sw.wavelength;
     d.domain_min[1] = -1.0f, d.domain_max[1] = 2.0f;
@@ -474,7 +490,8 @@ static wave_result run_wave(const solver_row *s, int cells)
     double first_amp = 0.0, last_amp = 0.0;
     for (int f = 0; f <= frames && f <= MAX_FRAMES; ++f) {
         if (f > 0 && !step_frame(w, &r.cost)) break;
-        const uint32_t n = query_positions(w, 0);
+        const uint32_t n = query_positions(w, 1);
+        if (f > 0) r.compression_sum += mean_compression(n, d.rest_density);
         t[m] = f / 60.0;
         diff[m] = standing_wave_elevation(&sw, xbuf, n, dx, 0.0) -
                   standing_wave_elevation(&sw, xbuf, n, dx, 0.5 * sw.wavelength);
@@ -498,35 +515,43 @@ static void wave_case(FILE *md, int full)
     const int cells[] = {40, 80, 160};
     const int ncells = full ? 3 : 2;
     const standing_wave sw = {0.5f, 0.25f, 0.0125f};
+    subsection(md, 1);
     fprintf(
         md,
-        "### Standing wave against the dispersion relation\n\n"
         "A wavelength of 0.5 m in a tank periodic in x, 0.25 m deep (k H = pi), amplitude 0.0125 m (a k = "
         "0.16), over a floor of boundary samples, started at rest from the linear theory's displacement "
         "(bench/standing_wave.h); 1/60 s frames for four periods, SIMD at one thread. Theory: omega^2 = g k "
         "tanh(k H) (Lamb, Hydrodynamics, 1932, sec. 228): period %.4f s. Measured: the period of the "
         "elevation difference of the two antinodes (x = 0 and lambda / 2) from its zero crossings, and of "
         "the Fourier mode sum y_i cos(k x_i); decay: the largest |difference| in the fourth period over "
-        "that in the first.\n\n"
+        "that in the first; mean compression as in the dam table. The coarse projection of PBF does not "
+        "run on a periodic axis (sph.h, pbf_coarse), so PBF's deep water here rests on its Jacobi iterations "
+        "alone; the second PBF row gives it 8 fixed substeps a frame (def.substeps).\n\n"
         "| solver | spacings a wavelength | particles | ms/frame | period s | error | crossings | mode "
-        "period error | amplitude ratio, 4th / 1st period |\n|---|---|---|---|---|---|---|---|---|\n",
+        "period error | amplitude ratio, 4th / 1st period | mean compression |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n",
         standing_wave_period(&sw, gravity));
-    const int rows[] = {0, 3}; /* PBF defaults, WCSPH BALANCED */
-    for (int q = 0; q < 2; ++q)
+    static const struct {
+        const char *label;
+        int solver;
+        uint32_t substeps;
+    } rows[] = {{"PBF (defaults)", 0, 0}, {"PBF, 8 substeps", 0, 8}, {"WCSPH BALANCED", 3, 0}};
+    for (int q = 0; q < 3; ++q)
         for (int i = 0; i < ncells; ++i) {
-            const wave_result r = run_wave(&solvers[rows[q]], cells[i]);
-            printf("wave %-15s %d cells: period %.4f (theory %.4f)%s\n", solvers[rows[q]].label, cells[i],
-                   r.period, r.theory, r.cost.failed ? " FAILED" : "");
+            const wave_result r = run_wave(&solvers[rows[q].solver], cells[i], rows[q].substeps);
+            printf("wave %-15s %d cells: period %.4f (theory %.4f)%s\n", rows[q].label, cells[i], r.period,
+                   r.theory, r.cost.failed ? " FAILED" : "");
             fflush(stdout);
             if (r.cost.failed || r.period <= 0.0) {
-                fprintf(md, "| %s | %d | %u | - | failed | | | | |\n", solvers[rows[q]].label, cells[i],
+                fprintf(md, "| %s | %d | %u | - | failed | | | | | |\n", rows[q].label, cells[i],
                         r.particles);
                 continue;
             }
-            fprintf(md, "| %s | %d | %u | %.1f | %.4f | %+.2f %% | %d | %+.2f %% | %.2f |\n",
-                    solvers[rows[q]].label, cells[i], r.particles, ms_per_frame(&r.cost), r.period,
+            fprintf(md, "| %s | %d | %u | %.1f | %.4f | %+.2f %% | %d | %+.2f %% | %.2f | %.2f %% |\n",
+                    rows[q].label, cells[i], r.particles, ms_per_frame(&r.cost), r.period,
                     100.0 * (r.period / r.theory - 1.0), r.crossings,
-                    100.0 * (r.period_mode / r.theory - 1.0), r.amplitude_ratio);
+                    100.0 * (r.period_mode / r.theory - 1.0), r.amplitude_ratio,
+                    100.0 * r.compression_sum / (r.cost.frames ? r.cost.frames : 1));
         }
     fprintf(md, "\n");
 }
@@ -639,7 +664,6 @@ typedef struct hydro_row {
     int solver;            /* index in solvers[] */
     int coarse_off;        /* PBF: def.pbf_coarse = 0 */
     float stiffness_scale; /* WCSPH: k (and c0^2) times this; 0 = keep */
-    float wall_layers;     /* wall thickness in spacings; 0 = 1 */
     int coarsest_only;     /* 1: only the coarsest resolution */
 } hydro_row;
 
@@ -657,12 +681,11 @@ static hydro_result run_hydro(const hydro_row *row, int cells)
         d.stiffness *= row->stiffness_scale;
         d.sound_speed = sqrtf(d.stiffness);
     }
-    const float wall = (row->wall_layers > 0.0f ? row->wall_layers : 1.0f) * dx;
     sph_world *w = NULL;
     const float lo[3] = {0, 0, 0}, tank[3] = {(float)W, (float)(1.5 * H), 0},
                 water[3] = {(float)W, (float)H, 0};
     if (sph_world_create(&d, &w) != SPH_OK ||
-        sph_world_add_boundary_box(w, lo, tank, wall, SPH_BOX_CLOSED, NULL) != SPH_OK ||
+        sph_world_add_boundary_box(w, lo, tank, dx, SPH_BOX_CLOSED, NULL) != SPH_OK ||
         sph_world_add_box(w, lo, water, NULL, &r.particles) != SPH_OK) {
         if (w) sph_world_destroy(w);
         r.cost.failed = 1;
@@ -743,23 +766,26 @@ static void hydro_case(FILE *md, int full)
         "2 spacings. RMS of (p - rho0 g d) / (rho0 g H) over the interior bins (a support radius from "
         "surface and floor) and over all; the least-squares line p / (rho0 g H) = slope d / H + offset "
         "through the interior; the interior's mean (rho - rho0) / rho0; for WCSPH the RMS of the "
-        "density against the EOS's hydrostatic rho0 (1 + g d / k).\n\n"
+        "density against the EOS's hydrostatic rho0 (1 + g d / k). Over the particles a support radius "
+        "from surface, floor and side walls (every frame averaged): the mean p over the mean rho0 g d, and "
+        "the symmetric SPH pressure acceleration (the library's form) re-evaluated on the settled particles "
+        "as a multiple of g, with the exact field p = rho0 g d (1 if the operator were exact on it) and with "
+        "the solver's own p (1 at rest: checks the re-evaluation).\n\n"
         "| solver | particles | h / dx | ms/frame | RMS interior | RMS all bins | slope | offset | mean "
-        "density error | density vs EOS, RMS | operator on exact p | operator on solver's p |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+        "density error | density vs EOS, RMS | interior mean p / mean rho0 g d | operator on exact p | "
+        "operator on solver's p |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     /* the defaults, PBF without its coarse projection (which carries the
      * deep water's weight without a pressure: the multipliers, the reported
      * pressure, are then only the Jacobi iterations' share), WCSPH at h 2.1
      * and 3 spacings, DFSPH */
     static const hydro_row rows[] = {
-        {"PBF (defaults)", 0, 0, 0.0f, 0.0f, 0},
-        {"PBF, pbf_coarse 0", 0, 1, 0.0f, 0.0f, 0},
-        {"WCSPH BALANCED (h 2.1 dx)", 3, 0, 0.0f, 0.0f, 0},
-        {"WCSPH BALANCED, k x 4", 3, 0, 4.0f, 0.0f, 1},
-        {"WCSPH BALANCED, k / 4", 3, 0, 0.25f, 0.0f, 1},
-        {"WCSPH BALANCED, walls 3 dx", 3, 0, 0.0f, 3.0f, 1},
-        {"WCSPH ACCURATE (h 3 dx)", 4, 0, 0.0f, 0.0f, 0},
-        {"DFSPH", 1, 0, 0.0f, 0.0f, 1},
+        {"PBF (defaults)", 0, 0, 0.0f, 0},
+        {"PBF, pbf_coarse 0", 0, 1, 0.0f, 0},
+        {"WCSPH BALANCED (h 2.1 dx)", 3, 0, 0.0f, 0},
+        {"WCSPH BALANCED, k x 4", 3, 0, 4.0f, 1},
+        {"WCSPH BALANCED, k / 4", 3, 0, 0.25f, 1},
+        {"WCSPH ACCURATE (h 3 dx)", 4, 0, 0.0f, 0},
+        {"DFSPH", 1, 0, 0.0f, 1},
     };
     for (int q = 0; q < (int)(sizeof rows / sizeof rows[0]); ++q)
         for (int i = 0; i < ncells; ++i) {
@@ -772,18 +798,19 @@ static void hydro_case(FILE *md, int full)
                    r.interior_ratio, r.cost.failed ? " FAILED" : "");
             fflush(stdout);
             if (r.cost.failed) {
-                fprintf(md, "| %s | %u | | | failed | | | | | | | |\n", label, r.particles);
+                fprintf(md, "| %s | %u | | | failed | | | | | | | | |\n", label, r.particles);
                 continue;
             }
             char rho_vs_eos[32] = "-";
             if (r.density_rms >= 0.0)
                 snprintf(rho_vs_eos, sizeof rho_vs_eos, "%.3f %%", 100.0 * r.density_rms);
-            fprintf(md,
-                    "| %s | %u | %.1f | %.1f | %.2f %% | %.2f %% | %.4f | %+.4f | %+.3f %% | %s | %.4f | "
-                    "%.4f |\n",
-                    label, r.particles, r.h_ratio, ms_per_frame(&r.cost), 100.0 * r.rms_interior,
-                    100.0 * r.rms_all, r.slope, r.offset, 100.0 * r.mean_density_error, rho_vs_eos,
-                    r.operator_exact, r.operator_solver);
+            fprintf(
+                md,
+                "| %s | %u | %.1f | %.1f | %.2f %% | %.2f %% | %.4f | %+.4f | %+.3f %% | %s | %.4f | %.4f | "
+                "%.4f |\n",
+                label, r.particles, r.h_ratio, ms_per_frame(&r.cost), 100.0 * r.rms_interior,
+                100.0 * r.rms_all, r.slope, r.offset, 100.0 * r.mean_density_error, rho_vs_eos,
+                r.interior_ratio, r.operator_exact, r.operator_solver);
         }
     fprintf(md,
             "\nThe Wendland C2 kernel's sums on the square lattice (bench/sph_scale_accuracy.c, "
@@ -801,9 +828,7 @@ static void hydro_case(FILE *md, int full)
 
 /* ---- the report ------------------------------------------------------------ */
 
-/* Reads DIR/accuracy.md up to the game-scale sections (or all of it) into a
- * buffer, so that a rerun replaces them. */
-static char *existing_report(const char *path)
+static char *read_text(const char *path)
 {
     FILE *f = fopen(path, "r");
     if (!f) return NULL;
@@ -818,9 +843,21 @@ static char *existing_report(const char *path)
     const size_t got = fread(text, 1, (size_t)size, f);
     text[got] = 0;
     fclose(f);
-    char *mark = strstr(text, "\n" SECTION_MARK);
-    if (mark) mark[1] = 0;
     return text;
+}
+
+/* The subsection `which` of an earlier report's game-scale part (from its
+ * title to the next "### " or the end), copied; NULL if it has none. */
+static char *old_subsection(const char *game_part, int which)
+{
+    if (!game_part) return NULL;
+    const char *start = strstr(game_part, subsection_titles[which]);
+    if (!start) return NULL;
+    const char *end = strstr(start + 4, "\n### ");
+    const size_t len = end ? (size_t)(end - start) + 1 : strlen(start);
+    char *out = (char *)malloc(len + 1);
+    if (out) memcpy(out, start, len), out[len] = 0;
+    return out;
 }
 
 static void usage(FILE *f)
@@ -864,47 +901,74 @@ int main(int argc, char **argv)
     }
     char path[512];
     snprintf(path, sizeof path, "%s/accuracy.md", out_dir);
-    char *before = existing_report(path);
+    snprintf(
+        provenance, sizeof provenance,
+        "Made by `%s` (bench/sph_scale_accuracy.c) at commit %s, SIMD backend at one thread, `nice -n 19` "
+        "on a shared 2-core machine (the ms are upper bounds of an idle machine's).",
+        command, commit);
+    char *before = read_text(path), *game_part = NULL;
+    if (before) { /* the study's report, then the game-scale part of an earlier run */
+        char *mark = strstr(before, "\n" SECTION_MARK);
+        if (mark) game_part = mark + 1 + strlen(SECTION_MARK), mark[1] = 0;
+    }
+    /* each subsection this run makes goes to its own buffer (tmpfile), then
+     * the report is put together in order */
+    FILE *made[SUBSECTIONS] = {NULL, NULL, NULL, NULL};
+    const int run_case[SUBSECTIONS] = {
+        smoke || !only || !strcmp(only, "dam"), !smoke && (!only || !strcmp(only, "wave")),
+        !smoke && (!only || !strcmp(only, "hydro")), !smoke && (!only || !strcmp(only, "budget"))};
+    for (int k = 0; k < SUBSECTIONS; ++k)
+        if (run_case[k] && !(made[k] = tmpfile())) {
+            fprintf(stderr, "sph_scale_accuracy: no temporary file\n");
+            return 1;
+        }
+    const double t0 = now_s();
+    const uint32_t sizes_full[] = {2000, 8000, 32000, 64000}, sizes[] = {2000, 8000, 32000};
+    double shift = 0.0;
+    if (smoke)
+        dam_case(made[0], sizes, 1, 1);
+    else if (run_case[0]) {
+        dam_case(made[0], full ? sizes_full : sizes, full ? 4 : 3, full);
+        int finest = 0;
+        for (int i = 0; i < 4; ++i)
+            if (dam_runs[0][i].frames) finest = i;
+        shift = fit_shift(&dam_runs[0][finest]);
+    } else if (run_case[3]) { /* the budget's errors need the declared shift: fitted as the dam case does */
+        const uint32_t n = full ? 64000 : 32000;
+        const sph_world_def d = row_def(&solvers[0], dam_spacing(n), n);
+        run_dam(&d, n, &dam_runs[0][0]);
+        shift = fit_shift(&dam_runs[0][0]);
+    }
+    if (run_case[1]) wave_case(made[1], full);
+    if (run_case[2]) hydro_case(made[2], full);
+    if (run_case[3]) budget_case(made[3], shift, full);
     FILE *md = fopen(path, "w");
     if (!md) {
         fprintf(stderr, "sph_scale_accuracy: cannot write %s\n", path);
         return 1;
     }
     if (before) fputs(before, md);
-    free(before);
-    const double t0 = now_s();
-    fprintf(md,
-            SECTION_MARK
-            " (2k-64k particles, 1/60 s frames)\n\nMade by `%s` (bench/sph_scale_accuracy.c) at commit "
-            "%s, SIMD backend at one thread, `nice -n 19` on a shared 2-core machine (the ms are "
-            "upper bounds of an idle machine's). PBF is the library's default def; DFSPH the default "
-            "def with def.solver = SPH_SOLVER_DFSPH; WCSPH the presets (sph_world_def_quality).\n\n",
-            command, commit);
-    const uint32_t sizes_full[] = {2000, 8000, 32000, 64000}, sizes[] = {2000, 8000, 32000};
-    double shift = 0.0;
-    if (smoke) {
-        dam_case(md, sizes, 1, 1);
-        fclose(md);
-        printf("wrote the game-scale dam section of %s (%.0f s)\n", path, now_s() - t0);
-        return 0;
-    }
-    if (!only || !strcmp(only, "dam") || !strcmp(only, "budget")) {
-        if (!only || !strcmp(only, "dam")) {
-            dam_case(md, full ? sizes_full : sizes, full ? 4 : 3, full);
-            int finest = 0;
-            for (int i = 0; i < 4; ++i)
-                if (dam_runs[0][i].frames) finest = i;
-            shift = fit_shift(&dam_runs[0][finest]);
+    fprintf(md, SECTION_MARK
+            " (2k-64k particles, 1/60 s frames)\n\n"
+            "bench/sph_scale_accuracy.c; `make accuracy` runs it after the study above (`FULL=1`: "
+            "`--full`). PBF is the library's default def; DFSPH the default def with def.solver = "
+            "SPH_SOLVER_DFSPH; WCSPH the presets (sph_world_def_quality); every row on the SIMD "
+            "backend at one thread.\n\n");
+    for (int k = 0; k < SUBSECTIONS; ++k) {
+        if (made[k]) {
+            rewind(made[k]);
+            char buf[4096];
+            size_t got;
+            while ((got = fread(buf, 1, sizeof buf, made[k])) > 0) fwrite(buf, 1, got, md);
+            fclose(made[k]);
         } else {
-            const sph_world_def d = row_def(&solvers[0], dam_spacing(32000), 32000);
-            run_dam(&d, 32000, &dam_runs[0][0]);
-            shift = fit_shift(&dam_runs[0][0]);
+            char *old = old_subsection(game_part, k);
+            if (old) fputs(old, md);
+            free(old);
         }
     }
-    if (!only || !strcmp(only, "wave")) wave_case(md, full);
-    if (!only || !strcmp(only, "hydro")) hydro_case(md, full);
-    if (!only || !strcmp(only, "budget")) budget_case(md, shift, full);
     fclose(md);
+    free(before);
     printf("wrote the game-scale sections of %s (%.0f s)\n", path, now_s() - t0);
     return 0;
 }

@@ -1010,10 +1010,17 @@ SPH_API sph_status sph_world_step(sph_world *w, float dt);
 /// What sph_world_query copies. Each pointer may be NULL (field not wanted).
 /// Vector fields take dim floats per particle. Output is in ascending id order.
 typedef struct sph_query {
-    float *positions;     ///< dim floats per particle, or NULL
-    float *velocities;    ///< dim floats per particle, or NULL
-    float *densities;     ///< one float per particle (kg/m^3), or NULL
-    float *pressures;     ///< one float per particle (Pa), or NULL
+    float *positions;  ///< dim floats per particle, or NULL
+    float *velocities; ///< dim floats per particle, or NULL
+    float *densities;  ///< one float per particle (kg/m^3), or NULL
+    /// one float per particle (Pa), or NULL. WCSPH: the EOS's; DFSPH: its
+    /// solve's. SPH_SOLVER_PBF: the constraint multipliers as a pressure,
+    /// -rho0 lambda / dt^2, which with the coarse projection (def.pbf_coarse,
+    /// the default) is only the Jacobi iterations' share: a settled tank
+    /// 0.5 m deep reads 0.2-0.5 % of rho0 g d (the weight is carried by the
+    /// projection's moves); without it (pbf_coarse 0) 69-93 % of it, the
+    /// deep water compressed 4-45 % (docs/accuracy.md, "Hydrostatic pressure").
+    float *pressures;
     sph_particle_id *ids; ///< one id per particle, or NULL
     uint32_t capacity;    ///< particles the buffers hold
     /// one value per particle, or NULL; needs SPH_PARTICLE_DATA_USER

@@ -459,7 +459,7 @@ typedef struct wave_result {
  * four periods. Measured: the period of eta(0) - eta(lambda / 2) (the two
  * antinodes; their difference cancels a drift of the mean level), and of
  * the wave's Fourier mode sum y_i cos(k x_i) over every particle. */
-static wave_result run_wave(const solver_row *s, int cells, uint32_t substeps)
+static wave_result run_wave(const solver_row *s, int cells, uint32_t substeps, int scorr_off)
 {
     wave_result r;
     memset(&r, 0, sizeof r);
@@ -469,6 +469,7 @@ static wave_result run_wave(const solver_row *s, int cells, uint32_t substeps)
     const uint32_t n0 = standing_wave_lattice(&sw, dx, lattice);
     sph_world_def d = row_def(s, dx, n0);
     d.substeps = substeps; /* PBF: 0 = adaptive (the default) */
+    if (scorr_off) d.pbf_scorr = 0.0f;
     d.periodic[0] = 1;
     d.domain_min[0] = 0.0f, d.domain_max[0] = sw.wavelength;
     d.domain_min[1] = -1.0f, d.domain_max[1] = 2.0f;
@@ -526,19 +527,30 @@ static void wave_case(FILE *md, int full)
         "the Fourier mode sum y_i cos(k x_i); decay: the largest |difference| in the fourth period over "
         "that in the first; mean compression as in the dam table. The coarse projection of PBF does not "
         "run on a periodic axis (sph.h, pbf_coarse), so PBF's deep water here rests on its Jacobi iterations "
-        "alone; the second PBF row gives it 8 fixed substeps a frame (def.substeps).\n\n"
+        "alone. Other PBF rows: without its artificial pressure (def.pbf_scorr 0), and at 8 fixed "
+        "substeps a frame (def.substeps).\n\n"
         "| solver | spacings a wavelength | particles | ms/frame | period s | error | crossings | mode "
         "period error | amplitude ratio, 4th / 1st period | mean compression |\n"
         "|---|---|---|---|---|---|---|---|---|---|\n",
         standing_wave_period(&sw, gravity));
+    /* s_corr (def.pbf_scorr), PBF's artificial pressure, is a position
+     * correction each substep: it acts as a surface tension that grows with
+     * the substeps a frame, and raises omega (capillary-gravity waves:
+     * omega^2 = g k + sigma k^3 / rho, Lamb 1932 sec. 266) */
     static const struct {
         const char *label;
         int solver;
         uint32_t substeps;
-    } rows[] = {{"PBF (defaults)", 0, 0}, {"PBF, 8 substeps", 0, 8}, {"WCSPH BALANCED", 3, 0}};
-    for (int q = 0; q < 3; ++q)
+        int scorr_off;
+    } rows[] = {{"PBF (defaults)", 0, 0, 0},
+                {"PBF, s_corr 0", 0, 0, 1},
+                {"PBF, 8 substeps", 0, 8, 0},
+                {"PBF, 8 substeps, s_corr 0", 0, 8, 1},
+                {"WCSPH BALANCED", 3, 0, 0}};
+    for (int q = 0; q < (int)(sizeof rows / sizeof rows[0]); ++q)
         for (int i = 0; i < ncells; ++i) {
-            const wave_result r = run_wave(&solvers[rows[q].solver], cells[i], rows[q].substeps);
+            const wave_result r =
+                run_wave(&solvers[rows[q].solver], cells[i], rows[q].substeps, rows[q].scorr_off);
             printf("wave %-15s %d cells: period %.4f (theory %.4f)%s\n", rows[q].label, cells[i], r.period,
                    r.theory, r.cost.failed ? " FAILED" : "");
             fflush(stdout);

@@ -770,9 +770,9 @@ static void hydro_case(FILE *md, int full)
 {
     const int cells[] = {50, 100, 150};
     const int ncells = full ? 3 : 2;
+    subsection(md, 2);
     fprintf(
         md,
-        "### Hydrostatic pressure\n\n"
         "Water 0.5 m deep in a tank 0.5 m wide, from rest on a lattice, settled for 2 s (1/60 s frames, "
         "SIMD, one thread); the pressure the solver reports averaged over the last 0.5 s in depth bins of "
         "2 spacings. RMS of (p - rho0 g d) / (rho0 g H) over the interior bins (a support radius from "

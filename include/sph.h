@@ -1015,11 +1015,15 @@ typedef struct sph_query {
     float *densities;  ///< one float per particle (kg/m^3), or NULL
     /// one float per particle (Pa), or NULL. WCSPH: the EOS's; DFSPH: its
     /// solve's. SPH_SOLVER_PBF: the constraint multipliers as a pressure,
-    /// -rho0 lambda / dt^2, which with the coarse projection (def.pbf_coarse,
-    /// the default) is only the Jacobi iterations' share: a settled tank
-    /// 0.5 m deep reads 0.2-0.5 % of rho0 g d (the weight is carried by the
-    /// projection's moves); without it (pbf_coarse 0) 69-93 % of it, the
-    /// deep water compressed 4-45 % (docs/accuracy.md, "Hydrostatic pressure").
+    /// -rho0 lambda / dt^2, plus, where the coarse projection ran in the
+    /// last substep (def.pbf_coarse, the default), the pressure its move
+    /// stands for at the particle, -rho0 relax phi / dt^2, which carries
+    /// most of the weight (the multipliers alone read 0.2-0.5 % of rho0 g d
+    /// in a settled tank). A settled 10-layer tank reads 1.19-1.24 of
+    /// hydrostatic in its lower half, a 50-layer one a slope of 1.09 and
+    /// +250 Pa: phi is 0 at the grid's free surface, up to a cell above the
+    /// water's (docs/accuracy.md, "Hydrostatic pressure"). Right after
+    /// sph_world_load, before a step, only the multipliers' share.
     float *pressures;
     sph_particle_id *ids; ///< one id per particle, or NULL
     uint32_t capacity;    ///< particles the buffers hold

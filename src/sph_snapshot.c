@@ -322,6 +322,10 @@ sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
     w->stats.speed_clamped = clamped;
     w->stats.simulated_time = sim_time;
     w->stats.particle_count = n;
+    /* the coarse projection's last potential is not in the format: start it
+     * afresh, as in a new world (its warm start and its reported pressure) */
+    w->coarse.prev_valid = 0;
+    w->coarse.to_pressure = 0.0f;
     sph_boundary_rebuild(w); /* also tells the backend the host arrays changed */
     sph_backend_host_changed(w);
     return SPH_OK;

@@ -175,6 +175,13 @@ run --scene dam3d --n 262144 --steps 4 --warmup 1
 {
     echo "# Benchmarks"
     echo
+    # the frame table (bench/run_frames.sh) comes first and is kept as it was
+    if grep -q '^<!-- frame-table:begin' "$out" 2>/dev/null; then
+        awk '/^<!-- frame-table:begin/ { on = 1 } on { print } /^<!-- frame-table:end/ { on = 0 }' "$out"
+        echo
+    fi
+    echo "## Per substep (a diagnostic)"
+    echo
     echo "Made by \`make bench\` (bench/run_bench.sh): median wall time of one substep"
     echo "(\`sph_world_step\` with one substep), default def (Wendland C2, h = 2.1 dx),"
     echo "dam-break scene, pressure + viscosity. Each command below ran every backend"

@@ -101,3 +101,25 @@ done
 } > "$out"
 rm -f "$json" "$cmds"
 echo "wrote $out" >&2
+# the same table heads docs/bench.md (its per-substep figures follow it):
+# between the frame-table markers, replaced in place, else after the title
+bench=docs/bench.md
+sec=$(mktemp)
+{
+    echo "<!-- frame-table:begin (bench/run_frames.sh, \`make bench-frames\`; also in docs/bench_frames.md) -->"
+    sed -e '1s/^# Frame table/## Frame table: ms per 1\/60 s frame (the headline)/' "$out"
+    echo "<!-- frame-table:end -->"
+} > "$sec"
+if grep -q '^<!-- frame-table:begin' "$bench" 2>/dev/null; then
+    awk -v secfile="$sec" '
+        /^<!-- frame-table:begin/ { while ((getline line < secfile) > 0) print line; skip = 1; next }
+        /^<!-- frame-table:end/ { skip = 0; next }
+        !skip { print }' "$bench" > "$bench.tmp"
+elif [ -f "$bench" ]; then
+    awk -v secfile="$sec" 'NR == 1 { print; print ""; while ((getline line < secfile) > 0) print line; next } { print }' "$bench" > "$bench.tmp"
+else
+    { echo "# Benchmarks"; echo; cat "$sec"; } > "$bench.tmp"
+fi
+mv "$bench.tmp" "$bench"
+rm -f "$sec"
+echo "wrote the frame table of $bench" >&2

@@ -136,6 +136,11 @@ if [ "$part" = effects ]; then
     echo "wrote the effect cost section of $out"
     exit 0
 fi
+# the frame table section of the old file, read before the file is rewritten
+frames_sec=$(mktemp)
+if [ -f "$out" ]; then
+    awk '/^<!-- frame-table:begin/ { on = 1 } on { print } /^<!-- frame-table:end/ { on = 0 }' "$out" > "$frames_sec"
+fi
 run() {
     echo "sph_bench $* --backend $BACKENDS --threads 1,2 --json" >> "$cmds"
     echo "\$ sph_bench $* --backend $BACKENDS --threads 1,2" >&2
@@ -176,8 +181,8 @@ run --scene dam3d --n 262144 --steps 4 --warmup 1
     echo "# Benchmarks"
     echo
     # the frame table (bench/run_frames.sh) comes first and is kept as it was
-    if grep -q '^<!-- frame-table:begin' "$out" 2>/dev/null; then
-        awk '/^<!-- frame-table:begin/ { on = 1 } on { print } /^<!-- frame-table:end/ { on = 0 }' "$out"
+    if [ -s "$frames_sec" ]; then
+        cat "$frames_sec"
         echo
     fi
     echo "## Per substep (a diagnostic)"
@@ -266,5 +271,5 @@ run --scene dam3d --n 262144 --steps 4 --warmup 1
     effect_section "$tmp.fx"
     cat "$tmp.fx"
 } > "$out"
-rm -f "$tmp" "$tmp.one" "$tmp.fx" "$ratios" "$cmds" "$vs" "$vs.cmd" "$vs.one" "$vs.ratio"
+rm -f "$tmp" "$tmp.one" "$tmp.fx" "$ratios" "$cmds" "$vs" "$vs.cmd" "$vs.one" "$vs.ratio" "$frames_sec"
 echo "wrote $out"

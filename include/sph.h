@@ -173,7 +173,9 @@ typedef enum sph_solver {
     /// Divergence-free SPH (Bender & Koschier 2015): an iterative
     /// divergence-free solve and a constant-density solve per substep, to
     /// def.solver_density_tolerance; substeps are limited by the flow speed
-    /// only (no speed of sound), so they are much longer. def.eos, stiffness
+    /// only (no speed of sound), so they are much longer, and shortened
+    /// where the solves need many iterations (deep water;
+    /// stats.solver_dt_scale). def.eos, stiffness
     /// and sound_speed are then unused. Every backend: scalar, SIMD (its own
     /// passes over the neighbour lists, on its threads) and OpenCL (the
     /// whole solve on the device, cl/sph_dfsph.cl). Rigid bodies couple
@@ -372,7 +374,11 @@ typedef struct sph_world_def {
     sph_solver solver;
     /// SPH_SOLVER_DFSPH: most iterations of each solve (density and
     /// divergence) per substep; >= 1. Default 100. A solve that reaches it
-    /// stops there (stats.solver_unconverged counts it).
+    /// stops there (stats.solver_unconverged counts it); the substep is
+    /// then halved and the step run again from its start, up to 4 times a
+    /// step, and later substeps follow the iteration counts
+    /// (stats.solver_dt_scale, solver_dt_retries; docs/solvers.md, "Deep
+    /// water"): deep water takes shorter substeps than max_substep_dt.
     uint32_t solver_max_iterations;
     /// SPH_SOLVER_DFSPH: the constant-density solve iterates until the mean
     /// predicted compression (rho* - rho0) / rho0 is at most this; in (0, 1).
@@ -1245,6 +1251,25 @@ typedef struct sph_stats {
     float density_solve_error;
     /// Final mean dt (D rho / Dt) / rho0 of the last substep's divergence solve.
     float divergence_solve_error;
+    /// The factor in (0, 1] DFSPH's substep limit (max_substep_dt, CFL,
+    /// force and viscous limits) is multiplied by for the next substep:
+    /// it follows the solves' convergence, halved after a solve that
+    /// stopped at def.solver_max_iterations (the step is then run again,
+    /// solver_dt_retries) or a step that failed with NaN/Inf, x 0.9 while
+    /// the density solves' running mean (half the last count, half the
+    /// mean before) is over 10 iterations, x 1.05 (up to 1) while it is at
+    /// most 5; never below 1/16. Over-dense starts are left alone: no
+    /// halving while a particle began the substep over 5 % above rho0, no
+    /// cut while one was over 100 %. Deep water takes it below 1
+    /// (docs/solvers.md, "Deep water"); 1 where the solves stay short.
+    float solver_dt_scale;
+    /// Cumulative substeps after which solver_dt_scale was cut.
+    uint64_t solver_dt_cuts;
+    /// Times the last step was rolled back to its start and run again
+    /// because a solve stopped at def.solver_max_iterations while
+    /// solver_dt_scale could still be halved (at most 4 a step); the
+    /// figures above are those of the run that was kept.
+    uint32_t solver_dt_retries;
     /* SPH_SOLVER_PBF only (zero otherwise); density_iterations and
      * density_solve_error above count its constraint iterations and give the
      * mean compression left at the last substep's last iteration. */

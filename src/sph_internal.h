@@ -418,6 +418,13 @@ struct sph_world {
     double budget_base_s, budget_iter_s; /* smoothed cost of a substep without / of one iteration */
     double pbf_iter_seconds; /* this step's time in the Jacobi iterations (scalar, SIMD; 0: not timed) */
     int cap_warned;          /* the substep cap's warning was logged once */
+    /* SPH_SOLVER_DFSPH: the factor on its substep limit that follows the
+     * solves' convergence (sph_dfsph_adapt_dt), in [SPH_DFSPH_DT_SCALE_MIN, 1];
+     * 1 at create, not kept in snapshots */
+    float dfsph_dt_scale;
+    uint64_t dfsph_dt_cuts; /* cumulative substeps after which it was cut */
+    float dfsph_iter_avg;   /* running mean of its density solves' iterations */
+    int dfsph_dt_warned;    /* its info line was logged once */
 
     /* the step pipeline, composed from the effects at create */
     sph_pass_fn passes[SPH_PASS_COUNT];
@@ -800,6 +807,12 @@ float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel);
 /* This substep's dt from the limits and the substep plan (step_remaining,
  * substeps_left); every backend's integrate pass calls it. */
 float sph_substep_dt(const sph_world *w, float max_speed, float max_accel);
+/* SPH_SOLVER_DFSPH's substep scale (sph_timestep.c has the rule and why) */
+#define SPH_DFSPH_DT_SCALE_MIN (1.0f / 16.0f)
+#define SPH_DFSPH_MAX_RETRIES 4u /* halve-and-retry runs of one step (sph_world_step) */
+/* SPH_SOLVER_DFSPH: updates w->dfsph_dt_scale from a substep's solves (the
+ * step driver calls it after every substep, on every backend). */
+void sph_dfsph_adapt_dt(sph_world *w, const sph_substep_info *info);
 
 /* sph_recover.c: after a step rolled back (SPH_ERR_NUMERICAL). Before the
  * restore, the ids of the particles the failed substep left NaN/Inf (into

@@ -23,15 +23,37 @@ static void finish_stats(sph_world *w, const sph_substep_info *last)
     w->stats.max_speed = sqrtf(vmax2);
 }
 
+/* Counters a rolled-back step puts back as they were at its start. */
+typedef struct step_marks {
+    uint64_t removed, clamped, capped, events_dropped;
+} step_marks;
+
+/* The state saved at the step's start back in place: particles (every
+ * backend's own copy), bodies, the step's removal events and counters. */
+static void step_rollback(sph_world *w, const step_marks *m)
+{
+    if (w->impl->restore_state) {
+        w->impl->restore_state(w);
+        w->stats.removed_out_of_domain = m->removed;
+        w->stats.particle_count = w->n;
+    } else {
+        sph_state_restore(w, m->removed);
+    }
+    w->stats.speed_clamped = m->clamped;
+    w->stats.neighbor_cap_hits = m->capped;
+    sph_bodies_rollback(w);
+    w->event_count = 0; /* the failed substeps' removals are undone */
+    w->events_step_dropped = 0;
+    w->stats.events_dropped = m->events_dropped;
+}
+
 sph_status sph_world_step(sph_world *w, float dt)
 {
     if (!w) return SPH_ERR_MISUSE;
     if (!isfinite(dt) || !(dt > 0.0f))
         return sph_fail(&w->log, SPH_ERR_INVALID_DT, "sph_world_step", "dt = %g", (double)dt);
-    const uint64_t removed_before = w->stats.removed_out_of_domain;
-    const uint64_t clamped_before = w->stats.speed_clamped;
-    const uint64_t capped_before = w->stats.neighbor_cap_hits;
-    const uint64_t events_dropped_before = w->stats.events_dropped;
+    const step_marks marks = {w->stats.removed_out_of_domain, w->stats.speed_clamped,
+                              w->stats.neighbor_cap_hits, w->stats.events_dropped};
     /* the removals of this step are recorded from here on (when asked) */
     w->event_count = 0;
     w->events_step_dropped = 0;
@@ -50,7 +72,7 @@ sph_status sph_world_step(sph_world *w, float dt)
     w->step_remaining = dt;
     w->substeps_left = w->def.max_substeps;
     sph_bodies_begin_step(w);
-    uint32_t substeps = 0, dens_it = 0, div_it = 0, coarse_it = 0, unconverged = 0, limited = 0;
+    uint32_t substeps = 0, dens_it = 0, div_it = 0, coarse_it = 0, unconverged = 0, limited = 0, retries = 0;
     const double step_t0 = sph_seconds_now();
     /* stop when what is left is round-off of dt */
     while (w->step_remaining > 1e-6f * dt && w->substeps_left > 0) {
@@ -61,20 +83,13 @@ sph_status sph_world_step(sph_world *w, float dt)
             pass_seconds[w->pass_ids[k]] += sph_seconds_now() - t0;
         }
         if (info.nonfinite) {
-            const uint32_t failed = sph_recover_collect(w);
-            if (w->impl->restore_state) {
-                w->impl->restore_state(w);
-                w->stats.removed_out_of_domain = removed_before;
-                w->stats.particle_count = w->n;
-            } else {
-                sph_state_restore(w, removed_before);
+            /* the worst a solve can end: the next steps take half the substep */
+            if (w->def.solver == SPH_SOLVER_DFSPH) {
+                w->dfsph_dt_scale *= 0.5f;
+                if (w->dfsph_dt_scale < SPH_DFSPH_DT_SCALE_MIN) w->dfsph_dt_scale = SPH_DFSPH_DT_SCALE_MIN;
             }
-            w->stats.speed_clamped = clamped_before;
-            w->stats.neighbor_cap_hits = capped_before;
-            sph_bodies_rollback(w);
-            w->event_count = 0; /* the failed substeps' removals are undone */
-            w->events_step_dropped = 0;
-            w->stats.events_dropped = events_dropped_before;
+            const uint32_t failed = sph_recover_collect(w);
+            step_rollback(w, &marks);
             sph_fail(&w->log, SPH_ERR_NUMERICAL, "sph_world_step",
                      "NaN/Inf after substep %u (dt %g); state before the step restored",
                      (unsigned)substeps + 1, (double)w->substep_dt);
@@ -82,6 +97,24 @@ sph_status sph_world_step(sph_world *w, float dt)
             sph_recover_remove(w, failed); /* or every later step fails the same way */
             w->ev_reason = 0;
             return SPH_ERR_NUMERICAL;
+        }
+        if (w->def.solver == SPH_SOLVER_DFSPH) {
+            const float scale = w->dfsph_dt_scale;
+            sph_dfsph_adapt_dt(w, &info);
+            if (info.unconverged && w->dfsph_dt_scale < scale && retries < SPH_DFSPH_MAX_RETRIES) {
+                /* halve and retry: a solve that stopped at its cap left its
+                 * compression in the fluid, so the step starts again from
+                 * the saved state with half the substep (at most
+                 * SPH_DFSPH_MAX_RETRIES times a step; the scale may have
+                 * grown back between two) */
+                step_rollback(w, &marks);
+                sph_bodies_begin_step(w);
+                w->step_remaining = dt;
+                w->substeps_left = w->def.max_substeps;
+                substeps = dens_it = div_it = coarse_it = unconverged = limited = 0;
+                ++retries;
+                continue;
+            }
         }
         w->stats.speed_clamped += info.speed_clamped;
         w->stats.neighbor_cap_hits += info.neighbor_capped;
@@ -103,6 +136,11 @@ sph_status sph_world_step(sph_world *w, float dt)
     w->stats.displacement_limited = limited;
     w->stats.density_solve_error = info.density_solve_error; /* the last substep's */
     w->stats.divergence_solve_error = info.divergence_solve_error;
+    if (w->def.solver == SPH_SOLVER_DFSPH) {
+        w->stats.solver_dt_scale = w->dfsph_dt_scale;
+        w->stats.solver_dt_cuts = w->dfsph_dt_cuts;
+        w->stats.solver_dt_retries = retries;
+    }
     w->stats.dt_substep = w->substep_dt;
     w->stats.dt_dropped = w->step_remaining > 1e-6f * dt ? w->step_remaining : 0.0f;
     w->stats.substep_cap_hit = w->stats.dt_dropped > 0.0f;

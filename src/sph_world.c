@@ -228,6 +228,7 @@ sph_status sph_world_create(const sph_world_def *def, sph_world **out_world)
     w->kern = sph_kernel_coeffs_make((int)def->kernel, w->dim, w->h);
     w->mass = lattice_mass(&w->kern, w->dim, w->dx, w->rho0);
     sph_pbf_init(w); /* its lattice constants; visc_scale = 1 for every solver */
+    w->dfsph_dt_scale = 1.0f;
     w->cap = def->particle_capacity;
     w->boundary_adhesion = 1.0f;
     w->bcap_static = def->boundary_capacity;

@@ -419,6 +419,65 @@ static void test_pile_in_one_cell(void **st)
     }
 }
 
+/* A deep tank under DFSPH at its defaults (issue 26, item 7): 50 layers
+ * of water (0.5 m at dx 0.01) start at rest in a tank as wide as the
+ * water. Its first substeps' density solves, at the 1/240 s limit and
+ * from no pressure, stopped at the iteration cap; the compression they
+ * left set the column ringing (measured on this tank before the substep
+ * followed the solves: on SIMD its worst particle 50 % compressed, 5.9
+ * m/s, 1.1 m/s at 2 s; on scalar and SIMD a particle a spacing through
+ * the left wall in frame 9, which failed the invariants). The
+ * substep now halves and retries on a capped solve and follows the
+ * iteration count (sph_timestep.c, sph_dfsph_adapt_dt), so the tank
+ * settles: within the invariants, little compression, slow at 2 s. Run
+ * only with SPH_TEST_SOLVER=dfsph (make test runs it on every backend). */
+#define DEEP_W 0.2f
+#define DEEP_H 0.5f
+static void test_deep_tank_dfsph(void **st)
+{
+    (void)st;
+    if (test_solver() != SPH_SOLVER_DFSPH) skip();
+    sph_world_def d = base_def(2);
+    d.particle_spacing = 0.01f;
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&d, &w), SPH_OK);
+    const float a[3] = {0, 0, 0}, b[3] = {DEEP_W, TANK + 0.1f, 0}, c[3] = {DEEP_W, DEEP_H, 0};
+    assert_int_equal(sph_world_add_boundary_box(w, a, b, 0.03f, SPH_BOX_CLOSED, NULL), SPH_OK);
+    assert_int_equal(sph_world_add_box(w, a, c, NULL, NULL), SPH_OK);
+    const uint32_t n = sph_world_particle_count(w);
+    assert_true(n >= 950 && n <= CAP); /* 20 x 50 */
+    bounds first = run_checked(w, &d, 10, 1.0f / 60.0f, 0.0f, TANK + 0.1f), all = first;
+    for (int chunk = 0; chunk < 11; ++chunk) { /* to 2 s, the walls' x checked every 10 frames */
+        const bounds r = run_checked(w, &d, 10, 1.0f / 60.0f, 0.0f, TANK + 0.1f);
+        all.max_density_error = fmaxf(all.max_density_error, r.max_density_error);
+        all.max_speed = fmaxf(all.max_speed, r.max_speed);
+        all.lost = r.lost;
+        for (uint32_t i = 0; i < n; ++i)
+            if (x_buf[2 * i] > DEEP_W + 0.5f * d.particle_spacing)
+                fail_msg("x %g past the wall", x_buf[2 * i]);
+    }
+    sph_stats s;
+    assert_int_equal(sph_world_get_stats(w, &s), SPH_OK);
+    if (getenv("SPH_TEST_VERBOSE"))
+        printf("  deep tank: first 10 frames max rho err %.3f max speed %.2f; to 2 s %.3f, %.2f; at 2 s %.3f "
+               "m/s, "
+               "%u substeps x %.1f iterations, dt scale %.3f, %llu cuts, %u retries\n",
+               (double)first.max_density_error, (double)first.max_speed, (double)all.max_density_error,
+               (double)all.max_speed, (double)s.max_speed, (unsigned)s.substeps,
+               (double)s.density_iterations / (double)(s.substeps ? s.substeps : 1),
+               (double)s.solver_dt_scale, (unsigned long long)s.solver_dt_cuts,
+               (unsigned)s.solver_dt_retries);
+    note("deep tank, DFSPH", &all);
+    assert_int_equal(all.lost, 0);
+    assert_true(all.max_density_error < 0.05f); /* the worst particle of any frame */
+    assert_true(all.max_speed < 1.5f);          /* water let go at rest: no burst */
+    assert_true(s.max_speed < 0.5f);            /* settling at 2 s */
+    /* the adaptation is what did it, and says so */
+    assert_true(s.solver_dt_cuts > 0);
+    assert_true(s.solver_dt_scale > 0.0f && s.solver_dt_scale < 1.0f);
+    sph_world_destroy(w);
+}
+
 static void test_flung_outside_domain(void **st)
 {
     (void)st;
@@ -664,6 +723,7 @@ int main(void)
         cmocka_unit_test(test_crowded_cell_and_hash_collisions),
         cmocka_unit_test(test_spawned_at_one_point),
         cmocka_unit_test(test_pile_in_one_cell),
+        cmocka_unit_test(test_deep_tank_dfsph),
         cmocka_unit_test(test_flung_outside_domain),
         cmocka_unit_test(test_effects_toggled_and_churn_at_capacity),
         cmocka_unit_test(test_strong_surface_tension_and_adhesion),
@@ -671,5 +731,8 @@ int main(void)
         cmocka_unit_test(test_body_spawned_in_fluid),
         cmocka_unit_test(test_very_light_and_very_heavy_bodies),
     };
+    /* SPH_TEST_FILTER=test_deep* runs only the tests whose names match */
+    const char *filter = getenv("SPH_TEST_FILTER");
+    if (filter && *filter) cmocka_set_test_filter(filter);
     return cmocka_run_group_tests_name("stability", tests, NULL, NULL);
 }

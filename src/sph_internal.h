@@ -420,7 +420,7 @@ struct sph_world {
     int cap_warned;          /* the substep cap's warning was logged once */
     /* SPH_SOLVER_DFSPH: the factor on its substep limit that follows the
      * solves' convergence (sph_dfsph_adapt_dt), in [SPH_DFSPH_DT_SCALE_MIN, 1];
-     * 1 at create, not kept in snapshots */
+     * 1 at create; kept in snapshots (version 3) */
     float dfsph_dt_scale;
     uint64_t dfsph_dt_cuts; /* cumulative substeps after which it was cut */
     float dfsph_iter_avg;   /* running mean of its density solves' iterations */

@@ -2,7 +2,7 @@
 /* Snapshots: the world's particles and boundary in a caller buffer, so a
  * game can save and restore a world.
  *
- * Format (version 2), all integers and floats little-endian, floats as
+ * Format (version 3), all integers and floats little-endian, floats as
  * IEEE-754 binary32 (f64: binary64) bit patterns:
  *   u32 magic "SPHS" (0x53485053), u32 version, u32 dim, u32 kernel,
  *   f32 spacing, f32 support radius, f32 rest density,
@@ -14,8 +14,11 @@
  *   n x u32 colour, if SPH_PARTICLE_DATA_COLOR                (id order)
  *   n x f64 expiry time, if SPH_PARTICLE_DATA_LIFETIME        (id order)
  *   nb x (dim x f32)                                          boundary samples
+ *   f32 DFSPH substep factor, f32 its iterations' running mean  (version 3)
  *   u32 CRC-32 (IEEE 802.3, reflected 0xEDB88320) of every byte before it.
- * Version 1 is version 2 without the data word and sections; it loads too.
+ * Version 1 is version 2 without the data word and sections, version 2 is
+ * version 3 without the DFSPH pair (sph_dfsph_adapt_dt's state: a loaded
+ * world then starts at 1 and 0); both load too.
  * Slot order and ranks are kept so a loaded world steps bitwise like the
  * saved one. The def is not stored (the header's fields must match the
  * loading world's): its periodic axes are the loading world's, and loaded
@@ -28,7 +31,7 @@
 #include <string.h>
 
 #define SNAP_MAGIC 0x53485053u
-#define SNAP_VERSION 2u
+#define SNAP_VERSION 3u
 #define SNAP_HEADER_V1 (4 * 10 + 8 * 4)
 #define SNAP_HEADER(version) (SNAP_HEADER_V1 + ((version) >= 2u ? 4 : 0))
 /* A loaded speed above this is absurd, not a world's: every world's speed
@@ -113,7 +116,8 @@ static size_t data_bytes(uint32_t data)
 static size_t snapshot_size(uint32_t version, uint32_t dim, uint32_t n, uint32_t nb, uint32_t data)
 {
     const size_t particle = 4u * (1u + 2u * dim + 2u + 1u); /* id, x, v, rho, p, rank_slot */
-    return SNAP_HEADER(version) + (size_t)n * (particle + data_bytes(data)) + (size_t)nb * 4u * dim + 4u;
+    return SNAP_HEADER(version) + (size_t)n * (particle + data_bytes(data)) + (size_t)nb * 4u * dim +
+           (version >= 3u ? 8u : 0u) + 4u;
 }
 
 /* The data bits this world has arrays for. */
@@ -165,6 +169,8 @@ sph_status sph_world_save(const sph_world *w, void *buffer, size_t capacity, siz
     for (uint32_t r = 0; w->pd_color && r < w->n; ++r) put_u32(&wr, w->pd_color[r]);
     for (uint32_t r = 0; w->pd_expire && r < w->n; ++r) put_f64(&wr, w->pd_expire[r]);
     for (size_t k = 0; k < (size_t)w->nb_static * d; ++k) put_f32(&wr, w->bx_insert[k]);
+    put_f32(&wr, w->dfsph_dt_scale);
+    put_f32(&wr, w->dfsph_iter_avg);
     put_u32(&wr, crc32_update(0u, (const unsigned char *)buffer, need - 4u));
     return SPH_OK;
 }
@@ -277,6 +283,16 @@ sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
     for (size_t k = 0; k < (size_t)nb * d; ++k)
         if (!isfinite(get_f32(&body)))
             return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn, "non-finite boundary sample");
+    float dt_scale = 1.0f, iter_avg = 0.0f;
+    if (version >= 3u) {
+        dt_scale = get_f32(&body);
+        iter_avg = get_f32(&body);
+        if (!(dt_scale >= SPH_DFSPH_DT_SCALE_MIN && dt_scale <= 1.0f) ||
+            !(iter_avg >= 0.0f && iter_avg <= 1e6f))
+            return sph_fail(&w->log, SPH_ERR_SNAPSHOT_CORRUPT, fn,
+                            "DFSPH substep factor %g or mean %g out of range", (double)dt_scale,
+                            (double)iter_avg);
+    }
 
     /* valid: replace the world's state. A device backend's host arrays are
      * a cache: fill it first, or the upload below (host_changed) would
@@ -322,6 +338,8 @@ sph_status sph_world_load(sph_world *w, const void *buffer, size_t size)
     w->stats.speed_clamped = clamped;
     w->stats.simulated_time = sim_time;
     w->stats.particle_count = n;
+    w->dfsph_dt_scale = dt_scale;
+    w->dfsph_iter_avg = iter_avg;
     sph_boundary_rebuild(w); /* also tells the backend the host arrays changed */
     sph_backend_host_changed(w);
     return SPH_OK;

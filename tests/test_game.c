@@ -205,7 +205,8 @@ static void test_version_1_snapshot_loads(void **state)
     memcpy(v1, v2, 40);
     memcpy(v1 + 40, v2 + 44, size - 44);
     v1[4] = 1; /* version */
-    const size_t size1 = size - 4;
+    /* less the data word and the DFSPH pair (8 bytes before the CRC, version 3) */
+    const size_t size1 = size - 4 - 8;
     const uint32_t crc = crc32_of(v1, size1 - 4);
     for (int i = 0; i < 4; ++i) v1[size1 - 4 + (size_t)i] = (unsigned char)(crc >> (8 * i));
     sph_world *b = make_tank(SPH_BACKEND_SCALAR, SPH_PARTICLE_DATA_COLOR, &log);

@@ -643,6 +643,7 @@ float sph_pbf_substep_dt(sph_world *w, float vmax2);
 int sph_pbf_predict_particle(const sph_world *w, float *x, float *v, float dt, int dim, int near_wall);
 void sph_pbf_solve_begin(sph_world *w);
 int sph_pbf_warm_lambda(sph_world *w, uint32_t i0, uint32_t i1);
+float sph_pbf_correction_cap(const sph_world *w, float inv_dt);
 uint32_t sph_pbf_apply_dp(sph_world *w, uint32_t i0, uint32_t i1, float inv_dt);
 sph_status sph_pbf_coarse_alloc(sph_world *w);
 void sph_pbf_coarse_free(sph_world *w);

@@ -117,10 +117,7 @@ void sph_cl_pbf_solve(sph_world *w, sph_substep_info *info)
     const float c = -w->def.pbf_warm_start * dt * dt / w->rho0;
     sph_cl_set_args(w, st, K_PBF_BEGIN, "mmmmuf", st->x, st->px0, st->p, st->plambda, n, (double)c);
     sph_cl_run(w, st, K_PBF_BEGIN, P, n, 0);
-    /* sph_pbf_apply_dp's cap, as it computes it */
-    const float *g = w->def.gravity, dtc = 1.0f / inv_dt;
-    const float lim =
-        SPH_PBF_MAX_CORRECTION * w->dx + 2.0f * sqrtf(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) * dtc * dtc;
+    const float lim = sph_pbf_correction_cap(w, inv_dt); /* sph_pbf_apply_dp's cap */
     unsigned coarse = 0;
     if (w->coarse.phi) { /* def.pbf_coarse: the projection on the host, its moves added to the warm start's */
         const size_t d = sph_dim(w);

@@ -653,16 +653,22 @@ static inline float accumulate(sph_world *w, uint32_t i, float dl)
  * passes as well). Counted in stats.displacement_limited. */
 #define PBF_MAX_CORRECTION SPH_PBF_MAX_CORRECTION
 
+/* The longest move one Jacobi step may make in a substep of 1 / inv_dt:
+ * PBF_MAX_CORRECTION spacings, never below what gravity asks of one
+ * substep (twice g dt^2: the warm start carries a column's weight, a solve
+ * of one iteration all of it). The OpenCL kernels take it as an argument. */
+float sph_pbf_correction_cap(const sph_world *w, float inv_dt)
+{
+    const float *g = w->def.gravity, dt = 1.0f / inv_dt;
+    return PBF_MAX_CORRECTION * w->dx + 2.0f * sqrtf(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) * dt * dt;
+}
+
 /* x += dp, v += dp / dt for particles [i0, i1), dp (in w->a) cut to
- * PBF_MAX_CORRECTION spacings; returns how many were cut. */
+ * sph_pbf_correction_cap; returns how many were cut. */
 uint32_t sph_pbf_apply_dp(sph_world *w, uint32_t i0, uint32_t i1, float inv_dt)
 {
     const int d = (int)sph_dim(w);
-    /* never below what gravity asks of one substep (twice g dt^2: the warm
-     * start carries a column's weight, a solve of one iteration all of it) */
-    const float *g = w->def.gravity, dt = 1.0f / inv_dt;
-    const float lim =
-        PBF_MAX_CORRECTION * w->dx + 2.0f * sqrtf(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) * dt * dt;
+    const float lim = sph_pbf_correction_cap(w, inv_dt);
     uint32_t cut = 0;
     for (uint32_t i = i0; i < i1; ++i) { /* Jacobi: every dp from the same positions */
         float *dp = w->a + (size_t)d * i;

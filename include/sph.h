@@ -271,6 +271,10 @@ typedef void sph_finish_task_fn(void *handle, void *user_context);
 /// Largest |coordinate| in m of def.domain_min and def.domain_max, so every
 /// particle's position (always inside the domain) is within it too.
 #define SPH_MAX_COORDINATE 1.0e6f
+/// Shortest dt in s that sph_world_step takes (one microsecond; a game frame
+/// is 1/60 s). The solvers divide by dt squared: a dt of 1e-30 s overflows
+/// float there and would fail the step, or end it with a NaN energy.
+#define SPH_MIN_STEP_DT 1.0e-6f
 
 /* ---- world definition ----------------------------------------------- */
 
@@ -999,7 +1003,8 @@ SPH_API sph_status sph_body_get_samples(const sph_world *w, sph_body_id id, floa
 /// error the effects are unchanged.
 SPH_API sph_status sph_world_set_effects(sph_world *w, uint32_t effects);
 
-/// Advances the world by dt seconds (finite, > 0), in substeps chosen from the
+/// Advances the world by dt seconds (finite, >= SPH_MIN_STEP_DT; else
+/// SPH_ERR_INVALID_DT and nothing changes), in substeps chosen from the
 /// CFL, force and viscous limits, at most def.max_substeps of them.
 /// SPH_ERR_NUMERICAL: a NaN/Inf appeared; the world is restored to its state
 /// before the call, less the particles at fault, so that the next call goes

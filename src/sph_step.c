@@ -50,8 +50,9 @@ static void step_rollback(sph_world *w, const step_marks *m)
 sph_status sph_world_step(sph_world *w, float dt)
 {
     if (!w) return SPH_ERR_MISUSE;
-    if (!isfinite(dt) || !(dt > 0.0f))
-        return sph_fail(&w->log, SPH_ERR_INVALID_DT, "sph_world_step", "dt = %g", (double)dt);
+    if (!isfinite(dt) || !(dt >= SPH_MIN_STEP_DT))
+        return sph_fail(&w->log, SPH_ERR_INVALID_DT, "sph_world_step", "dt = %g (must be finite and >= %g s)",
+                        (double)dt, (double)SPH_MIN_STEP_DT);
     const step_marks marks = {w->stats.removed_out_of_domain, w->stats.speed_clamped,
                               w->stats.neighbor_cap_hits, w->stats.events_dropped};
     /* the removals of this step are recorded from here on (when asked) */

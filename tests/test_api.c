@@ -625,11 +625,20 @@ static void test_null_world_is_misuse(void **state)
 static void test_step_invalid_dt(void **state)
 {
     fixture *f = (fixture *)*state;
-    const float bad[] = {0.0f, -0.0f, -1.0f / 60.0f, -1e-30f, NAN, -NAN, INFINITY, -INFINITY};
+    /* the fuzzer's 1.6e-38 s ended a step with a NaN energy and 1e-30 s
+     * failed it (the solvers divide by dt squared): under SPH_MIN_STEP_DT
+     * is refused */
+    const float bad[] = {0.0f,         -0.0f,  -1.0f / 60.0f, -1e-30f,
+                         NAN,          -NAN,   INFINITY,      -INFINITY,
+                         1.61975e-38f, 1e-30f, 1e-20f,        nextafterf(SPH_MIN_STEP_DT, 0.0f)};
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; ++i) {
         int before = f->log.count;
         expect_refused(f, sph_world_step(f->w, bad[i]), SPH_ERR_INVALID_DT, before);
     }
+    assert_int_equal(sph_world_step(f->w, SPH_MIN_STEP_DT), SPH_OK);
+    sph_stats s;
+    assert_int_equal(sph_world_get_stats(f->w, &s), SPH_OK);
+    assert_true(isfinite(s.kinetic_energy));
 }
 
 static void test_null_arguments(void **state)

@@ -229,6 +229,10 @@ static sph_status take_rotation(const sph_world *w, const float *in, float out[4
     return SPH_OK;
 }
 
+/* Most samples sph_world_add_body counts of a shape that does not fit, for
+ * its message (2^20: a few ms at -O2). */
+#define ADD_BODY_COUNT_LIMIT (1u << 20)
+
 sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id *out_id)
 {
     static const char *fn = "sph_world_add_body";
@@ -283,14 +287,16 @@ sph_status sph_world_add_body(sph_world *w, const sph_body_def *def, sph_body_id
                         (int)def->shape);
     if (count > w->bscap - w->nbs) {
         /* the sampling above stopped at the free room: count the whole shape
-         * (no output, at most 2^26) so the message says what was asked */
+         * (no output, at most ADD_BODY_COUNT_LIMIT) so the message says what
+         * was asked. Counted to 2^26, a 33 km box took 7-10 s to refuse
+         * (the fuzzer's slowest inputs, under ASan). */
         uint32_t needed = 0;
-        if (sph_body_shape_samples(w, def, NULL, 0u, &needed, 1u << 26) != SPH_OK || needed > (1u << 26))
-            return sph_fail(
-                &w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
-                "shape needs more than 2^26 body samples; capacity %u (def.body_sample_capacity), "
-                "%u in use; nothing added",
-                (unsigned)w->bscap, (unsigned)w->nbs);
+        if (sph_body_shape_samples(w, def, NULL, 0u, &needed, ADD_BODY_COUNT_LIMIT) != SPH_OK ||
+            needed > ADD_BODY_COUNT_LIMIT)
+            return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
+                            "shape needs more than %u body samples; capacity %u (def.body_sample_capacity), "
+                            "%u in use; nothing added",
+                            (unsigned)ADD_BODY_COUNT_LIMIT, (unsigned)w->bscap, (unsigned)w->nbs);
         return sph_fail(&w->log, SPH_ERR_CAPACITY_EXCEEDED, fn,
                         "shape needs %u body samples; capacity %u (def.body_sample_capacity), %u in use; "
                         "nothing added",

@@ -564,6 +564,13 @@ static void test_bad_input(void **state)
     if (!strstr(lg.last, want)) fail_msg("log \"%s\" lacks \"%s\"", lg.last, want);
     bd.half_extents[0] = bd.half_extents[1] = 90.0f; /* 9000 spacings a side: stops at capacity, fast */
     assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_CAPACITY_EXCEEDED);
+    /* 15 km a side, under the 1e6-spacing limit: about 1.8e7 samples. The
+     * message's count stops at 2^20 (counted to 2^26, the fuzzer's 33 km
+     * box took 7-10 s to refuse under ASan) */
+    bd.half_extents[0] = bd.half_extents[1] = 15000.0f;
+    assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_CAPACITY_EXCEEDED);
+    if (!strstr(lg.last, "shape needs more than 1048576 body samples"))
+        fail_msg("log \"%s\" lacks the bounded count", lg.last);
     bd.half_extents[0] = 1e9f; /* past 1e6 spacings */
     assert_int_equal(sph_world_add_body(w, &bd, &a), SPH_ERR_INVALID_PARAMETER);
     sph_stats s;

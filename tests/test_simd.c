@@ -1182,6 +1182,67 @@ static void test_dfsph_parity_3d(void **state)
     check_dfsph_parity(&scene_3d, PBF_BOX);
 }
 
+/* Deep water (issue 26, item 7): the 0.5 m deep 2D tank at 1 cm spacing
+ * (50 layers) for a 1/60 s frame, with an iteration cap of 20 so that its
+ * solves stop at the cap and the step halves and retries (src/sph_step.c).
+ * Both paths must take the same retries and substeps and end within
+ * DEEP_POS_TOL spacings. Measured (AVX2): 4 retries and 23 substeps on
+ * both, 147 and 148 density iterations (one solve stops at its tolerance
+ * an iteration apart), positions 3.4e-3 spacings worst (mean 8.8e-4). The
+ * water bursts from its first compression there, so the difference grows
+ * fast after it: 0.12 spacings after the second frame with the same
+ * counts, 0.30 after the sixth. */
+#define DEEP_FRAMES 1
+#define DEEP_POS_TOL 1e-2
+
+static sph_world *make_deep_tank(const scene *sc, sph_backend backend)
+{
+    sph_world_def d = scene_def(sc, backend, SPH_KERNEL_WENDLAND_C2);
+    d.solver = SPH_SOLVER_DFSPH;
+    d.solver_max_iterations = 20;
+    sph_world *w = NULL;
+    assert_int_equal(sph_world_create(&d, &w), SPH_OK);
+    const float a[3] = {0, 0, 0}, b[3] = {0.2f, 0.7f, 0}, c[3] = {0.2f, 0.5f, 0};
+    assert_int_equal(sph_world_add_boundary_box(w, a, b, 0.03f, SPH_BOX_CLOSED, NULL), SPH_OK);
+    assert_int_equal(sph_world_add_box(w, a, c, NULL, NULL), SPH_OK);
+    return w;
+}
+
+static void test_dfsph_deep_water_parity(void **state)
+{
+    (void)state;
+    static const scene deep = {2, 1200, 4000, 0.01f};
+    sph_world *a = make_deep_tank(&deep, SPH_BACKEND_SCALAR), *b = make_deep_tank(&deep, SPH_BACKEND_SIMD);
+    assert_int_equal(sph_world_backend(b), SPH_BACKEND_SIMD);
+    uint32_t retries[2] = {0, 0}, substeps[2] = {0, 0};
+    for (int f = 0; f < DEEP_FRAMES; ++f) {
+        sph_world *w[2] = {a, b};
+        for (int j = 0; j < 2; ++j) {
+            assert_int_equal(sph_world_step(w[j], 1.0f / 60.0f), SPH_OK);
+            sph_stats st;
+            sph_world_get_stats(w[j], &st);
+            retries[j] += st.solver_dt_retries;
+            substeps[j] += st.substeps;
+            if (verbose())
+                printf("    frame %d %s: %u substeps, %u density + %u divergence iterations, %u retries\n", f,
+                       j ? "simd" : "scalar", (unsigned)st.substeps, (unsigned)st.density_iterations,
+                       (unsigned)st.divergence_iterations, (unsigned)st.solver_dt_retries);
+        }
+    }
+    double mean, speed;
+    const double worst = position_difference(a, b, &deep, 0.0, &mean, &speed);
+    printf("  DFSPH deep tank, %d frames: %u and %u retries, %u and %u substeps, positions %.2e spacings "
+           "worst (mean %.2e)\n",
+           DEEP_FRAMES, (unsigned)retries[0], (unsigned)retries[1], (unsigned)substeps[0],
+           (unsigned)substeps[1], worst, mean);
+    assert_true(retries[0] > 0); /* the retry path ran */
+    assert_int_equal(retries[0], retries[1]);
+    assert_int_equal(substeps[0], substeps[1]);
+    assert_true(worst <= DEEP_POS_TOL);
+    sph_world_destroy(a);
+    sph_world_destroy(b);
+}
+
 /* The DFSPH passes on 1 and 2 pool threads (2 and 3 chunks): bitwise the
  * same, the box's reaction included. */
 static void test_dfsph_deterministic_threads(void **state)
@@ -1438,6 +1499,7 @@ int main(void)
         cmocka_unit_test(test_dfsph_crowded_falls_back_to_scalar),
         cmocka_unit_test(test_dfsph_parity_2d),
         cmocka_unit_test(test_dfsph_parity_3d),
+        cmocka_unit_test(test_dfsph_deep_water_parity),
         cmocka_unit_test(test_dfsph_deterministic_threads),
         cmocka_unit_test(test_capped_pile_parity),
         cmocka_unit_test(test_deterministic_same_scene_twice),

@@ -302,14 +302,22 @@ static void test_absurd_snapshots_refused(void **st)
     const size_t vx = header + rec * k + 4 + 8, x = header + rec * k + 4 + 4;
     const float huge_v = FLT_MAX, far = 1e30f, neg_v = -1e30f;
     const double nan_t = NAN, neg_t = -1.0, inf_t = INFINITY;
+    /* version 3's DFSPH pair, the 8 bytes before the CRC: the substep
+     * factor in [SPH_DFSPH_DT_SCALE_MIN, 1] and its iterations' mean in
+     * [0, 1e6] (loaded as they are, a factor of 0 or NaN would make every
+     * DFSPH substep 0 or NaN long) */
+    const size_t scale_at = size - 12, avg_at = size - 8;
+    const float nan_f = NAN, zero_f = 0.0f, two_f = 2.0f, neg_f = -1.0f, big_f = 1e30f;
     const struct {
         size_t at;
         const void *value;
         size_t n;
         const char *word;
     } cases[] = {
-        {vx, &huge_v, 4, "speed"},    {vx + 4, &neg_v, 4, "speed"}, {x, &far, 4, "coordinate"},
-        {68, &nan_t, 8, "simulated"}, {68, &neg_t, 8, "simulated"}, {68, &inf_t, 8, "simulated"},
+        {vx, &huge_v, 4, "speed"},      {vx + 4, &neg_v, 4, "speed"},    {x, &far, 4, "coordinate"},
+        {68, &nan_t, 8, "simulated"},   {68, &neg_t, 8, "simulated"},    {68, &inf_t, 8, "simulated"},
+        {scale_at, &nan_f, 4, "DFSPH"}, {scale_at, &zero_f, 4, "DFSPH"}, {scale_at, &two_f, 4, "DFSPH"},
+        {avg_at, &neg_f, 4, "DFSPH"},   {avg_at, &big_f, 4, "DFSPH"},    {avg_at, &nan_f, 4, "DFSPH"},
     };
     test_log lt, lw;
     sph_body_id body = 0, twin_body = 0;

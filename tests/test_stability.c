@@ -478,6 +478,55 @@ static void test_deep_tank_dfsph(void **st)
     sph_world_destroy(w);
 }
 
+/* The halve-and-retry path of DFSPH (src/sph_step.c): the deep tank's
+ * first frames stop a density solve at a small iteration cap, so the step
+ * is rolled back and run again with half the substep. The retried step
+ * still covers the whole frame (no time dropped), loses nothing, and is
+ * deterministic: a twin world stepped alike ends bitwise the same. */
+static void test_dfsph_retry_path(void **st)
+{
+    (void)st;
+    if (test_solver() != SPH_SOLVER_DFSPH) skip();
+    sph_world_def d = base_def(2);
+    d.particle_spacing = 0.01f;
+    d.solver_max_iterations = 20; /* the deep tank's first solves take more */
+    sph_world *w[2] = {NULL, NULL};
+    for (int k = 0; k < 2; ++k) {
+        assert_int_equal(sph_world_create(&d, &w[k]), SPH_OK);
+        const float a[3] = {0, 0, 0}, b[3] = {DEEP_W, TANK + 0.1f, 0}, c[3] = {DEEP_W, DEEP_H, 0};
+        assert_int_equal(sph_world_add_boundary_box(w[k], a, b, 0.03f, SPH_BOX_CLOSED, NULL), SPH_OK);
+        assert_int_equal(sph_world_add_box(w[k], a, c, NULL, NULL), SPH_OK);
+    }
+    const uint32_t n = sph_world_particle_count(w[0]);
+    uint32_t retried = 0, frames_retried = 0;
+    for (int f = 0; f < 10; ++f) {
+        for (int k = 0; k < 2; ++k) assert_int_equal(sph_world_step(w[k], 1.0f / 60.0f), SPH_OK);
+        sph_stats s;
+        assert_int_equal(sph_world_get_stats(w[0], &s), SPH_OK);
+        retried += s.solver_dt_retries;
+        frames_retried += s.solver_dt_retries > 0;
+        assert_true(s.solver_dt_retries <= 4);
+        assert_true(s.dt_dropped == 0.0f); /* the retried frame still covers 1/60 s */
+        assert_int_equal(s.particle_count, n);
+    }
+    sph_stats s;
+    assert_int_equal(sph_world_get_stats(w[0], &s), SPH_OK);
+    printf("  DFSPH retry path: %u retries in %u of 10 frames, dt scale %.3f, simulated %.6f s\n",
+           (unsigned)retried, (unsigned)frames_retried, (double)s.solver_dt_scale, s.simulated_time);
+    assert_true(retried > 0); /* the path did run */
+    assert_true(fabs(s.simulated_time - 10.0 / 60.0) < 1e-6);
+    static float xa[2 * CAP], xb[2 * CAP];
+    sph_query q = {0};
+    q.capacity = CAP;
+    uint32_t got = 0;
+    q.positions = xa;
+    assert_int_equal(sph_world_query(w[0], &q, &got), SPH_OK);
+    q.positions = xb;
+    assert_int_equal(sph_world_query(w[1], &q, &got), SPH_OK);
+    assert_memory_equal(xa, xb, sizeof(float) * 2 * got);
+    for (int k = 0; k < 2; ++k) sph_world_destroy(w[k]);
+}
+
 static void test_flung_outside_domain(void **st)
 {
     (void)st;
@@ -724,6 +773,7 @@ int main(void)
         cmocka_unit_test(test_spawned_at_one_point),
         cmocka_unit_test(test_pile_in_one_cell),
         cmocka_unit_test(test_deep_tank_dfsph),
+        cmocka_unit_test(test_dfsph_retry_path),
         cmocka_unit_test(test_flung_outside_domain),
         cmocka_unit_test(test_effects_toggled_and_churn_at_capacity),
         cmocka_unit_test(test_strong_surface_tension_and_adhesion),

@@ -630,7 +630,7 @@ static void test_step_invalid_dt(void **state)
      * is refused */
     const float bad[] = {0.0f,         -0.0f,  -1.0f / 60.0f, -1e-30f,
                          NAN,          -NAN,   INFINITY,      -INFINITY,
-                         1.61975e-38f, 1e-30f, 1e-20f,        nextafterf(SPH_MIN_STEP_DT, 0.0f)};
+                         1.61975e-38f, 1e-30f, 1e-12f,        nextafterf(SPH_MIN_STEP_DT, 0.0f)};
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; ++i) {
         int before = f->log.count;
         expect_refused(f, sph_world_step(f->w, bad[i]), SPH_ERR_INVALID_DT, before);

@@ -396,8 +396,8 @@ typedef struct sph_world_def {
     float solver_divergence_tolerance;
     /// SPH_SOLVER_PBF: Jacobi iterations of the density constraint per
     /// substep, in [1, 100]. Default 3 (with pbf_coarse doing the deep
-    /// water's share; a substep the projection cannot run, on periodic
-    /// axes, takes twice as many). 2 is faster and looser: the
+    /// water's share; a substep the projection cannot run, with live bodies
+    /// or periodic axes, takes twice as many). 2 is faster and looser: the
     /// 16k dam at 6.5-7.4 ms a frame against 9.8, mean compression 0.6 %
     /// against 0.5 %, but single particles up to 39 % compressed in the
     /// median frame against 8 % (docs/notes.md).
@@ -442,10 +442,9 @@ typedef struct sph_world_def {
     /// whole move rang in a resting tank). It is what lets the substep be a
     /// frame: dam2d 16k at about 8 ms a frame and 0.5 % mean compression
     /// against 41 ms and 1.6 % without it (docs/bench_frames.md). It runs only
-    /// where it can: not on periodic axes, and it fades out for substeps
-    /// whose free fall g dt^2 is under 0.008 spacings. Bodies with a mass
-    /// are rigid regions of its solve, moved with it (after Carlson et al.
-    /// 2004, "Rigid fluid"); bodies without one are walls to it.
+    /// where it can: not with live bodies (the grid's pressure on a body
+    /// does not conserve momentum), not on periodic axes, and fades out
+    /// for substeps whose free fall g dt^2 is under 0.008 spacings.
     /// Memory: about 150 bytes per particle of capacity.
     float pbf_coarse;
     /// SPH_SOLVER_PBF: the Courant number of its adaptive substep,

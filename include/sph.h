@@ -83,7 +83,7 @@ SPH_API int sph_version(void);
     X(SPH_ERR_INVALID_DIM, "dim must be 2 or 3")                                                             \
     X(SPH_ERR_INVALID_PARAMETER, "a parameter is out of its documented range")                               \
     X(SPH_ERR_NONFINITE_INPUT, "an input value is NaN or infinite")                                          \
-    X(SPH_ERR_INVALID_DT, "dt must be finite and > 0")                                                       \
+    X(SPH_ERR_INVALID_DT, "dt must be finite and at least SPH_MIN_STEP_DT")                                  \
     X(SPH_ERR_CAPACITY_EXCEEDED, "the request does not fit the capacity set in the def")                     \
     X(SPH_ERR_OUT_OF_MEMORY, "the allocator returned NULL")                                                  \
     X(SPH_ERR_BACKEND_UNAVAILABLE, "the requested backend is not available")                                 \

@@ -491,8 +491,53 @@ void sph_bodies_begin_step(sph_world *w)
     }
 }
 
+/* A body with a mass moves by itself within a step, and only the host
+ * stopped it at the static walls: a floating box pressed onto the floor
+ * between two frames squeezed the water under it through the floor (issue
+ * 26, item 6: a particle two sample layers down, WCSPH on SIMD, in
+ * test_stability's churn case). So after its move each of its samples
+ * keeps a spacing from the static samples (the distance between two walls
+ * that touch, each sampled half a spacing inside its surface): the body
+ * goes back by the largest push one of its samples needs (that sample's
+ * pushes from the static samples within a spacing, summed as the
+ * particles' collision sums them), and loses its velocity into the wall
+ * along it. Translation only: the contact does not turn the body. */
+static void wall_contact(sph_world *w, sph_body *b)
+{
+    const int d = w->dim == 3 ? 3 : 2;
+    const float rc = w->dx;
+    float best[3] = {0.0f, 0.0f, 0.0f}, best2 = 0.0f;
+    for (uint32_t k = 0; k < b->count; ++k) {
+        float lp[3] = {0.0f, 0.0f, 0.0f}, p[3];
+        memcpy(lp, w->bs_local + (size_t)d * (b->first + k), (size_t)d * sizeof(float));
+        sph_body_place(w, b->pos, b->rot, lp, p);
+        float push[3] = {0.0f, 0.0f, 0.0f};
+        SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, p, rc * rc, {
+            if (w->bbody[j] >= 0) continue; /* a body's own (or another body's) sample */
+            const float r = sqrtf(r2);
+            if (!(r > 1e-6f * rc)) continue;
+            for (int c = 0; c < d; ++c) push[c] += (rc - r) / r * dx[c];
+        });
+        float p2 = 0.0f;
+        for (int c = 0; c < d; ++c) p2 += push[c] * push[c];
+        if (p2 > best2) {
+            best2 = p2;
+            memcpy(best, push, sizeof best);
+        }
+    }
+    if (!(best2 > 0.0f)) return;
+    float vn = 0.0f;
+    for (int c = 0; c < d; ++c) {
+        b->pos[c] += best[c];
+        vn += b->lin[c] * best[c];
+    }
+    if (vn < 0.0f)
+        for (int c = 0; c < d; ++c) b->lin[c] -= vn / best2 * best[c];
+}
+
 /* After a substep of length dt: sum the impulse, then move the body on by
- * symplectic Euler (velocity first; a massless body keeps its velocity). */
+ * symplectic Euler (velocity first; a massless body keeps its velocity),
+ * and out of the static walls (wall_contact). */
 void sph_bodies_end_substep(sph_world *w, float dt)
 {
     if (!w->body_live) return; /* a world without bodies pays nothing per substep */
@@ -511,6 +556,7 @@ void sph_bodies_end_substep(sph_world *w, float dt)
         }
         for (size_t k = 0; k < d; ++k) b->pos[k] += b->lin[k] * dt;
         rotate_by(w, b->rot, b->ang, dt);
+        if (b->mass > 0.0f && w->nb_static) wall_contact(w, b);
     }
 }
 

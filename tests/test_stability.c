@@ -681,6 +681,112 @@ static int bodies_refused(const sph_world_def *d)
     return 1;
 }
 
+/* Issue 26, item 6: a full world whose bodies and effects change every
+ * frame. An outside tester found particles two sample layers into a wall
+ * after 325 (scalar) and 475 (SIMD) such frames, with adhesion and XSPH
+ * in the mix. Here: 600 particles at capacity; each frame the effects take
+ * the next of the 16 sets of viscosity, surface tension, adhesion and
+ * XSPH (8 on OpenCL, which has no XSPH), a box body is added near the top (kinematic or with a mass, in
+ * turn) while fewer than 4 exist, the oldest removed every third frame,
+ * and 5 particles swapped; run_checked's bounds say no particle is half a
+ * spacing into a wall. CHURN_FRAMES frames (a third on OpenCL;
+ * SPH_TEST_CHURN_FRAMES sets another count). Before bodies kept off the
+ * static walls within a step (wall_contact, src/sph_body.c), WCSPH on SIMD
+ * put a particle two sample layers into the floor between frames 40 and
+ * 60: a floating box pressed onto the floor squeezed it through. */
+#define CHURN_FRAMES 60
+static void test_bodies_and_effects_churn_at_capacity(void **st)
+{
+    (void)st;
+    sph_world_def d = base_def(2);
+    if (bodies_refused(&d)) {
+        skip();
+        return;
+    }
+    d.particle_capacity = 600;
+    d.body_capacity = 4;
+    d.body_sample_capacity = 4096;
+    /* XSPH has no OpenCL kernel (sph_world_create says so): left out there */
+    const uint32_t xsph = d.backend == SPH_BACKEND_OPENCL ? 0u : (uint32_t)SPH_EFFECT_XSPH;
+    d.effects = SPH_EFFECT_ALL | xsph;
+    sph_world *w = tank(&d, 0.3f, 0.3f);
+    const uint32_t start = sph_world_particle_count(w);
+    float p[2 * 600];
+    for (int i = 0; i < 600; ++i) {
+        p[2 * i] = 0.35f + 0.02f * (float)(i % 10);
+        p[2 * i + 1] = 0.05f + 0.02f * (float)(i / 10 % 25);
+    }
+    assert_int_equal(sph_world_add_particles(w, 600 - start, p, NULL, NULL), SPH_OK); /* full */
+    const char *env = getenv("SPH_TEST_CHURN_FRAMES");
+    /* a third of it on OpenCL, whose small passes cost most there (PoCL) */
+    const int frames = env && atoi(env) > 0              ? atoi(env)
+                       : d.backend == SPH_BACKEND_OPENCL ? CHURN_FRAMES / 3
+                                                         : CHURN_FRAMES;
+    sph_body_id live[4];
+    int nlive = 0, added = 0;
+    bounds all;
+    memset(&all, 0, sizeof all);
+    for (int f = 0; f < frames; ++f) {
+        const uint32_t fx = ((f & 1) ? SPH_EFFECT_VISCOSITY : 0u) |
+                            ((f & 2) ? SPH_EFFECT_SURFACE_TENSION : 0u) |
+                            ((f & 4) ? SPH_EFFECT_ADHESION : 0u) | ((f & 8) ? xsph : 0u);
+        assert_int_equal(sph_world_set_effects(w, fx), SPH_OK);
+        if (f % 3 == 2 && nlive > 0) { /* the oldest goes */
+            assert_int_equal(sph_world_remove_body(w, live[0]), SPH_OK);
+            memmove(live, live + 1, sizeof live[0] * (size_t)(nlive - 1));
+            --nlive;
+        }
+        if (nlive < 4) {
+            sph_body_def bd = sph_body_def_default();
+            bd.half_extents[0] = 0.04f;
+            bd.half_extents[1] = 0.03f;
+            bd.position[0] = 0.1f + 0.13f * (float)(added % 4);
+            bd.position[1] = 0.5f;
+            bd.mass = (added & 1) ? 0.5f * d.rest_density * 0.08f * 0.06f : 0.0f; /* kinematic or floating */
+            add_body(w, &bd, &live[nlive++]);
+            ++added;
+        }
+        sph_particle_id ids[5];
+        sph_query q = {0};
+        q.ids = (sph_particle_id *)v_buf;
+        q.capacity = CAP;
+        uint32_t n = 0;
+        assert_int_equal(sph_world_query(w, &q, &n), SPH_OK);
+        for (int k = 0; k < 5; ++k) ids[k] = q.ids[n - 1 - (uint32_t)k];
+        assert_int_equal(sph_world_remove_particles(w, 5, ids), SPH_OK);
+        float top[10];
+        for (int k = 0; k < 5; ++k) {
+            top[2 * k] = 0.1f + 0.1f * (float)k;
+            top[2 * k + 1] = 0.58f;
+        }
+        assert_int_equal(sph_world_add_particles(w, 5, top, NULL, NULL), SPH_OK);
+        /* a body with a mass is held in the tank by the host (the library
+         * moves it within the step; nothing else stops it at the walls) */
+        for (int k = 0; k < nlive; ++k) {
+            float x[3], r[4];
+            assert_int_equal(sph_body_get_transform(w, live[k], x, r), SPH_OK);
+            int hit = 0;
+            for (int c = 0; c < 2; ++c) {
+                if (x[c] < 0.05f) x[c] = 0.05f, hit = 1;
+                if (x[c] > TANK - 0.05f) x[c] = TANK - 0.05f, hit = 1;
+            }
+            if (hit) {
+                const float zero[3] = {0, 0, 0};
+                assert_int_equal(sph_body_set_transform(w, live[k], x, NULL), SPH_OK);
+                assert_int_equal(sph_body_set_velocity(w, live[k], zero, zero), SPH_OK);
+            }
+        }
+        const bounds b = run_checked(w, &d, 1, 1.0f / 60.0f, 0.0f, TANK);
+        all.max_density_error = fmaxf(all.max_density_error, b.max_density_error);
+        all.max_speed = fmaxf(all.max_speed, b.max_speed);
+        all.lost = b.lost;
+    }
+    note("bodies and effects churn", &all);
+    printf("  churn: %d frames, %d bodies added, %u particles left the domain\n", frames, added,
+           (unsigned)all.lost);
+    sph_world_destroy(w);
+}
+
 /* 4b. A body placed onto fluid that is already there (the host forgot to
  * clear it): the overlapped particles are shot out but stay in the tank,
  * nothing turns NaN, the speed guard holds. */
@@ -776,6 +882,7 @@ int main(void)
         cmocka_unit_test(test_dfsph_retry_path),
         cmocka_unit_test(test_flung_outside_domain),
         cmocka_unit_test(test_effects_toggled_and_churn_at_capacity),
+        cmocka_unit_test(test_bodies_and_effects_churn_at_capacity),
         cmocka_unit_test(test_strong_surface_tension_and_adhesion),
         cmocka_unit_test(test_extreme_parameters),
         cmocka_unit_test(test_body_spawned_in_fluid),

@@ -674,6 +674,26 @@ static void add_body(sph_world *w, const sph_body_def *bd, sph_body_id *id)
     assert_int_equal(sph_world_add_body(w, bd, id), SPH_OK);
 }
 
+/* The host's part for a body of the 2D tank (the library moves it within
+ * the step): keeps its pose, checked finite, and stops it 5 cm from the
+ * tank's walls. */
+static void host_keeps_in_tank(sph_world *w, sph_body_id id)
+{
+    float p[3], r[4];
+    assert_int_equal(sph_body_get_transform(w, id, p, r), SPH_OK);
+    assert_true(isfinite(p[0]) && isfinite(p[1]) && isfinite(r[0]));
+    int hit = 0;
+    for (int c = 0; c < 2; ++c) {
+        if (p[c] < 0.05f) p[c] = 0.05f, hit = 1;
+        if (p[c] > TANK - 0.05f) p[c] = TANK - 0.05f, hit = 1;
+    }
+    if (hit) {
+        const float zero[3] = {0, 0, 0};
+        assert_int_equal(sph_body_set_transform(w, id, p, NULL), SPH_OK);
+        assert_int_equal(sph_body_set_velocity(w, id, zero, zero), SPH_OK);
+    }
+}
+
 static int bodies_refused(const sph_world_def *d)
 {
     if (d->backend != SPH_BACKEND_OPENCL || d->solver != SPH_SOLVER_PBF) return 0;
@@ -760,22 +780,7 @@ static void test_bodies_and_effects_churn_at_capacity(void **st)
             top[2 * k + 1] = 0.58f;
         }
         assert_int_equal(sph_world_add_particles(w, 5, top, NULL, NULL), SPH_OK);
-        /* a body with a mass is held in the tank by the host (the library
-         * moves it within the step; nothing else stops it at the walls) */
-        for (int k = 0; k < nlive; ++k) {
-            float x[3], r[4];
-            assert_int_equal(sph_body_get_transform(w, live[k], x, r), SPH_OK);
-            int hit = 0;
-            for (int c = 0; c < 2; ++c) {
-                if (x[c] < 0.05f) x[c] = 0.05f, hit = 1;
-                if (x[c] > TANK - 0.05f) x[c] = TANK - 0.05f, hit = 1;
-            }
-            if (hit) {
-                const float zero[3] = {0, 0, 0};
-                assert_int_equal(sph_body_set_transform(w, live[k], x, NULL), SPH_OK);
-                assert_int_equal(sph_body_set_velocity(w, live[k], zero, zero), SPH_OK);
-            }
-        }
+        for (int k = 0; k < nlive; ++k) host_keeps_in_tank(w, live[k]);
         const bounds b = run_checked(w, &d, 1, 1.0f / 60.0f, 0.0f, TANK);
         all.max_density_error = fmaxf(all.max_density_error, b.max_density_error);
         all.max_speed = fmaxf(all.max_speed, b.max_speed);
@@ -838,23 +843,7 @@ static void test_very_light_and_very_heavy_bodies(void **st)
         add_body(w, &bd, &ids[k]);
     }
     for (int f = 0; f < 60; ++f) {
-        /* the host: keeps what the library integrated within the step,
-         * and stops the bodies at the tank's walls */
-        for (int k = 0; k < 2; ++k) {
-            float p[3], r[4];
-            assert_int_equal(sph_body_get_transform(w, ids[k], p, r), SPH_OK);
-            assert_true(isfinite(p[0]) && isfinite(p[1]) && isfinite(r[0]));
-            int hit = 0;
-            for (int c = 0; c < 2; ++c) {
-                if (p[c] < 0.05f) p[c] = 0.05f, hit = 1;
-                if (p[c] > TANK - 0.05f) p[c] = TANK - 0.05f, hit = 1;
-            }
-            if (hit) {
-                const float zero[3] = {0, 0, 0};
-                assert_int_equal(sph_body_set_transform(w, ids[k], p, NULL), SPH_OK);
-                assert_int_equal(sph_body_set_velocity(w, ids[k], zero, zero), SPH_OK);
-            }
-        }
+        for (int k = 0; k < 2; ++k) host_keeps_in_tank(w, ids[k]);
         bounds b = run_checked(w, &d, 1, 1.0f / 60.0f, 0.0f, TANK);
         if (f == 59) note("very light and very heavy bodies", &b);
     }

@@ -158,8 +158,9 @@ static void test_caller_dt_too_large_and_too_small(void **st)
     sph_world_get_stats(w, &s);
     assert_true(s.substep_cap_hit && s.dt_dropped > 0.0f); /* dropped time, not unstable steps */
     assert_true(b.max_density_error < 0.2f);
-    bounds c = run_checked(w, &d, 50, 1e-7f, 0.0f, TANK);
-    note("dt = 1e-7 s", &c);
+    /* the shortest dt sph_world_step takes (it refuses 1e-7 s since SPH_MIN_STEP_DT) */
+    bounds c = run_checked(w, &d, 50, SPH_MIN_STEP_DT, 0.0f, TANK);
+    note("dt = SPH_MIN_STEP_DT (1e-6 s)", &c);
     sph_world_get_stats(w, &s);
     assert_int_equal(s.substeps, 1);
     sph_world_destroy(w);

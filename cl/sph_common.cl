@@ -330,10 +330,11 @@ inline float sph_cl_advance(__global const float *x, __global const float *v, __
 /* The wall collision with one sample at dx = x_i - x_b, r = |dx| > 0
  * (collide_sample in src/sph_passes_scalar.c, op for op): pushes xi out to
  * rc along dx and removes the velocity into the sample, relative to the
- * sample's own vb. Returns vn: below 0, the particle was moving into the
+ * sample's own vb; a static sample (fixed) adds its push to wall (see
+ * sph_cl_wall_stop). Returns vn: below 0, the particle was moving into the
  * sample and lost vn / r^2 dx. */
 inline float sph_cl_collide(float xi[3], float vi[3], const float dx[3], float r, float r2, float rc,
-                            __global const float *vb)
+                            __global const float *vb, float wall[3], int fixed)
 {
     const float push = (rc - r) / r;
     float vn = 0.0f;
@@ -341,9 +342,25 @@ inline float sph_cl_collide(float xi[3], float vi[3], const float dx[3], float r
     {
         xi[d] += push * dx[d];
         vn += (vi[d] - vb[d]) * dx[d];
+        if (fixed) wall[d] += push * dx[d];
     }
     if (vn < 0.0f) SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) vi[d] -= vn / r2 * dx[d];
     return vn;
+}
+
+/* After the collisions with the static samples in reach, whose pushes sum
+ * to wall: removes what is left of the velocity into the wall along that
+ * sum (wall_stop in src/sph_passes_scalar.c, op for op; its comment has
+ * why: the middle of a 3D face between 2 x 2 samples). */
+inline void sph_cl_wall_stop(float vi[3], const float wall[3])
+{
+    float n2 = 0.0f, vn = 0.0f;
+    SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
+    {
+        n2 += wall[d] * wall[d];
+        vn += vi[d] * wall[d];
+    }
+    if (n2 > 0.0f && vn < 0.0f) SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) vi[d] -= vn / n2 * wall[d];
 }
 
 /* Stores the particle's new x and v; 1 if it is still in the domain. */

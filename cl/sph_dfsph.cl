@@ -287,10 +287,11 @@ __kernel void dfsph_integrate(__global float *x, __global float *v, __global con
     uint hits = 0u;
     for (int pass = 0; nb > 0u && pass <= 1; ++pass) { /* the bodies' samples, then the static walls */
         const float rc = 0.75f * prm[P_DX];
+        float wall[3] = {0.0f, 0.0f, 0.0f};
         SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, rc * rc, {
             const float r = sqrt(r2);
             if (r > 1e-6f * prm[P_DX] && (owner[j] < 0) == (pass == 1)) {
-                const float vn = sph_cl_collide(xi, vi, dx, r, r2, rc, bv + SPH_DIM * j);
+                const float vn = sph_cl_collide(xi, vi, dx, r, r2, rc, bv + SPH_DIM * j, wall, owner[j] < 0);
                 if (vn < 0.0f) { /* moved into the sample: a body's is recorded for booking */
                     const uint slot = pass == 0 ? atomic_inc(count) : cap;
                     for (int d = 0; d < SPH_DIM; ++d)
@@ -306,6 +307,7 @@ __kernel void dfsph_integrate(__global float *x, __global float *v, __global con
                 }
             }
         });
+        sph_cl_wall_stop(vi, wall);
     }
     const uint inside = sph_cl_store_inside(x, v, i, prm, xi, vi);
     keep[i] = inside;

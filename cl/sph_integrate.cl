@@ -47,16 +47,17 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
         }
         if (same) {
             const float rc = 0.75f * prm[P_DX];
-            float pushed = 0.0f;
+            float pushed = 0.0f, wall[3] = {0.0f, 0.0f, 0.0f};
             SPH_CL_FOR_LISTED(blist, SPH_BLIST_K, bnbr[i], bx, xi, {
                 if (r2 < rc * rc) {
                     const float r = sqrt(r2);
                     if (r > 1e-6f * prm[P_DX]) {
-                        (void)sph_cl_collide(xi, vi, dx, r, r2, rc, bv + SPH_DIM * j);
+                        (void)sph_cl_collide(xi, vi, dx, r, r2, rc, bv + SPH_DIM * j, wall, owner[j] < 0);
                         pushed += rc - r;
                     }
                 }
             });
+            sph_cl_wall_stop(vi, wall);
             far = pushed < margin - sqrt(step2); /* done: the search would do the same */
             if (!far) SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d)
                 {
@@ -70,11 +71,13 @@ __kernel void integrate(__global float *x, __global float *v, __global const flo
      * path, sph_wall_collide) */
     for (int pass = bodies ? 0 : -1; nb > 0u && !far && pass <= (bodies ? 1 : -1); ++pass) {
         const float rc = 0.75f * prm[P_DX];
+        float wall[3] = {0.0f, 0.0f, 0.0f};
         SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, rc * rc, {
             const float r = sqrt(r2);
             if (r > 1e-6f * prm[P_DX] && (pass < 0 || (owner[j] < 0) == (pass == 1)))
-                (void)sph_cl_collide(xi, vi, dx, r, r2, rc, bv + SPH_DIM * j);
+                (void)sph_cl_collide(xi, vi, dx, r, r2, rc, bv + SPH_DIM * j, wall, owner[j] < 0);
         });
+        sph_cl_wall_stop(vi, wall);
     }
 #ifdef SPH_PERIODIC /* a periodic axis wraps instead (sph_domain_keep) */
     SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) xi[d] = sph_cl_wrap_coord(d, xi[d]);

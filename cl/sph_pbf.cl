@@ -597,9 +597,10 @@ __kernel void pbf_apply(__global float *x, __global const float *x0, __global fl
         if (nb == 0u || !(near || !(margin > 0.0f && reach2 < margin * margin)))
             break; /* sph_collide_needed */
         const float before[3] = {xi[0], xi[1], xi[2]};
+        float wall[3] = {0.0f, 0.0f, 0.0f}; /* unused: no wall stop under PBF (wall_stop) */
         SPH_CL_FOR_SAMPLES(bstart, bcell, bx, bmask, prm[P_INV_CELL], xi, rc * rc, {
             const float r = sqrt(r2);
-            if (r > 1e-6f * spacing) (void)sph_cl_collide(xi, vi, dx, r, r2, rc, bv + SPH_DIM * j);
+            if (r > 1e-6f * spacing) (void)sph_cl_collide(xi, vi, dx, r, r2, rc, bv + SPH_DIM * j, wall, 0);
         });
         int moved = 0;
         SPH_CL_UNROLL for (int d = 0; d < SPH_DIM; ++d) moved |= xi[d] != before[d];

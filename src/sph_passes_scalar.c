@@ -158,9 +158,11 @@ void sph_wall_drag_one(sph_world *w, uint32_t i)
 }
 
 /* The collision with sample j at dx = x - x_j, r2 = |dx|^2 < rc^2; returns
- * how far it pushed x. */
+ * how far it pushed x. A static sample adds its push (rc - r) dx / r to
+ * wall (see wall_stop). */
 static inline float collide_sample(const sph_world *w, float *x, float *v, uint32_t j, const float *dx,
-                                   float r2, float rc, int statics, sph_world *book, float inv_dt)
+                                   float r2, float rc, int statics, sph_world *book, float inv_dt,
+                                   float wall[3])
 {
     const int d = (int)sph_dim(w);
     const float r = sqrtf(r2);
@@ -168,9 +170,11 @@ static inline float collide_sample(const sph_world *w, float *x, float *v, uint3
     const float push = (rc - r) / r;
     const float *vb = w->bv + (size_t)d * j;
     float vn = 0.0f;
+    const int fixed = w->bbody[j] < 0;
     for (int k = 0; k < d; ++k) {
         x[k] += push * dx[k];
         vn += (v[k] - vb[k]) * dx[k];
+        if (fixed) wall[k] += push * dx[k];
     }
     if (vn < 0.0f) { /* moving into the sample */
         float f[3] = {0.0f, 0.0f, 0.0f};
@@ -181,6 +185,36 @@ static inline float collide_sample(const sph_world *w, float *x, float *v, uint3
         if (book && w->bbody[j] >= 0) sph_body_add_sample_force(book, j, f);
     }
     return rc - r;
+}
+
+/* After the collisions with the static samples in reach: removes what is
+ * left of the velocity into the wall along the sum of their pushes, n =
+ * sum_j (rc - r_j) dx_j / r_j (cl/sph_common.cl has the same,
+ * sph_cl_wall_stop, op for op). Each sample removes only the velocity
+ * along its own direction, and in front of the middle of a 3D face between
+ * 2 x 2 samples (0.71 spacing from each, so within their 3/4 spacing reach
+ * only 0.25 spacings either side of the face) those directions lie nearly
+ * in the face: a particle heading straight in kept most of its speed, and
+ * the next substep took it on through (issue 26, item 5: a 9 x 9 x 9 block
+ * at 100 m/s in a closed one-sample box, 12 of 729 out under WCSPH at the
+ * default speed guard; a 3D jet aimed between the samples of a one-sample
+ * wall). The pushes' in-face parts cancel there, so n points out of the
+ * face and the particle stops. With one sample in reach n is that
+ * sample's direction, whose velocity the sample already removed: nothing
+ * is left to remove (but rounding). Not under PBF, whose wall walk (sph_pbf_wall_walk) keeps its
+ * moves in front of the wall and held these cases already; its velocity
+ * is the position change, and the stop changed the settled 2D tank of
+ * tests/test_render.c (fluid left in the tank's upper half). */
+static inline void wall_stop(const sph_world *w, float *v, const float wall[3], int d)
+{
+    if (w->def.solver == SPH_SOLVER_PBF) return;
+    float n2 = 0.0f, vn = 0.0f;
+    for (int k = 0; k < d; ++k) {
+        n2 += wall[k] * wall[k];
+        vn += v[k] * wall[k];
+    }
+    if (n2 > 0.0f && vn < 0.0f)
+        for (int k = 0; k < d; ++k) v[k] -= vn / n2 * wall[k];
 }
 
 /* Keeps a particle at least 3/4 spacing from every boundary sample: pushes it
@@ -200,8 +234,10 @@ static void sph_wall_collide(const sph_world *w, float *x, float *v, int statics
                              float inv_dt)
 {
     const float rc = 0.75f * w->dx;
+    float wall[3] = {0.0f, 0.0f, 0.0f};
     SPH_FOR_NEIGHBORS(&w->bgrid, w->bx, x, rc * rc,
-                      { (void)collide_sample(w, x, v, j, dx, r2, rc, statics, book, inv_dt); });
+                      { (void)collide_sample(w, x, v, j, dx, r2, rc, statics, book, inv_dt, wall); });
+    wall_stop(w, v, wall, (int)sph_dim(w));
 }
 
 /* sph_wall_collide over the given samples only, in their order, with the
@@ -215,7 +251,7 @@ static int wall_collide_samples(const sph_world *w, float *x, float *v, const in
 {
     const float rc = 0.75f * w->dx;
     const int dim = (int)sph_dim(w), per = w->bgrid.periodic;
-    float pushed = 0.0f;
+    float pushed = 0.0f, wall[3] = {0.0f, 0.0f, 0.0f};
     for (uint32_t q = 0; q < count; ++q) {
         const uint32_t j = (uint32_t)samples[q];
         float dx[3] = {0.0f, 0.0f, 0.0f}, r2 = 0.0f;
@@ -224,8 +260,9 @@ static int wall_collide_samples(const sph_world *w, float *x, float *v, const in
             if (per) dx[k] = sph_min_image(dx[k], w->bgrid.period[k], w->bgrid.half_period[k]);
             r2 += dx[k] * dx[k];
         }
-        if (r2 < rc * rc) pushed += collide_sample(w, x, v, j, dx, r2, rc, -1, NULL, 0.0f);
+        if (r2 < rc * rc) pushed += collide_sample(w, x, v, j, dx, r2, rc, -1, NULL, 0.0f, wall);
     }
+    wall_stop(w, v, wall, dim);
     return pushed < budget;
 }
 

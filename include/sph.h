@@ -940,6 +940,8 @@ typedef struct sph_body_def {
     /// set_velocity), but the fluid sees the body respond at once. Without
     /// this, a light body coupled only once a frame is unstable (added mass:
     /// a floating box's force swung +-400 % frame to frame in our tests).
+    /// Within the step it is also kept a spacing from the static walls'
+    /// samples (moved back, its velocity into the wall removed; not turned).
     float mass;
     /// Moment of inertia about the origin, kg m^2: 2D inertia[0]; 3D the
     /// principal moments in body axes. > 0 where mass > 0; 0 = no rotation

@@ -819,6 +819,8 @@ float sph_substep_dt(const sph_world *w, float max_speed, float max_accel);
 /* SPH_SOLVER_DFSPH: updates w->dfsph_dt_scale from a substep's solves (the
  * step driver calls it after every substep, on every backend). */
 void sph_dfsph_adapt_dt(sph_world *w, const sph_substep_info *info);
+/* Halves it, down to SPH_DFSPH_DT_SCALE_MIN (a step that failed with NaN/Inf). */
+void sph_dfsph_halve_dt(sph_world *w);
 
 /* sph_recover.c: after a step rolled back (SPH_ERR_NUMERICAL). Before the
  * restore, the ids of the particles the failed substep left NaN/Inf (into

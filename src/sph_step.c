@@ -85,10 +85,7 @@ sph_status sph_world_step(sph_world *w, float dt)
         }
         if (info.nonfinite) {
             /* the worst a solve can end: the next steps take half the substep */
-            if (w->def.solver == SPH_SOLVER_DFSPH) {
-                w->dfsph_dt_scale *= 0.5f;
-                if (w->dfsph_dt_scale < SPH_DFSPH_DT_SCALE_MIN) w->dfsph_dt_scale = SPH_DFSPH_DT_SCALE_MIN;
-            }
+            if (w->def.solver == SPH_SOLVER_DFSPH) sph_dfsph_halve_dt(w);
             const uint32_t failed = sph_recover_collect(w);
             step_rollback(w, &marks);
             sph_fail(&w->log, SPH_ERR_NUMERICAL, "sph_world_step",

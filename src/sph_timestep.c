@@ -87,6 +87,12 @@ float sph_timestep_limit(const sph_world *w, float max_speed, float max_accel)
 #define DFSPH_JAMMED 1.0f
 #define DFSPH_ITER_SMOOTH 0.5f
 
+void sph_dfsph_halve_dt(sph_world *w)
+{
+    const float s = w->dfsph_dt_scale * DFSPH_DT_HALVE;
+    w->dfsph_dt_scale = s < SPH_DFSPH_DT_SCALE_MIN ? SPH_DFSPH_DT_SCALE_MIN : s;
+}
+
 void sph_dfsph_adapt_dt(sph_world *w, const sph_substep_info *info)
 {
     /* A substep that began with a particle more than the density solve's

@@ -239,6 +239,37 @@ static void test_spawned_inside_a_wall(void **st)
     sph_world_destroy(w);
 }
 
+/* A wall one sample thick at x = 0.5: 30 samples (2D) or 30 x 30 (3D) at
+ * 0.02 m from -0.3 m in y (and z). */
+static void add_one_sample_wall(sph_world *w, int dim)
+{
+    static float wall[3 * 900];
+    uint32_t k = 0;
+    for (int iz = 0; iz < (dim == 3 ? 30 : 1); ++iz)
+        for (int iy = 0; iy < 30; ++iy, ++k) {
+            wall[dim * k] = 0.5f;
+            wall[dim * k + 1] = -0.3f + 0.02f * (float)iy;
+            if (dim == 3) wall[dim * k + 2] = -0.3f + 0.02f * (float)iz;
+        }
+    assert_int_equal(sph_world_add_boundary_particles(w, k, wall), SPH_OK);
+}
+
+/* Particles of n that crossed that wall between two frames' positions: in
+ * front of it (x < 0.5) in before and behind it in now, 5 spacings or more
+ * inside its edges both times. */
+static uint32_t wall_crossings(int dim, uint32_t n, const float *before, const float *now)
+{
+    const float lo = -0.3f + 5 * 0.02f, hi = 0.28f - 5 * 0.02f;
+    uint32_t through = 0;
+    for (uint32_t i = 0; i < n; ++i) {
+        const float *p = now + dim * i, *o = before + dim * i;
+        const int span = p[1] > lo && p[1] < hi && o[1] > lo && o[1] < hi &&
+                         (dim == 2 || (p[2] > lo && p[2] < hi && o[2] > lo && o[2] < hi));
+        through += span && o[0] < 0.5f && p[0] > 0.5f;
+    }
+    return through;
+}
+
 static void test_fast_jet_into_thin_wall(void **st)
 {
     (void)st;
@@ -247,16 +278,7 @@ static void test_fast_jet_into_thin_wall(void **st)
         d.gravity[1] = 0.0f;
         sph_world *w = NULL;
         assert_int_equal(sph_world_create(&d, &w), SPH_OK);
-        /* a wall one sample thick at x = 0.5 */
-        static float wall[3 * 10000];
-        uint32_t k = 0;
-        for (int iz = 0; iz < (dim == 3 ? 30 : 1); ++iz)
-            for (int iy = 0; iy < 30; ++iy, ++k) {
-                wall[dim * k] = 0.5f;
-                wall[dim * k + 1] = -0.3f + 0.02f * (float)iy;
-                if (dim == 3) wall[dim * k + 2] = -0.3f + 0.02f * (float)iz;
-            }
-        assert_int_equal(sph_world_add_boundary_particles(w, k, wall), SPH_OK);
+        add_one_sample_wall(w, dim);
         const float a[3] = {0.2f, -0.05f, -0.05f}, c[3] = {0.3f, 0.05f, 0.05f}, v[3] = {20.0f, 0, 0};
         uint32_t n = 0;
         assert_int_equal(sph_world_add_box(w, a, c, v, &n), SPH_OK);
@@ -273,7 +295,6 @@ static void test_fast_jet_into_thin_wall(void **st)
         uint32_t got = 0, through = 0;
         assert_int_equal(sph_world_query(w, &q, &got), SPH_OK);
         assert_int_equal(got, n);
-        const float lo = -0.3f + 5 * 0.02f, hi = 0.28f - 5 * 0.02f;
         bounds b;
         memset(&b, 0, sizeof b);
         for (int f = 0; f < 20; ++f) {
@@ -284,12 +305,7 @@ static void test_fast_jet_into_thin_wall(void **st)
             uint32_t now = 0;
             assert_int_equal(sph_world_query(w, &q, &now), SPH_OK);
             assert_int_equal(now, got); /* none removed: the same index is the same particle */
-            for (uint32_t i = 0; i < got; ++i) {
-                const float *p = x_buf + dim * i, *o = before + dim * i;
-                const int span = p[1] > lo && p[1] < hi && o[1] > lo && o[1] < hi &&
-                                 (dim == 2 || (p[2] > lo && p[2] < hi && o[2] > lo && o[2] < hi));
-                through += span && o[0] < 0.5f && p[0] > 0.5f;
-            }
+            through += wall_crossings(dim, got, before, x_buf);
         }
         note(dim == 2 ? "20 m/s jet, one-sample wall 2D" : "20 m/s jet, one-sample wall 3D", &b);
         if (through) fail_msg("%dD: %u of %u particles tunnelled through the wall", dim, through, got);
@@ -319,15 +335,7 @@ static uint32_t jet_between_samples(float speed, uint32_t *out_n)
     d.max_speed = 150.0f;
     sph_world *w = NULL;
     assert_int_equal(sph_world_create(&d, &w), SPH_OK);
-    static float wall[3 * 900];
-    uint32_t k = 0;
-    for (int iz = 0; iz < 30; ++iz)
-        for (int iy = 0; iy < 30; ++iy, ++k) {
-            wall[3 * k] = 0.5f;
-            wall[3 * k + 1] = -0.3f + 0.02f * (float)iy;
-            wall[3 * k + 2] = -0.3f + 0.02f * (float)iz;
-        }
-    assert_int_equal(sph_world_add_boundary_particles(w, k, wall), SPH_OK);
+    add_one_sample_wall(w, 3);
     /* 15 x 5 x 5, at y and z = -0.03 ... 0.05: between the samples */
     const float a[3] = {0.0f, -0.04f, -0.04f}, c[3] = {0.3f, 0.06f, 0.06f}, v[3] = {speed, 0, 0};
     uint32_t n = 0;
@@ -342,19 +350,13 @@ static uint32_t jet_between_samples(float speed, uint32_t *out_n)
     const int pbf = d.solver == SPH_SOLVER_PBF;
     const int frames = pbf ? 6 : 60;
     const float dt = pbf ? 1.0f / 120.0f : 1.0f / 1200.0f;
-    const float lo = -0.3f + 5 * 0.02f, hi = 0.28f - 5 * 0.02f;
     for (int f = 0; f < frames; ++f) {
         memcpy(before, x_buf, sizeof(float) * 3 * got);
         (void)run_checked(w, &d, 1, dt, -1e3f, 1e3f);
         uint32_t now = 0;
         assert_int_equal(sph_world_query(w, &q, &now), SPH_OK);
         assert_int_equal(now, got); /* none removed: the same index is the same particle */
-        for (uint32_t i = 0; i < got; ++i) {
-            const float *p = x_buf + 3 * i, *o = before + 3 * i;
-            const int span = p[1] > lo && p[1] < hi && o[1] > lo && o[1] < hi && p[2] > lo && p[2] < hi &&
-                             o[2] > lo && o[2] < hi;
-            through += span && o[0] < 0.5f && p[0] > 0.5f;
-        }
+        through += wall_crossings(3, got, before, x_buf);
     }
     sph_world_destroy(w);
     *out_n = got;
